@@ -1,0 +1,23 @@
+# The `sculptbench` executable: command line, configuration, wiring of devices, calibration,
+# loops, the interaction state machine, tools and renderer; sessions. It wires; it does not
+# compute. sculptbench_app holds everything but main() so that tests can link it.
+configure_file(version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/app/version.h @ONLY)
+
+add_library(sculptbench_app STATIC
+  bench.cpp
+  bench_runtime.cpp
+  cmd_demo.cpp
+  cmd_mesh.cpp
+  mesh_report.cpp
+)
+add_library(sb::app ALIAS sculptbench_app)
+target_include_directories(sculptbench_app PUBLIC ${PROJECT_SOURCE_DIR}
+                                                  ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_link_libraries(sculptbench_app
+  PUBLIC sb::modeling sb::calibration sb::haptics CLI11::CLI11 nlohmann_json::nlohmann_json
+         spdlog::spdlog
+  PRIVATE sb::warnings)
+
+add_executable(sculptbench main.cpp)
+target_link_libraries(sculptbench PRIVATE sculptbench_app sb::warnings)
+set_target_properties(sculptbench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)

@@ -1,0 +1,67 @@
+// The `sculptbench` executable: parses the command line and runs one subcommand.
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <exception>
+#include <iostream>
+
+#include "app/command.h"
+#include "app/version.h"
+
+namespace {
+
+void set_up_logging(const std::string& level) {
+  // Logs go to stderr so that --json output on stdout stays machine-readable.
+  auto logger = spdlog::stderr_color_mt("sculptbench");
+  logger->set_pattern("[%H:%M:%S.%e] [%^%l%$] %v");
+  spdlog::set_default_logger(logger);
+  spdlog::set_level(spdlog::level::from_str(level));
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace sb::app;
+  CLI::App app{"Sculptbench: a haptic, stereoscopic shape-modeling workbench", "sculptbench"};
+  app.set_version_flag("--version", std::string("sculptbench ") + kVersion);
+  app.require_subcommand(1);
+  app.fallthrough();
+
+  GlobalOptions global;
+  CommandFn chosen;
+  const CommandContext ctx{&global, &chosen};
+  app.add_flag("--json", global.json, "Machine-readable JSON output on stdout");
+  app.add_option("--log-level", global.log_level, "Log level on stderr")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
+      ->capture_default_str();
+
+  add_demo_command(app, ctx);
+  add_mesh_info_command(app, ctx);
+  add_convert_command(app, ctx);
+  add_bench_command(app, ctx);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "sculptbench: usage error: %s (see --help)\n", e.what());
+    return 2;
+  }
+
+  set_up_logging(global.log_level);
+  try {
+    return chosen ? chosen() : 2;
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "sculptbench: error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "sculptbench: failed: %s\n", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,12 @@
+# sculptbench_haptics: device interfaces and drivers, the real-time loop, the force guard,
+# posture recognition, and the runtime core (clocks, loop runner, wait-free exchanges).
+add_library(sculptbench_haptics STATIC
+  runtime/clock.cpp
+  runtime/loop_runner.cpp
+  runtime/period_stats.cpp
+)
+add_library(sb::haptics ALIAS sculptbench_haptics)
+target_include_directories(sculptbench_haptics PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sculptbench_haptics
+  PUBLIC Eigen3::Eigen Threads::Threads
+  PRIVATE sb::warnings)

@@ -1,0 +1,14 @@
+# sculptbench_modeling: geometry and physics, no threads, no devices. Meshes and mesh files,
+# metaballs and skeletons, surface flow, clay scraping, dynamic B-splines; each tool's force law
+# as a pure function of an immutable snapshot. Knows nothing of render/ or haptics/.
+add_library(sculptbench_modeling STATIC
+  mesh/mesh_info.cpp
+  mesh/mesh_io.cpp
+  mesh/mesh_scan.cpp
+  mesh/primitives.cpp
+)
+add_library(sb::modeling ALIAS sculptbench_modeling)
+target_include_directories(sculptbench_modeling PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sculptbench_modeling
+  PUBLIC Eigen3::Eigen sb::openmesh
+  PRIVATE sb::warnings)

@@ -1,0 +1,172 @@
+#include "modeling/mesh/mesh_io.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <OpenMesh/Core/IO/MeshIO.hh>
+#include <OpenMesh/Core/System/omstream.hh>
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <system_error>
+
+#include "modeling/mesh/mesh_scan.h"
+
+namespace sb::modeling {
+namespace fs = std::filesystem;
+namespace {
+
+std::string lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return s;
+}
+
+std::string read_all(const fs::path& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) {
+    throw MeshFileError(path.string() + ": file: does not exist");
+  }
+  if (fs::is_directory(path, ec)) {
+    throw MeshFileError(path.string() + ": file: is a directory; expected a mesh file");
+  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    throw std::runtime_error(path.string() + ": cannot open for reading");
+  }
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return std::move(ss).str();
+}
+
+// OpenMesh reports through its own streams; Sculptbench reports through MeshLoadReport.
+void quiet_openmesh() {
+  omerr().disable();
+  omlog().disable();
+  omout().disable();
+}
+
+void fsync_path(const fs::path& path, int flags) {
+  const int fd = ::open(path.c_str(), flags);
+  if (fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
+  }
+}
+
+}  // namespace
+
+MeshFormat format_from_path(const fs::path& path) {
+  const std::string ext = lower(path.extension().string());
+  if (ext == ".obj") return MeshFormat::kObj;
+  if (ext == ".ply") return MeshFormat::kPly;
+  if (ext == ".stl") return MeshFormat::kStl;
+  if (ext == ".off") return MeshFormat::kOff;
+  if (ext == ".om") return MeshFormat::kOm;
+  throw MeshFileError(path.string() + ": extension: '" + path.extension().string() +
+                      "' is not a mesh format; expected .obj, .ply, .stl, .off or .om");
+}
+
+const char* format_name(MeshFormat format) {
+  switch (format) {
+    case MeshFormat::kObj: return "obj";
+    case MeshFormat::kPly: return "ply";
+    case MeshFormat::kStl: return "stl";
+    case MeshFormat::kOff: return "off";
+    case MeshFormat::kOm: return "om";
+  }
+  return "?";
+}
+
+TriMesh read_mesh(const fs::path& path, MeshLoadReport* report) {
+  const MeshFormat format = format_from_path(path);
+  const std::string data = read_all(path);
+  const std::string file = path.string();
+
+  detail::ScanResult scan;
+  switch (format) {
+    case MeshFormat::kObj: scan = detail::scan_obj(data, file); break;
+    case MeshFormat::kPly: scan = detail::scan_ply(data, file); break;
+    case MeshFormat::kStl: scan = detail::scan_stl(data, file); break;
+    case MeshFormat::kOff: scan = detail::scan_off(data, file); break;
+    case MeshFormat::kOm: scan = detail::scan_om(data, file); break;
+  }
+
+  quiet_openmesh();
+  TriMesh mesh;
+  OpenMesh::IO::Options opt;
+  if (scan.binary) {
+    opt += OpenMesh::IO::Options::Binary;
+  }
+  if (!OpenMesh::IO::read_mesh(mesh, file, opt)) {
+    throw MeshFileError(file + ": " + format_name(format) +
+                        ": OpenMesh could not read the file although its structure checked out; "
+                        "expected a well-formed file");
+  }
+  if (format == MeshFormat::kOm &&
+      (mesh.n_vertices() != scan.vertices || mesh.n_faces() != scan.triangles)) {
+    throw MeshFileError(file + ": om: read " + std::to_string(mesh.n_vertices()) + " vertices and " +
+                        std::to_string(mesh.n_faces()) + " faces, the header promised " +
+                        std::to_string(scan.vertices) + " and " + std::to_string(scan.triangles) +
+                        "; the file is truncated or corrupt");
+  }
+  for (const auto v : mesh.vertices()) {
+    const auto& p = mesh.point(v);
+    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2])) {
+      throw MeshFileError(file + ": vertex " + std::to_string(v.idx()) +
+                          ": coordinate is not finite; expected finite numbers");
+    }
+  }
+  mesh.update_face_normals();
+  mesh.update_vertex_normals();
+
+  if (report) {
+    report->format = format;
+    report->binary = scan.binary;
+    report->expected_faces = scan.triangles;
+    report->expected_vertices = scan.vertices;
+    report->faces_dropped = scan.triangles > mesh.n_faces() ? scan.triangles - mesh.n_faces() : 0;
+    report->vertices_split =
+        mesh.n_vertices() > scan.vertices ? mesh.n_vertices() - scan.vertices : 0;
+    report->degenerate_input_faces = scan.degenerate_faces;
+  }
+  return mesh;
+}
+
+void write_mesh(const TriMesh& mesh, const fs::path& path, const MeshWriteOptions& options) {
+  const MeshFormat format = format_from_path(path);
+  quiet_openmesh();
+  const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) {
+    throw std::runtime_error(path.string() + ": folder " + dir.string() + " does not exist");
+  }
+  // Same folder (so rename is atomic), same extension (so OpenMesh picks the writer).
+  std::string tmp_name = ".";
+  tmp_name += path.stem().string();
+  tmp_name += ".tmp-";
+  tmp_name += std::to_string(::getpid());
+  tmp_name += path.extension().string();
+  const fs::path tmp = dir / tmp_name;
+  OpenMesh::IO::Options opt;
+  if (options.binary || format == MeshFormat::kOm) {
+    opt += OpenMesh::IO::Options::Binary;
+  }
+  const bool ok = OpenMesh::IO::write_mesh(mesh, tmp.string(), opt,
+                                           static_cast<std::streamsize>(options.precision));
+  if (!ok) {
+    fs::remove(tmp, ec);
+    throw std::runtime_error(path.string() + ": writing " + format_name(format) + " failed");
+  }
+  fsync_path(tmp, O_RDONLY);
+  fs::rename(tmp, path, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    throw std::runtime_error(path.string() + ": rename of the temporary file failed: " + ec.message());
+  }
+  fsync_path(dir, O_RDONLY | O_DIRECTORY);
+}
+
+}  // namespace sb::modeling

@@ -1,0 +1,776 @@
+#include "modeling/mesh/mesh_scan.h"
+
+#include <algorithm>
+#include <bit>
+#include <charconv>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <optional>
+#include <set>
+#include <array>
+#include <vector>
+
+namespace sb::modeling::detail {
+namespace {
+
+[[noreturn]] void fail(const std::string& file, const std::string& field, const std::string& what) {
+  throw MeshFileError(file + ": " + field + ": " + what);
+}
+
+std::string quote(std::string_view s) {
+  std::string out(s.substr(0, 40));
+  for (char& c : out) {
+    if (static_cast<unsigned char>(c) < 0x20 || static_cast<unsigned char>(c) > 0x7e) {
+      c = '?';
+    }
+  }
+  return "'" + out + (s.size() > 40 ? "...'" : "'");
+}
+
+bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\f' || c == '\v'; }
+
+// Splits a line into whitespace-separated tokens, without allocating per token.
+class Tokens {
+ public:
+  explicit Tokens(std::string_view line) : rest_(line) {}
+  std::optional<std::string_view> next() {
+    std::size_t i = 0;
+    while (i < rest_.size() && is_space(rest_[i])) {
+      ++i;
+    }
+    if (i == rest_.size()) {
+      rest_ = {};
+      return std::nullopt;
+    }
+    std::size_t j = i;
+    while (j < rest_.size() && !is_space(rest_[j])) {
+      ++j;
+    }
+    const auto tok = rest_.substr(i, j - i);
+    rest_ = rest_.substr(j);
+    return tok;
+  }
+
+ private:
+  std::string_view rest_;
+};
+
+// Iterates over lines; remembers the 1-based line number.
+class Lines {
+ public:
+  explicit Lines(std::string_view data) : data_(data) {}
+  std::optional<std::string_view> next() {
+    if (pos_ >= data_.size()) {
+      return std::nullopt;
+    }
+    const std::size_t end = data_.find('\n', pos_);
+    const std::size_t stop = end == std::string_view::npos ? data_.size() : end;
+    auto line = data_.substr(pos_, stop - pos_);
+    pos_ = stop + 1;
+    ++number_;
+    return line;
+  }
+  std::size_t number() const { return number_; }
+  std::size_t offset() const { return std::min(pos_, data_.size()); }
+
+ private:
+  std::string_view data_;
+  std::size_t pos_ = 0;
+  std::size_t number_ = 0;
+};
+
+std::optional<double> parse_double(std::string_view tok) {
+  double v = 0.0;
+  if (!tok.empty() && tok.front() == '+') {
+    tok.remove_prefix(1);
+  }
+  const auto [ptr, ec] = std::from_chars(tok.data(), tok.data() + tok.size(), v);
+  if (ec != std::errc() || ptr != tok.data() + tok.size()) {
+    return std::nullopt;
+  }
+  return v;
+}
+
+std::optional<long long> parse_int(std::string_view tok) {
+  long long v = 0;
+  if (!tok.empty() && tok.front() == '+') {
+    tok.remove_prefix(1);
+  }
+  const auto [ptr, ec] = std::from_chars(tok.data(), tok.data() + tok.size(), v);
+  if (ec != std::errc() || ptr != tok.data() + tok.size()) {
+    return std::nullopt;
+  }
+  return v;
+}
+
+std::string where(std::size_t line) { return "line " + std::to_string(line); }
+
+double finite_coordinate(std::optional<std::string_view> tok, const std::string& file,
+                         const std::string& field) {
+  if (!tok) {
+    fail(file, field, "missing coordinate; expected three numbers x y z");
+  }
+  const auto v = parse_double(*tok);
+  if (!v) {
+    fail(file, field, "coordinate " + quote(*tok) + " is not a number");
+  }
+  if (!std::isfinite(*v)) {
+    fail(file, field, "coordinate " + quote(*tok) + " is not finite; expected a finite number");
+  }
+  return *v;
+}
+
+// Counts the triangles of a polygon and whether it repeats a vertex.
+void add_polygon(ScanResult& r, const std::vector<long long>& idx) {
+  r.triangles += idx.size() - 2;
+  std::vector<long long> sorted(idx);
+  std::sort(sorted.begin(), sorted.end());
+  if (std::adjacent_find(sorted.begin(), sorted.end()) != sorted.end()) {
+    ++r.degenerate_faces;
+  }
+}
+
+void require_some(const ScanResult& r, const std::string& file) {
+  if (r.vertices == 0) {
+    fail(file, "vertices", "none found; expected a mesh with at least one face");
+  }
+  if (r.triangles == 0) {
+    fail(file, "faces", "none found; expected a mesh with at least one face");
+  }
+}
+
+// ---------------------------------------------------------------- binary readers
+
+class ByteReader {
+ public:
+  ByteReader(std::string_view data, std::size_t pos, bool big_endian)
+      : data_(data), pos_(pos), big_endian_(big_endian) {}
+  std::size_t remaining() const { return data_.size() - pos_; }
+  std::size_t pos() const { return pos_; }
+  bool read(void* out, std::size_t n) {
+    if (remaining() < n) {
+      return false;
+    }
+    std::memcpy(out, data_.data() + pos_, n);
+    if (big_endian_ != (std::endian::native == std::endian::big)) {
+      auto* b = static_cast<unsigned char*>(out);
+      std::reverse(b, b + n);
+    }
+    pos_ += n;
+    return true;
+  }
+  template <class T>
+  bool read(T& out) {
+    return read(&out, sizeof(T));
+  }
+
+ private:
+  std::string_view data_;
+  std::size_t pos_;
+  bool big_endian_;
+};
+
+// ---------------------------------------------------------------- PLY
+
+enum class PlyType { kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFloat64 };
+
+std::optional<PlyType> ply_type(std::string_view s) {
+  if (s == "char" || s == "int8") return PlyType::kInt8;
+  if (s == "uchar" || s == "uint8") return PlyType::kUint8;
+  if (s == "short" || s == "int16") return PlyType::kInt16;
+  if (s == "ushort" || s == "uint16") return PlyType::kUint16;
+  if (s == "int" || s == "int32") return PlyType::kInt32;
+  if (s == "uint" || s == "uint32") return PlyType::kUint32;
+  if (s == "float" || s == "float32") return PlyType::kFloat32;
+  if (s == "double" || s == "float64") return PlyType::kFloat64;
+  return std::nullopt;
+}
+
+std::size_t ply_size(PlyType t) {
+  switch (t) {
+    case PlyType::kInt8:
+    case PlyType::kUint8: return 1;
+    case PlyType::kInt16:
+    case PlyType::kUint16: return 2;
+    case PlyType::kInt32:
+    case PlyType::kUint32:
+    case PlyType::kFloat32: return 4;
+    case PlyType::kFloat64: return 8;
+  }
+  return 0;
+}
+
+bool ply_read_binary(ByteReader& in, PlyType t, double& out) {
+  switch (t) {
+    case PlyType::kInt8: { std::int8_t v; if (!in.read(v)) return false; out = v; return true; }
+    case PlyType::kUint8: { std::uint8_t v; if (!in.read(v)) return false; out = v; return true; }
+    case PlyType::kInt16: { std::int16_t v; if (!in.read(v)) return false; out = v; return true; }
+    case PlyType::kUint16: { std::uint16_t v; if (!in.read(v)) return false; out = v; return true; }
+    case PlyType::kInt32: { std::int32_t v; if (!in.read(v)) return false; out = v; return true; }
+    case PlyType::kUint32: { std::uint32_t v; if (!in.read(v)) return false; out = v; return true; }
+    case PlyType::kFloat32: { float v; if (!in.read(v)) return false; out = static_cast<double>(v); return true; }
+    case PlyType::kFloat64: { double v; if (!in.read(v)) return false; out = v; return true; }
+  }
+  return false;
+}
+
+struct PlyProperty {
+  std::string name;
+  bool is_list = false;
+  PlyType count_type = PlyType::kUint8;
+  PlyType type = PlyType::kFloat32;
+};
+
+struct PlyElement {
+  std::string name;
+  std::size_t count = 0;
+  std::vector<PlyProperty> properties;
+};
+
+}  // namespace
+
+// ---------------------------------------------------------------- OBJ
+
+ScanResult scan_obj(std::string_view data, const std::string& file) {
+  ScanResult r;
+  Lines lines(data);
+  std::vector<long long> idx;
+  while (auto line = lines.next()) {
+    Tokens tok(*line);
+    const auto key = tok.next();
+    if (!key || key->front() == '#') {
+      continue;
+    }
+    if (*key == "v") {
+      const std::string field = where(lines.number()) + " (vertex " + std::to_string(r.vertices + 1) + ")";
+      finite_coordinate(tok.next(), file, field);
+      finite_coordinate(tok.next(), file, field);
+      finite_coordinate(tok.next(), file, field);
+      ++r.vertices;
+    } else if (*key == "f") {
+      idx.clear();
+      const std::string field = where(lines.number()) + " (face)";
+      while (auto ref = tok.next()) {
+        const auto slash = ref->find('/');
+        const auto head = ref->substr(0, slash);
+        const auto i = parse_int(head);
+        if (!i) {
+          fail(file, field, "vertex reference " + quote(*ref) + " is not an integer");
+        }
+        const auto n = static_cast<long long>(r.vertices);
+        if (*i == 0 || *i > n || *i < -n) {
+          fail(file, field,
+               "vertex index " + std::to_string(*i) + " is out of range; expected 1.." +
+                   std::to_string(n) + " (or -1..-" + std::to_string(n) + ") for the " +
+                   std::to_string(n) + " vertices defined so far");
+        }
+        idx.push_back(*i > 0 ? *i - 1 : n + *i);
+      }
+      if (idx.size() < 3) {
+        fail(file, field, std::to_string(idx.size()) + " vertex references; expected at least 3");
+      }
+      add_polygon(r, idx);
+    }
+  }
+  if (data.find_first_not_of(" \t\r\n") == std::string_view::npos) {
+    fail(file, "file", "empty; expected OBJ 'v' and 'f' lines");
+  }
+  require_some(r, file);
+  return r;
+}
+
+// ---------------------------------------------------------------- OFF
+
+ScanResult scan_off(std::string_view data, const std::string& file) {
+  ScanResult r;
+  Lines lines(data);
+  auto next_content = [&]() -> std::optional<std::string_view> {
+    while (auto line = lines.next()) {
+      const auto hash = line->find('#');
+      auto content = line->substr(0, hash);
+      if (content.find_first_not_of(" \t\r") != std::string_view::npos) {
+        return content;
+      }
+    }
+    return std::nullopt;
+  };
+  auto first = next_content();
+  if (!first) {
+    fail(file, "file", "empty; expected an OFF header");
+  }
+  Tokens head(*first);
+  const auto magic = head.next();
+  if (!magic || magic->size() < 3 || magic->substr(magic->size() - 3) != "OFF") {
+    fail(file, "header", "found " + quote(magic.value_or("")) + "; expected OFF (or COFF, NOFF, STOFF, ...)");
+  }
+  auto counts_tok = head.next();
+  if (counts_tok && *counts_tok == "BINARY") {
+    r.binary = true;
+    // Binary OFF: big-endian int32 counts, then float32 vertices, then faces.
+    const std::size_t start = lines.offset();
+    ByteReader in(data, start, true);
+    std::int32_t nv = 0, nf = 0, ne = 0;
+    if (!in.read(nv) || !in.read(nf) || !in.read(ne)) {
+      fail(file, "header", "truncated before the vertex and face counts");
+    }
+    if (nv <= 0 || nf <= 0) {
+      fail(file, "header", "counts " + std::to_string(nv) + " vertices, " + std::to_string(nf) +
+                               " faces; expected positive counts");
+    }
+    const std::size_t need = static_cast<std::size_t>(nv) * 12 + static_cast<std::size_t>(nf) * 16;
+    if (need > in.remaining()) {
+      fail(file, "header", "claims " + std::to_string(nv) + " vertices and " + std::to_string(nf) +
+                               " faces, which need at least " + std::to_string(need) +
+                               " bytes; the file holds " + std::to_string(in.remaining()) + " after the header");
+    }
+    for (std::int32_t v = 0; v < nv; ++v) {
+      for (int k = 0; k < 3; ++k) {
+        float c = 0.0F;
+        in.read(c);
+        if (!std::isfinite(c)) {
+          fail(file, "vertex " + std::to_string(v), "coordinate is not finite");
+        }
+      }
+    }
+    r.vertices = static_cast<std::size_t>(nv);
+    std::vector<long long> idx;
+    for (std::int32_t f = 0; f < nf; ++f) {
+      std::int32_t n = 0;
+      if (!in.read(n)) {
+        fail(file, "face " + std::to_string(f), "truncated; the file ends inside the face list");
+      }
+      if (n < 3 || static_cast<std::size_t>(n) * 4 > in.remaining()) {
+        fail(file, "face " + std::to_string(f), std::to_string(n) + " vertices; expected 3 or more that fit in the file");
+      }
+      idx.clear();
+      for (std::int32_t k = 0; k < n; ++k) {
+        std::int32_t i = 0;
+        in.read(i);
+        if (i < 0 || i >= nv) {
+          fail(file, "face " + std::to_string(f), "vertex index " + std::to_string(i) +
+                                                      " out of range; expected 0.." + std::to_string(nv - 1));
+        }
+        idx.push_back(i);
+      }
+      std::int32_t ncolor = 0;
+      if (!in.read(ncolor) || ncolor < 0 || ncolor > 4 || static_cast<std::size_t>(ncolor) * 4 > in.remaining()) {
+        fail(file, "face " + std::to_string(f), "colour count missing or not 0..4");
+      }
+      float skip = 0.0F;
+      for (std::int32_t k = 0; k < ncolor; ++k) {
+        in.read(skip);
+      }
+      add_polygon(r, idx);
+    }
+    require_some(r, file);
+    return r;
+  }
+  if (!counts_tok) {
+    auto line = next_content();
+    if (!line) {
+      fail(file, "header", "truncated before the vertex and face counts");
+    }
+    head = Tokens(*line);
+    counts_tok = head.next();
+  }
+  const auto nv = counts_tok ? parse_int(*counts_tok) : std::nullopt;
+  const auto nf_tok = head.next();
+  const auto nf = nf_tok ? parse_int(*nf_tok) : std::nullopt;
+  if (!nv || !nf || *nv < 0 || *nf < 0) {
+    fail(file, "header", "expected 'vertex_count face_count edge_count' as non-negative integers");
+  }
+  // Every vertex line needs at least "0 0 0\n", every face "3 0 1 2\n".
+  const auto size = static_cast<long long>(data.size());
+  if (*nv > size / 6 || *nf > size / 8) {
+    fail(file, "header", "claims " + std::to_string(*nv) + " vertices and " + std::to_string(*nf) +
+                             " faces, more than a file of " + std::to_string(size) + " bytes can hold");
+  }
+  for (long long v = 0; v < *nv; ++v) {
+    auto line = next_content();
+    const std::string field = "vertex " + std::to_string(v) + " (" + where(lines.number()) + ")";
+    if (!line) {
+      fail(file, "vertex " + std::to_string(v), "truncated; the header promised " + std::to_string(*nv) + " vertices");
+    }
+    Tokens tok(*line);
+    finite_coordinate(tok.next(), file, field);
+    finite_coordinate(tok.next(), file, field);
+    finite_coordinate(tok.next(), file, field);
+  }
+  r.vertices = static_cast<std::size_t>(*nv);
+  std::vector<long long> idx;
+  for (long long f = 0; f < *nf; ++f) {
+    auto line = next_content();
+    if (!line) {
+      fail(file, "face " + std::to_string(f), "truncated; the header promised " + std::to_string(*nf) + " faces");
+    }
+    const std::string field = "face " + std::to_string(f) + " (" + where(lines.number()) + ")";
+    Tokens tok(*line);
+    const auto n_tok = tok.next();
+    const long long n = n_tok ? parse_int(*n_tok).value_or(-1) : -1;
+    if (n < 3) {
+      fail(file, field, "vertex count " + quote(n_tok.value_or("")) + "; expected an integer >= 3");
+    }
+    idx.clear();
+    for (long long k = 0; k < n; ++k) {
+      const auto t = tok.next();
+      const auto i = t ? parse_int(*t) : std::nullopt;
+      if (!i) {
+        fail(file, field, "expected " + std::to_string(n) + " vertex indices, found " + std::to_string(k));
+      }
+      if (*i < 0 || *i >= *nv) {
+        fail(file, field, "vertex index " + std::to_string(*i) + " out of range; expected 0.." +
+                              std::to_string(*nv - 1));
+      }
+      idx.push_back(*i);
+    }
+    add_polygon(r, idx);
+  }
+  require_some(r, file);
+  return r;
+}
+
+// ---------------------------------------------------------------- PLY
+
+ScanResult scan_ply(std::string_view data, const std::string& file) {
+  ScanResult r;
+  if (data.empty()) {
+    fail(file, "file", "empty; expected a PLY header");
+  }
+  Lines lines(data);
+  auto magic = lines.next();
+  if (!magic || Tokens(*magic).next() != std::optional<std::string_view>("ply")) {
+    fail(file, "header", "first line is " + quote(magic.value_or("")) + "; expected 'ply'");
+  }
+  enum class Enc { kAscii, kLittle, kBig } enc = Enc::kAscii;
+  bool have_format = false;
+  std::vector<PlyElement> elements;
+  bool ended = false;
+  while (auto line = lines.next()) {
+    Tokens tok(*line);
+    const auto key = tok.next();
+    if (!key) {
+      continue;
+    }
+    const std::string field = "header " + where(lines.number());
+    if (*key == "format") {
+      const auto f = tok.next();
+      if (f == std::optional<std::string_view>("ascii")) enc = Enc::kAscii;
+      else if (f == std::optional<std::string_view>("binary_little_endian")) enc = Enc::kLittle;
+      else if (f == std::optional<std::string_view>("binary_big_endian")) enc = Enc::kBig;
+      else fail(file, field, "format " + quote(f.value_or("")) + "; expected ascii, binary_little_endian or binary_big_endian");
+      have_format = true;
+    } else if (*key == "element") {
+      const auto name = tok.next();
+      const auto count_tok = tok.next();
+      const auto count = count_tok ? parse_int(*count_tok) : std::nullopt;
+      if (!name || !count || *count < 0) {
+        fail(file, field, "expected 'element NAME COUNT' with a non-negative count");
+      }
+      elements.push_back({std::string(*name), static_cast<std::size_t>(*count), {}});
+    } else if (*key == "property") {
+      if (elements.empty()) {
+        fail(file, field, "property before any element");
+      }
+      PlyProperty p;
+      auto t = tok.next();
+      if (t == std::optional<std::string_view>("list")) {
+        p.is_list = true;
+        const auto ct = tok.next();
+        const auto it = tok.next();
+        const auto ctype = ct ? ply_type(*ct) : std::nullopt;
+        const auto itype = it ? ply_type(*it) : std::nullopt;
+        if (!ctype || !itype || *ctype == PlyType::kFloat32 || *ctype == PlyType::kFloat64) {
+          fail(file, field, "expected 'property list COUNT_TYPE ITEM_TYPE NAME' with an integer count type");
+        }
+        p.count_type = *ctype;
+        p.type = *itype;
+      } else {
+        const auto type = t ? ply_type(*t) : std::nullopt;
+        if (!type) {
+          fail(file, field, "property type " + quote(t.value_or("")) + "; expected char, uchar, short, ushort, int, uint, float or double");
+        }
+        p.type = *type;
+      }
+      const auto name = tok.next();
+      if (!name) {
+        fail(file, field, "property without a name");
+      }
+      p.name = std::string(*name);
+      elements.back().properties.push_back(p);
+    } else if (*key == "end_header") {
+      ended = true;
+      break;
+    } else if (*key != "comment" && *key != "obj_info") {
+      fail(file, field, "unknown header keyword " + quote(*key));
+    }
+  }
+  if (!ended) {
+    fail(file, "header", "no 'end_header' line; the file is truncated or not PLY");
+  }
+  if (!have_format) {
+    fail(file, "header", "no 'format' line");
+  }
+  r.binary = enc != Enc::kAscii;
+
+  const std::size_t body = lines.offset();
+  const std::size_t remaining = data.size() - std::min(body, data.size());
+  // Size bounds first, so that an absurd count fails before any work.
+  {
+    long double need = 0;
+    for (const auto& e : elements) {
+      std::size_t per = 0;
+      for (const auto& p : e.properties) {
+        per += r.binary ? (p.is_list ? ply_size(p.count_type) : ply_size(p.type)) : 2;
+      }
+      need += static_cast<long double>(per) * static_cast<long double>(e.count);
+    }
+    if (need > static_cast<long double>(remaining)) {
+      fail(file, "header", "element counts need at least " + std::to_string(static_cast<unsigned long long>(need)) +
+                               " bytes of data; the file holds " + std::to_string(remaining));
+    }
+  }
+
+  const PlyElement* vertex_el = nullptr;
+  for (const auto& e : elements) {
+    if (e.name == "vertex") vertex_el = &e;
+  }
+  if (!vertex_el) {
+    fail(file, "header", "no 'vertex' element");
+  }
+  r.vertices = vertex_el->count;
+
+  ByteReader bin(data, body, enc == Enc::kBig);
+  Lines text(data.substr(std::min(body, data.size())));
+  std::optional<Tokens> text_tokens;
+  std::size_t text_line = lines.number();
+  auto next_text = [&]() -> std::optional<std::string_view> {
+    while (true) {
+      if (text_tokens) {
+        if (auto t = text_tokens->next()) return t;
+      }
+      auto l = text.next();
+      if (!l) return std::nullopt;
+      ++text_line;
+      text_tokens.emplace(*l);
+    }
+  };
+  auto read_value = [&](PlyType t, double& out) -> bool {
+    if (r.binary) return ply_read_binary(bin, t, out);
+    const auto tok = next_text();
+    if (!tok) return false;
+    const auto v = parse_double(*tok);
+    if (!v) {
+      fail(file, where(text_line), "value " + quote(*tok) + " is not a number");
+    }
+    out = *v;
+    return true;
+  };
+
+  std::vector<long long> idx;
+  for (const auto& e : elements) {
+    const bool is_vertex = &e == vertex_el;
+    const bool is_face = e.name == "face";
+    for (std::size_t i = 0; i < e.count; ++i) {
+      const std::string field = e.name + " " + std::to_string(i);
+      for (const auto& p : e.properties) {
+        if (p.is_list) {
+          double nd = 0.0;
+          if (!read_value(p.count_type, nd)) {
+            fail(file, field, "truncated; the file ends inside element '" + e.name + "'");
+          }
+          if (nd < 0 || nd > 1e6) {
+            fail(file, field, "list length " + std::to_string(nd) + "; expected 0..1000000");
+          }
+          const auto n = static_cast<std::size_t>(nd);
+          const bool indices = is_face && (p.name == "vertex_indices" || p.name == "vertex_index");
+          if (indices) idx.clear();
+          for (std::size_t k = 0; k < n; ++k) {
+            double v = 0.0;
+            if (!read_value(p.type, v)) {
+              fail(file, field, "truncated; the file ends inside element '" + e.name + "'");
+            }
+            if (indices) {
+              if (!(v >= 0 && v < static_cast<double>(r.vertices)) || v != std::floor(v)) {
+                fail(file, field, "vertex index " + std::to_string(static_cast<long long>(v)) +
+                                      " out of range; expected 0.." + std::to_string(static_cast<long long>(r.vertices) - 1));
+              }
+              idx.push_back(static_cast<long long>(v));
+            }
+          }
+          if (indices) {
+            if (idx.size() < 3) {
+              fail(file, field, std::to_string(idx.size()) + " vertex indices; expected at least 3");
+            }
+            add_polygon(r, idx);
+          }
+        } else {
+          double v = 0.0;
+          if (!read_value(p.type, v)) {
+            fail(file, field, "truncated; the file ends inside element '" + e.name + "'");
+          }
+          if (is_vertex && (p.name == "x" || p.name == "y" || p.name == "z") && !std::isfinite(v)) {
+            fail(file, field, "coordinate " + p.name + " is not finite; expected a finite number");
+          }
+        }
+      }
+    }
+  }
+  require_some(r, file);
+  return r;
+}
+
+// ---------------------------------------------------------------- STL
+
+ScanResult scan_stl(std::string_view data, const std::string& file) {
+  ScanResult r;
+  // OpenMesh merges STL corners with equal coordinates; count distinct ones the same way.
+  std::set<std::array<float, 3>> distinct;
+  if (data.empty()) {
+    fail(file, "file", "empty; expected an ASCII or binary STL");
+  }
+  const std::size_t first = data.find_first_not_of(" \t\r\n");
+  const bool says_solid = first != std::string_view::npos && data.substr(first, 5) == "solid";
+  std::uint32_t n = 0;
+  const bool binary_size_ok = data.size() >= 84 && (std::memcpy(&n, data.data() + 80, 4), true) &&
+                              84 + 50ULL * n == data.size();
+  const bool looks_binary =
+      std::any_of(data.begin(), data.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(data.size(), 512)),
+                  [](char c) { return c == '\0'; });
+  if (binary_size_ok || !says_solid || looks_binary) {
+    r.binary = true;
+    if (data.size() < 84) {
+      fail(file, "header", std::to_string(data.size()) + " bytes; a binary STL needs at least 84 (header and triangle count)");
+    }
+    if (!binary_size_ok) {
+      fail(file, "triangle count", "the header says " + std::to_string(n) + " triangles, which need " +
+                                       std::to_string(84 + 50ULL * n) + " bytes; the file has " +
+                                       std::to_string(data.size()));
+    }
+    ByteReader in(data, 84, false);
+    for (std::uint32_t t = 0; t < n; ++t) {
+      float v[12];
+      in.read(v, sizeof(v));
+      for (int k = 3; k < 12; ++k) {
+        if (!std::isfinite(v[k])) {
+          fail(file, "triangle " + std::to_string(t), "vertex coordinate is not finite");
+        }
+      }
+      std::uint16_t attr = 0;
+      in.read(attr);
+      for (int c = 0; c < 3; ++c) {
+        distinct.insert({v[3 + 3 * c], v[4 + 3 * c], v[5 + 3 * c]});
+      }
+      const bool repeated = (std::memcmp(v + 3, v + 6, 12) == 0) || (std::memcmp(v + 6, v + 9, 12) == 0) ||
+                            (std::memcmp(v + 3, v + 9, 12) == 0);
+      r.degenerate_faces += repeated ? 1 : 0;
+    }
+    r.triangles = n;
+    r.vertices = distinct.size();
+    if (n == 0) {
+      fail(file, "triangle count", "0; expected at least one triangle");
+    }
+    return r;
+  }
+  // ASCII: solid NAME / facet normal n n n / outer loop / vertex x y z (x3) / endloop / endfacet.
+  Lines lines(data);
+  lines.next();  // "solid name..."
+  bool ended = false;
+  int state = 0;  // 0: expect facet or endsolid, 1: outer loop, 2-4: vertex, 5: endloop, 6: endfacet
+  float corner[3][3] = {};
+  while (auto line = lines.next()) {
+    Tokens tok(*line);
+    const auto key = tok.next();
+    if (!key) continue;
+    const std::string field = where(lines.number());
+    auto expect = [&](std::string_view want) {
+      if (*key != want) {
+        fail(file, field, "found " + quote(*key) + "; expected '" + std::string(want) + "'");
+      }
+    };
+    switch (state) {
+      case 0:
+        if (*key == "endsolid") {
+          ended = true;
+          break;
+        }
+        expect("facet");
+        state = 1;
+        break;
+      case 1:
+        expect("outer");
+        state = 2;
+        break;
+      case 2:
+      case 3:
+      case 4: {
+        expect("vertex");
+        const std::string vfield = field + " (triangle " + std::to_string(r.triangles) + ")";
+        for (int k = 0; k < 3; ++k) {
+          corner[state - 2][k] = static_cast<float>(finite_coordinate(tok.next(), file, vfield));
+        }
+        distinct.insert({corner[state - 2][0], corner[state - 2][1], corner[state - 2][2]});
+        ++state;
+        break;
+      }
+      case 5:
+        expect("endloop");
+        state = 6;
+        break;
+      case 6:
+        expect("endfacet");
+        ++r.triangles;
+        if (std::memcmp(corner[0], corner[1], 12) == 0 || std::memcmp(corner[1], corner[2], 12) == 0 ||
+            std::memcmp(corner[0], corner[2], 12) == 0) {
+          ++r.degenerate_faces;
+        }
+        state = 0;
+        break;
+      default:
+        break;
+    }
+    if (ended) break;
+  }
+  if (!ended) {
+    fail(file, "endsolid", "missing; the file is truncated (" + std::to_string(r.triangles) + " complete triangles read)");
+  }
+  if (r.triangles == 0) {
+    fail(file, "facets", "none found; expected at least one triangle");
+  }
+  r.vertices = distinct.size();
+  return r;
+}
+
+// ---------------------------------------------------------------- OM
+
+ScanResult scan_om(std::string_view data, const std::string& file) {
+  ScanResult r;
+  r.binary = true;
+  if (data.empty()) {
+    fail(file, "file", "empty; expected an OpenMesh OM file");
+  }
+  if (data.size() < 16 || data[0] != 'O' || data[1] != 'M') {
+    fail(file, "header", "not an OpenMesh OM file (expected the magic 'OM' and a 16-byte header)");
+  }
+  ByteReader in(data, 4, false);
+  std::uint32_t nv = 0, nf = 0, ne = 0;
+  in.read(nv);
+  in.read(nf);
+  in.read(ne);
+  // Positions alone take 12 bytes a vertex; each face at least a 4-byte halfedge reference.
+  const unsigned long long need = 12ULL * nv + 4ULL * nf;
+  if (need > data.size() - 16) {
+    fail(file, "header", "claims " + std::to_string(nv) + " vertices and " + std::to_string(nf) +
+                             " faces, which need at least " + std::to_string(need) +
+                             " bytes; the file holds " + std::to_string(data.size() - 16) + " after the header");
+  }
+  r.vertices = nv;
+  r.triangles = nf;
+  if (nv == 0 || nf == 0) {
+    fail(file, "header", "no vertices or no faces; expected a mesh with at least one face");
+  }
+  return r;
+}
+
+}  // namespace sb::modeling::detail

@@ -1,0 +1,26 @@
+// Internal to modeling/mesh: structural validation of mesh files before OpenMesh reads them.
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <string_view>
+
+#include "modeling/mesh/mesh_io.h"
+
+namespace sb::modeling::detail {
+
+struct ScanResult {
+  bool binary = false;
+  std::size_t vertices = 0;
+  std::size_t triangles = 0;        // after fanning polygons
+  std::size_t degenerate_faces = 0;  // a vertex repeated within a face
+};
+
+// Each throws MeshFileError naming `file`, the field and what was expected.
+ScanResult scan_obj(std::string_view data, const std::string& file);
+ScanResult scan_off(std::string_view data, const std::string& file);
+ScanResult scan_ply(std::string_view data, const std::string& file);
+ScanResult scan_stl(std::string_view data, const std::string& file);
+ScanResult scan_om(std::string_view data, const std::string& file);
+
+}  // namespace sb::modeling::detail

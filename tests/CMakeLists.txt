@@ -1,0 +1,35 @@
+# One GoogleTest executable per module; integration tests run the real `sculptbench` binary.
+# Executables defined outside the `if(NOT SCULPTBENCH_TSAN)` block are the concurrency tests: the
+# test command also builds and runs them under ThreadSanitizer in build-tsan. One label each.
+
+function(sb_add_test_executable name)
+  cmake_parse_arguments(T "" "LABEL" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main GTest::gmock
+                                        sb::warnings)
+  target_compile_definitions(${name} PRIVATE
+    SB_SCULPTBENCH_EXE="$<TARGET_FILE:sculptbench>"
+    SB_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${T_LABEL})
+endfunction()
+
+sb_add_test_executable(sb_tests_runtime
+  SOURCES haptics/test_clock.cpp haptics/test_latest_value.cpp haptics/test_loop_runner.cpp
+  LIBS sb::haptics
+  LABEL runtime)
+
+if(NOT SCULPTBENCH_TSAN)
+  sb_add_test_executable(sb_tests_modeling
+    SOURCES modeling/test_mesh_info.cpp modeling/test_mesh_io.cpp
+    LIBS sb::modeling
+    LABEL modeling)
+  sb_add_test_executable(sb_tests_calibration
+    SOURCES calibration/test_rigid_fit.cpp
+    LIBS sb::calibration
+    LABEL calibration)
+  sb_add_test_executable(sb_tests_app
+    SOURCES app/test_cli.cpp app/cli_runner.cpp
+    LIBS sb::modeling
+    LABEL integration)
+  add_dependencies(sb_tests_app sculptbench)
+endif()

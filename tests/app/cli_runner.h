@@ -1,0 +1,21 @@
+// Runs the real `sculptbench` executable for integration tests and captures what it printed.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace sb::testing {
+
+struct CliResult {
+  int exit_code = -1;
+  std::string out;
+  std::string err;
+};
+
+// Runs sculptbench with args (no shell involved), returns its exit code, stdout and stderr.
+CliResult run_sculptbench(const std::vector<std::string>& args);
+
+// A fresh, empty folder for one test.
+std::string fresh_dir(const std::string& name);
+
+}  // namespace sb::testing

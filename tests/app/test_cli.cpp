@@ -1,0 +1,194 @@
+// Integration tests: the real `sculptbench` binary, its exit codes and its output.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "cli_runner.h"
+#include "modeling/mesh/mesh_io.h"
+#include "modeling/mesh/primitives.h"
+
+namespace sb::testing {
+namespace {
+namespace fs = std::filesystem;
+using modeling::make_box;
+using modeling::make_icosphere;
+using modeling::write_mesh;
+
+std::size_t line_count(const std::string& s) {
+  return static_cast<std::size_t>(std::count(s.begin(), s.end(), '\n'));
+}
+
+nlohmann::json mesh_info(const std::string& file) {
+  const auto r = run_sculptbench({"mesh-info", file, "--json"});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  return nlohmann::json::parse(r.out);
+}
+
+TEST(Cli, VersionAndHelp) {
+  auto r = run_sculptbench({"--version"});
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_NE(r.out.find("sculptbench 0."), std::string::npos) << r.out;
+  r = run_sculptbench({"--help"});
+  EXPECT_EQ(r.exit_code, 0);
+  for (const char* sub : {"demo", "mesh-info", "convert", "bench"}) {
+    EXPECT_NE(r.out.find(sub), std::string::npos) << sub;
+    const auto h = run_sculptbench({sub, "--help"});
+    EXPECT_EQ(h.exit_code, 0) << sub;
+    EXPECT_NE(h.out.find("Usage"), std::string::npos) << sub << ": " << h.out;
+  }
+}
+
+TEST(Cli, BadUsageIsExitCodeTwoWithOneLine) {
+  for (const auto& args : std::vector<std::vector<std::string>>{
+           {}, {"frobnicate"}, {"mesh-info"}, {"--log-level", "loud", "mesh-info", "x.obj"},
+           {"bench", "--only", "nothing"}, {"convert", "a.obj"}}) {
+    const auto r = run_sculptbench(args);
+    EXPECT_EQ(r.exit_code, 2) << (args.empty() ? "" : args[0]) << ": " << r.err;
+    EXPECT_EQ(line_count(r.err), 1U) << r.err;
+  }
+}
+
+TEST(Cli, MeshInfoKnownAnswers) {
+  const std::string dir = fresh_dir("mesh_info");
+  write_mesh(make_box({0, 0, 0}, {1, 1, 1}, 2), dir + "/cube.obj");
+  auto j = mesh_info(dir + "/cube.obj");
+  EXPECT_NEAR(j["volume"].get<double>(), 1.0, 1e-9);
+  EXPECT_NEAR(j["area"].get<double>(), 6.0, 1e-9);
+  EXPECT_EQ(j["genus"], 0);
+  EXPECT_EQ(j["closed"], true);
+  EXPECT_EQ(j["manifold"], true);
+  EXPECT_EQ(j["euler_characteristic"], 2);
+  for (const char* key : {"vertices", "faces", "edges", "boundary_loops", "components", "closed",
+                          "manifold", "euler_characteristic", "genus", "area", "volume",
+                          "bbox_min", "bbox_max", "edge_length_min", "edge_length_mean",
+                          "edge_length_max"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+
+  write_mesh(make_icosphere(1.0, 5), dir + "/sphere.ply", {.binary = true});
+  j = mesh_info(dir + "/sphere.ply");
+  EXPECT_NEAR(j["area"].get<double>(), 4.0 * M_PI, 0.01 * 4.0 * M_PI);
+  EXPECT_NEAR(j["volume"].get<double>(), 4.0 / 3.0 * M_PI, 0.01 * 4.0 / 3.0 * M_PI);
+
+  write_mesh(modeling::make_torus(1.0, 0.25, 40, 20), dir + "/torus.off");
+  j = mesh_info(dir + "/torus.off");
+  EXPECT_EQ(j["genus"], 1);
+  EXPECT_EQ(j["euler_characteristic"], 0);
+
+  write_mesh(modeling::make_open_cylinder(0.5, 1.0, 24, 3), dir + "/tube.stl", {.binary = true});
+  j = mesh_info(dir + "/tube.stl");
+  EXPECT_EQ(j["boundary_loops"], 2);
+  EXPECT_EQ(j["closed"], false);
+  EXPECT_TRUE(j["volume"].is_null());
+  EXPECT_TRUE(j["genus"].is_null());
+
+  auto two = make_icosphere(1.0, 2, {-2, 0, 0});
+  modeling::append_mesh(two, make_icosphere(1.0, 2, {2, 0, 0}));
+  write_mesh(two, dir + "/two.om");
+  j = mesh_info(dir + "/two.om");
+  EXPECT_EQ(j["components"], 2);
+
+  // Text output too.
+  const auto r = run_sculptbench({"mesh-info", dir + "/cube.obj"});
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_NE(r.out.find("genus 0"), std::string::npos) << r.out;
+}
+
+TEST(Cli, EveryBadInputIsExitCodeTwoWithAOneLineReason) {
+  const std::string dir = fresh_dir("bad_input");
+  auto put = [&](const std::string& name, const std::string& bytes) {
+    std::ofstream(dir + "/" + name, std::ios::binary) << bytes;
+    return dir + "/" + name;
+  };
+  std::string short_stl(84 + 50, '\0');
+  const std::uint32_t n = 7;
+  std::memcpy(short_stl.data() + 80, &n, 4);
+  const std::vector<std::string> bad = {
+      put("nan.obj", "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n"),
+      put("inf.off", "OFF\n3 1 0\n0 0 0\ninf 0 0\n0 1 0\n3 0 1 2\n"),
+      put("range.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n"),
+      put("count.off", "OFF\n99999999 99999999 0\n0 0 0\n"),
+      put("count.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 99999999\n"
+                       "property float x\nproperty float y\nproperty float z\nend_header\n"),
+      put("short.stl", short_stl),
+      put("empty.obj", ""),
+      put("empty.stl", ""),
+      put("truncated.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"),
+      put("truncated.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n"),
+      put("garbage.om", "this is not an om file at all"),
+      put("unknown.xyz", "1 2 3"),
+      dir + "/missing.obj",
+  };
+  for (const auto& f : bad) {
+    const auto r = run_sculptbench({"mesh-info", f});
+    EXPECT_EQ(r.exit_code, 2) << f << ": " << r.err;
+    EXPECT_EQ(line_count(r.err), 1U) << f << ": " << r.err;
+    EXPECT_NE(r.err.find(f), std::string::npos) << "reason must name the file: " << r.err;
+    const auto c = run_sculptbench({"convert", f, dir + "/out.obj"});
+    EXPECT_EQ(c.exit_code, 2) << f << ": " << c.err;
+  }
+  EXPECT_FALSE(fs::exists(dir + "/out.obj"));
+}
+
+TEST(Cli, ConvertPicksFormatsByExtension) {
+  const std::string dir = fresh_dir("convert");
+  write_mesh(make_icosphere(0.5, 3), dir + "/a.obj");
+  for (const auto& [out, binary] : std::vector<std::pair<std::string, bool>>{
+           {"b.ply", true}, {"c.stl", false}, {"d.off", false}, {"e.om", false}}) {
+    std::vector<std::string> args = {"convert", dir + "/a.obj", dir + "/" + out};
+    if (binary) {
+      args.push_back("--binary");
+    }
+    const auto r = run_sculptbench(args);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto j = mesh_info(dir + "/" + out);
+    EXPECT_EQ(j["vertices"], 642);
+    EXPECT_EQ(j["faces"], 1280);
+    EXPECT_EQ(j["genus"], 0);
+  }
+  const auto r = run_sculptbench({"convert", dir + "/a.obj", dir + "/a.dat"});
+  EXPECT_EQ(r.exit_code, 2);
+}
+
+TEST(Cli, DemoWritesItsModelsAndReportsThem) {
+  const std::string dir = fresh_dir("demo");
+  const auto r = run_sculptbench({"demo", "--out", dir, "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_GE(j["models"].size(), 2U);
+  bool saw_torus = false;
+  for (const auto& m : j["models"]) {
+    EXPECT_TRUE(fs::exists(m["file"].get<std::string>()));
+    EXPECT_EQ(m["closed"], true);
+    EXPECT_EQ(m["manifold"], true);
+    saw_torus |= m["genus"] == 1;
+  }
+  EXPECT_TRUE(saw_torus);
+}
+
+TEST(Cli, BenchPrintsTheDesignedJsonShape) {
+  const auto r = run_sculptbench({"bench", "--only", "runtime", "--duration", "0.05", "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_TRUE(j.contains("machine"));
+  ASSERT_TRUE(j["figures"].is_array());
+  std::vector<std::string> names;
+  for (const auto& f : j["figures"]) {
+    for (const char* key : {"name", "value", "unit", "baseline", "ratio", "goal"}) {
+      EXPECT_TRUE(f.contains(key)) << key;
+    }
+    names.push_back(f["name"]);
+  }
+  for (const char* want : {"runtime.loop_1000hz.lateness_p99_us", "runtime.loop_1000hz.on_time_fraction",
+                           "runtime.loop_4000hz.lateness_p99_us"}) {
+    EXPECT_NE(std::find(names.begin(), names.end(), want), names.end()) << want;
+  }
+}
+
+}  // namespace
+}  // namespace sb::testing

@@ -1,0 +1,274 @@
+// Mesh files: round trips through every format, atomic writes, and every kind of bad input
+// rejected with a message that names the file and the problem.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <string>
+
+#include "modeling/mesh/mesh_info.h"
+#include "modeling/mesh/mesh_io.h"
+#include "modeling/mesh/primitives.h"
+
+namespace sb::modeling {
+namespace {
+namespace fs = std::filesystem;
+
+class MeshIo : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::path(::testing::TempDir()) /
+           ("sb_mesh_io_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  fs::path write_text(const std::string& name, const std::string& text) {
+    const fs::path p = dir_ / name;
+    std::ofstream(p, std::ios::binary) << text;
+    return p;
+  }
+  fs::path write_bytes(const std::string& name, const std::string& bytes) {
+    return write_text(name, bytes);
+  }
+  // Expects read_mesh to throw MeshFileError whose message names the file and holds `needle`.
+  void expect_rejected(const fs::path& p, const std::string& needle) {
+    try {
+      read_mesh(p);
+      ADD_FAILURE() << p << " was accepted";
+    } catch (const MeshFileError& e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find(p.string()), std::string::npos) << msg;
+      EXPECT_NE(msg.find(needle), std::string::npos) << "'" << needle << "' not in: " << msg;
+      EXPECT_EQ(msg.find('\n'), std::string::npos) << "message must be one line: " << msg;
+    }
+  }
+
+  fs::path dir_;
+};
+
+// The largest distance from a vertex of a to the nearest vertex of b.
+double max_vertex_distance(const TriMesh& a, const TriMesh& b) {
+  double worst = 0.0;
+  for (const auto va : a.vertices()) {
+    double best = std::numeric_limits<double>::infinity();
+    for (const auto vb : b.vertices()) {
+      best = std::min(best, (a.point(va) - b.point(vb)).norm());
+    }
+    worst = std::max(worst, best);
+  }
+  return worst;
+}
+
+struct Format {
+  const char* ext;
+  bool binary;
+};
+
+class MeshRoundTrip : public MeshIo, public ::testing::WithParamInterface<Format> {};
+
+TEST_P(MeshRoundTrip, KeepsCountsAndGeometry) {
+  const auto [ext, binary] = GetParam();
+  const TriMesh original = make_icosphere(0.25, 3, {0.1, -0.2, 0.3});
+  const fs::path p = dir_ / (std::string("sphere") + ext);
+  write_mesh(original, p, {.binary = binary});
+  MeshLoadReport report;
+  const TriMesh back = read_mesh(p, &report);
+  EXPECT_EQ(back.n_vertices(), original.n_vertices());
+  EXPECT_EQ(back.n_faces(), original.n_faces());
+  EXPECT_EQ(report.faces_dropped, 0U);
+  EXPECT_EQ(report.binary, binary || std::string(ext) == ".om");
+  // Binary PLY and STL store float32: allow for that, relative to the 0.25 m radius.
+  EXPECT_LT(max_vertex_distance(back, original), 1e-6);
+  const auto a = compute_mesh_info(original);
+  const auto b = compute_mesh_info(back);
+  EXPECT_NEAR(b.area, a.area, 1e-6 * a.area);
+  EXPECT_NEAR(*b.volume, *a.volume, 1e-6 * *a.volume);
+  EXPECT_EQ(*b.genus, 0);
+  EXPECT_TRUE(b.outward_oriented);
+}
+
+INSTANTIATE_TEST_SUITE_P(AllFormats, MeshRoundTrip,
+                         ::testing::Values(Format{".obj", false}, Format{".ply", false},
+                                           Format{".ply", true}, Format{".stl", false},
+                                           Format{".stl", true}, Format{".off", false},
+                                           Format{".om", true}),
+                         [](const auto& p) {
+                           return std::string(p.param.ext + 1) +
+                                  (p.param.binary ? "_binary" : "_ascii");
+                         });
+
+TEST_F(MeshIo, TorusRoundTripKeepsGenus) {
+  const fs::path p = dir_ / "torus.ply";
+  write_mesh(make_torus(1.0, 0.4, 24, 12), p, {.binary = true});
+  EXPECT_EQ(*compute_mesh_info(read_mesh(p)).genus, 1);
+}
+
+TEST_F(MeshIo, WriteIsAtomicAndLeavesNoTemporaryFiles) {
+  const fs::path p = dir_ / "model.obj";
+  write_text("model.obj", "previous content");
+  write_mesh(make_icosphere(1.0, 1), p);
+  EXPECT_EQ(read_mesh(p).n_faces(), 80U);
+  std::size_t files = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir_)) {
+    ++files;
+  }
+  EXPECT_EQ(files, 1U);
+}
+
+TEST_F(MeshIo, WriteToAMissingFolderFailsWithoutTouchingAnything) {
+  EXPECT_THROW(write_mesh(make_icosphere(1.0, 0), dir_ / "nope" / "a.obj"), std::runtime_error);
+  EXPECT_THROW(write_mesh(make_icosphere(1.0, 0), dir_ / "a.xyz"), MeshFileError);
+}
+
+TEST_F(MeshIo, UnknownExtensionAndMissingFile) {
+  expect_rejected(write_text("a.xyz", "v 0 0 0"), "expected .obj, .ply, .stl, .off or .om");
+  expect_rejected(dir_ / "missing.obj", "does not exist");
+}
+
+TEST_F(MeshIo, EmptyFilesAreRejectedInEveryFormat) {
+  for (const char* ext : {".obj", ".ply", ".stl", ".off", ".om"}) {
+    expect_rejected(write_text(std::string("empty") + ext, ""), "empty");
+  }
+}
+
+TEST_F(MeshIo, NonFiniteCoordinatesAreRejected) {
+  expect_rejected(write_text("nan.obj", "v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n"), "not finite");
+  expect_rejected(write_text("inf.obj", "v 0 0 0\nv 1 0 0\nv 0 inf 0\nf 1 2 3\n"), "not finite");
+  expect_rejected(write_text("nan.off", "OFF\n3 1 0\n0 0 0\n1 0 0\nnan 1 0\n3 0 1 2\n"), "not finite");
+  expect_rejected(write_text("nan.ply",
+                             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                             "property float y\nproperty float z\nelement face 1\n"
+                             "property list uchar int vertex_indices\nend_header\n"
+                             "0 0 0\n1 0 0\n0 -inf 0\n3 0 1 2\n"),
+                  "not finite");
+  expect_rejected(write_text("nan.stl",
+                             "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\n"
+                             "vertex 1 0 0\nvertex 0 NaN 0\nendloop\nendfacet\nendsolid x\n"),
+                  "not finite");
+  // Binary STL with a NaN coordinate.
+  std::string stl(84 + 50, '\0');
+  const std::uint32_t n = 1;
+  std::memcpy(stl.data() + 80, &n, 4);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::memcpy(stl.data() + 84 + 12 + 4, &nan, 4);
+  expect_rejected(write_bytes("nan_binary.stl", stl), "not finite");
+  // Binary PLY with an infinite coordinate.
+  std::string ply =
+      "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+      "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n";
+  float v[9] = {0, 0, 0, 1, 0, 0, 0, std::numeric_limits<float>::infinity(), 0};
+  ply.append(reinterpret_cast<const char*>(v), sizeof(v));
+  const unsigned char count = 3;
+  const std::int32_t idx[3] = {0, 1, 2};
+  ply.append(reinterpret_cast<const char*>(&count), 1);
+  ply.append(reinterpret_cast<const char*>(idx), sizeof(idx));
+  expect_rejected(write_bytes("inf_binary.ply", ply), "not finite");
+}
+
+TEST_F(MeshIo, FaceIndicesOutOfRangeAreRejected) {
+  expect_rejected(write_text("range.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n"), "out of range");
+  expect_rejected(write_text("zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n"), "out of range");
+  expect_rejected(write_text("neg.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -1 -2 -4\n"), "out of range");
+  expect_rejected(write_text("range.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n"), "out of range");
+  expect_rejected(write_text("range.ply",
+                             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                             "property float y\nproperty float z\nelement face 1\n"
+                             "property list uchar int vertex_indices\nend_header\n"
+                             "0 0 0\n1 0 0\n0 1 0\n3 0 1 -1\n"),
+                  "out of range");
+}
+
+TEST_F(MeshIo, CountsTheFileCannotHoldAreRejected) {
+  expect_rejected(write_text("huge.off", "OFF\n4000000000 1 0\n0 0 0\n"), "can hold");
+  expect_rejected(write_text("huge.ply",
+                             "ply\nformat binary_little_endian 1.0\nelement vertex 999999999\n"
+                             "property float x\nproperty float y\nproperty float z\nend_header\n"),
+                  "the file holds");
+  std::string om(16, '\0');
+  om[0] = 'O';
+  om[1] = 'M';
+  om[2] = 'T';
+  om[3] = 2;
+  const std::uint32_t counts[3] = {100000000, 200000000, 300000000};
+  std::memcpy(om.data() + 4, counts, sizeof(counts));
+  expect_rejected(write_bytes("huge.om", om), "the file holds");
+}
+
+TEST_F(MeshIo, BinaryStlWhoseSizeDoesNotMatchItsTriangleCount) {
+  std::string stl(84 + 50 * 2, '\0');
+  const std::uint32_t n = 3;  // says 3, holds 2
+  std::memcpy(stl.data() + 80, &n, 4);
+  expect_rejected(write_bytes("short.stl", stl), "the header says 3 triangles");
+  expect_rejected(write_bytes("tiny.stl", std::string(40, '\1')), "at least 84");
+}
+
+TEST_F(MeshIo, TruncatedFilesAreRejected) {
+  const fs::path good_ply = dir_ / "good.ply";
+  write_mesh(make_icosphere(1.0, 2), good_ply, {.binary = true});
+  std::ifstream in(good_ply, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  expect_rejected(write_bytes("cut.ply", bytes.substr(0, bytes.size() - 100)), "truncated");
+  expect_rejected(write_text("cut_header.ply", "ply\nformat ascii 1.0\nelement vertex 3\n"), "end_header");
+  expect_rejected(write_text("cut.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n"), "truncated");
+  expect_rejected(write_text("cut.stl",
+                             "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\n"
+                             "vertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\nfacet normal 0 0 1\n"),
+                  "truncated");
+  expect_rejected(write_text("cut.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n"), "at least 3");
+  expect_rejected(write_text("cut2.obj", "v 0 0 0\nv 1 0\n"), "missing coordinate");
+
+  const fs::path good_om = dir_ / "good.om";
+  write_mesh(make_icosphere(1.0, 2), good_om);
+  std::ifstream om_in(good_om, std::ios::binary);
+  std::string om((std::istreambuf_iterator<char>(om_in)), std::istreambuf_iterator<char>());
+  const fs::path cut_om = write_bytes("cut.om", om.substr(0, om.size() / 2));
+  EXPECT_THROW(read_mesh(cut_om), MeshFileError);
+}
+
+TEST_F(MeshIo, GarbageIsRejected) {
+  expect_rejected(write_text("garbage.ply", "not a ply file\n"), "expected 'ply'");
+  expect_rejected(write_text("garbage.off", "hello world\n"), "expected OFF");
+  expect_rejected(write_text("garbage.om", "XXXXXXXXXXXXXXXXXXXXXXXX"), "not an OpenMesh OM file");
+  expect_rejected(write_text("words.obj", "v a b c\n"), "not a number");
+}
+
+TEST_F(MeshIo, NonManifoldInputIsReportedNotFatal) {
+  // Three triangles sharing one edge: a halfedge mesh cannot hold the third as it is; OpenMesh
+  // splits its vertices, and the load report says so.
+  const fs::path p = write_text("fin.obj",
+                                "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\n"
+                                "f 1 2 3\nf 2 1 4\nf 1 2 5\n");
+  MeshLoadReport report;
+  const TriMesh m = read_mesh(p, &report);
+  EXPECT_EQ(report.expected_faces, 3U);
+  EXPECT_EQ(report.expected_vertices, 5U);
+  EXPECT_GT(report.repairs(), 0U);
+  EXPECT_EQ(m.n_faces() + report.faces_dropped, 3U);
+  EXPECT_FALSE(compute_mesh_info(m, report.repairs()).manifold);
+  EXPECT_TRUE(compute_mesh_info(m).manifold);  // what was loaded is a valid halfedge mesh
+}
+
+TEST_F(MeshIo, DegenerateFacesAreCounted) {
+  const fs::path p = write_text("degenerate.obj",
+                                "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 2 0 0\nf 1 2 3\nf 1 2 4\n");
+  MeshLoadReport report;
+  const TriMesh m = read_mesh(p, &report);
+  EXPECT_EQ(compute_mesh_info(m, report.repairs()).degenerate_faces, 1U);
+}
+
+TEST_F(MeshIo, PolygonsAreFannedIntoTriangles) {
+  const fs::path p = write_text("quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n");
+  MeshLoadReport report;
+  EXPECT_EQ(read_mesh(p, &report).n_faces(), 2U);
+  EXPECT_EQ(report.expected_faces, 2U);
+  EXPECT_EQ(report.faces_dropped, 0U);
+}
+
+}  // namespace
+}  // namespace sb::modeling
