@@ -110,11 +110,12 @@ class SeqLock {
   void store(const T& value) noexcept {
     Words w{};
     std::memcpy(w.data(), static_cast<const void*>(&value), sizeof(T));
+    // No standalone fences (ThreadSanitizer does not model them): each word is a release store,
+    // so a reader that acquires any new word also sees the odd sequence number stored before it.
     const std::uint64_t s = seq_.load(std::memory_order_relaxed);
     seq_.store(s + 1, std::memory_order_relaxed);
-    std::atomic_thread_fence(std::memory_order_release);
     for (std::size_t i = 0; i < kWords; ++i) {
-      words_[i].store(w[i], std::memory_order_relaxed);
+      words_[i].store(w[i], std::memory_order_release);
     }
     seq_.store(s + 2, std::memory_order_release);
   }
@@ -137,9 +138,9 @@ class SeqLock {
       }
       Words w{};
       for (std::size_t i = 0; i < kWords; ++i) {
-        w[i] = words_[i].load(std::memory_order_relaxed);
+        w[i] = words_[i].load(std::memory_order_acquire);
       }
-      std::atomic_thread_fence(std::memory_order_acquire);
+      // Ordered after the acquire loads above: a word from a newer write shows a newer sequence.
       if (seq_.load(std::memory_order_relaxed) == s1) {
         std::memcpy(static_cast<void*>(&out), w.data(), sizeof(T));
         return true;
