@@ -4,6 +4,8 @@ add_library(sculptbench_haptics STATIC
   runtime/clock.cpp
   runtime/loop_runner.cpp
   runtime/period_stats.cpp
+  devices/devices.cpp
+  force_guard.cpp
 )
 add_library(sb::haptics ALIAS sculptbench_haptics)
 target_include_directories(sculptbench_haptics PUBLIC ${PROJECT_SOURCE_DIR})

@@ -19,6 +19,10 @@ sb_add_test_executable(sb_tests_runtime
   LABEL runtime)
 
 if(NOT SCULPTBENCH_TSAN)
+  sb_add_test_executable(sb_tests_haptics
+    SOURCES haptics/test_force_guard.cpp
+    LIBS sb::haptics
+    LABEL haptics)
   sb_add_test_executable(sb_tests_modeling
     SOURCES modeling/test_mesh_info.cpp modeling/test_mesh_io.cpp
     LIBS sb::modeling

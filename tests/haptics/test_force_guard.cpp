@@ -1,0 +1,187 @@
+// The force guard: each named limit, the state machine and the fault ramp.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "haptics/devices/capabilities.h"
+#include "haptics/force_guard.h"
+
+namespace sb::haptics {
+namespace {
+
+constexpr double kDt = 0.001;
+using V = WristForceGuard::Vec;
+
+WristForceGuard armed_wrist_guard(double limit_n = 0.0) {
+  WristForceGuard g(ForceGuardLimits{.rating_n = kCyberForceWristRatingN, .limit_n = limit_n});
+  g.request_arm();
+  g.update(V::Zero(), kFaultNone, kDt);  // engages (command small)
+  for (int i = 0; i < 400; ++i) {
+    g.update(V::Zero(), kFaultNone, kDt);
+  }
+  return g;
+}
+
+// Drives the guard toward a constant command long enough to reach steady state.
+V settle(WristForceGuard& g, const V& cmd, int ticks = 200) {
+  V out = V::Zero();
+  for (int i = 0; i < ticks; ++i) {
+    out = g.update(cmd, kFaultNone, kDt);
+  }
+  return out;
+}
+
+TEST(ForceGuard, RatingsOfTheKnownDevices) {
+  EXPECT_DOUBLE_EQ(kCyberForceWristRatingN, 80.0);
+  EXPECT_DOUBLE_EQ(kCyberGraspFingerRatingN, 10.0);
+  EXPECT_DOUBLE_EQ(kHapticMasterRatingN, 250.0);
+}
+
+TEST(ForceGuard, RejectsALimitAboveTheRatingAndBadParameters) {
+  EXPECT_THROW(WristForceGuard(ForceGuardLimits{.rating_n = 80.0, .limit_n = 81.0}),
+               std::invalid_argument);
+  EXPECT_THROW(WristForceGuard(ForceGuardLimits{.rating_n = 0.0}), std::invalid_argument);
+  EXPECT_THROW(WristForceGuard(ForceGuardLimits{.rating_n = 80.0, .slew_rate_n_per_s = 0.0}),
+               std::invalid_argument);
+  EXPECT_THROW(WristForceGuard(ForceGuardLimits{.rating_n = 80.0, .fault_ramp_periods = 0}),
+               std::invalid_argument);
+}
+
+TEST(ForceGuard, ClampsToTheDeviceRating) {
+  auto g = armed_wrist_guard();
+  ASSERT_EQ(g.state(), GuardState::kActive);
+  const V out = settle(g, V(1e6, 0.0, 0.0));
+  EXPECT_NEAR(out.norm(), kCyberForceWristRatingN, 1e-9);
+  EXPECT_GT(out.x(), 0.0);
+}
+
+TEST(ForceGuard, ClampsToAConfiguredLowerLimit) {
+  auto g = armed_wrist_guard(20.0);
+  const V out = settle(g, V(0.0, -300.0, 300.0));
+  EXPECT_NEAR(out.norm(), 20.0, 1e-9);
+  EXPECT_NEAR(out.y(), -out.z(), 1e-9);  // direction kept
+}
+
+TEST(ForceGuard, FingerGuardPullsOnlyAndClampsToTheCyberGraspRating) {
+  FingerForceGuard g(ForceGuardLimits{.rating_n = kCyberGraspFingerRatingN, .pull_only = true});
+  g.request_arm();
+  for (int i = 0; i < 400; ++i) {
+    g.update(FingerForceGuard::Vec(0.0), kFaultNone, kDt);
+  }
+  FingerForceGuard::Vec out(0.0);
+  for (int i = 0; i < 100; ++i) {
+    out = g.update(FingerForceGuard::Vec(50.0), kFaultNone, kDt);
+  }
+  EXPECT_DOUBLE_EQ(out(0), kCyberGraspFingerRatingN);
+  for (int i = 0; i < 100; ++i) {
+    out = g.update(FingerForceGuard::Vec(-5.0), kFaultNone, kDt);
+  }
+  EXPECT_DOUBLE_EQ(out(0), 0.0);
+}
+
+TEST(ForceGuard, SlewRateLimitsEachStep) {
+  EXPECT_DOUBLE_EQ(kDefaultSlewRateNPerS, 4000.0);
+  auto g = armed_wrist_guard();
+  V prev = g.output();
+  double max_step = 0.0;
+  for (int i = 0; i < 100; ++i) {
+    const V out = g.update(V(70.0, 0.0, 0.0), kFaultNone, kDt);
+    max_step = std::max(max_step, (out - prev).norm());
+    prev = out;
+  }
+  EXPECT_NEAR(max_step, kDefaultSlewRateNPerS * kDt, 1e-9);
+  EXPECT_NEAR(prev.x(), 70.0, 1e-9);
+}
+
+TEST(ForceGuard, StaysAtZeroUntilArmedThenEngagesOnlyOnASmallCommand) {
+  EXPECT_DOUBLE_EQ(kEngageThresholdN, 0.5);
+  WristForceGuard g(ForceGuardLimits{.rating_n = 80.0});
+  for (int i = 0; i < 10; ++i) {
+    EXPECT_EQ(g.update(V(0.1, 0, 0), kFaultNone, kDt).norm(), 0.0);
+  }
+  EXPECT_EQ(g.state(), GuardState::kDisarmed);
+  g.request_arm();
+  for (int i = 0; i < 100; ++i) {  // command too large: it waits, output zero
+    EXPECT_EQ(g.update(V(5.0, 0, 0), kFaultNone, kDt).norm(), 0.0);
+  }
+  EXPECT_EQ(g.state(), GuardState::kWaitingForSmallForce);
+  g.update(V(kEngageThresholdN * 1.01, 0, 0), kFaultNone, kDt);
+  EXPECT_EQ(g.state(), GuardState::kWaitingForSmallForce);
+  g.update(V(kEngageThresholdN * 0.99, 0, 0), kFaultNone, kDt);
+  EXPECT_EQ(g.state(), GuardState::kRampingIn);
+}
+
+TEST(ForceGuard, RampsInLinearlyOverTheRampDuration) {
+  EXPECT_DOUBLE_EQ(kDefaultRampInS, 0.25);
+  WristForceGuard g(ForceGuardLimits{.rating_n = 80.0});
+  g.request_arm();
+  g.update(V::Zero(), kFaultNone, kDt);
+  const int ramp_ticks = static_cast<int>(std::lround(kDefaultRampInS / kDt));
+  for (int i = 1; i <= ramp_ticks + 5; ++i) {
+    const V out = g.update(V(0.0, 2.0, 0.0), kFaultNone, kDt);
+    const double bound = std::min(1.0, i * kDt / kDefaultRampInS) * 2.0;
+    EXPECT_LE(out.norm(), bound + 1e-9) << "tick " << i;
+  }
+  EXPECT_EQ(g.state(), GuardState::kActive);
+  EXPECT_NEAR(g.output().y(), 2.0, 1e-9);
+}
+
+TEST(ForceGuard, FaultRampsToZeroWithinTwoPeriodsAndStaysTripped) {
+  EXPECT_EQ(kFaultRampPeriods, 2);
+  auto g = armed_wrist_guard();
+  settle(g, V(60.0, 0, 0), 100);
+  ASSERT_NEAR(g.output().x(), 60.0, 1e-9);
+  const V first = g.update(V(60.0, 0, 0), kFaultLoopOverrun, kDt);
+  EXPECT_LT(first.norm(), 60.0);
+  const V second = g.update(V(60.0, 0, 0), kFaultNone, kDt);
+  EXPECT_LT(second.norm(), 0.1);
+  EXPECT_EQ(g.state(), GuardState::kTripped);
+  EXPECT_EQ(g.trip_faults(), static_cast<std::uint32_t>(kFaultLoopOverrun));
+  for (int i = 0; i < 50; ++i) {  // fault gone: still zero, no automatic re-arm
+    EXPECT_EQ(g.update(V(1.0, 0, 0), kFaultNone, kDt).norm(), 0.0);
+  }
+}
+
+TEST(ForceGuard, ReArmsOnlyOnRequestWithARamp) {
+  auto g = armed_wrist_guard();
+  settle(g, V(10.0, 0, 0));
+  g.update(V(10.0, 0, 0), kFaultDisconnected, kDt);
+  g.update(V(10.0, 0, 0), kFaultNone, kDt);
+  ASSERT_EQ(g.state(), GuardState::kTripped);
+  g.request_arm();
+  g.update(V(0.2, 0, 0), kFaultNone, kDt);
+  ASSERT_EQ(g.state(), GuardState::kRampingIn);
+  const V out = g.update(V(10.0, 0, 0), kFaultNone, kDt);
+  EXPECT_LE(out.norm(), 10.0 * kDt / kDefaultRampInS * 2.0 + 1e-9);
+}
+
+TEST(ForceGuard, NonFiniteCommandIsNeverSentAndTrips) {
+  auto g = armed_wrist_guard();
+  settle(g, V(5.0, 0, 0));
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const V out = g.update(V(nan, 1.0, 0), kFaultNone, kDt);
+  EXPECT_TRUE(out.allFinite());
+  EXPECT_LE(out.norm(), 5.0);
+  g.update(V(std::numeric_limits<double>::infinity(), 0, 0), kFaultNone, kDt);
+  EXPECT_TRUE(g.output().allFinite());
+  EXPECT_EQ(g.output().norm(), 0.0);
+  EXPECT_NE(g.trip_faults() & kFaultNonFiniteCommand, 0U);
+}
+
+TEST(ForceGuard, FaultWhileWaitingKeepsItWaiting) {
+  WristForceGuard g(ForceGuardLimits{.rating_n = 80.0});
+  g.request_arm();
+  g.update(V::Zero(), kFaultDisconnected, kDt);
+  EXPECT_EQ(g.state(), GuardState::kWaitingForSmallForce);
+  g.update(V::Zero(), kFaultNone, kDt);
+  EXPECT_EQ(g.state(), GuardState::kRampingIn);
+}
+
+TEST(ForceGuard, FaultTextNamesEveryBit) {
+  EXPECT_EQ(guard_faults_text(kFaultNone), "none");
+  EXPECT_EQ(guard_faults_text(kFaultLoopOverrun | kFaultDisconnected), "loop_overrun|disconnected");
+}
+
+}  // namespace
+}  // namespace sb::haptics
