@@ -2,6 +2,8 @@
 # gravity-compensation force fields, calibration procedures and files. Uses haptics, never the
 # other way round.
 add_library(sculptbench_calibration STATIC
+  gravity_field.cpp
+  registration.cpp
   rigid_fit.cpp
 )
 add_library(sb::calibration ALIAS sculptbench_calibration)
