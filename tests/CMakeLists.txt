@@ -28,7 +28,8 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::modeling
     LABEL modeling)
   sb_add_test_executable(sb_tests_calibration
-    SOURCES calibration/test_gravity_field.cpp calibration/test_registration.cpp
+    SOURCES calibration/test_calibration_file.cpp calibration/test_gravity_field.cpp
+            calibration/test_registration.cpp
             calibration/test_rigid_fit.cpp
     LIBS sb::calibration
     LABEL calibration)

@@ -1,0 +1,321 @@
+#include "calibration/calibration_file.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+namespace sb::calibration {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+class Reader {
+ public:
+  explicit Reader(std::string file) : file_(std::move(file)) {}
+
+  [[noreturn]] void fail(const std::string& field, const std::string& what) const {
+    throw CalibrationFileError(file_ + ": " + field + ": " + what);
+  }
+  static std::string shown(const json& j) {
+    std::string s = j.dump();
+    return s.size() > 40 ? s.substr(0, 40) + "..." : s;
+  }
+  const json& member(const json& obj, const std::string& field, const std::string& key) const {
+    if (!obj.is_object()) {
+      fail(field, "found " + shown(obj) + "; expected an object");
+    }
+    const auto it = obj.find(key);
+    if (it == obj.end()) {
+      fail(field + "." + key, "missing");
+    }
+    return *it;
+  }
+  double number(const json& j, const std::string& field) const {
+    if (!j.is_number()) {
+      fail(field, "found " + shown(j) + "; expected a number");
+    }
+    const double v = j.get<double>();
+    if (!std::isfinite(v)) {
+      fail(field, "found " + shown(j) + "; expected a finite number");
+    }
+    return v;
+  }
+  Eigen::Vector3d vec3(const json& j, const std::string& field) const {
+    if (!j.is_array() || j.size() != 3) {
+      fail(field, "found " + shown(j) + "; expected [x, y, z]");
+    }
+    return {number(j[0], field + "[0]"), number(j[1], field + "[1]"), number(j[2], field + "[2]")};
+  }
+  Eigen::Isometry3d pose(const json& j, const std::string& field) const {
+    if (!j.is_array() || j.size() != 4) {
+      fail(field, "found " + shown(j) + "; expected a 4x4 matrix as 4 rows");
+    }
+    Eigen::Matrix4d m;
+    for (int r = 0; r < 4; ++r) {
+      const json& row = j[static_cast<std::size_t>(r)];
+      if (!row.is_array() || row.size() != 4) {
+        fail(field + "[" + std::to_string(r) + "]", "found " + shown(row) + "; expected 4 numbers");
+      }
+      for (int c = 0; c < 4; ++c) {
+        m(r, c) = number(row[static_cast<std::size_t>(c)], field + "[" + std::to_string(r) + "][" + std::to_string(c) + "]");
+      }
+    }
+    const Eigen::Matrix3d rot = m.topLeftCorner<3, 3>();
+    if ((rot.transpose() * rot - Eigen::Matrix3d::Identity()).norm() > 1e-6 || rot.determinant() < 0.0 ||
+        (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm() > 1e-9) {
+      fail(field, "expected a rigid transform (orthonormal rotation, last row 0 0 0 1)");
+    }
+    Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+    t.linear() = rot;
+    t.translation() = m.topRightCorner<3, 1>();
+    return t;
+  }
+  std::string text(const json& j, const std::string& field) const {
+    if (!j.is_string()) {
+      fail(field, "found " + shown(j) + "; expected a string");
+    }
+    return j.get<std::string>();
+  }
+
+ private:
+  std::string file_;
+};
+
+json to_json(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }
+
+json to_json(const Eigen::Isometry3d& t) {
+  json rows = json::array();
+  const Eigen::Matrix4d m = t.matrix();
+  for (int r = 0; r < 4; ++r) {
+    rows.push_back(json::array({m(r, 0), m(r, 1), m(r, 2), m(r, 3)}));
+  }
+  return rows;
+}
+
+const char* kTrackerKeys[] = {"left", "right", "head"};
+const char* kArmKeys[] = {"left", "right"};
+
+}  // namespace
+
+Eigen::Isometry3d Calibration::T_world_base(const std::string& key) const {
+  const auto it = trackers.find(key);
+  return it == trackers.end() ? Eigen::Isometry3d::Identity() : it->second.T_world_base;
+}
+
+Calibration load_calibration(const fs::path& path) {
+  const std::string file = path.string();
+  Reader r(file);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    r.fail("file", "cannot be opened; expected a calibration file written by `sculptbench calibrate`");
+  }
+  std::stringstream ss;
+  ss << in.rdbuf();
+  json doc;
+  try {
+    doc = json::parse(ss.str());
+  } catch (const json::exception& e) {
+    r.fail("file", std::string("not valid JSON (") + e.what() + "); the file is truncated or corrupt");
+  }
+  const std::string format = r.text(r.member(doc, "(top)", "format"), "format");
+  if (format != kCalibrationFormat) {
+    r.fail("format", "found \"" + format + "\"; expected \"" + kCalibrationFormat + "\"");
+  }
+  const double version = r.number(r.member(doc, "(top)", "version"), "version");
+  if (version != kCalibrationVersion) {
+    r.fail("version", "found " + std::to_string(version) + "; expected " + std::to_string(kCalibrationVersion));
+  }
+  Calibration c;
+  if (doc.contains("devices")) {
+    const json& devices = doc["devices"];
+    for (const char* key : kTrackerKeys) {
+      if (devices.contains(key)) {
+        const std::string f = std::string("devices.") + key;
+        const json& d = devices[key];
+        c.devices[key] = {r.text(r.member(d, f, "name"), f + ".name"),
+                          r.text(r.member(d, f, "serial"), f + ".serial"),
+                          r.text(r.member(d, f, "mounting"), f + ".mounting")};
+      }
+    }
+  }
+  if (doc.contains("registration")) {
+    const json& reg = doc["registration"];
+    for (const char* key : kTrackerKeys) {
+      if (reg.contains(key)) {
+        const std::string f = std::string("registration.") + key;
+        TrackerRegistration t;
+        t.T_world_base = r.pose(r.member(reg[key], f, "T_world_base"), f + ".T_world_base");
+        t.p_tracker = r.vec3(r.member(reg[key], f, "p_tracker_m"), f + ".p_tracker_m");
+        c.trackers[key] = t;
+      }
+    }
+    if (reg.contains("rms_m")) c.registration_rms_m = r.number(reg["rms_m"], "registration.rms_m");
+    if (reg.contains("max_m")) c.registration_max_m = r.number(reg["max_m"], "registration.max_m");
+  }
+  if (doc.contains("screen") && !doc["screen"].is_null()) {
+    const json& s = doc["screen"];
+    ScreenRectangle rect;
+    rect.lower_left = r.vec3(r.member(s, "screen", "lower_left"), "screen.lower_left");
+    rect.lower_right = r.vec3(r.member(s, "screen", "lower_right"), "screen.lower_right");
+    rect.upper_right = r.vec3(r.member(s, "screen", "upper_right"), "screen.upper_right");
+    rect.upper_left = r.vec3(r.member(s, "screen", "upper_left"), "screen.upper_left");
+    rect.width_m = (rect.lower_right - rect.lower_left).norm();
+    rect.height_m = (rect.upper_left - rect.lower_left).norm();
+    if (rect.width_m < 0.01 || rect.height_m < 0.01) {
+      r.fail("screen", "the corners span less than 1 cm; expected a screen rectangle");
+    }
+    c.screen = rect;
+  }
+  if (doc.contains("gravity")) {
+    const json& g = doc["gravity"];
+    for (const char* key : kArmKeys) {
+      if (!g.contains(key)) continue;
+      const std::string f = std::string("gravity.") + key;
+      const json& a = g[key];
+      GridSpec spec;
+      spec.min_m = r.vec3(r.member(a, f, "min_m"), f + ".min_m");
+      spec.max_m = r.vec3(r.member(a, f, "max_m"), f + ".max_m");
+      const json& nodes = r.member(a, f, "nodes");
+      const Eigen::Vector3d n = r.vec3(nodes, f + ".nodes");
+      for (int k = 0; k < 3; ++k) {
+        if (n[k] < 2 || n[k] > 200 || n[k] != std::floor(n[k])) {
+          r.fail(f + ".nodes", "found " + Reader::shown(nodes) + "; expected whole numbers 2..200");
+        }
+      }
+      spec.nodes = n.cast<int>();
+      if (!((spec.max_m - spec.min_m).array() > 0).all()) {
+        r.fail(f + ".max_m", "expected max_m > min_m on every axis");
+      }
+      const json& forces = r.member(a, f, "forces_n");
+      const auto count = static_cast<std::size_t>(spec.nodes.prod());
+      if (!forces.is_array() || forces.size() != count) {
+        r.fail(f + ".forces_n", "found " + std::to_string(forces.is_array() ? forces.size() : 0) +
+                                    " entries; expected " + std::to_string(count) + " (nodes x*y*z)");
+      }
+      std::vector<Eigen::Vector3d> values;
+      values.reserve(count);
+      for (std::size_t i = 0; i < count; ++i) {
+        values.push_back(r.vec3(forces[i], f + ".forces_n[" + std::to_string(i) + "]"));
+      }
+      GravityField field(spec, std::move(values));
+      if (a.contains("fade_margin_m")) field.fade_margin_m = r.number(a["fade_margin_m"], f + ".fade_margin_m");
+      if (a.contains("max_force_n")) field.max_force_n = r.number(a["max_force_n"], f + ".max_force_n");
+      if (field.fade_margin_m < 0 || field.max_force_n < 0 || field.max_force_n > 250) {
+        r.fail(f, "expected fade_margin_m >= 0 and max_force_n in 0..250");
+      }
+      c.gravity.emplace(key, std::move(field));
+    }
+    if (g.contains("user_arm_share")) c.user_arm_share = r.number(g["user_arm_share"], "gravity.user_arm_share");
+    if (g.contains("user_arm_weight_n")) c.user_arm_weight_n = r.number(g["user_arm_weight_n"], "gravity.user_arm_weight_n");
+    if (c.user_arm_share < 0 || c.user_arm_share > 1) {
+      r.fail("gravity.user_arm_share", "found " + std::to_string(c.user_arm_share) + "; expected 0..1");
+    }
+    if (c.user_arm_weight_n < 0 || c.user_arm_weight_n > 100) {
+      r.fail("gravity.user_arm_weight_n", "found " + std::to_string(c.user_arm_weight_n) + "; expected 0..100 N");
+    }
+  }
+  return c;
+}
+
+void save_calibration(const Calibration& c, const fs::path& path) {
+  json doc;
+  doc["format"] = kCalibrationFormat;
+  doc["version"] = kCalibrationVersion;
+  json devices = json::object();
+  for (const auto& [k, d] : c.devices) {
+    devices[k] = {{"name", d.name}, {"serial", d.serial}, {"mounting", d.mounting}};
+  }
+  doc["devices"] = devices;
+  json reg = json::object();
+  for (const auto& [k, t] : c.trackers) {
+    reg[k] = {{"T_world_base", to_json(t.T_world_base)}, {"p_tracker_m", to_json(t.p_tracker)}};
+  }
+  reg["rms_m"] = c.registration_rms_m;
+  reg["max_m"] = c.registration_max_m;
+  doc["registration"] = reg;
+  if (c.screen) {
+    doc["screen"] = {{"lower_left", to_json(c.screen->lower_left)},
+                     {"lower_right", to_json(c.screen->lower_right)},
+                     {"upper_right", to_json(c.screen->upper_right)},
+                     {"upper_left", to_json(c.screen->upper_left)},
+                     {"width_m", c.screen->width_m},
+                     {"height_m", c.screen->height_m}};
+  } else {
+    doc["screen"] = nullptr;
+  }
+  json g = json::object();
+  for (const auto& [k, f] : c.gravity) {
+    json forces = json::array();
+    for (const auto& v : f.values()) {
+      forces.push_back(to_json(v));
+    }
+    g[k] = {{"min_m", to_json(f.spec().min_m)},
+            {"max_m", to_json(f.spec().max_m)},
+            {"nodes", json::array({f.spec().nodes.x(), f.spec().nodes.y(), f.spec().nodes.z()})},
+            {"forces_n", forces},
+            {"fade_margin_m", f.fade_margin_m},
+            {"max_force_n", f.max_force_n}};
+  }
+  g["user_arm_share"] = c.user_arm_share;
+  g["user_arm_weight_n"] = c.user_arm_weight_n;
+  doc["gravity"] = g;
+
+  const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
+  std::string tmp_name = ".";
+  tmp_name += path.filename().string();
+  tmp_name += ".tmp-";
+  tmp_name += std::to_string(::getpid());
+  const fs::path tmp = dir / tmp_name;
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) {
+      throw std::runtime_error(path.string() + ": cannot write (folder missing or read-only)");
+    }
+    out << doc.dump(2) << "\n";
+    out.flush();
+    if (!out) {
+      std::error_code ec;
+      fs::remove(tmp, ec);
+      throw std::runtime_error(path.string() + ": write failed");
+    }
+  }
+  const int fd = ::open(tmp.c_str(), O_RDONLY);
+  if (fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    throw std::runtime_error(path.string() + ": rename failed: " + ec.message());
+  }
+}
+
+std::vector<std::string> check_devices(const Calibration& c,
+                                       const std::map<std::string, DeviceIdentity>& attached) {
+  std::vector<std::string> out;
+  for (const auto& [key, want] : c.devices) {
+    const auto it = attached.find(key);
+    if (it == attached.end()) {
+      out.push_back("calibration of '" + key + "' (" + want.name + ") but no such device is attached");
+      continue;
+    }
+    const DeviceIdentity& got = it->second;
+    if (got.name != want.name || got.serial != want.serial) {
+      out.push_back("calibration of '" + key + "' was measured on " + want.name + " serial '" + want.serial +
+                    "', attached is " + got.name + " serial '" + got.serial + "'; recalibrate");
+    } else if (got.mounting != want.mounting) {
+      out.push_back("calibration of '" + key + "' was measured with mounting '" + want.mounting +
+                    "', the device now reports mounting '" + got.mounting + "'; recalibrate");
+    }
+  }
+  return out;
+}
+
+}  // namespace sb::calibration
