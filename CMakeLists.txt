@@ -26,8 +26,8 @@ include(Warnings)
 add_subdirectory(haptics)
 add_subdirectory(calibration)
 add_subdirectory(modeling)
-# add_subdirectory(shaders)  # the renderer issue adds it
-# add_subdirectory(render)
+add_subdirectory(shaders)
+add_subdirectory(render)
 add_subdirectory(app)
 
 if(SCULPTBENCH_TESTS)

@@ -1,0 +1,123 @@
+#include "render/scene.h"
+
+#include <array>
+#include <cmath>
+#include <stdexcept>
+
+namespace sb::render {
+
+void validate(const MeshData& m) {
+  if (m.positions.size() % 3 != 0) {
+    throw std::invalid_argument("mesh: positions: size " + std::to_string(m.positions.size()) +
+                                " is not a multiple of 3");
+  }
+  const std::size_t n = m.vertex_count();
+  if (!m.normals.empty() && m.normals.size() != 3 * n) {
+    throw std::invalid_argument("mesh: normals: expected " + std::to_string(3 * n) +
+                                " floats, got " + std::to_string(m.normals.size()));
+  }
+  if (!m.colors.empty() && m.colors.size() != 3 * n) {
+    throw std::invalid_argument("mesh: colors: expected " + std::to_string(3 * n) +
+                                " floats, got " + std::to_string(m.colors.size()));
+  }
+  if (!m.scalars.empty() && m.scalars.size() != n) {
+    throw std::invalid_argument("mesh: scalars: expected " + std::to_string(n) +
+                                " floats, got " + std::to_string(m.scalars.size()));
+  }
+  if (m.indices.size() % 3 != 0) {
+    throw std::invalid_argument("mesh: indices: size " + std::to_string(m.indices.size()) +
+                                " is not a multiple of 3");
+  }
+  for (const std::uint32_t i : m.indices) {
+    if (i >= n) {
+      throw std::invalid_argument("mesh: indices: " + std::to_string(i) + " out of range (" +
+                                  std::to_string(n) + " vertices)");
+    }
+  }
+  for (const float p : m.positions) {
+    if (!std::isfinite(p)) {
+      throw std::invalid_argument("mesh: positions: not finite");
+    }
+  }
+}
+
+void compute_vertex_normals(MeshData& m) {
+  const std::size_t n = m.vertex_count();
+  std::vector<glm::vec3> acc(n, glm::vec3(0.0F));
+  auto p = [&](std::uint32_t i) {
+    return glm::vec3(m.positions[3 * i], m.positions[3 * i + 1], m.positions[3 * i + 2]);
+  };
+  for (std::size_t t = 0; t + 2 < m.indices.size(); t += 3) {
+    const std::uint32_t a = m.indices[t];
+    const std::uint32_t b = m.indices[t + 1];
+    const std::uint32_t c = m.indices[t + 2];
+    const glm::vec3 fn = glm::cross(p(b) - p(a), p(c) - p(a));  // length = 2 * area
+    acc[a] += fn;
+    acc[b] += fn;
+    acc[c] += fn;
+  }
+  m.normals.assign(3 * n, 0.0F);
+  for (std::size_t i = 0; i < n; ++i) {
+    const float len = glm::length(acc[i]);
+    const glm::vec3 nn = len > 0.0F ? acc[i] / len : glm::vec3(0, 0, 1);
+    m.normals[3 * i] = nn.x;
+    m.normals[3 * i + 1] = nn.y;
+    m.normals[3 * i + 2] = nn.z;
+  }
+}
+
+MeshData make_sphere(float radius_m, const glm::vec3& centre, const glm::vec3& color,
+                     int segments, int rings) {
+  if (segments < 3 || rings < 2 || !(radius_m > 0.0F)) {
+    throw std::invalid_argument("make_sphere: expected radius > 0, segments >= 3, rings >= 2");
+  }
+  MeshData m;
+  const float pi = 3.14159265358979F;
+  for (int r = 0; r <= rings; ++r) {
+    const float theta = pi * static_cast<float>(r) / static_cast<float>(rings);
+    for (int s = 0; s <= segments; ++s) {
+      const float phi = 2.0F * pi * static_cast<float>(s) / static_cast<float>(segments);
+      const glm::vec3 n(std::sin(theta) * std::cos(phi), std::cos(theta),
+                        -std::sin(theta) * std::sin(phi));
+      const glm::vec3 q = centre + radius_m * n;
+      m.positions.insert(m.positions.end(), {q.x, q.y, q.z});
+      m.normals.insert(m.normals.end(), {n.x, n.y, n.z});
+      m.colors.insert(m.colors.end(), {color.r, color.g, color.b});
+      m.scalars.push_back(n.y);
+    }
+  }
+  const auto row = static_cast<std::uint32_t>(segments + 1);
+  for (std::uint32_t r = 0; r < static_cast<std::uint32_t>(rings); ++r) {
+    for (std::uint32_t s = 0; s < static_cast<std::uint32_t>(segments); ++s) {
+      const std::uint32_t a = r * row + s;
+      const std::uint32_t b = a + row;
+      m.indices.insert(m.indices.end(), {a, b, a + 1, a + 1, b, b + 1});
+    }
+  }
+  return m;
+}
+
+MeshData make_box(const glm::vec3& h, const glm::vec3& c, const glm::vec3& color) {
+  MeshData m;
+  const std::array<glm::vec3, 6> normals = {glm::vec3(1, 0, 0), glm::vec3(-1, 0, 0),
+                                            glm::vec3(0, 1, 0), glm::vec3(0, -1, 0),
+                                            glm::vec3(0, 0, 1), glm::vec3(0, 0, -1)};
+  for (const glm::vec3& n : normals) {
+    // Two axes spanning the face, chosen so that (u, v, n) is right-handed.
+    const glm::vec3 u = std::abs(n.x) > 0.5F ? glm::vec3(0, 1, 0) : glm::vec3(1, 0, 0);
+    const glm::vec3 v = glm::cross(n, u);
+    const auto base = static_cast<std::uint32_t>(m.vertex_count());
+    for (const glm::vec2 k : {glm::vec2(-1, -1), glm::vec2(1, -1), glm::vec2(1, 1),
+                              glm::vec2(-1, 1)}) {
+      const glm::vec3 q = c + h * (n + k.x * u + k.y * v);
+      m.positions.insert(m.positions.end(), {q.x, q.y, q.z});
+      m.normals.insert(m.normals.end(), {n.x, n.y, n.z});
+      m.colors.insert(m.colors.end(), {color.r, color.g, color.b});
+      m.scalars.push_back(0.0F);
+    }
+    m.indices.insert(m.indices.end(), {base, base + 1, base + 2, base, base + 2, base + 3});
+  }
+  return m;
+}
+
+}  // namespace sb::render

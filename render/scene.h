@@ -1,0 +1,97 @@
+// What the stereo renderer draws: plain value types with float arrays, no Vulkan and no modeling
+// types (app/ converts modeling meshes into MeshData at its one boundary).
+//
+// Threading: plain data; a Scene only points at meshes, which must outlive the render call.
+#pragma once
+
+#include <cstdint>
+#include <glm/glm.hpp>
+#include <string>
+#include <vector>
+
+namespace sb::render {
+
+// A triangle mesh in object coordinates (metres). positions: xyz per vertex; normals: xyz per
+// vertex (unit length) or empty (then compute_vertex_normals fills them); colors: rgb in [0, 1]
+// per vertex or empty (light grey); scalars: one per vertex or empty (the scalar shading then
+// sees 0); indices: three per triangle.
+struct MeshData {
+  std::vector<float> positions;
+  std::vector<float> normals;
+  std::vector<float> colors;
+  std::vector<float> scalars;
+  std::vector<std::uint32_t> indices;
+
+  std::size_t vertex_count() const { return positions.size() / 3; }
+  std::size_t triangle_count() const { return indices.size() / 3; }
+};
+
+// Throws std::invalid_argument naming the array that is inconsistent (sizes, indices in range,
+// finite positions).
+void validate(const MeshData& mesh);
+
+// Area-weighted vertex normals from the triangles (replaces mesh.normals).
+void compute_vertex_normals(MeshData& mesh);
+
+// A latitude-longitude sphere with exact normals and one colour: test targets, cursor glyphs.
+MeshData make_sphere(float radius_m, const glm::vec3& centre, const glm::vec3& color,
+                     int segments = 64, int rings = 32);
+// An axis-aligned box with flat faces (24 vertices): tool and hand glyphs.
+MeshData make_box(const glm::vec3& half_extent_m, const glm::vec3& centre,
+                  const glm::vec3& color);
+
+enum class Shading : std::int32_t {
+  kPhong = 0,     // diffuse + specular headlight-independent directional light
+  kZebra = 1,     // reflection lines
+  kNormals = 2,   // world normal as colour
+  kScalar = 3,    // per-vertex scalar through a pseudo-colour scale, lit
+  kUnlit = 4,     // vertex colour as is
+};
+
+struct MeshStyle {
+  Shading shading = Shading::kPhong;
+  bool wireframe = false;                 // edges drawn over the surface
+  glm::vec3 wire_color{0.05F, 0.05F, 0.05F};
+  float scalar_min = 0.0F;                // maps to blue
+  float scalar_max = 1.0F;                // maps to red
+  float zebra_stripes = 10.0F;            // stripe pairs over the reflected polar angle
+};
+
+struct MeshInstance {
+  const MeshData* mesh = nullptr;
+  glm::mat4 model{1.0F};  // object -> world
+  MeshStyle style;
+};
+
+// Line segments (pairs of points) or points, in world coordinates, one rgb colour per point.
+struct PolylineSet {
+  std::vector<float> positions;
+  std::vector<float> colors;  // empty: white
+};
+struct PointSet {
+  std::vector<float> positions;
+  std::vector<float> colors;  // empty: white
+  float size_px = 4.0F;       // clamped to what the device supports
+};
+
+// Text drawn on top of everything, in image pixels from the top-left corner, in both eyes at a
+// fixed depth: disparity_px > 0 shifts the left eye's copy right and the right eye's left, so the
+// text floats in front of the zero-parallax plane (the screen on the workbench).
+struct TextItem {
+  std::string text;
+  glm::vec2 origin_px{8.0F, 8.0F};
+  float scale = 2.0F;  // image pixels per font pixel
+  glm::vec3 color{1.0F, 1.0F, 1.0F};
+  float disparity_px = 0.0F;
+};
+
+struct Scene {
+  std::vector<MeshInstance> meshes;
+  std::vector<PolylineSet> lines;
+  std::vector<PointSet> points;
+  std::vector<TextItem> texts;
+  glm::vec4 clear_color{0.0F, 0.0F, 0.0F, 1.0F};
+  glm::vec3 light_direction{0.3F, 0.6F, 1.0F};  // world frame, towards the light
+};
+
+}  // namespace sb::render
