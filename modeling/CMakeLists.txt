@@ -6,6 +6,10 @@ add_library(sculptbench_modeling STATIC
   mesh/mesh_io.cpp
   mesh/mesh_scan.cpp
   mesh/primitives.cpp
+  flow/vertex_grid.cpp
+  flow/mutation.cpp
+  flow/curvature.cpp
+  flow/flow.cpp
 )
 add_library(sb::modeling ALIAS sculptbench_modeling)
 target_include_directories(sculptbench_modeling PUBLIC ${PROJECT_SOURCE_DIR})

@@ -20,13 +20,17 @@ sb_add_test_executable(sb_tests_runtime
 
 if(NOT SCULPTBENCH_TSAN)
   sb_add_test_executable(sb_tests_haptics
-    SOURCES haptics/test_force_guard.cpp
+    SOURCES haptics/test_force_guard.cpp haptics/test_haptic_loop.cpp
     LIBS sb::haptics
     LABEL haptics)
   sb_add_test_executable(sb_tests_modeling
     SOURCES modeling/test_mesh_info.cpp modeling/test_mesh_io.cpp
     LIBS sb::modeling
     LABEL modeling)
+  sb_add_test_executable(sb_tests_flow
+    SOURCES flow/test_mutation.cpp
+    LIBS sb::modeling
+    LABEL flow)
   sb_add_test_executable(sb_tests_calibration
     SOURCES calibration/test_calibration_file.cpp calibration/test_gravity_field.cpp
             calibration/test_registration.cpp
@@ -38,4 +42,8 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::modeling
     LABEL integration)
   add_dependencies(sb_tests_app sculptbench)
+  sb_add_test_executable(sb_tests_render
+    SOURCES render/test_stereo_math.cpp render/test_render_geometry.cpp
+    LIBS sb::render
+    LABEL render)
 endif()

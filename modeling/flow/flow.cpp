@@ -1,0 +1,395 @@
+#include "modeling/flow/flow.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "modeling/flow/curvature.h"
+
+namespace sb::modeling::flow {
+
+namespace {
+
+using V3 = Eigen::Vector3d;
+
+void require(bool ok, const std::string& field, double value, const std::string& expected) {
+  if (!ok) {
+    throw std::invalid_argument("flow parameter " + field + " = " + std::to_string(value) +
+                                ": expected " + expected);
+  }
+}
+
+// Per-vertex scratch marks without clearing: a mark is valid when it equals the current epoch.
+struct Marks {
+  std::vector<std::uint32_t> mark;
+  std::uint32_t epoch = 0;
+  void next(std::size_t n) {
+    if (mark.size() < n) {
+      mark.resize(n + n / 2 + 16, 0);
+    }
+    if (++epoch == 0) {
+      std::fill(mark.begin(), mark.end(), 0);
+      epoch = 1;
+    }
+  }
+  void set(VertexHandle v) { mark[static_cast<std::size_t>(v.idx())] = epoch; }
+  bool get(VertexHandle v) const {
+    const auto i = static_cast<std::size_t>(v.idx());
+    return i < mark.size() && mark[i] == epoch;
+  }
+};
+
+thread_local Marks g_moving;
+
+int valence_target(const TriMesh& mesh, VertexHandle v) { return mesh.is_boundary(v) ? 4 : 6; }
+
+// Unit tangent of the boundary at a boundary vertex (from its previous to its next boundary
+// neighbour); zero when it is not on a boundary.
+V3 boundary_tangent(const TriMesh& mesh, VertexHandle v) {
+  for (auto h : mesh.voh_range(v)) {
+    if (mesh.is_boundary(h)) {
+      const V3 next = to_eigen(mesh.point(mesh.to_vertex_handle(h)));
+      const V3 prev = to_eigen(mesh.point(mesh.from_vertex_handle(mesh.prev_halfedge_handle(h))));
+      const V3 t = next - prev;
+      const double l = t.norm();
+      return l > 0.0 ? V3(t / l) : V3::Zero();
+    }
+  }
+  return V3::Zero();
+}
+
+}  // namespace
+
+void validate(const FlowParams& p) {
+  const auto& r = p.remesh;
+  require(r.max_edge_m > 0.0 && std::isfinite(r.max_edge_m), "remesh.max_edge_m", r.max_edge_m,
+          "a finite length > 0");
+  require(r.min_edge_m > 0.0 && r.min_edge_m <= 0.5 * r.max_edge_m, "remesh.min_edge_m",
+          r.min_edge_m, "0 < min_edge_m <= max_edge_m / 2");
+  require(r.relax_weight >= 0.0 && r.relax_weight <= 1.0, "remesh.relax_weight", r.relax_weight,
+          "a value in [0, 1]");
+  require(r.min_normal_cos >= -1.0 && r.min_normal_cos < 1.0, "remesh.min_normal_cos",
+          r.min_normal_cos, "a cosine in [-1, 1)");
+  require(r.max_split_passes >= 1, "remesh.max_split_passes", r.max_split_passes, ">= 1");
+  require(p.cfl_fraction > 0.0 && p.cfl_fraction <= 1.0, "cfl_fraction", p.cfl_fraction,
+          "a value in (0, 1]");
+  require(p.diffusion_coefficient >= 0.0 && std::isfinite(p.diffusion_coefficient),
+          "diffusion_coefficient", p.diffusion_coefficient, ">= 0");
+  require(p.diffusion_fraction > 0.0 && p.diffusion_fraction <= 0.25, "diffusion_fraction",
+          p.diffusion_fraction, "a value in (0, 0.25]");
+  require(p.max_dt_s > 0.0, "max_dt_s", p.max_dt_s, "> 0");
+  require(p.rest_speed_m_per_s >= 0.0, "rest_speed_m_per_s", p.rest_speed_m_per_s, ">= 0");
+}
+
+VelocityFn mean_curvature_velocity() {
+  return [](const TriMesh& mesh, VertexHandle v) { return laplace_beltrami(mesh, v); };
+}
+
+RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, BoundaryMode boundary,
+                           bool whole_mesh) {
+  TriMesh& mesh = editor.mesh();
+  RemeshReport report;
+  const auto in_region = [&](VertexHandle v) {
+    return !mesh.status(v).deleted() && (whole_mesh || editor.is_active(v));
+  };
+  std::vector<VertexHandle> region;
+  const auto collect_region = [&]() {
+    region.clear();
+    if (whole_mesh) {
+      for (auto v : mesh.vertices()) {
+        region.push_back(v);
+      }
+    } else {
+      region = editor.active_vertices();
+    }
+  };
+  std::vector<HalfedgeHandle> candidates;
+
+  // 1. Flips toward valence 6 (seed 004, 0.2.1): flip when sum (valence - target)^2 over the
+  //    four vertices strictly drops.
+  collect_region();
+  if (params.flips) {
+    candidates.clear();
+    for (const VertexHandle v : region) {
+      for (auto h : mesh.voh_range(v)) {
+        const VertexHandle w = mesh.to_vertex_handle(h);
+        if (v.idx() < w.idx() && in_region(w) && !mesh.is_boundary(mesh.edge_handle(h))) {
+          candidates.push_back(h);
+        }
+      }
+    }
+    for (const HalfedgeHandle h : candidates) {
+      const auto e = mesh.edge_handle(h);
+      if (mesh.status(e).deleted() || mesh.is_boundary(e)) {
+        continue;
+      }
+      const VertexHandle a = mesh.to_vertex_handle(h);
+      const VertexHandle b = mesh.from_vertex_handle(h);
+      const VertexHandle c = mesh.to_vertex_handle(mesh.next_halfedge_handle(h));
+      const VertexHandle d =
+          mesh.to_vertex_handle(mesh.next_halfedge_handle(mesh.opposite_halfedge_handle(h)));
+      const auto dev = [&](VertexHandle x, int delta) {
+        const int k = static_cast<int>(mesh.valence(x)) + delta - valence_target(mesh, x);
+        return k * k;
+      };
+      const int before = dev(a, 0) + dev(b, 0) + dev(c, 0) + dev(d, 0);
+      const int after = dev(a, -1) + dev(b, -1) + dev(c, 1) + dev(d, 1);
+      if (after < before &&
+          editor.flip_edge(e, params.min_normal_cos) == MutationCheck::kOk) {
+        ++report.flips;
+      }
+    }
+  }
+
+  // 2. Tangential relaxation (eq. 6), Jacobi style: all targets from the same positions.
+  if (params.relax_weight > 0.0) {
+    std::vector<std::pair<VertexHandle, V3>> targets;
+    targets.reserve(region.size());
+    for (const VertexHandle v : region) {
+      if (mesh.status(v).deleted() || editor.is_frozen(v) || mesh.is_boundary(v)) {
+        continue;
+      }
+      const V3 p = editor.point(v);
+      V3 mean = V3::Zero();
+      int n = 0;
+      for (auto w : mesh.vv_range(v)) {
+        mean += editor.point(w);
+        ++n;
+      }
+      if (n == 0) {
+        continue;
+      }
+      const V3 u = mean / n - p;
+      const V3 nrm = vertex_normal(mesh, v);
+      const V3 t = params.relax_weight * (u - u.dot(nrm) * nrm);
+      if (t.squaredNorm() > 0.0) {
+        targets.emplace_back(v, p + t);
+      }
+    }
+    for (const auto& [v, p] : targets) {
+      editor.move_vertex(v, p);
+    }
+    report.relaxed = targets.size();
+  }
+
+  // 3. Splits above the maximum length, at the midpoint, until none is left.
+  const double max2 = params.max_edge_m * params.max_edge_m;
+  for (int pass = 0; pass < params.max_split_passes; ++pass) {
+    collect_region();
+    candidates.clear();
+    for (const VertexHandle v : region) {
+      for (auto h : mesh.voh_range(v)) {
+        const VertexHandle w = mesh.to_vertex_handle(h);
+        if (v.idx() < w.idx() && in_region(w) &&
+            (editor.point(w) - editor.point(v)).squaredNorm() > max2) {
+          candidates.push_back(h);
+        }
+      }
+    }
+    if (candidates.empty()) {
+      break;
+    }
+    // Longest first, so that a split never leaves a neighbour's longer edge for later.
+    std::sort(candidates.begin(), candidates.end(), [&](HalfedgeHandle x, HalfedgeHandle y) {
+      return mesh.calc_edge_sqr_length(x) > mesh.calc_edge_sqr_length(y);
+    });
+    for (const HalfedgeHandle h : candidates) {
+      const auto e = mesh.edge_handle(h);
+      if (mesh.status(e).deleted() || mesh.calc_edge_sqr_length(e) <= max2) {
+        continue;
+      }
+      const V3 mid = 0.5 * (editor.point(mesh.from_vertex_handle(h)) +
+                            editor.point(mesh.to_vertex_handle(h)));
+      editor.split_edge(e, mid);
+      ++report.splits;
+    }
+  }
+
+  // 4. Collapses below the minimum length, never creating an edge above the maximum, never
+  //    removing a boundary vertex.
+  collect_region();
+  const double min2 = params.min_edge_m * params.min_edge_m;
+  candidates.clear();
+  for (const VertexHandle v : region) {
+    for (auto h : mesh.voh_range(v)) {
+      const VertexHandle w = mesh.to_vertex_handle(h);
+      if (v.idx() < w.idx() && in_region(w) &&
+          (editor.point(w) - editor.point(v)).squaredNorm() < min2) {
+        candidates.push_back(h);
+      }
+    }
+  }
+  CollapseLimits limits;
+  limits.max_result_edge_m = params.max_edge_m;
+  limits.min_normal_cos = params.min_normal_cos;
+  for (const HalfedgeHandle h : candidates) {
+    if (mesh.status(mesh.edge_handle(h)).deleted() || mesh.calc_edge_sqr_length(h) >= min2) {
+      continue;
+    }
+    const VertexHandle a = mesh.from_vertex_handle(h);
+    const VertexHandle b = mesh.to_vertex_handle(h);
+    if (!in_region(a) || !in_region(b)) {
+      continue;
+    }
+    const bool ba = mesh.is_boundary(a);
+    const bool bb = mesh.is_boundary(b);
+    if (ba && bb) {
+      continue;  // both on the boundary: keeping the boundary polyline wins over edge length
+    }
+    // Remove an interior vertex; keep a boundary vertex where it is.
+    std::vector<std::pair<HalfedgeHandle, V3>> tries;
+    if (ba) {
+      tries.emplace_back(mesh.opposite_halfedge_handle(h), editor.point(a));
+    } else if (bb) {
+      tries.emplace_back(h, editor.point(b));
+    } else {
+      const V3 mid = 0.5 * (editor.point(a) + editor.point(b));
+      tries.emplace_back(h, mid);
+      tries.emplace_back(mesh.opposite_halfedge_handle(h), mid);
+      tries.emplace_back(h, editor.point(b));
+      tries.emplace_back(mesh.opposite_halfedge_handle(h), editor.point(a));
+    }
+    for (const auto& [hh, p] : tries) {
+      if (editor.collapse_edge(hh, p, limits) == MutationCheck::kOk) {
+        ++report.collapses;
+        break;
+      }
+    }
+  }
+  (void)boundary;
+  return report;
+}
+
+FlowStepReport flow_step(MeshEditor& editor, const VelocityFn& velocity,
+                         const FlowParams& params) {
+  validate(params);
+  TriMesh& mesh = editor.mesh();
+  FlowStepReport report;
+
+  std::vector<VertexHandle> region;
+  if (params.whole_mesh) {
+    region.reserve(mesh.n_vertices());
+    for (auto v : mesh.vertices()) {
+      region.push_back(v);
+    }
+  } else {
+    region = editor.active_vertices();
+  }
+  report.evaluated = region.size();
+
+  std::vector<V3> vel(region.size(), V3::Zero());
+  double max_speed = 0.0;
+  for (std::size_t i = 0; i < region.size(); ++i) {
+    const VertexHandle v = region[i];
+    if (editor.is_frozen(v)) {
+      continue;
+    }
+    V3 u = velocity(mesh, v);
+    if (!u.allFinite()) {
+      u.setZero();
+    }
+    if (mesh.is_boundary(v)) {
+      if (params.boundary == BoundaryMode::kFixed) {
+        u.setZero();
+      } else {
+        const V3 t = boundary_tangent(mesh, v);
+        u = u.dot(t) * t;
+      }
+    }
+    vel[i] = u;
+    max_speed = std::max(max_speed, u.norm());
+  }
+  report.max_speed_m_per_s = max_speed;
+
+  Marks& moving = g_moving;
+  moving.next(mesh.n_vertices());
+  double min_edge2 = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < region.size(); ++i) {
+    if (vel[i].norm() > params.rest_speed_m_per_s) {
+      moving.set(region[i]);
+      const V3 p = editor.point(region[i]);
+      for (auto w : mesh.vv_range(region[i])) {
+        min_edge2 = std::min(min_edge2, (editor.point(w) - p).squaredNorm());
+      }
+    }
+  }
+
+  if (max_speed <= params.rest_speed_m_per_s || !std::isfinite(min_edge2)) {
+    if (!params.whole_mesh) {
+      editor.clear_active();
+    }
+    report.at_rest = true;
+    return report;
+  }
+  const double m_e = std::sqrt(min_edge2);
+  report.min_edge_m = m_e;
+  double dt = params.cfl_fraction * m_e / max_speed;
+  if (params.diffusion_coefficient > 0.0) {
+    dt = std::min(dt, params.diffusion_fraction * m_e * m_e / params.diffusion_coefficient);
+  }
+  dt = std::min(dt, params.max_dt_s);
+  report.dt_s = dt;
+
+  for (std::size_t i = 0; i < region.size(); ++i) {
+    if (moving.get(region[i])) {
+      editor.move_vertex(region[i], editor.point(region[i]) + dt * vel[i]);
+      ++report.moved;
+    }
+  }
+
+  if (!params.whole_mesh) {
+    // Region update: moving vertices and (grow_region) their one-rings stay active; a still
+    // vertex stays only when a neighbour moved.
+    for (const VertexHandle v : region) {
+      if (moving.get(v)) {
+        if (params.grow_region) {
+          for (auto w : mesh.vv_range(v)) {
+            editor.set_active(w, true);
+          }
+        }
+        continue;
+      }
+      bool near_motion = false;
+      if (params.grow_region) {
+        for (auto w : mesh.vv_range(v)) {
+          if (moving.get(w)) {
+            near_motion = true;
+            break;
+          }
+        }
+      }
+      if (!near_motion) {
+        editor.set_active(v, false);
+      }
+    }
+  }
+
+  if (params.remesh_enabled) {
+    report.remesh = remesh_active(editor, params.remesh, params.boundary, params.whole_mesh);
+  }
+  report.active_after = params.whole_mesh ? mesh.n_vertices() : editor.active_vertices().size();
+  return report;
+}
+
+FlowRunReport run_flow(MeshEditor& editor, const VelocityFn& velocity, const FlowParams& params,
+                       int max_steps, double max_time_s) {
+  FlowRunReport run;
+  FlowParams p = params;
+  while (run.steps < max_steps && run.time_s < max_time_s) {
+    p.max_dt_s = std::min(params.max_dt_s, max_time_s - run.time_s);
+    const FlowStepReport step = flow_step(editor, velocity, p);
+    run.max_active = std::max(run.max_active, step.evaluated);
+    if (step.at_rest) {
+      run.at_rest = true;
+      break;
+    }
+    run.time_s += step.dt_s;
+    ++run.steps;
+  }
+  return run;
+}
+
+}  // namespace sb::modeling::flow

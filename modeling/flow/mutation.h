@@ -1,0 +1,210 @@
+// The mutation layer: the one place through which every change of a flow-edited mesh goes
+// (vertex moves, edge split, edge collapse, edge flip, tangential relaxation), so that the
+// per-vertex tool state (active and frozen flags, and any property a tool registers), the spatial
+// index (a uniform grid hash of the vertices) and the change log stay consistent with the mesh.
+// Surface flow (flow.h), grab, strokes, implicit primitives and clay scraping all edit through it.
+//
+// Change log and undo. Mutations happen inside a change (begin_change ... commit_change). The
+// first time a change touches an element (vertex, halfedge, edge, face) the element's complete
+// state is copied into the change (copy-on-write at element granularity: position, normal,
+// colour, status bits, connectivity handles, tracked properties); elements created during the
+// change are the tail of the arrays. undo() swaps the recorded states back and truncates the
+// arrays to their old sizes, which returns the mesh to the exact previous state: every array
+// entry, handle and status bit equal (tests/flow/test_mutation.cpp checks it element by
+// element). redo() is the same swap in the other direction. Committing a new change drops the
+// redo stack. Cost: proportional to what the change touched, never to the mesh size.
+//
+// Deleted elements stay in the arrays (status deleted) until collect_garbage(), which compacts
+// the mesh, invalidates all handles and clears the history.
+//
+// Normals: the mesh's normal attributes are not maintained during editing (tools compute
+// normals from geometry, curvature.h); call mesh.update_normals() before export.
+//
+// Threading: a MeshEditor and its mesh belong to the simulation thread. Other threads read
+// snapshots a tool publishes (grab.h), never the live mesh.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <cstring>
+#include <functional>
+#include <limits>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include "modeling/flow/vertex_grid.h"
+#include "modeling/mesh/mesh.h"
+
+namespace sb::modeling::flow {
+
+using VertexHandle = TriMesh::VertexHandle;
+using HalfedgeHandle = TriMesh::HalfedgeHandle;
+using EdgeHandle = TriMesh::EdgeHandle;
+using FaceHandle = TriMesh::FaceHandle;
+
+struct EditorParams {
+  // Cell size of the spatial index; <= 0 picks twice the mean edge length of the mesh.
+  double grid_cell_m = 0.0;
+  // Record changes for undo. Off only for throw-away processing (the benchmark's baseline).
+  bool record_history = true;
+  // Committed changes kept; the oldest is dropped beyond this.
+  std::size_t max_history = 64;
+};
+
+// Why a collapse or flip was refused (kOk when it is allowed).
+enum class MutationCheck {
+  kOk,
+  kDeleted,
+  kFrozen,
+  kBoundary,       // would change or pinch a boundary
+  kLinkCondition,  // would make the mesh non-manifold (or degenerate: valence < 3)
+  kFoldOver,       // a surviving face would flip or turn more than allowed
+  kTooLong,        // a resulting edge would exceed the limit given
+};
+const char* to_string(MutationCheck c);
+
+struct CollapseLimits {
+  double max_result_edge_m = std::numeric_limits<double>::infinity();
+  // Minimum cosine between a surviving face's normal before and after (0.5: at most 60 deg).
+  double min_normal_cos = 0.5;
+};
+
+class MeshEditor {
+ public:
+  // Adds the editor's properties to mesh (which must outlive the editor), builds the spatial
+  // index over all non-deleted vertices. Throws std::invalid_argument for an empty mesh.
+  explicit MeshEditor(TriMesh& mesh, EditorParams params = {});
+  ~MeshEditor();
+  MeshEditor(const MeshEditor&) = delete;
+  MeshEditor& operator=(const MeshEditor&) = delete;
+
+  TriMesh& mesh() { return mesh_; }
+  const TriMesh& mesh() const { return mesh_; }
+  Eigen::Vector3d point(VertexHandle v) const { return to_eigen(mesh_.point(v)); }
+
+  // --- per-vertex tool state ---------------------------------------------------------------
+  bool is_active(VertexHandle v) const;
+  bool is_frozen(VertexHandle v) const;
+  // Recorded like any other change (inside a change when history is on).
+  void set_active(VertexHandle v, bool on);
+  void set_frozen(VertexHandle v, bool on);
+  // The active vertices, unordered, no duplicates, none deleted.
+  const std::vector<VertexHandle>& active_vertices() const { return active_; }
+  void clear_active();
+
+  // Registers a tool's own vertex property (trivially copyable T) so that undo restores it and
+  // new vertices from a split get the value of the split edge's first endpoint.
+  template <class T>
+  void track_vertex_property(OpenMesh::VPropHandleT<T> prop);
+
+  // --- mutations (each requires an open change when history is on, else std::logic_error) ----
+  // Records v's state before a tool writes one of its tracked properties directly.
+  void will_modify(VertexHandle v);
+  void move_vertex(VertexHandle v, const Eigen::Vector3d& p);
+  // Splits e at p; the new vertex copies the tracked properties of e's first endpoint, is active
+  // when either endpoint is, never frozen. Always succeeds on a live edge.
+  VertexHandle split_edge(EdgeHandle e, const Eigen::Vector3d& p);
+  // Removes from_vertex(h), keeps to_vertex(h) and moves it to p.
+  MutationCheck check_collapse(HalfedgeHandle h, const Eigen::Vector3d& p,
+                               const CollapseLimits& limits = {}) const;
+  MutationCheck collapse_edge(HalfedgeHandle h, const Eigen::Vector3d& p,
+                              const CollapseLimits& limits = {});
+  MutationCheck check_flip(EdgeHandle e, double min_normal_cos = 0.5) const;
+  MutationCheck flip_edge(EdgeHandle e, double min_normal_cos = 0.5);
+  // Tangential Laplacian relaxation (seed 004 eq. 6): p += C (U - (U.n) n), U the umbrella
+  // vector (mean of the neighbours minus p), n the vertex normal. Boundary and frozen vertices
+  // do not move. Returns whether the vertex moved.
+  bool relax_vertex(VertexHandle v, double weight_c);
+
+  // --- spatial index -----------------------------------------------------------------------
+  std::vector<VertexHandle> vertices_in_ball(const Eigen::Vector3d& c, double r) const;
+  // Nearest live vertex to p (searches outward through the grid); invalid when the mesh is empty.
+  VertexHandle nearest_vertex(const Eigen::Vector3d& p) const;
+  const VertexGrid& grid() const { return grid_; }
+
+  // --- change log --------------------------------------------------------------------------
+  void begin_change(std::string label);
+  void commit_change();
+  bool change_open() const { return open_ != nullptr; }
+  bool undo();
+  bool redo();
+  std::size_t undo_depth() const { return undo_.size(); }
+  std::size_t redo_depth() const { return redo_.size(); }
+  const std::string& undo_label() const;
+
+  // Compacts deleted elements (handles change), rebuilds the index and active list, clears the
+  // history. Throws std::logic_error inside a change.
+  void collect_garbage();
+
+  // Elements touched by topology changes since construction (splits, collapses, flips): for
+  // tests and benchmarks.
+  std::size_t splits() const { return splits_; }
+  std::size_t collapses() const { return collapses_; }
+  std::size_t flips() const { return flips_; }
+
+  struct Change;  // recorded element states (mutation.cpp)
+
+ private:
+  struct TrackedProperty {
+    std::size_t bytes;
+    std::function<void(int v, unsigned char* out)> save;
+    std::function<void(int v, const unsigned char* in)> load;
+  };
+
+  void require_change(const char* what) const;
+  void touch_vertex(VertexHandle v);
+  void touch_edge(EdgeHandle e);
+  void touch_face(FaceHandle f);
+  void touch_closure(VertexHandle a, VertexHandle b);
+  void apply_swap(Change& c);
+  void rebuild_index();
+  void reconcile_vertex(int v);
+  void active_insert(VertexHandle v);
+  void active_erase(VertexHandle v);
+
+  TriMesh& mesh_;
+  EditorParams params_;
+  VertexGrid grid_;
+  OpenMesh::VPropHandleT<std::uint8_t> active_prop_;
+  OpenMesh::VPropHandleT<std::uint8_t> frozen_prop_;
+  std::vector<TrackedProperty> tracked_;
+  std::size_t tracked_bytes_ = 0;
+
+  std::vector<VertexHandle> active_;
+  std::vector<int> active_pos_;  // per vertex index: position in active_, -1 when not active
+
+  std::unique_ptr<Change> open_;
+  std::vector<std::unique_ptr<Change>> undo_;
+  std::vector<std::unique_ptr<Change>> redo_;
+  std::uint32_t stamp_ = 0;  // id of the open change; element stamps equal to it are recorded
+  std::vector<std::uint32_t> vstamp_, hstamp_, estamp_, fstamp_;
+
+  std::size_t splits_ = 0, collapses_ = 0, flips_ = 0;
+};
+
+template <class T>
+void MeshEditor::track_vertex_property(OpenMesh::VPropHandleT<T> prop) {
+  static_assert(std::is_trivially_copyable_v<T>, "tracked properties must be trivially copyable");
+  if (open_ || !undo_.empty() || !redo_.empty()) {
+    throw std::logic_error("MeshEditor::track_vertex_property: register before the first change");
+  }
+  TrackedProperty t;
+  t.bytes = sizeof(T);
+  t.save = [this, prop](int v, unsigned char* out) {
+    const T value = mesh_.property(prop, VertexHandle(v));
+    std::memcpy(out, &value, sizeof(T));
+  };
+  t.load = [this, prop](int v, const unsigned char* in) {
+    T value;
+    std::memcpy(&value, in, sizeof(T));
+    mesh_.property(prop, VertexHandle(v)) = value;
+  };
+  tracked_bytes_ += t.bytes;
+  tracked_.push_back(std::move(t));
+}
+
+}  // namespace sb::modeling::flow
