@@ -1,0 +1,300 @@
+// Stereo paths, shading modes, output packings, overlays, lines and points, each against a
+// reference built in code (a CPU ray-cast of the same sphere with the same shading formulas, or
+// the exact property a packing must have), with explicit tolerances.
+#include <cstring>
+#include <glm/gtc/matrix_transform.hpp>
+
+#include "render/scene.h"
+#include "render/stereo_math.h"
+#include "tests/render/render_fixture.h"
+
+namespace sb::render::testing {
+namespace {
+
+const glm::vec3 kCentre(0.0F, 0.0F, 0.0F);
+constexpr float kRadius = 0.2F;
+
+WorkbenchSetup centred_head() {
+  WorkbenchSetup s;
+  s.head_position = {0.03F, 0.04F, 0.7F};
+  return s;
+}
+
+Scene sphere_scene(const MeshData& sphere, Shading shading) {
+  Scene scene;
+  MeshInstance m;
+  m.mesh = &sphere;
+  m.style.shading = shading;
+  m.style.scalar_min = -1.0F;
+  m.style.scalar_max = 1.0F;
+  scene.meshes.push_back(m);
+  scene.clear_color = {0.1F, 0.1F, 0.1F, 1.0F};
+  return scene;
+}
+
+glm::vec3 pseudo_colour(float t) {
+  t = std::clamp(t, 0.0F, 1.0F);
+  return glm::clamp(glm::vec3(1.5F - std::abs(4.0F * t - 3.0F), 1.5F - std::abs(4.0F * t - 2.0F),
+                              1.5F - std::abs(4.0F * t - 1.0F)),
+                    0.0F, 1.0F);
+}
+
+// The same formulas as shaders/scene.frag, on the exact sphere.
+glm::vec3 shade(Shading mode, glm::vec3 n, const glm::vec3& v, const glm::vec3& light,
+                const glm::vec3& colour, float scalar, const MeshStyle& style) {
+  if (mode == Shading::kUnlit) return colour;
+  if (glm::dot(n, v) < 0.0F) n = -n;
+  if (mode == Shading::kNormals) return n * 0.5F + 0.5F;
+  if (mode == Shading::kZebra) {
+    const glm::vec3 r = glm::reflect(-v, n);
+    const float t = std::acos(std::clamp(r.y, -1.0F, 1.0F)) / 3.14159265F * style.zebra_stripes;
+    return glm::vec3(t - std::floor(t) >= 0.5F ? 1.0F : 0.0F);
+  }
+  glm::vec3 base = colour;
+  if (mode == Shading::kScalar) {
+    base = pseudo_colour((scalar - style.scalar_min) / (style.scalar_max - style.scalar_min));
+  }
+  const glm::vec3 l = glm::normalize(light);
+  const float diffuse = std::max(glm::dot(n, l), 0.0F);
+  const glm::vec3 h = glm::normalize(l + v);
+  const float specular = std::pow(std::max(glm::dot(n, h), 0.0F), 48.0F);
+  return glm::clamp(base * (0.25F + 0.75F * diffuse) + glm::vec3(0.25F * specular), 0.0F, 1.0F);
+}
+
+Image ray_cast_reference(const EyeView& eye, const Scene& scene, const glm::vec3& colour) {
+  Image img(kW, kH);
+  const glm::mat4 inv = glm::inverse(eye.view_proj());
+  const MeshStyle& style = scene.meshes[0].style;
+  for (int y = 0; y < kH; ++y) {
+    for (int x = 0; x < kW; ++x) {
+      const float nx = 2.0F * (x + 0.5F) / kW - 1.0F;
+      const float ny = 2.0F * (y + 0.5F) / kH - 1.0F;
+      glm::vec4 a = inv * glm::vec4(nx, ny, 0.0F, 1.0F);
+      glm::vec4 b = inv * glm::vec4(nx, ny, 1.0F, 1.0F);
+      const glm::vec3 o = glm::vec3(a) / a.w;
+      const glm::vec3 d = glm::normalize(glm::vec3(b) / b.w - o);
+      const glm::vec3 oc = o - kCentre;
+      const float bb = glm::dot(oc, d);
+      const float disc = bb * bb - (glm::dot(oc, oc) - kRadius * kRadius);
+      glm::vec3 c = glm::vec3(scene.clear_color);
+      if (disc >= 0.0F) {
+        const glm::vec3 p = o + d * (-bb - std::sqrt(disc));
+        const glm::vec3 n = (p - kCentre) / kRadius;
+        c = shade(style.shading, n, glm::normalize(eye.position - p), scene.light_direction,
+                  colour, n.y, style);
+      }
+      std::uint8_t* px = img.pixel(x, y);
+      for (int k = 0; k < 3; ++k) px[k] = static_cast<std::uint8_t>(std::lround(c[k] * 255.0F));
+      px[3] = 255;
+    }
+  }
+  return img;
+}
+
+struct ShadingCase {
+  Shading shading;
+  const char* name;
+  int tolerance;             // per-channel, out of 255
+  double max_fraction;       // of pixels beyond tolerance (silhouette, tessellation, stripe edges)
+};
+
+TEST_F(RenderTest, EachShadingModeMatchesARayCastReference) {
+  StereoRenderer& r = renderer();
+  const glm::vec3 colour(0.9F, 0.55F, 0.2F);
+  const MeshData sphere = make_sphere(kRadius, kCentre, colour, 128, 64);
+  const StereoViews views = workbench_views(centred_head());
+  for (const ShadingCase c : {ShadingCase{Shading::kPhong, "phong", 10, 0.02},
+                              ShadingCase{Shading::kNormals, "normals", 6, 0.02},
+                              ShadingCase{Shading::kScalar, "scalar", 10, 0.02},
+                              ShadingCase{Shading::kZebra, "zebra", 10, 0.06},
+                              ShadingCase{Shading::kUnlit, "unlit", 2, 0.02}}) {
+    const Scene scene = sphere_scene(sphere, c.shading);
+    const StereoImages img = r.render(scene, views);
+    for (int e = 0; e < 2; ++e) {
+      const Image& got = e == 0 ? img.left : img.right;
+      const Image want = ray_cast_reference(views.eye[e], scene, colour);
+      const Difference d = difference(got, want, c.tolerance);
+      EXPECT_LT(d.fraction_differing, c.max_fraction) << c.name << " eye " << e;
+      if (e == 0) {
+        keep(side_by_side(got, want), std::string("shading_") + c.name);
+      }
+    }
+  }
+  // The modes really differ from one another (a broken mode switch would make them equal).
+  const Image phong = r.render(sphere_scene(sphere, Shading::kPhong), views).left;
+  const Image zebra = r.render(sphere_scene(sphere, Shading::kZebra), views).left;
+  EXPECT_GT(difference(phong, zebra, 30).fraction_differing, 0.2);
+}
+
+TEST_F(RenderTest, MultiviewAndTwoPassGiveTheSameImages) {
+  ASSERT_TRUE(context_->features().multiview) << "lavapipe offers VK_KHR_multiview";
+  StereoRenderer& mv = renderer(StereoPath::kMultiview);
+  StereoRenderer& tp = renderer(StereoPath::kTwoPass);
+  EXPECT_TRUE(mv.multiview());
+  EXPECT_FALSE(tp.multiview());
+  const MeshData sphere = make_sphere(kRadius, kCentre, {0.3F, 0.8F, 0.4F}, 64, 32);
+  const MeshData box = make_box({0.1F, 0.05F, 0.08F}, {0.25F, -0.1F, 0.1F}, {0.8F, 0.3F, 0.3F});
+  Scene scene = sphere_scene(sphere, Shading::kPhong);
+  scene.meshes[0].style.wireframe = true;
+  scene.meshes.push_back({&box, glm::mat4(1.0F), {Shading::kZebra}});
+  scene.texts.push_back({"MODE: PUSH", {10, 10}, 2.0F, {1, 1, 0}, 4.0F});
+  const StereoViews views = workbench_views(centred_head());
+  const StereoImages a = mv.render(scene, views);
+  const StereoImages b = tp.render(scene, views);
+  EXPECT_EQ(mv.last_frame().passes, 1);
+  EXPECT_EQ(tp.last_frame().passes, 2);
+  for (int e = 0; e < 2; ++e) {
+    const Difference d = difference(e == 0 ? a.left : a.right, e == 0 ? b.left : b.right, 2);
+    EXPECT_LE(d.fraction_differing, 0.001) << "eye " << e;
+  }
+  // The eyes themselves differ (the scene is not at zero parallax everywhere).
+  EXPECT_GT(difference(a.left, a.right, 10).fraction_differing, 0.01);
+}
+
+TEST_F(RenderTest, OutputPackingsKeepEachEyeWhereItBelongs) {
+  StereoRenderer& r = renderer();
+  const MeshData sphere = make_sphere(0.1F, {0.0F, 0.0F, -0.2F}, {1, 1, 1}, 64, 32);
+  Scene scene = sphere_scene(sphere, Shading::kUnlit);
+  scene.clear_color = {0, 0, 0, 1};
+  const StereoImages img = r.render(scene, workbench_views(centred_head()));
+  const Image sbs = side_by_side(img.left, img.right);
+  const Image tb = top_bottom(img.left, img.right);
+  const Image ana = anaglyph_red_cyan(img.left, img.right);
+  ASSERT_EQ(sbs.width, 2 * kW);
+  ASSERT_EQ(tb.height, 2 * kH);
+  for (int y = 0; y < kH; y += 7) {
+    for (int x = 0; x < kW; x += 5) {
+      EXPECT_EQ(std::memcmp(sbs.pixel(x, y), img.left.pixel(x, y), 4), 0);
+      EXPECT_EQ(std::memcmp(sbs.pixel(x + kW, y), img.right.pixel(x, y), 4), 0);
+      EXPECT_EQ(std::memcmp(tb.pixel(x, y), img.left.pixel(x, y), 4), 0);
+      EXPECT_EQ(std::memcmp(tb.pixel(x, y + kH), img.right.pixel(x, y), 4), 0);
+      EXPECT_EQ(ana.pixel(x, y)[1], img.right.pixel(x, y)[1]);
+      EXPECT_EQ(ana.pixel(x, y)[2], img.right.pixel(x, y)[2]);
+    }
+  }
+  // Anaglyph: the red channel shows the left eye's sphere, green/blue the right eye's.
+  Image red(kW, kH);
+  Image cyan(kW, kH);
+  for (int y = 0; y < kH; ++y) {
+    for (int x = 0; x < kW; ++x) {
+      red.pixel(x, y)[0] = ana.pixel(x, y)[0];
+      cyan.pixel(x, y)[1] = ana.pixel(x, y)[1];
+    }
+  }
+  const Blob lb = lit_blob(img.left);
+  const Blob rb = lit_blob(img.right);
+  EXPECT_NEAR(lit_blob(red).cx, lb.cx, 0.01);
+  EXPECT_NEAR(lit_blob(cyan).cx, rb.cx, 0.01);
+  EXPECT_GT(rb.cx - lb.cx, 2.0);  // behind the screen: uncrossed
+  // Mono: one cyclopean image, the sphere between the two eyes' images.
+  const Image mono = r.render_mono(scene, workbench_views(centred_head()).mono);
+  EXPECT_NEAR(lit_blob(mono).cx, 0.5 * (lb.cx + rb.cx), 0.5);
+  // Separate files and the packings written as PNG.
+  const auto dir = std::filesystem::temp_directory_path() / "sb_render_tests" / "outputs";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const auto sep = write_stereo(img, OutputMode::kSeparate, dir / "frame.png");
+  ASSERT_EQ(sep.size(), 2U);
+  EXPECT_EQ(sep[0].filename(), "frame_left.png");
+  EXPECT_EQ(sep[1].filename(), "frame_right.png");
+  for (const OutputMode m : {OutputMode::kSideBySide, OutputMode::kTopBottom, OutputMode::kAnaglyph}) {
+    write_stereo(img, m, dir / (std::string(output_mode_name(m)) + ".png"));
+  }
+  for (const auto& f : {"frame_left.png", "frame_right.png", "sbs.png", "tb.png", "anaglyph.png"}) {
+    EXPECT_GT(std::filesystem::file_size(dir / f), 100U) << f;
+  }
+  EXPECT_EQ(parse_output_mode("tb"), OutputMode::kTopBottom);
+  EXPECT_FALSE(parse_output_mode("interlaced").has_value());
+}
+
+TEST_F(RenderTest, TextOverlayIsDrawnOnTopInBothEyesWithItsDisparity) {
+  StereoRenderer& r = renderer();
+  const MeshData sphere = make_sphere(0.25F, {0.0F, 0.0F, 0.0F}, {0.0F, 0.0F, 1.0F}, 64, 32);
+  Scene scene = sphere_scene(sphere, Shading::kUnlit);
+  scene.clear_color = {0, 0, 0, 1};
+  scene.texts.push_back({"HAPTIC 1000 HZ", {60, 70}, 2.0F, {1.0F, 0.0F, 0.0F}, 6.0F});
+  const StereoImages img = r.render(scene, workbench_views(centred_head()));
+  keep(side_by_side(img.left, img.right), "text_overlay");
+  // The text is pure red, over the blue sphere: count red pixels only.
+  auto red_blob = [](const Image& im) {
+    Image red(im.width, im.height);
+    for (int y = 0; y < im.height; ++y) {
+      for (int x = 0; x < im.width; ++x) {
+        if (im.pixel(x, y)[0] > 200 && im.pixel(x, y)[2] < 50) red.pixel(x, y)[0] = 255;
+      }
+    }
+    return lit_blob(red);
+  };
+  const Blob l = red_blob(img.left);
+  const Blob rr = red_blob(img.right);
+  EXPECT_GT(l.count, 200.0);
+  EXPECT_DOUBLE_EQ(l.count, rr.count);
+  EXPECT_NEAR(l.cx - rr.cx, 6.0, 0.01);  // crossed by 6 px: in front of the screen
+  EXPECT_NEAR(l.cy, rr.cy, 0.01);
+  EXPECT_GT(l.cy, 70.0);
+  EXPECT_LT(l.cy, 90.0);
+}
+
+TEST_F(RenderTest, LinesAndPointsLandOnTheirProjections) {
+  StereoRenderer& r = renderer();
+  WorkbenchSetup s;
+  s.head_position = {0.0F, 0.0F, 0.6F};
+  const StereoViews views = workbench_views(s);
+  Scene scene;
+  PolylineSet line;  // on the screen plane: no disparity, row y = 0.1 m -> pixel row 53.33
+  line.positions = {-0.3F, 0.1F, 0.0F, 0.3F, 0.1F, 0.0F};
+  scene.lines.push_back(line);
+  PointSet points;
+  points.positions = {-0.2F, -0.15F, 0.0F, 0.25F, -0.15F, 0.0F};
+  points.colors = {0, 1, 0, 0, 1, 0};
+  points.size_px = 5.0F;
+  scene.points.push_back(points);
+  const StereoImages img = r.render(scene, views);
+  keep(side_by_side(img.left, img.right), "lines_points");
+  for (const Image* im : {&img.left, &img.right}) {
+    Image white(kW, kH);
+    Image green(kW, kH);
+    for (int y = 0; y < kH; ++y) {
+      for (int x = 0; x < kW; ++x) {
+        const std::uint8_t* p = im->pixel(x, y);
+        if (p[0] > 200 && p[1] > 200) white.pixel(x, y)[0] = 255;
+        if (p[1] > 200 && p[0] < 50) green.pixel(x, y)[1] = 255;
+      }
+    }
+    const Blob wl = lit_blob(white);
+    EXPECT_NEAR(wl.cy, (0.3 - 0.1) / 0.6 * kH, 1.0);
+    EXPECT_NEAR(wl.cx, 0.5 * kW, 1.0);
+    EXPECT_NEAR(wl.count, 0.6 * kW, 2.0);  // one pixel thick, 0.6 m long
+    const Blob left_point = lit_blob(green, 60, 0, kW / 2);
+    const Blob right_point = lit_blob(green, 60, kW / 2, kW);
+    EXPECT_NEAR(left_point.cx, 0.3 * kW, 1.0);
+    EXPECT_NEAR(right_point.cx, 0.75 * kW, 1.0);
+    EXPECT_NEAR(left_point.cy, (0.3 + 0.15) / 0.6 * kH, 1.0);
+    EXPECT_NEAR(left_point.count, 25.0, 6.0);  // 5 x 5 px
+  }
+}
+
+TEST_F(RenderTest, WireframeOverlayDrawsEdgesOverTheSurface) {
+  StereoRenderer& r = renderer();
+  const MeshData sphere = make_sphere(kRadius, kCentre, {1, 1, 1}, 24, 12);
+  Scene scene = sphere_scene(sphere, Shading::kUnlit);
+  const StereoImages plain = r.render(scene, workbench_views(centred_head()));
+  scene.meshes[0].style.wireframe = true;
+  scene.meshes[0].style.wire_color = {1.0F, 0.0F, 0.0F};
+  const StereoImages wired = r.render(scene, workbench_views(centred_head()));
+  keep(wired.left, "wireframe");
+  auto red_pixels = [](const Image& im) {
+    int n = 0;
+    for (std::size_t i = 0; i < im.rgba.size(); i += 4) {
+      n += im.rgba[i] > 200 && im.rgba[i + 1] < 50 ? 1 : 0;
+    }
+    return n;
+  };
+  EXPECT_EQ(red_pixels(plain.left), 0);
+  const double sphere_px = lit_blob(plain.left).count;
+  EXPECT_GT(red_pixels(wired.left), 0.05 * sphere_px);
+  EXPECT_LT(red_pixels(wired.left), 0.6 * sphere_px);  // edges, not a filled surface
+}
+
+}  // namespace
+}  // namespace sb::render::testing
