@@ -6,6 +6,10 @@ add_library(sculptbench_haptics STATIC
   runtime/period_stats.cpp
   devices/devices.cpp
   force_guard.cpp
+  haptic_loop.cpp
+  sim/arm_dynamics.cpp
+  sim/hand_postures.cpp
+  sim/sim_workstation.cpp
 )
 add_library(sb::haptics ALIAS sculptbench_haptics)
 target_include_directories(sculptbench_haptics PUBLIC ${PROJECT_SOURCE_DIR})

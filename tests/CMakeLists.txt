@@ -28,7 +28,7 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::modeling
     LABEL modeling)
   sb_add_test_executable(sb_tests_flow
-    SOURCES flow/test_mutation.cpp
+    SOURCES flow/test_mutation.cpp flow/test_curvature.cpp flow/test_flow.cpp
     LIBS sb::modeling
     LABEL flow)
   sb_add_test_executable(sb_tests_calibration
@@ -43,7 +43,8 @@ if(NOT SCULPTBENCH_TSAN)
     LABEL integration)
   add_dependencies(sb_tests_app sculptbench)
   sb_add_test_executable(sb_tests_render
-    SOURCES render/test_stereo_math.cpp render/test_render_geometry.cpp
+    SOURCES render/test_stereo_math.cpp render/test_render_geometry.cpp render/test_render_modes.cpp
+            render/test_vk_context.cpp
     LIBS sb::render
     LABEL render)
 endif()
