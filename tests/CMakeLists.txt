@@ -19,8 +19,12 @@ sb_add_test_executable(sb_tests_runtime
   LABEL runtime)
 
 if(NOT SCULPTBENCH_TSAN)
+  sb_add_test_executable(sb_tests_metaballs
+    SOURCES metaballs/test_polygonise.cpp
+    LIBS sb::modeling
+    LABEL metaballs)
   sb_add_test_executable(sb_tests_haptics
-    SOURCES haptics/test_force_guard.cpp haptics/test_haptic_loop.cpp
+    SOURCES haptics/test_force_guard.cpp haptics/test_haptic_loop.cpp haptics/test_sim_workstation.cpp
     LIBS sb::haptics
     LABEL haptics)
   sb_add_test_executable(sb_tests_modeling

@@ -47,12 +47,20 @@ thread_local Marks g_moving;
 int valence_target(const TriMesh& mesh, VertexHandle v) { return mesh.is_boundary(v) ? 4 : 6; }
 
 // Unit tangent of the boundary at a boundary vertex (from its previous to its next boundary
-// neighbour); zero when it is not on a boundary.
+// neighbour); zero when it is not on a boundary or where the boundary has a corner (turns by more
+// than 30 degrees), so that corners stay put while straight and gently curved runs slide.
 V3 boundary_tangent(const TriMesh& mesh, VertexHandle v) {
+  constexpr double kCornerCos = 0.8660254037844387;  // cos 30 deg
   for (auto h : mesh.voh_range(v)) {
     if (mesh.is_boundary(h)) {
+      const V3 p = to_eigen(mesh.point(v));
       const V3 next = to_eigen(mesh.point(mesh.to_vertex_handle(h)));
       const V3 prev = to_eigen(mesh.point(mesh.from_vertex_handle(mesh.prev_halfedge_handle(h))));
+      const V3 a = p - prev;
+      const V3 b = next - p;
+      if (a.dot(b) < kCornerCos * a.norm() * b.norm()) {
+        return V3::Zero();
+      }
       const V3 t = next - prev;
       const double l = t.norm();
       return l > 0.0 ? V3(t / l) : V3::Zero();

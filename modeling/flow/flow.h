@@ -30,7 +30,8 @@ namespace sb::modeling::flow {
 
 enum class BoundaryMode {
   kFixed,    // boundary vertices never move (and are never removed)
-  kSliding,  // boundary vertices move along the boundary (velocity projected onto its tangent)
+  kSliding,  // boundary vertices move along the boundary (velocity projected onto its
+             // tangent); corners (a turn above 30 deg) stay fixed
 };
 
 struct RemeshParams {
