@@ -1,0 +1,238 @@
+// The simulated workstation: linkage gravity load, the virtual user's impedance, fingers
+// against the pull actuators, glove postures with noise, hidden mounting offsets, determinism.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "haptics/sim/sim_workstation.h"
+
+namespace sb::haptics::sim {
+namespace {
+
+constexpr std::int64_t kMs = 1'000'000;
+
+TEST(ArmDynamics, MasslessLinksCarryOnlyTheWristWeight) {
+  ArmDynamics arm(ArmParameters{.upper_link_mass_kg = 0.0, .fore_link_mass_kg = 0.0});
+  for (const Eigen::Vector3d& p : {Eigen::Vector3d(0.0, -0.3, 0.35), Eigen::Vector3d(0.2, 0.1, 0.3),
+                                  Eigen::Vector3d(-0.1, -0.2, 0.5)}) {
+    const Eigen::Vector3d f = arm.gravity_load_n(p);
+    EXPECT_NEAR(f.x(), 0.0, 1e-9);
+    EXPECT_NEAR(f.z(), 0.0, 1e-9);
+    EXPECT_NEAR(f.y(), -kDefaultWristMassKg * kGravityMPerS2, 1e-9);
+  }
+}
+
+TEST(ArmDynamics, GravityLoadDependsOnTheConfigurationAsALinkagesDoes) {
+  ArmDynamics arm;
+  const Eigen::Vector3d near_body = arm.gravity_load_n({0.0, -0.35, 0.25});
+  const Eigen::Vector3d stretched = arm.gravity_load_n({0.0, -0.1, 0.6});
+  // Heavier than the wrist alone, and different between configurations.
+  EXPECT_LT(near_body.y(), -kDefaultWristMassKg * kGravityMPerS2);
+  EXPECT_GT((near_body - stretched).norm(), 1.0);
+  // The load is minus the gradient of the potential energy: check by finite differences of
+  // the work done moving the wrist.
+  const Eigen::Vector3d p(0.05, -0.25, 0.4);
+  const auto potential = [&](const Eigen::Vector3d& x) {
+    const ArmJoints q = arm.inverse_kinematics(x);
+    const auto& a = arm.parameters();
+    const double l1 = a.upper_link_m;
+    const double l2 = a.fore_link_m;
+    const double y1 = l1 * std::sin(q.shoulder_rad);
+    const double y2 = y1 + l2 * std::sin(q.shoulder_rad + q.elbow_rad);
+    return kGravityMPerS2 * (a.upper_link_mass_kg * y1 * 0.5 +
+                             a.fore_link_mass_kg * 0.5 * (y1 + y2) + a.wrist_mass_kg * y2);
+  };
+  const Eigen::Vector3d f = arm.gravity_load_n(p);
+  for (int i = 0; i < 3; ++i) {
+    Eigen::Vector3d d = Eigen::Vector3d::Zero();
+    d[i] = 1e-6;
+    const double grad = (potential(p + d) - potential(p - d)) / 2e-6;
+    EXPECT_NEAR(f[i], -grad, 1e-4) << "axis " << i;
+  }
+  // Kinematics round trip.
+  EXPECT_LT((arm.forward_kinematics(arm.inverse_kinematics(p)) - p).norm(), 1e-12);
+}
+
+TEST(SimWorkstation, TrackersReportRawPosesThroughTheHiddenMounts) {
+  VirtualClock clock;
+  SimConfig c;
+  c.tracker_noise_m = 0.0;
+  c.tracker_noise_rad = 0.0;
+  SimWorkstation sim(clock, c);
+  auto dev = sim.devices();
+  clock.advance_ns(100 * kMs);
+  TrackerSample s;
+  ASSERT_TRUE(dev.hands[kRightHand].wrist->read(s));
+  const auto& truth = sim.ground_truth();
+  Eigen::Isometry3d T_base_wrist = Eigen::Isometry3d::Identity();
+  T_base_wrist.linear() = truth.arms[kRightHand].orientation_base.toRotationMatrix();
+  T_base_wrist.translation() = truth.arms[kRightHand].wrist_base_m;
+  const Eigen::Isometry3d expected = T_base_wrist * truth.mounts[kRightHand].T_wrist_tracker;
+  EXPECT_LT((s.T_ref_tracker.matrix() - expected.matrix()).norm(), 1e-9);
+  // The raw pose is not the world pose: calibration has an offset to find.
+  const Eigen::Vector3d world = truth.mounts[kRightHand].T_world_base * T_base_wrist.translation();
+  EXPECT_GT((s.T_ref_tracker.translation() - world).norm(), 0.1);
+  EXPECT_EQ(s.t_ns, 100 * kMs);
+  // Head tracker.
+  ASSERT_TRUE(dev.head->read(s));
+  const Eigen::Isometry3d head =
+      truth.T_world_head_ref.inverse() * truth.T_world_head * truth.T_head_tracker;
+  EXPECT_LT((s.T_ref_tracker.matrix() - head.matrix()).norm(), 1e-9);
+}
+
+TEST(SimWorkstation, MountsAreConfigurable) {
+  VirtualClock clock;
+  SimConfig c;
+  c.tracker_noise_m = 0.0;
+  c.tracker_noise_rad = 0.0;
+  c.mounts[kLeftHand].T_wrist_tracker = Eigen::Isometry3d::Identity();
+  c.mounts[kLeftHand].T_wrist_tracker.translation() = Eigen::Vector3d(0.0, 0.1, 0.0);
+  SimWorkstation sim(clock, c);
+  clock.advance_ns(5 * kMs);
+  TrackerSample s;
+  ASSERT_TRUE(sim.devices().hands[kLeftHand].wrist->read(s));
+  const auto& a = sim.ground_truth().arms[kLeftHand];
+  EXPECT_LT((s.T_ref_tracker.translation() - (a.wrist_base_m + a.orientation_base * Eigen::Vector3d(0, 0.1, 0))).norm(), 1e-9);
+}
+
+TEST(SimWorkstation, WithoutForceTheArmSagsUnderItsGravityLoadAgainstTheUser) {
+  VirtualClock clock;
+  SimWorkstation sim(clock, {});
+  const Eigen::Vector3d target = sim.config().mounts[kRightHand].T_world_base.inverse() *
+                                 rest_targets().hands[kRightHand].T_world_hand.translation();
+  clock.advance_ns(2000 * kMs);
+  sim.sync();
+  const auto& a = sim.ground_truth().arms[kRightHand];
+  // Equilibrium: user force balances gravity, the hand sits below its target.
+  EXPECT_NEAR((a.user_force_base_n + a.gravity_load_base_n).norm(), 0.0, 0.05);
+  EXPECT_LT(a.wrist_base_m.y(), target.y() - 0.01);
+}
+
+TEST(SimWorkstation, ActuatorForceMovesTheHandAndTheUserResists) {
+  VirtualClock clock;
+  SimWorkstation sim(clock, {});
+  auto dev = sim.devices();
+  clock.advance_ns(1000 * kMs);
+  sim.sync();
+  const Eigen::Vector3d p0 = sim.ground_truth().arms[kLeftHand].wrist_base_m;
+  ASSERT_TRUE(dev.hands[kLeftHand].wrist_force->write(Eigen::Vector3d(0, 0, 25.0), clock.now_ns()));
+  clock.advance_ns(1000 * kMs);
+  sim.sync();
+  const auto& a = sim.ground_truth().arms[kLeftHand];
+  EXPECT_NEAR(a.wrist_base_m.z() - p0.z(), 25.0 / sim.config().user.stiffness_n_per_m, 0.01);
+  EXPECT_LT(a.user_force_base_n.z(), -23.0);
+  // At rest: user, gravity and actuator balance.
+  EXPECT_NEAR((a.user_force_base_n + a.gravity_load_base_n + a.actuator_force_base_n).norm(), 0.0, 0.05);
+  // Non-finite forces are refused by the driver too.
+  EXPECT_FALSE(dev.hands[kLeftHand].wrist_force->write(Eigen::Vector3d(NAN, 0, 0), clock.now_ns()));
+}
+
+struct Posture final : UserPlan {
+  GloveAngles angles{};
+  void targets_at(std::int64_t, UserTargets& out) const noexcept override {
+    out = rest_targets();
+    out.hands[kRightHand].angles_rad = angles;
+  }
+};
+
+TEST(SimWorkstation, GloveFollowsNamedPosturesWithNoiseAndRawCounts) {
+  VirtualClock clock;
+  SimWorkstation sim(clock, {});
+  Posture plan;
+  PostureShape fist;
+  ASSERT_TRUE(named_posture("fist", fist));
+  plan.angles = posture_angles(fist);
+  sim.set_plan(&plan);
+  clock.advance_ns(500 * kMs);
+  GloveSample s;
+  ASSERT_TRUE(sim.devices().hands[kRightHand].glove->read(s));
+  double err = 0.0;
+  for (int j = 0; j < kGloveAngles; ++j) {
+    err = std::max(err, std::abs(s.angles_rad[j] - plan.angles[j]));
+    EXPECT_EQ(s.raw[j], std::round(s.raw[j]));
+    EXPECT_NEAR(s.angles_rad[j], (s.raw[j] - 40.0) / 80.0, 1e-12);
+  }
+  EXPECT_LT(err, 0.06);
+  EXPECT_GT(s.angles_rad[kIndexPip], 1.4);
+  // Two successive samples differ (noise), the posture stays.
+  GloveSample s2;
+  clock.advance_ns(10 * kMs);
+  ASSERT_TRUE(sim.devices().hands[kRightHand].glove->read(s2));
+  EXPECT_GT(s2.sequence, s.sequence);
+  EXPECT_NE(s2.raw, s.raw);
+}
+
+TEST(SimWorkstation, FingerPullStraightensTheFinger) {
+  VirtualClock clock;
+  SimWorkstation sim(clock, {});
+  Posture plan;
+  PostureShape fist;
+  named_posture("fist", fist);
+  plan.angles = posture_angles(fist);
+  sim.set_plan(&plan);
+  clock.advance_ns(500 * kMs);
+  sim.sync();
+  const double curled = sim.ground_truth().arms[kRightHand].angles_rad[kIndexPip];
+  FingerForces pull{};
+  pull[1] = 7.5;  // half the user's finger stiffness
+  ASSERT_TRUE(sim.devices().hands[kRightHand].finger_force->write(pull, clock.now_ns()));
+  clock.advance_ns(500 * kMs);
+  sim.sync();
+  const auto& a = sim.ground_truth().arms[kRightHand];
+  EXPECT_NEAR(a.angles_rad[kIndexPip], curled - 0.5 * flexion_range_rad(kIndexPip), 0.01);
+  EXPECT_NEAR(a.angles_rad[kMiddlePip], curled, 0.01);  // the others stay
+}
+
+TEST(SimWorkstation, SameSeedSameSamplesDifferentSeedDifferentNoise) {
+  auto run = [](std::uint64_t seed) {
+    VirtualClock clock;
+    SimConfig c;
+    c.seed = seed;
+    SimWorkstation sim(clock, c);
+    std::vector<double> xs;
+    for (int i = 0; i < 200; ++i) {
+      clock.advance_ns(kMs);
+      TrackerSample s;
+      GloveSample g;
+      sim.devices().hands[kLeftHand].wrist->read(s);
+      sim.devices().hands[kLeftHand].glove->read(g);
+      xs.push_back(s.T_ref_tracker.translation().x());
+      xs.push_back(g.raw[5]);
+    }
+    return xs;
+  };
+  EXPECT_EQ(run(7), run(7));
+  EXPECT_NE(run(7), run(8));
+}
+
+TEST(SimWorkstation, DisconnectAndReconnect) {
+  VirtualClock clock;
+  SimConfig c;
+  c.faults.push_back({SimDevice::kRightGlove, FaultKind::kDisconnect, 100 * kMs, 50 * kMs, 0.0});
+  SimWorkstation sim(clock, c);
+  Glove* g = sim.devices().hands[kRightHand].glove;
+  GloveSample s;
+  clock.advance_ns(99 * kMs);
+  EXPECT_TRUE(g->connected());
+  clock.advance_ns(2 * kMs);
+  EXPECT_FALSE(g->connected());
+  EXPECT_FALSE(g->read(s));
+  clock.advance_ns(60 * kMs);
+  EXPECT_TRUE(g->connected());
+  EXPECT_TRUE(g->read(s));
+}
+
+TEST(SimWorkstation, NamesOfDevicesAndFaultsRoundTrip) {
+  for (int i = 0; i < kSimDevices; ++i) {
+    SimDevice d{};
+    ASSERT_TRUE(sim_device_from_name(sim_device_name(static_cast<SimDevice>(i)), d));
+    EXPECT_EQ(static_cast<int>(d), i);
+  }
+  FaultKind k{};
+  EXPECT_TRUE(fault_kind_from_name("timestamp_jump", k));
+  EXPECT_EQ(k, FaultKind::kTimestampJump);
+  EXPECT_FALSE(fault_kind_from_name("gremlins", k));
+}
+
+}  // namespace
+}  // namespace sb::haptics::sim
