@@ -7,6 +7,7 @@ add_library(sculptbench_haptics STATIC
   devices/devices.cpp
   force_guard.cpp
   haptic_loop.cpp
+  posture.cpp
   sim/arm_dynamics.cpp
   sim/hand_postures.cpp
   sim/sim_workstation.cpp

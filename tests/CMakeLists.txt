@@ -24,7 +24,7 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::modeling
     LABEL metaballs)
   sb_add_test_executable(sb_tests_haptics
-    SOURCES haptics/test_force_guard.cpp haptics/test_haptic_loop.cpp haptics/test_sim_workstation.cpp
+    SOURCES haptics/test_force_guard.cpp haptics/test_haptic_loop.cpp haptics/test_sim_workstation.cpp haptics/test_posture.cpp
     LIBS sb::haptics
     LABEL haptics)
   sb_add_test_executable(sb_tests_modeling
