@@ -8,6 +8,7 @@ add_library(sculptbench_haptics STATIC
   force_guard.cpp
   haptic_loop.cpp
   posture.cpp
+  recording/recording.cpp
   sim/arm_dynamics.cpp
   sim/hand_postures.cpp
   sim/sim_workstation.cpp

@@ -24,7 +24,7 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::modeling
     LABEL metaballs)
   sb_add_test_executable(sb_tests_haptics
-    SOURCES haptics/test_force_guard.cpp haptics/test_haptic_loop.cpp haptics/test_sim_workstation.cpp haptics/test_posture.cpp
+    SOURCES haptics/test_force_guard.cpp haptics/test_haptic_loop.cpp haptics/test_sim_workstation.cpp haptics/test_posture.cpp haptics/test_recording.cpp
     LIBS sb::haptics
     LABEL haptics)
   sb_add_test_executable(sb_tests_modeling
@@ -32,7 +32,8 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::modeling
     LABEL modeling)
   sb_add_test_executable(sb_tests_flow
-    SOURCES flow/test_mutation.cpp flow/test_curvature.cpp flow/test_flow.cpp
+    SOURCES flow/test_mutation.cpp flow/test_curvature.cpp flow/test_flow.cpp flow/test_grab.cpp
+            flow/test_strokes.cpp flow/test_implicit.cpp
     LIBS sb::modeling
     LABEL flow)
   sb_add_test_executable(sb_tests_calibration

@@ -1,0 +1,879 @@
+#include "haptics/recording/recording.h"
+
+#include <bit>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+
+namespace sb::haptics::recording {
+
+static_assert(std::endian::native == std::endian::little,
+              "recordings are little-endian; this code copies host words");
+
+namespace {
+
+constexpr const char* kSlotNames[kSlotCount] = {
+    "left.wrist",       "right.wrist",       "left.glove",        "right.glove",
+    "left.buttons",     "right.buttons",     "left.wrist_force",  "right.wrist_force",
+    "left.finger_force", "right.finger_force", "head"};
+
+constexpr std::size_t kRecordHeaderBytes = 1 + 1 + 2 + 8;
+
+std::size_t payload_bytes(RecordType t) {
+  switch (t) {
+    case RecordType::kTracker: return 8 + 8 + 1 + 12 * 8;
+    case RecordType::kGlove: return 8 + 8 + 1 + 2 * kGloveAngles * 8;
+    case RecordType::kButtons: return 8 + 8 + 1 + 4 + 2 * 8;
+    case RecordType::kWristForce: return 3 * 8 + 1;
+    case RecordType::kFingerForce: return kFingers * 8 + 1;
+    case RecordType::kConnection: return 1;
+    case RecordType::kStall: return 8;
+  }
+  return 0;
+}
+
+// Writes into a fixed buffer; never allocates.
+class Writer {
+ public:
+  Writer(std::uint8_t* p) : p_(p) {}
+  template <class T>
+  void put(const T& v) noexcept {
+    std::memcpy(p_, &v, sizeof(T));
+    p_ += sizeof(T);
+  }
+  void put_pose(const Eigen::Isometry3d& T) noexcept {
+    for (int c = 0; c < 3; ++c) {
+      for (int r = 0; r < 3; ++r) {
+        put(T.linear()(r, c));
+      }
+    }
+    for (int r = 0; r < 3; ++r) {
+      put(T.translation()(r));
+    }
+  }
+
+ private:
+  std::uint8_t* p_;
+};
+
+class Reader {
+ public:
+  Reader(const std::uint8_t* data, std::size_t size, std::string file)
+      : data_(data), size_(size), file_(std::move(file)) {}
+  template <class T>
+  T get(const char* field) {
+    if (pos_ + sizeof(T) > size_) {
+      fail(field, "end of file", "more bytes");
+    }
+    T v;
+    std::memcpy(&v, data_ + pos_, sizeof(T));
+    pos_ += sizeof(T);
+    return v;
+  }
+  Eigen::Isometry3d get_pose() {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    for (int c = 0; c < 3; ++c) {
+      for (int r = 0; r < 3; ++r) {
+        T.linear()(r, c) = get<double>("pose");
+      }
+    }
+    for (int r = 0; r < 3; ++r) {
+      T.translation()(r) = get<double>("pose");
+    }
+    return T;
+  }
+  [[noreturn]] void fail(const std::string& field, const std::string& value,
+                         const std::string& expected) const {
+    throw std::invalid_argument(file_ + ": byte " + std::to_string(pos_) + ": " + field + " is " +
+                                value + ", expected " + expected);
+  }
+  std::size_t pos() const { return pos_; }
+  std::size_t size() const { return size_; }
+
+ private:
+  const std::uint8_t* data_;
+  std::size_t size_;
+  std::size_t pos_ = 0;
+  std::string file_;
+};
+
+Record decode_one(Reader& r) {
+  Record rec;
+  const auto type = r.get<std::uint8_t>("record type");
+  if (type < 1 || type > 7) {
+    r.fail("record type", std::to_string(type), "1..7");
+  }
+  rec.type = static_cast<RecordType>(type);
+  rec.slot = r.get<std::uint8_t>("record slot");
+  if (rec.slot >= kSlotCount) {
+    r.fail("record slot", std::to_string(rec.slot), "0..10");
+  }
+  const auto len = r.get<std::uint16_t>("payload length");
+  if (len != payload_bytes(rec.type)) {
+    r.fail("payload length", std::to_string(len), std::to_string(payload_bytes(rec.type)));
+  }
+  rec.t_ns = r.get<std::int64_t>("t_ns");
+  switch (rec.type) {
+    case RecordType::kTracker:
+      rec.tracker.t_ns = r.get<std::int64_t>("sample t_ns");
+      rec.tracker.sequence = r.get<std::uint64_t>("sequence");
+      rec.tracker.valid = r.get<std::uint8_t>("valid") != 0;
+      rec.tracker.T_ref_tracker = r.get_pose();
+      break;
+    case RecordType::kGlove:
+      rec.glove.t_ns = r.get<std::int64_t>("sample t_ns");
+      rec.glove.sequence = r.get<std::uint64_t>("sequence");
+      rec.glove.valid = r.get<std::uint8_t>("valid") != 0;
+      for (double& a : rec.glove.angles_rad) {
+        a = r.get<double>("angle");
+      }
+      for (double& a : rec.glove.raw) {
+        a = r.get<double>("raw");
+      }
+      break;
+    case RecordType::kButtons:
+      rec.buttons.t_ns = r.get<std::int64_t>("sample t_ns");
+      rec.buttons.sequence = r.get<std::uint64_t>("sequence");
+      rec.buttons.valid = r.get<std::uint8_t>("valid") != 0;
+      rec.buttons.pressed = r.get<std::uint32_t>("pressed");
+      rec.buttons.axis_x = r.get<double>("axis_x");
+      rec.buttons.axis_y = r.get<double>("axis_y");
+      break;
+    case RecordType::kWristForce:
+      for (int i = 0; i < 3; ++i) {
+        rec.force_n[i] = r.get<double>("force_n");
+      }
+      rec.accepted = r.get<std::uint8_t>("accepted") != 0;
+      break;
+    case RecordType::kFingerForce:
+      for (double& f : rec.fingers_n) {
+        f = r.get<double>("finger force_n");
+      }
+      rec.accepted = r.get<std::uint8_t>("accepted") != 0;
+      break;
+    case RecordType::kConnection: rec.accepted = r.get<std::uint8_t>("connected") != 0; break;
+    case RecordType::kStall: rec.until_ns = r.get<std::int64_t>("until_ns"); break;
+  }
+  return rec;
+}
+
+std::vector<Record> decode_all(const std::uint8_t* data, std::size_t size, const std::string& file,
+                               std::uint64_t count) {
+  Reader r(data, size, file);
+  std::vector<Record> out;
+  out.reserve(count);
+  while (r.pos() < r.size()) {
+    out.push_back(decode_one(r));
+  }
+  return out;
+}
+
+}  // namespace
+
+const char* slot_name(int slot) noexcept {
+  return slot >= 0 && slot < kSlotCount ? kSlotNames[slot] : "";
+}
+
+// ------------------------------------------------------------------------------------------
+// Recording.
+
+class RecordingSession::Impl {
+ public:
+  Impl(Clock& clock, std::size_t capacity) : clock_(clock) { buffer_.resize(capacity); }
+
+  std::uint8_t* begin_record(RecordType t, int slot, std::int64_t t_ns) noexcept {
+    const std::size_t need = kRecordHeaderBytes + payload_bytes(t);
+    if (used_ + need > buffer_.size()) {
+      ++dropped_;
+      return nullptr;
+    }
+    std::uint8_t* p = buffer_.data() + used_;
+    used_ += need;
+    ++count_;
+    Writer w(p);
+    w.put(static_cast<std::uint8_t>(t));
+    w.put(static_cast<std::uint8_t>(slot));
+    w.put(static_cast<std::uint16_t>(payload_bytes(t)));
+    w.put(t_ns);
+    return p + kRecordHeaderBytes;
+  }
+
+  void connection(int slot, bool c, bool& have, bool& last) noexcept {
+    if (!have || c != last) {
+      have = true;
+      last = c;
+      if (std::uint8_t* p = begin_record(RecordType::kConnection, slot, clock_.now_ns())) {
+        Writer(p).put(static_cast<std::uint8_t>(c ? 1 : 0));
+      }
+    }
+  }
+
+  void stall(int slot, std::int64_t t0, std::int64_t t1) noexcept {
+    if (t1 != t0) {
+      if (std::uint8_t* p = begin_record(RecordType::kStall, slot, t0)) {
+        Writer(p).put(t1);
+      }
+    }
+  }
+
+  struct SlotState {
+    bool have_conn = false;
+    bool conn = false;
+    bool have_seq = false;
+    std::uint64_t seq = 0;
+  };
+
+  class RecTracker final : public Tracker {
+   public:
+    RecTracker(Impl* m, Tracker* inner, int slot) : m_(m), inner_(inner), slot_(slot) {}
+    const DeviceCapabilities& capabilities() const noexcept override { return inner_->capabilities(); }
+    bool read(TrackerSample& out) noexcept override {
+      const std::int64_t t0 = m_->clock_.now_ns();
+      const bool got = inner_->read(out);
+      const std::int64_t t1 = m_->clock_.now_ns();
+      m_->stall(slot_, t0, t1);
+      m_->connection(slot_, inner_->connected(), st_.have_conn, st_.conn);
+      if (got && (!st_.have_seq || out.sequence != st_.seq)) {
+        st_.have_seq = true;
+        st_.seq = out.sequence;
+        if (std::uint8_t* p = m_->begin_record(RecordType::kTracker, slot_, t1)) {
+          Writer w(p);
+          w.put(out.t_ns);
+          w.put(out.sequence);
+          w.put(static_cast<std::uint8_t>(out.valid ? 1 : 0));
+          w.put_pose(out.T_ref_tracker);
+        }
+      }
+      return got;
+    }
+    bool connected() const noexcept override {
+      const bool c = inner_->connected();
+      m_->connection(slot_, c, st_.have_conn, st_.conn);
+      return c;
+    }
+
+   private:
+    Impl* m_;
+    Tracker* inner_;
+    int slot_;
+    mutable SlotState st_;
+  };
+
+  class RecGlove final : public Glove {
+   public:
+    RecGlove(Impl* m, Glove* inner, int slot) : m_(m), inner_(inner), slot_(slot) {}
+    const DeviceCapabilities& capabilities() const noexcept override { return inner_->capabilities(); }
+    bool read(GloveSample& out) noexcept override {
+      const std::int64_t t0 = m_->clock_.now_ns();
+      const bool got = inner_->read(out);
+      const std::int64_t t1 = m_->clock_.now_ns();
+      m_->stall(slot_, t0, t1);
+      m_->connection(slot_, inner_->connected(), st_.have_conn, st_.conn);
+      if (got && (!st_.have_seq || out.sequence != st_.seq)) {
+        st_.have_seq = true;
+        st_.seq = out.sequence;
+        if (std::uint8_t* p = m_->begin_record(RecordType::kGlove, slot_, t1)) {
+          Writer w(p);
+          w.put(out.t_ns);
+          w.put(out.sequence);
+          w.put(static_cast<std::uint8_t>(out.valid ? 1 : 0));
+          for (double a : out.angles_rad) {
+            w.put(a);
+          }
+          for (double a : out.raw) {
+            w.put(a);
+          }
+        }
+      }
+      return got;
+    }
+    bool connected() const noexcept override {
+      const bool c = inner_->connected();
+      m_->connection(slot_, c, st_.have_conn, st_.conn);
+      return c;
+    }
+
+   private:
+    Impl* m_;
+    Glove* inner_;
+    int slot_;
+    mutable SlotState st_;
+  };
+
+  class RecButtons final : public Buttons {
+   public:
+    RecButtons(Impl* m, Buttons* inner, int slot) : m_(m), inner_(inner), slot_(slot) {}
+    const DeviceCapabilities& capabilities() const noexcept override { return inner_->capabilities(); }
+    bool read(ButtonSample& out) noexcept override {
+      const std::int64_t t0 = m_->clock_.now_ns();
+      const bool got = inner_->read(out);
+      const std::int64_t t1 = m_->clock_.now_ns();
+      m_->stall(slot_, t0, t1);
+      m_->connection(slot_, inner_->connected(), st_.have_conn, st_.conn);
+      if (got && (!st_.have_seq || out.sequence != st_.seq)) {
+        st_.have_seq = true;
+        st_.seq = out.sequence;
+        if (std::uint8_t* p = m_->begin_record(RecordType::kButtons, slot_, t1)) {
+          Writer w(p);
+          w.put(out.t_ns);
+          w.put(out.sequence);
+          w.put(static_cast<std::uint8_t>(out.valid ? 1 : 0));
+          w.put(out.pressed);
+          w.put(out.axis_x);
+          w.put(out.axis_y);
+        }
+      }
+      return got;
+    }
+    bool connected() const noexcept override {
+      const bool c = inner_->connected();
+      m_->connection(slot_, c, st_.have_conn, st_.conn);
+      return c;
+    }
+
+   private:
+    Impl* m_;
+    Buttons* inner_;
+    int slot_;
+    mutable SlotState st_;
+  };
+
+  class RecWrist final : public WristForceActuator {
+   public:
+    RecWrist(Impl* m, WristForceActuator* inner, int slot) : m_(m), inner_(inner), slot_(slot) {}
+    const DeviceCapabilities& capabilities() const noexcept override { return inner_->capabilities(); }
+    bool write(const Eigen::Vector3d& f, std::int64_t t_ns) noexcept override {
+      const bool ok = inner_->write(f, t_ns);
+      if (std::uint8_t* p = m_->begin_record(RecordType::kWristForce, slot_, m_->clock_.now_ns())) {
+        Writer w(p);
+        for (int i = 0; i < 3; ++i) {
+          w.put(f[i]);
+        }
+        w.put(static_cast<std::uint8_t>(ok ? 1 : 0));
+      }
+      return ok;
+    }
+    bool connected() const noexcept override {
+      const bool c = inner_->connected();
+      m_->connection(slot_, c, st_.have_conn, st_.conn);
+      return c;
+    }
+
+   private:
+    Impl* m_;
+    WristForceActuator* inner_;
+    int slot_;
+    mutable SlotState st_;
+  };
+
+  class RecFingers final : public FingerForceActuators {
+   public:
+    RecFingers(Impl* m, FingerForceActuators* inner, int slot) : m_(m), inner_(inner), slot_(slot) {}
+    const DeviceCapabilities& capabilities() const noexcept override { return inner_->capabilities(); }
+    bool write(const FingerForces& f, std::int64_t t_ns) noexcept override {
+      const bool ok = inner_->write(f, t_ns);
+      if (std::uint8_t* p = m_->begin_record(RecordType::kFingerForce, slot_, m_->clock_.now_ns())) {
+        Writer w(p);
+        for (double v : f) {
+          w.put(v);
+        }
+        w.put(static_cast<std::uint8_t>(ok ? 1 : 0));
+      }
+      return ok;
+    }
+    bool connected() const noexcept override {
+      const bool c = inner_->connected();
+      m_->connection(slot_, c, st_.have_conn, st_.conn);
+      return c;
+    }
+
+   private:
+    Impl* m_;
+    FingerForceActuators* inner_;
+    int slot_;
+    mutable SlotState st_;
+  };
+
+  Clock& clock_;
+  std::vector<std::uint8_t> buffer_;
+  std::size_t used_ = 0;
+  std::uint64_t count_ = 0;
+  std::uint64_t dropped_ = 0;
+  std::array<bool, kSlotCount> present_{};
+  std::array<DeviceCapabilities, kSlotCount> caps_{};
+  std::vector<std::unique_ptr<Tracker>> trackers_;
+  std::vector<std::unique_ptr<Glove>> gloves_;
+  std::vector<std::unique_ptr<Buttons>> buttons_;
+  std::vector<std::unique_ptr<WristForceActuator>> wrists_;
+  std::vector<std::unique_ptr<FingerForceActuators>> fingers_;
+  WorkstationDevices wrapped_{};
+};
+
+RecordingSession::RecordingSession(Clock& clock, const WorkstationDevices& live,
+                                   std::size_t capacity_bytes)
+    : impl_(std::make_unique<Impl>(clock, capacity_bytes)) {
+  Impl& m = *impl_;
+  auto note = [&m](int slot, const DeviceCapabilities& c) {
+    m.present_[slot] = true;
+    m.caps_[slot] = c;
+  };
+  for (int h = 0; h < kHands; ++h) {
+    const HandDevices& d = live.hands[h];
+    HandDevices& w = m.wrapped_.hands[h];
+    const int side = h == kLeftHand ? 0 : 1;
+    if (d.wrist) {
+      note(kSlotLeftWrist + side, d.wrist->capabilities());
+      m.trackers_.push_back(std::make_unique<Impl::RecTracker>(&m, d.wrist, kSlotLeftWrist + side));
+      w.wrist = m.trackers_.back().get();
+    }
+    if (d.glove) {
+      note(kSlotLeftGlove + side, d.glove->capabilities());
+      m.gloves_.push_back(std::make_unique<Impl::RecGlove>(&m, d.glove, kSlotLeftGlove + side));
+      w.glove = m.gloves_.back().get();
+    }
+    if (d.buttons) {
+      note(kSlotLeftButtons + side, d.buttons->capabilities());
+      m.buttons_.push_back(std::make_unique<Impl::RecButtons>(&m, d.buttons, kSlotLeftButtons + side));
+      w.buttons = m.buttons_.back().get();
+    }
+    if (d.wrist_force) {
+      note(kSlotLeftWristForce + side, d.wrist_force->capabilities());
+      m.wrists_.push_back(std::make_unique<Impl::RecWrist>(&m, d.wrist_force, kSlotLeftWristForce + side));
+      w.wrist_force = m.wrists_.back().get();
+    }
+    if (d.finger_force) {
+      note(kSlotLeftFingerForce + side, d.finger_force->capabilities());
+      m.fingers_.push_back(
+          std::make_unique<Impl::RecFingers>(&m, d.finger_force, kSlotLeftFingerForce + side));
+      w.finger_force = m.fingers_.back().get();
+    }
+  }
+  if (live.head) {
+    note(kSlotHead, live.head->capabilities());
+    m.trackers_.push_back(std::make_unique<Impl::RecTracker>(&m, live.head, kSlotHead));
+    m.wrapped_.head = m.trackers_.back().get();
+  }
+}
+
+RecordingSession::~RecordingSession() = default;
+WorkstationDevices RecordingSession::devices() noexcept { return impl_->wrapped_; }
+std::uint64_t RecordingSession::dropped_records() const noexcept { return impl_->dropped_; }
+std::size_t RecordingSession::bytes() const noexcept { return impl_->used_; }
+
+Recording RecordingSession::recording() const {
+  Recording r;
+  r.present = impl_->present_;
+  r.capabilities = impl_->caps_;
+  r.dropped_records = impl_->dropped_;
+  r.records = decode_all(impl_->buffer_.data(), impl_->used_, "recording buffer", impl_->count_);
+  return r;
+}
+
+// ------------------------------------------------------------------------------------------
+// Files.
+
+void save_recording(const Recording& rec, const std::string& path) {
+  std::vector<std::uint8_t> out;
+  auto put = [&out](const void* p, std::size_t n) {
+    const auto* b = static_cast<const std::uint8_t*>(p);
+    out.insert(out.end(), b, b + n);
+  };
+  auto put_v = [&put](const auto& v) { put(&v, sizeof(v)); };
+  put(kRecordingMagic, 8);
+  put_v(kRecordingVersion);
+  put_v(static_cast<std::uint32_t>(kSlotCount));
+  for (int s = 0; s < kSlotCount; ++s) {
+    put_v(static_cast<std::uint8_t>(rec.present[s] ? 1 : 0));
+    if (!rec.present[s]) {
+      continue;
+    }
+    const DeviceCapabilities& c = rec.capabilities[s];
+    put_v(static_cast<std::uint8_t>(c.kind));
+    put_v(static_cast<std::uint16_t>(c.name.size()));
+    put(c.name.data(), c.name.size());
+    put_v(c.sample_rate_hz);
+    put_v(c.command_rate_hz);
+    put_v(static_cast<std::int32_t>(c.dof_sensed));
+    put_v(static_cast<std::int32_t>(c.dof_actuated));
+    put_v(c.max_force_n);
+    for (int i = 0; i < 3; ++i) {
+      put_v(c.workspace_m.min()[i]);
+    }
+    for (int i = 0; i < 3; ++i) {
+      put_v(c.workspace_m.max()[i]);
+    }
+  }
+  put_v(rec.dropped_records);
+  put_v(static_cast<std::uint64_t>(rec.records.size()));
+  std::vector<std::uint8_t> body(kRecordHeaderBytes + 512);
+  for (const Record& r : rec.records) {
+    Writer w(body.data());
+    w.put(static_cast<std::uint8_t>(r.type));
+    w.put(r.slot);
+    w.put(static_cast<std::uint16_t>(payload_bytes(r.type)));
+    w.put(r.t_ns);
+    switch (r.type) {
+      case RecordType::kTracker:
+        w.put(r.tracker.t_ns);
+        w.put(r.tracker.sequence);
+        w.put(static_cast<std::uint8_t>(r.tracker.valid));
+        w.put_pose(r.tracker.T_ref_tracker);
+        break;
+      case RecordType::kGlove:
+        w.put(r.glove.t_ns);
+        w.put(r.glove.sequence);
+        w.put(static_cast<std::uint8_t>(r.glove.valid));
+        for (double a : r.glove.angles_rad) {
+          w.put(a);
+        }
+        for (double a : r.glove.raw) {
+          w.put(a);
+        }
+        break;
+      case RecordType::kButtons:
+        w.put(r.buttons.t_ns);
+        w.put(r.buttons.sequence);
+        w.put(static_cast<std::uint8_t>(r.buttons.valid));
+        w.put(r.buttons.pressed);
+        w.put(r.buttons.axis_x);
+        w.put(r.buttons.axis_y);
+        break;
+      case RecordType::kWristForce:
+        for (int i = 0; i < 3; ++i) {
+          w.put(r.force_n[i]);
+        }
+        w.put(static_cast<std::uint8_t>(r.accepted));
+        break;
+      case RecordType::kFingerForce:
+        for (double f : r.fingers_n) {
+          w.put(f);
+        }
+        w.put(static_cast<std::uint8_t>(r.accepted));
+        break;
+      case RecordType::kConnection: w.put(static_cast<std::uint8_t>(r.accepted)); break;
+      case RecordType::kStall: w.put(r.until_ns); break;
+    }
+    put(body.data(), kRecordHeaderBytes + payload_bytes(r.type));
+  }
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    f.write(reinterpret_cast<const char*>(out.data()), static_cast<std::streamsize>(out.size()));
+    f.flush();
+    if (!f) {
+      throw std::runtime_error(tmp + ": cannot write the recording");
+    }
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    throw std::runtime_error(path + ": cannot rename the recording into place: " + ec.message());
+  }
+}
+
+Recording load_recording(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) {
+    throw std::runtime_error(path + ": cannot open the recording");
+  }
+  const std::vector<std::uint8_t> data((std::istreambuf_iterator<char>(f)),
+                                       std::istreambuf_iterator<char>());
+  Reader r(data.data(), data.size(), path);
+  char magic[8];
+  for (char& c : magic) {
+    c = static_cast<char>(r.get<std::uint8_t>("magic"));
+  }
+  if (std::memcmp(magic, kRecordingMagic, 8) != 0) {
+    r.fail("magic", "other bytes", "\"SBREC\\r\\n\\x1a\" (a sculptbench recording)");
+  }
+  Recording rec;
+  rec.version = r.get<std::uint32_t>("version");
+  if (rec.version != kRecordingVersion) {
+    r.fail("version", std::to_string(rec.version), "1");
+  }
+  const auto slots = r.get<std::uint32_t>("slot count");
+  if (slots != kSlotCount) {
+    r.fail("slot count", std::to_string(slots), std::to_string(kSlotCount));
+  }
+  for (int s = 0; s < kSlotCount; ++s) {
+    const auto present = r.get<std::uint8_t>("slot present");
+    if (present > 1) {
+      r.fail("slot present", std::to_string(present), "0 or 1");
+    }
+    rec.present[s] = present == 1;
+    if (!rec.present[s]) {
+      continue;
+    }
+    DeviceCapabilities& c = rec.capabilities[s];
+    const auto kind = r.get<std::uint8_t>("device kind");
+    if (kind > 4) {
+      r.fail("device kind", std::to_string(kind), "0..4");
+    }
+    c.kind = static_cast<DeviceKind>(kind);
+    const auto len = r.get<std::uint16_t>("name length");
+    for (int i = 0; i < len; ++i) {
+      c.name.push_back(static_cast<char>(r.get<std::uint8_t>("name")));
+    }
+    c.sample_rate_hz = r.get<double>("sample_rate_hz");
+    c.command_rate_hz = r.get<double>("command_rate_hz");
+    c.dof_sensed = r.get<std::int32_t>("dof_sensed");
+    c.dof_actuated = r.get<std::int32_t>("dof_actuated");
+    c.max_force_n = r.get<double>("max_force_n");
+    Eigen::Vector3d lo;
+    Eigen::Vector3d hi;
+    for (int i = 0; i < 3; ++i) {
+      lo[i] = r.get<double>("workspace min");
+    }
+    for (int i = 0; i < 3; ++i) {
+      hi[i] = r.get<double>("workspace max");
+    }
+    c.workspace_m = Eigen::AlignedBox3d(lo, hi);
+    if (!(c.max_force_n >= 0.0) || !std::isfinite(c.max_force_n)) {
+      r.fail("max_force_n", std::to_string(c.max_force_n), "a finite value >= 0");
+    }
+  }
+  rec.dropped_records = r.get<std::uint64_t>("dropped records");
+  const auto count = r.get<std::uint64_t>("record count");
+  const std::size_t body = r.pos();
+  rec.records = decode_all(data.data() + body, data.size() - body, path, count);
+  if (rec.records.size() != count) {
+    r.fail("record count", std::to_string(count),
+           std::to_string(rec.records.size()) + " (the records in the file)");
+  }
+  std::int64_t last = std::numeric_limits<std::int64_t>::min();
+  for (std::size_t i = 0; i < rec.records.size(); ++i) {
+    if (rec.records[i].t_ns < last) {
+      throw std::invalid_argument(path + ": record " + std::to_string(i) + ": t_ns " +
+                                  std::to_string(rec.records[i].t_ns) +
+                                  " is earlier than the previous record's, expected time order");
+    }
+    last = rec.records[i].t_ns;
+    if (!rec.present[rec.records[i].slot]) {
+      throw std::invalid_argument(path + ": record " + std::to_string(i) + ": slot " +
+                                  slot_name(rec.records[i].slot) +
+                                  " is not among the recorded devices, expected a present slot");
+    }
+  }
+  return rec;
+}
+
+// ------------------------------------------------------------------------------------------
+// Replay.
+
+class ReplaySession::Impl {
+ public:
+  struct Cursor {
+    std::vector<std::size_t> index;  // records of this slot, in order
+    std::size_t next = 0;
+    bool connected = false;
+    bool have_tracker = false;
+    bool have_glove = false;
+    bool have_buttons = false;
+    TrackerSample tracker{};
+    GloveSample glove{};
+    ButtonSample buttons{};
+  };
+
+  Impl(Clock& clock, Recording rec) : clock_(clock), rec_(std::move(rec)) {
+    for (std::size_t i = 0; i < rec_.records.size(); ++i) {
+      cursors_[rec_.records[i].slot].index.push_back(i);
+    }
+  }
+
+  // Applies every record of the slot up to the clock's time; a recorded stall blocks again.
+  Cursor& advance(int slot) noexcept {
+    Cursor& c = cursors_[slot];
+    while (c.next < c.index.size()) {
+      const Record& r = rec_.records[c.index[c.next]];
+      if (r.t_ns > clock_.now_ns()) {
+        break;
+      }
+      ++c.next;
+      switch (r.type) {
+        case RecordType::kStall: clock_.sleep_until_ns(r.until_ns); break;
+        case RecordType::kConnection: c.connected = r.accepted; break;
+        case RecordType::kTracker:
+          c.tracker = r.tracker;
+          c.have_tracker = true;
+          break;
+        case RecordType::kGlove:
+          c.glove = r.glove;
+          c.have_glove = true;
+          break;
+        case RecordType::kButtons:
+          c.buttons = r.buttons;
+          c.have_buttons = true;
+          break;
+        default: break;
+      }
+    }
+    return c;
+  }
+
+  class RTracker final : public Tracker {
+   public:
+    RTracker(Impl* m, int slot) : m_(m), slot_(slot) {}
+    const DeviceCapabilities& capabilities() const noexcept override { return m_->rec_.capabilities[slot_]; }
+    bool read(TrackerSample& out) noexcept override {
+      Cursor& c = m_->advance(slot_);
+      if (!c.connected || !c.have_tracker) {
+        return false;
+      }
+      out = c.tracker;
+      return true;
+    }
+    bool connected() const noexcept override { return m_->advance(slot_).connected; }
+
+   private:
+    Impl* m_;
+    int slot_;
+  };
+
+  class RGlove final : public Glove {
+   public:
+    RGlove(Impl* m, int slot) : m_(m), slot_(slot) {}
+    const DeviceCapabilities& capabilities() const noexcept override { return m_->rec_.capabilities[slot_]; }
+    bool read(GloveSample& out) noexcept override {
+      Cursor& c = m_->advance(slot_);
+      if (!c.connected || !c.have_glove) {
+        return false;
+      }
+      out = c.glove;
+      return true;
+    }
+    bool connected() const noexcept override { return m_->advance(slot_).connected; }
+
+   private:
+    Impl* m_;
+    int slot_;
+  };
+
+  class RButtons final : public Buttons {
+   public:
+    RButtons(Impl* m, int slot) : m_(m), slot_(slot) {}
+    const DeviceCapabilities& capabilities() const noexcept override { return m_->rec_.capabilities[slot_]; }
+    bool read(ButtonSample& out) noexcept override {
+      Cursor& c = m_->advance(slot_);
+      if (!c.connected || !c.have_buttons) {
+        return false;
+      }
+      out = c.buttons;
+      return true;
+    }
+    bool connected() const noexcept override { return m_->advance(slot_).connected; }
+
+   private:
+    Impl* m_;
+    int slot_;
+  };
+
+  class RWrist final : public WristForceActuator {
+   public:
+    RWrist(Impl* m, int slot) : m_(m), slot_(slot) {}
+    const DeviceCapabilities& capabilities() const noexcept override { return m_->rec_.capabilities[slot_]; }
+    bool write(const Eigen::Vector3d& f, std::int64_t) noexcept override {
+      const bool ok = m_->advance(slot_).connected && f.allFinite();
+      if (m_->written_.size() < m_->written_.capacity()) {
+        Record r;
+        r.type = RecordType::kWristForce;
+        r.slot = static_cast<std::uint8_t>(slot_);
+        r.t_ns = m_->clock_.now_ns();
+        r.force_n = f;
+        r.accepted = ok;
+        m_->written_.push_back(r);
+      }
+      return ok;
+    }
+    bool connected() const noexcept override { return m_->advance(slot_).connected; }
+
+   private:
+    Impl* m_;
+    int slot_;
+  };
+
+  class RFingers final : public FingerForceActuators {
+   public:
+    RFingers(Impl* m, int slot) : m_(m), slot_(slot) {}
+    const DeviceCapabilities& capabilities() const noexcept override { return m_->rec_.capabilities[slot_]; }
+    bool write(const FingerForces& f, std::int64_t) noexcept override {
+      bool ok = m_->advance(slot_).connected;
+      for (double v : f) {
+        ok = ok && std::isfinite(v);
+      }
+      if (m_->written_.size() < m_->written_.capacity()) {
+        Record r;
+        r.type = RecordType::kFingerForce;
+        r.slot = static_cast<std::uint8_t>(slot_);
+        r.t_ns = m_->clock_.now_ns();
+        r.fingers_n = f;
+        r.accepted = ok;
+        m_->written_.push_back(r);
+      }
+      return ok;
+    }
+    bool connected() const noexcept override { return m_->advance(slot_).connected; }
+
+   private:
+    Impl* m_;
+    int slot_;
+  };
+
+  Clock& clock_;
+  Recording rec_;
+  std::array<Cursor, kSlotCount> cursors_{};
+  std::vector<Record> written_;
+  std::vector<std::unique_ptr<Tracker>> trackers_;
+  std::vector<std::unique_ptr<Glove>> gloves_;
+  std::vector<std::unique_ptr<Buttons>> buttons_;
+  std::vector<std::unique_ptr<WristForceActuator>> wrists_;
+  std::vector<std::unique_ptr<FingerForceActuators>> fingers_;
+  WorkstationDevices devices_{};
+};
+
+ReplaySession::ReplaySession(Clock& clock, Recording recording)
+    : impl_(std::make_unique<Impl>(clock, std::move(recording))) {
+  Impl& m = *impl_;
+  for (int h = 0; h < kHands; ++h) {
+    const int side = h == kLeftHand ? 0 : 1;
+    HandDevices& d = m.devices_.hands[h];
+    if (m.rec_.present[kSlotLeftWrist + side]) {
+      m.trackers_.push_back(std::make_unique<Impl::RTracker>(&m, kSlotLeftWrist + side));
+      d.wrist = m.trackers_.back().get();
+    }
+    if (m.rec_.present[kSlotLeftGlove + side]) {
+      m.gloves_.push_back(std::make_unique<Impl::RGlove>(&m, kSlotLeftGlove + side));
+      d.glove = m.gloves_.back().get();
+    }
+    if (m.rec_.present[kSlotLeftButtons + side]) {
+      m.buttons_.push_back(std::make_unique<Impl::RButtons>(&m, kSlotLeftButtons + side));
+      d.buttons = m.buttons_.back().get();
+    }
+    if (m.rec_.present[kSlotLeftWristForce + side]) {
+      m.wrists_.push_back(std::make_unique<Impl::RWrist>(&m, kSlotLeftWristForce + side));
+      d.wrist_force = m.wrists_.back().get();
+    }
+    if (m.rec_.present[kSlotLeftFingerForce + side]) {
+      m.fingers_.push_back(std::make_unique<Impl::RFingers>(&m, kSlotLeftFingerForce + side));
+      d.finger_force = m.fingers_.back().get();
+    }
+  }
+  if (m.rec_.present[kSlotHead]) {
+    m.trackers_.push_back(std::make_unique<Impl::RTracker>(&m, kSlotHead));
+    m.devices_.head = m.trackers_.back().get();
+  }
+  std::size_t forces = 0;
+  for (const Record& r : m.rec_.records) {
+    forces += (r.type == RecordType::kWristForce || r.type == RecordType::kFingerForce) ? 1 : 0;
+  }
+  m.written_.reserve(forces + 1024);
+}
+
+ReplaySession::~ReplaySession() = default;
+WorkstationDevices ReplaySession::devices() noexcept { return impl_->devices_; }
+const std::vector<Record>& ReplaySession::written() const noexcept { return impl_->written_; }
+void ReplaySession::reserve_written(std::size_t n) { impl_->written_.reserve(n); }
+
+}  // namespace sb::haptics::recording
