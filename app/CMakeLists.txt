@@ -5,16 +5,19 @@ configure_file(version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/app/version.h 
 
 add_library(sculptbench_app STATIC
   bench.cpp
+  bench_render.cpp
   bench_runtime.cpp
   cmd_demo.cpp
   cmd_mesh.cpp
+  cmd_render.cpp
   mesh_report.cpp
+  render_support.cpp
 )
 add_library(sb::app ALIAS sculptbench_app)
 target_include_directories(sculptbench_app PUBLIC ${PROJECT_SOURCE_DIR}
                                                   ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(sculptbench_app
-  PUBLIC sb::modeling sb::calibration sb::haptics CLI11::CLI11 nlohmann_json::nlohmann_json
+  PUBLIC sb::render sb::modeling sb::calibration sb::haptics CLI11::CLI11 nlohmann_json::nlohmann_json
          spdlog::spdlog
   PRIVATE sb::warnings)
 

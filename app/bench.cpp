@@ -36,6 +36,8 @@ const std::vector<BenchArea>& bench_areas() {
   static const std::vector<BenchArea> areas = {
       {"runtime", "loop runner timing (sleep vs sleep-then-spin) and snapshot exchange cost",
        bench_runtime},
+      {"render", "stereo frame 2x1280x720 (multiview vs two-pass) and 1M-triangle streaming",
+       bench_render},
   };
   return areas;
 }

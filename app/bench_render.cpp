@@ -1,0 +1,101 @@
+// Figures of the stereo renderer on whatever Vulkan device is chosen (lavapipe on a headless
+// machine): a 2 x 1280x720 stereo frame of a 200k-triangle mesh with VK_KHR_multiview against
+// the two-pass path in the same run, and streaming a 1M-triangle mesh that changes every frame
+// into the ring buffers against a plain memcpy of the same bytes.
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <vector>
+
+#include "app/bench.h"
+#include "render/scene.h"
+#include "render/stereo_renderer.h"
+
+namespace sb::app {
+namespace {
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0.0 : v[v.size() / 2];
+}
+
+render::Scene one_mesh(const render::MeshData& mesh) {
+  render::Scene scene;
+  render::MeshInstance m;
+  m.mesh = &mesh;
+  scene.meshes.push_back(m);
+  return scene;
+}
+
+// Median wall time of render() (streaming, drawing both eyes and reading both back), ms.
+double frame_ms(const std::shared_ptr<render::VulkanContext>& ctx, render::StereoPath path,
+                const render::Scene& scene, const render::StereoViews& views, int frames) {
+  render::RendererOptions o;
+  o.width = 1280;
+  o.height = 720;
+  o.path = path;
+  render::StereoRenderer r(ctx, o);
+  r.render(scene, views);  // warm-up: first-use costs
+  std::vector<double> t;
+  for (int i = 0; i < frames; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    r.render(scene, views);
+    t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  return median(t);
+}
+
+}  // namespace
+
+std::vector<Figure> bench_render(const BenchOptions& options) {
+  std::vector<Figure> out;
+  const auto ctx = render::make_offscreen_context(false);
+  render::WorkbenchSetup setup;
+  const render::StereoViews views = render::workbench_views(setup);
+  // Few frames: lavapipe is slow and the bench must stay short.
+  const int frames = std::clamp(static_cast<int>(options.duration_s * 2.0), 3, 20);
+
+  const render::MeshData mesh200k = render::make_sphere(0.2F, {0, 0, 0}, {0.8F, 0.6F, 0.5F}, 448, 224);
+  const render::Scene scene = one_mesh(mesh200k);
+  const double two_pass = frame_ms(ctx, render::StereoPath::kTwoPass, scene, views, frames);
+  if (ctx->features().multiview) {
+    const double multi = frame_ms(ctx, render::StereoPath::kMultiview, scene, views, frames);
+    out.push_back(lower_is_better("render.stereo_200k_1280x720.frame_ms", multi, "ms", two_pass));
+    out.push_back(higher_is_better("render.multiview_vs_twopass.ratio", two_pass / multi, "x",
+                                   std::nullopt));
+  } else {
+    out.push_back(lower_is_better("render.stereo_200k_1280x720.frame_ms", two_pass, "ms", two_pass));
+  }
+
+  // 1M triangles, every vertex moved every frame: the whole mesh is streamed each frame.
+  render::MeshData mesh1m = render::make_sphere(0.2F, {0, 0, 0}, {0.8F, 0.6F, 0.5F}, 1000, 500);
+  render::RendererOptions small;
+  small.width = 64;
+  small.height = 64;
+  render::StereoRenderer r(ctx, small);
+  std::vector<double> stream;
+  std::vector<double> copy;
+  std::vector<std::uint8_t> src;
+  std::vector<std::uint8_t> dst;
+  for (int i = 0; i < std::max(3, frames / 2); ++i) {
+    for (std::size_t k = 0; k < mesh1m.positions.size(); ++k) {
+      mesh1m.positions[k] *= (i % 2 == 0) ? 1.001F : 0.999F;
+    }
+    r.render(one_mesh(mesh1m), views);
+    stream.push_back(r.last_frame().stream_ms);
+    // Baseline: one memcpy of the same number of bytes between preallocated buffers (the ring
+    // buffers are preallocated too), the floor for any upload.
+    const std::size_t bytes = r.last_frame().bytes_streamed;
+    if (src.size() != bytes) {
+      src.assign(bytes, 1);
+      dst.assign(bytes, 0);
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    std::memcpy(dst.data(), src.data(), bytes);
+    copy.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  out.push_back(lower_is_better("render.upload_1m.ms", median(stream), "ms", median(copy)));
+  return out;
+}
+
+}  // namespace sb::app

@@ -1,0 +1,229 @@
+// `sculptbench render MESH --out PATH`: one stereo frame of a mesh file, offscreen (the default,
+// and the only path on a headless machine) or in a window with --window.
+#include <spdlog/spdlog.h>
+
+#include <filesystem>
+#include <glm/gtc/matrix_transform.hpp>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "app/command.h"
+#include "app/render_support.h"
+#include "modeling/mesh/mesh_io.h"
+#include "render/image.h"
+#include "render/stereo_renderer.h"
+#include "render/window.h"
+
+namespace sb::app {
+namespace fs = std::filesystem;
+
+namespace {
+
+struct RenderOptions {
+  std::string mesh;
+  std::string setup = "workbench";
+  std::string head;
+  std::optional<float> ipd;
+  std::string size = "1280x720";
+  std::string output = "sbs";
+  std::string shading = "phong";
+  std::string out;
+  std::string view;
+  float model_scale = 1.0F;
+  std::string model_offset = "0,0,0";
+  bool fit = false;
+  bool wireframe = false;
+  std::string overlay;
+  std::string gpu;
+  bool validation = false;
+  std::string stereo_path = "auto";
+  bool window = false;
+};
+
+render::Shading parse_shading(const std::string& s) {
+  if (s == "phong") return render::Shading::kPhong;
+  if (s == "zebra") return render::Shading::kZebra;
+  if (s == "normals") return render::Shading::kNormals;
+  if (s == "height") return render::Shading::kScalar;
+  throw UsageError("--shading: '" + s + "'; expected phong, zebra, normals or height");
+}
+
+int run_render(const RenderOptions& o, const GlobalOptions& global) {
+  const auto mode = render::parse_output_mode(o.output);
+  if (!mode) {
+    throw UsageError("--output: '" + o.output + "'; expected separate, sbs, tb, anaglyph or mono");
+  }
+  const render::Shading shading = parse_shading(o.shading);
+  const auto [width, height] = parse_size(o.size, "--size");
+  if (!(o.model_scale > 0.0F) || !std::isfinite(o.model_scale)) {
+    throw UsageError("--model-scale: expected a finite number > 0, got " +
+                     std::to_string(o.model_scale));
+  }
+  const glm::vec3 offset = parse_vec3(o.model_offset, "--model-offset");
+  if (o.out.empty() && !o.window) {
+    throw UsageError("--out: required (the PNG to write), unless --window");
+  }
+  if (!o.out.empty()) {
+    const fs::path parent = fs::path(o.out).parent_path();
+    if (!parent.empty() && !fs::is_directory(parent)) {
+      throw UsageError("--out " + o.out + ": folder " + parent.string() + " does not exist");
+    }
+  }
+  ViewOptions vo;
+  vo.setup = o.setup;
+  if (!o.head.empty()) vo.head = parse_vec3(o.head, "--head");
+  if (o.ipd) {
+    if (!(*o.ipd >= 0.0F && *o.ipd < 0.5F)) {
+      throw UsageError("--ipd: expected 0 <= ipd < 0.5 m, got " + std::to_string(*o.ipd));
+    }
+    vo.ipd_m = o.ipd;
+  }
+  vo.view_file = o.view;
+  const render::StereoViews views =
+      make_views(vo, static_cast<float>(width) / static_cast<float>(height));
+
+  modeling::MeshLoadReport load;
+  const modeling::TriMesh tri = modeling::read_mesh(o.mesh, &load);
+  render::MeshData mesh = to_render_mesh(tri);
+  glm::mat4 model = glm::translate(glm::mat4(1.0F), offset);
+  if (o.fit && mesh.vertex_count() > 0) {
+    // Centre the bounding box on the offset and scale its largest side to 0.4 m x model-scale.
+    glm::vec3 lo(mesh.positions[0], mesh.positions[1], mesh.positions[2]);
+    glm::vec3 hi = lo;
+    for (std::size_t i = 0; i < mesh.vertex_count(); ++i) {
+      const glm::vec3 p(mesh.positions[3 * i], mesh.positions[3 * i + 1], mesh.positions[3 * i + 2]);
+      lo = glm::min(lo, p);
+      hi = glm::max(hi, p);
+    }
+    const float extent = std::max({hi.x - lo.x, hi.y - lo.y, hi.z - lo.z, 1e-9F});
+    model = glm::scale(model, glm::vec3(0.4F / extent * o.model_scale));
+    model = glm::translate(model, -0.5F * (lo + hi));
+  } else {
+    model = glm::scale(model, glm::vec3(o.model_scale));
+  }
+  if (shading == render::Shading::kScalar) {
+    // Height in the world frame through the pseudo-colour scale.
+    for (std::size_t i = 0; i < mesh.vertex_count(); ++i) {
+      mesh.scalars.push_back((model * glm::vec4(mesh.positions[3 * i], mesh.positions[3 * i + 1],
+                                                mesh.positions[3 * i + 2], 1.0F)).y);
+    }
+  }
+  render::Scene scene;
+  render::MeshInstance inst;
+  inst.mesh = &mesh;
+  inst.model = model;
+  inst.style.shading = shading;
+  inst.style.wireframe = o.wireframe;
+  if (shading == render::Shading::kScalar && !mesh.scalars.empty()) {
+    const auto [mn, mx] = std::minmax_element(mesh.scalars.begin(), mesh.scalars.end());
+    inst.style.scalar_min = *mn;
+    inst.style.scalar_max = *mx;
+  }
+  scene.meshes.push_back(inst);
+  scene.clear_color = {0.07F, 0.08F, 0.10F, 1.0F};
+  if (!o.overlay.empty()) {
+    scene.texts.push_back({o.overlay, {12.0F, 12.0F}, 2.0F, {1.0F, 0.9F, 0.3F}, 0.0F});
+  }
+
+  render::StereoPath path = render::StereoPath::kAuto;
+  if (o.stereo_path == "multiview") path = render::StereoPath::kMultiview;
+  if (o.stereo_path == "twopass") path = render::StereoPath::kTwoPass;
+
+  if (o.window) {
+    if (!render::display_available()) {
+      throw UsageError("--window: no display (DISPLAY is not set); render to --out instead");
+    }
+    render::WindowOptions wo;
+    wo.width = *mode == render::OutputMode::kSideBySide ? 2 * width : width;
+    wo.height = *mode == render::OutputMode::kTopBottom ? 2 * height : height;
+    wo.validation = o.validation;
+    wo.gpu_name = o.gpu;
+    wo.output = *mode == render::OutputMode::kMono ? render::OutputMode::kMono
+                : *mode == render::OutputMode::kTopBottom ? render::OutputMode::kTopBottom
+                                                          : render::OutputMode::kSideBySide;
+    render::StereoWindow window(wo);
+    while (!window.should_close()) {
+      window.poll_events();
+      window.draw(scene, views);
+    }
+    return 0;
+  }
+
+  auto ctx = render::make_offscreen_context(o.validation, o.gpu);
+  spdlog::info("render: {} on {}", o.mesh, ctx->device_name());
+  render::RendererOptions ro;
+  ro.width = width;
+  ro.height = height;
+  ro.path = path;
+  render::StereoRenderer renderer(ctx, ro);
+  std::vector<fs::path> written;
+  if (*mode == render::OutputMode::kMono) {
+    const render::Image img = renderer.render_mono(scene, views.mono);
+    render::write_png(img, o.out);
+    written.push_back(o.out);
+  } else {
+    written = render::write_stereo(renderer.render(scene, views), *mode, o.out);
+  }
+  const auto counts = ctx->validation().counts();
+  if (o.validation && counts.problems() > 0) {
+    for (const auto& m : counts.messages) {
+      spdlog::error("vulkan validation: {}", m);
+    }
+    throw std::runtime_error("Vulkan validation reported " + std::to_string(counts.errors) +
+                             " errors and " + std::to_string(counts.warnings) + " warnings");
+  }
+  if (global.json) {
+    nlohmann::json j;
+    j["device"] = ctx->device_name();
+    j["multiview"] = renderer.multiview();
+    j["triangles"] = mesh.triangle_count();
+    j["files"] = nlohmann::json::array();
+    for (const auto& p : written) j["files"].push_back(p.string());
+    j["validation"] = {{"enabled", o.validation}, {"errors", counts.errors},
+                       {"warnings", counts.warnings}};
+    std::cout << j.dump(2) << "\n";
+  } else {
+    for (const auto& p : written) std::cout << "render: wrote " << p.string() << "\n";
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_render_command(CLI::App& app, CommandContext ctx) {
+  auto* sub = app.add_subcommand("render", "Render a stereo frame of a mesh file to PNG (offscreen)");
+  auto o = std::make_shared<RenderOptions>();
+  sub->add_option("MESH", o->mesh, "Mesh file (OBJ, PLY, STL, OFF, OM)")->required();
+  sub->add_option("--setup", o->setup, "Stereo set-up")
+      ->check(CLI::IsMember({"workbench", "hmd", "monitor"}))
+      ->capture_default_str();
+  sub->add_option("--head", o->head,
+                  "Head (workbench, hmd) or camera (monitor) position X,Y,Z in metres "
+                  "(default 0,0,0.6)");
+  sub->add_option("--ipd", o->ipd, "Interpupillary distance in metres (default 0.064)");
+  sub->add_option("--size", o->size, "Per-eye image size WxH")->capture_default_str();
+  sub->add_option("--output", o->output, "separate, sbs, tb, anaglyph or mono")
+      ->capture_default_str();
+  sub->add_option("--shading", o->shading, "phong, zebra, normals or height")
+      ->capture_default_str();
+  sub->add_option("--out", o->out, "PNG to write (separate: PATH_left.png and PATH_right.png)");
+  sub->add_option("--view", o->view, "JSON description of the set-up (see README)");
+  sub->add_option("--model-scale", o->model_scale, "Scale applied to the mesh")
+      ->capture_default_str();
+  sub->add_option("--model-offset", o->model_offset, "Where the model sits, X,Y,Z in metres")
+      ->capture_default_str();
+  sub->add_flag("--fit", o->fit, "Centre the model and scale its largest side to 0.4 m");
+  sub->add_flag("--wireframe", o->wireframe, "Draw the edges over the surface");
+  sub->add_option("--overlay", o->overlay, "Text drawn on top in both eyes");
+  sub->add_option("--gpu", o->gpu, "Use the Vulkan device whose name contains NAME");
+  sub->add_flag("--vk-validation", o->validation,
+                "Khronos validation layer on; any error or warning fails the command");
+  sub->add_option("--stereo-path", o->stereo_path, "auto, multiview or twopass")
+      ->check(CLI::IsMember({"auto", "multiview", "twopass"}))
+      ->capture_default_str();
+  sub->add_flag("--window", o->window, "Show in a window until it is closed (needs a display)");
+  on_chosen(sub, ctx, [ctx, o]() { return run_render(*o, *ctx.global); });
+}
+
+}  // namespace sb::app

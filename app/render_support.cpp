@@ -1,0 +1,266 @@
+#include "app/render_support.h"
+
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "app/command.h"
+
+namespace sb::app {
+
+render::MeshData to_render_mesh(const modeling::TriMesh& mesh, const glm::vec3& color) {
+  render::MeshData out;
+  out.positions.reserve(mesh.n_vertices() * 3);
+  for (const auto v : mesh.vertices()) {
+    const auto& p = mesh.point(v);
+    out.positions.push_back(static_cast<float>(p[0]));
+    out.positions.push_back(static_cast<float>(p[1]));
+    out.positions.push_back(static_cast<float>(p[2]));
+  }
+  out.indices.reserve(mesh.n_faces() * 3);
+  for (const auto f : mesh.faces()) {
+    if (mesh.status(f).deleted()) {
+      continue;
+    }
+    for (const auto v : mesh.fv_range(f)) {
+      out.indices.push_back(static_cast<std::uint32_t>(v.idx()));
+    }
+  }
+  out.colors.resize(out.positions.size());
+  for (std::size_t i = 0; i < out.colors.size(); i += 3) {
+    out.colors[i] = color.r;
+    out.colors[i + 1] = color.g;
+    out.colors[i + 2] = color.b;
+  }
+  render::compute_vertex_normals(out);
+  return out;
+}
+
+glm::vec3 parse_vec3(const std::string& text, const std::string& option) {
+  std::stringstream s(text);
+  std::string part;
+  std::vector<float> v;
+  while (std::getline(s, part, ',')) {
+    try {
+      std::size_t used = 0;
+      const float f = std::stof(part, &used);
+      if (used != part.size() || !std::isfinite(f)) {
+        throw std::invalid_argument(part);
+      }
+      v.push_back(f);
+    } catch (const std::exception&) {
+      throw UsageError(option + ": '" + text + "' is not three numbers X,Y,Z (metres)");
+    }
+  }
+  if (v.size() != 3) {
+    throw UsageError(option + ": '" + text + "' is not three numbers X,Y,Z (metres)");
+  }
+  return {v[0], v[1], v[2]};
+}
+
+std::pair<int, int> parse_size(const std::string& text, const std::string& option) {
+  const auto x = text.find('x');
+  try {
+    if (x == std::string::npos) {
+      throw std::invalid_argument(text);
+    }
+    std::size_t uw = 0;
+    std::size_t uh = 0;
+    const int w = std::stoi(text.substr(0, x), &uw);
+    const int h = std::stoi(text.substr(x + 1), &uh);
+    if (uw != x || uh != text.size() - x - 1 || w < 16 || h < 16 || w > 8192 || h > 8192) {
+      throw std::invalid_argument(text);
+    }
+    return {w, h};
+  } catch (const std::exception&) {
+    throw UsageError(option + ": '" + text + "' is not WIDTHxHEIGHT with 16..8192 pixels each");
+  }
+}
+
+namespace {
+
+using nlohmann::json;
+
+struct ViewFile {
+  std::string path;
+  json j;
+
+  [[noreturn]] void fail(const std::string& field, const std::string& what) const {
+    throw UsageError(path + ": " + field + ": " + what);
+  }
+  const json* find(const json& parent, const char* key) const {
+    const auto it = parent.find(key);
+    return it == parent.end() ? nullptr : &*it;
+  }
+  float number(const json& v, const std::string& field) const {
+    if (!v.is_number() || !std::isfinite(v.get<double>())) {
+      fail(field, "found " + v.dump() + "; expected a finite number");
+    }
+    return v.get<float>();
+  }
+  glm::vec3 vec3(const json& v, const std::string& field) const {
+    if (!v.is_array() || v.size() != 3) {
+      fail(field, "found " + v.dump() + "; expected [x, y, z]");
+    }
+    return {number(v[0], field), number(v[1], field), number(v[2], field)};
+  }
+  void maybe(const json& parent, const char* key, const std::string& field, float& out) const {
+    if (const json* v = find(parent, key)) out = number(*v, field);
+  }
+  void maybe(const json& parent, const char* key, const std::string& field, glm::vec3& out) const {
+    if (const json* v = find(parent, key)) out = vec3(*v, field);
+  }
+};
+
+ViewFile load_view_file(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) {
+    throw UsageError(path + ": cannot open the view file");
+  }
+  ViewFile f{path, {}};
+  try {
+    f.j = json::parse(in);
+  } catch (const json::exception& e) {
+    throw UsageError(path + ": not valid JSON (" + std::string(e.what()) + ")");
+  }
+  if (!f.j.is_object()) {
+    f.fail("(top level)", "expected a JSON object");
+  }
+  if (f.j.value("format", std::string()) != "sculptbench-view") {
+    f.fail("format", "expected \"sculptbench-view\"");
+  }
+  if (!f.j.contains("version") || f.j["version"] != 1) {
+    f.fail("version", "expected 1");
+  }
+  return f;
+}
+
+}  // namespace
+
+render::StereoViews make_views(const ViewOptions& o, float aspect) {
+  std::optional<ViewFile> file;
+  if (!o.view_file.empty()) {
+    file = load_view_file(o.view_file);
+  }
+  std::string setup = o.setup;
+  if (setup.empty() && file && file->j.contains("setup")) {
+    setup = file->j["setup"].is_string() ? file->j["setup"].get<std::string>() : "?";
+    if (setup != "workbench" && setup != "hmd" && setup != "monitor") {
+      file->fail("setup", "found " + file->j["setup"].dump() +
+                              "; expected \"workbench\", \"hmd\" or \"monitor\"");
+    }
+  }
+  if (setup.empty()) {
+    setup = "workbench";
+  }
+  glm::vec3 head(0.0F, 0.0F, 0.6F);
+  glm::quat orientation(1.0F, 0.0F, 0.0F, 0.0F);
+  float ipd = 0.064F;
+  float near_m = 0.01F;
+  float far_m = 10.0F;
+  if (file) {
+    const json& j = file->j;
+    if (const json* h = file->find(j, "head")) {
+      file->maybe(*h, "position", "head.position", head);
+      if (const json* q = file->find(*h, "orientation_wxyz")) {
+        if (!q->is_array() || q->size() != 4) {
+          file->fail("head.orientation_wxyz", "found " + q->dump() + "; expected [w, x, y, z]");
+        }
+        orientation = glm::quat(file->number((*q)[0], "head.orientation_wxyz"),
+                                file->number((*q)[1], "head.orientation_wxyz"),
+                                file->number((*q)[2], "head.orientation_wxyz"),
+                                file->number((*q)[3], "head.orientation_wxyz"));
+        if (glm::length(orientation) < 1e-6F) {
+          file->fail("head.orientation_wxyz", "expected a non-zero quaternion");
+        }
+        orientation = glm::normalize(orientation);
+      }
+    }
+    file->maybe(j, "ipd_m", "ipd_m", ipd);
+    file->maybe(j, "near_m", "near_m", near_m);
+    file->maybe(j, "far_m", "far_m", far_m);
+  }
+  if (o.head) head = *o.head;
+  if (o.ipd_m) ipd = *o.ipd_m;
+  try {
+    if (setup == "workbench") {
+      render::WorkbenchSetup s;
+      if (file) {
+        if (const json* sc = file->find(file->j, "screen")) {
+          file->maybe(*sc, "lower_left", "screen.lower_left", s.screen.lower_left);
+          file->maybe(*sc, "lower_right", "screen.lower_right", s.screen.lower_right);
+          file->maybe(*sc, "upper_left", "screen.upper_left", s.screen.upper_left);
+        }
+      }
+      s.head_position = head;
+      s.head_orientation = orientation;
+      s.ipd_m = ipd;
+      s.near_m = near_m;
+      s.far_m = far_m;
+      return render::workbench_views(s);
+    }
+    if (setup == "hmd") {
+      render::HmdSetup s;
+      s.head_position = head;
+      s.head_orientation = orientation;
+      s.eye_offset[0] = {-0.5F * ipd, 0.0F, 0.0F};
+      s.eye_offset[1] = {0.5F * ipd, 0.0F, 0.0F};
+      // Without a file: a symmetric 90-degree-wide view matching the image aspect.
+      const float half_h = std::atan(std::tan(0.785398F) / aspect);
+      for (auto& f : s.fov) {
+        f = {-0.785398F, 0.785398F, half_h, -half_h};
+      }
+      if (file) {
+        if (const json* eyes = file->find(file->j, "eyes")) {
+          if (const json* off = file->find(*eyes, "offsets")) {
+            if (!off->is_array() || off->size() != 2) {
+              file->fail("eyes.offsets", "expected two [x, y, z] offsets (left, right)");
+            }
+            s.eye_offset[0] = file->vec3((*off)[0], "eyes.offsets[0]");
+            s.eye_offset[1] = file->vec3((*off)[1], "eyes.offsets[1]");
+          }
+          if (const json* fov = file->find(*eyes, "fov_rad")) {
+            if (!fov->is_array() || fov->size() != 2) {
+              file->fail("eyes.fov_rad", "expected two {left, right, up, down} objects");
+            }
+            for (std::size_t e = 0; e < 2; ++e) {
+              const std::string field = "eyes.fov_rad[" + std::to_string(e) + "]";
+              file->maybe((*fov)[e], "left", field + ".left", s.fov[e].angle_left);
+              file->maybe((*fov)[e], "right", field + ".right", s.fov[e].angle_right);
+              file->maybe((*fov)[e], "up", field + ".up", s.fov[e].angle_up);
+              file->maybe((*fov)[e], "down", field + ".down", s.fov[e].angle_down);
+            }
+          }
+        }
+      }
+      s.near_m = near_m;
+      s.far_m = far_m;
+      return render::hmd_views(s);
+    }
+    render::MonitorSetup s;
+    s.camera_position = head;
+    s.eye_separation_m = ipd;
+    s.aspect = aspect;
+    s.convergence_m = glm::length(head - s.target);
+    s.near_m = near_m;
+    s.far_m = far_m;
+    if (file) {
+      if (const json* m = file->find(file->j, "monitor")) {
+        file->maybe(*m, "target", "monitor.target", s.target);
+        file->maybe(*m, "up", "monitor.up", s.up);
+        file->maybe(*m, "vertical_fov_rad", "monitor.vertical_fov_rad", s.vertical_fov_rad);
+        s.convergence_m = glm::length(head - s.target);
+        file->maybe(*m, "convergence_m", "monitor.convergence_m", s.convergence_m);
+      }
+    }
+    return render::monitor_views(s);
+  } catch (const UsageError&) {
+    throw;
+  } catch (const std::invalid_argument& e) {
+    throw UsageError((o.view_file.empty() ? std::string("--setup ") + setup : o.view_file) + ": " +
+                     e.what());
+  }
+}
+
+}  // namespace sb::app

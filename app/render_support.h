@@ -1,0 +1,47 @@
+// The app's one boundary to render/: modeling meshes into render::MeshData, and the stereo set-up
+// (workbench, hmd, monitor) from command-line values and an optional --view JSON file.
+//
+// View file (JSON, all fields optional except format/version; metres and radians):
+//   {"format": "sculptbench-view", "version": 1,
+//    "setup": "workbench" | "hmd" | "monitor",
+//    "head": {"position": [x, y, z], "orientation_wxyz": [w, x, y, z]},
+//    "ipd_m": 0.064, "near_m": 0.01, "far_m": 10,
+//    "screen": {"lower_left": [..], "lower_right": [..], "upper_left": [..]},      (workbench)
+//    "eyes": {"offsets": [[..], [..]],                                             (hmd)
+//             "fov_rad": [{"left": -0.8, "right": 0.8, "up": 0.8, "down": -0.8}, {..}]},
+//    "monitor": {"target": [..], "up": [..], "vertical_fov_rad": 0.7,
+//                "convergence_m": 0.6}}
+// Command-line --head and --ipd override the file.
+//
+// Threading: main thread.
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "modeling/mesh/mesh.h"
+#include "render/scene.h"
+#include "render/stereo_math.h"
+
+namespace sb::app {
+
+// Positions, area-weighted normals and a clay colour per vertex; one triangle per face.
+render::MeshData to_render_mesh(const modeling::TriMesh& mesh,
+                                const glm::vec3& color = {0.80F, 0.62F, 0.48F});
+
+struct ViewOptions {
+  std::string setup;                 // empty: from the view file, else workbench
+  std::optional<glm::vec3> head;     // --head
+  std::optional<float> ipd_m;        // --ipd
+  std::string view_file;             // --view
+};
+
+// Builds both eyes' views for an image of aspect width/height. Throws UsageError naming the file,
+// field and value for bad input.
+render::StereoViews make_views(const ViewOptions& options, float aspect);
+
+// "X,Y,Z" -> vector; "WxH" -> size. Throw UsageError naming the option.
+glm::vec3 parse_vec3(const std::string& text, const std::string& option);
+std::pair<int, int> parse_size(const std::string& text, const std::string& option);
+
+}  // namespace sb::app
