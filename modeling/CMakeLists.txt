@@ -6,13 +6,22 @@ add_library(sculptbench_modeling STATIC
   mesh/mesh_io.cpp
   mesh/mesh_scan.cpp
   mesh/primitives.cpp
+  metaballs/field.cpp
+  metaballs/cube_table.cpp
+  metaballs/polygonise.cpp
   flow/vertex_grid.cpp
   flow/mutation.cpp
   flow/curvature.cpp
   flow/flow.cpp
+  flow/grab.cpp
+  flow/shape_flow.cpp
+  flow/strokes.cpp
+  flow/implicit.cpp
 )
 add_library(sb::modeling ALIAS sculptbench_modeling)
 target_include_directories(sculptbench_modeling PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sculptbench_modeling
   PUBLIC Eigen3::Eigen sb::openmesh
   PRIVATE sb::warnings)
+# The metaball polygoniser runs its blocks on worker threads (std::thread) inside one call.
+target_link_libraries(sculptbench_modeling PRIVATE Threads::Threads)

@@ -1,0 +1,1423 @@
+#include "modeling/metaballs/polygonise.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <thread>
+
+#include "modeling/metaballs/cube_table.h"
+
+namespace sb::modeling::metaballs {
+
+namespace {
+
+constexpr int kB = 8;                 // grid points per block side
+constexpr int kBlockPoints = kB * kB * kB;
+constexpr int kBlockEdges = 3 * kBlockPoints;
+constexpr int kLocalBits = 20;        // packed vertex reference: block << 20 | local vertex
+constexpr std::uint32_t kCentreLocal = 4096;  // local ids of loop-centre vertices start here
+constexpr std::uint64_t kLocalMask = (std::uint64_t{1} << kLocalBits) - 1;
+constexpr int kSuper = 4;             // blocks per superblock side (interval pre-pass)
+constexpr int kMaxExpansions = 6;
+
+// Runs fn(i) for i in [0, n) on up to `threads` threads (the caller's included). fn must not
+// throw. Which thread runs which i does not matter: each i writes only its own outputs.
+template <class Fn>
+void parallel_for(std::size_t n, int threads, Fn&& fn) {
+  const std::size_t t = std::min<std::size_t>(static_cast<std::size_t>(std::max(threads, 1)), n);
+  if (t <= 1) {
+    for (std::size_t i = 0; i < n; ++i) {
+      fn(i);
+    }
+    return;
+  }
+  std::atomic<std::size_t> next{0};
+  auto work = [&]() {
+    for (;;) {
+      const std::size_t i = next.fetch_add(1, std::memory_order_relaxed);
+      if (i >= n) {
+        return;
+      }
+      fn(i);
+    }
+  };
+  std::vector<std::thread> pool;
+  pool.reserve(t - 1);
+  for (std::size_t k = 1; k < t; ++k) {
+    pool.emplace_back(work);
+  }
+  work();
+  for (auto& th : pool) {
+    th.join();
+  }
+}
+
+struct Box {
+  Eigen::Vector3d lo;
+  Eigen::Vector3d hi;
+};
+
+double dist2_min(const Box& b, const Eigen::Vector3d& p) {
+  double s = 0.0;
+  for (int a = 0; a < 3; ++a) {
+    const double d = std::max({b.lo[a] - p[a], 0.0, p[a] - b.hi[a]});
+    s += d * d;
+  }
+  return s;
+}
+
+double dist2_max(const Box& b, const Eigen::Vector3d& p) {
+  double s = 0.0;
+  for (int a = 0; a < 3; ++a) {
+    const double d = std::max(std::abs(p[a] - b.lo[a]), std::abs(p[a] - b.hi[a]));
+    s += d * d;
+  }
+  return s;
+}
+
+// Lower bound of the squared distance from the box to segment [a, b] (box to the segment's box).
+double dist2_min_segment(const Box& box, const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  double s = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    const double slo = std::min(a[k], b[k]);
+    const double shi = std::max(a[k], b[k]);
+    const double d = std::max({box.lo[k] - shi, 0.0, slo - box.hi[k]});
+    s += d * d;
+  }
+  return s;
+}
+
+// Exact largest squared distance from the box to the segment (a convex function of the point:
+// its maximum over the box is at a corner).
+double dist2_max_segment(const Box& box, const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  double m = 0.0;
+  for (int c = 0; c < 8; ++c) {
+    const Eigen::Vector3d p((c & 1) ? box.hi.x() : box.lo.x(), (c & 2) ? box.hi.y() : box.lo.y(),
+                            (c & 4) ? box.hi.z() : box.lo.z());
+    m = std::max(m, (p - closest_point_on_segment(p, a, b)).squaredNorm());
+  }
+  return m;
+}
+
+// Largest |d/dd k(d)| * T over distances >= d (how fast a contribution can change when its
+// primitive moves, for a point at least d away).
+double max_slope_beyond(Kernel kernel, double d, double t, double r) {
+  if (kernel == Kernel::kInverseSquare) {
+    const double x = std::max(d, 1.0 / std::sqrt(3.0));
+    const double q = 1.0 + x * x;
+    return 2.0 * t * x / (q * q);
+  }
+  if (d >= r) {
+    return 0.0;
+  }
+  const double x = std::max(d, r / std::sqrt(5.0));
+  const double w = 1.0 - x * x / (r * r);
+  return 6.0 * t * x * w * w / (r * r);
+}
+
+// Bound of |f_xx| + |f_yy| + |f_zz| of one primitive's contribution at distance >= d: for a
+// radial k, the axis second derivatives are at most |k''| + 2 |k'| / d in sum
+// (k = T / (1 + d^2): |k''| <= 6T / (1 + d^2)^2, |k'| / d = 2T / (1 + d^2)^2), and the same holds
+// for the distance to a segment, whose Hessian is bounded by 1 / d.
+double second_derivative_bound(double d2, double t) {
+  const double q = 1.0 + d2;
+  return 10.0 * t / (q * q);
+}
+
+struct Block {
+  double lo = 0.0;  // interval of the exact field over the block's cell box
+  double hi = 0.0;
+  bool evaluated = false;
+  bool needed = false;
+  bool active = false;
+  bool was_needed = false;
+  bool was_active = false;
+  bool values_changed = false;
+  bool verts_changed = false;
+  double approx_bound = 0.0;  // bound of the error of its values when computed
+  double staleness = 0.0;     // bound of the field change since
+  std::vector<std::uint32_t> near_balls;
+  std::vector<std::uint32_t> near_lines;
+  bool has_far = false;
+  std::array<double, 8> far{};  // far field at the owned box corners (bit 0: x, 1: y, 2: z)
+  std::vector<std::int16_t> edge_vertex;  // kBlockEdges, -1 where no vertex
+  std::vector<Eigen::Vector3d> vpos;
+  std::vector<Eigen::Vector3d> vnorm;
+  std::vector<float> vgrad;  // |grad f| at each vertex
+  std::vector<std::uint64_t> vkey;
+  std::vector<std::uint64_t> tris;  // packed references, 3 per triangle
+  std::vector<Eigen::Vector3d> cpos;  // loop-centre vertices of its cells
+  std::vector<Eigen::Vector3d> cnorm;
+  std::vector<float> cgrad;
+  std::size_t clipped = 0;
+  std::uint64_t evaluations = 0;
+};
+
+}  // namespace
+
+struct Polygoniser::State {
+  PolygoniseOptions options;
+  bool brute = false;
+  bool have = false;
+  FieldModel model;
+  GridSpec initial_grid;
+  GridSpec grid;
+  int expansions = 0;
+  Eigen::Vector3i npts = Eigen::Vector3i::Zero();
+  Eigen::Vector3i nblocks = Eigen::Vector3i::Zero();
+  std::vector<float> values;
+  std::vector<Block> blocks;
+  double tol = 0.0;
+  double margin = 0.0;
+  IsoSurface surface;
+  PolygoniseStats stats;
+
+  std::size_t point_index(int i, int j, int k) const {
+    return static_cast<std::size_t>(i) +
+           static_cast<std::size_t>(npts.x()) *
+               (static_cast<std::size_t>(j) + static_cast<std::size_t>(npts.y()) *
+                                                  static_cast<std::size_t>(k));
+  }
+  std::size_t block_index(int bi, int bj, int bk) const {
+    return static_cast<std::size_t>(bi) +
+           static_cast<std::size_t>(nblocks.x()) *
+               (static_cast<std::size_t>(bj) + static_cast<std::size_t>(nblocks.y()) *
+                                                   static_cast<std::size_t>(bk));
+  }
+  Eigen::Vector3i block_coords(std::size_t b) const {
+    const auto nx = static_cast<std::size_t>(nblocks.x());
+    const auto ny = static_cast<std::size_t>(nblocks.y());
+    return {static_cast<int>(b % nx), static_cast<int>((b / nx) % ny),
+            static_cast<int>(b / (nx * ny))};
+  }
+  // Points owned by block bc: [8 bc, 8 bc + n) per axis.
+  Eigen::Vector3i owned_count(const Eigen::Vector3i& bc) const {
+    Eigen::Vector3i n;
+    for (int a = 0; a < 3; ++a) {
+      n[a] = std::min(kB, npts[a] - kB * bc[a]);
+    }
+    return n;
+  }
+  // Box of the cells whose lowest corner the block owns (reaches into the + neighbours).
+  Box cell_box(const Eigen::Vector3i& bc) const {
+    Box b;
+    for (int a = 0; a < 3; ++a) {
+      b.lo[a] = grid.origin[a] + grid.cell_size * (kB * bc[a]);
+      b.hi[a] = grid.origin[a] + grid.cell_size * std::min(kB * bc[a] + kB, grid.cells[a]);
+    }
+    return b;
+  }
+  Box owned_box(const Eigen::Vector3i& bc) const {
+    const Eigen::Vector3i n = owned_count(bc);
+    Box b;
+    for (int a = 0; a < 3; ++a) {
+      b.lo[a] = grid.origin[a] + grid.cell_size * (kB * bc[a]);
+      b.hi[a] = grid.origin[a] + grid.cell_size * (kB * bc[a] + n[a] - 1);
+    }
+    return b;
+  }
+  bool has_cells(const Eigen::Vector3i& bc) const {
+    return kB * bc.x() < grid.cells.x() && kB * bc.y() < grid.cells.y() &&
+           kB * bc.z() < grid.cells.z();
+  }
+  bool touches_border(const Eigen::Vector3i& bc) const {
+    for (int a = 0; a < 3; ++a) {
+      if (bc[a] == 0 || kB * bc[a] + kB >= grid.cells[a]) {
+        return true;
+      }
+    }
+    return false;
+  }
+
+  void set_grid(const GridSpec& g) {
+    grid = g;
+    npts = g.cells + Eigen::Vector3i::Ones();
+    for (int a = 0; a < 3; ++a) {
+      nblocks[a] = (npts[a] + kB - 1) / kB;
+    }
+    blocks.assign(static_cast<std::size_t>(nblocks.prod()), Block{});
+    values.assign(static_cast<std::size_t>(npts.prod()), 0.0f);
+  }
+
+  // Interval [lo, hi] of one primitive's contribution over a box.
+  void ball_interval(const Box& box, const Metaball& b, double& lo, double& hi) const {
+    lo = kernel_value(model.kernel, dist2_max(box, b.centre), b.influence, model.support_radius);
+    hi = kernel_value(model.kernel, dist2_min(box, b.centre), b.influence, model.support_radius);
+  }
+  void line_interval(const Box& box, const Metaline& l, double& lo, double& hi) const {
+    lo = kernel_value(model.kernel, dist2_max_segment(box, l.a, l.b), l.influence,
+                      model.support_radius);
+    hi = kernel_value(model.kernel, dist2_min_segment(box, l.a, l.b), l.influence,
+                      model.support_radius);
+  }
+
+  void classify_all();
+  bool border_may_be_inside() const;
+  void decide_activity();
+  void evaluate_block(std::size_t b);
+  void extract_vertices(std::size_t b);
+  void extract_triangles(std::size_t b);
+  void assemble();
+  void full(const FieldModel& m);
+  void incremental(const FieldModel& m, const std::vector<std::size_t>& balls,
+                   const std::vector<std::size_t>& lines);
+  void finish_pass();
+};
+
+// Intervals of every block, with a superblock pre-pass: primitives whose contribution to a
+// superblock varies by less than a small amount are folded in as that (valid, looser) interval.
+void Polygoniser::State::classify_all() {
+  Eigen::Vector3i ns;
+  for (int a = 0; a < 3; ++a) {
+    ns[a] = (nblocks[a] + kSuper - 1) / kSuper;
+  }
+  const double fold_width = 1e-3 * model.iso_level /
+                            static_cast<double>(std::max<std::size_t>(1, model.primitive_count()));
+  const auto nsuper = static_cast<std::size_t>(ns.prod());
+  parallel_for(nsuper, options.threads, [&](std::size_t s) {
+    const Eigen::Vector3i sc(static_cast<int>(s % static_cast<std::size_t>(ns.x())),
+                             static_cast<int>((s / static_cast<std::size_t>(ns.x())) %
+                                              static_cast<std::size_t>(ns.y())),
+                             static_cast<int>(s / static_cast<std::size_t>(ns.x() * ns.y())));
+    const Eigen::Vector3i b0 = kSuper * sc;
+    Eigen::Vector3i b1;
+    for (int a = 0; a < 3; ++a) {
+      b1[a] = std::min(b0[a] + kSuper, nblocks[a]);
+    }
+    Box sbox = cell_box(b0);
+    sbox.hi = cell_box(b1 - Eigen::Vector3i::Ones()).hi;
+    double base_lo = 0.0;
+    double base_hi = 0.0;
+    std::vector<std::uint32_t> balls;
+    std::vector<std::uint32_t> lines;
+    for (std::size_t i = 0; i < model.balls.size(); ++i) {
+      double lo = 0.0;
+      double hi = 0.0;
+      ball_interval(sbox, model.balls[i], lo, hi);
+      if (hi - lo < fold_width) {
+        base_lo += lo;
+        base_hi += hi;
+      } else {
+        balls.push_back(static_cast<std::uint32_t>(i));
+      }
+    }
+    for (std::size_t i = 0; i < model.lines.size(); ++i) {
+      double lo = 0.0;
+      double hi = 0.0;
+      line_interval(sbox, model.lines[i], lo, hi);
+      if (hi - lo < fold_width) {
+        base_lo += lo;
+        base_hi += hi;
+      } else {
+        lines.push_back(static_cast<std::uint32_t>(i));
+      }
+    }
+    for (int bk = b0.z(); bk < b1.z(); ++bk) {
+      for (int bj = b0.y(); bj < b1.y(); ++bj) {
+        for (int bi = b0.x(); bi < b1.x(); ++bi) {
+          const Eigen::Vector3i bc(bi, bj, bk);
+          const Box box = cell_box(bc);
+          double lo_sum = base_lo;
+          double hi_sum = base_hi;
+          for (const auto i : balls) {
+            double lo = 0.0;
+            double hi = 0.0;
+            ball_interval(box, model.balls[i], lo, hi);
+            lo_sum += lo;
+            hi_sum += hi;
+          }
+          for (const auto i : lines) {
+            double lo = 0.0;
+            double hi = 0.0;
+            line_interval(box, model.lines[i], lo, hi);
+            lo_sum += lo;
+            hi_sum += hi;
+          }
+          auto& blk = blocks[block_index(bi, bj, bk)];
+          blk.lo = lo_sum;
+          blk.hi = hi_sum;
+        }
+      }
+    }
+  });
+}
+
+// True when the field could reach K on the grid's border (then automatic bounds grow).
+bool Polygoniser::State::border_may_be_inside() const {
+  const double k = model.iso_level;
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    const Eigen::Vector3i bc = block_coords(b);
+    if (!touches_border(bc) || blocks[b].hi + margin < k) {
+      continue;
+    }
+    const Box box = cell_box(bc);
+    for (int a = 0; a < 3; ++a) {
+      for (int side = 0; side < 2; ++side) {
+        const bool on = side == 0 ? bc[a] == 0 : kB * bc[a] + kB >= grid.cells[a];
+        if (!on) {
+          continue;
+        }
+        Box face = box;
+        if (side == 0) {
+          face.hi[a] = face.lo[a];
+        } else {
+          face.lo[a] = face.hi[a];
+        }
+        double hi_sum = 0.0;
+        for (const auto& ball : model.balls) {
+          double lo = 0.0;
+          double hi = 0.0;
+          ball_interval(face, ball, lo, hi);
+          hi_sum += hi;
+        }
+        for (const auto& line : model.lines) {
+          double lo = 0.0;
+          double hi = 0.0;
+          line_interval(face, line, lo, hi);
+          hi_sum += hi;
+        }
+        if (hi_sum + margin >= k) {
+          return true;
+        }
+      }
+    }
+  }
+  return false;
+}
+
+void Polygoniser::State::decide_activity() {
+  const double k = model.iso_level;
+  for (auto& blk : blocks) {
+    blk.was_needed = blk.needed;
+    blk.was_active = blk.active;
+    blk.needed = false;
+    blk.active = false;
+  }
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    const Eigen::Vector3i bc = block_coords(b);
+    if (!has_cells(bc)) {
+      continue;
+    }
+    auto& blk = blocks[b];
+    const bool straddles = blk.lo - margin <= k && blk.hi + margin >= k;
+    // Border points are forced outside, so a border block that may be inside holds surface.
+    const bool clipped = touches_border(bc) && blk.hi + margin >= k;
+    blk.active = brute || straddles || clipped;
+  }
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    if (!blocks[b].active) {
+      continue;
+    }
+    const Eigen::Vector3i bc = block_coords(b);
+    for (int d = 0; d < 8; ++d) {
+      const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
+      if (nc.x() < nblocks.x() && nc.y() < nblocks.y() && nc.z() < nblocks.z()) {
+        blocks[block_index(nc.x(), nc.y(), nc.z())].needed = true;
+      }
+    }
+  }
+}
+
+void Polygoniser::State::evaluate_block(std::size_t b) {
+  auto& blk = blocks[b];
+  const Eigen::Vector3i bc = block_coords(b);
+  const Eigen::Vector3i n = owned_count(bc);
+  const Box box = owned_box(bc);
+  const double h = grid.cell_size;
+  const double k_iso = model.iso_level;
+  const Kernel kernel = model.kernel;
+  const double r = model.support_radius;
+  blk.near_balls.clear();
+  blk.near_lines.clear();
+  blk.has_far = false;
+  blk.far.fill(0.0);
+  blk.evaluations = 0;
+  std::array<float, kBlockPoints> v{};
+  double far_bound = 0.0;
+  if (brute) {
+    for (int k = 0; k < n.z(); ++k) {
+      for (int j = 0; j < n.y(); ++j) {
+        for (int i = 0; i < n.x(); ++i) {
+          const Eigen::Vector3d p =
+              grid.point(kB * bc.x() + i, kB * bc.y() + j, kB * bc.z() + k);
+          v[static_cast<std::size_t>(i + kB * (j + kB * k))] =
+              static_cast<float>(field_value(model, p));
+        }
+      }
+    }
+    blk.evaluations = static_cast<std::uint64_t>(n.prod()) * model.primitive_count();
+    for (std::size_t i = 0; i < model.balls.size(); ++i) {
+      blk.near_balls.push_back(static_cast<std::uint32_t>(i));
+    }
+    for (std::size_t i = 0; i < model.lines.size(); ++i) {
+      blk.near_lines.push_back(static_cast<std::uint32_t>(i));
+    }
+  } else {
+    // Split near / far so that the far primitives' interpolation error bounds sum to at most
+    // the approximation budget: bucket the bounds by binary exponent, take the far ones from
+    // the smallest bucket up.
+    const double hmax = h * static_cast<double>(n.maxCoeff() - 1);
+    const double coef = hmax * hmax / 8.0;
+    const double budget = tol * (1.0 - options.incremental_fraction);
+    constexpr int kBuckets = 160;
+    std::array<double, kBuckets> bucket_sum{};
+    std::vector<std::int16_t> bucket_of(model.primitive_count());
+    auto bucket = [](double x) {
+      if (!(x > 0.0)) {
+        return 0;
+      }
+      return std::clamp(std::ilogb(x) + 120, 1, kBuckets - 1);
+    };
+    const std::size_t nb = model.balls.size();
+    for (std::size_t i = 0; i < nb; ++i) {
+      const auto& ball = model.balls[i];
+      const double d2 = dist2_min(box, ball.centre);
+      if (kernel == Kernel::kBounded) {
+        bucket_of[i] = static_cast<std::int16_t>(d2 < r * r ? kBuckets - 1 : -1);
+        continue;
+      }
+      const double e = coef * second_derivative_bound(d2, ball.influence);
+      const int q = bucket(e);
+      bucket_of[i] = static_cast<std::int16_t>(q);
+      bucket_sum[static_cast<std::size_t>(q)] += e;
+    }
+    for (std::size_t i = 0; i < model.lines.size(); ++i) {
+      const auto& line = model.lines[i];
+      const double d2 = dist2_min_segment(box, line.a, line.b);
+      if (kernel == Kernel::kBounded) {
+        bucket_of[nb + i] = static_cast<std::int16_t>(d2 < r * r ? kBuckets - 1 : -1);
+        continue;
+      }
+      const double e = coef * second_derivative_bound(d2, line.influence);
+      const int q = bucket(e);
+      bucket_of[nb + i] = static_cast<std::int16_t>(q);
+      bucket_sum[static_cast<std::size_t>(q)] += e;
+    }
+    int cut = 0;  // buckets below cut are far
+    if (kernel == Kernel::kInverseSquare) {
+      double cum = 0.0;
+      while (cut < kBuckets && cum + bucket_sum[static_cast<std::size_t>(cut)] <= budget) {
+        cum += bucket_sum[static_cast<std::size_t>(cut)];
+        ++cut;
+      }
+      far_bound = cum;
+    }
+    std::vector<std::uint32_t> far_balls;
+    std::vector<std::uint32_t> far_lines;
+    for (std::size_t i = 0; i < nb; ++i) {
+      const int q = bucket_of[i];
+      if (q < 0) {
+        continue;  // bounded kernel, out of reach: contributes exactly 0
+      }
+      (q >= cut ? blk.near_balls : far_balls).push_back(static_cast<std::uint32_t>(i));
+    }
+    for (std::size_t i = 0; i < model.lines.size(); ++i) {
+      const int q = bucket_of[nb + i];
+      if (q < 0) {
+        continue;
+      }
+      (q >= cut ? blk.near_lines : far_lines).push_back(static_cast<std::uint32_t>(i));
+    }
+    // Near primitives, exactly, in single precision relative to the block's corner.
+    std::array<float, kB> xs{};
+    std::array<float, kB> dx2{};
+    std::array<float, kB> dy2{};
+    std::array<float, kB> dz2{};
+    for (int i = 0; i < kB; ++i) {
+      xs[static_cast<std::size_t>(i)] = static_cast<float>(h * i);
+    }
+    const float inv_r2 = static_cast<float>(1.0 / (r * r));
+    for (const auto idx : blk.near_balls) {
+      const auto& ball = model.balls[idx];
+      const Eigen::Vector3d c = ball.centre - box.lo;
+      const float cx = static_cast<float>(c.x());
+      const float cy = static_cast<float>(c.y());
+      const float cz = static_cast<float>(c.z());
+      const float t = static_cast<float>(ball.influence);
+      for (int i = 0; i < kB; ++i) {
+        const auto s = static_cast<std::size_t>(i);
+        dx2[s] = (xs[s] - cx) * (xs[s] - cx);
+        dy2[s] = (xs[s] - cy) * (xs[s] - cy);
+        dz2[s] = (xs[s] - cz) * (xs[s] - cz);
+      }
+      for (int k = 0; k < n.z(); ++k) {
+        for (int j = 0; j < n.y(); ++j) {
+          const float base = dy2[static_cast<std::size_t>(j)] + dz2[static_cast<std::size_t>(k)];
+          float* row = v.data() + kB * (j + kB * k);
+          if (kernel == Kernel::kInverseSquare) {
+            for (int i = 0; i < kB; ++i) {
+              row[i] += t / (1.0f + base + dx2[static_cast<std::size_t>(i)]);
+            }
+          } else {
+            for (int i = 0; i < kB; ++i) {
+              const float w = std::max(0.0f, 1.0f - (base + dx2[static_cast<std::size_t>(i)]) *
+                                                        inv_r2);
+              row[i] += t * w * w * w;
+            }
+          }
+        }
+      }
+    }
+    for (const auto idx : blk.near_lines) {
+      const auto& line = model.lines[idx];
+      const Eigen::Vector3d a = line.a - box.lo;
+      const Eigen::Vector3d u = line.b - line.a;
+      const double uu = u.squaredNorm();
+      const float ax = static_cast<float>(a.x());
+      const float ay = static_cast<float>(a.y());
+      const float az = static_cast<float>(a.z());
+      const float ux = static_cast<float>(u.x());
+      const float uy = static_cast<float>(u.y());
+      const float uz = static_cast<float>(u.z());
+      const float inv_uu = uu > 0.0 ? static_cast<float>(1.0 / uu) : 0.0f;
+      const float t = static_cast<float>(line.influence);
+      for (int k = 0; k < n.z(); ++k) {
+        for (int j = 0; j < n.y(); ++j) {
+          const float py = xs[static_cast<std::size_t>(j)] - ay;
+          const float pz = xs[static_cast<std::size_t>(k)] - az;
+          float* row = v.data() + kB * (j + kB * k);
+          for (int i = 0; i < kB; ++i) {
+            const float px = xs[static_cast<std::size_t>(i)] - ax;
+            const float s = std::clamp((px * ux + py * uy + pz * uz) * inv_uu, 0.0f, 1.0f);
+            const float ex = px - s * ux;
+            const float ey = py - s * uy;
+            const float ez = pz - s * uz;
+            const float d2 = ex * ex + ey * ey + ez * ez;
+            if (kernel == Kernel::kInverseSquare) {
+              row[i] += t / (1.0f + d2);
+            } else {
+              const float w = std::max(0.0f, 1.0f - d2 * inv_r2);
+              row[i] += t * w * w * w;
+            }
+          }
+        }
+      }
+    }
+    blk.evaluations = static_cast<std::uint64_t>(n.prod()) *
+                      (blk.near_balls.size() + blk.near_lines.size());
+    // Far primitives: exactly at the owned box's corners, trilinear in between.
+    if (!far_balls.empty() || !far_lines.empty()) {
+      blk.has_far = true;
+      for (int c = 0; c < 8; ++c) {
+        const Eigen::Vector3d p((c & 1) ? box.hi.x() : box.lo.x(),
+                                (c & 2) ? box.hi.y() : box.lo.y(),
+                                (c & 4) ? box.hi.z() : box.lo.z());
+        double f = 0.0;
+        for (const auto idx : far_balls) {
+          const auto& ball = model.balls[idx];
+          f += kernel_value(kernel, (p - ball.centre).squaredNorm(), ball.influence, r);
+        }
+        for (const auto idx : far_lines) {
+          const auto& line = model.lines[idx];
+          f += kernel_value(kernel, (p - closest_point_on_segment(p, line.a, line.b)).squaredNorm(),
+                            line.influence, r);
+        }
+        blk.far[static_cast<std::size_t>(c)] = f;
+      }
+      blk.evaluations += 8 * (far_balls.size() + far_lines.size());
+      for (int k = 0; k < n.z(); ++k) {
+        const double tz = n.z() > 1 ? static_cast<double>(k) / (n.z() - 1) : 0.0;
+        for (int j = 0; j < n.y(); ++j) {
+          const double ty = n.y() > 1 ? static_cast<double>(j) / (n.y() - 1) : 0.0;
+          for (int i = 0; i < n.x(); ++i) {
+            const double tx = n.x() > 1 ? static_cast<double>(i) / (n.x() - 1) : 0.0;
+            const auto& f = blk.far;
+            const double x00 = f[0] + tx * (f[1] - f[0]);
+            const double x10 = f[2] + tx * (f[3] - f[2]);
+            const double x01 = f[4] + tx * (f[5] - f[4]);
+            const double x11 = f[6] + tx * (f[7] - f[6]);
+            const double y0 = x00 + ty * (x10 - x00);
+            const double y1 = x01 + ty * (x11 - x01);
+            const auto s = static_cast<std::size_t>(i + kB * (j + kB * k));
+            v[s] = static_cast<float>(static_cast<double>(v[s]) + y0 + tz * (y1 - y0));
+          }
+        }
+      }
+    }
+  }
+  // Store, forcing border points outside so that the surface closes inside the grid.
+  const float outside = static_cast<float>(k_iso) * (1.0f - 1e-4f);
+  float vmax = 0.0f;
+  blk.clipped = 0;
+  for (int k = 0; k < n.z(); ++k) {
+    const int gk = kB * bc.z() + k;
+    for (int j = 0; j < n.y(); ++j) {
+      const int gj = kB * bc.y() + j;
+      for (int i = 0; i < n.x(); ++i) {
+        const int gi = kB * bc.x() + i;
+        float val = v[static_cast<std::size_t>(i + kB * (j + kB * k))];
+        vmax = std::max(vmax, std::abs(val));
+        const bool border = gi == 0 || gj == 0 || gk == 0 || gi == grid.cells.x() ||
+                            gj == grid.cells.y() || gk == grid.cells.z();
+        if (border && static_cast<double>(val) >= k_iso) {
+          val = outside;
+          ++blk.clipped;
+        }
+        values[point_index(gi, gj, gk)] = val;
+      }
+    }
+  }
+  // Single-precision rounding: each of the summands and the sum, relative 2^-24.
+  const double terms = static_cast<double>(blk.near_balls.size() + blk.near_lines.size() + 2);
+  blk.approx_bound = far_bound + terms * 6.0e-8 * static_cast<double>(vmax);
+  blk.staleness = 0.0;
+  blk.evaluated = true;
+  blk.values_changed = true;
+}
+
+void Polygoniser::State::extract_vertices(std::size_t b) {
+  auto& blk = blocks[b];
+  const Eigen::Vector3i bc = block_coords(b);
+  const Eigen::Vector3i n = owned_count(bc);
+  const Box box = owned_box(bc);
+  const double h = grid.cell_size;
+  const double k_iso = model.iso_level;
+  blk.edge_vertex.assign(kBlockEdges, -1);
+  blk.vpos.clear();
+  blk.vnorm.clear();
+  blk.vgrad.clear();
+  blk.vkey.clear();
+  Eigen::Vector3d hbox = box.hi - box.lo;
+  for (int k = 0; k < n.z(); ++k) {
+    for (int j = 0; j < n.y(); ++j) {
+      for (int i = 0; i < n.x(); ++i) {
+        const Eigen::Vector3i p(kB * bc.x() + i, kB * bc.y() + j, kB * bc.z() + k);
+        const std::size_t pi = point_index(p.x(), p.y(), p.z());
+        const double v0 = values[pi];
+        for (int dir = 0; dir < 3; ++dir) {
+          Eigen::Vector3i q = p;
+          q[dir] += 1;
+          if (q[dir] >= npts[dir]) {
+            continue;
+          }
+          const Eigen::Vector3i qb(q.x() / kB, q.y() / kB, q.z() / kB);
+          if (!blocks[block_index(qb.x(), qb.y(), qb.z())].needed) {
+            continue;
+          }
+          const double v1 = values[point_index(q.x(), q.y(), q.z())];
+          const bool in0 = v0 >= k_iso;
+          const bool in1 = v1 >= k_iso;
+          if (in0 == in1) {
+            continue;
+          }
+          const double t = (k_iso - v0) / (v1 - v0);
+          Eigen::Vector3d pos = grid.point(p.x(), p.y(), p.z());
+          pos[dir] += t * h;
+          // Gradient: the near primitives exactly, the far field's trilinear interpolant.
+          Eigen::Vector3d g = Eigen::Vector3d::Zero();
+          for (const auto idx : blk.near_balls) {
+            const auto& ball = model.balls[idx];
+            const Eigen::Vector3d d = pos - ball.centre;
+            g += 2.0 * kernel_derivative_d2(model.kernel, d.squaredNorm(), ball.influence,
+                                            model.support_radius) * d;
+          }
+          for (const auto idx : blk.near_lines) {
+            const auto& line = model.lines[idx];
+            const Eigen::Vector3d d = pos - closest_point_on_segment(pos, line.a, line.b);
+            g += 2.0 * kernel_derivative_d2(model.kernel, d.squaredNorm(), line.influence,
+                                            model.support_radius) * d;
+          }
+          if (blk.has_far) {
+            Eigen::Vector3d s;
+            for (int a = 0; a < 3; ++a) {
+              s[a] = hbox[a] > 0.0 ? (pos[a] - box.lo[a]) / hbox[a] : 0.0;
+            }
+            for (int c = 0; c < 8; ++c) {
+              const double f = blk.far[static_cast<std::size_t>(c)];
+              const double wx = (c & 1) ? s.x() : 1.0 - s.x();
+              const double wy = (c & 2) ? s.y() : 1.0 - s.y();
+              const double wz = (c & 4) ? s.z() : 1.0 - s.z();
+              const double sx = (c & 1) ? 1.0 : -1.0;
+              const double sy = (c & 2) ? 1.0 : -1.0;
+              const double sz = (c & 4) ? 1.0 : -1.0;
+              if (hbox.x() > 0.0) g.x() += f * sx * wy * wz / hbox.x();
+              if (hbox.y() > 0.0) g.y() += f * wx * sy * wz / hbox.y();
+              if (hbox.z() > 0.0) g.z() += f * wx * wy * sz / hbox.z();
+            }
+          }
+          const double gn = g.norm();
+          Eigen::Vector3d normal = Eigen::Vector3d::Zero();
+          if (gn > 0.0) {
+            normal = -g / gn;
+          } else {
+            normal[dir] = in0 ? 1.0 : -1.0;  // toward the outside end of the edge
+          }
+          const int local = 3 * (i + kB * (j + kB * k)) + dir;
+          blk.edge_vertex[static_cast<std::size_t>(local)] =
+              static_cast<std::int16_t>(blk.vpos.size());
+          blk.vpos.push_back(pos);
+          blk.vnorm.push_back(normal);
+          blk.vgrad.push_back(static_cast<float>(gn));
+          blk.vkey.push_back(3 * static_cast<std::uint64_t>(pi) + static_cast<std::uint64_t>(dir));
+        }
+      }
+    }
+  }
+  blk.verts_changed = true;
+}
+
+void Polygoniser::State::extract_triangles(std::size_t b) {
+  auto& blk = blocks[b];
+  const Eigen::Vector3i bc = block_coords(b);
+  const Eigen::Vector3i n = owned_count(bc);
+  const double k_iso = model.iso_level;
+  const auto& faces = cube_table::face_corners();
+  blk.tris.clear();
+  blk.cpos.clear();
+  blk.cnorm.clear();
+  blk.cgrad.clear();
+  for (int k = 0; k < n.z(); ++k) {
+    const int gk = kB * bc.z() + k;
+    if (gk >= grid.cells.z()) {
+      continue;
+    }
+    for (int j = 0; j < n.y(); ++j) {
+      const int gj = kB * bc.y() + j;
+      if (gj >= grid.cells.y()) {
+        continue;
+      }
+      for (int i = 0; i < n.x(); ++i) {
+        const int gi = kB * bc.x() + i;
+        if (gi >= grid.cells.x()) {
+          continue;
+        }
+        std::array<double, 8> c{};
+        int config = 0;
+        for (int m = 0; m < 8; ++m) {
+          c[static_cast<std::size_t>(m)] =
+              values[point_index(gi + (m & 1), gj + ((m >> 1) & 1), gk + ((m >> 2) & 1))];
+          if (c[static_cast<std::size_t>(m)] >= k_iso) {
+            config |= 1 << m;
+          }
+        }
+        if (config == 0 || config == 255) {
+          continue;
+        }
+        const int amb = cube_table::ambiguous_faces(config);
+        int joined = 0;
+        for (int f = 0; f < 6; ++f) {
+          if (((amb >> f) & 1) == 0) {
+            continue;
+          }
+          const auto& q = faces[static_cast<std::size_t>(f)];
+          const double a0 = c[static_cast<std::size_t>(q[0])];
+          const double a1 = c[static_cast<std::size_t>(q[1])];
+          const double a2 = c[static_cast<std::size_t>(q[2])];
+          const double a3 = c[static_cast<std::size_t>(q[3])];
+          // Bilinear saddle value: the inside corners are joined across the face when it is
+          // inside too.
+          const double saddle = (a0 * a2 - a1 * a3) / (a0 + a2 - a1 - a3);
+          if (saddle >= k_iso) {
+            joined |= 1 << f;
+          }
+        }
+        const auto& cs = cube_table::lookup(config, joined);
+        auto edge_ref = [&](int edge) {
+          const int sc = cube_table::kEdgeStartCorner[edge];
+          const int dir = cube_table::kEdgeDirection[edge];
+          const int px = gi + (sc & 1);
+          const int py = gj + ((sc >> 1) & 1);
+          const int pz = gk + ((sc >> 2) & 1);
+          const std::size_t ob = block_index(px / kB, py / kB, pz / kB);
+          const int local = 3 * ((px % kB) + kB * ((py % kB) + kB * (pz % kB))) + dir;
+          const auto& owner = blocks[ob];
+          const int vid = owner.edge_vertex.empty()
+                              ? -1
+                              : owner.edge_vertex[static_cast<std::size_t>(local)];
+          if (vid < 0) {
+            // Cannot happen: both ends of a crossing edge of an active cell are in needed blocks.
+            std::abort();
+          }
+          return (static_cast<std::uint64_t>(ob) << kLocalBits) | static_cast<std::uint64_t>(vid);
+        };
+        std::array<std::uint64_t, cube_table::kMaxCentres> centre_ref{};
+        for (int ci = 0; ci < cs.centre_count; ++ci) {
+          const auto c = static_cast<std::size_t>(ci);
+          Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+          Eigen::Vector3d nsum = Eigen::Vector3d::Zero();
+          float gmin = std::numeric_limits<float>::infinity();
+          const int len = cs.centre_loop_size[c];
+          for (int q = 0; q < len; ++q) {
+            const auto ref = edge_ref(cs.centre_loop[c][static_cast<std::size_t>(q)]);
+            const auto& owner = blocks[ref >> kLocalBits];
+            const auto local = static_cast<std::size_t>(ref & kLocalMask);
+            sum += owner.vpos[local];
+            nsum += owner.vnorm[local];
+            gmin = std::min(gmin, owner.vgrad[local]);
+          }
+          centre_ref[c] =
+              (static_cast<std::uint64_t>(b) << kLocalBits) |
+              static_cast<std::uint64_t>(kCentreLocal + blk.cpos.size());
+          blk.cpos.push_back(sum / len);
+          const double nn = nsum.norm();
+          blk.cnorm.push_back(nn > 0.0 ? Eigen::Vector3d(nsum / nn) : Eigen::Vector3d::UnitZ());
+          blk.cgrad.push_back(gmin);
+        }
+        for (int e = 0; e < 3 * cs.triangle_count; ++e) {
+          const int id = cs.edges[static_cast<std::size_t>(e)];
+          blk.tris.push_back(id >= cube_table::kCentreId
+                                 ? centre_ref[static_cast<std::size_t>(id - cube_table::kCentreId)]
+                                 : edge_ref(id));
+        }
+      }
+    }
+  }
+}
+
+void Polygoniser::State::assemble() {
+  // Global ids: blocks in index order, each its edge vertices then its loop-centre vertices.
+  std::vector<std::size_t> offset(blocks.size(), 0);
+  std::size_t total = 0;
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    if (blocks[b].needed) {
+      offset[b] = total;
+      total += blocks[b].vpos.size() + blocks[b].cpos.size();
+    }
+  }
+  auto global = [&](std::uint64_t ref) {
+    const auto& owner = blocks[ref >> kLocalBits];
+    const auto local = static_cast<std::size_t>(ref & kLocalMask);
+    return offset[ref >> kLocalBits] +
+           (local >= kCentreLocal ? owner.vpos.size() + (local - kCentreLocal) : local);
+  };
+  std::size_t tri_count = 0;
+  for (const auto& blk : blocks) {
+    if (blk.active) {
+      tri_count += blk.tris.size() / 3;
+    }
+  }
+  // Vertices no triangle uses are dropped (there should be none), keeping the order.
+  std::vector<std::uint8_t> used(total, 0);
+  for (const auto& blk : blocks) {
+    if (!blk.active) {
+      continue;
+    }
+    for (const auto ref : blk.tris) {
+      used[global(ref)] = 1;
+    }
+  }
+  std::vector<std::uint32_t> remap(total, 0);
+  std::size_t kept = 0;
+  for (std::size_t v = 0; v < total; ++v) {
+    remap[v] = static_cast<std::uint32_t>(kept);
+    kept += used[v];
+  }
+  surface.positions.resize(kept);
+  surface.normals.resize(kept);
+  surface.edge_keys.resize(kept);
+  double max_disp = 0.0;
+  double max_bound = 0.0;
+  const double h = grid.cell_size;
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    const auto& blk = blocks[b];
+    if (!blk.needed) {
+      continue;
+    }
+    // A vertex's edge ends in this block or a + neighbour: take the largest of their bounds.
+    double bound = blk.approx_bound + blk.staleness;
+    const Eigen::Vector3i bc = block_coords(b);
+    for (int d = 1; d < 8; ++d) {
+      const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
+      if (nc.x() < nblocks.x() && nc.y() < nblocks.y() && nc.z() < nblocks.z()) {
+        const auto& nb = blocks[block_index(nc.x(), nc.y(), nc.z())];
+        if (nb.needed) {
+          bound = std::max(bound, nb.approx_bound + nb.staleness);
+        }
+      }
+    }
+    if (blk.evaluated) {
+      max_bound = std::max(max_bound, blk.approx_bound + blk.staleness);
+    }
+    const std::size_t nv = blk.vpos.size();
+    for (std::size_t v = 0; v < nv + blk.cpos.size(); ++v) {
+      const std::size_t g = offset[b] + v;
+      if (!used[g]) {
+        continue;
+      }
+      const std::size_t o = remap[g];
+      const bool centre = v >= nv;
+      surface.positions[o] = centre ? blk.cpos[v - nv] : blk.vpos[v];
+      surface.normals[o] = centre ? blk.cnorm[v - nv] : blk.vnorm[v];
+      surface.edge_keys[o] = centre ? kNoEdge : blk.vkey[v];
+      const double gn = static_cast<double>(centre ? blk.cgrad[v - nv] : blk.vgrad[v]);
+      const double disp = gn > 0.0 ? bound / gn / h : std::numeric_limits<double>::infinity();
+      max_disp = std::max(max_disp, disp);
+    }
+  }
+  surface.triangles.resize(tri_count);
+  std::size_t t = 0;
+  for (const auto& blk : blocks) {
+    if (!blk.active) {
+      continue;
+    }
+    for (std::size_t i = 0; i + 2 < blk.tris.size(); i += 3) {
+      surface.triangles[t++] = {remap[global(blk.tris[i])], remap[global(blk.tris[i + 1])],
+                                remap[global(blk.tris[i + 2])]};
+    }
+  }
+  stats.max_displacement_bound_cells = brute ? 0.0 : max_disp;
+  stats.max_field_error_bound = max_bound;
+}
+
+void Polygoniser::State::finish_pass() {
+  // Vertices of a block depend on its values and those of its + neighbours (edge ends) and on
+  // which neighbours are needed; triangles of an active block on the vertices of the 8 blocks
+  // its cells touch.
+  std::vector<std::size_t> vert_work;
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    auto& blk = blocks[b];
+    blk.verts_changed = false;
+    if (!blk.needed) {
+      continue;
+    }
+    bool redo = blk.values_changed || !blk.was_needed;
+    const Eigen::Vector3i bc = block_coords(b);
+    for (int a = 0; a < 3 && !redo; ++a) {
+      Eigen::Vector3i nc = bc;
+      nc[a] += 1;
+      if (nc[a] < nblocks[a]) {
+        const auto& nb = blocks[block_index(nc.x(), nc.y(), nc.z())];
+        redo = nb.values_changed || nb.needed != nb.was_needed;
+      }
+    }
+    if (redo) {
+      vert_work.push_back(b);
+    }
+  }
+  parallel_for(vert_work.size(), options.threads,
+               [&](std::size_t w) { extract_vertices(vert_work[w]); });
+  std::vector<std::size_t> tri_work;
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    auto& blk = blocks[b];
+    if (!blk.active) {
+      blk.tris.clear();
+      blk.cpos.clear();
+      blk.cnorm.clear();
+      blk.cgrad.clear();
+      continue;
+    }
+    bool redo = !blk.was_active;
+    const Eigen::Vector3i bc = block_coords(b);
+    for (int d = 0; d < 8 && !redo; ++d) {
+      const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
+      if (nc.x() < nblocks.x() && nc.y() < nblocks.y() && nc.z() < nblocks.z()) {
+        redo = blocks[block_index(nc.x(), nc.y(), nc.z())].verts_changed;
+      }
+    }
+    if (redo) {
+      tri_work.push_back(b);
+    }
+  }
+  parallel_for(tri_work.size(), options.threads,
+               [&](std::size_t w) { extract_triangles(tri_work[w]); });
+  assemble();
+  std::size_t active = 0;
+  std::size_t evaluated = 0;
+  std::size_t recomputed = 0;
+  std::size_t clipped = 0;
+  std::uint64_t evals = 0;
+  for (auto& blk : blocks) {
+    active += blk.active ? 1 : 0;
+    evaluated += blk.evaluated ? 1 : 0;
+    if (blk.values_changed) {
+      ++recomputed;
+      evals += blk.evaluations;
+    }
+    if (blk.evaluated) {
+      clipped += blk.clipped;
+    }
+    blk.values_changed = false;
+  }
+  stats.grid = grid;
+  stats.blocks_total = blocks.size();
+  stats.blocks_active = active;
+  stats.blocks_evaluated = evaluated;
+  stats.blocks_recomputed = recomputed;
+  stats.kernel_evaluations += evals;
+  stats.field_tolerance = brute ? 0.0 : tol;
+  stats.clipped_points = clipped;
+  stats.bounds_expansions = expansions;
+}
+
+void Polygoniser::State::full(const FieldModel& m) {
+  model = m;
+  initial_grid = make_grid(model, options);
+  GridSpec g = initial_grid;
+  expansions = 0;
+  stats = PolygoniseStats{};
+  stats.full_rebuild = true;
+  std::uint64_t interval_work = 0;
+  for (;;) {
+    set_grid(g);
+    tol = options.field_tolerance
+              ? *options.field_tolerance
+              : default_field_tolerance(model, grid.cell_size, options.max_error_cells);
+    margin = 2.0 * tol + 1e-5 * model.iso_level;
+    classify_all();
+    interval_work += blocks.size() * model.primitive_count();
+    if (options.bounds || expansions >= kMaxExpansions || !border_may_be_inside()) {
+      break;
+    }
+    // Grow by a quarter of the longest side on every side, keeping the resolution.
+    const double grow = 0.25 * grid.cell_size * grid.cells.maxCoeff();
+    Eigen::AlignedBox3d box(grid.origin, grid.point(grid.cells.x(), grid.cells.y(),
+                                                    grid.cells.z()));
+    box.min().array() -= grow;
+    box.max().array() += grow;
+    PolygoniseOptions o = options;
+    o.bounds = box;
+    g = make_grid(model, o);
+    ++expansions;
+  }
+  (void)interval_work;
+  decide_activity();
+  std::vector<std::size_t> work;
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    blocks[b].was_needed = false;
+    blocks[b].was_active = false;
+    if (blocks[b].needed) {
+      work.push_back(b);
+    }
+  }
+  parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
+  finish_pass();
+  have = true;
+}
+
+void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std::size_t>& balls,
+                                     const std::vector<std::size_t>& lines) {
+  const FieldModel old = model;
+  model = m;
+  stats.full_rebuild = false;
+  stats.kernel_evaluations = 0;
+  const double tol_stale = tol * options.incremental_fraction;
+  parallel_for(blocks.size(), options.threads, [&](std::size_t b) {
+    auto& blk = blocks[b];
+    const Box box = cell_box(block_coords(b));
+    double change = 0.0;
+    for (const auto i : balls) {
+      const auto& o = old.balls[i];
+      const auto& nw = model.balls[i];
+      double lo_o = 0.0;
+      double hi_o = 0.0;
+      double lo_n = 0.0;
+      double hi_n = 0.0;
+      ball_interval(box, o, lo_o, hi_o);
+      ball_interval(box, nw, lo_n, hi_n);
+      blk.lo += lo_n - lo_o;
+      blk.hi += hi_n - hi_o;
+      // |f_new - f_old| <= |dT| k(d_new) + T_old |dC| max slope along the move.
+      const double moved = (nw.centre - o.centre).norm();
+      const double d_sweep =
+          std::max(0.0, std::sqrt(std::min(dist2_min(box, o.centre), dist2_min(box, nw.centre))) -
+                            0.5 * moved);
+      const double by_slope =
+          std::abs(nw.influence - o.influence) / std::max(nw.influence, 1e-300) * hi_n +
+          moved * max_slope_beyond(model.kernel, d_sweep, o.influence, model.support_radius);
+      change += std::min(std::max(hi_o, hi_n), by_slope);
+    }
+    for (const auto i : lines) {
+      const auto& o = old.lines[i];
+      const auto& nw = model.lines[i];
+      double lo_o = 0.0;
+      double hi_o = 0.0;
+      double lo_n = 0.0;
+      double hi_n = 0.0;
+      line_interval(box, o, lo_o, hi_o);
+      line_interval(box, nw, lo_n, hi_n);
+      blk.lo += lo_n - lo_o;
+      blk.hi += hi_n - hi_o;
+      const double moved = std::max((nw.a - o.a).norm(), (nw.b - o.b).norm());
+      const double d_sweep = std::max(
+          0.0, std::sqrt(std::min(dist2_min_segment(box, o.a, o.b),
+                                  dist2_min_segment(box, nw.a, nw.b))) -
+                   0.5 * moved);
+      const double by_slope =
+          std::abs(nw.influence - o.influence) / std::max(nw.influence, 1e-300) * hi_n +
+          moved * max_slope_beyond(model.kernel, d_sweep, o.influence, model.support_radius);
+      change += std::min(std::max(hi_o, hi_n), by_slope);
+    }
+    if (blk.evaluated) {
+      blk.staleness += change;
+    }
+  });
+  decide_activity();
+  std::vector<std::size_t> work;
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    const auto& blk = blocks[b];
+    if (blk.needed && (!blk.evaluated || blk.staleness > tol_stale)) {
+      work.push_back(b);
+    }
+  }
+  parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
+  finish_pass();
+}
+
+double default_field_tolerance(const FieldModel& model, double cell_size, double max_error_cells) {
+  // Smallest gradient on a lone primitive's surface: |k'(r)| T at the lone iso radius.
+  double g0 = std::numeric_limits<double>::infinity();
+  const double k = model.iso_level;
+  auto consider = [&](double t) {
+    const double r = lone_iso_radius(model.kernel, t, k, model.support_radius);
+    if (r <= 0.0) {
+      return;
+    }
+    g0 = std::min(g0, 2.0 * r * std::abs(kernel_derivative_d2(model.kernel, r * r, t,
+                                                               model.support_radius)));
+  };
+  for (const auto& b : model.balls) {
+    consider(b.influence);
+  }
+  for (const auto& l : model.lines) {
+    consider(l.influence);
+  }
+  if (!std::isfinite(g0) || g0 <= 0.0) {
+    g0 = k / std::max(cell_size * 64.0, 1e-12);
+  }
+  return 0.5 * max_error_cells * cell_size * g0;
+}
+
+GridSpec make_grid(const FieldModel& model, const PolygoniseOptions& options) {
+  if (options.resolution < 2 || options.resolution > 1024) {
+    throw std::invalid_argument("metaballs: resolution = " + std::to_string(options.resolution) +
+                                ", expected 2 to 1024 cells");
+  }
+  Eigen::AlignedBox3d box;
+  if (options.bounds) {
+    box = *options.bounds;
+    if (box.isEmpty() || !box.min().allFinite() || !box.max().allFinite() ||
+        (box.sizes().array() <= 0.0).any()) {
+      throw std::invalid_argument("metaballs: bounds are empty or not finite, expected min < max");
+    }
+  } else {
+    double r_max = 0.0;
+    auto grow = [&](const Eigen::Vector3d& p, double t) {
+      const double r = lone_iso_radius(model.kernel, t, model.iso_level, model.support_radius);
+      r_max = std::max(r_max, r);
+      box.extend(p - Eigen::Vector3d::Constant(r));
+      box.extend(p + Eigen::Vector3d::Constant(r));
+    };
+    for (const auto& b : model.balls) {
+      grow(b.centre, b.influence);
+    }
+    for (const auto& l : model.lines) {
+      grow(l.a, l.influence);
+      grow(l.b, l.influence);
+    }
+    if (box.isEmpty()) {
+      box = Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-1.0), Eigen::Vector3d::Constant(1.0));
+    }
+    // Blending makes the surface reach past the lone spheres: pad by a fifth of the extent.
+    const double pad = 0.1 * box.sizes().maxCoeff() + 0.25 * r_max + 1e-6;
+    box.min().array() -= pad;
+    box.max().array() += pad;
+  }
+  GridSpec g;
+  const Eigen::Vector3d size = box.sizes();
+  g.cell_size = size.maxCoeff() / options.resolution;
+  for (int a = 0; a < 3; ++a) {
+    g.cells[a] = std::max(2, static_cast<int>(std::ceil(size[a] / g.cell_size - 1e-9)));
+  }
+  const Eigen::Vector3d centre = box.center();
+  g.origin = centre - 0.5 * g.cell_size * g.cells.cast<double>();
+  return g;
+}
+
+Polygoniser::Polygoniser(PolygoniseOptions options) : s_(std::make_unique<State>()) {
+  if (options.threads < 1 || options.threads > 64) {
+    throw std::invalid_argument("metaballs: threads = " + std::to_string(options.threads) +
+                                ", expected 1 to 64");
+  }
+  if (!(options.max_error_cells > 0.0)) {
+    throw std::invalid_argument("metaballs: max_error_cells = " +
+                                std::to_string(options.max_error_cells) + ", expected > 0");
+  }
+  if (options.field_tolerance && !(*options.field_tolerance >= 0.0)) {
+    throw std::invalid_argument("metaballs: field_tolerance = " +
+                                std::to_string(*options.field_tolerance) + ", expected >= 0");
+  }
+  if (!(options.incremental_fraction >= 0.0 && options.incremental_fraction < 1.0)) {
+    throw std::invalid_argument("metaballs: incremental_fraction = " +
+                                std::to_string(options.incremental_fraction) +
+                                ", expected 0 <= f < 1");
+  }
+  s_->options = std::move(options);
+}
+
+Polygoniser::~Polygoniser() = default;
+Polygoniser::Polygoniser(Polygoniser&&) noexcept = default;
+Polygoniser& Polygoniser::operator=(Polygoniser&&) noexcept = default;
+
+void Polygoniser::reset() { s_->have = false; }
+
+const IsoSurface& Polygoniser::surface() const { return s_->surface; }
+const PolygoniseStats& Polygoniser::stats() const { return s_->stats; }
+
+const IsoSurface& Polygoniser::update(const FieldModel& model) {
+  validate(model);
+  auto& s = *s_;
+  bool incremental = s.have && !s.brute && model.balls.size() == s.model.balls.size() &&
+                     model.lines.size() == s.model.lines.size() &&
+                     model.iso_level == s.model.iso_level && model.kernel == s.model.kernel &&
+                     model.support_radius == s.model.support_radius;
+  std::vector<std::size_t> balls;
+  std::vector<std::size_t> lines;
+  if (incremental) {
+    incremental = make_grid(model, s.options) == s.initial_grid;
+  }
+  if (incremental) {
+    for (std::size_t i = 0; i < model.balls.size(); ++i) {
+      if (model.balls[i].centre != s.model.balls[i].centre ||
+          model.balls[i].influence != s.model.balls[i].influence) {
+        balls.push_back(i);
+      }
+    }
+    for (std::size_t i = 0; i < model.lines.size(); ++i) {
+      const auto& a = model.lines[i];
+      const auto& b = s.model.lines[i];
+      if (a.a != b.a || a.b != b.b || a.influence != b.influence) {
+        lines.push_back(i);
+      }
+    }
+    if (balls.empty() && lines.empty()) {
+      s.stats.full_rebuild = false;
+      s.stats.blocks_recomputed = 0;
+      s.stats.kernel_evaluations = 0;
+      return s.surface;
+    }
+    incremental = 8 * (balls.size() + lines.size()) <= model.primitive_count();
+  }
+  if (incremental) {
+    s.incremental(model, balls, lines);
+  } else {
+    s.full(model);
+  }
+  return s.surface;
+}
+
+IsoSurface polygonise(const FieldModel& model, const PolygoniseOptions& options,
+                      PolygoniseStats* stats) {
+  Polygoniser p(options);
+  p.update(model);
+  if (stats) {
+    *stats = p.stats();
+  }
+  return p.surface();
+}
+
+IsoSurface polygonise_brute_force(const FieldModel& model, const PolygoniseOptions& options,
+                                  PolygoniseStats* stats) {
+  Polygoniser p(options);
+  p.s_->brute = true;
+  p.update(model);
+  if (stats) {
+    *stats = p.stats();
+  }
+  return p.surface();
+}
+
+std::vector<double> brute_force_slices(const FieldModel& model, const GridSpec& grid, int k_begin,
+                                       int k_end, int threads) {
+  const int nx = grid.cells.x() + 1;
+  const int ny = grid.cells.y() + 1;
+  k_begin = std::max(k_begin, 0);
+  k_end = std::min(k_end, grid.cells.z() + 1);
+  if (k_end <= k_begin) {
+    return {};
+  }
+  const auto rows = static_cast<std::size_t>(ny) * static_cast<std::size_t>(k_end - k_begin);
+  std::vector<double> out(rows * static_cast<std::size_t>(nx));
+  parallel_for(rows, threads, [&](std::size_t r) {
+    const int j = static_cast<int>(r % static_cast<std::size_t>(ny));
+    const int k = k_begin + static_cast<int>(r / static_cast<std::size_t>(ny));
+    for (int i = 0; i < nx; ++i) {
+      out[r * static_cast<std::size_t>(nx) + static_cast<std::size_t>(i)] =
+          field_value(model, grid.point(i, j, k));
+    }
+  });
+  return out;
+}
+
+SurfaceDeviation deviation_from_exact(const FieldModel& model, const GridSpec& grid,
+                                      const IsoSurface& surface, int threads) {
+  SurfaceDeviation d;
+  d.vertices = surface.positions.size();
+  if (surface.positions.empty()) {
+    return d;
+  }
+  const auto nx = static_cast<std::uint64_t>(grid.cells.x() + 1);
+  const auto ny = static_cast<std::uint64_t>(grid.cells.y() + 1);
+  const double h = grid.cell_size;
+  const double k = model.iso_level;
+  std::vector<double> dist(surface.positions.size(), 0.0);
+  std::vector<std::uint8_t> missed(surface.positions.size(), 0);
+  parallel_for(surface.positions.size(), threads, [&](std::size_t v) {
+    const std::uint64_t key = surface.edge_keys[v];
+    if (key == kNoEdge) {
+      // A loop-centre vertex: first-order distance from the exact field.
+      const Eigen::Vector3d g = field_gradient(model, surface.positions[v]);
+      const double gn = g.norm();
+      dist[v] = gn > 0.0 ? std::abs(field_value(model, surface.positions[v]) - k) / gn / h
+                         : std::numeric_limits<double>::infinity();
+      return;
+    }
+    const int dir = static_cast<int>(key % 3);
+    const std::uint64_t p = key / 3;
+    const int i = static_cast<int>(p % nx);
+    const int j = static_cast<int>((p / nx) % ny);
+    const int kk = static_cast<int>(p / (nx * ny));
+    const Eigen::Vector3d p0 = grid.point(i, j, kk);
+    Eigen::Vector3d p1 = p0;
+    p1[dir] += h;
+    const double v0 = field_value(model, p0);
+    const double v1 = field_value(model, p1);
+    const double t_fast = (surface.positions[v][dir] - p0[dir]) / h;
+    if ((v0 >= k) != (v1 >= k)) {
+      // Both vertices lie on the edge; their offset along the surface normal is the distance.
+      const Eigen::Vector3d g = field_gradient(model, surface.positions[v]);
+      const double gn = g.norm();
+      const double along = std::abs(t_fast - (k - v0) / (v1 - v0));
+      dist[v] = gn > 0.0 ? along * std::abs(g[dir]) / gn : along;
+    } else {
+      // The exact surface misses this edge: first-order distance from the exact field.
+      const Eigen::Vector3d g = field_gradient(model, surface.positions[v]);
+      const double gn = g.norm();
+      dist[v] = gn > 0.0 ? std::abs(field_value(model, surface.positions[v]) - k) / gn / h
+                         : std::numeric_limits<double>::infinity();
+      missed[v] = 1;
+    }
+  });
+  double sum = 0.0;
+  for (std::size_t v = 0; v < dist.size(); ++v) {
+    d.max_distance_cells = std::max(d.max_distance_cells, dist[v]);
+    sum += dist[v];
+    d.edges_not_crossing_exactly += missed[v];
+  }
+  d.mean_distance_cells = sum / static_cast<double>(dist.size());
+  return d;
+}
+
+TriMesh to_trimesh(const IsoSurface& surface) {
+  TriMesh mesh;
+  mesh.reserve(surface.positions.size(), 3 * surface.triangles.size() / 2,
+               surface.triangles.size());
+  std::vector<TriMesh::VertexHandle> vh;
+  vh.reserve(surface.positions.size());
+  for (std::size_t v = 0; v < surface.positions.size(); ++v) {
+    vh.push_back(mesh.add_vertex(to_om(surface.positions[v])));
+    mesh.set_normal(vh.back(), to_om(surface.normals[v]));
+  }
+  for (const auto& t : surface.triangles) {
+    const auto f = mesh.add_face(vh[t[0]], vh[t[1]], vh[t[2]]);
+    if (!f.is_valid()) {
+      throw std::logic_error("metaballs: polygoniser produced a non-manifold triangle");
+    }
+  }
+  mesh.update_face_normals();
+  return mesh;
+}
+
+}  // namespace sb::modeling::metaballs

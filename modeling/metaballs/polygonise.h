@@ -1,0 +1,156 @@
+// Polygonisation of a metaball field by marching cubes (seed 003, section 3.1), fast enough for
+// a thousand primitives.
+//
+// The grid (cubic cells) covers `bounds`, by default a box that follows the primitives and grows
+// until the field on its border is certainly below K. Every cube is triangulated with the
+// generated table of cube_table.h, so the output is watertight, manifold and oriented outward
+// (normals point where the field decreases); vertices are interpolated on cell edges and shared
+// between the cells around an edge; vertex normals come from the field gradient. Grid points on
+// the border are treated as outside so that the surface is closed even when the bounds cut it.
+//
+// Speed (Polygoniser, polygonise):
+//   - the grid is cut into blocks of 8^3 points; an interval bound of the field over each block
+//     (from each primitive's nearest and farthest distance) skips blocks the surface cannot cross;
+//   - in a block that is evaluated, the primitives near the block are summed exactly at every
+//     point, the far ones only at the block's 8 corners and interpolated trilinearly. "Far" is
+//     chosen per block and per primitive so that the sum of the interpolation error bounds
+//     (h^2 / 8 times a bound of the second derivatives, from each primitive's distance) stays
+//     below half the field tolerance: the error of every grid value is bounded and reported;
+//   - blocks run on `threads` threads; the output does not depend on the thread count;
+//   - Polygoniser::update keeps each block's values and only re-evaluates the blocks whose field
+//     may have changed by more than the remaining tolerance since they were computed, and only
+//     re-extracts the blocks around those.
+// The field tolerance defaults to max_error_cells * h * g0 / 2, where g0 is the smallest field
+// gradient on a lone primitive's surface: a field error e moves the surface by about e / |grad f|,
+// so the default keeps the displacement under max_error_cells cells where the gradient is that of
+// a lone primitive; stats report the actual bound at every vertex (field bound / |grad f|).
+//
+// polygonise_brute_force is the reference: every grid point against every primitive, exactly.
+//
+// Threading: a Polygoniser belongs to one thread (it starts and joins its own worker threads
+// inside update); the free functions are pure and may run on any thread.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "modeling/mesh/mesh.h"
+#include "modeling/metaballs/field.h"
+
+namespace sb::modeling::metaballs {
+
+struct GridSpec {
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();  // position of grid point (0, 0, 0)
+  double cell_size = 1.0;                             // h
+  Eigen::Vector3i cells = Eigen::Vector3i::Zero();    // cells per axis; points = cells + 1
+  Eigen::Vector3d point(int i, int j, int k) const {
+    return origin + cell_size * Eigen::Vector3d(i, j, k);
+  }
+  bool operator==(const GridSpec&) const = default;
+};
+
+struct PolygoniseOptions {
+  int resolution = 64;  // cells along the longest side of the bounds (>= 2)
+  // Explicit bounds; when absent the bounds follow the primitives.
+  std::optional<Eigen::AlignedBox3d> bounds;
+  double max_error_cells = 0.01;  // target surface displacement, in cells
+  std::optional<double> field_tolerance;  // absolute field tolerance; overrides the default
+  // Fraction of the field tolerance a cached block may drift by before Polygoniser::update
+  // re-evaluates it (0: re-evaluate every block the change can reach; then an update equals a
+  // full re-polygonisation exactly).
+  double incremental_fraction = 0.5;
+  int threads = 2;
+};
+
+// Vertices with normals and triangles indexing them (counter-clockwise seen from outside).
+struct IsoSurface {
+  std::vector<Eigen::Vector3d> positions;
+  std::vector<Eigen::Vector3d> normals;  // unit, outward (-grad f)
+  std::vector<std::array<std::uint32_t, 3>> triangles;
+  // For each vertex the grid edge it lies on: 3 * (point index) + axis, point index
+  // i + nx * (j + ny * k) with n = cells + 1; kNoEdge for a loop-centre vertex (cube_table.h).
+  std::vector<std::uint64_t> edge_keys;
+};
+inline constexpr std::uint64_t kNoEdge = ~std::uint64_t{0};
+
+struct PolygoniseStats {
+  GridSpec grid;
+  std::size_t blocks_total = 0;
+  std::size_t blocks_active = 0;     // blocks whose cells may hold surface
+  std::size_t blocks_evaluated = 0;  // blocks holding field values
+  std::size_t blocks_recomputed = 0; // blocks evaluated by the last call
+  std::uint64_t kernel_evaluations = 0;  // primitive-point evaluations by the last call
+  double field_tolerance = 0.0;          // the bound the fast path was asked to keep
+  double max_field_error_bound = 0.0;    // largest bound of any grid value's error used
+  double max_displacement_bound_cells = 0.0;  // max over vertices of bound / |grad f| / h
+  std::size_t clipped_points = 0;  // border points with field >= K, forced outside
+  int bounds_expansions = 0;       // times the automatic bounds grew
+  bool full_rebuild = true;        // update() started from nothing
+};
+
+// The grid for options (bounds given or following the primitives, before any growth).
+GridSpec make_grid(const FieldModel& model, const PolygoniseOptions& options);
+
+// The default field tolerance for a model on a grid (see the header comment).
+double default_field_tolerance(const FieldModel& model, double cell_size, double max_error_cells);
+
+class Polygoniser {
+ public:
+  explicit Polygoniser(PolygoniseOptions options = {});
+  ~Polygoniser();
+  Polygoniser(Polygoniser&&) noexcept;
+  Polygoniser& operator=(Polygoniser&&) noexcept;
+  Polygoniser(const Polygoniser&) = delete;
+  Polygoniser& operator=(const Polygoniser&) = delete;
+
+  // Polygonises `model`, reusing what the previous call computed when only some primitives
+  // changed (same counts, iso level, kernel and grid). Throws std::invalid_argument on a bad model
+  // or options.
+  const IsoSurface& update(const FieldModel& model);
+  const IsoSurface& surface() const;
+  const PolygoniseStats& stats() const;
+  void reset();  // forget the cache: the next update starts from nothing
+
+ private:
+  friend IsoSurface polygonise_brute_force(const FieldModel&, const PolygoniseOptions&,
+                                          PolygoniseStats*);
+  struct State;
+  std::unique_ptr<State> s_;
+};
+
+// One-shot fast polygonisation.
+IsoSurface polygonise(const FieldModel& model, const PolygoniseOptions& options,
+                      PolygoniseStats* stats = nullptr);
+
+// The reference: every grid point against every primitive in double precision, normals from the
+// exact gradient, on the grid the fast path would choose (bounds grow the same way).
+IsoSurface polygonise_brute_force(const FieldModel& model, const PolygoniseOptions& options,
+                                  PolygoniseStats* stats = nullptr);
+
+// Brute-force field values of the grid points in z-slices [k_begin, k_end) (all x, y), on
+// `threads` threads: the baseline's kernel, for timing a subset of a large grid.
+std::vector<double> brute_force_slices(const FieldModel& model, const GridSpec& grid, int k_begin,
+                                       int k_end, int threads);
+
+// How far each vertex of `surface` (polygonised on `grid`) is from the brute-force surface: the
+// exact field is evaluated at the two ends of the vertex's grid edge; the exact crossing on that
+// edge is the brute-force vertex, and the distance is their offset along the exact surface normal
+// (|t_fast - t_exact| h |n . edge|), i.e. how far the fast surface is displaced from it.
+struct SurfaceDeviation {
+  double max_distance_cells = 0.0;
+  double mean_distance_cells = 0.0;
+  std::size_t vertices = 0;
+  std::size_t edges_not_crossing_exactly = 0;  // vertices whose edge the exact field misses
+};
+SurfaceDeviation deviation_from_exact(const FieldModel& model, const GridSpec& grid,
+                                      const IsoSurface& surface, int threads);
+
+// A modeling TriMesh (shared vertices, vertex normals from the field, face normals computed).
+TriMesh to_trimesh(const IsoSurface& surface);
+
+}  // namespace sb::modeling::metaballs

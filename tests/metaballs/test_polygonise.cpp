@@ -1,0 +1,262 @@
+// Marching-cubes polygonisation of metaball fields: shape, topology, fast vs brute force,
+// incremental updates and determinism.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include "modeling/mesh/mesh_info.h"
+#include "modeling/metaballs/field.h"
+#include "modeling/metaballs/polygonise.h"
+
+namespace mb = sb::modeling::metaballs;
+using sb::modeling::compute_mesh_info;
+using sb::modeling::MeshInfo;
+
+namespace {
+
+MeshInfo info_of(const mb::IsoSurface& s) { return compute_mesh_info(mb::to_trimesh(s)); }
+
+void expect_clean(const MeshInfo& info) {
+  EXPECT_TRUE(info.closed);
+  EXPECT_TRUE(info.manifold);
+  EXPECT_EQ(info.nonmanifold_vertices, 0u);
+  EXPECT_EQ(info.isolated_vertices, 0u);
+  EXPECT_EQ(info.boundary_loops, 0u);
+  EXPECT_TRUE(info.outward_oriented);
+  EXPECT_TRUE(info.genus.has_value());
+}
+
+mb::FieldModel random_model(unsigned seed, int balls, int lines, double extent) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> pos(-extent, extent);
+  std::uniform_real_distribution<double> infl(1.5, 4.0);
+  mb::FieldModel m;
+  m.iso_level = 1.0;
+  for (int i = 0; i < balls; ++i) {
+    m.balls.push_back({Eigen::Vector3d(pos(rng), pos(rng), pos(rng)), infl(rng)});
+  }
+  for (int i = 0; i < lines; ++i) {
+    const Eigen::Vector3d a(pos(rng), pos(rng), pos(rng));
+    const Eigen::Vector3d d(pos(rng), pos(rng), pos(rng));
+    m.lines.push_back({a, a + 0.3 * d, infl(rng)});
+  }
+  return m;
+}
+
+}  // namespace
+
+TEST(MetaballField, GradientMatchesFiniteDifferences) {
+  auto m = random_model(3, 5, 3, 2.0);
+  for (const auto kernel : {mb::Kernel::kInverseSquare, mb::Kernel::kBounded}) {
+    m.kernel = kernel;
+    m.support_radius = 3.0;
+    const Eigen::Vector3d p(0.3, -0.2, 0.7);
+    const Eigen::Vector3d g = mb::field_gradient(m, p);
+    for (int a = 0; a < 3; ++a) {
+      Eigen::Vector3d e = Eigen::Vector3d::Zero();
+      e[a] = 1e-6;
+      const double fd = (mb::field_value(m, p + e) - mb::field_value(m, p - e)) / 2e-6;
+      EXPECT_NEAR(g[a], fd, 1e-5 * (1.0 + std::abs(fd)));
+    }
+  }
+}
+
+TEST(MetaballField, LoneIsoRadiusIsWhereTheFieldEqualsK) {
+  mb::FieldModel m;
+  m.iso_level = 0.8;
+  m.balls.push_back({Eigen::Vector3d(1, 2, 3), 3.0});
+  for (const auto kernel : {mb::Kernel::kInverseSquare, mb::Kernel::kBounded}) {
+    m.kernel = kernel;
+    m.support_radius = 4.0;
+    const double r = mb::lone_iso_radius(kernel, 3.0, 0.8, 4.0);
+    EXPECT_NEAR(mb::field_value(m, Eigen::Vector3d(1 + r, 2, 3)), 0.8, 1e-12);
+  }
+  EXPECT_DOUBLE_EQ(mb::lone_iso_radius(mb::Kernel::kInverseSquare, 5.0, 1.0, 1.0), 2.0);
+}
+
+TEST(MetaballField, RejectsBadModels) {
+  mb::FieldModel m;
+  m.balls.push_back({Eigen::Vector3d::Zero(), -1.0});
+  EXPECT_THROW(mb::validate(m), std::invalid_argument);
+  m.balls[0].influence = 1.0;
+  m.iso_level = 0.0;
+  EXPECT_THROW(mb::validate(m), std::invalid_argument);
+  m.iso_level = 1.0;
+  m.balls[0].centre.x() = std::nan("");
+  EXPECT_THROW(mb::validate(m), std::invalid_argument);
+}
+
+TEST(MetaballPolygonise, SingleMetaballIsTheSphereOfRadiusSqrtTOverKMinusOne) {
+  mb::FieldModel m;
+  m.iso_level = 1.0;
+  m.balls.push_back({Eigen::Vector3d(0.5, -1.0, 2.0), 5.0});  // radius sqrt(5 - 1) = 2
+  const double r = 2.0;
+  mb::PolygoniseOptions o;
+  o.resolution = 64;
+  for (const bool brute : {false, true}) {
+    mb::PolygoniseStats st;
+    const auto s = brute ? mb::polygonise_brute_force(m, o, &st) : mb::polygonise(m, o, &st);
+    const auto info = info_of(s);
+    expect_clean(info);
+    EXPECT_EQ(info.components, 1u);
+    EXPECT_EQ(info.genus.value_or(-1), 0);
+    ASSERT_TRUE(info.volume.has_value());
+    const double exact = 4.0 / 3.0 * std::numbers::pi * r * r * r;
+    EXPECT_NEAR(*info.volume, exact, 0.01 * exact) << (brute ? "brute" : "fast");
+    double worst = 0.0;
+    for (std::size_t v = 0; v < s.positions.size(); ++v) {
+      const Eigen::Vector3d d = s.positions[v] - m.balls[0].centre;
+      worst = std::max(worst, std::abs(d.norm() - r));
+      EXPECT_GT(s.normals[v].dot(d.normalized()), 0.99);  // outward, from the gradient
+    }
+    EXPECT_LT(worst, 0.1 * st.grid.cell_size);
+    EXPECT_EQ(st.clipped_points, 0u);
+  }
+}
+
+TEST(MetaballPolygonise, TwoMetaballsJoinWhenTheMidpointFieldExceedsK) {
+  // T = 2, K = 1: each alone is a unit sphere; the midpoint field 2T / (1 + (s/2)^2) equals K at
+  // s = 2 sqrt(3) = 3.46. 3.0 and 4.0 are many cells (~0.08) from it.
+  for (const double s : {3.0, 4.0}) {
+    mb::FieldModel m;
+    m.iso_level = 1.0;
+    m.balls.push_back({Eigen::Vector3d(-s / 2, 0, 0), 2.0});
+    m.balls.push_back({Eigen::Vector3d(s / 2, 0, 0), 2.0});
+    const double mid = mb::field_value(m, Eigen::Vector3d::Zero());
+    mb::PolygoniseOptions o;
+    o.resolution = 96;
+    for (const bool brute : {false, true}) {
+      const auto surf = brute ? mb::polygonise_brute_force(m, o) : mb::polygonise(m, o);
+      const auto info = info_of(surf);
+      expect_clean(info);
+      EXPECT_EQ(info.genus.value_or(-1), 0);
+      EXPECT_EQ(info.components, mid > 1.0 ? 1u : 2u) << "separation " << s << " mid " << mid;
+    }
+  }
+}
+
+TEST(MetaballPolygonise, RandomScenesAreWatertightManifoldAndOutward) {
+  for (unsigned seed = 1; seed <= 6; ++seed) {
+    auto m = random_model(seed, 20, 6, 3.0);
+    m.iso_level = 1.0 + 0.2 * seed;
+    if (seed % 2 == 0) {
+      m.kernel = mb::Kernel::kBounded;
+      m.support_radius = 2.5;
+    }
+    mb::PolygoniseOptions o;
+    o.resolution = 40 + 4 * static_cast<int>(seed);
+    const auto s = mb::polygonise(m, o);
+    ASSERT_FALSE(s.triangles.empty());
+    expect_clean(info_of(s));
+  }
+}
+
+TEST(MetaballPolygonise, BoundsThatCutTheSurfaceStillGiveAClosedMesh) {
+  mb::FieldModel m;
+  m.balls.push_back({Eigen::Vector3d::Zero(), 5.0});
+  mb::PolygoniseOptions o;
+  o.resolution = 32;
+  o.bounds = Eigen::AlignedBox3d(Eigen::Vector3d(-3, -3, -3), Eigen::Vector3d(3, 3, 1));
+  mb::PolygoniseStats st;
+  const auto s = mb::polygonise(m, o, &st);
+  expect_clean(info_of(s));
+  EXPECT_GT(st.clipped_points, 0u);
+}
+
+TEST(MetaballPolygonise, FastMatchesBruteForceWithinItsStatedError) {
+  auto m = random_model(11, 40, 8, 4.0);
+  m.iso_level = 1.5;
+  mb::PolygoniseOptions o;
+  o.resolution = 64;
+  mb::PolygoniseStats fast_stats;
+  mb::PolygoniseStats brute_stats;
+  const auto fast = mb::polygonise(m, o, &fast_stats);
+  const auto brute = mb::polygonise_brute_force(m, o, &brute_stats);
+  ASSERT_EQ(fast_stats.grid, brute_stats.grid);
+  EXPECT_GT(fast_stats.field_tolerance, 0.0);
+  EXPECT_LE(fast_stats.max_field_error_bound, fast_stats.field_tolerance);
+  // Fewer evaluations than every point against every primitive.
+  EXPECT_LT(fast_stats.kernel_evaluations, brute_stats.kernel_evaluations / 2);
+  const auto dev = mb::deviation_from_exact(m, fast_stats.grid, fast, 2);
+  EXPECT_LE(dev.max_distance_cells, 1.5 * fast_stats.max_displacement_bound_cells + 1e-4);
+  EXPECT_LT(dev.max_distance_cells, 0.01);
+  const auto brute_dev = mb::deviation_from_exact(m, brute_stats.grid, brute, 2);
+  EXPECT_LT(brute_dev.max_distance_cells, 1e-4);
+  const auto fi = info_of(fast);
+  const auto bi = info_of(brute);
+  expect_clean(fi);
+  EXPECT_EQ(fi.components, bi.components);
+  EXPECT_EQ(fi.genus, bi.genus);
+  ASSERT_TRUE(fi.volume && bi.volume);
+  EXPECT_NEAR(*fi.volume, *bi.volume, 1e-3 * *bi.volume);
+}
+
+TEST(MetaballPolygonise, IncrementalUpdateEqualsAFullPolygonisation) {
+  // Bounded kernel, no drift allowed: the update must equal a fresh run exactly, while
+  // re-evaluating only the blocks the moved primitive reaches.
+  auto m = random_model(5, 60, 10, 6.0);
+  m.kernel = mb::Kernel::kBounded;
+  m.support_radius = 2.0;
+  mb::PolygoniseOptions o;
+  o.resolution = 64;
+  o.incremental_fraction = 0.0;
+  o.bounds = Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-9), Eigen::Vector3d::Constant(9));
+  mb::Polygoniser inc(o);
+  inc.update(m);
+  const std::size_t evaluated = inc.stats().blocks_evaluated;
+  m.balls[7].centre += Eigen::Vector3d(0.4, -0.3, 0.2);
+  m.lines[2].b += Eigen::Vector3d(-0.5, 0.1, 0.0);
+  const auto& s1 = inc.update(m);
+  EXPECT_FALSE(inc.stats().full_rebuild);
+  EXPECT_GT(inc.stats().blocks_recomputed, 0u);
+  EXPECT_LT(inc.stats().blocks_recomputed, evaluated / 2);
+  const auto s2 = mb::polygonise(m, o);
+  EXPECT_EQ(s1.positions, s2.positions);
+  EXPECT_EQ(s1.normals, s2.normals);
+  EXPECT_EQ(s1.triangles, s2.triangles);
+}
+
+TEST(MetaballPolygonise, IncrementalUpdateOfThePaperFieldStaysWithinTheTolerance) {
+  auto m = random_model(9, 80, 0, 8.0);
+  m.iso_level = 1.2;
+  mb::PolygoniseOptions o;
+  o.resolution = 64;
+  mb::Polygoniser inc(o);
+  inc.update(m);
+  for (int step = 0; step < 4; ++step) {
+    m.balls[3].centre += Eigen::Vector3d(0.15, 0.1, -0.05);
+    const auto& s = inc.update(m);
+    const auto st = inc.stats();
+    if (st.full_rebuild) {
+      continue;  // the automatic bounds changed
+    }
+    EXPECT_LE(st.max_field_error_bound, st.field_tolerance * (1.0 + 1e-9));
+    const auto dev = mb::deviation_from_exact(m, st.grid, s, 2);
+    EXPECT_LE(dev.max_distance_cells, 1.5 * st.max_displacement_bound_cells + 1e-4);
+    expect_clean(info_of(s));
+    const auto full = mb::polygonise(m, o);
+    const auto a = info_of(s);
+    const auto b = info_of(full);
+    EXPECT_EQ(a.components, b.components);
+    EXPECT_EQ(a.genus, b.genus);
+    EXPECT_NEAR(*a.volume, *b.volume, 1e-3 * *b.volume);
+  }
+}
+
+TEST(MetaballPolygonise, SameInputGivesTheSameSurfaceWithOneOrTwoThreads) {
+  auto m = random_model(21, 50, 10, 5.0);
+  mb::PolygoniseOptions o;
+  o.resolution = 56;
+  o.threads = 1;
+  const auto a = mb::polygonise(m, o);
+  o.threads = 2;
+  const auto b = mb::polygonise(m, o);
+  const auto c = mb::polygonise(m, o);
+  EXPECT_EQ(a.positions, b.positions);
+  EXPECT_EQ(a.normals, b.normals);
+  EXPECT_EQ(a.triangles, b.triangles);
+  EXPECT_EQ(b.positions, c.positions);
+  EXPECT_EQ(b.triangles, c.triangles);
+}
