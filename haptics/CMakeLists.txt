@@ -9,6 +9,8 @@ add_library(sculptbench_haptics STATIC
   haptic_loop.cpp
   posture.cpp
   recording/recording.cpp
+  render/proxy.cpp
+  render/triangle_bvh.cpp
   sim/arm_dynamics.cpp
   sim/hand_postures.cpp
   sim/sim_workstation.cpp
