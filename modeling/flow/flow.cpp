@@ -90,6 +90,7 @@ void validate(const FlowParams& p) {
           p.diffusion_fraction, "a value in (0, 0.25]");
   require(p.max_dt_s > 0.0, "max_dt_s", p.max_dt_s, "> 0");
   require(p.rest_speed_m_per_s >= 0.0, "rest_speed_m_per_s", p.rest_speed_m_per_s, ">= 0");
+  require(p.relax_speed_factor >= 0.0, "relax_speed_factor", p.relax_speed_factor, ">= 0");
 }
 
 VelocityFn mean_curvature_velocity() {
@@ -97,7 +98,7 @@ VelocityFn mean_curvature_velocity() {
 }
 
 RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, BoundaryMode boundary,
-                           bool whole_mesh) {
+                           bool whole_mesh, const std::vector<VertexHandle>* relax_only) {
   TriMesh& mesh = editor.mesh();
   RemeshReport report;
   const auto in_region = [&](VertexHandle v) {
@@ -155,8 +156,9 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
   // 2. Tangential relaxation (eq. 6), Jacobi style: all targets from the same positions.
   if (params.relax_weight > 0.0) {
     std::vector<std::pair<VertexHandle, V3>> targets;
-    targets.reserve(region.size());
-    for (const VertexHandle v : region) {
+    const std::vector<VertexHandle>& relax_set = relax_only ? *relax_only : region;
+    targets.reserve(relax_set.size());
+    for (const VertexHandle v : relax_set) {
       if (mesh.status(v).deleted() || editor.is_frozen(v) || mesh.is_boundary(v)) {
         continue;
       }
@@ -376,7 +378,15 @@ FlowStepReport flow_step(MeshEditor& editor, const VelocityFn& velocity,
   }
 
   if (params.remesh_enabled) {
-    report.remesh = remesh_active(editor, params.remesh, params.boundary, params.whole_mesh);
+    std::vector<VertexHandle> fast;
+    const double relax_speed = params.relax_speed_factor * params.rest_speed_m_per_s;
+    for (std::size_t i = 0; i < region.size(); ++i) {
+      if (vel[i].norm() > relax_speed && !mesh.status(region[i]).deleted()) {
+        fast.push_back(region[i]);
+      }
+    }
+    report.remesh =
+        remesh_active(editor, params.remesh, params.boundary, params.whole_mesh, &fast);
   }
   report.active_after = params.whole_mesh ? mesh.n_vertices() : editor.active_vertices().size();
   return report;

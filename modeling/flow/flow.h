@@ -23,6 +23,7 @@
 #include <Eigen/Core>
 #include <functional>
 #include <limits>
+#include <vector>
 
 #include "modeling/flow/mutation.h"
 
@@ -55,6 +56,10 @@ struct FlowParams {
   double rest_speed_m_per_s = 1e-9;  // slower vertices stop and leave the active region
   BoundaryMode boundary = BoundaryMode::kFixed;
   bool grow_region = true;  // moving vertices activate their one-ring
+  // Relaxation applies to vertices moving faster than relax_speed_factor * rest_speed, where
+  // the surface really moves: a front settling on its target is not kept awake by relaxation
+  // pulling it back and forth (which would otherwise never let the region come to rest).
+  double relax_speed_factor = 100.0;
   // Baseline for benchmarks: evaluate and remesh every vertex of the mesh each step, as a
   // global method would (the active flags are then ignored).
   bool whole_mesh = false;
@@ -95,8 +100,10 @@ FlowStepReport flow_step(MeshEditor& editor, const VelocityFn& velocity,
 // Local remeshing of the edges between two active vertices (all edges with whole_mesh):
 // flips, relaxation, splits, collapses, in that order, so that the split pass leaves no edge
 // longer than max_edge_m and no collapse creates one.
+// relax_only: when given, only these vertices are relaxed.
 RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, BoundaryMode boundary,
-                           bool whole_mesh = false);
+                           bool whole_mesh = false,
+                           const std::vector<VertexHandle>* relax_only = nullptr);
 
 struct FlowRunReport {
   int steps = 0;

@@ -1,0 +1,62 @@
+#include "modeling/flow/shape_flow.h"
+
+#include <algorithm>
+#include <stdexcept>
+#include <string>
+
+#include "modeling/flow/curvature.h"
+
+namespace sb::modeling::flow {
+
+VelocityFn shape_velocity(const ShapeField& field, ShapeDirection direction,
+                          const ShapeFlowParams& params, double ramp_m) {
+  const double sign = direction == ShapeDirection::kOutward ? 1.0 : -1.0;
+  return [field, sign, params, ramp_m](const TriMesh& mesh, VertexHandle v) -> Eigen::Vector3d {
+    const Eigen::Vector3d p = to_eigen(mesh.point(v));
+    const double depth = field.depth(p);
+    if (!(depth > 0.0)) {
+      return Eigen::Vector3d::Zero();
+    }
+    const double g = field.weight ? field.weight(p) : 1.0;
+    const double ramp = std::min(1.0, depth / ramp_m);
+    Eigen::Vector3d u = (sign * g * params.speed_m_per_s * ramp) * vertex_normal(mesh, v);
+    if (params.smoothing_m2_per_s > 0.0) {
+      u += (g * params.smoothing_m2_per_s * ramp) * laplace_beltrami(mesh, v);
+    }
+    return u;
+  };
+}
+
+std::size_t activate_inside(MeshEditor& editor, const ShapeField& field) {
+  std::size_t n = 0;
+  for (const VertexHandle v : editor.vertices_in_ball(field.centre, field.bound_radius_m)) {
+    if (field.depth(editor.point(v)) > 0.0) {
+      editor.set_active(v, true);
+      ++n;
+    }
+  }
+  return n;
+}
+
+FlowRunReport run_shape_flow(MeshEditor& editor, const ShapeField& field,
+                             ShapeDirection direction, const ShapeFlowParams& params,
+                             FlowParams flow, int max_steps) {
+  if (!(params.speed_m_per_s > 0.0)) {
+    throw std::invalid_argument("shape flow speed_m_per_s = " +
+                                std::to_string(params.speed_m_per_s) + ": expected > 0");
+  }
+  if (params.smoothing_m2_per_s < 0.0) {
+    throw std::invalid_argument("shape flow smoothing_m2_per_s = " +
+                                std::to_string(params.smoothing_m2_per_s) + ": expected >= 0");
+  }
+  validate(flow);
+  flow.diffusion_coefficient = std::max(flow.diffusion_coefficient, params.smoothing_m2_per_s);
+  const double ramp = params.ramp_m > 0.0 ? params.ramp_m : 2.0 * flow.remesh.min_edge_m;
+  // With speed v ramp(depth) the front approaches depth 0 like exp(-v t / ramp): dt <= ramp / v
+  // keeps it from overshooting the shape's surface.
+  flow.max_dt_s = std::min(flow.max_dt_s, 0.5 * ramp / params.speed_m_per_s);
+  activate_inside(editor, field);
+  return run_flow(editor, shape_velocity(field, direction, params, ramp), flow, max_steps);
+}
+
+}  // namespace sb::modeling::flow
