@@ -9,6 +9,7 @@ add_library(sculptbench_modeling STATIC
   metaballs/field.cpp
   metaballs/cube_table.cpp
   metaballs/polygonise.cpp
+  metaballs/skeleton.cpp
   flow/vertex_grid.cpp
   flow/mutation.cpp
   flow/curvature.cpp
