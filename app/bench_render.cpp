@@ -77,12 +77,17 @@ std::vector<Figure> bench_render(const BenchOptions& options) {
   std::vector<double> copy;
   std::vector<std::uint8_t> src;
   std::vector<std::uint8_t> dst;
-  for (int i = 0; i < std::max(3, frames / 2); ++i) {
+  // One drawn frame, then streaming alone (drawing 1M triangles on lavapipe takes about a
+  // second). The first use of each ring slot grows its buffers (first-touch page faults): warm
+  // both slots before measuring.
+  r.render(one_mesh(mesh1m), views);
+  r.stream_only(one_mesh(mesh1m));
+  r.stream_only(one_mesh(mesh1m));
+  for (int i = 0; i < std::max(5, frames); ++i) {
     for (std::size_t k = 0; k < mesh1m.positions.size(); ++k) {
       mesh1m.positions[k] *= (i % 2 == 0) ? 1.001F : 0.999F;
     }
-    r.render(one_mesh(mesh1m), views);
-    stream.push_back(r.last_frame().stream_ms);
+    stream.push_back(r.stream_only(one_mesh(mesh1m)).stream_ms);
     // Baseline: one memcpy of the same number of bytes between preallocated buffers (the ring
     // buffers are preallocated too), the floor for any upload.
     const std::size_t bytes = r.last_frame().bytes_streamed;

@@ -867,6 +867,15 @@ Image StereoRenderer::render_mono(const Scene& scene, const EyeView& view) {
   return std::move(impl_->render_and_read(scene, views, false)[0]);
 }
 
+const FrameStats& StereoRenderer::stream_only(const Scene& scene) {
+  Slot& s = impl_->slots[static_cast<std::size_t>(impl_->slot_index)];
+  impl_->slot_index = (impl_->slot_index + 1) % kSlots;
+  vk_check(vkWaitForFences(impl_->dev, 1, &s.fence, VK_TRUE, UINT64_MAX), "vkWaitForFences");
+  impl_->stream(s, scene);
+  impl_->stats.passes = 0;
+  return impl_->stats;
+}
+
 void StereoRenderer::resize(int w, int h) {
   Impl::check_size(w, h);
   if (w == impl_->width && h == impl_->height) {

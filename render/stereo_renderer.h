@@ -59,6 +59,10 @@ class StereoRenderer {
   // One eye (the cyclopean view for mono output), read back.
   Image render_mono(const Scene& scene, const EyeView& view);
 
+  // Copies the scene's geometry into the next ring slot exactly as a frame does, without drawing
+  // (measures streaming alone). Returns that frame's statistics.
+  const FrameStats& stream_only(const Scene& scene);
+
   // Changes the per-eye size; recreates the targets, not the pipelines.
   void resize(int width, int height);
   int width() const;

@@ -2,55 +2,12 @@
 // and each set-up; disparity has the analytic sign and size; the workbench screen fills the image.
 // The expected positions come from projections written out here (ray-plane intersection, tangent
 // ratios), independent of render/stereo_math.
-#include <functional>
-
 #include "render/scene.h"
 #include "render/stereo_math.h"
 #include "tests/render/render_fixture.h"
 
 namespace sb::render::testing {
 namespace {
-
-using Projector = std::function<glm::vec2(const glm::vec3&)>;
-
-// The silhouette of a sphere seen from eye is the circle where the tangent cone touches it; its
-// image is an ellipse. Returns its area centroid and equivalent radius sqrt(area / pi) in pixels.
-Blob analytic_sphere(const glm::vec3& eye, const glm::vec3& centre, float radius,
-                     const Projector& project) {
-  const glm::dvec3 e(eye);
-  const glm::dvec3 c(centre);
-  const double d = glm::length(c - e);
-  const glm::dvec3 u = (c - e) / d;
-  const double r = radius;
-  const glm::dvec3 q = e + u * ((d * d - r * r) / d);
-  const double rho = r * std::sqrt(d * d - r * r) / d;
-  const glm::dvec3 a = glm::normalize(glm::cross(u, std::abs(u.y) < 0.9 ? glm::dvec3(0, 1, 0)
-                                                                          : glm::dvec3(1, 0, 0)));
-  const glm::dvec3 b = glm::cross(u, a);
-  constexpr int kN = 720;
-  std::vector<glm::dvec2> poly;
-  for (int i = 0; i < kN; ++i) {
-    const double t = 2.0 * 3.14159265358979 * i / kN;
-    poly.push_back(glm::dvec2(project(glm::vec3(q + rho * (std::cos(t) * a + std::sin(t) * b)))));
-  }
-  double area = 0.0;
-  double cx = 0.0;
-  double cy = 0.0;
-  for (int i = 0; i < kN; ++i) {
-    const glm::dvec2 p0 = poly[static_cast<std::size_t>(i)];
-    const glm::dvec2 p1 = poly[static_cast<std::size_t>((i + 1) % kN)];
-    const double cr = p0.x * p1.y - p1.x * p0.y;
-    area += cr;
-    cx += (p0.x + p1.x) * cr;
-    cy += (p0.y + p1.y) * cr;
-  }
-  area *= 0.5;
-  Blob blob;
-  blob.count = std::abs(area);
-  blob.cx = cx / (6.0 * area);
-  blob.cy = cy / (6.0 * area);
-  return blob;
-}
 
 Scene white_sphere_scene(const MeshData& sphere) {
   Scene scene;
@@ -65,15 +22,6 @@ void expect_blob(const Blob& got, const Blob& want, const char* what) {
   EXPECT_NEAR(got.cx, want.cx, 1.0) << what;
   EXPECT_NEAR(got.cy, want.cy, 1.0) << what;
   EXPECT_NEAR(got.radius(), want.radius(), 1.0) << what;
-}
-
-// Default workbench screen (1.0 x 0.6 m, z = 0) to kW x kH pixels.
-Projector workbench_projector(const glm::vec3& eye) {
-  return [eye](const glm::vec3& p) {
-    const float t = eye.z / (eye.z - p.z);
-    const glm::vec3 hit = eye + t * (p - eye);
-    return glm::vec2((hit.x + 0.5F) * kW, (0.3F - hit.y) / 0.6F * kH);
-  };
 }
 
 TEST_F(RenderTest, WorkbenchSphereAppearsAtItsAnalyticProjectionInEachEye) {
