@@ -3,9 +3,11 @@
 # other way round.
 add_library(sculptbench_calibration STATIC
   calibration_file.cpp
+  gravity_compensation.cpp
   gravity_field.cpp
   registration.cpp
   rigid_fit.cpp
+  sim_procedures.cpp
 )
 add_library(sb::calibration ALIAS sculptbench_calibration)
 target_include_directories(sculptbench_calibration PUBLIC ${PROJECT_SOURCE_DIR})

@@ -101,12 +101,18 @@ std::optional<RegistrationError> initialise(const std::vector<TouchSample>& touc
 
 // Levenberg-Marquardt over any number of trackers. Parameters per tracker: rotation increment
 // (3), translation (3), offset (3).
+struct Join {
+  int a, b;
+  const Eigen::Isometry3d* pose_a;
+  const Eigen::Isometry3d* pose_b;
+};
+
 struct Problem {
   std::vector<TrackerRegistration>* trackers;
   // Touch: tracker index, sample.
   std::vector<std::pair<int, const TouchSample*>> touches;
-  // Join: two trackers, two poses.
-  std::vector<const JoinSample*> joins;  // trackers 0 (left) and 1 (right)
+  // Join: the touching points of two trackers coincide.
+  std::vector<Join> joins;
 };
 
 void accumulate_point(const TrackerRegistration& tr, const Eigen::Isometry3d& pose, int k,
@@ -123,8 +129,9 @@ double cost(const Problem& p) {
   for (const auto& [k, s] : p.touches) {
     c += (world_point(t[static_cast<std::size_t>(k)], s->T_base_tracker) - s->p_world).squaredNorm();
   }
-  for (const auto* s : p.joins) {
-    c += (world_point(t[0], s->T_left_base_tracker) - world_point(t[1], s->T_right_base_tracker)).squaredNorm();
+  for (const auto& j : p.joins) {
+    c += (world_point(t[static_cast<std::size_t>(j.a)], *j.pose_a) -
+          world_point(t[static_cast<std::size_t>(j.b)], *j.pose_b)).squaredNorm();
   }
   return c;
 }
@@ -148,12 +155,13 @@ int solve(Problem& p, int max_iterations, double& min_eigen_ratio) {
       jtj += j.transpose() * j;
       jtr += j.transpose() * r;
     }
-    for (const auto* s : p.joins) {
+    for (const auto& jn : p.joins) {
+      const auto& ta = t[static_cast<std::size_t>(jn.a)];
+      const auto& tb = t[static_cast<std::size_t>(jn.b)];
       j.setZero();
-      accumulate_point(t[0], s->T_left_base_tracker, 0, 1.0, j);
-      accumulate_point(t[1], s->T_right_base_tracker, 1, -1.0, j);
-      const Eigen::Vector3d r =
-          world_point(t[0], s->T_left_base_tracker) - world_point(t[1], s->T_right_base_tracker);
+      accumulate_point(ta, *jn.pose_a, jn.a, 1.0, j);
+      accumulate_point(tb, *jn.pose_b, jn.b, -1.0, j);
+      const Eigen::Vector3d r = world_point(ta, *jn.pose_a) - world_point(tb, *jn.pose_b);
       jtj += j.transpose() * j;
       jtr += j.transpose() * r;
     }
@@ -288,7 +296,7 @@ std::optional<RegistrationError> register_two_hands(const std::vector<TouchSampl
     p.touches.emplace_back(1, &s);
   }
   for (const auto& s : joins) {
-    p.joins.push_back(&s);
+    p.joins.push_back({0, 1, &s.T_left_base_tracker, &s.T_right_base_tracker});
   }
   double ratio = 0.0;
   out.iterations = solve(p, options.max_iterations, ratio);
@@ -306,6 +314,66 @@ std::optional<RegistrationError> register_two_hands(const std::vector<TouchSampl
   }
   summarise({&out.touch_residuals_left_m, &out.touch_residuals_right_m, &out.join_residuals_m},
             out.rms_m, out.max_m);
+  return std::nullopt;
+}
+
+std::optional<RegistrationError> register_workstation(const std::vector<TouchSample>& left,
+                                                      const std::vector<TouchSample>& right,
+                                                      const std::vector<JoinSample>& joins,
+                                                      const std::vector<HeadTouchSample>& head,
+                                                      WorkstationRegistrationResult& out,
+                                                      const RegistrationOptions& options) {
+  // Start from the hands alone, then the head from the hands' estimate.
+  if (auto err = register_two_hands(left, right, joins, out.hands, options)) {
+    return err;
+  }
+  std::vector<TouchSample> head_touches;
+  std::vector<Eigen::Isometry3d> head_poses;
+  for (std::size_t i = 0; i < head.size(); ++i) {
+    const auto& s = head[i];
+    if (!s.T_head_base_tracker.matrix().allFinite() || !s.T_hand_base_tracker.matrix().allFinite() ||
+        (s.hand != 0 && s.hand != 1)) {
+      return RegistrationError{"head: sample " + std::to_string(i) +
+                               " holds a non-finite value or no hand; take it again"};
+    }
+    const TrackerRegistration& hand = s.hand == 0 ? out.hands.left : out.hands.right;
+    head_touches.push_back({s.T_head_base_tracker, world_point(hand, s.T_hand_base_tracker)});
+  }
+  if (auto err = check_touches(head_touches, options, "head")) {
+    return err;
+  }
+  std::vector<TrackerRegistration> trackers = {out.hands.left, out.hands.right, {}};
+  if (auto err = initialise(head_touches, options, "head", trackers[2])) {
+    return err;
+  }
+  Problem p{&trackers, {}, {}};
+  for (const auto& s : left) p.touches.emplace_back(0, &s);
+  for (const auto& s : right) p.touches.emplace_back(1, &s);
+  for (const auto& s : joins) p.joins.push_back({0, 1, &s.T_left_base_tracker, &s.T_right_base_tracker});
+  for (const auto& s : head) p.joins.push_back({2, s.hand, &s.T_head_base_tracker, &s.T_hand_base_tracker});
+  double ratio = 0.0;
+  out.hands.iterations += solve(p, options.max_iterations, ratio);
+  if (auto err = check_conditioning(ratio, "workstation")) {
+    return err;
+  }
+  out.hands.left = trackers[0];
+  out.hands.right = trackers[1];
+  out.head = trackers[2];
+  residuals(out.hands.left, left, out.hands.touch_residuals_left_m);
+  residuals(out.hands.right, right, out.hands.touch_residuals_right_m);
+  out.hands.join_residuals_m.clear();
+  for (const auto& s : joins) {
+    out.hands.join_residuals_m.push_back(
+        (world_point(out.hands.left, s.T_left_base_tracker) - world_point(out.hands.right, s.T_right_base_tracker)).norm());
+  }
+  out.head_residuals_m.clear();
+  for (const auto& s : head) {
+    out.head_residuals_m.push_back((world_point(out.head, s.T_head_base_tracker) -
+                                    world_point(trackers[static_cast<std::size_t>(s.hand)], s.T_hand_base_tracker)).norm());
+  }
+  summarise({&out.hands.touch_residuals_left_m, &out.hands.touch_residuals_right_m,
+             &out.hands.join_residuals_m, &out.head_residuals_m},
+            out.hands.rms_m, out.hands.max_m);
   return std::nullopt;
 }
 

@@ -88,6 +88,30 @@ std::optional<RegistrationError> register_two_hands(const std::vector<TouchSampl
                                                     RegistrationResult& out,
                                                     const RegistrationOptions& options = {});
 
+// A hand touching the marker on the head tracker's mount: the two points coincide.
+struct HeadTouchSample {
+  Eigen::Isometry3d T_head_base_tracker = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d T_hand_base_tracker = Eigen::Isometry3d::Identity();
+  int hand = 1;  // 0 left, 1 right
+};
+
+struct WorkstationRegistrationResult {
+  RegistrationResult hands;
+  TrackerRegistration head;
+  std::vector<double> head_residuals_m;  // marker vs. touching hand, per sample
+};
+
+// Both wrist trackers and the head tracker in one least-squares problem: the hands' touches and
+// joins as in register_two_hands, and the head's marker touched by a hand at several head
+// poses. Solving jointly keeps the hands' registration error from passing to the head as if it
+// were truth.
+std::optional<RegistrationError> register_workstation(const std::vector<TouchSample>& left,
+                                                      const std::vector<TouchSample>& right,
+                                                      const std::vector<JoinSample>& joins,
+                                                      const std::vector<HeadTouchSample>& head,
+                                                      WorkstationRegistrationResult& out,
+                                                      const RegistrationOptions& options = {});
+
 // The physical screen of a workbench from its four touched corners, in order lower-left,
 // lower-right, upper-right, upper-left (as seen by the user). The fitted rectangle is the closest
 // exact rectangle (right angles by construction) in the least-squares plane.

@@ -20,7 +20,7 @@ sb_add_test_executable(sb_tests_runtime
 
 if(NOT SCULPTBENCH_TSAN)
   sb_add_test_executable(sb_tests_metaballs
-    SOURCES metaballs/test_polygonise.cpp
+    SOURCES metaballs/test_polygonise.cpp metaballs/test_skeleton.cpp
     LIBS sb::modeling
     LABEL metaballs)
   sb_add_test_executable(sb_tests_haptics
@@ -38,7 +38,7 @@ if(NOT SCULPTBENCH_TSAN)
     LABEL flow)
   sb_add_test_executable(sb_tests_calibration
     SOURCES calibration/test_calibration_file.cpp calibration/test_gravity_field.cpp
-            calibration/test_registration.cpp
+            calibration/test_registration.cpp calibration/test_sim_procedures.cpp
             calibration/test_rigid_fit.cpp
     LIBS sb::calibration
     LABEL calibration)
