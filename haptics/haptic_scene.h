@@ -20,6 +20,7 @@
 #include "haptics/devices/force_actuator.h"
 #include "haptics/devices/glove.h"
 #include "haptics/devices/workstation.h"
+#include "haptics/render/proxy.h"
 
 namespace sb::haptics {
 
@@ -60,10 +61,7 @@ struct ForceOutput {
 
 // Loop-owned state that scenes may read and write (it survives snapshot changes).
 struct ContactState {
-  std::array<Eigen::Vector3d, kHands> proxy_world_m{Eigen::Vector3d::Zero(),
-                                                    Eigen::Vector3d::Zero()};
-  std::array<bool, kHands> proxy_valid{false, false};
-  std::array<bool, kHands> in_contact{false, false};
+  std::array<render::ProxyState, kHands> proxies{};  // world frame
 };
 
 class HapticScene {

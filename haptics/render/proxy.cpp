@@ -163,6 +163,13 @@ const Eigen::Vector3d& ImplicitProxy::update(ProxyState& s, const Eigen::Vector3
     return s.position_m;
   }
   const Eigen::Vector3d prev = s.position_m;
+  if (f(prev) < 0.0) {
+    // The surface changed under the proxy (a new snapshot): follow the hand out, no jolt.
+    s.started_inside = f(device) < 0.0;
+    s.position_m = device;
+    s.in_contact = false;
+    return s.position_m;
+  }
   double t = 0.0;
   if (!first_crossing(prev, device, t)) {
     s.position_m = device;
