@@ -132,6 +132,11 @@ struct Block {
   double hi = 0.0;
   bool evaluated = false;
   bool needed = false;
+  // Which of its points the cells of active blocks read: bit 0 all of them (the block is active),
+  // bit d (d = dx + 2 dy + 4 dz, d != 0) the points with local coordinate 0 on the axes where the
+  // active block at (this - d) reaches in.
+  std::uint8_t need_mask = 0;
+  std::uint8_t eval_mask = 0;  // what its values cover
   bool active = false;
   bool was_needed = false;
   bool was_active = false;
@@ -259,6 +264,9 @@ struct Polygoniser::State {
   void decide_activity();
   void evaluate_block(std::size_t b);
   void extract_vertices(std::size_t b);
+  // The block's approximation of the field and its gradient at p (near primitives exactly, the
+  // far field's trilinear interpolant).
+  void block_field(std::size_t b, const Eigen::Vector3d& p, double& f, Eigen::Vector3d& g) const;
   void extract_triangles(std::size_t b);
   void assemble();
   void full(const FieldModel& m);
@@ -395,6 +403,7 @@ void Polygoniser::State::decide_activity() {
     blk.was_active = blk.active;
     blk.needed = false;
     blk.active = false;
+    blk.need_mask = 0;
   }
   for (std::size_t b = 0; b < blocks.size(); ++b) {
     const Eigen::Vector3i bc = block_coords(b);
@@ -415,7 +424,9 @@ void Polygoniser::State::decide_activity() {
     for (int d = 0; d < 8; ++d) {
       const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
       if (nc.x() < nblocks.x() && nc.y() < nblocks.y() && nc.z() < nblocks.z()) {
-        blocks[block_index(nc.x(), nc.y(), nc.z())].needed = true;
+        auto& nb = blocks[block_index(nc.x(), nc.y(), nc.z())];
+        nb.needed = true;
+        nb.need_mask = static_cast<std::uint8_t>(nb.need_mask | (1u << d));
       }
     }
   }
@@ -437,6 +448,34 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   blk.evaluations = 0;
   std::array<float, kBlockPoints> v{};
   double far_bound = 0.0;
+  // A block that only neighbours active ones evaluates just the faces they read (its own cells
+  // hold no surface and its own edges cannot cross: its interval is clear of K).
+  const std::uint8_t mask = blk.need_mask;
+  auto required = [mask](int i, int j, int k) {
+    if (mask & 1u) {
+      return true;
+    }
+    for (int d = 1; d < 8; ++d) {
+      if (((mask >> d) & 1u) != 0 && ((d & 1) == 0 || i == 0) && ((d & 2) == 0 || j == 0) &&
+          ((d & 4) == 0 || k == 0)) {
+        return true;
+      }
+    }
+    return false;
+  };
+  // Rows (fixed j, k) that hold a required point, and how many points are required.
+  std::array<std::uint8_t, kB * kB> row_needed{};
+  std::uint64_t required_points = 0;
+  for (int k = 0; k < n.z(); ++k) {
+    for (int j = 0; j < n.y(); ++j) {
+      for (int i = 0; i < n.x(); ++i) {
+        if (required(i, j, k)) {
+          row_needed[static_cast<std::size_t>(j + kB * k)] = 1;
+          ++required_points;
+        }
+      }
+    }
+  }
   if (brute) {
     for (int k = 0; k < n.z(); ++k) {
       for (int j = 0; j < n.y(); ++j) {
@@ -545,6 +584,9 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       }
       for (int k = 0; k < n.z(); ++k) {
         for (int j = 0; j < n.y(); ++j) {
+          if (!row_needed[static_cast<std::size_t>(j + kB * k)]) {
+            continue;
+          }
           const float base = dy2[static_cast<std::size_t>(j)] + dz2[static_cast<std::size_t>(k)];
           float* row = v.data() + kB * (j + kB * k);
           if (kernel == Kernel::kInverseSquare) {
@@ -576,6 +618,9 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       const float t = static_cast<float>(line.influence);
       for (int k = 0; k < n.z(); ++k) {
         for (int j = 0; j < n.y(); ++j) {
+          if (!row_needed[static_cast<std::size_t>(j + kB * k)]) {
+            continue;
+          }
           const float py = xs[static_cast<std::size_t>(j)] - ay;
           const float pz = xs[static_cast<std::size_t>(k)] - az;
           float* row = v.data() + kB * (j + kB * k);
@@ -596,7 +641,11 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
         }
       }
     }
-    blk.evaluations = static_cast<std::uint64_t>(n.prod()) *
+    std::uint64_t rows = 0;
+    for (const auto needed_row : row_needed) {
+      rows += needed_row;
+    }
+    blk.evaluations = rows * static_cast<std::uint64_t>(n.x()) *
                       (blk.near_balls.size() + blk.near_lines.size());
     // Far primitives: exactly at the owned box's corners, trilinear in between.
     if (!far_balls.empty() || !far_lines.empty()) {
@@ -648,6 +697,9 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       const int gj = kB * bc.y() + j;
       for (int i = 0; i < n.x(); ++i) {
         const int gi = kB * bc.x() + i;
+        if (!required(i, j, k)) {
+          continue;
+        }
         float val = v[static_cast<std::size_t>(i + kB * (j + kB * k))];
         vmax = std::max(vmax, std::abs(val));
         const bool border = gi == 0 || gj == 0 || gk == 0 || gi == grid.cells.x() ||
@@ -665,14 +717,58 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   blk.approx_bound = far_bound + terms * 6.0e-8 * static_cast<double>(vmax);
   blk.staleness = 0.0;
   blk.evaluated = true;
+  blk.eval_mask = mask;
   blk.values_changed = true;
+  (void)required_points;
+}
+
+void Polygoniser::State::block_field(std::size_t b, const Eigen::Vector3d& pos, double& f,
+                                     Eigen::Vector3d& g) const {
+  const auto& blk = blocks[b];
+  const Box box = owned_box(block_coords(b));
+  const Eigen::Vector3d hbox = box.hi - box.lo;
+  f = 0.0;
+  g.setZero();
+  for (const auto idx : blk.near_balls) {
+    const auto& ball = model.balls[idx];
+    const Eigen::Vector3d d = pos - ball.centre;
+    const double d2 = d.squaredNorm();
+    f += kernel_value(model.kernel, d2, ball.influence, model.support_radius);
+    g += 2.0 * kernel_derivative_d2(model.kernel, d2, ball.influence, model.support_radius) * d;
+  }
+  for (const auto idx : blk.near_lines) {
+    const auto& line = model.lines[idx];
+    const Eigen::Vector3d d = pos - closest_point_on_segment(pos, line.a, line.b);
+    const double d2 = d.squaredNorm();
+    f += kernel_value(model.kernel, d2, line.influence, model.support_radius);
+    g += 2.0 * kernel_derivative_d2(model.kernel, d2, line.influence, model.support_radius) * d;
+  }
+  if (!blk.has_far) {
+    return;
+  }
+  Eigen::Vector3d s;
+  for (int a = 0; a < 3; ++a) {
+    s[a] = hbox[a] > 0.0 ? (pos[a] - box.lo[a]) / hbox[a] : 0.0;
+  }
+  for (int c = 0; c < 8; ++c) {
+    const double fc = blk.far[static_cast<std::size_t>(c)];
+    const double wx = (c & 1) ? s.x() : 1.0 - s.x();
+    const double wy = (c & 2) ? s.y() : 1.0 - s.y();
+    const double wz = (c & 4) ? s.z() : 1.0 - s.z();
+    f += fc * wx * wy * wz;
+    const double sx = (c & 1) ? 1.0 : -1.0;
+    const double sy = (c & 2) ? 1.0 : -1.0;
+    const double sz = (c & 4) ? 1.0 : -1.0;
+    if (hbox.x() > 0.0) g.x() += fc * sx * wy * wz / hbox.x();
+    if (hbox.y() > 0.0) g.y() += fc * wx * sy * wz / hbox.y();
+    if (hbox.z() > 0.0) g.z() += fc * wx * wy * sz / hbox.z();
+  }
 }
 
 void Polygoniser::State::extract_vertices(std::size_t b) {
   auto& blk = blocks[b];
   const Eigen::Vector3i bc = block_coords(b);
   const Eigen::Vector3i n = owned_count(bc);
-  const Box box = owned_box(bc);
   const double h = grid.cell_size;
   const double k_iso = model.iso_level;
   blk.edge_vertex.assign(kBlockEdges, -1);
@@ -680,7 +776,6 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
   blk.vnorm.clear();
   blk.vgrad.clear();
   blk.vkey.clear();
-  Eigen::Vector3d hbox = box.hi - box.lo;
   for (int k = 0; k < n.z(); ++k) {
     for (int j = 0; j < n.y(); ++j) {
       for (int i = 0; i < n.x(); ++i) {
@@ -706,38 +801,9 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
           const double t = (k_iso - v0) / (v1 - v0);
           Eigen::Vector3d pos = grid.point(p.x(), p.y(), p.z());
           pos[dir] += t * h;
-          // Gradient: the near primitives exactly, the far field's trilinear interpolant.
-          Eigen::Vector3d g = Eigen::Vector3d::Zero();
-          for (const auto idx : blk.near_balls) {
-            const auto& ball = model.balls[idx];
-            const Eigen::Vector3d d = pos - ball.centre;
-            g += 2.0 * kernel_derivative_d2(model.kernel, d.squaredNorm(), ball.influence,
-                                            model.support_radius) * d;
-          }
-          for (const auto idx : blk.near_lines) {
-            const auto& line = model.lines[idx];
-            const Eigen::Vector3d d = pos - closest_point_on_segment(pos, line.a, line.b);
-            g += 2.0 * kernel_derivative_d2(model.kernel, d.squaredNorm(), line.influence,
-                                            model.support_radius) * d;
-          }
-          if (blk.has_far) {
-            Eigen::Vector3d s;
-            for (int a = 0; a < 3; ++a) {
-              s[a] = hbox[a] > 0.0 ? (pos[a] - box.lo[a]) / hbox[a] : 0.0;
-            }
-            for (int c = 0; c < 8; ++c) {
-              const double f = blk.far[static_cast<std::size_t>(c)];
-              const double wx = (c & 1) ? s.x() : 1.0 - s.x();
-              const double wy = (c & 2) ? s.y() : 1.0 - s.y();
-              const double wz = (c & 4) ? s.z() : 1.0 - s.z();
-              const double sx = (c & 1) ? 1.0 : -1.0;
-              const double sy = (c & 2) ? 1.0 : -1.0;
-              const double sz = (c & 4) ? 1.0 : -1.0;
-              if (hbox.x() > 0.0) g.x() += f * sx * wy * wz / hbox.x();
-              if (hbox.y() > 0.0) g.y() += f * wx * sy * wz / hbox.y();
-              if (hbox.z() > 0.0) g.z() += f * wx * wy * sz / hbox.z();
-            }
-          }
+          double f_unused = 0.0;
+          Eigen::Vector3d g;
+          block_field(b, pos, f_unused, g);
           const double gn = g.norm();
           Eigen::Vector3d normal = Eigen::Vector3d::Zero();
           if (gn > 0.0) {
@@ -835,26 +901,45 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
         };
         std::array<std::uint64_t, cube_table::kMaxCentres> centre_ref{};
         for (int ci = 0; ci < cs.centre_count; ++ci) {
-          const auto c = static_cast<std::size_t>(ci);
+          const auto cidx = static_cast<std::size_t>(ci);
           Eigen::Vector3d sum = Eigen::Vector3d::Zero();
           Eigen::Vector3d nsum = Eigen::Vector3d::Zero();
           float gmin = std::numeric_limits<float>::infinity();
-          const int len = cs.centre_loop_size[c];
+          const int len = cs.centre_loop_size[cidx];
           for (int q = 0; q < len; ++q) {
-            const auto ref = edge_ref(cs.centre_loop[c][static_cast<std::size_t>(q)]);
+            const auto ref = edge_ref(cs.centre_loop[cidx][static_cast<std::size_t>(q)]);
             const auto& owner = blocks[ref >> kLocalBits];
             const auto local = static_cast<std::size_t>(ref & kLocalMask);
             sum += owner.vpos[local];
             nsum += owner.vnorm[local];
             gmin = std::min(gmin, owner.vgrad[local]);
           }
-          centre_ref[c] =
+          centre_ref[cidx] =
               (static_cast<std::uint64_t>(b) << kLocalBits) |
               static_cast<std::uint64_t>(kCentreLocal + blk.cpos.size());
-          blk.cpos.push_back(sum / len);
+          // The loop's centroid, moved onto the surface by Newton steps along the gradient
+          // (kept inside the cell).
+          Eigen::Vector3d x = sum / len;
+          const Eigen::Vector3d cell_lo = grid.point(gi, gj, gk);
+          const Eigen::Vector3d cell_hi = grid.point(gi + 1, gj + 1, gk + 1);
+          double f = 0.0;
+          Eigen::Vector3d g = Eigen::Vector3d::Zero();
+          for (int it = 0; it < 3; ++it) {
+            block_field(b, x, f, g);
+            const double g2 = g.squaredNorm();
+            if (!(g2 > 0.0)) {
+              break;
+            }
+            x = (x - (f - k_iso) / g2 * g).cwiseMax(cell_lo).cwiseMin(cell_hi);
+          }
+          block_field(b, x, f, g);
+          blk.cpos.push_back(x);
+          const double gn = g.norm();
           const double nn = nsum.norm();
-          blk.cnorm.push_back(nn > 0.0 ? Eigen::Vector3d(nsum / nn) : Eigen::Vector3d::UnitZ());
-          blk.cgrad.push_back(gmin);
+          blk.cnorm.push_back(gn > 0.0 ? Eigen::Vector3d(-g / gn)
+                              : nn > 0.0 ? Eigen::Vector3d(nsum / nn)
+                                         : Eigen::Vector3d::UnitZ());
+          blk.cgrad.push_back(std::min(gmin, static_cast<float>(gn)));
         }
         for (int e = 0; e < 3 * cs.triangle_count; ++e) {
           const int id = cs.edges[static_cast<std::size_t>(e)];
@@ -970,17 +1055,26 @@ void Polygoniser::State::finish_pass() {
   for (std::size_t b = 0; b < blocks.size(); ++b) {
     auto& blk = blocks[b];
     blk.verts_changed = false;
-    if (!blk.needed) {
+    if (!blk.active) {
+      // Its own edges cannot cross (see evaluate_block): no vertices.
+      if (!blk.vpos.empty() || blk.was_active) {
+        blk.vpos.clear();
+        blk.vnorm.clear();
+        blk.vgrad.clear();
+        blk.vkey.clear();
+        blk.edge_vertex.clear();
+        blk.verts_changed = true;
+      }
       continue;
     }
-    bool redo = blk.values_changed || !blk.was_needed;
+    bool redo = blk.values_changed || !blk.was_active;
     const Eigen::Vector3i bc = block_coords(b);
     for (int a = 0; a < 3 && !redo; ++a) {
       Eigen::Vector3i nc = bc;
       nc[a] += 1;
       if (nc[a] < nblocks[a]) {
         const auto& nb = blocks[block_index(nc.x(), nc.y(), nc.z())];
-        redo = nb.values_changed || nb.needed != nb.was_needed;
+        redo = nb.values_changed;
       }
     }
     if (redo) {
@@ -1004,7 +1098,8 @@ void Polygoniser::State::finish_pass() {
     for (int d = 0; d < 8 && !redo; ++d) {
       const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
       if (nc.x() < nblocks.x() && nc.y() < nblocks.y() && nc.z() < nblocks.z()) {
-        redo = blocks[block_index(nc.x(), nc.y(), nc.z())].verts_changed;
+        const auto& nb = blocks[block_index(nc.x(), nc.y(), nc.z())];
+        redo = nb.verts_changed || nb.values_changed;
       }
     }
     if (redo) {
@@ -1148,7 +1243,8 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
   std::vector<std::size_t> work;
   for (std::size_t b = 0; b < blocks.size(); ++b) {
     const auto& blk = blocks[b];
-    if (blk.needed && (!blk.evaluated || blk.staleness > tol_stale)) {
+    const bool covers = (blk.eval_mask & 1u) != 0 || (blk.need_mask & ~blk.eval_mask) == 0;
+    if (blk.needed && (!blk.evaluated || !covers || blk.staleness > tol_stale)) {
       work.push_back(b);
     }
   }
