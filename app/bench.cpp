@@ -34,6 +34,8 @@ Figure higher_is_better(std::string name, double value, std::string unit,
 
 const std::vector<BenchArea>& bench_areas() {
   static const std::vector<BenchArea> areas = {
+      {"metaballs", "marching-cubes polygonisation of metaballs, fast path vs brute force",
+       bench_metaballs},
       {"runtime", "loop runner timing (sleep vs sleep-then-spin) and snapshot exchange cost",
        bench_runtime},
       {"render", "stereo frame 2x1280x720 (multiview vs two-pass) and 1M-triangle streaming",

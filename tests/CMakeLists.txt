@@ -23,6 +23,11 @@ if(NOT SCULPTBENCH_TSAN)
     SOURCES metaballs/test_polygonise.cpp metaballs/test_skeleton.cpp
     LIBS sb::modeling
     LABEL metaballs)
+  sb_add_test_executable(sb_tests_metaballs_app
+    SOURCES metaballs/test_metaball_session.cpp app/cli_runner.cpp
+    LIBS sb::app
+    LABEL metaballs)
+  add_dependencies(sb_tests_metaballs_app sculptbench)
   sb_add_test_executable(sb_tests_haptics
     SOURCES haptics/test_force_guard.cpp haptics/test_haptic_loop.cpp haptics/test_sim_workstation.cpp haptics/test_posture.cpp haptics/test_recording.cpp haptics/test_proxy.cpp haptics/test_opengloves.cpp
     LIBS sb::haptics
