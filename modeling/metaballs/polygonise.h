@@ -10,7 +10,9 @@
 //
 // Speed (Polygoniser, polygonise):
 //   - the grid is cut into blocks of 8^3 points; an interval bound of the field over each block
-//     (from each primitive's nearest and farthest distance) skips blocks the surface cannot cross;
+//     (from each primitive's nearest and farthest distance) skips blocks the surface cannot cross,
+//     and a block that only borders such a block evaluates just the face points its neighbours'
+//     cells read;
 //   - in a block that is evaluated, the primitives near the block are summed exactly at every
 //     point, the far ones only at the block's 8 corners and interpolated trilinearly. "Far" is
 //     chosen per block and per primitive so that the sum of the interpolation error bounds
@@ -20,6 +22,9 @@
 //   - Polygoniser::update keeps each block's values and only re-evaluates the blocks whose field
 //     may have changed by more than the remaining tolerance since they were computed, and only
 //     re-extracts the blocks around those.
+// With the paper's kernel the far field's curvature (sum of 6T / d^4 over many primitives) keeps
+// the interpolation bound above a 0.01-cell tolerance unless nearly every primitive is "near":
+// then the saving comes from the skipped blocks and the single-precision, vectorised near sums.
 // The field tolerance defaults to max_error_cells * h * g0 / 2, where g0 is the smallest field
 // gradient on a lone primitive's surface: a field error e moves the surface by about e / |grad f|,
 // so the default keeps the displacement under max_error_cells cells where the gradient is that of
