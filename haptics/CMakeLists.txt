@@ -9,6 +9,8 @@ add_library(sculptbench_haptics STATIC
   haptic_loop.cpp
   posture.cpp
   recording/recording.cpp
+  hid/enumerate.cpp
+  hid/hid_map.cpp
   opengloves/alpha_encoding.cpp
   opengloves/opengloves_glove.cpp
   render/proxy.cpp
@@ -21,4 +23,4 @@ add_library(sb::haptics ALIAS sculptbench_haptics)
 target_include_directories(sculptbench_haptics PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(sculptbench_haptics
   PUBLIC Eigen3::Eigen Threads::Threads
-  PRIVATE sb::warnings PkgConfig::SERIALPORT)
+  PRIVATE sb::warnings PkgConfig::SERIALPORT PkgConfig::HIDAPI)

@@ -1,0 +1,378 @@
+#include "app/script.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+
+#include "haptics/sim/hand_postures.h"
+
+namespace sb::app {
+namespace {
+
+using nlohmann::json;
+
+class Ctx {
+ public:
+  explicit Ctx(std::string file) : file_(std::move(file)) {}
+  [[noreturn]] void fail(const std::string& field, const json& value,
+                         const std::string& expected) const {
+    std::string v = value.dump();
+    if (v.size() > 60) {
+      v = v.substr(0, 57) + "...";
+    }
+    throw ScriptError(file_ + ": " + field + ": " + v + ": expected " + expected);
+  }
+  const json& need(const json& obj, const std::string& path, const char* key) const {
+    if (!obj.contains(key)) {
+      fail(path + "." + key, nullptr, "a value (the field is required)");
+    }
+    return obj.at(key);
+  }
+  double number(const json& v, const std::string& path, double lo, double hi,
+                const std::string& expected) const {
+    if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < lo ||
+        v.get<double>() > hi) {
+      fail(path, v, expected);
+    }
+    return v.get<double>();
+  }
+  Eigen::Vector3d vec3(const json& v, const std::string& path, double limit) const {
+    if (!v.is_array() || v.size() != 3) {
+      fail(path, v, "an array of 3 numbers (metres)");
+    }
+    Eigen::Vector3d out;
+    for (int i = 0; i < 3; ++i) {
+      out[i] = number(v[i], path + "[" + std::to_string(i) + "]", -limit, limit,
+                      "a number within +-" + std::to_string(limit).substr(0, 4));
+    }
+    return out;
+  }
+  Eigen::Quaterniond quat(const json& v, const std::string& path) const {
+    if (!v.is_array() || v.size() != 4) {
+      fail(path, v, "[w, x, y, z], a unit quaternion");
+    }
+    Eigen::Quaterniond q(number(v[0], path + "[0]", -1e3, 1e3, "a number"),
+                         number(v[1], path + "[1]", -1e3, 1e3, "a number"),
+                         number(v[2], path + "[2]", -1e3, 1e3, "a number"),
+                         number(v[3], path + "[3]", -1e3, 1e3, "a number"));
+    if (std::abs(q.norm() - 1.0) > 1e-3) {
+      fail(path, v, "a unit quaternion (norm 1 within 0.001)");
+    }
+    return q.normalized();
+  }
+  void only(const json& obj, const std::string& path, std::initializer_list<const char*> keys) const {
+    for (auto it = obj.begin(); it != obj.end(); ++it) {
+      if (std::none_of(keys.begin(), keys.end(), [&](const char* k) { return it.key() == k; })) {
+        std::string list;
+        for (const char* k : keys) {
+          list += (list.empty() ? "" : ", ") + std::string(k);
+        }
+        fail(path + "." + it.key(), it.value(), "one of the known fields (" + list + ")");
+      }
+    }
+  }
+
+ private:
+  std::string file_;
+};
+
+double time_field(const Ctx& c, const json& obj, const std::string& path, double duration) {
+  return c.number(c.need(obj, path, "t_s"), path + ".t_s", 0.0, duration,
+                  "a time in seconds within [0, duration_s]");
+}
+
+std::vector<HandKey> parse_hand(const Ctx& c, const json& arr, const std::string& path,
+                                double duration, int hand) {
+  if (!arr.is_array() || arr.empty()) {
+    c.fail(path, arr, "a non-empty array of keyframes");
+  }
+  std::vector<HandKey> keys;
+  HandKey prev;
+  prev.position_m = haptics::sim::rest_targets().hands[hand].T_world_hand.translation();
+  prev.angles_rad = haptics::sim::rest_targets().hands[hand].angles_rad;
+  prev.posture = "relaxed";
+  for (std::size_t i = 0; i < arr.size(); ++i) {
+    const std::string p = path + "[" + std::to_string(i) + "]";
+    const json& k = arr[i];
+    if (!k.is_object()) {
+      c.fail(p, k, "a keyframe object");
+    }
+    c.only(k, p, {"t_s", "position_m", "orientation_wxyz", "posture", "glove_rad", "buttons"});
+    HandKey key = prev;
+    key.t_s = time_field(c, k, p, duration);
+    if (!keys.empty() && key.t_s <= keys.back().t_s) {
+      c.fail(p + ".t_s", k["t_s"], "a time later than the previous keyframe's " +
+                                       std::to_string(keys.back().t_s));
+    }
+    if (k.contains("position_m")) {
+      key.position_m = c.vec3(k["position_m"], p + ".position_m", 2.0);
+    }
+    if (k.contains("orientation_wxyz")) {
+      key.orientation = c.quat(k["orientation_wxyz"], p + ".orientation_wxyz");
+    }
+    if (k.contains("posture")) {
+      const json& v = k["posture"];
+      haptics::sim::PostureShape shape;
+      if (!v.is_string() || !haptics::sim::named_posture(v.get<std::string>(), shape)) {
+        std::string names;
+        for (auto n : haptics::sim::posture_names()) {
+          names += (names.empty() ? "" : ", ") + std::string(n);
+        }
+        c.fail(p + ".posture", v, "one of " + names);
+      }
+      key.angles_rad = haptics::sim::posture_angles(shape);
+      key.posture = v.get<std::string>();
+    }
+    if (k.contains("glove_rad")) {
+      const json& g = k["glove_rad"];
+      if (!g.is_object()) {
+        c.fail(p + ".glove_rad", g, "an object of joint name -> angle in radians");
+      }
+      for (auto it = g.begin(); it != g.end(); ++it) {
+        const int j = haptics::glove_joint_from_name(it.key().c_str());
+        if (j < 0) {
+          c.fail(p + ".glove_rad." + it.key(), it.value(),
+                 "a glove joint name (thumb_roll, index_pip, ..., wrist_yaw)");
+        }
+        key.angles_rad[j] = c.number(it.value(), p + ".glove_rad." + it.key(), -1.5, 3.0,
+                                     "an angle in radians within [-1.5, 3]");
+      }
+      key.posture = "";
+    }
+    if (k.contains("buttons")) {
+      const json& b = k["buttons"];
+      if (!b.is_array()) {
+        c.fail(p + ".buttons", b, "an array of pressed button numbers 0..31");
+      }
+      key.buttons = 0;
+      for (std::size_t n = 0; n < b.size(); ++n) {
+        const int bit = static_cast<int>(c.number(b[n], p + ".buttons[" + std::to_string(n) + "]",
+                                                  0, 31, "a button number 0..31"));
+        key.buttons |= 1U << bit;
+      }
+    }
+    keys.push_back(key);
+    prev = key;
+  }
+  return keys;
+}
+
+}  // namespace
+
+Script parse_script(const json& j, const std::string& file) {
+  const Ctx c(file);
+  if (!j.is_object()) {
+    c.fail("(top level)", j, "a JSON object");
+  }
+  c.only(j, "", {"format", "version", "name", "seed", "duration_s", "loop_rate_hz", "hands",
+                 "head", "events", "faults"});
+  const json& format = c.need(j, "", "format");
+  if (format != "sculptbench-script") {
+    c.fail(".format", format, "\"sculptbench-script\"");
+  }
+  const json& version = c.need(j, "", "version");
+  if (!version.is_number_integer() || version.get<int>() != kScriptVersion) {
+    c.fail(".version", version, "1");
+  }
+  Script s;
+  s.file = file;
+  if (j.contains("name")) {
+    if (!j["name"].is_string()) {
+      c.fail(".name", j["name"], "a string");
+    }
+    s.name = j["name"].get<std::string>();
+  }
+  if (j.contains("seed")) {
+    if (!j["seed"].is_number_unsigned()) {
+      c.fail(".seed", j["seed"], "a non-negative integer");
+    }
+    s.seed = j["seed"].get<std::uint64_t>();
+  }
+  s.duration_s = c.number(c.need(j, "", "duration_s"), ".duration_s", 0.001, 600.0,
+                          "a duration in seconds within (0, 600]");
+  if (j.contains("loop_rate_hz")) {
+    s.loop_rate_hz = c.number(j["loop_rate_hz"], ".loop_rate_hz", 100.0, 4000.0,
+                              "a rate in Hz within [100, 4000]");
+  }
+  if (j.contains("hands")) {
+    const json& h = j["hands"];
+    if (!h.is_object()) {
+      c.fail(".hands", h, "an object with \"left\" and/or \"right\" keyframe arrays");
+    }
+    c.only(h, ".hands", {"left", "right"});
+    for (int hand = 0; hand < haptics::kHands; ++hand) {
+      const char* name = haptics::hand_name(hand);
+      if (h.contains(name)) {
+        s.hands[hand] = parse_hand(c, h[name], std::string(".hands.") + name, s.duration_s, hand);
+      }
+    }
+  }
+  if (j.contains("head")) {
+    const json& arr = j["head"];
+    if (!arr.is_array()) {
+      c.fail(".head", arr, "an array of keyframes");
+    }
+    for (std::size_t i = 0; i < arr.size(); ++i) {
+      const std::string p = ".head[" + std::to_string(i) + "]";
+      if (!arr[i].is_object()) {
+        c.fail(p, arr[i], "a keyframe object");
+      }
+      c.only(arr[i], p, {"t_s", "position_m", "orientation_wxyz"});
+      HeadKey k;
+      k.position_m = s.head.empty() ? haptics::sim::rest_targets().T_world_head.translation()
+                                    : s.head.back().position_m;
+      k.orientation = s.head.empty() ? Eigen::Quaterniond::Identity() : s.head.back().orientation;
+      k.t_s = time_field(c, arr[i], p, s.duration_s);
+      if (!s.head.empty() && k.t_s <= s.head.back().t_s) {
+        c.fail(p + ".t_s", arr[i]["t_s"], "a time later than the previous keyframe's");
+      }
+      if (arr[i].contains("position_m")) {
+        k.position_m = c.vec3(arr[i]["position_m"], p + ".position_m", 3.0);
+      }
+      if (arr[i].contains("orientation_wxyz")) {
+        k.orientation = c.quat(arr[i]["orientation_wxyz"], p + ".orientation_wxyz");
+      }
+      s.head.push_back(k);
+    }
+  }
+  if (j.contains("events")) {
+    const json& arr = j["events"];
+    if (!arr.is_array()) {
+      c.fail(".events", arr, "an array of events");
+    }
+    for (std::size_t i = 0; i < arr.size(); ++i) {
+      const std::string p = ".events[" + std::to_string(i) + "]";
+      if (!arr[i].is_object()) {
+        c.fail(p, arr[i], "an event object");
+      }
+      c.only(arr[i], p, {"t_s", "name", "params"});
+      ScriptEvent e;
+      e.t_s = time_field(c, arr[i], p, s.duration_s);
+      const json& name = c.need(arr[i], p, "name");
+      if (!name.is_string() || name.get<std::string>().find('.') == std::string::npos) {
+        c.fail(p + ".name", name, "a dotted event name such as \"haptics.sphere\"");
+      }
+      e.name = name.get<std::string>();
+      e.params = arr[i].value("params", json::object());
+      if (!e.params.is_object()) {
+        c.fail(p + ".params", e.params, "an object");
+      }
+      if (!s.events.empty() && e.t_s < s.events.back().t_s) {
+        c.fail(p + ".t_s", arr[i]["t_s"], "events in time order");
+      }
+      s.events.push_back(std::move(e));
+    }
+  }
+  if (j.contains("faults")) {
+    const json& arr = j["faults"];
+    if (!arr.is_array()) {
+      c.fail(".faults", arr, "an array of faults");
+    }
+    for (std::size_t i = 0; i < arr.size(); ++i) {
+      const std::string p = ".faults[" + std::to_string(i) + "]";
+      if (!arr[i].is_object()) {
+        c.fail(p, arr[i], "a fault object");
+      }
+      c.only(arr[i], p, {"t_s", "device", "kind", "duration_s", "magnitude"});
+      haptics::sim::SimFault f;
+      f.start_ns = static_cast<std::int64_t>(std::llround(time_field(c, arr[i], p, s.duration_s) * 1e9));
+      const json& dev = c.need(arr[i], p, "device");
+      if (!dev.is_string() || !haptics::sim::sim_device_from_name(dev.get<std::string>(), f.device)) {
+        c.fail(p + ".device", dev,
+               "a device name (left.wrist, right.glove, left.wrist_force, right.finger_force, "
+               "left.buttons, head, ...)");
+      }
+      const json& kind = c.need(arr[i], p, "kind");
+      if (!kind.is_string() || !haptics::sim::fault_kind_from_name(kind.get<std::string>(), f.kind)) {
+        c.fail(p + ".kind", kind,
+               "one of dropout, nan, frozen, timestamp_jump, stall, out_of_range, disconnect");
+      }
+      const double d = c.number(c.need(arr[i], p, "duration_s"), p + ".duration_s", 0.0, 600.0,
+                                "a duration in seconds within [0, 600]");
+      f.duration_ns = static_cast<std::int64_t>(std::llround(d * 1e9));
+      if (arr[i].contains("magnitude")) {
+        f.magnitude = c.number(arr[i]["magnitude"], p + ".magnitude", -100.0, 100.0,
+                               "a number within +-100 (seconds for stall and timestamp_jump, "
+                               "metres or radians for out_of_range)");
+      }
+      if (f.kind == haptics::sim::FaultKind::kStall && !(f.magnitude > 0.0 && f.magnitude <= 1.0)) {
+        c.fail(p + ".magnitude", arr[i].value("magnitude", json(nullptr)),
+               "the stall's length in seconds within (0, 1]");
+      }
+      s.faults.push_back(f);
+    }
+  }
+  return s;
+}
+
+Script load_script(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) {
+    throw ScriptError(path + ": cannot open the script file");
+  }
+  json j;
+  try {
+    j = json::parse(f);
+  } catch (const json::parse_error& e) {
+    throw ScriptError(path + ": not valid JSON: " + e.what());
+  }
+  return parse_script(j, path);
+}
+
+ScriptPlan::ScriptPlan(const Script& script) : hands_(script.hands), head_(script.head) {}
+
+namespace {
+
+template <class Key>
+std::size_t segment(const std::vector<Key>& keys, double t, double& a) {
+  // keys non-empty; returns i with keys[i].t_s <= t < keys[i+1].t_s and the fraction a.
+  if (t <= keys.front().t_s) {
+    a = 0.0;
+    return 0;
+  }
+  const auto it = std::upper_bound(keys.begin(), keys.end(), t,
+                                   [](double x, const Key& k) { return x < k.t_s; });
+  const std::size_t i = static_cast<std::size_t>(it - keys.begin()) - 1;
+  if (i + 1 >= keys.size()) {
+    a = 0.0;
+    return i;
+  }
+  a = (t - keys[i].t_s) / (keys[i + 1].t_s - keys[i].t_s);
+  return i;
+}
+
+}  // namespace
+
+void ScriptPlan::targets_at(std::int64_t t_ns, haptics::sim::UserTargets& out) const noexcept {
+  out = haptics::sim::rest_targets();
+  const double t = static_cast<double>(t_ns) * 1e-9;
+  for (int h = 0; h < haptics::kHands; ++h) {
+    const auto& keys = hands_[h];
+    if (keys.empty()) {
+      continue;
+    }
+    double a = 0.0;
+    const std::size_t i = segment(keys, t, a);
+    const HandKey& k0 = keys[i];
+    const HandKey& k1 = i + 1 < keys.size() ? keys[i + 1] : keys[i];
+    auto& target = out.hands[h];
+    target.T_world_hand = Eigen::Isometry3d::Identity();
+    target.T_world_hand.linear() = k0.orientation.slerp(a, k1.orientation).toRotationMatrix();
+    target.T_world_hand.translation() = k0.position_m + (k1.position_m - k0.position_m) * a;
+    for (int j = 0; j < haptics::kGloveAngles; ++j) {
+      target.angles_rad[j] = k0.angles_rad[j] + (k1.angles_rad[j] - k0.angles_rad[j]) * a;
+    }
+    target.buttons = k0.buttons;
+  }
+  if (!head_.empty()) {
+    double a = 0.0;
+    const std::size_t i = segment(head_, t, a);
+    const HeadKey& k0 = head_[i];
+    const HeadKey& k1 = i + 1 < head_.size() ? head_[i + 1] : head_[i];
+    out.T_world_head = Eigen::Isometry3d::Identity();
+    out.T_world_head.linear() = k0.orientation.slerp(a, k1.orientation).toRotationMatrix();
+    out.T_world_head.translation() = k0.position_m + (k1.position_m - k0.position_m) * a;
+  }
+}
+
+}  // namespace sb::app

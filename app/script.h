@@ -1,0 +1,77 @@
+// Scripted sessions (docs/scripted-sessions.md): format "sculptbench-script", version 1. A
+// timeline of hand targets (pose, posture or glove angles, buttons), head pose, named tool events
+// with parameters, and injected device faults, validated on load.
+//
+// load_script() throws ScriptError (a UsageError: exit code 2) naming the file, the field (a
+// JSON path), the value and what was expected. ScriptPlan turns a script into the virtual
+// user's targets for the simulated workstation; it never allocates while the loop runs.
+//
+// Threading: load on any thread; a ScriptPlan is immutable after construction and is read from
+// the haptic loop's thread.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "app/command.h"
+#include "haptics/sim/sim_workstation.h"
+
+namespace sb::app {
+
+inline constexpr int kScriptVersion = 1;
+
+class ScriptError : public UsageError {
+ public:
+  using UsageError::UsageError;
+};
+
+struct HandKey {
+  double t_s = 0.0;
+  Eigen::Vector3d position_m = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();
+  haptics::GloveAngles angles_rad{};
+  std::string posture;  // the named posture the angles came from, or "" for explicit angles
+  std::uint32_t buttons = 0;
+};
+
+struct HeadKey {
+  double t_s = 0.0;
+  Eigen::Vector3d position_m = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();
+};
+
+struct ScriptEvent {
+  double t_s = 0.0;
+  std::string name;       // "haptics.sphere", "metaballs.add", ...
+  nlohmann::json params;  // interpreted by the capability that owns the name
+};
+
+struct Script {
+  std::string file;
+  std::string name;
+  std::uint64_t seed = 1;
+  double duration_s = 0.0;
+  double loop_rate_hz = 1000.0;
+  std::array<std::vector<HandKey>, haptics::kHands> hands;
+  std::vector<HeadKey> head;
+  std::vector<ScriptEvent> events;
+  std::vector<haptics::sim::SimFault> faults;
+};
+
+Script load_script(const std::string& path);
+Script parse_script(const nlohmann::json& j, const std::string& file);
+
+class ScriptPlan final : public haptics::sim::UserPlan {
+ public:
+  explicit ScriptPlan(const Script& script);
+  void targets_at(std::int64_t t_ns, haptics::sim::UserTargets& out) const noexcept override;
+
+ private:
+  std::array<std::vector<HandKey>, haptics::kHands> hands_;
+  std::vector<HeadKey> head_;
+};
+
+}  // namespace sb::app

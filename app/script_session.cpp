@@ -1,0 +1,424 @@
+#include "app/script_session.h"
+
+#include <cinttypes>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+
+#include "haptics/haptic_loop.h"
+#include "haptics/posture.h"
+#include "haptics/recording/recording.h"
+#include "haptics/render/proxy.h"
+
+namespace sb::app {
+namespace fs = std::filesystem;
+using namespace sb::haptics;
+
+namespace {
+
+struct SphereSurface {
+  Eigen::Vector3d center_m = Eigen::Vector3d::Zero();
+  double radius_m = 0.1;
+  static double field(const void* c, const Eigen::Vector3d& p) {
+    const auto* s = static_cast<const SphereSurface*>(c);
+    return (p - s->center_m).norm() - s->radius_m;
+  }
+  static Eigen::Vector3d gradient(const void* c, const Eigen::Vector3d& p) {
+    const auto* s = static_cast<const SphereSurface*>(c);
+    const Eigen::Vector3d d = p - s->center_m;
+    return d.norm() > 1e-12 ? Eigen::Vector3d(d.normalized()) : Eigen::Vector3d::UnitY();
+  }
+};
+
+// The scene the script's haptics.* events describe: at most one implicit sphere felt by both
+// hands through a proxy and a virtual coupling, and an attractor per hand.
+struct SceneSpec {
+  bool sphere = false;
+  SphereSurface surface;
+  render::VirtualCoupling coupling;
+  render::ProxyParameters friction;
+  std::array<bool, kHands> attract{};
+  std::array<render::Attractor, kHands> attractors{};
+  std::array<double, kHands> finger_pull_n{};  // constant pull while in contact
+};
+
+class ScriptScene final : public HapticScene {
+ public:
+  explicit ScriptScene(const SceneSpec& spec) : spec_(spec) {}
+  void evaluate(const ForceQuery& q, ContactState& state, ForceOutput& out) const noexcept override {
+    const render::ImplicitProxy proxy(
+        {&SphereSurface::field, &SphereSurface::gradient, &spec_.surface, 1.0}, spec_.friction);
+    for (int h = 0; h < kHands; ++h) {
+      const HandQuery& hq = q.hands[h];
+      if (!hq.tracked) {
+        continue;
+      }
+      const Eigen::Vector3d p = hq.T_world_tracker.translation();
+      if (spec_.sphere) {
+        proxy.update(state.proxies[h], p);
+        if (state.proxies[h].in_contact) {
+          out.hands[h].wrist_n += spec_.coupling.force_n(state.proxies[h].position_m, p,
+                                                         Eigen::Vector3d::Zero(),
+                                                         hq.velocity_world_m_per_s);
+          out.hands[h].fingers_n.fill(spec_.finger_pull_n[h]);
+        }
+      }
+      if (spec_.attract[h]) {
+        out.hands[h].wrist_n += render::attractor_force(spec_.attractors[h], p);
+      }
+    }
+  }
+
+ private:
+  SceneSpec spec_;
+};
+
+Eigen::Vector3d vec3_param(const ScriptEvent& e, const char* key, const Eigen::Vector3d& dflt,
+                           const std::string& file) {
+  if (!e.params.contains(key)) {
+    return dflt;
+  }
+  const auto& v = e.params[key];
+  if (!v.is_array() || v.size() != 3 || !v[0].is_number() || !v[1].is_number() || !v[2].is_number()) {
+    throw ScriptError(file + ": event " + e.name + " params." + key + ": " + v.dump() +
+                      ": expected an array of 3 numbers (metres)");
+  }
+  return {v[0].get<double>(), v[1].get<double>(), v[2].get<double>()};
+}
+
+double num_param(const ScriptEvent& e, const char* key, double dflt, double lo, double hi,
+                 const std::string& file) {
+  if (!e.params.contains(key)) {
+    return dflt;
+  }
+  const auto& v = e.params[key];
+  if (!v.is_number() || v.get<double>() < lo || v.get<double>() > hi) {
+    throw ScriptError(file + ": event " + e.name + " params." + key + ": " + v.dump() +
+                      ": expected a number within [" + std::to_string(lo) + ", " +
+                      std::to_string(hi) + "]");
+  }
+  return v.get<double>();
+}
+
+int hand_param(const ScriptEvent& e, const std::string& file) {
+  const std::string h = e.params.value("hand", std::string("both"));
+  if (h == "left") {
+    return kLeftHand;
+  }
+  if (h == "right") {
+    return kRightHand;
+  }
+  if (h == "both") {
+    return -1;
+  }
+  throw ScriptError(file + ": event " + e.name + " params.hand: \"" + h +
+                    "\": expected \"left\", \"right\" or \"both\"");
+}
+
+// Applies a haptics.* event to the scene; false for events of other capabilities.
+bool apply_event(const ScriptEvent& e, SceneSpec& spec, HapticLoop& loop, const std::string& file) {
+  if (e.name == "haptics.sphere") {
+    spec.sphere = true;
+    spec.surface.center_m = vec3_param(e, "center_m", {0.2, 0.0, 0.2}, file);
+    spec.surface.radius_m = num_param(e, "radius_m", 0.08, 0.005, 1.0, file);
+    spec.coupling.stiffness_n_per_m = num_param(e, "stiffness_n_per_m", 800.0, 0.0, 5000.0, file);
+    spec.coupling.damping_n_s_per_m = num_param(e, "damping_n_s_per_m", 2.0, 0.0, 100.0, file);
+    spec.coupling.max_force_n = num_param(e, "max_force_n", 40.0, 0.0, 250.0, file);
+    spec.friction.static_friction = num_param(e, "static_friction", 0.0, 0.0, 2.0, file);
+    spec.friction.dynamic_friction =
+        num_param(e, "dynamic_friction", spec.friction.static_friction * 0.7, 0.0, 2.0, file);
+    const double pull = num_param(e, "finger_pull_n", 0.0, 0.0, 10.0, file);
+    spec.finger_pull_n = {pull, pull};
+    return true;
+  }
+  if (e.name == "haptics.clear") {
+    spec = SceneSpec{};
+    return true;
+  }
+  if (e.name == "haptics.attractor") {
+    const int h = hand_param(e, file);
+    for (int i = 0; i < kHands; ++i) {
+      if (h < 0 || h == i) {
+        spec.attract[i] = true;
+        spec.attractors[i].target_m = vec3_param(e, "target_m", {0.0, 0.0, 0.2}, file);
+        spec.attractors[i].stiffness_n_per_m = num_param(e, "stiffness_n_per_m", 200.0, 0.0, 5000.0, file);
+        spec.attractors[i].capture_radius_m = num_param(e, "capture_radius_m", 0.05, 0.001, 1.0, file);
+        spec.attractors[i].max_force_n = num_param(e, "max_force_n", 10.0, 0.0, 80.0, file);
+      }
+    }
+    return true;
+  }
+  if (e.name == "haptics.arm") {
+    loop.request_arm(hand_param(e, file));
+    return true;
+  }
+  return false;
+}
+
+struct ForceRow {
+  std::int64_t t_ns;
+  std::uint8_t hand;
+  GuardState state;
+  std::uint32_t faults;
+  Eigen::Vector3d commanded_n;
+  Eigen::Vector3d sent_n;
+  FingerForces fingers_n;
+};
+
+struct PostureRow {
+  std::int64_t t_ns;
+  std::uint8_t hand;
+  Posture posture;
+  double confidence;
+};
+
+class SessionObserver final : public TickObserver {
+ public:
+  explicit SessionObserver(std::size_t ticks) {
+    rows.reserve(ticks * kHands + 16);
+    postures.reserve(4096);
+  }
+  void on_tick(const TickReport& r) noexcept override {
+    for (int h = 0; h < kHands; ++h) {
+      const HandTickReport& hr = r.hands[h];
+      if (rows.size() < rows.capacity()) {
+        rows.push_back({r.t_ns, static_cast<std::uint8_t>(h), hr.wrist_state, hr.faults,
+                        hr.commanded_ref_n, hr.sent_ref_n, hr.fingers_sent_n});
+      }
+      max_force_n[h] = std::max(max_force_n[h], hr.sent_ref_n.norm());
+      if (hr.new_glove_sample && r.query != nullptr && r.query->hands[h].glove_valid) {
+        const Posture before = recognizers[h].current().posture;
+        const PostureResult p = recognizers[h].update(r.query->hands[h].angles_rad);
+        if (p.posture != before && postures.size() < postures.capacity()) {
+          postures.push_back({r.t_ns, static_cast<std::uint8_t>(h), p.posture, p.confidence});
+        }
+      }
+    }
+    stale += r.stale_snapshot ? 1 : 0;
+    overruns += r.overran ? 1 : 0;
+  }
+  std::vector<ForceRow> rows;
+  std::vector<PostureRow> postures;
+  std::array<PostureRecognizer, kHands> recognizers{PostureRecognizer(), PostureRecognizer()};
+  std::array<double, kHands> max_force_n{};
+  std::uint64_t stale = 0;
+  std::uint64_t overruns = 0;
+};
+
+void write_file(const fs::path& path, const std::string& text) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    f << text;
+    f.flush();
+    if (!f) {
+      throw std::runtime_error(tmp.string() + ": cannot write");
+    }
+  }
+  fs::rename(tmp, path);
+}
+
+std::string g17(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
+void write_samples(const recording::Recording& rec, const fs::path& dir) {
+  std::string tr = "t_ns,device,sample_t_ns,sequence,valid,x_m,y_m,z_m,qw,qx,qy,qz\n";
+  std::string gl = "t_ns,device,sample_t_ns,sequence,valid";
+  for (int j = 0; j < kGloveAngles; ++j) {
+    gl += std::string(",") + glove_joint_name(j) + "_rad";
+  }
+  gl += "\n";
+  std::string bt = "t_ns,device,sample_t_ns,sequence,valid,pressed\n";
+  for (const auto& r : rec.records) {
+    const std::string head = std::to_string(r.t_ns) + "," + recording::slot_name(r.slot) + ",";
+    if (r.type == recording::RecordType::kTracker) {
+      const auto& s = r.tracker;
+      const Eigen::Quaterniond q(s.T_ref_tracker.linear());
+      const auto& p = s.T_ref_tracker.translation();
+      tr += head + std::to_string(s.t_ns) + "," + std::to_string(s.sequence) + "," +
+            (s.valid ? "1" : "0") + "," + g17(p.x()) + "," + g17(p.y()) + "," + g17(p.z()) + "," +
+            g17(q.w()) + "," + g17(q.x()) + "," + g17(q.y()) + "," + g17(q.z()) + "\n";
+    } else if (r.type == recording::RecordType::kGlove) {
+      gl += head + std::to_string(r.glove.t_ns) + "," + std::to_string(r.glove.sequence) + "," +
+            (r.glove.valid ? "1" : "0");
+      for (double a : r.glove.angles_rad) {
+        gl += "," + g17(a);
+      }
+      gl += "\n";
+    } else if (r.type == recording::RecordType::kButtons) {
+      bt += head + std::to_string(r.buttons.t_ns) + "," + std::to_string(r.buttons.sequence) +
+            "," + (r.buttons.valid ? "1" : "0") + "," + std::to_string(r.buttons.pressed) + "\n";
+    }
+  }
+  write_file(dir / "samples_trackers.csv", tr);
+  write_file(dir / "samples_gloves.csv", gl);
+  write_file(dir / "samples_buttons.csv", bt);
+}
+
+Eigen::Isometry3d pose(const Eigen::Vector3d& t, double yaw_rad) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  T.translation() = t;
+  return T;
+}
+
+}  // namespace
+
+Eigen::Isometry3d nominal_T_world_base(int hand) {
+  return pose({hand == kLeftHand ? -0.2 : 0.2, 0.3, 0.55}, M_PI);
+}
+
+Eigen::Isometry3d nominal_T_world_head_ref() { return pose({0.0, 1.2, -0.3}, 0.0); }
+
+ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options) {
+  std::error_code ec;
+  fs::create_directories(options.out_dir, ec);
+  if (ec || !fs::is_directory(options.out_dir)) {
+    throw UsageError("--out " + options.out_dir + ": cannot create the folder");
+  }
+  const fs::path dir(options.out_dir);
+  VirtualClock clock(0);
+  sim::SimConfig config;
+  config.seed = script.seed;
+  config.faults = script.faults;
+  const ScriptPlan plan(script);
+
+  std::unique_ptr<sim::SimWorkstation> sim;
+  std::unique_ptr<recording::RecordingSession> recorder;
+  std::unique_ptr<recording::ReplaySession> replay;
+  WorkstationDevices devices;
+  const auto ticks = static_cast<std::uint64_t>(std::llround(script.duration_s * script.loop_rate_hz));
+  if (options.replay_path.empty()) {
+    sim = std::make_unique<sim::SimWorkstation>(clock, config);
+    sim->set_plan(&plan);
+    // Room for every sample and force of the session (about 300 bytes per millisecond).
+    const auto capacity = static_cast<std::size_t>(script.duration_s * 2000.0 * 700.0) + (1 << 20);
+    recorder = std::make_unique<recording::RecordingSession>(clock, sim->devices(), capacity);
+    devices = recorder->devices();
+  } else {
+    recording::Recording rec;
+    try {
+      rec = recording::load_recording(options.replay_path);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+    replay = std::make_unique<recording::ReplaySession>(clock, std::move(rec));
+    devices = replay->devices();
+  }
+
+  HapticLoop loop(clock, devices, HapticLoopConfig{.rate_hz = script.loop_rate_hz});
+  for (int h = 0; h < kHands; ++h) {
+    loop.set_T_world_ref(h, nominal_T_world_base(h));
+  }
+  loop.set_T_world_head_ref(nominal_T_world_head_ref());
+  SnapshotExchange<HapticScene> scenes;
+  loop.set_scenes(&scenes);
+  SessionObserver observer(static_cast<std::size_t>(ticks));
+  loop.set_observer(&observer);
+
+  SceneSpec spec;
+  std::size_t next_event = 0;
+  nlohmann::json passed = nlohmann::json::array();
+  std::string events_csv = "t_ns,name,handled_by,params\n";
+  const std::int64_t geometry_period_ns = 10'000'000;  // the "simulation" publishes at 100 Hz
+  std::int64_t last_publish_ns = -geometry_period_ns;
+
+  LoopRunner runner(clock, LoopConfig{.rate_hz = script.loop_rate_hz});
+  runner.run(
+      [&](const TickInfo& info) {
+        // The simulation's share of the tick (single-threaded in virtual time): events, then a
+        // fresh snapshot at the geometry rate.
+        bool changed = false;
+        while (next_event < script.events.size() &&
+               static_cast<std::int64_t>(std::llround(script.events[next_event].t_s * 1e9)) <=
+                   info.start_ns) {
+          const ScriptEvent& e = script.events[next_event++];
+          const bool mine = apply_event(e, spec, loop, script.file);
+          changed = changed || mine;
+          events_csv += std::to_string(info.start_ns) + "," + e.name + "," +
+                        (mine ? "haptics" : "later capability") + ",\"" + e.params.dump() + "\"\n";
+          if (!mine) {
+            passed.push_back({{"t_s", e.t_s}, {"name", e.name}});
+          }
+        }
+        if (changed || info.start_ns - last_publish_ns >= geometry_period_ns) {
+          auto s = std::make_shared<ScriptScene>(spec);
+          s->published_ns = info.start_ns;
+          scenes.publish(std::move(s));
+          last_publish_ns = info.start_ns;
+        }
+        loop.tick(info);
+        return true;
+      },
+      ticks);
+
+  // Outputs.
+  recording::Recording rec;
+  if (recorder) {
+    rec = recorder->recording();
+    recording::save_recording(rec, (dir / "recording.sbrec").string());
+    write_samples(rec, dir);
+  }
+  std::string forces = "t_ns,hand,guard,faults,cmd_x_n,cmd_y_n,cmd_z_n,sent_x_n,sent_y_n,sent_z_n,"
+                       "thumb_n,index_n,middle_n,ring_n,little_n\n";
+  for (const ForceRow& r : observer.rows) {
+    forces += std::to_string(r.t_ns) + "," + hand_name(r.hand) + "," + guard_state_name(r.state) +
+              "," + std::to_string(r.faults);
+    for (int i = 0; i < 3; ++i) {
+      forces += "," + g17(r.commanded_n[i]);
+    }
+    for (int i = 0; i < 3; ++i) {
+      forces += "," + g17(r.sent_n[i]);
+    }
+    for (double f : r.fingers_n) {
+      forces += "," + g17(f);
+    }
+    forces += "\n";
+  }
+  write_file(dir / "forces.csv", forces);
+  write_file(dir / "events.csv", events_csv);
+  std::string postures = "t_ns,hand,posture,confidence\n";
+  nlohmann::json posture_json = nlohmann::json::array();
+  for (const PostureRow& p : observer.postures) {
+    postures += std::to_string(p.t_ns) + "," + hand_name(p.hand) + "," + posture_name(p.posture) +
+                "," + g17(p.confidence) + "\n";
+    posture_json.push_back({{"t_s", static_cast<double>(p.t_ns) * 1e-9},
+                            {"hand", hand_name(p.hand)},
+                            {"posture", posture_name(p.posture)}});
+  }
+  write_file(dir / "postures.csv", postures);
+
+  nlohmann::json summary;
+  summary["format"] = "sculptbench-script-summary";
+  summary["version"] = 1;
+  summary["script"] = script.file;
+  summary["name"] = script.name;
+  summary["mode"] = options.replay_path.empty() ? "simulated" : "replay";
+  summary["ticks"] = observer.rows.size() / kHands;
+  summary["loop_rate_hz"] = script.loop_rate_hz;
+  summary["overruns"] = observer.overruns;
+  summary["stale_snapshots"] = observer.stale;
+  summary["faulty_samples"] = loop.faulty_samples();
+  for (int h = 0; h < kHands; ++h) {
+    nlohmann::json hj;
+    hj["max_force_n"] = observer.max_force_n[h];
+    hj["guard"] = guard_state_name(loop.wrist_guard(h).state());
+    hj["trip_faults"] = guard_faults_text(loop.wrist_guard(h).trip_faults());
+    summary["hands"][hand_name(h)] = hj;
+  }
+  summary["postures"] = posture_json;
+  summary["events_for_later_capabilities"] = passed;
+  if (recorder) {
+    summary["recording"] = {{"file", "recording.sbrec"},
+                            {"records", rec.records.size()},
+                            {"dropped_records", rec.dropped_records}};
+  }
+  write_file(dir / "summary.json", summary.dump(2) + "\n");
+  return {observer.rows.size() / kHands, summary};
+}
+
+}  // namespace sb::app

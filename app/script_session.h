@@ -1,0 +1,38 @@
+// Runs a scripted session on the virtual clock: the simulated workstation's virtual user follows
+// the script, the haptic loop runs on it (or on a recording, for replay), the script's haptics.*
+// events build the haptic scene, and everything the loop saw and did is written to a folder:
+// recording.sbrec (docs/recording-format.md), samples_trackers.csv, samples_gloves.csv,
+// samples_buttons.csv, forces.csv, events.csv, postures.csv and summary.json.
+//
+// Until calibration (issue 5) is wired in, the loop uses the workstation's nominal frames (the
+// drawing's arm and head-tracker placement), not the simulated mounts, which differ from it by
+// a few millimetres and degrees on purpose.
+//
+// Threading: the calling thread runs everything (single-threaded in virtual time).
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "app/script.h"
+
+namespace sb::app {
+
+struct ScriptRunOptions {
+  std::string out_dir;
+  std::string replay_path;  // non-empty: devices come from this recording instead of the sim
+};
+
+struct ScriptRunResult {
+  std::uint64_t ticks = 0;
+  nlohmann::json summary;  // also written to summary.json
+};
+
+// The drawing's arm base placement (what the loop uses before calibration).
+Eigen::Isometry3d nominal_T_world_base(int hand);
+Eigen::Isometry3d nominal_T_world_head_ref();
+
+// Throws UsageError for an unusable output folder or recording; std::runtime_error on I/O.
+ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options);
+
+}  // namespace sb::app

@@ -1,0 +1,205 @@
+// `sculptbench script`: runs the shipped example scripts, replays a recording bit-exactly, and
+// rejects bad scripts with exit code 2 and a message naming file, field, value and expectation.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "cli_runner.h"
+
+namespace sb::testing {
+namespace {
+namespace fs = std::filesystem;
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+std::string example(const char* name) {
+  return (fs::path(SB_SOURCE_DIR) / "examples" / "scripts" / name).string();
+}
+
+TEST(ScriptCommand, RunsTheExamplesAndWritesSamplesForcesAndARecording) {
+  for (const char* name : {"press-sphere.json", "faults.json", "attractor.json"}) {
+    const std::string out = fresh_dir(std::string("script_") + name);
+    const auto r = run_sculptbench({"script", example(name), "--out", out, "--json"});
+    ASSERT_EQ(r.exit_code, 0) << name << ": " << r.err;
+    const auto summary = nlohmann::json::parse(r.out);
+    EXPECT_GT(summary["ticks"].get<int>(), 1000) << name;
+    for (const char* f : {"recording.sbrec", "samples_trackers.csv", "samples_gloves.csv",
+                          "samples_buttons.csv", "forces.csv", "events.csv", "postures.csv",
+                          "summary.json"}) {
+      EXPECT_TRUE(fs::exists(fs::path(out) / f)) << name << " " << f;
+    }
+    EXPECT_EQ(summary["recording"]["dropped_records"].get<int>(), 0);
+    for (const char* hand : {"left", "right"}) {
+      EXPECT_LE(summary["hands"][hand]["max_force_n"].get<double>(), 80.0);
+    }
+  }
+}
+
+TEST(ScriptCommand, PressSphereFeelsTheSphereAndRecognisesPostures) {
+  const std::string out = fresh_dir("script_press_detail");
+  const auto r = run_sculptbench({"script", example("press-sphere.json"), "--out", out, "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto s = nlohmann::json::parse(r.out);
+  // Pressing 2-4 cm into an 800 N/m sphere: several newtons, well within the guard.
+  EXPECT_GT(s["hands"]["right"]["max_force_n"].get<double>(), 5.0);
+  EXPECT_LT(s["hands"]["right"]["max_force_n"].get<double>(), 45.0);
+  std::set<std::string> seen;
+  for (const auto& p : s["postures"]) {
+    seen.insert(p["hand"].get<std::string>() + ":" + p["posture"].get<std::string>());
+  }
+  EXPECT_TRUE(seen.count("right:point")) << s["postures"].dump();
+  EXPECT_TRUE(seen.count("right:fist")) << s["postures"].dump();
+  EXPECT_TRUE(seen.count("left:two")) << s["postures"].dump();
+  ASSERT_EQ(s["events_for_later_capabilities"].size(), 1U);
+  EXPECT_EQ(s["events_for_later_capabilities"][0]["name"], "metaballs.add");
+}
+
+TEST(ScriptCommand, FaultsScriptTripsAndReArms) {
+  const std::string out = fresh_dir("script_faults_detail");
+  const auto r = run_sculptbench({"script", example("faults.json"), "--out", out, "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto s = nlohmann::json::parse(r.out);
+  EXPECT_GE(s["overruns"].get<int>(), 1);
+  EXPECT_GT(s["faulty_samples"].get<int>(), 0);
+  const std::string trips = s["hands"]["right"]["trip_faults"].get<std::string>();
+  EXPECT_NE(trips.find("loop_overrun"), std::string::npos) << trips;
+  // The disconnect at 2.0 s shows in the per-tick fault bits (16 = disconnected) of the right
+  // hand, and the loop kept running through it.
+  std::ifstream forces(fs::path(out) / "forces.csv");
+  std::string line;
+  int disconnected_ticks = 0;
+  while (std::getline(forces, line)) {
+    std::stringstream row(line);
+    std::string t, hand, guard, faults;
+    std::getline(row, t, ',');
+    std::getline(row, hand, ',');
+    std::getline(row, guard, ',');
+    std::getline(row, faults, ',');
+    if (hand == "right" && faults != "faults" && (std::stoul(faults) & 16U)) {
+      ++disconnected_ticks;
+    }
+  }
+  EXPECT_GE(disconnected_ticks, 190);
+  EXPECT_EQ(s["ticks"].get<int>(), 3000);  // every tick ran; the stall only delayed them
+}
+
+TEST(ScriptCommand, ReplayOfARecordingGivesIdenticalForces) {
+  for (const char* name : {"press-sphere.json", "faults.json"}) {
+    const std::string live = fresh_dir(std::string("script_live_") + name);
+    const std::string again = fresh_dir(std::string("script_replay_") + name);
+    ASSERT_EQ(run_sculptbench({"script", example(name), "--out", live}).exit_code, 0);
+    const auto r = run_sculptbench({"script", example(name), "--out", again, "--replay",
+                                    (fs::path(live) / "recording.sbrec").string()});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const std::string a = slurp(fs::path(live) / "forces.csv");
+    const std::string b = slurp(fs::path(again) / "forces.csv");
+    EXPECT_GT(a.size(), 10000U);
+    EXPECT_TRUE(a == b) << name << ": replayed forces differ";
+    EXPECT_EQ(slurp(fs::path(live) / "postures.csv"), slurp(fs::path(again) / "postures.csv"));
+  }
+}
+
+TEST(ScriptCommand, SameScriptSameResult) {
+  const std::string a = fresh_dir("script_det_a");
+  const std::string b = fresh_dir("script_det_b");
+  ASSERT_EQ(run_sculptbench({"script", example("faults.json"), "--out", a}).exit_code, 0);
+  ASSERT_EQ(run_sculptbench({"script", example("faults.json"), "--out", b}).exit_code, 0);
+  EXPECT_EQ(slurp(fs::path(a) / "samples_trackers.csv"), slurp(fs::path(b) / "samples_trackers.csv"));
+  EXPECT_EQ(slurp(fs::path(a) / "recording.sbrec"), slurp(fs::path(b) / "recording.sbrec"));
+}
+
+TEST(ScriptCommand, BadScriptsExitTwoNamingFileFieldValueAndExpectation) {
+  const std::string dir = fresh_dir("script_bad");
+  struct Case {
+    std::string body;
+    std::string needle;
+  };
+  const Case cases[] = {
+      {R"({"format":"sculptbench-script","version":2,"duration_s":1})", ".version: 2: expected 1"},
+      {R"({"format":"other","version":1,"duration_s":1})", ".format: \"other\": expected"},
+      {R"({"format":"sculptbench-script","version":1})", ".duration_s"},
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"hands":{"right":[{"t_s":0,"posture":"fisst"}]}})",
+       ".hands.right[0].posture: \"fisst\": expected one of"},
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"hands":{"right":[{"t_s":0.5},{"t_s":0.2}]}})",
+       ".hands.right[1].t_s: 0.2: expected a time later"},
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"hands":{"left":[{"t_s":0,"glove_rad":{"index_pop":1}}]}})",
+       ".hands.left[0].glove_rad.index_pop"},
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"faults":[{"t_s":0,"device":"right.wrist","kind":"gremlin","duration_s":1}]})",
+       ".faults[0].kind: \"gremlin\""},
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"extra":1})", ".extra: 1: expected one of the known fields"},
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"events":[{"t_s":0,"name":"haptics.sphere","params":{"radius_m":-1}}]})",
+       "params.radius_m: -1"},
+      {R"({not json)", "not valid JSON"},
+  };
+  int i = 0;
+  for (const auto& c : cases) {
+    const std::string file = (fs::path(dir) / ("bad" + std::to_string(i++) + ".json")).string();
+    std::ofstream(file) << c.body;
+    const auto r = run_sculptbench({"script", file, "--out", (fs::path(dir) / "o").string()});
+    EXPECT_EQ(r.exit_code, 2) << c.body << "\n" << r.err;
+    EXPECT_NE(r.err.find(file), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(c.needle), std::string::npos) << "wanted '" << c.needle << "' in " << r.err;
+  }
+}
+
+}  // namespace
+}  // namespace sb::testing
+
+namespace sb::testing {
+namespace {
+
+TEST(DevicesCommand, ListsAttachedAndConfiguredDevicesWithCapabilities) {
+  const auto r = run_sculptbench({"devices", "--json", "--map",
+                                  (fs::path(SB_SOURCE_DIR) / "examples/devices/diy-glove-hid.json").string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_TRUE(j["hid"].is_array());
+  ASSERT_TRUE(j["serial_ports"].is_array());
+  EXPECT_EQ(j["hardware_attached"].get<bool>(), !j["hid"].empty() || !j["serial_ports"].empty());
+  ASSERT_GE(j["configured"].size(), 2U);
+  const auto& sim = j["configured"][0];
+  EXPECT_EQ(sim["name"], "sim");
+  ASSERT_EQ(sim["devices"].size(), 11U);
+  bool wrist_force = false;
+  for (const auto& d : sim["devices"]) {
+    if (d["kind"] == "wrist_force") {
+      wrist_force = true;
+      EXPECT_EQ(d["max_force_n"].get<double>(), 80.0);
+      EXPECT_EQ(d["dof_actuated"].get<int>(), 3);
+    }
+  }
+  EXPECT_TRUE(wrist_force);
+  EXPECT_EQ(j["configured"][1]["name"], "diy-glove-hid");
+  const auto text = run_sculptbench({"devices"});
+  EXPECT_EQ(text.exit_code, 0);
+  if (j["hid"].empty() && j["serial_ports"].empty()) {
+    EXPECT_NE(text.out.find("no HID devices or serial ports attached"), std::string::npos) << text.out;
+  }
+}
+
+TEST(DevicesCommand, BadMapExitsTwoNamingTheField) {
+  const std::string dir = fresh_dir("devices_bad_map");
+  const std::string file = (fs::path(dir) / "bad.json").string();
+  std::ofstream(file) << R"({"format":"sculptbench-hid-map","version":1,"vendor_id":1,"product_id":2,
+    "input_report_bytes":4,"inputs":[{"report_id":1,"byte_offset":2,"type":"u32le","meaning":"button","index":0}]})";
+  const auto r = run_sculptbench({"devices", "--map", file});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("inputs[0].byte_offset: 2"), std::string::npos) << r.err;
+  std::ofstream(file) << R"({"format":"sculptbench-hid-map","version":1,"vendor_id":1,"product_id":2,
+    "input_report_bytes":4,"inputs":[{"report_id":1,"byte_offset":1,"type":"u24","meaning":"button","index":0}]})";
+  const auto r2 = run_sculptbench({"devices", "--map", file});
+  EXPECT_EQ(r2.exit_code, 2);
+  EXPECT_NE(r2.err.find(".inputs[0].type: \"u24\""), std::string::npos) << r2.err;
+}
+
+}  // namespace
+}  // namespace sb::testing

@@ -1,0 +1,116 @@
+// The declarative HID device map: input reports into glove angles, poses and buttons, forces
+// into output reports; valid and malformed reports.
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "haptics/hid/hid_map.h"
+
+namespace sb::haptics::hid {
+namespace {
+
+HidDeviceMap glove_map() {
+  HidDeviceMap m;
+  m.name = "test-glove";
+  m.vendor_id = 0x1234;
+  m.product_id = 0x5678;
+  m.input_report_bytes = 16;
+  m.output_report_bytes = 6;
+  m.output_report_id = 2;
+  m.inputs = {
+      {1, 1, FieldType::kU8, 0.01, 0.0, Meaning::kGloveAngle, kIndexPip},
+      {1, 2, FieldType::kI16Le, 0.001, 0.0, Meaning::kPosition, 0},
+      {1, 4, FieldType::kF32Le, 1.0, 0.0, Meaning::kPosition, 1},
+      {1, 8, FieldType::kU8, 1.0, 0.0, Meaning::kButton, 3},
+      {1, 9, FieldType::kI8, 1.0 / 127.0, 0.0, Meaning::kAxis, 0},
+  };
+  m.outputs = {
+      {2, 1, FieldType::kU8, 10.0 / 255.0, 0.0, Meaning::kFingerPull, 1},
+      {2, 2, FieldType::kI16Le, 0.01, 0.0, Meaning::kWristForce, 2},
+  };
+  return m;
+}
+
+TEST(HidMap, ParsesAValidInputReport) {
+  const HidDeviceMap m = glove_map();
+  ASSERT_NO_THROW(validate_hid_map(m));
+  std::uint8_t r[16] = {1, 150};
+  const std::int16_t x_mm = -250;
+  std::memcpy(r + 2, &x_mm, 2);
+  const float y = 0.125f;
+  std::memcpy(r + 4, &y, 4);
+  r[8] = 1;
+  r[9] = static_cast<std::uint8_t>(static_cast<std::int8_t>(-127));
+  HidInput in;
+  ASSERT_EQ(parse_input_report(m, r, in), ReportStatus::kOk);
+  EXPECT_TRUE(in.has_glove);
+  EXPECT_NEAR(in.angles_rad[kIndexPip], 1.5, 1e-12);
+  EXPECT_EQ(in.raw[kIndexPip], 150.0);
+  EXPECT_NEAR(in.T_ref_tracker.translation().x(), -0.25, 1e-12);
+  EXPECT_NEAR(in.T_ref_tracker.translation().y(), 0.125, 1e-12);
+  EXPECT_EQ(in.buttons, 1U << 3);
+  EXPECT_NEAR(in.axis_x, -1.0, 1e-12);
+}
+
+TEST(HidMap, RejectsMalformedReports) {
+  const HidDeviceMap m = glove_map();
+  HidInput in;
+  std::uint8_t short_report[5] = {1, 2, 3, 4, 5};
+  EXPECT_EQ(parse_input_report(m, short_report, in), ReportStatus::kTooShort);
+  std::uint8_t wrong[16] = {7};
+  EXPECT_EQ(parse_input_report(m, wrong, in), ReportStatus::kWrongId);
+  std::uint8_t nan_report[16] = {1};
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::memcpy(nan_report + 4, &nan, 4);
+  EXPECT_EQ(parse_input_report(m, nan_report, in), ReportStatus::kNonFinite);
+  HidDeviceMap q = glove_map();
+  q.inputs.push_back({1, 10, FieldType::kU8, 1.0, 0.0, Meaning::kOrientation, 0});  // w only
+  std::uint8_t bad_q[16] = {1};
+  bad_q[10] = 3;  // |q| = 3
+  EXPECT_EQ(parse_input_report(q, bad_q, in), ReportStatus::kBadOrientation);
+}
+
+TEST(HidMap, BuildsOutputReportsAndRefusesValuesThatDoNotFit) {
+  const HidDeviceMap m = glove_map();
+  std::uint8_t out[6];
+  FingerForces pull{};
+  pull[1] = 5.0;
+  ASSERT_TRUE(build_output_report(m, pull, Eigen::Vector3d(0, 0, -12.34), out));
+  EXPECT_EQ(out[0], 2);
+  EXPECT_EQ(out[1], 128);  // 5 N of 10 N full scale in 255 steps
+  std::int16_t z;
+  std::memcpy(&z, out + 2, 2);
+  EXPECT_EQ(z, -1234);
+  pull[1] = 50.0;  // does not fit a u8 at this scale
+  EXPECT_FALSE(build_output_report(m, pull, Eigen::Vector3d::Zero(), out));
+  pull[1] = NAN;
+  EXPECT_FALSE(build_output_report(m, pull, Eigen::Vector3d::Zero(), out));
+}
+
+TEST(HidMap, ValidationNamesTheField) {
+  HidDeviceMap m = glove_map();
+  m.inputs[2].byte_offset = 14;  // f32 at 14..17 in a 16-byte report
+  try {
+    validate_hid_map(m);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("inputs[2].byte_offset: 14"), std::string::npos) << e.what();
+  }
+  m = glove_map();
+  m.inputs[0].index = 22;
+  EXPECT_THROW(validate_hid_map(m), std::invalid_argument);
+  m = glove_map();
+  m.outputs[0].meaning = Meaning::kButton;
+  EXPECT_THROW(validate_hid_map(m), std::invalid_argument);
+  m = glove_map();
+  m.outputs[1].scale = 0.0;
+  EXPECT_THROW(validate_hid_map(m), std::invalid_argument);
+  FieldType t{};
+  EXPECT_TRUE(field_type_from_name("i16le", t));
+  EXPECT_FALSE(field_type_from_name("i24le", t));
+  Meaning mm{};
+  EXPECT_TRUE(meaning_from_name("glove_angle", mm));
+}
+
+}  // namespace
+}  // namespace sb::haptics::hid
