@@ -5,13 +5,18 @@ configure_file(version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/app/version.h 
 
 add_library(sculptbench_app STATIC
   bench.cpp
+  bench_haptics.cpp
   bench_metaballs.cpp
   bench_render.cpp
   bench_runtime.cpp
   cmd_demo.cpp
+  cmd_devices.cpp
   cmd_mesh.cpp
   cmd_metaballs.cpp
   metaball_session.cpp
+  cmd_script.cpp
+  script.cpp
+  script_session.cpp
   cmd_render.cpp
   mesh_report.cpp
   render_support.cpp

@@ -38,6 +38,8 @@ const std::vector<BenchArea>& bench_areas() {
        bench_metaballs},
       {"runtime", "loop runner timing (sleep vs sleep-then-spin) and snapshot exchange cost",
        bench_runtime},
+      {"haptics", "haptic loop at 1 kHz / 4 kHz beside a CPU-heavy thread (spin vs sleep), proxy on a 1M-triangle mesh (BVH vs brute force)",
+       bench_haptics},
       {"render", "stereo frame 2x1280x720 (multiview vs two-pass) and 1M-triangle streaming",
        bench_render},
   };

@@ -45,6 +45,8 @@ void add_mesh_info_command(CLI::App& app, CommandContext ctx);
 void add_convert_command(CLI::App& app, CommandContext ctx);
 void add_bench_command(CLI::App& app, CommandContext ctx);
 void add_metaballs_command(CLI::App& app, CommandContext ctx);
+void add_script_command(CLI::App& app, CommandContext ctx);
+void add_devices_command(CLI::App& app, CommandContext ctx);
 void add_render_command(CLI::App& app, CommandContext ctx);
 
 }  // namespace sb::app

@@ -41,6 +41,8 @@ int main(int argc, char** argv) {
   add_convert_command(app, ctx);
   add_bench_command(app, ctx);
   add_metaballs_command(app, ctx);
+  add_script_command(app, ctx);
+  add_devices_command(app, ctx);
   add_render_command(app, ctx);
 
   try {

@@ -29,7 +29,7 @@ if(NOT SCULPTBENCH_TSAN)
     LABEL metaballs)
   add_dependencies(sb_tests_metaballs_app sculptbench)
   sb_add_test_executable(sb_tests_haptics
-    SOURCES haptics/test_force_guard.cpp haptics/test_haptic_loop.cpp haptics/test_sim_workstation.cpp haptics/test_posture.cpp haptics/test_recording.cpp haptics/test_proxy.cpp haptics/test_opengloves.cpp
+    SOURCES haptics/test_force_guard.cpp haptics/test_haptic_loop.cpp haptics/test_sim_workstation.cpp haptics/test_posture.cpp haptics/test_recording.cpp haptics/test_proxy.cpp haptics/test_opengloves.cpp haptics/test_hid_map.cpp
     LIBS sb::haptics
     LABEL haptics)
   sb_add_test_executable(sb_tests_modeling
@@ -52,6 +52,11 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::modeling
     LABEL integration)
   add_dependencies(sb_tests_app sculptbench)
+  sb_add_test_executable(sb_tests_script
+    SOURCES app/test_script.cpp app/cli_runner.cpp
+    LIBS nlohmann_json::nlohmann_json
+    LABEL integration)
+  add_dependencies(sb_tests_script sculptbench)
   sb_add_test_executable(sb_tests_render
     SOURCES render/test_stereo_math.cpp render/test_render_geometry.cpp render/test_render_modes.cpp
             render/test_vk_context.cpp render/test_render_streaming.cpp
