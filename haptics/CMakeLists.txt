@@ -10,6 +10,7 @@ add_library(sculptbench_haptics STATIC
   posture.cpp
   recording/recording.cpp
   hid/enumerate.cpp
+  hid/hid_device.cpp
   hid/hid_map.cpp
   opengloves/alpha_encoding.cpp
   opengloves/opengloves_glove.cpp

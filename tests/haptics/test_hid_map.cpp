@@ -114,3 +114,108 @@ TEST(HidMap, ValidationNamesTheField) {
 
 }  // namespace
 }  // namespace sb::haptics::hid
+
+#include <chrono>
+#include <deque>
+#include <mutex>
+#include <thread>
+
+#include "haptics/hid/hid_device.h"
+
+namespace sb::haptics::hid {
+namespace {
+
+// Reports queued by the test; writes captured; "gone" makes reads fail like an unplugged device.
+class FakeSource final : public ReportSource {
+ public:
+  struct Shared {
+    std::mutex m;
+    std::deque<std::vector<std::uint8_t>> in;
+    std::vector<std::vector<std::uint8_t>> out;
+    bool gone = false;
+  };
+  explicit FakeSource(std::shared_ptr<Shared> s) : s_(std::move(s)) {}
+  int read_report(std::uint8_t* buf, std::size_t size, int timeout_ms) override {
+    {
+      std::lock_guard<std::mutex> lock(s_->m);
+      if (s_->gone) {
+        return -1;
+      }
+      if (!s_->in.empty()) {
+        const auto r = s_->in.front();
+        s_->in.pop_front();
+        const std::size_t n = std::min(size, r.size());
+        std::memcpy(buf, r.data(), n);
+        return static_cast<int>(n);
+      }
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(timeout_ms));
+    return 0;
+  }
+  int write_report(const std::uint8_t* buf, std::size_t size) override {
+    std::lock_guard<std::mutex> lock(s_->m);
+    s_->out.emplace_back(buf, buf + size);
+    return static_cast<int>(size);
+  }
+
+ private:
+  std::shared_ptr<Shared> s_;
+};
+
+template <class P>
+bool eventually(P&& p) {
+  for (int i = 0; i < 300; ++i) {
+    if (p()) {
+      return true;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return false;
+}
+
+TEST(HidMappedDevice, TurnsReportsIntoSamplesAndForcesIntoReports) {
+  auto shared = std::make_shared<FakeSource::Shared>();
+  SteadyClock clock;
+  HidMappedDevice dev(clock, glove_map(), std::make_unique<FakeSource>(shared));
+  {
+    std::lock_guard<std::mutex> lock(shared->m);
+    shared->in.push_back({9, 1, 2, 3});                 // wrong id and short: rejected
+    std::vector<std::uint8_t> good(16, 0);
+    good[0] = 1;
+    good[1] = 100;
+    good[8] = 1;
+    shared->in.push_back(good);
+  }
+  GloveSample g;
+  ASSERT_TRUE(eventually([&] { return dev.glove().read(g); }));
+  EXPECT_NEAR(g.angles_rad[kIndexPip], 1.0, 1e-12);
+  TrackerSample t;
+  ASSERT_TRUE(dev.tracker().read(t));
+  ButtonSample b;
+  ASSERT_TRUE(dev.buttons().read(b));
+  EXPECT_EQ(b.pressed, 1U << 3);
+  EXPECT_EQ(dev.stats().rejected, 1U);
+  FingerForces pull{};
+  pull[1] = 10.0;
+  ASSERT_TRUE(dev.finger_force().write(pull, 0));
+  // (A zero-force report goes out first, when the device starts.)
+  ASSERT_TRUE(eventually([&] {
+    std::lock_guard<std::mutex> lock(shared->m);
+    return !shared->out.empty() && shared->out.back()[1] == 255;
+  }));
+  {
+    std::lock_guard<std::mutex> lock(shared->m);
+    ASSERT_EQ(shared->out.back().size(), 6U);
+    EXPECT_EQ(shared->out.back()[0], 2);
+    EXPECT_EQ(shared->out.back()[1], 255);
+    shared->gone = true;
+  }
+  ASSERT_TRUE(eventually([&] { return !dev.connected(); }));
+  EXPECT_FALSE(dev.glove().read(g));
+  EXPECT_FALSE(dev.finger_force().write(pull, 0));
+  EXPECT_DOUBLE_EQ(dev.finger_force().capabilities().max_force_n, 10.0);
+  EXPECT_THROW(HidMappedDevice(clock, glove_map(), nullptr), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace sb::haptics::hid
