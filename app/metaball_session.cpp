@@ -300,7 +300,10 @@ MetaballSession metaball_session_from_json(const json& j, const std::string& fil
             if (!(q.norm() > 1e-9)) {
               r.fail(rf + ".quaternion", qa, "[w, x, y, z], not all zero");
             }
-            q.normalize();
+            // Keep a unit quaternion bit for bit (so that a saved session reloads the same).
+            if (std::abs(q.norm() - 1.0) > 1e-12) {
+              q.normalize();
+            }
           } else {
             const Eigen::Vector3d axis =
                 r.vec3(r.member(value, rf + ".axis", "axis", "an array of 3 finite numbers"),
