@@ -5,11 +5,13 @@ configure_file(version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/app/version.h 
 
 add_library(sculptbench_app STATIC
   bench.cpp
+  bench_flow.cpp
   bench_haptics.cpp
   bench_metaballs.cpp
   bench_render.cpp
   bench_runtime.cpp
   cmd_demo.cpp
+  cmd_flow.cpp
   cmd_devices.cpp
   cmd_mesh.cpp
   cmd_metaballs.cpp

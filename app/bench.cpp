@@ -34,6 +34,8 @@ Figure higher_is_better(std::string name, double value, std::string unit,
 
 const std::vector<BenchArea>& bench_areas() {
   static const std::vector<BenchArea> areas = {
+      {"flow", "surface-flow step of a local drag (~5k active) on 100k/1M-vertex grids vs whole mesh",
+       bench_flow},
       {"metaballs", "marching-cubes polygonisation of metaballs, fast path vs brute force",
        bench_metaballs},
       {"runtime", "loop runner timing (sleep vs sleep-then-spin) and snapshot exchange cost",

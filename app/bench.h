@@ -44,6 +44,7 @@ struct BenchArea {
 const std::vector<BenchArea>& bench_areas();
 
 std::vector<Figure> bench_runtime(const BenchOptions& options);
+std::vector<Figure> bench_flow(const BenchOptions& options);
 std::vector<Figure> bench_haptics(const BenchOptions& options);
 std::vector<Figure> bench_metaballs(const BenchOptions& options);
 std::vector<Figure> bench_render(const BenchOptions& options);

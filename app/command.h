@@ -44,6 +44,7 @@ void add_demo_command(CLI::App& app, CommandContext ctx);
 void add_mesh_info_command(CLI::App& app, CommandContext ctx);
 void add_convert_command(CLI::App& app, CommandContext ctx);
 void add_bench_command(CLI::App& app, CommandContext ctx);
+void add_flow_command(CLI::App& app, CommandContext ctx);
 void add_metaballs_command(CLI::App& app, CommandContext ctx);
 void add_script_command(CLI::App& app, CommandContext ctx);
 void add_devices_command(CLI::App& app, CommandContext ctx);

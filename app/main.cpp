@@ -40,6 +40,7 @@ int main(int argc, char** argv) {
   add_mesh_info_command(app, ctx);
   add_convert_command(app, ctx);
   add_bench_command(app, ctx);
+  add_flow_command(app, ctx);
   add_metaballs_command(app, ctx);
   add_script_command(app, ctx);
   add_devices_command(app, ctx);

@@ -41,6 +41,11 @@ if(NOT SCULPTBENCH_TSAN)
             flow/test_strokes.cpp flow/test_implicit.cpp
     LIBS sb::modeling
     LABEL flow)
+  sb_add_test_executable(sb_tests_flow_cli
+    SOURCES flow/test_cmd_flow.cpp app/cli_runner.cpp
+    LIBS sb::modeling
+    LABEL flow)
+  add_dependencies(sb_tests_flow_cli sculptbench)
   sb_add_test_executable(sb_tests_calibration
     SOURCES calibration/test_calibration_file.cpp calibration/test_gravity_field.cpp
             calibration/test_registration.cpp calibration/test_sim_procedures.cpp

@@ -141,7 +141,7 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
       const VertexHandle d =
           mesh.to_vertex_handle(mesh.next_halfedge_handle(mesh.opposite_halfedge_handle(h)));
       const auto dev = [&](VertexHandle x, int delta) {
-        const int k = static_cast<int>(mesh.valence(x)) + delta - valence_target(mesh, x);
+        const int k = static_cast<int>(fast_valence(mesh, x)) + delta - valence_target(mesh, x);
         return k * k;
       };
       const int before = dev(a, 0) + dev(b, 0) + dev(c, 0) + dev(d, 0);

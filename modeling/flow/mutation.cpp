@@ -84,6 +84,14 @@ MeshEditor::MeshEditor(TriMesh& mesh, EditorParams params)
   if (mesh_.n_vertices() == 0) {
     throw std::invalid_argument("MeshEditor: the mesh has no vertices");
   }
+  {
+    const auto extra = [&](std::size_t n) {
+      return n + std::max<std::size_t>(4096, static_cast<std::size_t>(
+                                                  params_.reserve_fraction *
+                                                  static_cast<double>(n)));
+    };
+    mesh_.reserve(extra(mesh_.n_vertices()), extra(mesh_.n_edges()), extra(mesh_.n_faces()));
+  }
   mesh_.add_property(active_prop_, "sb:flow:active");
   mesh_.add_property(frozen_prop_, "sb:flow:frozen");
   for (auto v : mesh_.vertices()) {
@@ -541,7 +549,7 @@ MutationCheck MeshEditor::check_collapse(HalfedgeHandle h, const Eigen::Vector3d
     return MutationCheck::kLinkCondition;
   }
   for (const VertexHandle w : {vl, vr}) {
-    if (w.is_valid() && mesh_.valence(w) <= (mesh_.is_boundary(w) ? 2u : 3u)) {
+    if (w.is_valid() && fast_valence(mesh_, w) <= (mesh_.is_boundary(w) ? 2u : 3u)) {
       return MutationCheck::kLinkCondition;
     }
   }
@@ -567,7 +575,7 @@ MutationCheck MeshEditor::check_collapse(HalfedgeHandle h, const Eigen::Vector3d
   if (common != tips) {
     return MutationCheck::kLinkCondition;
   }
-  const std::size_t new_valence = mesh_.valence(v0) + mesh_.valence(v1) - 2 - tips;
+  const std::size_t new_valence = fast_valence(mesh_, v0) + fast_valence(mesh_, v1) - 2 - tips;
   if (new_valence < 3) {
     return MutationCheck::kLinkCondition;
   }
@@ -649,7 +657,7 @@ MutationCheck MeshEditor::check_flip(EdgeHandle e, double min_normal_cos) const 
     return MutationCheck::kLinkCondition;
   }
   for (const VertexHandle v : {a, b}) {
-    if (mesh_.valence(v) <= (mesh_.is_boundary(v) ? 2u : 3u)) {
+    if (fast_valence(mesh_, v) <= (mesh_.is_boundary(v) ? 2u : 3u)) {
       return MutationCheck::kLinkCondition;
     }
   }

@@ -53,6 +53,10 @@ struct EditorParams {
   bool record_history = true;
   // Committed changes kept; the oldest is dropped beyond this.
   std::size_t max_history = 64;
+  // Extra capacity reserved in the mesh's arrays up front (fraction of the current size, at
+  // least 4096 vertices), so that the first splits of an edit do not reallocate and copy a
+  // million-vertex mesh in the middle of an interaction.
+  double reserve_fraction = 0.125;
 };
 
 // Why a collapse or flip was refused (kOk when it is allowed).
@@ -66,6 +70,21 @@ enum class MutationCheck {
   kTooLong,        // a resulting edge would exceed the limit given
 };
 const char* to_string(MutationCheck c);
+
+// Number of edges at v, walking the halfedge ring (no circulator objects).
+inline std::size_t fast_valence(const TriMesh& mesh, VertexHandle v) {
+  const HalfedgeHandle h0 = mesh.halfedge_handle(v);
+  if (!h0.is_valid()) {
+    return 0;
+  }
+  std::size_t n = 0;
+  HalfedgeHandle h = h0;
+  do {
+    ++n;
+    h = mesh.next_halfedge_handle(mesh.opposite_halfedge_handle(h));
+  } while (h != h0 && n < 1024);
+  return n;
+}
 
 struct CollapseLimits {
   double max_result_edge_m = std::numeric_limits<double>::infinity();

@@ -1,0 +1,112 @@
+// Figures of surface-flow editing: the time of one flow step (velocity, explicit update, region
+// update, local remeshing, change recording, snapshot publication) of a local grab-and-drag on
+// flat grids of about 100k and 1M vertices (316^2 and 1000^2 quads over the unit square) with
+// an active region of about 5k vertices; the baseline is the same step processing the whole mesh
+// (FlowParams::whole_mesh: every vertex evaluated, every edge considered for remeshing), measured
+// in the same run on a copy of the same mesh.
+//
+// Times are the simulation thread's CPU time (CLOCK_THREAD_CPUTIME_ID) per step, for both the
+// figure and its baseline: on a shared machine wall time mostly measures the other processes.
+#include <spdlog/spdlog.h>
+
+#include <time.h>
+
+#include <chrono>
+#include <cmath>
+#include <numbers>
+#include <string>
+
+#include "app/bench.h"
+#include "modeling/flow/grab.h"
+#include "modeling/mesh/primitives.h"
+
+namespace sb::app {
+namespace {
+
+namespace flow = modeling::flow;
+
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
+
+struct DragTiming {
+  double ms_per_step = 0.0;
+  std::size_t active = 0;  // mean active-region size
+};
+
+// Grabs the middle of the grid and drags it up and sideways for `steps` steps.
+DragTiming time_drag(modeling::TriMesh& mesh, double spacing, double radius, int steps,
+                     bool whole_mesh) {
+  flow::MeshEditor editor(mesh);
+  flow::FlowParams params;
+  params.remesh.max_edge_m = 2.0 * spacing;
+  params.remesh.min_edge_m = 0.5 * spacing;
+  params.rest_speed_m_per_s = 1e-9;
+  params.whole_mesh = whole_mesh;
+  flow::GrabParams grab;
+  grab.radius_m = radius;
+  flow::GrabTool tool(grab, params);
+  const Eigen::Vector3d centre(0.5, 0.0, 0.5);
+  tool.begin(editor, centre);
+  flow::GrabSnapshot published;
+  double total_ms = 0.0;
+  std::size_t active = 0;
+  for (int k = 1; k <= steps; ++k) {
+    const double s = static_cast<double>(k) / steps;
+    const Eigen::Vector3d cursor =
+        centre + Eigen::Vector3d(0.3 * radius * s, 0.3 * radius * std::min(1.0, 4.0 * s), 0.0);
+    const double t0 = thread_cpu_ms();
+    const auto report = tool.step(editor, cursor);
+    published = tool.snapshot();  // what the app hands to the haptic loop
+    total_ms += thread_cpu_ms() - t0;
+    active += report.evaluated;
+  }
+  tool.end(editor);
+  DragTiming t;
+  t.ms_per_step = total_ms / steps;
+  t.active = active / static_cast<std::size_t>(steps);
+  if (published.version == 0) {
+    spdlog::warn("bench flow: no snapshot was published");
+  }
+  return t;
+}
+
+}  // namespace
+
+std::vector<Figure> bench_flow(const BenchOptions& options) {
+  std::vector<Figure> out;
+  struct Size {
+    const char* name;
+    int n;
+    int baseline_steps;
+  };
+  const int local_steps = std::max(50, static_cast<int>(100.0 * options.duration_s));
+  for (const Size size : {Size{"100k", 316, 5}, Size{"1m", 1000, 2}}) {
+    const double spacing = 1.0 / size.n;
+    // An active region of about 5k vertices: pi r^2 / spacing^2 = 5000.
+    const double radius = spacing * std::sqrt(5000.0 / std::numbers::pi);
+    const auto t_build0 = std::chrono::steady_clock::now();
+    const modeling::TriMesh grid = modeling::make_grid(0, 1, 0, 1, size.n, size.n);
+    const auto t_build1 = std::chrono::steady_clock::now();
+    modeling::TriMesh local = grid;
+    const DragTiming fast = time_drag(local, spacing, radius, local_steps, false);
+    modeling::TriMesh whole = grid;
+    const DragTiming slow = time_drag(whole, spacing, radius, size.baseline_steps, true);
+    spdlog::info("bench flow {}: {} vertices (built in {:.0f} ms), {} active on average, "
+                 "{:.3f} ms/step local vs {:.1f} ms/step whole-mesh",
+                 size.name, grid.n_vertices(),
+                 std::chrono::duration<double, std::milli>(t_build1 - t_build0).count(),
+                 fast.active, fast.ms_per_step, slow.ms_per_step);
+    out.push_back(lower_is_better(std::string("flow.step_") + size.name + ".ms", fast.ms_per_step,
+                                  "ms", slow.ms_per_step,
+                                  std::string(size.name) == "1m" ? std::optional<double>(2.0)
+                                                                 : std::nullopt));
+    out.push_back(lower_is_better(std::string("flow.step_") + size.name + ".active_vertices",
+                                  static_cast<double>(fast.active), "vertices", std::nullopt));
+  }
+  return out;
+}
+
+}  // namespace sb::app

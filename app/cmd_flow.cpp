@@ -1,0 +1,279 @@
+// `sculptbench flow IN OUT --op grab|emboss|engrave|drill|blend|smooth ...`: applies one
+// surface-flow operation (modeling/flow/) to a mesh file from parameters, so that every tool is
+// reachable end to end without a haptic device. Bad parameters exit with code 2.
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "app/command.h"
+#include "modeling/flow/grab.h"
+#include "modeling/flow/implicit.h"
+#include "modeling/flow/strokes.h"
+#include "modeling/mesh/mesh_info.h"
+#include "modeling/mesh/mesh_io.h"
+
+namespace sb::app {
+namespace {
+
+namespace flow = modeling::flow;
+
+std::vector<double> parse_numbers(const std::string& option, const std::string& text) {
+  std::vector<double> out;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    try {
+      std::size_t used = 0;
+      const double v = std::stod(item, &used);
+      if (used != item.size() || !std::isfinite(v)) {
+        throw std::invalid_argument(item);
+      }
+      out.push_back(v);
+    } catch (const std::exception&) {
+      throw UsageError("flow " + option + " '" + text + "': expected comma-separated numbers");
+    }
+  }
+  return out;
+}
+
+Eigen::Vector3d parse_point(const std::string& option, const std::string& text) {
+  const auto v = parse_numbers(option, text);
+  if (v.size() != 3) {
+    throw UsageError("flow " + option + " '" + text + "': expected X,Y,Z");
+  }
+  return {v[0], v[1], v[2]};
+}
+
+// "x,y,z;x,y,z;..."
+std::vector<Eigen::Vector3d> parse_polyline(const std::string& option, const std::string& text) {
+  std::vector<Eigen::Vector3d> out;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ';')) {
+    out.push_back(parse_point(option, item));
+  }
+  if (out.empty()) {
+    throw UsageError("flow " + option + " '" + text + "': expected X,Y,Z;X,Y,Z;...");
+  }
+  return out;
+}
+
+void require_set(const std::string& op, const std::string& option, const std::string& value) {
+  if (value.empty()) {
+    throw UsageError("flow --op " + op + ": " + option + " is required");
+  }
+}
+
+double mean_edge_length(const modeling::TriMesh& mesh) {
+  double sum = 0.0;
+  for (auto e : mesh.edges()) {
+    sum += mesh.calc_edge_length(e);
+  }
+  return mesh.n_edges() > 0 ? sum / static_cast<double>(mesh.n_edges()) : 0.0;
+}
+
+struct Options {
+  std::string in, out, op;
+  double edge_min = 0.0, edge_max = 0.0;  // 0: from the mesh's mean edge length
+  std::string boundary = "fixed";
+  int max_steps = 5000;
+  // grab and smooth
+  std::string at, to;
+  double radius = 0.0;
+  double stiffness = 100.0;
+  double mobility = 0.1;
+  double time = 0.0;  // smooth: flow time (s)
+  // strokes
+  std::string stroke, pressure;
+  double blob_radius = 0.0;
+  double speed = 0.0;  // 0: 5 mean edges per second
+  double smoothing = 0.0;
+  // primitives
+  std::string primitive, centre, axis = "0,1,0", half_extent;
+  double minor_radius = 0.0, half_length = 0.0;
+};
+
+}  // namespace
+
+void add_flow_command(CLI::App& app, CommandContext ctx) {
+  auto* sub = app.add_subcommand(
+      "flow", "Apply a surface-flow edit (grab, emboss, engrave, drill, blend, smooth) to a mesh");
+  auto o = std::make_shared<Options>();
+  sub->add_option("IN", o->in, "Input mesh file")->required();
+  sub->add_option("OUT", o->out, "Output mesh file (written atomically)")->required();
+  sub->add_option("--op", o->op, "Operation")
+      ->required()
+      ->check(CLI::IsMember({"grab", "emboss", "engrave", "drill", "blend", "smooth"}));
+  sub->add_option("--edge-min", o->edge_min, "Remeshing: collapse below (m; default 0.5 mean)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--edge-max", o->edge_max, "Remeshing: split above (m; default 1.5 mean)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--boundary", o->boundary, "Boundary vertices: fixed or sliding")
+      ->check(CLI::IsMember({"fixed", "sliding"}))
+      ->capture_default_str();
+  sub->add_option("--max-steps", o->max_steps, "Most flow steps")
+      ->check(CLI::Range(1, 1000000))
+      ->capture_default_str();
+  sub->add_option("--at", o->at, "grab: point to pick; smooth: centre of the region (X,Y,Z)");
+  sub->add_option("--to", o->to, "grab: cursor target (X,Y,Z); push, pull and drag alike");
+  sub->add_option("--radius", o->radius,
+                  "grab: support radius; smooth: region radius; drill/blend: primitive radius")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--stiffness", o->stiffness, "grab: spring constant (N/m)")->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--mobility", o->mobility, "grab: surface speed per newton (m/s/N)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--time", o->time, "smooth: mean-curvature flow time (s)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--stroke", o->stroke, "emboss/engrave: polyline X,Y,Z;X,Y,Z;...");
+  sub->add_option("--pressure", o->pressure, "emboss/engrave: pressure per point (N), P1,P2,...");
+  sub->add_option("--blob-radius", o->blob_radius, "emboss/engrave: blob radius (m)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--speed", o->speed, "emboss/engrave/drill/blend: front speed (m/s)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--smoothing", o->smoothing, "emboss/engrave/drill/blend: curvature term (m^2/s)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--primitive", o->primitive, "drill/blend: sphere, cylinder, torus or box");
+  sub->add_option("--centre", o->centre, "drill/blend: primitive centre (X,Y,Z)");
+  sub->add_option("--axis", o->axis, "drill/blend: cylinder/torus axis (X,Y,Z)")
+      ->capture_default_str();
+  sub->add_option("--minor-radius", o->minor_radius, "drill/blend: torus tube radius (m)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--half-length", o->half_length, "drill/blend: cylinder half length (m)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--half-extent", o->half_extent, "drill/blend: box half extents (X,Y,Z)");
+
+  on_chosen(sub, ctx, [ctx, o]() {
+    modeling::format_from_path(o->out);  // reject a bad output name before any work
+    modeling::TriMesh mesh = modeling::read_mesh(o->in);
+    const double mean_edge = mean_edge_length(mesh);
+    if (!(mean_edge > 0.0)) {
+      throw UsageError("flow " + o->in + ": the mesh has no edges");
+    }
+    flow::FlowParams fp;
+    fp.remesh.min_edge_m = o->edge_min > 0.0 ? o->edge_min : 0.5 * mean_edge;
+    fp.remesh.max_edge_m = o->edge_max > 0.0 ? o->edge_max : 1.5 * mean_edge;
+    fp.boundary = o->boundary == "sliding" ? flow::BoundaryMode::kSliding
+                                           : flow::BoundaryMode::kFixed;
+    fp.rest_speed_m_per_s = 1e-6 * mean_edge;
+    try {
+      flow::validate(fp);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("flow --edge-min/--edge-max: ") + e.what());
+    }
+    const double speed = o->speed > 0.0 ? o->speed : 5.0 * mean_edge;
+    flow::ShapeFlowParams sf;
+    sf.speed_m_per_s = speed;
+    sf.smoothing_m2_per_s = o->smoothing;
+
+    flow::MeshEditor editor(mesh);
+    flow::FlowRunReport run;
+    const std::string& op = o->op;
+    if (op == "grab") {
+      require_set(op, "--at", o->at);
+      require_set(op, "--to", o->to);
+      flow::GrabParams g;
+      g.radius_m = o->radius > 0.0 ? o->radius : 10.0 * mean_edge;
+      g.stiffness_n_per_m = o->stiffness;
+      g.mobility_m_per_s_per_n = o->mobility;
+      flow::GrabTool tool(g, fp);
+      const Eigen::Vector3d to = parse_point("--to", o->to);
+      tool.begin(editor, parse_point("--at", o->at));
+      for (; run.steps < o->max_steps; ++run.steps) {
+        const auto step = tool.step(editor, to);
+        run.time_s += step.dt_s;
+        run.max_active = std::max(run.max_active, step.evaluated);
+        if ((tool.snapshot().p_surface_m - to).norm() < 1e-3 * mean_edge) {
+          run.at_rest = true;
+          break;
+        }
+      }
+      tool.end(editor);
+    } else if (op == "emboss" || op == "engrave") {
+      require_set(op, "--stroke", o->stroke);
+      flow::StrokeParams sp;
+      sp.radius_m = o->blob_radius > 0.0 ? o->blob_radius : 3.0 * mean_edge;
+      const auto points = parse_polyline("--stroke", o->stroke);
+      const auto pressure =
+          o->pressure.empty() ? std::vector<double>{} : parse_numbers("--pressure", o->pressure);
+      const flow::BlobField field(flow::sample_stroke(points, pressure, sp), sp.iso);
+      editor.begin_change(op);
+      run = flow::apply_stroke(editor, field,
+                               op == "emboss" ? flow::StrokeMode::kEmboss
+                                              : flow::StrokeMode::kEngrave,
+                               sf, fp, o->max_steps);
+      editor.commit_change();
+    } else if (op == "drill" || op == "blend") {
+      require_set(op, "--primitive", o->primitive);
+      require_set(op, "--centre", o->centre);
+      flow::ImplicitPrimitive prim;
+      prim.kind = flow::parse_primitive_kind(o->primitive);
+      prim.centre_m = parse_point("--centre", o->centre);
+      prim.axis = parse_point("--axis", o->axis);
+      prim.radius_m = o->radius;
+      prim.minor_radius_m = o->minor_radius;
+      prim.half_length_m = o->half_length;
+      if (!o->half_extent.empty()) {
+        prim.half_extent_m = parse_point("--half-extent", o->half_extent);
+      }
+      if (prim.kind == flow::ImplicitPrimitive::Kind::kBox) {
+        require_set(op, "--half-extent", o->half_extent);
+        prim.radius_m = prim.half_extent_m.norm();
+      }
+      flow::validate(prim);
+      editor.begin_change(op);
+      run = flow::apply_primitive(editor, prim,
+                                  op == "blend" ? flow::PrimitiveOp::kBlend
+                                                : flow::PrimitiveOp::kDrill,
+                                  sf, fp, o->max_steps);
+      editor.commit_change();
+    } else {  // smooth: mean-curvature flow of the vertices within --radius of --at
+      require_set(op, "--at", o->at);
+      if (!(o->radius > 0.0) || !(o->time > 0.0)) {
+        throw UsageError("flow --op smooth: --radius and --time must be > 0");
+      }
+      fp.diffusion_coefficient = 1.0;
+      fp.grow_region = false;
+      editor.begin_change(op);
+      for (const auto v : editor.vertices_in_ball(parse_point("--at", o->at), o->radius)) {
+        editor.set_active(v, true);
+      }
+      run = flow::run_flow(editor, flow::mean_curvature_velocity(), fp, o->max_steps, o->time);
+      editor.commit_change();
+    }
+
+    editor.collect_garbage();
+    mesh.update_normals();
+    const auto info = modeling::compute_mesh_info(mesh);
+    modeling::write_mesh(mesh, o->out);
+    if (ctx.global->json) {
+      std::cout << nlohmann::json{{"op", op},
+                                  {"in", o->in},
+                                  {"out", o->out},
+                                  {"steps", run.steps},
+                                  {"flow_time_s", run.time_s},
+                                  {"at_rest", run.at_rest},
+                                  {"max_active", run.max_active},
+                                  {"vertices", info.vertices},
+                                  {"faces", info.faces},
+                                  {"manifold", info.manifold},
+                                  {"boundary_loops", info.boundary_loops}}
+                       .dump(2)
+                << "\n";
+    } else {
+      std::cout << o->in << " -> " << o->out << ": " << op << ", " << run.steps << " steps"
+                << (run.at_rest ? " (at rest)" : "") << ", " << info.vertices << " vertices, "
+                << info.faces << " faces\n";
+    }
+    return 0;
+  });
+}
+
+}  // namespace sb::app
