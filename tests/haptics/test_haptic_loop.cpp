@@ -400,3 +400,70 @@ TEST(HapticLoop, RunsAtFourKilohertzOnTheVirtualClock) {
 
 }  // namespace
 }  // namespace sb::haptics
+
+#include "haptics/render/proxy.h"
+
+namespace sb::haptics {
+namespace {
+
+// A closed box as plain arrays (counter-clockwise seen from outside).
+struct BoxMesh {
+  std::vector<double> v;
+  std::vector<std::uint32_t> t;
+  BoxMesh(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+    for (int i = 0; i < 8; ++i) {
+      v.insert(v.end(), {(i & 1) ? hi.x() : lo.x(), (i & 2) ? hi.y() : lo.y(), (i & 4) ? hi.z() : lo.z()});
+    }
+    t = {0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4,
+         2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5};
+  }
+};
+
+TEST(HapticLoop, StartInsideAClosedMeshTheProxyFollowsOutWithoutAJoltThenResists) {
+  // The right hand rests inside a box; it rises out through the top, then presses back in.
+  struct Plan final : sim::UserPlan {
+    void targets_at(std::int64_t t_ns, sim::UserTargets& out) const noexcept override {
+      out = sim::rest_targets();
+      const double t = static_cast<double>(t_ns) * 1e-9;
+      const double y = t < 1.0 ? 0.25 * t : (t < 1.5 ? 0.25 : 0.25 - 0.3 * std::min(1.0, (t - 1.5) / 0.5));
+      out.hands[kRightHand].T_world_hand.translation().y() = y;
+    }
+  } plan;
+  LoopFixture f({}, armed());
+  f.sim.set_plan(&plan);
+  const Eigen::Vector3d p0 = f.sim.ground_truth().mounts[kRightHand].T_world_base *
+                             f.sim.ground_truth().arms[kRightHand].wrist_base_m;
+  const BoxMesh box(p0 - Eigen::Vector3d(0.1, 0.1, 0.1), p0 + Eigen::Vector3d(0.1, 0.12, 0.1));
+  const render::TriangleBvh bvh(box.v, box.t);
+  int proxy_inside = 0;
+  f.publish([&](const ForceQuery& q, ContactState& s, ForceOutput& out) {
+    const render::MeshProxy proxy(bvh);
+    const render::VirtualCoupling coupling{.stiffness_n_per_m = 800.0, .damping_n_s_per_m = 0.0};
+    if (!q.hands[kRightHand].tracked) {
+      return;
+    }
+    const Eigen::Vector3d p = q.hands[kRightHand].T_world_tracker.translation();
+    proxy.update(s.proxies[kRightHand], p);
+    if (!s.proxies[kRightHand].started_inside && bvh.inside(s.proxies[kRightHand].position_m)) {
+      ++proxy_inside;
+    }
+    out.hands[kRightHand].wrist_n = coupling.force_n(s.proxies[kRightHand].position_m, p, {}, {});
+  });
+  f.run_seconds(2.5);
+  const auto& log = f.log.reports;
+  ASSERT_TRUE(bvh.inside(f.log.queries.front().hands[kRightHand].T_world_tracker.translation()));
+  double peak_first_second = 0.0;
+  double peak_press = 0.0;
+  for (std::size_t i = 0; i < log.size(); ++i) {
+    const double sent = log[i].hands[kRightHand].sent_ref_n.norm();
+    (i < 1000 ? peak_first_second : peak_press) = std::max(i < 1000 ? peak_first_second : peak_press, sent);
+  }
+  EXPECT_LT(peak_first_second, 1e-9) << "the hand left the box without feeling it";
+  EXPECT_GT(peak_press, 10.0) << "pressing back in is resisted";
+  EXPECT_LE(peak_press, kCyberForceWristRatingN);
+  EXPECT_EQ(proxy_inside, 0);
+  EXPECT_EQ(f.loop.wrist_guard(kRightHand).state(), GuardState::kActive);
+}
+
+}  // namespace
+}  // namespace sb::haptics
