@@ -20,6 +20,7 @@ add_library(sculptbench_app STATIC
   script.cpp
   script_session.cpp
   cmd_render.cpp
+  demo_stereo.cpp
   mesh_report.cpp
   render_support.cpp
 )

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "app/command.h"
+#include "app/demo_stereo.h"
 #include "app/mesh_report.h"
 #include "modeling/mesh/primitives.h"
 
@@ -59,10 +60,19 @@ int run_demo(const DemoOptions& o, const GlobalOptions& global) {
       std::cout << mesh_info_text(path.string(), info);
     }
   }
+  std::vector<const modeling::TriMesh*> stereo_meshes;
+  for (const auto& m : models) {
+    stereo_meshes.push_back(&m.mesh);
+  }
+  const nlohmann::json stereo = write_demo_stereo(stereo_meshes, o.out);
   if (global.json) {
-    std::cout << nlohmann::json{{"out", o.out}, {"models", report}}.dump(2) << "\n";
+    std::cout << nlohmann::json{{"out", o.out}, {"models", report}, {"stereo", stereo}}.dump(2)
+              << "\n";
   } else {
     std::cout << "demo: wrote " << models.size() << " models to " << o.out << "\n";
+    for (const auto& f : stereo.value("files", nlohmann::json::array())) {
+      std::cout << "demo: wrote stereo frame " << f.get<std::string>() << "\n";
+    }
   }
   return 0;
 }

@@ -150,7 +150,15 @@ int run_render(const RenderOptions& o, const GlobalOptions& global) {
     return 0;
   }
 
-  auto ctx = render::make_offscreen_context(o.validation, o.gpu);
+  std::shared_ptr<render::VulkanContext> ctx;
+  try {
+    ctx = render::make_offscreen_context(o.validation, o.gpu);
+  } catch (const render::VulkanError& e) {
+    if (!o.gpu.empty() && ctx == nullptr) {
+      throw UsageError("--gpu " + o.gpu + ": " + e.what());  // the named device is not there
+    }
+    throw;
+  }
   spdlog::info("render: {} on {}", o.mesh, ctx->device_name());
   render::RendererOptions ro;
   ro.width = width;
