@@ -1,0 +1,168 @@
+// `sculptbench render` and the demo's stereo frame, through the real executable.
+#include <gtest/gtest.h>
+
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wold-style-cast"
+#pragma GCC diagnostic ignored "-Wcast-align"
+#pragma GCC diagnostic ignored "-Wdouble-promotion"
+#pragma GCC diagnostic ignored "-Wsign-compare"
+#pragma GCC diagnostic ignored "-Wunused-parameter"
+#pragma GCC diagnostic ignored "-Wimplicit-fallthrough"
+#pragma GCC diagnostic ignored "-Wshadow"
+#define STB_IMAGE_IMPLEMENTATION
+#define STB_IMAGE_STATIC
+#include <stb_image.h>
+#pragma GCC diagnostic pop
+
+#include <filesystem>
+#include <fstream>
+
+#include "tests/app/cli_runner.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using sb::testing::fresh_dir;
+using sb::testing::run_sculptbench;
+
+struct Png {
+  int width = 0;
+  int height = 0;
+  std::vector<unsigned char> rgba;
+  int lit(int x0, int x1) const {
+    int n = 0;
+    for (int y = 0; y < height; ++y) {
+      for (int x = x0; x < x1; ++x) {
+        const unsigned char* p = &rgba[(static_cast<std::size_t>(y) * width + x) * 4];
+        n += p[0] + p[1] + p[2] > 150 ? 1 : 0;
+      }
+    }
+    return n;
+  }
+};
+
+Png load(const fs::path& p) {
+  Png png;
+  int channels = 0;
+  unsigned char* data = stbi_load(p.c_str(), &png.width, &png.height, &channels, 4);
+  if (data != nullptr) {
+    png.rgba.assign(data, data + static_cast<std::size_t>(png.width) * png.height * 4);
+    stbi_image_free(data);
+  }
+  return png;
+}
+
+// A demo torus to render, written once per test folder by the demo itself.
+fs::path demo_torus(const std::string& dir) {
+  const auto r = run_sculptbench({"demo", "--out", dir});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  return fs::path(dir) / "torus.obj";
+}
+
+TEST(RenderCli, WritesEachOutputModeAtTheRequestedSize) {
+  const std::string dir = fresh_dir("render_cli_outputs");
+  const fs::path mesh = demo_torus(dir);
+  struct Case {
+    const char* mode;
+    int w;
+    int h;
+  };
+  for (const Case c : {Case{"sbs", 2 * 96, 64}, Case{"tb", 96, 2 * 64}, Case{"anaglyph", 96, 64},
+                       Case{"mono", 96, 64}}) {
+    const fs::path out = fs::path(dir) / (std::string(c.mode) + ".png");
+    const auto r = run_sculptbench({"render", mesh.string(), "--head", "0,0.2,0.6", "--size",
+                                    "96x64", "--output", c.mode, "--out", out.string(),
+                                    "--vk-validation"});
+    ASSERT_EQ(r.exit_code, 0) << c.mode << ": " << r.err;
+    const Png png = load(out);
+    EXPECT_EQ(png.width, c.w) << c.mode;
+    EXPECT_EQ(png.height, c.h) << c.mode;
+    EXPECT_GT(png.lit(0, png.width), 50) << c.mode << ": the torus is visible";
+  }
+  const fs::path sep = fs::path(dir) / "eyes.png";
+  const auto r = run_sculptbench({"render", mesh.string(), "--size", "96x64", "--output",
+                                  "separate", "--shading", "zebra", "--out", sep.string(),
+                                  "--setup", "hmd", "--head", "0,0.1,0.5", "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("eyes_left.png"), std::string::npos) << r.out;
+  EXPECT_EQ(load(fs::path(dir) / "eyes_left.png").width, 96);
+  EXPECT_EQ(load(fs::path(dir) / "eyes_right.png").width, 96);
+}
+
+TEST(RenderCli, ModelOffsetMovesTheModelAcrossTheImage) {
+  const std::string dir = fresh_dir("render_cli_offset");
+  const fs::path mesh = demo_torus(dir);
+  const fs::path out = fs::path(dir) / "left.png";
+  // The demo torus sits at x = +0.16 m: shifted to x = -0.3 m it moves into the left half.
+  const auto r = run_sculptbench({"render", mesh.string(), "--size", "128x80", "--output", "mono",
+                                  "--model-offset", "-0.46,0,0", "--out", out.string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const Png png = load(out);
+  EXPECT_GT(png.lit(0, 64), 50);
+  EXPECT_EQ(png.lit(64, 128), 0);
+}
+
+TEST(RenderCli, ViewFileDescribesAHorizontalTable) {
+  const std::string dir = fresh_dir("render_cli_view");
+  const fs::path mesh = demo_torus(dir);
+  const fs::path view = fs::path(dir) / "table.json";
+  std::ofstream(view) << R"({"format": "sculptbench-view", "version": 1, "setup": "workbench",
+    "head": {"position": [0.0, 0.5, 0.45]},
+    "screen": {"lower_left": [-0.5, 0.0, 0.3], "lower_right": [0.5, 0.0, 0.3],
+               "upper_left": [-0.5, 0.0, -0.3]}})";
+  const fs::path out = fs::path(dir) / "table.png";
+  const auto r = run_sculptbench({"render", mesh.string(), "--view", view.string(), "--size",
+                                  "128x80", "--output", "anaglyph", "--out", out.string(),
+                                  "--vk-validation"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_GT(load(out).lit(0, 128), 50);
+}
+
+TEST(RenderCli, BadArgumentsExitWithCodeTwoAndOneLineReason) {
+  const std::string dir = fresh_dir("render_cli_bad");
+  const fs::path mesh = demo_torus(dir);
+  const fs::path out = fs::path(dir) / "x.png";
+  const fs::path bad_view = fs::path(dir) / "bad.json";
+  std::ofstream(bad_view) << R"({"format": "sculptbench-view", "version": 1,
+    "screen": {"lower_left": [0, "a", 0]}})";
+  struct Case {
+    std::vector<std::string> args;
+    const char* expect_in_err;
+  };
+  const std::vector<Case> cases = {
+      {{"render", mesh.string(), "--out", out.string(), "--head", "1,2"}, "--head"},
+      {{"render", mesh.string(), "--out", out.string(), "--size", "64by64"}, "--size"},
+      {{"render", mesh.string(), "--out", out.string(), "--output", "interlaced"}, "--output"},
+      {{"render", mesh.string(), "--out", out.string(), "--shading", "toon"}, "--shading"},
+      {{"render", mesh.string(), "--out", out.string(), "--ipd", "-1"}, "--ipd"},
+      {{"render", mesh.string(), "--out", out.string(), "--head", "0,0,-1"}, "head"},
+      {{"render", mesh.string(), "--out", out.string(), "--model-scale", "0"}, "--model-scale"},
+      {{"render", mesh.string(), "--out", out.string(), "--view", bad_view.string()},
+       "screen.lower_left"},
+      {{"render", mesh.string(), "--out", out.string(), "--gpu", "no-such-gpu"}, "rejected"},
+      {{"render", (fs::path(dir) / "missing.obj").string(), "--out", out.string()}, "missing.obj"},
+      {{"render", mesh.string()}, "--out"},
+  };
+  for (const auto& c : cases) {
+    const auto r = run_sculptbench(c.args);
+    EXPECT_EQ(r.exit_code, 2) << c.args.back() << ": " << r.err;
+    EXPECT_NE(r.err.find(c.expect_in_err), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  }
+  EXPECT_FALSE(fs::exists(out));
+}
+
+TEST(RenderCli, DemoWritesAStereoFrameOfItsModels) {
+  const std::string dir = fresh_dir("render_cli_demo");
+  const auto r = run_sculptbench({"--json", "demo", "--out", dir});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("stereo_sbs.png"), std::string::npos) << r.out;
+  const Png sbs = load(fs::path(dir) / "stereo_sbs.png");
+  EXPECT_EQ(sbs.width, 2 * sbs.height * 640 / 384);
+  // Both models visible in both eyes.
+  EXPECT_GT(sbs.lit(0, sbs.width / 2), 1000);
+  EXPECT_GT(sbs.lit(sbs.width / 2, sbs.width), 1000);
+  EXPECT_EQ(load(fs::path(dir) / "stereo_anaglyph.png").width, sbs.width / 2);
+}
+
+}  // namespace
