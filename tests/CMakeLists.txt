@@ -23,8 +23,13 @@ if(NOT SCULPTBENCH_TSAN)
     SOURCES metaballs/test_polygonise.cpp metaballs/test_skeleton.cpp
     LIBS sb::modeling
     LABEL metaballs)
+  sb_add_test_executable(sb_tests_metaballs_app
+    SOURCES metaballs/test_metaball_session.cpp app/cli_runner.cpp
+    LIBS sb::app
+    LABEL metaballs)
+  add_dependencies(sb_tests_metaballs_app sculptbench)
   sb_add_test_executable(sb_tests_haptics
-    SOURCES haptics/test_force_guard.cpp haptics/test_haptic_loop.cpp haptics/test_sim_workstation.cpp haptics/test_posture.cpp haptics/test_recording.cpp haptics/test_proxy.cpp haptics/test_opengloves.cpp
+    SOURCES haptics/test_force_guard.cpp haptics/test_haptic_loop.cpp haptics/test_sim_workstation.cpp haptics/test_posture.cpp haptics/test_recording.cpp haptics/test_proxy.cpp haptics/test_opengloves.cpp haptics/test_hid_map.cpp
     LIBS sb::haptics
     LABEL haptics)
   sb_add_test_executable(sb_tests_modeling
@@ -36,6 +41,11 @@ if(NOT SCULPTBENCH_TSAN)
             flow/test_strokes.cpp flow/test_implicit.cpp
     LIBS sb::modeling
     LABEL flow)
+  sb_add_test_executable(sb_tests_flow_cli
+    SOURCES flow/test_cmd_flow.cpp app/cli_runner.cpp
+    LIBS sb::modeling
+    LABEL flow)
+  add_dependencies(sb_tests_flow_cli sculptbench)
   sb_add_test_executable(sb_tests_calibration
     SOURCES calibration/test_calibration_file.cpp calibration/test_gravity_field.cpp
             calibration/test_registration.cpp calibration/test_sim_procedures.cpp
@@ -47,6 +57,11 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::modeling
     LABEL integration)
   add_dependencies(sb_tests_app sculptbench)
+  sb_add_test_executable(sb_tests_script
+    SOURCES app/test_script.cpp app/cli_runner.cpp
+    LIBS nlohmann_json::nlohmann_json
+    LABEL integration)
+  add_dependencies(sb_tests_script sculptbench)
   sb_add_test_executable(sb_tests_render
     SOURCES render/test_stereo_math.cpp render/test_render_geometry.cpp render/test_render_modes.cpp
             render/test_vk_context.cpp render/test_render_streaming.cpp
