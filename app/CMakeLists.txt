@@ -5,14 +5,17 @@ configure_file(version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/app/version.h 
 
 add_library(sculptbench_app STATIC
   bench.cpp
+  bench_calibration.cpp
   bench_flow.cpp
   bench_haptics.cpp
   bench_metaballs.cpp
   bench_render.cpp
   bench_runtime.cpp
+  calibration_support.cpp
+  cmd_calibrate.cpp
   cmd_demo.cpp
-  cmd_flow.cpp
   cmd_devices.cpp
+  cmd_flow.cpp
   cmd_mesh.cpp
   cmd_metaballs.cpp
   metaball_session.cpp
@@ -21,6 +24,7 @@ add_library(sculptbench_app STATIC
   script_session.cpp
   cmd_render.cpp
   demo_stereo.cpp
+  device_config.cpp
   mesh_report.cpp
   render_support.cpp
 )

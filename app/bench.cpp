@@ -34,12 +34,14 @@ Figure higher_is_better(std::string name, double value, std::string unit,
 
 const std::vector<BenchArea>& bench_areas() {
   static const std::vector<BenchArea> areas = {
-      {"flow", "surface-flow step of a local drag (~5k active) on 100k/1M-vertex grids vs whole mesh",
-       bench_flow},
       {"metaballs", "marching-cubes polygonisation of metaballs, fast path vs brute force",
        bench_metaballs},
+      {"flow", "surface-flow step of a local drag (~5k active) on 100k/1M-vertex grids vs whole mesh",
+       bench_flow},
       {"runtime", "loop runner timing (sleep vs sleep-then-spin) and snapshot exchange cost",
        bench_runtime},
+      {"calibration", "registration error vs simulator truth over random mountings, gravity-compensation effort",
+       bench_calibration},
       {"haptics", "haptic loop at 1 kHz / 4 kHz beside a CPU-heavy thread (spin vs sleep), proxy on a 1M-triangle mesh (BVH vs brute force)",
        bench_haptics},
       {"render", "stereo frame 2x1280x720 (multiview vs two-pass) and 1M-triangle streaming",

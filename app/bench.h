@@ -44,9 +44,10 @@ struct BenchArea {
 const std::vector<BenchArea>& bench_areas();
 
 std::vector<Figure> bench_runtime(const BenchOptions& options);
-std::vector<Figure> bench_flow(const BenchOptions& options);
+std::vector<Figure> bench_calibration(const BenchOptions& options);
 std::vector<Figure> bench_haptics(const BenchOptions& options);
 std::vector<Figure> bench_metaballs(const BenchOptions& options);
+std::vector<Figure> bench_flow(const BenchOptions& options);
 std::vector<Figure> bench_render(const BenchOptions& options);
 
 }  // namespace sb::app

@@ -49,5 +49,6 @@ void add_metaballs_command(CLI::App& app, CommandContext ctx);
 void add_script_command(CLI::App& app, CommandContext ctx);
 void add_devices_command(CLI::App& app, CommandContext ctx);
 void add_render_command(CLI::App& app, CommandContext ctx);
+void add_calibrate_command(CLI::App& app, CommandContext ctx);
 
 }  // namespace sb::app

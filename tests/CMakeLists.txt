@@ -53,8 +53,8 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::calibration
     LABEL calibration)
   sb_add_test_executable(sb_tests_app
-    SOURCES app/test_cli.cpp app/cli_runner.cpp
-    LIBS sb::modeling
+    SOURCES app/test_calibrate.cpp app/test_cli.cpp app/cli_runner.cpp
+    LIBS sb::modeling sb::calibration
     LABEL integration)
   add_dependencies(sb_tests_app sculptbench)
   sb_add_test_executable(sb_tests_script
