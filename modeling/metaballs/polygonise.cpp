@@ -22,6 +22,7 @@ constexpr std::uint32_t kCentreLocal = 4096;  // local ids of loop-centre vertic
 constexpr std::uint64_t kLocalMask = (std::uint64_t{1} << kLocalBits) - 1;
 constexpr int kSuper = 4;             // blocks per superblock side (interval pre-pass)
 constexpr int kMaxExpansions = 6;
+constexpr int kCentreNewtonSteps = 12;  // projection of loop-centre vertices onto the surface
 
 // Runs fn(i) for i in [0, n) on up to `threads` threads (the caller's included). fn must not
 // throw. Which thread runs which i does not matter: each i writes only its own outputs.
@@ -924,7 +925,7 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
           const Eigen::Vector3d cell_hi = grid.point(gi + 1, gj + 1, gk + 1);
           double f = 0.0;
           Eigen::Vector3d g = Eigen::Vector3d::Zero();
-          for (int it = 0; it < 3; ++it) {
+          for (int it = 0; it < kCentreNewtonSteps; ++it) {
             block_field(b, x, f, g);
             const double g2 = g.squaredNorm();
             if (!(g2 > 0.0)) {
@@ -1453,11 +1454,26 @@ SurfaceDeviation deviation_from_exact(const FieldModel& model, const GridSpec& g
   parallel_for(surface.positions.size(), threads, [&](std::size_t v) {
     const std::uint64_t key = surface.edge_keys[v];
     if (key == kNoEdge) {
-      // A loop-centre vertex: first-order distance from the exact field.
-      const Eigen::Vector3d g = field_gradient(model, surface.positions[v]);
-      const double gn = g.norm();
-      dist[v] = gn > 0.0 ? std::abs(field_value(model, surface.positions[v]) - k) / gn / h
-                         : std::numeric_limits<double>::infinity();
+      // A loop-centre vertex: where the brute-force polygoniser puts it is the same projection
+      // (Newton steps along the gradient, kept in the cell) with the exact field; start that
+      // from this vertex and measure how far it moves.
+      const Eigen::Vector3d x0 = surface.positions[v];
+      Eigen::Vector3d cell = ((x0 - grid.origin) / h).array().floor();
+      for (int a = 0; a < 3; ++a) {
+        cell[a] = std::clamp(cell[a], 0.0, static_cast<double>(grid.cells[a] - 1));
+      }
+      const Eigen::Vector3d lo = grid.origin + h * cell;
+      const Eigen::Vector3d hi = lo + Eigen::Vector3d::Constant(h);
+      Eigen::Vector3d x = x0;
+      for (int it = 0; it < kCentreNewtonSteps; ++it) {
+        const Eigen::Vector3d g = field_gradient(model, x);
+        const double g2 = g.squaredNorm();
+        if (!(g2 > 0.0)) {
+          break;
+        }
+        x = (x - (field_value(model, x) - k) / g2 * g).cwiseMax(lo).cwiseMin(hi);
+      }
+      dist[v] = (x - x0).norm() / h;
       return;
     }
     const int dir = static_cast<int>(key % 3);
