@@ -1,6 +1,7 @@
 // Figures of the haptic workstation runtime: the full haptic loop (simulated workstation, sample
 // checks, a proxy scene on the newest snapshot, guards, writes) on the steady clock at 1 kHz and
-// 4 kHz while a CPU-heavy simulation thread runs beside it, with sleep-then-spin waiting against
+// 4 kHz while a CPU-heavy simulation thread and the offscreen stereo renderer (when a Vulkan
+// device is there; haptics.bench.renderer_running says whether) run beside it, with sleep-then-spin waiting against
 // the plain-sleep baseline in the same run; and one proxy update against a 1M-triangle mesh,
 // against the brute-force segment test over every triangle as the baseline.
 #include <atomic>
@@ -11,6 +12,8 @@
 #include <thread>
 
 #include "app/bench.h"
+#include "render/scene.h"
+#include "render/stereo_renderer.h"
 #include "haptics/haptic_loop.h"
 #include "haptics/render/proxy.h"
 #include "haptics/sim/sim_workstation.h"
@@ -35,8 +38,8 @@ struct Ball {
 class BallScene final : public HapticScene {
  public:
   void evaluate(const ForceQuery& q, ContactState& s, ForceOutput& out) const noexcept override {
-    const render::ImplicitProxy proxy({&Ball::field, &Ball::gradient, &ball_, 1.0});
-    const render::VirtualCoupling coupling;
+    const haptics::render::ImplicitProxy proxy({&Ball::field, &Ball::gradient, &ball_, 1.0});
+    const haptics::render::VirtualCoupling coupling;
     for (int h = 0; h < kHands; ++h) {
       if (q.hands[h].tracked) {
         const Eigen::Vector3d p = q.hands[h].T_world_tracker.translation();
@@ -80,6 +83,48 @@ class Load {
  private:
   std::atomic<bool> stop_{false};
   double sink_ = 0.0;
+  std::thread thread_;
+};
+
+// The offscreen stereo renderer drawing a sphere continuously, as the display thread would.
+class RenderLoad {
+ public:
+  RenderLoad() {
+    try {
+      ctx_ = sb::render::make_offscreen_context(false);
+    } catch (const std::exception&) {
+      return;  // no Vulkan device: the loop is measured beside the simulation thread only
+    }
+    thread_ = std::thread([this] {
+      sb::render::RendererOptions o;
+      o.width = 640;
+      o.height = 360;
+      sb::render::StereoRenderer r(ctx_, o);
+      const sb::render::MeshData mesh = sb::render::make_sphere(0.2F, {0, 0, 0}, {0.8F, 0.6F, 0.5F}, 128, 64);
+      sb::render::Scene scene;
+      sb::render::MeshInstance m;
+      m.mesh = &mesh;
+      scene.meshes.push_back(m);
+      const sb::render::StereoViews views = sb::render::workbench_views(sb::render::WorkbenchSetup{});
+      while (!stop_.load(std::memory_order_relaxed)) {
+        r.render(scene, views);
+        frames_.fetch_add(1, std::memory_order_relaxed);
+      }
+    });
+  }
+  ~RenderLoad() {
+    stop_.store(true);
+    if (thread_.joinable()) {
+      thread_.join();
+    }
+  }
+  bool running() const { return thread_.joinable(); }
+  std::uint64_t frames() const { return frames_.load(); }
+
+ private:
+  std::shared_ptr<sb::render::VulkanContext> ctx_;
+  std::atomic<bool> stop_{false};
+  std::atomic<std::uint64_t> frames_{0};
   std::thread thread_;
 };
 
@@ -139,6 +184,8 @@ double p99(std::vector<double> v) {
 std::vector<Figure> bench_haptics(const BenchOptions& options) {
   std::vector<Figure> out;
   const double each_s = std::max(0.2, options.duration_s * 0.5);
+  RenderLoad renderer;
+  const auto frames0 = renderer.frames();
   for (const double rate : {1000.0, 4000.0}) {
     const auto sleep = run_haptic_loop(rate, WaitStrategy::kSleep, each_s);
     const auto spin = run_haptic_loop(rate, WaitStrategy::kSleepThenSpin, each_s);
@@ -155,13 +202,18 @@ std::vector<Figure> bench_haptics(const BenchOptions& options) {
     out.push_back(lower_is_better(prefix + "work_p99_us", spin.work_p99_us, "us", sleep.work_p99_us));
   }
 
+  out.push_back(higher_is_better("haptics.bench.renderer_running", renderer.running() ? 1.0 : 0.0, "bool",
+                                 std::nullopt));
+  out.push_back(higher_is_better("haptics.bench.renderer_frames", static_cast<double>(renderer.frames() - frames0),
+                                 "frames", std::nullopt));
+
   // Proxy against a 1M-triangle mesh: a hand stroking over and into the sphere.
   std::vector<double> v;
   std::vector<std::uint32_t> t;
   uv_sphere(501, 1000, v, t);
-  const render::TriangleBvh bvh(v, t);
-  const render::MeshProxy proxy(bvh, {.static_friction = 0.2, .dynamic_friction = 0.1});
-  render::ProxyState state;
+  const haptics::render::TriangleBvh bvh(v, t);
+  const haptics::render::MeshProxy proxy(bvh, {.static_friction = 0.2, .dynamic_friction = 0.1});
+  haptics::render::ProxyState state;
   std::mt19937_64 rng(1);
   std::normal_distribution<double> jitter(0.0, 0.002);
   std::vector<double> times_us;
