@@ -44,6 +44,33 @@ struct Marks {
 
 thread_local Marks g_moving;
 
+// Valences of the vertices a flip pass looks at, computed once per pass and kept up to date
+// across its flips.
+struct ValenceCache {
+  Marks marks;
+  std::vector<int> value;
+  void next(std::size_t n) {
+    marks.next(n);
+    if (value.size() < marks.mark.size()) {
+      value.resize(marks.mark.size(), 0);
+    }
+  }
+  int get(const TriMesh& mesh, VertexHandle v) {
+    const auto i = static_cast<std::size_t>(v.idx());
+    if (!marks.get(v)) {
+      marks.set(v);
+      value[i] = static_cast<int>(fast_valence(mesh, v));
+    }
+    return value[i];
+  }
+  void add(VertexHandle v, int delta) {
+    if (marks.get(v)) {
+      value[static_cast<std::size_t>(v.idx())] += delta;
+    }
+  }
+};
+thread_local ValenceCache g_valence;
+
 int valence_target(const TriMesh& mesh, VertexHandle v) { return mesh.is_boundary(v) ? 4 : 6; }
 
 // Unit tangent of the boundary at a boundary vertex (from its previous to its next boundary
@@ -130,6 +157,8 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
         }
       }
     }
+    ValenceCache& valence = g_valence;
+    valence.next(mesh.n_vertices());
     for (const HalfedgeHandle h : candidates) {
       const auto e = mesh.edge_handle(h);
       if (mesh.status(e).deleted() || mesh.is_boundary(e)) {
@@ -141,13 +170,17 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
       const VertexHandle d =
           mesh.to_vertex_handle(mesh.next_halfedge_handle(mesh.opposite_halfedge_handle(h)));
       const auto dev = [&](VertexHandle x, int delta) {
-        const int k = static_cast<int>(fast_valence(mesh, x)) + delta - valence_target(mesh, x);
+        const int k = valence.get(mesh, x) + delta - valence_target(mesh, x);
         return k * k;
       };
       const int before = dev(a, 0) + dev(b, 0) + dev(c, 0) + dev(d, 0);
       const int after = dev(a, -1) + dev(b, -1) + dev(c, 1) + dev(d, 1);
       if (after < before &&
           editor.flip_edge(e, params.min_normal_cos) == MutationCheck::kOk) {
+        valence.add(a, -1);
+        valence.add(b, -1);
+        valence.add(c, 1);
+        valence.add(d, 1);
         ++report.flips;
       }
     }

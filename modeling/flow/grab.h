@@ -1,7 +1,9 @@
 // Force-based editing (seed 004, section 0.4): grab a surface point, pull it toward the cursor
 // with a Hooke spring f = k (p_cursor - p_surface), spread f over the surface with a
 // finite-support Gaussian S(d) of a chosen radius, and evolve the surface by eq. 1 with speed
-// F = mobility * S(|q - p_surface|) |f| in direction f / |f|. A large radius deforms the model
+// F = mobility * S(|q - p_surface|) |f| in direction f / |f|. Each step activates the surface patch
+// connected to the grabbed point within the radius (not vertices of other parts that happen to
+// lie inside the ball). A large radius deforms the model
 // globally; a small one raises a bump (pull) or a dent (push). The user feels -f.
 //
 // The haptic side never sees the mesh: GrabTool publishes a GrabSnapshot (a small value type)

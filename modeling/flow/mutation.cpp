@@ -736,6 +736,34 @@ std::vector<VertexHandle> MeshEditor::vertices_in_ball(const Eigen::Vector3d& c,
   return out;
 }
 
+std::vector<VertexHandle> MeshEditor::connected_in_ball(VertexHandle seed,
+                                                       const Eigen::Vector3d& c, double r) const {
+  std::vector<VertexHandle> out;
+  const double r2 = r * r;
+  if (!seed.is_valid() || mesh_.status(seed).deleted() || (point(seed) - c).squaredNorm() > r2) {
+    return out;
+  }
+  if (visit_.size() < mesh_.n_vertices()) {
+    visit_.resize(mesh_.n_vertices() + mesh_.n_vertices() / 4, 0);
+  }
+  if (++visit_epoch_ == 0) {
+    std::fill(visit_.begin(), visit_.end(), 0);
+    visit_epoch_ = 1;
+  }
+  visit_[static_cast<std::size_t>(seed.idx())] = visit_epoch_;
+  out.push_back(seed);
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    for (auto w : mesh_.vv_range(out[i])) {
+      auto& mark = visit_[static_cast<std::size_t>(w.idx())];
+      if (mark != visit_epoch_ && (point(w) - c).squaredNorm() <= r2) {
+        mark = visit_epoch_;
+        out.push_back(w);
+      }
+    }
+  }
+  return out;
+}
+
 VertexHandle MeshEditor::nearest_vertex(const Eigen::Vector3d& p) const {
   if (grid_.size() == 0) {
     return VertexHandle();

@@ -141,6 +141,11 @@ class MeshEditor {
 
   // --- spatial index -----------------------------------------------------------------------
   std::vector<VertexHandle> vertices_in_ball(const Eigen::Vector3d& c, double r) const;
+  // The vertices reachable from seed along edges without leaving the ball (c, r): a surface
+  // patch, cost proportional to its size (a grid query's cost grows with the ball's volume).
+  // Empty when seed is outside the ball.
+  std::vector<VertexHandle> connected_in_ball(VertexHandle seed, const Eigen::Vector3d& c,
+                                              double r) const;
   // Nearest live vertex to p (searches outward through the grid); invalid when the mesh is empty.
   VertexHandle nearest_vertex(const Eigen::Vector3d& p) const;
   const VertexGrid& grid() const { return grid_; }
@@ -203,6 +208,8 @@ class MeshEditor {
   std::vector<std::uint32_t> vstamp_, hstamp_, estamp_, fstamp_;
 
   std::size_t splits_ = 0, collapses_ = 0, flips_ = 0;
+  mutable std::vector<std::uint32_t> visit_;  // scratch marks of connected_in_ball
+  mutable std::uint32_t visit_epoch_ = 0;
 };
 
 template <class T>
