@@ -90,7 +90,17 @@ MeshEditor::MeshEditor(TriMesh& mesh, EditorParams params)
                                                   params_.reserve_fraction *
                                                   static_cast<double>(n)));
     };
-    mesh_.reserve(extra(mesh_.n_vertices()), extra(mesh_.n_edges()), extra(mesh_.n_faces()));
+    const std::size_t nv = extra(mesh_.n_vertices());
+    const std::size_t ne = extra(mesh_.n_edges());
+    const std::size_t nf = extra(mesh_.n_faces());
+    mesh_.reserve(nv, ne, nf);
+    // Scratch arrays sized up front too: growing them would fault in fresh pages mid-edit.
+    vstamp_.assign(nv, 0);
+    hstamp_.assign(2 * ne, 0);
+    estamp_.assign(ne, 0);
+    fstamp_.assign(nf, 0);
+    visit_.assign(nv, 0);
+    grid_.reserve(nv);
   }
   mesh_.add_property(active_prop_, "sb:flow:active");
   mesh_.add_property(frozen_prop_, "sb:flow:frozen");
@@ -100,6 +110,7 @@ MeshEditor::MeshEditor(TriMesh& mesh, EditorParams params)
   }
   track_vertex_property(active_prop_);
   track_vertex_property(frozen_prop_);
+  active_pos_.assign(vstamp_.size(), -1);
   rebuild_index();
 }
 
@@ -145,7 +156,7 @@ void MeshEditor::clear_active() {
 void MeshEditor::active_insert(VertexHandle v) {
   const auto i = static_cast<std::size_t>(v.idx());
   if (i >= active_pos_.size()) {
-    active_pos_.resize(std::max(i + 1, mesh_.n_vertices()), -1);
+    active_pos_.resize(std::max(i + 1, active_pos_.size() + active_pos_.size() / 4 + 1024), -1);
   }
   if (active_pos_[i] >= 0) {
     return;
@@ -179,7 +190,7 @@ void MeshEditor::require_change(const char* what) const {
 namespace {
 inline bool first_touch(std::vector<std::uint32_t>& stamps, std::size_t i, std::uint32_t stamp) {
   if (i >= stamps.size()) {
-    stamps.resize(std::max(i + 1, stamps.size() * 2), 0);
+    stamps.resize(std::max(i + 1, stamps.size() + stamps.size() / 4 + 1024), 0);
   }
   if (stamps[i] == stamp) {
     return false;
@@ -424,7 +435,7 @@ void MeshEditor::reconcile_vertex(int i) {
 void MeshEditor::rebuild_index() {
   grid_.clear();
   active_.clear();
-  active_pos_.assign(mesh_.n_vertices(), -1);
+  active_pos_.assign(std::max(active_pos_.size(), mesh_.n_vertices()), -1);
   for (auto v : mesh_.vertices()) {
     if (mesh_.status(v).deleted()) {
       continue;

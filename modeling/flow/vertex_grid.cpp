@@ -41,7 +41,7 @@ std::uint64_t VertexGrid::key(const Eigen::Vector3i& c) {
 void VertexGrid::insert(int v, const Eigen::Vector3d& p) {
   const auto i = static_cast<std::size_t>(v);
   if (i >= key_of_.size()) {
-    key_of_.resize(std::max(i + 1, key_of_.size() * 2), kAbsent);
+    key_of_.resize(std::max(i + 1, key_of_.size() + key_of_.size() / 4 + 1024), kAbsent);
   }
   const std::uint64_t k = key(cell_of(p));
   key_of_[i] = k;
@@ -74,9 +74,15 @@ void VertexGrid::move(int v, const Eigen::Vector3d& p) {
   insert(v, p);
 }
 
+void VertexGrid::reserve(std::size_t n) {
+  if (key_of_.size() < n) {
+    key_of_.resize(n, kAbsent);
+  }
+}
+
 void VertexGrid::clear() {
   cells_.clear();
-  key_of_.clear();
+  std::fill(key_of_.begin(), key_of_.end(), kAbsent);  // keep the table's size (reserve)
   count_ = 0;
 }
 

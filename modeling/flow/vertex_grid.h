@@ -30,6 +30,8 @@ class VertexGrid {
   void remove(int v);
   void move(int v, const Eigen::Vector3d& p);
   void clear();
+  // Sizes the per-vertex table for vertex indices below n (avoids growth during an edit).
+  void reserve(std::size_t n);
 
   // Calls fn(int v) for every vertex in the cells overlapping the box [c - r, c + r].
   template <class Fn>
