@@ -5,10 +5,10 @@
 //
 // Relation to seed 004. The flow paper takes the mean-curvature vector from Desbrun et al.'s
 // estimator (the formula after its eq. 4; the OCR of the seed has lost it, and the issue cites it
-// as "eq. 9"): H n = 1/(4A) sum_j (cot a_j + cot b_j)(p - q_j), with A the area of the whole
-// one-ring. That form is not area-normalised consistently: the one-ring area is about three times
-// the area a vertex owns, so it underestimates the curvature (by 3x on a regular mesh) and
-// varies with the triangulation. We use Meyer, Desbrun, Schroeder and Barr (2003):
+// as "eq. 9"): H n = 1/(4A) sum_j (cot a_j + cot b_j)(p - q_j) with A an area around p. Read with
+// A the area of the whole one-ring, that form is not consistently area-normalised: the one-ring
+// area is about three times the area a vertex owns, so the estimate comes out about 3x too small
+// and varies with the triangulation. We use Meyer, Desbrun, Schroeder and Barr (2003):
 //   laplace_beltrami(p) = 1/(2 A_mixed) sum_j (cot a_j + cot b_j)(q_j - p) = -2 H n,
 // where A_mixed is the mixed Voronoi area (Voronoi area for non-obtuse triangles, half or a
 // quarter of the triangle's area for obtuse ones), so that the pieces tile the surface. On a

@@ -93,7 +93,8 @@ struct FlowStepReport {
 // remeshing of the active region. Requires an open change on the editor (when it records).
 // Guarantees: only active vertices (and, by remeshing, vertices created in the region) move;
 // the step obeys dt <= cfl_fraction * m_e / M_f and the diffusion bound; after remeshing every
-// edge between two active vertices is at most max_edge_m long.
+// edge between two active vertices is at most max_edge_m long (provided max_split_passes
+// passes suffice: each halves the longest edges; the default 8 covers a 256x stretch per step).
 FlowStepReport flow_step(MeshEditor& editor, const VelocityFn& velocity,
                          const FlowParams& params);
 
