@@ -22,6 +22,10 @@ void add_script_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("--out", o->run.out_dir, "Folder for the recording, CSVs and summary")->required();
   sub->add_option("--replay", o->run.replay_path,
                   "Replay this recording (recording.sbrec) instead of simulating the devices");
+  sub->add_option("--config", o->run.devices_path,
+                  "Device configuration (docs/devices.md); default: the simulated workstation");
+  sub->add_option("--calibration", o->run.calibration_path,
+                  "Calibration from `sculptbench calibrate` (tracker frames, gravity compensation)");
   on_chosen(sub, ctx, [o, ctx]() {
     const Script script = load_script(o->file);
     const ScriptRunResult r = run_script(script, o->run);

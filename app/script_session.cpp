@@ -6,6 +6,9 @@
 #include <fstream>
 #include <memory>
 
+#include "app/calibration_support.h"
+#include "app/device_config.h"
+#include "calibration/sim_procedures.h"
 #include "haptics/haptic_loop.h"
 #include "haptics/posture.h"
 #include "haptics/recording/recording.h"
@@ -282,7 +285,8 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   }
   const fs::path dir(options.out_dir);
   VirtualClock clock(0);
-  sim::SimConfig config;
+  sim::SimConfig config =
+      options.devices_path.empty() ? default_device_config().sim : load_device_config(options.devices_path).sim;
   config.seed = script.seed;
   config.faults = script.faults;
   const ScriptPlan plan(script);
@@ -311,10 +315,10 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   }
 
   HapticLoop loop(clock, devices, HapticLoopConfig{.rate_hz = script.loop_rate_hz});
-  for (int h = 0; h < kHands; ++h) {
-    loop.set_T_world_ref(h, nominal_T_world_base(h));
-  }
-  loop.set_T_world_head_ref(nominal_T_world_head_ref());
+  const AppliedCalibration calib =
+      load_calibration_for(options.calibration_path, calibration::sim_identities(config));
+  const Eigen::Isometry3d nominal[kHands] = {nominal_T_world_base(0), nominal_T_world_base(1)};
+  apply_calibration(calib, loop, nominal, nominal_T_world_head_ref());
   SnapshotExchange<HapticScene> scenes;
   loop.set_scenes(&scenes);
   SessionObserver observer(static_cast<std::size_t>(ticks));
@@ -403,6 +407,8 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   summary["overruns"] = observer.overruns;
   summary["stale_snapshots"] = observer.stale;
   summary["faulty_samples"] = loop.faulty_samples();
+  summary["calibration"] = calib.source.empty() ? nlohmann::json(nullptr) : nlohmann::json(calib.source);
+  summary["calibration_warnings"] = calib.warnings;
   for (int h = 0; h < kHands; ++h) {
     nlohmann::json hj;
     hj["max_force_n"] = observer.max_force_n[h];

@@ -4,9 +4,11 @@
 // recording.sbrec (docs/recording-format.md), samples_trackers.csv, samples_gloves.csv,
 // samples_buttons.csv, forces.csv, events.csv, postures.csv and summary.json.
 //
-// Until calibration (issue 5) is wired in, the loop uses the workstation's nominal frames (the
-// drawing's arm and head-tracker placement), not the simulated mounts, which differ from it by
-// a few millimetres and degrees on purpose.
+// With a calibration (ScriptRunOptions::calibration_path) measured on the same devices, the loop
+// uses its tracker frames and gravity compensation; without one, or with one from other devices
+// or mountings (warned about), it uses the workstation's nominal frames (the drawing's arm and
+// head-tracker placement, which differ from the simulated mounts by a few millimetres and
+// degrees on purpose) and no compensation.
 //
 // Threading: the calling thread runs everything (single-threaded in virtual time).
 #pragma once
@@ -21,6 +23,8 @@ namespace sb::app {
 struct ScriptRunOptions {
   std::string out_dir;
   std::string replay_path;  // non-empty: devices come from this recording instead of the sim
+  std::string devices_path;      // device configuration (docs/devices.md); "" for the default
+  std::string calibration_path;  // calibration file (docs/calibration.md); "" for none
 };
 
 struct ScriptRunResult {

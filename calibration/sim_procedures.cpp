@@ -306,7 +306,9 @@ GridSpec ProcedureOptions::default_gravity_grid() {
 
 std::map<std::string, DeviceIdentity> sim_identities(const hs::SimConfig& config) {
   std::map<std::string, DeviceIdentity> ids;
-  const std::string serial = "SIM-" + std::to_string(config.seed);
+  // The simulator's devices always carry the same serials; what differs between workstations
+  // is how the trackers are mounted.
+  const std::string serial = "SIM";
   for (int h = 0; h < kHands; ++h) {
     std::vector<double> v;
     push_pose(v, config.mounts[static_cast<std::size_t>(h)].T_world_base);

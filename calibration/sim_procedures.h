@@ -103,8 +103,8 @@ class SimCalibrationSession {
   std::unique_ptr<Impl> impl_;
 };
 
-// The identities of a simulated workstation's trackers: its device names, a serial derived
-// from the seed, and a mounting id derived from the mounting offsets (a real device would report
+// The identities of a simulated workstation's trackers: its device names, fixed serials, and a
+// mounting id derived from the mounting offsets (a real device would report
 // its mounting profile), so that a calibration taken with other mountings is detected.
 std::map<std::string, DeviceIdentity> sim_identities(const haptics::sim::SimConfig& config);
 

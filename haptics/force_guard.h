@@ -112,7 +112,12 @@ class ForceGuard {
   }
 
   // One loop tick: dt_s is the loop period. Returns the force that may be sent.
-  const Vec& update(const Vec& commanded, std::uint32_t faults, double dt_s) noexcept {
+  //
+  // braced_for: the part of the command that is a steady support the user expects (gravity
+  // compensation). Engagement waits only for the rest (contact forces) to be small; the ramp-in
+  // then brings in the whole command, support included, so it still never steps.
+  const Vec& update(const Vec& commanded, std::uint32_t faults, double dt_s,
+                    const Vec& braced_for = Vec::Zero()) noexcept {
     Vec cmd = commanded;
     if (!cmd.allFinite()) {
       faults |= kFaultNonFiniteCommand;
@@ -126,7 +131,8 @@ class ForceGuard {
         return output_;
       case GuardState::kWaitingForSmallForce:
         output_.setZero();
-        if (faults == kFaultNone && cmd.norm() <= limits_.engage_threshold_n) {
+        if (faults == kFaultNone && braced_for.allFinite() &&
+            (cmd - braced_for).norm() <= limits_.engage_threshold_n) {
           state_ = GuardState::kRampingIn;
           gain_ = 0.0;
         }

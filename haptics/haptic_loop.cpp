@@ -364,7 +364,10 @@ void HapticLoop::tick(const TickInfo& info) noexcept {
         T_world_ref_cached_[h].linear().transpose() * scene_out_.hands[h].wrist_n +
         comp_out_.hands[h].wrist_n;
     hr.commanded_ref_n = cmd;
-    const Eigen::Vector3d& sent = wrist_guards_[h].update(cmd, hr.faults, dt_s_);
+    // Compensation is support the user is braced for: it does not hold back engagement, and the
+    // guard's ramp-in brings it in smoothly.
+    const Eigen::Vector3d& sent =
+        wrist_guards_[h].update(cmd, hr.faults, dt_s_, comp_out_.hands[h].wrist_n);
     hr.sent_ref_n = sent;
     hr.wrist_state = wrist_guards_[h].state();
     write_failed_[h] = kFaultNone;

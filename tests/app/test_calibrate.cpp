@@ -49,6 +49,41 @@ TEST(CalibrateCli, RandomMountingIsRecoveredAndTheFileLoads) {
   EXPECT_NE(w.err.find("recalibrate"), std::string::npos) << w.err;
 }
 
+TEST(CalibrateCli, ScriptUsesAMatchingCalibrationAndWarnsAboutAnother) {
+  const std::string dir = fresh_dir("calibrate_script");
+  const std::string config = std::string(SB_SOURCE_DIR) + "/examples/devices/sim-random-mounting.json";
+  const std::string script = std::string(SB_SOURCE_DIR) + "/examples/scripts/press-sphere.json";
+  ASSERT_EQ(run_sculptbench({"calibrate", "--config", config, "--procedure", "all", "--out",
+                             dir + "/calib.json", "--comfort-points", "1"})
+                .exit_code,
+            0);
+  // Same devices: the calibration is used, gravity compensation included, and the guard engages
+  // although compensation commands a steady force from the first tick.
+  auto r = run_sculptbench({"script", script, "--config", config, "--calibration", dir + "/calib.json",
+                            "--out", dir + "/with", "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["calibration"], dir + "/calib.json");
+  EXPECT_TRUE(j["calibration_warnings"].empty());
+  EXPECT_EQ(j["hands"]["left"]["guard"], "active");
+  EXPECT_GT(j["hands"]["left"]["max_force_n"].get<double>(), 5.0);  // the arm's weight carried
+  // Other mounting (the default one): warned about, not used.
+  r = run_sculptbench({"script", script, "--calibration", dir + "/calib.json", "--out", dir + "/other", "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["calibration"].is_null());
+  EXPECT_NE(r.err.find("recalibrate"), std::string::npos) << r.err;
+  // Missing: warned about, nominal frames.
+  r = run_sculptbench({"script", script, "--calibration", dir + "/nope.json", "--out", dir + "/none"});
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_NE(r.err.find("missing"), std::string::npos) << r.err;
+  // Corrupt: bad input.
+  std::ofstream(dir + "/corrupt.json") << "{\"format\": \"sculptbench-calibration\", \"version\": 1, \"registration\": {\"left\": 3}}";
+  r = run_sculptbench({"script", script, "--calibration", dir + "/corrupt.json", "--out", dir + "/bad"});
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("registration.left"), std::string::npos) << r.err;
+}
+
 TEST(CalibrateCli, BadInputIsExitCodeTwo) {
   const std::string dir = fresh_dir("calibrate_bad");
   const auto no_reg = run_sculptbench({"calibrate", "--procedure", "screen", "--out", dir + "/c.json"});

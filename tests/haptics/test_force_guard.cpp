@@ -112,6 +112,37 @@ TEST(ForceGuard, StaysAtZeroUntilArmedThenEngagesOnlyOnASmallCommand) {
   EXPECT_EQ(g.state(), GuardState::kRampingIn);
 }
 
+TEST(ForceGuard, SteadySupportDoesNotHoldBackEngagementAndRampsIn) {
+  // Gravity compensation commands ~15 N from the first tick; a contact force on top of it must
+  // still be small before the guard engages, and then everything ramps in.
+  WristForceGuard g(ForceGuardLimits{.rating_n = 80.0});
+  g.request_arm();
+  const V support(0.0, 15.0, 0.0);
+  const V contact(0.0, 0.0, 5.0);
+  for (int i = 0; i < 50; ++i) {
+    EXPECT_EQ(g.update(support + contact, kFaultNone, 0.001, support), V::Zero());
+  }
+  EXPECT_EQ(g.state(), GuardState::kWaitingForSmallForce);
+  // Without telling the guard about the support, it would wait forever.
+  WristForceGuard blind(ForceGuardLimits{.rating_n = 80.0});
+  blind.request_arm();
+  for (int i = 0; i < 50; ++i) {
+    blind.update(support, kFaultNone, 0.001);
+  }
+  EXPECT_EQ(blind.state(), GuardState::kWaitingForSmallForce);
+  // Contact gone: it engages and the support ramps in without a step.
+  V prev = V::Zero();
+  double worst_step = 0.0;
+  for (int i = 0; i < 400; ++i) {
+    const V out = g.update(support, kFaultNone, 0.001, support);
+    worst_step = std::max(worst_step, (out - prev).norm());
+    prev = out;
+  }
+  EXPECT_EQ(g.state(), GuardState::kActive);
+  EXPECT_NEAR(prev.y(), 15.0, 1e-9);
+  EXPECT_LE(worst_step, 15.0 * 0.001 / kDefaultRampInS + 1e-9);
+}
+
 TEST(ForceGuard, RampsInLinearlyOverTheRampDuration) {
   EXPECT_DOUBLE_EQ(kDefaultRampInS, 0.25);
   WristForceGuard g(ForceGuardLimits{.rating_n = 80.0});
