@@ -29,6 +29,8 @@ add_library(sculptbench_app STATIC
   render_support.cpp
 )
 add_library(sb::app ALIAS sculptbench_app)
+# The demo finds the example scripts and models here unless --examples says otherwise.
+target_compile_definitions(sculptbench_app PRIVATE SB_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
 target_include_directories(sculptbench_app PUBLIC ${PROJECT_SOURCE_DIR}
                                                   ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(sculptbench_app

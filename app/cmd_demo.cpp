@@ -1,12 +1,29 @@
-// `sculptbench demo --out DIR`: the main job. It grows with every capability; today it builds
-// the starting models (a subdivided icosphere and a torus), writes them as mesh files, reads
-// them back through the validating loader and reports their mesh-info.
+// `sculptbench demo --out DIR`: the main job, on the simulated workstation. It grows with every
+// capability; today it
+//   1. calibrates the simulated workstation (trackers, screen, gravity compensation), unless
+//      --calibration names a calibration to use,
+//   2. runs a scripted session (the virtual user presses an implicit sphere) through the haptic
+//      loop with that calibration,
+//   3. builds the starting models (a subdivided icosphere and a torus), writes them as mesh
+//      files, reads them back through the validating loader, reports their mesh-info and writes
+//      a stereo frame of them,
+//   4. polygonises the metaball teddy in mid-animation and renders it in stereo,
+//   5. embosses a stroke onto the icosphere by surface flow.
+// Steps 1, 2, 4 and 5 run the same subcommands a user would (this executable, spawned), each
+// writing its JSON report to DIR/reports/.
 #include <spdlog/spdlog.h>
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <cstring>
+#include <fstream>
 
 #include "app/command.h"
 #include "app/demo_stereo.h"
@@ -16,19 +33,73 @@
 namespace sb::app {
 namespace fs = std::filesystem;
 
+extern "C" char** environ;
+
 namespace {
 
 struct DemoOptions {
   std::string out = "out/demo";
   int sphere_subdivisions = 4;
+  std::string calibration;  // use this instead of calibrating
+  std::string examples = SB_EXAMPLES_DIR;
 };
+
+// Runs this executable with `args`, its stdout into `report` (JSON), its stderr to ours.
+void run_step(const std::string& name, std::vector<std::string> args, const fs::path& report) {
+  std::vector<std::string> argv_s = {"/proc/self/exe", "--json"};
+  argv_s.insert(argv_s.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& a : argv_s) {
+    argv.push_back(a.data());
+  }
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 1, report.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  pid_t pid = 0;
+  const int rc = posix_spawn(&pid, "/proc/self/exe", &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (rc != 0) {
+    throw std::runtime_error("demo step " + name + ": cannot start: " + std::strerror(rc));
+  }
+  int status = 0;
+  waitpid(pid, &status, 0);
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    throw std::runtime_error("demo step " + name + " failed (exit " +
+                             std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status)) +
+                             "); its report is " + report.string());
+  }
+}
 
 int run_demo(const DemoOptions& o, const GlobalOptions& global) {
   std::error_code ec;
-  fs::create_directories(o.out, ec);
+  fs::create_directories(fs::path(o.out) / "reports", ec);
   if (ec) {
     throw UsageError("--out " + o.out + ": cannot create the folder: " + ec.message());
   }
+  const fs::path examples(o.examples);
+  if (!fs::is_directory(examples / "scripts") || !fs::is_directory(examples / "metaballs")) {
+    throw UsageError("--examples " + o.examples + ": expected the repository's examples folder (scripts/, metaballs/)");
+  }
+  const fs::path out(o.out);
+  const fs::path reports = out / "reports";
+  auto say = [&](const std::string& line) {
+    if (!global.json) std::cout << "demo: " << line << std::endl;
+  };
+
+  // 1. Calibration.
+  std::string calib = o.calibration;
+  if (calib.empty()) {
+    calib = (out / "calibration.json").string();
+    say("calibrating the simulated workstation (registration, screen, gravity compensation)");
+    run_step("calibrate", {"calibrate", "--procedure", "all", "--out", calib, "--comfort-points", "4"},
+             reports / "calibrate.json");
+  }
+  // 2. A scripted session through the haptic loop, with that calibration.
+  say("running the scripted session examples/scripts/press-sphere.json with " + calib);
+  run_step("script", {"script", (examples / "scripts" / "press-sphere.json").string(), "--calibration", calib,
+                      "--out", (out / "session").string()},
+           reports / "script.json");
   struct Model {
     std::string file;
     modeling::TriMesh mesh;
@@ -65,8 +136,36 @@ int run_demo(const DemoOptions& o, const GlobalOptions& global) {
     stereo_meshes.push_back(&m.mesh);
   }
   const nlohmann::json stereo = write_demo_stereo(stereo_meshes, o.out);
+
+  // 4. The metaball teddy in mid-wave, in stereo.
+  say("polygonising the metaball teddy at t = 0.5 s and rendering it");
+  run_step("metaballs", {"metaballs", (examples / "metaballs" / "teddy.json").string(), "--out",
+                         (out / "teddy.ply").string(), "--time", "0.5"},
+           reports / "metaballs.json");
+  run_step("render teddy", {"render", (out / "teddy.ply").string(), "--fit", "--output", "sbs", "--size", "640x400",
+                            "--out", (out / "teddy_sbs.png").string()},
+           reports / "render_teddy.json");
+  // 5. Surface flow: emboss a stroke over the icosphere.
+  say("embossing a stroke onto the icosphere by surface flow");
+  run_step("flow", {"flow", (out / "icosphere.ply").string(), (out / "icosphere_embossed.ply").string(), "--op",
+                    "emboss", "--stroke", "-0.22,0.1,0.05;-0.16,0.12,0.05;-0.1,0.1,0.05", "--blob-radius", "0.025"},
+           reports / "flow.json");
+  run_step("render embossed", {"render", (out / "icosphere_embossed.ply").string(), "--fit", "--output", "sbs",
+                               "--size", "640x400", "--out", (out / "embossed_sbs.png").string()},
+           reports / "render_embossed.json");
   if (global.json) {
-    std::cout << nlohmann::json{{"out", o.out}, {"models", report}, {"stereo", stereo}}.dump(2)
+    nlohmann::json steps = nlohmann::json::object();
+    for (const auto& e : fs::directory_iterator(reports)) {
+      std::ifstream in(e.path());
+      try {
+        steps[e.path().stem().string()] = nlohmann::json::parse(in);
+      } catch (const nlohmann::json::exception&) {
+        steps[e.path().stem().string()] = nullptr;
+      }
+    }
+    std::cout << nlohmann::json{{"out", o.out}, {"calibration", calib}, {"models", report},
+                                {"stereo", stereo}, {"steps", steps}}
+                     .dump(2)
               << "\n";
   } else {
     std::cout << "demo: wrote " << models.size() << " models to " << o.out << "\n";
@@ -86,6 +185,9 @@ void add_demo_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("--sphere-subdivisions", o->sphere_subdivisions, "Icosphere subdivision level")
       ->check(CLI::Range(0, 7))
       ->capture_default_str();
+  sub->add_option("--calibration", o->calibration,
+                  "Use this calibration instead of calibrating the simulated workstation first");
+  sub->add_option("--examples", o->examples, "The examples folder (scripts, metaballs)")->capture_default_str();
   on_chosen(sub, ctx, [ctx, o]() { return run_demo(*o, *ctx.global); });
 }
 
