@@ -234,7 +234,7 @@ TEST_F(MeshIo, TruncatedFilesAreRejected) {
 TEST_F(MeshIo, GarbageIsRejected) {
   expect_rejected(write_text("garbage.ply", "not a ply file\n"), "expected 'ply'");
   expect_rejected(write_text("garbage.off", "hello world\n"), "expected OFF");
-  expect_rejected(write_text("garbage.om", "XXXXXXXXXXXXXXXXXXXXXXXX"), "not an OpenMesh OM file");
+  expect_rejected(write_text("garbage.om", "nonsense bytes, not a mesh"), "not an OpenMesh OM file");
   expect_rejected(write_text("words.obj", "v a b c\n"), "not a number");
 }
 
