@@ -713,16 +713,19 @@ class ReplaySession::Impl {
     return c;
   }
 
-  class RTracker final : public Tracker {
+  // Replayed sensing devices differ only in the interface, the sample type and which cursor
+  // fields hold the newest sample.
+  template <class Base, class Sample, Sample Cursor::*kSample, bool Cursor::*kHave>
+  class RReader final : public Base {
    public:
-    RTracker(Impl* m, int slot) : m_(m), slot_(slot) {}
+    RReader(Impl* m, int slot) : m_(m), slot_(slot) {}
     const DeviceCapabilities& capabilities() const noexcept override { return m_->rec_.capabilities[slot_]; }
-    bool read(TrackerSample& out) noexcept override {
+    bool read(Sample& out) noexcept override {
       Cursor& c = m_->advance(slot_);
-      if (!c.connected || !c.have_tracker) {
+      if (!c.connected || !(c.*kHave)) {
         return false;
       }
-      out = c.tracker;
+      out = c.*kSample;
       return true;
     }
     bool connected() const noexcept override { return m_->advance(slot_).connected; }
@@ -731,44 +734,9 @@ class ReplaySession::Impl {
     Impl* m_;
     int slot_;
   };
-
-  class RGlove final : public Glove {
-   public:
-    RGlove(Impl* m, int slot) : m_(m), slot_(slot) {}
-    const DeviceCapabilities& capabilities() const noexcept override { return m_->rec_.capabilities[slot_]; }
-    bool read(GloveSample& out) noexcept override {
-      Cursor& c = m_->advance(slot_);
-      if (!c.connected || !c.have_glove) {
-        return false;
-      }
-      out = c.glove;
-      return true;
-    }
-    bool connected() const noexcept override { return m_->advance(slot_).connected; }
-
-   private:
-    Impl* m_;
-    int slot_;
-  };
-
-  class RButtons final : public Buttons {
-   public:
-    RButtons(Impl* m, int slot) : m_(m), slot_(slot) {}
-    const DeviceCapabilities& capabilities() const noexcept override { return m_->rec_.capabilities[slot_]; }
-    bool read(ButtonSample& out) noexcept override {
-      Cursor& c = m_->advance(slot_);
-      if (!c.connected || !c.have_buttons) {
-        return false;
-      }
-      out = c.buttons;
-      return true;
-    }
-    bool connected() const noexcept override { return m_->advance(slot_).connected; }
-
-   private:
-    Impl* m_;
-    int slot_;
-  };
+  using RTracker = RReader<Tracker, TrackerSample, &Cursor::tracker, &Cursor::have_tracker>;
+  using RGlove = RReader<Glove, GloveSample, &Cursor::glove, &Cursor::have_glove>;
+  using RButtons = RReader<Buttons, ButtonSample, &Cursor::buttons, &Cursor::have_buttons>;
 
   class RWrist final : public WristForceActuator {
    public:
