@@ -188,7 +188,6 @@ class HoldController final : public haptics::CompensationSource {
       }
       last_p_[h] = p;
       have_p_[h] = true;
-      now_ns_ = q.t_ns;
       if (!active_[h] || !q.hands[h].tracked) {
         continue;
       }
@@ -224,7 +223,6 @@ class HoldController final : public haptics::CompensationSource {
   std::array<Eigen::Vector3d, kHands> last_p_{Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
   std::array<Eigen::Vector3d, kHands> velocity_{Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
   std::array<Eigen::Vector3d, kHands> integral_{Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
-  std::int64_t now_ns_ = 0;
 };
 
 Eigen::Isometry3d mean_pose(const std::vector<Eigen::Isometry3d>& poses) {
