@@ -107,12 +107,14 @@ class SimWorkstation::Impl {
     std::mt19937_64 rng;
   };
 
-  class SimTracker final : public Tracker {
+  // The simulated sensing devices differ only in the interface and the sample type.
+  template <class Base, class Sample>
+  class SimSensor final : public Base {
    public:
-    SimTracker(Impl* impl, SimDevice id, DeviceCapabilities caps)
+    SimSensor(Impl* impl, SimDevice id, DeviceCapabilities caps)
         : impl_(impl), id_(id), caps_(std::move(caps)) {}
     const DeviceCapabilities& capabilities() const noexcept override { return caps_; }
-    bool read(TrackerSample& out) noexcept override {
+    bool read(Sample& out) noexcept override {
       impl_->before_read(id_);
       if (!connected() || sample_.sequence == 0) {
         return false;
@@ -121,57 +123,16 @@ class SimWorkstation::Impl {
       return true;
     }
     bool connected() const noexcept override { return !impl_->active(id_, FaultKind::kDisconnect); }
-    TrackerSample sample_{};
+    Sample sample_{};
 
    private:
     Impl* impl_;
     SimDevice id_;
     DeviceCapabilities caps_;
   };
-
-  class SimGlove final : public Glove {
-   public:
-    SimGlove(Impl* impl, SimDevice id, DeviceCapabilities caps)
-        : impl_(impl), id_(id), caps_(std::move(caps)) {}
-    const DeviceCapabilities& capabilities() const noexcept override { return caps_; }
-    bool read(GloveSample& out) noexcept override {
-      impl_->before_read(id_);
-      if (!connected() || sample_.sequence == 0) {
-        return false;
-      }
-      out = sample_;
-      return true;
-    }
-    bool connected() const noexcept override { return !impl_->active(id_, FaultKind::kDisconnect); }
-    GloveSample sample_{};
-
-   private:
-    Impl* impl_;
-    SimDevice id_;
-    DeviceCapabilities caps_;
-  };
-
-  class SimButtons final : public Buttons {
-   public:
-    SimButtons(Impl* impl, SimDevice id, DeviceCapabilities caps)
-        : impl_(impl), id_(id), caps_(std::move(caps)) {}
-    const DeviceCapabilities& capabilities() const noexcept override { return caps_; }
-    bool read(ButtonSample& out) noexcept override {
-      impl_->before_read(id_);
-      if (!connected() || sample_.sequence == 0) {
-        return false;
-      }
-      out = sample_;
-      return true;
-    }
-    bool connected() const noexcept override { return !impl_->active(id_, FaultKind::kDisconnect); }
-    ButtonSample sample_{};
-
-   private:
-    Impl* impl_;
-    SimDevice id_;
-    DeviceCapabilities caps_;
-  };
+  using SimTracker = SimSensor<Tracker, TrackerSample>;
+  using SimGlove = SimSensor<Glove, GloveSample>;
+  using SimButtons = SimSensor<Buttons, ButtonSample>;
 
   class SimWristForce final : public WristForceActuator {
    public:
