@@ -100,6 +100,33 @@ std::vector<Figure> bench_render(const BenchOptions& options) {
     copy.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   out.push_back(lower_is_better("render.upload_1m.ms", median(stream), "ms", median(copy)));
+
+  // The same mesh with change tracking and a local edit each frame (a band of about 5k vertices,
+  // as a flow or scraping tool touches), against copying it whole (untracked) in the same run.
+  render::MeshData untracked = mesh1m;  // revision 0: copied whole every frame
+  render::StereoRenderer whole_renderer(ctx, small);
+  whole_renderer.stream_only(one_mesh(untracked));
+  whole_renderer.stream_only(one_mesh(untracked));
+  render::mark_changed(mesh1m);
+  r.stream_only(one_mesh(mesh1m));
+  r.stream_only(one_mesh(mesh1m));
+  std::vector<double> local;
+  std::vector<double> whole;
+  const std::uint32_t row = 1001;  // vertices per ring of the sphere
+  const std::uint32_t band = 5 * row;
+  for (int i = 0; i < std::max(5, frames); ++i) {
+    const std::uint32_t first = row * static_cast<std::uint32_t>(100 + 10 * i);
+    for (std::uint32_t v = first; v < first + band; ++v) {
+      const float dy = (i % 2 == 0) ? 1e-4F : -1e-4F;
+      mesh1m.positions[3 * v + 1] += dy;
+      untracked.positions[3 * v + 1] += dy;
+    }
+    render::mark_changed(mesh1m, first, band, false);
+    local.push_back(r.stream_only(one_mesh(mesh1m)).stream_ms);
+    whole.push_back(whole_renderer.stream_only(one_mesh(untracked)).stream_ms);
+  }
+  out.push_back(lower_is_better("render.upload_1m_local_edit.ms", median(local), "ms",
+                                median(whole)));
   return out;
 }
 

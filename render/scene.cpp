@@ -1,12 +1,16 @@
 #include "render/scene.h"
 
+#include <algorithm>
 #include <array>
+#include <atomic>
+#include <cstdint>
 #include <cmath>
 #include <stdexcept>
 
 namespace sb::render {
 
-void validate(const MeshData& m) {
+void validate_part(const MeshData& m, std::size_t first_vertex, std::size_t vertex_count,
+                   bool check_indices) {
   if (m.positions.size() % 3 != 0) {
     throw std::invalid_argument("mesh: positions: size " + std::to_string(m.positions.size()) +
                                 " is not a multiple of 3");
@@ -28,17 +32,55 @@ void validate(const MeshData& m) {
     throw std::invalid_argument("mesh: indices: size " + std::to_string(m.indices.size()) +
                                 " is not a multiple of 3");
   }
-  for (const std::uint32_t i : m.indices) {
-    if (i >= n) {
-      throw std::invalid_argument("mesh: indices: " + std::to_string(i) + " out of range (" +
-                                  std::to_string(n) + " vertices)");
+  if (check_indices) {
+    for (const std::uint32_t i : m.indices) {
+      if (i >= n) {
+        throw std::invalid_argument("mesh: indices: " + std::to_string(i) + " out of range (" +
+                                    std::to_string(n) + " vertices)");
+      }
     }
   }
-  for (const float p : m.positions) {
-    if (!std::isfinite(p)) {
-      throw std::invalid_argument("mesh: positions: not finite");
+  const std::size_t begin = std::min(first_vertex, n);
+  const std::size_t end = std::min(n, begin + vertex_count);
+  for (std::size_t k = 3 * begin; k < 3 * end; ++k) {
+    if (!std::isfinite(m.positions[k])) {
+      throw std::invalid_argument("mesh: positions: vertex " + std::to_string(k / 3) +
+                                  " is not finite");
     }
   }
+}
+
+void validate(const MeshData& m) { validate_part(m, 0, m.vertex_count(), true); }
+
+namespace {
+std::atomic<std::uint64_t> next_revision{1};
+
+void record_change(MeshData& m, MeshChange c) {
+  c.from_revision = m.revision;
+  c.to_revision = next_revision.fetch_add(1, std::memory_order_relaxed);
+  m.revision = c.to_revision;
+  if (m.changes.size() >= kMaxMeshChanges) {
+    m.changes.erase(m.changes.begin());
+  }
+  m.changes.push_back(c);
+}
+}  // namespace
+
+void mark_changed(MeshData& m) {
+  MeshChange c;
+  c.first_vertex = 0;
+  c.vertex_count = static_cast<std::uint32_t>(std::min<std::size_t>(m.vertex_count(), UINT32_MAX));
+  c.indices_changed = true;
+  record_change(m, c);
+}
+
+void mark_changed(MeshData& m, std::uint32_t first_vertex, std::uint32_t vertex_count,
+                  bool indices_changed) {
+  MeshChange c;
+  c.first_vertex = first_vertex;
+  c.vertex_count = vertex_count;
+  c.indices_changed = indices_changed;
+  record_change(m, c);
 }
 
 void compute_vertex_normals(MeshData& m) {

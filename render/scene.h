@@ -15,20 +15,54 @@ namespace sb::render {
 // vertex (unit length) or empty (then compute_vertex_normals fills them); colors: rgb in [0, 1]
 // per vertex or empty (light grey); scalars: one per vertex or empty (the scalar shading then
 // sees 0); indices: three per triangle.
+//
+// Change tracking. The renderer copies a mesh into its ring buffers only when it changed, and
+// only the part that changed, if the owner says what changed:
+// - revision 0 (the default) means "unknown": the mesh is copied whole every frame;
+// - otherwise revision names the contents, unique in the process (mark_changed hands out the
+//   numbers), and `changes` lists the most recent edits, each saying which vertices (and whether
+//   the indices) differ from the contents at an earlier revision.
+// A renderer slot that last saw revision R copies the union of the edits from R to the current
+// revision; when R is no longer in the list, or the layout moved, it copies the whole mesh. Edit
+// a tracked mesh without calling mark_changed and the renderer may keep showing the old contents.
+struct MeshChange {
+  std::uint64_t from_revision = 0;
+  std::uint64_t to_revision = 0;
+  std::uint32_t first_vertex = 0;  // vertices [first_vertex, first_vertex + vertex_count) differ
+  std::uint32_t vertex_count = 0;  // (vertices appended past the old count are always copied)
+  bool indices_changed = false;    // the index array differs (topology or size)
+};
+
 struct MeshData {
   std::vector<float> positions;
   std::vector<float> normals;
   std::vector<float> colors;
   std::vector<float> scalars;
   std::vector<std::uint32_t> indices;
+  std::uint64_t revision = 0;
+  std::vector<MeshChange> changes;  // oldest first, at most kMaxMeshChanges
 
   std::size_t vertex_count() const { return positions.size() / 3; }
   std::size_t triangle_count() const { return indices.size() / 3; }
 };
 
+inline constexpr std::size_t kMaxMeshChanges = 8;
+
+// Gives the mesh a new revision and records that everything may have changed (use after
+// replacing the arrays, or to start tracking a mesh).
+void mark_changed(MeshData& mesh);
+// Gives the mesh a new revision and records that only vertices [first, first + count) changed,
+// and the indices if indices_changed. Thread: the mesh's owner.
+void mark_changed(MeshData& mesh, std::uint32_t first_vertex, std::uint32_t vertex_count,
+                  bool indices_changed);
+
 // Throws std::invalid_argument naming the array that is inconsistent (sizes, indices in range,
 // finite positions).
 void validate(const MeshData& mesh);
+// The same checks, with positions checked only in vertices [first, first + count) and indices
+// only when check_indices (what changed since a validated revision).
+void validate_part(const MeshData& mesh, std::size_t first_vertex, std::size_t vertex_count,
+                   bool check_indices);
 
 // Area-weighted vertex normals from the triangles (replaces mesh.normals).
 void compute_vertex_normals(MeshData& mesh);

@@ -65,6 +65,16 @@ struct Slot {
   Buffer indices;
   Buffer uniforms;
   VkDescriptorSet set = VK_NULL_HANDLE;
+  // What each mesh instance's part of the ring buffers holds (by instance position in the
+  // scene), so that an unchanged mesh is not copied again and an edited one only in part.
+  struct Cached {
+    std::uint64_t revision = 0;  // 0: nothing reusable
+    std::size_t vertex_offset = 0;
+    std::size_t index_offset = 0;
+    std::size_t vertex_count = 0;
+    std::size_t index_count = 0;
+  };
+  std::vector<Cached> cache;
 };
 
 struct Target {
@@ -551,10 +561,57 @@ struct StereoRenderer::Impl {
     if (needed <= b.size) {
       return;
     }
-    // The slot's fence has been waited on, so nothing in flight reads this buffer.
+    // The slot's fence has been waited on, so nothing in flight reads this buffer. Its contents
+    // are lost: the caller forgets what the slot held.
     destroy_buffer(b);
     b = create_buffer(std::max<VkDeviceSize>(needed + needed / 2, 1 << 16), usage);
     ++reallocations;
+  }
+
+  struct CopyPlan {
+    bool full = true;
+    std::size_t first_vertex = 0;  // when not full: vertices [first_vertex, end_vertex)
+    std::size_t end_vertex = 0;
+    bool indices = true;  // when not full: copy the index array
+    bool nothing() const { return !full && end_vertex <= first_vertex && !indices; }
+  };
+  std::vector<CopyPlan> plans;
+
+  // What of mesh d must be copied into a slot whose part at (vo, io) holds `held`.
+  static CopyPlan plan_copy(const MeshData& d, const Slot::Cached& held, std::size_t vo,
+                            std::size_t io) {
+    CopyPlan p;
+    if (d.revision == 0 || held.revision == 0 || held.vertex_offset != vo ||
+        held.index_offset != io) {
+      return p;  // untracked, or the slot holds nothing of it, or the layout moved
+    }
+    const std::size_t n = d.vertex_count();
+    // Walk the recorded edits back from the current revision to the one the slot holds.
+    std::uint64_t at = d.revision;
+    std::size_t first = n;
+    std::size_t end = 0;
+    bool indices = false;
+    for (auto c = d.changes.rbegin(); at != held.revision; ++c) {
+      if (c == d.changes.rend() || c->to_revision != at) {
+        return p;  // the chain is broken (too many edits since, or an untracked one)
+      }
+      first = std::min<std::size_t>(first, c->first_vertex);
+      end = std::max<std::size_t>(end, std::size_t{c->first_vertex} + c->vertex_count);
+      indices = indices || c->indices_changed;
+      at = c->from_revision;
+    }
+    if (n != held.vertex_count) {  // appended (or dropped) vertices: copy the tail
+      first = std::min(first, std::min(n, held.vertex_count));
+      end = std::max(end, n);
+    }
+    if (d.indices.size() != held.index_count) {
+      indices = true;
+    }
+    p.full = false;
+    p.first_vertex = std::min(first, n);
+    p.end_vertex = std::max(p.first_vertex, std::min(end, n));
+    p.indices = indices;
+    return p;
   }
 
   // Copies the scene's geometry into the slot's ring buffers and builds the draw list.
@@ -563,11 +620,22 @@ struct StereoRenderer::Impl {
     draws.clear();
     std::size_t nv = 0;
     std::size_t ni = 0;
-    for (const auto& m : scene.meshes) {
+    // What each mesh needs copied: everything, nothing (unchanged since this slot last held
+    // it, at the same place), or the union of its recorded edits since then.
+    plans.assign(scene.meshes.size(), CopyPlan{});
+    s.cache.resize(scene.meshes.size());
+    for (std::size_t k = 0; k < scene.meshes.size(); ++k) {
+      const MeshInstance& m = scene.meshes[k];
       if (m.mesh == nullptr) {
         throw std::invalid_argument("scene: mesh instance without a mesh");
       }
-      validate(*m.mesh);
+      plans[k] = plan_copy(*m.mesh, s.cache[k], nv, ni);
+      if (plans[k].full) {
+        validate(*m.mesh);
+      } else {
+        validate_part(*m.mesh, plans[k].first_vertex, plans[k].end_vertex - plans[k].first_vertex,
+                      plans[k].indices);
+      }
       nv += m.mesh->vertex_count();
       ni += m.mesh->indices.size();
     }
@@ -583,10 +651,16 @@ struct StereoRenderer::Impl {
       nv += texts.back().positions.size() / 2;
       ni += texts.back().positions.size() / 8 * 6;
     }
+    const int grown = reallocations;
     ensure_capacity(s.vertices, std::max<std::size_t>(nv, 1) * sizeof(GpuVertex),
                     VK_BUFFER_USAGE_VERTEX_BUFFER_BIT);
     ensure_capacity(s.indices, std::max<std::size_t>(ni, 1) * sizeof(std::uint32_t),
                     VK_BUFFER_USAGE_INDEX_BUFFER_BIT);
+    if (reallocations != grown) {
+      for (CopyPlan& p : plans) {
+        p = CopyPlan{};  // fresh buffers: copy everything
+      }
+    }
     auto* v = static_cast<GpuVertex*>(s.vertices.mapped);
     auto* idx = static_cast<std::uint32_t*>(s.indices.mapped);
     std::size_t vo = 0;
@@ -609,14 +683,21 @@ struct StereoRenderer::Impl {
       }
     };
 
+    std::size_t copied_vertices = 0;
+    std::size_t copied_indices = 0;
     std::vector<Draw> wires;
-    for (const auto& m : scene.meshes) {
+    for (std::size_t k = 0; k < scene.meshes.size(); ++k) {
+      const MeshInstance& m = scene.meshes[k];
       const MeshData& d = *m.mesh;
       const std::size_t n = d.vertex_count();
       const bool has_n = !d.normals.empty();
       const bool has_c = !d.colors.empty();
       const bool has_s = !d.scalars.empty();
-      for (std::size_t i = 0; i < n; ++i) {
+      const CopyPlan& plan = plans[k];
+      const std::size_t first = plan.full ? 0 : std::min(plan.first_vertex, n);
+      const std::size_t end = plan.full ? n : std::min(plan.end_vertex, n);
+      copied_vertices += end > first ? end - first : 0;
+      for (std::size_t i = first; i < end; ++i) {
         GpuVertex& g = v[vo + i];
         std::memcpy(g.position, &d.positions[3 * i], sizeof(g.position));
         if (has_n) {
@@ -632,7 +713,11 @@ struct StereoRenderer::Impl {
         }
         g.scalar = has_s ? d.scalars[i] : 0.0F;
       }
-      std::memcpy(idx + io, d.indices.data(), d.indices.size() * sizeof(std::uint32_t));
+      if (plan.full || plan.indices) {
+        std::memcpy(idx + io, d.indices.data(), d.indices.size() * sizeof(std::uint32_t));
+        copied_indices += d.indices.size();
+      }
+      s.cache[k] = {d.revision, vo, io, n, d.indices.size()};
       Draw dr;
       dr.pipe = kFill;
       dr.first_index = static_cast<std::uint32_t>(io);
@@ -656,6 +741,8 @@ struct StereoRenderer::Impl {
       io += d.indices.size();
     }
     draws.insert(draws.end(), wires.begin(), wires.end());
+    const std::size_t mesh_vertices = vo;
+    const std::size_t mesh_indices = io;
     for (const auto& l : scene.lines) {
       put_points(l.positions, l.colors);
       Draw dr;
@@ -716,7 +803,15 @@ struct StereoRenderer::Impl {
     }
     stats.vertices = vo;
     stats.triangles = triangles;
-    stats.bytes_streamed = vo * sizeof(GpuVertex) + io * sizeof(std::uint32_t);
+    // Lines, points and text are small and copied every frame.
+    copied_vertices += vo - mesh_vertices;
+    copied_indices += io - mesh_indices;
+    stats.vertices_copied = copied_vertices;
+    stats.indices_copied = copied_indices;
+    stats.bytes_streamed =
+        copied_vertices * sizeof(GpuVertex) + copied_indices * sizeof(std::uint32_t);
+    stats.meshes_reused = static_cast<int>(
+        std::count_if(plans.begin(), plans.end(), [](const CopyPlan& p) { return p.nothing(); }));
     stats.stream_ms = ms_since(t0);
   }
 

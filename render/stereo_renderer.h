@@ -4,7 +4,9 @@
 //
 // Geometry is streamed: every frame copies what the Scene holds into that frame slot's ring
 // buffers (host-visible vertex, index and uniform buffers that grow when a frame needs more), so
-// meshes may change size and topology every frame and pipelines are never rebuilt for it.
+// meshes may change size and topology every frame and pipelines are never rebuilt for it. A mesh
+// with change tracking (MeshData::revision, scene.h) is copied only where it changed since the
+// slot last held it; an untracked one is copied whole.
 //
 // Threading: one thread owns a StereoRenderer (the render thread); its calls block until the GPU
 // has finished what they read back.
@@ -36,6 +38,9 @@ struct FrameStats {
   std::size_t vertices = 0;
   std::size_t triangles = 0;
   std::size_t bytes_streamed = 0;  // copied into the ring buffers this frame
+  std::size_t vertices_copied = 0;  // of all vertices (meshes, lines, points, text) this frame
+  std::size_t indices_copied = 0;
+  int meshes_reused = 0;           // meshes not copied at all (unchanged since the slot held them)
   double stream_ms = 0.0;          // CPU time spent copying geometry into the ring buffers
   double gpu_wait_ms = 0.0;        // submission to fence (drawing, read-back included)
   int passes = 0;                  // render passes this frame (1 multiview, 2 two-pass)

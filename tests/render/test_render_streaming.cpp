@@ -1,6 +1,7 @@
 // Streaming: a mesh that changes size and topology every frame (one sphere, two, a smaller one,
 // none) renders each frame correctly through the ring buffers, with no stale geometry from an
-// earlier, larger frame and without rebuilding the renderer.
+// earlier, larger frame and without rebuilding the renderer; a tracked mesh (MeshData::revision)
+// is copied only where it changed and renders exactly as if it had been copied whole.
 #include "render/scene.h"
 #include "tests/render/render_fixture.h"
 
@@ -96,6 +97,131 @@ TEST_F(RenderTest, InvalidMeshIsRejectedWithTheArrayNamed) {
   const MeshData good = make_sphere(0.1F, {0, 0, 0}, {1, 1, 1}, 32, 16);
   scene.meshes[0].mesh = &good;
   EXPECT_GT(lit_blob(r.render(scene, workbench_views(WorkbenchSetup{})).left).count, 100.0);
+}
+
+// Moves vertices [first, first + count) of a lat-long sphere (whose vertices are stored ring by
+// ring, so a contiguous range is a band) outward by `push_m`.
+void push_band(MeshData& m, std::uint32_t first, std::uint32_t count, float push_m) {
+  for (std::uint32_t v = first; v < first + count && v < m.vertex_count(); ++v) {
+    for (int c = 0; c < 3; ++c) {
+      m.positions[3 * v + c] += push_m * m.normals[3 * v + c];
+    }
+  }
+}
+
+// Renders the same mesh untracked (revision 0, copied whole) in a second renderer.
+StereoImages reference(StereoRenderer& fresh, const MeshData& mesh, const StereoViews& views) {
+  MeshData copy = mesh;
+  copy.revision = 0;
+  copy.changes.clear();
+  Scene scene;
+  scene.meshes.push_back({&copy, glm::mat4(1.0F), {}});
+  return fresh.render(scene, views);
+}
+
+void expect_same(const StereoImages& a, const StereoImages& b, int frame) {
+  for (int e = 0; e < 2; ++e) {
+    const Difference d = difference(e == 0 ? a.left : a.right, e == 0 ? b.left : b.right, 0);
+    EXPECT_EQ(d.max_channel, 0) << "frame " << frame << " eye " << e;
+  }
+}
+
+TEST_F(RenderTest, TrackedMeshIsCopiedOnlyWhereItChangedAndStillRendersExactly) {
+  StereoRenderer& r = renderer();
+  StereoRenderer& fresh = renderer();
+  const StereoViews views = workbench_views(WorkbenchSetup{});
+  MeshData mesh = make_sphere(0.12F, {0, 0, 0}, {0.8F, 0.7F, 0.6F}, 96, 48);
+  mark_changed(mesh);
+  Scene scene;
+  scene.meshes.push_back({&mesh, glm::mat4(1.0F), {}});
+  const std::size_t n = mesh.vertex_count();
+  const std::size_t index_bytes = mesh.indices.size() * sizeof(std::uint32_t);
+
+  // First use of each of the two frame slots: everything is copied.
+  expect_same(r.render(scene, views), reference(fresh, mesh, views), 0);
+  const std::size_t full = r.last_frame().bytes_streamed;
+  ASSERT_GT(full, index_bytes);
+  const std::size_t vertex_bytes = (full - index_bytes) / n;
+  r.render(scene, views);
+  EXPECT_EQ(r.last_frame().bytes_streamed, full);
+
+  // Unchanged: nothing copied, same image.
+  expect_same(r.render(scene, views), reference(fresh, mesh, views), 1);
+  EXPECT_EQ(r.last_frame().bytes_streamed, 0U);
+  EXPECT_EQ(r.last_frame().meshes_reused, 1);
+
+  // A different band edited every frame: each slot copies the edits since it last held the mesh
+  // (its own frame's and the one before, which went to the other slot), nothing else.
+  const std::uint32_t band = 97 * 3;  // three rings of 97 vertices
+  std::uint32_t previous_first = 0;
+  for (int f = 0; f < 6; ++f) {
+    const auto first = static_cast<std::uint32_t>(97 * (6 + 5 * f));
+    push_band(mesh, first, band, 0.01F);
+    mark_changed(mesh, first, band, /*indices_changed=*/false);
+    expect_same(r.render(scene, views), reference(fresh, mesh, views), 2 + f);
+    const std::size_t bytes = r.last_frame().bytes_streamed;
+    if (f == 0) {
+      EXPECT_EQ(bytes, band * vertex_bytes) << "frame " << f;
+    } else {
+      // The union of two bands 5 rings apart: from the earlier band's start to this one's end.
+      EXPECT_EQ(bytes, (first + band - previous_first) * vertex_bytes) << "frame " << f;
+    }
+    EXPECT_LT(bytes, full / 5) << "frame " << f;
+    previous_first = first;
+  }
+}
+
+TEST_F(RenderTest, TrackedMeshGrowingOrEditedTooOftenIsStillCopiedCorrectly) {
+  StereoRenderer& r = renderer();
+  StereoRenderer& fresh = renderer();
+  const StereoViews views = workbench_views(WorkbenchSetup{});
+  MeshData mesh = make_sphere(0.1F, {-0.15F, 0, 0}, {0.8F, 0.7F, 0.6F}, 64, 32);
+  mark_changed(mesh);
+  const MeshData glyph = make_box({0.02F, 0.02F, 0.02F}, {0.3F, 0.1F, 0}, {0.2F, 0.9F, 0.3F});
+  Scene scene;
+  scene.meshes.push_back({&mesh, glm::mat4(1.0F), {}});
+  scene.meshes.push_back({&glyph, glm::mat4(1.0F), {}});  // untracked, after the mesh in the ring
+  r.render(scene, views);
+  r.render(scene, views);
+
+  // Topology change: a second ball appended (new vertices and indices), recorded as such.
+  const MeshData extra = make_sphere(0.05F, {0.15F, 0.05F, 0.02F}, {0.3F, 0.4F, 0.9F}, 32, 16);
+  const auto base = static_cast<std::uint32_t>(mesh.vertex_count());
+  mesh.positions.insert(mesh.positions.end(), extra.positions.begin(), extra.positions.end());
+  mesh.normals.insert(mesh.normals.end(), extra.normals.begin(), extra.normals.end());
+  mesh.colors.insert(mesh.colors.end(), extra.colors.begin(), extra.colors.end());
+  mesh.scalars.insert(mesh.scalars.end(), extra.scalars.begin(), extra.scalars.end());
+  for (const std::uint32_t i : extra.indices) mesh.indices.push_back(base + i);
+  mark_changed(mesh, base, static_cast<std::uint32_t>(extra.vertex_count()), true);
+  for (int f = 0; f < 2; ++f) {  // both slots
+    const StereoImages got = r.render(scene, views);
+    // The original vertices stay where they were; the new ones and the indices are copied
+    // (and the untracked glyph).
+    EXPECT_EQ(r.last_frame().vertices_copied, extra.vertex_count() + glyph.vertex_count());
+    EXPECT_EQ(r.last_frame().indices_copied, mesh.indices.size() + glyph.indices.size());
+    MeshData copy = mesh;
+    copy.revision = 0;
+    Scene ref;
+    ref.meshes.push_back({&copy, glm::mat4(1.0F), {}});
+    ref.meshes.push_back({&glyph, glm::mat4(1.0F), {}});
+    expect_same(got, fresh.render(ref, views), f);
+  }
+
+  // More edits between two frames than the mesh remembers: the chain back to what the slot
+  // holds is gone, so the whole mesh is copied, and the image is still exact.
+  for (std::size_t k = 0; k < kMaxMeshChanges + 2; ++k) {
+    const auto first = static_cast<std::uint32_t>(65 * (4 + 2 * k));
+    push_band(mesh, first, 65, 0.004F);
+    mark_changed(mesh, first, 65, false);
+  }
+  const StereoImages got = r.render(scene, views);
+  EXPECT_EQ(r.last_frame().vertices_copied, mesh.vertex_count() + glyph.vertex_count());
+  MeshData copy = mesh;
+  copy.revision = 0;
+  Scene ref;
+  ref.meshes.push_back({&copy, glm::mat4(1.0F), {}});
+  ref.meshes.push_back({&glyph, glm::mat4(1.0F), {}});
+  expect_same(got, fresh.render(ref, views), 9);
 }
 
 }  // namespace
