@@ -3,6 +3,7 @@
 # streaming, overlays, image read-back. Knows nothing of modeling/ or haptics/: it speaks GLM and
 # plain float arrays (render/scene.h); app/ converts at its one boundary.
 add_library(sculptbench_render STATIC
+  glyphs.cpp
   image.cpp
   scene.cpp
   stereo_math.cpp

@@ -65,7 +65,7 @@ if(NOT SCULPTBENCH_TSAN)
   sb_add_test_executable(sb_tests_render
     SOURCES render/test_stereo_math.cpp render/test_render_geometry.cpp render/test_render_modes.cpp
             render/test_vk_context.cpp render/test_render_streaming.cpp
-            render/test_render_window.cpp
+            render/test_render_window.cpp render/test_glyphs.cpp
     LIBS sb::render
     LABEL render)
   sb_add_test_executable(sb_tests_render_cli
