@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include "app/render_support.h"
+#include "haptics/sim/hand_postures.h"
 #include "render/image.h"
 #include "render/stereo_renderer.h"
 
@@ -18,6 +19,32 @@ nlohmann::json write_demo_stereo(const std::vector<const modeling::TriMesh*>& me
   }
   render::Scene scene;
   for (const auto& d : data) {
+    render::MeshInstance m;
+    m.mesh = &d;
+    scene.meshes.push_back(m);
+  }
+  // Both hands over the bench, palms down, reaching toward the screen: the right one pointing
+  // (the metaball preview posture) with the 3-D cursor at its index tip, the left one open.
+  Eigen::Isometry3d palm_down = Eigen::Isometry3d::Identity();
+  palm_down.linear() << 1, 0, 0,  //  hand x -> world x
+      0, 0, 1,                     //  hand z (back of the hand) -> world +y
+      0, -1, 0;                    //  hand y (fingers) -> world -z
+  std::vector<render::MeshData> hands;
+  glm::vec3 cursor_at{0.0F};
+  for (const bool left : {false, true}) {
+    haptics::sim::PostureShape shape;
+    haptics::sim::named_posture(left ? "open" : "point", shape);
+    Eigen::Isometry3d pose = palm_down;
+    pose.translation() = Eigen::Vector3d(left ? -0.3 : 0.26, -0.1, 0.16);
+    const render::HandGlyph glyph =
+        hand_glyph_from_glove(pose, haptics::sim::posture_angles(shape), left);
+    hands.push_back(render::make_hand_glyph(glyph));
+    if (!left) {
+      cursor_at = render::hand_glyph_fingertips(glyph)[1];
+    }
+  }
+  hands.push_back(render::make_cursor_glyph(cursor_at, 0.008F, {1.0F, 0.85F, 0.2F}));
+  for (const auto& d : hands) {
     render::MeshInstance m;
     m.mesh = &d;
     scene.meshes.push_back(m);

@@ -1,4 +1,5 @@
-// The demo's stereo frame: its models on the default workbench, rendered offscreen and written as
+// The demo's stereo frame: its models on the default workbench with both hands (glyphs posed from
+// the simulated gloves' postures) and the 3-D cursor, rendered offscreen and written as
 // DIR/stereo_sbs.png (side-by-side) and DIR/stereo_anaglyph.png (red-cyan).
 //
 // Threading: main thread.

@@ -9,6 +9,28 @@
 
 namespace sb::app {
 
+render::HandGlyph hand_glyph_from_glove(const Eigen::Isometry3d& T_world_hand,
+                                        const haptics::GloveAngles& a, bool left) {
+  using namespace haptics;
+  render::HandGlyph h;
+  h.left = left;
+  const Eigen::Matrix4f m = T_world_hand.matrix().cast<float>();
+  for (int c = 0; c < 4; ++c) {
+    for (int r = 0; r < 4; ++r) {
+      h.T_world_hand[c][r] = m(r, c);  // glm is column-major
+    }
+  }
+  const auto f = [&](int joint) { return static_cast<float>(a[static_cast<std::size_t>(joint)]); };
+  h.flexion_rad[0] = {f(kThumbRoll), f(kThumbMcp), f(kThumbIp)};
+  h.flexion_rad[1] = {f(kIndexMcp), f(kIndexPip), f(kIndexDip)};
+  h.flexion_rad[2] = {f(kMiddleMcp), f(kMiddlePip), f(kMiddleDip)};
+  h.flexion_rad[3] = {f(kRingMcp), f(kRingPip), f(kRingDip)};
+  h.flexion_rad[4] = {f(kLittleMcp), f(kLittlePip), f(kLittleDip)};
+  h.abduction_rad = {f(kThumbAbduction), f(kMiddleIndexAbduction), 0.0F, f(kRingMiddleAbduction),
+                     f(kRingMiddleAbduction) + f(kLittleRingAbduction)};
+  return h;
+}
+
 render::MeshData to_render_mesh(const modeling::TriMesh& mesh, const glm::vec3& color) {
   render::MeshData out;
   out.positions.reserve(mesh.n_vertices() * 3);

@@ -19,7 +19,11 @@
 #include <optional>
 #include <string>
 
+#include <Eigen/Geometry>
+
+#include "haptics/devices/glove.h"
 #include "modeling/mesh/mesh.h"
+#include "render/glyphs.h"
 #include "render/scene.h"
 #include "render/stereo_math.h"
 
@@ -28,6 +32,12 @@ namespace sb::app {
 // Positions, area-weighted normals and a clay colour per vertex; one triangle per face.
 render::MeshData to_render_mesh(const modeling::TriMesh& mesh,
                                 const glm::vec3& color = {0.80F, 0.62F, 0.48F});
+
+// The hand glyph of a glove reading at a tracked hand pose (hand frame of render/glyphs.h):
+// flexion from the MCP/PIP/DIP (thumb: roll, MCP, IP) angles, abduction from the spreads between
+// neighbouring fingers (the little finger's adds to the ring finger's).
+render::HandGlyph hand_glyph_from_glove(const Eigen::Isometry3d& T_world_hand,
+                                        const haptics::GloveAngles& angles_rad, bool left);
 
 struct ViewOptions {
   std::string setup;                 // empty: from the view file, else workbench
