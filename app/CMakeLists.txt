@@ -3,6 +3,13 @@
 # compute. sculptbench_app holds everything but main() so that tests can link it.
 configure_file(version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/app/version.h @ONLY)
 
+# The sketching state machine alone (haptics postures in, modeling commands out), so that its
+# tests need neither the renderer nor the rest of the app.
+add_library(sculptbench_sketch STATIC sketch_state_machine.cpp)
+add_library(sb::sketch ALIAS sculptbench_sketch)
+target_include_directories(sculptbench_sketch PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sculptbench_sketch PUBLIC sb::haptics sb::modeling PRIVATE sb::warnings)
+
 add_library(sculptbench_app STATIC
   bench.cpp
   bench_calibration.cpp
@@ -34,7 +41,7 @@ target_compile_definitions(sculptbench_app PRIVATE SB_EXAMPLES_DIR="${PROJECT_SO
 target_include_directories(sculptbench_app PUBLIC ${PROJECT_SOURCE_DIR}
                                                   ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(sculptbench_app
-  PUBLIC sb::render sb::modeling sb::calibration sb::haptics CLI11::CLI11 nlohmann_json::nlohmann_json
+  PUBLIC sb::sketch sb::render sb::modeling sb::calibration sb::haptics CLI11::CLI11 nlohmann_json::nlohmann_json
          spdlog::spdlog
   PRIVATE sb::warnings)
 

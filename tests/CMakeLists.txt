@@ -28,6 +28,10 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::app
     LABEL metaballs)
   add_dependencies(sb_tests_metaballs_app sculptbench)
+  sb_add_test_executable(sb_tests_sketch
+    SOURCES metaballs/test_sketch_state_machine.cpp
+    LIBS sb::sketch
+    LABEL metaballs)
   sb_add_test_executable(sb_tests_haptics
     SOURCES haptics/test_force_guard.cpp haptics/test_haptic_loop.cpp haptics/test_sim_workstation.cpp haptics/test_posture.cpp haptics/test_recording.cpp haptics/test_proxy.cpp haptics/test_opengloves.cpp haptics/test_hid_map.cpp
     LIBS sb::haptics
