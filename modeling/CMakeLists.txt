@@ -18,6 +18,10 @@ add_library(sculptbench_modeling STATIC
   flow/shape_flow.cpp
   flow/strokes.cpp
   flow/implicit.cpp
+  scraping/rake.cpp
+  scraping/height_patch.cpp
+  scraping/cutting_force.cpp
+  scraping/removal.cpp
 )
 add_library(sb::modeling ALIAS sculptbench_modeling)
 target_include_directories(sculptbench_modeling PUBLIC ${PROJECT_SOURCE_DIR})
@@ -26,3 +30,5 @@ target_link_libraries(sculptbench_modeling
   PRIVATE sb::warnings)
 # The metaball polygoniser runs its blocks on worker threads (std::thread) inside one call.
 target_link_libraries(sculptbench_modeling PRIVATE Threads::Threads)
+# Rake template files (scraping/rake.cpp) are JSON, read as the calibration files are.
+target_link_libraries(sculptbench_modeling PRIVATE nlohmann_json::nlohmann_json)

@@ -77,4 +77,8 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::render sb::stb
     LABEL render)
   add_dependencies(sb_tests_render_cli sculptbench)
+  sb_add_test_executable(sb_tests_scraping
+    SOURCES scraping/test_rake.cpp scraping/test_cutting_force.cpp scraping/test_removal.cpp
+    LIBS sb::modeling
+    LABEL scraping)
 endif()

@@ -1,0 +1,71 @@
+// Material removal by the rake (seed 000, section 4.4, Fig. 5): between two successive blade
+// poses the blade plate sweeps a volume; every mesh vertex inside it is moved onto the swept
+// edge (the blade's trailing surface, the new floor), and the region is remeshed locally (split
+// long edges, collapse short ones, flip toward valence 6, tangential relaxation). Every change
+// goes through the mutation layer (modeling/flow/mutation.h) and reuses surface flow's local
+// remeshing (flow.h remesh_active), so a pass is undoable like any other edit and the mesh stays
+// a 2-manifold: moving vertices never changes connectivity, and the layer refuses every split,
+// collapse or flip that would break the link condition.
+//
+// The sweep. The motion T_a -> T_b is cut into sub-steps short enough that no edge point moves
+// more than max_substep_m. In a sub-step, seen from the blade's middle pose, the edge point at u
+// moves by d(u) (from the two end poses); a point q is in the swept volume when
+//   q = edge(u) + s d(u) + t y,   s in [-1/2, 1/2], |u| <= width/2, t in (0, height],
+// and it is moved to edge(u) + s d(u) (t = 0), along the blade's y axis. A sub-step whose motion
+// lies in the blade plane (no component along the blade normal) sweeps no volume. The pass
+// alternates "project, remesh" (refine_iterations times) so that the split pass's new vertices
+// on the walls of the groove are projected too, and ends with a projection: after a pass no
+// vertex lies inside the swept volume, and a straight pass over a flat surface leaves every
+// vertex of the groove's floor exactly at the edge's height.
+//
+// What is approximate: the walls of the groove are as sharp as the local resolution
+// (max_edge_m): the removed volume differs from the swept one by at most about
+// (groove perimeter) x depth x max_edge_m / 2; rotation within a sub-step is linearised.
+//
+// Threading: simulation thread (the editor's owner).
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "modeling/flow/flow.h"
+#include "modeling/flow/mutation.h"
+#include "modeling/scraping/rake.h"
+
+namespace sb::modeling::scraping {
+
+struct RemovalParams {
+  double max_edge_m = 0.002;  // local resolution kept near the cut
+  double min_edge_m = 0.0008;  // collapse below; 0 < min <= max / 2
+  double max_substep_m = 0.001;
+  double relax_weight = 0.25;
+  int refine_iterations = 2;  // project + remesh rounds before the final projection
+  bool remesh = true;
+};
+
+// Throws std::invalid_argument naming the field.
+void validate(const RemovalParams& params);
+
+struct RemovalReport {
+  int substeps = 0;
+  std::size_t candidates = 0;  // vertices examined
+  std::size_t moved = 0;       // projections onto the floor (a vertex may count more than once)
+  flow::RemeshReport remesh;
+  bool swept = false;          // some sub-step swept a volume
+};
+
+// One pass of the blade from T_world_blade_a to T_world_blade_b. Requires an open change on the
+// editor when it records history (std::logic_error otherwise, from the layer). Validates rake and
+// params (std::invalid_argument). Leaves the editor's active region empty.
+RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
+                              const Eigen::Isometry3d& T_world_blade_a,
+                              const Eigen::Isometry3d& T_world_blade_b,
+                              const RemovalParams& params = {});
+
+// Whether p lies inside the volume the blade sweeps from a to b (same sub-steps as
+// remove_material); for tests and tools that preview a cut.
+bool in_swept_volume(const Rake& rake, const Eigen::Isometry3d& T_world_blade_a,
+                     const Eigen::Isometry3d& T_world_blade_b, const Eigen::Vector3d& p,
+                     const RemovalParams& params = {});
+
+}  // namespace sb::modeling::scraping

@@ -1,0 +1,282 @@
+// Material removal: a straight pass over a flat slab (volume, flat floor, force afterwards),
+// passes that leave the model or sweep nothing, steep and random passes (the mesh stays a closed
+// 2-manifold), and undo through the mutation layer.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "modeling/flow/mutation.h"
+#include "modeling/mesh/mesh_info.h"
+#include "modeling/mesh/primitives.h"
+#include "modeling/scraping/cutting_force.h"
+#include "modeling/scraping/removal.h"
+#include "tests/flow/flow_test_util.h"
+
+namespace sb::modeling::scraping {
+namespace {
+
+using V3 = Eigen::Vector3d;
+using flow::testing::capture;
+using flow::testing::compacted_info;
+using flow::testing::connectivity_consistent;
+constexpr double kDeg = 3.14159265358979323846 / 180.0;
+
+Eigen::Isometry3d blade_at(const V3& origin,
+                           const Eigen::Matrix3d& R = Eigen::Matrix3d::Identity()) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = R;
+  T.translation() = origin;
+  return T;
+}
+
+double volume(const TriMesh& mesh) {
+  const MeshInfo info = compacted_info(mesh);
+  EXPECT_TRUE(info.volume.has_value());
+  return info.volume.value_or(0.0);
+}
+
+::testing::AssertionResult closed_manifold(const TriMesh& mesh) {
+  const auto c = connectivity_consistent(mesh);
+  if (!c) {
+    return c;
+  }
+  const MeshInfo info = compacted_info(mesh);
+  if (!info.manifold || !info.closed || info.nonmanifold_vertices != 0) {
+    return ::testing::AssertionFailure()
+           << "manifold " << info.manifold << " closed " << info.closed << " boundary loops "
+           << info.boundary_loops << " non-manifold vertices " << info.nonmanifold_vertices;
+  }
+  for (auto v : mesh.vertices()) {
+    if (!to_eigen(mesh.point(v)).allFinite()) {
+      return ::testing::AssertionFailure() << "non-finite vertex " << v.idx();
+    }
+  }
+  return ::testing::AssertionSuccess();
+}
+
+// A 20 x 20 cm slab, 3 cm thick, top at y = 0, 2 mm grid on the top face.
+class Slab : public ::testing::Test {
+ protected:
+  Slab() : mesh_(make_box(V3(-0.1, -0.03, -0.1), V3(0.1, 0.0, 0.1), 100)), editor_(mesh_) {
+    rake_.profile = RakeProfile::straight(0.04);
+    rake_.height_m = 0.03;
+    params_.max_edge_m = 0.003;
+    params_.min_edge_m = 0.001;
+  }
+  RemovalReport pass(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
+    editor_.begin_change("scrape");
+    const RemovalReport r = remove_material(editor_, rake_, a, b, params_);
+    editor_.commit_change();
+    return r;
+  }
+  TriMesh mesh_;
+  flow::MeshEditor editor_;
+  Rake rake_;
+  RemovalParams params_;
+};
+
+TEST_F(Slab, StraightPassRemovesWidthTimesDepthTimesTravelAndLeavesAFlatFloor) {
+  const double h = 0.004, L = 0.04, x0 = 0.003, z0 = -0.05, z1 = 0.05;
+  const double v0 = volume(mesh_);
+  const RemovalReport r = pass(blade_at(V3(x0, -h, z0)), blade_at(V3(x0, -h, z1)));
+  EXPECT_TRUE(r.swept);
+  EXPECT_GT(r.moved, 0u);
+  EXPECT_GT(r.remesh.splits + r.remesh.flips + r.remesh.collapses, 0u);
+  ASSERT_TRUE(closed_manifold(mesh_));
+
+  // Volume: the groove's walls are as sharp as the local resolution, so the removed volume may
+  // differ from L h travel by at most perimeter * h * max_edge / 2 (removal.h).
+  const double travel = z1 - z0;
+  const double expected = L * h * travel;
+  const double tolerance = 2.0 * (L + travel) * h * params_.max_edge_m / 2.0;
+  const double removed = v0 - volume(mesh_);
+  EXPECT_NEAR(removed, expected, tolerance);
+  RecordProperty("removed_over_expected", std::to_string(removed / expected));
+
+  // Floor: every vertex of the groove's inside is exactly at -h; the top elsewhere untouched.
+  const double e = params_.max_edge_m;
+  std::size_t floor_vertices = 0;
+  for (auto v : mesh_.vertices()) {
+    const V3 p = to_eigen(mesh_.point(v));
+    if (p.y() < -0.02) {
+      continue;  // the slab's bottom and the lower sides
+    }
+    const bool inside = std::abs(p.x() - x0) < 0.5 * L - e && p.z() > z0 + e && p.z() < z1 - e;
+    const bool outside = std::abs(p.x() - x0) > 0.5 * L + e || p.z() < z0 - e || p.z() > z1 + e;
+    if (inside) {
+      ++floor_vertices;
+      EXPECT_NEAR(p.y(), -h, 1e-9) << p.transpose();
+    } else if (outside && std::abs(p.x()) < 0.1 && std::abs(p.z()) < 0.1) {
+      EXPECT_EQ(p.y(), 0.0) << p.transpose();
+    }
+    EXPECT_FALSE(in_swept_volume(rake_, blade_at(V3(x0, -h, z0)), blade_at(V3(x0, -h, z1)), p,
+                                 params_))
+        << "left inside the swept volume: " << p.transpose();
+  }
+  EXPECT_GT(floor_vertices, 300u);  // about (36 mm / 2 mm) x (94 mm / 2 mm)
+
+  // Forces on the new geometry: nothing left to cut along the groove at depth h; a full chip at
+  // 2h; the full L h chip where the groove ends.
+  ForceParams fp;
+  fp.material = *find_clay("medium_oil_clay");
+  const V3 v(0, 0, 0.1);
+  PatchExtent pe;
+  pe.x_min_m = -0.03;
+  pe.x_max_m = 0.03;
+  pe.z_min_m = -0.02;
+  pe.z_max_m = 0.02;
+  pe.cell_m = 0.0005;
+  const auto in_groove = blade_at(V3(x0, -h, 0.0));
+  const HeightPatch patch = build_height_patch(editor_, in_groove, pe, 0.01);
+  EXPECT_LT(rake_force(patch, rake_, fp, in_groove, v).section.chip_area_m2, 0.03 * L * h);
+  const auto deeper = blade_at(V3(x0, -2 * h, 0.0));
+  EXPECT_NEAR(rake_force(build_height_patch(editor_, deeper, pe, 0.01), rake_, fp, deeper, v)
+                  .section.chip_area_m2,
+              L * h, 0.03 * L * h);
+  const auto ahead = blade_at(V3(x0, -h, z1 + 0.005));
+  EXPECT_NEAR(rake_force(build_height_patch(editor_, ahead, pe, 0.01), rake_, fp, ahead, v)
+                  .section.chip_area_m2,
+              L * h, 0.03 * L * h);
+
+  // The same pass again removes (almost) nothing more.
+  const double v1 = volume(mesh_);
+  pass(blade_at(V3(x0, -h, z0)), blade_at(V3(x0, -h, z1)));
+  EXPECT_LT(std::abs(volume(mesh_) - v1), 0.1 * tolerance);
+  ASSERT_TRUE(closed_manifold(mesh_));
+}
+
+TEST_F(Slab, UndoReturnsTheExactPreviousMesh) {
+  const auto before = capture(mesh_);
+  pass(blade_at(V3(0, -0.003, -0.03)), blade_at(V3(0.01, -0.005, 0.04)));
+  const auto after = capture(mesh_);
+  ASSERT_FALSE(after == before);
+  ASSERT_TRUE(editor_.undo());
+  EXPECT_TRUE(capture(mesh_) == before);
+  ASSERT_TRUE(editor_.redo());
+  EXPECT_TRUE(capture(mesh_) == after);
+}
+
+TEST_F(Slab, PassesThatSweepNothingChangeNothing) {
+  const auto before = capture(mesh_);
+  // Above the model.
+  RemovalReport r = pass(blade_at(V3(0, 0.01, -0.05)), blade_at(V3(0, 0.01, 0.05)));
+  EXPECT_EQ(r.moved, 0u);
+  // Beside it.
+  r = pass(blade_at(V3(0.3, -0.01, -0.05)), blade_at(V3(0.3, -0.01, 0.05)));
+  EXPECT_EQ(r.moved, 0u);
+  // Moving in the blade's own plane (sliding along the edge, plunging): no volume is swept.
+  r = pass(blade_at(V3(0, -0.005, 0)), blade_at(V3(0.03, -0.005, 0)));
+  EXPECT_EQ(r.moved, 0u);
+  r = pass(blade_at(V3(0, 0.01, 0.02)), blade_at(V3(0, -0.01, 0.02)));
+  EXPECT_EQ(r.moved, 0u);
+  EXPECT_FALSE(r.swept);
+  EXPECT_TRUE(capture(mesh_) == before);
+}
+
+TEST_F(Slab, PassesThatLeaveTheModelAndSteepPassesKeepAClosedManifold) {
+  const double v0 = volume(mesh_);
+  // Through the whole slab, entering and leaving through its sides.
+  pass(blade_at(V3(0.0, -0.004, -0.15)), blade_at(V3(0.0, -0.004, 0.15)));
+  ASSERT_TRUE(closed_manifold(mesh_));
+  // Over its edge, half the blade outside.
+  pass(blade_at(V3(0.095, -0.003, -0.05)), blade_at(V3(0.095, -0.003, 0.05)));
+  ASSERT_TRUE(closed_manifold(mesh_));
+  // Steep: the edge turned 70 deg from the horizontal, cutting into a corner of the slab.
+  pass(blade_at(V3(-0.1, -0.005, -0.12), Eigen::AngleAxisd(70 * kDeg, V3::UnitZ()).matrix()),
+       blade_at(V3(-0.1, -0.005, -0.06), Eigen::AngleAxisd(70 * kDeg, V3::UnitZ()).matrix()));
+  ASSERT_TRUE(closed_manifold(mesh_));
+  // Tilted back 50 deg and yawing while it cuts.
+  pass(blade_at(V3(-0.05, -0.002, 0.0), Eigen::AngleAxisd(-50 * kDeg, V3::UnitX()).matrix()),
+       blade_at(V3(-0.02, -0.006, 0.06),
+                (Eigen::AngleAxisd(0.6, V3::UnitY()) * Eigen::AngleAxisd(-50 * kDeg, V3::UnitX()))
+                    .matrix()));
+  ASSERT_TRUE(closed_manifold(mesh_));
+  const double removed = v0 - volume(mesh_);
+  EXPECT_GT(removed, 0.04 * 0.004 * 0.2 * 0.8);  // at least most of the first, through-pass
+}
+
+TEST_F(Slab, CurvedBladeLeavesItsArcAsTheFloor) {
+  rake_.profile = RakeProfile::arc(0.04, 0.005);
+  const double depth = 0.002;  // of the joint line; the arc's bottom reaches depth + 5 mm
+  pass(blade_at(V3(0, -depth, -0.04)), blade_at(V3(0, -depth, 0.04)));
+  ASSERT_TRUE(closed_manifold(mesh_));
+  std::size_t checked = 0;
+  for (auto v : mesh_.vertices()) {
+    const V3 p = to_eigen(mesh_.point(v));
+    if (p.y() < -0.02 || std::abs(p.x()) > 0.02 - 0.003 || std::abs(p.z()) > 0.04 - 0.003) {
+      continue;
+    }
+    ++checked;
+    EXPECT_NEAR(p.y(), -depth - rake_.profile.reach_m(p.x()), 5e-5) << p.transpose();
+  }
+  EXPECT_GT(checked, 200u);
+}
+
+TEST(SweptVolume, InsideOutsideOfOneSweep) {
+  Rake rake;
+  rake.profile = RakeProfile::straight(0.04);
+  rake.height_m = 0.02;
+  const auto a = blade_at(V3(0, 0, 0));
+  const auto b = blade_at(V3(0, 0, 0.1));
+  EXPECT_TRUE(in_swept_volume(rake, a, b, V3(0.01, 0.01, 0.05)));
+  EXPECT_FALSE(in_swept_volume(rake, a, b, V3(0.01, 0.03, 0.05)));   // above the plate
+  EXPECT_FALSE(in_swept_volume(rake, a, b, V3(0.01, -0.001, 0.05)));  // below the edge
+  EXPECT_FALSE(in_swept_volume(rake, a, b, V3(0.03, 0.01, 0.05)));   // beyond the blade's end
+  EXPECT_FALSE(in_swept_volume(rake, a, b, V3(0.0, 0.01, -0.01)));   // behind the start
+  EXPECT_FALSE(in_swept_volume(rake, a, b, V3(0.0, 0.01, 0.11)));    // ahead of the end
+  // A blade yawing about its middle sweeps its ends, not its middle.
+  const auto turned = blade_at(V3(0, 0, 0), Eigen::AngleAxisd(0.5, V3::UnitY()).matrix());
+  EXPECT_TRUE(in_swept_volume(rake, a, turned, V3(0.018, 0.01, -0.004)));
+  EXPECT_FALSE(in_swept_volume(rake, a, turned, V3(0.018, 0.01, 0.004)));
+}
+
+TEST(RandomPasses, ClosedManifoldThroughoutAndUndoneExactly) {
+  TriMesh mesh = make_icosphere(0.05, 4);
+  flow::MeshEditor editor(mesh);
+  const auto initial = capture(mesh);
+  Rake rake;
+  rake.profile = RakeProfile::arc(0.03, 0.004);
+  rake.height_m = 0.04;
+  RemovalParams params;
+  params.max_edge_m = 0.004;
+  params.min_edge_m = 0.0015;
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> uni(-1.0, 1.0);
+  const auto random_unit = [&]() {
+    V3 v;
+    do {
+      v = V3(uni(rng), uni(rng), uni(rng));
+    } while (v.norm() < 0.1 || v.norm() > 1.0);
+    return V3(v.normalized());
+  };
+  const auto random_pose = [&](double reach) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = Eigen::AngleAxisd(3.14159 * uni(rng), random_unit()).toRotationMatrix();
+    T.translation() = reach * V3(uni(rng), uni(rng), uni(rng));
+    return T;
+  };
+  const int passes = 30;
+  std::size_t moved = 0;
+  for (int i = 0; i < passes; ++i) {
+    const Eigen::Isometry3d a = random_pose(0.06);
+    Eigen::Isometry3d b = a;
+    // Mostly across the blade (cutting), sometimes turning as well.
+    b.translation() += 0.04 * (a.linear().col(2) + 0.5 * random_unit());
+    if (i % 3 == 0) {
+      b.linear() = a.linear() * Eigen::AngleAxisd(0.4 * uni(rng), V3::UnitY()).toRotationMatrix();
+    }
+    editor.begin_change("pass");
+    moved += remove_material(editor, rake, a, b, params).moved;
+    editor.commit_change();
+    ASSERT_TRUE(closed_manifold(mesh)) << "after pass " << i;
+  }
+  EXPECT_GT(moved, 100u);  // the passes really cut
+  for (int i = 0; i < passes; ++i) {
+    ASSERT_TRUE(editor.undo());
+  }
+  EXPECT_TRUE(capture(mesh) == initial);
+}
+
+}  // namespace
+}  // namespace sb::modeling::scraping
