@@ -139,9 +139,12 @@ int run_render(const RenderOptions& o, const GlobalOptions& global) {
     wo.height = *mode == render::OutputMode::kTopBottom ? 2 * height : height;
     wo.validation = o.validation;
     wo.gpu_name = o.gpu;
-    wo.output = *mode == render::OutputMode::kMono ? render::OutputMode::kMono
-                : *mode == render::OutputMode::kTopBottom ? render::OutputMode::kTopBottom
-                                                          : render::OutputMode::kSideBySide;
+    if (*mode == render::OutputMode::kSeparate) {
+      throw UsageError(
+          "--output: separate cannot be shown in one window; expected sbs, tb, anaglyph or mono "
+          "with --window (for two projectors, sbs on a desktop that spans both)");
+    }
+    wo.output = *mode;
     render::StereoWindow window(wo);
     while (!window.should_close()) {
       window.poll_events();

@@ -4,12 +4,67 @@
 #include <GLFW/glfw3.h>
 
 #include <algorithm>
+#include <cstring>
+#include <utility>
 #include <stdexcept>
 #include <vector>
 
 #include "render/stereo_renderer.h"
 
 namespace sb::render {
+
+namespace {
+
+// A host-visible, coherent, persistently mapped buffer.
+struct HostBuffer {
+  VkBuffer buffer = VK_NULL_HANDLE;
+  VkDeviceMemory memory = VK_NULL_HANDLE;
+  void* mapped = nullptr;
+  VkDeviceSize size = 0;
+};
+
+void destroy_host_buffer(VkDevice dev, HostBuffer& b) {
+  if (b.buffer != VK_NULL_HANDLE) {
+    vkDestroyBuffer(dev, b.buffer, nullptr);
+    vkFreeMemory(dev, b.memory, nullptr);
+  }
+  b = {};
+}
+
+void ensure_host_buffer(const VulkanContext& ctx, HostBuffer& b, VkDeviceSize size,
+                        VkBufferUsageFlags usage) {
+  if (b.size >= size) {
+    return;
+  }
+  destroy_host_buffer(ctx.device(), b);
+  VkBufferCreateInfo bi{};
+  bi.sType = VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO;
+  bi.size = size;
+  bi.usage = usage;
+  bi.sharingMode = VK_SHARING_MODE_EXCLUSIVE;
+  vk_check(vkCreateBuffer(ctx.device(), &bi, nullptr, &b.buffer), "vkCreateBuffer (window)");
+  VkMemoryRequirements req{};
+  vkGetBufferMemoryRequirements(ctx.device(), b.buffer, &req);
+  VkMemoryAllocateInfo ai{};
+  ai.sType = VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO;
+  ai.allocationSize = req.size;
+  ai.memoryTypeIndex = ctx.memory_type(
+      req.memoryTypeBits, VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT);
+  const VkResult r = vkAllocateMemory(ctx.device(), &ai, nullptr, &b.memory);
+  if (r != VK_SUCCESS) {
+    vkDestroyBuffer(ctx.device(), b.buffer, nullptr);
+    b = {};
+    vk_check(r, "vkAllocateMemory (window)");
+  }
+  vk_check(vkBindBufferMemory(ctx.device(), b.buffer, b.memory, 0), "vkBindBufferMemory (window)");
+  vk_check(vkMapMemory(ctx.device(), b.memory, 0, VK_WHOLE_SIZE, 0, &b.mapped), "vkMapMemory (window)");
+  b.size = size;
+}
+
+bool is_bgra(VkFormat f) { return f == VK_FORMAT_B8G8R8A8_UNORM || f == VK_FORMAT_B8G8R8A8_SRGB; }
+bool is_rgba(VkFormat f) { return f == VK_FORMAT_R8G8B8A8_UNORM || f == VK_FORMAT_R8G8B8A8_SRGB; }
+
+}  // namespace
 
 struct StereoWindow::Impl {
   WindowOptions options;
@@ -25,12 +80,24 @@ struct StereoWindow::Impl {
   bool dirty = false;
   int recreations = -1;
   int presented = 0;
+  // Anaglyph: the eyes are read back, combined on the CPU by the same function as the PNG output
+  // (anaglyph_red_cyan), and copied into the swapchain image from a host-visible staging buffer
+  // with the window's own command buffer.
+  VkCommandPool pool = VK_NULL_HANDLE;
+  VkCommandBuffer cmd = VK_NULL_HANDLE;
+  VkFence fence = VK_NULL_HANDLE;
+  HostBuffer staging;
+  // Capture: the next frame's swapchain image is also copied here before it is presented.
+  bool capture_requested = false;
+  bool can_capture = false;
+  HostBuffer capture_buffer;
+  Image captured;
 
   explicit Impl(const WindowOptions& o) : options(o) {
-    if (o.output != OutputMode::kSideBySide && o.output != OutputMode::kTopBottom &&
-        o.output != OutputMode::kMono) {
-      throw std::invalid_argument(std::string("window: output '") + output_mode_name(o.output) +
-                                  "' cannot be shown in a window; expected sbs, tb or mono");
+    if (o.output == OutputMode::kSeparate) {
+      throw std::invalid_argument(
+          "window: output 'separate' cannot be shown in one window; expected sbs, tb, anaglyph "
+          "or mono (for two projectors, show sbs on a desktop that spans both)");
     }
     if (glfwInit() != GLFW_TRUE) {
       throw std::runtime_error("window: GLFW cannot open a display (is DISPLAY set?)");
@@ -67,6 +134,21 @@ struct StereoWindow::Impl {
       VkSemaphoreCreateInfo si{};
       si.sType = VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO;
       vk_check(vkCreateSemaphore(ctx->device(), &si, nullptr, &acquired), "vkCreateSemaphore");
+      VkCommandPoolCreateInfo cp{};
+      cp.sType = VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO;
+      cp.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
+      cp.queueFamilyIndex = ctx->queue_family();
+      vk_check(vkCreateCommandPool(ctx->device(), &cp, nullptr, &pool), "vkCreateCommandPool");
+      VkCommandBufferAllocateInfo ca{};
+      ca.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO;
+      ca.commandPool = pool;
+      ca.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+      ca.commandBufferCount = 1;
+      vk_check(vkAllocateCommandBuffers(ctx->device(), &ca, &cmd), "vkAllocateCommandBuffers");
+      VkFenceCreateInfo fi{};
+      fi.sType = VK_STRUCTURE_TYPE_FENCE_CREATE_INFO;
+      fi.flags = VK_FENCE_CREATE_SIGNALED_BIT;
+      vk_check(vkCreateFence(ctx->device(), &fi, nullptr, &fence), "vkCreateFence");
       create_swapchain();
       RendererOptions ro;
       const VkExtent2D eye = eye_size();
@@ -90,6 +172,17 @@ struct StereoWindow::Impl {
       if (acquired != VK_NULL_HANDLE) {
         vkDestroySemaphore(ctx->device(), acquired, nullptr);
         acquired = VK_NULL_HANDLE;
+      }
+      destroy_host_buffer(ctx->device(), staging);
+      destroy_host_buffer(ctx->device(), capture_buffer);
+      if (fence != VK_NULL_HANDLE) {
+        vkDestroyFence(ctx->device(), fence, nullptr);
+        fence = VK_NULL_HANDLE;
+      }
+      if (pool != VK_NULL_HANDLE) {
+        vkDestroyCommandPool(ctx->device(), pool, nullptr);  // frees cmd
+        pool = VK_NULL_HANDLE;
+        cmd = VK_NULL_HANDLE;
       }
       ctx.reset();
     }
@@ -171,6 +264,11 @@ struct StereoWindow::Impl {
     ci.imageExtent = e;
     ci.imageArrayLayers = 1;
     ci.imageUsage = VK_IMAGE_USAGE_TRANSFER_DST_BIT;
+    can_capture = (caps.supportedUsageFlags & VK_IMAGE_USAGE_TRANSFER_SRC_BIT) != 0 &&
+                  (is_bgra(chosen.format) || is_rgba(chosen.format));
+    if (can_capture) {
+      ci.imageUsage |= VK_IMAGE_USAGE_TRANSFER_SRC_BIT;
+    }
     ci.imageSharingMode = VK_SHARING_MODE_EXCLUSIVE;
     ci.preTransform = caps.currentTransform;
     ci.compositeAlpha = VK_COMPOSITE_ALPHA_OPAQUE_BIT_KHR;
@@ -203,7 +301,66 @@ struct StereoWindow::Impl {
     return create_swapchain();
   }
 
-  void blit(VkCommandBuffer cmd, VkImage dst) {
+  // Copies the swapchain image (in TRANSFER_DST layout, just written) into the capture buffer
+  // and leaves it in TRANSFER_SRC layout.
+  void record_capture(VkCommandBuffer c, VkImage dst) {
+    ensure_host_buffer(*ctx, capture_buffer,
+                       static_cast<VkDeviceSize>(extent.width) * extent.height * 4,
+                       VK_BUFFER_USAGE_TRANSFER_DST_BIT);
+    VkImageMemoryBarrier b{};
+    b.sType = VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER;
+    b.srcQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+    b.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+    b.image = dst;
+    b.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
+    b.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+    b.dstAccessMask = VK_ACCESS_TRANSFER_READ_BIT;
+    b.oldLayout = VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL;
+    b.newLayout = VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL;
+    vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0,
+                         nullptr, 0, nullptr, 1, &b);
+    VkBufferImageCopy region{};
+    region.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+    region.imageExtent = {extent.width, extent.height, 1};
+    vkCmdCopyImageToBuffer(c, dst, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, capture_buffer.buffer, 1,
+                           &region);
+  }
+
+  // Moves the written swapchain image to the present layout (capturing it first if asked).
+  void finish_image(VkCommandBuffer c, VkImage dst, bool capture) {
+    VkImageLayout layout = VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL;
+    VkAccessFlags access = VK_ACCESS_TRANSFER_WRITE_BIT;
+    if (capture) {
+      record_capture(c, dst);
+      layout = VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL;
+      access = VK_ACCESS_TRANSFER_READ_BIT;
+    }
+    VkImageMemoryBarrier b{};
+    b.sType = VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER;
+    b.srcQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+    b.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+    b.image = dst;
+    b.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
+    b.srcAccessMask = access;
+    b.dstAccessMask = 0;
+    b.oldLayout = layout;
+    b.newLayout = VK_IMAGE_LAYOUT_PRESENT_SRC_KHR;
+    vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT,
+                         0, 0, nullptr, 0, nullptr, 1, &b);
+  }
+
+  // The capture buffer (swapchain bytes) as an RGBA image.
+  void read_capture() {
+    captured = Image(static_cast<int>(extent.width), static_cast<int>(extent.height));
+    std::memcpy(captured.rgba.data(), capture_buffer.mapped, captured.rgba.size());
+    if (is_bgra(format)) {
+      for (std::size_t i = 0; i < captured.rgba.size(); i += 4) {
+        std::swap(captured.rgba[i], captured.rgba[i + 2]);
+      }
+    }
+  }
+
+  void blit(VkCommandBuffer c, VkImage dst, bool capture) {
     VkImageMemoryBarrier b{};
     b.sType = VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER;
     b.srcQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
@@ -214,16 +371,16 @@ struct StereoWindow::Impl {
     b.dstAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
     b.oldLayout = VK_IMAGE_LAYOUT_UNDEFINED;
     b.newLayout = VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL;
-    vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0,
+    vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0,
                          nullptr, 0, nullptr, 1, &b);
     VkClearColorValue black{};
     const VkImageSubresourceRange range{VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
-    vkCmdClearColorImage(cmd, dst, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, &black, 1, &range);
+    vkCmdClearColorImage(c, dst, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, &black, 1, &range);
     VkMemoryBarrier mb{};
     mb.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
     mb.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
     mb.dstAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
-    vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1,
+    vkCmdPipelineBarrier(c, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1,
                          &mb, 0, nullptr, 0, nullptr);
     const auto ew = static_cast<std::int32_t>(renderer->width());
     const auto eh = static_cast<std::int32_t>(renderer->height());
@@ -237,15 +394,69 @@ struct StereoWindow::Impl {
       const std::int32_t oy = options.output == OutputMode::kTopBottom ? e * eh : 0;
       region.dstOffsets[0] = {ox, oy, 0};
       region.dstOffsets[1] = {ox + ew, oy + eh, 1};
-      vkCmdBlitImage(cmd, renderer->colour_image(), VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, dst,
+      vkCmdBlitImage(c, renderer->colour_image(), VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, dst,
                      VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 1, &region, VK_FILTER_NEAREST);
     }
-    b.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
-    b.dstAccessMask = 0;
-    b.oldLayout = VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL;
-    b.newLayout = VK_IMAGE_LAYOUT_PRESENT_SRC_KHR;
-    vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT,
-                         0, 0, nullptr, 0, nullptr, 1, &b);
+    finish_image(c, dst, capture);
+  }
+
+  // Anaglyph: render and read back both eyes, combine them, copy into the swapchain image.
+  // Returns with `cmd` submitted (waiting on `acquired`, signalling render_done[index]).
+  void draw_anaglyph(const Scene& scene, const StereoViews& views, std::uint32_t index,
+                     bool capture) {
+    if (!is_bgra(format) && !is_rgba(format)) {
+      throw VulkanError("window: anaglyph needs an 8-bit RGBA or BGRA swapchain");
+    }
+    const StereoImages eyes = renderer->render(scene, views);
+    Image a = anaglyph_red_cyan(eyes.left, eyes.right);
+    const VkDeviceSize bytes = static_cast<VkDeviceSize>(a.rgba.size());
+    vk_check(vkWaitForFences(ctx->device(), 1, &fence, VK_TRUE, UINT64_MAX), "vkWaitForFences");
+    ensure_host_buffer(*ctx, staging, bytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT);
+    auto* out = static_cast<std::uint8_t*>(staging.mapped);
+    std::memcpy(out, a.rgba.data(), a.rgba.size());
+    if (is_bgra(format)) {
+      for (VkDeviceSize i = 0; i < bytes; i += 4) {
+        std::swap(out[i], out[i + 2]);
+      }
+    }
+    const VkImage dst = images[index];
+    vk_check(vkResetFences(ctx->device(), 1, &fence), "vkResetFences");
+    vk_check(vkResetCommandBuffer(cmd, 0), "vkResetCommandBuffer");
+    VkCommandBufferBeginInfo bi{};
+    bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
+    bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+    vk_check(vkBeginCommandBuffer(cmd, &bi), "vkBeginCommandBuffer");
+    VkImageMemoryBarrier b{};
+    b.sType = VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER;
+    b.srcQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+    b.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
+    b.image = dst;
+    b.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
+    b.srcAccessMask = 0;
+    b.dstAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+    b.oldLayout = VK_IMAGE_LAYOUT_UNDEFINED;
+    b.newLayout = VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL;
+    vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 0,
+                         nullptr, 0, nullptr, 1, &b);
+    VkBufferImageCopy region{};
+    region.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
+    region.imageExtent = {static_cast<std::uint32_t>(a.width), static_cast<std::uint32_t>(a.height),
+                          1};
+    vkCmdCopyBufferToImage(cmd, staging.buffer, dst, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 1,
+                           &region);
+    finish_image(cmd, dst, capture);
+    vk_check(vkEndCommandBuffer(cmd), "vkEndCommandBuffer");
+    const VkPipelineStageFlags stage = VK_PIPELINE_STAGE_TRANSFER_BIT;
+    VkSubmitInfo si{};
+    si.sType = VK_STRUCTURE_TYPE_SUBMIT_INFO;
+    si.waitSemaphoreCount = 1;
+    si.pWaitSemaphores = &acquired;
+    si.pWaitDstStageMask = &stage;
+    si.commandBufferCount = 1;
+    si.pCommandBuffers = &cmd;
+    si.signalSemaphoreCount = 1;
+    si.pSignalSemaphores = &render_done[index];
+    vk_check(vkQueueSubmit(ctx->queue(), 1, &si, fence), "vkQueueSubmit (window)");
   }
 
   bool draw(const Scene& scene, const StereoViews& views) {
@@ -260,7 +471,9 @@ struct StereoWindow::Impl {
         return false;
       }
     }
-    renderer->wait_idle();  // one frame in flight: the acquire semaphore is free again
+    // One frame in flight: the acquire semaphore is free again.
+    renderer->wait_idle();
+    vk_check(vkWaitForFences(ctx->device(), 1, &fence, VK_TRUE, UINT64_MAX), "vkWaitForFences");
     std::uint32_t index = 0;
     const VkResult acq = vkAcquireNextImageKHR(ctx->device(), swapchain, UINT64_MAX, acquired,
                                                VK_NULL_HANDLE, &index);
@@ -276,9 +489,14 @@ struct StereoWindow::Impl {
     const VkExtent2D eye = eye_size();
     renderer->resize(static_cast<int>(eye.width), static_cast<int>(eye.height));
     const VkImage dst = images[index];
-    renderer->submit(scene, views, options.output != OutputMode::kMono,
-                     [this, dst](VkCommandBuffer cmd) { blit(cmd, dst); }, acquired,
-                     render_done[index]);
+    const bool capture = capture_requested && can_capture;
+    if (options.output == OutputMode::kAnaglyph) {
+      draw_anaglyph(scene, views, index, capture);
+    } else {
+      renderer->submit(scene, views, options.output != OutputMode::kMono,
+                       [this, dst, capture](VkCommandBuffer c) { blit(c, dst, capture); },
+                       acquired, render_done[index]);
+    }
     VkPresentInfoKHR pi{};
     pi.sType = VK_STRUCTURE_TYPE_PRESENT_INFO_KHR;
     pi.waitSemaphoreCount = 1;
@@ -293,6 +511,12 @@ struct StereoWindow::Impl {
       vk_check(pr, "vkQueuePresentKHR");
     }
     ++presented;
+    if (capture) {
+      renderer->wait_idle();
+      vk_check(vkWaitForFences(ctx->device(), 1, &fence, VK_TRUE, UINT64_MAX), "vkWaitForFences");
+      read_capture();
+      capture_requested = false;
+    }
     return true;
   }
 };
@@ -333,5 +557,10 @@ int StereoWindow::swapchain_height() const { return static_cast<int>(impl_->exte
 int StereoWindow::swapchain_recreations() const { return impl_->recreations; }
 int StereoWindow::frames_presented() const { return impl_->presented; }
 VulkanContext& StereoWindow::context() { return *impl_->ctx; }
+bool StereoWindow::request_capture() {
+  impl_->capture_requested = true;
+  return impl_->can_capture;
+}
+const Image& StereoWindow::captured() const { return impl_->captured; }
 
 }  // namespace sb::render

@@ -1,7 +1,10 @@
 // The window path: a GLFW window with a Vulkan swapchain that survives resize, minimise and
 // out-of-date or suboptimal presents. Each frame the StereoRenderer draws both eyes offscreen and
 // the window blits them into the swapchain image in the chosen frame packing (side-by-side,
-// top-bottom, or mono). Offscreen rendering never needs this: a headless machine uses
+// top-bottom, or mono). Red-cyan anaglyph reads both eyes back and combines them with the same
+// function as the PNG output (so the window shows exactly what the file holds), then copies the
+// result into the swapchain image: one read-back per frame, which on lavapipe costs little next to
+// drawing (everything is host memory there) and on a discrete GPU adds a copy over the bus. Offscreen rendering never needs this: a headless machine uses
 // StereoRenderer alone (see display_available()).
 //
 // Threading: GLFW requires the main thread for everything here.
@@ -23,13 +26,14 @@ struct WindowOptions {
   std::string title = "Sculptbench";
   bool validation = false;
   std::string gpu_name;
-  OutputMode output = OutputMode::kSideBySide;  // kSideBySide, kTopBottom or kMono
+  OutputMode output = OutputMode::kSideBySide;  // kSideBySide, kTopBottom, kAnaglyph or kMono
 };
 
 class StereoWindow {
  public:
   // Throws std::runtime_error when no display can be opened, std::invalid_argument for an
-  // output mode a window cannot show (separate, anaglyph), VulkanError for Vulkan failures.
+  // output mode a window cannot show (separate: use sbs on a desktop spanning two projectors),
+  // VulkanError for Vulkan failures.
   explicit StereoWindow(const WindowOptions& options);
   ~StereoWindow();
   StereoWindow(const StereoWindow&) = delete;
@@ -53,6 +57,12 @@ class StereoWindow {
   int swapchain_recreations() const;  // after the first creation
   int frames_presented() const;
   VulkanContext& context();
+
+  // Asks for the next presented frame to be copied back as well (what the window shows, for
+  // tests and screenshots). Returns false where the swapchain cannot be read (then nothing is
+  // captured). The copy is in captured() after the next draw() that presents.
+  bool request_capture();
+  const Image& captured() const;
 
  private:
   struct Impl;

@@ -1,5 +1,6 @@
 // The window path under Xvfb: open a GLFW window with a swapchain, draw, resize, minimise and
-// restore, close, with the validation layer counting nothing. The test starts its own Xvfb on a
+// restore, close, with the validation layer counting nothing; each output mode shows (read back
+// from the swapchain) what the file output holds. The test starts its own Xvfb on a
 // free display number and skips only when the Xvfb binary is not installed.
 #include <gtest/gtest.h>
 #include <fcntl.h>
@@ -14,6 +15,7 @@
 #include <string>
 #include <thread>
 
+#include "render/stereo_renderer.h"
 #include "render/window.h"
 
 extern char** environ;
@@ -161,10 +163,110 @@ TEST(StereoWindowXvfb, OpensDrawsResizesMinimisesAndCloses) {
   }
 }
 
-TEST(StereoWindowXvfb, OutputsAWindowCannotShowAreRejected) {
+TEST(StereoWindowXvfb, SeparateOutputIsRejectedWithAdvice) {
   WindowOptions o;
-  o.output = OutputMode::kAnaglyph;
-  EXPECT_THROW(StereoWindow w(o), std::invalid_argument);
+  o.output = OutputMode::kSeparate;
+  try {
+    StereoWindow w(o);
+    FAIL() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("sbs"), std::string::npos) << e.what();
+  }
+}
+
+// What the window shows, read back from the swapchain, is what the offscreen path writes to a
+// file for the same output mode: side-by-side, top-bottom, mono and red-cyan anaglyph.
+TEST(StereoWindowXvfb, EachOutputModeShowsWhatTheFileOutputHolds) {
+  const std::string xvfb = find_xvfb();
+  if (xvfb.empty()) {
+    GTEST_SKIP() << "Xvfb is not installed (apt-get install xvfb)";
+  }
+  XvfbServer server(xvfb);
+  ASSERT_TRUE(server.ready()) << "could not start " << xvfb;
+  const char* old_display = std::getenv("DISPLAY");
+  const std::string saved = old_display != nullptr ? old_display : "";
+  setenv("DISPLAY", server.display().c_str(), 1);
+  const MeshData sphere = make_sphere(0.15F, {0.05F, 0, 0.05F}, {0.8F, 0.5F, 0.3F}, 48, 24);
+  const Scene scene = test_scene(sphere);
+  WorkbenchSetup setup;
+  setup.head_position = {0.08F, 0.05F, 0.6F};
+  const StereoViews views = workbench_views(setup);
+  auto offscreen = make_offscreen_context(true);
+  for (const OutputMode mode : {OutputMode::kSideBySide, OutputMode::kTopBottom,
+                                OutputMode::kMono, OutputMode::kAnaglyph}) {
+    SCOPED_TRACE(output_mode_name(mode));
+    WindowOptions o;
+    o.width = 320;
+    o.height = 200;
+    o.validation = true;
+    o.output = mode;
+    StereoWindow window(o);
+    window.poll_events();
+    window.draw(scene, views);  // the first frame may go to a swapchain rebuild
+    if (!window.request_capture()) {
+      GTEST_SKIP() << "this swapchain cannot be read back";
+    }
+    bool shown = false;
+    for (int i = 0; i < 10 && !shown; ++i) {
+      window.poll_events();
+      shown = window.draw(scene, views);
+      if (shown) break;
+      window.request_capture();
+    }
+    ASSERT_TRUE(shown);
+    const Image& got = window.captured();
+    ASSERT_EQ(got.width, window.swapchain_width());
+    ASSERT_EQ(got.height, window.swapchain_height());
+
+    RendererOptions ro;
+    ro.width = mode == OutputMode::kSideBySide ? got.width / 2 : got.width;
+    ro.height = mode == OutputMode::kTopBottom ? got.height / 2 : got.height;
+    StereoRenderer r(offscreen, ro);
+    Image want;
+    switch (mode) {
+      case OutputMode::kSideBySide: {
+        const StereoImages e = r.render(scene, views);
+        want = side_by_side(e.left, e.right);
+        break;
+      }
+      case OutputMode::kTopBottom: {
+        const StereoImages e = r.render(scene, views);
+        want = top_bottom(e.left, e.right);
+        break;
+      }
+      case OutputMode::kAnaglyph: {
+        const StereoImages e = r.render(scene, views);
+        want = anaglyph_red_cyan(e.left, e.right);
+        break;
+      }
+      default: want = r.render_mono(scene, views.mono); break;
+    }
+    ASSERT_EQ(want.width, got.width);
+    ASSERT_EQ(want.height, got.height);
+    int max_diff = 0;
+    std::size_t differing = 0;
+    std::size_t lit = 0;
+    for (std::size_t i = 0; i < got.rgba.size(); i += 4) {
+      int m = 0;
+      for (int c = 0; c < 3; ++c) {
+        m = std::max(m, std::abs(int(got.rgba[i + c]) - int(want.rgba[i + c])));
+      }
+      max_diff = std::max(max_diff, m);
+      differing += m > 2 ? 1 : 0;
+      lit += want.rgba[i] + want.rgba[i + 1] + want.rgba[i + 2] > 60 ? 1 : 0;
+    }
+    EXPECT_GT(lit, got.rgba.size() / 4 / 20);  // the sphere is there to compare
+    EXPECT_LE(max_diff, 2);
+    EXPECT_EQ(differing, 0U);
+    const ValidationCounts counts = window.context().validation().counts();
+    EXPECT_EQ(counts.problems(), 0) << (counts.messages.empty() ? "" : counts.messages[0]);
+  }
+  EXPECT_EQ(offscreen->validation().counts().problems(), 0);
+  if (saved.empty()) {
+    unsetenv("DISPLAY");
+  } else {
+    setenv("DISPLAY", saved.c_str(), 1);
+  }
 }
 
 }  // namespace
