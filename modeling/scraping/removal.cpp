@@ -148,8 +148,22 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
       epoch = 1;
     }
     V3 floor;
+    std::vector<VertexHandle> all;
+    if (params.whole_mesh) {
+      all.reserve(mesh.n_vertices());
+      for (auto v : mesh.vertices()) {
+        all.push_back(v);
+      }
+    }
+    std::vector<VertexHandle> near;
     for (const Substep& st : steps) {
-      for (const VertexHandle v : editor.vertices_in_ball(st.centre_m, st.radius_m)) {
+      if (!params.whole_mesh) {
+        near = editor.vertices_in_ball(st.centre_m, st.radius_m);
+        // Index order, as the whole-mesh baseline visits them: the same cut either way, and one
+        // that does not depend on the hash grid's iteration order.
+        std::sort(near.begin(), near.end());
+      }
+      for (const VertexHandle v : params.whole_mesh ? all : near) {
         ++report.candidates;
         if (project(rake, st, editor.point(v), floor)) {
           editor.move_vertex(v, floor);

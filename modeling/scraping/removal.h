@@ -41,6 +41,10 @@ struct RemovalParams {
   double relax_weight = 0.25;
   int refine_iterations = 2;  // project + remesh rounds before the final projection
   bool remesh = true;
+  // Baseline for benchmarks: test every vertex of the mesh against every sub-step instead of the
+  // vertices the editor's spatial index returns near it (same result, cost proportional to the
+  // mesh).
+  bool whole_mesh = false;
 };
 
 // Throws std::invalid_argument naming the field.

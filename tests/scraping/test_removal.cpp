@@ -213,6 +213,38 @@ TEST_F(Slab, CurvedBladeLeavesItsArcAsTheFloor) {
   EXPECT_GT(checked, 200u);
 }
 
+TEST(WholeMeshBaseline, SameMeshAsTheSpatialIndex) {
+  // The benchmark's baseline tests every vertex; it must cut exactly what the indexed pass cuts.
+  TriMesh a = make_box(V3(-0.05, -0.02, -0.05), V3(0.05, 0.0, 0.05), 40);
+  TriMesh b = a;
+  flow::MeshEditor ea(a), eb(b);
+  Rake rake;
+  RemovalParams params;
+  const auto from = blade_at(V3(0.0, -0.003, -0.03),
+                             Eigen::AngleAxisd(-0.2, V3::UnitX()).toRotationMatrix());
+  const auto to = blade_at(V3(0.01, -0.004, 0.03),
+                           Eigen::AngleAxisd(-0.2, V3::UnitX()).toRotationMatrix());
+  ea.begin_change("indexed");
+  const RemovalReport ra = remove_material(ea, rake, from, to, params);
+  ea.commit_change();
+  params.whole_mesh = true;
+  eb.begin_change("whole");
+  const RemovalReport rb = remove_material(eb, rake, from, to, params);
+  eb.commit_change();
+  EXPECT_GT(ra.moved, 0u);
+  EXPECT_EQ(ra.moved, rb.moved);
+  EXPECT_GT(rb.candidates, ra.candidates);
+  // Everything but colours and normals: OpenMesh leaves a new vertex's colour and normal
+  // uninitialised (its vector type has no default value; the layer does not maintain normals),
+  // so split-created vertices of two meshes may differ there.
+  auto state_a = capture(a), state_b = capture(b);
+  state_a.colors.clear();
+  state_b.colors.clear();
+  state_a.vnormals.clear();
+  state_b.vnormals.clear();
+  EXPECT_TRUE(state_a == state_b);
+}
+
 TEST(SweptVolume, InsideOutsideOfOneSweep) {
   Rake rake;
   rake.profile = RakeProfile::straight(0.04);
