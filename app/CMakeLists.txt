@@ -18,6 +18,9 @@ add_library(sculptbench_app STATIC
   bench_metaballs.cpp
   bench_render.cpp
   bench_runtime.cpp
+  atomic_file.cpp
+  history.cpp
+  session_store.cpp
   calibration_support.cpp
   cmd_calibrate.cpp
   cmd_demo.cpp

@@ -1,12 +1,12 @@
 #include "app/metaball_session.h"
 
-#include <unistd.h>
-
 #include <cmath>
 #include <fstream>
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
+
+#include "app/atomic_file.h"
 
 namespace sb::app {
 
@@ -401,29 +401,7 @@ MetaballSession load_metaball_session(const std::filesystem::path& path) {
 }
 
 void save_metaball_session(const MetaballSession& s, const std::filesystem::path& path) {
-  const std::string text = metaball_session_to_json(s).dump(2) + "\n";
-  const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : ".";
-  const std::filesystem::path tmp =
-      dir / ("." + path.filename().string() + ".tmp-" + std::to_string(::getpid()));
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) {
-      throw std::runtime_error(tmp.string() + ": cannot create the temporary file");
-    }
-    out << text;
-    out.flush();
-    if (!out) {
-      std::error_code ec;
-      std::filesystem::remove(tmp, ec);
-      throw std::runtime_error(tmp.string() + ": write failed");
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    throw std::runtime_error(path.string() + ": cannot rename the temporary file into place");
-  }
+  write_file_atomically(path, metaball_session_to_json(s).dump(2) + "\n");
 }
 
 }  // namespace sb::app

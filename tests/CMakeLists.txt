@@ -61,6 +61,10 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::modeling sb::calibration
     LABEL integration)
   add_dependencies(sb_tests_app sculptbench)
+  sb_add_test_executable(sb_tests_session
+    SOURCES app/test_history.cpp app/test_session_store.cpp
+    LIBS sb::app
+    LABEL session)
   sb_add_test_executable(sb_tests_script
     SOURCES app/test_script.cpp app/cli_runner.cpp
     LIBS nlohmann_json::nlohmann_json

@@ -1,0 +1,16 @@
+// Atomic file replacement for the app's documents (sessions, metaball sessions, reports): the
+// text goes to a temporary file in the same folder, which is flushed to disk (fsync) and renamed
+// over the target, so a crash leaves either the old file or the new one, never a part.
+//
+// Threading: any thread; concurrent writers of the same path are the caller's problem.
+#pragma once
+
+#include <filesystem>
+#include <string_view>
+
+namespace sb::app {
+
+// Throws std::runtime_error naming the file when it cannot be written or renamed.
+void write_file_atomically(const std::filesystem::path& path, std::string_view text);
+
+}  // namespace sb::app

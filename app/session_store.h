@@ -1,0 +1,79 @@
+// The session document on disk: save, load, autosave and recovery (DESIGN.md, "Sessions and
+// history").
+//
+// A saved session is a folder:
+//   session.json   {"format": "sculptbench-session", "version": 1, "generation": G,
+//                   "time_s": t, "calibration": "..." | null, "tools": {...},
+//                   "meshes": [{"name": "...", "file": "NAME.G.om"}, ...],
+//                   "metaballs": "metaballs.G.json" | null,
+//                   "history": ["label", ...]}
+//   NAME.G.om      each named mesh, OpenMesh's native format (double precision, exact)
+//   metaballs.G.json  the metaball session (app/metaball_session.h), when there is one
+// A save writes the new generation's files first (each atomically), then session.json
+// atomically, then removes files of older generations: a crash at any moment leaves a folder
+// whose session.json names complete files of one generation, so loading gives either the old
+// or the new session, never a mix or a broken one.
+//
+// The Autosaver saves at an interval of session time when the history says the document changed,
+// and once more on exit; `--recover` loads its folder.
+//
+// Threading: the simulation thread (it owns the document); saving does file I/O on that thread.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "app/metaball_session.h"
+#include "modeling/mesh/mesh.h"
+
+namespace sb::app {
+
+inline constexpr const char* kSessionFormat = "sculptbench-session";
+inline constexpr int kSessionVersion = 1;
+
+struct SessionDocument {
+  std::map<std::string, modeling::TriMesh> meshes;  // names: letters, digits, '_' and '-'
+  std::optional<MetaballSession> metaballs;
+  nlohmann::json tools = nlohmann::json::object();  // tool settings, as each tool writes them
+  std::string calibration_file;                     // the calibration in use; empty for none
+  double time_s = 0.0;                              // session clock when saved
+  std::vector<std::string> history;                 // labels of the undo stack, for the record
+};
+
+// Writes the session into dir (created if missing) as described above; returns the generation
+// written. Throws std::invalid_argument for a bad mesh name, std::runtime_error for I/O failures
+// (the folder then still holds the previous session).
+std::uint64_t save_session(const SessionDocument& doc, const std::filesystem::path& dir);
+
+// Reads dir/session.json and the files it names. Throws std::invalid_argument
+// "<file>: <field> = <value>, expected <what>" for a missing or invalid session.
+SessionDocument load_session(const std::filesystem::path& dir);
+
+class Autosaver {
+ public:
+  // Throws std::invalid_argument for interval_s <= 0 or not finite.
+  Autosaver(std::filesystem::path dir, double interval_s);
+
+  // Saves when the document changed since the last save (revision differs) and interval_s of
+  // session time has passed since then. Returns true when it saved.
+  bool tick(double now_s, std::uint64_t revision, const SessionDocument& doc);
+  // Saves now if anything changed since the last save (on exit). Returns true when it saved.
+  bool flush(std::uint64_t revision, const SessionDocument& doc);
+
+  const std::filesystem::path& dir() const { return dir_; }
+  int saves() const { return saves_; }
+
+ private:
+  std::filesystem::path dir_;
+  double interval_s_;
+  double last_save_s_ = 0.0;
+  std::optional<std::uint64_t> saved_revision_;
+  int saves_ = 0;
+};
+
+}  // namespace sb::app

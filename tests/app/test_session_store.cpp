@@ -1,0 +1,164 @@
+// Saving, loading, autosave and recovery of the session document: exact round trip, a crash in
+// the middle of a save leaves the previous session loadable, bad files are named.
+#include "app/session_store.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <fstream>
+
+#include "app/history.h"
+#include "modeling/mesh/primitives.h"
+
+namespace sb::app {
+namespace {
+namespace fs = std::filesystem;
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() /
+                     ("sb_session_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  return d;
+}
+
+void expect_same_mesh(const modeling::TriMesh& a, const modeling::TriMesh& b) {
+  ASSERT_EQ(a.n_vertices(), b.n_vertices());
+  ASSERT_EQ(a.n_faces(), b.n_faces());
+  for (std::size_t i = 0; i < a.n_vertices(); ++i) {
+    const auto v = modeling::TriMesh::VertexHandle(static_cast<int>(i));
+    EXPECT_EQ(a.point(v), b.point(v));
+  }
+  for (std::size_t i = 0; i < a.n_faces(); ++i) {
+    const auto f = modeling::TriMesh::FaceHandle(static_cast<int>(i));
+    auto ia = a.cfv_begin(f);
+    auto ib = b.cfv_begin(f);
+    for (int k = 0; k < 3; ++k, ++ia, ++ib) {
+      EXPECT_EQ(ia->idx(), ib->idx());
+    }
+  }
+}
+
+SessionDocument sample() {
+  SessionDocument d;
+  d.meshes.emplace("clay", modeling::make_icosphere(0.1, 3));
+  d.meshes.emplace("ring-2", modeling::make_torus(0.2, 0.05, 24, 12));
+  MetaballSession m;
+  m.model.balls.push_back({Eigen::Vector3d(0.1, 0.2, 0.3), 2.0});
+  m.model.iso_level = 1.0;
+  d.metaballs = m;
+  d.tools = {{"flow", {{"radius_m", 0.02}}}};
+  d.calibration_file = "calibration.json";
+  d.time_s = 12.5;
+  d.history = {"metaballs.create", "flow.grab"};
+  return d;
+}
+
+TEST(SessionStore, SavedSessionLoadsBackExactly) {
+  const fs::path dir = fresh_dir("roundtrip");
+  const SessionDocument d = sample();
+  EXPECT_EQ(save_session(d, dir), 1U);
+  const SessionDocument back = load_session(dir);
+  ASSERT_EQ(back.meshes.size(), 2U);
+  expect_same_mesh(back.meshes.at("clay"), d.meshes.at("clay"));
+  expect_same_mesh(back.meshes.at("ring-2"), d.meshes.at("ring-2"));
+  ASSERT_TRUE(back.metaballs.has_value());
+  ASSERT_EQ(back.metaballs->model.balls.size(), 1U);
+  EXPECT_EQ(back.metaballs->model.balls[0].centre, d.metaballs->model.balls[0].centre);
+  EXPECT_EQ(back.tools, d.tools);
+  EXPECT_EQ(back.calibration_file, "calibration.json");
+  EXPECT_EQ(back.time_s, 12.5);
+  EXPECT_EQ(back.history, d.history);
+  // A second save is the next generation and leaves no file of the first behind.
+  EXPECT_EQ(save_session(d, dir), 2U);
+  int files = 0;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    EXPECT_EQ(e.path().filename().string().find(".1."), std::string::npos) << e.path();
+    ++files;
+  }
+  EXPECT_EQ(files, 4);  // session.json, two meshes, the metaballs
+  fs::remove_all(dir);
+}
+
+TEST(SessionStore, ACrashDuringASaveLeavesThePreviousSessionLoadable) {
+  const fs::path dir = fresh_dir("crash");
+  SessionDocument d = sample();
+  save_session(d, dir);
+  // A save that died after writing the next generation's mesh and a partial session.json
+  // temporary: session.json itself still names the complete first generation.
+  {
+    std::ofstream(dir / "clay.2.om") << "half a mesh";
+    std::ofstream(dir / ".session.json.tmp-999") << "{\"format\": \"sculpt";
+  }
+  const SessionDocument back = load_session(dir);
+  expect_same_mesh(back.meshes.at("clay"), d.meshes.at("clay"));
+  // The next good save replaces it all.
+  d.meshes.erase("ring-2");
+  save_session(d, dir);
+  const SessionDocument again = load_session(dir);
+  EXPECT_EQ(again.meshes.count("ring-2"), 0U);
+  EXPECT_FALSE(fs::exists(dir / "clay.2.om") && fs::file_size(dir / "clay.2.om") < 20);
+  fs::remove_all(dir);
+}
+
+TEST(SessionStore, BadSessionsAreRefusedNamingFileFieldAndValue) {
+  const fs::path dir = fresh_dir("bad");
+  EXPECT_THROW(load_session(dir), std::invalid_argument);  // nothing saved
+  save_session(sample(), dir);
+  const auto expect_error = [&](const std::string& text, const std::string& want) {
+    std::ofstream(dir / "session.json") << text;
+    try {
+      load_session(dir);
+      FAIL() << "expected an error for " << text;
+    } catch (const std::invalid_argument& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("session.json"), std::string::npos) << what;
+      EXPECT_NE(what.find(want), std::string::npos) << what;
+    }
+  };
+  expect_error("{\"format\": \"sculptbench-session\", \"ver", "not valid JSON");
+  expect_error(R"({"format": "other", "version": 1})", "format");
+  expect_error(R"({"format": "sculptbench-session", "version": 7, "time_s": 0, "meshes": []})",
+               "version = 7");
+  expect_error(R"({"format": "sculptbench-session", "version": 1, "time_s": 0,
+                   "meshes": [{"name": "a", "file": "../../etc/passwd"}]})",
+               "meshes[0].file");
+  expect_error(R"({"format": "sculptbench-session", "version": 1, "time_s": 0,
+                   "meshes": [{"name": "a b", "file": "x.om"}]})",
+               "meshes[0].name");
+  expect_error(R"({"format": "sculptbench-session", "version": 1, "time_s": "soon",
+                   "meshes": []})",
+               "time_s");
+  SessionDocument d;
+  d.meshes.emplace("../x", modeling::make_icosphere(1.0, 0));
+  EXPECT_THROW(save_session(d, dir), std::invalid_argument);
+  fs::remove_all(dir);
+}
+
+TEST(Autosaver, SavesOnChangeAtTheIntervalAndOnFlushAndRecovers) {
+  const fs::path dir = fresh_dir("autosave");
+  Autosaver saver(dir, 5.0);
+  History h;
+  SessionDocument d;
+  d.meshes.emplace("clay", modeling::make_icosphere(0.1, 1));
+  EXPECT_TRUE(saver.tick(5.0, h.revision(), d));   // first time: nothing saved yet
+  EXPECT_FALSE(saver.tick(20.0, h.revision(), d));  // unchanged
+  int value = 0;
+  value = 1;
+  h.record(make_snapshot_operation("set", value, 0));
+  EXPECT_FALSE(saver.tick(8.0, h.revision(), d));  // changed, but too soon after 5.0
+  d.time_s = 10.0;
+  EXPECT_TRUE(saver.tick(10.0, h.revision(), d));
+  EXPECT_EQ(load_session(dir).time_s, 10.0);
+  h.undo();
+  d.time_s = 11.0;
+  EXPECT_FALSE(saver.tick(11.0, h.revision(), d));
+  EXPECT_TRUE(saver.flush(h.revision(), d));  // on exit, whatever the interval
+  EXPECT_FALSE(saver.flush(h.revision(), d));
+  EXPECT_EQ(load_session(dir).time_s, 11.0);
+  EXPECT_EQ(saver.saves(), 3);
+  EXPECT_THROW(Autosaver(dir, 0.0), std::invalid_argument);
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace sb::app
