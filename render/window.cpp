@@ -15,6 +15,13 @@ namespace sb::render {
 
 namespace {
 
+// The key codes of window.h are GLFW's.
+static_assert(kKeyEscape == GLFW_KEY_ESCAPE && kKeyEnter == GLFW_KEY_ENTER &&
+              kKeyTab == GLFW_KEY_TAB && kKeyBackspace == GLFW_KEY_BACKSPACE &&
+              kKeyRight == GLFW_KEY_RIGHT && kKeyLeft == GLFW_KEY_LEFT &&
+              kKeyDown == GLFW_KEY_DOWN && kKeyUp == GLFW_KEY_UP && GLFW_KEY_A == 'A' &&
+              GLFW_KEY_0 == '0' && GLFW_KEY_SPACE == ' ');
+
 // A host-visible, coherent, persistently mapped buffer.
 struct HostBuffer {
   VkBuffer buffer = VK_NULL_HANDLE;
@@ -77,6 +84,7 @@ struct StereoWindow::Impl {
   std::vector<VkImage> images;
   std::vector<VkSemaphore> render_done;  // one per swapchain image
   VkSemaphore acquired = VK_NULL_HANDLE;
+  WindowInput input;
   bool dirty = false;
   int recreations = -1;
   int presented = 0;
@@ -115,6 +123,31 @@ struct StereoWindow::Impl {
       glfwSetWindowUserPointer(window, this);
       glfwSetFramebufferSizeCallback(window, [](GLFWwindow* w, int, int) {
         static_cast<Impl*>(glfwGetWindowUserPointer(w))->dirty = true;
+      });
+      glfwSetKeyCallback(window, [](GLFWwindow* w, int key, int, int action, int mods) {
+        if (action == GLFW_PRESS || action == GLFW_REPEAT) {
+          Impl* self = static_cast<Impl*>(glfwGetWindowUserPointer(w));
+          self->input.keys_pressed.push_back(key);
+          self->input.shift = (mods & GLFW_MOD_SHIFT) != 0;
+          self->input.control = (mods & GLFW_MOD_CONTROL) != 0;
+        }
+      });
+      glfwSetCursorPosCallback(window, [](GLFWwindow* w, double x, double y) {
+        Impl* self = static_cast<Impl*>(glfwGetWindowUserPointer(w));
+        self->input.cursor_x = x;
+        self->input.cursor_y = y;
+      });
+      glfwSetCursorEnterCallback(window, [](GLFWwindow* w, int entered) {
+        static_cast<Impl*>(glfwGetWindowUserPointer(w))->input.inside = entered == GLFW_TRUE;
+      });
+      glfwSetMouseButtonCallback(window, [](GLFWwindow* w, int button, int action, int) {
+        if (button >= 0 && button < 3) {
+          static_cast<Impl*>(glfwGetWindowUserPointer(w))
+              ->input.buttons_down[static_cast<std::size_t>(button)] = action == GLFW_PRESS;
+        }
+      });
+      glfwSetScrollCallback(window, [](GLFWwindow* w, double, double dy) {
+        static_cast<Impl*>(glfwGetWindowUserPointer(w))->input.scroll += dy;
       });
       ContextOptions co;
       co.validation = o.validation;
@@ -529,6 +562,24 @@ bool StereoWindow::draw(const Scene& scene, const StereoViews& views) {
   return impl_->draw(scene, views);
 }
 void StereoWindow::poll_events() { glfwPollEvents(); }
+WindowInput StereoWindow::take_input() {
+  WindowInput out = impl_->input;
+  impl_->input.keys_pressed.clear();
+  impl_->input.scroll = 0.0;
+  return out;
+}
+void StereoWindow::inject_key(int key) { impl_->input.keys_pressed.push_back(key); }
+void StereoWindow::inject_cursor(double x, double y) {
+  impl_->input.cursor_x = x;
+  impl_->input.cursor_y = y;
+  impl_->input.inside = true;
+}
+void StereoWindow::inject_button(int button, bool down) {
+  if (button >= 0 && button < 3) {
+    impl_->input.buttons_down[static_cast<std::size_t>(button)] = down;
+  }
+}
+void StereoWindow::inject_scroll(double steps) { impl_->input.scroll += steps; }
 bool StereoWindow::should_close() const { return glfwWindowShouldClose(impl_->window) == GLFW_TRUE; }
 void StereoWindow::request_close() { glfwSetWindowShouldClose(impl_->window, GLFW_TRUE); }
 void StereoWindow::set_size(int width, int height) {

@@ -10,8 +10,10 @@
 // Threading: GLFW requires the main thread for everything here.
 #pragma once
 
+#include <array>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "render/image.h"
 #include "render/scene.h"
@@ -19,6 +21,29 @@
 #include "render/vk_context.h"
 
 namespace sb::render {
+
+// What the user did in the window since the last take_input(): for the live mode, where the
+// mouse and keyboard drive the simulated workstation. Keys are reported as codes: printable keys
+// by their upper-case ASCII code ('A', '1', ' '), others by the constants below.
+inline constexpr int kKeyEscape = 256;
+inline constexpr int kKeyEnter = 257;
+inline constexpr int kKeyTab = 258;
+inline constexpr int kKeyBackspace = 259;
+inline constexpr int kKeyRight = 262;
+inline constexpr int kKeyLeft = 263;
+inline constexpr int kKeyDown = 264;
+inline constexpr int kKeyUp = 265;
+
+struct WindowInput {
+  double cursor_x = 0.0;  // window coordinates from the top-left corner; the latest position
+  double cursor_y = 0.0;
+  bool inside = false;    // the cursor is over the window
+  std::array<bool, 3> buttons_down{};  // left, right, middle: held now
+  double scroll = 0.0;                 // wheel steps since the last take (up positive)
+  std::vector<int> keys_pressed;       // key presses since the last take, in order
+  bool shift = false;                  // modifier held at the latest key event
+  bool control = false;
+};
 
 struct WindowOptions {
   int width = 640;   // window size, screen coordinates
@@ -44,6 +69,15 @@ class StereoWindow {
   bool draw(const Scene& scene, const StereoViews& views);
 
   void poll_events();
+  // The input gathered by poll_events() since the last call (the cursor and held buttons are the
+  // current state; scroll and key presses are consumed).
+  WindowInput take_input();
+  // Feeds input as if the user had given it (tests, demos): a key press, a cursor position, a
+  // button state, wheel steps.
+  void inject_key(int key);
+  void inject_cursor(double x, double y);
+  void inject_button(int button, bool down);
+  void inject_scroll(double steps);
   bool should_close() const;
   void request_close();
   void set_size(int width, int height);

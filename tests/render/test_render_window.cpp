@@ -150,6 +150,24 @@ TEST(StereoWindowXvfb, OpensDrawsResizesMinimisesAndCloses) {
     }
     EXPECT_GT(window.frames_presented(), before + 1);
 
+    // Input: what was injected comes out of take_input once (presses and scroll consumed).
+    window.inject_key('U');
+    window.inject_key(kKeyTab);
+    window.inject_cursor(120.0, 80.0);
+    window.inject_button(0, true);
+    window.inject_scroll(2.0);
+    window.poll_events();
+    WindowInput in = window.take_input();
+    EXPECT_EQ(in.keys_pressed, (std::vector<int>{'U', kKeyTab}));
+    EXPECT_EQ(in.cursor_x, 120.0);
+    EXPECT_EQ(in.cursor_y, 80.0);
+    EXPECT_TRUE(in.buttons_down[0]);
+    EXPECT_EQ(in.scroll, 2.0);
+    in = window.take_input();
+    EXPECT_TRUE(in.keys_pressed.empty());
+    EXPECT_EQ(in.scroll, 0.0);
+    EXPECT_TRUE(in.buttons_down[0]);  // still held
+
     EXPECT_FALSE(window.should_close());
     window.request_close();
     EXPECT_TRUE(window.should_close());
