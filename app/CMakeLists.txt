@@ -18,6 +18,7 @@ add_library(sculptbench_app STATIC
   bench_metaballs.cpp
   bench_render.cpp
   bench_runtime.cpp
+  bench_scraping.cpp
   atomic_file.cpp
   history.cpp
   session_store.cpp

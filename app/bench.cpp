@@ -46,6 +46,8 @@ const std::vector<BenchArea>& bench_areas() {
        bench_haptics},
       {"render", "stereo frame 2x1280x720 (multiview vs two-pass) and 1M-triangle streaming",
        bench_render},
+      {"scraping", "rake force per haptic tick and material removal per 60 Hz update on 100k/1M-triangle clay vs brute force",
+       bench_scraping},
   };
   return areas;
 }

@@ -49,5 +49,6 @@ std::vector<Figure> bench_haptics(const BenchOptions& options);
 std::vector<Figure> bench_metaballs(const BenchOptions& options);
 std::vector<Figure> bench_flow(const BenchOptions& options);
 std::vector<Figure> bench_render(const BenchOptions& options);
+std::vector<Figure> bench_scraping(const BenchOptions& options);
 
 }  // namespace sb::app
