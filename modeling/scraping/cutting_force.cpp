@@ -203,4 +203,38 @@ RakeForce rake_force(const HeightPatch& patch, const Rake& rake, const ForcePara
   return f;
 }
 
+double snapshot_blend(std::int64_t now_ns, std::int64_t latest_published_ns,
+                      std::int64_t period_ns) noexcept {
+  if (period_ns <= 0) {
+    return 1.0;
+  }
+  return std::clamp(static_cast<double>(now_ns - latest_published_ns) /
+                        static_cast<double>(period_ns),
+                    0.0, 1.0);
+}
+
+RakeForce rake_force_blended(const HeightPatch& previous, const HeightPatch& latest,
+                             double lambda, const Rake& rake, const ForceParams& params,
+                             const Eigen::Isometry3d& T_world_blade,
+                             const V3& velocity_m_per_s) noexcept {
+  const double l = std::clamp(lambda, 0.0, 1.0);
+  RakeForce now = rake_force(latest, rake, params, T_world_blade, velocity_m_per_s);
+  if (l >= 1.0) {
+    return now;
+  }
+  const RakeForce before = rake_force(previous, rake, params, T_world_blade, velocity_m_per_s);
+  const auto mix = [l](const V3& a, const V3& b) -> V3 { return (1.0 - l) * a + l * b; };
+  now.total_n = mix(before.total_n, now.total_n);
+  now.cutting_n = mix(before.cutting_n, now.cutting_n);
+  now.thrust_n = mix(before.thrust_n, now.thrust_n);
+  now.spring_n = mix(before.spring_n, now.spring_n);
+  now.hands.left_n = mix(before.hands.left_n, now.hands.left_n);
+  now.hands.right_n = mix(before.hands.right_n, now.hands.right_n);
+  const double total = now.total_n.norm();
+  now.hands.lever_t = total > 0.0 ? now.hands.right_n.dot(now.total_n) / (total * total)
+                                  : now.hands.lever_t;
+  now.neglected_torque_nm = (1.0 - l) * before.neglected_torque_nm + l * now.neglected_torque_nm;
+  return now;
+}
+
 }  // namespace sb::modeling::scraping

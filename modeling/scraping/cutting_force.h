@@ -39,6 +39,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cstdint>
 #include <span>
 #include <string_view>
 
@@ -146,5 +147,22 @@ struct RakeForce {
 RakeForce rake_force(const HeightPatch& patch, const Rake& rake, const ForceParams& params,
                      const Eigen::Isometry3d& T_world_blade,
                      const Eigen::Vector3d& velocity_m_per_s) noexcept;
+
+// --- between geometry updates (seed 4.6) -----------------------------------------------------
+// The geometry loop publishes a new patch at 5-60 Hz; the force computed against it jumps when
+// the cut it reflects catches up with the blade. So the haptic loop keeps the previous patch
+// too and blends the two forces over one geometry period after each publication: the force is
+// continuous when a new patch arrives and reaches the new geometry's force one period later.
+
+// lambda = (now - published) / period, clamped to [0, 1]; 1 when period <= 0.
+double snapshot_blend(std::int64_t now_ns, std::int64_t latest_published_ns,
+                      std::int64_t period_ns) noexcept;
+
+// (1 - lambda) F(previous) + lambda F(latest), for the total, its parts and each hand (so that
+// the hands still sum to the total); the cross-section and angles are the latest patch's.
+RakeForce rake_force_blended(const HeightPatch& previous, const HeightPatch& latest,
+                             double lambda, const Rake& rake, const ForceParams& params,
+                             const Eigen::Isometry3d& T_world_blade,
+                             const Eigen::Vector3d& velocity_m_per_s) noexcept;
 
 }  // namespace sb::modeling::scraping

@@ -3,7 +3,9 @@
 // 2-manifold), and undo through the mutation layer.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <random>
 
 #include "modeling/flow/mutation.h"
@@ -144,6 +146,52 @@ TEST_F(Slab, StraightPassRemovesWidthTimesDepthTimesTravelAndLeavesAFlatFloor) {
   pass(blade_at(V3(x0, -h, z0)), blade_at(V3(x0, -h, z1)));
   EXPECT_LT(std::abs(volume(mesh_) - v1), 0.1 * tolerance);
   ASSERT_TRUE(closed_manifold(mesh_));
+}
+
+TEST_F(Slab, ForceBlendsBetweenGeometryUpdatesWithoutAStep) {
+  // The haptic loop holds the patch from before a geometry update and the one after; the blade
+  // has moved into material the update has just removed.
+  const double h = 0.003, L = 0.04;
+  PatchExtent pe;
+  pe.x_min_m = -0.03;
+  pe.x_max_m = 0.03;
+  pe.z_min_m = -0.03;
+  pe.z_max_m = 0.03;
+  pe.cell_m = 0.0005;
+  const auto probe = blade_at(V3(0.0, -h, -0.01));
+  const HeightPatch before = build_height_patch(editor_, probe, pe, 0.01);
+  pass(blade_at(V3(0.0, -h, -0.04)), blade_at(V3(0.0, -h, 0.0)));
+  const HeightPatch after = build_height_patch(editor_, probe, pe, 0.01);
+  ForceParams fp;
+  fp.material = *find_clay("soft_oil_clay");
+  const V3 v(0, 0, 0.2);
+  const RakeForce f_before = rake_force(before, rake_, fp, probe, v);
+  const RakeForce f_after = rake_force(after, rake_, fp, probe, v);
+  ASSERT_NEAR(f_before.section.chip_area_m2, L * h, 0.03 * L * h);
+  ASSERT_LT(f_after.section.chip_area_m2, 0.05 * L * h);
+
+  // 30 Hz geometry, 1 kHz ticks: the force walks from old to new over one period.
+  const std::int64_t period = 33'333'333, published = 1'000'000'000;
+  EXPECT_EQ(snapshot_blend(published, published, period), 0.0);
+  EXPECT_EQ(snapshot_blend(published - 5, published, period), 0.0);
+  EXPECT_EQ(snapshot_blend(published + 2 * period, published, period), 1.0);
+  EXPECT_EQ(snapshot_blend(published, published, 0), 1.0);
+  V3 last = f_before.total_n;
+  double largest_step = 0.0;
+  for (std::int64_t t = published; t <= published + period + 1'000'000; t += 1'000'000) {
+    const double lambda = snapshot_blend(t, published, period);
+    const RakeForce f = rake_force_blended(before, after, lambda, rake_, fp, probe, v);
+    EXPECT_TRUE(f.total_n.isApprox((1 - lambda) * f_before.total_n + lambda * f_after.total_n,
+                                   1e-12));
+    EXPECT_TRUE((f.hands.left_n + f.hands.right_n).isApprox(f.total_n, 1e-12));
+    largest_step = std::max(largest_step, (f.total_n - last).norm());
+    last = f.total_n;
+  }
+  EXPECT_TRUE(last.isApprox(f_after.total_n, 1e-12));
+  // Without blending the force would drop by all of it in one tick; blended, by 1/33 per tick.
+  const double jump = (f_before.total_n - f_after.total_n).norm();
+  EXPECT_GT(jump, 1.0);
+  EXPECT_LT(largest_step, 0.04 * jump);
 }
 
 TEST_F(Slab, UndoReturnsTheExactPreviousMesh) {
