@@ -6,6 +6,7 @@
 #include <cmath>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -14,6 +15,7 @@
 #include "app/command.h"
 #include "modeling/flow/grab.h"
 #include "modeling/flow/implicit.h"
+#include "modeling/flow/normal_diffusion.h"
 #include "modeling/flow/strokes.h"
 #include "modeling/mesh/mesh_info.h"
 #include "modeling/mesh/mesh_io.h"
@@ -97,6 +99,7 @@ struct Options {
   // primitives
   std::string primitive, centre, axis = "0,1,0", half_extent;
   double minor_radius = 0.0, half_length = 0.0;
+  bool sharpen = false;  // drill/blend: normal diffusion over the affected region afterwards
 };
 
 }  // namespace
@@ -109,7 +112,7 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("OUT", o->out, "Output mesh file (written atomically)")->required();
   sub->add_option("--op", o->op, "Operation")
       ->required()
-      ->check(CLI::IsMember({"grab", "emboss", "engrave", "drill", "blend", "smooth"}));
+      ->check(CLI::IsMember({"grab", "emboss", "engrave", "drill", "blend", "smooth", "sharpen"}));
   sub->add_option("--edge-min", o->edge_min, "Remeshing: collapse below (m; default 0.5 mean)")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--edge-max", o->edge_max, "Remeshing: split above (m; default 1.5 mean)")
@@ -149,6 +152,8 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("--half-length", o->half_length, "drill/blend: cylinder half length (m)")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--half-extent", o->half_extent, "drill/blend: box half extents (X,Y,Z)");
+  sub->add_flag("--sharpen", o->sharpen,
+                "drill/blend: recover sharp edges by normal diffusion over the affected region");
 
   on_chosen(sub, ctx, [ctx, o]() {
     modeling::format_from_path(o->out);  // reject a bad output name before any work
@@ -175,6 +180,7 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
 
     flow::MeshEditor editor(mesh);
     flow::FlowRunReport run;
+    std::optional<flow::NormalDiffusionReport> sharpened;
     const std::string& op = o->op;
     if (op == "grab") {
       require_set(op, "--at", o->at);
@@ -233,6 +239,21 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
                                   op == "blend" ? flow::PrimitiveOp::kBlend
                                                 : flow::PrimitiveOp::kDrill,
                                   sf, fp, o->max_steps);
+      if (o->sharpen) {
+        // The region the primitive touched, and a few edges around it.
+        sharpened = flow::diffuse_normals(
+            editor, editor.vertices_in_ball(prim.centre_m,
+                                            flow::bounding_radius(prim) + 3.0 * mean_edge));
+      }
+      editor.commit_change();
+    } else if (op == "sharpen") {  // normal diffusion of the vertices within --radius of --at
+      require_set(op, "--at", o->at);
+      if (!(o->radius > 0.0)) {
+        throw UsageError("flow --op sharpen: --radius must be > 0");
+      }
+      editor.begin_change(op);
+      sharpened = flow::diffuse_normals(
+          editor, editor.vertices_in_ball(parse_point("--at", o->at), o->radius));
       editor.commit_change();
     } else {  // smooth: mean-curvature flow of the vertices within --radius of --at
       require_set(op, "--at", o->at);
@@ -264,7 +285,11 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
                                   {"vertices", info.vertices},
                                   {"faces", info.faces},
                                   {"manifold", info.manifold},
-                                  {"boundary_loops", info.boundary_loops}}
+                                  {"boundary_loops", info.boundary_loops},
+                                  {"sharpened_vertices",
+                                   sharpened ? nlohmann::json(sharpened->vertices) : nlohmann::json()},
+                                  {"sharpen_max_move_m",
+                                   sharpened ? nlohmann::json(sharpened->max_move_m) : nlohmann::json()}}
                        .dump(2)
                 << "\n";
     } else {

@@ -2,6 +2,8 @@
 // parameters exit with code 2.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -39,6 +41,8 @@ TEST(FlowCommand, EveryOperationWritesAValidMesh) {
       {{"--op", "drill", "--primitive", "cylinder", "--centre", "0,1,0", "--radius", "0.25",
         "--half-length", "0.4"}, -1},
       {{"--op", "smooth", "--at", "0,1,0", "--radius", "0.5", "--time", "0.01"}, -1},
+      {{"--op", "drill", "--primitive", "cylinder", "--centre", "0,1,0", "--radius", "0.25",
+        "--half-length", "0.4", "--sharpen"}, -1},
   };
   int i = 0;
   for (const auto& c : cases) {
@@ -56,6 +60,45 @@ TEST(FlowCommand, EveryOperationWritesAValidMesh) {
   }
 }
 
+// Drilling rounds the rim of the hole; --sharpen gives the crease back: the rim's faces meet
+// the top at a steeper angle than without it.
+TEST(FlowCommand, SharpenRecoversTheRimOfADrilledHole) {
+  const std::string dir = fresh_dir("flow_cmd_sharpen");
+  const std::string in = dir + "/box.obj";
+  write_mesh(make_box(Eigen::Vector3d(-1, -1, -1), Eigen::Vector3d(1, 1, 1), 16), in);
+  const auto sharpest = [](const TriMesh& m) {
+    double worst = 0.0;
+    for (auto e : m.edges()) {
+      if (m.is_boundary(e)) continue;
+      const auto n0 = m.calc_face_normal(m.face_handle(m.halfedge_handle(e, 0)));
+      const auto n1 = m.calc_face_normal(m.face_handle(m.halfedge_handle(e, 1)));
+      const auto mid = 0.5 * (m.point(m.from_vertex_handle(m.halfedge_handle(e, 0))) +
+                              m.point(m.to_vertex_handle(m.halfedge_handle(e, 0))));
+      if (mid[1] < 0.7 || std::abs(mid[0]) > 0.6 || std::abs(mid[2]) > 0.6) continue;  // the rim
+      worst = std::max(worst, std::acos(std::clamp(double(OpenMesh::dot(n0, n1)), -1.0, 1.0)));
+    }
+    return worst * 180.0 / 3.14159265358979;
+  };
+  double angle[2] = {0.0, 0.0};
+  for (int k = 0; k < 2; ++k) {
+    const std::string out = dir + "/drilled" + std::to_string(k) + ".ply";
+    std::vector<std::string> args = {"--json", "flow", in, out, "--op", "drill",
+                                     "--primitive", "cylinder", "--centre", "0,1,0",
+                                     "--radius", "0.35", "--half-length", "0.3"};
+    if (k == 1) args.push_back("--sharpen");
+    const auto r = run_sculptbench(args);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const TriMesh m = read_mesh(out);
+    const auto info = compute_mesh_info(m);
+    EXPECT_TRUE(info.closed && info.manifold);
+    angle[k] = sharpest(m);
+    if (k == 1) {
+      EXPECT_EQ(r.out.find("\"sharpened_vertices\": null"), std::string::npos) << r.out;
+    }
+  }
+  EXPECT_GT(angle[1], angle[0] + 5.0) << "without " << angle[0] << " with " << angle[1];
+}
+
 TEST(FlowCommand, BadParametersExitWithTwo) {
   const std::string dir = fresh_dir("flow_cmd_bad");
   const std::string in = sphere_file(dir);
@@ -70,6 +113,7 @@ TEST(FlowCommand, BadParametersExitWithTwo) {
       {"flow", in, out, "--op", "drill", "--primitive", "cone", "--centre", "0,1,0"},
       {"flow", in, out, "--op", "blend", "--primitive", "sphere", "--centre", "0,1,0"},
       {"flow", in, out, "--op", "smooth", "--at", "0,1,0"},
+      {"flow", in, out, "--op", "sharpen", "--at", "0,1,0"},  // no --radius
       {"flow", in, out, "--op", "smooth", "--at", "0,1,0", "--radius", "1", "--time", "1",
        "--edge-min", "0.2", "--edge-max", "0.3"},
       {"flow", in, dir + "/out.xyz", "--op", "grab", "--at", "0,1,0", "--to", "0,2,0"},
