@@ -1,6 +1,7 @@
 #include "modeling/scraping/removal.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -97,6 +98,78 @@ bool project(const Rake& rake, const Substep& st, const V3& p, V3& floor_world) 
   return true;
 }
 
+
+// Collapsed to zero area by the last projection (two vertices projected onto one floor point, or
+// one onto the line through two others): collapse the shortest edge where it is (nearly) zero,
+// else flip the longest edge or merge the middle vertex into an end of it; all through the
+// layer, which refuses what would break the mesh.
+std::size_t repair_degenerate(flow::MeshEditor& editor, const std::vector<VertexHandle>& moved) {
+  TriMesh& mesh = editor.mesh();
+  std::size_t left = 0;
+  std::vector<TriMesh::FaceHandle> faces;
+  for (const VertexHandle v : moved) {
+    if (!mesh.status(v).deleted()) {
+      for (auto f : mesh.vf_range(v)) {
+        faces.push_back(f);
+      }
+    }
+  }
+  std::sort(faces.begin(), faces.end());
+  faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
+  for (const auto f : faces) {
+    if (mesh.status(f).deleted()) {
+      continue;
+    }
+    std::array<flow::HalfedgeHandle, 3> h;
+    std::array<double, 3> len2{};
+    int k = 0;
+    for (auto he : mesh.fh_range(f)) {
+      if (k < 3) {
+        h[static_cast<std::size_t>(k)] = he;
+        len2[static_cast<std::size_t>(k)] = mesh.calc_edge_sqr_length(he);
+      }
+      ++k;
+    }
+    if (k != 3) {
+      continue;
+    }
+    const V3 a = editor.point(mesh.from_vertex_handle(h[0]));
+    const V3 b = editor.point(mesh.to_vertex_handle(h[0]));
+    const V3 c = editor.point(mesh.to_vertex_handle(h[1]));
+    const double longest2 = *std::max_element(len2.begin(), len2.end());
+    if ((b - a).cross(c - a).squaredNorm() > 1e-20 * longest2 * longest2) {
+      continue;
+    }
+    const auto i_min = static_cast<std::size_t>(std::min_element(len2.begin(), len2.end()) -
+                                                len2.begin());
+    const auto i_max = static_cast<std::size_t>(std::max_element(len2.begin(), len2.end()) -
+                                                len2.begin());
+    bool fixed = false;
+    if (len2[i_min] <= 1e-12 * longest2) {
+      const auto hh = h[i_min];
+      const auto oo = mesh.opposite_halfedge_handle(hh);
+      fixed = editor.collapse_edge(hh, editor.point(mesh.to_vertex_handle(hh))) ==
+                  flow::MutationCheck::kOk ||
+              editor.collapse_edge(oo, editor.point(mesh.to_vertex_handle(oo))) ==
+                  flow::MutationCheck::kOk;
+    } else {
+      // A cap: one vertex on the longest edge. Flip that edge, or else merge the vertex into
+      // one of the edge's ends (it removes the cap and keeps the ends where they are).
+      fixed = editor.flip_edge(mesh.edge_handle(h[i_max])) == flow::MutationCheck::kOk;
+      for (const auto hh : {h[(i_max + 2) % 3], mesh.opposite_halfedge_handle(h[(i_max + 1) % 3])}) {
+        if (fixed) {
+          break;
+        }
+        fixed = editor.collapse_edge(hh, editor.point(mesh.to_vertex_handle(hh))) ==
+                flow::MutationCheck::kOk;
+      }
+    }
+    if (!fixed) {
+      ++left;
+    }
+  }
+  return left;
+}
 }  // namespace
 
 void validate(const RemovalParams& p) {
@@ -137,6 +210,7 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
   report.substeps = static_cast<int>(steps.size());
 
   std::vector<VertexHandle> moved;
+  std::vector<VertexHandle> ever_moved;  // over all rounds (may repeat)
   // Marks of the vertices moved in the current round (epoch-stamped, never cleared).
   thread_local std::vector<std::uint32_t> mark;
   thread_local std::uint32_t epoch = 0;
@@ -176,6 +250,7 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
           if (mark[i] != epoch) {
             mark[i] = epoch;
             moved.push_back(v);
+            ever_moved.push_back(v);
           }
         }
       }
@@ -226,6 +301,26 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
     editor.clear_active();
   }
   round();  // the split pass's new wall vertices, and anything relaxation lifted
+  if (params.remesh && !ever_moved.empty()) {
+    // Each repair can make a neighbour repairable (a collapse that was refused next to another
+    // flat face); a few rounds settle it.
+    std::size_t left = 0;
+    for (int attempt = 0; attempt < 4; ++attempt) {
+      std::vector<VertexHandle> live;
+      for (const VertexHandle v : ever_moved) {
+        if (!mesh.status(v).deleted()) {
+          live.push_back(v);
+        }
+      }
+      const std::size_t now = repair_degenerate(editor, live);
+      if (now == 0 || (attempt > 0 && now >= left)) {
+        left = now;
+        break;
+      }
+      left = now;
+    }
+    report.degenerate_left = left;
+  }
   return report;
 }
 

@@ -16,7 +16,14 @@
 // alternates "project, remesh" (refine_iterations times) so that the split pass's new vertices
 // on the walls of the groove are projected too, and ends with a projection: after a pass no
 // vertex lies inside the swept volume, and a straight pass over a flat surface leaves every
-// vertex of the groove's floor exactly at the edge's height.
+// vertex of the groove's floor exactly at the edge's height. Faces the last projection flattens
+// to zero area (two vertices projected onto one point) are then collapsed or flipped away.
+//
+// Known limit: where a pass enters or leaves the model through a wall parallel to the blade's up
+// axis (the side of a slab), the wall's strip above the floor is flattened onto the floor's edge
+// line; its vertices coincide and the layer refuses to collapse faces among coincident vertices,
+// so zero-area faces stay there (counted in RemovalReport::degenerate_left where the repair was
+// tried). The mesh stays a closed 2-manifold; only those faces are flat.
 //
 // What is approximate: the walls of the groove are as sharp as the local resolution
 // (max_edge_m): the removed volume differs from the swept one by at most about
@@ -56,6 +63,9 @@ struct RemovalReport {
   std::size_t moved = 0;       // projections onto the floor (a vertex may count more than once)
   flow::RemeshReport remesh;
   bool swept = false;          // some sub-step swept a volume
+  // Faces the projections flattened to zero area that neither a collapse nor a flip could
+  // remove (the layer refused both); see "Known limit" above.
+  std::size_t degenerate_left = 0;
 };
 
 // One pass of the blade from T_world_blade_a to T_world_blade_b. Requires an open change on the

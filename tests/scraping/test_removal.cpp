@@ -240,8 +240,51 @@ TEST_F(Slab, PassesThatLeaveTheModelAndSteepPassesKeepAClosedManifold) {
                 (Eigen::AngleAxisd(0.6, V3::UnitY()) * Eigen::AngleAxisd(-50 * kDeg, V3::UnitX()))
                     .matrix()));
   ASSERT_TRUE(closed_manifold(mesh_));
+  // Known limit (removal.h): where a pass enters or leaves through a wall parallel to the
+  // blade's up axis, that wall's strip above the floor is flattened onto the floor's edge line;
+  // the layer refuses to collapse faces among coincident vertices, so zero-area faces stay
+  // there, and only there: on the slab's side planes.
+  std::size_t degenerate = 0;
+  for (auto f : mesh_.faces()) {
+    auto it = mesh_.cfv_iter(f);
+    const V3 a = to_eigen(mesh_.point(*it)), b = to_eigen(mesh_.point(*++it)),
+             c = to_eigen(mesh_.point(*++it));
+    if ((b - a).cross(c - a).norm() > 1e-14) {
+      continue;
+    }
+    ++degenerate;
+    for (const V3& p : {a, b, c}) {
+      const bool on_side = std::abs(std::abs(p.x()) - 0.1) < 1e-3 ||
+                           std::abs(std::abs(p.z()) - 0.1) < 1e-3;
+      EXPECT_TRUE(on_side) << "zero-area face away from the slab's sides at " << p.transpose();
+    }
+  }
+  RecordProperty("degenerate_faces_on_sides", std::to_string(degenerate));
   const double removed = v0 - volume(mesh_);
   EXPECT_GT(removed, 0.04 * 0.004 * 0.2 * 0.8);  // at least most of the first, through-pass
+}
+
+TEST_F(Slab, DeepAndShallowPassesKeepTheirFloors) {
+  for (const double h : {0.0003, 0.015}) {  // a tenth of the resolution; half the slab
+    const double v0 = volume(mesh_);
+    const double x0 = h < 0.001 ? -0.05 : 0.05;
+    pass(blade_at(V3(x0, -h, -0.04)), blade_at(V3(x0, -h, 0.04)));
+    ASSERT_TRUE(closed_manifold(mesh_)) << h;
+    const MeshInfo info = compacted_info(mesh_);
+    EXPECT_EQ(info.degenerate_faces, 0u) << h;
+    const double expected = 0.04 * h * 0.08;
+    const double tolerance = 2.0 * (0.04 + 0.08) * h * params_.max_edge_m / 2.0;
+    EXPECT_NEAR(v0 - volume(mesh_), expected, tolerance) << h;
+    std::size_t floor = 0;
+    for (auto v : mesh_.vertices()) {
+      const V3 p = to_eigen(mesh_.point(v));
+      if (p.y() > -0.025 && std::abs(p.x() - x0) < 0.02 - 0.003 && std::abs(p.z()) < 0.04 - 0.003) {
+        ++floor;
+        EXPECT_NEAR(p.y(), -h, 1e-9) << h << ": " << p.transpose();
+      }
+    }
+    EXPECT_GT(floor, 100u) << h;
+  }
 }
 
 TEST_F(Slab, CurvedBladeLeavesItsArcAsTheFloor) {
@@ -337,7 +380,7 @@ TEST(RandomPasses, ClosedManifoldThroughoutAndUndoneExactly) {
     return T;
   };
   const int passes = 30;
-  std::size_t moved = 0;
+  std::size_t moved = 0, degenerate_left = 0;
   for (int i = 0; i < passes; ++i) {
     const Eigen::Isometry3d a = random_pose(0.06);
     Eigen::Isometry3d b = a;
@@ -347,11 +390,17 @@ TEST(RandomPasses, ClosedManifoldThroughoutAndUndoneExactly) {
       b.linear() = a.linear() * Eigen::AngleAxisd(0.4 * uni(rng), V3::UnitY()).toRotationMatrix();
     }
     editor.begin_change("pass");
-    moved += remove_material(editor, rake, a, b, params).moved;
+    const RemovalReport r = remove_material(editor, rake, a, b, params);
+    moved += r.moved;
+    degenerate_left += r.degenerate_left;
     editor.commit_change();
     ASSERT_TRUE(closed_manifold(mesh)) << "after pass " << i;
   }
   EXPECT_GT(moved, 100u);  // the passes really cut
+  // Oblique passes over a sphere flatten a few faces the layer will not remove (removal.h);
+  // they must stay rare.
+  EXPECT_LT(compacted_info(mesh).degenerate_faces, mesh.n_faces() / 100);
+  RecordProperty("degenerate_left", std::to_string(degenerate_left));
   for (int i = 0; i < passes; ++i) {
     ASSERT_TRUE(editor.undo());
   }
