@@ -33,6 +33,7 @@ add_library(sculptbench_app STATIC
   cmd_script.cpp
   script.cpp
   script_session.cpp
+  sketch_session.cpp
   cmd_render.cpp
   demo_stereo.cpp
   device_config.cpp

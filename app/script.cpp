@@ -157,6 +157,84 @@ std::vector<HandKey> parse_hand(const Ctx& c, const json& arr, const std::string
   return keys;
 }
 
+// The version-2 `sketch` object: the sketching tool's settings and widgets.
+SketchToolSpec parse_sketch(const Ctx& c, const json& v) {
+  if (!v.is_object()) {
+    c.fail(".sketch", v, "an object (the sketching tool's settings)");
+  }
+  c.only(v, ".sketch", {"unit_m", "iso_level", "resolution", "dwell_ticks", "dominant_hand",
+                        "timeline", "workspace"});
+  SketchToolSpec t;
+  if (v.contains("unit_m")) {
+    t.unit_m = c.number(v["unit_m"], ".sketch.unit_m", 0.001, 1.0,
+                        "metres per model unit within [0.001, 1]");
+  }
+  if (v.contains("iso_level")) {
+    t.iso_level = c.number(v["iso_level"], ".sketch.iso_level", 1e-3, 1e3,
+                           "an iso level within [0.001, 1000]");
+  }
+  if (v.contains("resolution")) {
+    const json& r = v["resolution"];
+    if (!r.is_number_integer() || r.get<int>() < 8 || r.get<int>() > 256) {
+      c.fail(".sketch.resolution", r, "an integer number of cells within [8, 256]");
+    }
+    t.resolution = r.get<int>();
+  }
+  if (v.contains("dwell_ticks")) {
+    const json& d = v["dwell_ticks"];
+    if (!d.is_number_integer() || d.get<int>() < 1 || d.get<int>() > 10000) {
+      c.fail(".sketch.dwell_ticks", d, "an integer number of ticks within [1, 10000]");
+    }
+    t.dwell_ticks = d.get<int>();
+  }
+  if (v.contains("dominant_hand")) {
+    const json& h = v["dominant_hand"];
+    if (h == "left") {
+      t.dominant_hand = haptics::kLeftHand;
+    } else if (h == "right") {
+      t.dominant_hand = haptics::kRightHand;
+    } else {
+      c.fail(".sketch.dominant_hand", h, "\"left\" or \"right\"");
+    }
+  }
+  if (v.contains("timeline")) {
+    const json& w = v["timeline"];
+    if (!w.is_object()) {
+      c.fail(".sketch.timeline", w, "an object with start_m, end_m, duration_s");
+    }
+    c.only(w, ".sketch.timeline", {"start_m", "end_m", "duration_s", "grab_radius_m"});
+    t.timeline.present = true;
+    t.timeline.start_m =
+        c.vec3(c.need(w, ".sketch.timeline", "start_m"), ".sketch.timeline.start_m", 2.0);
+    t.timeline.end_m =
+        c.vec3(c.need(w, ".sketch.timeline", "end_m"), ".sketch.timeline.end_m", 2.0);
+    t.timeline.duration_s = c.number(c.need(w, ".sketch.timeline", "duration_s"),
+                                     ".sketch.timeline.duration_s", 0.001, 3600.0,
+                                     "a duration in seconds within (0, 3600]");
+    if (w.contains("grab_radius_m")) {
+      t.timeline.grab_radius_m = c.number(w["grab_radius_m"], ".sketch.timeline.grab_radius_m",
+                                          0.001, 0.5, "a radius in metres within [0.001, 0.5]");
+    }
+  }
+  if (v.contains("workspace")) {
+    const json& w = v["workspace"];
+    if (!w.is_object()) {
+      c.fail(".sketch.workspace", w, "an object with centre_m, handle_m");
+    }
+    c.only(w, ".sketch.workspace", {"centre_m", "handle_m", "grab_radius_m"});
+    t.workspace.present = true;
+    t.workspace.centre_m =
+        c.vec3(c.need(w, ".sketch.workspace", "centre_m"), ".sketch.workspace.centre_m", 2.0);
+    t.workspace.handle_m =
+        c.vec3(c.need(w, ".sketch.workspace", "handle_m"), ".sketch.workspace.handle_m", 2.0);
+    if (w.contains("grab_radius_m")) {
+      t.workspace.grab_radius_m = c.number(w["grab_radius_m"], ".sketch.workspace.grab_radius_m",
+                                           0.001, 0.5, "a radius in metres within [0.001, 0.5]");
+    }
+  }
+  return t;
+}
+
 }  // namespace
 
 Script parse_script(const json& j, const std::string& file) {
@@ -165,14 +243,15 @@ Script parse_script(const json& j, const std::string& file) {
     c.fail("(top level)", j, "a JSON object");
   }
   c.only(j, "", {"format", "version", "name", "seed", "duration_s", "loop_rate_hz", "hands",
-                 "head", "events", "faults"});
+                 "head", "events", "faults", "sketch"});
   const json& format = c.need(j, "", "format");
   if (format != "sculptbench-script") {
     c.fail(".format", format, "\"sculptbench-script\"");
   }
   const json& version = c.need(j, "", "version");
-  if (!version.is_number_integer() || version.get<int>() != kScriptVersion) {
-    c.fail(".version", version, "1");
+  if (!version.is_number_integer() || version.get<int>() < 1 ||
+      version.get<int>() > kScriptVersion) {
+    c.fail(".version", version, "1 or 2");
   }
   Script s;
   s.file = file;
@@ -262,6 +341,12 @@ Script parse_script(const json& j, const std::string& file) {
       }
       s.events.push_back(std::move(e));
     }
+  }
+  if (j.contains("sketch")) {
+    if (version.get<int>() < 2) {
+      c.fail(".sketch", j["sketch"], "no sketch tool in version 1 (it needs \"version\": 2)");
+    }
+    s.sketch = parse_sketch(c, j["sketch"]);
   }
   if (j.contains("faults")) {
     const json& arr = j["faults"];

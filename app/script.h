@@ -1,6 +1,7 @@
-// Scripted sessions (docs/scripted-sessions.md): format "sculptbench-script", version 1. A
+// Scripted sessions (docs/scripted-sessions.md): format "sculptbench-script", versions 1 and 2. A
 // timeline of hand targets (pose, posture or glove angles, buttons), head pose, named tool events
-// with parameters, and injected device faults, validated on load.
+// with parameters, and injected device faults, validated on load. Version 2 adds an optional
+// `sketch` tool (app/sketch_session.h) that the session drives with the recognised postures.
 //
 // load_script() throws ScriptError (a UsageError: exit code 2) naming the file, the field (a
 // JSON path), the value and what was expected. ScriptPlan turns a script into the virtual
@@ -17,11 +18,12 @@
 #include <vector>
 
 #include "app/command.h"
+#include "app/sketch_session.h"
 #include "haptics/sim/sim_workstation.h"
 
 namespace sb::app {
 
-inline constexpr int kScriptVersion = 1;
+inline constexpr int kScriptVersion = 2;  // the newest; 1 is still read
 
 class ScriptError : public UsageError {
  public:
@@ -59,6 +61,7 @@ struct Script {
   std::vector<HeadKey> head;
   std::vector<ScriptEvent> events;
   std::vector<haptics::sim::SimFault> faults;
+  std::optional<SketchToolSpec> sketch;  // version 2: the sketching tool runs
 };
 
 Script load_script(const std::string& path);

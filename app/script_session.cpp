@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <optional>
 
 #include "app/calibration_support.h"
 #include "app/device_config.h"
@@ -44,6 +45,8 @@ struct SceneSpec {
   std::array<bool, kHands> attract{};
   std::array<render::Attractor, kHands> attractors{};
   std::array<double, kHands> finger_pull_n{};  // constant pull while in contact
+  // The sketching tool's force requests (world frame), as of the snapshot's publication.
+  std::array<sketch::ForceRequest, kHands> sketch_force{};
 };
 
 class ScriptScene final : public HapticScene {
@@ -69,6 +72,10 @@ class ScriptScene final : public HapticScene {
       }
       if (spec_.attract[h]) {
         out.hands[h].wrist_n += render::attractor_force(spec_.attractors[h], p);
+      }
+      out.hands[h].wrist_n += spec_.sketch_force[h].wrist_world_n;
+      for (int f = 0; f < kFingers; ++f) {
+        out.hands[h].fingers_n[f] += spec_.sketch_force[h].finger_pull_n[f];
       }
     }
   }
@@ -185,6 +192,12 @@ class SessionObserver final : public TickObserver {
   void on_tick(const TickReport& r) noexcept override {
     for (int h = 0; h < kHands; ++h) {
       const HandTickReport& hr = r.hands[h];
+      if (r.query != nullptr) {
+        const HandQuery& q = r.query->hands[h];
+        hand_tracked[h] = q.tracked && q.glove_valid;
+        hand_position_m[h] = q.T_world_tracker.translation();
+        hand_buttons[h] = q.buttons;
+      }
       if (rows.size() < rows.capacity()) {
         rows.push_back({r.t_ns, static_cast<std::uint8_t>(h), hr.wrist_state, hr.faults,
                         hr.commanded_ref_n, hr.sent_ref_n, hr.fingers_sent_n});
@@ -205,6 +218,11 @@ class SessionObserver final : public TickObserver {
   std::vector<PostureRow> postures;
   std::array<PostureRecognizer, kHands> recognizers{PostureRecognizer(), PostureRecognizer()};
   std::array<double, kHands> max_force_n{};
+  // What the loop saw of each hand this tick (for the sketching tool).
+  std::array<bool, kHands> hand_tracked{};
+  std::array<Eigen::Vector3d, kHands> hand_position_m{Eigen::Vector3d::Zero(),
+                                                      Eigen::Vector3d::Zero()};
+  std::array<std::uint32_t, kHands> hand_buttons{};
   std::uint64_t stale = 0;
   std::uint64_t overruns = 0;
 };
@@ -325,6 +343,16 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   loop.set_observer(&observer);
 
   SceneSpec spec;
+  std::optional<SketchTool> sketch_tool;
+  if (script.sketch) {
+    try {
+      sketch_tool.emplace(*script.sketch);
+    } catch (const std::invalid_argument& e) {
+      throw ScriptError(script.file + ": .sketch: " + e.what());
+    }
+  }
+  bool sketch_fired = false;
+  sketch::SketchInput sketch_in;
   std::size_t next_event = 0;
   nlohmann::json passed = nlohmann::json::array();
   std::string events_csv = "t_ns,name,handled_by,params\n";
@@ -336,7 +364,8 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
       [&](const TickInfo& info) {
         // The simulation's share of the tick (single-threaded in virtual time): events, then a
         // fresh snapshot at the geometry rate.
-        bool changed = false;
+        bool changed = sketch_fired;  // a new sketch state's forces go out at once
+        sketch_fired = false;
         while (next_event < script.events.size() &&
                static_cast<std::int64_t>(std::llround(script.events[next_event].t_s * 1e9)) <=
                    info.start_ns) {
@@ -356,6 +385,22 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
           last_publish_ns = info.start_ns;
         }
         loop.tick(info);
+        if (sketch_tool) {
+          // The simulation's sketching step: the postures the runtime recognised this tick.
+          for (int h = 0; h < kHands; ++h) {
+            const PostureResult& p = observer.recognizers[h].current();
+            sketch::HandInput& hi = sketch_in.hands[h];
+            hi.tracked = observer.hand_tracked[h];
+            hi.posture = p.posture;
+            hi.confidence = p.confidence;
+            hi.curl = p.curl;
+            hi.point_world_m = observer.hand_position_m[h];
+            hi.buttons = observer.hand_buttons[h];
+          }
+          sketch_tool->step(info.start_ns, sketch_in);
+          spec.sketch_force = sketch_tool->output().forces;
+          sketch_fired = sketch_tool->output().fired_row >= 0;
+        }
         return true;
       },
       ticks);
@@ -418,6 +463,9 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   }
   summary["postures"] = posture_json;
   summary["events_for_later_capabilities"] = passed;
+  if (sketch_tool) {
+    summary["sketch"] = sketch_tool->write_outputs(dir);
+  }
   if (recorder) {
     summary["recording"] = {{"file", "recording.sbrec"},
                             {"records", rec.records.size()},

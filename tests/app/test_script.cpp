@@ -124,7 +124,9 @@ TEST(ScriptCommand, BadScriptsExitTwoNamingFileFieldValueAndExpectation) {
     std::string needle;
   };
   const Case cases[] = {
-      {R"({"format":"sculptbench-script","version":2,"duration_s":1})", ".version: 2: expected 1"},
+      {R"({"format":"sculptbench-script","version":3,"duration_s":1})", ".version: 3: expected 1 or 2"},
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"sketch":{}})", ".sketch: {}: expected no sketch tool in version 1"},
+      {R"({"format":"sculptbench-script","version":2,"duration_s":1,"sketch":{"resolution":4}})", ".sketch.resolution: 4: expected an integer"},
       {R"({"format":"other","version":1,"duration_s":1})", ".format: \"other\": expected"},
       {R"({"format":"sculptbench-script","version":1})", ".duration_s"},
       {R"({"format":"sculptbench-script","version":1,"duration_s":1,"hands":{"right":[{"t_s":0,"posture":"fisst"}]}})",

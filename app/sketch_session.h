@@ -1,0 +1,86 @@
+// The sketching tool of a session: wires the interaction state machine
+// (app/sketch_state_machine.h) to a MetaballSession. Each simulation tick it takes what the
+// haptic runtime saw of both hands (recognised postures, wrist positions in the world frame,
+// buttons), steps the machine against a view of the session (pick points, joints, widgets),
+// applies the commands it emits to the session (primitives, skeleton, pose, key frames), and
+// keeps the machine's force requests for the haptic scene, which hands them to the loop and
+// so through the force guards. At the end it writes the model as a mesh and as a session JSON.
+//
+// Units: the session is in model units (MetaballSession::unit_m metres each); the machine and
+// its inputs are in world metres. A radius r sets a primitive's influence to K (1 + r^2) in
+// model units, so that a lone primitive's surface is at r (field.h). Workspace rotations are
+// accumulated and reported; they turn the view, not the model.
+//
+// Threading: the simulation thread only. step() reuses its buffers and does not allocate once
+// the model stops growing, except when it logs a discrete command or a state change.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+
+#include "app/metaball_session.h"
+#include "app/sketch_state_machine.h"
+
+namespace sb::app {
+
+// The `sketch` object of a version-2 script (docs/scripted-sessions.md).
+struct SketchToolSpec {
+  double unit_m = 0.05;    // metres per model unit of the session
+  double iso_level = 1.0;  // K
+  int resolution = 48;     // grid of the written mesh
+  int dwell_ticks = sketch::kDefaultDwellTicks;
+  int dominant_hand = haptics::kRightHand;
+  sketch::TimelineWidget timeline;
+  sketch::WorkspaceHandle workspace;
+};
+
+class SketchTool {
+ public:
+  // Throws std::invalid_argument on a spec the state machine refuses.
+  explicit SketchTool(const SketchToolSpec& spec);
+
+  // One simulation tick at t_ns.
+  void step(std::int64_t t_ns, const sketch::SketchInput& in);
+
+  const sketch::SketchOutput& output() const { return out_; }
+  const sketch::SketchStateMachine& machine() const { return sm_; }
+  const MetaballSession& session() const { return session_; }
+  double timeline_time_s() const { return time_s_; }
+  const Eigen::Quaterniond& workspace_rotation() const { return workspace_rotation_; }
+
+  // Writes sketch_session.json, sketch_mesh.obj (at the timeline's current time; skipped with
+  // no primitives), sketch_states.csv and sketch_commands.csv into dir; returns the summary.
+  nlohmann::json write_outputs(const std::filesystem::path& dir) const;
+
+ private:
+  void rebuild_world();
+  void apply(std::int64_t t_ns, const sketch::Command& c);
+  void add_joint(const modeling::metaballs::Anchor& anchor, std::optional<std::size_t> parent);
+  Eigen::Vector3d anchor_world_m(const modeling::metaballs::FieldModel& m,
+                                 const modeling::metaballs::Anchor& a) const;
+  void log_command(std::int64_t t_ns, const sketch::Command& c, const std::string& note);
+
+  SketchToolSpec spec_;
+  sketch::SketchStateMachine sm_;
+  sketch::SketchOutput out_;
+  MetaballSession session_;
+  modeling::metaballs::Skeleton skeleton_;
+  modeling::metaballs::Pose pose_;
+  double time_s_ = 0.0;
+  Eigen::Quaterniond workspace_rotation_ = Eigen::Quaterniond::Identity();
+  enum class LastCreated { kNone, kBall, kLine } last_created_ = LastCreated::kNone;
+  // The machine's view, rebuilt each tick into reused buffers.
+  std::vector<sketch::PickPoint> points_;
+  std::vector<sketch::JointView> joints_;
+  std::string states_csv_ = "t_ns,from,to,row\n";
+  std::string commands_csv_ = "t_ns,command,hand,x_m,y_m,z_m,radius_m,joint,note\n";
+  std::uint64_t commands_applied_ = 0;
+  std::uint64_t commands_rejected_ = 0;
+};
+
+}  // namespace sb::app
