@@ -18,6 +18,8 @@ add_library(sculptbench_modeling STATIC
   flow/shape_flow.cpp
   flow/strokes.cpp
   flow/implicit.cpp
+  flow/collision.cpp
+  flow/merge.cpp
   flow/normal_diffusion.cpp
   scraping/rake.cpp
   scraping/height_patch.cpp

@@ -5,10 +5,10 @@
 // affected region (the mesh vertices inside the primitive) is made active and flows by
 // shape_flow.h until it stops on the primitive's surface.
 //
-// Blending onto a primitive that would change the genus (a torus around a sphere) and drilling
-// right through (a hole) need collision detection and topology merging of the meeting fronts,
-// which are not built yet (issue 7, part 7): a drill stops at the primitive's far surface as a
-// blind hole, and primitives should not make two parts of the mesh meet.
+// Blending onto a primitive that changes the genus (a torus ring through a sphere) and drilling
+// right through (a hole) need collision detection and topology merging of the meeting fronts:
+// apply_primitive_merging (merge.h) does that. apply_primitive alone lets the fronts meet
+// without merging, so with it a drill should end inside the mesh (a blind hole).
 //
 // Threading: pure functions and the simulation thread.
 #pragma once

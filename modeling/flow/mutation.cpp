@@ -709,6 +709,55 @@ MutationCheck MeshEditor::flip_edge(EdgeHandle e, double min_normal_cos) {
   return MutationCheck::kOk;
 }
 
+void MeshEditor::delete_face(FaceHandle f) {
+  require_change("delete_face");
+  if (!f.is_valid() || mesh_.status(f).deleted()) {
+    throw std::logic_error("MeshEditor::delete_face: deleted or invalid face");
+  }
+  std::array<VertexHandle, 3> vs;
+  std::size_t k = 0;
+  for (auto v : mesh_.fv_range(f)) {
+    vs[k++] = v;
+  }
+  // OpenMesh writes the face, its halfedges, the boundary halfedges linked around its corners
+  // and the corners' outgoing halfedges: all inside the fans of the three corners.
+  touch_closure(vs[0], vs[1]);
+  touch_closure(vs[2], vs[2]);
+  mesh_.delete_face(f, true);
+  for (const VertexHandle v : vs) {
+    if (mesh_.status(v).deleted()) {
+      grid_.remove(v.idx());
+      active_erase(v);
+    }
+  }
+  ++faces_deleted_;
+}
+
+FaceHandle MeshEditor::add_face(VertexHandle a, VertexHandle b, VertexHandle c) {
+  require_change("add_face");
+  const std::array<VertexHandle, 3> vs = {a, b, c};
+  if (a == b || b == c || a == c) {
+    return FaceHandle();
+  }
+  for (std::size_t i = 0; i < 3; ++i) {
+    const VertexHandle v = vs[i];
+    if (!v.is_valid() || mesh_.status(v).deleted() || !mesh_.is_boundary(v)) {
+      return FaceHandle();  // is_boundary is also true for an isolated vertex
+    }
+    const HalfedgeHandle h = mesh_.find_halfedge(v, vs[(i + 1) % 3]);
+    if (h.is_valid() && !mesh_.is_boundary(h)) {
+      return FaceHandle();
+    }
+  }
+  touch_closure(a, b);
+  touch_closure(c, c);
+  const FaceHandle f = mesh_.add_face(a, b, c);
+  if (f.is_valid()) {
+    ++faces_added_;
+  }
+  return f;
+}
+
 bool MeshEditor::relax_vertex(VertexHandle v, double weight_c) {
   if (mesh_.status(v).deleted() || is_frozen(v) || mesh_.is_boundary(v)) {
     return false;

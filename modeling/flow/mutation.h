@@ -1,5 +1,6 @@
 // The mutation layer: the one place through which every change of a flow-edited mesh goes
-// (vertex moves, edge split, edge collapse, edge flip, tangential relaxation), so that the
+// (vertex moves, edge split, edge collapse, edge flip, tangential relaxation, face deletion and
+// addition for topology merging), so that the
 // per-vertex tool state (active and frozen flags, and any property a tool registers), the spatial
 // index (a uniform grid hash of the vertices) and the change log stay consistent with the mesh.
 // Surface flow (flow.h), grab, strokes, implicit primitives and clay scraping all edit through it.
@@ -138,6 +139,14 @@ class MeshEditor {
   // vector (mean of the neighbours minus p), n the vertex normal. Boundary and frozen vertices
   // do not move. Returns whether the vertex moved.
   bool relax_vertex(VertexHandle v, double weight_c);
+  // Topology primitives of merging (collision.h). delete_face removes f, the edges left with no
+  // face and the vertices left with no edge (those leave the index and the active set); the
+  // mesh may get a boundary. add_face adds the triangle (a, b, c) in that orientation with the
+  // edges it needs; each vertex must be on a boundary (or isolated) and an existing edge must
+  // have its free side where the face goes, else it returns an invalid handle and leaves the
+  // mesh unchanged. Both record exactly what they write, so undo restores the previous mesh.
+  void delete_face(FaceHandle f);
+  FaceHandle add_face(VertexHandle a, VertexHandle b, VertexHandle c);
 
   // --- spatial index -----------------------------------------------------------------------
   std::vector<VertexHandle> vertices_in_ball(const Eigen::Vector3d& c, double r) const;
@@ -169,6 +178,8 @@ class MeshEditor {
   std::size_t splits() const { return splits_; }
   std::size_t collapses() const { return collapses_; }
   std::size_t flips() const { return flips_; }
+  std::size_t faces_deleted() const { return faces_deleted_; }
+  std::size_t faces_added() const { return faces_added_; }
 
   struct Change;  // recorded element states (mutation.cpp)
 
@@ -208,6 +219,7 @@ class MeshEditor {
   std::vector<std::uint32_t> vstamp_, hstamp_, estamp_, fstamp_;
 
   std::size_t splits_ = 0, collapses_ = 0, flips_ = 0;
+  std::size_t faces_deleted_ = 0, faces_added_ = 0;
   mutable std::vector<std::uint32_t> visit_;  // scratch marks of connected_in_ball
   mutable std::uint32_t visit_epoch_ = 0;
 };

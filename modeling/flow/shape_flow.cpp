@@ -38,9 +38,8 @@ std::size_t activate_inside(MeshEditor& editor, const ShapeField& field) {
   return n;
 }
 
-FlowRunReport run_shape_flow(MeshEditor& editor, const ShapeField& field,
-                             ShapeDirection direction, const ShapeFlowParams& params,
-                             FlowParams flow, int max_steps) {
+PreparedShapeFlow prepare_shape_flow(const ShapeField& field, ShapeDirection direction,
+                                     const ShapeFlowParams& params, FlowParams flow) {
   if (!(params.speed_m_per_s > 0.0)) {
     throw std::invalid_argument("shape flow speed_m_per_s = " +
                                 std::to_string(params.speed_m_per_s) + ": expected > 0");
@@ -55,8 +54,15 @@ FlowRunReport run_shape_flow(MeshEditor& editor, const ShapeField& field,
   // With speed v ramp(depth) the front approaches depth 0 like exp(-v t / ramp): dt <= ramp / v
   // keeps it from overshooting the shape's surface.
   flow.max_dt_s = std::min(flow.max_dt_s, 0.5 * ramp / params.speed_m_per_s);
+  return {flow, shape_velocity(field, direction, params, ramp)};
+}
+
+FlowRunReport run_shape_flow(MeshEditor& editor, const ShapeField& field,
+                             ShapeDirection direction, const ShapeFlowParams& params,
+                             FlowParams flow, int max_steps) {
+  const PreparedShapeFlow prepared = prepare_shape_flow(field, direction, params, flow);
   activate_inside(editor, field);
-  return run_flow(editor, shape_velocity(field, direction, params, ramp), flow, max_steps);
+  return run_flow(editor, prepared.velocity, prepared.flow, max_steps);
 }
 
 }  // namespace sb::modeling::flow

@@ -41,6 +41,15 @@ VelocityFn shape_velocity(const ShapeField& field, ShapeDirection direction,
 // Marks active the live vertices inside the field's bound whose depth is > 0; returns how many.
 std::size_t activate_inside(MeshEditor& editor, const ShapeField& field);
 
+// The flow parameters and velocity run_shape_flow uses (validated): the diffusion coefficient
+// raised to the smoothing coefficient, the step limited so the front cannot overshoot.
+struct PreparedShapeFlow {
+  FlowParams flow;
+  VelocityFn velocity;
+};
+PreparedShapeFlow prepare_shape_flow(const ShapeField& field, ShapeDirection direction,
+                                     const ShapeFlowParams& params, FlowParams flow);
+
 // Activates, then flows until the region is at rest or max_steps. Requires an open change.
 // The flow's diffusion coefficient is raised to the smoothing coefficient.
 FlowRunReport run_shape_flow(MeshEditor& editor, const ShapeField& field,
