@@ -16,6 +16,7 @@
 #include "modeling/flow/grab.h"
 #include "modeling/flow/implicit.h"
 #include "modeling/flow/normal_diffusion.h"
+#include "modeling/flow/sampled_volume.h"
 #include "modeling/flow/strokes.h"
 #include "modeling/mesh/mesh_info.h"
 #include "modeling/mesh/mesh_io.h"
@@ -99,7 +100,8 @@ struct Options {
   // primitives
   std::string primitive, centre, axis = "0,1,0", half_extent;
   double minor_radius = 0.0, half_length = 0.0;
-  bool sharpen = false;  // drill/blend: normal diffusion over the affected region afterwards
+  bool sharpen = false;
+  std::string volume;  // drill/blend: a sampled volume file instead of a primitive  // drill/blend: normal diffusion over the affected region afterwards
 };
 
 }  // namespace
@@ -152,6 +154,8 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("--half-length", o->half_length, "drill/blend: cylinder half length (m)")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--half-extent", o->half_extent, "drill/blend: box half extents (X,Y,Z)");
+  sub->add_option("--volume", o->volume,
+                  "drill/blend: a sampled volume (sculptbench-volume JSON) instead of --primitive");
   sub->add_flag("--sharpen", o->sharpen,
                 "drill/blend: recover sharp edges by normal diffusion over the affected region");
 
@@ -215,6 +219,23 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
                                op == "emboss" ? flow::StrokeMode::kEmboss
                                               : flow::StrokeMode::kEngrave,
                                sf, fp, o->max_steps);
+      editor.commit_change();
+    } else if ((op == "drill" || op == "blend") && !o->volume.empty()) {
+      flow::SampledVolume volume;
+      try {
+        volume = flow::load_volume(o->volume);
+      } catch (const std::invalid_argument& e) {
+        throw UsageError(e.what());
+      }
+      editor.begin_change(op);
+      run = flow::apply_volume(editor, volume,
+                               op == "blend" ? flow::PrimitiveOp::kBlend : flow::PrimitiveOp::kDrill,
+                               sf, fp, o->max_steps);
+      if (o->sharpen) {
+        sharpened = flow::diffuse_normals(
+            editor, editor.vertices_in_ball(volume.centre_m(),
+                                            volume.bounding_radius_m() + 3.0 * mean_edge));
+      }
       editor.commit_change();
     } else if (op == "drill" || op == "blend") {
       require_set(op, "--primitive", o->primitive);

@@ -21,6 +21,7 @@ add_library(sculptbench_modeling STATIC
   flow/collision.cpp
   flow/merge.cpp
   flow/normal_diffusion.cpp
+  flow/sampled_volume.cpp
   scraping/rake.cpp
   scraping/height_patch.cpp
   scraping/cutting_force.cpp

@@ -43,6 +43,7 @@ if(NOT SCULPTBENCH_TSAN)
   sb_add_test_executable(sb_tests_flow
     SOURCES flow/test_mutation.cpp flow/test_curvature.cpp flow/test_flow.cpp flow/test_grab.cpp
             flow/test_strokes.cpp flow/test_implicit.cpp flow/test_normal_diffusion.cpp
+            flow/test_sampled_volume.cpp
             flow/test_collision.cpp
     LIBS sb::modeling
     LABEL flow)

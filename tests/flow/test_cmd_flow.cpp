@@ -4,9 +4,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <string>
 #include <vector>
 
+#include "modeling/flow/sampled_volume.h"
 #include "modeling/mesh/mesh_info.h"
 #include "modeling/mesh/mesh_io.h"
 #include "modeling/mesh/primitives.h"
@@ -97,6 +99,37 @@ TEST(FlowCommand, SharpenRecoversTheRimOfADrilledHole) {
     }
   }
   EXPECT_GT(angle[1], angle[0] + 5.0) << "without " << angle[0] << " with " << angle[1];
+}
+
+// A sampled volume file blends and drills like a primitive; a bad one is exit code 2.
+TEST(FlowCommand, SampledVolumeFromAFileBlendsAndDrills) {
+  const std::string dir = fresh_dir("flow_cmd_volume");
+  const std::string in = sphere_file(dir);
+  const double volume0 = compute_mesh_info(read_mesh(in)).volume.value();
+  flow::ImplicitPrimitive ball;
+  ball.centre_m = Eigen::Vector3d(0, 1, 0);
+  ball.radius_m = 0.4;
+  const auto v = flow::sample_volume(
+      [&](const Eigen::Vector3d& x) { return flow::signed_distance(ball, x); },
+      Eigen::Vector3d(-0.6, 0.4, -0.6), Eigen::Vector3d(0.6, 1.6, 0.6), 0.04);
+  flow::save_volume(v, dir + "/ball.json");
+  for (const std::string op : {"blend", "drill"}) {
+    const std::string out = dir + "/" + op + ".ply";
+    const auto r = run_sculptbench({"flow", in, out, "--op", op, "--volume", dir + "/ball.json"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto info = compute_mesh_info(read_mesh(out));
+    EXPECT_TRUE(info.closed && info.manifold);
+    const double dv = info.volume.value() - volume0;
+    EXPECT_GT(op == "blend" ? dv : -dv, 1e-3) << op;
+  }
+  {
+    std::ofstream(dir + "/bad.json") << R"({"format": "sculptbench-volume", "version": 1,
+      "dims": [2, 2, 2], "origin_m": [0, 0, 0], "spacing_m": 0, "values": [0,0,0,0,0,0,0,0]})";
+  }
+  const auto r = run_sculptbench(
+      {"flow", in, dir + "/x.ply", "--op", "blend", "--volume", dir + "/bad.json"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("spacing_m"), std::string::npos) << r.err;
 }
 
 TEST(FlowCommand, BadParametersExitWithTwo) {
