@@ -73,9 +73,16 @@ class ScriptScene final : public HapticScene {
       if (spec_.attract[h]) {
         out.hands[h].wrist_n += render::attractor_force(spec_.attractors[h], p);
       }
-      out.hands[h].wrist_n += spec_.sketch_force[h].wrist_world_n;
+      // The sketch's radius attractor is a law: evaluated here, at the loop's rate, at the
+      // hand's newest position; its other forces are the values of the last sketch tick.
+      const sketch::ForceRequest& sf = spec_.sketch_force[h];
+      out.hands[h].wrist_n +=
+          sf.attractor ? sketch::attractor_force_n(
+                             p, modeling::metaballs::closest_point_on_segment(p, sf.attractor_a_m,
+                                                                              sf.attractor_b_m))
+                       : sf.wrist_world_n;
       for (int f = 0; f < kFingers; ++f) {
-        out.hands[h].fingers_n[f] += spec_.sketch_force[h].finger_pull_n[f];
+        out.hands[h].fingers_n[f] += sf.finger_pull_n[f];
       }
     }
   }

@@ -128,6 +128,11 @@ void SketchTool::add_joint(const mb::Anchor& anchor, std::optional<std::size_t> 
 void SketchTool::apply(std::int64_t t_ns, const sketch::Command& c) {
   const double u = spec_.unit_m;
   const double k = spec_.iso_level;
+  // What moves pick points or joints (influences and the view do not).
+  world_dirty_ =
+      world_dirty_ ||
+      (c.kind != CommandKind::kSetRadius && c.kind != CommandKind::kSelect &&
+       c.kind != CommandKind::kClearSelection && c.kind != CommandKind::kRotateWorkspace);
   switch (c.kind) {
     case CommandKind::kCreateMetaball:
       session_.model.balls.push_back({c.a_m / u, k});
@@ -210,7 +215,10 @@ void SketchTool::apply(std::int64_t t_ns, const sketch::Command& c) {
 }
 
 void SketchTool::step(std::int64_t t_ns, const sketch::SketchInput& in) {
-  rebuild_world();
+  if (world_dirty_) {
+    rebuild_world();
+    world_dirty_ = false;
+  }
   sketch::SketchWorld world;
   world.points = points_;
   world.joints = joints_;

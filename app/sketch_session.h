@@ -11,8 +11,9 @@
 // model units, so that a lone primitive's surface is at r (field.h). Workspace rotations are
 // accumulated and reported; they turn the view, not the model.
 //
-// Threading: the simulation thread only. step() reuses its buffers and does not allocate once
-// the model stops growing, except when it logs a discrete command or a state change.
+// Threading: the simulation thread only. step() rebuilds its view of the model (into reused
+// buffers) only after the model or the pose changed, and otherwise allocates only to log a
+// discrete command or a state change.
 #pragma once
 
 #include <cstdint>
@@ -77,6 +78,7 @@ class SketchTool {
   // The machine's view, rebuilt each tick into reused buffers.
   std::vector<sketch::PickPoint> points_;
   std::vector<sketch::JointView> joints_;
+  bool world_dirty_ = true;  // the view is rebuilt only after the model or pose changed
   std::string states_csv_ = "t_ns,from,to,row\n";
   std::string commands_csv_ = "t_ns,command,hand,x_m,y_m,z_m,radius_m,joint,note\n";
   std::uint64_t commands_applied_ = 0;

@@ -526,8 +526,11 @@ void SketchStateMachine::each_tick(const SketchWorld& world, SketchOutput& out) 
       c.kind = CommandKind::kSetRadius;
       c.radius_m = (x.point_m - centre_m_).norm();
       emit(out, c);
-      out.forces[static_cast<std::size_t>(h)].wrist_world_n =
-          attractor_force_n(x.point_m, centre_m_);
+      auto& f = out.forces[static_cast<std::size_t>(h)];
+      f.wrist_world_n = attractor_force_n(x.point_m, centre_m_);
+      f.attractor = true;
+      f.attractor_a_m = centre_m_;
+      f.attractor_b_m = centre_m_;
       return;
     }
     case State::kPreviewMetaline:
@@ -546,8 +549,11 @@ void SketchStateMachine::each_tick(const SketchWorld& world, SketchOutput& out) 
       c.kind = CommandKind::kSetRadius;
       c.radius_m = (dx.point_m - closest).norm();
       emit(out, c);
-      out.forces[static_cast<std::size_t>(d)].wrist_world_n =
-          attractor_force_n(dx.point_m, closest);
+      auto& f = out.forces[static_cast<std::size_t>(d)];
+      f.wrist_world_n = attractor_force_n(dx.point_m, closest);
+      f.attractor = true;
+      f.attractor_a_m = line_a_m_;
+      f.attractor_b_m = line_b_m_;
       return;
     }
     case State::kSelectPoint:

@@ -336,8 +336,14 @@ struct Command {
 // Force requests for one hand: for the haptic loop, which passes them through the hand's
 // force guards. Never send them to a device directly.
 struct ForceRequest {
-  Eigen::Vector3d wrist_world_n = Eigen::Vector3d::Zero();
+  Eigen::Vector3d wrist_world_n = Eigen::Vector3d::Zero();  // at this tick's finger position
   haptics::FingerForces finger_pull_n{};
+  // The radius attractor as a law, for a haptic scene to evaluate at the loop's rate at the
+  // finger's newest position: attractor_force_n(p, closest point of [a, b] to p) (a == b: a
+  // ball's centre). When set, wrist_world_n is that law at this tick's position.
+  bool attractor = false;
+  Eigen::Vector3d attractor_a_m = Eigen::Vector3d::Zero();
+  Eigen::Vector3d attractor_b_m = Eigen::Vector3d::Zero();
 };
 
 enum class PreviewKind : std::uint8_t { kNone, kBall, kSegment, kBone, kHighlight };

@@ -548,10 +548,41 @@ TEST(SketchAttractor, TheMachineSendsItWhileTheRadiusFollowsTheFinger) {
     EXPECT_GT(f.dot(-offset), 0.0);
     EXPECT_NEAR(f.normalized().cross(offset).norm(), 0.0, 1e-9);
     EXPECT_EQ(rig.out.forces[kL].wrist_world_n, Eigen::Vector3d::Zero());
+    // The same law, as a scene evaluates it at the loop's rate.
+    const auto& req = rig.out.forces[kR];
+    ASSERT_TRUE(req.attractor);
+    EXPECT_EQ(req.attractor_a_m, centre);
+    EXPECT_EQ(req.attractor_b_m, centre);
+    EXPECT_EQ(sk::attractor_force_n(centre + offset, req.attractor_a_m), f);
     max_n = std::max(max_n, f.norm());
   }
   EXPECT_LE(max_n, 16.0 + 1e-12);  // rounding of the direction's norm only
   EXPECT_GT(max_n, 15.9);          // the sweep did reach the bound
+}
+
+TEST(SketchAttractor, AMetalinesRadiusFollowsTheDominantFingerFromTheSegment) {
+  Rig rig;
+  drive_to(rig, State::kMetalineRadius);
+  const Eigen::Vector3d a = rig.in.hands[kL].point_world_m;
+  const Eigen::Vector3d b = rig.in.hands[kR].point_world_m;
+  const Eigen::Vector3d mid = 0.5 * (a + b);
+  for (double r_m : {0.0, 0.02, 0.1, 0.5, 1.0}) {
+    rig.move(kR, mid + Eigen::Vector3d(0, r_m, 0));  // perpendicular to the segment (along x)
+    rig.tick();
+    ASSERT_EQ(rig.sm.state(), State::kMetalineRadius);
+    const auto cmds = rig.out.command_list();
+    ASSERT_EQ(cmds.size(), 1U);
+    EXPECT_EQ(cmds[0].kind, CommandKind::kSetRadius);
+    EXPECT_NEAR(cmds[0].radius_m, r_m, 1e-12);
+    const auto& req = rig.out.forces[kR];
+    EXPECT_TRUE(req.attractor);
+    EXPECT_EQ(req.attractor_a_m, a);
+    EXPECT_EQ(req.attractor_b_m, b);
+    EXPECT_NEAR(req.wrist_world_n.norm(), std::min(20.0 * r_m, 16.0), 1e-9) << r_m;
+    if (r_m > 0.0) {
+      EXPECT_NEAR((req.wrist_world_n.normalized() + Eigen::Vector3d::UnitY()).norm(), 0.0, 1e-12);
+    }
+  }
 }
 
 TEST(SketchForces, ReachTheDevicesOnlyThroughTheForceGuard) {
