@@ -1,4 +1,4 @@
-// `sculptbench flow IN OUT --op grab|emboss|engrave|drill|blend|smooth ...`: applies one
+// `sculptbench flow IN OUT --op grab|emboss|engrave|drill|blend|smooth|merge ...`: applies one
 // surface-flow operation (modeling/flow/) to a mesh file from parameters, so that every tool is
 // reachable end to end without a haptic device. Bad parameters exit with code 2.
 #include <spdlog/spdlog.h>
@@ -15,6 +15,7 @@
 #include "app/command.h"
 #include "modeling/flow/grab.h"
 #include "modeling/flow/implicit.h"
+#include "modeling/flow/merge.h"
 #include "modeling/flow/normal_diffusion.h"
 #include "modeling/flow/sampled_volume.h"
 #include "modeling/flow/strokes.h"
@@ -100,6 +101,9 @@ struct Options {
   // primitives
   std::string primitive, centre, axis = "0,1,0", half_extent;
   double minor_radius = 0.0, half_length = 0.0;
+  // drill/blend --merge: lazy merging of meeting fronts; merge: merge colliding parts now
+  bool merge = false;
+  int max_merges = 4;
   bool sharpen = false;
   std::string volume;  // drill/blend: a sampled volume file instead of a primitive  // drill/blend: normal diffusion over the affected region afterwards
 };
@@ -114,7 +118,8 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("OUT", o->out, "Output mesh file (written atomically)")->required();
   sub->add_option("--op", o->op, "Operation")
       ->required()
-      ->check(CLI::IsMember({"grab", "emboss", "engrave", "drill", "blend", "smooth", "sharpen"}));
+      ->check(CLI::IsMember({"grab", "emboss", "engrave", "drill", "blend", "smooth", "sharpen",
+                             "merge"}));
   sub->add_option("--edge-min", o->edge_min, "Remeshing: collapse below (m; default 0.5 mean)")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--edge-max", o->edge_max, "Remeshing: split above (m; default 1.5 mean)")
@@ -154,6 +159,11 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("--half-length", o->half_length, "drill/blend: cylinder half length (m)")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--half-extent", o->half_extent, "drill/blend: box half extents (X,Y,Z)");
+  sub->add_flag("--merge", o->merge,
+                "drill/blend: detect collisions and merge the fronts that meet (a hole, a handle)");
+  sub->add_option("--max-merges", o->max_merges, "drill/blend --merge, merge: most merges")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
   sub->add_option("--volume", o->volume,
                   "drill/blend: a sampled volume (sculptbench-volume JSON) instead of --primitive");
   sub->add_flag("--sharpen", o->sharpen,
@@ -185,6 +195,7 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
     flow::MeshEditor editor(mesh);
     flow::FlowRunReport run;
     std::optional<flow::NormalDiffusionReport> sharpened;
+    std::optional<flow::MergingRunReport> merged;
     const std::string& op = o->op;
     if (op == "grab") {
       require_set(op, "--at", o->at);
@@ -256,16 +267,39 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
       }
       flow::validate(prim);
       editor.begin_change(op);
-      run = flow::apply_primitive(editor, prim,
-                                  op == "blend" ? flow::PrimitiveOp::kBlend
-                                                : flow::PrimitiveOp::kDrill,
-                                  sf, fp, o->max_steps);
+      const auto prim_op = op == "blend" ? flow::PrimitiveOp::kBlend : flow::PrimitiveOp::kDrill;
+      if (o->merge) {
+        merged = flow::apply_primitive_merging(editor, prim, prim_op, sf, fp, {}, {},
+                                               o->max_steps, o->max_merges);
+        run = merged->flow;
+      } else {
+        run = flow::apply_primitive(editor, prim, prim_op, sf, fp, o->max_steps);
+      }
       if (o->sharpen) {
         // The region the primitive touched, and a few edges around it.
         sharpened = flow::diffuse_normals(
             editor, editor.vertices_in_ball(prim.centre_m,
                                             flow::bounding_radius(prim) + 3.0 * mean_edge));
       }
+      editor.commit_change();
+    } else if (op == "merge") {  // merge on request: the colliding parts of the input mesh
+      flow::CollisionParams cp;
+      cp.radius_m = o->radius;  // 0: the remeshing maximum edge length
+      flow::CollisionTracker tracker(flow::resolve(cp, fp.remesh));
+      merged.emplace();
+      editor.begin_change(op);
+      for (int i = 0; i < o->max_merges; ++i) {
+        tracker.add(editor, flow::find_all_collisions(editor, tracker.params()));
+        const auto m = flow::merge_collision(editor, tracker.pending(editor), {}, &fp.remesh);
+        merged->last_merge = m.status;
+        if (m.status != flow::MergeStatus::kMerged) {
+          break;
+        }
+        ++merged->merges;
+        tracker.release(editor);
+      }
+      merged->collisions = tracker.total_pairs();
+      tracker.release(editor);
       editor.commit_change();
     } else if (op == "sharpen") {  // normal diffusion of the vertices within --radius of --at
       require_set(op, "--at", o->at);
@@ -307,6 +341,11 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
                                   {"faces", info.faces},
                                   {"manifold", info.manifold},
                                   {"boundary_loops", info.boundary_loops},
+                                  {"components", info.components},
+                                  {"genus", info.genus ? nlohmann::json(*info.genus) : nlohmann::json()},
+                                  {"merges", merged ? nlohmann::json(merged->merges) : nlohmann::json()},
+                                  {"collisions",
+                                   merged ? nlohmann::json(merged->collisions) : nlohmann::json()},
                                   {"sharpened_vertices",
                                    sharpened ? nlohmann::json(sharpened->vertices) : nlohmann::json()},
                                   {"sharpen_max_move_m",

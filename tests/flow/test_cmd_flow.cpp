@@ -161,5 +161,47 @@ TEST(FlowCommand, BadParametersExitWithTwo) {
   }
 }
 
+TEST(FlowCommand, MergeDrillsThroughAndJoinsParts) {
+  const std::string dir = fresh_dir("flow_cmd_merge");
+  const std::string in = dir + "/sphere4.obj";
+  write_mesh(make_icosphere(1.0, 4), in);
+  // Drilling right through with --merge: the fronts meet and merge into a hole (genus 1).
+  const std::vector<std::string> drill = {"--op", "drill", "--primitive", "cylinder",
+                                          "--centre", "0,0,0", "--radius", "0.25",
+                                          "--half-length", "1.5", "--edge-min", "0.03",
+                                          "--edge-max", "0.1", "--speed", "0.5",
+                                          "--max-steps", "2000"};
+  {
+    std::vector<std::string> args = {"--json", "flow", in, dir + "/hole.ply", "--merge"};
+    args.insert(args.end(), drill.begin(), drill.end());
+    const auto r = run_sculptbench(args);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.out.find("\"merges\": 1"), std::string::npos) << r.out;
+    const auto info = compute_mesh_info(read_mesh(dir + "/hole.ply"));
+    EXPECT_TRUE(info.closed && info.manifold);
+    EXPECT_EQ(info.genus.value_or(-1), 1);
+    EXPECT_EQ(info.components, 1u);
+  }
+  // Merge on request: two spheres 0.05 apart become one component.
+  TriMesh two = make_icosphere(1.0, 3);
+  TriMesh b = make_icosphere(1.0, 3);
+  for (auto v : two.vertices()) two.set_point(v, two.point(v) + OpenMesh::Vec3d(-1.025, 0, 0));
+  for (auto v : b.vertices()) b.set_point(v, b.point(v) + OpenMesh::Vec3d(1.025, 0, 0));
+  append_mesh(two, b);
+  const std::string pair = dir + "/pair.obj";
+  write_mesh(two, pair);
+  const auto r = run_sculptbench({"--json", "flow", pair, dir + "/joined.ply", "--op", "merge"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("\"components\": 1"), std::string::npos) << r.out;
+  const auto info = compute_mesh_info(read_mesh(dir + "/joined.ply"));
+  EXPECT_TRUE(info.closed && info.manifold);
+  EXPECT_EQ(info.components, 1u);
+  EXPECT_EQ(info.genus.value_or(-1), 0);
+  // Bad merge parameters exit with code 2.
+  EXPECT_EQ(run_sculptbench({"flow", pair, dir + "/x.ply", "--op", "merge", "--max-merges", "0"})
+                .exit_code,
+            2);
+}
+
 }  // namespace
 }  // namespace sb::modeling
