@@ -79,6 +79,19 @@ const ClayMaterial* find_clay(std::string_view name) noexcept {
   return nullptr;
 }
 
+ClayMaterial with_button_steps(const ClayMaterial& preset, int stiffness_steps,
+                               int resistance_steps) noexcept {
+  const auto factor = [](int steps) {
+    return std::clamp(std::pow(kButtonStepFactor, steps), 1.0 / kButtonRange, kButtonRange);
+  };
+  ClayMaterial m = preset;
+  m.stiffness_n_per_m *= factor(stiffness_steps);
+  const double r = factor(resistance_steps);
+  m.cutting_pressure_pa *= r;
+  m.merchant.shear_strength_pa *= r;
+  return m;
+}
+
 void validate(const ForceParams& p) {
   require(p.material.stiffness_n_per_m >= 0.0 && std::isfinite(p.material.stiffness_n_per_m),
           "material.stiffness_n_per_m", p.material.stiffness_n_per_m, ">= 0");

@@ -91,6 +91,14 @@ std::span<const ClayMaterial> clay_presets() noexcept;
 // nullptr when no preset has that name.
 const ClayMaterial* find_clay(std::string_view name) noexcept;
 
+// The rake's buttons (seed 4.3): two set the clay's stiffness, two its resistance to scraping.
+// Each press scales by kButtonStepFactor; the result stays within [1/kButtonRange, kButtonRange]
+// times the preset. Resistance scales k_p and Merchant's tau0 together.
+inline constexpr double kButtonStepFactor = 1.25;
+inline constexpr double kButtonRange = 8.0;
+ClayMaterial with_button_steps(const ClayMaterial& preset, int stiffness_steps,
+                               int resistance_steps) noexcept;
+
 enum class ForceModel { kCuttingPressure, kMerchant };
 
 struct ForceParams {

@@ -270,6 +270,28 @@ TEST(ClayPresets, NamedAndConsistentBetweenModels) {
   EXPECT_THROW(validate(bad), std::invalid_argument);
 }
 
+TEST_F(SlabForce, ButtonsChangeStiffnessAndResistanceLive) {
+  const ClayMaterial& preset = *find_clay("medium_oil_clay");
+  const double h = 0.002;
+  const auto T = blade_at(V3(0, -h, 0));
+  const HeightPatch patch = patch_at(T);
+  ForceParams p = params_;
+  p.material = with_button_steps(preset, 2, 0);  // two presses on "stiffer"
+  EXPECT_NEAR(rake_force(patch, rake_, p, T, V3::Zero()).total_n.y(),
+              1.25 * 1.25 * preset.stiffness_n_per_m * h, 1e-6);
+  p.material = with_button_steps(preset, 0, -1);  // one press on "softer to scrape"
+  EXPECT_NEAR(rake_force(patch, rake_, p, T, V3(0, 0, 0.1)).cutting_n.norm(),
+              preset.cutting_pressure_pa / 1.25 * 0.04 * h, 1e-6);
+  EXPECT_NEAR(p.material.merchant.shear_strength_pa, preset.merchant.shear_strength_pa / 1.25,
+              1e-9);
+  EXPECT_EQ(p.material.stiffness_n_per_m, preset.stiffness_n_per_m);
+  // Held down: clamped to the range around the preset.
+  EXPECT_NEAR(with_button_steps(preset, 100, -100).stiffness_n_per_m,
+              kButtonRange * preset.stiffness_n_per_m, 1e-9);
+  EXPECT_NEAR(with_button_steps(preset, 100, -100).cutting_pressure_pa,
+              preset.cutting_pressure_pa / kButtonRange, 1e-9);
+}
+
 TEST(HapticPath, PureNoexceptFunctions) {
   static_assert(noexcept(rake_force(std::declval<const HeightPatch&>(), std::declval<const Rake&>(),
                                     std::declval<const ForceParams&>(),
