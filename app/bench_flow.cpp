@@ -1,9 +1,11 @@
 // Figures of surface-flow editing: the time of one flow step (velocity, explicit update, region
-// update, local remeshing, change recording, snapshot publication) of a local grab-and-drag on
+// update, local remeshing, change recording, snapshot publication, collision detection over the
+// moving region: collision.h) of a local grab-and-drag on
 // flat grids of about 100k and 1M vertices (316^2 and 1000^2 quads over the unit square) with
 // an active region of about 5k vertices; the baseline is the same step processing the whole mesh
-// (FlowParams::whole_mesh: every vertex evaluated, every edge considered for remeshing), measured
-// in the same run on a copy of the same mesh.
+// (FlowParams::whole_mesh: every vertex evaluated, every edge considered for remeshing, every
+// vertex probed for collisions), measured in the same run on a copy of the same mesh. The
+// collision detection's own share is a figure of its own (flow.collision_*.ms).
 //
 // Times are the simulation thread's CPU time (CLOCK_THREAD_CPUTIME_ID) per step, for both the
 // figure and its baseline: on a shared machine wall time mostly measures the other processes.
@@ -17,6 +19,7 @@
 #include <string>
 
 #include "app/bench.h"
+#include "modeling/flow/collision.h"
 #include "modeling/flow/grab.h"
 #include "modeling/mesh/primitives.h"
 
@@ -34,6 +37,8 @@ double thread_cpu_ms() {
 struct DragTiming {
   double ms_per_step = 0.0;
   std::size_t active = 0;  // mean active-region size
+  double collision_ms_per_step = 0.0;  // part of ms_per_step
+  std::size_t collisions = 0;  // pairs found over the drag (a smooth bump has none)
 };
 
 // Grabs the middle of the grid and drags it up and sideways for `steps` steps.
@@ -50,8 +55,11 @@ DragTiming time_drag(modeling::TriMesh& mesh, double spacing, double radius, int
   flow::GrabTool tool(grab, params);
   const Eigen::Vector3d centre(0.5, 0.0, 0.5);
   tool.begin(editor, centre);
+  const flow::CollisionParams collision = flow::resolve({}, params.remesh);
   flow::GrabSnapshot published;
   double total_ms = 0.0;
+  double collision_ms = 0.0;
+  std::size_t collisions = 0;
   std::size_t active = 0;
   for (int k = 1; k <= steps; ++k) {
     const double s = static_cast<double>(k) / steps;
@@ -60,13 +68,22 @@ DragTiming time_drag(modeling::TriMesh& mesh, double spacing, double radius, int
     const double t0 = thread_cpu_ms();
     const auto report = tool.step(editor, cursor);
     published = tool.snapshot();  // what the app hands to the haptic loop
-    total_ms += thread_cpu_ms() - t0;
+    const double t1 = thread_cpu_ms();
+    const auto pairs = whole_mesh
+                           ? flow::find_all_collisions(editor, collision)
+                           : flow::find_collisions(editor, editor.active_vertices(), collision);
+    const double t2 = thread_cpu_ms();
+    collisions += pairs.size();
+    collision_ms += t2 - t1;
+    total_ms += t2 - t0;
     active += report.evaluated;
   }
   tool.end(editor);
   DragTiming t;
   t.ms_per_step = total_ms / steps;
   t.active = active / static_cast<std::size_t>(steps);
+  t.collision_ms_per_step = collision_ms / steps;
+  t.collisions = collisions;
   if (published.version == 0) {
     spdlog::warn("bench flow: no snapshot was published");
   }
@@ -95,14 +112,18 @@ std::vector<Figure> bench_flow(const BenchOptions& options) {
     modeling::TriMesh whole = grid;
     const DragTiming slow = time_drag(whole, spacing, radius, size.baseline_steps, true);
     spdlog::info("bench flow {}: {} vertices (built in {:.0f} ms), {} active on average, "
-                 "{:.3f} ms/step local vs {:.1f} ms/step whole-mesh",
+                 "{:.3f} ms/step local vs {:.1f} ms/step whole-mesh; collision detection "
+                 "{:.3f} vs {:.1f} ms/step, {} pairs",
                  size.name, grid.n_vertices(),
                  std::chrono::duration<double, std::milli>(t_build1 - t_build0).count(),
-                 fast.active, fast.ms_per_step, slow.ms_per_step);
+                 fast.active, fast.ms_per_step, slow.ms_per_step, fast.collision_ms_per_step,
+                 slow.collision_ms_per_step, fast.collisions + slow.collisions);
     out.push_back(lower_is_better(std::string("flow.step_") + size.name + ".ms", fast.ms_per_step,
                                   "ms", slow.ms_per_step,
                                   std::string(size.name) == "1m" ? std::optional<double>(2.0)
                                                                  : std::nullopt));
+    out.push_back(lower_is_better(std::string("flow.collision_") + size.name + ".ms",
+                                  fast.collision_ms_per_step, "ms", slow.collision_ms_per_step));
     out.push_back(lower_is_better(std::string("flow.step_") + size.name + ".active_vertices",
                                   static_cast<double>(fast.active), "vertices", std::nullopt));
   }

@@ -34,6 +34,32 @@ struct RingScratch {
 };
 thread_local RingScratch g_rings;
 
+// Vertex normals computed at most once per query (each vertex is a candidate of many probes).
+struct NormalCache {
+  std::vector<std::uint32_t> stamp;
+  std::vector<V3> normal;
+  std::uint32_t epoch = 0;
+  void next(std::size_t n) {
+    if (stamp.size() < n) {
+      stamp.resize(n + n / 4 + 16, 0);
+      normal.resize(stamp.size());
+    }
+    if (++epoch == 0) {
+      std::fill(stamp.begin(), stamp.end(), 0);
+      epoch = 1;
+    }
+  }
+  const V3& get(const TriMesh& mesh, VertexHandle v) {
+    const auto i = static_cast<std::size_t>(v.idx());
+    if (stamp[i] != epoch) {
+      stamp[i] = epoch;
+      normal[i] = vertex_normal(mesh, v);
+    }
+    return normal[i];
+  }
+};
+thread_local NormalCache g_normals;
+
 }  // namespace
 
 CollisionParams resolve(const CollisionParams& params, const RemeshParams& remesh) {
@@ -101,13 +127,13 @@ std::vector<CollisionPair> find_collisions(const MeshEditor& editor,
   const double r2 = r * r;
   std::vector<CollisionPair> out;
   std::unordered_set<std::uint64_t> seen;
+  NormalCache& normals = g_normals;
+  normals.next(mesh.n_vertices());
   for (const VertexHandle p : probe) {
     if (mesh.status(p).deleted()) {
       continue;
     }
     const V3 pp = editor.point(p);
-    V3 np = V3::Zero();
-    bool have_np = false;
     editor.grid().for_each_candidate(pp, r, [&](int qi) {
       const VertexHandle q(qi);
       if (q == p) {
@@ -117,11 +143,7 @@ std::vector<CollisionPair> find_collisions(const MeshEditor& editor,
       if (d2 >= r2) {
         return;
       }
-      if (!have_np) {
-        np = vertex_normal(mesh, p);
-        have_np = true;
-      }
-      const double dot = np.dot(vertex_normal(mesh, q));
+      const double dot = normals.get(mesh, p).dot(normals.get(mesh, q));
       if (!(dot < params.max_normal_dot)) {
         return;
       }
