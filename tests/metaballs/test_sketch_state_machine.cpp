@@ -841,7 +841,8 @@ TEST(SketchDocs, TheDocShowsTheTable) {
   std::stringstream ss;
   ss << f.rdbuf();
   const std::string doc = ss.str();
-  const std::string begin = "<!-- transition-table:begin (generated: see below) -->\n";
+  const std::string begin =
+      "<!-- transition-table:begin (generated from kSketchTransitions: do not edit by hand) -->\n";
   const std::string end = "<!-- transition-table:end -->";
   const auto b = doc.find(begin);
   const auto e = doc.find(end);
