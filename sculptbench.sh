@@ -20,6 +20,7 @@ build_packages=(
   libhidapi-dev libserialport-dev
   libcli11-dev libspdlog-dev nlohmann-json3-dev libstb-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libocct-data-exchange-dev
 )
 # The tests also need the Khronos validation layer and a virtual X server for the window path.
 test_packages=(vulkan-validationlayers xvfb xauth)

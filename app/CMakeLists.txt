@@ -28,6 +28,7 @@ add_library(sculptbench_app STATIC
   cmd_devices.cpp
   cmd_flow.cpp
   cmd_mesh.cpp
+  cmd_nurbs.cpp
   cmd_metaballs.cpp
   metaball_session.cpp
   cmd_script.cpp
@@ -46,7 +47,7 @@ target_compile_definitions(sculptbench_app PRIVATE SB_EXAMPLES_DIR="${PROJECT_SO
 target_include_directories(sculptbench_app PUBLIC ${PROJECT_SOURCE_DIR}
                                                   ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(sculptbench_app
-  PUBLIC sb::sketch sb::render sb::modeling sb::calibration sb::haptics CLI11::CLI11 nlohmann_json::nlohmann_json
+  PUBLIC sb::sketch sb::render sb::cad sb::modeling sb::calibration sb::haptics CLI11::CLI11 nlohmann_json::nlohmann_json
          spdlog::spdlog
   PRIVATE sb::warnings)
 

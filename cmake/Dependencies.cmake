@@ -62,3 +62,24 @@ if(NOT TARGET sb::stb)
   target_include_directories(sb_stb SYSTEM INTERFACE ${STB_INCLUDE_DIRS})
   add_library(sb::stb ALIAS sb_stb)
 endif()
+
+# OpenCASCADE's data exchange (STEP and IGES) for the NURBS surface export. Its CMake package
+# lists libtbb.so among its targets' link dependencies, which only libtbb-dev provides, so the
+# few libraries used are found one by one instead (their shared objects bring their own).
+if(NOT TARGET sb::occt)
+  find_path(SB_OCCT_INCLUDE_DIR Standard.hxx PATH_SUFFIXES opencascade)
+  if(NOT SB_OCCT_INCLUDE_DIR)
+    sb_missing("OpenCASCADE headers" "libocct-data-exchange-dev")
+  endif()
+  add_library(sb_occt INTERFACE)
+  target_include_directories(sb_occt SYSTEM INTERFACE ${SB_OCCT_INCLUDE_DIR})
+  foreach(lib TKSTEP TKIGES TKXSBase TKBRep TKTopAlgo TKGeomAlgo TKGeomBase TKG3d TKG2d TKMath
+              TKernel)
+    find_library(SB_OCCT_${lib} ${lib})
+    if(NOT SB_OCCT_${lib})
+      sb_missing("OpenCASCADE library ${lib}" "libocct-data-exchange-dev")
+    endif()
+    target_link_libraries(sb_occt INTERFACE ${SB_OCCT_${lib}})
+  endforeach()
+  add_library(sb::occt ALIAS sb_occt)
+endif()

@@ -36,3 +36,10 @@ target_link_libraries(sculptbench_modeling
 target_link_libraries(sculptbench_modeling PRIVATE Threads::Threads)
 # Rake template files (scraping/rake.cpp) are JSON, read as the calibration files are.
 target_link_libraries(sculptbench_modeling PRIVATE nlohmann_json::nlohmann_json)
+
+# sculptbench_cad: high-quality surface out (B-spline fit of a mesh region, STEP and IGES through
+# OpenCASCADE). Its own library so that only what exports CAD files links OpenCASCADE.
+add_library(sculptbench_cad STATIC cad/surface_fit.cpp)
+add_library(sb::cad ALIAS sculptbench_cad)
+target_include_directories(sculptbench_cad PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sculptbench_cad PUBLIC sb::modeling PRIVATE sb::occt sb::warnings)

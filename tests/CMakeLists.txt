@@ -63,6 +63,15 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::modeling sb::calibration
     LABEL integration)
   add_dependencies(sb_tests_app sculptbench)
+  sb_add_test_executable(sb_tests_cad
+    SOURCES cad/test_surface_fit.cpp
+    LIBS sb::cad
+    LABEL cad)
+  sb_add_test_executable(sb_tests_cad_cli
+    SOURCES cad/test_nurbs_cli.cpp app/cli_runner.cpp
+    LIBS sb::modeling
+    LABEL cad)
+  add_dependencies(sb_tests_cad_cli sculptbench)
   sb_add_test_executable(sb_tests_session
     SOURCES app/test_history.cpp app/test_session_store.cpp
     LIBS sb::app
