@@ -82,6 +82,16 @@ glm::vec3 walk_finger(const HandGlyph& h, int f, Part&& part) {
   return glm::vec3(m * glm::vec4(0, 0, 0, 1));
 }
 
+// Appends one vertex; returns its index.
+std::uint32_t add_vertex(MeshData& m, const glm::vec3& p, const glm::vec3& n,
+                         const glm::vec3& color) {
+  m.positions.insert(m.positions.end(), {p.x, p.y, p.z});
+  m.normals.insert(m.normals.end(), {n.x, n.y, n.z});
+  m.colors.insert(m.colors.end(), {color.r, color.g, color.b});
+  m.scalars.push_back(0.0F);
+  return static_cast<std::uint32_t>(m.vertex_count() - 1);
+}
+
 void fill_to(std::vector<float>& a, std::size_t count, float value) {
   if (a.size() < count) {
     a.resize(count, value);
@@ -147,13 +157,7 @@ MeshData make_cylinder(float radius_m, float length_m, const glm::vec3& color, i
     throw std::invalid_argument("make_cylinder: expected radius > 0, length > 0, segments >= 3");
   }
   MeshData m;
-  auto vertex = [&](const glm::vec3& p, const glm::vec3& n) {
-    m.positions.insert(m.positions.end(), {p.x, p.y, p.z});
-    m.normals.insert(m.normals.end(), {n.x, n.y, n.z});
-    m.colors.insert(m.colors.end(), {color.r, color.g, color.b});
-    m.scalars.push_back(0.0F);
-    return static_cast<std::uint32_t>(m.vertex_count() - 1);
-  };
+  auto vertex = [&](const glm::vec3& p, const glm::vec3& n) { return add_vertex(m, p, n, color); };
   const auto seg = static_cast<std::uint32_t>(segments);
   const std::uint32_t side = static_cast<std::uint32_t>(m.vertex_count());
   for (std::uint32_t s = 0; s <= seg; ++s) {
@@ -191,13 +195,7 @@ MeshData make_cone(float radius_m, float length_m, const glm::vec3& color, int s
     throw std::invalid_argument("make_cone: expected radius > 0, length > 0, segments >= 3");
   }
   MeshData m;
-  auto vertex = [&](const glm::vec3& p, const glm::vec3& n) {
-    m.positions.insert(m.positions.end(), {p.x, p.y, p.z});
-    m.normals.insert(m.normals.end(), {n.x, n.y, n.z});
-    m.colors.insert(m.colors.end(), {color.r, color.g, color.b});
-    m.scalars.push_back(0.0F);
-    return static_cast<std::uint32_t>(m.vertex_count() - 1);
-  };
+  auto vertex = [&](const glm::vec3& p, const glm::vec3& n) { return add_vertex(m, p, n, color); };
   const auto seg = static_cast<std::uint32_t>(segments);
   // Side normals lean back toward the apex: (cos a, sin a, -r/L) normalised.
   const float lean = -radius_m / length_m;

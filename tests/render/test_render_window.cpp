@@ -86,6 +86,30 @@ class XvfbServer {
   std::string display_;
 };
 
+// Points DISPLAY at the test's server for the guard's lifetime.
+class DisplayGuard {
+ public:
+  explicit DisplayGuard(const std::string& display) {
+    const char* old = std::getenv("DISPLAY");
+    had_ = old != nullptr;
+    saved_ = had_ ? old : "";
+    setenv("DISPLAY", display.c_str(), 1);
+  }
+  ~DisplayGuard() {
+    if (had_) {
+      setenv("DISPLAY", saved_.c_str(), 1);
+    } else {
+      unsetenv("DISPLAY");
+    }
+  }
+  DisplayGuard(const DisplayGuard&) = delete;
+  DisplayGuard& operator=(const DisplayGuard&) = delete;
+
+ private:
+  bool had_ = false;
+  std::string saved_;
+};
+
 Scene test_scene(const MeshData& sphere) {
   Scene scene;
   scene.meshes.push_back({&sphere, glm::mat4(1.0F), {}});
@@ -100,9 +124,7 @@ TEST(StereoWindowXvfb, OpensDrawsResizesMinimisesAndCloses) {
   }
   XvfbServer server(xvfb);
   ASSERT_TRUE(server.ready()) << "could not start " << xvfb;
-  const char* old_display = std::getenv("DISPLAY");
-  const std::string saved = old_display != nullptr ? old_display : "";
-  setenv("DISPLAY", server.display().c_str(), 1);
+  const DisplayGuard display(server.display());
   {
     WindowOptions o;
     o.width = 320;
@@ -174,11 +196,6 @@ TEST(StereoWindowXvfb, OpensDrawsResizesMinimisesAndCloses) {
     const ValidationCounts counts = window.context().validation().counts();
     EXPECT_EQ(counts.problems(), 0) << (counts.messages.empty() ? "" : counts.messages[0]);
   }
-  if (saved.empty()) {
-    unsetenv("DISPLAY");
-  } else {
-    setenv("DISPLAY", saved.c_str(), 1);
-  }
 }
 
 TEST(StereoWindowXvfb, SeparateOutputIsRejectedWithAdvice) {
@@ -201,9 +218,7 @@ TEST(StereoWindowXvfb, EachOutputModeShowsWhatTheFileOutputHolds) {
   }
   XvfbServer server(xvfb);
   ASSERT_TRUE(server.ready()) << "could not start " << xvfb;
-  const char* old_display = std::getenv("DISPLAY");
-  const std::string saved = old_display != nullptr ? old_display : "";
-  setenv("DISPLAY", server.display().c_str(), 1);
+  const DisplayGuard display(server.display());
   const MeshData sphere = make_sphere(0.15F, {0.05F, 0, 0.05F}, {0.8F, 0.5F, 0.3F}, 48, 24);
   const Scene scene = test_scene(sphere);
   WorkbenchSetup setup;
@@ -280,11 +295,6 @@ TEST(StereoWindowXvfb, EachOutputModeShowsWhatTheFileOutputHolds) {
     EXPECT_EQ(counts.problems(), 0) << (counts.messages.empty() ? "" : counts.messages[0]);
   }
   EXPECT_EQ(offscreen->validation().counts().problems(), 0);
-  if (saved.empty()) {
-    unsetenv("DISPLAY");
-  } else {
-    setenv("DISPLAY", saved.c_str(), 1);
-  }
 }
 
 }  // namespace
