@@ -12,6 +12,7 @@
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <thread>
 
@@ -110,6 +111,29 @@ class DisplayGuard {
   std::string saved_;
 };
 
+// Each test gets its own Xvfb (skipped only when Xvfb is not installed) and DISPLAY pointing at
+// it for the test's duration.
+class StereoWindowXvfb : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const std::string xvfb = find_xvfb();
+    if (xvfb.empty()) {
+      GTEST_SKIP() << "Xvfb is not installed (apt-get install xvfb)";
+    }
+    server_ = std::make_unique<XvfbServer>(xvfb);
+    ASSERT_TRUE(server_->ready()) << "could not start " << xvfb;
+    display_ = std::make_unique<DisplayGuard>(server_->display());
+  }
+  void TearDown() override {
+    display_.reset();
+    server_.reset();
+  }
+
+ private:
+  std::unique_ptr<XvfbServer> server_;
+  std::unique_ptr<DisplayGuard> display_;
+};
+
 Scene test_scene(const MeshData& sphere) {
   Scene scene;
   scene.meshes.push_back({&sphere, glm::mat4(1.0F), {}});
@@ -117,14 +141,7 @@ Scene test_scene(const MeshData& sphere) {
   return scene;
 }
 
-TEST(StereoWindowXvfb, OpensDrawsResizesMinimisesAndCloses) {
-  const std::string xvfb = find_xvfb();
-  if (xvfb.empty()) {
-    GTEST_SKIP() << "Xvfb is not installed (apt-get install xvfb)";
-  }
-  XvfbServer server(xvfb);
-  ASSERT_TRUE(server.ready()) << "could not start " << xvfb;
-  const DisplayGuard display(server.display());
+TEST_F(StereoWindowXvfb, OpensDrawsResizesMinimisesAndCloses) {
   {
     WindowOptions o;
     o.width = 320;
@@ -198,7 +215,7 @@ TEST(StereoWindowXvfb, OpensDrawsResizesMinimisesAndCloses) {
   }
 }
 
-TEST(StereoWindowXvfb, SeparateOutputIsRejectedWithAdvice) {
+TEST(StereoWindowOptions, SeparateOutputIsRejectedWithAdvice) {
   WindowOptions o;
   o.output = OutputMode::kSeparate;
   try {
@@ -211,14 +228,7 @@ TEST(StereoWindowXvfb, SeparateOutputIsRejectedWithAdvice) {
 
 // What the window shows, read back from the swapchain, is what the offscreen path writes to a
 // file for the same output mode: side-by-side, top-bottom, mono and red-cyan anaglyph.
-TEST(StereoWindowXvfb, EachOutputModeShowsWhatTheFileOutputHolds) {
-  const std::string xvfb = find_xvfb();
-  if (xvfb.empty()) {
-    GTEST_SKIP() << "Xvfb is not installed (apt-get install xvfb)";
-  }
-  XvfbServer server(xvfb);
-  ASSERT_TRUE(server.ready()) << "could not start " << xvfb;
-  const DisplayGuard display(server.display());
+TEST_F(StereoWindowXvfb, EachOutputModeShowsWhatTheFileOutputHolds) {
   const MeshData sphere = make_sphere(0.15F, {0.05F, 0, 0.05F}, {0.8F, 0.5F, 0.3F}, 48, 24);
   const Scene scene = test_scene(sphere);
   WorkbenchSetup setup;
