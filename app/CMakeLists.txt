@@ -28,6 +28,8 @@ add_library(sculptbench_app STATIC
   cmd_devices.cpp
   cmd_flow.cpp
   cmd_mesh.cpp
+  cmd_run.cpp
+  live_session.cpp
   cmd_nurbs.cpp
   cmd_metaballs.cpp
   metaball_session.cpp

@@ -50,6 +50,7 @@ void add_script_command(CLI::App& app, CommandContext ctx);
 void add_devices_command(CLI::App& app, CommandContext ctx);
 void add_render_command(CLI::App& app, CommandContext ctx);
 void add_calibrate_command(CLI::App& app, CommandContext ctx);
+void add_run_command(CLI::App& app, CommandContext ctx);
 void add_nurbs_command(CLI::App& app, CommandContext ctx);
 
 }  // namespace sb::app

@@ -46,6 +46,7 @@ int main(int argc, char** argv) {
   add_devices_command(app, ctx);
   add_render_command(app, ctx);
   add_calibrate_command(app, ctx);
+  add_run_command(app, ctx);
   add_nurbs_command(app, ctx);
 
   try {

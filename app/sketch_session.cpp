@@ -1,6 +1,7 @@
 #include "app/sketch_session.h"
 
 #include <cstdio>
+#include <optional>
 #include <stdexcept>
 
 #include "app/atomic_file.h"
@@ -141,6 +142,7 @@ void SketchTool::apply(std::int64_t t_ns, const sketch::Command& c) {
         skeleton_ = session_.skeleton();  // the new ball follows its nearest joint
       }
       log_command(t_ns, c, "ball " + std::to_string(session_.model.balls.size() - 1));
+      note_change("sketch: create metaball");
       break;
     case CommandKind::kCreateMetaline:
       session_.model.lines.push_back({c.a_m / u, c.b_m / u, k});
@@ -149,14 +151,23 @@ void SketchTool::apply(std::int64_t t_ns, const sketch::Command& c) {
         skeleton_ = session_.skeleton();
       }
       log_command(t_ns, c, "line " + std::to_string(session_.model.lines.size() - 1));
+      note_change("sketch: create metaline");
       break;
     case CommandKind::kSetRadius: {
       const double r = c.radius_m / u;
       const double influence = k * (1.0 + r * r);  // lone surface at r (field.h)
       if (last_created_ == LastCreated::kBall) {
         session_.model.balls.back().influence = influence;
+        if (pending_after_ && !pending_after_->model.balls.empty()) {
+          pending_after_->model.balls.back().influence = influence;
+        }
+        ++model_revision_;
       } else if (last_created_ == LastCreated::kLine) {
         session_.model.lines.back().influence = influence;
+        if (pending_after_ && !pending_after_->model.lines.empty()) {
+          pending_after_->model.lines.back().influence = influence;
+        }
+        ++model_revision_;
       }
       return;  // continuous: not logged
     }
@@ -174,6 +185,7 @@ void SketchTool::apply(std::int64_t t_ns, const sketch::Command& c) {
         add_joint(c.anchor, std::nullopt);
         pose_ = skeleton_.rest_pose();
         log_command(t_ns, c, "joint 0");
+        note_change("sketch: create root");
       } catch (const std::invalid_argument& e) {
         ++commands_rejected_;
         log_command(t_ns, c, std::string("rejected: ") + e.what());
@@ -184,6 +196,7 @@ void SketchTool::apply(std::int64_t t_ns, const sketch::Command& c) {
       try {
         add_joint(c.anchor, c.parent_joint);
         log_command(t_ns, c, "joint " + std::to_string(session_.joints.size() - 1));
+        note_change("sketch: create bone");
       } catch (const std::invalid_argument& e) {
         ++commands_rejected_;
         log_command(t_ns, c, std::string("rejected: ") + e.what());
@@ -193,18 +206,21 @@ void SketchTool::apply(std::int64_t t_ns, const sketch::Command& c) {
     case CommandKind::kMoveExtremity:
       if (c.joint < session_.joints.size()) {
         skeleton_.move_joint(pose_, c.joint, c.a_m / u);
+        ++model_revision_;  // the posed surface moves
       }
       return;
     case CommandKind::kRecordKey:
       if (!session_.joints.empty()) {
         session_.timeline.set_key({time_s_, pose_});
         log_command(t_ns, c, "key at " + g17(time_s_) + " s");
+        note_change("sketch: record key frame");
       }
       break;
     case CommandKind::kTimelineTime:
       time_s_ = c.time_s;
       if (!session_.timeline.empty()) {
         pose_ = session_.timeline.sample(time_s_);
+        ++model_revision_;
       }
       return;
     case CommandKind::kRotateWorkspace:
@@ -231,9 +247,88 @@ void SketchTool::step(std::int64_t t_ns, const sketch::SketchInput& in) {
     states_csv_ += std::to_string(t_ns) + "," + sketch::state_name(before) + "," +
                    sm_.state_name() + "," + std::to_string(out_.fired_row) + "\n";
   }
-  for (const auto& c : out_.command_list()) {
+  const auto commands = out_.command_list();
+  if (commands.empty()) {
+    return;
+  }
+  // The session before this tick's commands, only when one of them may change it (a copy of a
+  // small document, on a tick that already allocates to log the command).
+  std::optional<MetaballSession> session_before;
+  if (history_ != nullptr) {
+    for (const auto& c : commands) {
+      if (changes_session(c.kind)) {
+        session_before = session_;
+        break;
+      }
+    }
+  }
+  session_changed_ = false;
+  change_label_.clear();
+  for (const auto& c : commands) {
     apply(t_ns, c);
   }
+  if (session_changed_) {
+    ++model_revision_;
+    if (history_ != nullptr && session_before) {
+      record_change(std::move(*session_before));
+    }
+  }
+}
+
+bool SketchTool::changes_session(CommandKind kind) {
+  return kind == CommandKind::kCreateMetaball || kind == CommandKind::kCreateMetaline ||
+         kind == CommandKind::kCreateRoot || kind == CommandKind::kCreateBone ||
+         kind == CommandKind::kRecordKey;
+}
+
+void SketchTool::note_change(const char* label) {
+  session_changed_ = true;
+  if (!change_label_.empty()) {
+    change_label_ += ", ";
+  }
+  change_label_ += label;
+}
+
+void SketchTool::record_change(MetaballSession before) {
+  auto after = std::make_shared<MetaballSession>(session_);
+  auto old = std::make_shared<MetaballSession>(std::move(before));
+  const std::size_t bytes = approximate_bytes(*after) + approximate_bytes(*old);
+  const bool creation = last_created_ != LastCreated::kNone &&
+                        change_label_.find("create meta") != std::string::npos;
+  pending_after_ = creation ? after : nullptr;
+  history_->record(make_operation(
+      change_label_, [this, after] { restore(*after); }, [this, old] { restore(*old); }, bytes));
+}
+
+std::size_t SketchTool::approximate_bytes(const MetaballSession& s) {
+  return sizeof(MetaballSession) + s.model.balls.size() * sizeof(mb::Metaball) +
+         s.model.lines.size() * sizeof(mb::Metaline) + s.joints.size() * sizeof(mb::Joint) +
+         s.timeline.keys().size() *
+             (sizeof(mb::KeyFrame) + s.joints.size() * sizeof(Eigen::Quaterniond));
+}
+
+mb::FieldModel SketchTool::current_model() const {
+  return session_.joints.empty() ? session_.model : skeleton_.apply(session_.model, pose_);
+}
+
+void SketchTool::restore(const MetaballSession& session) {
+  mb::Skeleton skeleton;
+  if (!session.joints.empty()) {
+    skeleton = session.skeleton();  // throws before anything changed
+  }
+  session_ = session;
+  skeleton_ = std::move(skeleton);
+  if (session_.joints.empty()) {
+    pose_ = mb::Pose{};
+  } else if (!session_.timeline.empty()) {
+    pose_ = session_.timeline.sample(time_s_);
+  } else {
+    pose_ = skeleton_.rest_pose();
+  }
+  last_created_ = LastCreated::kNone;
+  pending_after_.reset();
+  world_dirty_ = true;
+  ++model_revision_;
 }
 
 nlohmann::json SketchTool::write_outputs(const std::filesystem::path& dir) const {

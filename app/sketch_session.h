@@ -11,6 +11,12 @@
 // model units, so that a lone primitive's surface is at r (field.h). Workspace rotations are
 // accumulated and reported; they turn the view, not the model.
 //
+// History: with set_history(), every tick whose discrete commands changed the session (a new
+// metaball or metaline, a root or bone, a key frame) is recorded in the session's one History as
+// a snapshot of the session before and after; the radius that follows a creation is folded into
+// that creation's "after" until the next operation. Undo and redo go through restore(), which
+// also rebuilds what the tool derives from the session (skeleton, pose, pick view).
+//
 // Threading: the simulation thread only. step() rebuilds its view of the model (into reused
 // buffers) only after the model or the pose changed, and otherwise allocates only to log a
 // discrete command or a state change.
@@ -18,12 +24,14 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
+#include "app/history.h"
 #include "app/metaball_session.h"
 #include "app/sketch_state_machine.h"
 
@@ -51,6 +59,21 @@ class SketchTool {
   const sketch::SketchOutput& output() const { return out_; }
   const sketch::SketchStateMachine& machine() const { return sm_; }
   const MetaballSession& session() const { return session_; }
+  // Changes whenever the session's model may have changed (commands, radius, restore): the
+  // live view re-polygonises when it differs from what it last drew.
+  std::uint64_t model_revision() const { return model_revision_; }
+
+  // The model as it stands now: the rest model, or with a skeleton, its current pose applied.
+  modeling::metaballs::FieldModel current_model() const;
+
+  // Records the tool's operations in history from now on (nullptr: stop). The history must not
+  // outlive the tool while it holds the tool's operations (clear it first).
+  void set_history(History* history) { history_ = history; }
+  // Replaces the session (undo, redo, --recover) and rebuilds the skeleton, the pose (the
+  // timeline's at the current time, else the rest pose) and the pick view. The state machine
+  // keeps its state; a radius still following the last creation stops following it. Throws
+  // std::invalid_argument when the session's skeleton is invalid (the tool is then unchanged).
+  void restore(const MetaballSession& session);
   double timeline_time_s() const { return time_s_; }
   const Eigen::Quaterniond& workspace_rotation() const { return workspace_rotation_; }
 
@@ -64,6 +87,10 @@ class SketchTool {
   void add_joint(const modeling::metaballs::Anchor& anchor, std::optional<std::size_t> parent);
   Eigen::Vector3d anchor_world_m(const modeling::metaballs::FieldModel& m,
                                  const modeling::metaballs::Anchor& a) const;
+  static bool changes_session(sketch::CommandKind kind);
+  static std::size_t approximate_bytes(const MetaballSession& s);
+  void note_change(const char* label);
+  void record_change(MetaballSession before);
   void log_command(std::int64_t t_ns, const sketch::Command& c, const std::string& note);
 
   SketchToolSpec spec_;
@@ -81,6 +108,12 @@ class SketchTool {
   bool world_dirty_ = true;  // the view is rebuilt only after the model or pose changed
   std::string states_csv_ = "t_ns,from,to,row\n";
   std::string commands_csv_ = "t_ns,command,hand,x_m,y_m,z_m,radius_m,joint,note\n";
+  History* history_ = nullptr;
+  bool session_changed_ = false;  // a discrete command changed the session this tick
+  std::string change_label_;
+  // The "after" of the newest recorded creation, while its radius may still follow the hand.
+  std::shared_ptr<MetaballSession> pending_after_;
+  std::uint64_t model_revision_ = 0;
   std::uint64_t commands_applied_ = 0;
   std::uint64_t commands_rejected_ = 0;
 };

@@ -73,9 +73,14 @@ if(NOT SCULPTBENCH_TSAN)
     LABEL cad)
   add_dependencies(sb_tests_cad_cli sculptbench)
   sb_add_test_executable(sb_tests_session
-    SOURCES app/test_history.cpp app/test_session_store.cpp
+    SOURCES app/test_history.cpp app/test_session_store.cpp app/test_sketch_history.cpp
     LIBS sb::app
     LABEL session)
+  sb_add_test_executable(sb_tests_run
+    SOURCES app/test_run.cpp app/cli_runner.cpp
+    LIBS sb::app
+    LABEL integration)
+  add_dependencies(sb_tests_run sculptbench)
   sb_add_test_executable(sb_tests_script
     SOURCES app/test_script.cpp app/test_script_sketch.cpp app/cli_runner.cpp
     LIBS nlohmann_json::nlohmann_json

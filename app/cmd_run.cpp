@@ -1,0 +1,78 @@
+// `sculptbench run [--session DIR] [--autosave-s S] [--recover] [--exit-after S]`: live mode, the
+// simulated workstation driven by mouse and keyboard in a stereo window (app/live_session.h has
+// the keys and the threading). Without a display it exits 2 and points at `sculptbench script`.
+#include <iostream>
+#include <memory>
+
+#include <nlohmann/json.hpp>
+
+#include "app/command.h"
+#include "app/live_session.h"
+#include "render/vk_context.h"
+#include "render/window.h"
+
+namespace sb::app {
+
+void add_run_command(CLI::App& app, CommandContext ctx) {
+  auto* sub = app.add_subcommand(
+      "run", "Live mode: sketch with the simulated workstation driven by mouse and keyboard");
+  struct Options {
+    std::string session_dir = "sculptbench-session";
+    LiveOptions live;
+    bool validation = false;
+    std::string gpu;
+  };
+  auto o = std::make_shared<Options>();
+  sub->add_option("--session", o->session_dir, "Session folder for autosaves and --recover")
+      ->capture_default_str();
+  sub->add_option("--autosave-s", o->live.autosave_s,
+                  "Session seconds between autosaves (when the history changed)")
+      ->capture_default_str();
+  sub->add_flag("--recover", o->live.recover, "Load the session folder's session before starting");
+  sub->add_option("--exit-after", o->live.exit_after_s,
+                  "Stop after this many seconds of session time (0: until Esc)")
+      ->capture_default_str();
+  sub->add_flag("--validation", o->validation, "Enable the Vulkan validation layer");
+  sub->add_option("--gpu", o->gpu, "Vulkan device name (substring)");
+  sub->footer(
+      "Keys: mouse moves the active hand in the plane facing you, wheel moves it in depth;\n"
+      "1-5 postures open, point, two, fist, relaxed; Tab switches hands; Z undo; Y redo;\n"
+      "S saves now; Esc quits.");
+  on_chosen(sub, ctx, [o, ctx]() {
+    if (!render::display_available()) {
+      throw UsageError(
+          "run: no display (DISPLAY is not set); live mode needs a window, use `sculptbench "
+          "script FILE --out DIR` for a session without one");
+    }
+    o->live.session_dir = o->session_dir;
+    render::WindowOptions wo;
+    wo.width = 1280;
+    wo.height = 480;
+    wo.title = "Sculptbench: live sketching";
+    wo.validation = o->validation;
+    wo.gpu_name = o->gpu;
+    render::StereoWindow window(wo);
+    const LiveResult r = run_live(window, o->live);
+    if (ctx.global->json) {
+      nlohmann::json j;
+      j["exit_reason"] = r.exit_reason;
+      j["session_s"] = r.session_s;
+      j["ticks"] = r.ticks;
+      j["frames"] = r.frames;
+      j["saves"] = r.saves;
+      j["metaballs"] = r.metaballs;
+      j["metalines"] = r.metalines;
+      j["undo_depth"] = r.undo_depth;
+      j["state"] = r.state;
+      j["session"] = o->session_dir;
+      std::cout << j.dump(2) << "\n";
+    } else {
+      std::cout << "run: " << r.exit_reason << " after " << r.session_s << " s (" << r.frames
+                << " frames); " << r.metaballs << " metaballs, " << r.metalines
+                << " metalines; session in " << o->session_dir << "\n";
+    }
+    return 0;
+  });
+}
+
+}  // namespace sb::app

@@ -1,0 +1,359 @@
+#include "app/live_session.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iterator>
+#include <memory>
+#include <optional>
+
+#include <spdlog/spdlog.h>
+
+#include "app/calibration_support.h"
+#include "app/command.h"
+#include "app/device_config.h"
+#include "app/history.h"
+#include "app/render_support.h"
+#include "app/script_session.h"
+#include "app/session_haptics.h"
+#include "app/session_store.h"
+#include "app/sketch_session.h"
+#include "calibration/sim_procedures.h"
+#include "haptics/sim/hand_postures.h"
+#include "haptics/sim/sim_workstation.h"
+#include "modeling/metaballs/polygonise.h"
+#include "render/glyphs.h"
+
+namespace sb::app {
+namespace mb = modeling::metaballs;
+namespace sim = haptics::sim;
+using haptics::HapticLoop;
+using haptics::HapticLoopConfig;
+using haptics::kLeftHand;
+using haptics::kRightHand;
+using haptics::LoopConfig;
+using haptics::LoopRunner;
+using haptics::SnapshotExchange;
+using haptics::TickInfo;
+
+namespace {
+
+// Keys 1..5 in this order.
+constexpr const char* kPostureKeys[] = {"open", "point", "two", "fist", "relaxed"};
+
+// What the virtual user wants: written by the main thread between loop ticks, read by the sim's
+// physics inside them, on the same thread (see the header).
+class LivePlan final : public sim::UserPlan {
+ public:
+  LivePlan() : targets_(sim::rest_targets()) {}
+  void targets_at(std::int64_t /*t_ns*/, sim::UserTargets& out) const noexcept override {
+    out = targets_;
+  }
+  sim::UserTargets& targets() { return targets_; }
+
+ private:
+  sim::UserTargets targets_;
+};
+
+// The sketch surface in world metres (what the renderer draws).
+void to_render(const mb::IsoSurface& s, double unit_m, render::MeshData& mesh) {
+  mesh.positions.resize(s.positions.size() * 3);
+  mesh.normals.resize(s.normals.size() * 3);
+  mesh.colors.assign(s.positions.size() * 3, 0.0F);
+  for (std::size_t i = 0; i < s.positions.size(); ++i) {
+    for (int a = 0; a < 3; ++a) {
+      mesh.positions[3 * i + a] = static_cast<float>(s.positions[i][a] * unit_m);
+      mesh.normals[3 * i + a] = static_cast<float>(s.normals[i][a]);
+    }
+    mesh.colors[3 * i + 0] = 0.80F;
+    mesh.colors[3 * i + 1] = 0.62F;
+    mesh.colors[3 * i + 2] = 0.48F;
+  }
+  mesh.indices.resize(s.triangles.size() * 3);
+  for (std::size_t t = 0; t < s.triangles.size(); ++t) {
+    for (int c = 0; c < 3; ++c) {
+      mesh.indices[3 * t + c] = s.triangles[t][c];
+    }
+  }
+  render::mark_changed(mesh);
+}
+
+SketchToolSpec spec_for(const std::optional<MetaballSession>& recovered) {
+  SketchToolSpec spec;
+  if (recovered) {
+    spec.unit_m = recovered->unit_m;
+    spec.iso_level = recovered->model.iso_level;
+    spec.resolution = recovered->resolution;
+  }
+  return spec;
+}
+
+}  // namespace
+
+LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
+                    const LiveFrameHook& hook) {
+  if (!(options.autosave_s > 0.0) || !std::isfinite(options.autosave_s)) {
+    throw UsageError("--autosave-s " + std::to_string(options.autosave_s) +
+                     ": expected a number of seconds > 0");
+  }
+  if (!(options.exit_after_s >= 0.0) || !std::isfinite(options.exit_after_s)) {
+    throw UsageError("--exit-after " + std::to_string(options.exit_after_s) +
+                     ": expected a number of seconds >= 0 (0: until Esc)");
+  }
+  if (!(options.loop_rate_hz > 0.0) || options.frame_s < 0.0 || !(options.max_frame_s > 0.0)) {
+    throw UsageError("live mode: loop_rate_hz and max_frame_s must be > 0, frame_s >= 0");
+  }
+
+  std::optional<MetaballSession> recovered;
+  if (options.recover) {
+    SessionDocument doc;
+    try {
+      doc = load_session(options.session_dir);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--recover: ") + e.what());
+    }
+    if (!doc.metaballs) {
+      throw UsageError("--recover: " + (options.session_dir / "session.json").string() +
+                       ": metaballs = null, expected a metaball session to recover");
+    }
+    recovered = std::move(doc.metaballs);
+  }
+
+  // The simulated workstation and the haptic loop, on the virtual clock the frames step.
+  haptics::VirtualClock clock(0);
+  const sim::SimConfig config = default_device_config().sim;
+  LivePlan plan;
+  sim::SimWorkstation workstation(clock, config);
+  workstation.set_plan(&plan);
+  HapticLoop loop(clock, workstation.devices(),
+                  HapticLoopConfig{.rate_hz = options.loop_rate_hz, .arm_on_start = true});
+  const AppliedCalibration calib = load_calibration_for("", calibration::sim_identities(config));
+  const Eigen::Isometry3d nominal[kHands] = {nominal_T_world_base(0), nominal_T_world_base(1)};
+  apply_calibration(calib, loop, nominal, nominal_T_world_head_ref());
+  SnapshotExchange<HapticScene> scenes;
+  loop.set_scenes(&scenes);
+  SessionObserver observer(0);  // no force rows kept: live mode writes no CSVs
+  loop.set_observer(&observer);
+  LoopRunner runner(clock, LoopConfig{.rate_hz = options.loop_rate_hz});
+
+  // The document: the sketch tool's session, its one history, the autosaver.
+  SketchTool tool(spec_for(recovered));
+  if (recovered) {
+    tool.restore(*recovered);
+  }
+  History history;
+  tool.set_history(&history);
+  Autosaver autosaver(options.session_dir, options.autosave_s);
+  LiveResult result;
+  auto document = [&](double session_s) {
+    SessionDocument doc;
+    doc.metaballs = tool.session();
+    doc.time_s = session_s;
+    doc.history = history.labels();
+    doc.tools["sketch"] = {{"unit_m", tool.session().unit_m},
+                           {"iso_level", tool.session().model.iso_level},
+                           {"resolution", tool.session().resolution}};
+    return doc;
+  };
+
+  SceneSpec spec;
+  sketch::SketchInput sketch_in;
+  bool sketch_fired = false;
+  const std::int64_t geometry_period_ns = 10'000'000;  // scene published at 100 Hz, as scripted
+  std::int64_t last_publish_ns = -geometry_period_ns;
+  auto tick = [&](const TickInfo& info) {
+    if (sketch_fired || info.start_ns - last_publish_ns >= geometry_period_ns) {
+      auto s = std::make_shared<ScriptScene>(spec);
+      s->published_ns = info.start_ns;
+      scenes.publish(std::move(s));
+      last_publish_ns = info.start_ns;
+    }
+    loop.tick(info);
+    fill_sketch_input(observer, sketch_in);
+    tool.step(info.start_ns, sketch_in);
+    spec.sketch_force = tool.output().forces;
+    sketch_fired = tool.output().fired_row >= 0;
+    return true;
+  };
+
+  // The view: the sketch surface (re-polygonised incrementally when the model changed), both
+  // hands, the overlay.
+  mb::PolygoniseOptions po;
+  po.resolution = tool.session().resolution;
+  mb::Polygoniser polygoniser(po);
+  render::MeshData sketch_mesh;
+  std::uint64_t drawn_revision = ~std::uint64_t{0};
+  std::array<render::MeshData, kHands> hand_meshes;
+  int active = kRightHand;
+  std::array<std::string, kHands> requested{"relaxed", "relaxed"};
+  std::optional<std::pair<double, double>> last_cursor;
+
+  using WallClock = std::chrono::steady_clock;
+  auto last_frame = WallClock::now();
+  auto rate_since = last_frame;
+  std::uint64_t rate_ticks = 0;
+  double loop_rate_hz = 0.0;
+  double carry_ticks = 0.0;
+  double session_s = 0.0;
+  // --exit-after as whole loop ticks, so that a session stops at exactly that session time.
+  const std::uint64_t exit_ticks =
+      options.exit_after_s > 0.0
+          ? std::max<std::uint64_t>(
+                1, static_cast<std::uint64_t>(std::llround(options.exit_after_s * options.loop_rate_hz)))
+          : 0;
+
+  auto set_posture = [&](int hand, const char* name) {
+    sim::PostureShape shape;
+    if (sim::named_posture(name, shape)) {
+      plan.targets().hands[hand].angles_rad = sim::posture_angles(shape);
+      requested[hand] = name;
+    }
+  };
+
+  for (;;) {
+    if (hook) {
+      hook(window, result.frames, session_s);
+    }
+    window.poll_events();
+    const render::WindowInput in = window.take_input();
+    if (window.should_close()) {
+      result.exit_reason = "closed";
+      break;
+    }
+    bool quit = false;
+    for (const int key : in.keys_pressed) {
+      if (key >= '1' && key <= '5') {
+        set_posture(active, kPostureKeys[key - '1']);
+      } else if (key == render::kKeyTab) {
+        active = active == kRightHand ? kLeftHand : kRightHand;
+        last_cursor.reset();  // the new hand stays put until the mouse moves
+      } else if (key == 'Z') {
+        history.undo();
+      } else if (key == 'Y') {
+        history.redo();
+      } else if (key == 'S') {
+        save_session(document(session_s), options.session_dir);
+        ++result.saves;
+      } else if (key == render::kKeyEscape) {
+        quit = true;
+      }
+    }
+    if (quit) {
+      result.exit_reason = "escape";
+      break;
+    }
+    const int fb_w = std::max(window.framebuffer_width(), 1);
+    const int fb_h = std::max(window.framebuffer_height(), 1);
+    auto target = plan.targets().hands[active].T_world_hand.translation();
+    if (in.inside && (!last_cursor || last_cursor->first != in.cursor_x ||
+                      last_cursor->second != in.cursor_y)) {
+      target.x() = (in.cursor_x / fb_w - 0.5) * kLiveReachXM;
+      target.y() = (0.5 - in.cursor_y / fb_h) * kLiveReachYM;
+      last_cursor = std::make_pair(in.cursor_x, in.cursor_y);
+    }
+    target.z() = std::clamp(target.z() + in.scroll * kLiveDepthStepM, -0.2, 0.5);
+
+    // Session time: in step with wall time (or fixed per frame), as whole loop ticks.
+    const auto now = WallClock::now();
+    double dt_s = options.frame_s > 0.0
+                      ? options.frame_s
+                      : std::min(std::chrono::duration<double>(now - last_frame).count(),
+                                 options.max_frame_s);
+    last_frame = now;
+    carry_ticks += dt_s * options.loop_rate_hz;
+    auto ticks = static_cast<std::uint64_t>(std::floor(carry_ticks + 1e-9));
+    if (exit_ticks > 0) {
+      ticks = std::min(ticks, exit_ticks - result.ticks);
+    }
+    if (ticks > 0) {
+      carry_ticks -= static_cast<double>(ticks);
+      runner.run(tick, ticks);
+      result.ticks += ticks;
+      rate_ticks += ticks;
+      session_s = static_cast<double>(result.ticks) / options.loop_rate_hz;
+    }
+    const double rate_window_s = std::chrono::duration<double>(now - rate_since).count();
+    if (rate_window_s >= 0.5) {
+      loop_rate_hz = static_cast<double>(rate_ticks) / rate_window_s;
+      rate_ticks = 0;
+      rate_since = now;
+    }
+
+    if (autosaver.tick(session_s, history.revision(), document(session_s))) {
+      spdlog::info("run: autosaved {} at {:.1f} s", options.session_dir.string(), session_s);
+    }
+
+    // The frame.
+    if (tool.model_revision() != drawn_revision) {
+      const mb::FieldModel model = tool.current_model();
+      if (model.primitive_count() > 0) {
+        to_render(polygoniser.update(model), tool.session().unit_m, sketch_mesh);
+      } else {
+        polygoniser.reset();
+        sketch_mesh = render::MeshData{};
+      }
+      drawn_revision = tool.model_revision();
+    }
+    render::Scene scene;
+    scene.clear_color = {0.07F, 0.08F, 0.10F, 1.0F};
+    if (!sketch_mesh.indices.empty()) {
+      scene.meshes.push_back({&sketch_mesh, glm::mat4(1.0F), {}});
+    }
+    for (int h = 0; h < kHands; ++h) {
+      if (!observer.hand_tracked[h]) {
+        continue;
+      }
+      render::HandGlyph glyph = hand_glyph_from_glove(observer.hand_T_world[h],
+                                                      observer.hand_angles_rad[h], h == kLeftHand);
+      if (h == active) {
+        glyph.color = {0.98F, 0.86F, 0.45F};
+      }
+      hand_meshes[h] = render::make_hand_glyph(glyph);
+      render::mark_changed(hand_meshes[h]);
+      scene.meshes.push_back({&hand_meshes[h], glm::mat4(1.0F), {}});
+    }
+    char rate_text[64];
+    std::snprintf(rate_text, sizeof rate_text, "haptic loop %.0f Hz", loop_rate_hz);
+    const std::string lines[] = {
+        std::string("sketch: ") + tool.machine().state_name() + "   active: " +
+            haptics::hand_name(active),
+        std::string("right: ") + haptics::posture_name(observer.recognizers[kRightHand].current().posture) +
+            " (key " + requested[kRightHand] + ")   left: " +
+            haptics::posture_name(observer.recognizers[kLeftHand].current().posture) + " (key " +
+            requested[kLeftHand] + ")",
+        std::string(rate_text) + "   balls " + std::to_string(tool.session().model.balls.size()) +
+            "  lines " + std::to_string(tool.session().model.lines.size()) + "  undo " +
+            std::to_string(history.undo_depth()) + "  redo " +
+            std::to_string(history.redo_depth()),
+    };
+    result.overlay.clear();
+    for (std::size_t i = 0; i < std::size(lines); ++i) {
+      scene.texts.push_back({lines[i], {8.0F, 8.0F + 18.0F * static_cast<float>(i)}, 1.5F,
+                             {1.0F, 0.9F, 0.3F}, 0.0F});
+      result.overlay += lines[i] + "\n";
+    }
+    const render::StereoViews views =
+        make_views(ViewOptions{}, 0.5F * static_cast<float>(fb_w) / static_cast<float>(fb_h));
+    window.draw(scene, views);
+    ++result.frames;
+    if (exit_ticks > 0 && result.ticks >= exit_ticks) {
+      result.exit_reason = "exit-after";
+      break;
+    }
+  }
+
+  autosaver.flush(history.revision(), document(session_s));
+  result.saves += autosaver.saves();
+  result.undo_depth = history.undo_depth();
+  result.redo_depth = history.redo_depth();
+  tool.set_history(nullptr);
+  history.clear();  // its operations point at the tool
+  result.session_s = session_s;
+  result.metaballs = tool.session().model.balls.size();
+  result.metalines = tool.session().model.lines.size();
+  result.state = tool.machine().state_name();
+  return result;
+}
+
+}  // namespace sb::app

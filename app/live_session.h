@@ -1,0 +1,81 @@
+// Live mode (`sculptbench run`): a person without hardware sketches with the metaball tool on the
+// simulated workstation, driving its virtual user with mouse and keyboard in a stereo window.
+//
+// Input (render::WindowInput), for the active hand:
+//   mouse           moves the hand in the plane facing the viewer (the world x-y plane at the
+//                   hand's depth; the window spans kLiveReachXM by kLiveReachYM around the
+//                   workspace centre)
+//   wheel           moves it in depth (world z, kLiveDepthStepM per step, up is toward the user)
+//   1 2 3 4 5       postures open, point, two, fist, relaxed
+//   Tab             switches the active hand
+//   Z / Y           undo / redo through the session's one History
+//   S               saves the session now;  Esc (or closing the window) quits
+// The virtual user follows these targets as it follows a script (haptics/sim/sim_workstation.h);
+// the haptic loop, its force guards, posture recognition, the sketch state machine and tool are
+// the same code as in a scripted run (app/session_haptics.h, app/sketch_session.h).
+//
+// Clocks and threads: everything runs on the main thread (GLFW requires it for the window). The
+// haptic loop, the simulated devices and the sketch tool run on a VirtualClock that the main
+// thread steps in step with wall time: each frame advances session time by the wall time the
+// frame took (at most LiveOptions::max_frame_s, so a stalled frame slows the session rather than
+// bursting), as that many loop ticks. The live UserPlan is written by the main thread between
+// those ticks and read by the simulated physics inside them, on the same thread, so the hand-off
+// needs no synchronisation at all; the loop's tick code is unchanged (it neither blocks nor
+// allocates). The cost: the loop's ticks are bunched per frame in wall time, which a simulated
+// device cannot feel; real hardware would use the threaded runtime instead.
+//
+// Sessions: every autosave_s seconds of session time, when the history changed, and on exit the
+// session (its metaball document) is saved atomically into session_dir; with recover, that
+// folder's session is loaded first.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+
+#include "render/window.h"
+
+namespace sb::app {
+
+inline constexpr double kLiveReachXM = 0.6;      // window width maps to this much world x
+inline constexpr double kLiveReachYM = 0.4;      // window height maps to this much world y
+inline constexpr double kLiveDepthStepM = 0.01;  // per wheel step
+
+struct LiveOptions {
+  std::filesystem::path session_dir = "sculptbench-session";
+  double autosave_s = 30.0;  // session seconds between autosaves (only when changed)
+  bool recover = false;      // load session_dir's session before starting
+  double exit_after_s = 0.0;  // > 0: stop after this much session time
+  double loop_rate_hz = 1000.0;
+  // > 0: every frame advances exactly this much session time (deterministic tests); 0: the
+  // wall time the frame took, capped at max_frame_s.
+  double frame_s = 0.0;
+  double max_frame_s = 0.1;
+};
+
+struct LiveResult {
+  double session_s = 0.0;
+  std::uint64_t ticks = 0;
+  int frames = 0;
+  int saves = 0;  // autosaves, saves on S and the save on exit
+  std::size_t metaballs = 0;
+  std::size_t metalines = 0;
+  std::size_t undo_depth = 0;
+  std::size_t redo_depth = 0;
+  std::string state;        // the sketch state at exit
+  std::string exit_reason;  // "escape", "closed", "exit-after"
+  std::string overlay;      // the overlay's text at the last frame
+};
+
+// Called at the start of every frame, before the window's input is taken: a test or demo injects
+// keys, cursor moves and wheel steps here (render::StereoWindow::inject_*).
+using LiveFrameHook = std::function<void(render::StereoWindow& window, int frame, double session_s)>;
+
+// Runs the live session in window until Esc, the window closes, or exit_after_s. Throws
+// std::invalid_argument (UsageError) for bad options or a --recover folder that holds no valid
+// session, std::runtime_error for I/O failures.
+LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
+                    const LiveFrameHook& hook = {});
+
+}  // namespace sb::app

@@ -1,0 +1,155 @@
+// `sculptbench run` (live mode): the real binary under a private Xvfb exits after --exit-after
+// and autosaves its session, --recover loads a session, no display exits 2; and the live loop,
+// run in-process with injected keys and cursor moves, sketches a metaball and undoes it.
+// Skipped only when Xvfb is not installed.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+
+#include <nlohmann/json.hpp>
+
+#include "../xvfb_server.h"
+#include "app/live_session.h"
+#include "app/session_store.h"
+#include "cli_runner.h"
+#include "render/window.h"
+
+namespace sb::app {
+namespace {
+
+namespace fs = std::filesystem;
+using sb::testing::fresh_dir;
+using sb::testing::run_sculptbench;
+
+class LiveRun : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const std::string xvfb = sb::testing::find_xvfb();
+    if (xvfb.empty()) {
+      GTEST_SKIP() << "Xvfb is not installed (apt-get install xvfb)";
+    }
+    server_ = std::make_unique<sb::testing::XvfbServer>(xvfb);
+    ASSERT_TRUE(server_->ready()) << "could not start " << xvfb;
+    display_ = std::make_unique<sb::testing::DisplayGuard>(server_->display());
+  }
+  void TearDown() override {
+    display_.reset();
+    server_.reset();
+  }
+  std::unique_ptr<sb::testing::XvfbServer> server_;
+  std::unique_ptr<sb::testing::DisplayGuard> display_;
+};
+
+TEST(LiveRunNoDisplay, ExitsTwoAndPointsAtScript) {
+  std::string saved[2];
+  bool had[2] = {false, false};
+  const char* names[2] = {"DISPLAY", "WAYLAND_DISPLAY"};
+  for (int i = 0; i < 2; ++i) {
+    if (const char* v = std::getenv(names[i])) {
+      had[i] = true;
+      saved[i] = v;
+    }
+    unsetenv(names[i]);
+  }
+  const auto r = run_sculptbench({"run", "--exit-after", "0.1"});
+  for (int i = 0; i < 2; ++i) {
+    if (had[i]) setenv(names[i], saved[i].c_str(), 1);
+  }
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("no display"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("sculptbench script"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;  // one line
+}
+
+TEST_F(LiveRun, ExitsAfterAndAutosavesThenRecovers) {
+  const std::string dir = fresh_dir("run_session") + "/session";
+  const auto r = run_sculptbench({"--json", "run", "--session", dir, "--exit-after", "0.5"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["exit_reason"], "exit-after");
+  EXPECT_NEAR(j["session_s"].get<double>(), 0.5, 1e-9);
+  EXPECT_EQ(j["ticks"], 500);
+  EXPECT_GE(j["saves"].get<int>(), 1);
+  ASSERT_TRUE(fs::exists(fs::path(dir) / "session.json"));
+  const SessionDocument saved = load_session(dir);
+  ASSERT_TRUE(saved.metaballs.has_value());
+  EXPECT_EQ(saved.metaballs->model.primitive_count(), 0U);
+
+  // A session with two balls, as an earlier run would have left it; --recover starts from it.
+  SessionDocument doc = saved;
+  doc.metaballs->model.balls.push_back({Eigen::Vector3d(0.0, 0.0, 4.0), 2.0});
+  doc.metaballs->model.balls.push_back({Eigen::Vector3d(3.0, 0.0, 4.0), 2.0});
+  save_session(doc, dir);
+  const auto rec =
+      run_sculptbench({"--json", "run", "--session", dir, "--recover", "--exit-after", "0.2"});
+  ASSERT_EQ(rec.exit_code, 0) << rec.err;
+  EXPECT_EQ(nlohmann::json::parse(rec.out)["metaballs"], 2);
+  EXPECT_EQ(load_session(dir).metaballs->model.balls.size(), 2U);  // saved again on exit
+}
+
+TEST_F(LiveRun, RecoverWithoutASessionIsBadInput) {
+  const std::string dir = fresh_dir("run_nothing") + "/none";
+  const auto r = run_sculptbench({"run", "--session", dir, "--recover", "--exit-after", "0.1"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--recover"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("session.json"), std::string::npos) << r.err;
+}
+
+TEST_F(LiveRun, InjectedInputSketchesABallAndUndoesIt) {
+  render::WindowOptions wo;
+  wo.width = 320;
+  wo.height = 200;
+  render::StereoWindow window(wo);
+  LiveOptions o;
+  o.session_dir = fresh_dir("run_inprocess") + "/session";
+  o.frame_s = 0.02;  // 50 frames per session second, whatever the machine
+  o.exit_after_s = 2.4;
+  const LiveResult r = run_live(window, o, [&](render::StereoWindow& w, int frame, double) {
+    // Frames of 20 ms: move the right hand to the centre, point, close, open, undo, redo.
+    if (frame == 1) {
+      w.inject_cursor(0.5 * w.framebuffer_width(), 0.5 * w.framebuffer_height());
+    }
+    if (frame == 5) w.inject_key('2');    // point: preview a metaball
+    if (frame == 30) w.inject_key('4');   // fist: create it
+    if (frame == 55) w.inject_key('1');   // open: back to rest
+    if (frame == 80) w.inject_key('Z');   // undo the creation
+    if (frame == 100) w.inject_key('Y');  // and redo it
+  });
+  EXPECT_EQ(r.exit_reason, "exit-after");
+  EXPECT_EQ(r.frames, 120);
+  EXPECT_EQ(r.metaballs, 1U) << r.overlay;
+  EXPECT_EQ(r.undo_depth, 1U);
+  EXPECT_EQ(r.redo_depth, 0U);
+  EXPECT_NE(r.overlay.find("balls 1"), std::string::npos) << r.overlay;
+  EXPECT_NE(r.overlay.find("haptic loop"), std::string::npos) << r.overlay;
+  // Saved on exit: the session on disk holds the ball.
+  EXPECT_EQ(load_session(o.session_dir).metaballs->model.balls.size(), 1U);
+}
+
+TEST_F(LiveRun, UndoInTheWindowTakesBackTheBall) {
+  render::WindowOptions wo;
+  wo.width = 320;
+  wo.height = 200;
+  render::StereoWindow window(wo);
+  LiveOptions o;
+  o.session_dir = fresh_dir("run_undo") + "/session";
+  o.frame_s = 0.02;
+  o.exit_after_s = 2.0;
+  const LiveResult r = run_live(window, o, [&](render::StereoWindow& w, int frame, double) {
+    if (frame == 1) w.inject_cursor(0.3 * w.framebuffer_width(), 0.4 * w.framebuffer_height());
+    if (frame == 5) w.inject_key('2');
+    if (frame == 30) w.inject_key('4');
+    if (frame == 55) w.inject_key('1');
+    if (frame == 80) w.inject_key('Z');
+  });
+  EXPECT_EQ(r.metaballs, 0U) << r.overlay;
+  EXPECT_EQ(r.undo_depth, 0U);
+  EXPECT_EQ(r.redo_depth, 1U);  // the creation is there to redo
+}
+
+}  // namespace
+}  // namespace sb::app

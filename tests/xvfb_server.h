@@ -1,0 +1,112 @@
+// A private X server for tests that open windows: starts Xvfb on a free display number and
+// stops it again; DisplayGuard points DISPLAY at it for a scope. Tests skip (GTEST_SKIP) only
+// when find_xvfb() finds no Xvfb binary.
+//
+// Threading: the test's thread; DisplayGuard changes the process environment.
+#pragma once
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+#include <thread>
+#include <vector>
+
+extern char** environ;
+
+namespace sb::testing {
+
+inline std::string find_xvfb() {
+  for (const char* dir : {"/usr/bin", "/usr/local/bin", "/bin"}) {
+    const std::filesystem::path p = std::filesystem::path(dir) / "Xvfb";
+    if (std::filesystem::exists(p)) return p.string();
+  }
+  return {};
+}
+
+class XvfbServer {
+ public:
+  explicit XvfbServer(const std::string& binary) {
+    for (int n = 90 + static_cast<int>(getpid() % 50); n < 400; ++n) {
+      if (std::filesystem::exists("/tmp/.X" + std::to_string(n) + "-lock") ||
+          std::filesystem::exists("/tmp/.X11-unix/X" + std::to_string(n))) {
+        continue;
+      }
+      display_ = ":" + std::to_string(n);
+      std::string screen = "640x480x24";
+      std::vector<std::string> args = {binary, display_, "-screen", "0", screen, "-nolisten", "tcp"};
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      posix_spawn_file_actions_t actions;
+      posix_spawn_file_actions_init(&actions);
+      posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
+      posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
+      const int rc = posix_spawn(&pid_, binary.c_str(), &actions, nullptr, argv.data(), environ);
+      posix_spawn_file_actions_destroy(&actions);
+      if (rc != 0) {
+        pid_ = -1;
+        return;
+      }
+      const std::string socket = "/tmp/.X11-unix/X" + std::to_string(n);
+      for (int i = 0; i < 100 && !std::filesystem::exists(socket); ++i) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+        int status = 0;
+        if (waitpid(pid_, &status, WNOHANG) == pid_) {  // died: display taken meanwhile
+          pid_ = -1;
+          break;
+        }
+      }
+      if (pid_ > 0 && std::filesystem::exists(socket)) {
+        ready_ = true;
+        return;
+      }
+    }
+  }
+  ~XvfbServer() {
+    if (pid_ > 0) {
+      kill(pid_, SIGTERM);
+      int status = 0;
+      waitpid(pid_, &status, 0);
+    }
+  }
+  bool ready() const { return ready_; }
+  const std::string& display() const { return display_; }
+
+ private:
+  pid_t pid_ = -1;
+  bool ready_ = false;
+  std::string display_;
+};
+
+// Points DISPLAY at the test's server for the guard's lifetime.
+class DisplayGuard {
+ public:
+  explicit DisplayGuard(const std::string& display) {
+    const char* old = std::getenv("DISPLAY");
+    had_ = old != nullptr;
+    saved_ = had_ ? old : "";
+    setenv("DISPLAY", display.c_str(), 1);
+  }
+  ~DisplayGuard() {
+    if (had_) {
+      setenv("DISPLAY", saved_.c_str(), 1);
+    } else {
+      unsetenv("DISPLAY");
+    }
+  }
+  DisplayGuard(const DisplayGuard&) = delete;
+  DisplayGuard& operator=(const DisplayGuard&) = delete;
+
+ private:
+  bool had_ = false;
+  std::string saved_;
+};
+
+}  // namespace sb::testing
