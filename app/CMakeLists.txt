@@ -31,6 +31,7 @@ add_library(sculptbench_app STATIC
   cmd_run.cpp
   live_session.cpp
   cmd_nurbs.cpp
+  cmd_scrape.cpp
   cmd_metaballs.cpp
   metaball_session.cpp
   cmd_script.cpp

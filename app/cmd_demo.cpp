@@ -28,6 +28,7 @@
 #include "app/command.h"
 #include "app/demo_stereo.h"
 #include "app/mesh_report.h"
+#include "modeling/mesh/mesh_io.h"
 #include "modeling/mesh/primitives.h"
 
 namespace sb::app {
@@ -153,6 +154,41 @@ int run_demo(const DemoOptions& o, const GlobalOptions& global) {
   run_step("render embossed", {"render", (out / "icosphere_embossed.ply").string(), "--fit", "--output", "sbs",
                                "--size", "640x400", "--out", (out / "embossed_sbs.png").string()},
            reports / "render_embossed.json");
+  // 6. Sketching with both hands: the snowman script drives the two-hand posture state machine
+  //    (docs/sketching.md) on the simulated workstation; its metaball model is written and shown.
+  say("sketching a snowman with both hands (examples/scripts/sketch-snowman.json)");
+  run_step("sketch", {"script", (examples / "scripts" / "sketch-snowman.json").string(), "--out",
+                      (out / "sketch").string()},
+           reports / "sketch.json");
+  run_step("render sketch", {"render", (out / "sketch" / "sketch_mesh.obj").string(), "--fit",
+                             "--output", "sbs", "--size", "640x400", "--out",
+                             (out / "sketch_sbs.png").string()},
+           reports / "render_sketch.json");
+  // 7. High-quality surface out: the embossed region of the icosphere as a B-spline, in STEP.
+  say("fitting a B-spline surface to the embossed region and writing it as STEP");
+  run_step("nurbs", {"nurbs", (out / "icosphere_embossed.ply").string(), "--out",
+                     (out / "embossed_region.step").string(), "--at", "-0.16,0.12,0.0", "--radius",
+                     "0.06", "--tolerance", "2e-4"},
+           reports / "nurbs.json");
+  // 8. Clay scraping: a buck of clay scraped with a curved rake in three passes (the groove's
+  //    floor is the swept arc), then the middle groove's floor out as a B-spline surface.
+  say("scraping a clay buck with a curved rake, and the scraped floor out as IGES");
+  modeling::write_mesh(modeling::make_box({-0.1, -0.05, -0.1}, {0.1, 0.0, 0.1}, 48),
+                       out / "clay_buck.ply", {.binary = true});
+  run_step("scrape", {"scrape", (out / "clay_buck.ply").string(), (out / "clay_scraped.ply").string(),
+                      "--width", "0.05", "--sagitta", "0.006",
+                      "--pass", "-0.045,-0.002,-0.12;-0.045,-0.002,0.12",
+                      "--pass", "0,-0.002,-0.12;0,-0.002,0.12",
+                      "--pass", "0.045,-0.002,-0.12;0.045,-0.002,0.12"},
+           reports / "scrape.json");
+  run_step("render scraped", {"render", (out / "clay_scraped.ply").string(), "--fit", "--output",
+                              "sbs", "--size", "640x400", "--head", "0,0.45,0.45", "--out",
+                              (out / "scraped_sbs.png").string()},
+           reports / "render_scraped.json");
+  run_step("nurbs scraped", {"nurbs", (out / "clay_scraped.ply").string(), "--out",
+                             (out / "scraped_groove.igs").string(), "--at", "0,-0.007,0",
+                             "--radius", "0.018", "--tolerance", "1e-4"},
+           reports / "nurbs_scraped.json");
   if (global.json) {
     nlohmann::json steps = nlohmann::json::object();
     for (const auto& e : fs::directory_iterator(reports)) {

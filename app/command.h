@@ -52,5 +52,6 @@ void add_render_command(CLI::App& app, CommandContext ctx);
 void add_calibrate_command(CLI::App& app, CommandContext ctx);
 void add_run_command(CLI::App& app, CommandContext ctx);
 void add_nurbs_command(CLI::App& app, CommandContext ctx);
+void add_scrape_command(CLI::App& app, CommandContext ctx);
 
 }  // namespace sb::app

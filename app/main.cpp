@@ -48,6 +48,7 @@ int main(int argc, char** argv) {
   add_calibrate_command(app, ctx);
   add_run_command(app, ctx);
   add_nurbs_command(app, ctx);
+  add_scrape_command(app, ctx);
 
   try {
     app.parse(argc, argv);

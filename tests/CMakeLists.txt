@@ -68,7 +68,7 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::cad
     LABEL cad)
   sb_add_test_executable(sb_tests_cad_cli
-    SOURCES cad/test_nurbs_cli.cpp app/cli_runner.cpp
+    SOURCES cad/test_nurbs_cli.cpp scraping/test_scrape_cli.cpp app/cli_runner.cpp
     LIBS sb::modeling
     LABEL cad)
   add_dependencies(sb_tests_cad_cli sculptbench)
