@@ -8,6 +8,7 @@
 
 #include "app/command.h"
 #include "app/live_session.h"
+#include "render/image.h"
 #include "render/vk_context.h"
 #include "render/window.h"
 
@@ -21,6 +22,7 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
     LiveOptions live;
     bool validation = false;
     std::string gpu;
+    std::string screenshot;  // PNG of the last frame, as the window showed it
   };
   auto o = std::make_shared<Options>();
   sub->add_option("--session", o->session_dir, "Session folder for autosaves and --recover")
@@ -33,6 +35,8 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
                   "Stop after this many seconds of session time (0: until Esc)")
       ->capture_default_str();
   sub->add_flag("--validation", o->validation, "Enable the Vulkan validation layer");
+  sub->add_option("--screenshot", o->screenshot,
+                  "Write the last frame the window showed to this PNG on exit");
   sub->add_option("--gpu", o->gpu, "Vulkan device name (substring)");
   sub->footer(
       "Keys: mouse moves the active hand in the plane facing you, wheel moves it in depth;\n"
@@ -52,7 +56,19 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
     wo.validation = o->validation;
     wo.gpu_name = o->gpu;
     render::StereoWindow window(wo);
-    const LiveResult r = run_live(window, o->live);
+    // For a screenshot every frame is also read back from the swapchain, so the last one is
+    // there when the session ends.
+    LiveFrameHook hook;
+    if (!o->screenshot.empty()) {
+      hook = [](render::StereoWindow& w, int, double) { w.request_capture(); };
+    }
+    const LiveResult r = run_live(window, o->live, hook);
+    if (!o->screenshot.empty()) {
+      if (window.captured().width == 0) {
+        throw std::runtime_error("run --screenshot: this window's swapchain cannot be read back");
+      }
+      render::write_png(window.captured(), o->screenshot);
+    }
     if (ctx.global->json) {
       nlohmann::json j;
       j["exit_reason"] = r.exit_reason;
