@@ -14,6 +14,10 @@
 #pragma GCC diagnostic ignored "-Wunused-parameter"
 #pragma GCC diagnostic ignored "-Wimplicit-fallthrough"
 #include <stb_image_write.h>
+#define STB_IMAGE_IMPLEMENTATION
+#define STB_IMAGE_STATIC
+#define STBI_ONLY_PNG
+#include <stb_image.h>
 #pragma GCC diagnostic pop
 
 namespace sb::render {
@@ -81,6 +85,21 @@ Image anaglyph_red_cyan(const Image& left, const Image& right) {
     out.rgba[i + 3] = 255;
   }
   return out;
+}
+
+Image read_png(const std::filesystem::path& path) {
+  int w = 0;
+  int h = 0;
+  int channels = 0;
+  unsigned char* data = stbi_load(path.c_str(), &w, &h, &channels, 4);
+  if (data == nullptr) {
+    throw std::invalid_argument(path.string() + ": not a readable PNG (" + stbi_failure_reason() +
+                                ")");
+  }
+  Image img(w, h);
+  std::memcpy(img.rgba.data(), data, img.rgba.size());
+  stbi_image_free(data);
+  return img;
 }
 
 void write_png(const Image& image, const std::filesystem::path& path) {

@@ -45,6 +45,8 @@ Image anaglyph_red_cyan(const Image& left, const Image& right);
 
 // Writes a PNG; throws std::runtime_error naming the path when it cannot.
 void write_png(const Image& image, const std::filesystem::path& path);
+// Throws std::invalid_argument naming the file when it is not a readable PNG.
+Image read_png(const std::filesystem::path& path);
 
 // The files an output mode writes for PATH: separate gives PATH_left.png and PATH_right.png
 // (stem plus suffix), every other mode PATH itself.

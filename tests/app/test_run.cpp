@@ -16,6 +16,7 @@
 #include "app/live_session.h"
 #include "app/session_store.h"
 #include "cli_runner.h"
+#include "render/image.h"
 #include "render/window.h"
 
 namespace sb::app {
@@ -89,6 +90,28 @@ TEST_F(LiveRun, ExitsAfterAndAutosavesThenRecovers) {
   ASSERT_EQ(rec.exit_code, 0) << rec.err;
   EXPECT_EQ(nlohmann::json::parse(rec.out)["metaballs"], 2);
   EXPECT_EQ(load_session(dir).metaballs->model.balls.size(), 2U);  // saved again on exit
+}
+
+// The screenshot is what the window showed: both hands and the overlay, on both halves.
+TEST_F(LiveRun, ScreenshotIsTheLastFrameTheWindowShowed) {
+  const std::string dir = fresh_dir("run_shot");
+  const std::string png = dir + "/live.png";
+  const auto r = run_sculptbench(
+      {"run", "--session", dir + "/s", "--exit-after", "0.3", "--screenshot", png});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const render::Image img = render::read_png(png);
+  ASSERT_GT(img.width, 0);
+  // Something is lit in each eye's half (the hand glyphs and the overlay text).
+  for (int half = 0; half < 2; ++half) {
+    std::size_t lit = 0;
+    for (int y = 0; y < img.height; ++y) {
+      for (int x = half * img.width / 2; x < (half + 1) * img.width / 2; ++x) {
+        const std::uint8_t* p = img.pixel(x, y);
+        lit += p[0] + p[1] + p[2] > 150 ? 1 : 0;
+      }
+    }
+    EXPECT_GT(lit, 1000U) << "half " << half;
+  }
 }
 
 TEST_F(LiveRun, RecoverWithoutASessionIsBadInput) {

@@ -1,22 +1,11 @@
 // `sculptbench render` and the demo's stereo frame, through the real executable.
 #include <gtest/gtest.h>
 
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wold-style-cast"
-#pragma GCC diagnostic ignored "-Wcast-align"
-#pragma GCC diagnostic ignored "-Wdouble-promotion"
-#pragma GCC diagnostic ignored "-Wsign-compare"
-#pragma GCC diagnostic ignored "-Wunused-parameter"
-#pragma GCC diagnostic ignored "-Wimplicit-fallthrough"
-#pragma GCC diagnostic ignored "-Wshadow"
-#define STB_IMAGE_IMPLEMENTATION
-#define STB_IMAGE_STATIC
-#include <stb_image.h>
-#pragma GCC diagnostic pop
 
 #include <filesystem>
 #include <fstream>
 
+#include "render/image.h"
 #include "tests/app/cli_runner.h"
 
 namespace {
@@ -43,11 +32,13 @@ struct Png {
 
 Png load(const fs::path& p) {
   Png png;
-  int channels = 0;
-  unsigned char* data = stbi_load(p.c_str(), &png.width, &png.height, &channels, 4);
-  if (data != nullptr) {
-    png.rgba.assign(data, data + static_cast<std::size_t>(png.width) * png.height * 4);
-    stbi_image_free(data);
+  try {
+    const sb::render::Image img = sb::render::read_png(p);
+    png.width = img.width;
+    png.height = img.height;
+    png.rgba = img.rgba;
+  } catch (const std::invalid_argument&) {
+    // an empty Png: the caller's expectations on its size fail
   }
   return png;
 }
