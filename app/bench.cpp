@@ -1,5 +1,7 @@
 #include "app/bench.h"
 
+#include <time.h>
+
 #include <spdlog/spdlog.h>
 #include <sys/utsname.h>
 
@@ -131,6 +133,12 @@ void add_bench_command(CLI::App& app, CommandContext ctx) {
     }
     return 0;
   });
+}
+
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
 }
 
 }  // namespace sb::app

@@ -43,6 +43,9 @@ struct BenchArea {
 
 const std::vector<BenchArea>& bench_areas();
 
+// CPU time of the calling thread, ms: what the shared, noisy machine's other load does not add.
+double thread_cpu_ms();
+
 std::vector<Figure> bench_runtime(const BenchOptions& options);
 std::vector<Figure> bench_calibration(const BenchOptions& options);
 std::vector<Figure> bench_haptics(const BenchOptions& options);

@@ -11,7 +11,6 @@
 // figure and its baseline: on a shared machine wall time mostly measures the other processes.
 #include <spdlog/spdlog.h>
 
-#include <time.h>
 
 #include <chrono>
 #include <cmath>
@@ -27,12 +26,6 @@ namespace sb::app {
 namespace {
 
 namespace flow = modeling::flow;
-
-double thread_cpu_ms() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
-}
 
 struct DragTiming {
   double ms_per_step = 0.0;

@@ -15,7 +15,6 @@
 // machine wall time mostly measures the other processes.
 #include <spdlog/spdlog.h>
 
-#include <time.h>
 
 #include <algorithm>
 #include <cmath>
@@ -32,12 +31,6 @@ namespace {
 
 namespace scraping = modeling::scraping;
 using V3 = Eigen::Vector3d;
-
-double thread_cpu_ms() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
-}
 
 constexpr double kDepthM = 0.002;
 constexpr double kSpeedMPerS = 0.3;

@@ -14,6 +14,13 @@ extern char** environ;
 
 namespace sb::testing {
 
+std::string read_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
 std::string fresh_dir(const std::string& name) {
   const auto dir = std::filesystem::path(::testing::TempDir()) / ("sb_cli_" + name);
   std::filesystem::remove_all(dir);
@@ -47,14 +54,8 @@ CliResult run_sculptbench(const std::vector<std::string>& args) {
   int status = 0;
   waitpid(pid, &status, 0);
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-  auto slurp = [](const std::string& p) {
-    std::ifstream in(p);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-  };
-  r.out = slurp(out_path);
-  r.err = slurp(err_path);
+  r.out = read_file(out_path);
+  r.err = read_file(err_path);
   std::filesystem::remove_all(tmp);
   return r;
 }

@@ -15,6 +15,9 @@ struct CliResult {
 // Runs sculptbench with args (no shell involved), returns its exit code, stdout and stderr.
 CliResult run_sculptbench(const std::vector<std::string>& args);
 
+// The whole file as bytes ("" when it cannot be read).
+std::string read_file(const std::string& path);
+
 // A fresh, empty folder for one test.
 std::string fresh_dir(const std::string& name);
 

@@ -14,13 +14,6 @@ namespace sb::testing {
 namespace {
 namespace fs = std::filesystem;
 
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-
 std::string example(const char* name) {
   return (fs::path(SB_SOURCE_DIR) / "examples" / "scripts" / name).string();
 }
@@ -100,11 +93,11 @@ TEST(ScriptCommand, ReplayOfARecordingGivesIdenticalForces) {
     const auto r = run_sculptbench({"script", example(name), "--out", again, "--replay",
                                     (fs::path(live) / "recording.sbrec").string()});
     ASSERT_EQ(r.exit_code, 0) << r.err;
-    const std::string a = slurp(fs::path(live) / "forces.csv");
-    const std::string b = slurp(fs::path(again) / "forces.csv");
+    const std::string a = read_file(fs::path(live) / "forces.csv");
+    const std::string b = read_file(fs::path(again) / "forces.csv");
     EXPECT_GT(a.size(), 10000U);
     EXPECT_TRUE(a == b) << name << ": replayed forces differ";
-    EXPECT_EQ(slurp(fs::path(live) / "postures.csv"), slurp(fs::path(again) / "postures.csv"));
+    EXPECT_EQ(read_file(fs::path(live) / "postures.csv"), read_file(fs::path(again) / "postures.csv"));
   }
 }
 
@@ -113,8 +106,8 @@ TEST(ScriptCommand, SameScriptSameResult) {
   const std::string b = fresh_dir("script_det_b");
   ASSERT_EQ(run_sculptbench({"script", example("faults.json"), "--out", a}).exit_code, 0);
   ASSERT_EQ(run_sculptbench({"script", example("faults.json"), "--out", b}).exit_code, 0);
-  EXPECT_EQ(slurp(fs::path(a) / "samples_trackers.csv"), slurp(fs::path(b) / "samples_trackers.csv"));
-  EXPECT_EQ(slurp(fs::path(a) / "recording.sbrec"), slurp(fs::path(b) / "recording.sbrec"));
+  EXPECT_EQ(read_file(fs::path(a) / "samples_trackers.csv"), read_file(fs::path(b) / "samples_trackers.csv"));
+  EXPECT_EQ(read_file(fs::path(a) / "recording.sbrec"), read_file(fs::path(b) / "recording.sbrec"));
 }
 
 TEST(ScriptCommand, BadScriptsExitTwoNamingFileFieldValueAndExpectation) {

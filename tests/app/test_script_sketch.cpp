@@ -15,13 +15,6 @@ namespace sb::testing {
 namespace {
 namespace fs = std::filesystem;
 
-std::string read_all(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-
 const std::string kSnowman =
     (fs::path(SB_SOURCE_DIR) / "examples" / "scripts" / "sketch-snowman.json").string();
 
@@ -44,7 +37,7 @@ TEST(ScriptSketch, TheSnowmanIsSketchedFromPosturesAndWrittenAsMeshAndSession) {
 
   // The session: two balls where the hand closed, with the radii the hand drew against the
   // attractor (the virtual user's 500 N/m arm gives way by about 4 %; the arms also sag).
-  const auto session = nlohmann::json::parse(read_all(fs::path(out) / "sketch_session.json"));
+  const auto session = nlohmann::json::parse(read_file(fs::path(out) / "sketch_session.json"));
   const double unit_m = session.at("unit_m").get<double>();
   const double k = session.at("iso_level").get<double>();
   const auto& balls = session.at("metaballs");
@@ -61,7 +54,7 @@ TEST(ScriptSketch, TheSnowmanIsSketchedFromPosturesAndWrittenAsMeshAndSession) {
   EXPECT_NEAR(dy_m, 0.09, 0.01);  // the head above the body
 
   // The machine went through the paper's states on the way.
-  const std::string states = read_all(fs::path(out) / "sketch_states.csv");
+  const std::string states = read_file(fs::path(out) / "sketch_states.csv");
   for (const char* s : {"preview_metaball", "metaball_radius", "select_point", "point_selected",
                         "create_bone", "move_extremity", "timeline"}) {
     EXPECT_NE(states.find(s), std::string::npos) << s;
@@ -75,7 +68,7 @@ TEST(ScriptSketch, TheSnowmanIsSketchedFromPosturesAndWrittenAsMeshAndSession) {
   const auto m = run_sculptbench({"metaballs", (fs::path(out) / "sketch_session.json").string(),
                                   "--out", again, "--time", sk.at("timeline_time_s").dump()});
   EXPECT_EQ(m.exit_code, 0) << m.err;
-  EXPECT_EQ(read_all(again), read_all(fs::path(out) / "sketch_mesh.obj"));
+  EXPECT_EQ(read_file(again), read_file(fs::path(out) / "sketch_mesh.obj"));
 }
 
 TEST(ScriptSketch, TheSameScriptGivesTheSameMeshTwice) {
@@ -83,11 +76,11 @@ TEST(ScriptSketch, TheSameScriptGivesTheSameMeshTwice) {
   const std::string b = fresh_dir("script_sketch_b");
   ASSERT_EQ(run_sculptbench({"script", kSnowman, "--out", a}).exit_code, 0);
   ASSERT_EQ(run_sculptbench({"script", kSnowman, "--out", b}).exit_code, 0);
-  const std::string mesh_a = read_all(fs::path(a) / "sketch_mesh.obj");
+  const std::string mesh_a = read_file(fs::path(a) / "sketch_mesh.obj");
   ASSERT_FALSE(mesh_a.empty());
-  EXPECT_EQ(mesh_a, read_all(fs::path(b) / "sketch_mesh.obj"));
-  EXPECT_EQ(read_all(fs::path(a) / "sketch_session.json"),
-            read_all(fs::path(b) / "sketch_session.json"));
+  EXPECT_EQ(mesh_a, read_file(fs::path(b) / "sketch_mesh.obj"));
+  EXPECT_EQ(read_file(fs::path(a) / "sketch_session.json"),
+            read_file(fs::path(b) / "sketch_session.json"));
 }
 
 }  // namespace
