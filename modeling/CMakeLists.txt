@@ -22,10 +22,13 @@ add_library(sculptbench_modeling STATIC
   flow/merge.cpp
   flow/normal_diffusion.cpp
   flow/sampled_volume.cpp
+  flow/cut_paste.cpp
   scraping/rake.cpp
   scraping/height_patch.cpp
   scraping/cutting_force.cpp
   scraping/removal.cpp
+  scraping/sanding.cpp
+  scraping/sweep.cpp
 )
 add_library(sb::modeling ALIAS sculptbench_modeling)
 target_include_directories(sculptbench_modeling PUBLIC ${PROJECT_SOURCE_DIR})

@@ -44,7 +44,7 @@ if(NOT SCULPTBENCH_TSAN)
     SOURCES flow/test_mutation.cpp flow/test_curvature.cpp flow/test_flow.cpp flow/test_grab.cpp
             flow/test_strokes.cpp flow/test_implicit.cpp flow/test_normal_diffusion.cpp
             flow/test_sampled_volume.cpp
-            flow/test_collision.cpp
+            flow/test_collision.cpp flow/test_cut_paste.cpp
     LIBS sb::modeling
     LABEL flow)
   sb_add_test_executable(sb_tests_flow_cli
@@ -99,6 +99,7 @@ if(NOT SCULPTBENCH_TSAN)
   add_dependencies(sb_tests_render_cli sculptbench)
   sb_add_test_executable(sb_tests_scraping
     SOURCES scraping/test_rake.cpp scraping/test_cutting_force.cpp scraping/test_removal.cpp
+            scraping/test_sanding.cpp scraping/test_sweep.cpp
     LIBS sb::modeling
     LABEL scraping)
 endif()
