@@ -308,6 +308,17 @@ void MeshEditor::commit_change() {
   }
 }
 
+void MeshEditor::abort_change() {
+  if (!params_.record_history) {
+    return;
+  }
+  if (!open_) {
+    throw std::logic_error("MeshEditor::abort_change: no change is open");
+  }
+  const std::unique_ptr<Change> c = std::move(open_);
+  apply_swap(*c);
+}
+
 const std::string& MeshEditor::undo_label() const {
   static const std::string kNone;
   return undo_.empty() ? kNone : undo_.back()->label;
@@ -756,6 +767,17 @@ FaceHandle MeshEditor::add_face(VertexHandle a, VertexHandle b, VertexHandle c) 
     ++faces_added_;
   }
   return f;
+}
+
+VertexHandle MeshEditor::add_vertex(const Eigen::Vector3d& p) {
+  require_change("add_vertex");
+  const VertexHandle v = mesh_.add_vertex(to_om(p));
+  for (const auto& t : tracked_) {
+    const std::vector<unsigned char> zero(t.bytes, 0);
+    t.load(v.idx(), zero.data());
+  }
+  grid_.insert(v.idx(), p);
+  return v;
 }
 
 bool MeshEditor::relax_vertex(VertexHandle v, double weight_c) {

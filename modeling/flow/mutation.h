@@ -147,6 +147,9 @@ class MeshEditor {
   // mesh unchanged. Both record exactly what they write, so undo restores the previous mesh.
   void delete_face(FaceHandle f);
   FaceHandle add_face(VertexHandle a, VertexHandle b, VertexHandle c);
+  // Adds an isolated vertex at p (joins the index; not active, not frozen; other tracked
+  // properties zeroed), for add_face to build new surface from (pasting, cut_paste.h).
+  VertexHandle add_vertex(const Eigen::Vector3d& p);
 
   // --- spatial index -----------------------------------------------------------------------
   std::vector<VertexHandle> vertices_in_ball(const Eigen::Vector3d& c, double r) const;
@@ -162,6 +165,10 @@ class MeshEditor {
   // --- change log --------------------------------------------------------------------------
   void begin_change(std::string label);
   void commit_change();
+  // Undoes the open change's mutations and discards it (no redo entry): an operation that finds
+  // half-way that it cannot finish leaves the mesh exactly as it was. Throws std::logic_error
+  // when no change is open (with history on; with history off there is nothing to undo).
+  void abort_change();
   bool change_open() const { return open_ != nullptr; }
   bool undo();
   bool redo();
