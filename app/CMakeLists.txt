@@ -38,6 +38,8 @@ add_library(sculptbench_app STATIC
   script.cpp
   script_session.cpp
   sketch_session.cpp
+  sketch_view.cpp
+  script_frames.cpp
   cmd_render.cpp
   demo_stereo.cpp
   device_config.cpp

@@ -8,7 +8,11 @@
 //      files, reads them back through the validating loader, reports their mesh-info and writes
 //      a stereo frame of them,
 //   4. polygonises the metaball teddy in mid-animation and renders it in stereo,
-//   5. embosses a stroke onto the icosphere by surface flow.
+//   5. embosses a stroke onto the icosphere by surface flow,
+//   6. sketches a teddy bear with both hands, rigs it and records a wave (stereo frames of the
+//      sketch and of the animation),
+//   7. fits B-spline surfaces and writes STEP and IGES,
+//   8. scrapes a clay buck with a curved rake.
 // Steps 1, 2, 4 and 5 run the same subcommands a user would (this executable, spawned), each
 // writing its JSON report to DIR/reports/.
 #include <spdlog/spdlog.h>
@@ -154,10 +158,12 @@ int run_demo(const DemoOptions& o, const GlobalOptions& global) {
   run_step("render embossed", {"render", (out / "icosphere_embossed.ply").string(), "--fit", "--output", "sbs",
                                "--size", "640x400", "--out", (out / "embossed_sbs.png").string()},
            reports / "render_embossed.json");
-  // 6. Sketching with both hands: the snowman script drives the two-hand posture state machine
-  //    (docs/sketching.md) on the simulated workstation; its metaball model is written and shown.
-  say("sketching a snowman with both hands (examples/scripts/sketch-snowman.json)");
-  run_step("sketch", {"script", (examples / "scripts" / "sketch-snowman.json").string(), "--out",
+  // 6. Sketching with both hands: the teddy script drives the two-hand posture state machine
+  //    (docs/sketching.md) on the simulated workstation: six balls and four metalines, a
+  //    skeleton of thirteen joints, a wave of the right paw in four key frames; the script
+  //    renders stereo frames while sketching and of the wave, and its model is shown again.
+  say("sketching a teddy bear with both hands and making it wave (examples/scripts/sketch-teddy.json)");
+  run_step("sketch", {"script", (examples / "scripts" / "sketch-teddy.json").string(), "--out",
                       (out / "sketch").string()},
            reports / "sketch.json");
   run_step("render sketch", {"render", (out / "sketch" / "sketch_mesh.obj").string(), "--fit",

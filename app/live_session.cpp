@@ -15,6 +15,7 @@
 #include "app/device_config.h"
 #include "app/history.h"
 #include "app/render_support.h"
+#include "app/sketch_view.h"
 #include "app/script_session.h"
 #include "app/session_haptics.h"
 #include "app/session_store.h"
@@ -55,29 +56,6 @@ class LivePlan final : public sim::UserPlan {
  private:
   sim::UserTargets targets_;
 };
-
-// The sketch surface in world metres (what the renderer draws).
-void to_render(const mb::IsoSurface& s, double unit_m, render::MeshData& mesh) {
-  mesh.positions.resize(s.positions.size() * 3);
-  mesh.normals.resize(s.normals.size() * 3);
-  mesh.colors.assign(s.positions.size() * 3, 0.0F);
-  for (std::size_t i = 0; i < s.positions.size(); ++i) {
-    for (int a = 0; a < 3; ++a) {
-      mesh.positions[3 * i + a] = static_cast<float>(s.positions[i][a] * unit_m);
-      mesh.normals[3 * i + a] = static_cast<float>(s.normals[i][a]);
-    }
-    mesh.colors[3 * i + 0] = 0.80F;
-    mesh.colors[3 * i + 1] = 0.62F;
-    mesh.colors[3 * i + 2] = 0.48F;
-  }
-  mesh.indices.resize(s.triangles.size() * 3);
-  for (std::size_t t = 0; t < s.triangles.size(); ++t) {
-    for (int c = 0; c < 3; ++c) {
-      mesh.indices[3 * t + c] = s.triangles[t][c];
-    }
-  }
-  render::mark_changed(mesh);
-}
 
 SketchToolSpec spec_for(const std::optional<MetaballSession>& recovered) {
   SketchToolSpec spec;
@@ -182,9 +160,8 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
   mb::PolygoniseOptions po;
   po.resolution = tool.session().resolution;
   mb::Polygoniser polygoniser(po);
-  render::MeshData sketch_mesh;
+  SketchView view;
   std::uint64_t drawn_revision = ~std::uint64_t{0};
-  std::array<render::MeshData, kHands> hand_meshes;
   int active = kRightHand;
   std::array<std::string, kHands> requested{"relaxed", "relaxed"};
   std::optional<std::pair<double, double>> last_cursor;
@@ -288,34 +265,23 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
     if (tool.model_revision() != drawn_revision) {
       const mb::FieldModel model = tool.current_model();
       if (model.primitive_count() > 0) {
-        to_render(polygoniser.update(model), tool.session().unit_m, sketch_mesh);
+        view.set_surface(polygoniser.update(model), tool.session().unit_m);
       } else {
         polygoniser.reset();
-        sketch_mesh = render::MeshData{};
+        view.set_surface({}, tool.session().unit_m);
       }
       drawn_revision = tool.model_revision();
     }
-    render::Scene scene;
-    scene.clear_color = {0.07F, 0.08F, 0.10F, 1.0F};
-    if (!sketch_mesh.indices.empty()) {
-      scene.meshes.push_back({&sketch_mesh, glm::mat4(1.0F), {}});
-    }
+    SketchViewHands hands;
     for (int h = 0; h < kHands; ++h) {
-      if (!observer.hand_tracked[h]) {
-        continue;
-      }
-      render::HandGlyph glyph = hand_glyph_from_glove(observer.hand_T_world[h],
-                                                      observer.hand_angles_rad[h], h == kLeftHand);
-      if (h == active) {
-        glyph.color = {0.98F, 0.86F, 0.45F};
-      }
-      hand_meshes[h] = render::make_hand_glyph(glyph);
-      render::mark_changed(hand_meshes[h]);
-      scene.meshes.push_back({&hand_meshes[h], glm::mat4(1.0F), {}});
+      hands.tracked[h] = observer.hand_tracked[h];
+      hands.T_world_hand[h] = observer.hand_T_world[h];
+      hands.angles_rad[h] = observer.hand_angles_rad[h];
     }
+    hands.active = active;
     char rate_text[64];
     std::snprintf(rate_text, sizeof rate_text, "haptic loop %.0f Hz", loop_rate_hz);
-    const std::string lines[] = {
+    const std::vector<std::string> lines = {
         std::string("sketch: ") + tool.machine().state_name() + "   active: " +
             haptics::hand_name(active),
         std::string("right: ") + haptics::posture_name(observer.recognizers[kRightHand].current().posture) +
@@ -328,11 +294,10 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
             std::to_string(history.redo_depth()),
     };
     result.overlay.clear();
-    for (std::size_t i = 0; i < std::size(lines); ++i) {
-      scene.texts.push_back({lines[i], {8.0F, 8.0F + 18.0F * static_cast<float>(i)}, 1.5F,
-                             {1.0F, 0.9F, 0.3F}, 0.0F});
-      result.overlay += lines[i] + "\n";
+    for (const std::string& line : lines) {
+      result.overlay += line + "\n";
     }
+    const render::Scene& scene = view.scene(&tool, hands, lines);
     const render::StereoViews views =
         make_views(ViewOptions{}, 0.5F * static_cast<float>(fb_w) / static_cast<float>(fb_h));
     window.draw(scene, views);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 
 #include "haptics/sim/hand_postures.h"
@@ -157,14 +158,91 @@ std::vector<HandKey> parse_hand(const Ctx& c, const json& arr, const std::string
   return keys;
 }
 
+// The version-2 `frames` array: stereo frames to render at chosen times.
+std::vector<FrameSpec> parse_frames(const Ctx& c, const json& arr, double duration) {
+  if (!arr.is_array()) {
+    c.fail(".frames", arr, "an array of frames ({\"t_s\": ...})");
+  }
+  std::vector<FrameSpec> frames;
+  for (std::size_t i = 0; i < arr.size(); ++i) {
+    const std::string p = ".frames[" + std::to_string(i) + "]";
+    const json& f = arr[i];
+    if (!f.is_object()) {
+      c.fail(p, f, "a frame object");
+    }
+    c.only(f, p, {"t_s", "timeline_s", "output", "size", "name"});
+    FrameSpec spec;
+    spec.t_s = time_field(c, f, p, duration);
+    if (!frames.empty() && spec.t_s < frames.back().t_s) {
+      c.fail(p + ".t_s", f["t_s"], "frames in time order");
+    }
+    if (f.contains("timeline_s")) {
+      spec.timeline_s = c.number(f["timeline_s"], p + ".timeline_s", 0.0, 3600.0,
+                                 "a timeline time in seconds within [0, 3600]");
+    }
+    if (f.contains("output")) {
+      const json& o = f["output"];
+      const auto mode =
+          o.is_string() ? render::parse_output_mode(o.get<std::string>()) : std::nullopt;
+      if (!mode) {
+        c.fail(p + ".output", o, "one of separate, sbs, tb, anaglyph, mono");
+      }
+      spec.output = *mode;
+    }
+    if (f.contains("size")) {
+      const json& z = f["size"];
+      if (!z.is_array() || z.size() != 2 || !z[0].is_number_integer() ||
+          !z[1].is_number_integer() || z[0].get<int>() < 16 || z[0].get<int>() > 4096 ||
+          z[1].get<int>() < 16 || z[1].get<int>() > 4096) {
+        c.fail(p + ".size", z, "[width, height] of one eye in pixels, each within [16, 4096]");
+      }
+      spec.width = z[0].get<int>();
+      spec.height = z[1].get<int>();
+    }
+    if (f.contains("name")) {
+      const json& n = f["name"];
+      const std::string name = n.is_string() ? n.get<std::string>() : std::string();
+      if (name.empty() || name.size() > 64 ||
+          name.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-") !=
+              std::string::npos) {
+        c.fail(p + ".name", n, "a file name of 1-64 letters, digits, '_' or '-' (no extension)");
+      }
+      spec.name = name;
+    } else {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "frame_%02zu", i);
+      spec.name = buf;
+    }
+    frames.push_back(spec);
+  }
+  return frames;
+}
+
 // The version-2 `sketch` object: the sketching tool's settings and widgets.
 SketchToolSpec parse_sketch(const Ctx& c, const json& v) {
   if (!v.is_object()) {
     c.fail(".sketch", v, "an object (the sketching tool's settings)");
   }
-  c.only(v, ".sketch", {"unit_m", "iso_level", "resolution", "dwell_ticks", "dominant_hand",
-                        "timeline", "workspace"});
+  c.only(v, ".sketch", {"unit_m", "iso_level", "kernel", "support_radius", "resolution",
+                        "dwell_ticks", "dominant_hand", "timeline", "workspace"});
   SketchToolSpec t;
+  if (v.contains("kernel")) {
+    if (v["kernel"] == "inverse-square") {
+      t.kernel = modeling::metaballs::Kernel::kInverseSquare;
+    } else if (v["kernel"] == "bounded") {
+      t.kernel = modeling::metaballs::Kernel::kBounded;
+    } else {
+      c.fail(".sketch.kernel", v["kernel"], "\"inverse-square\" (the paper's) or \"bounded\"");
+    }
+  }
+  if (v.contains("support_radius")) {
+    if (t.kernel != modeling::metaballs::Kernel::kBounded) {
+      c.fail(".sketch.support_radius", v["support_radius"],
+             "no support radius for the inverse-square kernel (it needs \"kernel\": \"bounded\")");
+    }
+    t.support_radius = c.number(v["support_radius"], ".sketch.support_radius", 0.01, 1000.0,
+                                "the bounded kernel's support radius within [0.01, 1000] model units");
+  }
   if (v.contains("unit_m")) {
     t.unit_m = c.number(v["unit_m"], ".sketch.unit_m", 0.001, 1.0,
                         "metres per model unit within [0.001, 1]");
@@ -243,7 +321,7 @@ Script parse_script(const json& j, const std::string& file) {
     c.fail("(top level)", j, "a JSON object");
   }
   c.only(j, "", {"format", "version", "name", "seed", "duration_s", "loop_rate_hz", "hands",
-                 "head", "events", "faults", "sketch"});
+                 "head", "events", "faults", "sketch", "frames"});
   const json& format = c.need(j, "", "format");
   if (format != "sculptbench-script") {
     c.fail(".format", format, "\"sculptbench-script\"");
@@ -347,6 +425,12 @@ Script parse_script(const json& j, const std::string& file) {
       c.fail(".sketch", j["sketch"], "no sketch tool in version 1 (it needs \"version\": 2)");
     }
     s.sketch = parse_sketch(c, j["sketch"]);
+  }
+  if (j.contains("frames")) {
+    if (version.get<int>() < 2) {
+      c.fail(".frames", j["frames"], "no stereo frames in version 1 (they need \"version\": 2)");
+    }
+    s.frames = parse_frames(c, j["frames"], s.duration_s);
   }
   if (j.contains("faults")) {
     const json& arr = j["faults"];

@@ -20,6 +20,7 @@
 #include "app/command.h"
 #include "app/sketch_session.h"
 #include "haptics/sim/sim_workstation.h"
+#include "render/image.h"
 
 namespace sb::app {
 
@@ -51,6 +52,18 @@ struct ScriptEvent {
   nlohmann::json params;  // interpreted by the capability that owns the name
 };
 
+// A stereo frame the session renders at t_s (version 2): the scene as it stands then (the
+// sketch's surface, both hands, the overlay), or with timeline_s, the sketch's animation at that
+// timeline time. Written as DIR/<name>.png (DIR/<name>_left.png, _right.png for separate).
+struct FrameSpec {
+  double t_s = 0.0;
+  std::optional<double> timeline_s;
+  render::OutputMode output = render::OutputMode::kSideBySide;
+  int width = 480;  // one eye, pixels
+  int height = 360;
+  std::string name;
+};
+
 struct Script {
   std::string file;
   std::string name;
@@ -62,6 +75,7 @@ struct Script {
   std::vector<ScriptEvent> events;
   std::vector<haptics::sim::SimFault> faults;
   std::optional<SketchToolSpec> sketch;  // version 2: the sketching tool runs
+  std::vector<FrameSpec> frames;         // version 2: stereo frames, in time order
 };
 
 Script load_script(const std::string& path);

@@ -9,16 +9,20 @@
 
 #include "app/calibration_support.h"
 #include "app/device_config.h"
+#include "app/script_frames.h"
 #include "app/session_haptics.h"
+#include "app/sketch_view.h"
 #include "calibration/sim_procedures.h"
 #include "haptics/haptic_loop.h"
 #include "haptics/posture.h"
 #include "haptics/recording/recording.h"
 #include "haptics/render/proxy.h"
+#include "modeling/metaballs/polygonise.h"
 
 namespace sb::app {
 namespace fs = std::filesystem;
 using namespace sb::haptics;
+namespace mb = modeling::metaballs;
 
 namespace {
 
@@ -230,6 +234,59 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   }
   bool sketch_fired = false;
   sketch::SketchInput sketch_in;
+  // Stereo frames at the script's chosen times: the scene as the session shows it then.
+  std::size_t next_frame = 0;
+  std::optional<ScriptFrames> frame_writer;
+  SketchView frame_view;
+  nlohmann::json frames_json = nlohmann::json::array();
+  auto render_frame = [&](const FrameSpec& f, std::int64_t t_ns) {
+    if (!frame_writer) {
+      frame_writer.emplace(dir);
+    }
+    sb::render::MeshData sphere;
+    SketchViewHands hands;
+    for (int h = 0; h < kHands; ++h) {
+      hands.tracked[h] = observer.hand_tracked[h];
+      hands.T_world_hand[h] = observer.hand_T_world[h];
+      hands.angles_rad[h] = observer.hand_angles_rad[h];
+    }
+    char clock_text[64];
+    std::snprintf(clock_text, sizeof clock_text, "t %.2f s", static_cast<double>(t_ns) * 1e-9);
+    std::vector<std::string> overlay = {script.name.empty() ? script.file : script.name,
+                                        clock_text};
+    if (sketch_tool) {
+      hands.active = sketch_tool->machine().active_hand();
+      const mb::FieldModel model = f.timeline_s ? sketch_tool->session().model_at(*f.timeline_s)
+                                                : sketch_tool->current_model();
+      mb::PolygoniseOptions po;
+      po.resolution = sketch_tool->session().resolution;
+      frame_view.set_surface(model.primitive_count() > 0 ? mb::polygonise(model, po)
+                                                         : mb::IsoSurface{},
+                             sketch_tool->session().unit_m);
+      char timeline_text[96];
+      std::snprintf(timeline_text, sizeof timeline_text, "timeline %.2f s   balls %zu  lines %zu  joints %zu",
+                    f.timeline_s.value_or(sketch_tool->timeline_time_s()),
+                    sketch_tool->session().model.balls.size(),
+                    sketch_tool->session().model.lines.size(), sketch_tool->session().joints.size());
+      overlay.push_back(std::string("sketch: ") + sketch_tool->machine().state_name());
+      overlay.push_back(timeline_text);
+    } else {
+      frame_view.set_surface({}, 1.0);
+    }
+    frame_view.show_tool_state = !f.timeline_s;
+    sb::render::Scene s = frame_view.scene(sketch_tool ? &*sketch_tool : nullptr, hands, overlay);
+    if (spec.sphere) {
+      sphere = sb::render::make_sphere(static_cast<float>(spec.surface.radius_m),
+                                   {static_cast<float>(spec.surface.center_m.x()),
+                                    static_cast<float>(spec.surface.center_m.y()),
+                                    static_cast<float>(spec.surface.center_m.z())},
+                                   {0.55F, 0.62F, 0.85F});
+      s.meshes.push_back({&sphere, glm::mat4(1.0F), {}});
+    }
+    sim::UserTargets targets;
+    plan.targets_at(t_ns, targets);
+    frames_json.push_back(frame_writer->render(f, s, targets.T_world_head));
+  };
   std::size_t next_event = 0;
   nlohmann::json passed = nlohmann::json::array();
   std::string events_csv = "t_ns,name,handled_by,params\n";
@@ -269,6 +326,11 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
           spec.sketch_force = sketch_tool->output().forces;
           sketch_fired = sketch_tool->output().fired_row >= 0;
         }
+        while (next_frame < script.frames.size() &&
+               static_cast<std::int64_t>(std::llround(script.frames[next_frame].t_s * 1e9)) <=
+                   info.start_ns) {
+          render_frame(script.frames[next_frame++], info.start_ns);
+        }
         return true;
       },
       ticks);
@@ -297,6 +359,21 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
     forces += "\n";
   }
   write_file(dir / "forces.csv", forces);
+  // The hands in the world frame with the force each was sent (magnitudes: the vectors, in each
+  // actuator's frame, are in forces.csv).
+  std::string hands_csv = "t_ns,hand,tracked,x_m,y_m,z_m,commanded_n,sent_n,fingers_sent_n\n";
+  for (const ForceRow& r : observer.rows) {
+    double fingers = 0.0;
+    for (double f : r.fingers_n) {
+      fingers += f;
+    }
+    hands_csv += std::to_string(r.t_ns) + "," + hand_name(r.hand) + "," + (r.tracked ? "1" : "0");
+    for (int i = 0; i < 3; ++i) {
+      hands_csv += "," + g17(r.position_m[i]);
+    }
+    hands_csv += "," + g17(r.commanded_n.norm()) + "," + g17(r.sent_n.norm()) + "," + g17(fingers) + "\n";
+  }
+  write_file(dir / "hands.csv", hands_csv);
   write_file(dir / "events.csv", events_csv);
   std::string postures = "t_ns,hand,posture,confidence\n";
   nlohmann::json posture_json = nlohmann::json::array();
@@ -334,6 +411,7 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   if (sketch_tool) {
     summary["sketch"] = sketch_tool->write_outputs(dir);
   }
+  summary["frames"] = frames_json;
   if (recorder) {
     summary["recording"] = {{"file", "recording.sbrec"},
                             {"records", rec.records.size()},

@@ -124,6 +124,8 @@ struct ForceRow {
   Eigen::Vector3d commanded_n;
   Eigen::Vector3d sent_n;
   FingerForces fingers_n;
+  bool tracked;                // the wrist sample the loop used this tick was valid
+  Eigen::Vector3d position_m;  // the wrist in the world frame, as the loop saw it
 };
 
 struct PostureRow {
@@ -151,8 +153,10 @@ class SessionObserver final : public TickObserver {
         hand_buttons[h] = q.buttons;
       }
       if (rows.size() < rows.capacity()) {
+        const bool tracked = r.query != nullptr && r.query->hands[h].tracked;
         rows.push_back({r.t_ns, static_cast<std::uint8_t>(h), hr.wrist_state, hr.faults,
-                        hr.commanded_ref_n, hr.sent_ref_n, hr.fingers_sent_n});
+                        hr.commanded_ref_n, hr.sent_ref_n, hr.fingers_sent_n, tracked,
+                        tracked ? hand_position_m[h] : Eigen::Vector3d::Zero()});
       }
       max_force_n[h] = std::max(max_force_n[h], hr.sent_ref_n.norm());
       if (hr.new_glove_sample && r.query != nullptr && r.query->hands[h].glove_valid) {

@@ -1,5 +1,6 @@
 #include "app/sketch_session.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <optional>
 #include <stdexcept>
@@ -31,11 +32,15 @@ std::string g17(double v) {
 }  // namespace
 
 SketchTool::SketchTool(const SketchToolSpec& spec) : spec_(spec), sm_(params_for(spec)) {
-  if (!(spec_.unit_m > 0.0) || !(spec_.iso_level > 0.0) || spec_.resolution < 2) {
-    throw std::invalid_argument("sketch tool: unit_m, iso_level must be > 0 and resolution >= 2");
+  if (!(spec_.unit_m > 0.0) || !(spec_.iso_level > 0.0) || spec_.resolution < 2 ||
+      !(spec_.support_radius > 0.0)) {
+    throw std::invalid_argument(
+        "sketch tool: unit_m, iso_level, support_radius must be > 0 and resolution >= 2");
   }
   session_.unit_m = spec_.unit_m;
   session_.model.iso_level = spec_.iso_level;
+  session_.model.kernel = spec_.kernel;
+  session_.model.support_radius = spec_.support_radius;
   session_.resolution = spec_.resolution;
   points_.reserve(256);
   joints_.reserve(128);
@@ -44,13 +49,29 @@ SketchTool::SketchTool(const SketchToolSpec& spec) : spec_(spec), sm_(params_for
 Eigen::Vector3d SketchTool::anchor_world_m(const mb::FieldModel& m, const mb::Anchor& a) const {
   switch (a.kind) {
     case mb::Anchor::Kind::kBallCentre:
-      return m.balls[a.primitive].centre * spec_.unit_m;
+      return to_world_m(m.balls[a.primitive].centre);
     case mb::Anchor::Kind::kLineA:
-      return m.lines[a.primitive].a * spec_.unit_m;
+      return to_world_m(m.lines[a.primitive].a);
     case mb::Anchor::Kind::kLineB:
-      return m.lines[a.primitive].b * spec_.unit_m;
+      return to_world_m(m.lines[a.primitive].b);
   }
   return Eigen::Vector3d::Zero();
+}
+
+Eigen::Isometry3d SketchTool::T_world_view() const {
+  const Eigen::Vector3d& c = spec_.workspace.centre_m;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = workspace_rotation_.toRotationMatrix();
+  T.translation() = c - T.linear() * c;
+  return T;
+}
+
+Eigen::Vector3d SketchTool::to_world_m(const Eigen::Vector3d& model) const {
+  return T_world_view() * (model * spec_.unit_m);
+}
+
+Eigen::Vector3d SketchTool::to_model(const Eigen::Vector3d& world_m) const {
+  return (T_world_view().inverse() * world_m) / spec_.unit_m;
 }
 
 void SketchTool::rebuild_world() {
@@ -84,10 +105,10 @@ void SketchTool::rebuild_world() {
     for (std::size_t j = 0; j < session_.joints.size(); ++j) {
       sketch::JointView v;
       v.joint = j;
-      v.position_m = p[j] * spec_.unit_m;
+      v.position_m = to_world_m(p[j]);
       if (const auto parent = session_.joints[j].parent) {
         v.has_parent = true;
-        v.parent_m = p[*parent] * spec_.unit_m;
+        v.parent_m = to_world_m(p[*parent]);
       }
       joints_.push_back(v);
     }
@@ -129,14 +150,14 @@ void SketchTool::add_joint(const mb::Anchor& anchor, std::optional<std::size_t> 
 void SketchTool::apply(std::int64_t t_ns, const sketch::Command& c) {
   const double u = spec_.unit_m;
   const double k = spec_.iso_level;
-  // What moves pick points or joints (influences and the view do not).
-  world_dirty_ =
-      world_dirty_ ||
-      (c.kind != CommandKind::kSetRadius && c.kind != CommandKind::kSelect &&
-       c.kind != CommandKind::kClearSelection && c.kind != CommandKind::kRotateWorkspace);
+  // What moves pick points or joints in the world (influences do not; turning the workspace
+  // turns every point about its centre).
+  world_dirty_ = world_dirty_ || (c.kind != CommandKind::kSetRadius &&
+                                  c.kind != CommandKind::kSelect &&
+                                  c.kind != CommandKind::kClearSelection);
   switch (c.kind) {
     case CommandKind::kCreateMetaball:
-      session_.model.balls.push_back({c.a_m / u, k});
+      session_.model.balls.push_back({to_model(c.a_m), k});
       last_created_ = LastCreated::kBall;
       if (!session_.joints.empty()) {
         skeleton_ = session_.skeleton();  // the new ball follows its nearest joint
@@ -145,7 +166,7 @@ void SketchTool::apply(std::int64_t t_ns, const sketch::Command& c) {
       note_change("sketch: create metaball");
       break;
     case CommandKind::kCreateMetaline:
-      session_.model.lines.push_back({c.a_m / u, c.b_m / u, k});
+      session_.model.lines.push_back({to_model(c.a_m), to_model(c.b_m), k});
       last_created_ = LastCreated::kLine;
       if (!session_.joints.empty()) {
         skeleton_ = session_.skeleton();
@@ -154,8 +175,11 @@ void SketchTool::apply(std::int64_t t_ns, const sketch::Command& c) {
       note_change("sketch: create metaline");
       break;
     case CommandKind::kSetRadius: {
-      const double r = c.radius_m / u;
-      const double influence = k * (1.0 + r * r);  // lone surface at r (field.h)
+      // The lone surface at r (field.h); the bounded kernel's radius stays inside its support.
+      const double r = spec_.kernel == mb::Kernel::kBounded
+                           ? std::min(c.radius_m / u, kMaxBoundedRadiusFraction * spec_.support_radius)
+                           : c.radius_m / u;
+      const double influence = mb::influence_for_radius(spec_.kernel, r, k, spec_.support_radius);
       if (last_created_ == LastCreated::kBall) {
         session_.model.balls.back().influence = influence;
         if (pending_after_ && !pending_after_->model.balls.empty()) {
@@ -205,7 +229,7 @@ void SketchTool::apply(std::int64_t t_ns, const sketch::Command& c) {
       break;
     case CommandKind::kMoveExtremity:
       if (c.joint < session_.joints.size()) {
-        skeleton_.move_joint(pose_, c.joint, c.a_m / u);
+        skeleton_.move_joint(pose_, c.joint, to_model(c.a_m));
         ++model_revision_;  // the posed surface moves
       }
       return;

@@ -8,8 +8,10 @@
 //
 // Units: the session is in model units (MetaballSession::unit_m metres each); the machine and
 // its inputs are in world metres. A radius r sets a primitive's influence to K (1 + r^2) in
-// model units, so that a lone primitive's surface is at r (field.h). Workspace rotations are
-// accumulated and reported; they turn the view, not the model.
+// model units, so that a lone primitive's surface is at r (field.h; with the bounded kernel,
+// K / (1 - r^2 / R^2)^3). Workspace rotations turn the view, not the model: the model is seen
+// and picked turned by the accumulated rotation about the workspace centre (T_world_view), so
+// a hand reaches what it sees, and the saved session keeps the model as it was drawn.
 //
 // History: with set_history(), every tick whose discrete commands changed the session (a new
 // metaball or metaline, a root or bone, a key frame) is recorded in the session's one History as
@@ -41,12 +43,19 @@ namespace sb::app {
 struct SketchToolSpec {
   double unit_m = 0.05;    // metres per model unit of the session
   double iso_level = 1.0;  // K
+  // The field's kernel; the bounded one's support radius is in model units.
+  modeling::metaballs::Kernel kernel = modeling::metaballs::Kernel::kInverseSquare;
+  double support_radius = 2.0;
   int resolution = 48;     // grid of the written mesh
   int dwell_ticks = sketch::kDefaultDwellTicks;
   int dominant_hand = haptics::kRightHand;
   sketch::TimelineWidget timeline;
   sketch::WorkspaceHandle workspace;
 };
+
+// With the bounded kernel a radius is kept below this fraction of the support radius (at the
+// support radius itself the influence would be infinite).
+inline constexpr double kMaxBoundedRadiusFraction = 0.9;
 
 class SketchTool {
  public:
@@ -76,6 +85,14 @@ class SketchTool {
   void restore(const MetaballSession& session);
   double timeline_time_s() const { return time_s_; }
   const Eigen::Quaterniond& workspace_rotation() const { return workspace_rotation_; }
+  // The skeleton's joints in the world as the machine saw them on the last step.
+  const std::vector<sketch::JointView>& joint_views() const { return joints_; }
+  const SketchToolSpec& spec() const { return spec_; }
+  // The view of the model in the world: the workspace rotation about its centre. A model point
+  // m (model units) is seen, and picked, at T_world_view() * (m * unit_m).
+  Eigen::Isometry3d T_world_view() const;
+  Eigen::Vector3d to_world_m(const Eigen::Vector3d& model) const;
+  Eigen::Vector3d to_model(const Eigen::Vector3d& world_m) const;
 
   // Writes sketch_session.json, sketch_mesh.obj (at the timeline's current time; skipped with
   // no primitives), sketch_states.csv and sketch_commands.csv into dir; returns the summary.

@@ -74,6 +74,7 @@ if(NOT SCULPTBENCH_TSAN)
   add_dependencies(sb_tests_cad_cli sculptbench)
   sb_add_test_executable(sb_tests_session
     SOURCES app/test_history.cpp app/test_session_store.cpp app/test_sketch_history.cpp
+            app/test_sketch_tool.cpp
     LIBS sb::app
     LABEL session)
   sb_add_test_executable(sb_tests_run

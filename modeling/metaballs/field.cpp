@@ -118,4 +118,21 @@ double lone_iso_radius(Kernel kernel, double influence, double iso_level, double
   return support_radius * std::sqrt(1.0 - std::cbrt(iso_level / influence));
 }
 
+double influence_for_radius(Kernel kernel, double radius, double iso_level, double support_radius) {
+  if (!std::isfinite(radius) || radius < 0.0) {
+    throw std::invalid_argument("metaball radius " + std::to_string(radius) +
+                                ": expected a finite number >= 0");
+  }
+  if (kernel == Kernel::kInverseSquare) {
+    return iso_level * (1.0 + radius * radius);
+  }
+  if (!(radius < support_radius)) {
+    throw std::invalid_argument("metaball radius " + std::to_string(radius) +
+                                ": expected less than the bounded kernel's support radius " +
+                                std::to_string(support_radius));
+  }
+  const double s = 1.0 - radius * radius / (support_radius * support_radius);
+  return iso_level / (s * s * s);
+}
+
 }  // namespace sb::modeling::metaballs

@@ -60,5 +60,9 @@ Eigen::Vector3d field_gradient(const FieldModel& model, const Eigen::Vector3d& p
 
 // Radius of a lone metaball's surface (0 when T <= K: it has none).
 double lone_iso_radius(Kernel kernel, double influence, double iso_level, double support_radius);
+// Its inverse: the influence whose lone surface is at `radius` (K (1 + r^2) for the paper's
+// kernel, K / (1 - r^2 / R^2)^3 for the bounded one, where radius must stay below R).
+// Throws std::invalid_argument when radius is negative or not finite, or not below R.
+double influence_for_radius(Kernel kernel, double radius, double iso_level, double support_radius);
 
 }  // namespace sb::modeling::metaballs
