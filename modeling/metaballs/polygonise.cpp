@@ -8,6 +8,10 @@
 #include <string>
 #include <thread>
 
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+#include <immintrin.h>
+#endif
+
 #include "modeling/metaballs/cube_table.h"
 
 namespace sb::modeling::metaballs {
@@ -23,6 +27,14 @@ constexpr std::uint64_t kLocalMask = (std::uint64_t{1} << kLocalBits) - 1;
 constexpr int kSuper = 4;             // blocks per superblock side (interval pre-pass)
 constexpr int kMaxExpansions = 6;
 constexpr int kCentreNewtonSteps = 12;  // projection of loop-centre vertices onto the surface
+constexpr int kCentreBisectionSteps = 52;  // its fallback: bisection to a double's precision
+constexpr double kCentreResidual = 1e-10;   // |f - K| / K below which Newton has converged
+// A vertex whose displacement bound (field error bound / |grad f|) exceeds this fraction of
+// max_error_cells is placed from exact values instead.
+constexpr double kRefineFraction = 0.5;
+// Where the exact field misses an edge the grid values cross, the vertex sits this fraction of
+// the edge from its end nearer K (not on the grid point itself: no degenerate triangles).
+constexpr double kMissedInset = 1e-3;
 
 // Runs fn(i) for i in [0, n) on up to `threads` threads (the caller's included). fn must not
 // throw. Which thread runs which i does not matter: each i writes only its own outputs.
@@ -128,6 +140,382 @@ double second_derivative_bound(double d2, double t) {
   return 10.0 * t / (q * q);
 }
 
+// One block's near primitives in single precision, coordinates relative to the block's lowest
+// grid point (so that they stay small and their rounding is relative to the distance).
+struct NearBall {
+  float cx, cy, cz, t;
+};
+struct NearLine {
+  float ax, ay, az, ux, uy, uz, inv_uu, t;
+};
+struct NearSumInput {
+  Kernel kernel = Kernel::kInverseSquare;
+  float h = 1.0f;
+  float inv_r2 = 1.0f;
+  int nx = kB, ny = kB, nz = kB;          // owned points per axis
+  const std::uint8_t* row_needed = nullptr;  // kB * kB flags: row (j, k) holds a required point
+  std::vector<NearBall> balls;
+  std::vector<NearLine> lines;
+};
+
+// Terms are summed in float kNearChunk at a time, each partial sum then added in double: the
+// float sum of m positive terms is within m units of 2^-24 of its value, and each term (distance
+// from rounded coordinates, reciprocal refined by one Newton step or divided) within 8 more. The
+// bound of the field's rounding error is therefore kNearRoundingUlps * 2^-24 * value.
+constexpr int kNearChunk = 16;
+constexpr double kNearRoundingUlps = kNearChunk + 8.0;
+
+float line_d2(const NearLine& l, float px, float py, float pz) {
+  const float s = std::clamp((px * l.ux + py * l.uy + pz * l.uz) * l.inv_uu, 0.0f, 1.0f);
+  const float ex = px - s * l.ux;
+  const float ey = py - s * l.uy;
+  const float ez = pz - s * l.uz;
+  return ex * ex + ey * ey + ez * ez;
+}
+
+// Portable version: rows of kB points, the compiler vectorises the inner loops.
+void near_sums_portable(const NearSumInput& in, double* acc) {
+  std::array<float, kB> xs{};
+  for (int i = 0; i < kB; ++i) {
+    xs[static_cast<std::size_t>(i)] = in.h * static_cast<float>(i);
+  }
+  std::array<float, kBlockPoints> part{};
+  const bool inverse = in.kernel == Kernel::kInverseSquare;
+  auto flush = [&]() {
+    for (int row = 0; row < kB * kB; ++row) {
+      if (!in.row_needed[row]) {
+        continue;
+      }
+      for (int i = 0; i < kB; ++i) {
+        const auto s = static_cast<std::size_t>(kB * row + i);
+        acc[s] += static_cast<double>(part[s]);
+        part[s] = 0.0f;
+      }
+    }
+  };
+  std::size_t pending = 0;
+  for (const auto& b : in.balls) {
+    std::array<float, kB> dx2{};
+    std::array<float, kB> dy2{};
+    std::array<float, kB> dz2{};
+    for (std::size_t i = 0; i < kB; ++i) {
+      dx2[i] = (xs[i] - b.cx) * (xs[i] - b.cx);
+      dy2[i] = (xs[i] - b.cy) * (xs[i] - b.cy);
+      dz2[i] = (xs[i] - b.cz) * (xs[i] - b.cz);
+    }
+    for (int k = 0; k < in.nz; ++k) {
+      for (int j = 0; j < in.ny; ++j) {
+        const int row = j + kB * k;
+        if (!in.row_needed[row]) {
+          continue;
+        }
+        const float base = dy2[static_cast<std::size_t>(j)] + dz2[static_cast<std::size_t>(k)];
+        float* p = part.data() + kB * row;
+        if (inverse) {
+          for (std::size_t i = 0; i < kB; ++i) {
+            p[i] += b.t / (1.0f + base + dx2[i]);
+          }
+        } else {
+          for (std::size_t i = 0; i < kB; ++i) {
+            const float w = std::max(0.0f, 1.0f - (base + dx2[i]) * in.inv_r2);
+            p[i] += b.t * w * w * w;
+          }
+        }
+      }
+    }
+    if (++pending == kNearChunk) {
+      flush();
+      pending = 0;
+    }
+  }
+  for (const auto& l : in.lines) {
+    for (int k = 0; k < in.nz; ++k) {
+      for (int j = 0; j < in.ny; ++j) {
+        const int row = j + kB * k;
+        if (!in.row_needed[row]) {
+          continue;
+        }
+        const float py = xs[static_cast<std::size_t>(j)] - l.ay;
+        const float pz = xs[static_cast<std::size_t>(k)] - l.az;
+        float* p = part.data() + kB * row;
+        for (std::size_t i = 0; i < kB; ++i) {
+          const float d2 = line_d2(l, xs[i] - l.ax, py, pz);
+          if (inverse) {
+            p[i] += l.t / (1.0f + d2);
+          } else {
+            const float w = std::max(0.0f, 1.0f - d2 * in.inv_r2);
+            p[i] += l.t * w * w * w;
+          }
+        }
+      }
+    }
+    if (++pending == kNearChunk) {
+      flush();
+      pending = 0;
+    }
+  }
+  flush();
+}
+
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+#define SB_METABALLS_AVX2 1
+// AVX2 + FMA version (chosen at run time): one 8-lane register per row of kB = 8 points, the
+// reciprocal from rcp_ps refined by one Newton step (relative error about 2^-22 before rounding).
+__attribute__((target("avx2,fma"))) inline __m256 kernel_avx2(bool inverse, __m256 d2, __m256 t,
+                                                            __m256 inv_r2) {
+  const __m256 one = _mm256_set1_ps(1.0f);
+  if (inverse) {
+    const __m256 q = _mm256_add_ps(one, d2);
+    const __m256 r0 = _mm256_rcp_ps(q);
+    const __m256 r1 = _mm256_mul_ps(r0, _mm256_fnmadd_ps(q, r0, _mm256_set1_ps(2.0f)));
+    return _mm256_mul_ps(t, r1);
+  }
+  const __m256 w = _mm256_max_ps(_mm256_setzero_ps(), _mm256_fnmadd_ps(d2, inv_r2, one));
+  return _mm256_mul_ps(t, _mm256_mul_ps(w, _mm256_mul_ps(w, w)));
+}
+
+// Adds the float partial sums of the listed rows to acc in double and clears them.
+__attribute__((target("avx2,fma"))) void flush_avx2(float* part, const int* rows, int nrows,
+                                                     double* acc) {
+  for (int r = 0; r < nrows; ++r) {
+    float* p = part + kB * rows[r];
+    double* a = acc + kB * rows[r];
+    const __m256 v = _mm256_load_ps(p);
+    _mm256_storeu_pd(a, _mm256_add_pd(_mm256_loadu_pd(a),
+                                      _mm256_cvtps_pd(_mm256_castps256_ps128(v))));
+    _mm256_storeu_pd(a + 4, _mm256_add_pd(_mm256_loadu_pd(a + 4),
+                                          _mm256_cvtps_pd(_mm256_extractf128_ps(v, 1))));
+    _mm256_store_ps(p, _mm256_setzero_ps());
+  }
+}
+
+__attribute__((target("avx2,fma"))) void near_sums_avx2(const NearSumInput& in, double* acc) {
+  static_assert(kB == 8, "one 8-lane register per row");
+  const float h = in.h;
+  const __m256 xs = _mm256_setr_ps(0.0f, h, 2.0f * h, 3.0f * h, 4.0f * h, 5.0f * h, 6.0f * h,
+                                   7.0f * h);
+  const __m256 one = _mm256_set1_ps(1.0f);
+  const __m256 zero = _mm256_setzero_ps();
+  const __m256 inv_r2 = _mm256_set1_ps(in.inv_r2);
+  const bool inverse = in.kernel == Kernel::kInverseSquare;
+  std::array<int, kB * kB> rows{};
+  int nrows = 0;
+  for (int k = 0; k < in.nz; ++k) {
+    for (int j = 0; j < in.ny; ++j) {
+      if (in.row_needed[j + kB * k]) {
+        rows[static_cast<std::size_t>(nrows++)] = j + kB * k;
+      }
+    }
+  }
+  alignas(32) std::array<float, kBlockPoints> part{};
+
+  std::size_t pending = 0;
+  for (const auto& b : in.balls) {
+    const __m256 dx = _mm256_sub_ps(xs, _mm256_set1_ps(b.cx));
+    const __m256 dx2 = _mm256_mul_ps(dx, dx);
+    const __m256 t = _mm256_set1_ps(b.t);
+    std::array<float, kB> dy2{};
+    std::array<float, kB> dz2{};
+    for (int i = 0; i < kB; ++i) {
+      const float y = h * static_cast<float>(i) - b.cy;
+      const float z = h * static_cast<float>(i) - b.cz;
+      dy2[static_cast<std::size_t>(i)] = y * y;
+      dz2[static_cast<std::size_t>(i)] = z * z;
+    }
+    for (int r = 0; r < nrows; ++r) {
+      const int row = rows[static_cast<std::size_t>(r)];
+      const float base = dy2[static_cast<std::size_t>(row % kB)] +
+                         dz2[static_cast<std::size_t>(row / kB)];
+      const __m256 d2 = _mm256_add_ps(_mm256_set1_ps(base), dx2);
+      float* p = part.data() + kB * row;
+      _mm256_store_ps(p, _mm256_add_ps(_mm256_load_ps(p), kernel_avx2(inverse, d2, t, inv_r2)));
+    }
+    if (++pending == kNearChunk) {
+      flush_avx2(part.data(), rows.data(), nrows, acc);
+      pending = 0;
+    }
+  }
+  for (const auto& l : in.lines) {
+    const __m256 px = _mm256_sub_ps(xs, _mm256_set1_ps(l.ax));
+    const __m256 ux = _mm256_set1_ps(l.ux);
+    const __m256 uy = _mm256_set1_ps(l.uy);
+    const __m256 uz = _mm256_set1_ps(l.uz);
+    const __m256 inv_uu = _mm256_set1_ps(l.inv_uu);
+    const __m256 t = _mm256_set1_ps(l.t);
+    for (int r = 0; r < nrows; ++r) {
+      const int row = rows[static_cast<std::size_t>(r)];
+      const __m256 py = _mm256_set1_ps(h * static_cast<float>(row % kB) - l.ay);
+      const __m256 pz = _mm256_set1_ps(h * static_cast<float>(row / kB) - l.az);
+      // Same operations, in the same order, as line_d2.
+      const __m256 dot = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(px, ux), _mm256_mul_ps(py, uy)),
+                                       _mm256_mul_ps(pz, uz));
+      const __m256 s = _mm256_min_ps(one, _mm256_max_ps(zero, _mm256_mul_ps(dot, inv_uu)));
+      const __m256 ex = _mm256_sub_ps(px, _mm256_mul_ps(s, ux));
+      const __m256 ey = _mm256_sub_ps(py, _mm256_mul_ps(s, uy));
+      const __m256 ez = _mm256_sub_ps(pz, _mm256_mul_ps(s, uz));
+      const __m256 d2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(ex, ex), _mm256_mul_ps(ey, ey)),
+                                      _mm256_mul_ps(ez, ez));
+      float* p = part.data() + kB * row;
+      _mm256_store_ps(p, _mm256_add_ps(_mm256_load_ps(p), kernel_avx2(inverse, d2, t, inv_r2)));
+    }
+    if (++pending == kNearChunk) {
+      flush_avx2(part.data(), rows.data(), nrows, acc);
+      pending = 0;
+    }
+  }
+  flush_avx2(part.data(), rows.data(), nrows, acc);
+}
+#endif
+
+// Sum over metaballs (soa: n centre x, n y, n z, n influences) of the kernel's gradient at p, in
+// float: 8 interleaved partial sums (so that the loop vectorises), added in a fixed order.
+[[gnu::always_inline]] inline void ball_gradients_body(bool inverse, float inv_r2, float px,
+                                                       float py, float pz, const float* soa,
+                                                       std::size_t n, float* out) {
+  constexpr std::size_t kLanes = 8;
+  std::array<float, kLanes> gx{};
+  std::array<float, kLanes> gy{};
+  std::array<float, kLanes> gz{};
+  const float* cx = soa;
+  const float* cy = soa + n;
+  const float* cz = soa + 2 * n;
+  const float* t = soa + 3 * n;
+  std::size_t i = 0;
+  auto lane = [&](std::size_t l, std::size_t idx) {
+    const float dx = px - cx[idx];
+    const float dy = py - cy[idx];
+    const float dz = pz - cz[idx];
+    const float d2 = dx * dx + dy * dy + dz * dz;
+    float s = 0.0f;  // 2 k'(d^2)
+    if (inverse) {
+      const float q = 1.0f + d2;
+      s = -2.0f * t[idx] / (q * q);
+    } else {
+      const float w = std::max(0.0f, 1.0f - d2 * inv_r2);
+      s = -6.0f * t[idx] * w * w * inv_r2;
+    }
+    gx[l] += s * dx;
+    gy[l] += s * dy;
+    gz[l] += s * dz;
+  };
+  for (; i + kLanes <= n; i += kLanes) {
+    for (std::size_t l = 0; l < kLanes; ++l) {
+      lane(l, i + l);
+    }
+  }
+  for (std::size_t l = 0; i < n; ++i, ++l) {
+    lane(l, i);
+  }
+  out[0] = out[1] = out[2] = 0.0f;
+  for (std::size_t l = 0; l < kLanes; ++l) {
+    out[0] += gx[l];
+    out[1] += gy[l];
+    out[2] += gz[l];
+  }
+}
+
+#ifdef SB_METABALLS_AVX2
+__attribute__((target("avx2,fma"))) void ball_gradients_avx2(bool inverse, float inv_r2, float px,
+                                                             float py, float pz, const float* soa,
+                                                             std::size_t n, float* out) {
+  ball_gradients_body(inverse, inv_r2, px, py, pz, soa, n, out);
+}
+#endif
+
+void ball_gradients(bool inverse, float inv_r2, float px, float py, float pz, const float* soa,
+                    std::size_t n, float* out) {
+#ifdef SB_METABALLS_AVX2
+  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  if (avx2) {
+    ball_gradients_avx2(inverse, inv_r2, px, py, pz, soa, n, out);
+    return;
+  }
+#endif
+  ball_gradients_body(inverse, inv_r2, px, py, pz, soa, n, out);
+}
+
+// Adds the near primitives' contributions to acc (kBlockPoints values, x fastest) at the points of
+// the needed rows.
+void near_sums(const NearSumInput& in, double* acc) {
+#ifdef SB_METABALLS_AVX2
+  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  if (avx2) {
+    near_sums_avx2(in, acc);
+    return;
+  }
+#endif
+  near_sums_portable(in, acc);
+}
+
+// Bound, in cells, of how far an edge vertex interpolated from two values that differ by delta
+// and each carry an error of at most e is from the vertex the exact values give: with
+// t = (K - v0) / (v1 - v0) and errors d0, d1, the exact t moves by
+// (d0 (1 - t) + d1 t) / (v1 - v0 + d1 - d0), at most e / (delta - 2 e); the offset along the
+// surface normal is at most that (the normal's component along the edge is at most 1).
+double edge_displacement_bound(double e, double delta) {
+  if (!(e > 0.0)) {
+    return 0.0;
+  }
+  return delta > 2.0 * e ? e / (delta - 2.0 * e) : std::numeric_limits<double>::infinity();
+}
+
+// First-order estimate, in cells, for a loop-centre vertex placed on a field with error e:
+// e / |grad f| / h (not a strict bound: curvature inside the cell is neglected).
+double centre_displacement_bound(double e, double grad_norm, double h) {
+  if (!(e > 0.0)) {
+    return 0.0;
+  }
+  return grad_norm > 0.0 ? e / grad_norm / h : std::numeric_limits<double>::infinity();
+}
+
+// Moves x onto the level set {field = k} inside the cell [lo, hi]: Newton steps along the
+// gradient, clamped to the cell; where they stall against a wall, bisection between x and the
+// cell corner farthest across k. f and g are the field and its gradient at the result.
+template <class Field>
+Eigen::Vector3d project_centre(Eigen::Vector3d x, const Eigen::Vector3d& lo,
+                               const Eigen::Vector3d& hi, double k, const Field& field, double& f,
+                               Eigen::Vector3d& g) {
+  for (int it = 0; it < kCentreNewtonSteps; ++it) {
+    field(x, f, g);
+    const double g2 = g.squaredNorm();
+    if (!(g2 > 0.0)) {
+      break;
+    }
+    x = (x - (f - k) / g2 * g).cwiseMax(lo).cwiseMin(hi);
+  }
+  field(x, f, g);
+  if (std::abs(f - k) <= kCentreResidual * k) {
+    return x;
+  }
+  const bool in = f >= k;
+  Eigen::Vector3d across = x;
+  double across_by = 0.0;
+  for (int m = 0; m < 8; ++m) {
+    const Eigen::Vector3d c((m & 1) ? hi.x() : lo.x(), (m & 2) ? hi.y() : lo.y(),
+                            (m & 4) ? hi.z() : lo.z());
+    double fc = 0.0;
+    Eigen::Vector3d gc;
+    field(c, fc, gc);
+    const double by = in ? k - fc : fc - k;
+    if (by > across_by) {
+      across_by = by;
+      across = c;
+    }
+  }
+  if (!(across_by > 0.0)) {
+    return x;
+  }
+  for (int it = 0; it < kCentreBisectionSteps; ++it) {
+    const Eigen::Vector3d mid = 0.5 * (x + across);
+    double fm = 0.0;
+    Eigen::Vector3d gm;
+    field(mid, fm, gm);
+    ((fm >= k) == in ? x : across) = mid;
+  }
+  field(x, f, g);
+  return x;
+}
+
 struct Block {
   double lo = 0.0;  // interval of the exact field over the block's cell box
   double hi = 0.0;
@@ -153,11 +541,16 @@ struct Block {
   std::vector<Eigen::Vector3d> vpos;
   std::vector<Eigen::Vector3d> vnorm;
   std::vector<float> vgrad;  // |grad f| at each vertex
+  std::vector<double> vbound;  // bound of the field error its position rests on, when placed
+  std::vector<double> vdelta;  // |difference| of the two values it was interpolated from
   std::vector<std::uint64_t> vkey;
   std::vector<std::uint64_t> tris;  // packed references, 3 per triangle
   std::vector<Eigen::Vector3d> cpos;  // loop-centre vertices of its cells
   std::vector<Eigen::Vector3d> cnorm;
   std::vector<float> cgrad;
+  std::vector<double> cbound;
+  std::size_t refined_edges = 0;    // edge vertices placed from exact values
+  std::size_t refined_centres = 0;  // loop-centre vertices projected with the exact field
   std::size_t clipped = 0;
   std::uint64_t evaluations = 0;
 };
@@ -265,6 +658,10 @@ struct Polygoniser::State {
   void decide_activity();
   void evaluate_block(std::size_t b);
   void extract_vertices(std::size_t b);
+  // The block's approximation of the field's gradient at each position (near metaballs in
+  // single precision).
+  void block_gradients(std::size_t b, const std::vector<Eigen::Vector3d>& pos,
+                       std::vector<Eigen::Vector3d>& grad) const;
   // The block's approximation of the field and its gradient at p (near primitives exactly, the
   // far field's trilinear interpolant).
   void block_field(std::size_t b, const Eigen::Vector3d& p, double& f, Eigen::Vector3d& g) const;
@@ -447,7 +844,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   blk.has_far = false;
   blk.far.fill(0.0);
   blk.evaluations = 0;
-  std::array<float, kBlockPoints> v{};
+  std::array<double, kBlockPoints> v{};
   double far_bound = 0.0;
   // A block that only neighbours active ones evaluates just the faces they read (its own cells
   // hold no surface and its own edges cannot cross: its interval is clear of K).
@@ -483,8 +880,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
         for (int i = 0; i < n.x(); ++i) {
           const Eigen::Vector3d p =
               grid.point(kB * bc.x() + i, kB * bc.y() + j, kB * bc.z() + k);
-          v[static_cast<std::size_t>(i + kB * (j + kB * k))] =
-              static_cast<float>(field_value(model, p));
+          v[static_cast<std::size_t>(i + kB * (j + kB * k))] = field_value(model, p);
         }
       }
     }
@@ -562,86 +958,34 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       (q >= cut ? blk.near_lines : far_lines).push_back(static_cast<std::uint32_t>(i));
     }
     // Near primitives, exactly, in single precision relative to the block's corner.
-    std::array<float, kB> xs{};
-    std::array<float, kB> dx2{};
-    std::array<float, kB> dy2{};
-    std::array<float, kB> dz2{};
-    for (int i = 0; i < kB; ++i) {
-      xs[static_cast<std::size_t>(i)] = static_cast<float>(h * i);
-    }
-    const float inv_r2 = static_cast<float>(1.0 / (r * r));
+    NearSumInput in;
+    in.kernel = kernel;
+    in.h = static_cast<float>(h);
+    in.inv_r2 = static_cast<float>(1.0 / (r * r));
+    in.nx = n.x();
+    in.ny = n.y();
+    in.nz = n.z();
+    in.row_needed = row_needed.data();
+    in.balls.reserve(blk.near_balls.size());
     for (const auto idx : blk.near_balls) {
       const auto& ball = model.balls[idx];
       const Eigen::Vector3d c = ball.centre - box.lo;
-      const float cx = static_cast<float>(c.x());
-      const float cy = static_cast<float>(c.y());
-      const float cz = static_cast<float>(c.z());
-      const float t = static_cast<float>(ball.influence);
-      for (int i = 0; i < kB; ++i) {
-        const auto s = static_cast<std::size_t>(i);
-        dx2[s] = (xs[s] - cx) * (xs[s] - cx);
-        dy2[s] = (xs[s] - cy) * (xs[s] - cy);
-        dz2[s] = (xs[s] - cz) * (xs[s] - cz);
-      }
-      for (int k = 0; k < n.z(); ++k) {
-        for (int j = 0; j < n.y(); ++j) {
-          if (!row_needed[static_cast<std::size_t>(j + kB * k)]) {
-            continue;
-          }
-          const float base = dy2[static_cast<std::size_t>(j)] + dz2[static_cast<std::size_t>(k)];
-          float* row = v.data() + kB * (j + kB * k);
-          if (kernel == Kernel::kInverseSquare) {
-            for (int i = 0; i < kB; ++i) {
-              row[i] += t / (1.0f + base + dx2[static_cast<std::size_t>(i)]);
-            }
-          } else {
-            for (int i = 0; i < kB; ++i) {
-              const float w = std::max(0.0f, 1.0f - (base + dx2[static_cast<std::size_t>(i)]) *
-                                                        inv_r2);
-              row[i] += t * w * w * w;
-            }
-          }
-        }
-      }
+      in.balls.push_back({static_cast<float>(c.x()), static_cast<float>(c.y()),
+                          static_cast<float>(c.z()), static_cast<float>(ball.influence)});
     }
+    in.lines.reserve(blk.near_lines.size());
     for (const auto idx : blk.near_lines) {
       const auto& line = model.lines[idx];
       const Eigen::Vector3d a = line.a - box.lo;
       const Eigen::Vector3d u = line.b - line.a;
       const double uu = u.squaredNorm();
-      const float ax = static_cast<float>(a.x());
-      const float ay = static_cast<float>(a.y());
-      const float az = static_cast<float>(a.z());
-      const float ux = static_cast<float>(u.x());
-      const float uy = static_cast<float>(u.y());
-      const float uz = static_cast<float>(u.z());
-      const float inv_uu = uu > 0.0 ? static_cast<float>(1.0 / uu) : 0.0f;
-      const float t = static_cast<float>(line.influence);
-      for (int k = 0; k < n.z(); ++k) {
-        for (int j = 0; j < n.y(); ++j) {
-          if (!row_needed[static_cast<std::size_t>(j + kB * k)]) {
-            continue;
-          }
-          const float py = xs[static_cast<std::size_t>(j)] - ay;
-          const float pz = xs[static_cast<std::size_t>(k)] - az;
-          float* row = v.data() + kB * (j + kB * k);
-          for (int i = 0; i < kB; ++i) {
-            const float px = xs[static_cast<std::size_t>(i)] - ax;
-            const float s = std::clamp((px * ux + py * uy + pz * uz) * inv_uu, 0.0f, 1.0f);
-            const float ex = px - s * ux;
-            const float ey = py - s * uy;
-            const float ez = pz - s * uz;
-            const float d2 = ex * ex + ey * ey + ez * ez;
-            if (kernel == Kernel::kInverseSquare) {
-              row[i] += t / (1.0f + d2);
-            } else {
-              const float w = std::max(0.0f, 1.0f - d2 * inv_r2);
-              row[i] += t * w * w * w;
-            }
-          }
-        }
-      }
+      in.lines.push_back({static_cast<float>(a.x()), static_cast<float>(a.y()),
+                          static_cast<float>(a.z()), static_cast<float>(u.x()),
+                          static_cast<float>(u.y()), static_cast<float>(u.z()),
+                          uu > 0.0 ? static_cast<float>(1.0 / uu) : 0.0f,
+                          static_cast<float>(line.influence)});
     }
+    near_sums(in, v.data());
     std::uint64_t rows = 0;
     for (const auto needed_row : row_needed) {
       rows += needed_row;
@@ -682,7 +1026,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
             const double y0 = x00 + ty * (x10 - x00);
             const double y1 = x01 + ty * (x11 - x01);
             const auto s = static_cast<std::size_t>(i + kB * (j + kB * k));
-            v[s] = static_cast<float>(static_cast<double>(v[s]) + y0 + tz * (y1 - y0));
+            v[s] += y0 + tz * (y1 - y0);
           }
         }
       }
@@ -701,7 +1045,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
         if (!required(i, j, k)) {
           continue;
         }
-        float val = v[static_cast<std::size_t>(i + kB * (j + kB * k))];
+        float val = static_cast<float>(v[static_cast<std::size_t>(i + kB * (j + kB * k))]);
         vmax = std::max(vmax, std::abs(val));
         const bool border = gi == 0 || gj == 0 || gk == 0 || gi == grid.cells.x() ||
                             gj == grid.cells.y() || gk == grid.cells.z();
@@ -713,15 +1057,61 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       }
     }
   }
-  // Single-precision rounding: each of the summands and the sum, relative 2^-24.
-  const double terms = static_cast<double>(blk.near_balls.size() + blk.near_lines.size() + 2);
-  blk.approx_bound = far_bound + terms * 6.0e-8 * static_cast<double>(vmax);
+  // Rounding (near_sums): at most kNearRoundingUlps units of 2^-24 of the value, all terms being
+  // positive, plus one for the stored float.
+  const double ulps = brute ? 1.0 : kNearRoundingUlps + 1.0;
+  blk.approx_bound = far_bound + ulps * 0x1p-24 * static_cast<double>(vmax);
   blk.staleness = 0.0;
   blk.evaluated = true;
   blk.eval_mask = mask;
   blk.values_changed = true;
   (void)required_points;
 }
+
+namespace {
+
+// The block's far field: the trilinear interpolant of its values at the owned box's corners.
+Eigen::Vector3d far_weights(const Box& box, const Eigen::Vector3d& hbox, const Eigen::Vector3d& pos) {
+  Eigen::Vector3d s;
+  for (int a = 0; a < 3; ++a) {
+    s[a] = hbox[a] > 0.0 ? (pos[a] - box.lo[a]) / hbox[a] : 0.0;
+  }
+  return s;
+}
+
+double far_value(const Block& blk, const Box& box, const Eigen::Vector3d& hbox,
+                 const Eigen::Vector3d& pos) {
+  const Eigen::Vector3d s = far_weights(box, hbox, pos);
+  double f = 0.0;
+  for (int c = 0; c < 8; ++c) {
+    const double wx = (c & 1) ? s.x() : 1.0 - s.x();
+    const double wy = (c & 2) ? s.y() : 1.0 - s.y();
+    const double wz = (c & 4) ? s.z() : 1.0 - s.z();
+    f += blk.far[static_cast<std::size_t>(c)] * wx * wy * wz;
+  }
+  return f;
+}
+
+Eigen::Vector3d far_gradient(const Block& blk, const Box& box, const Eigen::Vector3d& hbox,
+                             const Eigen::Vector3d& pos) {
+  const Eigen::Vector3d s = far_weights(box, hbox, pos);
+  Eigen::Vector3d g = Eigen::Vector3d::Zero();
+  for (int c = 0; c < 8; ++c) {
+    const double fc = blk.far[static_cast<std::size_t>(c)];
+    const double wx = (c & 1) ? s.x() : 1.0 - s.x();
+    const double wy = (c & 2) ? s.y() : 1.0 - s.y();
+    const double wz = (c & 4) ? s.z() : 1.0 - s.z();
+    const double sx = (c & 1) ? 1.0 : -1.0;
+    const double sy = (c & 2) ? 1.0 : -1.0;
+    const double sz = (c & 4) ? 1.0 : -1.0;
+    if (hbox.x() > 0.0) g.x() += fc * sx * wy * wz / hbox.x();
+    if (hbox.y() > 0.0) g.y() += fc * wx * sy * wz / hbox.y();
+    if (hbox.z() > 0.0) g.z() += fc * wx * wy * sz / hbox.z();
+  }
+  return g;
+}
+
+}  // namespace
 
 void Polygoniser::State::block_field(std::size_t b, const Eigen::Vector3d& pos, double& f,
                                      Eigen::Vector3d& g) const {
@@ -747,23 +1137,8 @@ void Polygoniser::State::block_field(std::size_t b, const Eigen::Vector3d& pos, 
   if (!blk.has_far) {
     return;
   }
-  Eigen::Vector3d s;
-  for (int a = 0; a < 3; ++a) {
-    s[a] = hbox[a] > 0.0 ? (pos[a] - box.lo[a]) / hbox[a] : 0.0;
-  }
-  for (int c = 0; c < 8; ++c) {
-    const double fc = blk.far[static_cast<std::size_t>(c)];
-    const double wx = (c & 1) ? s.x() : 1.0 - s.x();
-    const double wy = (c & 2) ? s.y() : 1.0 - s.y();
-    const double wz = (c & 4) ? s.z() : 1.0 - s.z();
-    f += fc * wx * wy * wz;
-    const double sx = (c & 1) ? 1.0 : -1.0;
-    const double sy = (c & 2) ? 1.0 : -1.0;
-    const double sz = (c & 4) ? 1.0 : -1.0;
-    if (hbox.x() > 0.0) g.x() += fc * sx * wy * wz / hbox.x();
-    if (hbox.y() > 0.0) g.y() += fc * wx * sy * wz / hbox.y();
-    if (hbox.z() > 0.0) g.z() += fc * wx * wy * sz / hbox.z();
-  }
+  f += far_value(blk, box, hbox, pos);
+  g += far_gradient(blk, box, hbox, pos);
 }
 
 void Polygoniser::State::extract_vertices(std::size_t b) {
@@ -776,7 +1151,21 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
   blk.vpos.clear();
   blk.vnorm.clear();
   blk.vgrad.clear();
+  blk.vbound.clear();
+  blk.vdelta.clear();
   blk.vkey.clear();
+  blk.refined_edges = 0;
+  // The crossing edges first, then the gradient at all their vertices in one batch.
+  struct Crossing {
+    Eigen::Vector3d p0;  // the edge's lower end
+    int dir;
+    int local;
+    std::uint64_t key;
+    bool in0;
+    double bound;  // of the two values' errors
+    double delta;  // |v1 - v0|
+  };
+  std::vector<Crossing> crossings;
   for (int k = 0; k < n.z(); ++k) {
     for (int j = 0; j < n.y(); ++j) {
       for (int i = 0; i < n.x(); ++i) {
@@ -790,40 +1179,121 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
             continue;
           }
           const Eigen::Vector3i qb(q.x() / kB, q.y() / kB, q.z() / kB);
-          if (!blocks[block_index(qb.x(), qb.y(), qb.z())].needed) {
+          const auto& qblk = blocks[block_index(qb.x(), qb.y(), qb.z())];
+          if (!qblk.needed) {
             continue;
           }
           const double v1 = values[point_index(q.x(), q.y(), q.z())];
           const bool in0 = v0 >= k_iso;
-          const bool in1 = v1 >= k_iso;
-          if (in0 == in1) {
+          if (in0 == (v1 >= k_iso)) {
             continue;
           }
-          const double t = (k_iso - v0) / (v1 - v0);
-          Eigen::Vector3d pos = grid.point(p.x(), p.y(), p.z());
-          pos[dir] += t * h;
-          double f_unused = 0.0;
-          Eigen::Vector3d g;
-          block_field(b, pos, f_unused, g);
-          const double gn = g.norm();
-          Eigen::Vector3d normal = Eigen::Vector3d::Zero();
-          if (gn > 0.0) {
-            normal = -g / gn;
-          } else {
-            normal[dir] = in0 ? 1.0 : -1.0;  // toward the outside end of the edge
-          }
-          const int local = 3 * (i + kB * (j + kB * k)) + dir;
-          blk.edge_vertex[static_cast<std::size_t>(local)] =
-              static_cast<std::int16_t>(blk.vpos.size());
+          const Eigen::Vector3d p0 = grid.point(p.x(), p.y(), p.z());
+          Eigen::Vector3d pos = p0;
+          pos[dir] += (k_iso - v0) / (v1 - v0) * h;
+          crossings.push_back({p0, dir, 3 * (i + kB * (j + kB * k)) + dir,
+                               3 * static_cast<std::uint64_t>(pi) +
+                                   static_cast<std::uint64_t>(dir),
+                               in0, std::max(blk.approx_bound, qblk.approx_bound),
+                               std::abs(v1 - v0)});
           blk.vpos.push_back(pos);
-          blk.vnorm.push_back(normal);
-          blk.vgrad.push_back(static_cast<float>(gn));
-          blk.vkey.push_back(3 * static_cast<std::uint64_t>(pi) + static_cast<std::uint64_t>(dir));
         }
       }
     }
   }
+  std::vector<Eigen::Vector3d> grads;
+  block_gradients(b, blk.vpos, grads);
+  for (std::size_t c = 0; c < crossings.size(); ++c) {
+    const auto& cr = crossings[c];
+    Eigen::Vector3d& pos = blk.vpos[c];
+    Eigen::Vector3d g = grads[c];
+    double gn = g.norm();
+    double bound = cr.bound;
+    double delta = cr.delta;
+    if (!brute && !(edge_displacement_bound(bound, delta) <=
+                    kRefineFraction * options.max_error_cells)) {
+      // The vertex could move by more than the refinement threshold: recompute the edge's ends
+      // exactly, as the brute force does, and interpolate those.
+      Eigen::Vector3d p1 = cr.p0;
+      p1[cr.dir] += h;
+      const double e0 = field_value(model, cr.p0);
+      const double e1 = field_value(model, p1);
+      pos = cr.p0;
+      if ((e0 >= k_iso) != (e1 >= k_iso)) {
+        pos[cr.dir] += (k_iso - e0) / (e1 - e0) * h;
+        g = field_gradient(model, pos);
+        gn = g.norm();
+        bound = 0.0;
+        delta = std::abs(e1 - e0);
+      } else {
+        // The exact field does not cross this edge (the grid values, which decide the
+        // topology, did): keep the vertex just inside the edge's end nearer K, and as its bound
+        // the first-order distance of that point from the exact surface, |f - K| / |grad f|.
+        const double t_near = std::abs(e0 - k_iso) <= std::abs(e1 - k_iso) ? kMissedInset
+                                                                            : 1.0 - kMissedInset;
+        pos[cr.dir] += t_near * h;
+        g = field_gradient(model, pos);
+        gn = g.norm();
+        const double off = std::abs(field_value(model, pos) - k_iso);
+        // Stored so that edge_displacement_bound gives off / (|grad f| h) before drift.
+        bound = off;
+        delta = gn * h + 2.0 * off;
+      }
+      ++blk.refined_edges;
+    }
+    Eigen::Vector3d normal = Eigen::Vector3d::Zero();
+    if (gn > 0.0) {
+      normal = -g / gn;
+    } else {
+      normal[cr.dir] = cr.in0 ? 1.0 : -1.0;  // toward the outside end of the edge
+    }
+    blk.edge_vertex[static_cast<std::size_t>(cr.local)] = static_cast<std::int16_t>(c);
+    blk.vnorm.push_back(normal);
+    blk.vgrad.push_back(static_cast<float>(gn));
+    blk.vbound.push_back(bound);
+    blk.vdelta.push_back(delta);
+    blk.vkey.push_back(cr.key);
+  }
   blk.verts_changed = true;
+}
+
+void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen::Vector3d>& pos,
+                                         std::vector<Eigen::Vector3d>& grad) const {
+  const auto& blk = blocks[b];
+  const Box box = owned_box(block_coords(b));
+  const Eigen::Vector3d hbox = box.hi - box.lo;
+  grad.assign(pos.size(), Eigen::Vector3d::Zero());
+  // Near metaballs in float relative to the block's corner, as arrays, for ball_gradients.
+  const std::size_t nb = blk.near_balls.size();
+  std::vector<float> soa(4 * nb);
+  for (std::size_t i = 0; i < nb; ++i) {
+    const auto& ball = model.balls[blk.near_balls[i]];
+    const Eigen::Vector3d c = ball.centre - box.lo;
+    soa[i] = static_cast<float>(c.x());
+    soa[nb + i] = static_cast<float>(c.y());
+    soa[2 * nb + i] = static_cast<float>(c.z());
+    soa[3 * nb + i] = static_cast<float>(ball.influence);
+  }
+  const float inv_r2 = static_cast<float>(1.0 / (model.support_radius * model.support_radius));
+  const bool inverse = model.kernel == Kernel::kInverseSquare;
+  for (std::size_t v = 0; v < pos.size(); ++v) {
+    const Eigen::Vector3d x = pos[v];
+    const Eigen::Vector3d rel = x - box.lo;
+    std::array<float, 3> gb{};
+    ball_gradients(inverse, inv_r2, static_cast<float>(rel.x()), static_cast<float>(rel.y()),
+                   static_cast<float>(rel.z()), soa.data(), nb, gb.data());
+    Eigen::Vector3d g(gb[0], gb[1], gb[2]);
+    for (const auto idx : blk.near_lines) {
+      const auto& line = model.lines[idx];
+      const Eigen::Vector3d d = x - closest_point_on_segment(x, line.a, line.b);
+      g += 2.0 * kernel_derivative_d2(model.kernel, d.squaredNorm(), line.influence,
+                                      model.support_radius) * d;
+    }
+    if (blk.has_far) {
+      g += far_gradient(blk, box, hbox, x);
+    }
+    grad[v] = g;
+  }
 }
 
 void Polygoniser::State::extract_triangles(std::size_t b) {
@@ -836,6 +1306,8 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
   blk.cpos.clear();
   blk.cnorm.clear();
   blk.cgrad.clear();
+  blk.cbound.clear();
+  blk.refined_centres = 0;
   for (int k = 0; k < n.z(); ++k) {
     const int gk = kB * bc.z() + k;
     if (gk >= grid.cells.z()) {
@@ -918,23 +1390,29 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
           centre_ref[cidx] =
               (static_cast<std::uint64_t>(b) << kLocalBits) |
               static_cast<std::uint64_t>(kCentreLocal + blk.cpos.size());
-          // The loop's centroid, moved onto the surface by Newton steps along the gradient
-          // (kept inside the cell).
-          Eigen::Vector3d x = sum / len;
+          // The loop's centroid, moved onto the block's approximation of the surface; onto the
+          // exact surface when the approximation's displacement bound is too large.
           const Eigen::Vector3d cell_lo = grid.point(gi, gj, gk);
           const Eigen::Vector3d cell_hi = grid.point(gi + 1, gj + 1, gk + 1);
           double f = 0.0;
           Eigen::Vector3d g = Eigen::Vector3d::Zero();
-          for (int it = 0; it < kCentreNewtonSteps; ++it) {
-            block_field(b, x, f, g);
-            const double g2 = g.squaredNorm();
-            if (!(g2 > 0.0)) {
-              break;
-            }
-            x = (x - (f - k_iso) / g2 * g).cwiseMax(cell_lo).cwiseMin(cell_hi);
+          const auto approx = [&](const Eigen::Vector3d& y, double& fy, Eigen::Vector3d& gy) {
+            block_field(b, y, fy, gy);
+          };
+          Eigen::Vector3d x = project_centre(sum / len, cell_lo, cell_hi, k_iso, approx, f, g);
+          double bound = blk.approx_bound;
+          if (!brute && !(centre_displacement_bound(bound, g.norm(), grid.cell_size) <=
+                          kRefineFraction * options.max_error_cells)) {
+            const auto exact = [&](const Eigen::Vector3d& y, double& fy, Eigen::Vector3d& gy) {
+              fy = field_value(model, y);
+              gy = field_gradient(model, y);
+            };
+            x = project_centre(x, cell_lo, cell_hi, k_iso, exact, f, g);
+            bound = 0.0;
+            ++blk.refined_centres;
           }
-          block_field(b, x, f, g);
           blk.cpos.push_back(x);
+          blk.cbound.push_back(bound);
           const double gn = g.norm();
           const double nn = nsum.norm();
           blk.cnorm.push_back(gn > 0.0 ? Eigen::Vector3d(-g / gn)
@@ -996,27 +1474,30 @@ void Polygoniser::State::assemble() {
   surface.edge_keys.resize(kept);
   double max_disp = 0.0;
   double max_bound = 0.0;
+  std::size_t refined = 0;
   const double h = grid.cell_size;
   for (std::size_t b = 0; b < blocks.size(); ++b) {
     const auto& blk = blocks[b];
     if (!blk.needed) {
       continue;
     }
-    // A vertex's edge ends in this block or a + neighbour: take the largest of their bounds.
-    double bound = blk.approx_bound + blk.staleness;
+    // A vertex rests on values of this block and its + neighbours: add the largest drift of
+    // theirs since (a conservative bound: the vertex may have been placed after some of it).
+    double stale = blk.staleness;
     const Eigen::Vector3i bc = block_coords(b);
     for (int d = 1; d < 8; ++d) {
       const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
       if (nc.x() < nblocks.x() && nc.y() < nblocks.y() && nc.z() < nblocks.z()) {
         const auto& nb = blocks[block_index(nc.x(), nc.y(), nc.z())];
         if (nb.needed) {
-          bound = std::max(bound, nb.approx_bound + nb.staleness);
+          stale = std::max(stale, nb.staleness);
         }
       }
     }
     if (blk.evaluated) {
       max_bound = std::max(max_bound, blk.approx_bound + blk.staleness);
     }
+    refined += blk.refined_edges + blk.refined_centres;
     const std::size_t nv = blk.vpos.size();
     for (std::size_t v = 0; v < nv + blk.cpos.size(); ++v) {
       const std::size_t g = offset[b] + v;
@@ -1029,7 +1510,9 @@ void Polygoniser::State::assemble() {
       surface.normals[o] = centre ? blk.cnorm[v - nv] : blk.vnorm[v];
       surface.edge_keys[o] = centre ? kNoEdge : blk.vkey[v];
       const double gn = static_cast<double>(centre ? blk.cgrad[v - nv] : blk.vgrad[v]);
-      const double disp = gn > 0.0 ? bound / gn / h : std::numeric_limits<double>::infinity();
+      const double disp =
+          centre ? centre_displacement_bound(blk.cbound[v - nv] + stale, gn, h)
+                 : edge_displacement_bound(blk.vbound[v] + stale, blk.vdelta[v]);
       max_disp = std::max(max_disp, disp);
     }
   }
@@ -1046,6 +1529,7 @@ void Polygoniser::State::assemble() {
   }
   stats.max_displacement_bound_cells = brute ? 0.0 : max_disp;
   stats.max_field_error_bound = max_bound;
+  stats.refined_vertices = refined;
 }
 
 void Polygoniser::State::finish_pass() {
@@ -1062,7 +1546,10 @@ void Polygoniser::State::finish_pass() {
         blk.vpos.clear();
         blk.vnorm.clear();
         blk.vgrad.clear();
+        blk.vbound.clear();
+        blk.vdelta.clear();
         blk.vkey.clear();
+        blk.refined_edges = 0;
         blk.edge_vertex.clear();
         blk.verts_changed = true;
       }
@@ -1092,6 +1579,8 @@ void Polygoniser::State::finish_pass() {
       blk.cpos.clear();
       blk.cnorm.clear();
       blk.cgrad.clear();
+      blk.cbound.clear();
+      blk.refined_centres = 0;
       continue;
     }
     bool redo = !blk.was_active;

@@ -18,17 +18,31 @@
 //     chosen per block and per primitive so that the sum of the interpolation error bounds
 //     (h^2 / 8 times a bound of the second derivatives, from each primitive's distance) stays
 //     below half the field tolerance: the error of every grid value is bounded and reported;
-//   - blocks run on `threads` threads; the output does not depend on the thread count;
+//   - near sums run in single precision (8-lane AVX2 with a Newton-refined reciprocal where the
+//     CPU has it, chosen at run time), summed 16 terms at a time in float and then in double, so
+//     that their rounding is bounded by 25 units of 2^-24 of the value (all terms are positive);
+//   - blocks run on `threads` threads; the output does not depend on the thread count (it may
+//     differ in the last bits between a CPU with AVX2 and one without);
 //   - Polygoniser::update keeps each block's values and only re-evaluates the blocks whose field
 //     may have changed by more than the remaining tolerance since they were computed, and only
 //     re-extracts the blocks around those.
 // With the paper's kernel the far field's curvature (sum of 6T / d^4 over many primitives) keeps
-// the interpolation bound above a 0.01-cell tolerance unless nearly every primitive is "near":
-// then the saving comes from the skipped blocks and the single-precision, vectorised near sums.
-// The field tolerance defaults to max_error_cells * h * g0 / 2, where g0 is the smallest field
-// gradient on a lone primitive's surface: a field error e moves the surface by about e / |grad f|,
-// so the default keeps the displacement under max_error_cells cells where the gradient is that of
-// a lone primitive; stats report the actual bound at every vertex (field bound / |grad f|).
+// the interpolation bound above a 0.01-cell tolerance unless nearly every primitive is "near"
+// (in the 1000-primitive benchmark every primitive is near every block): then the saving comes
+// from the skipped blocks and the vectorised near sums.
+//
+// Error. A vertex on a crossing edge is the linear interpolation of the edge's two grid values,
+// as in the brute force; an error e of those values moves it by about e / |grad f| along the
+// normal. The field tolerance defaults to max_error_cells * h * g0 / 2, where g0 is the smallest
+// field gradient on a lone primitive's surface. Where the gradient is small (saddles, blobs about
+// to merge) that is not enough, so every vertex whose bound (value error bound / |grad f| / h)
+// exceeds max_error_cells / 2 is placed again from exact double-precision values of its edge's
+// ends: exactly the brute-force vertex (unless the exact field does not cross that edge: then
+// the approximate vertex stays, and its bound is reported). A loop-centre vertex is projected
+// onto the surface inside its cell (Newton steps, then bisection towards a corner across K when
+// Newton stalls against a wall), with the exact field where its bound is too large. Grid values
+// themselves (which decide the topology) are not refined. stats report the largest bound over
+// the vertices (field bound / |grad f| / h, plus the drift of blocks an update kept).
 //
 // polygonise_brute_force is the reference: every grid point against every primitive, exactly.
 //
@@ -93,6 +107,7 @@ struct PolygoniseStats {
   double field_tolerance = 0.0;          // the bound the fast path was asked to keep
   double max_field_error_bound = 0.0;    // largest bound of any grid value's error used
   double max_displacement_bound_cells = 0.0;  // max over vertices of bound / |grad f| / h
+  std::size_t refined_vertices = 0;  // vertices placed from exact values (see the header comment)
   std::size_t clipped_points = 0;  // border points with field >= K, forced outside
   int bounds_expansions = 0;       // times the automatic bounds grew
   bool full_rebuild = true;        // update() started from nothing

@@ -260,3 +260,72 @@ TEST(MetaballPolygonise, SameInputGivesTheSameSurfaceWithOneOrTwoThreads) {
   EXPECT_EQ(b.positions, c.positions);
   EXPECT_EQ(b.triangles, c.triangles);
 }
+
+TEST(MetaballPolygonise, FastMatchesBruteForceOnRandomModelsOfBothKernels) {
+  // Metaballs and metalines, the paper's kernel and the bounded one: every fast vertex is within
+  // its reported bound of the brute-force surface, and that is under max_error_cells.
+  for (unsigned seed = 31; seed <= 34; ++seed) {
+    auto m = random_model(seed, 30, 8, 4.0);
+    m.iso_level = 1.2 + 0.1 * static_cast<double>(seed % 3);
+    if (seed % 2 == 0) {
+      m.kernel = mb::Kernel::kBounded;
+      m.support_radius = 2.5;
+    }
+    mb::PolygoniseOptions o;
+    o.resolution = 48;
+    mb::PolygoniseStats st;
+    const auto fast = mb::polygonise(m, o, &st);
+    ASSERT_FALSE(fast.triangles.empty());
+    EXPECT_LE(st.max_displacement_bound_cells, o.max_error_cells);
+    const auto dev = mb::deviation_from_exact(m, st.grid, fast, 2);
+    EXPECT_LE(dev.max_distance_cells, 1.5 * st.max_displacement_bound_cells + 1e-4) << seed;
+    EXPECT_LT(dev.max_distance_cells, o.max_error_cells) << seed;
+    const auto brute = mb::polygonise_brute_force(m, o);
+    const auto fi = info_of(fast);
+    const auto bi = info_of(brute);
+    expect_clean(fi);
+    EXPECT_EQ(fi.components, bi.components) << seed;
+    EXPECT_EQ(fi.genus, bi.genus) << seed;
+  }
+}
+
+TEST(MetaballPolygonise, VerticesWhoseBoundIsTooLargeArePlacedFromExactValues) {
+  // A field tolerance twice the default: vertices on edges whose two values differ little (edges
+  // nearly tangent to the surface, necks where the gradient is small) could move by more than
+  // max_error_cells / 2 and are placed again from exact values; the rest stay within it.
+  auto m = random_model(41, 100, 0, 9.0);
+  m.iso_level = 1.6;
+  mb::PolygoniseOptions o;
+  o.resolution = 64;
+  o.field_tolerance = 2.0 * mb::default_field_tolerance(m, mb::make_grid(m, o).cell_size,
+                                                        o.max_error_cells);
+  mb::PolygoniseStats st;
+  const auto fast = mb::polygonise(m, o, &st);
+  ASSERT_FALSE(fast.triangles.empty());
+  EXPECT_GT(st.refined_vertices, 0u);
+  EXPECT_LT(st.refined_vertices, fast.positions.size() / 2);
+  EXPECT_LE(st.max_displacement_bound_cells, o.max_error_cells);
+  const auto dev = mb::deviation_from_exact(m, st.grid, fast, 2);
+  EXPECT_LE(dev.max_distance_cells, st.max_displacement_bound_cells + 1e-9);
+  expect_clean(info_of(fast));
+}
+
+TEST(MetaballPolygonise, MetalinesAndTheBoundedKernelDoNotDependOnTheThreadCount) {
+  auto m = random_model(23, 40, 12, 5.0);
+  m.kernel = mb::Kernel::kBounded;
+  m.support_radius = 2.2;
+  mb::PolygoniseOptions o;
+  o.resolution = 52;
+  o.threads = 1;
+  const auto a = mb::polygonise(m, o);
+  o.threads = 2;
+  const auto b = mb::polygonise(m, o);
+  o.threads = 3;
+  const auto c = mb::polygonise(m, o);
+  ASSERT_FALSE(a.triangles.empty());
+  EXPECT_EQ(a.positions, b.positions);
+  EXPECT_EQ(a.normals, b.normals);
+  EXPECT_EQ(a.triangles, b.triangles);
+  EXPECT_EQ(a.positions, c.positions);
+  EXPECT_EQ(a.triangles, c.triangles);
+}
