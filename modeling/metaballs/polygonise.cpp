@@ -274,19 +274,11 @@ __attribute__((target("avx2,fma"))) inline __m256 kernel_avx2(bool inverse, __m2
   return _mm256_mul_ps(t, _mm256_mul_ps(w, _mm256_mul_ps(w, w)));
 }
 
-// Adds the float partial sums of the listed rows to acc in double and clears them.
-__attribute__((target("avx2,fma"))) void flush_avx2(float* part, const int* rows, int nrows,
-                                                     double* acc) {
-  for (int r = 0; r < nrows; ++r) {
-    float* p = part + kB * rows[r];
-    double* a = acc + kB * rows[r];
-    const __m256 v = _mm256_load_ps(p);
-    _mm256_storeu_pd(a, _mm256_add_pd(_mm256_loadu_pd(a),
-                                      _mm256_cvtps_pd(_mm256_castps256_ps128(v))));
-    _mm256_storeu_pd(a + 4, _mm256_add_pd(_mm256_loadu_pd(a + 4),
-                                          _mm256_cvtps_pd(_mm256_extractf128_ps(v, 1))));
-    _mm256_store_ps(p, _mm256_setzero_ps());
-  }
+// Adds 8 floats to 8 doubles.
+__attribute__((target("avx2,fma"))) inline void add_to_double(double* a, __m256 v) {
+  _mm256_storeu_pd(a, _mm256_add_pd(_mm256_loadu_pd(a), _mm256_cvtps_pd(_mm256_castps256_ps128(v))));
+  _mm256_storeu_pd(a + 4, _mm256_add_pd(_mm256_loadu_pd(a + 4),
+                                        _mm256_cvtps_pd(_mm256_extractf128_ps(v, 1))));
 }
 
 __attribute__((target("avx2,fma"))) void near_sums_avx2(const NearSumInput& in, double* acc) {
@@ -294,76 +286,73 @@ __attribute__((target("avx2,fma"))) void near_sums_avx2(const NearSumInput& in, 
   const float h = in.h;
   const __m256 xs = _mm256_setr_ps(0.0f, h, 2.0f * h, 3.0f * h, 4.0f * h, 5.0f * h, 6.0f * h,
                                    7.0f * h);
-  const __m256 one = _mm256_set1_ps(1.0f);
   const __m256 zero = _mm256_setzero_ps();
+  const __m256 one = _mm256_set1_ps(1.0f);
   const __m256 inv_r2 = _mm256_set1_ps(in.inv_r2);
   const bool inverse = in.kernel == Kernel::kInverseSquare;
-  std::array<int, kB * kB> rows{};
-  int nrows = 0;
+  // Per metaball: the squared x offsets of the row's points, and those along y and z of each
+  // row index, so that the loop over rows, outside, keeps its partial sum in a register.
+  const std::size_t nb = in.balls.size();
+  std::vector<float> dx2(kB * nb);
+  std::vector<float> dyz2(2 * kB * nb);  // ball b: kB values along y, then kB along z
+  std::vector<float> t(nb);
+  for (std::size_t b = 0; b < nb; ++b) {
+    const auto& ball = in.balls[b];
+    const __m256 dx = _mm256_sub_ps(xs, _mm256_set1_ps(ball.cx));
+    _mm256_storeu_ps(dx2.data() + kB * b, _mm256_mul_ps(dx, dx));
+    for (int i = 0; i < kB; ++i) {
+      const float y = h * static_cast<float>(i) - ball.cy;
+      const float z = h * static_cast<float>(i) - ball.cz;
+      dyz2[2 * kB * b + static_cast<std::size_t>(i)] = y * y;
+      dyz2[2 * kB * b + kB + static_cast<std::size_t>(i)] = z * z;
+    }
+    t[b] = ball.t;
+  }
   for (int k = 0; k < in.nz; ++k) {
     for (int j = 0; j < in.ny; ++j) {
-      if (in.row_needed[j + kB * k]) {
-        rows[static_cast<std::size_t>(nrows++)] = j + kB * k;
+      const int row = j + kB * k;
+      if (!in.row_needed[row]) {
+        continue;
+      }
+      double* a = acc + kB * row;
+      for (std::size_t b0 = 0; b0 < nb; b0 += kNearChunk) {
+        const std::size_t b1 = std::min(nb, b0 + kNearChunk);
+        __m256 part = zero;
+        for (std::size_t b = b0; b < b1; ++b) {
+          const float* yz = dyz2.data() + 2 * kB * b;
+          const float base = yz[j] + yz[kB + k];
+          const __m256 d2 = _mm256_add_ps(_mm256_set1_ps(base), _mm256_loadu_ps(dx2.data() + kB * b));
+          part = _mm256_add_ps(part, kernel_avx2(inverse, d2, _mm256_set1_ps(t[b]), inv_r2));
+        }
+        add_to_double(a, part);
+      }
+      for (std::size_t l0 = 0; l0 < in.lines.size(); l0 += kNearChunk) {
+        const std::size_t l1 = std::min(in.lines.size(), l0 + kNearChunk);
+        __m256 part = zero;
+        for (std::size_t li = l0; li < l1; ++li) {
+          const auto& l = in.lines[li];
+          const __m256 px = _mm256_sub_ps(xs, _mm256_set1_ps(l.ax));
+          const __m256 ux = _mm256_set1_ps(l.ux);
+          const __m256 uy = _mm256_set1_ps(l.uy);
+          const __m256 uz = _mm256_set1_ps(l.uz);
+          const __m256 py = _mm256_set1_ps(h * static_cast<float>(j) - l.ay);
+          const __m256 pz = _mm256_set1_ps(h * static_cast<float>(k) - l.az);
+          // Same operations, in the same order, as line_d2.
+          const __m256 dot = _mm256_add_ps(
+              _mm256_add_ps(_mm256_mul_ps(px, ux), _mm256_mul_ps(py, uy)), _mm256_mul_ps(pz, uz));
+          const __m256 sc = _mm256_min_ps(
+              one, _mm256_max_ps(zero, _mm256_mul_ps(dot, _mm256_set1_ps(l.inv_uu))));
+          const __m256 ex = _mm256_sub_ps(px, _mm256_mul_ps(sc, ux));
+          const __m256 ey = _mm256_sub_ps(py, _mm256_mul_ps(sc, uy));
+          const __m256 ez = _mm256_sub_ps(pz, _mm256_mul_ps(sc, uz));
+          const __m256 d2 = _mm256_add_ps(
+              _mm256_add_ps(_mm256_mul_ps(ex, ex), _mm256_mul_ps(ey, ey)), _mm256_mul_ps(ez, ez));
+          part = _mm256_add_ps(part, kernel_avx2(inverse, d2, _mm256_set1_ps(l.t), inv_r2));
+        }
+        add_to_double(a, part);
       }
     }
   }
-  alignas(32) std::array<float, kBlockPoints> part{};
-
-  std::size_t pending = 0;
-  for (const auto& b : in.balls) {
-    const __m256 dx = _mm256_sub_ps(xs, _mm256_set1_ps(b.cx));
-    const __m256 dx2 = _mm256_mul_ps(dx, dx);
-    const __m256 t = _mm256_set1_ps(b.t);
-    std::array<float, kB> dy2{};
-    std::array<float, kB> dz2{};
-    for (int i = 0; i < kB; ++i) {
-      const float y = h * static_cast<float>(i) - b.cy;
-      const float z = h * static_cast<float>(i) - b.cz;
-      dy2[static_cast<std::size_t>(i)] = y * y;
-      dz2[static_cast<std::size_t>(i)] = z * z;
-    }
-    for (int r = 0; r < nrows; ++r) {
-      const int row = rows[static_cast<std::size_t>(r)];
-      const float base = dy2[static_cast<std::size_t>(row % kB)] +
-                         dz2[static_cast<std::size_t>(row / kB)];
-      const __m256 d2 = _mm256_add_ps(_mm256_set1_ps(base), dx2);
-      float* p = part.data() + kB * row;
-      _mm256_store_ps(p, _mm256_add_ps(_mm256_load_ps(p), kernel_avx2(inverse, d2, t, inv_r2)));
-    }
-    if (++pending == kNearChunk) {
-      flush_avx2(part.data(), rows.data(), nrows, acc);
-      pending = 0;
-    }
-  }
-  for (const auto& l : in.lines) {
-    const __m256 px = _mm256_sub_ps(xs, _mm256_set1_ps(l.ax));
-    const __m256 ux = _mm256_set1_ps(l.ux);
-    const __m256 uy = _mm256_set1_ps(l.uy);
-    const __m256 uz = _mm256_set1_ps(l.uz);
-    const __m256 inv_uu = _mm256_set1_ps(l.inv_uu);
-    const __m256 t = _mm256_set1_ps(l.t);
-    for (int r = 0; r < nrows; ++r) {
-      const int row = rows[static_cast<std::size_t>(r)];
-      const __m256 py = _mm256_set1_ps(h * static_cast<float>(row % kB) - l.ay);
-      const __m256 pz = _mm256_set1_ps(h * static_cast<float>(row / kB) - l.az);
-      // Same operations, in the same order, as line_d2.
-      const __m256 dot = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(px, ux), _mm256_mul_ps(py, uy)),
-                                       _mm256_mul_ps(pz, uz));
-      const __m256 s = _mm256_min_ps(one, _mm256_max_ps(zero, _mm256_mul_ps(dot, inv_uu)));
-      const __m256 ex = _mm256_sub_ps(px, _mm256_mul_ps(s, ux));
-      const __m256 ey = _mm256_sub_ps(py, _mm256_mul_ps(s, uy));
-      const __m256 ez = _mm256_sub_ps(pz, _mm256_mul_ps(s, uz));
-      const __m256 d2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(ex, ex), _mm256_mul_ps(ey, ey)),
-                                      _mm256_mul_ps(ez, ez));
-      float* p = part.data() + kB * row;
-      _mm256_store_ps(p, _mm256_add_ps(_mm256_load_ps(p), kernel_avx2(inverse, d2, t, inv_r2)));
-    }
-    if (++pending == kNearChunk) {
-      flush_avx2(part.data(), rows.data(), nrows, acc);
-      pending = 0;
-    }
-  }
-  flush_avx2(part.data(), rows.data(), nrows, acc);
 }
 #endif
 

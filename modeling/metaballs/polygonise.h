@@ -19,8 +19,9 @@
 //     (h^2 / 8 times a bound of the second derivatives, from each primitive's distance) stays
 //     below half the field tolerance: the error of every grid value is bounded and reported;
 //   - near sums run in single precision (8-lane AVX2 with a Newton-refined reciprocal where the
-//     CPU has it, chosen at run time), summed 16 terms at a time in float and then in double, so
-//     that their rounding is bounded by 25 units of 2^-24 of the value (all terms are positive);
+//     CPU has it, chosen at run time; one register per row of 8 points, looping over the
+//     primitives inside), summed 16 terms at a time in float and then in double, so that their
+//     rounding is bounded by 25 units of 2^-24 of the value (all terms are positive);
 //   - blocks run on `threads` threads; the output does not depend on the thread count (it may
 //     differ in the last bits between a CPU with AVX2 and one without);
 //   - Polygoniser::update keeps each block's values and only re-evaluates the blocks whose field
@@ -32,17 +33,20 @@
 // from the skipped blocks and the vectorised near sums.
 //
 // Error. A vertex on a crossing edge is the linear interpolation of the edge's two grid values,
-// as in the brute force; an error e of those values moves it by about e / |grad f| along the
-// normal. The field tolerance defaults to max_error_cells * h * g0 / 2, where g0 is the smallest
-// field gradient on a lone primitive's surface. Where the gradient is small (saddles, blobs about
-// to merge) that is not enough, so every vertex whose bound (value error bound / |grad f| / h)
-// exceeds max_error_cells / 2 is placed again from exact double-precision values of its edge's
-// ends: exactly the brute-force vertex (unless the exact field does not cross that edge: then
-// the approximate vertex stays, and its bound is reported). A loop-centre vertex is projected
-// onto the surface inside its cell (Newton steps, then bisection towards a corner across K when
-// Newton stalls against a wall), with the exact field where its bound is too large. Grid values
-// themselves (which decide the topology) are not refined. stats report the largest bound over
-// the vertices (field bound / |grad f| / h, plus the drift of blocks an update kept).
+// as in the brute force. If each value is within e of the exact one and they differ by delta,
+// the vertex is within e / (delta - 2e) of the edge's exact crossing (the brute-force vertex),
+// in cells along the edge, hence also along the surface normal. The field tolerance defaults to
+// max_error_cells * h * g0 / 2, where g0 is the smallest field gradient on a lone primitive's
+// surface; that is not enough where delta is small (edges nearly tangent to the surface, necks
+// where the gradient is small), so every vertex whose bound exceeds max_error_cells / 2 is placed
+// again from exact double-precision values of its edge's ends: then it is the brute-force vertex.
+// Where the exact field does not cross that edge (the approximate grid values, which decide the
+// topology and are not refined, did), the vertex sits at the edge's end nearer K and its bound
+// is its first-order distance from the exact surface, |f - K| / |grad f|. A loop-centre vertex
+// is projected onto the surface inside its cell (Newton steps, then bisection towards a corner
+// across K when Newton stalls against a wall); its bound is the first-order e / |grad f|, and it
+// is projected with the exact field where that exceeds max_error_cells / 2. stats report the
+// largest bound over the vertices, with the drift of the blocks an update kept added to e.
 //
 // polygonise_brute_force is the reference: every grid point against every primitive, exactly.
 //
