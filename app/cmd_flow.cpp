@@ -1,10 +1,14 @@
-// `sculptbench flow IN OUT --op grab|emboss|engrave|drill|blend|smooth|merge ...`: applies one
-// surface-flow operation (modeling/flow/) to a mesh file from parameters, so that every tool is
-// reachable end to end without a haptic device. Bad parameters exit with code 2.
+// `sculptbench flow IN OUT --op grab|emboss|engrave|drill|blend|smooth|sharpen|merge|cut|stitch|
+// paste ...`: applies one surface-flow operation (modeling/flow/) to a mesh file from
+// parameters, so that every tool is reachable end to end without a haptic device. cut removes
+// the part of the mesh inside (--keep outside) or outside (--keep inside) a primitive; stitch
+// joins the two boundary loops nearest --at and --to by a band with a smoothed seam; paste
+// pastes the open patch --source onto the mesh (cut_paste.h). Bad parameters exit with code 2.
 #include <spdlog/spdlog.h>
 
 #include <cmath>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <nlohmann/json.hpp>
@@ -13,6 +17,7 @@
 #include <vector>
 
 #include "app/command.h"
+#include "modeling/flow/cut_paste.h"
 #include "modeling/flow/grab.h"
 #include "modeling/flow/implicit.h"
 #include "modeling/flow/merge.h"
@@ -105,21 +110,47 @@ struct Options {
   bool merge = false;
   int max_merges = 4;
   bool sharpen = false;
-  std::string volume;  // drill/blend: a sampled volume file instead of a primitive  // drill/blend: normal diffusion over the affected region afterwards
+  std::string volume;  // drill/blend: a sampled volume file instead of a primitive
+  // cut, stitch, paste
+  std::string keep = "outside";
+  std::string source;
+  std::string detail = "preserve";
+  int rings = 0;   // 0: the operation's default
+  int steps = -1;  // < 0: the operation's default
 };
+
+// The boundary loop of `loops` with a vertex nearest p.
+std::size_t nearest_loop(const modeling::TriMesh& mesh,
+                         const std::vector<std::vector<flow::VertexHandle>>& loops,
+                         const Eigen::Vector3d& p) {
+  std::size_t best = 0;
+  double best_d = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < loops.size(); ++i) {
+    for (const auto v : loops[i]) {
+      const double d = (modeling::to_eigen(mesh.point(v)) - p).squaredNorm();
+      if (d < best_d) {
+        best_d = d;
+        best = i;
+      }
+    }
+  }
+  return best;
+}
 
 }  // namespace
 
 void add_flow_command(CLI::App& app, CommandContext ctx) {
   auto* sub = app.add_subcommand(
-      "flow", "Apply a surface-flow edit (grab, emboss, engrave, drill, blend, smooth) to a mesh");
+      "flow",
+      "Apply a surface-flow edit (grab, emboss, engrave, drill, blend, smooth, cut, stitch, "
+      "paste, ...) to a mesh");
   auto o = std::make_shared<Options>();
   sub->add_option("IN", o->in, "Input mesh file")->required();
   sub->add_option("OUT", o->out, "Output mesh file (written atomically)")->required();
   sub->add_option("--op", o->op, "Operation")
       ->required()
       ->check(CLI::IsMember({"grab", "emboss", "engrave", "drill", "blend", "smooth", "sharpen",
-                             "merge"}));
+                             "merge", "cut", "stitch", "paste"}));
   sub->add_option("--edge-min", o->edge_min, "Remeshing: collapse below (m; default 0.5 mean)")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--edge-max", o->edge_max, "Remeshing: split above (m; default 1.5 mean)")
@@ -130,8 +161,12 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("--max-steps", o->max_steps, "Most flow steps")
       ->check(CLI::Range(1, 1000000))
       ->capture_default_str();
-  sub->add_option("--at", o->at, "grab: point to pick; smooth: centre of the region (X,Y,Z)");
-  sub->add_option("--to", o->to, "grab: cursor target (X,Y,Z); push, pull and drag alike");
+  sub->add_option("--at", o->at,
+                  "grab: point to pick; smooth: centre of the region; stitch: near the first "
+                  "loop (X,Y,Z)");
+  sub->add_option("--to", o->to,
+                  "grab: cursor target (X,Y,Z), push, pull and drag alike; stitch: near the "
+                  "second loop");
   sub->add_option("--radius", o->radius,
                   "grab: support radius; smooth: region radius; drill/blend: primitive radius")
       ->check(CLI::NonNegativeNumber);
@@ -140,7 +175,9 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("--mobility", o->mobility, "grab: surface speed per newton (m/s/N)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
-  sub->add_option("--time", o->time, "smooth: mean-curvature flow time (s)")
+  sub->add_option("--time", o->time,
+                  "smooth: mean-curvature flow time (s); stitch/paste: seam smoothing time (s, "
+                  "default from the band width)")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--stroke", o->stroke, "emboss/engrave: polyline X,Y,Z;X,Y,Z;...");
   sub->add_option("--pressure", o->pressure, "emboss/engrave: pressure per point (N), P1,P2,...");
@@ -150,9 +187,9 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--smoothing", o->smoothing, "emboss/engrave/drill/blend: curvature term (m^2/s)")
       ->check(CLI::NonNegativeNumber);
-  sub->add_option("--primitive", o->primitive, "drill/blend: sphere, cylinder, torus or box");
-  sub->add_option("--centre", o->centre, "drill/blend: primitive centre (X,Y,Z)");
-  sub->add_option("--axis", o->axis, "drill/blend: cylinder/torus axis (X,Y,Z)")
+  sub->add_option("--primitive", o->primitive, "drill/blend/cut: sphere, cylinder, torus or box");
+  sub->add_option("--centre", o->centre, "drill/blend/cut: primitive centre (X,Y,Z)");
+  sub->add_option("--axis", o->axis, "drill/blend/cut: cylinder/torus axis (X,Y,Z)")
       ->capture_default_str();
   sub->add_option("--minor-radius", o->minor_radius, "drill/blend: torus tube radius (m)")
       ->check(CLI::NonNegativeNumber);
@@ -168,6 +205,21 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
                   "drill/blend: a sampled volume (sculptbench-volume JSON) instead of --primitive");
   sub->add_flag("--sharpen", o->sharpen,
                 "drill/blend: recover sharp edges by normal diffusion over the affected region");
+  sub->add_option("--keep", o->keep, "cut: the part kept, outside or inside the primitive")
+      ->check(CLI::IsMember({"outside", "inside"}))
+      ->capture_default_str();
+  sub->add_option("--source", o->source, "paste: the patch to paste (a mesh file, one open disc)");
+  sub->add_option("--detail", o->detail,
+                  "paste: preserve (base plus heights re-added along the target's normals) or "
+                  "off (the patch stays where it is)")
+      ->check(CLI::IsMember({"preserve", "off"}))
+      ->capture_default_str();
+  sub->add_option("--rings", o->rings,
+                  "stitch/paste: width of the smoothed seam band, in edges (default 3, paste 2)")
+      ->check(CLI::Range(1, 64));
+  sub->add_option("--steps", o->steps,
+                  "stitch/paste: implicit smoothing steps of the seam, 0 for none (default 4)")
+      ->check(CLI::Range(0, 1000));
 
   on_chosen(sub, ctx, [ctx, o]() {
     modeling::format_from_path(o->out);  // reject a bad output name before any work
@@ -192,8 +244,39 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
     sf.speed_m_per_s = speed;
     sf.smoothing_m2_per_s = o->smoothing;
 
+    const auto primitive = [&o]() {
+      const std::string& op = o->op;
+      require_set(op, "--primitive", o->primitive);
+      require_set(op, "--centre", o->centre);
+      flow::ImplicitPrimitive prim;
+      prim.kind = flow::parse_primitive_kind(o->primitive);
+      prim.centre_m = parse_point("--centre", o->centre);
+      prim.axis = parse_point("--axis", o->axis);
+      prim.radius_m = o->radius;
+      prim.minor_radius_m = o->minor_radius;
+      prim.half_length_m = o->half_length;
+      if (!o->half_extent.empty()) {
+        prim.half_extent_m = parse_point("--half-extent", o->half_extent);
+      }
+      if (prim.kind == flow::ImplicitPrimitive::Kind::kBox) {
+        require_set(op, "--half-extent", o->half_extent);
+        prim.radius_m = prim.half_extent_m.norm();
+      }
+      flow::validate(prim);
+      return prim;
+    };
+    const auto seam_smoothing = [&o](flow::StitchParams p) {
+      if (o->rings > 0) p.smooth_rings = o->rings;
+      if (o->steps >= 0) p.smooth_steps = o->steps;
+      p.smooth_time_s = o->time;
+      return p;
+    };
+
     flow::MeshEditor editor(mesh);
     flow::FlowRunReport run;
+    std::optional<flow::CutReport> cut;
+    std::optional<flow::StitchReport> stitched;
+    std::optional<flow::PasteReport> pasted;
     std::optional<flow::NormalDiffusionReport> sharpened;
     std::optional<flow::MergingRunReport> merged;
     const std::string& op = o->op;
@@ -249,23 +332,7 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
       }
       editor.commit_change();
     } else if (op == "drill" || op == "blend") {
-      require_set(op, "--primitive", o->primitive);
-      require_set(op, "--centre", o->centre);
-      flow::ImplicitPrimitive prim;
-      prim.kind = flow::parse_primitive_kind(o->primitive);
-      prim.centre_m = parse_point("--centre", o->centre);
-      prim.axis = parse_point("--axis", o->axis);
-      prim.radius_m = o->radius;
-      prim.minor_radius_m = o->minor_radius;
-      prim.half_length_m = o->half_length;
-      if (!o->half_extent.empty()) {
-        prim.half_extent_m = parse_point("--half-extent", o->half_extent);
-      }
-      if (prim.kind == flow::ImplicitPrimitive::Kind::kBox) {
-        require_set(op, "--half-extent", o->half_extent);
-        prim.radius_m = prim.half_extent_m.norm();
-      }
-      flow::validate(prim);
+      const flow::ImplicitPrimitive prim = primitive();
       editor.begin_change(op);
       const auto prim_op = op == "blend" ? flow::PrimitiveOp::kBlend : flow::PrimitiveOp::kDrill;
       if (o->merge) {
@@ -301,6 +368,39 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
       merged->collisions = tracker.total_pairs();
       tracker.release(editor);
       editor.commit_change();
+    } else if (op == "cut") {
+      flow::CutParams cp;
+      cp.keep = o->keep == "inside" ? flow::CutKeep::kInside : flow::CutKeep::kOutside;
+      cut = flow::cut_with_primitive(editor, primitive(), cp);
+      if (cut->loops.empty()) {
+        throw UsageError("flow --op cut: the primitive removes nothing of " + o->in);
+      }
+    } else if (op == "stitch") {
+      require_set(op, "--at", o->at);
+      require_set(op, "--to", o->to);
+      const auto loops = flow::boundary_loops(mesh);
+      if (loops.size() < 2) {
+        throw UsageError("flow --op stitch: " + o->in + " has " + std::to_string(loops.size()) +
+                         " boundary loops: expected at least 2");
+      }
+      const std::size_t a = nearest_loop(mesh, loops, parse_point("--at", o->at));
+      const std::size_t b = nearest_loop(mesh, loops, parse_point("--to", o->to));
+      if (a == b) {
+        throw UsageError("flow --op stitch: --at " + o->at + " and --to " + o->to +
+                         " pick the same boundary loop: expected points near two loops");
+      }
+      stitched = flow::stitch_loops(editor, loops[a], loops[b], seam_smoothing({}));
+    } else if (op == "paste") {
+      require_set(op, "--source", o->source);
+      const modeling::TriMesh source = modeling::read_mesh(o->source);
+      flow::PasteParams pp;
+      pp.detail_preserving = o->detail == "preserve";
+      pp.smooth = seam_smoothing(pp.smooth);
+      try {
+        pasted = flow::paste_patch(editor, source, pp);
+      } catch (const std::invalid_argument& e) {
+        throw UsageError("flow --op paste --source " + o->source + ": " + e.what());
+      }
     } else if (op == "sharpen") {  // normal diffusion of the vertices within --radius of --at
       require_set(op, "--at", o->at);
       if (!(o->radius > 0.0)) {
@@ -349,7 +449,17 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
                                   {"sharpened_vertices",
                                    sharpened ? nlohmann::json(sharpened->vertices) : nlohmann::json()},
                                   {"sharpen_max_move_m",
-                                   sharpened ? nlohmann::json(sharpened->max_move_m) : nlohmann::json()}}
+                                   sharpened ? nlohmann::json(sharpened->max_move_m) : nlohmann::json()},
+                                  {"cut_loops", cut ? nlohmann::json(cut->loops.size()) : nlohmann::json()},
+                                  {"cut_max_contour_distance_m",
+                                   cut ? nlohmann::json(cut->max_contour_distance_m) : nlohmann::json()},
+                                  {"seam_vertices",
+                                   stitched ? nlohmann::json(stitched->loop_vertices)
+                                            : pasted ? nlohmann::json(pasted->loop_vertices)
+                                                     : nlohmann::json()},
+                                  {"pasted_vertices",
+                                   pasted ? nlohmann::json(pasted->patch_vertices.size())
+                                          : nlohmann::json()}}
                        .dump(2)
                 << "\n";
     } else {

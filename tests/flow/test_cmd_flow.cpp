@@ -1,5 +1,5 @@
-// `sculptbench flow`: every operation end to end through the real executable, and bad
-// parameters exit with code 2.
+// `sculptbench flow`: every operation end to end through the real executable (cut, stitch and
+// paste included), and bad parameters exit with code 2.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -201,6 +201,89 @@ TEST(FlowCommand, MergeDrillsThroughAndJoinsParts) {
   EXPECT_EQ(run_sculptbench({"flow", pair, dir + "/x.ply", "--op", "merge", "--max-merges", "0"})
                 .exit_code,
             2);
+}
+
+
+TEST(FlowCommand, CutStitchAndPaste) {
+  const std::string dir = fresh_dir("flow_cmd_cut_paste");
+  // Cut: the cap above y = 0.3 goes, one loop on the plane.
+  const std::string sphere = dir + "/sphere4.obj";
+  write_mesh(make_icosphere(1.0, 4), sphere);
+  {
+    const auto r = run_sculptbench({"--json", "flow", sphere, dir + "/cut.ply", "--op", "cut",
+                                    "--primitive", "box", "--centre", "0,2.3,0", "--half-extent",
+                                    "3,2,3"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.out.find("\"cut_loops\": 1"), std::string::npos) << r.out;
+    const auto info = compute_mesh_info(read_mesh(dir + "/cut.ply"));
+    EXPECT_TRUE(info.manifold);
+    EXPECT_EQ(info.boundary_loops, 1u);
+    EXPECT_LE(info.bbox_max.y(), 0.3 + 1e-6);
+  }
+  // Cut a tube in two, then stitch the two cut loops back: one component, its two ends left.
+  const std::string tube = dir + "/tube.obj";
+  write_mesh(make_open_cylinder(0.5, 2.0, 32, 40), tube);
+  {
+    const auto r = run_sculptbench({"flow", tube, dir + "/halves.obj", "--op", "cut",
+                                    "--primitive", "box", "--centre", "0,1.02,0",
+                                    "--half-extent", "1,0.13,1"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto halves = compute_mesh_info(read_mesh(dir + "/halves.obj"));
+    EXPECT_EQ(halves.components, 2u);
+    EXPECT_EQ(halves.boundary_loops, 4u);
+    const auto s = run_sculptbench({"--json", "flow", dir + "/halves.obj", dir + "/joined.ply",
+                                    "--op", "stitch", "--at", "0.5,0.9,0", "--to", "0.5,1.15,0"});
+    ASSERT_EQ(s.exit_code, 0) << s.err;
+    const auto info = compute_mesh_info(read_mesh(dir + "/joined.ply"));
+    EXPECT_TRUE(info.manifold);
+    EXPECT_EQ(info.components, 1u);
+    EXPECT_EQ(info.boundary_loops, 2u);
+    EXPECT_EQ(info.euler_characteristic, 0);
+  }
+  // Paste a bumpy sheet onto the sphere: closed, genus 0, the bump standing out.
+  TriMesh sheet = make_grid(-0.3, 0.3, -0.3, 0.3, 24, 24, 1.03);
+  for (auto v : sheet.vertices()) {
+    auto p = sheet.point(v);
+    p[1] += 0.08 * std::exp(-(p[0] * p[0] + p[2] * p[2]) / (0.05 * 0.05));
+    sheet.set_point(v, p);
+  }
+  const std::string patch = dir + "/sheet.obj";
+  write_mesh(sheet, patch);
+  {
+    const auto r = run_sculptbench({"--json", "flow", sphere, dir + "/pasted.ply", "--op",
+                                    "paste", "--source", patch});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto info = compute_mesh_info(read_mesh(dir + "/pasted.ply"));
+    EXPECT_TRUE(info.closed && info.manifold);
+    EXPECT_EQ(info.genus.value_or(-1), 0);
+    EXPECT_NEAR(info.bbox_max.y(), 1.08, 0.005);
+  }
+  // Bad input: exit code 2 with the file, field or value named.
+  struct Bad {
+    std::vector<std::string> args;
+    std::string named;
+  };
+  const std::vector<Bad> bad = {
+      {{"flow", sphere, dir + "/x.ply", "--op", "cut", "--primitive", "sphere", "--centre",
+        "5,0,0", "--radius", "0.5"},
+       "removes nothing"},
+      {{"flow", sphere, dir + "/x.ply", "--op", "cut", "--primitive", "sphere", "--centre",
+        "0,1,0", "--radius", "0.5", "--keep", "sideways"},
+       "sideways"},
+      {{"flow", sphere, dir + "/x.ply", "--op", "stitch", "--at", "0,1,0", "--to", "0,-1,0"},
+       "0 boundary loops"},
+      {{"flow", dir + "/halves.obj", dir + "/x.ply", "--op", "stitch", "--at", "0.5,0.9,0",
+        "--to", "0.5,0.91,0"},
+       "same boundary loop"},
+      {{"flow", sphere, dir + "/x.ply", "--op", "paste", "--source", sphere},
+       "source boundary_loops = 0"},
+      {{"flow", sphere, dir + "/x.ply", "--op", "paste"}, "--source"},
+  };
+  for (const auto& b : bad) {
+    const auto r = run_sculptbench(b.args);
+    EXPECT_EQ(r.exit_code, 2) << b.named << "\n" << r.err;
+    EXPECT_NE(r.err.find(b.named), std::string::npos) << r.err;
+  }
 }
 
 }  // namespace

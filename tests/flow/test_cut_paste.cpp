@@ -333,6 +333,33 @@ TEST(CutPaste, PastingWithoutDetailPreservationKeepsThePatchWhereItWasPlaced) {
   }
 }
 
+TEST(CutPaste, PastingAPatchFacingAwayTurnsItToTheTargetsSide) {
+  TriMesh mesh = make_icosphere(1.0, 4);
+  MeshEditor ed(mesh);
+  std::vector<int> peaks;
+  const TriMesh sheet = bumpy_sheet(peaks);
+  TriMesh flipped;  // the same sheet, its faces (and normals) reversed
+  for (auto v : sheet.vertices()) flipped.add_vertex(sheet.point(v));
+  for (auto f : sheet.faces()) {
+    std::vector<VertexHandle> vs;
+    for (auto v : sheet.fv_range(f)) vs.push_back(v);
+    flipped.add_face(vs[0], vs[2], vs[1]);
+  }
+  const PasteReport r = paste_patch(ed, flipped);
+  const MeshInfo info = compacted_info(mesh);
+  EXPECT_TRUE(info.manifold);
+  EXPECT_TRUE(info.closed);
+  EXPECT_TRUE(info.outward_oriented);
+  ASSERT_TRUE(info.genus.has_value());
+  EXPECT_EQ(*info.genus, 0);
+  // The patch's faces are turned to the target's orientation; the geometry is the sheet's, so
+  // the bumps still stand out of the sphere.
+  for (const int i : peaks) {
+    EXPECT_NEAR(ed.point(r.patch_vertices[static_cast<std::size_t>(i)]).norm(), 1.0 + kBump,
+                0.004);
+  }
+}
+
 template <class F>
 std::string invalid_argument_message(F&& f) {
   try {
