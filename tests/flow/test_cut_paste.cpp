@@ -153,6 +153,50 @@ TEST(CutPaste, CylinderThroughASphereLeavesTwoLoops) {
   EXPECT_EQ(compacted_info(mesh).boundary_loops, 2u);
 }
 
+TEST(CutPaste, StitchingTheTwoHolesOfADrilledSphereMakesAHandle) {
+  TriMesh mesh = make_icosphere(1.0, 4);
+  MeshEditor ed(mesh);
+  ImplicitPrimitive cyl;
+  cyl.kind = ImplicitPrimitive::Kind::kCylinder;
+  cyl.axis = V3::UnitX();
+  cyl.radius_m = 0.37;
+  cyl.half_length_m = 2.0;
+  const CutReport cut = cut_with_primitive(ed, cyl);
+  ASSERT_EQ(cut.loops.size(), 2u);
+  const auto before = capture(mesh);
+  const StitchReport r = stitch_loops(ed, cut.loops[0], cut.loops[1]);
+  EXPECT_EQ(r.added_faces, 2 * r.loop_vertices);
+  EXPECT_TRUE(connectivity_consistent(mesh));
+  const MeshInfo info = compacted_info(mesh);
+  EXPECT_TRUE(info.manifold);
+  EXPECT_TRUE(info.closed);
+  EXPECT_EQ(info.components, 1u);
+  ASSERT_TRUE(info.genus.has_value());
+  EXPECT_EQ(*info.genus, 1);  // a tube through the sphere: a drilled hole
+  ASSERT_TRUE(ed.undo());
+  EXPECT_TRUE(capture(mesh) == before);
+}
+
+TEST(CutPaste, SphereCutOutOfASphereKeepsTheLoopOnTheCuttingSphere) {
+  TriMesh mesh = make_icosphere(1.0, 4);
+  MeshEditor ed(mesh);
+  ImplicitPrimitive head;  // seed 002 Fig. 6: a head cut off by an implicit sphere
+  head.centre_m = {0.0, 1.0, 0.0};
+  head.radius_m = 0.55;
+  CutParams p;
+  p.keep = CutKeep::kInside;
+  const CutReport r = cut_with_primitive(ed, head, p);
+  ASSERT_EQ(r.loops.size(), 1u);
+  EXPECT_LE(r.max_contour_distance_m, 1e-8);
+  for (auto v : mesh.vertices()) {
+    EXPECT_LE(signed_distance(head, ed.point(v)), 1e-8);
+  }
+  const MeshInfo info = compacted_info(mesh);
+  EXPECT_TRUE(info.manifold);
+  EXPECT_EQ(info.components, 1u);
+  EXPECT_EQ(info.euler_characteristic, 1);
+}
+
 TEST(CutPaste, CuttingNothingRecordsNothing) {
   TriMesh mesh = make_icosphere(1.0, 2);
   MeshEditor ed(mesh);
