@@ -70,6 +70,7 @@ class ChangeScope {
 struct FieldCutResult {
   std::size_t splits = 0, snapped = 0, removed_faces = 0, unpinched = 0;
   std::vector<std::vector<VertexHandle>> loops;
+  std::unordered_set<int> contour;  // vertices on the cut (and those the unpinching bared)
 };
 
 // Zero crossing of f on [a, b] with f(a) < 0 < f(b): the parameter t in (0, 1).
@@ -279,12 +280,12 @@ FieldCutResult cut_by_field(MeshEditor& editor, const Field& f,
       for (const FaceHandle fh : fans[k]) {
         for (auto w : mesh.fv_range(fh)) {
           work.push_back(w);
+          contour.push_back(w);
         }
         editor.delete_face(fh);
         ++out.removed_faces;
       }
     }
-    contour.push_back(v);
     ++out.unpinched;
   }
 
@@ -295,6 +296,7 @@ FieldCutResult cut_by_field(MeshEditor& editor, const Field& f,
     if (mesh.status(v).deleted()) {
       continue;
     }
+    out.contour.insert(v.idx());
     for (auto h : mesh.voh_range(v)) {
       if (mesh.is_boundary(h) && seen.count(h.idx()) == 0) {
         out.loops.push_back(walk_loop(mesh, h, &seen));
@@ -964,6 +966,14 @@ PasteReport paste_patch(MeshEditor& target, const TriMesh& source_in, const Past
             "1 (the projected source boundary must bound one disc of the target)");
   }
   std::vector<VertexHandle> hole = std::move(cut.loops.front());
+  for (const VertexHandle v : hole) {
+    if (cut.contour.count(v.idx()) == 0) {
+      change.abort();
+      require(false, "paste_patch: hole vertex", v.idx(),
+              "a vertex of the cut (the projected source boundary must lie inside the target, "
+              "not run off its boundary)");
+    }
+  }
 
   // 5. Snapping: equal counts, then the correspondence.
   // The patch's loop in the order that meets the hole's free halfedges: its own boundary order

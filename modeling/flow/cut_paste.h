@@ -46,7 +46,8 @@
 //      vertex (seed 002's quadrisection, by edge splits);
 //   3. the covered region is cut out as in a cut, with the field "signed distance to the
 //      polygon, measured in its plane" over the target vertices connected to the patch's
-//      landing point within the ball around the polygon; it must leave exactly one new loop;
+//      landing point within the ball around the polygon; it must leave exactly one new loop,
+//      all of it on the cut (not running along a boundary the target already had);
 //   4. snapping (seed 002 section 5.4.3): the hole's loop and the patch's boundary are brought
 //      to the same count (shortest hole edges collapsed while the collapse checks allow, else
 //      the patch's longest boundary edge split, and the hole's longest edge split when it has
@@ -69,8 +70,8 @@
 //
 // Input errors throw std::invalid_argument naming the value: a parameter out of range, a loop
 // that is not a boundary loop, loops that share or neighbour vertices, a source that is not a
-// disc, a projected boundary that does not bound one disc of the target. A change already open
-// on the editor is a std::logic_error (each operation is its own change).
+// disc, a projected boundary that does not bound one disc inside the target. A change already
+// open on the editor is a std::logic_error (each operation is its own change).
 //
 // Threading: simulation thread (the editor's owner); boundary_loops is a pure function.
 #pragma once

@@ -405,6 +405,24 @@ TEST(CutPaste, PastingAPatchFacingAwayTurnsItToTheTargetsSide) {
 }
 
 template <class F>
+std::string invalid_argument_message(F&& f);
+
+TEST(CutPaste, PastingOffTheTargetsEdgeThrowsAndLeavesItUnchanged) {
+  // The sheet hangs over the edge of an open grid: the hole would run along the grid's own
+  // boundary, which no disc can be snapped to.
+  TriMesh mesh = make_grid(-1.0, 0.1, -1.0, 1.0, 30, 50, 1.0);
+  MeshEditor ed(mesh);
+  const auto before = capture(mesh);
+  std::vector<int> peaks;
+  const TriMesh sheet = bumpy_sheet(peaks);
+  const std::string m = invalid_argument_message([&] { paste_patch(ed, sheet); });
+  EXPECT_NE(m.find("paste_patch: hole vertex"), std::string::npos) << m;
+  EXPECT_EQ(ed.undo_depth(), 0u);
+  EXPECT_EQ(ed.redo_depth(), 0u);
+  EXPECT_TRUE(capture(mesh) == before);
+}
+
+template <class F>
 std::string invalid_argument_message(F&& f) {
   try {
     f();
