@@ -1,11 +1,12 @@
 #include "modeling/scraping/sanding.h"
 
-#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
 #include <utility>
+
+#include <Eigen/Cholesky>
 
 #include "modeling/flow/curvature.h"
 #include "modeling/scraping/rake.h"
@@ -24,12 +25,23 @@ constexpr double kMinRcond = 1e-9;
 
 void require(bool ok, const std::string& field, double value, const std::string& expected) {
   if (!ok) {
-    throw std::invalid_argument("sanding " + field + " = " + std::to_string(value) +
-                                ": expected " + expected);
+    throw std::invalid_argument("sanding " + field + " = " + std::to_string(value) + ": expected " +
+                                expected);
   }
 }
 
-bool finite_positive(double x) { return std::isfinite(x) && x > 0.0; }
+double first_non_finite(const Eigen::Isometry3d& T) {
+  for (int i = 0; i < 16; ++i) {
+    if (!std::isfinite(T.matrix().data()[i])) {
+      return T.matrix().data()[i];
+    }
+  }
+  return 0.0;
+}
+
+bool finite_positive(double x) {
+  return std::isfinite(x) && x > 0.0;
+}
 
 double falloff(double rho2, double r2) {
   const double s = 1.0 - rho2 / r2;
@@ -74,12 +86,12 @@ SandingReport sand(flow::MeshEditor& editor, const SandingPad& pad,
                    double normal_force_n, const SandingParams& params) {
   validate(pad);
   validate(params);
-  require(std::isfinite(normal_force_n) && normal_force_n >= 0.0, "normal_force_n",
-          normal_force_n, "a finite force >= 0");
-  require(T_world_pad_a.matrix().allFinite(), "T_world_pad_a", T_world_pad_a.translation().x(),
-          "a finite pose");
-  require(T_world_pad_b.matrix().allFinite(), "T_world_pad_b", T_world_pad_b.translation().x(),
-          "a finite pose");
+  require(std::isfinite(normal_force_n) && normal_force_n >= 0.0, "normal_force_n", normal_force_n,
+          "a finite force >= 0");
+  require(T_world_pad_a.matrix().allFinite(), "T_world_pad_a entry",
+          first_non_finite(T_world_pad_a), "a finite pose");
+  require(T_world_pad_b.matrix().allFinite(), "T_world_pad_b entry",
+          first_non_finite(T_world_pad_b), "a finite pose");
   TriMesh& mesh = editor.mesh();
   SandingReport report;
 
@@ -100,9 +112,18 @@ SandingReport sand(flow::MeshEditor& editor, const SandingPad& pad,
     const Eigen::Isometry3d T = interpolate_pose(T_world_pad_a, T_world_pad_b, (k + 0.5) / n);
     const Eigen::Isometry3d T_inv = T.inverse();
     const V3 z = T.linear().col(2);
-    std::vector<VertexHandle> near = editor.vertices_in_ball(T.translation(), query_r);
-    // Index order: a result that does not depend on the hash grid's iteration order.
-    std::sort(near.begin(), near.end());
+    std::vector<VertexHandle> near;
+    if (params.whole_mesh) {
+      near.reserve(mesh.n_vertices());
+      for (auto v : mesh.vertices()) {
+        near.push_back(v);
+      }
+    } else {
+      near = editor.vertices_in_ball(T.translation(), query_r);
+      // Index order, as the whole-mesh baseline visits them: the same result either way, and one
+      // that does not depend on the hash grid's iteration order.
+      std::sort(near.begin(), near.end());
+    }
     moves.clear();
     for (const VertexHandle v : near) {
       const V3 p = editor.point(v);
@@ -156,8 +177,7 @@ SandingReport sand(flow::MeshEditor& editor, const SandingPad& pad,
 SandingSnapshot build_sanding_snapshot(const flow::MeshEditor& editor, const SandingPad& pad,
                                        const Eigen::Isometry3d& T_world_pad, double margin_m) {
   validate(pad);
-  require(std::isfinite(margin_m) && margin_m >= 0.0, "margin_m", margin_m,
-          "a finite length >= 0");
+  require(std::isfinite(margin_m) && margin_m >= 0.0, "margin_m", margin_m, "a finite length >= 0");
   const TriMesh& mesh = editor.mesh();
   std::vector<VertexHandle> near =
       editor.vertices_in_ball(T_world_pad.translation(), pad.radius_m + margin_m);
@@ -179,8 +199,7 @@ SandingSnapshot build_sanding_snapshot(const flow::MeshEditor& editor, const San
 }
 
 SandingForce sanding_force(const SandingSnapshot& snapshot, const SandingPad& pad,
-                           const SandingForceParams& params,
-                           const Eigen::Isometry3d& T_world_pad,
+                           const SandingForceParams& params, const Eigen::Isometry3d& T_world_pad,
                            const V3& velocity_world_m_per_s) noexcept {
   SandingForce out;
   const double R = pad.radius_m;
@@ -192,8 +211,8 @@ SandingForce sanding_force(const SandingSnapshot& snapshot, const SandingPad& pa
       !velocity_world_m_per_s.allFinite()) {
     return out;
   }
-  const std::size_t count = std::min({snapshot.points_m.size(), snapshot.normals.size(),
-                                      snapshot.areas_m2.size()});
+  const std::size_t count =
+      std::min({snapshot.points_m.size(), snapshot.normals.size(), snapshot.areas_m2.size()});
   const Eigen::Isometry3d T_pad_world = T_world_pad.inverse();
   const V3 z_world = T_world_pad.linear().col(2);
   const double r2 = R * R;

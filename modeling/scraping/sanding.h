@@ -59,10 +59,11 @@
 // its force must still pass the device's force guard.
 #pragma once
 
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 #include <cstdint>
 #include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "modeling/flow/flow.h"
 #include "modeling/flow/mutation.h"
@@ -81,8 +82,11 @@ struct SandingParams {
   double reach_m = 0.01;          // and at most this far above it (deeper is not this side)
   bool remesh = true;
   double max_edge_m = 0.004;
-  double min_edge_m = 0.0015;     // 0 < min <= max / 2
-  double relax_weight = 0.0;      // tangential relaxation of the sanded vertices, [0, 1]
+  double min_edge_m = 0.0015;  // 0 < min <= max / 2
+  double relax_weight = 0.0;   // tangential relaxation of the sanded vertices, [0, 1]
+  // Baseline for benchmarks: examine every vertex of the mesh in each sub-step instead of those
+  // the editor's spatial index returns near the pad (same result, cost proportional to the mesh).
+  bool whole_mesh = false;
 };
 
 // Throws std::invalid_argument naming the field and value.
@@ -91,8 +95,8 @@ void validate(const SandingParams& params);
 
 struct SandingReport {
   int substeps = 0;
-  double travel_m = 0.0;   // across the face
-  std::size_t moved = 0;   // vertex displacements applied (a vertex may count more than once)
+  double travel_m = 0.0;  // across the face
+  std::size_t moved = 0;  // vertex displacements applied (a vertex may count more than once)
   double max_displacement_m = 0.0;
   flow::RemeshReport remesh;
 };
@@ -122,15 +126,15 @@ SandingSnapshot build_sanding_snapshot(const flow::MeshEditor& editor, const San
                                        const Eigen::Isometry3d& T_world_pad, double margin_m);
 
 struct SandingForceParams {
-  double stiffness_n_per_m = 2000.0;          // pad against the surface
-  double friction_coefficient = 0.6;          // mu, paper on clay
+  double stiffness_n_per_m = 2000.0;  // pad against the surface
+  double friction_coefficient = 0.6;  // mu, paper on clay
   double velocity_regularisation_m_per_s = 0.005;
-  double contact_band_m = 0.001;              // points this far below the face shape the fit
-  double reach_m = 0.01;                      // compression beyond this is ignored
+  double contact_band_m = 0.001;  // points this far below the face shape the fit
+  double reach_m = 0.01;          // compression beyond this is ignored
 };
 
 struct SandingForce {
-  Eigen::Vector3d total_n = Eigen::Vector3d::Zero();     // on the pad (what the hand feels)
+  Eigen::Vector3d total_n = Eigen::Vector3d::Zero();  // on the pad (what the hand feels)
   Eigen::Vector3d normal_n = Eigen::Vector3d::Zero();
   Eigen::Vector3d friction_n = Eigen::Vector3d::Zero();
   Eigen::Vector3d contact_normal = Eigen::Vector3d::Zero();  // unit, world; zero out of contact
@@ -145,8 +149,7 @@ struct SandingForce {
 // Pure function of its arguments (see the header comment); never throws, never allocates.
 // Parameters out of range (non-finite, negative) give no force.
 SandingForce sanding_force(const SandingSnapshot& snapshot, const SandingPad& pad,
-                           const SandingForceParams& params,
-                           const Eigen::Isometry3d& T_world_pad,
+                           const SandingForceParams& params, const Eigen::Isometry3d& T_world_pad,
                            const Eigen::Vector3d& velocity_world_m_per_s) noexcept;
 
 }  // namespace sb::modeling::scraping

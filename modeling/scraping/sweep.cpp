@@ -22,7 +22,9 @@ constexpr double kPi = 3.14159265358979323846;
 // Below this (relative to 1) a projected direction counts as zero: the rule's frame is undefined.
 constexpr double kDegenerate = 1e-9;
 
-[[noreturn]] void bad(const std::string& what) { throw std::invalid_argument("sweep " + what); }
+[[noreturn]] void bad(const std::string& what) {
+  throw std::invalid_argument("sweep " + what);
+}
 
 std::string str(const V3& v) {
   std::ostringstream s;
@@ -259,15 +261,16 @@ std::vector<M3> frames_for(const Path& path, const SweepParams& params) {
       }
       std::vector<std::optional<M3>> f(n);
       for (std::size_t k = 0; k < n; ++k) {
-        const V3 sn = unit_or_throw(params.surface_normal(path.p[k]),
-                                    "surface normal at poses[" + std::to_string(path.pose[k]) +
-                                        "] " + str(path.p[k]));
+        const V3 sn = unit_or_throw(
+            params.surface_normal(path.p[k]),
+            "surface normal at poses[" + std::to_string(path.pose[k]) + "] " + str(path.p[k]));
         if (auto z = normal_part(path.t[k], sn)) {
           f[k] = from_yz(sn, *z);
         }
       }
-      F = fill_undefined(f, "trajectory: along the surface normal everywhere, expected a path "
-                            "across the surface");
+      F = fill_undefined(f,
+                         "trajectory: along the surface normal everywhere, expected a path "
+                         "across the surface");
       break;
     }
   }
@@ -387,9 +390,9 @@ const char* to_string(SweepRule rule) {
 }
 
 bool parse_sweep_rule(const std::string& name, SweepRule& out) {
-  for (const SweepRule r : {SweepRule::kConstant, SweepRule::kConstantAxis, SweepRule::kFrenet,
-                            SweepRule::kEnhancedFrenet, SweepRule::kAlongPlane,
-                            SweepRule::kSurfaceBased}) {
+  for (const SweepRule r :
+       {SweepRule::kConstant, SweepRule::kConstantAxis, SweepRule::kFrenet,
+        SweepRule::kEnhancedFrenet, SweepRule::kAlongPlane, SweepRule::kSurfaceBased}) {
     if (name == to_string(r)) {
       out = r;
       return true;
@@ -465,8 +468,9 @@ TriMesh sweep_profile(const SweepProfile& profile, const std::vector<Eigen::Isom
   const auto face = [&](std::size_t a, std::size_t b, std::size_t c) {
     const auto f = flip ? mesh.add_face(vh[a], vh[c], vh[b]) : mesh.add_face(vh[a], vh[b], vh[c]);
     if (!f.is_valid()) {
-      throw std::logic_error("sweep: a face could not be added (a bug: the sweep's faces are "
-                             "manifold by construction)");
+      throw std::logic_error(
+          "sweep: a face could not be added (a bug: the sweep's faces are "
+          "manifold by construction)");
     }
   };
   const std::size_t segments = profile.closed ? m : m - 1;

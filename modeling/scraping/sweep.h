@@ -51,11 +51,12 @@
 // call from the caller's thread).
 #pragma once
 
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 #include <functional>
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "modeling/mesh/mesh.h"
 
@@ -89,7 +90,7 @@ struct SweepParams {
   Eigen::Vector3d axis = Eigen::Vector3d::UnitY();          // kConstantAxis
   Eigen::Vector3d plane_normal = Eigen::Vector3d::UnitY();  // kAlongPlane
   SurfaceNormalFn surface_normal;                           // kSurfaceBased
-  bool cap_ends = true;  // closed profiles only
+  bool cap_ends = true;                                     // closed profiles only
 };
 
 // The frames of the rule along the trajectory, one per distinct position (translation P_k,

@@ -1,10 +1,10 @@
 // Sanding: a noisy plane gets smoother (more with more pressure and travel), a flat one stays
 // flat, nothing is added, the mesh stays a closed manifold and undo is exact; the force: friction
 // against the sliding, nothing out of contact, the shape under the pad in the force's direction.
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <random>
+
+#include <gtest/gtest.h>
 
 #include "modeling/flow/curvature.h"
 #include "modeling/flow/mutation.h"
@@ -34,7 +34,9 @@ Eigen::Isometry3d pad_at(const V3& p, const V3& normal = V3::UnitY()) {
   return T;
 }
 
-double volume(const TriMesh& mesh) { return compacted_info(mesh).volume.value_or(0.0); }
+double volume(const TriMesh& mesh) {
+  return compacted_info(mesh).volume.value_or(0.0);
+}
 
 ::testing::AssertionResult closed_manifold(const TriMesh& mesh) {
   const auto c = connectivity_consistent(mesh);
@@ -43,8 +45,8 @@ double volume(const TriMesh& mesh) { return compacted_info(mesh).volume.value_or
   }
   const MeshInfo info = compacted_info(mesh);
   if (!info.manifold || !info.closed || info.nonmanifold_vertices != 0) {
-    return ::testing::AssertionFailure() << "manifold " << info.manifold << " closed "
-                                         << info.closed;
+    return ::testing::AssertionFailure()
+           << "manifold " << info.manifold << " closed " << info.closed;
   }
   return ::testing::AssertionSuccess();
 }
@@ -197,9 +199,8 @@ TEST(Sanding, RandomStrokesKeepAClosedManifoldAndUndoIsExact) {
     V3 t = d.cross(V3(g(rng), g(rng), g(rng))).normalized();
     const V3 c = 0.049 * d;
     editor.begin_change("sand");
-    const SandingReport r =
-        sand(editor, SandingPad{0.015}, pad_at(c - 0.015 * t, d), pad_at(c + 0.015 * t, d),
-             5.0 + 20.0 * (i % 3), params);
+    const SandingReport r = sand(editor, SandingPad{0.015}, pad_at(c - 0.015 * t, d),
+                                 pad_at(c + 0.015 * t, d), 5.0 + 20.0 * (i % 3), params);
     editor.commit_change();
     moved += r.moved;
     ASSERT_TRUE(closed_manifold(mesh)) << "after stroke " << i;
@@ -218,6 +219,24 @@ TEST(Sanding, RandomStrokesKeepAClosedManifoldAndUndoIsExact) {
     ASSERT_TRUE(editor.redo());
   }
   EXPECT_TRUE(capture(mesh) == after);
+}
+
+TEST(Sanding, WholeMeshBaselineSandsTheSame) {
+  // The benchmark's baseline examines every vertex; it must sand exactly what the index finds.
+  TriMesh a = noisy_slab(0.001), b = noisy_slab(0.001);
+  flow::MeshEditor ea(a), eb(b);
+  SandingParams params;
+  strokes(ea, 2, 8.0, params);
+  params.whole_mesh = true;
+  strokes(eb, 2, 8.0, params);
+  auto sa = capture(a), sb = capture(b);
+  // Split-created vertices' colours and normals are uninitialised (test_removal.cpp).
+  sa.colors.clear();
+  sb.colors.clear();
+  sa.vnormals.clear();
+  sb.vnormals.clear();
+  EXPECT_TRUE(sa == sb);
+  EXPECT_NE(sa.points, capture(noisy_slab(0.001)).points);
 }
 
 TEST(Sanding, BadArgumentsThrowNamingTheValue) {
@@ -279,8 +298,8 @@ TEST_F(PadForce, FrictionOpposesTheTangentialVelocity) {
   EXPECT_LT(f.friction_n.dot(v), 0.0);
   EXPECT_TRUE(f.total_n.isApprox(f.normal_n + f.friction_n, 1e-12));
   // Slow sliding fades in rather than switching on.
-  const SandingForce slow = at(V3(0.01, -0.0005, 0.0), 0.1 * params_.velocity_regularisation_m_per_s *
-                                                          V3::UnitX());
+  const SandingForce slow =
+      at(V3(0.01, -0.0005, 0.0), 0.1 * params_.velocity_regularisation_m_per_s * V3::UnitX());
   EXPECT_NEAR(slow.friction_n.norm(), 0.1 * params_.friction_coefficient * slow.normal_n.norm(),
               1e-9);
 }
@@ -315,8 +334,8 @@ TEST(PadForceShape, TheShapeUnderThePadTurnsTheForce) {
   }
   flow::MeshEditor editor(mesh_);
   const auto T = pad_at(V3(0, -0.0003, 0));
-  const SandingForce f = sanding_force(build_sanding_snapshot(editor, pad_, T, 0.005), pad_,
-                                       params_, T, V3::Zero());
+  const SandingForce f =
+      sanding_force(build_sanding_snapshot(editor, pad_, T, 0.005), pad_, params_, T, V3::Zero());
   ASSERT_TRUE(f.in_contact);
   EXPECT_LT(f.contact_normal.x(), -0.02);
   EXPECT_NEAR(f.contact_normal.z(), 0.0, 0.05 * std::abs(f.contact_normal.x()));

@@ -1,11 +1,11 @@
 // Sweep operators: a straight sweep of a circle is a cylinder; each of the six motion rules'
 // frames has its defining property; the surfaces are consistently oriented manifolds; bad input
 // throws naming the value.
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <limits>
 #include <string>
+
+#include <gtest/gtest.h>
 
 #include "modeling/mesh/mesh_info.h"
 #include "modeling/mesh/primitives.h"
@@ -102,11 +102,13 @@ TEST(Sweep, StraightSweepOfACircleIsACylinderUnderEveryRule) {
   std::reverse(cw.points_m.begin(), cw.points_m.end());
   SweepParams constant;
   constant.rule = SweepRule::kConstant;
-  EXPECT_TRUE(closed_outward(sweep_profile(circle, line(V3(0, 0, length), V3::Zero(), 5), constant)));
+  EXPECT_TRUE(
+      closed_outward(sweep_profile(circle, line(V3(0, 0, length), V3::Zero(), 5), constant)));
   EXPECT_TRUE(closed_outward(sweep_profile(cw, line(V3::Zero(), V3(0, 0, length), 5), constant)));
   // Uncapped: a tube with two boundary loops.
   constant.cap_ends = false;
-  const MeshInfo tube = compute_mesh_info(sweep_profile(circle, line(V3::Zero(), V3(0, 0, length), 5), constant));
+  const MeshInfo tube =
+      compute_mesh_info(sweep_profile(circle, line(V3::Zero(), V3(0, 0, length), 5), constant));
   EXPECT_TRUE(tube.manifold);
   EXPECT_EQ(tube.boundary_loops, 2u);
 }
