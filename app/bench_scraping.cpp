@@ -10,21 +10,26 @@
 //                           local remeshing, recorded for undo, plus the height patch for the
 //                           haptic loop. Baseline: the same update testing every vertex against
 //                           the sweep and rasterising every face for the patch.
+//   scraping.sanding_1m.ms  one geometry update at 60 Hz of a 2 cm sanding pad pressed with 10 N
+//                           and moving 5 mm over the 1M-triangle grid roughened by 0.2 spacing of
+//                           noise: the one-sided smoothing with local remeshing, recorded for undo,
+//                           plus the snapshot the haptic loop's pad force reads. Baseline: the
+//                           same update examining every vertex in each sub-step.
 //
 // Times are the thread's CPU time (CLOCK_THREAD_CPUTIME_ID), as in the flow area: on a shared
 // machine wall time mostly measures the other processes.
-#include <spdlog/spdlog.h>
-
-
 #include <algorithm>
 #include <cmath>
 #include <string>
+
+#include <spdlog/spdlog.h>
 
 #include "app/bench.h"
 #include "modeling/flow/mutation.h"
 #include "modeling/mesh/primitives.h"
 #include "modeling/scraping/cutting_force.h"
 #include "modeling/scraping/removal.h"
+#include "modeling/scraping/sanding.h"
 
 namespace sb::app {
 namespace {
@@ -94,6 +99,51 @@ GeometryTiming time_geometry(modeling::TriMesh& mesh, const scraping::Rake& rake
   return t;
 }
 
+// A grid roughened by a deterministic pattern of +-0.1 spacing (no random state: the same mesh
+// in every run).
+modeling::TriMesh rough(const modeling::TriMesh& grid, double spacing) {
+  modeling::TriMesh mesh = grid;
+  for (auto v : mesh.vertices()) {
+    auto p = mesh.point(v);
+    p[1] = 0.1 * spacing * std::sin(7919.0 * p[0] + 104729.0 * p[2]);
+    mesh.set_point(v, p);
+  }
+  return mesh;
+}
+
+double time_sanding(modeling::TriMesh& mesh, double spacing, int updates, bool baseline,
+                    std::size_t& moved) {
+  modeling::flow::MeshEditor editor(mesh);
+  scraping::SandingParams params;
+  params.max_edge_m = 2.0 * spacing;
+  params.min_edge_m = 0.5 * spacing;
+  params.whole_mesh = baseline;
+  const scraping::SandingPad pad{0.02};
+  const double step_m = kSpeedMPerS / kGeometryHz;
+  const auto pad_at = [](double x) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() << 1, 0, 0, 0, 0, 1, 0, -1, 0;  // normal +y, x along the stroke
+    T.translation() = V3(x, 0.0, 0.5);
+    return T;
+  };
+  double total_ms = 0.0;
+  std::size_t points = 0;
+  for (int k = 0; k < updates; ++k) {
+    const auto a = pad_at(0.3 + k * step_m);
+    const auto b = pad_at(0.3 + (k + 1) * step_m);
+    const double t0 = thread_cpu_ms();
+    editor.begin_change("sand");
+    moved += scraping::sand(editor, pad, a, b, 10.0, params).moved;
+    editor.commit_change();
+    points += scraping::build_sanding_snapshot(editor, pad, b, step_m).points_m.size();
+    total_ms += thread_cpu_ms() - t0;
+  }
+  if (points == 0) {
+    spdlog::warn("bench scraping: the sanding snapshot was empty");
+  }
+  return total_ms / updates;
+}
+
 struct ForceTiming {
   double us_per_tick = 0.0;
   double mean_force_n = 0.0;
@@ -161,12 +211,12 @@ std::vector<Figure> bench_scraping(const BenchOptions& options) {
     const GeometryTiming geo = time_geometry(local, rake, spacing, updates, false);
     modeling::TriMesh whole = grid;
     const GeometryTiming geo_slow = time_geometry(whole, rake, spacing, 3, true);
-    spdlog::info("bench scraping {}: {} triangles; force {:.2f} us/tick ({:.1f} N) vs {:.0f} us "
-                 "brute force ({:.1f} N); geometry {:.2f} ms/update ({} vertices cut) vs {:.1f} "
-                 "ms whole mesh",
-                 size.name, grid.n_faces(), fast.us_per_tick, fast.mean_force_n,
-                 slow.us_per_tick, slow.mean_force_n, geo.ms_per_update, geo.moved,
-                 geo_slow.ms_per_update);
+    spdlog::info(
+        "bench scraping {}: {} triangles; force {:.2f} us/tick ({:.1f} N) vs {:.0f} us "
+        "brute force ({:.1f} N); geometry {:.2f} ms/update ({} vertices cut) vs {:.1f} "
+        "ms whole mesh",
+        size.name, grid.n_faces(), fast.us_per_tick, fast.mean_force_n, slow.us_per_tick,
+        slow.mean_force_n, geo.ms_per_update, geo.moved, geo_slow.ms_per_update);
     const bool big = std::string(size.name) == "1m";
     out.push_back(lower_is_better(std::string("scraping.force_") + size.name + ".us",
                                   fast.us_per_tick, "us", slow.us_per_tick,
@@ -174,6 +224,19 @@ std::vector<Figure> bench_scraping(const BenchOptions& options) {
     out.push_back(lower_is_better(std::string("scraping.geometry_") + size.name + ".ms",
                                   geo.ms_per_update, "ms", geo_slow.ms_per_update,
                                   big ? std::optional<double>(1e3 / kGeometryHz) : std::nullopt));
+    if (big) {
+      std::size_t moved = 0, moved_slow = 0;
+      modeling::TriMesh sanded = rough(grid, spacing);
+      const double sand_ms = time_sanding(sanded, spacing, updates, false, moved);
+      modeling::TriMesh sanded_slow = rough(grid, spacing);
+      const double sand_slow_ms = time_sanding(sanded_slow, spacing, 3, true, moved_slow);
+      spdlog::info(
+          "bench scraping {}: sanding {:.2f} ms/update ({} displacements) vs {:.1f} ms "
+          "examining every vertex",
+          size.name, sand_ms, moved, sand_slow_ms);
+      out.push_back(lower_is_better(std::string("scraping.sanding_") + size.name + ".ms", sand_ms,
+                                    "ms", sand_slow_ms, 1e3 / kGeometryHz));
+    }
   }
   return out;
 }
