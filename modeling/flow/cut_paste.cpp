@@ -1,7 +1,5 @@
 #include "modeling/flow/cut_paste.h"
 
-#include <Eigen/Geometry>
-#include <Eigen/Sparse>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -12,6 +10,9 @@
 #include <string>
 #include <unordered_map>
 #include <unordered_set>
+
+#include <Eigen/Geometry>
+#include <Eigen/Sparse>
 
 #include "modeling/flow/curvature.h"
 #include "modeling/mesh/mesh_info.h"
@@ -405,8 +406,9 @@ double cot_weight(const MeshEditor& editor, HalfedgeHandle h) {
 // Mean-curvature flow (seed 002 eq. 10) of the vertices within `rings` edges of the seam, by
 // `steps` backward-Euler steps (Desbrun et al. 1999) over flow time time_s (<= 0: an eighth
 // of the squared band width w, rings times the band's mean edge: diffusion spreads a kink over
-// sqrt(2 t) = w / 2, while a cylinder of radius r shrinks by t / r only). Implicit, because a cut leaves edges as short as snap_fraction of an
-// edge, which would hold an explicit step (flow.h) to a tiny dt. Each step solves
+// sqrt(2 t) = w / 2, while a cylinder of radius r shrinks by t / r only). Implicit, because a
+// cut leaves edges as short as snap_fraction of an edge, which would hold an explicit step
+// (flow.h) to a tiny dt. Each step solves
 //   (A_i + tau sum_j w_ij) x_i' - tau sum_{j in band} w_ij x_j'
 //       = A_i x_i + tau sum_{j fixed} w_ij x_j
 // (A the mixed area, w the cotangent weights of the current geometry) by a sparse Cholesky
@@ -592,8 +594,8 @@ Projection project_onto(const MeshEditor& editor, const V3& p) {
       vs[k++] = v;
     }
     V3 bary;
-    const V3 q = closest_on_triangle(p, editor.point(vs[0]), editor.point(vs[1]),
-                                     editor.point(vs[2]), bary);
+    const V3 q =
+        closest_on_triangle(p, editor.point(vs[0]), editor.point(vs[1]), editor.point(vs[2]), bary);
     const double d = (q - p).squaredNorm();
     if (d < best) {
       best = d;
@@ -727,8 +729,8 @@ void validate(const StitchParams& p) {
 }
 
 void validate(const PasteParams& p) {
-  require(p.refine_factor > 0.0 && std::isfinite(p.refine_factor), "refine_factor",
-          p.refine_factor, "a finite factor > 0");
+  require(p.refine_factor > 0.0 && std::isfinite(p.refine_factor), "refine_factor", p.refine_factor,
+          "a finite factor > 0");
   require(p.max_refine_passes >= 0, "max_refine_passes", p.max_refine_passes, ">= 0");
   validate(p.cut);
   validate(p.smooth);
@@ -768,9 +770,8 @@ CutReport cut_with_primitive(MeshEditor& editor, const ImplicitPrimitive& primit
   report.loops = std::move(cut.loops);
   for (const auto& loop : report.loops) {
     for (const VertexHandle v : loop) {
-      report.max_contour_distance_m = std::max(report.max_contour_distance_m,
-                                               std::abs(signed_distance(primitive,
-                                                                        editor.point(v))));
+      report.max_contour_distance_m = std::max(
+          report.max_contour_distance_m, std::abs(signed_distance(primitive, editor.point(v))));
     }
   }
   return report;
@@ -813,8 +814,8 @@ StitchReport stitch_loops(MeshEditor& editor, std::vector<VertexHandle> a,
   report.added_faces = add_band(editor, la, lb);
   report.seam = la;
   report.seam.insert(report.seam.end(), lb.begin(), lb.end());
-  const BandResult band = smooth_band(editor, report.seam, params.smooth_rings,
-                                      params.smooth_steps, params.smooth_time_s);
+  const BandResult band = smooth_band(editor, report.seam, params.smooth_rings, params.smooth_steps,
+                                      params.smooth_time_s);
   report.band_vertices = band.vertices;
   report.flow_time_s = band.time_s;
   change.commit();
@@ -863,7 +864,7 @@ PasteReport paste_patch(MeshEditor& target, const TriMesh& source_in, const Past
   require(target_n.norm() > 0.0, "source boundary", "projection",
           "a boundary whose projection has a defined normal");
   V3 axis = newell.norm() > 1e-12 * static_cast<double>(q.size()) ? V3(newell.normalized())
-                                                                   : V3(target_n.normalized());
+                                                                  : V3(target_n.normalized());
   if (axis.dot(target_n) < 0.0) {
     axis = -axis;
   }
@@ -1009,8 +1010,8 @@ PasteReport paste_patch(MeshEditor& target, const TriMesh& source_in, const Past
     }
     std::vector<std::pair<double, std::size_t>> order;
     for (std::size_t i = 0; i < hole.size(); ++i) {
-      order.emplace_back(
-          (target.point(hole[(i + 1) % hole.size()]) - target.point(hole[i])).norm(), i);
+      order.emplace_back((target.point(hole[(i + 1) % hole.size()]) - target.point(hole[i])).norm(),
+                         i);
     }
     std::sort(order.begin(), order.end());
     bool collapsed = false;
@@ -1058,9 +1059,8 @@ PasteReport paste_patch(MeshEditor& target, const TriMesh& source_in, const Past
   std::unordered_set<int> queued;
   for (std::size_t i = 0; i < sl.size(); ++i) {
     const HalfedgeHandle h = patch.find_halfedge(sl[(i + 1) % sl.size()], sl[i]);
-    const FaceHandle f = patch.face_handle(h.is_valid() && patch.is_boundary(h)
-                                               ? patch.opposite_halfedge_handle(h)
-                                               : h);
+    const FaceHandle f = patch.face_handle(
+        h.is_valid() && patch.is_boundary(h) ? patch.opposite_halfedge_handle(h) : h);
     if (f.is_valid() && queued.insert(f.idx()).second) {
       order.push_back(f);
     }
@@ -1090,9 +1090,8 @@ PasteReport paste_patch(MeshEditor& target, const TriMesh& source_in, const Past
 
   // 7. The join band smoothed.
   report.seam = hole;
-  const BandResult band =
-      smooth_band(target, hole, params.smooth.smooth_rings, params.smooth.smooth_steps,
-                  params.smooth.smooth_time_s);
+  const BandResult band = smooth_band(target, hole, params.smooth.smooth_rings,
+                                      params.smooth.smooth_steps, params.smooth.smooth_time_s);
   report.band_vertices = band.vertices;
   change.commit();
   return report;

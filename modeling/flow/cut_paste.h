@@ -76,9 +76,10 @@
 // Threading: simulation thread (the editor's owner); boundary_loops is a pure function.
 #pragma once
 
-#include <Eigen/Core>
 #include <cstddef>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "modeling/flow/implicit.h"
 #include "modeling/flow/mutation.h"
@@ -107,9 +108,9 @@ struct CutReport {
   std::size_t splits = 0;
   std::size_t snapped = 0;  // vertices moved onto the surface
   std::size_t removed_faces = 0;
-  std::size_t unpinched = 0;  // contour vertices whose extra fans were removed
+  std::size_t unpinched = 0;                     // contour vertices whose extra fans were removed
   std::vector<std::vector<VertexHandle>> loops;  // the new boundary loops, halfedge order
-  double max_contour_distance_m = 0.0;  // largest |d| over the loops' vertices
+  double max_contour_distance_m = 0.0;           // largest |d| over the loops' vertices
 };
 
 // Cuts the mesh with the primitive. Nothing is recorded when nothing is on the removed side
@@ -124,11 +125,11 @@ struct StitchParams {
 };
 
 struct StitchReport {
-  std::size_t splits = 0;         // loop edges split to equalise the counts
+  std::size_t splits = 0;  // loop edges split to equalise the counts
   std::size_t added_faces = 0;
-  std::size_t loop_vertices = 0;  // per loop, after equalisation
+  std::size_t loop_vertices = 0;   // per loop, after equalisation
   std::vector<VertexHandle> seam;  // both loops' vertices
-  std::size_t band_vertices = 0;  // vertices that flowed
+  std::size_t band_vertices = 0;   // vertices in the smoothed band
   double flow_time_s = 0.0;
 };
 
@@ -141,8 +142,8 @@ struct PasteParams {
   // Target edges in the landing region longer than this times the patch's mean boundary edge
   // are split; > 0.
   double refine_factor = 1.0;
-  int max_refine_passes = 6;  // >= 0
-  CutParams cut;              // keep is ignored (the covered region is removed)
+  int max_refine_passes = 6;          // >= 0
+  CutParams cut;                      // keep is ignored (the covered region is removed)
   StitchParams smooth = {2, 4, 0.0};  // the join band's smoothing
 };
 
@@ -162,8 +163,7 @@ struct PasteReport {
 
 // Pastes source onto the editor's mesh. source must be a disc (one face-connected component,
 // one boundary loop, Euler characteristic 1) placed near the target.
-PasteReport paste_patch(MeshEditor& target, const TriMesh& source,
-                        const PasteParams& params = {});
+PasteReport paste_patch(MeshEditor& target, const TriMesh& source, const PasteParams& params = {});
 
 // Throws std::invalid_argument naming the field.
 void validate(const CutParams& params);

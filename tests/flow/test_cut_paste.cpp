@@ -1,13 +1,13 @@
 // Cutting with implicit primitives, contour stitching with a smoothed seam, pasting (with
 // detail preservation), their exact undo, and the mutation layer's add_vertex / abort_change.
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
 #include <string>
 #include <unordered_set>
 #include <vector>
+
+#include <gtest/gtest.h>
 
 #include "modeling/flow/curvature.h"
 #include "modeling/flow/cut_paste.h"
@@ -29,13 +29,15 @@ std::unordered_set<int> rings_around(const TriMesh& m, const std::vector<VertexH
   std::unordered_set<int> in(seed.size());
   std::vector<VertexHandle> front;
   for (const VertexHandle v : seed) {
-    if (in.insert(v.idx()).second) front.push_back(v);
+    if (in.insert(v.idx()).second)
+      front.push_back(v);
   }
   for (int r = 0; r < rings; ++r) {
     std::vector<VertexHandle> next;
     for (const VertexHandle v : front) {
       for (auto w : m.vv_range(v)) {
-        if (in.insert(w.idx()).second) next.push_back(w);
+        if (in.insert(w.idx()).second)
+          next.push_back(w);
       }
     }
     front = std::move(next);
@@ -48,7 +50,8 @@ std::unordered_set<int> rings_around(const TriMesh& m, const std::vector<VertexH
 double max_dihedral(const TriMesh& m, const std::unordered_set<int>& region) {
   double worst = 0.0;
   for (auto e : m.edges()) {
-    if (m.is_boundary(e)) continue;
+    if (m.is_boundary(e))
+      continue;
     const auto h = m.halfedge_handle(e, 0);
     if (region.count(m.from_vertex_handle(h).idx()) == 0 ||
         region.count(m.to_vertex_handle(h).idx()) == 0) {
@@ -66,7 +69,8 @@ double max_curvature_near(const TriMesh& m, const std::vector<VertexHandle>& sea
   double worst = 0.0;
   for (const int i : rings_around(m, seam, 2)) {
     const VertexHandle v(i);
-    if (!m.is_boundary(v)) worst = std::max(worst, laplace_beltrami(m, v).norm());
+    if (!m.is_boundary(v))
+      worst = std::max(worst, laplace_beltrami(m, v).norm());
   }
   return worst;
 }
@@ -223,7 +227,8 @@ void cut_tube(MeshEditor& ed, CutTube& t) {
   t.loops = cut_with_primitive(ed, slab).loops;
   ed.begin_change("shift");
   for (auto v : t.mesh.vertices()) {
-    if (ed.point(v).y() > 1.0) ed.move_vertex(v, ed.point(v) + V3(0.06, 0.0, 0.0));
+    if (ed.point(v).y() > 1.0)
+      ed.move_vertex(v, ed.point(v) + V3(0.06, 0.0, 0.0));
   }
   ed.commit_change();
 }
@@ -283,7 +288,8 @@ TEST(CutPaste, StitchingATubeCutInTwoJoinsItWithASmoothSeam) {
   std::size_t outside = 0;
   for (std::size_t i = 0; i < old_points.size(); ++i) {
     const VertexHandle v(static_cast<int>(i));
-    if (t.mesh.status(v).deleted() || band.count(v.idx()) != 0) continue;
+    if (t.mesh.status(v).deleted() || band.count(v.idx()) != 0)
+      continue;
     ++outside;
     EXPECT_EQ(ed.point(v), old_points[i]) << "vertex " << i;  // bit-identical
   }
@@ -305,7 +311,8 @@ TriMesh bumpy_sheet(std::vector<int>& peaks) {
     for (const double cx : {-0.1, 0.1}) {
       const double r2 = (p[0] - cx) * (p[0] - cx) + p[2] * p[2];
       h += kBump * std::exp(-r2 / (0.05 * 0.05));
-      if (r2 < 1e-12) peaks.push_back(v.idx());
+      if (r2 < 1e-12)
+        peaks.push_back(v.idx());
     }
     sheet.set_point(v, {p[0], p[1] + h, p[2]});
   }
@@ -345,7 +352,8 @@ TEST(CutPaste, PastingABumpyDiscOntoASphereKeepsTheBumpsAlongTheNormals) {
     const auto q = sheet.point(v);
     if (std::abs(q[1] - 1.03) < 1e-9 && !sheet.is_boundary(v)) {
       const double rho = std::hypot(q[0], q[2]);
-      if (rho < 0.2) continue;  // might be in the smoothed band otherwise: measure the middle
+      if (rho < 0.2)
+        continue;  // might be in the smoothed band otherwise: measure the middle
       ++flat;
       EXPECT_NEAR(ed.point(r.patch_vertices[static_cast<std::size_t>(v.idx())]).norm(), 1.0, 0.01);
     }
@@ -383,10 +391,12 @@ TEST(CutPaste, PastingAPatchFacingAwayTurnsItToTheTargetsSide) {
   std::vector<int> peaks;
   const TriMesh sheet = bumpy_sheet(peaks);
   TriMesh flipped;  // the same sheet, its faces (and normals) reversed
-  for (auto v : sheet.vertices()) flipped.add_vertex(sheet.point(v));
+  for (auto v : sheet.vertices())
+    flipped.add_vertex(sheet.point(v));
   for (auto f : sheet.faces()) {
     std::vector<VertexHandle> vs;
-    for (auto v : sheet.fv_range(f)) vs.push_back(v);
+    for (auto v : sheet.fv_range(f))
+      vs.push_back(v);
     flipped.add_face(vs[0], vs[2], vs[1]);
   }
   const PasteReport r = paste_patch(ed, flipped);
@@ -399,8 +409,7 @@ TEST(CutPaste, PastingAPatchFacingAwayTurnsItToTheTargetsSide) {
   // The patch's faces are turned to the target's orientation; the geometry is the sheet's, so
   // the bumps still stand out of the sphere.
   for (const int i : peaks) {
-    EXPECT_NEAR(ed.point(r.patch_vertices[static_cast<std::size_t>(i)]).norm(), 1.0 + kBump,
-                0.004);
+    EXPECT_NEAR(ed.point(r.patch_vertices[static_cast<std::size_t>(i)]).norm(), 1.0 + kBump, 0.004);
   }
 }
 
@@ -438,7 +447,8 @@ TEST(CutPaste, BadInputThrowsNamingTheValueAndChangesNothing) {
   const auto before = capture(mesh);
   CutParams cp;
   cp.snap_fraction = 0.7;
-  std::string m = invalid_argument_message([&] { cut_with_primitive(ed, half_space_box(0.0), cp); });
+  std::string m =
+      invalid_argument_message([&] { cut_with_primitive(ed, half_space_box(0.0), cp); });
   EXPECT_NE(m.find("snap_fraction = 0.7"), std::string::npos) << m;
   ImplicitPrimitive bad;
   bad.radius_m = -1.0;
@@ -449,8 +459,7 @@ TEST(CutPaste, BadInputThrowsNamingTheValueAndChangesNothing) {
   sp.smooth_rings = 0;
   m = invalid_argument_message([&] { stitch_loops(ed, {}, {}, sp); });
   EXPECT_NE(m.find("smooth_rings = 0"), std::string::npos) << m;
-  const std::vector<VertexHandle> not_a_loop = {VertexHandle(0), VertexHandle(1),
-                                                VertexHandle(2)};
+  const std::vector<VertexHandle> not_a_loop = {VertexHandle(0), VertexHandle(1), VertexHandle(2)};
   m = invalid_argument_message([&] { stitch_loops(ed, not_a_loop, not_a_loop); });
   EXPECT_NE(m.find("loop a vertex"), std::string::npos) << m;
 
