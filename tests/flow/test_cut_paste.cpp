@@ -299,6 +299,39 @@ TEST(CutPaste, StitchingATubeCutInTwoJoinsItWithASmoothSeam) {
   EXPECT_TRUE(capture(t.mesh) == before);
 }
 
+TEST(CutPaste, StitchingTwoMeshesWithUnequalLoopsJoinsThem) {
+  // Two open tubes put in one mesh, 32 and 20 segments, 0.2 apart along y.
+  TriMesh mesh = make_open_cylinder(0.5, 1.0, 32, 10);
+  TriMesh upper = make_open_cylinder(0.45, 1.0, 20, 10);
+  for (auto v : upper.vertices())
+    upper.set_point(v, upper.point(v) + OpenMesh::Vec3d(0, 1.2, 0));
+  append_mesh(mesh, upper);
+  MeshEditor ed(mesh);
+  std::vector<VertexHandle> low, high;  // the loops at y = 1 and y = 1.2
+  for (const auto& loop : boundary_loops(mesh)) {
+    const double y = ed.point(loop.front()).y();
+    if (std::abs(y - 1.0) < 1e-9)
+      low = loop;
+    if (std::abs(y - 1.2) < 1e-9)
+      high = loop;
+  }
+  ASSERT_EQ(low.size(), 32u);
+  ASSERT_EQ(high.size(), 20u);
+  const auto before = capture(mesh);
+  const StitchReport r = stitch_loops(ed, low, high);
+  EXPECT_EQ(r.loop_vertices, 32u);
+  EXPECT_EQ(r.splits, 12u);
+  EXPECT_TRUE(connectivity_consistent(mesh));
+  const MeshInfo info = compacted_info(mesh);
+  EXPECT_TRUE(info.manifold);
+  EXPECT_EQ(info.components, 1u);
+  EXPECT_EQ(info.boundary_loops, 2u);
+  EXPECT_EQ(info.euler_characteristic, 0);
+  EXPECT_EQ(info.degenerate_faces, 0u);
+  ASSERT_TRUE(ed.undo());
+  EXPECT_TRUE(capture(mesh) == before);
+}
+
 // A square sheet (a disc) over the sphere's north pole with two Gaussian bumps of height
 // kBump, flat near its boundary.
 constexpr double kBump = 0.08;
