@@ -1,6 +1,8 @@
 // Sweep operators: a straight sweep of a circle is a cylinder; each of the six motion rules'
 // frames has its defining property; the surfaces are consistently oriented manifolds; bad input
 // throws naming the value.
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -64,6 +66,59 @@ double polygon_area(const SweepProfile& p) {
            << info.components << " genus " << info.genus.value_or(-1);
   }
   return ::testing::AssertionSuccess();
+}
+
+// Whether some edge of the mesh passes through a face it does not touch (Moeller-Trumbore): two
+// triangle surfaces that cross each other always have such an edge.
+bool self_intersects(const TriMesh& mesh) {
+  std::vector<std::array<V3, 3>> tri;
+  std::vector<std::array<int, 3>> ids;
+  for (auto f : mesh.faces()) {
+    std::array<V3, 3> t;
+    std::array<int, 3> id{};
+    int i = 0;
+    for (auto v : mesh.fv_range(f)) {
+      t[static_cast<std::size_t>(i)] = to_eigen(mesh.point(v));
+      id[static_cast<std::size_t>(i)] = v.idx();
+      ++i;
+    }
+    tri.push_back(t);
+    ids.push_back(id);
+  }
+  for (auto e : mesh.edges()) {
+    const auto h = mesh.halfedge_handle(e, 0);
+    const int ia = mesh.from_vertex_handle(h).idx(), ib = mesh.to_vertex_handle(h).idx();
+    const V3 a = to_eigen(mesh.point(mesh.from_vertex_handle(h)));
+    const V3 b = to_eigen(mesh.point(mesh.to_vertex_handle(h)));
+    const V3 lo = a.cwiseMin(b), hi = a.cwiseMax(b);
+    for (std::size_t k = 0; k < tri.size(); ++k) {
+      const auto& id = ids[k];
+      if (std::find(id.begin(), id.end(), ia) != id.end() ||
+          std::find(id.begin(), id.end(), ib) != id.end()) {
+        continue;
+      }
+      const auto& t = tri[k];
+      if ((t[0].cwiseMax(t[1]).cwiseMax(t[2]).array() < lo.array()).any() ||
+          (t[0].cwiseMin(t[1]).cwiseMin(t[2]).array() > hi.array()).any()) {
+        continue;
+      }
+      const V3 d = b - a, e1 = t[1] - t[0], e2 = t[2] - t[0];
+      const V3 pv = d.cross(e2);
+      const double det = e1.dot(pv);
+      if (std::abs(det) < 1e-18) {
+        continue;
+      }
+      const V3 tv = a - t[0];
+      const double u = tv.dot(pv) / det;
+      const V3 qv = tv.cross(e1);
+      const double v = d.dot(qv) / det;
+      const double s = e2.dot(qv) / det;
+      if (u > 1e-9 && v > 1e-9 && u + v < 1.0 - 1e-9 && s > 1e-9 && s < 1.0 - 1e-9) {
+        return true;
+      }
+    }
+  }
+  return false;
 }
 
 std::string message_of(const std::function<void()>& f) {
@@ -198,6 +253,11 @@ TEST(SweepFrames, EnhancedFrenetHasNoFlipAtAnInflection) {
   }
   EXPECT_LT(frenet_worst, 0.0);  // the Frenet normal flips side at the inflection
   EXPECT_GT(rmf_worst, 0.999);
+  // Its tube is a clean surface; the tight coil below is not (the check can fail).
+  SweepParams capped = rmf;
+  EXPECT_FALSE(self_intersects(sweep_profile(circle_profile(0.005, 16), poses, capped)));
+  EXPECT_TRUE(self_intersects(
+      sweep_profile(circle_profile(0.03, 16), helix(0.01, 0.004, 2.0, 80), capped)));
   // A planar curve: the transported axis that starts on the plane's normal stays on it.
   for (const auto& F : e) {
     EXPECT_GT(std::abs(F.linear().col(0).dot(V3::UnitZ())), 1.0 - 1e-9);
@@ -304,8 +364,9 @@ TEST(Sweep, CurvedSweepsAreClosedOutwardManifoldsOfTheRightVolume) {
   for (const SweepRule rule : {SweepRule::kEnhancedFrenet, SweepRule::kFrenet}) {
     SweepParams params;
     params.rule = rule;
-    const TriMesh mesh = sweep_profile(star, helix(a, b, turns, 400), params);
+    const TriMesh mesh = sweep_profile(star, helix(a, b, turns, 150), params);
     ASSERT_TRUE(closed_outward(mesh)) << to_string(rule);
+    EXPECT_FALSE(self_intersects(mesh)) << to_string(rule);
     const double length = std::hypot(a, b) * 2.0 * kPi * turns;
     EXPECT_NEAR(*compute_mesh_info(mesh).volume, polygon_area(star) * length,
                 0.01 * polygon_area(star) * length)
