@@ -557,6 +557,7 @@ struct Polygoniser::State {
   Eigen::Vector3i npts = Eigen::Vector3i::Zero();
   Eigen::Vector3i nblocks = Eigen::Vector3i::Zero();
   std::vector<float> values;
+  std::vector<double> ball_soa;  // every metaball's centre x, then y, then z
   std::vector<Block> blocks;
   double tol = 0.0;
   double margin = 0.0;
@@ -642,10 +643,26 @@ struct Polygoniser::State {
                       model.support_radius);
   }
 
+  void set_model(const FieldModel& m) {
+    model = m;
+    const std::size_t nb = model.balls.size();
+    ball_soa.resize(3 * nb);
+    for (std::size_t i = 0; i < nb; ++i) {
+      for (std::size_t a = 0; a < 3; ++a) {
+        ball_soa[a * nb + i] = model.balls[i].centre[static_cast<Eigen::Index>(a)];
+      }
+    }
+  }
   void classify_all();
   bool border_may_be_inside() const;
   void decide_activity();
   void evaluate_block(std::size_t b);
+  // The values of the (kB + 1)^3 points block bc's cells and edges read (its own and the first
+  // layer of its + neighbours), local index i + kL (j + kL k); `ok` is 0 where the point is off
+  // the grid or in a block that holds no values.
+  static constexpr int kL = kB + 1;
+  void gather_local(const Eigen::Vector3i& bc, std::array<float, kL * kL * kL>& lv,
+                    std::array<std::uint8_t, kL * kL * kL>& ok) const;
   void extract_vertices(std::size_t b);
   // The block's approximation of the field's gradient at each position (near metaballs in
   // single precision).
@@ -897,14 +914,26 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       return std::clamp(std::ilogb(x) + 120, 1, kBuckets - 1);
     };
     const std::size_t nb = model.balls.size();
+    // Squared distances of the metaballs from the box, in a loop the compiler vectorises.
+    std::vector<double> ball_d2(nb);
+    {
+      const double* cx = ball_soa.data();
+      const double* cy = cx + nb;
+      const double* cz = cy + nb;
+      for (std::size_t i = 0; i < nb; ++i) {
+        const double dx = std::max(std::max(box.lo.x() - cx[i], 0.0), cx[i] - box.hi.x());
+        const double dy = std::max(std::max(box.lo.y() - cy[i], 0.0), cy[i] - box.hi.y());
+        const double dz = std::max(std::max(box.lo.z() - cz[i], 0.0), cz[i] - box.hi.z());
+        ball_d2[i] = dx * dx + dy * dy + dz * dz;
+      }
+    }
     for (std::size_t i = 0; i < nb; ++i) {
-      const auto& ball = model.balls[i];
-      const double d2 = dist2_min(box, ball.centre);
+      const double d2 = ball_d2[i];
       if (kernel == Kernel::kBounded) {
         bucket_of[i] = static_cast<std::int16_t>(d2 < r * r ? kBuckets - 1 : -1);
         continue;
       }
-      const double e = coef * second_derivative_bound(d2, ball.influence);
+      const double e = coef * second_derivative_bound(d2, model.balls[i].influence);
       const int q = bucket(e);
       bucket_of[i] = static_cast<std::int16_t>(q);
       bucket_sum[static_cast<std::size_t>(q)] += e;
@@ -1130,6 +1159,34 @@ void Polygoniser::State::block_field(std::size_t b, const Eigen::Vector3d& pos, 
   g += far_gradient(blk, box, hbox, pos);
 }
 
+void Polygoniser::State::gather_local(const Eigen::Vector3i& bc,
+                                      std::array<float, kL * kL * kL>& lv,
+                                      std::array<std::uint8_t, kL * kL * kL>& ok) const {
+  // Whether each of the 8 blocks (this one and its + neighbours) holds values.
+  std::array<std::uint8_t, 8> held{};
+  for (int d = 0; d < 8; ++d) {
+    const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
+    held[static_cast<std::size_t>(d)] =
+        nc.x() < nblocks.x() && nc.y() < nblocks.y() && nc.z() < nblocks.z() &&
+        blocks[block_index(nc.x(), nc.y(), nc.z())].needed;
+  }
+  for (int k = 0; k < kL; ++k) {
+    const int gk = kB * bc.z() + k;
+    for (int j = 0; j < kL; ++j) {
+      const int gj = kB * bc.y() + j;
+      for (int i = 0; i < kL; ++i) {
+        const int gi = kB * bc.x() + i;
+        const auto l = static_cast<std::size_t>(i + kL * (j + kL * k));
+        const int d = (i == kB ? 1 : 0) + (j == kB ? 2 : 0) + (k == kB ? 4 : 0);
+        const bool on = gi < npts.x() && gj < npts.y() && gk < npts.z() &&
+                        held[static_cast<std::size_t>(d)] != 0;
+        ok[l] = on ? 1 : 0;
+        lv[l] = on ? values[point_index(gi, gj, gk)] : 0.0f;
+      }
+    }
+  }
+}
+
 void Polygoniser::State::extract_vertices(std::size_t b) {
   auto& blk = blocks[b];
   const Eigen::Vector3i bc = block_coords(b);
@@ -1155,36 +1212,40 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
     double delta;  // |v1 - v0|
   };
   std::vector<Crossing> crossings;
+  std::array<float, kL * kL * kL> lv{};
+  std::array<std::uint8_t, kL * kL * kL> ok{};
+  gather_local(bc, lv, ok);
+  constexpr int kStep[3] = {1, kL, kL * kL};
   for (int k = 0; k < n.z(); ++k) {
     for (int j = 0; j < n.y(); ++j) {
       for (int i = 0; i < n.x(); ++i) {
-        const Eigen::Vector3i p(kB * bc.x() + i, kB * bc.y() + j, kB * bc.z() + k);
-        const std::size_t pi = point_index(p.x(), p.y(), p.z());
-        const double v0 = values[pi];
+        const int l0 = i + kL * (j + kL * k);
+        const double v0 = lv[static_cast<std::size_t>(l0)];
+        const bool in0 = v0 >= k_iso;
         for (int dir = 0; dir < 3; ++dir) {
-          Eigen::Vector3i q = p;
-          q[dir] += 1;
-          if (q[dir] >= npts[dir]) {
+          const auto l1 = static_cast<std::size_t>(l0 + kStep[dir]);
+          if (!ok[l1]) {
             continue;
           }
-          const Eigen::Vector3i qb(q.x() / kB, q.y() / kB, q.z() / kB);
-          const auto& qblk = blocks[block_index(qb.x(), qb.y(), qb.z())];
-          if (!qblk.needed) {
-            continue;
-          }
-          const double v1 = values[point_index(q.x(), q.y(), q.z())];
-          const bool in0 = v0 >= k_iso;
+          const double v1 = lv[l1];
           if (in0 == (v1 >= k_iso)) {
             continue;
           }
+          const Eigen::Vector3i p(kB * bc.x() + i, kB * bc.y() + j, kB * bc.z() + k);
+          Eigen::Vector3i q = p;
+          q[dir] += 1;
+          const double q_bound =
+              q[dir] % kB == 0
+                  ? blocks[block_index(q.x() / kB, q.y() / kB, q.z() / kB)].approx_bound
+                  : blk.approx_bound;
           const Eigen::Vector3d p0 = grid.point(p.x(), p.y(), p.z());
           Eigen::Vector3d pos = p0;
           pos[dir] += (k_iso - v0) / (v1 - v0) * h;
+          const std::size_t pi = point_index(p.x(), p.y(), p.z());
           crossings.push_back({p0, dir, 3 * (i + kB * (j + kB * k)) + dir,
                                3 * static_cast<std::uint64_t>(pi) +
                                    static_cast<std::uint64_t>(dir),
-                               in0, std::max(blk.approx_bound, qblk.approx_bound),
-                               std::abs(v1 - v0)});
+                               in0, std::max(blk.approx_bound, q_bound), std::abs(v1 - v0)});
           blk.vpos.push_back(pos);
         }
       }
@@ -1297,6 +1358,9 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
   blk.cgrad.clear();
   blk.cbound.clear();
   blk.refined_centres = 0;
+  std::array<float, kL * kL * kL> lv{};
+  std::array<std::uint8_t, kL * kL * kL> ok{};
+  gather_local(bc, lv, ok);
   for (int k = 0; k < n.z(); ++k) {
     const int gk = kB * bc.z() + k;
     if (gk >= grid.cells.z()) {
@@ -1315,8 +1379,8 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
         std::array<double, 8> c{};
         int config = 0;
         for (int m = 0; m < 8; ++m) {
-          c[static_cast<std::size_t>(m)] =
-              values[point_index(gi + (m & 1), gj + ((m >> 1) & 1), gk + ((m >> 2) & 1))];
+          c[static_cast<std::size_t>(m)] = lv[static_cast<std::size_t>(
+              (i + (m & 1)) + kL * ((j + ((m >> 1) & 1)) + kL * (k + ((m >> 2) & 1))))];
           if (c[static_cast<std::size_t>(m)] >= k_iso) {
             config |= 1 << m;
           }
@@ -1617,7 +1681,7 @@ void Polygoniser::State::finish_pass() {
 }
 
 void Polygoniser::State::full(const FieldModel& m) {
-  model = m;
+  set_model(m);
   initial_grid = make_grid(model, options);
   GridSpec g = initial_grid;
   expansions = 0;
@@ -1664,7 +1728,7 @@ void Polygoniser::State::full(const FieldModel& m) {
 void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std::size_t>& balls,
                                      const std::vector<std::size_t>& lines) {
   const FieldModel old = model;
-  model = m;
+  set_model(m);
   stats.full_rebuild = false;
   stats.kernel_evaluations = 0;
   const double tol_stale = tol * options.incremental_fraction;
