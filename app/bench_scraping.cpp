@@ -15,6 +15,10 @@
 //                           noise: the one-sided smoothing with local remeshing, recorded for undo,
 //                           plus the snapshot the haptic loop's pad force reads. Baseline: the
 //                           same update examining every vertex in each sub-step.
+//   scraping.sanding_force_1m.us  one haptic tick of the pad's force (contact, plane and quadric
+//                           fits, friction) against the snapshot the sanding update published,
+//                           the pad moving on between updates. Baseline: the same force where
+//                           each tick first gathers the points under the pad from every vertex.
 //
 // Times are the thread's CPU time (CLOCK_THREAD_CPUTIME_ID), as in the flow area: on a shared
 // machine wall time mostly measures the other processes.
@@ -25,6 +29,7 @@
 #include <spdlog/spdlog.h>
 
 #include "app/bench.h"
+#include "modeling/flow/curvature.h"
 #include "modeling/flow/mutation.h"
 #include "modeling/mesh/primitives.h"
 #include "modeling/scraping/cutting_force.h"
@@ -144,6 +149,49 @@ double time_sanding(modeling::TriMesh& mesh, double spacing, int updates, bool b
   return total_ms / updates;
 }
 
+double time_sanding_force(const modeling::TriMesh& mesh, int ticks, bool baseline,
+                          double& mean_force_n) {
+  modeling::TriMesh copy = mesh;
+  modeling::flow::MeshEditor editor(copy);
+  const scraping::SandingPad pad{0.02};
+  const scraping::SandingForceParams params;
+  const double step_m = kSpeedMPerS / kGeometryHz;
+  const auto pad_at = [](double x) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() << 1, 0, 0, 0, 0, 1, 0, -1, 0;
+    T.translation() = V3(x, -0.0001, 0.5);  // pressed 0.1 mm into the mean surface
+    return T;
+  };
+  const scraping::SandingSnapshot published =
+      scraping::build_sanding_snapshot(editor, pad, pad_at(0.5), step_m);
+  const V3 v(kSpeedMPerS, 0.0, 0.0);
+  const int ticks_per_update = static_cast<int>(kHapticHz / kGeometryHz);
+  double sum_n = 0.0;
+  const double t0 = thread_cpu_ms();
+  for (int k = 0; k < ticks; ++k) {
+    const auto T = pad_at(0.5 + (k % ticks_per_update) * kSpeedMPerS / kHapticHz);
+    if (baseline) {
+      scraping::SandingSnapshot fresh;
+      for (auto vh : mesh.vertices()) {
+        const V3 p = modeling::to_eigen(mesh.point(vh));
+        if ((p - T.translation()).norm() > pad.radius_m)
+          continue;
+        double area = 0.0;
+        for (auto f : mesh.vf_range(vh))
+          area += modeling::flow::face_area(mesh, f) / 3.0;
+        fresh.points_m.push_back(p);
+        fresh.normals.push_back(modeling::flow::vertex_normal(mesh, vh));
+        fresh.areas_m2.push_back(area);
+      }
+      sum_n += scraping::sanding_force(fresh, pad, params, T, v).total_n.norm();
+    } else {
+      sum_n += scraping::sanding_force(published, pad, params, T, v).total_n.norm();
+    }
+  }
+  mean_force_n = sum_n / ticks;
+  return 1e3 * (thread_cpu_ms() - t0) / ticks;
+}
+
 struct ForceTiming {
   double us_per_tick = 0.0;
   double mean_force_n = 0.0;
@@ -236,6 +284,16 @@ std::vector<Figure> bench_scraping(const BenchOptions& options) {
           size.name, sand_ms, moved, sand_slow_ms);
       out.push_back(lower_is_better(std::string("scraping.sanding_") + size.name + ".ms", sand_ms,
                                     "ms", sand_slow_ms, 1e3 / kGeometryHz));
+      const modeling::TriMesh roughened = rough(grid, spacing);
+      double force_n = 0.0, force_slow_n = 0.0;
+      const double pad_us = time_sanding_force(roughened, ticks, false, force_n);
+      const double pad_slow_us = time_sanding_force(roughened, 5, true, force_slow_n);
+      spdlog::info(
+          "bench scraping {}: pad force {:.2f} us/tick ({:.2f} N) vs {:.0f} us gathering "
+          "from every vertex ({:.2f} N)",
+          size.name, pad_us, force_n, pad_slow_us, force_slow_n);
+      out.push_back(lower_is_better(std::string("scraping.sanding_force_") + size.name + ".us",
+                                    pad_us, "us", pad_slow_us, 1e6 / kHapticHz));
     }
   }
   return out;
