@@ -70,10 +70,21 @@ std::vector<Figure> bench_metaballs(const BenchOptions& options) {
   {
     const auto scene = bench_scene(100);
     o.resolution = 64;
-    const double fast = median_ms([&] { (void)mb::polygonise(scene, o); }, 3, budget);
+    mb::PolygoniseStats stats;
+    mb::IsoSurface surface;
+    const double fast =
+        median_ms([&] { surface = mb::polygonise(scene, o, &stats); }, 3, budget);
     const double brute = median_ms([&] { (void)mb::polygonise_brute_force(scene, o); }, 1, 0.0);
     out.push_back(lower_is_better("metaballs.mc_100_64.ms", fast,
                                   "ms (2 threads; baseline: brute force, same grid)", brute, 2.0));
+    const auto dev = mb::deviation_from_exact(scene, stats.grid, surface, 2);
+    out.push_back(lower_is_better(
+        "metaballs.mc_100_64.max_error_cells", dev.max_distance_cells,
+        "cells (largest offset of a fast vertex from the brute-force surface; stated bound " +
+            std::to_string(stats.max_displacement_bound_cells) + ", " +
+            std::to_string(stats.refined_vertices) + " of " +
+            std::to_string(surface.positions.size()) + " vertices placed from exact values)",
+        std::nullopt, 0.01));
   }
 
   // 1000 primitives at 128^3.
@@ -100,7 +111,9 @@ std::vector<Figure> bench_metaballs(const BenchOptions& options) {
   out.push_back(lower_is_better(
       "metaballs.mc_1000_128.max_error_cells", dev.max_distance_cells,
       "cells (largest offset of a fast vertex from the brute-force surface; stated bound " +
-          std::to_string(stats.max_displacement_bound_cells) + ")",
+          std::to_string(stats.max_displacement_bound_cells) + ", " +
+          std::to_string(stats.refined_vertices) + " of " +
+          std::to_string(surface.positions.size()) + " vertices placed from exact values)",
       std::nullopt, 0.01));
 
   // Moving one primitive: incremental update against a full polygonisation (same run).

@@ -29,8 +29,9 @@
 //     re-extracts the blocks around those.
 // With the paper's kernel the far field's curvature (sum of 6T / d^4 over many primitives) keeps
 // the interpolation bound above a 0.01-cell tolerance unless nearly every primitive is "near"
-// (in the 1000-primitive benchmark every primitive is near every block): then the saving comes
-// from the skipped blocks and the vectorised near sums.
+// (in the 1000-primitive benchmark nearly every primitive is near every block: 1.3e9 kernel
+// evaluations for 1.2 million points of 2261 active blocks): then the saving comes only from the
+// skipped blocks and the vectorised near sums, and the cost still grows with points x primitives.
 //
 // Error. A vertex on a crossing edge is the linear interpolation of the edge's two grid values,
 // as in the brute force. If each value is within e of the exact one and they differ by delta,
@@ -162,9 +163,14 @@ std::vector<double> brute_force_slices(const FieldModel& model, const GridSpec& 
                                        int k_end, int threads);
 
 // How far each vertex of `surface` (polygonised on `grid`) is from the brute-force surface: the
-// exact field is evaluated at the two ends of the vertex's grid edge; the exact crossing on that
-// edge is the brute-force vertex, and the distance is their offset along the exact surface normal
-// (|t_fast - t_exact| h |n . edge|), i.e. how far the fast surface is displaced from it.
+// exact field is evaluated in double at the two ends of the vertex's grid edge; the linear
+// interpolation of those two values to K is the brute-force vertex (polygonise_brute_force
+// interpolates the same way, from the same exact values stored in float), and the distance is
+// their offset along the exact surface normal (|t_fast - t_exact| h |n . edge|). Where the exact
+// values do not cross the edge, it is the first-order distance |f - K| / |grad f| at the vertex
+// (counted in edges_not_crossing_exactly). A loop-centre vertex is measured by how far Newton
+// steps on the exact field (kept in its cell) move it. Vertices of the brute-force surface that
+// the fast one lacks (a sheet its grid values miss) are not measured.
 struct SurfaceDeviation {
   double max_distance_cells = 0.0;
   double mean_distance_cells = 0.0;
