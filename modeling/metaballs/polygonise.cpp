@@ -505,6 +505,20 @@ Eigen::Vector3d project_centre(Eigen::Vector3d x, const Eigen::Vector3d& lo,
   return x;
 }
 
+// Whether a block whose need mask is `mask` (see Block::need_mask) holds point (i, j, k).
+bool point_required(std::uint8_t mask, int i, int j, int k) {
+  if (mask & 1u) {
+    return true;
+  }
+  for (int d = 1; d < 8; ++d) {
+    if (((mask >> d) & 1u) != 0 && ((d & 1) == 0 || i == 0) && ((d & 2) == 0 || j == 0) &&
+        ((d & 4) == 0 || k == 0)) {
+      return true;
+    }
+  }
+  return false;
+}
+
 struct Block {
   double lo = 0.0;  // interval of the exact field over the block's cell box
   double hi = 0.0;
@@ -677,6 +691,12 @@ struct Polygoniser::State {
   void incremental(const FieldModel& m, const std::vector<std::size_t>& balls,
                    const std::vector<std::size_t>& lines);
   void finish_pass();
+  // Whether apply_delta may bring block b up to date after the listed primitives changed.
+  bool delta_applies(std::size_t b, const std::vector<std::size_t>& balls,
+                     const std::vector<std::size_t>& lines) const;
+  // Adds the listed primitives' exact change (model minus old) to the values block b holds.
+  void apply_delta(std::size_t b, const FieldModel& old, const std::vector<std::size_t>& balls,
+                   const std::vector<std::size_t>& lines);
 };
 
 // Intervals of every block, with a superblock pre-pass: primitives whose contribution to a
@@ -855,18 +875,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   // A block that only neighbours active ones evaluates just the faces they read (its own cells
   // hold no surface and its own edges cannot cross: its interval is clear of K).
   const std::uint8_t mask = blk.need_mask;
-  auto required = [mask](int i, int j, int k) {
-    if (mask & 1u) {
-      return true;
-    }
-    for (int d = 1; d < 8; ++d) {
-      if (((mask >> d) & 1u) != 0 && ((d & 1) == 0 || i == 0) && ((d & 2) == 0 || j == 0) &&
-          ((d & 4) == 0 || k == 0)) {
-        return true;
-      }
-    }
-    return false;
-  };
+  auto required = [mask](int i, int j, int k) { return point_required(mask, i, j, k); };
   // Rows (fixed j, k) that hold a required point, and how many points are required.
   std::array<std::uint8_t, kB * kB> row_needed{};
   std::uint64_t required_points = 0;
@@ -1732,6 +1741,7 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
   stats.full_rebuild = false;
   stats.kernel_evaluations = 0;
   const double tol_stale = tol * options.incremental_fraction;
+  std::vector<double> drift(blocks.size(), 0.0);  // bound of each block's field change
   parallel_for(blocks.size(), options.threads, [&](std::size_t b) {
     auto& blk = blocks[b];
     const Box box = cell_box(block_coords(b));
@@ -1778,21 +1788,97 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
           moved * max_slope_beyond(model.kernel, d_sweep, o.influence, model.support_radius);
       change += std::min(std::max(hi_o, hi_n), by_slope);
     }
-    if (blk.evaluated) {
-      blk.staleness += change;
-    }
+    drift[b] = change;
   });
   decide_activity();
+  // A needed block that drifted too far is brought up to date: by adding the changed primitives'
+  // exact change at its points when they are all near it (and, with incremental_fraction 0, never:
+  // then an update must equal a fresh run exactly), by evaluating it again otherwise.
   std::vector<std::size_t> work;
+  std::vector<std::size_t> delta_work;
   for (std::size_t b = 0; b < blocks.size(); ++b) {
-    const auto& blk = blocks[b];
+    auto& blk = blocks[b];
     const bool covers = (blk.eval_mask & 1u) != 0 || (blk.need_mask & ~blk.eval_mask) == 0;
-    if (blk.needed && (!blk.evaluated || !covers || blk.staleness > tol_stale)) {
+    if (blk.needed && (!blk.evaluated || !covers)) {
       work.push_back(b);
+    } else if (blk.needed && blk.staleness + drift[b] > tol_stale) {
+      (options.incremental_fraction > 0.0 && delta_applies(b, balls, lines) ? delta_work : work)
+          .push_back(b);
+    } else if (blk.evaluated) {
+      blk.staleness += drift[b];
     }
   }
+  parallel_for(delta_work.size(), options.threads,
+               [&](std::size_t w) { apply_delta(delta_work[w], old, balls, lines); });
   parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
   finish_pass();
+  stats.blocks_delta_updated = delta_work.size();
+}
+
+bool Polygoniser::State::delta_applies(std::size_t b, const std::vector<std::size_t>& balls,
+                                       const std::vector<std::size_t>& lines) const {
+  const auto& blk = blocks[b];
+  // Border points hold a clipped value, not the field.
+  if (touches_border(block_coords(b))) {
+    return false;
+  }
+  for (const auto i : balls) {
+    if (!std::binary_search(blk.near_balls.begin(), blk.near_balls.end(),
+                            static_cast<std::uint32_t>(i))) {
+      return false;
+    }
+  }
+  for (const auto i : lines) {
+    if (!std::binary_search(blk.near_lines.begin(), blk.near_lines.end(),
+                            static_cast<std::uint32_t>(i))) {
+      return false;
+    }
+  }
+  return true;
+}
+
+void Polygoniser::State::apply_delta(std::size_t b, const FieldModel& old,
+                                     const std::vector<std::size_t>& balls,
+                                     const std::vector<std::size_t>& lines) {
+  auto& blk = blocks[b];
+  const Eigen::Vector3i bc = block_coords(b);
+  const Eigen::Vector3i n = owned_count(bc);
+  const Kernel kernel = model.kernel;
+  const double r = model.support_radius;
+  double vmax = 0.0;
+  for (int k = 0; k < n.z(); ++k) {
+    for (int j = 0; j < n.y(); ++j) {
+      for (int i = 0; i < n.x(); ++i) {
+        if (!point_required(blk.eval_mask, i, j, k)) {
+          continue;
+        }
+        const Eigen::Vector3i g(kB * bc.x() + i, kB * bc.y() + j, kB * bc.z() + k);
+        const Eigen::Vector3d p = grid.point(g.x(), g.y(), g.z());
+        double delta = 0.0;
+        for (const auto idx : balls) {
+          const auto& nw = model.balls[idx];
+          const auto& o = old.balls[idx];
+          delta += kernel_value(kernel, (p - nw.centre).squaredNorm(), nw.influence, r) -
+                   kernel_value(kernel, (p - o.centre).squaredNorm(), o.influence, r);
+        }
+        for (const auto idx : lines) {
+          const auto& nw = model.lines[idx];
+          const auto& o = old.lines[idx];
+          delta += kernel_value(kernel, (p - closest_point_on_segment(p, nw.a, nw.b)).squaredNorm(),
+                                nw.influence, r) -
+                   kernel_value(kernel, (p - closest_point_on_segment(p, o.a, o.b)).squaredNorm(),
+                                o.influence, r);
+        }
+        float& v = values[point_index(g.x(), g.y(), g.z())];
+        v = static_cast<float>(static_cast<double>(v) + delta);
+        vmax = std::max(vmax, std::abs(static_cast<double>(v)));
+      }
+    }
+  }
+  // The values now carry one more float rounding each (the change itself is exact in double).
+  blk.staleness += 0x1p-24 * vmax;
+  blk.evaluations = static_cast<std::uint64_t>(n.prod()) * 2 * (balls.size() + lines.size());
+  blk.values_changed = true;
 }
 
 double default_field_tolerance(const FieldModel& model, double cell_size, double max_error_cells) {
@@ -1924,6 +2010,7 @@ const IsoSurface& Polygoniser::update(const FieldModel& model) {
     if (balls.empty() && lines.empty()) {
       s.stats.full_rebuild = false;
       s.stats.blocks_recomputed = 0;
+      s.stats.blocks_delta_updated = 0;
       s.stats.kernel_evaluations = 0;
       return s.surface;
     }

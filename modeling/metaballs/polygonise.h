@@ -24,8 +24,10 @@
 //     rounding is bounded by 25 units of 2^-24 of the value (all terms are positive);
 //   - blocks run on `threads` threads; the output does not depend on the thread count (it may
 //     differ in the last bits between a CPU with AVX2 and one without);
-//   - Polygoniser::update keeps each block's values and only re-evaluates the blocks whose field
-//     may have changed by more than the remaining tolerance since they were computed, and only
+//   - Polygoniser::update keeps each block's values and only brings up to date the blocks whose
+//     field may have changed by more than the remaining tolerance since they were computed: by
+//     adding the changed primitives' exact change (new minus old contribution, in double) at its
+//     points when they are all near the block, by evaluating it again otherwise; it only
 //     re-extracts the blocks around those.
 // With the paper's kernel the far field's curvature (sum of 6T / d^4 over many primitives) keeps
 // the interpolation bound above a 0.01-cell tolerance unless nearly every primitive is "near"
@@ -108,6 +110,7 @@ struct PolygoniseStats {
   std::size_t blocks_active = 0;     // blocks whose cells may hold surface
   std::size_t blocks_evaluated = 0;  // blocks holding field values
   std::size_t blocks_recomputed = 0; // blocks evaluated by the last call
+  std::size_t blocks_delta_updated = 0;  // of those, updated by adding a changed primitive's change
   std::uint64_t kernel_evaluations = 0;  // primitive-point evaluations by the last call
   double field_tolerance = 0.0;          // the bound the fast path was asked to keep
   double max_field_error_bound = 0.0;    // largest bound of any grid value's error used

@@ -329,3 +329,38 @@ TEST(MetaballPolygonise, MetalinesAndTheBoundedKernelDoNotDependOnTheThreadCount
   EXPECT_EQ(a.positions, c.positions);
   EXPECT_EQ(a.triangles, c.triangles);
 }
+
+TEST(MetaballPolygonise, MovingOnePrimitiveAddsItsExactChangeToTheBlocksItReaches) {
+  // The paper's kernel reaches every block; the blocks where the moved metaball is near get its
+  // exact change added (two kernel evaluations per point), instead of all primitives again.
+  auto m = random_model(13, 200, 0, 12.0);
+  m.iso_level = 1.3;
+  mb::PolygoniseOptions o;
+  o.resolution = 64;
+  mb::Polygoniser inc(o);
+  inc.update(m);
+  const std::uint64_t full_evaluations = inc.stats().kernel_evaluations;
+  int updates = 0;
+  for (int step = 0; step < 10; ++step) {
+    const double sign = step % 2 == 0 ? 1.0 : -1.0;
+    m.balls[17].centre += sign * Eigen::Vector3d(0.2, -0.1, 0.15);
+    const auto& s = inc.update(m);
+    const auto st = inc.stats();
+    if (st.full_rebuild) {
+      continue;  // the automatic bounds changed
+    }
+    ++updates;
+    EXPECT_GT(st.blocks_delta_updated, 0u);
+    EXPECT_LT(st.kernel_evaluations, full_evaluations / 5);
+    const auto dev = mb::deviation_from_exact(m, st.grid, s, 2);
+    EXPECT_LT(dev.max_distance_cells, o.max_error_cells);
+    EXPECT_LE(dev.max_distance_cells, 1.5 * st.max_displacement_bound_cells + 1e-4);
+  }
+  EXPECT_GT(updates, 5);
+  const auto a = info_of(inc.surface());
+  const auto b = info_of(mb::polygonise(m, o));
+  expect_clean(a);
+  EXPECT_EQ(a.components, b.components);
+  EXPECT_EQ(a.genus, b.genus);
+  EXPECT_NEAR(*a.volume, *b.volume, 1e-3 * *b.volume);
+}
