@@ -1,5 +1,7 @@
-// Polygonisation of a metaball field by marching cubes (seed 003, section 3.1), fast enough for
-// a thousand primitives.
+// Polygonisation of a metaball field by marching cubes (seed 003, section 3.1), with interval
+// culling, vectorised sums, exact placement of the vertices whose bound is too large and
+// incremental updates. It is still far from the speed goal for 1000 primitives at 128^3
+// (see "With the paper's kernel" below).
 //
 // The grid (cubic cells) covers `bounds`, by default a box that follows the primitives and grows
 // until the field on its border is certainly below K. Every cube is triangulated with the
@@ -27,8 +29,9 @@
 //   - Polygoniser::update keeps each block's values and only brings up to date the blocks whose
 //     field may have changed by more than the remaining tolerance since they were computed: by
 //     adding the changed primitives' exact change (new minus old contribution, in double) at its
-//     points when they are all near the block, by evaluating it again otherwise; it only
-//     re-extracts the blocks around those.
+//     points when they are all near the block (one more float rounding, added to the block's
+//     drift bound), by evaluating it again otherwise; it only re-extracts the blocks around
+//     those.
 // With the paper's kernel the far field's curvature (sum of 6T / d^4 over many primitives) keeps
 // the interpolation bound above a 0.01-cell tolerance unless nearly every primitive is "near"
 // (in the 1000-primitive benchmark nearly every primitive is near every block: 1.3e9 kernel
