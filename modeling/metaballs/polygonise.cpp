@@ -20,7 +20,6 @@ namespace {
 
 constexpr int kB = 8;                 // grid points per block side
 constexpr int kBlockPoints = kB * kB * kB;
-constexpr int kBlockEdges = 3 * kBlockPoints;
 constexpr int kLocalBits = 20;        // packed vertex reference: block << 20 | local vertex
 constexpr std::uint32_t kCentreLocal = 4096;  // local ids of loop-centre vertices start here
 constexpr std::uint64_t kLocalMask = (std::uint64_t{1} << kLocalBits) - 1;
@@ -540,7 +539,9 @@ struct Block {
   std::vector<std::uint32_t> near_lines;
   bool has_far = false;
   std::array<double, 8> far{};  // far field at the owned box corners (bit 0: x, 1: y, 2: z)
-  std::vector<std::int16_t> edge_vertex;  // kBlockEdges, -1 where no vertex
+  // Local edge id (3 * local point + axis) of each edge vertex, increasing: vertex v lies on
+  // edge vlocal[v] (kept sparse: a dense table per block would touch megabytes).
+  std::vector<std::uint16_t> vlocal;
   std::vector<Eigen::Vector3d> vpos;
   std::vector<Eigen::Vector3d> vnorm;
   std::vector<float> vgrad;  // |grad f| at each vertex
@@ -1202,7 +1203,7 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
   const Eigen::Vector3i n = owned_count(bc);
   const double h = grid.cell_size;
   const double k_iso = model.iso_level;
-  blk.edge_vertex.assign(kBlockEdges, -1);
+  blk.vlocal.clear();
   blk.vpos.clear();
   blk.vnorm.clear();
   blk.vgrad.clear();
@@ -1306,7 +1307,7 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
     } else {
       normal[cr.dir] = cr.in0 ? 1.0 : -1.0;  // toward the outside end of the edge
     }
-    blk.edge_vertex[static_cast<std::size_t>(cr.local)] = static_cast<std::int16_t>(c);
+    blk.vlocal.push_back(static_cast<std::uint16_t>(cr.local));  // the loops visit edges in order
     blk.vnorm.push_back(normal);
     blk.vgrad.push_back(static_cast<float>(gn));
     blk.vbound.push_back(bound);
@@ -1425,13 +1426,13 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
           const std::size_t ob = block_index(px / kB, py / kB, pz / kB);
           const int local = 3 * ((px % kB) + kB * ((py % kB) + kB * (pz % kB))) + dir;
           const auto& owner = blocks[ob];
-          const int vid = owner.edge_vertex.empty()
-                              ? -1
-                              : owner.edge_vertex[static_cast<std::size_t>(local)];
-          if (vid < 0) {
+          const auto it = std::lower_bound(owner.vlocal.begin(), owner.vlocal.end(),
+                                           static_cast<std::uint16_t>(local));
+          if (it == owner.vlocal.end() || *it != local) {
             // Cannot happen: both ends of a crossing edge of an active cell are in needed blocks.
             std::abort();
           }
+          const auto vid = static_cast<std::size_t>(it - owner.vlocal.begin());
           return (static_cast<std::uint64_t>(ob) << kLocalBits) | static_cast<std::uint64_t>(vid);
         };
         std::array<std::uint64_t, cube_table::kMaxCentres> centre_ref{};
@@ -1612,7 +1613,7 @@ void Polygoniser::State::finish_pass() {
         blk.vdelta.clear();
         blk.vkey.clear();
         blk.refined_edges = 0;
-        blk.edge_vertex.clear();
+        blk.vlocal.clear();
         blk.verts_changed = true;
       }
       continue;
