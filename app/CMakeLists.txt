@@ -40,6 +40,7 @@ add_library(sculptbench_app STATIC
   sketch_session.cpp
   sketch_view.cpp
   script_frames.cpp
+  rake_tool.cpp
   cmd_render.cpp
   demo_stereo.cpp
   device_config.cpp

@@ -12,7 +12,8 @@
 //   6. sketches a teddy bear with both hands, rigs it and records a wave (stereo frames of the
 //      sketch and of the animation),
 //   7. fits B-spline surfaces and writes STEP and IGES,
-//   8. scrapes a clay buck with a curved rake.
+//   8. scrapes a clay buck with a curved rake,
+//   9. scrapes a car-body section with a rake held in both hands (a scripted session).
 // Steps 1, 2, 4 and 5 run the same subcommands a user would (this executable, spawned), each
 // writing its JSON report to DIR/reports/.
 #include <spdlog/spdlog.h>
@@ -195,6 +196,13 @@ int run_demo(const DemoOptions& o, const GlobalOptions& global) {
                              (out / "scraped_groove.igs").string(), "--at", "0,-0.007,0",
                              "--radius", "0.018", "--tolerance", "1e-4"},
            reports / "nurbs_scraped.json");
+  // 9. The same tool held in both hands: a rake pulled through a clay buck by the virtual user
+  //    through the haptic loop and the force guards, seven passes into a rounded car-body
+  //    section, with an undo and a redo of the last stroke.
+  say("scraping a car-body section with a rake held in both hands (examples/scripts/rake-car-body.json)");
+  run_step("rake", {"script", (examples / "scripts" / "rake-car-body.json").string(), "--out",
+                    (out / "rake").string()},
+           reports / "rake.json");
   if (global.json) {
     nlohmann::json steps = nlohmann::json::object();
     for (const auto& e : fs::directory_iterator(reports)) {

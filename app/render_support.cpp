@@ -34,8 +34,10 @@ render::HandGlyph hand_glyph_from_glove(const Eigen::Isometry3d& T_world_hand,
 render::MeshData to_render_mesh(const modeling::TriMesh& mesh, const glm::vec3& color) {
   render::MeshData out;
   out.positions.reserve(mesh.n_vertices() * 3);
-  for (const auto v : mesh.vertices()) {
-    const auto& p = mesh.point(v);
+  // Every vertex slot, deleted ones included (unreferenced), so that indices stay the mesh's own:
+  // an editor's mesh keeps deleted elements until garbage collection.
+  for (std::size_t i = 0; i < mesh.n_vertices(); ++i) {
+    const auto& p = mesh.point(modeling::TriMesh::VertexHandle(static_cast<int>(i)));
     out.positions.push_back(static_cast<float>(p[0]));
     out.positions.push_back(static_cast<float>(p[1]));
     out.positions.push_back(static_cast<float>(p[2]));

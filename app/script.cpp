@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 
 #include "haptics/sim/hand_postures.h"
@@ -156,6 +157,139 @@ std::vector<HandKey> parse_hand(const Ctx& c, const json& arr, const std::string
     prev = key;
   }
   return keys;
+}
+
+// The version-2 `rake` object: the clay-scraping tool (app/rake_tool.h).
+RakeToolSpec parse_rake(const Ctx& c, const json& v, const std::string& file) {
+  namespace sc = modeling::scraping;
+  if (!v.is_object()) {
+    c.fail(".rake", v, "an object (the rake tool's settings)");
+  }
+  c.only(v, ".rake", {"clay", "material", "model", "blade", "grip_half_span_m", "geometry_rate_hz",
+                      "max_edge_m"});
+  RakeToolSpec t;
+  if (v.contains("clay")) {
+    const json& clay = v["clay"];
+    if (!clay.is_object() || clay.size() != 1 || !(clay.contains("box") || clay.contains("mesh"))) {
+      c.fail(".rake.clay", clay, "{\"box\": {min_m, max_m, cells}} or {\"mesh\": FILE}");
+    }
+    if (clay.contains("box")) {
+      const json& box = clay["box"];
+      if (!box.is_object()) {
+        c.fail(".rake.clay.box", box, "an object with min_m, max_m and cells");
+      }
+      c.only(box, ".rake.clay.box", {"min_m", "max_m", "cells"});
+      t.box_min_m = c.vec3(c.need(box, ".rake.clay.box", "min_m"), ".rake.clay.box.min_m", 2.0);
+      t.box_max_m = c.vec3(c.need(box, ".rake.clay.box", "max_m"), ".rake.clay.box.max_m", 2.0);
+      if (!((t.box_max_m - t.box_min_m).array() > 0.0).all()) {
+        c.fail(".rake.clay.box.max_m", box["max_m"], "greater than min_m on every axis");
+      }
+      if (box.contains("cells")) {
+        const json& n = box["cells"];
+        if (!n.is_number_integer() || n.get<int>() < 1 || n.get<int>() > 256) {
+          c.fail(".rake.clay.box.cells", n, "an integer number of cells within [1, 256]");
+        }
+        t.box_cells = n.get<int>();
+      }
+    } else {
+      const json& m = clay["mesh"];
+      if (!m.is_string() || m.get<std::string>().empty()) {
+        c.fail(".rake.clay.mesh", m, "a mesh file name (relative to the script's folder)");
+      }
+      const std::filesystem::path path(m.get<std::string>());
+      t.mesh_path = (path.is_absolute() ? path : std::filesystem::path(file).parent_path() / path).string();
+      if (!std::filesystem::is_regular_file(t.mesh_path)) {
+        c.fail(".rake.clay.mesh", m, "an existing mesh file (looked for " + t.mesh_path + ")");
+      }
+    }
+  }
+  if (v.contains("material")) {
+    const json& m = v["material"];
+    const sc::ClayMaterial* clay = m.is_string() ? sc::find_clay(m.get<std::string>()) : nullptr;
+    if (clay == nullptr) {
+      std::string names;
+      for (const auto& p : sc::clay_presets()) {
+        names += (names.empty() ? "" : ", ") + std::string(p.name);
+      }
+      c.fail(".rake.material", m, "one of the clay presets (" + names + ")");
+    }
+    t.force.material = *clay;
+  } else {
+    t.force.material = *sc::find_clay("medium_oil_clay");
+  }
+  if (v.contains("model")) {
+    if (v["model"] == "cutting-pressure") {
+      t.force.model = sc::ForceModel::kCuttingPressure;
+    } else if (v["model"] == "merchant") {
+      t.force.model = sc::ForceModel::kMerchant;
+    } else {
+      c.fail(".rake.model", v["model"], "\"cutting-pressure\" (k_p A) or \"merchant\"");
+    }
+  }
+  double rake_angle_deg = 10.0;
+  if (v.contains("blade")) {
+    const json& b = v["blade"];
+    if (!b.is_object()) {
+      c.fail(".rake.blade", b, "an object with the blade's profile and angles");
+    }
+    c.only(b, ".rake.blade", {"profile", "width_m", "sagitta_m", "height_m", "rake_angle_deg",
+                              "clearance_angle_deg"});
+    const double width = b.contains("width_m")
+                             ? c.number(b["width_m"], ".rake.blade.width_m", 0.005, 0.5,
+                                        "a blade width within [0.005, 0.5] m")
+                             : 0.05;
+    const std::string profile = b.value("profile", std::string("straight"));
+    if (profile == "straight") {
+      t.rake.profile = sc::RakeProfile::straight(width);
+    } else if (profile == "arc") {
+      const double sag = c.number(c.need(b, ".rake.blade", "sagitta_m"), ".rake.blade.sagitta_m",
+                                  1e-4, width / 2.0, "an arc sagitta within (0, width_m / 2] m");
+      t.rake.profile = sc::RakeProfile::arc(width, sag);
+    } else {
+      c.fail(".rake.blade.profile", b["profile"], "\"straight\" or \"arc\"");
+    }
+    if (b.contains("height_m")) {
+      t.rake.height_m = c.number(b["height_m"], ".rake.blade.height_m", 0.002, 0.3,
+                                 "a blade height within [0.002, 0.3] m");
+    }
+    if (b.contains("rake_angle_deg")) {
+      rake_angle_deg = c.number(b["rake_angle_deg"], ".rake.blade.rake_angle_deg", 0.0, 60.0,
+                                "a rake angle within [0, 60] degrees");
+    }
+    if (b.contains("clearance_angle_deg")) {
+      t.rake.clearance_angle_rad =
+          c.number(b["clearance_angle_deg"], ".rake.blade.clearance_angle_deg", 0.0, 25.0,
+                   "a clearance angle within [0, 25] degrees") * M_PI / 180.0;
+    }
+  } else {
+    t.rake.profile = sc::RakeProfile::straight(0.05);
+  }
+  // The hands hold the blade tilted back by the rake angle: pulled toward the user (+z), the
+  // rake face leans back from the cutting direction.
+  t.rake.rake_angle_rad = rake_angle_deg * M_PI / 180.0;
+  t.grip.up_in_wrist = Eigen::Vector3d(0.0, std::cos(t.rake.rake_angle_rad), -std::sin(t.rake.rake_angle_rad));
+  if (v.contains("grip_half_span_m")) {
+    t.rake.grip_half_span_m = c.number(v["grip_half_span_m"], ".rake.grip_half_span_m", 0.01, 0.5,
+                                       "half the distance between the grips within [0.01, 0.5] m");
+  }
+  if (v.contains("geometry_rate_hz")) {
+    t.geometry_rate_hz = c.number(v["geometry_rate_hz"], ".rake.geometry_rate_hz", 1.0, 1000.0,
+                                  "a geometry rate within [1, 1000] Hz");
+  }
+  if (v.contains("max_edge_m")) {
+    t.removal.max_edge_m = c.number(v["max_edge_m"], ".rake.max_edge_m", 2e-4, 0.02,
+                                    "an edge length within [0.0002, 0.02] m");
+    t.removal.min_edge_m = 0.4 * t.removal.max_edge_m;
+    t.removal.max_substep_m = 0.5 * t.removal.max_edge_m;
+  } else {
+    t.removal.max_edge_m = 0.0;  // from the clay's own resolution (rake_tool.h)
+  }
+  try {
+    sc::validate(t.rake);
+  } catch (const std::invalid_argument& e) {
+    c.fail(".rake.blade", v.value("blade", json::object()), e.what());
+  }
+  return t;
 }
 
 // The version-2 `frames` array: stereo frames to render at chosen times.
@@ -321,7 +455,7 @@ Script parse_script(const json& j, const std::string& file) {
     c.fail("(top level)", j, "a JSON object");
   }
   c.only(j, "", {"format", "version", "name", "seed", "duration_s", "loop_rate_hz", "hands",
-                 "head", "events", "faults", "sketch", "frames"});
+                 "head", "events", "faults", "sketch", "frames", "rake"});
   const json& format = c.need(j, "", "format");
   if (format != "sculptbench-script") {
     c.fail(".format", format, "\"sculptbench-script\"");
@@ -425,6 +559,12 @@ Script parse_script(const json& j, const std::string& file) {
       c.fail(".sketch", j["sketch"], "no sketch tool in version 1 (it needs \"version\": 2)");
     }
     s.sketch = parse_sketch(c, j["sketch"]);
+  }
+  if (j.contains("rake")) {
+    if (version.get<int>() < 2) {
+      c.fail(".rake", j["rake"], "no rake tool in version 1 (it needs \"version\": 2)");
+    }
+    s.rake = parse_rake(c, j["rake"], file);
   }
   if (j.contains("frames")) {
     if (version.get<int>() < 2) {

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "app/command.h"
+#include "app/rake_tool.h"
 #include "app/sketch_session.h"
 #include "haptics/sim/sim_workstation.h"
 #include "render/image.h"
@@ -76,6 +77,7 @@ struct Script {
   std::vector<haptics::sim::SimFault> faults;
   std::optional<SketchToolSpec> sketch;  // version 2: the sketching tool runs
   std::vector<FrameSpec> frames;         // version 2: stereo frames, in time order
+  std::optional<RakeToolSpec> rake;      // version 2: the clay-scraping tool runs
 };
 
 Script load_script(const std::string& path);

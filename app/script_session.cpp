@@ -9,6 +9,7 @@
 
 #include "app/calibration_support.h"
 #include "app/device_config.h"
+#include "app/render_support.h"
 #include "app/script_frames.h"
 #include "app/session_haptics.h"
 #include "app/sketch_view.h"
@@ -18,6 +19,9 @@
 #include "haptics/recording/recording.h"
 #include "haptics/render/proxy.h"
 #include "modeling/metaballs/polygonise.h"
+#include "render/glyphs.h"
+
+#include <glm/gtc/type_ptr.hpp>
 
 namespace sb::app {
 namespace fs = std::filesystem;
@@ -232,6 +236,24 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
       throw ScriptError(script.file + ": .sketch: " + e.what());
     }
   }
+  std::optional<RakeTool> rake_tool;
+  if (script.rake) {
+    try {
+      rake_tool.emplace(*script.rake);
+    } catch (const std::invalid_argument& e) {
+      throw ScriptError(script.file + ": .rake: " + e.what());
+    }
+  }
+  // The session's one history: every tool's operations, undone and redone by the script's
+  // session.undo and session.redo events.
+  History history;
+  if (sketch_tool) {
+    sketch_tool->set_history(&history);
+  }
+  if (rake_tool) {
+    rake_tool->set_history(&history);
+  }
+  nlohmann::json history_log = nlohmann::json::array();
   bool sketch_fired = false;
   sketch::SketchInput sketch_in;
   // Stereo frames at the script's chosen times: the scene as the session shows it then.
@@ -274,7 +296,31 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
       frame_view.set_surface({}, 1.0);
     }
     frame_view.show_tool_state = !f.timeline_s;
+    frame_view.show_hands = !rake_tool;
     sb::render::Scene s = frame_view.scene(sketch_tool ? &*sketch_tool : nullptr, hands, overlay);
+    sb::render::MeshData clay;
+    sb::render::MeshData rake_glyph;
+    if (rake_tool) {
+      clay = to_render_mesh(rake_tool->mesh());
+      s.meshes.push_back({&clay, glm::mat4(1.0F), {}});
+      Eigen::Isometry3d T_blade = Eigen::Isometry3d::Identity();
+      if (modeling::scraping::blade_pose_from_wrists(observer.hand_T_world[kLeftHand],
+                                                     observer.hand_T_world[kRightHand],
+                                                     script.rake->grip, T_blade)) {
+        sb::render::ToolGlyph g;
+        g.kind = sb::render::ToolKind::kRake;
+        // The glyph's blade rises along its +z from the edge on its x axis: the blade frame's y.
+        Eigen::Isometry3d T_glyph = T_blade;
+        T_glyph.linear().col(1) = -T_blade.linear().col(2);
+        T_glyph.linear().col(2) = T_blade.linear().col(1);
+        const Eigen::Matrix4f m = T_glyph.matrix().cast<float>();
+        g.T_world_tool = glm::make_mat4(m.data());
+        g.width_m = static_cast<float>(script.rake->rake.width_m());
+        g.length_m = static_cast<float>(script.rake->rake.height_m);
+        rake_glyph = sb::render::make_tool_glyph(g);
+        s.meshes.push_back({&rake_glyph, glm::mat4(1.0F), {}});
+      }
+    }
     if (spec.sphere) {
       sphere = sb::render::make_sphere(static_cast<float>(spec.surface.radius_m),
                                    {static_cast<float>(spec.surface.center_m.x()),
@@ -304,10 +350,31 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
                static_cast<std::int64_t>(std::llround(script.events[next_event].t_s * 1e9)) <=
                    info.start_ns) {
           const ScriptEvent& e = script.events[next_event++];
-          const bool mine = apply_event(e, spec, loop, script.file);
+          bool mine = apply_event(e, spec, loop, script.file);
+          if (e.name == "session.undo" || e.name == "session.redo") {
+            if (rake_tool) {
+              rake_tool->finish();  // an open stroke becomes an operation first
+            }
+            const int steps = static_cast<int>(num_param(e, "steps", 1, 1, 1000, script.file));
+            int done = 0;
+            for (int i = 0; i < steps; ++i) {
+              const std::string label =
+                  e.name == "session.undo" ? history.next_undo_label() : history.next_redo_label();
+              if (!(e.name == "session.undo" ? history.undo() : history.redo())) {
+                break;
+              }
+              history_log.push_back({{"t_s", static_cast<double>(info.start_ns) * 1e-9},
+                                     {"event", e.name}, {"operation", label}});
+              ++done;
+            }
+            if (rake_tool && rake_tool->snapshot()) {
+              spec.rake = rake_tool->snapshot();
+            }
+            mine = true;
+          }
           changed = changed || mine;
           events_csv += std::to_string(info.start_ns) + "," + e.name + "," +
-                        (mine ? "haptics" : "later capability") + ",\"" + e.params.dump() + "\"\n";
+                        (mine ? (e.name.rfind("session.", 0) == 0 ? "session" : "haptics") : "later capability") + ",\"" + e.params.dump() + "\"\n";
           if (!mine) {
             passed.push_back({{"t_s", e.t_s}, {"name", e.name}});
           }
@@ -325,6 +392,13 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
           sketch_tool->step(info.start_ns, sketch_in);
           spec.sketch_force = sketch_tool->output().forces;
           sketch_fired = sketch_tool->output().fired_row >= 0;
+        }
+        if (rake_tool &&
+            rake_tool->step(info.start_ns,
+                            observer.hand_tracked[kLeftHand] && observer.hand_tracked[kRightHand],
+                            observer.hand_T_world[kLeftHand], observer.hand_T_world[kRightHand])) {
+          spec.rake = rake_tool->snapshot();
+          sketch_fired = true;  // the new geometry goes out with the next tick's snapshot
         }
         while (next_frame < script.frames.size() &&
                static_cast<std::int64_t>(std::llround(script.frames[next_frame].t_s * 1e9)) <=
@@ -410,7 +484,17 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   summary["events_for_later_capabilities"] = passed;
   if (sketch_tool) {
     summary["sketch"] = sketch_tool->write_outputs(dir);
+    sketch_tool->set_history(nullptr);
   }
+  if (rake_tool) {
+    rake_tool->finish();
+    summary["rake"] = rake_tool->write_outputs(dir);
+  }
+  summary["history"] = {{"undo_depth", history.undo_depth()},
+                        {"redo_depth", history.redo_depth()},
+                        {"operations", history.labels()},
+                        {"undo_redo", history_log}};
+  history.clear();  // its operations point at the tools
   summary["frames"] = frames_json;
   if (recorder) {
     summary["recording"] = {{"file", "recording.sbrec"},

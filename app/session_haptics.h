@@ -1,6 +1,7 @@
 // The haptic side of a session on the simulated workstation, shared by the scripted run
 // (app/script_session.cpp) and the live mode (app/live_session.h): the haptic scene (an optional
-// implicit sphere, per-hand attractors, and the sketching tool's force requests, all of which
+// implicit sphere, per-hand attractors, the rake's cutting force computed from the rake tool's
+// newest snapshot, and the sketching tool's force requests, all of which
 // the loop sends through its force guards), and the tick observer that recognises both hands'
 // postures from the glove angles the loop read and keeps what the loop saw of each hand for the
 // simulation's sketching step.
@@ -14,10 +15,12 @@
 #include <algorithm>
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include <Eigen/Geometry>
 
+#include "app/rake_tool.h"
 #include "app/sketch_state_machine.h"
 #include "haptics/haptic_loop.h"
 #include "haptics/posture.h"
@@ -71,6 +74,8 @@ struct SceneSpec {
   std::array<double, kHands> finger_pull_n{};  // constant pull while in contact
   // The sketching tool's force requests (world frame), as of the snapshot's publication.
   std::array<sketch::ForceRequest, kHands> sketch_force{};
+  // The rake tool's newest geometry: the cutting force is computed from it at the loop's rate.
+  std::shared_ptr<const RakeSnapshot> rake;
 };
 
 class ScriptScene final : public HapticScene {
@@ -108,6 +113,17 @@ class ScriptScene final : public HapticScene {
       for (int f = 0; f < kFingers; ++f) {
         out.hands[h].fingers_n[f] += sf.finger_pull_n[f];
       }
+    }
+    // The rake held in both hands: the clay's resistance at the wrists' newest poses, split
+    // between the hands by the lever rule (rake_tool.h).
+    const HandQuery& l = q.hands[haptics::kLeftHand];
+    const HandQuery& r = q.hands[haptics::kRightHand];
+    if (spec_.rake && l.tracked && r.tracked) {
+      const modeling::scraping::RakeForce f = spec_.rake->force_at(
+          q.t_ns, l.T_world_tracker, r.T_world_tracker,
+          0.5 * (l.velocity_world_m_per_s + r.velocity_world_m_per_s));
+      out.hands[haptics::kLeftHand].wrist_n += f.hands.left_n;
+      out.hands[haptics::kRightHand].wrist_n += f.hands.right_n;
     }
   }
 

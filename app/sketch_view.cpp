@@ -66,7 +66,7 @@ const render::Scene& SketchView::scene(const SketchTool* tool, const SketchViewH
     scene_.meshes.push_back({&surface_, to_glm(tool->T_world_view()), {}});
   }
   for (int h = 0; h < haptics::kHands; ++h) {
-    if (!hands.tracked[h]) {
+    if (!hands.tracked[h] || !show_hands) {
       continue;
     }
     // The machine's finger point is the tracked point: the glyph is drawn with its index

@@ -49,6 +49,8 @@ class SketchView {
   // Draw the skeleton's joints and bones and the machine's preview (off for a frame of the
   // animation at another time than the tool's own).
   bool show_tool_state = true;
+  // Draw the hands' glyphs (off where a held tool stands for them, as the rake does).
+  bool show_hands = true;
 
  private:
   render::MeshData surface_;

@@ -83,7 +83,7 @@ if(NOT SCULPTBENCH_TSAN)
     LABEL integration)
   add_dependencies(sb_tests_run sculptbench)
   sb_add_test_executable(sb_tests_script
-    SOURCES app/test_script.cpp app/test_script_sketch.cpp app/cli_runner.cpp
+    SOURCES app/test_script.cpp app/test_script_sketch.cpp app/test_script_rake.cpp app/cli_runner.cpp
     LIBS nlohmann_json::nlohmann_json
     LABEL integration)
   add_dependencies(sb_tests_script sculptbench)

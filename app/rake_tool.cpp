@@ -1,0 +1,178 @@
+#include "app/rake_tool.h"
+
+#include <algorithm>
+#include <stdexcept>
+
+#include "modeling/mesh/mesh_info.h"
+#include "modeling/mesh/mesh_io.h"
+#include "modeling/mesh/primitives.h"
+
+namespace sb::app {
+
+namespace sc = modeling::scraping;
+
+namespace {
+
+double mean_edge_length(const modeling::TriMesh& mesh) {
+  double sum = 0.0;
+  std::size_t n = 0;
+  for (const auto e : mesh.edges()) {
+    sum += mesh.calc_edge_length(e);
+    ++n;
+  }
+  return n > 0 ? sum / static_cast<double>(n) : 0.0;
+}
+
+}  // namespace
+
+sc::RakeForce RakeSnapshot::force_at(std::int64_t t_ns, const Eigen::Isometry3d& T_world_left,
+                                     const Eigen::Isometry3d& T_world_right,
+                                     const Eigen::Vector3d& velocity_m_per_s) const noexcept {
+  Eigen::Isometry3d T_world_blade = Eigen::Isometry3d::Identity();
+  if (!sc::blade_pose_from_wrists(T_world_left, T_world_right, grip, T_world_blade)) {
+    return {};
+  }
+  const double lambda = sc::snapshot_blend(t_ns, published_ns, period_ns);
+  return sc::rake_force_blended(previous, latest, lambda, rake, force, T_world_blade,
+                                velocity_m_per_s);
+}
+
+RakeTool::RakeTool(const RakeToolSpec& spec) : spec_(spec) {
+  if (!(spec_.geometry_rate_hz >= 1.0 && spec_.geometry_rate_hz <= 1000.0)) {
+    throw std::invalid_argument("rake tool: geometry_rate_hz " +
+                                std::to_string(spec_.geometry_rate_hz) + ": expected [1, 1000]");
+  }
+  sc::validate(spec_.rake);
+  sc::validate(spec_.force);
+  if (spec_.mesh_path.empty()) {
+    if (!((spec_.box_max_m - spec_.box_min_m).array() > 0.0).all() || spec_.box_cells < 1) {
+      throw std::invalid_argument("rake tool: the clay box needs max > min on every axis and cells >= 1");
+    }
+    mesh_ = modeling::make_box(spec_.box_min_m, spec_.box_max_m, spec_.box_cells);
+  } else {
+    mesh_ = modeling::read_mesh(spec_.mesh_path);
+  }
+  // Resolution near the cut follows the clay's own unless the spec sets it.
+  if (spec_.removal.max_edge_m <= 0.0) {
+    spec_.removal.max_edge_m = std::max(1e-4, 0.6 * mean_edge_length(mesh_));
+    spec_.removal.min_edge_m = 0.4 * spec_.removal.max_edge_m;
+    spec_.removal.max_substep_m = 0.5 * spec_.removal.max_edge_m;
+  }
+  sc::validate(spec_.removal);
+  initial_volume_m3 = modeling::compute_mesh_info(mesh_).volume.value_or(0.0);
+  editor_ = std::make_unique<modeling::flow::MeshEditor>(mesh_);
+  period_ns_ = static_cast<std::int64_t>(1e9 / spec_.geometry_rate_hz);
+}
+
+void RakeTool::publish(std::int64_t t_ns, const Eigen::Isometry3d& T_world_blade) {
+  sc::PatchExtent extent;
+  const double half = 0.5 * spec_.rake.width_m() + 4.0 * spec_.removal.max_edge_m;
+  extent.x_min_m = -half;
+  extent.x_max_m = half;
+  // Across the blade: what the blade can reach before the next patch, and then some.
+  extent.z_min_m = -0.03;
+  extent.z_max_m = 0.03;
+  extent.y_min_m = -(spec_.rake.height_m + spec_.rake.profile.max_reach_m() + 0.03);
+  extent.y_max_m = spec_.rake.height_m + 0.03;
+  extent.cell_m = std::clamp(spec_.removal.max_edge_m / 2.0, 2e-4, 1e-3);
+  auto s = std::make_shared<RakeSnapshot>();
+  s->published_ns = t_ns;
+  s->period_ns = period_ns_;
+  s->latest =
+      sc::build_height_patch(*editor_, T_world_blade, extent, 4.0 * spec_.removal.max_edge_m);
+  s->previous = snapshot_ ? snapshot_->latest : s->latest;
+  s->rake = spec_.rake;
+  s->force = spec_.force;
+  s->grip = spec_.grip;
+  snapshot_ = std::move(s);
+}
+
+bool RakeTool::step(std::int64_t t_ns, bool tracked, const Eigen::Isometry3d& T_world_left,
+                    const Eigen::Isometry3d& T_world_right) {
+  if (t_ns < next_update_ns_) {
+    return false;
+  }
+  next_update_ns_ = t_ns + period_ns_;
+  Eigen::Isometry3d T_world_blade = Eigen::Isometry3d::Identity();
+  if (!tracked || !sc::blade_pose_from_wrists(T_world_left, T_world_right, spec_.grip, T_world_blade)) {
+    last_blade_.reset();  // the sweep restarts from where tracking resumes
+    return false;
+  }
+  ++updates_;
+  if (last_blade_) {
+    if (!stroke_open_) {
+      editor_->begin_change("rake stroke");
+    }
+    const sc::RemovalReport r =
+        sc::remove_material(*editor_, spec_.rake, *last_blade_, T_world_blade, spec_.removal);
+    moved_vertices_ += r.moved;
+    degenerate_left_ += r.degenerate_left;
+    if (r.moved > 0) {
+      stroke_open_ = true;
+      idle_updates_ = 0;
+    } else if (stroke_open_) {
+      if (++idle_updates_ >= kStrokeEndUpdates) {
+        end_stroke();
+      }
+    } else {
+      editor_->abort_change();
+    }
+  }
+  last_blade_ = T_world_blade;
+  publish(t_ns, T_world_blade);
+  return true;
+}
+
+void RakeTool::end_stroke() {
+  editor_->commit_change();
+  stroke_open_ = false;
+  ++strokes_;
+  if (history_ != nullptr) {
+    auto republish = [this] {
+      if (last_blade_ && snapshot_) {
+        publish(snapshot_->published_ns, *last_blade_);
+      }
+    };
+    history_->record(make_operation(
+        "rake: stroke " + std::to_string(strokes_),
+        [this, republish] {
+          editor_->redo();
+          republish();
+        },
+        [this, republish] {
+          editor_->undo();
+          republish();
+        }));
+  }
+}
+
+void RakeTool::finish() {
+  if (stroke_open_) {
+    end_stroke();
+  }
+}
+
+nlohmann::json RakeTool::write_outputs(const std::filesystem::path& dir) const {
+  // The editor keeps deleted elements until garbage collection; the file gets a compact copy.
+  modeling::TriMesh compact = mesh_;
+  compact.garbage_collection();
+  modeling::write_mesh(compact, dir / "rake_mesh.ply", {.binary = true});
+  const auto info = modeling::compute_mesh_info(compact);
+  nlohmann::json j;
+  j["mesh"] = "rake_mesh.ply";
+  j["faces"] = info.faces;
+  j["genus"] = info.genus ? nlohmann::json(*info.genus) : nlohmann::json(nullptr);
+  j["closed"] = info.closed;
+  j["manifold"] = info.manifold;
+  j["volume_m3"] = info.volume.value_or(0.0);
+  j["removed_m3"] = initial_volume_m3 - info.volume.value_or(0.0);
+  j["strokes"] = strokes_;
+  j["geometry_updates"] = updates_;
+  j["moved_vertices"] = moved_vertices_;
+  j["degenerate_faces_left"] = degenerate_left_;
+  j["geometry_rate_hz"] = spec_.geometry_rate_hz;
+  j["material"] = std::string(spec_.force.material.name);
+  return j;
+}
+
+}  // namespace sb::app
