@@ -41,6 +41,8 @@ add_library(sculptbench_app STATIC
   sketch_view.cpp
   script_frames.cpp
   rake_tool.cpp
+  clay_strokes.cpp
+  sander_tool.cpp
   cmd_render.cpp
   demo_stereo.cpp
   device_config.cpp

@@ -3,27 +3,9 @@
 #include <algorithm>
 #include <stdexcept>
 
-#include "modeling/mesh/mesh_info.h"
-#include "modeling/mesh/mesh_io.h"
-#include "modeling/mesh/primitives.h"
-
 namespace sb::app {
 
 namespace sc = modeling::scraping;
-
-namespace {
-
-double mean_edge_length(const modeling::TriMesh& mesh) {
-  double sum = 0.0;
-  std::size_t n = 0;
-  for (const auto e : mesh.edges()) {
-    sum += mesh.calc_edge_length(e);
-    ++n;
-  }
-  return n > 0 ? sum / static_cast<double>(n) : 0.0;
-}
-
-}  // namespace
 
 sc::RakeForce RakeSnapshot::force_at(std::int64_t t_ns, const Eigen::Isometry3d& T_world_left,
                                      const Eigen::Isometry3d& T_world_right,
@@ -37,31 +19,29 @@ sc::RakeForce RakeSnapshot::force_at(std::int64_t t_ns, const Eigen::Isometry3d&
                                 velocity_m_per_s);
 }
 
-RakeTool::RakeTool(const RakeToolSpec& spec) : spec_(spec) {
+RakeTool::RakeTool(const RakeToolSpec& spec) : spec_(spec), clay_(spec.clay, "rake") {
   if (!(spec_.geometry_rate_hz >= 1.0 && spec_.geometry_rate_hz <= 1000.0)) {
     throw std::invalid_argument("rake tool: geometry_rate_hz " +
                                 std::to_string(spec_.geometry_rate_hz) + ": expected [1, 1000]");
   }
   sc::validate(spec_.rake);
   sc::validate(spec_.force);
-  if (spec_.mesh_path.empty()) {
-    if (!((spec_.box_max_m - spec_.box_min_m).array() > 0.0).all() || spec_.box_cells < 1) {
-      throw std::invalid_argument("rake tool: the clay box needs max > min on every axis and cells >= 1");
-    }
-    mesh_ = modeling::make_box(spec_.box_min_m, spec_.box_max_m, spec_.box_cells);
-  } else {
-    mesh_ = modeling::read_mesh(spec_.mesh_path);
-  }
   // Resolution near the cut follows the clay's own unless the spec sets it.
   if (spec_.removal.max_edge_m <= 0.0) {
-    spec_.removal.max_edge_m = std::max(1e-4, 0.6 * mean_edge_length(mesh_));
+    spec_.removal.max_edge_m = std::max(1e-4, 0.6 * clay_.mean_edge_m());
     spec_.removal.min_edge_m = 0.4 * spec_.removal.max_edge_m;
     spec_.removal.max_substep_m = 0.5 * spec_.removal.max_edge_m;
   }
   sc::validate(spec_.removal);
-  initial_volume_m3 = modeling::compute_mesh_info(mesh_).volume.value_or(0.0);
-  editor_ = std::make_unique<modeling::flow::MeshEditor>(mesh_);
   period_ns_ = static_cast<std::int64_t>(1e9 / spec_.geometry_rate_hz);
+}
+
+void RakeTool::set_history(History* history) {
+  clay_.set_history(history, [this] {
+    if (last_blade_ && snapshot_) {
+      publish(snapshot_->published_ns, *last_blade_);
+    }
+  });
 }
 
 void RakeTool::publish(std::int64_t t_ns, const Eigen::Isometry3d& T_world_blade) {
@@ -79,7 +59,7 @@ void RakeTool::publish(std::int64_t t_ns, const Eigen::Isometry3d& T_world_blade
   s->published_ns = t_ns;
   s->period_ns = period_ns_;
   s->latest =
-      sc::build_height_patch(*editor_, T_world_blade, extent, 4.0 * spec_.removal.max_edge_m);
+      sc::build_height_patch(clay_.editor(), T_world_blade, extent, 4.0 * spec_.removal.max_edge_m);
   s->previous = snapshot_ ? snapshot_->latest : s->latest;
   s->rake = spec_.rake;
   s->force = spec_.force;
@@ -100,75 +80,22 @@ bool RakeTool::step(std::int64_t t_ns, bool tracked, const Eigen::Isometry3d& T_
   }
   ++updates_;
   if (last_blade_) {
-    if (!stroke_open_) {
-      editor_->begin_change("rake stroke");
-    }
+    clay_.begin_edit();
     const sc::RemovalReport r =
-        sc::remove_material(*editor_, spec_.rake, *last_blade_, T_world_blade, spec_.removal);
-    moved_vertices_ += r.moved;
+        sc::remove_material(clay_.editor(), spec_.rake, *last_blade_, T_world_blade, spec_.removal);
     degenerate_left_ += r.degenerate_left;
-    if (r.moved > 0) {
-      stroke_open_ = true;
-      idle_updates_ = 0;
-    } else if (stroke_open_) {
-      if (++idle_updates_ >= kStrokeEndUpdates) {
-        end_stroke();
-      }
-    } else {
-      editor_->abort_change();
-    }
+    clay_.end_edit(r.moved);
   }
   last_blade_ = T_world_blade;
   publish(t_ns, T_world_blade);
   return true;
 }
 
-void RakeTool::end_stroke() {
-  editor_->commit_change();
-  stroke_open_ = false;
-  ++strokes_;
-  if (history_ != nullptr) {
-    auto republish = [this] {
-      if (last_blade_ && snapshot_) {
-        publish(snapshot_->published_ns, *last_blade_);
-      }
-    };
-    history_->record(make_operation(
-        "rake: stroke " + std::to_string(strokes_),
-        [this, republish] {
-          editor_->redo();
-          republish();
-        },
-        [this, republish] {
-          editor_->undo();
-          republish();
-        }));
-  }
-}
-
-void RakeTool::finish() {
-  if (stroke_open_) {
-    end_stroke();
-  }
-}
+void RakeTool::finish() { clay_.finish(); }
 
 nlohmann::json RakeTool::write_outputs(const std::filesystem::path& dir) const {
-  // The editor keeps deleted elements until garbage collection; the file gets a compact copy.
-  modeling::TriMesh compact = mesh_;
-  compact.garbage_collection();
-  modeling::write_mesh(compact, dir / "rake_mesh.ply", {.binary = true});
-  const auto info = modeling::compute_mesh_info(compact);
-  nlohmann::json j;
-  j["mesh"] = "rake_mesh.ply";
-  j["faces"] = info.faces;
-  j["genus"] = info.genus ? nlohmann::json(*info.genus) : nlohmann::json(nullptr);
-  j["closed"] = info.closed;
-  j["manifold"] = info.manifold;
-  j["volume_m3"] = info.volume.value_or(0.0);
-  j["removed_m3"] = initial_volume_m3 - info.volume.value_or(0.0);
-  j["strokes"] = strokes_;
+  nlohmann::json j = clay_.write(dir / "rake_mesh.ply");
   j["geometry_updates"] = updates_;
-  j["moved_vertices"] = moved_vertices_;
   j["degenerate_faces_left"] = degenerate_left_;
   j["geometry_rate_hz"] = spec_.geometry_rate_hz;
   j["material"] = std::string(spec_.force.material.name);

@@ -11,10 +11,9 @@
 // a patch arrives; the lever rule splits it between the hands, and every newton goes through the
 // force guards like any scene force.
 //
-// History: a stroke (the geometry updates from the first that removes material until
-// kStrokeEndUpdates in a row remove none) is one operation in the session's History: undo restores the exact mesh
-// before the stroke (the mutation layer's undo), redo brings the stroke back, and either
-// republishes the snapshot.
+// History: a stroke (app/clay_strokes.h) is one operation in the session's History: undo restores
+// the exact mesh before the stroke (the mutation layer's undo), redo brings the stroke back, and
+// either republishes the snapshot.
 //
 // Threading: RakeTool belongs to the simulation thread. A RakeSnapshot is immutable once
 // published; force() is const, noexcept and allocation-free, for the loop thread.
@@ -29,6 +28,7 @@
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
+#include "app/clay_strokes.h"
 #include "app/history.h"
 #include "haptics/haptic_scene.h"
 #include "modeling/flow/mutation.h"
@@ -42,12 +42,7 @@ namespace sb::app {
 
 // The `rake` object of a version-2 script (docs/scripted-sessions.md).
 struct RakeToolSpec {
-  // The clay: a box [min, max] meshed with `box_cells` cells along its longest side, or a mesh
-  // file (metres).
-  Eigen::Vector3d box_min_m{-0.08, -0.06, -0.06};
-  Eigen::Vector3d box_max_m{0.08, 0.0, 0.06};
-  int box_cells = 48;
-  std::string mesh_path;
+  ClaySpec clay;
   modeling::scraping::Rake rake;
   // How the wrists hold the blade: the grip in each wrist's frame, and the blade's up axis seen
   // from the wrists (tilted back by the rake angle from the wrists' +y).
@@ -73,8 +68,6 @@ struct RakeSnapshot {
                                          const Eigen::Vector3d& velocity_m_per_s) const noexcept;
 };
 
-inline constexpr int kStrokeEndUpdates = 6;  // 0.1 s at 60 Hz
-
 class RakeTool {
  public:
   // Builds the clay. Throws std::invalid_argument (bad spec) or the mesh reader's errors.
@@ -90,31 +83,23 @@ class RakeTool {
   void finish();
 
   std::shared_ptr<const RakeSnapshot> snapshot() const { return snapshot_; }
-  const modeling::TriMesh& mesh() const { return mesh_; }
-  void set_history(History* history) { history_ = history; }
+  const modeling::TriMesh& mesh() const { return clay_.mesh(); }
+  void set_history(History* history);
 
   // Writes rake_mesh.ply (binary) into dir; returns the summary.
   nlohmann::json write_outputs(const std::filesystem::path& dir) const;
 
  private:
   void publish(std::int64_t t_ns, const Eigen::Isometry3d& T_world_blade);
-  void end_stroke();
 
   RakeToolSpec spec_;
-  modeling::TriMesh mesh_;
-  std::unique_ptr<modeling::flow::MeshEditor> editor_;
+  ClayStrokes clay_;
   std::shared_ptr<const RakeSnapshot> snapshot_;
-  History* history_ = nullptr;
   std::int64_t period_ns_ = 16'666'667;
   std::int64_t next_update_ns_ = 0;
   std::optional<Eigen::Isometry3d> last_blade_;
-  bool stroke_open_ = false;
-  int idle_updates_ = 0;  // geometry updates of the open stroke that removed nothing
-  int strokes_ = 0;
   std::uint64_t updates_ = 0;
-  std::uint64_t moved_vertices_ = 0;
   std::size_t degenerate_left_ = 0;
-  double initial_volume_m3 = 0.0;
 };
 
 }  // namespace sb::app

@@ -159,6 +159,95 @@ std::vector<HandKey> parse_hand(const Ctx& c, const json& arr, const std::string
   return keys;
 }
 
+// A clay tool's `clay`: {"box": {min_m, max_m, cells, roughness_m}} or {"mesh": FILE}.
+ClaySpec parse_clay(const Ctx& c, const json& clay, const std::string& p, const std::string& file) {
+  ClaySpec t;
+  if (!clay.is_object() || clay.size() != 1 || !(clay.contains("box") || clay.contains("mesh"))) {
+    c.fail(p, clay, "{\"box\": {min_m, max_m, cells, roughness_m}} or {\"mesh\": FILE}");
+  }
+  if (clay.contains("box")) {
+    const json& box = clay["box"];
+    if (!box.is_object()) {
+      c.fail(p + ".box", box, "an object with min_m, max_m and cells");
+    }
+    c.only(box, p + ".box", {"min_m", "max_m", "cells", "roughness_m"});
+    t.box_min_m = c.vec3(c.need(box, p + ".box", "min_m"), p + ".box.min_m", 2.0);
+    t.box_max_m = c.vec3(c.need(box, p + ".box", "max_m"), p + ".box.max_m", 2.0);
+    if (!((t.box_max_m - t.box_min_m).array() > 0.0).all()) {
+      c.fail(p + ".box.max_m", box["max_m"], "greater than min_m on every axis");
+    }
+    if (box.contains("cells")) {
+      const json& n = box["cells"];
+      if (!n.is_number_integer() || n.get<int>() < 1 || n.get<int>() > 256) {
+        c.fail(p + ".box.cells", n, "an integer number of cells within [1, 256]");
+      }
+      t.box_cells = n.get<int>();
+    }
+    if (box.contains("roughness_m")) {
+      t.roughness_m = c.number(box["roughness_m"], p + ".box.roughness_m", 0.0, 0.01,
+                               "a roughness of the top face within [0, 0.01] m");
+    }
+  } else {
+    const json& m = clay["mesh"];
+    if (!m.is_string() || m.get<std::string>().empty()) {
+      c.fail(p + ".mesh", m, "a mesh file name (relative to the script's folder)");
+    }
+    const std::filesystem::path path(m.get<std::string>());
+    t.mesh_path =
+        (path.is_absolute() ? path : std::filesystem::path(file).parent_path() / path).string();
+    if (!std::filesystem::is_regular_file(t.mesh_path)) {
+      c.fail(p + ".mesh", m, "an existing mesh file (looked for " + t.mesh_path + ")");
+    }
+  }
+  return t;
+}
+
+// The version-2 `sander` object: the sanding tool (app/sander_tool.h).
+SanderToolSpec parse_sander(const Ctx& c, const json& v, const std::string& file) {
+  if (!v.is_object()) {
+    c.fail(".sander", v, "an object (the sanding tool's settings)");
+  }
+  c.only(v, ".sander", {"clay", "hand", "pad_radius_m", "rate_per_n_m", "stiffness_n_per_m",
+                        "friction", "geometry_rate_hz", "max_edge_m"});
+  SanderToolSpec t;
+  if (v.contains("clay")) {
+    t.clay = parse_clay(c, v["clay"], ".sander.clay", file);
+  }
+  if (v.contains("hand")) {
+    if (v["hand"] == "left") {
+      t.hand = haptics::kLeftHand;
+    } else if (v["hand"] != "right") {
+      c.fail(".sander.hand", v["hand"], "\"left\" or \"right\"");
+    }
+  }
+  if (v.contains("pad_radius_m")) {
+    t.pad.radius_m = c.number(v["pad_radius_m"], ".sander.pad_radius_m", 0.003, 0.2,
+                              "a pad radius within [0.003, 0.2] m");
+  }
+  if (v.contains("rate_per_n_m")) {
+    t.sanding.rate_per_n_m = c.number(v["rate_per_n_m"], ".sander.rate_per_n_m", 0.0, 1000.0,
+                                      "a smoothing rate within [0, 1000] per newton metre");
+  }
+  if (v.contains("stiffness_n_per_m")) {
+    t.force.stiffness_n_per_m = c.number(v["stiffness_n_per_m"], ".sander.stiffness_n_per_m",
+                                         10.0, 20000.0, "a pad stiffness within [10, 20000] N/m");
+  }
+  if (v.contains("friction")) {
+    t.force.friction_coefficient = c.number(v["friction"], ".sander.friction", 0.0, 2.0,
+                                            "a friction coefficient within [0, 2]");
+  }
+  if (v.contains("geometry_rate_hz")) {
+    t.geometry_rate_hz = c.number(v["geometry_rate_hz"], ".sander.geometry_rate_hz", 1.0, 1000.0,
+                                  "a geometry rate within [1, 1000] Hz");
+  }
+  if (v.contains("max_edge_m")) {
+    t.sanding.max_edge_m = c.number(v["max_edge_m"], ".sander.max_edge_m", 5e-4, 0.02,
+                                    "an edge length within [0.0005, 0.02] m");
+    t.sanding.min_edge_m = 0.4 * t.sanding.max_edge_m;
+  }
+  return t;
+}
+
 // The version-2 `rake` object: the clay-scraping tool (app/rake_tool.h).
 RakeToolSpec parse_rake(const Ctx& c, const json& v, const std::string& file) {
   namespace sc = modeling::scraping;
@@ -169,39 +258,7 @@ RakeToolSpec parse_rake(const Ctx& c, const json& v, const std::string& file) {
                       "max_edge_m"});
   RakeToolSpec t;
   if (v.contains("clay")) {
-    const json& clay = v["clay"];
-    if (!clay.is_object() || clay.size() != 1 || !(clay.contains("box") || clay.contains("mesh"))) {
-      c.fail(".rake.clay", clay, "{\"box\": {min_m, max_m, cells}} or {\"mesh\": FILE}");
-    }
-    if (clay.contains("box")) {
-      const json& box = clay["box"];
-      if (!box.is_object()) {
-        c.fail(".rake.clay.box", box, "an object with min_m, max_m and cells");
-      }
-      c.only(box, ".rake.clay.box", {"min_m", "max_m", "cells"});
-      t.box_min_m = c.vec3(c.need(box, ".rake.clay.box", "min_m"), ".rake.clay.box.min_m", 2.0);
-      t.box_max_m = c.vec3(c.need(box, ".rake.clay.box", "max_m"), ".rake.clay.box.max_m", 2.0);
-      if (!((t.box_max_m - t.box_min_m).array() > 0.0).all()) {
-        c.fail(".rake.clay.box.max_m", box["max_m"], "greater than min_m on every axis");
-      }
-      if (box.contains("cells")) {
-        const json& n = box["cells"];
-        if (!n.is_number_integer() || n.get<int>() < 1 || n.get<int>() > 256) {
-          c.fail(".rake.clay.box.cells", n, "an integer number of cells within [1, 256]");
-        }
-        t.box_cells = n.get<int>();
-      }
-    } else {
-      const json& m = clay["mesh"];
-      if (!m.is_string() || m.get<std::string>().empty()) {
-        c.fail(".rake.clay.mesh", m, "a mesh file name (relative to the script's folder)");
-      }
-      const std::filesystem::path path(m.get<std::string>());
-      t.mesh_path = (path.is_absolute() ? path : std::filesystem::path(file).parent_path() / path).string();
-      if (!std::filesystem::is_regular_file(t.mesh_path)) {
-        c.fail(".rake.clay.mesh", m, "an existing mesh file (looked for " + t.mesh_path + ")");
-      }
-    }
+    t.clay = parse_clay(c, v["clay"], ".rake.clay", file);
   }
   if (v.contains("material")) {
     const json& m = v["material"];
@@ -455,7 +512,7 @@ Script parse_script(const json& j, const std::string& file) {
     c.fail("(top level)", j, "a JSON object");
   }
   c.only(j, "", {"format", "version", "name", "seed", "duration_s", "loop_rate_hz", "hands",
-                 "head", "events", "faults", "sketch", "frames", "rake"});
+                 "head", "events", "faults", "sketch", "frames", "rake", "sander"});
   const json& format = c.need(j, "", "format");
   if (format != "sculptbench-script") {
     c.fail(".format", format, "\"sculptbench-script\"");
@@ -565,6 +622,15 @@ Script parse_script(const json& j, const std::string& file) {
       c.fail(".rake", j["rake"], "no rake tool in version 1 (it needs \"version\": 2)");
     }
     s.rake = parse_rake(c, j["rake"], file);
+  }
+  if (j.contains("sander")) {
+    if (version.get<int>() < 2) {
+      c.fail(".sander", j["sander"], "no sanding tool in version 1 (it needs \"version\": 2)");
+    }
+    if (s.rake) {
+      c.fail(".sander", j["sander"], "one clay tool per script (this one has a rake)");
+    }
+    s.sander = parse_sander(c, j["sander"], file);
   }
   if (j.contains("frames")) {
     if (version.get<int>() < 2) {

@@ -19,6 +19,7 @@
 
 #include "app/command.h"
 #include "app/rake_tool.h"
+#include "app/sander_tool.h"
 #include "app/sketch_session.h"
 #include "haptics/sim/sim_workstation.h"
 #include "render/image.h"
@@ -78,6 +79,7 @@ struct Script {
   std::optional<SketchToolSpec> sketch;  // version 2: the sketching tool runs
   std::vector<FrameSpec> frames;         // version 2: stereo frames, in time order
   std::optional<RakeToolSpec> rake;      // version 2: the clay-scraping tool runs
+  std::optional<SanderToolSpec> sander;  // version 2: the sanding tool runs (not with a rake)
 };
 
 Script load_script(const std::string& path);

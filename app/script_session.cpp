@@ -244,6 +244,14 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
       throw ScriptError(script.file + ": .rake: " + e.what());
     }
   }
+  std::optional<SanderTool> sander_tool;
+  if (script.sander) {
+    try {
+      sander_tool.emplace(*script.sander);
+    } catch (const std::invalid_argument& e) {
+      throw ScriptError(script.file + ": .sander: " + e.what());
+    }
+  }
   // The session's one history: every tool's operations, undone and redone by the script's
   // session.undo and session.redo events.
   History history;
@@ -252,6 +260,9 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   }
   if (rake_tool) {
     rake_tool->set_history(&history);
+  }
+  if (sander_tool) {
+    sander_tool->set_history(&history);
   }
   nlohmann::json history_log = nlohmann::json::array();
   bool sketch_fired = false;
@@ -300,6 +311,10 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
     sb::render::Scene s = frame_view.scene(sketch_tool ? &*sketch_tool : nullptr, hands, overlay);
     sb::render::MeshData clay;
     sb::render::MeshData rake_glyph;
+    if (sander_tool) {
+      clay = to_render_mesh(sander_tool->mesh());
+      s.meshes.push_back({&clay, glm::mat4(1.0F), {}});
+    }
     if (rake_tool) {
       clay = to_render_mesh(rake_tool->mesh());
       s.meshes.push_back({&clay, glm::mat4(1.0F), {}});
@@ -355,6 +370,9 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
             if (rake_tool) {
               rake_tool->finish();  // an open stroke becomes an operation first
             }
+            if (sander_tool) {
+              sander_tool->finish();
+            }
             const int steps = static_cast<int>(num_param(e, "steps", 1, 1, 1000, script.file));
             int done = 0;
             for (int i = 0; i < steps; ++i) {
@@ -369,6 +387,9 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
             }
             if (rake_tool && rake_tool->snapshot()) {
               spec.rake = rake_tool->snapshot();
+            }
+            if (sander_tool && sander_tool->snapshot()) {
+              spec.sander = sander_tool->snapshot();
             }
             mine = true;
           }
@@ -399,6 +420,14 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
                             observer.hand_T_world[kLeftHand], observer.hand_T_world[kRightHand])) {
           spec.rake = rake_tool->snapshot();
           sketch_fired = true;  // the new geometry goes out with the next tick's snapshot
+        }
+        if (sander_tool) {
+          const int h = sander_tool->hand();
+          if (sander_tool->step(info.start_ns, observer.hand_tracked[h], observer.hand_T_world[h],
+                                observer.hand_velocity_m_per_s[h])) {
+            spec.sander = sander_tool->snapshot();
+            sketch_fired = true;
+          }
         }
         while (next_frame < script.frames.size() &&
                static_cast<std::int64_t>(std::llround(script.frames[next_frame].t_s * 1e9)) <=
@@ -489,6 +518,10 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   if (rake_tool) {
     rake_tool->finish();
     summary["rake"] = rake_tool->write_outputs(dir);
+  }
+  if (sander_tool) {
+    sander_tool->finish();
+    summary["sander"] = sander_tool->write_outputs(dir);
   }
   summary["history"] = {{"undo_depth", history.undo_depth()},
                         {"redo_depth", history.redo_depth()},

@@ -1,7 +1,7 @@
 // The haptic side of a session on the simulated workstation, shared by the scripted run
 // (app/script_session.cpp) and the live mode (app/live_session.h): the haptic scene (an optional
-// implicit sphere, per-hand attractors, the rake's cutting force computed from the rake tool's
-// newest snapshot, and the sketching tool's force requests, all of which
+// implicit sphere, per-hand attractors, the rake's cutting force and the sanding pad's force
+// computed from their tools' newest snapshots, and the sketching tool's force requests, all of which
 // the loop sends through its force guards), and the tick observer that recognises both hands'
 // postures from the glove angles the loop read and keeps what the loop saw of each hand for the
 // simulation's sketching step.
@@ -21,6 +21,7 @@
 #include <Eigen/Geometry>
 
 #include "app/rake_tool.h"
+#include "app/sander_tool.h"
 #include "app/sketch_state_machine.h"
 #include "haptics/haptic_loop.h"
 #include "haptics/posture.h"
@@ -76,6 +77,9 @@ struct SceneSpec {
   std::array<sketch::ForceRequest, kHands> sketch_force{};
   // The rake tool's newest geometry: the cutting force is computed from it at the loop's rate.
   std::shared_ptr<const RakeSnapshot> rake;
+  // The sanding tool's newest surface near its pad: the pad's force is computed from it at the
+  // loop's rate.
+  std::shared_ptr<const SanderSnapshot> sander;
 };
 
 class ScriptScene final : public HapticScene {
@@ -125,6 +129,11 @@ class ScriptScene final : public HapticScene {
       out.hands[haptics::kLeftHand].wrist_n += f.hands.left_n;
       out.hands[haptics::kRightHand].wrist_n += f.hands.right_n;
     }
+    if (spec_.sander && q.hands[spec_.sander->hand].tracked) {
+      const HandQuery& hq = q.hands[spec_.sander->hand];
+      out.hands[spec_.sander->hand].wrist_n +=
+          spec_.sander->force_at(hq.T_world_tracker, hq.velocity_world_m_per_s).total_n;
+    }
   }
 
  private:
@@ -165,6 +174,7 @@ class SessionObserver final : public TickObserver {
         hand_tracked[h] = q.tracked && q.glove_valid;
         hand_position_m[h] = q.T_world_tracker.translation();
         hand_T_world[h] = q.T_world_tracker;
+        hand_velocity_m_per_s[h] = q.velocity_world_m_per_s;
         hand_angles_rad[h] = q.angles_rad;
         hand_buttons[h] = q.buttons;
       }
@@ -197,6 +207,8 @@ class SessionObserver final : public TickObserver {
   std::array<std::uint32_t, kHands> hand_buttons{};
   std::array<Eigen::Isometry3d, kHands> hand_T_world{Eigen::Isometry3d::Identity(),
                                                      Eigen::Isometry3d::Identity()};
+  std::array<Eigen::Vector3d, kHands> hand_velocity_m_per_s{Eigen::Vector3d::Zero(),
+                                                           Eigen::Vector3d::Zero()};
   std::array<GloveAngles, kHands> hand_angles_rad{};
   std::uint64_t stale = 0;
   std::uint64_t overruns = 0;

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Writes the clay-scraping example scripts: rake-car-body.json and rake-c-pillar.json.
+"""Writes the clay-scraping example scripts: rake-car-body.json, rake-c-pillar.json and
+sand-finish.json.
 
 Both hands hold a rake (blade between the wrists, `rake` in docs/scripted-sessions.md) and pull
 it toward the user (+z) through a clay buck, pass after pass:
@@ -9,6 +10,8 @@ it toward the user (+z) through a clay buck, pass after pass:
     last stroke through the session's history.
   - rake-c-pillar.json: a warped C-pillar-like surface. Passes whose tilt turns from level to
     steep along the pull, so that the blade's edge sweeps a twisted (ruled) surface.
+  - sand-finish.json: a sanded finish. A sanding pad in the right hand is pressed onto the
+    roughly shaped top of a buck and moved over it in a raster, row after row, twice.
 The targets are corrected by running the scripts (refine_targets.py):
   python3 examples/scripts/make-rake-scripts.py --refine build/bin/sculptbench
 """
@@ -125,6 +128,52 @@ def c_pillar():
                   "soft_oil_clay", [], frames)
 
 
+def sand_finish():
+    s = Session()
+    for h in ("left", "right"):
+        s.keys[h][0]["posture"] = "relaxed"
+    s.pos["left"] = [-0.25, 0.0, 0.2]
+    s.key()
+    s.hold(0.3)
+    press_y = -0.003  # the pad's face 3 mm into the clay's top: about 6 N on the foam
+    for sweep in range(2):
+        for row, z in enumerate((0.0, 0.02, 0.04, 0.06, 0.08)):
+            x0, x1 = (-0.05, 0.05) if (row + sweep) % 2 == 0 else (0.05, -0.05)
+            s.t += 0.4
+            s.pos["right"] = [x0, 0.02, z]
+            s.key()
+            s.t += 0.3
+            s.pos["right"] = [x0, press_y, z]
+            s.key()
+            s.hold(0.2)
+            s.t += 1.2
+            s.pos["right"] = [x1, press_y, z]
+            s.key()
+            s.t += 0.3
+            s.pos["right"] = [x1, 0.02, z]
+            s.key()
+    s.t += 0.5
+    s.pos["right"] = [0.2, 0.04, 0.2]
+    s.key()
+    duration = round(s.t + 1.0, 1)
+    return {
+        "format": "sculptbench-script",
+        "version": 2,
+        "name": "sand a roughly shaped buck to a finish",
+        "seed": 13,
+        "duration_s": duration,
+        "sander": {"clay": {"box": {"min_m": [-0.07, -0.04, -0.03], "max_m": [0.07, 0.0, 0.11],
+                                    "cells": 48, "roughness_m": 0.0012}},
+                   "hand": "right", "pad_radius_m": 0.025, "rate_per_n_m": 60,
+                   "geometry_rate_hz": 60},
+        "hands": s.keys,
+        "head": [{"t_s": 0.0, "position_m": [0.0, 0.3, 0.4]}],
+        "events": [{"t_s": 0.05, "name": "haptics.arm", "params": {"hand": "both"}}],
+        "frames": [{"t_s": 0.2, "name": "rough", "output": "mono"},
+                   {"t_s": round(s.t + 0.5, 1), "name": "sanded", "output": "mono"}],
+    }
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--refine", metavar="SCULPTBENCH")
@@ -132,7 +181,8 @@ def main():
     parser.add_argument("--only", help="write only this script (a file name)")
     args = parser.parse_args()
     here = os.path.dirname(os.path.abspath(__file__))
-    for name, make in (("rake-car-body.json", car_body), ("rake-c-pillar.json", c_pillar)):
+    for name, make in (("rake-car-body.json", car_body), ("rake-c-pillar.json", c_pillar),
+                       ("sand-finish.json", sand_finish)):
         if args.only and args.only != name:
             continue
         sc = make()

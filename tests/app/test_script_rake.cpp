@@ -1,6 +1,7 @@
 // `sculptbench script` with the rake tool (script version 2): a rake held in both hands scrapes a
 // clay buck through the haptic loop, the force guards and the session's history; the examples
-// scrape a car-body section and a C-pillar-like surface; undo returns the exact mesh.
+// scrape a car-body section and a C-pillar-like surface; undo returns the exact mesh. The
+// sanding pad (`sander`) smooths a roughly shaped buck.
 #include <filesystem>
 #include <fstream>
 
@@ -153,6 +154,51 @@ TEST(ScriptRake, BadRakeSettingsAreRefusedNamingTheField) {
   const auto r = run_sculptbench({"script", path, "--out", (fs::path(dir) / "out").string()});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find(".rake"), std::string::npos) << r.err;
+}
+
+TEST(ScriptSander, TheSandedFinishExampleSmoothsTheTopAndOnlyRemovesClay) {
+  const std::string out = fresh_dir("sander_example");
+  const std::string path =
+      (fs::path(SB_SOURCE_DIR) / "examples" / "scripts" / "sand-finish.json").string();
+  const auto r = run_sculptbench({"script", path, "--out", out, "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json summary = json::parse(r.out);
+  const json& sander = summary.at("sander");
+  EXPECT_GE(sander.at("strokes").get<int>(), 5) << sander.dump();
+  EXPECT_TRUE(sander.at("closed").get<bool>());
+  EXPECT_TRUE(sander.at("manifold").get<bool>());
+  // The roughly shaped top (+-1.2 mm) comes out at less than half its roughness, and sanding
+  // took clay away without adding any.
+  EXPECT_LT(sander.at("top_roughness_after_m").get<double>(),
+            0.5 * sander.at("top_roughness_before_m").get<double>())
+      << sander.dump();
+  EXPECT_GT(sander.at("removed_m3").get<double>(), 0.0);
+  // The pad pressed on the clay through the right hand's guard; the left hand felt nothing.
+  EXPECT_GT(summary.at("hands").at("right").at("max_force_n").get<double>(), 2.0);
+  EXPECT_LE(summary.at("hands").at("right").at("max_force_n").get<double>(), 40.0);
+  EXPECT_EQ(summary.at("hands").at("left").at("max_force_n").get<double>(), 0.0);
+  EXPECT_EQ(summary.at("history").at("operations").size(),
+            static_cast<std::size_t>(sander.at("strokes").get<int>()));
+}
+
+TEST(ScriptSander, BadSanderSettingsAreRefusedNamingTheField) {
+  const std::string dir = fresh_dir("sander_bad");
+  const std::pair<json, std::string> cases[] = {
+      {{{"sander", {{"hand", "middle"}}}}, ".sander.hand"},
+      {{{"sander", {{"pad_radius_m", 0.5}}}}, ".sander.pad_radius_m"},
+      {{{"sander", {{"clay", {{"box", {{"min_m", {0, 0, 0}}, {"max_m", {1, 1, 1}}, {"roughness_m", 0.5}}}}}}}},
+       ".sander.clay.box.roughness_m"},
+      {{{"sander", json::object()}, {"rake", json::object()}}, ".sander"},
+  };
+  for (const auto& [tools, field] : cases) {
+    json s = {{"format", "sculptbench-script"}, {"version", 2}, {"duration_s", 1.0}};
+    s.update(tools);
+    const std::string path = (fs::path(dir) / "bad.json").string();
+    std::ofstream(path) << s.dump();
+    const auto r = run_sculptbench({"script", path, "--out", (fs::path(dir) / "out").string()});
+    EXPECT_EQ(r.exit_code, 2) << s.dump();
+    EXPECT_NE(r.err.find(field), std::string::npos) << r.err;
+  }
 }
 
 }  // namespace
