@@ -1,6 +1,6 @@
-// `sculptbench run [--session DIR] [--autosave-s S] [--recover] [--exit-after S]`: live mode, the
-// simulated workstation driven by mouse and keyboard in a stereo window (app/live_session.h has
-// the keys and the threading). Without a display it exits 2 and points at `sculptbench script`.
+// `sculptbench run [--tool sketch|rake] [--session DIR] [--autosave-s S] [--recover]
+// [--exit-after S]`: live mode, the simulated workstation driven by mouse and keyboard in a
+// stereo window (app/live_session.h has the keys and the threading). Without a display it exits 2 and points at `sculptbench script`.
 #include <iostream>
 #include <memory>
 
@@ -34,6 +34,9 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("--exit-after", o->live.exit_after_s,
                   "Stop after this many seconds of session time (0: until Esc)")
       ->capture_default_str();
+  sub->add_option("--tool", o->live.tool, "sketch (metaballs, both hands' postures) or rake (scrape a clay buck)")
+      ->check(CLI::IsMember({"sketch", "rake"}))
+      ->capture_default_str();
   sub->add_flag("--validation", o->validation, "Enable the Vulkan validation layer");
   sub->add_option("--screenshot", o->screenshot,
                   "Write the last frame the window showed to this PNG on exit");
@@ -41,7 +44,9 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
   sub->footer(
       "Keys: mouse moves the active hand in the plane facing you, wheel moves it in depth;\n"
       "1-5 postures open, point, two, fist, relaxed; Tab switches hands; Z undo; Y redo;\n"
-      "S saves now; Esc quits.");
+      "S saves now; Esc quits.\n"
+      "--tool rake: mouse moves both hands (down pulls the rake toward you), wheel raises and\n"
+      "lowers the blade, Q/E tilt it, Z/Y undo/redo strokes, S writes the clay, Esc quits.");
   on_chosen(sub, ctx, [o, ctx]() {
     if (!render::display_available()) {
       throw UsageError(
@@ -52,7 +57,7 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
     render::WindowOptions wo;
     wo.width = 1280;
     wo.height = 480;
-    wo.title = "Sculptbench: live sketching";
+    wo.title = o->live.tool == "rake" ? "Sculptbench: live scraping" : "Sculptbench: live sketching";
     wo.validation = o->validation;
     wo.gpu_name = o->gpu;
     render::StereoWindow window(wo);
@@ -78,14 +83,24 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
       j["saves"] = r.saves;
       j["metaballs"] = r.metaballs;
       j["metalines"] = r.metalines;
+      if (o->live.tool == "rake") {
+        j["rake_strokes"] = r.rake_strokes;
+        j["removed_m3"] = r.removed_m3;
+      }
       j["undo_depth"] = r.undo_depth;
       j["state"] = r.state;
       j["session"] = o->session_dir;
       std::cout << j.dump(2) << "\n";
     } else {
       std::cout << "run: " << r.exit_reason << " after " << r.session_s << " s (" << r.frames
-                << " frames); " << r.metaballs << " metaballs, " << r.metalines
-                << " metalines; session in " << o->session_dir << "\n";
+                << " frames); ";
+      if (o->live.tool == "rake") {
+        std::cout << r.rake_strokes << " strokes, " << r.removed_m3 * 1e6 << " cm^3 removed; clay in "
+                  << o->session_dir << "/rake_mesh.ply\n";
+      } else {
+        std::cout << r.metaballs << " metaballs, " << r.metalines << " metalines; session in "
+                  << o->session_dir << "\n";
+      }
     }
     return 0;
   });

@@ -14,6 +14,7 @@
 #include "app/command.h"
 #include "app/device_config.h"
 #include "app/history.h"
+#include "app/rake_tool.h"
 #include "app/render_support.h"
 #include "app/sketch_view.h"
 #include "app/script_session.h"
@@ -25,6 +26,8 @@
 #include "haptics/sim/sim_workstation.h"
 #include "modeling/metaballs/polygonise.h"
 #include "render/glyphs.h"
+
+#include <glm/gtc/type_ptr.hpp>
 
 namespace sb::app {
 namespace mb = modeling::metaballs;
@@ -69,6 +72,226 @@ SketchToolSpec spec_for(const std::optional<MetaballSession>& recovered) {
 
 }  // namespace
 
+LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& options,
+                         const LiveFrameHook& hook) {
+  haptics::VirtualClock clock(0);
+  const sim::SimConfig config = default_device_config().sim;
+  LivePlan plan;
+  sim::SimWorkstation workstation(clock, config);
+  workstation.set_plan(&plan);
+  HapticLoop loop(clock, workstation.devices(),
+                  HapticLoopConfig{.rate_hz = options.loop_rate_hz, .arm_on_start = true});
+  const AppliedCalibration calib = load_calibration_for("", calibration::sim_identities(config));
+  const Eigen::Isometry3d nominal[kHands] = {nominal_T_world_base(0), nominal_T_world_base(1)};
+  apply_calibration(calib, loop, nominal, nominal_T_world_head_ref());
+  SnapshotExchange<HapticScene> scenes;
+  loop.set_scenes(&scenes);
+  SessionObserver observer(0);
+  loop.set_observer(&observer);
+  LoopRunner runner(clock, LoopConfig{.rate_hz = options.loop_rate_hz});
+
+  // A buck of medium clay, a straight 5 cm rake tilted back 10 degrees, held 0.2 m apart.
+  RakeToolSpec rs;
+  rs.clay.box_min_m = {-0.08, -0.05, -0.06};
+  rs.clay.box_max_m = {0.08, 0.0, 0.06};
+  rs.clay.box_cells = 40;
+  rs.rake.profile = modeling::scraping::RakeProfile::straight(0.05);
+  rs.rake.grip_half_span_m = 0.1;
+  rs.grip.up_in_wrist = Eigen::Vector3d(0.0, std::cos(rs.rake.rake_angle_rad),
+                                        -std::sin(rs.rake.rake_angle_rad));
+  rs.force.material = *modeling::scraping::find_clay("medium_oil_clay");
+  rs.removal.max_edge_m = 0.004;
+  rs.removal.min_edge_m = 0.0016;
+  rs.removal.max_substep_m = 0.002;
+  rs.geometry_rate_hz = 30.0;
+  RakeTool tool(rs);
+  History history;
+  tool.set_history(&history);
+  std::error_code ec;
+  std::filesystem::create_directories(options.session_dir, ec);
+  if (ec) {
+    throw UsageError("--session " + options.session_dir.string() + ": cannot create it: " +
+                     ec.message());
+  }
+
+  SceneSpec spec;
+  bool republish = false;
+  const std::int64_t scene_period_ns = 10'000'000;
+  std::int64_t last_publish_ns = -scene_period_ns;
+  auto tick = [&](const TickInfo& info) {
+    if (republish || info.start_ns - last_publish_ns >= scene_period_ns) {
+      auto s = std::make_shared<ScriptScene>(spec);
+      s->published_ns = info.start_ns;
+      scenes.publish(std::move(s));
+      last_publish_ns = info.start_ns;
+      republish = false;
+    }
+    loop.tick(info);
+    if (tool.step(info.start_ns, observer.hand_tracked[kLeftHand] && observer.hand_tracked[kRightHand],
+                  observer.hand_T_world[kLeftHand], observer.hand_T_world[kRightHand])) {
+      spec.rake = tool.snapshot();
+      republish = true;
+    }
+    return true;
+  };
+
+  // Both hands closed on the handles, the blade above the clay's far end.
+  sim::PostureShape fist;
+  sim::named_posture("fist", fist);
+  for (int h = 0; h < kHands; ++h) {
+    plan.targets().hands[h].angles_rad = sim::posture_angles(fist);
+  }
+  double centre_x = 0.0, depth_z = kLiveRakeFarZM, height_y = 0.03, tilt = 0.0;
+  auto place_hands = [&] {
+    for (int h = 0; h < kHands; ++h) {
+      const double side = h == kLeftHand ? -1.0 : 1.0;
+      plan.targets().hands[h].T_world_hand.translation() =
+          Eigen::Vector3d(centre_x + side * rs.rake.grip_half_span_m, height_y + side * tilt, depth_z);
+    }
+  };
+  place_hands();
+
+  LiveResult result;
+  SketchView view;  // hands and overlay; the clay and the rake are added below
+  view.show_hands = false;
+  render::MeshData clay;
+  render::MeshData rake_glyph;
+  std::uint64_t drawn_revision = ~std::uint64_t{0};
+  std::optional<std::pair<double, double>> last_cursor;
+  double session_s = 0.0;
+  double carry_ticks = 0.0;
+  auto last_frame = std::chrono::steady_clock::now();
+  const std::uint64_t exit_ticks =
+      options.exit_after_s > 0.0
+          ? std::max<std::uint64_t>(
+                1, static_cast<std::uint64_t>(std::llround(options.exit_after_s * options.loop_rate_hz)))
+          : 0;
+  auto write_clay = [&] { return tool.write_outputs(options.session_dir); };
+
+  for (;;) {
+    if (hook) {
+      hook(window, result.frames, session_s);
+    }
+    window.poll_events();
+    const render::WindowInput in = window.take_input();
+    if (window.should_close()) {
+      result.exit_reason = "closed";
+      break;
+    }
+    bool quit = false;
+    for (const int key : in.keys_pressed) {
+      if (key == 'Q' || key == 'E') {
+        tilt += key == 'Q' ? kLiveRakeTiltStepM : -kLiveRakeTiltStepM;
+      } else if (key == 'Z' || key == 'Y') {
+        tool.finish();  // an open stroke becomes an operation first
+        key == 'Z' ? history.undo() : history.redo();
+        spec.rake = tool.snapshot();
+        republish = true;
+      } else if (key == 'S') {
+        write_clay();
+        ++result.saves;
+      } else if (key == render::kKeyEscape) {
+        quit = true;
+      }
+    }
+    if (quit) {
+      result.exit_reason = "escape";
+      break;
+    }
+    const int fb_w = std::max(window.framebuffer_width(), 1);
+    const int fb_h = std::max(window.framebuffer_height(), 1);
+    if (in.inside && (!last_cursor || last_cursor->first != in.cursor_x ||
+                      last_cursor->second != in.cursor_y)) {
+      centre_x = (in.cursor_x / fb_w - 0.5) * kLiveRakeReachXM;
+      depth_z = kLiveRakeFarZM + std::clamp(in.cursor_y / fb_h, 0.0, 1.0) * (kLiveRakeNearZM - kLiveRakeFarZM);
+      last_cursor = std::make_pair(in.cursor_x, in.cursor_y);
+    }
+    height_y = std::clamp(height_y + in.scroll * kLiveRakeHeightStepM, -0.08, 0.12);
+    place_hands();
+
+    const auto now = std::chrono::steady_clock::now();
+    const double dt_s = options.frame_s > 0.0
+                            ? options.frame_s
+                            : std::min(std::chrono::duration<double>(now - last_frame).count(),
+                                       options.max_frame_s);
+    last_frame = now;
+    carry_ticks += dt_s * options.loop_rate_hz;
+    auto ticks = static_cast<std::uint64_t>(std::floor(carry_ticks + 1e-9));
+    if (exit_ticks > 0) {
+      ticks = std::min(ticks, exit_ticks - result.ticks);
+    }
+    if (ticks > 0) {
+      carry_ticks -= static_cast<double>(ticks);
+      runner.run(tick, ticks);
+      result.ticks += ticks;
+      session_s = static_cast<double>(result.ticks) / options.loop_rate_hz;
+    }
+
+    // The frame: the clay (converted again only when it changed), the rake where the hands hold
+    // it, and the overlay.
+    const std::uint64_t revision = tool.snapshot() ? static_cast<std::uint64_t>(tool.snapshot()->published_ns) : 0;
+    if (revision != drawn_revision) {
+      clay = to_render_mesh(tool.mesh());
+      render::mark_changed(clay);
+      drawn_revision = revision;
+    }
+    SketchViewHands hands;
+    char line[160];
+    std::snprintf(line, sizeof line, "rake: height %.0f mm  tilt %.0f mm  strokes %zu  undo %zu  redo %zu",
+                  height_y * 1e3, tilt * 1e3, history.undo_depth() + history.redo_depth(),
+                  history.undo_depth(), history.redo_depth());
+    char forces[96];
+    std::snprintf(forces, sizeof forces, "hands feel  left %.1f N  right %.1f N",
+                  observer.max_force_n[kLeftHand], observer.max_force_n[kRightHand]);
+    const std::vector<std::string> lines = {
+        line, forces, "mouse: move and pull (down = toward you)  wheel: height  Q/E: tilt  Z/Y: undo/redo"};
+    result.overlay.clear();
+    for (const std::string& l : lines) {
+      result.overlay += l + "\n";
+    }
+    render::Scene scene = view.scene(nullptr, hands, lines);
+    scene.meshes.push_back({&clay, glm::mat4(1.0F), {}});
+    Eigen::Isometry3d T_blade = Eigen::Isometry3d::Identity();
+    if (modeling::scraping::blade_pose_from_wrists(observer.hand_T_world[kLeftHand],
+                                                   observer.hand_T_world[kRightHand], rs.grip,
+                                                   T_blade)) {
+      render::ToolGlyph g;
+      g.kind = render::ToolKind::kRake;
+      Eigen::Isometry3d T_glyph = T_blade;  // the glyph's blade rises along its z
+      T_glyph.linear().col(1) = -T_blade.linear().col(2);
+      T_glyph.linear().col(2) = T_blade.linear().col(1);
+      const Eigen::Matrix4f m = T_glyph.matrix().cast<float>();
+      g.T_world_tool = glm::make_mat4(m.data());
+      g.width_m = static_cast<float>(rs.rake.width_m());
+      g.length_m = static_cast<float>(rs.rake.height_m);
+      rake_glyph = render::make_tool_glyph(g);
+      render::mark_changed(rake_glyph);
+      scene.meshes.push_back({&rake_glyph, glm::mat4(1.0F), {}});
+    }
+    ViewOptions vo;
+    vo.head = glm::vec3(0.0F, 0.35F, 0.45F);  // over the bench, looking down at the clay
+    window.draw(scene, make_views(vo, 0.5F * static_cast<float>(fb_w) / static_cast<float>(fb_h)));
+    ++result.frames;
+    if (exit_ticks > 0 && result.ticks >= exit_ticks) {
+      result.exit_reason = "exit-after";
+      break;
+    }
+  }
+
+  tool.finish();
+  const nlohmann::json clay_report = write_clay();
+  ++result.saves;
+  result.session_s = session_s;
+  result.undo_depth = history.undo_depth();
+  result.redo_depth = history.redo_depth();
+  result.rake_strokes = static_cast<int>(history.undo_depth() + history.redo_depth());
+  result.removed_m3 = clay_report.value("removed_m3", 0.0);
+  result.state = "rake";
+  tool.set_history(nullptr);
+  history.clear();
+  return result;
+}
+
 LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
                     const LiveFrameHook& hook) {
   if (!(options.autosave_s > 0.0) || !std::isfinite(options.autosave_s)) {
@@ -83,6 +306,12 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
     throw UsageError("live mode: loop_rate_hz and max_frame_s must be > 0, frame_s >= 0");
   }
 
+  if (options.tool == "rake") {
+    return run_live_rake(window, options, hook);
+  }
+  if (options.tool != "sketch") {
+    throw UsageError("--tool " + options.tool + ": expected sketch or rake");
+  }
   std::optional<MetaballSession> recovered;
   if (options.recover) {
     SessionDocument doc;

@@ -1,5 +1,6 @@
-// Live mode (`sculptbench run`): a person without hardware sketches with the metaball tool on the
-// simulated workstation, driving its virtual user with mouse and keyboard in a stereo window.
+// Live mode (`sculptbench run`): a person without hardware sketches with the metaball tool (or
+// scrapes clay with a rake, below) on the simulated workstation, driving its virtual user with
+// mouse and keyboard in a stereo window.
 //
 // Input (render::WindowInput), for the active hand:
 //   mouse           moves the hand in the plane facing the viewer (the world x-y plane at the
@@ -42,7 +43,21 @@ inline constexpr double kLiveReachXM = 0.6;      // window width maps to this mu
 inline constexpr double kLiveReachYM = 0.4;      // window height maps to this much world y
 inline constexpr double kLiveDepthStepM = 0.01;  // per wheel step
 
+// Live scraping (`sculptbench run --tool rake`): both hands hold a rake over a clay buck
+// (app/rake_tool.h). The mouse moves the pair of hands over the bench (window x: world x across
+// kLiveRakeReachXM; window y: depth, from kLiveRakeFarZM at the top to kLiveRakeNearZM at the
+// bottom, so pulling the mouse down pulls the rake toward you), the wheel raises and lowers the
+// blade (kLiveRakeHeightStepM per step), Q / E tilt it (one hand lower than the other by
+// kLiveRakeTiltStepM per press), Z / Y undo and redo strokes, S writes the clay now, Esc quits.
+// The clay is written to <session>/rake_mesh.ply on exit.
+inline constexpr double kLiveRakeReachXM = 0.3;
+inline constexpr double kLiveRakeFarZM = -0.12;
+inline constexpr double kLiveRakeNearZM = 0.2;
+inline constexpr double kLiveRakeHeightStepM = 0.002;
+inline constexpr double kLiveRakeTiltStepM = 0.005;
+
 struct LiveOptions {
+  std::string tool = "sketch";  // "sketch" or "rake"
   std::filesystem::path session_dir = "sculptbench-session";
   double autosave_s = 30.0;  // session seconds between autosaves (only when changed)
   bool recover = false;      // load session_dir's session before starting
@@ -66,6 +81,8 @@ struct LiveResult {
   std::string state;        // the sketch state at exit
   std::string exit_reason;  // "escape", "closed", "exit-after"
   std::string overlay;      // the overlay's text at the last frame
+  int rake_strokes = 0;     // --tool rake: strokes made (as the history holds them at exit)
+  double removed_m3 = 0.0;  // --tool rake: clay removed
 };
 
 // Called at the start of every frame, before the window's input is taken: a test or demo injects
@@ -77,5 +94,8 @@ using LiveFrameHook = std::function<void(render::StereoWindow& window, int frame
 // session, std::runtime_error for I/O failures.
 LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
                     const LiveFrameHook& hook = {});
+// The rake of --tool rake (run_live calls it for options.tool == "rake").
+LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& options,
+                         const LiveFrameHook& hook = {});
 
 }  // namespace sb::app

@@ -153,6 +153,52 @@ TEST_F(LiveRun, InjectedInputSketchesABallAndUndoesIt) {
   EXPECT_EQ(load_session(o.session_dir).metaballs->model.balls.size(), 1U);
 }
 
+// --tool rake: the mouse pulls the rake held in both hands through the clay buck; Z undoes the
+// stroke and the clay written on exit is the untouched buck again.
+LiveResult scrape_live(const std::string& dir, bool undo) {
+  render::WindowOptions wo;
+  wo.width = 320;
+  wo.height = 200;
+  render::StereoWindow window(wo);
+  LiveOptions o;
+  o.tool = "rake";
+  o.session_dir = fresh_dir(dir) + "/session";
+  o.frame_s = 0.02;
+  o.exit_after_s = 3.0;
+  return run_live(window, o, [&](render::StereoWindow& w, int frame, double) {
+    const double h = w.framebuffer_height();
+    if (frame == 1) w.inject_cursor(0.5 * w.framebuffer_width(), 0.0);  // far end, above the clay
+    if (frame == 10) w.inject_scroll(-20);                             // lower the blade 40 mm
+    // Pull toward the user over 1.2 s, through the clay.
+    if (frame >= 40 && frame <= 100) {
+      w.inject_cursor(0.5 * w.framebuffer_width(), h * (frame - 40) / 60.0);
+    }
+    if (frame == 105) w.inject_scroll(30);  // lift it out
+    if (undo && frame == 140) w.inject_key('Z');
+  });
+}
+
+TEST_F(LiveRun, TheRakeScrapesTheClayAndUndoTakesTheStrokeBack) {
+  const LiveResult scraped = scrape_live("run_rake", false);
+  EXPECT_EQ(scraped.exit_reason, "exit-after");
+  EXPECT_GE(scraped.rake_strokes, 1) << scraped.overlay;
+  EXPECT_EQ(scraped.redo_depth, 0U);
+  EXPECT_GT(scraped.removed_m3, 1e-6) << scraped.overlay;
+  EXPECT_NE(scraped.overlay.find("rake: height"), std::string::npos) << scraped.overlay;
+
+  const LiveResult undone = scrape_live("run_rake_undo", true);
+  EXPECT_EQ(undone.undo_depth + 1, static_cast<std::size_t>(undone.rake_strokes));
+  EXPECT_EQ(undone.redo_depth, 1U);
+  // The same pull (the session is deterministic), its stroke undone: when it was the only one,
+  // the clay written on exit is the untouched buck.
+  EXPECT_EQ(undone.rake_strokes, scraped.rake_strokes);
+  if (undone.rake_strokes == 1) {
+    EXPECT_NEAR(undone.removed_m3, 0.0, 1e-12);
+  } else {
+    EXPECT_LT(undone.removed_m3, scraped.removed_m3);
+  }
+}
+
 TEST_F(LiveRun, UndoInTheWindowTakesBackTheBall) {
   render::WindowOptions wo;
   wo.width = 320;
