@@ -128,7 +128,9 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
     }
     loop.tick(info);
     if (tool.step(info.start_ns, observer.hand_tracked[kLeftHand] && observer.hand_tracked[kRightHand],
-                  observer.hand_T_world[kLeftHand], observer.hand_T_world[kRightHand])) {
+                  observer.hand_T_world[kLeftHand], observer.hand_T_world[kRightHand],
+                            0.5 * (observer.hand_velocity_m_per_s[kLeftHand] +
+                                   observer.hand_velocity_m_per_s[kRightHand]))) {
       spec.rake = tool.snapshot();
       republish = true;
     }

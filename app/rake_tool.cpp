@@ -7,16 +7,28 @@ namespace sb::app {
 
 namespace sc = modeling::scraping;
 
+bool rake_blade_pose(const sc::Rake& rake, const sc::WristGrip& grip, bool spherical_joints,
+                     const Eigen::Isometry3d& T_world_left, const Eigen::Isometry3d& T_world_right,
+                     const Eigen::Vector3d& velocity_m_per_s, const Eigen::Isometry3d& previous,
+                     Eigen::Isometry3d& T_world_blade) noexcept {
+  if (!spherical_joints) {
+    return sc::blade_pose_from_wrists(T_world_left, T_world_right, grip, T_world_blade);
+  }
+  return sc::blade_pose_from_joints(T_world_left.translation(), T_world_right.translation(),
+                                    velocity_m_per_s, Eigen::Vector3d::UnitY(),
+                                    rake.rake_angle_rad, previous, T_world_blade);
+}
+
 sc::RakeForce RakeSnapshot::force_at(std::int64_t t_ns, const Eigen::Isometry3d& T_world_left,
                                      const Eigen::Isometry3d& T_world_right,
                                      const Eigen::Vector3d& velocity_m_per_s) const noexcept {
-  Eigen::Isometry3d T_world_blade = Eigen::Isometry3d::Identity();
-  if (!sc::blade_pose_from_wrists(T_world_left, T_world_right, grip, T_world_blade)) {
+  Eigen::Isometry3d T_now = Eigen::Isometry3d::Identity();
+  if (!rake_blade_pose(rake, grip, spherical_joints, T_world_left, T_world_right,
+                       velocity_m_per_s, T_world_blade, T_now)) {
     return {};
   }
   const double lambda = sc::snapshot_blend(t_ns, published_ns, period_ns);
-  return sc::rake_force_blended(previous, latest, lambda, rake, force, T_world_blade,
-                                velocity_m_per_s);
+  return sc::rake_force_blended(previous, latest, lambda, rake, force, T_now, velocity_m_per_s);
 }
 
 RakeTool::RakeTool(const RakeToolSpec& spec) : spec_(spec), clay_(spec.clay, "rake") {
@@ -64,17 +76,21 @@ void RakeTool::publish(std::int64_t t_ns, const Eigen::Isometry3d& T_world_blade
   s->rake = spec_.rake;
   s->force = spec_.force;
   s->grip = spec_.grip;
+  s->spherical_joints = spec_.spherical_joints;
+  s->T_world_blade = T_world_blade;
   snapshot_ = std::move(s);
 }
 
 bool RakeTool::step(std::int64_t t_ns, bool tracked, const Eigen::Isometry3d& T_world_left,
-                    const Eigen::Isometry3d& T_world_right) {
+                    const Eigen::Isometry3d& T_world_right, const Eigen::Vector3d& velocity_m_per_s) {
   if (t_ns < next_update_ns_) {
     return false;
   }
   next_update_ns_ = t_ns + period_ns_;
   Eigen::Isometry3d T_world_blade = Eigen::Isometry3d::Identity();
-  if (!tracked || !sc::blade_pose_from_wrists(T_world_left, T_world_right, spec_.grip, T_world_blade)) {
+  const Eigen::Isometry3d previous = last_blade_.value_or(Eigen::Isometry3d::Identity());
+  if (!tracked || !rake_blade_pose(spec_.rake, spec_.grip, spec_.spherical_joints, T_world_left,
+                                   T_world_right, velocity_m_per_s, previous, T_world_blade)) {
     last_blade_.reset();  // the sweep restarts from where tracking resumes
     return false;
   }

@@ -47,10 +47,22 @@ struct RakeToolSpec {
   // How the wrists hold the blade: the grip in each wrist's frame, and the blade's up axis seen
   // from the wrists (tilted back by the rake angle from the wrists' +y).
   modeling::scraping::WristGrip grip;
+  // The seed's set-up instead: two 3-DOF devices (here the two wrists' tracked points) joined to
+  // the blade's lower edge by spherical joints; the roll about the edge is not sensed and settles
+  // at the design rake angle against the cutting direction (rake.h blade_pose_from_joints).
+  bool spherical_joints = false;
   modeling::scraping::ForceParams force;
   modeling::scraping::RemovalParams removal;
   double geometry_rate_hz = 60.0;
 };
+
+// The blade's pose from what holds it (the wrists' grips or the spherical joints), with
+// `previous` keeping the joints' roll where the motion does not define it. False when undefined.
+bool rake_blade_pose(const modeling::scraping::Rake& rake,
+                     const modeling::scraping::WristGrip& grip, bool spherical_joints,
+                     const Eigen::Isometry3d& T_world_left, const Eigen::Isometry3d& T_world_right,
+                     const Eigen::Vector3d& velocity_m_per_s, const Eigen::Isometry3d& previous,
+                     Eigen::Isometry3d& T_world_blade) noexcept;
 
 struct RakeSnapshot {
   std::int64_t published_ns = 0;
@@ -60,6 +72,8 @@ struct RakeSnapshot {
   modeling::scraping::Rake rake;
   modeling::scraping::ForceParams force;
   modeling::scraping::WristGrip grip;
+  bool spherical_joints = false;
+  Eigen::Isometry3d T_world_blade = Eigen::Isometry3d::Identity();  // at publication
 
   // The force both hands feel at t_ns with the wrists at these poses (world), blended between
   // the previous and the latest patch; zero when the blade's pose is undefined.
@@ -78,7 +92,7 @@ class RakeTool {
   // One simulation tick: with both wrists tracked, runs a geometry update when one is due.
   // Returns true when it published a new snapshot.
   bool step(std::int64_t t_ns, bool tracked, const Eigen::Isometry3d& T_world_left,
-            const Eigen::Isometry3d& T_world_right);
+            const Eigen::Isometry3d& T_world_right, const Eigen::Vector3d& velocity_m_per_s);
   // Ends an open stroke (records it in the history); called at the end of the session.
   void finish();
 

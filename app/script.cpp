@@ -254,9 +254,17 @@ RakeToolSpec parse_rake(const Ctx& c, const json& v, const std::string& file) {
   if (!v.is_object()) {
     c.fail(".rake", v, "an object (the rake tool's settings)");
   }
-  c.only(v, ".rake", {"clay", "material", "model", "blade", "grip_half_span_m", "geometry_rate_hz",
-                      "max_edge_m"});
+  c.only(v, ".rake", {"clay", "material", "model", "blade", "hold", "grip_half_span_m",
+                      "geometry_rate_hz", "max_edge_m"});
   RakeToolSpec t;
+  if (v.contains("hold")) {
+    if (v["hold"] == "joints") {
+      t.spherical_joints = true;
+    } else if (v["hold"] != "wrists") {
+      c.fail(".rake.hold", v["hold"],
+             "\"wrists\" (the two-arm workstation) or \"joints\" (two 3-DOF devices on spherical joints)");
+    }
+  }
   if (v.contains("clay")) {
     t.clay = parse_clay(c, v["clay"], ".rake.clay", file);
   }

@@ -318,10 +318,8 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
     if (rake_tool) {
       clay = to_render_mesh(rake_tool->mesh());
       s.meshes.push_back({&clay, glm::mat4(1.0F), {}});
-      Eigen::Isometry3d T_blade = Eigen::Isometry3d::Identity();
-      if (modeling::scraping::blade_pose_from_wrists(observer.hand_T_world[kLeftHand],
-                                                     observer.hand_T_world[kRightHand],
-                                                     script.rake->grip, T_blade)) {
+      if (rake_tool->snapshot()) {
+        const Eigen::Isometry3d T_blade = rake_tool->snapshot()->T_world_blade;
         sb::render::ToolGlyph g;
         g.kind = sb::render::ToolKind::kRake;
         // The glyph's blade rises along its +z from the edge on its x axis: the blade frame's y.
@@ -417,7 +415,9 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
         if (rake_tool &&
             rake_tool->step(info.start_ns,
                             observer.hand_tracked[kLeftHand] && observer.hand_tracked[kRightHand],
-                            observer.hand_T_world[kLeftHand], observer.hand_T_world[kRightHand])) {
+                            observer.hand_T_world[kLeftHand], observer.hand_T_world[kRightHand],
+                            0.5 * (observer.hand_velocity_m_per_s[kLeftHand] +
+                                   observer.hand_velocity_m_per_s[kRightHand]))) {
           spec.rake = rake_tool->snapshot();
           sketch_fired = true;  // the new geometry goes out with the next tick's snapshot
         }

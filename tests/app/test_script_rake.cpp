@@ -91,6 +91,21 @@ TEST(ScriptRake, PassesScrapeTheClayAndTheHandsFeelItThroughTheGuards) {
   EXPECT_EQ(summary.at("history").at("operations").size(), 2U);
 }
 
+TEST(ScriptRake, TheSeedsSphericalJointSetUpScrapesToo) {
+  json script = pass_script(2, 2, json::array());
+  script["rake"]["hold"] = "joints";
+  const json summary = run_script_json(script, "rake_joints");
+  ASSERT_TRUE(summary.contains("rake")) << summary.dump();
+  const json& rake = summary["rake"];
+  EXPECT_EQ(rake.at("strokes").get<int>(), 2) << rake.dump();
+  EXPECT_TRUE(rake.at("closed").get<bool>());
+  EXPECT_TRUE(rake.at("manifold").get<bool>());
+  EXPECT_GT(rake.at("removed_m3").get<double>(), 2 * 0.04 * 0.002 * 0.08);
+  for (const char* h : {"left", "right"}) {
+    EXPECT_GT(summary.at("hands").at(h).at("max_force_n").get<double>(), 1.0) << h;
+  }
+}
+
 TEST(ScriptRake, UndoReturnsTheExactMeshBeforeTheLastStrokeAndRedoBringsItBack) {
   std::string one, undone, redone, two;
   run_script_json(pass_script(1, 2, json::array()), "rake_one", &one);
@@ -139,6 +154,7 @@ TEST(ScriptRake, BadRakeSettingsAreRefusedNamingTheField) {
       {{{"clay", {{"mesh", "no-such-file.ply"}}}}, ".rake.clay.mesh"},
       {{{"geometry_rate_hz", 0}}, ".rake.geometry_rate_hz"},
       {{{"blades", 1}}, ".rake.blades"},
+      {{{"hold", "teeth"}}, ".rake.hold"},
   };
   for (const auto& [rake, field] : cases) {
     json s = {{"format", "sculptbench-script"}, {"version", 2}, {"duration_s", 1.0}, {"rake", rake}};
