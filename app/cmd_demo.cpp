@@ -13,7 +13,8 @@
 //      sketch and of the animation),
 //   7. fits B-spline surfaces and writes STEP and IGES,
 //   8. scrapes a clay buck with a curved rake,
-//   9. scrapes a car-body section with a rake held in both hands (a scripted session).
+//   9. scrapes a car-body section with a rake held in both hands (a scripted session),
+//  10. pulls a nose out of a head by surface flow (a scripted session).
 // Steps 1, 2, 4 and 5 run the same subcommands a user would (this executable, spawned), each
 // writing its JSON report to DIR/reports/.
 #include <spdlog/spdlog.h>
@@ -203,6 +204,12 @@ int run_demo(const DemoOptions& o, const GlobalOptions& global) {
   run_step("rake", {"script", (examples / "scripts" / "rake-car-body.json").string(), "--out",
                     (out / "rake").string()},
            reports / "rake.json");
+  // 10. Surface flow by hand: the virtual user's right hand grabs a sphere and pulls a nose out
+  //     of it, then pushes two eye sockets in, feeling the spring through its force guard.
+  say("pulling a nose out of a head by surface flow (examples/scripts/flow-head.json)");
+  run_step("flow head", {"script", (examples / "scripts" / "flow-head.json").string(), "--out",
+                         (out / "flow_head").string()},
+           reports / "flow_head.json");
   if (global.json) {
     nlohmann::json steps = nlohmann::json::object();
     for (const auto& e : fs::directory_iterator(reports)) {

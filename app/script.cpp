@@ -248,6 +248,82 @@ SanderToolSpec parse_sander(const Ctx& c, const json& v, const std::string& file
   return t;
 }
 
+// The version-2 `flow` object: the surface-flow grab tool (app/flow_tool.h).
+FlowToolSpec parse_flow(const Ctx& c, const json& v, const std::string& file) {
+  if (!v.is_object()) {
+    c.fail(".flow", v, "an object (the surface-flow tool's settings)");
+  }
+  c.only(v, ".flow", {"model", "hand", "radius_m", "stiffness_n_per_m", "mobility",
+                      "grab_distance_m", "geometry_rate_hz"});
+  FlowToolSpec t;
+  if (v.contains("model")) {
+    const json& m = v["model"];
+    if (!m.is_object() || m.size() != 1 || !(m.contains("sphere") || m.contains("mesh"))) {
+      c.fail(".flow.model", m, "{\"sphere\": {centre_m, radius_m, subdivisions}} or {\"mesh\": FILE}");
+    }
+    if (m.contains("sphere")) {
+      const json& sp = m["sphere"];
+      if (!sp.is_object()) {
+        c.fail(".flow.model.sphere", sp, "an object with centre_m, radius_m, subdivisions");
+      }
+      c.only(sp, ".flow.model.sphere", {"centre_m", "radius_m", "subdivisions"});
+      if (sp.contains("centre_m")) {
+        t.sphere_centre_m = c.vec3(sp["centre_m"], ".flow.model.sphere.centre_m", 2.0);
+      }
+      if (sp.contains("radius_m")) {
+        t.sphere_radius_m = c.number(sp["radius_m"], ".flow.model.sphere.radius_m", 0.005, 1.0,
+                                     "a radius within [0.005, 1] m");
+      }
+      if (sp.contains("subdivisions")) {
+        const json& n = sp["subdivisions"];
+        if (!n.is_number_integer() || n.get<int>() < 0 || n.get<int>() > 7) {
+          c.fail(".flow.model.sphere.subdivisions", n, "an integer within [0, 7]");
+        }
+        t.sphere_subdivisions = n.get<int>();
+      }
+    } else {
+      const json& f = m["mesh"];
+      if (!f.is_string() || f.get<std::string>().empty()) {
+        c.fail(".flow.model.mesh", f, "a mesh file name (relative to the script's folder)");
+      }
+      const std::filesystem::path path(f.get<std::string>());
+      t.mesh_path =
+          (path.is_absolute() ? path : std::filesystem::path(file).parent_path() / path).string();
+      if (!std::filesystem::is_regular_file(t.mesh_path)) {
+        c.fail(".flow.model.mesh", f, "an existing mesh file (looked for " + t.mesh_path + ")");
+      }
+    }
+  }
+  if (v.contains("hand")) {
+    if (v["hand"] == "left") {
+      t.hand = haptics::kLeftHand;
+    } else if (v["hand"] != "right") {
+      c.fail(".flow.hand", v["hand"], "\"left\" or \"right\"");
+    }
+  }
+  if (v.contains("radius_m")) {
+    t.grab.radius_m = c.number(v["radius_m"], ".flow.radius_m", 0.002, 1.0,
+                               "the grab's support radius within [0.002, 1] m");
+  }
+  if (v.contains("stiffness_n_per_m")) {
+    t.grab.stiffness_n_per_m = c.number(v["stiffness_n_per_m"], ".flow.stiffness_n_per_m", 1.0,
+                                        5000.0, "a spring stiffness within [1, 5000] N/m");
+  }
+  if (v.contains("mobility")) {
+    t.grab.mobility_m_per_s_per_n = c.number(v["mobility"], ".flow.mobility", 1e-4, 10.0,
+                                             "a surface speed per newton within [0.0001, 10] m/s/N");
+  }
+  if (v.contains("grab_distance_m")) {
+    t.grab_distance_m = c.number(v["grab_distance_m"], ".flow.grab_distance_m", 0.001, 0.2,
+                                 "a grab distance within [0.001, 0.2] m");
+  }
+  if (v.contains("geometry_rate_hz")) {
+    t.geometry_rate_hz = c.number(v["geometry_rate_hz"], ".flow.geometry_rate_hz", 1.0, 1000.0,
+                                  "a geometry rate within [1, 1000] Hz");
+  }
+  return t;
+}
+
 // The version-2 `rake` object: the clay-scraping tool (app/rake_tool.h).
 RakeToolSpec parse_rake(const Ctx& c, const json& v, const std::string& file) {
   namespace sc = modeling::scraping;
@@ -520,7 +596,7 @@ Script parse_script(const json& j, const std::string& file) {
     c.fail("(top level)", j, "a JSON object");
   }
   c.only(j, "", {"format", "version", "name", "seed", "duration_s", "loop_rate_hz", "hands",
-                 "head", "events", "faults", "sketch", "frames", "rake", "sander"});
+                 "head", "events", "faults", "sketch", "frames", "rake", "sander", "flow"});
   const json& format = c.need(j, "", "format");
   if (format != "sculptbench-script") {
     c.fail(".format", format, "\"sculptbench-script\"");
@@ -639,6 +715,12 @@ Script parse_script(const json& j, const std::string& file) {
       c.fail(".sander", j["sander"], "one clay tool per script (this one has a rake)");
     }
     s.sander = parse_sander(c, j["sander"], file);
+  }
+  if (j.contains("flow")) {
+    if (version.get<int>() < 2) {
+      c.fail(".flow", j["flow"], "no surface-flow tool in version 1 (it needs \"version\": 2)");
+    }
+    s.flow = parse_flow(c, j["flow"], file);
   }
   if (j.contains("frames")) {
     if (version.get<int>() < 2) {

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "app/command.h"
+#include "app/flow_tool.h"
 #include "app/rake_tool.h"
 #include "app/sander_tool.h"
 #include "app/sketch_session.h"
@@ -80,6 +81,7 @@ struct Script {
   std::vector<FrameSpec> frames;         // version 2: stereo frames, in time order
   std::optional<RakeToolSpec> rake;      // version 2: the clay-scraping tool runs
   std::optional<SanderToolSpec> sander;  // version 2: the sanding tool runs (not with a rake)
+  std::optional<FlowToolSpec> flow;      // version 2: the surface-flow grab tool runs
 };
 
 Script load_script(const std::string& path);

@@ -252,6 +252,15 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
       throw ScriptError(script.file + ": .sander: " + e.what());
     }
   }
+  std::optional<FlowTool> flow_tool;
+  if (script.flow) {
+    try {
+      flow_tool.emplace(*script.flow);
+    } catch (const std::invalid_argument& e) {
+      throw ScriptError(script.file + ": .flow: " + e.what());
+    }
+    spec.flow = flow_tool->snapshot();
+  }
   // The session's one history: every tool's operations, undone and redone by the script's
   // session.undo and session.redo events.
   History history;
@@ -263,6 +272,9 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   }
   if (sander_tool) {
     sander_tool->set_history(&history);
+  }
+  if (flow_tool) {
+    flow_tool->set_history(&history);
   }
   nlohmann::json history_log = nlohmann::json::array();
   bool sketch_fired = false;
@@ -311,6 +323,10 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
     sb::render::Scene s = frame_view.scene(sketch_tool ? &*sketch_tool : nullptr, hands, overlay);
     sb::render::MeshData clay;
     sb::render::MeshData rake_glyph;
+    if (flow_tool) {
+      clay = to_render_mesh(flow_tool->mesh());
+      s.meshes.push_back({&clay, glm::mat4(1.0F), {}});
+    }
     if (sander_tool) {
       clay = to_render_mesh(sander_tool->mesh());
       s.meshes.push_back({&clay, glm::mat4(1.0F), {}});
@@ -371,6 +387,10 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
             if (sander_tool) {
               sander_tool->finish();
             }
+            if (flow_tool) {
+              flow_tool->finish();
+              spec.flow = flow_tool->snapshot();
+            }
             const int steps = static_cast<int>(num_param(e, "steps", 1, 1, 1000, script.file));
             int done = 0;
             for (int i = 0; i < steps; ++i) {
@@ -420,6 +440,15 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
                                    observer.hand_velocity_m_per_s[kRightHand]))) {
           spec.rake = rake_tool->snapshot();
           sketch_fired = true;  // the new geometry goes out with the next tick's snapshot
+        }
+        if (flow_tool) {
+          const int h = flow_tool->hand();
+          const bool closed = observer.recognizers[h].current().posture == Posture::kFist;
+          if (flow_tool->step(info.start_ns, observer.hand_tracked[h], closed,
+                              observer.hand_position_m[h])) {
+            spec.flow = flow_tool->snapshot();
+            sketch_fired = true;
+          }
         }
         if (sander_tool) {
           const int h = sander_tool->hand();
@@ -522,6 +551,10 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   if (sander_tool) {
     sander_tool->finish();
     summary["sander"] = sander_tool->write_outputs(dir);
+  }
+  if (flow_tool) {
+    flow_tool->finish();
+    summary["flow"] = flow_tool->write_outputs(dir);
   }
   summary["history"] = {{"undo_depth", history.undo_depth()},
                         {"redo_depth", history.redo_depth()},

@@ -1,7 +1,7 @@
 // The haptic side of a session on the simulated workstation, shared by the scripted run
 // (app/script_session.cpp) and the live mode (app/live_session.h): the haptic scene (an optional
 // implicit sphere, per-hand attractors, the rake's cutting force and the sanding pad's force
-// computed from their tools' newest snapshots, and the sketching tool's force requests, all of which
+// computed from their tools' newest snapshots, the surface-flow grab's spring, and the sketching tool's force requests, all of which
 // the loop sends through its force guards), and the tick observer that recognises both hands'
 // postures from the glove angles the loop read and keeps what the loop saw of each hand for the
 // simulation's sketching step.
@@ -20,6 +20,7 @@
 
 #include <Eigen/Geometry>
 
+#include "app/flow_tool.h"
 #include "app/rake_tool.h"
 #include "app/sander_tool.h"
 #include "app/sketch_state_machine.h"
@@ -80,6 +81,8 @@ struct SceneSpec {
   // The sanding tool's newest surface near its pad: the pad's force is computed from it at the
   // loop's rate.
   std::shared_ptr<const SanderSnapshot> sander;
+  // The surface-flow grab's newest state: its spring is evaluated at the loop's rate.
+  std::shared_ptr<const FlowSnapshot> flow;
 };
 
 class ScriptScene final : public HapticScene {
@@ -128,6 +131,10 @@ class ScriptScene final : public HapticScene {
           0.5 * (l.velocity_world_m_per_s + r.velocity_world_m_per_s));
       out.hands[haptics::kLeftHand].wrist_n += f.hands.left_n;
       out.hands[haptics::kRightHand].wrist_n += f.hands.right_n;
+    }
+    if (spec_.flow && q.hands[spec_.flow->hand].tracked) {
+      out.hands[spec_.flow->hand].wrist_n +=
+          spec_.flow->force_at(q.hands[spec_.flow->hand].T_world_tracker.translation());
     }
     if (spec_.sander && q.hands[spec_.sander->hand].tracked) {
       const HandQuery& hq = q.hands[spec_.sander->hand];

@@ -44,8 +44,11 @@ def refine(script, sculptbench, iterations):
                 # Where the hand settles on this target: just before the next keyframe when the
                 # hand holds still until then, else at the keyframe itself.
                 held = i + 1 < len(keys) and keys[i + 1]["position_m"] == k["position_m"]
-                t_ns = round((keys[i + 1]["t_s"] if held else k["t_s"]) * 1e9) - 1_000_000
-                j = min(max(0, t_ns // 1_000_000), len(positions) - 1)
+                if i + 1 == len(keys):
+                    j = len(positions) - 1  # the last target holds to the end of the session
+                else:
+                    t_ns = round((keys[i + 1]["t_s"] if held else k["t_s"]) * 1e9) - 1_000_000
+                    j = min(max(0, t_ns // 1_000_000), len(positions) - 1)
                 miss = [k["position_m"][a] - positions[j][a] for a in range(3)]
                 worst = max(worst, math.sqrt(sum(m * m for m in miss)))
                 target = script["hands"][hand][i]["position_m"]

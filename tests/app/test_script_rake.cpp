@@ -1,7 +1,8 @@
 // `sculptbench script` with the rake tool (script version 2): a rake held in both hands scrapes a
 // clay buck through the haptic loop, the force guards and the session's history; the examples
 // scrape a car-body section and a C-pillar-like surface; undo returns the exact mesh. The
-// sanding pad (`sander`) smooths a roughly shaped buck.
+// sanding pad (`sander`) smooths a roughly shaped buck; the surface-flow grab (`flow`) pulls and
+// pushes a sphere into a head.
 #include <filesystem>
 #include <fstream>
 
@@ -215,6 +216,67 @@ TEST(ScriptSander, BadSanderSettingsAreRefusedNamingTheField) {
     EXPECT_EQ(r.exit_code, 2) << s.dump();
     EXPECT_NE(r.err.find(field), std::string::npos) << r.err;
   }
+}
+
+// The surface-flow grab tool (`flow`): the head example's three grabs, the spring felt through
+// the guard, the history's undo and redo, a closed genus-0 manifold.
+TEST(ScriptFlow, TheHeadExamplePullsANoseAndPushesEyesThroughTheGuard) {
+  const std::string out = fresh_dir("flow_head");
+  const std::string path =
+      (fs::path(SB_SOURCE_DIR) / "examples" / "scripts" / "flow-head.json").string();
+  const auto r = run_sculptbench({"script", path, "--out", out, "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json summary = json::parse(r.out);
+  const json& flow = summary.at("flow");
+  EXPECT_EQ(flow.at("grabs").get<int>(), 3) << flow.dump();
+  EXPECT_TRUE(flow.at("closed").get<bool>());
+  EXPECT_TRUE(flow.at("manifold").get<bool>());
+  EXPECT_EQ(flow.at("genus").get<int>(), 0);
+  // The sphere of radius 8 cm holds 2.145e-3 m^3: the nose adds, the sockets take away.
+  const double sphere = 4.0 / 3.0 * M_PI * 0.08 * 0.08 * 0.08;
+  EXPECT_NE(flow.at("volume_m3").get<double>(), sphere);
+  EXPECT_NEAR(flow.at("volume_m3").get<double>(), sphere, 0.05 * sphere);
+  // The spring was felt through the right hand's guard; the undo and redo of the last grab.
+  EXPECT_GT(summary.at("hands").at("right").at("max_force_n").get<double>(), 0.05);
+  EXPECT_LE(summary.at("hands").at("right").at("max_force_n").get<double>(), 40.0);
+  const json& log = summary.at("history").at("undo_redo");
+  ASSERT_EQ(log.size(), 2U) << log.dump();
+  EXPECT_EQ(log[0].at("operation").get<std::string>(), "flow: grab 3");
+  EXPECT_EQ(summary.at("history").at("undo_depth").get<int>(), 3);
+}
+
+TEST(ScriptFlow, AGrabUndoneLeavesTheExactSphere) {
+  // One grab on a sphere, then undone: the mesh written is the untouched sphere's, byte for byte.
+  auto script = [](bool grab, bool undo) {
+    json hands = {{"right", json::array()}};
+    const double t[] = {0.0, 0.5, 0.7, 0.8, 1.8, 2.0, 2.5};
+    const double z[] = {0.2, 0.085, 0.085, 0.085, 0.12, 0.12, 0.2};
+    const char* posture[] = {"open", "open", "fist", "fist", "fist", "open", "open"};
+    for (int i = 0; i < 7; ++i) {
+      hands["right"].push_back({{"t_s", t[i]},
+                                {"position_m", {0.0, 0.05, z[i]}},
+                                {"posture", grab ? posture[i] : "open"}});
+    }
+    json events = json::array();
+    if (undo) {
+      events.push_back({{"t_s", 2.8}, {"name", "session.undo"}});
+    }
+    return json{{"format", "sculptbench-script"},
+                {"version", 2},
+                {"duration_s", 3.0},
+                {"flow", {{"model", {{"sphere", {{"radius_m", 0.08}, {"subdivisions", 3}}}}}, {"mobility", 0.5}}},
+                {"hands", hands},
+                {"events", events}};
+  };
+  std::string untouched, grabbed, undone;
+  const json s_grabbed = run_script_json(script(true, false), "flow_grab", &grabbed);
+  run_script_json(script(false, false), "flow_untouched", &untouched);
+  run_script_json(script(true, true), "flow_undone", &undone);
+  ASSERT_EQ(s_grabbed.at("flow").at("grabs").get<int>(), 1) << s_grabbed.dump();
+  const std::string sphere = read_file(fs::path(untouched) / "flow_mesh.ply");
+  ASSERT_FALSE(sphere.empty());
+  EXPECT_NE(read_file(fs::path(grabbed) / "flow_mesh.ply"), sphere);
+  EXPECT_EQ(read_file(fs::path(undone) / "flow_mesh.ply"), sphere);
 }
 
 }  // namespace
