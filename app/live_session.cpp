@@ -60,6 +60,67 @@ class LivePlan final : public sim::UserPlan {
   sim::UserTargets targets_;
 };
 
+// The simulated workstation and the haptic loop on a virtual clock that the frames step (no
+// calibration: the workstation's nominal frames), with the session's observer and scene slot.
+struct LiveRig {
+  explicit LiveRig(double loop_rate_hz)
+      : config(default_device_config().sim),
+        workstation(clock, config),
+        loop(clock, workstation.devices(),
+             HapticLoopConfig{.rate_hz = loop_rate_hz, .arm_on_start = true}),
+        observer(0),  // no force rows kept: live mode writes no CSVs
+        runner(clock, LoopConfig{.rate_hz = loop_rate_hz}) {
+    workstation.set_plan(&plan);
+    const AppliedCalibration calib = load_calibration_for("", calibration::sim_identities(config));
+    const Eigen::Isometry3d nominal[kHands] = {nominal_T_world_base(0), nominal_T_world_base(1)};
+    apply_calibration(calib, loop, nominal, nominal_T_world_head_ref());
+    loop.set_scenes(&scenes);
+    loop.set_observer(&observer);
+  }
+  haptics::VirtualClock clock{0};
+  sim::SimConfig config;
+  LivePlan plan;
+  sim::SimWorkstation workstation;
+  HapticLoop loop;
+  SnapshotExchange<HapticScene> scenes;
+  SessionObserver observer;
+  LoopRunner runner;
+};
+
+// Session time in step with wall time (or fixed per frame), as whole loop ticks, stopping at
+// exit_after_s exactly.
+class FrameClock {
+ public:
+  explicit FrameClock(const LiveOptions& o)
+      : o_(o),
+        exit_ticks_(o.exit_after_s > 0.0
+                        ? std::max<std::uint64_t>(1, static_cast<std::uint64_t>(std::llround(
+                                                         o.exit_after_s * o.loop_rate_hz)))
+                        : 0) {}
+  // The ticks this frame runs, given the ticks run so far.
+  std::uint64_t ticks_for_frame(std::uint64_t done) {
+    const auto now = std::chrono::steady_clock::now();
+    const double dt_s =
+        o_.frame_s > 0.0 ? o_.frame_s
+                         : std::min(std::chrono::duration<double>(now - last_).count(), o_.max_frame_s);
+    last_ = now;
+    carry_ += dt_s * o_.loop_rate_hz;
+    auto ticks = static_cast<std::uint64_t>(std::floor(carry_ + 1e-9));
+    if (exit_ticks_ > 0) {
+      ticks = std::min(ticks, exit_ticks_ - done);
+    }
+    carry_ -= static_cast<double>(ticks);
+    return ticks;
+  }
+  bool done(std::uint64_t ticks) const { return exit_ticks_ > 0 && ticks >= exit_ticks_; }
+
+ private:
+  const LiveOptions& o_;
+  std::uint64_t exit_ticks_;
+  double carry_ = 0.0;
+  std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
+};
+
 SketchToolSpec spec_for(const std::optional<MetaballSession>& recovered) {
   SketchToolSpec spec;
   if (recovered) {
@@ -74,21 +135,12 @@ SketchToolSpec spec_for(const std::optional<MetaballSession>& recovered) {
 
 LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& options,
                          const LiveFrameHook& hook) {
-  haptics::VirtualClock clock(0);
-  const sim::SimConfig config = default_device_config().sim;
-  LivePlan plan;
-  sim::SimWorkstation workstation(clock, config);
-  workstation.set_plan(&plan);
-  HapticLoop loop(clock, workstation.devices(),
-                  HapticLoopConfig{.rate_hz = options.loop_rate_hz, .arm_on_start = true});
-  const AppliedCalibration calib = load_calibration_for("", calibration::sim_identities(config));
-  const Eigen::Isometry3d nominal[kHands] = {nominal_T_world_base(0), nominal_T_world_base(1)};
-  apply_calibration(calib, loop, nominal, nominal_T_world_head_ref());
-  SnapshotExchange<HapticScene> scenes;
-  loop.set_scenes(&scenes);
-  SessionObserver observer(0);
-  loop.set_observer(&observer);
-  LoopRunner runner(clock, LoopConfig{.rate_hz = options.loop_rate_hz});
+  LiveRig rig(options.loop_rate_hz);
+  LivePlan& plan = rig.plan;
+  HapticLoop& loop = rig.loop;
+  SnapshotExchange<HapticScene>& scenes = rig.scenes;
+  SessionObserver& observer = rig.observer;
+  LoopRunner& runner = rig.runner;
 
   // A buck of medium clay, a straight 5 cm rake tilted back 10 degrees, held 0.2 m apart.
   RakeToolSpec rs;
@@ -161,13 +213,7 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
   std::uint64_t drawn_revision = ~std::uint64_t{0};
   std::optional<std::pair<double, double>> last_cursor;
   double session_s = 0.0;
-  double carry_ticks = 0.0;
-  auto last_frame = std::chrono::steady_clock::now();
-  const std::uint64_t exit_ticks =
-      options.exit_after_s > 0.0
-          ? std::max<std::uint64_t>(
-                1, static_cast<std::uint64_t>(std::llround(options.exit_after_s * options.loop_rate_hz)))
-          : 0;
+  FrameClock frame_clock(options);
   auto write_clay = [&] { return tool.write_outputs(options.session_dir); };
 
   for (;;) {
@@ -211,19 +257,7 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
     height_y = std::clamp(height_y + in.scroll * kLiveRakeHeightStepM, -0.08, 0.12);
     place_hands();
 
-    const auto now = std::chrono::steady_clock::now();
-    const double dt_s = options.frame_s > 0.0
-                            ? options.frame_s
-                            : std::min(std::chrono::duration<double>(now - last_frame).count(),
-                                       options.max_frame_s);
-    last_frame = now;
-    carry_ticks += dt_s * options.loop_rate_hz;
-    auto ticks = static_cast<std::uint64_t>(std::floor(carry_ticks + 1e-9));
-    if (exit_ticks > 0) {
-      ticks = std::min(ticks, exit_ticks - result.ticks);
-    }
-    if (ticks > 0) {
-      carry_ticks -= static_cast<double>(ticks);
+    if (const std::uint64_t ticks = frame_clock.ticks_for_frame(result.ticks); ticks > 0) {
       runner.run(tick, ticks);
       result.ticks += ticks;
       session_s = static_cast<double>(result.ticks) / options.loop_rate_hz;
@@ -274,7 +308,7 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
     vo.head = glm::vec3(0.0F, 0.35F, 0.45F);  // over the bench, looking down at the clay
     window.draw(scene, make_views(vo, 0.5F * static_cast<float>(fb_w) / static_cast<float>(fb_h)));
     ++result.frames;
-    if (exit_ticks > 0 && result.ticks >= exit_ticks) {
+    if (frame_clock.done(result.ticks)) {
       result.exit_reason = "exit-after";
       break;
     }
@@ -330,21 +364,12 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
   }
 
   // The simulated workstation and the haptic loop, on the virtual clock the frames step.
-  haptics::VirtualClock clock(0);
-  const sim::SimConfig config = default_device_config().sim;
-  LivePlan plan;
-  sim::SimWorkstation workstation(clock, config);
-  workstation.set_plan(&plan);
-  HapticLoop loop(clock, workstation.devices(),
-                  HapticLoopConfig{.rate_hz = options.loop_rate_hz, .arm_on_start = true});
-  const AppliedCalibration calib = load_calibration_for("", calibration::sim_identities(config));
-  const Eigen::Isometry3d nominal[kHands] = {nominal_T_world_base(0), nominal_T_world_base(1)};
-  apply_calibration(calib, loop, nominal, nominal_T_world_head_ref());
-  SnapshotExchange<HapticScene> scenes;
-  loop.set_scenes(&scenes);
-  SessionObserver observer(0);  // no force rows kept: live mode writes no CSVs
-  loop.set_observer(&observer);
-  LoopRunner runner(clock, LoopConfig{.rate_hz = options.loop_rate_hz});
+  LiveRig rig(options.loop_rate_hz);
+  LivePlan& plan = rig.plan;
+  HapticLoop& loop = rig.loop;
+  SnapshotExchange<HapticScene>& scenes = rig.scenes;
+  SessionObserver& observer = rig.observer;
+  LoopRunner& runner = rig.runner;
 
   // The document: the sketch tool's session, its one history, the autosaver.
   SketchTool tool(spec_for(recovered));
@@ -398,18 +423,11 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
   std::optional<std::pair<double, double>> last_cursor;
 
   using WallClock = std::chrono::steady_clock;
-  auto last_frame = WallClock::now();
-  auto rate_since = last_frame;
+  auto rate_since = WallClock::now();
   std::uint64_t rate_ticks = 0;
   double loop_rate_hz = 0.0;
-  double carry_ticks = 0.0;
   double session_s = 0.0;
-  // --exit-after as whole loop ticks, so that a session stops at exactly that session time.
-  const std::uint64_t exit_ticks =
-      options.exit_after_s > 0.0
-          ? std::max<std::uint64_t>(
-                1, static_cast<std::uint64_t>(std::llround(options.exit_after_s * options.loop_rate_hz)))
-          : 0;
+  FrameClock frame_clock(options);
 
   auto set_posture = [&](int hand, const char* name) {
     sim::PostureShape shape;
@@ -464,18 +482,7 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
 
     // Session time: in step with wall time (or fixed per frame), as whole loop ticks.
     const auto now = WallClock::now();
-    double dt_s = options.frame_s > 0.0
-                      ? options.frame_s
-                      : std::min(std::chrono::duration<double>(now - last_frame).count(),
-                                 options.max_frame_s);
-    last_frame = now;
-    carry_ticks += dt_s * options.loop_rate_hz;
-    auto ticks = static_cast<std::uint64_t>(std::floor(carry_ticks + 1e-9));
-    if (exit_ticks > 0) {
-      ticks = std::min(ticks, exit_ticks - result.ticks);
-    }
-    if (ticks > 0) {
-      carry_ticks -= static_cast<double>(ticks);
+    if (const std::uint64_t ticks = frame_clock.ticks_for_frame(result.ticks); ticks > 0) {
       runner.run(tick, ticks);
       result.ticks += ticks;
       rate_ticks += ticks;
@@ -533,7 +540,7 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
         make_views(ViewOptions{}, 0.5F * static_cast<float>(fb_w) / static_cast<float>(fb_h));
     window.draw(scene, views);
     ++result.frames;
-    if (exit_ticks > 0 && result.ticks >= exit_ticks) {
+    if (frame_clock.done(result.ticks)) {
       result.exit_reason = "exit-after";
       break;
     }
