@@ -1,6 +1,7 @@
-// `sculptbench run [--tool sketch|rake] [--session DIR] [--autosave-s S] [--recover]
+// `sculptbench run [--tool sketch|rake|flow] [--mesh FILE] [--session DIR] [--autosave-s S] [--recover]
 // [--exit-after S]`: live mode, the simulated workstation driven by mouse and keyboard in a
 // stereo window (app/live_session.h has the keys and the threading). Without a display it exits 2 and points at `sculptbench script`.
+#include <filesystem>
 #include <iostream>
 #include <memory>
 
@@ -34,9 +35,13 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("--exit-after", o->live.exit_after_s,
                   "Stop after this many seconds of session time (0: until Esc)")
       ->capture_default_str();
-  sub->add_option("--tool", o->live.tool, "sketch (metaballs, both hands' postures) or rake (scrape a clay buck)")
-      ->check(CLI::IsMember({"sketch", "rake"}))
+  sub->add_option("--tool", o->live.tool,
+                  "sketch (metaballs, both hands' postures), rake (scrape a clay buck) or flow "
+                  "(grab and pull a surface)")
+      ->check(CLI::IsMember({"sketch", "rake", "flow"}))
       ->capture_default_str();
+  sub->add_option("--mesh", o->live.mesh_path,
+                  "--tool flow: the surface to edit, in metres (default: an icosphere)");
   sub->add_flag("--validation", o->validation, "Enable the Vulkan validation layer");
   sub->add_option("--screenshot", o->screenshot,
                   "Write the last frame the window showed to this PNG on exit");
@@ -46,8 +51,17 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
       "1-5 postures open, point, two, fist, relaxed; Tab switches hands; Z undo; Y redo;\n"
       "S saves now; Esc quits.\n"
       "--tool rake: mouse moves both hands (down pulls the rake toward you), wheel raises and\n"
-      "lowers the blade, Q/E tilt it, Z/Y undo/redo strokes, S writes the clay, Esc quits.");
+      "lowers the blade, Q/E tilt it, Z/Y undo/redo strokes, S writes the clay, Esc quits.\n"
+      "--tool flow: mouse and wheel move the right hand; hold the left button to close it: near\n"
+      "the surface it grabs and pulls it; Z/Y undo/redo grabs, S writes the surface, Esc quits.");
   on_chosen(sub, ctx, [o, ctx]() {
+    if (!o->live.mesh_path.empty() && o->live.tool != "flow") {
+      throw UsageError("run --mesh: only --tool flow edits a mesh (got --tool " + o->live.tool + ")");
+    }
+    if (!o->live.mesh_path.empty() && !std::filesystem::is_regular_file(o->live.mesh_path)) {
+      throw UsageError("run --mesh " + o->live.mesh_path.string() +
+                       ": no such file, expected a mesh (OBJ, PLY, STL, OFF, OM) in metres");
+    }
     if (!render::display_available()) {
       throw UsageError(
           "run: no display (DISPLAY is not set); live mode needs a window, use `sculptbench "
@@ -57,7 +71,9 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
     render::WindowOptions wo;
     wo.width = 1280;
     wo.height = 480;
-    wo.title = o->live.tool == "rake" ? "Sculptbench: live scraping" : "Sculptbench: live sketching";
+    wo.title = o->live.tool == "rake"   ? "Sculptbench: live scraping"
+               : o->live.tool == "flow" ? "Sculptbench: live surface flow"
+                                        : "Sculptbench: live sketching";
     wo.validation = o->validation;
     wo.gpu_name = o->gpu;
     render::StereoWindow window(wo);
@@ -87,6 +103,9 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
         j["rake_strokes"] = r.rake_strokes;
         j["removed_m3"] = r.removed_m3;
       }
+      if (o->live.tool == "flow") {
+        j["flow_grabs"] = r.flow_grabs;
+      }
       j["undo_depth"] = r.undo_depth;
       j["state"] = r.state;
       j["session"] = o->session_dir;
@@ -97,6 +116,8 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
       if (o->live.tool == "rake") {
         std::cout << r.rake_strokes << " strokes, " << r.removed_m3 * 1e6 << " cm^3 removed; clay in "
                   << o->session_dir << "/rake_mesh.ply\n";
+      } else if (o->live.tool == "flow") {
+        std::cout << r.flow_grabs << " grabs; surface in " << o->session_dir << "/flow_mesh.ply\n";
       } else {
         std::cout << r.metaballs << " metaballs, " << r.metalines << " metalines; session in "
                   << o->session_dir << "\n";

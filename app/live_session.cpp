@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <iterator>
+#include <limits>
 #include <memory>
 #include <optional>
 
@@ -14,6 +15,7 @@
 #include "app/command.h"
 #include "app/device_config.h"
 #include "app/history.h"
+#include "app/flow_tool.h"
 #include "app/rake_tool.h"
 #include "app/render_support.h"
 #include "app/sketch_view.h"
@@ -291,16 +293,7 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
     if (modeling::scraping::blade_pose_from_wrists(observer.hand_T_world[kLeftHand],
                                                    observer.hand_T_world[kRightHand], rs.grip,
                                                    T_blade)) {
-      render::ToolGlyph g;
-      g.kind = render::ToolKind::kRake;
-      Eigen::Isometry3d T_glyph = T_blade;  // the glyph's blade rises along its z
-      T_glyph.linear().col(1) = -T_blade.linear().col(2);
-      T_glyph.linear().col(2) = T_blade.linear().col(1);
-      const Eigen::Matrix4f m = T_glyph.matrix().cast<float>();
-      g.T_world_tool = glm::make_mat4(m.data());
-      g.width_m = static_cast<float>(rs.rake.width_m());
-      g.length_m = static_cast<float>(rs.rake.height_m);
-      rake_glyph = render::make_tool_glyph(g);
+      rake_glyph = rake_glyph_mesh(T_blade, rs.rake.width_m(), rs.rake.height_m);
       render::mark_changed(rake_glyph);
       scene.meshes.push_back({&rake_glyph, glm::mat4(1.0F), {}});
     }
@@ -328,6 +321,205 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
   return result;
 }
 
+LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& options,
+                         const LiveFrameHook& hook) {
+  LiveRig rig(options.loop_rate_hz);
+  LivePlan& plan = rig.plan;
+  HapticLoop& loop = rig.loop;
+  SnapshotExchange<HapticScene>& scenes = rig.scenes;
+  SessionObserver& observer = rig.observer;
+  LoopRunner& runner = rig.runner;
+
+  // The surface: the file asked for, or a sphere in front of the user at the sketching height.
+  FlowToolSpec fs;
+  fs.hand = kRightHand;
+  fs.sphere_centre_m = {0.0, 0.05, 0.0};
+  fs.sphere_radius_m = 0.08;
+  fs.sphere_subdivisions = 5;
+  fs.mesh_path = options.mesh_path.string();
+  if (!fs.mesh_path.empty() && !std::filesystem::is_regular_file(options.mesh_path)) {
+    throw UsageError("--mesh " + fs.mesh_path + ": no such file, expected a mesh (OBJ, PLY, STL, OFF, OM)");
+  }
+  std::optional<FlowTool> made;
+  try {
+    made.emplace(fs);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError("--mesh " + fs.mesh_path + ": " + e.what());
+  }
+  FlowTool& tool = *made;
+  History history;
+  tool.set_history(&history);
+  std::error_code ec;
+  std::filesystem::create_directories(options.session_dir, ec);
+  if (ec) {
+    throw UsageError("--session " + options.session_dir.string() + ": cannot create it: " +
+                     ec.message());
+  }
+
+  SceneSpec spec;
+  spec.flow = tool.snapshot();
+  bool republish = false;
+  const std::int64_t scene_period_ns = 10'000'000;
+  std::int64_t last_publish_ns = -scene_period_ns;
+  auto tick = [&](const TickInfo& info) {
+    if (republish || info.start_ns - last_publish_ns >= scene_period_ns) {
+      auto s = std::make_shared<ScriptScene>(spec);
+      s->published_ns = info.start_ns;
+      scenes.publish(std::move(s));
+      last_publish_ns = info.start_ns;
+      republish = false;
+    }
+    loop.tick(info);
+    const int h = tool.hand();
+    const bool closed = observer.recognizers[h].current().posture == haptics::Posture::kFist;
+    if (tool.step(info.start_ns, observer.hand_tracked[h], closed, observer.hand_position_m[h])) {
+      spec.flow = tool.snapshot();
+      republish = true;
+    }
+    return true;
+  };
+
+  // The right hand pointing, in front of the sphere; the left one at rest.
+  auto set_posture = [&](const char* name) {
+    sim::PostureShape shape;
+    if (sim::named_posture(name, shape)) {
+      plan.targets().hands[fs.hand].angles_rad = sim::posture_angles(shape);
+    }
+  };
+  set_posture("point");
+  auto& target = plan.targets().hands[fs.hand].T_world_hand;
+  target.translation() = Eigen::Vector3d(0.0, 0.05, 0.15);
+  bool button_fist = false;
+
+  LiveResult result;
+  SketchView view;  // the hands and the overlay; the surface is added below
+  render::MeshData surface;
+  std::uint64_t drawn_version = ~std::uint64_t{0};
+  std::size_t drawn_undo = 0, drawn_redo = 0;
+  std::optional<std::pair<double, double>> last_cursor;
+  double session_s = 0.0;
+  FrameClock frame_clock(options);
+  auto write_surface = [&] { return tool.write_outputs(options.session_dir); };
+  const auto& mesh = tool.mesh();
+
+  for (;;) {
+    if (hook) {
+      hook(window, result.frames, session_s);
+    }
+    window.poll_events();
+    const render::WindowInput in = window.take_input();
+    if (window.should_close()) {
+      result.exit_reason = "closed";
+      break;
+    }
+    bool quit = false;
+    for (const int key : in.keys_pressed) {
+      if (key >= '1' && key <= '5') {
+        set_posture(kPostureKeys[key - '1']);
+      } else if (key == 'Z' || key == 'Y') {
+        tool.finish();  // an engaged grab becomes an operation first
+        key == 'Z' ? history.undo() : history.redo();
+        spec.flow = tool.snapshot();
+        republish = true;
+      } else if (key == 'S') {
+        write_surface();
+        ++result.saves;
+      } else if (key == render::kKeyEscape) {
+        quit = true;
+      }
+    }
+    if (quit) {
+      result.exit_reason = "escape";
+      break;
+    }
+    // The left button closes the hand while it is held.
+    if (in.buttons_down[0] != button_fist) {
+      button_fist = in.buttons_down[0];
+      set_posture(button_fist ? "fist" : "point");
+    }
+    const int fb_w = std::max(window.framebuffer_width(), 1);
+    const int fb_h = std::max(window.framebuffer_height(), 1);
+    auto p = target.translation();
+    if (in.inside && (!last_cursor || last_cursor->first != in.cursor_x ||
+                      last_cursor->second != in.cursor_y)) {
+      p.x() = (in.cursor_x / fb_w - 0.5) * kLiveReachXM;
+      p.y() = (0.5 - in.cursor_y / fb_h) * kLiveReachYM;
+      last_cursor = std::make_pair(in.cursor_x, in.cursor_y);
+    }
+    p.z() = std::clamp(p.z() + in.scroll * kLiveDepthStepM, -0.2, 0.5);
+
+    if (const std::uint64_t ticks = frame_clock.ticks_for_frame(result.ticks); ticks > 0) {
+      runner.run(tick, ticks);
+      result.ticks += ticks;
+      session_s = static_cast<double>(result.ticks) / options.loop_rate_hz;
+    }
+
+    // The frame: the surface (converted again only when a new state was published or the
+    // history moved), both hands, the overlay.
+    const std::uint64_t version = tool.snapshot() ? tool.snapshot()->grab.version : 0;
+    if (version != drawn_version || history.undo_depth() != drawn_undo ||
+        history.redo_depth() != drawn_redo) {
+      surface = to_render_mesh(mesh);
+      render::mark_changed(surface);
+      drawn_version = version;
+      drawn_undo = history.undo_depth();
+      drawn_redo = history.redo_depth();
+    }
+    // How far the hand is from the surface (its nearest vertex), so that a user can tell when
+    // closing it will grab.
+    const Eigen::Vector3d hand = observer.hand_position_m[fs.hand];
+    double nearest2 = std::numeric_limits<double>::infinity();
+    for (const auto v : mesh.vertices()) {
+      const auto q = mesh.point(v);
+      nearest2 = std::min(nearest2, (Eigen::Vector3d(q[0], q[1], q[2]) - hand).squaredNorm());
+    }
+    const bool engaged = tool.snapshot() && tool.snapshot()->grab.engaged;
+    SketchViewHands hands;
+    for (int h = 0; h < kHands; ++h) {
+      hands.tracked[h] = observer.hand_tracked[h];
+      hands.T_world_hand[h] = observer.hand_T_world[h];
+      hands.angles_rad[h] = observer.hand_angles_rad[h];
+    }
+    hands.active = fs.hand;
+    char line[160];
+    std::snprintf(line, sizeof line, "flow grab: %s  surface %.0f mm away  grabs %zu  undo %zu  redo %zu",
+                  engaged ? "pulling" : (button_fist ? "closed" : "open"),
+                  std::sqrt(nearest2) * 1e3, history.undo_depth() + history.redo_depth(),
+                  history.undo_depth(), history.redo_depth());
+    char forces[96];
+    std::snprintf(forces, sizeof forces, "hand feels %.1f N (largest so far %.1f N)",
+                  engaged ? tool.snapshot()->force_at(hand).norm() : 0.0,
+                  observer.max_force_n[fs.hand]);
+    const std::vector<std::string> lines = {
+        line, forces,
+        "mouse, wheel: move  left button: grab  Z/Y: undo/redo  S: save"};
+    result.overlay.clear();
+    for (const std::string& l : lines) {
+      result.overlay += l + "\n";
+    }
+    render::Scene scene = view.scene(nullptr, hands, lines);
+    scene.meshes.push_back({&surface, glm::mat4(1.0F), {}});
+    window.draw(scene, make_views(ViewOptions{}, 0.5F * static_cast<float>(fb_w) / static_cast<float>(fb_h)));
+    ++result.frames;
+    if (frame_clock.done(result.ticks)) {
+      result.exit_reason = "exit-after";
+      break;
+    }
+  }
+
+  tool.finish();
+  write_surface();
+  ++result.saves;
+  result.session_s = session_s;
+  result.undo_depth = history.undo_depth();
+  result.redo_depth = history.redo_depth();
+  result.flow_grabs = static_cast<int>(history.undo_depth() + history.redo_depth());
+  result.state = "flow";
+  tool.set_history(nullptr);
+  history.clear();
+  return result;
+}
+
 LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
                     const LiveFrameHook& hook) {
   if (!(options.autosave_s > 0.0) || !std::isfinite(options.autosave_s)) {
@@ -345,8 +537,11 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
   if (options.tool == "rake") {
     return run_live_rake(window, options, hook);
   }
+  if (options.tool == "flow") {
+    return run_live_flow(window, options, hook);
+  }
   if (options.tool != "sketch") {
-    throw UsageError("--tool " + options.tool + ": expected sketch or rake");
+    throw UsageError("--tool " + options.tool + ": expected sketch, rake or flow");
   }
   std::optional<MetaballSession> recovered;
   if (options.recover) {

@@ -56,8 +56,16 @@ inline constexpr double kLiveRakeNearZM = 0.2;
 inline constexpr double kLiveRakeHeightStepM = 0.002;
 inline constexpr double kLiveRakeTiltStepM = 0.005;
 
+// Live surface flow (`sculptbench run --tool flow`): the right hand edits a surface with the
+// flow grab (app/flow_tool.h, seed 004). The mouse moves the hand as in sketching (wheel: depth);
+// holding the left button (or key 4) closes the hand: near the surface it grabs it, and the
+// surface flows toward the hand while the spring pulls the hand back; releasing opens it. Z / Y undo
+// and redo grabs; S writes the surface now; Esc
+// quits. The model is LiveOptions::mesh_path (metres) or an icosphere; the surface is written to
+// <session>/flow_mesh.ply on exit.
 struct LiveOptions {
-  std::string tool = "sketch";  // "sketch" or "rake"
+  std::string tool = "sketch";  // "sketch", "rake" or "flow"
+  std::filesystem::path mesh_path;  // --tool flow: the surface to edit (empty: an icosphere)
   std::filesystem::path session_dir = "sculptbench-session";
   double autosave_s = 30.0;  // session seconds between autosaves (only when changed)
   bool recover = false;      // load session_dir's session before starting
@@ -83,6 +91,7 @@ struct LiveResult {
   std::string overlay;      // the overlay's text at the last frame
   int rake_strokes = 0;     // --tool rake: strokes made (as the history holds them at exit)
   double removed_m3 = 0.0;  // --tool rake: clay removed
+  int flow_grabs = 0;  // --tool flow: grabs made (as the history holds them at exit)
 };
 
 // Called at the start of every frame, before the window's input is taken: a test or demo injects
@@ -96,6 +105,10 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
                     const LiveFrameHook& hook = {});
 // The rake of --tool rake (run_live calls it for options.tool == "rake").
 LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& options,
+                         const LiveFrameHook& hook = {});
+
+// The surface flow of --tool flow (run_live calls it for options.tool == "flow").
+LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& options,
                          const LiveFrameHook& hook = {});
 
 }  // namespace sb::app

@@ -5,6 +5,8 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include <glm/gtc/type_ptr.hpp>
+
 #include "app/command.h"
 
 namespace sb::app {
@@ -161,6 +163,19 @@ ViewFile load_view_file(const std::string& path) {
 }
 
 }  // namespace
+
+render::MeshData rake_glyph_mesh(const Eigen::Isometry3d& T_world_blade, double width_m, double height_m) {
+  Eigen::Isometry3d T_glyph = T_world_blade;
+  T_glyph.linear().col(1) = -T_world_blade.linear().col(2);
+  T_glyph.linear().col(2) = T_world_blade.linear().col(1);
+  const Eigen::Matrix4f m = T_glyph.matrix().cast<float>();
+  render::ToolGlyph g;
+  g.kind = render::ToolKind::kRake;
+  g.T_world_tool = glm::make_mat4(m.data());
+  g.width_m = static_cast<float>(width_m);
+  g.length_m = static_cast<float>(height_m);
+  return render::make_tool_glyph(g);
+}
 
 render::StereoViews make_views(const ViewOptions& o, float aspect) {
   std::optional<ViewFile> file;

@@ -48,6 +48,11 @@ struct ViewOptions {
 
 // Builds both eyes' views for an image of aspect width/height. Throws UsageError naming the file,
 // field and value for bad input.
+// The rake glyph (render/glyphs.h) where a blade frame (modeling/scraping/rake.h: edge along x,
+// the blade rising along y) puts it: the glyph's blade rises along its own +z from the edge
+// on its x axis, so its y and z are the blade's -z and y.
+render::MeshData rake_glyph_mesh(const Eigen::Isometry3d& T_world_blade, double width_m, double height_m);
+
 render::StereoViews make_views(const ViewOptions& options, float aspect);
 
 // "X,Y,Z" -> vector; "WxH" -> size. Throw UsageError naming the option.

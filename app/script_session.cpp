@@ -335,18 +335,8 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
       clay = to_render_mesh(rake_tool->mesh());
       s.meshes.push_back({&clay, glm::mat4(1.0F), {}});
       if (rake_tool->snapshot()) {
-        const Eigen::Isometry3d T_blade = rake_tool->snapshot()->T_world_blade;
-        sb::render::ToolGlyph g;
-        g.kind = sb::render::ToolKind::kRake;
-        // The glyph's blade rises along its +z from the edge on its x axis: the blade frame's y.
-        Eigen::Isometry3d T_glyph = T_blade;
-        T_glyph.linear().col(1) = -T_blade.linear().col(2);
-        T_glyph.linear().col(2) = T_blade.linear().col(1);
-        const Eigen::Matrix4f m = T_glyph.matrix().cast<float>();
-        g.T_world_tool = glm::make_mat4(m.data());
-        g.width_m = static_cast<float>(script.rake->rake.width_m());
-        g.length_m = static_cast<float>(script.rake->rake.height_m);
-        rake_glyph = sb::render::make_tool_glyph(g);
+        rake_glyph = rake_glyph_mesh(rake_tool->snapshot()->T_world_blade,
+                                     script.rake->rake.width_m(), script.rake->rake.height_m);
         s.meshes.push_back({&rake_glyph, glm::mat4(1.0F), {}});
       }
     }

@@ -15,6 +15,8 @@
 #include "../xvfb_server.h"
 #include "app/live_session.h"
 #include "app/session_store.h"
+#include "modeling/mesh/mesh_io.h"
+#include "modeling/mesh/primitives.h"
 #include "cli_runner.h"
 #include "render/image.h"
 #include "render/window.h"
@@ -218,6 +220,71 @@ TEST_F(LiveRun, UndoInTheWindowTakesBackTheBall) {
   EXPECT_EQ(r.metaballs, 0U) << r.overlay;
   EXPECT_EQ(r.undo_depth, 0U);
   EXPECT_EQ(r.redo_depth, 1U);  // the creation is there to redo
+}
+
+// --tool flow: the hand is brought to the front of the sphere, the left button closes it (a
+// grab), the wheel pulls it toward the user and the surface follows; Z undoes the grab and the
+// surface written on exit is the untouched sphere again.
+struct FlowLive {
+  LiveResult result;
+  double max_z_m = 0.0;
+  std::size_t vertices = 0;
+};
+FlowLive pull_live(const std::string& dir, bool undo) {
+  render::WindowOptions wo;
+  wo.width = 320;
+  wo.height = 200;
+  render::StereoWindow window(wo);
+  LiveOptions o;
+  o.tool = "flow";
+  o.session_dir = fresh_dir(dir) + "/session";
+  o.frame_s = 0.02;
+  o.exit_after_s = 4.0;
+  FlowLive out;
+  out.result = run_live(window, o, [&](render::StereoWindow& w, int frame, double) {
+    // In front of the sphere's centre (x 0, y 0.05), then 6 wheel steps in: z 0.15 -> 0.09.
+    if (frame == 1) w.inject_cursor(0.5 * w.framebuffer_width(), 0.375 * w.framebuffer_height());
+    if (frame == 2) w.inject_scroll(-6);
+    if (frame == 40) w.inject_button(0, true);
+    if (frame >= 70 && frame < 120 && frame % 10 == 0) w.inject_scroll(1);  // pull 5 cm
+    if (frame == 160) w.inject_button(0, false);
+    if (undo && frame == 180) w.inject_key('Z');
+  });
+  const modeling::TriMesh m = modeling::read_mesh(o.session_dir / "flow_mesh.ply");
+  out.vertices = m.n_vertices();
+  for (const auto v : m.vertices()) {
+    out.max_z_m = std::max(out.max_z_m, static_cast<double>(m.point(v)[2]));
+  }
+  return out;
+}
+
+TEST_F(LiveRun, TheFlowGrabPullsTheSurfaceAndUndoTakesItBack) {
+  const modeling::TriMesh sphere = modeling::make_icosphere(0.08, 5, {0.0, 0.05, 0.0});
+  double sphere_max_z = 0.0;
+  for (const auto v : sphere.vertices()) {
+    sphere_max_z = std::max(sphere_max_z, static_cast<double>(sphere.point(v)[2]));
+  }
+  const FlowLive pulled = pull_live("run_flow", false);
+  EXPECT_EQ(pulled.result.exit_reason, "exit-after");
+  EXPECT_EQ(pulled.result.flow_grabs, 1) << pulled.result.overlay;
+  EXPECT_GT(pulled.max_z_m, sphere_max_z + 0.01) << pulled.result.overlay;  // pulled out 1+ cm
+  EXPECT_NE(pulled.result.overlay.find("flow grab:"), std::string::npos) << pulled.result.overlay;
+
+  const FlowLive undone = pull_live("run_flow_undo", true);
+  EXPECT_EQ(undone.result.flow_grabs, 1);
+  EXPECT_EQ(undone.result.undo_depth, 0U);
+  EXPECT_EQ(undone.result.redo_depth, 1U);
+  EXPECT_EQ(undone.vertices, sphere.n_vertices());
+  EXPECT_EQ(undone.max_z_m, static_cast<double>(static_cast<float>(sphere_max_z)));  // PLY holds floats
+}
+
+TEST(LiveRunFlow, AMissingMeshIsBadInput) {
+  const auto r = run_sculptbench({"run", "--tool", "flow", "--mesh", "/nonexistent/scan.ply"});
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("/nonexistent/scan.ply"), std::string::npos) << r.err;
+  const auto r2 = run_sculptbench({"run", "--tool", "sketch", "--mesh", "x.ply"});
+  EXPECT_EQ(r2.exit_code, 2) << r2.err;
+  EXPECT_NE(r2.err.find("--mesh"), std::string::npos) << r2.err;
 }
 
 }  // namespace
