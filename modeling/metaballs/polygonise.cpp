@@ -281,7 +281,7 @@ __attribute__((target("avx2,fma"))) inline void add_to_double(double* a, __m256 
 }
 
 __attribute__((target("avx2,fma"))) void near_sums_avx2(const NearSumInput& in, double* acc) {
-  static_assert(kB == 8, "one 8-lane register per row");
+  static_assert(kB == 8, "one 8-lane register per row; rows four at a time");
   const float h = in.h;
   const __m256 xs = _mm256_setr_ps(0.0f, h, 2.0f * h, 3.0f * h, 4.0f * h, 5.0f * h, 6.0f * h,
                                    7.0f * h);
@@ -307,6 +307,49 @@ __attribute__((target("avx2,fma"))) void near_sums_avx2(const NearSumInput& in, 
     }
     t[b] = ball.t;
   }
+  // Metaballs: four rows (j0 .. j0 + 3, k) at a time, so that each metaball's x offsets are loaded
+  // once for four independent sums (each row's terms are added in the same order as one at a time).
+  constexpr int kRowsAtOnce = 4;
+  for (int k = 0; k < in.nz; ++k) {
+    for (int j0 = 0; j0 < in.ny; j0 += kRowsAtOnce) {
+      const int row0 = j0 + kB * k;
+      bool any = false;
+      for (int r = 0; r < kRowsAtOnce; ++r) {
+        any = any || (j0 + r < in.ny && in.row_needed[row0 + r]);
+      }
+      if (!any) {
+        continue;
+      }
+      for (std::size_t b0 = 0; b0 < nb; b0 += kNearChunk) {
+        const std::size_t b1 = std::min(nb, b0 + kNearChunk);
+        __m256 p0 = zero;
+        __m256 p1 = zero;
+        __m256 p2 = zero;
+        __m256 p3 = zero;
+        for (std::size_t b = b0; b < b1; ++b) {
+          const float* yz = dyz2.data() + 2 * kB * b;
+          const float zk = yz[kB + k];
+          const __m256 dx = _mm256_loadu_ps(dx2.data() + kB * b);
+          const __m256 tb = _mm256_set1_ps(t[b]);
+          p0 = _mm256_add_ps(
+              p0, kernel_avx2(inverse, _mm256_add_ps(_mm256_set1_ps(yz[j0] + zk), dx), tb, inv_r2));
+          p1 = _mm256_add_ps(p1, kernel_avx2(inverse, _mm256_add_ps(_mm256_set1_ps(yz[j0 + 1] + zk), dx),
+                                             tb, inv_r2));
+          p2 = _mm256_add_ps(p2, kernel_avx2(inverse, _mm256_add_ps(_mm256_set1_ps(yz[j0 + 2] + zk), dx),
+                                             tb, inv_r2));
+          p3 = _mm256_add_ps(p3, kernel_avx2(inverse, _mm256_add_ps(_mm256_set1_ps(yz[j0 + 3] + zk), dx),
+                                             tb, inv_r2));
+        }
+        // Rows past the block's points or not needed are computed but not kept.
+        const __m256 parts[kRowsAtOnce] = {p0, p1, p2, p3};
+        for (int r = 0; r < kRowsAtOnce; ++r) {
+          if (j0 + r < in.ny && in.row_needed[row0 + r]) {
+            add_to_double(acc + kB * (row0 + r), parts[r]);
+          }
+        }
+      }
+    }
+  }
   for (int k = 0; k < in.nz; ++k) {
     for (int j = 0; j < in.ny; ++j) {
       const int row = j + kB * k;
@@ -314,17 +357,6 @@ __attribute__((target("avx2,fma"))) void near_sums_avx2(const NearSumInput& in, 
         continue;
       }
       double* a = acc + kB * row;
-      for (std::size_t b0 = 0; b0 < nb; b0 += kNearChunk) {
-        const std::size_t b1 = std::min(nb, b0 + kNearChunk);
-        __m256 part = zero;
-        for (std::size_t b = b0; b < b1; ++b) {
-          const float* yz = dyz2.data() + 2 * kB * b;
-          const float base = yz[j] + yz[kB + k];
-          const __m256 d2 = _mm256_add_ps(_mm256_set1_ps(base), _mm256_loadu_ps(dx2.data() + kB * b));
-          part = _mm256_add_ps(part, kernel_avx2(inverse, d2, _mm256_set1_ps(t[b]), inv_r2));
-        }
-        add_to_double(a, part);
-      }
       for (std::size_t l0 = 0; l0 < in.lines.size(); l0 += kNearChunk) {
         const std::size_t l1 = std::min(in.lines.size(), l0 + kNearChunk);
         __m256 part = zero;
@@ -737,6 +769,20 @@ void Polygoniser::State::classify_all() {
         balls.push_back(static_cast<std::uint32_t>(i));
       }
     }
+    // The paper's kernel: the kept metaballs' centres and influences as arrays, for a loop over
+    // them that the compiler vectorises (the same terms ball_interval computes).
+    const bool inverse = model.kernel == Kernel::kInverseSquare;
+    const std::size_t nk = balls.size();
+    std::vector<double> kept(inverse ? 4 * nk : 0);
+    if (inverse) {
+      for (std::size_t q = 0; q < nk; ++q) {
+        const auto& ball = model.balls[balls[q]];
+        kept[q] = ball.centre.x();
+        kept[nk + q] = ball.centre.y();
+        kept[2 * nk + q] = ball.centre.z();
+        kept[3 * nk + q] = ball.influence;
+      }
+    }
     for (std::size_t i = 0; i < model.lines.size(); ++i) {
       double lo = 0.0;
       double hi = 0.0;
@@ -755,12 +801,33 @@ void Polygoniser::State::classify_all() {
           const Box box = cell_box(bc);
           double lo_sum = base_lo;
           double hi_sum = base_hi;
-          for (const auto i : balls) {
-            double lo = 0.0;
-            double hi = 0.0;
-            ball_interval(box, model.balls[i], lo, hi);
-            lo_sum += lo;
-            hi_sum += hi;
+          if (inverse) {
+            const double* cx = kept.data();
+            const double* cy = cx + nk;
+            const double* cz = cy + nk;
+            const double* t = cz + nk;
+            double lo_k = 0.0;
+            double hi_k = 0.0;
+            for (std::size_t q = 0; q < nk; ++q) {
+              const double nx = std::max(std::max(box.lo.x() - cx[q], 0.0), cx[q] - box.hi.x());
+              const double ny = std::max(std::max(box.lo.y() - cy[q], 0.0), cy[q] - box.hi.y());
+              const double nz = std::max(std::max(box.lo.z() - cz[q], 0.0), cz[q] - box.hi.z());
+              const double fx = std::max(std::abs(cx[q] - box.lo.x()), std::abs(cx[q] - box.hi.x()));
+              const double fy = std::max(std::abs(cy[q] - box.lo.y()), std::abs(cy[q] - box.hi.y()));
+              const double fz = std::max(std::abs(cz[q] - box.lo.z()), std::abs(cz[q] - box.hi.z()));
+              lo_k += t[q] / (1.0 + (fx * fx + fy * fy + fz * fz));
+              hi_k += t[q] / (1.0 + (nx * nx + ny * ny + nz * nz));
+            }
+            lo_sum += lo_k;
+            hi_sum += hi_k;
+          } else {
+            for (const auto i : balls) {
+              double lo = 0.0;
+              double hi = 0.0;
+              ball_interval(box, model.balls[i], lo, hi);
+              lo_sum += lo;
+              hi_sum += hi;
+            }
           }
           for (const auto i : lines) {
             double lo = 0.0;
@@ -1371,6 +1438,28 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
   std::array<float, kL * kL * kL> lv{};
   std::array<std::uint8_t, kL * kL * kL> ok{};
   gather_local(bc, lv, ok);
+  // Vertex index of every edge of the 8 blocks this block's cells touch (this one and its +
+  // neighbours), by (neighbour d, local edge id): a table on the stack, filled from their sparse
+  // lists, so that each edge reference is one load instead of a binary search.
+  constexpr std::size_t kEdgesPerBlock = 3 * kBlockPoints;
+  static constexpr std::uint16_t kNoVertex = 0xFFFF;
+  std::array<std::uint16_t, 8 * kEdgesPerBlock> vtable;
+  std::array<std::size_t, 8> owner_of{};
+  for (int d = 0; d < 8; ++d) {
+    const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
+    const auto du = static_cast<std::size_t>(d);
+    std::fill_n(vtable.begin() + static_cast<std::ptrdiff_t>(du * kEdgesPerBlock), kEdgesPerBlock,
+                kNoVertex);
+    if (nc.x() >= nblocks.x() || nc.y() >= nblocks.y() || nc.z() >= nblocks.z()) {
+      owner_of[du] = blocks.size();
+      continue;
+    }
+    owner_of[du] = block_index(nc.x(), nc.y(), nc.z());
+    const auto& owner = blocks[owner_of[du]];
+    for (std::size_t v = 0; v < owner.vlocal.size(); ++v) {
+      vtable[du * kEdgesPerBlock + owner.vlocal[v]] = static_cast<std::uint16_t>(v);
+    }
+  }
   for (int k = 0; k < n.z(); ++k) {
     const int gk = kB * bc.z() + k;
     if (gk >= grid.cells.z()) {
@@ -1420,20 +1509,21 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
         auto edge_ref = [&](int edge) {
           const int sc = cube_table::kEdgeStartCorner[edge];
           const int dir = cube_table::kEdgeDirection[edge];
-          const int px = gi + (sc & 1);
-          const int py = gj + ((sc >> 1) & 1);
-          const int pz = gk + ((sc >> 2) & 1);
-          const std::size_t ob = block_index(px / kB, py / kB, pz / kB);
-          const int local = 3 * ((px % kB) + kB * ((py % kB) + kB * (pz % kB))) + dir;
-          const auto& owner = blocks[ob];
-          const auto it = std::lower_bound(owner.vlocal.begin(), owner.vlocal.end(),
-                                           static_cast<std::uint16_t>(local));
-          if (it == owner.vlocal.end() || *it != local) {
+          // Local point (i, j, k) + the corner: in this block or the + neighbour d.
+          const int lx = i + (sc & 1);
+          const int ly = j + ((sc >> 1) & 1);
+          const int lz = k + ((sc >> 2) & 1);
+          const int d = (lx == kB ? 1 : 0) + (ly == kB ? 2 : 0) + (lz == kB ? 4 : 0);
+          const int local = 3 * ((lx % kB) + kB * ((ly % kB) + kB * (lz % kB))) + dir;
+          const auto du = static_cast<std::size_t>(d);
+          const std::uint16_t vid =
+              vtable[du * kEdgesPerBlock + static_cast<std::size_t>(local)];
+          if (vid == kNoVertex) {
             // Cannot happen: both ends of a crossing edge of an active cell are in needed blocks.
             std::abort();
           }
-          const auto vid = static_cast<std::size_t>(it - owner.vlocal.begin());
-          return (static_cast<std::uint64_t>(ob) << kLocalBits) | static_cast<std::uint64_t>(vid);
+          return (static_cast<std::uint64_t>(owner_of[du]) << kLocalBits) |
+                 static_cast<std::uint64_t>(vid);
         };
         std::array<std::uint64_t, cube_table::kMaxCentres> centre_ref{};
         for (int ci = 0; ci < cs.centre_count; ++ci) {
