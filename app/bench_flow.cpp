@@ -54,6 +54,8 @@ DragTiming time_drag(modeling::TriMesh& mesh, double spacing, double radius, int
   double collision_ms = 0.0;
   std::size_t collisions = 0;
   std::size_t active = 0;
+  std::vector<flow::VertexHandle> all;  // the baseline's probe: every vertex
+  std::vector<flow::CollisionPair> pairs;
   for (int k = 1; k <= steps; ++k) {
     const double s = static_cast<double>(k) / steps;
     const Eigen::Vector3d cursor =
@@ -62,9 +64,13 @@ DragTiming time_drag(modeling::TriMesh& mesh, double spacing, double radius, int
     const auto report = tool.step(editor, cursor);
     published = tool.snapshot();  // what the app hands to the haptic loop
     const double t1 = thread_cpu_ms();
-    const auto pairs = whole_mesh
-                           ? flow::find_all_collisions(editor, collision)
-                           : flow::find_collisions(editor, editor.active_vertices(), collision);
+    if (whole_mesh) {
+      all.clear();
+      for (auto v : editor.mesh().vertices()) {
+        all.push_back(v);
+      }
+    }
+    flow::find_collisions(editor, whole_mesh ? all : editor.active_vertices(), collision, pairs);
     const double t2 = thread_cpu_ms();
     collisions += pairs.size();
     collision_ms += t2 - t1;

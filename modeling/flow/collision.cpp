@@ -119,47 +119,198 @@ bool within_rings(const TriMesh& mesh, VertexHandle a, VertexHandle b, int rings
   return false;
 }
 
-std::vector<CollisionPair> find_collisions(const MeshEditor& editor,
-                                           const std::vector<VertexHandle>& probe,
-                                           const CollisionParams& params) {
+namespace {
+
+// Per-vertex marks of one query: probes, vertices whose cell was done, and the ring
+// neighbourhood of the probe being tested. Valid when equal to the current epoch, so nothing is
+// cleared per query; all buffers are reused, so a query allocates nothing in steady state.
+struct QueryScratch {
+  std::vector<std::uint32_t> probe, cell_done, ring;
+  std::uint32_t epoch = 0, ring_epoch = 0;
+  std::vector<VertexHandle> cell_probes, frontier, next;
+  std::vector<int> cand;  // candidate index q, or -q - 1 when q is a probe
+  std::vector<double> cx, cy, cz, d2;
+  std::vector<std::uint32_t> hits;
+  std::vector<V3> cell_lo;              // lower corner of each gathered cell
+  std::vector<std::size_t> cell_begin;  // its first candidate (one more entry at the end)
+  void start(std::size_t n) {
+    if (probe.size() < n) {
+      const std::size_t size = n + n / 4 + 16;
+      probe.resize(size, 0);
+      cell_done.resize(size, 0);
+      ring.resize(size, 0);
+    }
+    if (++epoch == 0) {
+      std::fill(probe.begin(), probe.end(), 0);
+      std::fill(cell_done.begin(), cell_done.end(), 0);
+      epoch = 1;
+    }
+  }
+  // Stamps every vertex within `rings` edge rings of a (a included): the same set for which
+  // within_rings(a, ., rings) is true, computed once per probe instead of once per candidate.
+  void stamp_rings(const TriMesh& mesh, VertexHandle a, int rings) {
+    if (++ring_epoch == 0) {
+      std::fill(ring.begin(), ring.end(), 0);
+      ring_epoch = 1;
+    }
+    frontier.assign(1, a);
+    ring[static_cast<std::size_t>(a.idx())] = ring_epoch;
+    for (int k = 0; k < rings && !frontier.empty(); ++k) {
+      next.clear();
+      for (const VertexHandle v : frontier) {
+        for (auto w : mesh.vv_range(v)) {
+          auto& m = ring[static_cast<std::size_t>(w.idx())];
+          if (m != ring_epoch) {
+            m = ring_epoch;
+            next.push_back(w);
+          }
+        }
+      }
+      std::swap(frontier, next);
+    }
+  }
+};
+thread_local QueryScratch g_query;
+
+}  // namespace
+
+void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& probe,
+                     const CollisionParams& params, std::vector<CollisionPair>& out) {
+  out.clear();
   const TriMesh& mesh = editor.mesh();
+  const VertexGrid& grid = editor.grid();
   const double r = params.radius_m;
   const double r2 = r * r;
-  std::vector<CollisionPair> out;
-  std::unordered_set<std::uint64_t> seen;
+  QueryScratch& s = g_query;
+  s.start(mesh.n_vertices());
   NormalCache& normals = g_normals;
   normals.next(mesh.n_vertices());
   for (const VertexHandle p : probe) {
-    if (mesh.status(p).deleted()) {
+    if (!mesh.status(p).deleted()) {
+      s.probe[static_cast<std::size_t>(p.idx())] = s.epoch;
+    }
+  }
+  const auto is_probe = [&](int v) { return s.probe[static_cast<std::size_t>(v)] == s.epoch; };
+  const OpenMesh::Vec3d* pts = mesh.points();
+  // Every vertex within r of a point lies in the cells within k of the point's cell (the same
+  // cells a ball query of radius r would visit, or a superset of them).
+  const int k = std::max(1, static_cast<int>(std::ceil(r / grid.cell_size())));
+  for (const VertexHandle seed : probe) {
+    const auto seed_i = static_cast<std::size_t>(seed.idx());
+    if (s.probe[seed_i] != s.epoch || s.cell_done[seed_i] == s.epoch) {
       continue;
     }
-    const V3 pp = editor.point(p);
-    editor.grid().for_each_candidate(pp, r, [&](int qi) {
-      const VertexHandle q(qi);
-      if (q == p) {
-        return;
+    // One cell at a time: its probes, and the buckets of the cells around it looked up once.
+    const Eigen::Vector3i c = grid.cell_of_vertex(seed.idx());
+    const std::vector<int>* own = grid.bucket(c);
+    s.cell_probes.clear();
+    for (const int v : *own) {
+      s.cell_done[static_cast<std::size_t>(v)] = s.epoch;
+      if (is_probe(v)) {
+        s.cell_probes.push_back(VertexHandle(v));
       }
-      const double d2 = (editor.point(q) - pp).squaredNorm();
-      if (d2 >= r2) {
-        return;
+    }
+    // The candidates of the cell's probes (all vertices of the cells around it), gathered into
+    // contiguous arrays once, cell by cell, so that the distance test over them is a tight loop
+    // and a probe skips whole cells farther than r from it.
+    s.cand.clear();
+    s.cx.clear();
+    s.cy.clear();
+    s.cz.clear();
+    s.cell_lo.clear();
+    s.cell_begin.clear();
+    const double cell = grid.cell_size();
+    for (int x = -k; x <= k; ++x) {
+      for (int y = -k; y <= k; ++y) {
+        for (int z = -k; z <= k; ++z) {
+          const Eigen::Vector3i nc = c + Eigen::Vector3i(x, y, z);
+          const std::vector<int>* b = grid.bucket(nc);
+          if (b == nullptr) {
+            continue;
+          }
+          s.cell_lo.push_back(nc.cast<double>() * cell);
+          s.cell_begin.push_back(s.cand.size());
+          for (const int q : *b) {
+            const auto& pq = pts[q];
+            // A pair of two probes is tested once, from its lower index: a probe candidate
+            // carries its index as -q - 1, so the test below needs no lookup.
+            s.cand.push_back(is_probe(q) ? -q - 1 : q);
+            s.cx.push_back(pq[0]);
+            s.cy.push_back(pq[1]);
+            s.cz.push_back(pq[2]);
+          }
+        }
       }
-      const double dot = normals.get(mesh, p).dot(normals.get(mesh, q));
-      if (!(dot < params.max_normal_dot)) {
-        return;
+    }
+    s.cell_begin.push_back(s.cand.size());
+    s.hits.resize(s.cand.size());
+    s.d2.resize(s.cand.size());
+    for (const VertexHandle p : s.cell_probes) {
+      const auto& pp = pts[p.idx()];
+      const double px = pp[0], py = pp[1], pz = pp[2];
+      const double* cx = s.cx.data();
+      const double* cy = s.cy.data();
+      const double* cz = s.cz.data();
+      double* d2 = s.d2.data();
+      std::uint32_t* hits = s.hits.data();
+      std::size_t n_hits = 0;
+      for (std::size_t ci = 0; ci + 1 < s.cell_begin.size(); ++ci) {
+        // Squared distance from p to the cell's box (a slack of 1e-9 cell for the rounding of
+        // floor(p / cell) at the faces): beyond r, no vertex of the cell can collide with p.
+        const V3& lo = s.cell_lo[ci];
+        const double slack = 1e-9 * cell;
+        const auto gap = [&](double v, double l) {
+          return std::max({0.0, l - slack - v, v - (l + cell + slack)});
+        };
+        const double gx = gap(px, lo.x()), gy = gap(py, lo.y()), gz = gap(pz, lo.z());
+        if (gx * gx + gy * gy + gz * gz >= r2) {
+          continue;
+        }
+        const std::size_t j1 = s.cell_begin[ci + 1];
+        for (std::size_t j = s.cell_begin[ci]; j < j1; ++j) {
+          const double dx = cx[j] - px, dy = cy[j] - py, dz = cz[j] - pz;
+          d2[j] = dx * dx + dy * dy + dz * dz;
+          hits[n_hits] = static_cast<std::uint32_t>(j);
+          n_hits += d2[j] < r2 ? 1u : 0u;  // branch-free compaction: most candidates miss
+        }
       }
-      const VertexHandle a = p.idx() < q.idx() ? p : q;
-      const VertexHandle b = p.idx() < q.idx() ? q : p;
-      const std::uint64_t key = pair_key(a, b);
-      if (seen.count(key) != 0) {
-        return;
+      bool rings_stamped = false;
+      for (std::size_t h = 0; h < n_hits; ++h) {
+        const std::size_t j = hits[h];
+        const int code = s.cand[j];
+        const int qi = code >= 0 ? code : -code - 1;
+        if (qi == p.idx() || (code < 0 && qi < p.idx())) {
+          continue;
+        }
+        const VertexHandle q(qi);
+        const double dot = normals.get(mesh, p).dot(normals.get(mesh, q));
+        if (!(dot < params.max_normal_dot)) {
+          continue;
+        }
+        if (!rings_stamped) {
+          s.stamp_rings(mesh, p, params.neighbour_rings);
+          rings_stamped = true;
+        }
+        if (s.ring[static_cast<std::size_t>(qi)] == s.ring_epoch) {
+          continue;
+        }
+        const VertexHandle a = p.idx() < qi ? p : q;
+        const VertexHandle b = p.idx() < qi ? q : p;
+        out.push_back({a, b, std::sqrt(d2[j]), dot});
       }
-      if (within_rings(mesh, p, q, params.neighbour_rings)) {
-        return;
-      }
-      seen.insert(key);
-      out.push_back({a, b, std::sqrt(d2), dot});
-    });
+    }
   }
+  // An order that depends on neither the probe order nor the grid's hashing.
+  std::sort(out.begin(), out.end(), [](const CollisionPair& x, const CollisionPair& y) {
+    return pair_key(x.a, x.b) < pair_key(y.a, y.b);
+  });
+}
+
+std::vector<CollisionPair> find_collisions(const MeshEditor& editor,
+                                           const std::vector<VertexHandle>& probe,
+                                           const CollisionParams& params) {
+  std::vector<CollisionPair> out;
+  find_collisions(editor, probe, params, out);
   return out;
 }
 

@@ -13,8 +13,12 @@
 //   - q is not within neighbour_rings edge rings of p on the mesh (the seed's "non-adjacent",
 //     widened to a geodesic neighbourhood so that a finely remeshed sheet, whose vertices are
 //     closer than r over several rings, never collides with itself).
-// The tests run cheapest first (distance, normals, then the bounded ring search), so a smooth
-// surface costs one grid query per probed vertex.
+// The query walks the grid cell by cell: each cell holding a probed vertex has the buckets of
+// the cells around it looked up once for all its probes (not once per vertex), a pair of two
+// probed vertices is tested once, and the tests run cheapest first (distance, normals, then the
+// ring exclusion: one bounded breadth-first stamp of the probe's neighbourhood, made only when a
+// candidate passes the first two tests and shared by all its candidates). A smooth surface thus
+// costs a few distance tests and normals per probed vertex and no ring search at all.
 //
 // Lazy merging: CollisionTracker freezes both vertices of every colliding pair (the flow then
 // leaves them where they are, flow.h) and keeps the pairs until the model comes to rest or a
@@ -51,10 +55,15 @@ struct CollisionPair {
 // Whether b is within `rings` edge rings of a (bounded breadth-first search from a).
 bool within_rings(const TriMesh& mesh, VertexHandle a, VertexHandle b, int rings);
 
-// Colliding pairs with at least one vertex in probe (resolved params). Pure query.
+// Colliding pairs with at least one vertex in probe (resolved params), each once, ordered by
+// (a, b). Pure query.
 std::vector<CollisionPair> find_collisions(const MeshEditor& editor,
                                            const std::vector<VertexHandle>& probe,
                                            const CollisionParams& params);
+// The same into out (cleared first): with out and the thread's scratch reused, a query
+// allocates nothing in steady state.
+void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& probe,
+                     const CollisionParams& params, std::vector<CollisionPair>& out);
 
 // Every colliding pair of the mesh (all live vertices probed).
 std::vector<CollisionPair> find_all_collisions(const MeshEditor& editor,

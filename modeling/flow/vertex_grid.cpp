@@ -38,6 +38,17 @@ std::uint64_t VertexGrid::key(const Eigen::Vector3i& c) {
   return (u(c.x()) << 42) | (u(c.y()) << 21) | u(c.z());
 }
 
+Eigen::Vector3i VertexGrid::cell_of_vertex(int v) const {
+  const std::uint64_t k = key_of_[static_cast<std::size_t>(v)];
+  const auto coord = [](std::uint64_t u) { return static_cast<int>(u & 0x1FFFFFu) - kRange; };
+  return {coord(k >> 42), coord(k >> 21), coord(k)};
+}
+
+const std::vector<int>* VertexGrid::bucket(const Eigen::Vector3i& cell) const {
+  const auto it = cells_.find(key(cell));
+  return it == cells_.end() ? nullptr : &it->second;
+}
+
 void VertexGrid::insert(int v, const Eigen::Vector3d& p) {
   const auto i = static_cast<std::size_t>(v);
   if (i >= key_of_.size()) {

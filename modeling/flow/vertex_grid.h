@@ -56,6 +56,12 @@ class VertexGrid {
   // Cell coordinates of a point (floor(p / cell)), clamped to the key range (+-2^20 cells).
   Eigen::Vector3i cell_of(const Eigen::Vector3d& p) const;
 
+  // Cell-wise access for queries that walk cells rather than balls (collision.h): the cell a
+  // vertex is filed under (v must be in the grid) and the vertices of a cell (nullptr when the
+  // cell is empty). A bucket stays valid until the next insert, remove or move.
+  Eigen::Vector3i cell_of_vertex(int v) const;
+  const std::vector<int>* bucket(const Eigen::Vector3i& cell) const;
+
  private:
   static std::uint64_t key(const Eigen::Vector3i& c);
   static constexpr std::uint64_t kAbsent = ~std::uint64_t{0};

@@ -5,7 +5,9 @@
 // closed 2-manifold and undoes exactly.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <random>
 
 #include "modeling/flow/collision.h"
 #include "modeling/flow/curvature.h"
@@ -118,6 +120,70 @@ TEST(Collision, FindsTwoApproachingSheetsAndIgnoresTheirOwnNeighbours) {
   for (const auto& c : pairs) {
     EXPECT_FALSE(ed.is_frozen(c.a) || ed.is_frozen(c.b));
   }
+}
+
+// The cell-wise query (collision.h) finds exactly the pairs of the definition, checked by brute
+// force over all pairs: two spheres pushed into each other by random dents, probed by random
+// subsets (a pair counts when at least one of its vertices is probed).
+TEST(Collision, CellWiseQueryFindsTheSamePairsAsBruteForceOnRandomPushes) {
+  TriMesh mesh = make_icosphere(1.0, 3);
+  TriMesh b = make_icosphere(1.0, 3);
+  translate(mesh, {-1.02, 0, 0});
+  translate(b, {1.02, 0, 0});
+  append_mesh(mesh, b);
+  MeshEditor ed(mesh);
+  const double edge = compute_mesh_info(mesh).edge_length_mean;
+  RemeshParams remesh;
+  remesh.max_edge_m = 1.5 * edge;
+  remesh.min_edge_m = 0.5 * edge;
+  CollisionParams p = resolve({}, remesh);
+  p.radius_m = 2.5 * edge;  // larger than the grid's cell: the query looks further than one cell
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::uniform_int_distribution<int> pick(0, static_cast<int>(mesh.n_vertices()) - 1);
+  std::size_t found_total = 0;
+  for (int round = 0; round < 6; ++round) {
+    ed.begin_change("push");
+    for (int i = 0; i < 200; ++i) {
+      const VertexHandle v(pick(rng));
+      const Eigen::Vector3d q = ed.point(v);
+      // Push toward the other sphere's side and jitter, so that sheets approach and cross.
+      ed.move_vertex(v, q + Eigen::Vector3d(-0.04 * q.x(), 0, 0) +
+                            0.3 * edge * Eigen::Vector3d(u(rng), u(rng), u(rng)));
+    }
+    ed.commit_change();
+    std::vector<VertexHandle> probe;
+    std::vector<char> probed(mesh.n_vertices(), 0);
+    for (auto v : mesh.vertices()) {
+      if (round == 0 || u(rng) < 0.3) {
+        probe.push_back(v);
+        probed[static_cast<std::size_t>(v.idx())] = 1;
+      }
+    }
+    std::vector<std::pair<int, int>> expected;
+    for (auto a : mesh.vertices()) {
+      for (auto c : mesh.vertices()) {
+        if (a.idx() >= c.idx() || !(probed[static_cast<std::size_t>(a.idx())] ||
+                                    probed[static_cast<std::size_t>(c.idx())])) {
+          continue;
+        }
+        if ((ed.point(a) - ed.point(c)).squaredNorm() < p.radius_m * p.radius_m &&
+            vertex_normal(mesh, a).dot(vertex_normal(mesh, c)) < p.max_normal_dot &&
+            !within_rings(mesh, a, c, p.neighbour_rings)) {
+          expected.emplace_back(a.idx(), c.idx());
+        }
+      }
+    }
+    std::vector<std::pair<int, int>> got;
+    for (const auto& c : find_collisions(ed, probe, p)) {
+      ASSERT_LT(c.a.idx(), c.b.idx());
+      got.emplace_back(c.a.idx(), c.b.idx());
+    }
+    EXPECT_TRUE(std::is_sorted(got.begin(), got.end())) << "round " << round;
+    EXPECT_EQ(got, expected) << "round " << round;
+    found_total += got.size();
+  }
+  EXPECT_GT(found_total, 0u);  // the pushes did bring the sheets together
 }
 
 TEST(Mutation, DeleteAndAddFaceUndoExactly) {
