@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -946,13 +947,13 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   auto required = [mask](int i, int j, int k) { return point_required(mask, i, j, k); };
   // Rows (fixed j, k) that hold a required point, and how many points are required.
   std::array<std::uint8_t, kB * kB> row_needed{};
-  std::uint64_t required_points = 0;
+  const bool all_points = (mask & 1u) != 0;  // an active block: every point (the common case)
   for (int k = 0; k < n.z(); ++k) {
     for (int j = 0; j < n.y(); ++j) {
       for (int i = 0; i < n.x(); ++i) {
-        if (required(i, j, k)) {
+        if (all_points || required(i, j, k)) {
           row_needed[static_cast<std::size_t>(j + kB * k)] = 1;
-          ++required_points;
+          break;
         }
       }
     }
@@ -988,7 +989,11 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       if (!(x > 0.0)) {
         return 0;
       }
-      return std::clamp(std::ilogb(x) + 120, 1, kBuckets - 1);
+      // The binary exponent (std::ilogb for the positive normal numbers the bounds are, read from
+      // the bits: ilogb is a library call, here once per primitive and block).
+      const int exponent =
+          static_cast<int>((std::bit_cast<std::uint64_t>(x) >> 52) & 0x7FFu) - 1023;
+      return std::clamp(exponent + 120, 1, kBuckets - 1);
     };
     const std::size_t nb = model.balls.size();
     // Squared distances of the metaballs from the box, in a loop the compiler vectorises.
@@ -1137,7 +1142,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       const int gj = kB * bc.y() + j;
       for (int i = 0; i < n.x(); ++i) {
         const int gi = kB * bc.x() + i;
-        if (!required(i, j, k)) {
+        if (!all_points && !required(i, j, k)) {
           continue;
         }
         float val = static_cast<float>(v[static_cast<std::size_t>(i + kB * (j + kB * k))]);
@@ -1160,7 +1165,6 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   blk.evaluated = true;
   blk.eval_mask = mask;
   blk.values_changed = true;
-  (void)required_points;
 }
 
 namespace {
