@@ -364,3 +364,41 @@ TEST(MetaballPolygonise, MovingOnePrimitiveAddsItsExactChangeToTheBlocksItReache
   EXPECT_EQ(a.genus, b.genus);
   EXPECT_NEAR(*a.volume, *b.volume, 1e-3 * *b.volume);
 }
+
+TEST(MetaballPolygonise, ThousandPrimitivesOnASmallGridMatchBruteForce) {
+  // The benchmark's regime (many infinite tails adding up to a background, the iso level just
+  // above it) on a grid small enough for the brute force: the fast surface is within its stated
+  // bound of the brute-force one, under max_error_cells, with the same topology and volume, and it
+  // does not depend on the thread count.
+  std::mt19937 rng(77);
+  std::uniform_real_distribution<double> pos(0.0, 60.0);
+  std::uniform_real_distribution<double> infl(1.5, 3.0);
+  mb::FieldModel m;
+  for (int i = 0; i < 1000; ++i) {
+    m.balls.push_back({Eigen::Vector3d(pos(rng), pos(rng), pos(rng)), infl(rng)});
+  }
+  m.iso_level = 1.0 + mb::field_value(m, Eigen::Vector3d(30.0, 30.0, 30.0));
+  mb::PolygoniseOptions o;
+  o.resolution = 40;
+  o.threads = 2;
+  mb::PolygoniseStats st;
+  const auto fast = mb::polygonise(m, o, &st);
+  ASSERT_FALSE(fast.triangles.empty());
+  EXPECT_LE(st.max_field_error_bound, st.field_tolerance);
+  EXPECT_LE(st.max_displacement_bound_cells, o.max_error_cells);
+  const auto dev = mb::deviation_from_exact(m, st.grid, fast, 2);
+  EXPECT_LE(dev.max_distance_cells, 1.5 * st.max_displacement_bound_cells + 1e-4);
+  EXPECT_LT(dev.max_distance_cells, o.max_error_cells);
+  const auto brute = mb::polygonise_brute_force(m, o);
+  const auto fi = info_of(fast);
+  const auto bi = info_of(brute);
+  expect_clean(fi);
+  EXPECT_EQ(fi.components, bi.components);
+  EXPECT_EQ(fi.genus, bi.genus);
+  ASSERT_TRUE(fi.volume && bi.volume);
+  EXPECT_NEAR(*fi.volume, *bi.volume, 1e-3 * *bi.volume);
+  o.threads = 1;
+  const auto one = mb::polygonise(m, o);
+  EXPECT_EQ(one.positions, fast.positions);
+  EXPECT_EQ(one.triangles, fast.triangles);
+}
