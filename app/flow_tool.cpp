@@ -1,8 +1,11 @@
 #include "app/flow_tool.h"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <stdexcept>
 
+#include "modeling/flow/merge.h"
 #include "modeling/mesh/mesh_info.h"
 #include "modeling/mesh/mesh_io.h"
 #include "modeling/mesh/primitives.h"
@@ -10,13 +13,100 @@
 namespace sb::app {
 
 namespace flow = modeling::flow;
+using V3 = Eigen::Vector3d;
+
+namespace {
+
+// The point of triangle abc closest to p (regions of the triangle's Voronoi diagram: the three
+// vertices, the three edges, the interior).
+V3 closest_point_on_triangle(const V3& p, const V3& a, const V3& b, const V3& c) noexcept {
+  const V3 ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0.0 && d2 <= 0.0) return a;
+  const V3 bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0.0 && d4 <= d3) return b;
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) return a + (d1 / (d1 - d3)) * ab;
+  const V3 cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0.0 && d5 <= d6) return c;
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) return a + (d2 / (d2 - d6)) * ac;
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0.0 && d4 - d3 >= 0.0 && d5 - d6 >= 0.0) {
+    return b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b);
+  }
+  const double inv = 1.0 / (va + vb + vc);
+  return a + ab * (vb * inv) + ac * (vc * inv);
+}
+
+int kind_index(FlowToolKind k) { return static_cast<int>(k); }
+
+}  // namespace
+
+const char* flow_tool_name(FlowToolKind kind) {
+  switch (kind) {
+    case FlowToolKind::kGrab: return "grab";
+    case FlowToolKind::kEmboss: return "emboss";
+    case FlowToolKind::kEngrave: return "engrave";
+    case FlowToolKind::kBlend: return "blend";
+    case FlowToolKind::kDrill: return "drill";
+  }
+  return "?";
+}
+
+bool FlowContact::closest(const V3& q, V3& p, V3& n) const noexcept {
+  double best = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < count; ++i) {
+    const Triangle& t = triangles[static_cast<std::size_t>(i)];
+    const V3 x = closest_point_on_triangle(q, t.a, t.b, t.c);
+    const double d2 = (x - q).squaredNorm();
+    if (d2 < best) {
+      best = d2;
+      p = x;
+      n = t.normal;
+    }
+  }
+  return count > 0;
+}
+
+V3 FlowSnapshot::force_at(const V3& p_hand_m, const V3& v_hand_m_per_s) const noexcept {
+  V3 f = flow::grab_reaction_force(grab, p_hand_m);
+  V3 p, n;
+  if (contact.count > 0 && contact.closest(p_hand_m, p, n)) {
+    // The compressive force points into the surface (strokes.h); the hand feels its opposite
+    // and the friction of its tangential motion.
+    const V3 fc = flow::compressive_force(contact.stiffness_n_per_m, p_hand_m, p, n);
+    if (fc.squaredNorm() > 0.0) {
+      f += -fc + flow::friction_force(contact.friction, fc, v_hand_m_per_s, n);
+    }
+  }
+  return f;
+}
+
+// A stroke's or primitive's flow in progress: the incremental form of run_flow_merging
+// (merge.h), advanced a geometry update at a time.
+struct FlowTool::ShapeRun {
+  FlowToolKind kind = FlowToolKind::kEmboss;
+  flow::ShapeField field;
+  flow::PreparedShapeFlow prepared;
+  std::unique_ptr<flow::CollisionTracker> tracker;  // null without merging
+  flow::MergeParams merge;
+  int max_merges = 4;
+  int steps = 0;
+  int quiet = 0;  // steps since the last new colliding pair
+  int merges = 0;
+  bool done = false;
+};
 
 FlowTool::FlowTool(const FlowToolSpec& spec) : spec_(spec) {
   if (!(spec_.geometry_rate_hz >= 1.0 && spec_.geometry_rate_hz <= 1000.0) ||
-      !(spec_.grab_distance_m > 0.0) || spec_.max_steps_per_update < 1) {
+      !(spec_.grab_distance_m > 0.0) || spec_.max_steps_per_update < 1 ||
+      spec_.max_operation_steps < 1) {
     throw std::invalid_argument(
-        "flow tool: geometry_rate_hz within [1, 1000], grab_distance_m > 0 and "
-        "max_steps_per_update >= 1 expected");
+        "flow tool: geometry_rate_hz within [1, 1000], grab_distance_m > 0, "
+        "max_steps_per_update >= 1 and max_operation_steps >= 1 expected");
   }
   flow::validate(spec_.grab);
   if (spec_.mesh_path.empty()) {
@@ -35,14 +125,41 @@ FlowTool::FlowTool(const FlowToolSpec& spec) : spec_(spec) {
     sum += mesh_.calc_edge_length(e);
     ++n;
   }
-  const double mean_edge = n > 0 ? sum / static_cast<double>(n) : 0.0;
-  flow::FlowParams fp;
-  fp.remesh.min_edge_m = 0.5 * mean_edge;
-  fp.remesh.max_edge_m = 1.5 * mean_edge;
-  fp.rest_speed_m_per_s = 1e-6 * mean_edge;
+  mean_edge_ = n > 0 ? sum / static_cast<double>(n) : 0.0;
+  flow_params_.remesh.min_edge_m = 0.5 * mean_edge_;
+  flow_params_.remesh.max_edge_m = 1.5 * mean_edge_;
+  flow_params_.rest_speed_m_per_s = 1e-6 * mean_edge_;
   editor_ = std::make_unique<flow::MeshEditor>(mesh_);
-  tool_ = std::make_unique<flow::GrabTool>(spec_.grab, fp);
+  tool_ = std::make_unique<flow::GrabTool>(spec_.grab, flow_params_);
   period_ns_ = static_cast<std::int64_t>(1e9 / spec_.geometry_rate_hz);
+  publish();
+}
+
+FlowTool::~FlowTool() = default;
+
+void FlowTool::set_tool(const FlowToolChoice& choice) {
+  FlowToolChoice c = choice;
+  if (c.stroke.radius_m <= 0.0) {
+    c.stroke.radius_m = 3.0 * mean_edge_;
+  }
+  if (c.kind == FlowToolKind::kEmboss || c.kind == FlowToolKind::kEngrave) {
+    flow::validate(c.stroke);
+  }
+  if (c.kind == FlowToolKind::kBlend || c.kind == FlowToolKind::kDrill) {
+    flow::validate(c.primitive);
+  }
+  flow::GrabParams g = spec_.grab;
+  if (c.kind == FlowToolKind::kGrab) {
+    g.radius_m = c.grab_radius_m.value_or(g.radius_m);
+    g.stiffness_n_per_m = c.grab_stiffness_n_per_m.value_or(g.stiffness_n_per_m);
+    g.mobility_m_per_s_per_n = c.grab_mobility.value_or(g.mobility_m_per_s_per_n);
+    flow::validate(g);
+  }
+  finish();
+  choice_ = c;
+  if (c.kind == FlowToolKind::kGrab) {
+    tool_ = std::make_unique<flow::GrabTool>(g, flow_params_);
+  }
   publish();
 }
 
@@ -54,28 +171,270 @@ void FlowTool::publish() {
 }
 
 void FlowTool::release() {
+  if (grab_tracker_) {
+    // Lazy merging on release: the grab pushed or pulled parts of the surface into each other.
+    for (int i = 0; i < 4; ++i) {
+      const auto pending = grab_tracker_->pending(*editor_);
+      if (pending.empty()) {
+        break;
+      }
+      const auto m = flow::merge_collision(*editor_, pending, {}, &flow_params_.remesh);
+      if (m.status != flow::MergeStatus::kMerged) {
+        break;
+      }
+      ++merges_;
+    }
+    collisions_ += grab_tracker_->total_pairs();
+    grab_tracker_->release(*editor_);
+    grab_tracker_.reset();
+  }
   tool_->end(*editor_);
   ++grabs_;
+  ++counts_[kind_index(FlowToolKind::kGrab)];
+  const std::string label = "flow: grab " + std::to_string(grabs_);
   if (history_ != nullptr) {
-    history_->record(make_operation(
-        "flow: grab " + std::to_string(grabs_), [this] { editor_->redo(); },
-        [this] { editor_->undo(); }));
+    history_->record(make_operation(label, [this] { editor_->redo(); },
+                                    [this] { editor_->undo(); }));
   }
 }
 
-bool FlowTool::step(std::int64_t t_ns, bool tracked, bool closed, const Eigen::Vector3d& p_hand_m) {
+flow::ShapeFlowParams FlowTool::shape_params() const {
+  flow::ShapeFlowParams sf;
+  sf.speed_m_per_s = choice_.speed_m_per_s > 0.0 ? choice_.speed_m_per_s : 5.0 * mean_edge_;
+  sf.smoothing_m2_per_s = choice_.smoothing_m2_per_s;
+  return sf;
+}
+
+void FlowTool::start_run(std::string label, flow::ShapeField field,
+                         flow::ShapeDirection direction) {
+  auto run = std::make_unique<ShapeRun>();
+  run->kind = choice_.kind;
+  flow::FlowParams fp = flow_params_;
+  // A front settling on the shape approaches it exponentially: it is at rest once it moves
+  // slower than 2e-4 mean edges per second (the grab's 1e-6 would keep it creeping for
+  // thousands of steps).
+  fp.rest_speed_m_per_s = std::max(fp.rest_speed_m_per_s, 2e-4 * mean_edge_);
+  run->prepared = flow::prepare_shape_flow(field, direction, shape_params(), fp);
+  run->field = std::move(field);
+  run->max_merges = choice_.max_merges;
+  editor_->begin_change(std::move(label));
+  if (flow::activate_inside(*editor_, run->field) == 0) {
+    // The shape does not reach the surface: nothing to flow, nothing to record.
+    editor_->abort_change();
+    return;
+  }
+  if (choice_.merge) {
+    run->tracker = std::make_unique<flow::CollisionTracker>(
+        flow::resolve(flow::CollisionParams{}, run->prepared.flow.remesh));
+  }
+  run_ = std::move(run);
+}
+
+void FlowTool::advance_run(bool to_rest) {
+  if (!run_) {
+    return;
+  }
+  ShapeRun& r = *run_;
+  const double budget_s =
+      to_rest ? std::numeric_limits<double>::infinity() : 1.0 / spec_.geometry_rate_hz;
+  const int max_steps = to_rest ? spec_.max_operation_steps : spec_.max_steps_per_update;
+  double t_s = 0.0;
+  for (int i = 0; i < max_steps && t_s < budget_s && !r.done; ++i) {
+    const flow::FlowStepReport step = flow::flow_step(*editor_, r.prepared.velocity, r.prepared.flow);
+    ++steps_;
+    if (++r.steps >= spec_.max_operation_steps) {
+      r.done = true;
+    }
+    if (!step.at_rest) {
+      t_s += step.dt_s;
+      if (!r.tracker) {
+        continue;
+      }
+      r.quiet = r.tracker->detect_and_freeze(*editor_, editor_->active_vertices()) > 0 ? 0
+                                                                                       : r.quiet + 1;
+      if (r.merges >= r.max_merges || r.quiet < r.merge.settle_steps ||
+          r.tracker->total_pairs() == 0 || r.tracker->pending(*editor_).empty()) {
+        continue;
+      }
+    }
+    if (!r.tracker) {
+      r.done = true;  // at rest
+      break;
+    }
+    const auto pending = r.tracker->pending(*editor_);
+    if (pending.empty() || r.merges >= r.max_merges) {
+      r.done = r.done || step.at_rest;
+      continue;
+    }
+    const flow::MergeReport m =
+        flow::merge_collision(*editor_, pending, r.merge, &r.prepared.flow.remesh);
+    r.quiet = 0;
+    if (m.status != flow::MergeStatus::kMerged) {
+      r.done = r.done || step.at_rest;
+      continue;
+    }
+    ++r.merges;
+    ++merges_;
+    r.tracker->release(*editor_);
+    flow::activate_inside(*editor_, r.field);
+  }
+  if (!r.done) {
+    return;
+  }
+  if (r.tracker) {
+    collisions_ += r.tracker->total_pairs();
+    r.tracker->release(*editor_);
+  }
+  editor_->clear_active();
+  editor_->commit_change();
+  const int k = kind_index(r.kind);
+  ++counts_[k];
+  const std::string label =
+      std::string("flow: ") + flow_tool_name(r.kind) + " " + std::to_string(counts_[k]);
+  run_.reset();
+  if (history_ != nullptr) {
+    history_->record(make_operation(label, [this] { editor_->redo(); },
+                                    [this] { editor_->undo(); }));
+  }
+}
+
+void FlowTool::fill_contact(const V3& p_hand_m, FlowContact& contact) const {
+  contact.count = 0;
+  contact.stiffness_n_per_m = choice_.contact_stiffness_n_per_m;
+  contact.friction = choice_.friction;
+  const auto v = editor_->nearest_vertex(p_hand_m);
+  if (!v.is_valid() ||
+      (editor_->point(v) - p_hand_m).norm() > 4.0 * choice_.stroke.radius_m + 2.0 * mean_edge_) {
+    return;  // far in the air: nothing to touch
+  }
+  std::vector<flow::FaceHandle> faces;
+  const auto add_fan = [&](flow::VertexHandle c) {
+    for (const auto f : mesh_.vf_range(c)) {
+      if (std::find(faces.begin(), faces.end(), f) == faces.end()) {
+        faces.push_back(f);
+      }
+    }
+  };
+  add_fan(v);
+  for (const auto w : mesh_.vv_range(v)) {
+    add_fan(w);
+  }
+  for (const auto f : faces) {
+    if (contact.count >= FlowContact::kMaxTriangles) {
+      break;
+    }
+    auto it = mesh_.cfv_iter(f);
+    FlowContact::Triangle& t = contact.triangles[static_cast<std::size_t>(contact.count)];
+    t.a = editor_->point(*it);
+    t.b = editor_->point(*++it);
+    t.c = editor_->point(*++it);
+    const V3 n = (t.b - t.a).cross(t.c - t.a);
+    if (!(n.norm() > 0.0)) {
+      continue;
+    }
+    t.normal = n.normalized();
+    ++contact.count;
+  }
+}
+
+void FlowTool::add_stroke_point(const V3& p_hand_m) {
+  const double spacing = choice_.min_point_spacing_m > 0.0 ? choice_.min_point_spacing_m
+                                                           : 0.25 * choice_.stroke.radius_m;
+  if (!stroke_points_.empty() && (stroke_points_.back() - p_hand_m).norm() < spacing) {
+    return;
+  }
+  // The pressure: the compressive force's magnitude at this point of the current surface.
+  double pressure = 0.0;
+  const flow::SurfacePoint sp = flow::closest_surface_point(*editor_, p_hand_m);
+  if (sp.face.is_valid()) {
+    pressure = flow::compressive_force(choice_.contact_stiffness_n_per_m, p_hand_m, sp.p_m,
+                                       sp.normal)
+                   .norm();
+  }
+  max_pressure_n_ = std::max(max_pressure_n_, pressure);
+  stroke_points_.push_back(p_hand_m);
+  stroke_pressure_.push_back(pressure);
+  ++stroke_points_total_;
+}
+
+void FlowTool::end_stroke() {
+  drawing_ = false;
+  if (stroke_points_.empty()) {
+    return;
+  }
+  const flow::BlobField field(flow::sample_stroke(stroke_points_, stroke_pressure_, choice_.stroke),
+                              choice_.stroke.iso);
+  stroke_points_.clear();
+  stroke_pressure_.clear();
+  start_run(std::string("flow: ") + flow_tool_name(choice_.kind), field.shape(),
+            choice_.kind == FlowToolKind::kEmboss ? flow::ShapeDirection::kOutward
+                                                  : flow::ShapeDirection::kInward);
+}
+
+void FlowTool::place_primitive(const V3& p_hand_m, const Eigen::Matrix3d& R_world_hand) {
+  flow::ImplicitPrimitive prim = choice_.primitive;
+  prim.centre_m = p_hand_m + choice_.offset_m;
+  if (choice_.axis_from_hand >= 0 && choice_.axis_from_hand < 3) {
+    const V3 a = R_world_hand.col(choice_.axis_from_hand);
+    if (a.norm() > 0.0) {
+      prim.axis = a.normalized();
+    }
+  }
+  start_run(std::string("flow: ") + flow_tool_name(choice_.kind), flow::primitive_shape(prim),
+            choice_.kind == FlowToolKind::kBlend ? flow::ShapeDirection::kOutward
+                                                 : flow::ShapeDirection::kInward);
+}
+
+bool FlowTool::step(std::int64_t t_ns, bool tracked, bool closed, const V3& p_hand_m,
+                    const Eigen::Matrix3d& R_world_hand) {
   if (t_ns < next_update_ns_) {
     return false;
   }
   next_update_ns_ = t_ns + period_ns_;
+  const bool fist = tracked && closed;
+  const bool was_closed = was_closed_;
+  was_closed_ = fist;
+  const FlowToolKind kind = choice_.kind;
+  if (kind != FlowToolKind::kGrab) {
+    const bool was_busy = run_ != nullptr || drawing_;
+    advance_run(false);
+    const bool stroke_tool = kind == FlowToolKind::kEmboss || kind == FlowToolKind::kEngrave;
+    if (stroke_tool && drawing_ && !fist) {
+      end_stroke();  // the hand opened: the surface flows onto the stroke's shape
+    } else if (fist && !was_closed && !drawing_) {
+      advance_run(true);  // a new operation: the previous one comes to rest first
+      if (stroke_tool) {
+        drawing_ = true;
+      } else {
+        place_primitive(p_hand_m, R_world_hand);
+      }
+    }
+    if (drawing_) {
+      add_stroke_point(p_hand_m);
+      auto s = std::make_shared<FlowSnapshot>();
+      s->hand = spec_.hand;
+      fill_contact(p_hand_m, s->contact);
+      snapshot_ = std::move(s);
+      return true;
+    }
+    if (was_busy || run_) {
+      publish();
+      return true;
+    }
+    return false;
+  }
   const bool was_engaged = tool_->engaged();
-  if (tool_->engaged() && (!tracked || !closed)) {
+  if (tool_->engaged() && !fist) {
     release();
-  } else if (!tool_->engaged() && tracked && closed) {
+  } else if (!tool_->engaged() && fist) {
     // Grab only when the closed hand is at the surface (its nearest vertex within reach).
     const auto v = editor_->nearest_vertex(p_hand_m);
     if (v.is_valid() && (editor_->point(v) - p_hand_m).norm() <= spec_.grab_distance_m) {
       tool_->begin(*editor_, p_hand_m);
+      if (spec_.grab_merging) {
+        grab_tracker_ = std::make_unique<flow::CollisionTracker>(
+            flow::resolve(flow::CollisionParams{}, flow_params_.remesh));
+      }
     }
   }
   if (tool_->engaged()) {
@@ -84,6 +443,9 @@ bool FlowTool::step(std::int64_t t_ns, bool tracked, bool closed, const Eigen::V
     for (int i = 0; i < spec_.max_steps_per_update && t_s < 1.0 / spec_.geometry_rate_hz; ++i) {
       const flow::FlowStepReport r = tool_->step(*editor_, p_hand_m);
       ++steps_;
+      if (grab_tracker_) {
+        grab_tracker_->detect_and_freeze(*editor_, editor_->active_vertices());
+      }
       if (!(r.dt_s > 0.0)) {
         break;
       }
@@ -101,8 +463,12 @@ bool FlowTool::step(std::int64_t t_ns, bool tracked, bool closed, const Eigen::V
 void FlowTool::finish() {
   if (tool_->engaged()) {
     release();
-    publish();
   }
+  if (drawing_) {
+    end_stroke();
+  }
+  advance_run(true);
+  publish();
 }
 
 nlohmann::json FlowTool::write_outputs(const std::filesystem::path& dir) const {
@@ -113,10 +479,21 @@ nlohmann::json FlowTool::write_outputs(const std::filesystem::path& dir) const {
   nlohmann::json j;
   j["mesh"] = "flow_mesh.ply";
   j["grabs"] = grabs_;
+  j["embosses"] = counts_[kind_index(FlowToolKind::kEmboss)];
+  j["engraves"] = counts_[kind_index(FlowToolKind::kEngrave)];
+  j["blends"] = counts_[kind_index(FlowToolKind::kBlend)];
+  j["drills"] = counts_[kind_index(FlowToolKind::kDrill)];
+  j["merges"] = merges_;
+  j["collisions"] = collisions_;
+  j["stroke_points"] = stroke_points_total_;
+  j["max_stroke_pressure_n"] = max_pressure_n_;
   j["flow_steps"] = steps_;
+  j["vertices"] = info.vertices;
   j["faces"] = info.faces;
   j["closed"] = info.closed;
   j["manifold"] = info.manifold;
+  j["components"] = info.components;
+  j["boundary_loops"] = info.boundary_loops;
   j["genus"] = info.genus ? nlohmann::json(*info.genus) : nlohmann::json(nullptr);
   j["volume_m3"] = info.volume.value_or(0.0);
   j["max_spring_stretch_m"] = max_pull_m_;

@@ -324,6 +324,165 @@ FlowToolSpec parse_flow(const Ctx& c, const json& v, const std::string& file) {
   return t;
 }
 
+// The params of a `flow.tool` event (path: ".events[i].params"): the tool and its parameters.
+FlowToolChoice parse_flow_tool(const Ctx& c, const json& v, const std::string& path) {
+  namespace fl = modeling::flow;
+  const json& tool = c.need(v, path, "tool");
+  FlowToolChoice t;
+  const std::string name = tool.is_string() ? tool.get<std::string>() : "";
+  if (name == "grab") {
+    t.kind = FlowToolKind::kGrab;
+  } else if (name == "emboss") {
+    t.kind = FlowToolKind::kEmboss;
+  } else if (name == "engrave") {
+    t.kind = FlowToolKind::kEngrave;
+  } else if (name == "blend") {
+    t.kind = FlowToolKind::kBlend;
+  } else if (name == "drill") {
+    t.kind = FlowToolKind::kDrill;
+  } else {
+    c.fail(path + ".tool", tool, "one of grab, emboss, engrave, blend, drill");
+  }
+  const auto num = [&](const char* key, double lo, double hi, const std::string& expected) {
+    return c.number(v[key], path + "." + key, lo, hi, expected);
+  };
+  const auto shape_flow = [&]() {
+    if (v.contains("speed_m_per_s")) {
+      t.speed_m_per_s = num("speed_m_per_s", 1e-4, 10.0, "a front speed within [0.0001, 10] m/s");
+    }
+    if (v.contains("smoothing_m2_per_s")) {
+      t.smoothing_m2_per_s = num("smoothing_m2_per_s", 0.0, 1e-2,
+                                 "a curvature coefficient within [0, 0.01] m^2/s");
+    }
+  };
+  const auto merge_field = [&]() {
+    if (v.contains("merge")) {
+      if (!v["merge"].is_boolean()) {
+        c.fail(path + ".merge", v["merge"], "true or false");
+      }
+      t.merge = v["merge"].get<bool>();
+    }
+  };
+  if (t.kind == FlowToolKind::kGrab) {
+    c.only(v, path, {"tool", "radius_m", "stiffness_n_per_m", "mobility"});
+    if (v.contains("radius_m")) {
+      t.grab_radius_m = num("radius_m", 0.002, 1.0, "the grab's support radius within [0.002, 1] m");
+    }
+    if (v.contains("stiffness_n_per_m")) {
+      t.grab_stiffness_n_per_m =
+          num("stiffness_n_per_m", 1.0, 5000.0, "a spring stiffness within [1, 5000] N/m");
+    }
+    if (v.contains("mobility")) {
+      t.grab_mobility =
+          num("mobility", 1e-4, 10.0, "a surface speed per newton within [0.0001, 10] m/s/N");
+    }
+  } else if (t.kind == FlowToolKind::kEmboss || t.kind == FlowToolKind::kEngrave) {
+    c.only(v, path, {"tool", "blob_radius_m", "base_strength", "pressure_gain_per_n", "iso",
+                     "contact_stiffness_n_per_m", "friction", "merge", "speed_m_per_s",
+                     "smoothing_m2_per_s"});
+    t.stroke.radius_m = 0.0;  // 3 mean edges of the model
+    if (v.contains("blob_radius_m")) {
+      t.stroke.radius_m = num("blob_radius_m", 0.001, 0.1, "a blob radius within [0.001, 0.1] m");
+    }
+    if (v.contains("base_strength")) {
+      t.stroke.base_strength = num("base_strength", 0.1, 10.0, "a strength within [0.1, 10]");
+    }
+    if (v.contains("pressure_gain_per_n")) {
+      t.stroke.pressure_gain_per_n =
+          num("pressure_gain_per_n", 0.0, 10.0, "a gain within [0, 10] per newton");
+    }
+    if (v.contains("iso")) {
+      t.stroke.iso = num("iso", 0.01, 0.99, "an iso value within [0.01, 0.99]");
+    }
+    if (t.stroke.iso >= t.stroke.base_strength) {
+      c.fail(path + ".iso", v.value("iso", json(t.stroke.iso)),
+             "an iso value below base_strength (" + std::to_string(t.stroke.base_strength) + ")");
+    }
+    if (v.contains("contact_stiffness_n_per_m")) {
+      t.contact_stiffness_n_per_m = num("contact_stiffness_n_per_m", 0.0, 5000.0,
+                                        "a contact stiffness (lambda) within [0, 5000] N/m");
+    }
+    if (v.contains("friction")) {
+      t.friction = num("friction", 0.0, 2.0, "a friction coefficient (mu) within [0, 2]");
+    }
+    merge_field();
+    shape_flow();
+  } else {
+    c.only(v, path, {"tool", "primitive", "radius_m", "minor_radius_m", "half_length_m",
+                     "half_extent_m", "axis", "offset_m", "merge", "max_merges",
+                     "speed_m_per_s", "smoothing_m2_per_s"});
+    const json& prim = c.need(v, path, "primitive");
+    fl::ImplicitPrimitive& p = t.primitive;
+    if (prim == "sphere") {
+      p.kind = fl::ImplicitPrimitive::Kind::kSphere;
+    } else if (prim == "cylinder") {
+      p.kind = fl::ImplicitPrimitive::Kind::kCylinder;
+    } else if (prim == "torus") {
+      p.kind = fl::ImplicitPrimitive::Kind::kTorus;
+    } else if (prim == "box") {
+      p.kind = fl::ImplicitPrimitive::Kind::kBox;
+    } else {
+      c.fail(path + ".primitive", prim, "one of sphere, cylinder, torus, box");
+    }
+    const auto need_num = [&](const char* key, double lo, double hi, const std::string& expected) {
+      return c.number(c.need(v, path, key), path + "." + key, lo, hi, expected);
+    };
+    using K = fl::ImplicitPrimitive::Kind;
+    if (p.kind == K::kBox) {
+      p.half_extent_m = c.vec3(c.need(v, path, "half_extent_m"), path + ".half_extent_m", 1.0);
+      for (int i = 0; i < 3; ++i) {
+        if (!(p.half_extent_m[i] >= 0.001)) {
+          c.fail(path + ".half_extent_m[" + std::to_string(i) + "]", v["half_extent_m"][i],
+                 "a half extent within [0.001, 1] m");
+        }
+      }
+      p.radius_m = p.half_extent_m.norm();
+    } else {
+      p.radius_m = need_num("radius_m", 0.001, 1.0, "a radius within [0.001, 1] m");
+    }
+    if (p.kind == K::kTorus) {
+      p.minor_radius_m = need_num("minor_radius_m", 0.001, 1.0, "a tube radius within [0.001, 1] m");
+      if (p.minor_radius_m >= p.radius_m) {
+        c.fail(path + ".minor_radius_m", v["minor_radius_m"],
+               "a tube radius below radius_m (" + std::to_string(p.radius_m) + ")");
+      }
+    }
+    if (p.kind == K::kCylinder) {
+      p.half_length_m = need_num("half_length_m", 0.001, 1.0, "a half length within [0.001, 1] m");
+    }
+    if (v.contains("axis")) {
+      const json& a = v["axis"];
+      if (a == "hand_x" || a == "hand_y" || a == "hand_z") {
+        t.axis_from_hand = a.get<std::string>().back() - 'x';
+      } else {
+        p.axis = c.vec3(a, path + ".axis", 1e3);
+        if (!(p.axis.norm() > 1e-9)) {
+          c.fail(path + ".axis", a, "a non-zero direction or \"hand_x\", \"hand_y\", \"hand_z\"");
+        }
+        p.axis.normalize();
+      }
+    }
+    if (v.contains("offset_m")) {
+      t.offset_m = c.vec3(v["offset_m"], path + ".offset_m", 1.0);
+    }
+    merge_field();
+    if (v.contains("max_merges")) {
+      const json& m = v["max_merges"];
+      if (!m.is_number_integer() || m.get<int>() < 1 || m.get<int>() > 64) {
+        c.fail(path + ".max_merges", m, "an integer within [1, 64]");
+      }
+      t.max_merges = m.get<int>();
+    }
+    shape_flow();
+    try {
+      fl::validate(p);
+    } catch (const std::invalid_argument& e) {
+      c.fail(path, v, std::string("valid primitive parameters (") + e.what() + ")");
+    }
+  }
+  return t;
+}
+
 // The version-2 `rake` object: the clay-scraping tool (app/rake_tool.h).
 RakeToolSpec parse_rake(const Ctx& c, const json& v, const std::string& file) {
   namespace sc = modeling::scraping;
@@ -721,6 +880,15 @@ Script parse_script(const json& j, const std::string& file) {
       c.fail(".flow", j["flow"], "no surface-flow tool in version 1 (it needs \"version\": 2)");
     }
     s.flow = parse_flow(c, j["flow"], file);
+  }
+  for (std::size_t i = 0; i < s.events.size(); ++i) {
+    if (s.events[i].name == "flow.tool") {
+      const std::string p = ".events[" + std::to_string(i) + "]";
+      if (!s.flow) {
+        c.fail(p + ".name", s.events[i].name, "a script with a \"flow\" object (the tool it switches)");
+      }
+      s.events[i].flow_tool = parse_flow_tool(c, s.events[i].params, p + ".params");
+    }
   }
   if (j.contains("frames")) {
     if (version.get<int>() < 2) {

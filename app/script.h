@@ -53,6 +53,7 @@ struct ScriptEvent {
   double t_s = 0.0;
   std::string name;       // "haptics.sphere", "metaballs.add", ...
   nlohmann::json params;  // interpreted by the capability that owns the name
+  std::optional<FlowToolChoice> flow_tool;  // a `flow.tool` event's validated choice
 };
 
 // A stereo frame the session renders at t_s (version 2): the scene as it stands then (the

@@ -401,9 +401,22 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
             }
             mine = true;
           }
+          if (e.name == "flow.tool" && flow_tool && e.flow_tool) {
+            try {
+              flow_tool->set_tool(*e.flow_tool);  // what the previous tool did is recorded first
+            } catch (const std::invalid_argument& err) {
+              throw ScriptError(script.file + ": event flow.tool at " + std::to_string(e.t_s) +
+                                " s: params: " + err.what());
+            }
+            spec.flow = flow_tool->snapshot();
+            mine = true;
+          }
           changed = changed || mine;
           events_csv += std::to_string(info.start_ns) + "," + e.name + "," +
-                        (mine ? (e.name.rfind("session.", 0) == 0 ? "session" : "haptics") : "later capability") + ",\"" + e.params.dump() + "\"\n";
+                        (mine ? (e.name.rfind("session.", 0) == 0 ? "session"
+                                  : e.name.rfind("flow.", 0) == 0 ? "flow"
+                                                                  : "haptics")
+                               : "later capability") + ",\"" + e.params.dump() + "\"\n";
           if (!mine) {
             passed.push_back({{"t_s", e.t_s}, {"name", e.name}});
           }
@@ -435,7 +448,7 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
           const int h = flow_tool->hand();
           const bool closed = observer.recognizers[h].current().posture == Posture::kFist;
           if (flow_tool->step(info.start_ns, observer.hand_tracked[h], closed,
-                              observer.hand_position_m[h])) {
+                              observer.hand_position_m[h], observer.hand_T_world[h].linear())) {
             spec.flow = flow_tool->snapshot();
             sketch_fired = true;
           }

@@ -81,7 +81,8 @@ struct SceneSpec {
   // The sanding tool's newest surface near its pad: the pad's force is computed from it at the
   // loop's rate.
   std::shared_ptr<const SanderSnapshot> sander;
-  // The surface-flow grab's newest state: its spring is evaluated at the loop's rate.
+  // The surface-flow tool's newest state: its grab spring or stroke contact is evaluated at the
+  // loop's rate.
   std::shared_ptr<const FlowSnapshot> flow;
 };
 
@@ -133,8 +134,9 @@ class ScriptScene final : public HapticScene {
       out.hands[haptics::kRightHand].wrist_n += f.hands.right_n;
     }
     if (spec_.flow && q.hands[spec_.flow->hand].tracked) {
+      const HandQuery& hq = q.hands[spec_.flow->hand];
       out.hands[spec_.flow->hand].wrist_n +=
-          spec_.flow->force_at(q.hands[spec_.flow->hand].T_world_tracker.translation());
+          spec_.flow->force_at(hq.T_world_tracker.translation(), hq.velocity_world_m_per_s);
     }
     if (spec_.sander && q.hands[spec_.sander->hand].tracked) {
       const HandQuery& hq = q.hands[spec_.sander->hand];

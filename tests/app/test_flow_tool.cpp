@@ -1,0 +1,247 @@
+// The surface-flow tools of a session driven directly (app/flow_tool.h): tool choice, emboss and
+// engrave strokes drawn by a closed hand, the contact force a drawing hand feels (compressive
+// only when inside, friction opposite the tangential motion), blend and drill with a primitive
+// placed at the hand (with topology change), and exact undo of each operation through the
+// session's History.
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+#include "app/flow_tool.h"
+#include "app/history.h"
+#include "modeling/mesh/mesh_info.h"
+
+namespace sb::app {
+namespace {
+namespace fs = std::filesystem;
+using V3 = Eigen::Vector3d;
+
+constexpr double kR = 0.05;
+constexpr std::int64_t kTick = 16'666'667;
+
+FlowToolSpec sphere_spec(int subdivisions = 4) {
+  FlowToolSpec s;
+  s.sphere_centre_m = V3::Zero();
+  s.sphere_radius_m = kR;
+  s.sphere_subdivisions = subdivisions;
+  return s;
+}
+
+// Drives the tool like the session: one call per geometry update.
+struct Driver {
+  FlowTool& tool;
+  std::int64_t t_ns = 0;
+  void step(bool closed, const V3& p, int n = 1) {
+    for (int i = 0; i < n; ++i) {
+      tool.step(t_ns, true, closed, p);
+      t_ns += kTick;
+    }
+  }
+  void settle() {
+    for (int i = 0; i < 2000 && tool.flowing(); ++i) {
+      step(false, V3(0.0, 0.0, 0.3));
+    }
+  }
+};
+
+// On the sphere at angle a (radians) from +z toward +x, at radius r.
+V3 at(double a, double r) { return {r * std::sin(a), 0.0, r * std::cos(a)}; }
+
+std::string mesh_bytes(const FlowTool& tool, const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("sb_flow_tool_" + name);
+  fs::create_directories(dir);
+  tool.write_outputs(dir);
+  std::ifstream f(dir / "flow_mesh.ply", std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+// Largest and smallest distance from the centre of the vertices within `radius` of p.
+std::pair<double, double> radial_range(const FlowTool& tool, const V3& p, double radius) {
+  double lo = 1e9, hi = 0.0;
+  const auto& mesh = tool.mesh();
+  for (const auto v : mesh.vertices()) {
+    if (mesh.status(v).deleted()) continue;
+    const V3 x(mesh.point(v)[0], mesh.point(v)[1], mesh.point(v)[2]);
+    if ((x - p).norm() < radius) {
+      lo = std::min(lo, x.norm());
+      hi = std::max(hi, x.norm());
+    }
+  }
+  return {lo, hi};
+}
+
+// The mesh's checks, on a compacted copy (merges and collapses leave deleted elements).
+modeling::MeshInfo info_of(const FlowTool& tool) {
+  modeling::TriMesh m = tool.mesh();
+  m.garbage_collection();
+  return modeling::compute_mesh_info(m);
+}
+
+FlowToolChoice stroke_tool(FlowToolKind kind) {
+  FlowToolChoice c;
+  c.kind = kind;
+  c.stroke.radius_m = 0.006;
+  c.speed_m_per_s = 0.03;
+  return c;
+}
+
+// Draws a stroke along the surface at +z, pressing `press_m` in, then opens the hand.
+void draw_on_surface(Driver& d, double press_m) {
+  d.step(false, at(-0.3, kR + 0.02), 3);
+  for (int i = 0; i <= 20; ++i) {
+    d.step(true, at(-0.3 + 0.03 * i, kR - press_m), 2);
+  }
+  d.step(false, at(0.3, kR + 0.02), 2);
+  d.settle();
+}
+
+TEST(FlowTool, EmbossRaisesTheSurfaceWhereTheStrokeWasAndUndoRestoresIt) {
+  FlowTool tool(sphere_spec());
+  History history;
+  tool.set_history(&history);
+  const std::string before = mesh_bytes(tool, "emboss_before");
+  tool.set_tool(stroke_tool(FlowToolKind::kEmboss));
+  EXPECT_EQ(tool.tool(), FlowToolKind::kEmboss);
+  Driver d{tool};
+  draw_on_surface(d, 0.002);
+  ASSERT_FALSE(tool.flowing());
+  ASSERT_EQ(history.undo_depth(), 1U);
+  EXPECT_EQ(history.labels().back(), "flow: emboss 1");
+  const auto [lo, hi] = radial_range(tool, at(0.0, kR), 0.01);
+  EXPECT_GT(hi, kR + 0.003) << "the stroke's ridge";
+  const auto [blo, bhi] = radial_range(tool, at(M_PI, kR), 0.01);
+  EXPECT_NEAR(blo, kR, 1e-3) << "the far side stays";
+  EXPECT_NEAR(bhi, kR, 1e-3);
+  const auto info = info_of(tool);
+  EXPECT_TRUE(info.manifold);
+  EXPECT_EQ(info.genus.value_or(-1), 0);
+  ASSERT_TRUE(history.undo());
+  EXPECT_EQ(mesh_bytes(tool, "emboss_undone"), before);
+  ASSERT_TRUE(history.redo());
+  EXPECT_NE(mesh_bytes(tool, "emboss_redone"), before);
+  history.clear();
+}
+
+TEST(FlowTool, EngraveLowersTheSurfaceWhereTheStrokeWas) {
+  FlowTool tool(sphere_spec());
+  History history;
+  tool.set_history(&history);
+  tool.set_tool(stroke_tool(FlowToolKind::kEngrave));
+  Driver d{tool};
+  draw_on_surface(d, 0.002);
+  ASSERT_EQ(history.undo_depth(), 1U);
+  EXPECT_EQ(history.labels().back(), "flow: engrave 1");
+  const auto [lo, hi] = radial_range(tool, at(0.0, kR), 0.015);
+  EXPECT_LT(lo, kR - 0.003) << "the stroke's groove";
+  EXPECT_LE(hi, kR + 1e-3);
+  history.clear();
+}
+
+TEST(FlowTool, ADrawingHandFeelsCompressionOnlyInsideAndFrictionAgainstItsMotion) {
+  FlowTool tool(sphere_spec());
+  FlowToolChoice c = stroke_tool(FlowToolKind::kEmboss);
+  c.contact_stiffness_n_per_m = 400.0;
+  c.friction = 0.5;
+  tool.set_tool(c);
+  Driver d{tool};
+  EXPECT_EQ(tool.snapshot()->contact.count, 0);
+  EXPECT_EQ(tool.snapshot()->force_at(at(0.0, kR - 0.003)).norm(), 0.0) << "not drawing";
+  d.step(true, at(0.0, kR - 0.003), 2);  // the hand closes 3 mm inside: drawing
+  const auto s = tool.snapshot();
+  ASSERT_GT(s->contact.count, 0);
+  const V3 n = at(0.0, 1.0);
+  // Inside: the opposite of the compressive force pushes the hand out, lambda times the depth.
+  const V3 f_in = s->force_at(at(0.0, kR - 0.003));
+  EXPECT_GT(f_in.dot(n), 0.0);
+  EXPECT_NEAR(f_in.norm(), 400.0 * 0.003, 0.25 * 400.0 * 0.003);
+  // Outside: nothing, whatever the motion.
+  EXPECT_EQ(s->force_at(at(0.0, kR + 0.003), V3(0.1, 0.0, 0.0)).norm(), 0.0);
+  // Moving along +x inside: friction opposes the motion, mu |f_n|.
+  const V3 f_move = s->force_at(at(0.0, kR - 0.003), V3(0.1, 0.0, 0.0));
+  const V3 friction = f_move - f_in;
+  EXPECT_LT(friction.x(), 0.0);
+  EXPECT_NEAR(friction.norm(), 0.5 * f_in.norm(), 0.05 * f_in.norm());
+  EXPECT_NEAR(friction.dot(n), 0.0, 0.1 * friction.norm()) << "tangential";
+  // Pressing harder makes a stronger blob (the brush rule): the pressure is recorded.
+  d.step(true, at(0.05, kR - 0.006), 2);
+  EXPECT_GT(tool.snapshot()->force_at(at(0.05, kR - 0.006)).norm(), f_in.norm());
+  d.step(false, at(0.05, kR + 0.02), 2);
+  EXPECT_EQ(tool.snapshot()->contact.count, 0) << "the hand opened: no contact";
+}
+
+TEST(FlowTool, DrillingACylinderThroughTheSphereMakesAHoleAndUndoRestoresIt) {
+  FlowTool tool(sphere_spec());
+  History history;
+  tool.set_history(&history);
+  const std::string before = mesh_bytes(tool, "drill_before");
+  FlowToolChoice c;
+  c.kind = FlowToolKind::kDrill;
+  c.primitive.kind = modeling::flow::ImplicitPrimitive::Kind::kCylinder;
+  c.primitive.radius_m = 0.015;
+  c.primitive.half_length_m = 0.08;
+  c.primitive.axis = V3::UnitZ();
+  c.offset_m = V3(0.0, 0.0, -0.06);  // the hand closes in front: the cylinder runs through
+  c.speed_m_per_s = 0.04;
+  tool.set_tool(c);
+  Driver d{tool};
+  d.step(false, V3(0.0, 0.0, 0.06), 2);
+  d.step(true, V3(0.0, 0.0, 0.06), 3);
+  d.step(false, V3(0.0, 0.0, 0.06), 2);
+  d.settle();
+  ASSERT_FALSE(tool.flowing());
+  const auto info = info_of(tool);
+  EXPECT_TRUE(info.manifold);
+  EXPECT_TRUE(info.closed);
+  EXPECT_EQ(info.genus.value_or(-1), 1) << tool.write_outputs(fs::temp_directory_path()).dump();
+  EXPECT_EQ(history.labels().back(), "flow: drill 1");
+  ASSERT_TRUE(history.undo());
+  EXPECT_EQ(mesh_bytes(tool, "drill_undone"), before);
+  history.clear();
+}
+
+TEST(FlowTool, BlendingATorusRingThroughTheSphereAddsAHandle) {
+  FlowTool tool(sphere_spec());
+  History history;
+  tool.set_history(&history);
+  const std::string before = mesh_bytes(tool, "blend_before");
+  FlowToolChoice c;
+  c.kind = FlowToolKind::kBlend;
+  c.primitive.kind = modeling::flow::ImplicitPrimitive::Kind::kTorus;
+  c.primitive.radius_m = 0.035;
+  c.primitive.minor_radius_m = 0.008;
+  c.primitive.axis = V3::UnitZ();
+  c.offset_m = V3(-0.05, 0.0, 0.0);  // the ring's centre at x = 0.03: half of it outside
+  c.speed_m_per_s = 0.04;
+  tool.set_tool(c);
+  Driver d{tool};
+  d.step(true, V3(0.08, 0.0, 0.0), 3);
+  d.step(false, V3(0.08, 0.0, 0.0), 2);
+  d.settle();
+  const auto info = info_of(tool);
+  EXPECT_TRUE(info.manifold);
+  EXPECT_EQ(info.genus.value_or(-1), 1) << tool.write_outputs(fs::temp_directory_path()).dump();
+  EXPECT_EQ(history.labels().back(), "flow: blend 1");
+  ASSERT_TRUE(history.undo());
+  EXPECT_EQ(mesh_bytes(tool, "blend_undone"), before);
+  history.clear();
+}
+
+TEST(FlowTool, BadToolParametersNameTheField) {
+  FlowTool tool(sphere_spec(2));
+  FlowToolChoice c = stroke_tool(FlowToolKind::kEmboss);
+  c.stroke.iso = 2.0;  // above the base strength
+  try {
+    tool.set_tool(c);
+    FAIL() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("iso"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(tool.tool(), FlowToolKind::kGrab);
+}
+
+}  // namespace
+}  // namespace sb::app
