@@ -44,8 +44,12 @@ struct Marks {
 
 thread_local Marks g_moving;
 
-// Valences of the vertices a flip pass looks at, computed once per pass and kept up to date
-// across its flips.
+int valence_target(const TriMesh& mesh, VertexHandle v) { return mesh.is_boundary(v) ? 4 : 6; }
+
+// Valence deviations (valence minus its target, valence_target) of the vertices a flip pass
+// looks at: filled for the region while its candidates are gathered, computed on demand for the
+// others, and kept current across the pass's flips (a flip never changes which vertices are on
+// the boundary, so only the valence part moves).
 struct ValenceCache {
   Marks marks;
   std::vector<int> value;
@@ -55,13 +59,15 @@ struct ValenceCache {
       value.resize(marks.mark.size(), 0);
     }
   }
+  void put(VertexHandle v, int deviation) {
+    marks.set(v);
+    value[static_cast<std::size_t>(v.idx())] = deviation;
+  }
   int get(const TriMesh& mesh, VertexHandle v) {
-    const auto i = static_cast<std::size_t>(v.idx());
     if (!marks.get(v)) {
-      marks.set(v);
-      value[i] = static_cast<int>(fast_valence(mesh, v));
+      put(v, static_cast<int>(fast_valence(mesh, v)) - valence_target(mesh, v));
     }
-    return value[i];
+    return value[static_cast<std::size_t>(v.idx())];
   }
   void add(VertexHandle v, int delta) {
     if (marks.get(v)) {
@@ -71,7 +77,14 @@ struct ValenceCache {
 };
 thread_local ValenceCache g_valence;
 
-int valence_target(const TriMesh& mesh, VertexHandle v) { return mesh.is_boundary(v) ? 4 : 6; }
+// Candidate lists of remesh_active, reused from step to step.
+struct RemeshScratch {
+  std::vector<VertexHandle> region;
+  std::vector<HalfedgeHandle> candidates, collapse_candidates;
+  std::vector<std::pair<VertexHandle, Eigen::Vector3d>> targets;
+  std::vector<std::pair<HalfedgeHandle, Eigen::Vector3d>> tries;
+};
+thread_local RemeshScratch g_remesh;
 
 // Unit tangent of the boundary at a boundary vertex (from its previous to its next boundary
 // neighbour); zero when it is not on a boundary or where the boundary has a corner (turns by more
@@ -131,7 +144,10 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
   const auto in_region = [&](VertexHandle v) {
     return !mesh.status(v).deleted() && (whole_mesh || editor.is_active(v));
   };
-  std::vector<VertexHandle> region;
+  // Scratch reused across steps (no allocation in steady state). A nested call (none today)
+  // would only cost the reuse, not correctness: each list is filled right before it is read.
+  RemeshScratch& scratch = g_remesh;
+  std::vector<VertexHandle>& region = scratch.region;
   const auto collect_region = [&]() {
     region.clear();
     if (whole_mesh) {
@@ -139,26 +155,44 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
         region.push_back(v);
       }
     } else {
-      region = editor.active_vertices();
+      region.assign(editor.active_vertices().begin(), editor.active_vertices().end());
     }
   };
-  std::vector<HalfedgeHandle> candidates;
+  std::vector<HalfedgeHandle>& candidates = scratch.candidates;
+  // The outgoing halfedges of v in voh_range's (clockwise) order, walked by hand: the passes
+  // below visit every edge of the region, where circulator objects cost more than the work.
+  const auto for_each_outgoing = [&](VertexHandle v, auto&& fn) {
+    const HalfedgeHandle h0 = mesh.halfedge_handle(v);
+    if (!h0.is_valid()) {
+      return;
+    }
+    HalfedgeHandle h = h0;
+    int n = 0;
+    do {
+      fn(h);
+      h = mesh.next_halfedge_handle(mesh.opposite_halfedge_handle(h));
+    } while (h != h0 && ++n < 1024);
+  };
 
   // 1. Flips toward valence 6 (seed 004, 0.2.1): flip when sum (valence - target)^2 over the
-  //    four vertices strictly drops.
+  //    four vertices strictly drops. The region's valences come from the same walk that gathers
+  //    the candidate edges.
   collect_region();
   if (params.flips) {
     candidates.clear();
+    ValenceCache& valence = g_valence;
+    valence.next(mesh.n_vertices());
     for (const VertexHandle v : region) {
-      for (auto h : mesh.voh_range(v)) {
+      int n = 0;
+      for_each_outgoing(v, [&](HalfedgeHandle h) {
+        ++n;
         const VertexHandle w = mesh.to_vertex_handle(h);
         if (v.idx() < w.idx() && in_region(w) && !mesh.is_boundary(mesh.edge_handle(h))) {
           candidates.push_back(h);
         }
-      }
+      });
+      valence.put(v, n - valence_target(mesh, v));
     }
-    ValenceCache& valence = g_valence;
-    valence.next(mesh.n_vertices());
     for (const HalfedgeHandle h : candidates) {
       const auto e = mesh.edge_handle(h);
       if (mesh.status(e).deleted() || mesh.is_boundary(e)) {
@@ -169,14 +203,11 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
       const VertexHandle c = mesh.to_vertex_handle(mesh.next_halfedge_handle(h));
       const VertexHandle d =
           mesh.to_vertex_handle(mesh.next_halfedge_handle(mesh.opposite_halfedge_handle(h)));
-      const auto dev = [&](VertexHandle x, int delta) {
-        const int k = valence.get(mesh, x) + delta - valence_target(mesh, x);
-        return k * k;
-      };
-      const int before = dev(a, 0) + dev(b, 0) + dev(c, 0) + dev(d, 0);
-      const int after = dev(a, -1) + dev(b, -1) + dev(c, 1) + dev(d, 1);
-      if (after < before &&
-          editor.flip_edge(e, params.min_normal_cos) == MutationCheck::kOk) {
+      // sum over the four of (dev + delta)^2 - dev^2 < 0, with deltas -1, -1, +1, +1:
+      // 4 + 2 (dev_c + dev_d - dev_a - dev_b) < 0.
+      const int gain = valence.get(mesh, a) + valence.get(mesh, b) - valence.get(mesh, c) -
+                       valence.get(mesh, d);
+      if (gain > 2 && editor.flip_edge(e, params.min_normal_cos) == MutationCheck::kOk) {
         valence.add(a, -1);
         valence.add(b, -1);
         valence.add(c, 1);
@@ -186,27 +217,36 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
     }
   }
 
-  // 2. Tangential relaxation (eq. 6), Jacobi style: all targets from the same positions.
+  // 2. Tangential relaxation (eq. 6), Jacobi style: all targets from the same positions. The
+  //    umbrella mean and the vertex normal (as vertex_normal computes it) come from one walk.
   if (params.relax_weight > 0.0) {
-    std::vector<std::pair<VertexHandle, V3>> targets;
+    auto& targets = scratch.targets;
+    targets.clear();
     const std::vector<VertexHandle>& relax_set = relax_only ? *relax_only : region;
-    targets.reserve(relax_set.size());
+    const OpenMesh::Vec3d* pts = mesh.points();
     for (const VertexHandle v : relax_set) {
       if (mesh.status(v).deleted() || editor.is_frozen(v) || mesh.is_boundary(v)) {
         continue;
       }
-      const V3 p = editor.point(v);
+      const V3 p = to_eigen(pts[v.idx()]);
       V3 mean = V3::Zero();
+      V3 normal = V3::Zero();
       int n = 0;
-      for (auto w : mesh.vv_range(v)) {
-        mean += editor.point(w);
+      for_each_outgoing(v, [&](HalfedgeHandle h) {
+        const V3 q = to_eigen(pts[mesh.to_vertex_handle(h).idx()]);
+        mean += q;
         ++n;
-      }
+        if (!mesh.is_boundary(h)) {
+          const V3 r = to_eigen(pts[mesh.to_vertex_handle(mesh.next_halfedge_handle(h)).idx()]);
+          normal += (q - p).cross(r - p);
+        }
+      });
       if (n == 0) {
         continue;
       }
+      const double l = normal.norm();
+      const V3 nrm = l > 0.0 ? V3(normal / l) : V3::Zero();
       const V3 u = mean / n - p;
-      const V3 nrm = vertex_normal(mesh, v);
       const V3 t = params.relax_weight * (u - u.dot(nrm) * nrm);
       if (t.squaredNorm() > 0.0) {
         targets.emplace_back(v, p + t);
@@ -218,23 +258,35 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
     report.relaxed = targets.size();
   }
 
-  // 3. Splits above the maximum length, at the midpoint, until none is left.
+  // 3. Splits above the maximum length, at the midpoint, until none is left. The first pass's
+  //    walk also gathers the collapse candidates of step 4, used when no split changed the mesh.
   const double max2 = params.max_edge_m * params.max_edge_m;
+  const double min2 = params.min_edge_m * params.min_edge_m;
+  std::vector<HalfedgeHandle>& short_edges = scratch.collapse_candidates;
+  short_edges.clear();
+  bool split_any = false;
   for (int pass = 0; pass < params.max_split_passes; ++pass) {
     collect_region();
     candidates.clear();
+    const OpenMesh::Vec3d* pts = mesh.points();
     for (const VertexHandle v : region) {
-      for (auto h : mesh.voh_range(v)) {
+      const V3 pv = to_eigen(pts[v.idx()]);
+      for_each_outgoing(v, [&](HalfedgeHandle h) {
         const VertexHandle w = mesh.to_vertex_handle(h);
-        if (v.idx() < w.idx() && in_region(w) &&
-            (editor.point(w) - editor.point(v)).squaredNorm() > max2) {
-          candidates.push_back(h);
+        if (v.idx() < w.idx() && in_region(w)) {
+          const double l2 = (to_eigen(pts[w.idx()]) - pv).squaredNorm();
+          if (l2 > max2) {
+            candidates.push_back(h);
+          } else if (pass == 0 && l2 < min2) {
+            short_edges.push_back(h);
+          }
         }
-      }
+      });
     }
     if (candidates.empty()) {
       break;
     }
+    split_any = true;
     // Longest first, so that a split never leaves a neighbour's longer edge for later.
     std::sort(candidates.begin(), candidates.end(), [&](HalfedgeHandle x, HalfedgeHandle y) {
       return mesh.calc_edge_sqr_length(x) > mesh.calc_edge_sqr_length(y);
@@ -253,22 +305,26 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
 
   // 4. Collapses below the minimum length, never creating an edge above the maximum, never
   //    removing a boundary vertex.
-  collect_region();
-  const double min2 = params.min_edge_m * params.min_edge_m;
-  candidates.clear();
-  for (const VertexHandle v : region) {
-    for (auto h : mesh.voh_range(v)) {
-      const VertexHandle w = mesh.to_vertex_handle(h);
-      if (v.idx() < w.idx() && in_region(w) &&
-          (editor.point(w) - editor.point(v)).squaredNorm() < min2) {
-        candidates.push_back(h);
-      }
+  if (split_any) {
+    collect_region();
+    short_edges.clear();
+    const OpenMesh::Vec3d* pts = mesh.points();
+    for (const VertexHandle v : region) {
+      const V3 pv = to_eigen(pts[v.idx()]);
+      for_each_outgoing(v, [&](HalfedgeHandle h) {
+        const VertexHandle w = mesh.to_vertex_handle(h);
+        if (v.idx() < w.idx() && in_region(w) &&
+            (to_eigen(pts[w.idx()]) - pv).squaredNorm() < min2) {
+          short_edges.push_back(h);
+        }
+      });
     }
   }
   CollapseLimits limits;
   limits.max_result_edge_m = params.max_edge_m;
   limits.min_normal_cos = params.min_normal_cos;
-  for (const HalfedgeHandle h : candidates) {
+  auto& tries = scratch.tries;
+  for (const HalfedgeHandle h : short_edges) {
     if (mesh.status(mesh.edge_handle(h)).deleted() || mesh.calc_edge_sqr_length(h) >= min2) {
       continue;
     }
@@ -283,7 +339,7 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
       continue;  // both on the boundary: keeping the boundary polyline wins over edge length
     }
     // Remove an interior vertex; keep a boundary vertex where it is.
-    std::vector<std::pair<HalfedgeHandle, V3>> tries;
+    tries.clear();
     if (ba) {
       tries.emplace_back(mesh.opposite_halfedge_handle(h), editor.point(a));
     } else if (bb) {

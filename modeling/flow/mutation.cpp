@@ -121,8 +121,6 @@ MeshEditor::~MeshEditor() {
 
 // --- tool state ------------------------------------------------------------------------------
 
-bool MeshEditor::is_active(VertexHandle v) const { return mesh_.property(active_prop_, v) != 0; }
-bool MeshEditor::is_frozen(VertexHandle v) const { return mesh_.property(frozen_prop_, v) != 0; }
 
 void MeshEditor::set_active(VertexHandle v, bool on) {
   if (is_active(v) == on) {

@@ -107,8 +107,8 @@ class MeshEditor {
   Eigen::Vector3d point(VertexHandle v) const { return to_eigen(mesh_.point(v)); }
 
   // --- per-vertex tool state ---------------------------------------------------------------
-  bool is_active(VertexHandle v) const;
-  bool is_frozen(VertexHandle v) const;
+  bool is_active(VertexHandle v) const { return mesh_.property(active_prop_, v) != 0; }
+  bool is_frozen(VertexHandle v) const { return mesh_.property(frozen_prop_, v) != 0; }
   // Recorded like any other change (inside a change when history is on).
   void set_active(VertexHandle v, bool on);
   void set_frozen(VertexHandle v, bool on);
