@@ -131,6 +131,25 @@ double max_slope_beyond(Kernel kernel, double d, double t, double r) {
   return 6.0 * t * x * w * w / (r * r);
 }
 
+// Bound of how much a metaball's contribution anywhere in `box` changes from state a to state b:
+// |dT| k(d_b) plus T_a |dC| times the largest slope along the move (every point of the move is
+// within |dC| / 2 of one of its ends), and at most the larger of the two contributions.
+// A block keeping its values tracks at most this many moved metaballs, then is brought up to date.
+constexpr std::size_t kMaxMovedBalls = 8;
+
+double ball_drift(const Box& box, const Metaball& a, const Metaball& b, Kernel kernel, double r) {
+  const double hi_a = kernel_value(kernel, dist2_min(box, a.centre), a.influence, r);
+  const double hi_b = kernel_value(kernel, dist2_min(box, b.centre), b.influence, r);
+  const double moved = (b.centre - a.centre).norm();
+  const double d_sweep =
+      std::max(0.0, std::sqrt(std::min(dist2_min(box, a.centre), dist2_min(box, b.centre))) -
+                        0.5 * moved);
+  const double by_slope =
+      std::abs(b.influence - a.influence) / std::max(b.influence, 1e-300) * hi_b +
+      moved * max_slope_beyond(kernel, d_sweep, a.influence, r);
+  return std::min(std::max(hi_a, hi_b), by_slope);
+}
+
 // Bound of |f_xx| + |f_yy| + |f_zz| of one primitive's contribution at distance >= d: for a
 // radial k, the axis second derivatives are at most |k''| + 2 |k'| / d in sum
 // (k = T / (1 + d^2): |k''| <= 6T / (1 + d^2)^2, |k'| / d = 2T / (1 + d^2)^2), and the same holds
@@ -568,6 +587,16 @@ struct Block {
   bool verts_changed = false;
   double approx_bound = 0.0;  // bound of the error of its values when computed
   double staleness = 0.0;     // bound of the field change since
+  // Metaballs moved since the values were computed, each with its state then and the bound of
+  // its change from that state (so that a metaball moved away and back adds nothing), and the
+  // part of `staleness` these do not account for (metalines, roundings of applied changes).
+  struct MovedBall {
+    std::uint32_t index;
+    Metaball original;
+    double drift;
+  };
+  std::vector<MovedBall> moved;
+  double fixed_staleness = 0.0;
   std::vector<std::uint32_t> near_balls;
   std::vector<std::uint32_t> near_lines;
   bool has_far = false;
@@ -726,11 +755,10 @@ struct Polygoniser::State {
                    const std::vector<std::size_t>& lines);
   void finish_pass();
   // Whether apply_delta may bring block b up to date after the listed primitives changed.
-  bool delta_applies(std::size_t b, const std::vector<std::size_t>& balls,
-                     const std::vector<std::size_t>& lines) const;
+  bool delta_applies(std::size_t b, const std::vector<std::size_t>& lines) const;
   // Adds the listed primitives' exact change (model minus old) to the values block b holds.
-  void apply_delta(std::size_t b, const FieldModel& old, const std::vector<std::size_t>& balls,
-                   const std::vector<std::size_t>& lines);
+  void apply_delta(std::size_t b, const FieldModel& old, const std::vector<std::size_t>& lines,
+                   double line_change);
 };
 
 // Intervals of every block, with a superblock pre-pass: primitives whose contribution to a
@@ -1162,6 +1190,8 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   const double ulps = brute ? 1.0 : kNearRoundingUlps + 1.0;
   blk.approx_bound = far_bound + ulps * 0x1p-24 * static_cast<double>(vmax);
   blk.staleness = 0.0;
+  blk.fixed_staleness = 0.0;
+  blk.moved.clear();
   blk.evaluated = true;
   blk.eval_mask = mask;
   blk.values_changed = true;
@@ -1836,7 +1866,10 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
   stats.full_rebuild = false;
   stats.kernel_evaluations = 0;
   const double tol_stale = tol * options.incremental_fraction;
-  std::vector<double> drift(blocks.size(), 0.0);  // bound of each block's field change
+  // Bound of each block's field change since its values were computed, if it keeps them; the
+  // metalines' part of it from this update.
+  std::vector<double> drift(blocks.size(), 0.0);
+  std::vector<double> line_drift(blocks.size(), 0.0);
   parallel_for(blocks.size(), options.threads, [&](std::size_t b) {
     auto& blk = blocks[b];
     const Box box = cell_box(block_coords(b));
@@ -1852,15 +1885,19 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
       ball_interval(box, nw, lo_n, hi_n);
       blk.lo += lo_n - lo_o;
       blk.hi += hi_n - hi_o;
-      // |f_new - f_old| <= |dT| k(d_new) + T_old |dC| max slope along the move.
-      const double moved = (nw.centre - o.centre).norm();
-      const double d_sweep =
-          std::max(0.0, std::sqrt(std::min(dist2_min(box, o.centre), dist2_min(box, nw.centre))) -
-                            0.5 * moved);
-      const double by_slope =
-          std::abs(nw.influence - o.influence) / std::max(nw.influence, 1e-300) * hi_n +
-          moved * max_slope_beyond(model.kernel, d_sweep, o.influence, model.support_radius);
-      change += std::min(std::max(hi_o, hi_n), by_slope);
+      if (!blk.evaluated) {
+        continue;
+      }
+      // The change since the block's values were computed: from the metaball's state then.
+      auto it = std::find_if(blk.moved.begin(), blk.moved.end(),
+                             [&](const Block::MovedBall& mb) { return mb.index == i; });
+      const Metaball& then = it != blk.moved.end() ? it->original : o;
+      const double d = ball_drift(box, then, nw, model.kernel, model.support_radius);
+      if (it != blk.moved.end()) {
+        it->drift = d;
+      } else if (d > 0.0) {
+        blk.moved.push_back({static_cast<std::uint32_t>(i), o, d});
+      }
     }
     for (const auto i : lines) {
       const auto& o = old.lines[i];
@@ -1883,7 +1920,14 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
           moved * max_slope_beyond(model.kernel, d_sweep, o.influence, model.support_radius);
       change += std::min(std::max(hi_o, hi_n), by_slope);
     }
-    drift[b] = change;
+    line_drift[b] = change;
+    // A metaball back where it was (or out of reach, for the bounded kernel) changed nothing here.
+    std::erase_if(blk.moved, [](const Block::MovedBall& mb) { return !(mb.drift > 0.0); });
+    double ball_change = 0.0;
+    for (const auto& mb : blk.moved) {
+      ball_change += mb.drift;
+    }
+    drift[b] = blk.fixed_staleness + change + ball_change;
   });
   decide_activity();
   // A needed block that drifted too far is brought up to date: by adding the changed primitives'
@@ -1896,30 +1940,30 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
     const bool covers = (blk.eval_mask & 1u) != 0 || (blk.need_mask & ~blk.eval_mask) == 0;
     if (blk.needed && (!blk.evaluated || !covers)) {
       work.push_back(b);
-    } else if (blk.needed && blk.staleness + drift[b] > tol_stale) {
-      (options.incremental_fraction > 0.0 && delta_applies(b, balls, lines) ? delta_work : work)
+    } else if (blk.needed && (drift[b] > tol_stale || blk.moved.size() > kMaxMovedBalls)) {
+      (options.incremental_fraction > 0.0 && delta_applies(b, lines) ? delta_work : work)
           .push_back(b);
     } else if (blk.evaluated) {
-      blk.staleness += drift[b];
+      blk.fixed_staleness += line_drift[b];
+      blk.staleness = drift[b];
     }
   }
   parallel_for(delta_work.size(), options.threads,
-               [&](std::size_t w) { apply_delta(delta_work[w], old, balls, lines); });
+               [&](std::size_t w) { apply_delta(delta_work[w], old, lines, line_drift[delta_work[w]]); });
   parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
   finish_pass();
   stats.blocks_delta_updated = delta_work.size();
 }
 
-bool Polygoniser::State::delta_applies(std::size_t b, const std::vector<std::size_t>& balls,
+bool Polygoniser::State::delta_applies(std::size_t b,
                                        const std::vector<std::size_t>& lines) const {
   const auto& blk = blocks[b];
   // Border points hold a clipped value, not the field.
   if (touches_border(block_coords(b))) {
     return false;
   }
-  for (const auto i : balls) {
-    if (!std::binary_search(blk.near_balls.begin(), blk.near_balls.end(),
-                            static_cast<std::uint32_t>(i))) {
+  for (const auto& mb : blk.moved) {
+    if (!std::binary_search(blk.near_balls.begin(), blk.near_balls.end(), mb.index)) {
       return false;
     }
   }
@@ -1933,8 +1977,7 @@ bool Polygoniser::State::delta_applies(std::size_t b, const std::vector<std::siz
 }
 
 void Polygoniser::State::apply_delta(std::size_t b, const FieldModel& old,
-                                     const std::vector<std::size_t>& balls,
-                                     const std::vector<std::size_t>& lines) {
+                                     const std::vector<std::size_t>& lines, double line_change) {
   auto& blk = blocks[b];
   const Eigen::Vector3i bc = block_coords(b);
   const Eigen::Vector3i n = owned_count(bc);
@@ -1950,9 +1993,9 @@ void Polygoniser::State::apply_delta(std::size_t b, const FieldModel& old,
         const Eigen::Vector3i g(kB * bc.x() + i, kB * bc.y() + j, kB * bc.z() + k);
         const Eigen::Vector3d p = grid.point(g.x(), g.y(), g.z());
         double delta = 0.0;
-        for (const auto idx : balls) {
-          const auto& nw = model.balls[idx];
-          const auto& o = old.balls[idx];
+        for (const auto& mb : blk.moved) {
+          const auto& nw = model.balls[mb.index];
+          const auto& o = mb.original;
           delta += kernel_value(kernel, (p - nw.centre).squaredNorm(), nw.influence, r) -
                    kernel_value(kernel, (p - o.centre).squaredNorm(), o.influence, r);
         }
@@ -1970,9 +2013,13 @@ void Polygoniser::State::apply_delta(std::size_t b, const FieldModel& old,
       }
     }
   }
-  // The values now carry one more float rounding each (the change itself is exact in double).
-  blk.staleness += 0x1p-24 * vmax;
-  blk.evaluations = static_cast<std::uint64_t>(n.prod()) * 2 * (balls.size() + lines.size());
+  // The values now carry one more float rounding each (the change itself is exact in double); the
+  // metalines moved before and not applied here stay in the fixed part.
+  blk.evaluations = static_cast<std::uint64_t>(n.prod()) * 2 * (blk.moved.size() + lines.size());
+  blk.moved.clear();
+  (void)line_change;
+  blk.fixed_staleness += 0x1p-24 * vmax;
+  blk.staleness = blk.fixed_staleness;
   blk.values_changed = true;
 }
 

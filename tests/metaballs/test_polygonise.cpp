@@ -402,3 +402,47 @@ TEST(MetaballPolygonise, ThousandPrimitivesOnASmallGridMatchBruteForce) {
   EXPECT_EQ(one.positions, fast.positions);
   EXPECT_EQ(one.triangles, fast.triangles);
 }
+
+TEST(MetaballPolygonise, AMetaballMovedBackAndForthDoesNotAccumulateDrift) {
+  // Each block that keeps its values bounds its change from the state the moved metaball had when
+  // they were computed, so moving one metaball away and back does not add up: the thirtieth
+  // update brings as few blocks up to date as the first ones, and stays within the tolerance.
+  auto m = random_model(13, 200, 0, 12.0);
+  m.iso_level = 1.3;
+  // The metaball nearest the centre: the automatic bounds do not depend on it.
+  std::size_t moved = 0;
+  for (std::size_t i = 1; i < m.balls.size(); ++i) {
+    if (m.balls[i].centre.norm() < m.balls[moved].centre.norm()) {
+      moved = i;
+    }
+  }
+  mb::PolygoniseOptions o;
+  o.resolution = 64;
+  mb::Polygoniser inc(o);
+  inc.update(m);
+  std::size_t early = 0;
+  for (int step = 0; step < 30; ++step) {
+    const double sign = step % 2 == 0 ? 1.0 : -1.0;
+    m.balls[moved].centre += sign * Eigen::Vector3d(0.2, -0.1, 0.15);
+    const auto& s = inc.update(m);
+    const auto st = inc.stats();
+    ASSERT_FALSE(st.full_rebuild);  // the automatic bounds do not depend on this metaball
+    EXPECT_LE(st.max_field_error_bound, st.field_tolerance * (1.0 + 1e-9));
+    if (step < 4) {
+      early = std::max(early, st.blocks_recomputed);
+    } else {
+      EXPECT_LE(st.blocks_recomputed, early) << step;
+    }
+    if (step == 29) {
+      const auto dev = mb::deviation_from_exact(m, st.grid, s, 2);
+      EXPECT_LT(dev.max_distance_cells, o.max_error_cells);
+      EXPECT_LE(dev.max_distance_cells, 1.5 * st.max_displacement_bound_cells + 1e-4);
+    }
+  }
+  const auto a = info_of(inc.surface());
+  const auto b = info_of(mb::polygonise(m, o));
+  expect_clean(a);
+  EXPECT_EQ(a.components, b.components);
+  EXPECT_EQ(a.genus, b.genus);
+  EXPECT_NEAR(*a.volume, *b.volume, 1e-3 * *b.volume);
+}
