@@ -52,8 +52,9 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
       "S saves now; Esc quits.\n"
       "--tool rake: mouse moves both hands (down pulls the rake toward you), wheel raises and\n"
       "lowers the blade, Q/E tilt it, Z/Y undo/redo strokes, S writes the clay, Esc quits.\n"
-      "--tool flow: mouse and wheel move the right hand; hold the left button to close it: near\n"
-      "the surface it grabs and pulls it; Z/Y undo/redo grabs, S writes the surface, Esc quits.");
+      "--tool flow: mouse and wheel move the right hand, holding the left button closes it;\n"
+      "G grab, E emboss, R engrave, B blend, D drill; [ ] size; Z/Y undo/redo, S writes the\n"
+      "surface, Esc quits.");
   on_chosen(sub, ctx, [o, ctx]() {
     if (!o->live.mesh_path.empty() && o->live.tool != "flow") {
       throw UsageError("run --mesh: only --tool flow edits a mesh (got --tool " + o->live.tool + ")");
@@ -104,7 +105,7 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
         j["removed_m3"] = r.removed_m3;
       }
       if (o->live.tool == "flow") {
-        j["flow_grabs"] = r.flow_grabs;
+        j["flow_operations"] = r.flow_operations;
       }
       j["undo_depth"] = r.undo_depth;
       j["state"] = r.state;
@@ -117,7 +118,7 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
         std::cout << r.rake_strokes << " strokes, " << r.removed_m3 * 1e6 << " cm^3 removed; clay in "
                   << o->session_dir << "/rake_mesh.ply\n";
       } else if (o->live.tool == "flow") {
-        std::cout << r.flow_grabs << " grabs; surface in " << o->session_dir << "/flow_mesh.ply\n";
+        std::cout << r.flow_operations << " operations; surface in " << o->session_dir << "/flow_mesh.ply\n";
       } else {
         std::cout << r.metaballs << " metaballs, " << r.metalines << " metalines; session in "
                   << o->session_dir << "\n";

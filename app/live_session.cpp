@@ -1,6 +1,7 @@
 #include "app/live_session.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -122,6 +123,18 @@ class FrameClock {
   double carry_ = 0.0;
   std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
 };
+
+// --tool flow: the tool a key chooses.
+std::optional<FlowToolKind> flow_tool_for_key(int key) {
+  switch (key) {
+    case 'G': return FlowToolKind::kGrab;
+    case 'E': return FlowToolKind::kEmboss;
+    case 'R': return FlowToolKind::kEngrave;
+    case 'B': return FlowToolKind::kBlend;
+    case 'D': return FlowToolKind::kDrill;
+    default: return std::nullopt;
+  }
+}
 
 SketchToolSpec spec_for(const std::optional<MetaballSession>& recovered) {
   SketchToolSpec spec;
@@ -391,10 +404,42 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
   target.translation() = Eigen::Vector3d(0.0, 0.05, 0.15);
   bool button_fist = false;
 
+  // The tool and each tool's size (header): the grab's spread, the strokes' blob radius, the
+  // blended sphere's and the drilled cylinder's radius.
+  FlowToolKind kind = FlowToolKind::kGrab;
+  std::array<double, 5> size_m{0.05, 0.008, 0.008, 0.02, 0.01};
+  auto choose = [&](FlowToolKind k) {
+    FlowToolChoice c;
+    c.kind = k;
+    const double size = size_m[static_cast<std::size_t>(k)];
+    if (k == FlowToolKind::kGrab) {
+      c.grab_radius_m = size;
+    } else if (k == FlowToolKind::kEmboss || k == FlowToolKind::kEngrave) {
+      c.stroke.radius_m = size;
+    } else if (k == FlowToolKind::kBlend) {
+      c.primitive.kind = modeling::flow::ImplicitPrimitive::Kind::kSphere;
+      c.primitive.radius_m = size;
+    } else {
+      c.primitive.kind = modeling::flow::ImplicitPrimitive::Kind::kCylinder;
+      c.primitive.axis = Eigen::Vector3d::UnitZ();  // along the view: from the hand away
+      c.primitive.radius_m = size;
+      c.primitive.half_length_m = 0.15;
+      c.offset_m = Eigen::Vector3d(0.0, 0.0, -c.primitive.half_length_m);
+    }
+    if (k != FlowToolKind::kGrab) {
+      c.speed_m_per_s = 0.04;  // the surface moves at 4 cm/s toward the stroke or primitive
+    }
+    tool.set_tool(c);  // finishes (and records) what the current tool was doing
+    kind = k;
+    spec.flow = tool.snapshot();
+    republish = true;
+  };
+
   LiveResult result;
   SketchView view;  // the hands and the overlay; the surface is added below
   render::MeshData surface;
-  std::uint64_t drawn_version = ~std::uint64_t{0};
+  std::shared_ptr<const FlowSnapshot> drawn;  // the snapshot the surface was converted at
+  bool drawn_once = false;
   std::size_t drawn_undo = 0, drawn_redo = 0;
   std::optional<std::pair<double, double>> last_cursor;
   double session_s = 0.0;
@@ -416,8 +461,15 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
     for (const int key : in.keys_pressed) {
       if (key >= '1' && key <= '5') {
         set_posture(kPostureKeys[key - '1']);
+      } else if (const auto k = flow_tool_for_key(key)) {
+        choose(*k);
+      } else if (key == '[' || key == ']') {
+        double& size = size_m[static_cast<std::size_t>(kind)];
+        size = std::clamp(key == ']' ? size * kLiveFlowSizeStep : size / kLiveFlowSizeStep,
+                          kLiveFlowMinSizeM, kLiveFlowMaxSizeM);
+        choose(kind);
       } else if (key == 'Z' || key == 'Y') {
-        tool.finish();  // an engaged grab becomes an operation first
+        tool.finish();  // an engaged grab, a stroke or a primitive becomes an operation first
         key == 'Z' ? history.undo() : history.redo();
         spec.flow = tool.snapshot();
         republish = true;
@@ -456,12 +508,12 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
 
     // The frame: the surface (converted again only when a new state was published or the
     // history moved), both hands, the overlay.
-    const std::uint64_t version = tool.snapshot() ? tool.snapshot()->grab.version : 0;
-    if (version != drawn_version || history.undo_depth() != drawn_undo ||
+    if (!drawn_once || tool.snapshot() != drawn || history.undo_depth() != drawn_undo ||
         history.redo_depth() != drawn_redo) {
       surface = to_render_mesh(mesh);
       render::mark_changed(surface);
-      drawn_version = version;
+      drawn = tool.snapshot();
+      drawn_once = true;
       drawn_undo = history.undo_depth();
       drawn_redo = history.redo_depth();
     }
@@ -474,6 +526,7 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
       nearest2 = std::min(nearest2, (Eigen::Vector3d(q[0], q[1], q[2]) - hand).squaredNorm());
     }
     const bool engaged = tool.snapshot() && tool.snapshot()->grab.engaged;
+    const bool drawing = tool.snapshot() && tool.snapshot()->contact.count > 0;
     SketchViewHands hands;
     for (int h = 0; h < kHands; ++h) {
       hands.tracked[h] = observer.hand_tracked[h];
@@ -481,18 +534,22 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
       hands.angles_rad[h] = observer.hand_angles_rad[h];
     }
     hands.active = fs.hand;
+    const char* doing = tool.flowing() ? "flowing"
+                        : engaged      ? "pulling"
+                        : drawing      ? "drawing"
+                        : button_fist  ? "closed"
+                                       : "open";
     char line[160];
-    std::snprintf(line, sizeof line, "flow grab: %s  surface %.0f mm away  grabs %zu  undo %zu  redo %zu",
-                  engaged ? "pulling" : (button_fist ? "closed" : "open"),
-                  std::sqrt(nearest2) * 1e3, history.undo_depth() + history.redo_depth(),
-                  history.undo_depth(), history.redo_depth());
+    std::snprintf(line, sizeof line, "flow %s %.0f mm: %s  surface %.0f mm away  undo %zu  redo %zu",
+                  flow_tool_name(kind), size_m[static_cast<std::size_t>(kind)] * 1e3, doing,
+                  std::sqrt(nearest2) * 1e3, history.undo_depth(), history.redo_depth());
     char forces[96];
     std::snprintf(forces, sizeof forces, "hand feels %.1f N (largest so far %.1f N)",
-                  engaged ? tool.snapshot()->force_at(hand).norm() : 0.0,
+                  tool.snapshot() ? tool.snapshot()->force_at(hand, observer.hand_velocity_m_per_s[fs.hand]).norm() : 0.0,
                   observer.max_force_n[fs.hand]);
     const std::vector<std::string> lines = {
-        line, forces,
-        "mouse, wheel: move  left button: grab  Z/Y: undo/redo  S: save"};
+        line, forces, "G grab  E emboss  R engrave  B blend  D drill  [ ] size",
+        "mouse, wheel: move  left button: close  Z/Y: undo/redo  S: save"};
     result.overlay.clear();
     for (const std::string& l : lines) {
       result.overlay += l + "\n";
@@ -513,7 +570,7 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
   result.session_s = session_s;
   result.undo_depth = history.undo_depth();
   result.redo_depth = history.redo_depth();
-  result.flow_grabs = static_cast<int>(history.undo_depth() + history.redo_depth());
+  result.flow_operations = static_cast<int>(history.undo_depth() + history.redo_depth());
   result.state = "flow";
   tool.set_history(nullptr);
   history.clear();

@@ -57,12 +57,21 @@ inline constexpr double kLiveRakeHeightStepM = 0.002;
 inline constexpr double kLiveRakeTiltStepM = 0.005;
 
 // Live surface flow (`sculptbench run --tool flow`): the right hand edits a surface with the
-// flow grab (app/flow_tool.h, seed 004). The mouse moves the hand as in sketching (wheel: depth);
-// holding the left button (or key 4) closes the hand: near the surface it grabs it, and the
-// surface flows toward the hand while the spring pulls the hand back; releasing opens it. Z / Y undo
-// and redo grabs; S writes the surface now; Esc
-// quits. The model is LiveOptions::mesh_path (metres) or an icosphere; the surface is written to
-// <session>/flow_mesh.ply on exit.
+// flow tools of app/flow_tool.h (seeds 004 and 002). The mouse moves the hand as in sketching
+// (wheel: depth); holding the left button (or key 4) closes the hand, releasing it opens it.
+// G grab: closing near the surface grabs it, the surface flows toward the hand and the spring
+// pulls the hand back. E emboss, R engrave: while closed the hand draws a stroke (on the surface
+// it feels the compressive force and friction); opening it makes the surface flow out onto (or
+// in under) the stroke. B blend, D drill: closing places a sphere (blend) at the hand or a cylinder
+// from the hand away along the view (drill) and the surface flows onto the union or the difference, a drill
+// through making a hole. [ and ] shrink and grow the current tool's size (the grab's spread,
+// the blob radius, the primitive's radius) by kLiveFlowSizeStep. Z / Y undo and redo
+// operations; S writes the surface now; Esc quits. The model is LiveOptions::mesh_path (metres)
+// or an icosphere; the surface is written to <session>/flow_mesh.ply on exit.
+inline constexpr double kLiveFlowSizeStep = 1.25;
+inline constexpr double kLiveFlowMinSizeM = 0.002;
+inline constexpr double kLiveFlowMaxSizeM = 0.3;
+
 struct LiveOptions {
   std::string tool = "sketch";  // "sketch", "rake" or "flow"
   std::filesystem::path mesh_path;  // --tool flow: the surface to edit (empty: an icosphere)
@@ -91,7 +100,7 @@ struct LiveResult {
   std::string overlay;      // the overlay's text at the last frame
   int rake_strokes = 0;     // --tool rake: strokes made (as the history holds them at exit)
   double removed_m3 = 0.0;  // --tool rake: clay removed
-  int flow_grabs = 0;  // --tool flow: grabs made (as the history holds them at exit)
+  int flow_operations = 0;  // --tool flow: grabs, strokes, primitives (the history at exit)
 };
 
 // Called at the start of every frame, before the window's input is taken: a test or demo injects

@@ -15,6 +15,7 @@
 #include "../xvfb_server.h"
 #include "app/live_session.h"
 #include "app/session_store.h"
+#include "modeling/mesh/mesh_info.h"
 #include "modeling/mesh/mesh_io.h"
 #include "modeling/mesh/primitives.h"
 #include "cli_runner.h"
@@ -266,16 +267,45 @@ TEST_F(LiveRun, TheFlowGrabPullsTheSurfaceAndUndoTakesItBack) {
   }
   const FlowLive pulled = pull_live("run_flow", false);
   EXPECT_EQ(pulled.result.exit_reason, "exit-after");
-  EXPECT_EQ(pulled.result.flow_grabs, 1) << pulled.result.overlay;
+  EXPECT_EQ(pulled.result.flow_operations, 1) << pulled.result.overlay;
   EXPECT_GT(pulled.max_z_m, sphere_max_z + 0.01) << pulled.result.overlay;  // pulled out 1+ cm
-  EXPECT_NE(pulled.result.overlay.find("flow grab:"), std::string::npos) << pulled.result.overlay;
+  EXPECT_NE(pulled.result.overlay.find("flow grab"), std::string::npos) << pulled.result.overlay;
 
   const FlowLive undone = pull_live("run_flow_undo", true);
-  EXPECT_EQ(undone.result.flow_grabs, 1);
+  EXPECT_EQ(undone.result.flow_operations, 1);
   EXPECT_EQ(undone.result.undo_depth, 0U);
   EXPECT_EQ(undone.result.redo_depth, 1U);
   EXPECT_EQ(undone.vertices, sphere.n_vertices());
   EXPECT_EQ(undone.max_z_m, static_cast<double>(static_cast<float>(sphere_max_z)));  // PLY holds floats
+}
+
+// --tool flow, D: a cylinder along the view placed at the hand in front of the sphere's centre
+// drills it through (genus 1); [ grows nothing here, ] is checked through the overlay's size.
+TEST_F(LiveRun, TheDrillMakesAHoleThroughTheSphere) {
+  render::WindowOptions wo;
+  wo.width = 320;
+  wo.height = 200;
+  render::StereoWindow window(wo);
+  LiveOptions o;
+  o.tool = "flow";
+  o.session_dir = fresh_dir("run_flow_drill") + "/session";
+  o.frame_s = 0.02;
+  o.exit_after_s = 3.0;
+  const LiveResult r = run_live(window, o, [&](render::StereoWindow& w, int frame, double) {
+    if (frame == 1) w.inject_cursor(0.5 * w.framebuffer_width(), 0.375 * w.framebuffer_height());
+    if (frame == 2) w.inject_key('D');
+    if (frame == 3) w.inject_key(']');  // 10 mm -> 12.5 mm
+    if (frame == 40) w.inject_button(0, true);
+    if (frame == 60) w.inject_button(0, false);
+  });
+  EXPECT_EQ(r.flow_operations, 1) << r.overlay;
+  EXPECT_NE(r.overlay.find("flow drill 12 mm"), std::string::npos) << r.overlay;  // "%.0f" of 12.5
+  const modeling::TriMesh m = modeling::read_mesh(o.session_dir / "flow_mesh.ply");
+  const modeling::MeshInfo info = modeling::compute_mesh_info(m);
+  EXPECT_TRUE(info.closed);
+  EXPECT_TRUE(info.manifold);
+  ASSERT_TRUE(info.genus.has_value());
+  EXPECT_EQ(*info.genus, 1);
 }
 
 TEST(LiveRunFlow, AMissingMeshIsBadInput) {
