@@ -86,6 +86,28 @@ struct RemeshScratch {
 };
 thread_local RemeshScratch g_remesh;
 
+// Per-step lists of flow_step, reused from step to step.
+struct FlowScratch {
+  std::vector<VertexHandle> region, fast;
+  std::vector<V3> vel;
+};
+thread_local FlowScratch g_flow;
+
+// The one-ring of v in vv_range's (clockwise) order, walked by hand (no circulator objects).
+template <class Fn>
+void for_each_neighbour(const TriMesh& mesh, VertexHandle v, Fn&& fn) {
+  const HalfedgeHandle h0 = mesh.halfedge_handle(v);
+  if (!h0.is_valid()) {
+    return;
+  }
+  HalfedgeHandle h = h0;
+  int n = 0;
+  do {
+    fn(mesh.to_vertex_handle(h));
+    h = mesh.next_halfedge_handle(mesh.opposite_halfedge_handle(h));
+  } while (h != h0 && ++n < 1024);
+}
+
 // Unit tangent of the boundary at a boundary vertex (from its previous to its next boundary
 // neighbour); zero when it is not on a boundary or where the boundary has a corner (turns by more
 // than 30 degrees), so that corners stay put while straight and gently curved runs slide.
@@ -368,18 +390,22 @@ FlowStepReport flow_step(MeshEditor& editor, const VelocityFn& velocity,
   TriMesh& mesh = editor.mesh();
   FlowStepReport report;
 
-  std::vector<VertexHandle> region;
+  // Scratch reused from step to step: a step allocates nothing once the region's size is seen.
+  FlowScratch& scratch = g_flow;
+  std::vector<VertexHandle>& region = scratch.region;
+  region.clear();
   if (params.whole_mesh) {
     region.reserve(mesh.n_vertices());
     for (auto v : mesh.vertices()) {
       region.push_back(v);
     }
   } else {
-    region = editor.active_vertices();
+    region.assign(editor.active_vertices().begin(), editor.active_vertices().end());
   }
   report.evaluated = region.size();
 
-  std::vector<V3> vel(region.size(), V3::Zero());
+  std::vector<V3>& vel = scratch.vel;
+  vel.assign(region.size(), V3::Zero());
   double max_speed = 0.0;
   for (std::size_t i = 0; i < region.size(); ++i) {
     const VertexHandle v = region[i];
@@ -406,12 +432,15 @@ FlowStepReport flow_step(MeshEditor& editor, const VelocityFn& velocity,
   Marks& moving = g_moving;
   moving.next(mesh.n_vertices());
   double min_edge2 = std::numeric_limits<double>::infinity();
-  for (std::size_t i = 0; i < region.size(); ++i) {
-    if (vel[i].norm() > params.rest_speed_m_per_s) {
-      moving.set(region[i]);
-      const V3 p = editor.point(region[i]);
-      for (auto w : mesh.vv_range(region[i])) {
-        min_edge2 = std::min(min_edge2, (editor.point(w) - p).squaredNorm());
+  {
+    const OpenMesh::Vec3d* pts = mesh.points();
+    for (std::size_t i = 0; i < region.size(); ++i) {
+      if (vel[i].norm() > params.rest_speed_m_per_s) {
+        moving.set(region[i]);
+        const V3 p = to_eigen(pts[region[i].idx()]);
+        for_each_neighbour(mesh, region[i], [&](VertexHandle w) {
+          min_edge2 = std::min(min_edge2, (to_eigen(pts[w.idx()]) - p).squaredNorm());
+        });
       }
     }
   }
@@ -445,20 +474,19 @@ FlowStepReport flow_step(MeshEditor& editor, const VelocityFn& velocity,
     for (const VertexHandle v : region) {
       if (moving.get(v)) {
         if (params.grow_region) {
-          for (auto w : mesh.vv_range(v)) {
-            editor.set_active(w, true);
-          }
+          for_each_neighbour(mesh, v, [&](VertexHandle w) {
+            if (!editor.is_active(w)) {
+              editor.set_active(w, true);
+            }
+          });
         }
         continue;
       }
       bool near_motion = false;
       if (params.grow_region) {
-        for (auto w : mesh.vv_range(v)) {
-          if (moving.get(w)) {
-            near_motion = true;
-            break;
-          }
-        }
+        for_each_neighbour(mesh, v, [&](VertexHandle w) {
+          near_motion = near_motion || moving.get(w);
+        });
       }
       if (!near_motion) {
         editor.set_active(v, false);
@@ -467,7 +495,8 @@ FlowStepReport flow_step(MeshEditor& editor, const VelocityFn& velocity,
   }
 
   if (params.remesh_enabled) {
-    std::vector<VertexHandle> fast;
+    std::vector<VertexHandle>& fast = scratch.fast;
+    fast.clear();
     const double relax_speed = params.relax_speed_factor * params.rest_speed_m_per_s;
     for (std::size_t i = 0; i < region.size(); ++i) {
       if (vel[i].norm() > relax_speed && !mesh.status(region[i]).deleted()) {
