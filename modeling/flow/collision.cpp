@@ -133,6 +133,25 @@ struct QueryScratch {
   std::vector<std::uint32_t> hits;
   std::vector<V3> cell_lo;              // lower corner of each gathered cell
   std::vector<std::size_t> cell_begin;  // its first candidate (one more entry at the end)
+  // Direct-mapped cache of the grid's buckets for one query: neighbouring cells share most of
+  // their stencils, so each cell's hash-map lookup (several cache misses on a large mesh) is
+  // done about once per query instead of once per stencil it appears in.
+  static constexpr std::size_t kBucketSlots = 8192;
+  std::vector<std::uint64_t> slot_key = std::vector<std::uint64_t>(kBucketSlots, 0);
+  std::vector<std::uint32_t> slot_epoch = std::vector<std::uint32_t>(kBucketSlots, 0);
+  std::vector<const std::vector<int>*> slot_bucket =
+      std::vector<const std::vector<int>*>(kBucketSlots, nullptr);
+  const std::vector<int>* bucket(const VertexGrid& grid, const Eigen::Vector3i& c) {
+    const auto u = [](int v) { return static_cast<std::uint64_t>(v + (1 << 20)) & 0x1FFFFFu; };
+    const std::uint64_t key = (u(c.x()) << 42) | (u(c.y()) << 21) | u(c.z());
+    const std::size_t slot = static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> 51);
+    if (slot_epoch[slot] != epoch || slot_key[slot] != key) {
+      slot_epoch[slot] = epoch;
+      slot_key[slot] = key;
+      slot_bucket[slot] = grid.bucket(c);
+    }
+    return slot_bucket[slot];
+  }
   void start(std::size_t n) {
     if (probe.size() < n) {
       const std::size_t size = n + n / 4 + 16;
@@ -143,6 +162,7 @@ struct QueryScratch {
     if (++epoch == 0) {
       std::fill(probe.begin(), probe.end(), 0);
       std::fill(cell_done.begin(), cell_done.end(), 0);
+      std::fill(slot_epoch.begin(), slot_epoch.end(), 0);
       epoch = 1;
     }
   }
@@ -200,9 +220,9 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
     if (s.probe[seed_i] != s.epoch || s.cell_done[seed_i] == s.epoch) {
       continue;
     }
-    // One cell at a time: its probes, and the buckets of the cells around it looked up once.
+    // One cell at a time: its probes, and the buckets of the cells around it.
     const Eigen::Vector3i c = grid.cell_of_vertex(seed.idx());
-    const std::vector<int>* own = grid.bucket(c);
+    const std::vector<int>* own = s.bucket(grid, c);
     s.cell_probes.clear();
     for (const int v : *own) {
       s.cell_done[static_cast<std::size_t>(v)] = s.epoch;
@@ -224,7 +244,7 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
       for (int y = -k; y <= k; ++y) {
         for (int z = -k; z <= k; ++z) {
           const Eigen::Vector3i nc = c + Eigen::Vector3i(x, y, z);
-          const std::vector<int>* b = grid.bucket(nc);
+          const std::vector<int>* b = s.bucket(grid, nc);
           if (b == nullptr) {
             continue;
           }
