@@ -1,7 +1,10 @@
 // Polygonisation of a metaball field by marching cubes (seed 003, section 3.1), with interval
 // culling, vectorised sums, exact placement of the vertices whose bound is too large and
 // incremental updates. It is still far from the speed goal for 1000 primitives at 128^3
-// (see "With the paper's kernel" below).
+// (see "With the paper's kernel" below). `sculptbench --json bench --only metaballs` on 2 cores
+// shared with builds (load about 5), December 2026: 100 primitives at 64^3 in about 10 ms (brute
+// force 44 ms), 1000 at 128^3 in 350 to 600 ms (brute force 4.5 to 5.5 s), moving one of those
+// 1000 in about 7.5 ms, every vertex within 0.00065 cells of the brute-force surface.
 //
 // The grid (cubic cells) covers `bounds`, by default a box that follows the primitives and grows
 // until the field on its border is certainly below K. Every cube is triangulated with the
@@ -21,22 +24,40 @@
 //     (h^2 / 8 times a bound of the second derivatives, from each primitive's distance) stays
 //     below half the field tolerance: the error of every grid value is bounded and reported;
 //   - near sums run in single precision (8-lane AVX2 with a Newton-refined reciprocal where the
-//     CPU has it, chosen at run time; one register per row of 8 points, looping over the
-//     primitives inside), summed 16 terms at a time in float and then in double, so that their
-//     rounding is bounded by 25 units of 2^-24 of the value (all terms are positive);
+//     CPU has it, chosen at run time; one register per row of 8 points, four rows per pass over
+//     the primitives so that each metaball's offsets are loaded once for four independent sums),
+//     summed 16 terms at a time in float and then in double, so that their rounding is bounded
+//     by 25 units of 2^-24 of the value (all terms are positive);
 //   - blocks run on `threads` threads; the output does not depend on the thread count (it may
-//     differ in the last bits between a CPU with AVX2 and one without);
+//     differ in the last bits between a CPU with AVX2 and one without, and between builds: the
+//     compiler may fuse multiply-adds);
 //   - Polygoniser::update keeps each block's values and only brings up to date the blocks whose
-//     field may have changed by more than the remaining tolerance since they were computed: by
-//     adding the changed primitives' exact change (new minus old contribution, in double) at its
-//     points when they are all near the block (one more float rounding, added to the block's
-//     drift bound), by evaluating it again otherwise; it only re-extracts the blocks around
-//     those.
+//     field may have changed by more than the remaining tolerance since they were computed. A
+//     block that keeps its values remembers, for each metaball moved since, the state it had then
+//     and bounds the change from that state (a metaball moved away and back adds nothing; after 8
+//     such metaballs the block is brought up to date). It is brought up to date by adding those
+//     metaballs' exact change (now minus then, in double; one more float rounding, kept in its
+//     bound) when they are all near the block, by evaluating it again otherwise; only the blocks
+//     around those are extracted again.
 // With the paper's kernel the far field's curvature (sum of 6T / d^4 over many primitives) keeps
-// the interpolation bound above a 0.01-cell tolerance unless nearly every primitive is "near"
-// (in the 1000-primitive benchmark nearly every primitive is near every block: 1.3e9 kernel
-// evaluations for 1.2 million points of 2261 active blocks): then the saving comes only from the
-// skipped blocks and the vectorised near sums, and the cost still grows with points x primitives.
+// the trilinear bound above a 0.01-cell tolerance unless nearly every primitive is "near" (in the
+// 1000-primitive benchmark: 1.3e9 kernel evaluations for 1.2 million points of 2261 active blocks
+// out of 4913), so the saving comes only from the skipped blocks and the vectorised sums, and the
+// cost still grows with points x primitives. What was measured or worked out against that
+// benchmark (tolerance 3.5e-4 on a field of about 4.5; blocks 4 model units wide, the kernel's
+// length scale being 1):
+//   - a first-order Taylor enclosure of the far metaballs at each block's centre (exact value and
+//     gradient there, remainder from |Hess| <= 6T / (1 + d^2)^2) is looser than the summed
+//     intervals on 8^3 blocks (e.g. [0.69, 2.91] against [1.27, 2.56]): it culls nothing more;
+//   - tensor Chebyshev interpolation of the far field over a block, with the Bernstein-ellipse
+//     bound (the kernel's complex singularities are sqrt(1 + d^2) away), needs degree 5 per axis
+//     to leave about 80 metaballs near; the other 920 must still be summed at its 216 nodes, 36
+//     rows against the grid's 64 per metaball: at most about 1.6x fewer operations. A multilevel
+//     version does not change that, since a block's far shell already holds most metaballs
+//     (about 0.25 metaballs per block, 512 points per block);
+//   - culling 2-cell sub-boxes of the active blocks by their intervals would keep 48% (100
+//     primitives) to 62% (1000) of the rows the near sums compute.
+// None of these reaches the 16 ms for 1000 primitives at 128^3.
 //
 // Error. A vertex on a crossing edge is the linear interpolation of the edge's two grid values,
 // as in the brute force. If each value is within e of the exact one and they differ by delta,
