@@ -4,8 +4,10 @@
 // flat grids of about 100k and 1M vertices (316^2 and 1000^2 quads over the unit square) with
 // an active region of about 5k vertices; the baseline is the same step processing the whole mesh
 // (FlowParams::whole_mesh: every vertex evaluated, every edge considered for remeshing, every
-// vertex probed for collisions), measured in the same run on a copy of the same mesh. The
-// collision detection's own share is a figure of its own (flow.collision_*.ms).
+// vertex probed for collisions by the same cell-wise query), measured in the same run on a copy
+// of the same mesh. The collision detection's own share is a figure of its own
+// (flow.collision_*.ms). Both the step and the query reuse their scratch from step to step, so
+// the local figures measure work, not allocation.
 //
 // Times are the simulation thread's CPU time (CLOCK_THREAD_CPUTIME_ID) per step, for both the
 // figure and its baseline: on a shared machine wall time mostly measures the other processes.
