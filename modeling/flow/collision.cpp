@@ -248,13 +248,23 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
           if (b == nullptr) {
             continue;
           }
+          // A pair of two probes is tested once: from the cell at a lexicographically
+          // positive offset of the other's (a cell holding a probe is always processed), and
+          // within one cell from its lower index (such a candidate carries -q - 1).
+          const bool own_cell = x == 0 && y == 0 && z == 0;
+          const bool before = x < 0 || (x == 0 && (y < 0 || (y == 0 && z < 0)));
           s.cell_lo.push_back(nc.cast<double>() * cell);
           s.cell_begin.push_back(s.cand.size());
           for (const int q : *b) {
+            int code = q;
+            if (is_probe(q)) {
+              if (before) {
+                continue;
+              }
+              code = own_cell ? -q - 1 : q;
+            }
             const auto& pq = pts[q];
-            // A pair of two probes is tested once, from its lower index: a probe candidate
-            // carries its index as -q - 1, so the test below needs no lookup.
-            s.cand.push_back(is_probe(q) ? -q - 1 : q);
+            s.cand.push_back(code);
             s.cx.push_back(pq[0]);
             s.cy.push_back(pq[1]);
             s.cz.push_back(pq[2]);
