@@ -312,9 +312,13 @@ __attribute__((target("avx2,fma"))) void near_sums_avx2(const NearSumInput& in, 
   // Per metaball: the squared x offsets of the row's points, and those along y and z of each
   // row index, so that the loop over rows, outside, keeps its partial sum in a register.
   const std::size_t nb = in.balls.size();
-  std::vector<float> dx2(kB * nb);
-  std::vector<float> dyz2(2 * kB * nb);  // ball b: kB values along y, then kB along z
-  std::vector<float> t(nb);
+  // Scratch kept per thread (every entry used is written first): no allocation per block.
+  thread_local std::vector<float> dx2;
+  thread_local std::vector<float> dyz2;  // ball b: kB values along y, then kB along z
+  thread_local std::vector<float> t;
+  dx2.resize(kB * nb);
+  dyz2.resize(2 * kB * nb);
+  t.resize(nb);
   for (std::size_t b = 0; b < nb; ++b) {
     const auto& ball = in.balls[b];
     const __m256 dx = _mm256_sub_ps(xs, _mm256_set1_ps(ball.cx));
@@ -1012,7 +1016,9 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     const double budget = tol * (1.0 - options.incremental_fraction);
     constexpr int kBuckets = 160;
     std::array<double, kBuckets> bucket_sum{};
-    std::vector<std::int16_t> bucket_of(model.primitive_count());
+    // Scratch kept per thread (every entry is written before it is read, the lists are cleared).
+    thread_local std::vector<std::int16_t> bucket_of;
+    bucket_of.resize(model.primitive_count());
     auto bucket = [](double x) {
       if (!(x > 0.0)) {
         return 0;
@@ -1025,7 +1031,8 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     };
     const std::size_t nb = model.balls.size();
     // Squared distances of the metaballs from the box, in a loop the compiler vectorises.
-    std::vector<double> ball_d2(nb);
+    thread_local std::vector<double> ball_d2;
+    ball_d2.resize(nb);
     {
       const double* cx = ball_soa.data();
       const double* cy = cx + nb;
@@ -1069,8 +1076,10 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       }
       far_bound = cum;
     }
-    std::vector<std::uint32_t> far_balls;
-    std::vector<std::uint32_t> far_lines;
+    thread_local std::vector<std::uint32_t> far_balls;
+    thread_local std::vector<std::uint32_t> far_lines;
+    far_balls.clear();
+    far_lines.clear();
     for (std::size_t i = 0; i < nb; ++i) {
       const int q = bucket_of[i];
       if (q < 0) {
@@ -1086,7 +1095,9 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       (q >= cut ? blk.near_lines : far_lines).push_back(static_cast<std::uint32_t>(i));
     }
     // Near primitives, exactly, in single precision relative to the block's corner.
-    NearSumInput in;
+    thread_local NearSumInput in;
+    in.balls.clear();
+    in.lines.clear();
     in.kernel = kernel;
     in.h = static_cast<float>(h);
     in.inv_r2 = static_cast<float>(1.0 / (r * r));
@@ -1322,7 +1333,8 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
     double bound;  // of the two values' errors
     double delta;  // |v1 - v0|
   };
-  std::vector<Crossing> crossings;
+  thread_local std::vector<Crossing> crossings;
+  crossings.clear();
   std::array<float, kL * kL * kL> lv{};
   std::array<std::uint8_t, kL * kL * kL> ok{};
   gather_local(bc, lv, ok);
@@ -1362,7 +1374,7 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
       }
     }
   }
-  std::vector<Eigen::Vector3d> grads;
+  thread_local std::vector<Eigen::Vector3d> grads;
   block_gradients(b, blk.vpos, grads);
   for (std::size_t c = 0; c < crossings.size(); ++c) {
     const auto& cr = crossings[c];
@@ -1426,7 +1438,8 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
   grad.assign(pos.size(), Eigen::Vector3d::Zero());
   // Near metaballs in float relative to the block's corner, as arrays, for ball_gradients.
   const std::size_t nb = blk.near_balls.size();
-  std::vector<float> soa(4 * nb);
+  thread_local std::vector<float> soa;
+  soa.resize(4 * nb);
   for (std::size_t i = 0; i < nb; ++i) {
     const auto& ball = model.balls[blk.near_balls[i]];
     const Eigen::Vector3d c = ball.centre - box.lo;
