@@ -14,7 +14,9 @@
 //   7. fits B-spline surfaces and writes STEP and IGES,
 //   8. scrapes a clay buck with a curved rake,
 //   9. scrapes a car-body section with a rake held in both hands (a scripted session),
-//  10. pulls a nose out of a head by surface flow (a scripted session).
+//  10. pulls a nose out of a head by surface flow (a scripted session),
+//  11. drills both eyes through that head and makes a cup with a torus handle by surface flow
+//      (scripted sessions: the flow.tool event's drill and blend).
 // Steps 1, 2, 4 and 5 run the same subcommands a user would (this executable, spawned), each
 // writing its JSON report to DIR/reports/.
 #include <spdlog/spdlog.h>
@@ -210,6 +212,17 @@ int run_demo(const DemoOptions& o, const GlobalOptions& global) {
   run_step("flow head", {"script", (examples / "scripts" / "flow-head.json").string(), "--out",
                          (out / "flow_head").string()},
            reports / "flow_head.json");
+  // 11. The other flow tools by hand: cylinders drilled right through the head (genus 2), and a
+  //     cup blended, hollowed and given a torus handle (genus 1).
+  say("drilling the eyes through the head (examples/scripts/flow-head-eyes.json)");
+  run_step("flow head eyes",
+           {"script", (examples / "scripts" / "flow-head-eyes.json").string(), "--out",
+            (out / "flow_head_eyes").string()},
+           reports / "flow_head_eyes.json");
+  say("blending and drilling a cup with a handle (examples/scripts/flow-cup.json)");
+  run_step("flow cup", {"script", (examples / "scripts" / "flow-cup.json").string(), "--out",
+                        (out / "flow_cup").string()},
+           reports / "flow_cup.json");
   if (global.json) {
     nlohmann::json steps = nlohmann::json::object();
     for (const auto& e : fs::directory_iterator(reports)) {

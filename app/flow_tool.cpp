@@ -97,13 +97,14 @@ struct FlowTool::ShapeRun {
   int steps = 0;
   int quiet = 0;  // steps since the last new colliding pair
   int merges = 0;
+  double time_s = 0.0;  // flow time so far
   bool done = false;
 };
 
 FlowTool::FlowTool(const FlowToolSpec& spec) : spec_(spec) {
   if (!(spec_.geometry_rate_hz >= 1.0 && spec_.geometry_rate_hz <= 1000.0) ||
       !(spec_.grab_distance_m > 0.0) || spec_.max_steps_per_update < 1 ||
-      spec_.max_operation_steps < 1) {
+      spec_.max_operation_steps < 1 || !(spec_.max_operation_time_s > 0.0)) {
     throw std::invalid_argument(
         "flow tool: geometry_rate_hz within [1, 1000], grab_distance_m > 0, "
         "max_steps_per_update >= 1 and max_operation_steps >= 1 expected");
@@ -247,6 +248,10 @@ void FlowTool::advance_run(bool to_rest) {
     }
     if (!step.at_rest) {
       t_s += step.dt_s;
+      r.time_s += step.dt_s;
+      if (r.time_s >= spec_.max_operation_time_s) {
+        r.done = true;
+      }
       if (!r.tracker) {
         continue;
       }
@@ -280,6 +285,16 @@ void FlowTool::advance_run(bool to_rest) {
   }
   if (!r.done) {
     return;
+  }
+  if (r.tracker && r.merges < r.max_merges) {
+    // Stopped by the step or time limit with parts still colliding: merge them now.
+    const auto pending = r.tracker->pending(*editor_);
+    if (!pending.empty() &&
+        flow::merge_collision(*editor_, pending, r.merge, &r.prepared.flow.remesh).status ==
+            flow::MergeStatus::kMerged) {
+      ++r.merges;
+      ++merges_;
+    }
   }
   if (r.tracker) {
     collisions_ += r.tracker->total_pairs();
@@ -373,7 +388,7 @@ void FlowTool::end_stroke() {
 
 void FlowTool::place_primitive(const V3& p_hand_m, const Eigen::Matrix3d& R_world_hand) {
   flow::ImplicitPrimitive prim = choice_.primitive;
-  prim.centre_m = p_hand_m + choice_.offset_m;
+  prim.centre_m = choice_.centre_m ? *choice_.centre_m : p_hand_m + choice_.offset_m;
   if (choice_.axis_from_hand >= 0 && choice_.axis_from_hand < 3) {
     const V3 a = R_world_hand.col(choice_.axis_from_hand);
     if (a.norm() > 0.0) {

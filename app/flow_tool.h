@@ -76,6 +76,7 @@ struct FlowToolChoice {
   // blend / drill
   modeling::flow::ImplicitPrimitive primitive;
   Eigen::Vector3d offset_m = Eigen::Vector3d::Zero();  // primitive centre - hand (world)
+  std::optional<Eigen::Vector3d> centre_m;  // the centre itself (the hand only triggers)
   int axis_from_hand = -1;  // 0, 1, 2: the hand frame's x, y or z axis; -1: primitive.axis
   bool merge = true;        // collision detection and lazy merging (topology change)
   int max_merges = 1;  // a drill through makes one hole, a ring blended through one handle
@@ -98,6 +99,9 @@ struct FlowToolSpec {
   int max_steps_per_update = 50;
   bool grab_merging = true;  // collision detection during a grab, merged on release
   int max_operation_steps = 5000;  // a stroke's or primitive's flow stops after this many steps
+  // ... or after this much flow time (a front creeping along a crease would otherwise keep a
+  // stroke flowing, and the next operation waiting, for thousands of steps).
+  double max_operation_time_s = 5.0;
 };
 
 // Contact with the surface near a drawing hand: up to kMaxTriangles triangles (the nearest

@@ -409,7 +409,7 @@ FlowToolChoice parse_flow_tool(const Ctx& c, const json& v, const std::string& p
     shape_flow();
   } else {
     c.only(v, path, {"tool", "primitive", "radius_m", "minor_radius_m", "half_length_m",
-                     "half_extent_m", "axis", "offset_m", "merge", "max_merges",
+                     "half_extent_m", "axis", "offset_m", "centre_m", "merge", "max_merges",
                      "speed_m_per_s", "smoothing_m2_per_s"});
     const json& prim = c.need(v, path, "primitive");
     fl::ImplicitPrimitive& p = t.primitive;
@@ -464,6 +464,12 @@ FlowToolChoice parse_flow_tool(const Ctx& c, const json& v, const std::string& p
     }
     if (v.contains("offset_m")) {
       t.offset_m = c.vec3(v["offset_m"], path + ".offset_m", 1.0);
+    }
+    if (v.contains("centre_m")) {
+      if (v.contains("offset_m")) {
+        c.fail(path + ".centre_m", v["centre_m"], "either centre_m or offset_m, not both");
+      }
+      t.centre_m = c.vec3(v["centre_m"], path + ".centre_m", 2.0);
     }
     merge_field();
     if (v.contains("max_merges")) {

@@ -112,7 +112,9 @@ TEST_P(ScriptFlowExample, RunsThroughTheGuardToAValidManifoldOfItsGenus) {
 
 INSTANTIATE_TEST_SUITE_P(
     Examples, ScriptFlowExample,
-    ::testing::Values(Example{"flow-head.json", 0, "grabs", 3}),
+    ::testing::Values(Example{"flow-head.json", 0, "grabs", 3},
+                      Example{"flow-cup.json", 1, "blends", 2},
+                      Example{"flow-head-eyes.json", 2, "drills", 2}),
     [](const ::testing::TestParamInfo<Example>& p) {
       std::string n = p.param.file;
       n = n.substr(5, n.size() - 10);  // flow-NAME.json
