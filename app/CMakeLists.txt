@@ -43,6 +43,7 @@ add_library(sculptbench_app STATIC
   rake_tool.cpp
   clay_strokes.cpp
   sander_tool.cpp
+  flow_edits.cpp
   flow_tool.cpp
   cmd_render.cpp
   demo_stereo.cpp

@@ -85,6 +85,22 @@ struct FlowToolChoice {
   double smoothing_m2_per_s = 0.0;
 };
 
+// A one-shot edit of seed 002 section 5.4 (`flow.cut`, `flow.stitch`, `flow.paste` events,
+// modeling/flow/cut_paste.h), applied at once by FlowTool::apply_edit. Lengths in metres.
+struct FlowEdit {
+  enum class Kind { kCut, kStitch, kPaste };
+  Kind kind = Kind::kCut;
+  // cut: the primitive and which side is kept (the outside: the primitive's inside removed)
+  modeling::flow::ImplicitPrimitive primitive;
+  bool keep_inside = false;
+  // stitch: the mesh's two boundary loops are joined and the seam smoothed
+  // paste: a disc-shaped patch (mesh file, metres) placed near the surface, moved by offset_m
+  std::string patch_path;
+  Eigen::Vector3d offset_m = Eigen::Vector3d::Zero();
+  bool detail_preserving = true;
+};
+const char* flow_edit_name(FlowEdit::Kind kind);
+
 // The `flow` object of a version-2 script (docs/scripted-sessions.md).
 struct FlowToolSpec {
   // The model: an icosphere (centre, radius, subdivisions) or a mesh file (metres).
@@ -151,6 +167,12 @@ class FlowTool {
   // Releases an engaged grab, ends a stroke being drawn and flows a pending stroke or primitive
   // to rest (each recorded).
   void finish();
+  // Applies a cut, stitch or paste now (finishing what the current tool does first) as one
+  // operation of the History ("flow: cut N", ...; nothing is recorded when it changed nothing)
+  // and returns its report. Throws std::invalid_argument naming the problem (a patch that is not
+  // a disc, a mesh without exactly two boundary loops to stitch, ...), the mesh unchanged.
+  // Defined in app/flow_edits.cpp.
+  nlohmann::json apply_edit(const FlowEdit& edit);
 
   std::shared_ptr<const FlowSnapshot> snapshot() const { return snapshot_; }
   const modeling::TriMesh& mesh() const { return mesh_; }
@@ -201,6 +223,7 @@ class FlowTool {
   double max_pull_m_ = 0.0;
   double max_pressure_n_ = 0.0;
   std::size_t stroke_points_total_ = 0;
+  int edits_ = 0;  // cuts, stitches and pastes applied
 };
 
 }  // namespace sb::app

@@ -324,6 +324,73 @@ FlowToolSpec parse_flow(const Ctx& c, const json& v, const std::string& file) {
   return t;
 }
 
+// A `primitive` and its dimensions in event params (path ".events[i].params"): sphere, cylinder,
+// torus or box; `axis` may name the hand's axis ("hand_x", ...) where axis_from_hand is given.
+modeling::flow::ImplicitPrimitive parse_primitive(const Ctx& c, const json& v, const std::string& path,
+                                                  int* axis_from_hand) {
+  namespace fl = modeling::flow;
+  const json& prim = c.need(v, path, "primitive");
+  fl::ImplicitPrimitive p;
+  if (prim == "sphere") {
+    p.kind = fl::ImplicitPrimitive::Kind::kSphere;
+  } else if (prim == "cylinder") {
+    p.kind = fl::ImplicitPrimitive::Kind::kCylinder;
+  } else if (prim == "torus") {
+    p.kind = fl::ImplicitPrimitive::Kind::kTorus;
+  } else if (prim == "box") {
+    p.kind = fl::ImplicitPrimitive::Kind::kBox;
+  } else {
+    c.fail(path + ".primitive", prim, "one of sphere, cylinder, torus, box");
+  }
+  const auto need_num = [&](const char* key, double lo, double hi, const std::string& expected) {
+    return c.number(c.need(v, path, key), path + "." + key, lo, hi, expected);
+  };
+  using K = fl::ImplicitPrimitive::Kind;
+  if (p.kind == K::kBox) {
+    p.half_extent_m = c.vec3(c.need(v, path, "half_extent_m"), path + ".half_extent_m", 1.0);
+    for (int i = 0; i < 3; ++i) {
+      if (!(p.half_extent_m[i] >= 0.001)) {
+        c.fail(path + ".half_extent_m[" + std::to_string(i) + "]", v["half_extent_m"][i],
+               "a half extent within [0.001, 1] m");
+      }
+    }
+    p.radius_m = p.half_extent_m.norm();
+  } else {
+    p.radius_m = need_num("radius_m", 0.001, 1.0, "a radius within [0.001, 1] m");
+  }
+  if (p.kind == K::kTorus) {
+    p.minor_radius_m = need_num("minor_radius_m", 0.001, 1.0, "a tube radius within [0.001, 1] m");
+    if (p.minor_radius_m >= p.radius_m) {
+      c.fail(path + ".minor_radius_m", v["minor_radius_m"],
+             "a tube radius below radius_m (" + std::to_string(p.radius_m) + ")");
+    }
+  }
+  if (p.kind == K::kCylinder) {
+    p.half_length_m = need_num("half_length_m", 0.001, 1.0, "a half length within [0.001, 1] m");
+  }
+  if (v.contains("axis")) {
+    const json& a = v["axis"];
+    if (a == "hand_x" || a == "hand_y" || a == "hand_z") {
+      if (axis_from_hand == nullptr) {
+        c.fail(path + ".axis", a, "a non-zero direction (there is no hand here)");
+      }
+      *axis_from_hand = a.get<std::string>().back() - 'x';
+    } else {
+      p.axis = c.vec3(a, path + ".axis", 1e3);
+      if (!(p.axis.norm() > 1e-9)) {
+        c.fail(path + ".axis", a, "a non-zero direction or \"hand_x\", \"hand_y\", \"hand_z\"");
+      }
+      p.axis.normalize();
+    }
+  }
+  try {
+    fl::validate(p);
+  } catch (const std::invalid_argument& e) {
+    c.fail(path, v, std::string("valid primitive parameters (") + e.what() + ")");
+  }
+  return p;
+}
+
 // The params of a `flow.tool` event (path: ".events[i].params"): the tool and its parameters.
 FlowToolChoice parse_flow_tool(const Ctx& c, const json& v, const std::string& path) {
   namespace fl = modeling::flow;
@@ -411,57 +478,7 @@ FlowToolChoice parse_flow_tool(const Ctx& c, const json& v, const std::string& p
     c.only(v, path, {"tool", "primitive", "radius_m", "minor_radius_m", "half_length_m",
                      "half_extent_m", "axis", "offset_m", "centre_m", "merge", "max_merges",
                      "speed_m_per_s", "smoothing_m2_per_s"});
-    const json& prim = c.need(v, path, "primitive");
-    fl::ImplicitPrimitive& p = t.primitive;
-    if (prim == "sphere") {
-      p.kind = fl::ImplicitPrimitive::Kind::kSphere;
-    } else if (prim == "cylinder") {
-      p.kind = fl::ImplicitPrimitive::Kind::kCylinder;
-    } else if (prim == "torus") {
-      p.kind = fl::ImplicitPrimitive::Kind::kTorus;
-    } else if (prim == "box") {
-      p.kind = fl::ImplicitPrimitive::Kind::kBox;
-    } else {
-      c.fail(path + ".primitive", prim, "one of sphere, cylinder, torus, box");
-    }
-    const auto need_num = [&](const char* key, double lo, double hi, const std::string& expected) {
-      return c.number(c.need(v, path, key), path + "." + key, lo, hi, expected);
-    };
-    using K = fl::ImplicitPrimitive::Kind;
-    if (p.kind == K::kBox) {
-      p.half_extent_m = c.vec3(c.need(v, path, "half_extent_m"), path + ".half_extent_m", 1.0);
-      for (int i = 0; i < 3; ++i) {
-        if (!(p.half_extent_m[i] >= 0.001)) {
-          c.fail(path + ".half_extent_m[" + std::to_string(i) + "]", v["half_extent_m"][i],
-                 "a half extent within [0.001, 1] m");
-        }
-      }
-      p.radius_m = p.half_extent_m.norm();
-    } else {
-      p.radius_m = need_num("radius_m", 0.001, 1.0, "a radius within [0.001, 1] m");
-    }
-    if (p.kind == K::kTorus) {
-      p.minor_radius_m = need_num("minor_radius_m", 0.001, 1.0, "a tube radius within [0.001, 1] m");
-      if (p.minor_radius_m >= p.radius_m) {
-        c.fail(path + ".minor_radius_m", v["minor_radius_m"],
-               "a tube radius below radius_m (" + std::to_string(p.radius_m) + ")");
-      }
-    }
-    if (p.kind == K::kCylinder) {
-      p.half_length_m = need_num("half_length_m", 0.001, 1.0, "a half length within [0.001, 1] m");
-    }
-    if (v.contains("axis")) {
-      const json& a = v["axis"];
-      if (a == "hand_x" || a == "hand_y" || a == "hand_z") {
-        t.axis_from_hand = a.get<std::string>().back() - 'x';
-      } else {
-        p.axis = c.vec3(a, path + ".axis", 1e3);
-        if (!(p.axis.norm() > 1e-9)) {
-          c.fail(path + ".axis", a, "a non-zero direction or \"hand_x\", \"hand_y\", \"hand_z\"");
-        }
-        p.axis.normalize();
-      }
-    }
+    t.primitive = parse_primitive(c, v, path, &t.axis_from_hand);
     if (v.contains("offset_m")) {
       t.offset_m = c.vec3(v["offset_m"], path + ".offset_m", 1.0);
     }
@@ -480,13 +497,54 @@ FlowToolChoice parse_flow_tool(const Ctx& c, const json& v, const std::string& p
       t.max_merges = m.get<int>();
     }
     shape_flow();
-    try {
-      fl::validate(p);
-    } catch (const std::invalid_argument& e) {
-      c.fail(path, v, std::string("valid primitive parameters (") + e.what() + ")");
-    }
   }
   return t;
+}
+
+// The params of a `flow.cut`, `flow.stitch` or `flow.paste` event (path ".events[i].params").
+FlowEdit parse_flow_edit(const Ctx& c, const std::string& name, const json& v,
+                         const std::string& path, const std::string& file) {
+  FlowEdit e;
+  if (name == "flow.cut") {
+    e.kind = FlowEdit::Kind::kCut;
+    c.only(v, path, {"primitive", "radius_m", "minor_radius_m", "half_length_m", "half_extent_m",
+                     "axis", "centre_m", "keep"});
+    e.primitive = parse_primitive(c, v, path, nullptr);
+    e.primitive.centre_m = c.vec3(c.need(v, path, "centre_m"), path + ".centre_m", 10.0);
+    if (v.contains("keep")) {
+      if (v["keep"] == "inside") {
+        e.keep_inside = true;
+      } else if (v["keep"] != "outside") {
+        c.fail(path + ".keep", v["keep"], "\"outside\" (the primitive's inside is removed) or \"inside\"");
+      }
+    }
+  } else if (name == "flow.stitch") {
+    e.kind = FlowEdit::Kind::kStitch;
+    c.only(v, path, {});
+  } else {
+    e.kind = FlowEdit::Kind::kPaste;
+    c.only(v, path, {"mesh", "offset_m", "detail_preserving"});
+    const json& f = c.need(v, path, "mesh");
+    if (!f.is_string() || f.get<std::string>().empty()) {
+      c.fail(path + ".mesh", f, "a patch mesh file name (relative to the script's folder)");
+    }
+    const std::filesystem::path patch(f.get<std::string>());
+    e.patch_path =
+        (patch.is_absolute() ? patch : std::filesystem::path(file).parent_path() / patch).string();
+    if (!std::filesystem::is_regular_file(e.patch_path)) {
+      c.fail(path + ".mesh", f, "an existing mesh file (looked for " + e.patch_path + ")");
+    }
+    if (v.contains("offset_m")) {
+      e.offset_m = c.vec3(v["offset_m"], path + ".offset_m", 1.0);
+    }
+    if (v.contains("detail_preserving")) {
+      if (!v["detail_preserving"].is_boolean()) {
+        c.fail(path + ".detail_preserving", v["detail_preserving"], "true or false");
+      }
+      e.detail_preserving = v["detail_preserving"].get<bool>();
+    }
+  }
+  return e;
 }
 
 // The version-2 `rake` object: the clay-scraping tool (app/rake_tool.h).
@@ -894,6 +952,14 @@ Script parse_script(const json& j, const std::string& file) {
         c.fail(p + ".name", s.events[i].name, "a script with a \"flow\" object (the tool it switches)");
       }
       s.events[i].flow_tool = parse_flow_tool(c, s.events[i].params, p + ".params");
+    }
+    const std::string& n = s.events[i].name;
+    if (n == "flow.cut" || n == "flow.stitch" || n == "flow.paste") {
+      const std::string p = ".events[" + std::to_string(i) + "]";
+      if (!s.flow) {
+        c.fail(p + ".name", n, "a script with a \"flow\" object (the mesh it edits)");
+      }
+      s.events[i].flow_edit = parse_flow_edit(c, n, s.events[i].params, p + ".params", file);
     }
   }
   if (j.contains("frames")) {

@@ -54,6 +54,7 @@ struct ScriptEvent {
   std::string name;       // "haptics.sphere", "metaballs.add", ...
   nlohmann::json params;  // interpreted by the capability that owns the name
   std::optional<FlowToolChoice> flow_tool;  // a `flow.tool` event's validated choice
+  std::optional<FlowEdit> flow_edit;  // a `flow.cut` / `.stitch` / `.paste` event's edit
 };
 
 // A stereo frame the session renders at t_s (version 2): the scene as it stands then (the

@@ -277,6 +277,7 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
     flow_tool->set_history(&history);
   }
   nlohmann::json history_log = nlohmann::json::array();
+  nlohmann::json flow_edits = nlohmann::json::array();  // reports of flow.cut/stitch/paste
   bool sketch_fired = false;
   sketch::SketchInput sketch_in;
   // Stereo frames at the script's chosen times: the scene as the session shows it then.
@@ -407,6 +408,18 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
             } catch (const std::invalid_argument& err) {
               throw ScriptError(script.file + ": event flow.tool at " + std::to_string(e.t_s) +
                                 " s: params: " + err.what());
+            }
+            spec.flow = flow_tool->snapshot();
+            mine = true;
+          }
+          if (e.flow_edit && flow_tool) {
+            try {
+              nlohmann::json r = flow_tool->apply_edit(*e.flow_edit);
+              r["t_s"] = e.t_s;
+              flow_edits.push_back(std::move(r));
+            } catch (const std::invalid_argument& err) {
+              throw ScriptError(script.file + ": event " + e.name + " at " + std::to_string(e.t_s) +
+                                " s: " + err.what());
             }
             spec.flow = flow_tool->snapshot();
             mine = true;
@@ -558,6 +571,7 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   if (flow_tool) {
     flow_tool->finish();
     summary["flow"] = flow_tool->write_outputs(dir);
+    summary["flow"]["edits"] = flow_edits;
   }
   summary["history"] = {{"undo_depth", history.undo_depth()},
                         {"redo_depth", history.redo_depth()},

@@ -82,13 +82,13 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::app
     LABEL session)
   sb_add_test_executable(sb_tests_run
-    SOURCES app/test_run.cpp app/cli_runner.cpp
+    SOURCES app/test_run.cpp app/test_render_support.cpp app/cli_runner.cpp
     LIBS sb::app
     LABEL integration)
   add_dependencies(sb_tests_run sculptbench)
   sb_add_test_executable(sb_tests_script
     SOURCES app/test_script.cpp app/test_script_sketch.cpp app/test_script_rake.cpp
-            app/test_script_flow.cpp app/cli_runner.cpp
+            app/test_script_flow.cpp app/test_script_flow_edits.cpp app/cli_runner.cpp
     LIBS nlohmann_json::nlohmann_json
     LABEL integration)
   add_dependencies(sb_tests_script sculptbench)
