@@ -5,6 +5,8 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include <spdlog/spdlog.h>
+
 #include <glm/gtc/type_ptr.hpp>
 
 #include "app/command.h"
@@ -225,12 +227,26 @@ render::StereoViews make_views(const ViewOptions& o, float aspect) {
   try {
     if (setup == "workbench") {
       render::WorkbenchSetup s;
-      if (file) {
-        if (const json* sc = file->find(file->j, "screen")) {
-          file->maybe(*sc, "lower_left", "screen.lower_left", s.screen.lower_left);
-          file->maybe(*sc, "lower_right", "screen.lower_right", s.screen.lower_right);
-          file->maybe(*sc, "upper_left", "screen.upper_left", s.screen.upper_left);
+      const json* sc = file ? file->find(file->j, "screen") : nullptr;
+      if (sc != nullptr) {
+        file->maybe(*sc, "lower_left", "screen.lower_left", s.screen.lower_left);
+        file->maybe(*sc, "lower_right", "screen.lower_right", s.screen.lower_right);
+        file->maybe(*sc, "upper_left", "screen.upper_left", s.screen.upper_left);
+        const float screen_aspect = s.screen.width_m() / s.screen.height_m();
+        if (aspect > 0.0F && std::abs(screen_aspect / aspect - 1.0F) > 0.02F) {
+          spdlog::warn("{}: the screen's aspect is {:.3f} but the image's is {:.3f}: the picture is "
+                       "stretched as that screen shows it (size the image like the screen)",
+                       o.view_file, screen_aspect, aspect);
         }
+      } else if (aspect > 0.0F) {
+        // The default screen, as wide as the image's aspect makes it (square pixels).
+        const glm::vec3 up = s.screen.upper_left - s.screen.lower_left;
+        const glm::vec3 mid = 0.5F * (s.screen.lower_left + s.screen.lower_right);
+        const glm::vec3 x = glm::normalize(s.screen.lower_right - s.screen.lower_left);
+        const float half_w = 0.5F * glm::length(up) * aspect;
+        s.screen.lower_left = mid - half_w * x;
+        s.screen.lower_right = mid + half_w * x;
+        s.screen.upper_left = s.screen.lower_left + up;
       }
       s.head_position = head;
       s.head_orientation = orientation;

@@ -46,13 +46,16 @@ struct ViewOptions {
   std::string view_file;             // --view
 };
 
-// Builds both eyes' views for an image of aspect width/height. Throws UsageError naming the file,
-// field and value for bad input.
 // The rake glyph (render/glyphs.h) where a blade frame (modeling/scraping/rake.h: edge along x,
 // the blade rising along y) puts it: the glyph's blade rises along its own +z from the edge
 // on its x axis, so its y and z are the blade's -z and y.
 render::MeshData rake_glyph_mesh(const Eigen::Isometry3d& T_world_blade, double width_m, double height_m);
 
+// Builds both eyes' views for an image of aspect width/height. Throws UsageError naming the file,
+// field and value for bad input. The workbench's default screen (no view file, or one without a
+// "screen") is 0.6 m high and as wide as the image's aspect makes it, so that pixels are square;
+// a screen from the file is the physical one and is kept (a warning says when the image's aspect
+// differs from it by more than 2%: the picture is then stretched as that screen would show it).
 render::StereoViews make_views(const ViewOptions& options, float aspect);
 
 // "X,Y,Z" -> vector; "WxH" -> size. Throw UsageError naming the option.

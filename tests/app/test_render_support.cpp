@@ -1,0 +1,49 @@
+// app/render_support.h make_views: the workbench's default screen takes the image's aspect (a
+// circle on the screen is a circle in the image at any image size); a screen from a view file is
+// the physical one and is kept.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "app/render_support.h"
+#include "cli_runner.h"
+
+namespace sb::app {
+namespace {
+
+// Clip-space position (x, y after the perspective divide) of a world point.
+glm::vec2 ndc(const render::EyeView& eye, const glm::vec3& p) {
+  const glm::vec4 c = eye.view_proj() * glm::vec4(p, 1.0F);
+  return {c.x / c.w, c.y / c.w};
+}
+
+TEST(MakeViews, TheDefaultWorkbenchScreenHasTheImagesAspect) {
+  for (const float aspect : {1.0F, 4.0F / 3.0F, 16.0F / 9.0F, 2.0F}) {
+    const render::StereoViews v = make_views(ViewOptions{}, aspect);
+    // Points 10 cm right of and above the screen's centre (on the screen plane, so every eye
+    // sees them where they are on the screen).
+    const glm::vec2 o = ndc(v.mono, {0.0F, 0.0F, 0.0F});
+    const glm::vec2 r = ndc(v.mono, {0.1F, 0.0F, 0.0F});
+    const glm::vec2 u = ndc(v.mono, {0.0F, 0.1F, 0.0F});
+    // In pixels of an image H high and aspect * H wide: dx = ndc_x * aspect * H / 2.
+    const float dx_px = std::abs(r.x - o.x) * aspect;
+    const float dy_px = std::abs(u.y - o.y);
+    EXPECT_NEAR(dx_px / dy_px, 1.0F, 1e-4F) << "aspect " << aspect;
+  }
+}
+
+TEST(MakeViews, AScreenFromAViewFileIsKept) {
+  const std::string dir = sb::testing::fresh_dir("make_views_screen");
+  const std::string path = dir + "/view.json";
+  std::ofstream(path) << R"({"format": "sculptbench-view", "version": 1, "setup": "workbench", "screen": {"lower_left": [-0.5, -0.3, 0],
+      "lower_right": [0.5, -0.3, 0], "upper_left": [-0.5, 0.3, 0]}})";
+  ViewOptions o;
+  o.view_file = path;
+  const render::StereoViews v = make_views(o, 2.0F);  // not the screen's 5:3: stretched, kept
+  EXPECT_NEAR(ndc(v.mono, {0.5F, 0.0F, 0.0F}).x, 1.0F, 1e-4F);   // the right edge at the image's
+  EXPECT_NEAR(std::abs(ndc(v.mono, {0.0F, 0.3F, 0.0F}).y), 1.0F, 1e-4F);  // and top edge
+}
+
+}  // namespace
+}  // namespace sb::app
