@@ -15,8 +15,9 @@
 //   8. scrapes a clay buck with a curved rake,
 //   9. scrapes a car-body section with a rake held in both hands (a scripted session),
 //  10. pulls a nose out of a head by surface flow (a scripted session),
-//  11. drills both eyes through that head and makes a cup with a torus handle by surface flow
-//      (scripted sessions: the flow.tool event's drill and blend).
+//  11. drills both eyes through that head, makes a cup with a torus handle, grows a starfish
+//      by strokes in the air and embosses and drills a bank by surface flow (scripted sessions:
+//      the flow.tool event's drill, blend and emboss).
 // Steps 1, 2, 4 and 5 run the same subcommands a user would (this executable, spawned), each
 // writing its JSON report to DIR/reports/.
 #include <spdlog/spdlog.h>
@@ -223,6 +224,16 @@ int run_demo(const DemoOptions& o, const GlobalOptions& global) {
   run_step("flow cup", {"script", (examples / "scripts" / "flow-cup.json").string(), "--out",
                         (out / "flow_cup").string()},
            reports / "flow_cup.json");
+  say("embossing a starfish out of a sphere (examples/scripts/flow-starfish.json)");
+  run_step("flow starfish",
+           {"script", (examples / "scripts" / "flow-starfish.json").string(), "--out",
+            (out / "flow_starfish").string()},
+           reports / "flow_starfish.json");
+  say("embossing a sign and drilling a coin slot (examples/scripts/flow-bunny-bank.json)");
+  run_step("flow bunny bank",
+           {"script", (examples / "scripts" / "flow-bunny-bank.json").string(), "--out",
+            (out / "flow_bunny_bank").string()},
+           reports / "flow_bunny_bank.json");
   if (global.json) {
     nlohmann::json steps = nlohmann::json::object();
     for (const auto& e : fs::directory_iterator(reports)) {

@@ -9,9 +9,10 @@ flow-head-eyes.json: the same head, then two eyes drilled right through it (a cy
 the hand; the fronts meet and merge: genus 2).
 flow-cup.json: a cup: a sphere blended with a cylinder, hollowed by a drilled cylinder, given a
 handle by a torus blend (genus 1).
-With --experimental also flow-starfish.json (five arms embossed by strokes drawn in the air) and
-flow-bunny-bank.json (an "S" embossed by a stroke drawn on the surface, a coin slot drilled with
-a box): their strokes follow the tracked hand, so they need --refine, and are not yet checked in.
+flow-starfish.json: a starfish grown from a sphere by five embossing strokes drawn in the air.
+flow-bunny-bank.json: a round bank body with an embossed "S" drawn on its surface (the hand
+presses: the blobs follow the pressure) and a coin slot drilled with a box.
+The strokes follow the tracked hand, so those two need --refine.
 The targets are corrected by running the scripts (refine_targets.py):
   python3 examples/scripts/make-flow-scripts.py --refine build/bin/sculptbench
 """
@@ -252,20 +253,18 @@ def cup():
                   "cup")
 
 
-SCRIPTS = {"flow-head.json": head, "flow-head-eyes.json": head_eyes, "flow-cup.json": cup}
-EXPERIMENTAL = {"flow-starfish.json": starfish, "flow-bunny-bank.json": bunny_bank}
+SCRIPTS = {"flow-head.json": head, "flow-head-eyes.json": head_eyes, "flow-cup.json": cup,
+           "flow-starfish.json": starfish, "flow-bunny-bank.json": bunny_bank}
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--refine", metavar="SCULPTBENCH")
     parser.add_argument("--iterations", type=int, default=4)
-    parser.add_argument("--only", action="append", choices=sorted({**SCRIPTS, **EXPERIMENTAL}),
+    parser.add_argument("--only", action="append", choices=sorted(SCRIPTS),
                         help="write only this script (repeatable)")
-    parser.add_argument("--experimental", action="store_true",
-                        help="also the hand-drawn stroke examples (starfish, bunny bank)")
     args = parser.parse_args()
-    scripts = {**SCRIPTS, **EXPERIMENTAL} if args.experimental or args.only else SCRIPTS
+    scripts = SCRIPTS
     # flow-head.json first: flow-head-eyes.json starts from its refined targets.
     for name in args.only or sorted(scripts, key=lambda n: (n != "flow-head.json", n)):
         sc = scripts[name]()

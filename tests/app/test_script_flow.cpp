@@ -114,7 +114,9 @@ INSTANTIATE_TEST_SUITE_P(
     Examples, ScriptFlowExample,
     ::testing::Values(Example{"flow-head.json", 0, "grabs", 3},
                       Example{"flow-cup.json", 1, "blends", 2},
-                      Example{"flow-head-eyes.json", 2, "drills", 2}),
+                      Example{"flow-head-eyes.json", 2, "drills", 2},
+                      Example{"flow-starfish.json", 0, "embosses", 5},
+                      Example{"flow-bunny-bank.json", 0, "drills", 1}),
     [](const ::testing::TestParamInfo<Example>& p) {
       std::string n = p.param.file;
       n = n.substr(5, n.size() - 10);  // flow-NAME.json
