@@ -124,6 +124,49 @@ class FrameClock {
   std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
 };
 
+// The start of every frame: the hook, the window's events and input; nullopt (with the exit
+// reason set) when the window was closed.
+std::optional<render::WindowInput> next_input(render::StereoWindow& window, const LiveFrameHook& hook,
+                                              double session_s, LiveResult& result) {
+  if (hook) {
+    hook(window, result.frames, session_s);
+  }
+  window.poll_events();
+  render::WindowInput in = window.take_input();
+  if (window.should_close()) {
+    result.exit_reason = "closed";
+    return std::nullopt;
+  }
+  return in;
+}
+
+// Both hands as the observer last saw them, for the view.
+SketchViewHands view_hands(const SessionObserver& observer, int active) {
+  SketchViewHands hands;
+  for (int h = 0; h < kHands; ++h) {
+    hands.tracked[h] = observer.hand_tracked[h];
+    hands.T_world_hand[h] = observer.hand_T_world[h];
+    hands.angles_rad[h] = observer.hand_angles_rad[h];
+  }
+  hands.active = active;
+  return hands;
+}
+
+// A hand target in the plane facing the viewer: the cursor (when it moved) sets x and y across
+// kLiveReachXM by kLiveReachYM, the wheel moves z by kLiveDepthStepM per step.
+void move_in_view_plane(const render::WindowInput& in, int fb_w, int fb_h,
+                        std::optional<std::pair<double, double>>& last_cursor,
+                        Eigen::Isometry3d& T_world_target) {
+  auto p = T_world_target.translation();
+  if (in.inside && (!last_cursor || last_cursor->first != in.cursor_x ||
+                    last_cursor->second != in.cursor_y)) {
+    p.x() = (in.cursor_x / fb_w - 0.5) * kLiveReachXM;
+    p.y() = (0.5 - in.cursor_y / fb_h) * kLiveReachYM;
+    last_cursor = std::make_pair(in.cursor_x, in.cursor_y);
+  }
+  p.z() = std::clamp(p.z() + in.scroll * kLiveDepthStepM, -0.2, 0.5);
+}
+
 // --tool flow: the tool a key chooses.
 std::optional<FlowToolKind> flow_tool_for_key(int key) {
   switch (key) {
@@ -232,15 +275,11 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
   auto write_clay = [&] { return tool.write_outputs(options.session_dir); };
 
   for (;;) {
-    if (hook) {
-      hook(window, result.frames, session_s);
-    }
-    window.poll_events();
-    const render::WindowInput in = window.take_input();
-    if (window.should_close()) {
-      result.exit_reason = "closed";
+    const std::optional<render::WindowInput> input = next_input(window, hook, session_s, result);
+    if (!input) {
       break;
     }
+    const render::WindowInput& in = *input;
     bool quit = false;
     for (const int key : in.keys_pressed) {
       if (key == 'Q' || key == 'E') {
@@ -448,15 +487,11 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
   const auto& mesh = tool.mesh();
 
   for (;;) {
-    if (hook) {
-      hook(window, result.frames, session_s);
-    }
-    window.poll_events();
-    const render::WindowInput in = window.take_input();
-    if (window.should_close()) {
-      result.exit_reason = "closed";
+    const std::optional<render::WindowInput> input = next_input(window, hook, session_s, result);
+    if (!input) {
       break;
     }
+    const render::WindowInput& in = *input;
     bool quit = false;
     for (const int key : in.keys_pressed) {
       if (key >= '1' && key <= '5') {
@@ -491,14 +526,7 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
     }
     const int fb_w = std::max(window.framebuffer_width(), 1);
     const int fb_h = std::max(window.framebuffer_height(), 1);
-    auto p = target.translation();
-    if (in.inside && (!last_cursor || last_cursor->first != in.cursor_x ||
-                      last_cursor->second != in.cursor_y)) {
-      p.x() = (in.cursor_x / fb_w - 0.5) * kLiveReachXM;
-      p.y() = (0.5 - in.cursor_y / fb_h) * kLiveReachYM;
-      last_cursor = std::make_pair(in.cursor_x, in.cursor_y);
-    }
-    p.z() = std::clamp(p.z() + in.scroll * kLiveDepthStepM, -0.2, 0.5);
+    move_in_view_plane(in, fb_w, fb_h, last_cursor, target);
 
     if (const std::uint64_t ticks = frame_clock.ticks_for_frame(result.ticks); ticks > 0) {
       runner.run(tick, ticks);
@@ -527,13 +555,7 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
     }
     const bool engaged = tool.snapshot() && tool.snapshot()->grab.engaged;
     const bool drawing = tool.snapshot() && tool.snapshot()->contact.count > 0;
-    SketchViewHands hands;
-    for (int h = 0; h < kHands; ++h) {
-      hands.tracked[h] = observer.hand_tracked[h];
-      hands.T_world_hand[h] = observer.hand_T_world[h];
-      hands.angles_rad[h] = observer.hand_angles_rad[h];
-    }
-    hands.active = fs.hand;
+    const SketchViewHands hands = view_hands(observer, fs.hand);
     const char* doing = tool.flowing() ? "flowing"
                         : engaged      ? "pulling"
                         : drawing      ? "drawing"
@@ -690,15 +712,11 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
   };
 
   for (;;) {
-    if (hook) {
-      hook(window, result.frames, session_s);
-    }
-    window.poll_events();
-    const render::WindowInput in = window.take_input();
-    if (window.should_close()) {
-      result.exit_reason = "closed";
+    const std::optional<render::WindowInput> input = next_input(window, hook, session_s, result);
+    if (!input) {
       break;
     }
+    const render::WindowInput& in = *input;
     bool quit = false;
     for (const int key : in.keys_pressed) {
       if (key >= '1' && key <= '5') {
@@ -723,14 +741,7 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
     }
     const int fb_w = std::max(window.framebuffer_width(), 1);
     const int fb_h = std::max(window.framebuffer_height(), 1);
-    auto target = plan.targets().hands[active].T_world_hand.translation();
-    if (in.inside && (!last_cursor || last_cursor->first != in.cursor_x ||
-                      last_cursor->second != in.cursor_y)) {
-      target.x() = (in.cursor_x / fb_w - 0.5) * kLiveReachXM;
-      target.y() = (0.5 - in.cursor_y / fb_h) * kLiveReachYM;
-      last_cursor = std::make_pair(in.cursor_x, in.cursor_y);
-    }
-    target.z() = std::clamp(target.z() + in.scroll * kLiveDepthStepM, -0.2, 0.5);
+    move_in_view_plane(in, fb_w, fb_h, last_cursor, plan.targets().hands[active].T_world_hand);
 
     // Session time: in step with wall time (or fixed per frame), as whole loop ticks.
     const auto now = WallClock::now();
@@ -762,13 +773,7 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
       }
       drawn_revision = tool.model_revision();
     }
-    SketchViewHands hands;
-    for (int h = 0; h < kHands; ++h) {
-      hands.tracked[h] = observer.hand_tracked[h];
-      hands.T_world_hand[h] = observer.hand_T_world[h];
-      hands.angles_rad[h] = observer.hand_angles_rad[h];
-    }
-    hands.active = active;
+    const SketchViewHands hands = view_hands(observer, active);
     char rate_text[64];
     std::snprintf(rate_text, sizeof rate_text, "haptic loop %.0f Hz", loop_rate_hz);
     const std::vector<std::string> lines = {
