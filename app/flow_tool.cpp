@@ -174,7 +174,10 @@ void FlowTool::publish() {
 void FlowTool::release() {
   if (grab_tracker_) {
     // Lazy merging on release: the grab pushed or pulled parts of the surface into each other.
-    for (int i = 0; i < 4; ++i) {
+    // A grab moves one region, so it makes one join: pushing the front of a head through its
+    // back makes one hole (merging every colliding patch it left made several tubes side by
+    // side, genus 4 for one push).
+    for (int i = 0; i < 1; ++i) {
       const auto pending = grab_tracker_->pending(*editor_);
       if (pending.empty()) {
         break;

@@ -1,7 +1,9 @@
 // `sculptbench script` with the one-shot surface-flow edits of seed 002 section 5.4: `flow.cut`
 // (an implicit primitive cuts the mesh), `flow.stitch` (the two boundary loops joined, the seam
 // smoothed), `flow.paste` (a disc patch pasted onto the surface); each is one History operation
-// that session.undo takes back; bad params exit 2 naming the field.
+// that session.undo takes back; bad params exit 2 naming the field. And the grab pushing the front
+// of a sphere through its back: the surface collides with itself and the release merges it into
+// one hole (genus 1), the hand feeling the spring through its guard.
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -131,6 +133,34 @@ TEST(ScriptFlowEdits, APastedPatchJoinsTheSurfaceAndKeepsItClosed) {
   EXPECT_TRUE(f.at("manifold").get<bool>());
   EXPECT_EQ(f.at("genus").get<int>(), 0);
   EXPECT_NE(r.summary.dump().find("flow: paste 1"), std::string::npos) << r.summary.dump();
+}
+
+TEST(ScriptFlowGrab, PushingTheFrontThroughTheBackMakesOneHole) {
+  json script = edit_script(json::array({event(0.05, "haptics.arm", {{"hand", "both"}})}));
+  script["duration_s"] = 9.0;
+  script["flow"] = {{"model", {{"sphere", {{"centre_m", {0.0, 0.05, 0.0}}, {"radius_m", 0.05}, {"subdivisions", 4}}}}},
+                    {"radius_m", 0.02},
+                    {"stiffness_n_per_m", 200},
+                    {"mobility", 0.5}};
+  // Grab the front (z 0.05), push it 14 cm back through the sphere, let go.
+  script["hands"] = {{"right",
+                      {{{"t_s", 0.0}, {"position_m", {0.0, 0.05, 0.2}}, {"posture", "open"}},
+                       {{"t_s", 1.5}, {"position_m", {0.0, 0.05, 0.055}}, {"posture", "open"}},
+                       {{"t_s", 2.0}, {"position_m", {0.0, 0.05, 0.055}}, {"posture", "fist"}},
+                       {{"t_s", 6.0}, {"position_m", {0.0, 0.05, -0.09}}, {"posture", "fist"}},
+                       {{"t_s", 7.0}, {"position_m", {0.0, 0.05, -0.09}}, {"posture", "open"}}}}};
+  const EditRun r = run(script, "flow_grab_push_through");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const json& f = r.summary.at("flow");
+  EXPECT_EQ(f.at("grabs").get<int>(), 1) << f.dump();
+  EXPECT_EQ(f.at("merges").get<int>(), 1) << f.dump();
+  EXPECT_TRUE(f.at("closed").get<bool>()) << f.dump();
+  EXPECT_TRUE(f.at("manifold").get<bool>()) << f.dump();
+  EXPECT_EQ(f.at("components").get<int>(), 1) << f.dump();
+  EXPECT_EQ(f.at("genus").get<int>(), 1) << f.dump();
+  const json& right = r.summary.at("hands").at("right");
+  EXPECT_EQ(right.at("trip_faults").get<std::string>(), "none") << right.dump();
+  EXPECT_GT(right.at("max_force_n").get<double>(), 1.0) << right.dump();  // the spring, felt
 }
 
 TEST(ScriptFlowEdits, BadEditsExit2NamingTheProblem) {
