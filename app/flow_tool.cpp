@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "modeling/flow/merge.h"
+#include "modeling/mesh/closest_point.h"
 #include "modeling/mesh/mesh_info.h"
 #include "modeling/mesh/mesh_io.h"
 #include "modeling/mesh/primitives.h"
@@ -16,30 +17,6 @@ namespace flow = modeling::flow;
 using V3 = Eigen::Vector3d;
 
 namespace {
-
-// The point of triangle abc closest to p (regions of the triangle's Voronoi diagram: the three
-// vertices, the three edges, the interior).
-V3 closest_point_on_triangle(const V3& p, const V3& a, const V3& b, const V3& c) noexcept {
-  const V3 ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0.0 && d2 <= 0.0) return a;
-  const V3 bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0.0 && d4 <= d3) return b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) return a + (d1 / (d1 - d3)) * ab;
-  const V3 cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0.0 && d5 <= d6) return c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) return a + (d2 / (d2 - d6)) * ac;
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0.0 && d4 - d3 >= 0.0 && d5 - d6 >= 0.0) {
-    return b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b);
-  }
-  const double inv = 1.0 / (va + vb + vc);
-  return a + ab * (vb * inv) + ac * (vc * inv);
-}
 
 int kind_index(FlowToolKind k) { return static_cast<int>(k); }
 
@@ -60,7 +37,7 @@ bool FlowContact::closest(const V3& q, V3& p, V3& n) const noexcept {
   double best = std::numeric_limits<double>::infinity();
   for (int i = 0; i < count; ++i) {
     const Triangle& t = triangles[static_cast<std::size_t>(i)];
-    const V3 x = closest_point_on_triangle(q, t.a, t.b, t.c);
+    const V3 x = modeling::closest_point_on_triangle(q, t.a, t.b, t.c);
     const double d2 = (x - q).squaredNorm();
     if (d2 < best) {
       best = d2;

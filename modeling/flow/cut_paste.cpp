@@ -15,6 +15,7 @@
 #include <Eigen/Sparse>
 
 #include "modeling/flow/curvature.h"
+#include "modeling/mesh/closest_point.h"
 #include "modeling/mesh/mesh_info.h"
 
 namespace sb::modeling::flow {
@@ -521,51 +522,6 @@ std::size_t add_band(MeshEditor& editor, const std::vector<VertexHandle>& la,
 
 // --- pasting ---------------------------------------------------------------------------------
 
-// Closest point of triangle (a, b, c) to p (Ericson, Real-Time Collision Detection 5.1.5), with
-// its barycentric coordinates.
-V3 closest_on_triangle(const V3& p, const V3& a, const V3& b, const V3& c, V3& bary) {
-  const V3 ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0.0 && d2 <= 0.0) {
-    bary = {1, 0, 0};
-    return a;
-  }
-  const V3 bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0.0 && d4 <= d3) {
-    bary = {0, 1, 0};
-    return b;
-  }
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) {
-    const double v = d1 / (d1 - d3);
-    bary = {1 - v, v, 0};
-    return a + v * ab;
-  }
-  const V3 cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0.0 && d5 <= d6) {
-    bary = {0, 0, 1};
-    return c;
-  }
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) {
-    const double w = d2 / (d2 - d6);
-    bary = {1 - w, 0, w};
-    return a + w * ac;
-  }
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0) {
-    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-    bary = {0, 1 - w, w};
-    return b + w * (c - b);
-  }
-  const double denom = 1.0 / (va + vb + vc);
-  const double v = vb * denom, w = vc * denom;
-  bary = {1 - v - w, v, w};
-  return a + ab * v + ac * w;
-}
-
 struct Projection {
   V3 point = V3::Zero();
   V3 normal = V3::UnitZ();  // interpolated vertex normal, unit
@@ -595,7 +551,7 @@ Projection project_onto(const MeshEditor& editor, const V3& p) {
     }
     V3 bary;
     const V3 q =
-        closest_on_triangle(p, editor.point(vs[0]), editor.point(vs[1]), editor.point(vs[2]), bary);
+        closest_point_on_triangle(p, editor.point(vs[0]), editor.point(vs[1]), editor.point(vs[2]), &bary);
     const double d = (q - p).squaredNorm();
     if (d < best) {
       best = d;

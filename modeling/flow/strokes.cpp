@@ -8,6 +8,7 @@
 #include <string>
 
 #include "modeling/flow/curvature.h"
+#include "modeling/mesh/closest_point.h"
 
 namespace sb::modeling::flow {
 
@@ -22,28 +23,6 @@ void require(bool ok, const std::string& field, double v, const std::string& exp
   }
 }
 
-V3 closest_on_triangle(const V3& p, const V3& a, const V3& b, const V3& c) {
-  // Ericson, Real-Time Collision Detection, 5.1.5.
-  const V3 ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return a;
-  const V3 bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + d1 / (d1 - d3) * ab;
-  const V3 cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + d2 / (d2 - d6) * ac;
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-    return b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b);
-  }
-  const double denom = 1.0 / (va + vb + vc);
-  return a + ab * (vb * denom) + ac * (vc * denom);
-}
 }  // namespace
 
 void validate(const StrokeParams& p) {
@@ -196,7 +175,7 @@ SurfacePoint closest_surface_point(const MeshEditor& editor, const V3& q) {
       const V3 a = editor.point(*it);
       const V3 b = editor.point(*++it);
       const V3 cc = editor.point(*++it);
-      const V3 x = closest_on_triangle(q, a, b, cc);
+      const V3 x = closest_point_on_triangle(q, a, b, cc);
       const double d2 = (x - q).squaredNorm();
       if (d2 < best_d2) {
         best_d2 = d2;

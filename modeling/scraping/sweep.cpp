@@ -10,6 +10,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "modeling/mesh/closest_point.h"
+
 namespace sb::modeling::scraping {
 
 namespace {
@@ -534,41 +536,16 @@ SurfaceNormalFn mesh_surface_normal(const TriMesh& mesh) {
     bad("surface mesh: no faces with area, expected a triangle mesh");
   }
   return [tris](const V3& p) {
-    // Closest point on each triangle (Ericson, Real-Time Collision Detection, 5.1.5).
+    // The face whose closest point is nearest.
     double best = std::numeric_limits<double>::infinity();
     V3 normal = V3::Zero();
     for (const auto& t : *tris) {
       const V3 &a = t[0], &b = t[1], &c = t[2];
-      const V3 ab = b - a, ac = c - a, ap = p - a;
-      const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-      V3 q;
-      if (d1 <= 0 && d2 <= 0) {
-        q = a;
-      } else {
-        const V3 bp = p - b;
-        const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-        const V3 cp = p - c;
-        const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-        const double vc = d1 * d4 - d3 * d2, vb = d5 * d2 - d1 * d6, va = d3 * d6 - d5 * d4;
-        if (d3 >= 0 && d4 <= d3) {
-          q = b;
-        } else if (d6 >= 0 && d5 <= d6) {
-          q = c;
-        } else if (vc <= 0 && d1 >= 0 && d3 <= 0) {
-          q = a + d1 / (d1 - d3) * ab;
-        } else if (vb <= 0 && d2 >= 0 && d6 <= 0) {
-          q = a + d2 / (d2 - d6) * ac;
-        } else if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-          q = b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b);
-        } else {
-          const double den = 1.0 / (va + vb + vc);
-          q = a + ab * (vb * den) + ac * (vc * den);
-        }
-      }
+      const V3 q = closest_point_on_triangle(p, a, b, c);
       const double d = (p - q).squaredNorm();
       if (d < best) {
         best = d;
-        normal = ab.cross(ac).normalized();
+        normal = (b - a).cross(c - a).normalized();
       }
     }
     return normal;
