@@ -93,9 +93,10 @@ struct FlowScratch {
 };
 thread_local FlowScratch g_flow;
 
-// The one-ring of v in vv_range's (clockwise) order, walked by hand (no circulator objects).
+// The outgoing halfedges of v in voh_range's (clockwise) order, walked by hand: the passes over
+// the region visit every edge of it, where circulator objects cost more than the work.
 template <class Fn>
-void for_each_neighbour(const TriMesh& mesh, VertexHandle v, Fn&& fn) {
+void for_each_outgoing(const TriMesh& mesh, VertexHandle v, Fn&& fn) {
   const HalfedgeHandle h0 = mesh.halfedge_handle(v);
   if (!h0.is_valid()) {
     return;
@@ -103,9 +104,15 @@ void for_each_neighbour(const TriMesh& mesh, VertexHandle v, Fn&& fn) {
   HalfedgeHandle h = h0;
   int n = 0;
   do {
-    fn(mesh.to_vertex_handle(h));
+    fn(h);
     h = mesh.next_halfedge_handle(mesh.opposite_halfedge_handle(h));
   } while (h != h0 && ++n < 1024);
+}
+
+// The one-ring of v in vv_range's (clockwise) order.
+template <class Fn>
+void for_each_neighbour(const TriMesh& mesh, VertexHandle v, Fn&& fn) {
+  for_each_outgoing(mesh, v, [&](HalfedgeHandle h) { fn(mesh.to_vertex_handle(h)); });
 }
 
 // Unit tangent of the boundary at a boundary vertex (from its previous to its next boundary
@@ -181,20 +188,6 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
     }
   };
   std::vector<HalfedgeHandle>& candidates = scratch.candidates;
-  // The outgoing halfedges of v in voh_range's (clockwise) order, walked by hand: the passes
-  // below visit every edge of the region, where circulator objects cost more than the work.
-  const auto for_each_outgoing = [&](VertexHandle v, auto&& fn) {
-    const HalfedgeHandle h0 = mesh.halfedge_handle(v);
-    if (!h0.is_valid()) {
-      return;
-    }
-    HalfedgeHandle h = h0;
-    int n = 0;
-    do {
-      fn(h);
-      h = mesh.next_halfedge_handle(mesh.opposite_halfedge_handle(h));
-    } while (h != h0 && ++n < 1024);
-  };
 
   // 1. Flips toward valence 6 (seed 004, 0.2.1): flip when sum (valence - target)^2 over the
   //    four vertices strictly drops. The region's valences come from the same walk that gathers
@@ -206,7 +199,7 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
     valence.next(mesh.n_vertices());
     for (const VertexHandle v : region) {
       int n = 0;
-      for_each_outgoing(v, [&](HalfedgeHandle h) {
+      for_each_outgoing(mesh, v, [&](HalfedgeHandle h) {
         ++n;
         const VertexHandle w = mesh.to_vertex_handle(h);
         if (v.idx() < w.idx() && in_region(w) && !mesh.is_boundary(mesh.edge_handle(h))) {
@@ -254,7 +247,7 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
       V3 mean = V3::Zero();
       V3 normal = V3::Zero();
       int n = 0;
-      for_each_outgoing(v, [&](HalfedgeHandle h) {
+      for_each_outgoing(mesh, v, [&](HalfedgeHandle h) {
         const V3 q = to_eigen(pts[mesh.to_vertex_handle(h).idx()]);
         mean += q;
         ++n;
@@ -293,7 +286,7 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
     const OpenMesh::Vec3d* pts = mesh.points();
     for (const VertexHandle v : region) {
       const V3 pv = to_eigen(pts[v.idx()]);
-      for_each_outgoing(v, [&](HalfedgeHandle h) {
+      for_each_outgoing(mesh, v, [&](HalfedgeHandle h) {
         const VertexHandle w = mesh.to_vertex_handle(h);
         if (v.idx() < w.idx() && in_region(w)) {
           const double l2 = (to_eigen(pts[w.idx()]) - pv).squaredNorm();
@@ -333,7 +326,7 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
     const OpenMesh::Vec3d* pts = mesh.points();
     for (const VertexHandle v : region) {
       const V3 pv = to_eigen(pts[v.idx()]);
-      for_each_outgoing(v, [&](HalfedgeHandle h) {
+      for_each_outgoing(mesh, v, [&](HalfedgeHandle h) {
         const VertexHandle w = mesh.to_vertex_handle(h);
         if (v.idx() < w.idx() && in_region(w) &&
             (to_eigen(pts[w.idx()]) - pv).squaredNorm() < min2) {
