@@ -14,6 +14,7 @@
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -54,18 +55,37 @@ class XvfbServer {
         pid_ = -1;
         return;
       }
+      // Ready when the display's socket exists and its lock names our server: another test
+      // process may have started a server on the same number at the same moment, and then ours
+      // exits while the socket (the other's) is there.
       const std::string socket = "/tmp/.X11-unix/X" + std::to_string(n);
-      for (int i = 0; i < 100 && !std::filesystem::exists(socket); ++i) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      const std::string lock = "/tmp/.X" + std::to_string(n) + "-lock";
+      bool ours = false;
+      for (int i = 0; i < 100; ++i) {
         int status = 0;
         if (waitpid(pid_, &status, WNOHANG) == pid_) {  // died: display taken meanwhile
           pid_ = -1;
           break;
         }
+        if (std::filesystem::exists(socket)) {
+          long owner = -1;
+          std::ifstream(lock) >> owner;
+          if (owner == static_cast<long>(pid_)) {
+            ours = true;
+            break;
+          }
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
       }
-      if (pid_ > 0 && std::filesystem::exists(socket)) {
+      if (ours) {
         ready_ = true;
         return;
+      }
+      if (pid_ > 0) {  // not ours after 5 s: give up on this number
+        kill(pid_, SIGTERM);
+        int status = 0;
+        waitpid(pid_, &status, 0);
+        pid_ = -1;
       }
     }
   }
