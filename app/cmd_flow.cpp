@@ -189,7 +189,7 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--primitive", o->primitive, "drill/blend/cut: sphere, cylinder, torus or box");
   sub->add_option("--centre", o->centre, "drill/blend/cut: primitive centre (X,Y,Z)");
-  sub->add_option("--axis", o->axis, "drill/blend/cut: cylinder/torus axis (X,Y,Z)")
+  sub->add_option("--axis", o->axis, "drill/blend/cut: cylinder/torus axis, the box's y axis (X,Y,Z)")
       ->capture_default_str();
   sub->add_option("--minor-radius", o->minor_radius, "drill/blend: torus tube radius (m)")
       ->check(CLI::NonNegativeNumber);
@@ -261,6 +261,10 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
       if (prim.kind == flow::ImplicitPrimitive::Kind::kBox) {
         require_set(op, "--half-extent", o->half_extent);
         prim.radius_m = prim.half_extent_m.norm();
+        if (!(prim.axis.norm() > 0.0)) {
+          throw UsageError("flow --axis " + o->axis + ": expected a non-zero direction");
+        }
+        prim.box_frame = flow::box_frame_along(prim.axis);  // its y axis along --axis
       }
       flow::validate(prim);
       return prim;

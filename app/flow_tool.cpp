@@ -370,9 +370,21 @@ void FlowTool::place_primitive(const V3& p_hand_m, const Eigen::Matrix3d& R_worl
   flow::ImplicitPrimitive prim = choice_.primitive;
   prim.centre_m = choice_.centre_m ? *choice_.centre_m : p_hand_m + choice_.offset_m;
   if (choice_.axis_from_hand >= 0 && choice_.axis_from_hand < 3) {
-    const V3 a = R_world_hand.col(choice_.axis_from_hand);
+    const int ax = choice_.axis_from_hand;
+    const V3 a = R_world_hand.col(ax);
     if (a.norm() > 0.0) {
       prim.axis = a.normalized();
+    }
+    if (prim.kind == flow::ImplicitPrimitive::Kind::kBox) {
+      // The box turns with the hand: its y axis is the chosen hand axis, its z and x the next
+      // two hand axes in cyclic order (a rotation).
+      Eigen::Matrix3d frame;
+      frame.col(0) = R_world_hand.col((ax + 2) % 3).normalized();
+      frame.col(1) = R_world_hand.col(ax).normalized();
+      frame.col(2) = R_world_hand.col((ax + 1) % 3).normalized();
+      if (frame.allFinite() && frame.determinant() > 0.5) {
+        prim.box_frame = frame;
+      }
     }
   }
   start_run(std::string("flow: ") + flow_tool_name(choice_.kind), flow::primitive_shape(prim),

@@ -381,6 +381,9 @@ modeling::flow::ImplicitPrimitive parse_primitive(const Ctx& c, const json& v, c
         c.fail(path + ".axis", a, "a non-zero direction or \"hand_x\", \"hand_y\", \"hand_z\"");
       }
       p.axis.normalize();
+      if (p.kind == K::kBox) {
+        p.box_frame = fl::box_frame_along(p.axis);
+      }
     }
   }
   try {

@@ -1,5 +1,6 @@
 #include "modeling/flow/implicit.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -32,6 +33,17 @@ void validate(const ImplicitPrimitive& p) {
       break;
     case ImplicitPrimitive::Kind::kBox:
       require(p.half_extent_m.minCoeff() > 0.0, "half_extent", p.half_extent_m.minCoeff(), "> 0");
+      require(p.box_frame.allFinite() &&
+                  (p.box_frame.transpose() * p.box_frame - Eigen::Matrix3d::Identity())
+                          .cwiseAbs()
+                          .maxCoeff() < 1e-6,
+              "frame orthonormality error",
+              (p.box_frame.transpose() * p.box_frame - Eigen::Matrix3d::Identity())
+                  .cwiseAbs()
+                  .maxCoeff(),
+              "< 1e-6 (the columns are the box's unit axes)");
+      require(p.box_frame.determinant() > 0.0, "frame determinant", p.box_frame.determinant(),
+              "+1 (a rotation, not a mirror)");
       break;
   }
 }
@@ -57,7 +69,7 @@ double signed_distance(const ImplicitPrimitive& p, const V3& x) {
       return std::hypot(r - p.radius_m, h) - p.minor_radius_m;
     }
     case ImplicitPrimitive::Kind::kBox: {
-      const V3 q = d.cwiseAbs() - p.half_extent_m;
+      const V3 q = (p.box_frame.transpose() * d).cwiseAbs() - p.half_extent_m;
       return q.cwiseMax(0.0).norm() + std::min(q.maxCoeff(), 0.0);
     }
   }
@@ -72,6 +84,13 @@ double bounding_radius(const ImplicitPrimitive& p) {
     case ImplicitPrimitive::Kind::kBox: return p.half_extent_m.norm();
   }
   return 0.0;
+}
+
+Eigen::Matrix3d box_frame_along(const V3& axis) {
+  if (!(axis.norm() > 0.0) || !axis.allFinite()) {
+    throw std::invalid_argument("box axis: expected a non-zero direction");
+  }
+  return Eigen::Quaterniond::FromTwoVectors(V3::UnitY(), axis.normalized()).toRotationMatrix();
 }
 
 ShapeField primitive_shape(const ImplicitPrimitive& p) {

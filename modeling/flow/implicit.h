@@ -1,7 +1,8 @@
 // Implicit primitives for blending (union: the mesh grows out to cover the primitive where they
 // overlap) and drilling (subtraction: the mesh is carved inward until it leaves the primitive),
 // seed 002 section 5 and seed 004. Each primitive is a signed distance function (negative inside,
-// exact for sphere, cylinder and torus, exact outside and a lower bound inside for the box); the
+// exact for sphere, cylinder and torus, exact outside and a lower bound inside for the box, which
+// may be turned any way: its frame holds its own axes); the
 // affected region (the mesh vertices inside the primitive) is made active and flows by
 // shape_flow.h until it stops on the primitive's surface.
 //
@@ -28,8 +29,14 @@ struct ImplicitPrimitive {
   double radius_m = 0.1;        // sphere radius, cylinder radius, torus major radius
   double minor_radius_m = 0.0;  // torus tube radius
   double half_length_m = 0.1;   // cylinder half length (capped)
-  Eigen::Vector3d half_extent_m = Eigen::Vector3d::Constant(0.1);  // box, axis-aligned
+  Eigen::Vector3d half_extent_m = Eigen::Vector3d::Constant(0.1);  // box, along its own axes
+  // Box: its own x, y, z axes in the world (the columns; orthonormal, right-handed).
+  Eigen::Matrix3d box_frame = Eigen::Matrix3d::Identity();
 };
+
+// The box frame whose y axis is `axis` (normalised; non-zero), turned from the world's by the
+// shortest rotation taking the world's y onto it: [0, 1, 0] gives the identity.
+Eigen::Matrix3d box_frame_along(const Eigen::Vector3d& axis);
 
 // Throws std::invalid_argument naming the field.
 void validate(const ImplicitPrimitive& primitive);

@@ -230,6 +230,49 @@ TEST(FlowTool, BlendingATorusRingThroughTheSphereAddsAHandle) {
   history.clear();
 }
 
+TEST(FlowTool, ABoxHeldInTheHandTurnsWithIt) {
+  // A slot 4 cm long, 1.2 cm wide and 2 cm deep, sunk into the sphere's top (+z): the hand is
+  // turned a quarter about z, so the slot's length (the box's x) runs along the world's y.
+  FlowTool tool(sphere_spec());
+  FlowToolChoice c;
+  c.kind = FlowToolKind::kDrill;
+  c.primitive.kind = modeling::flow::ImplicitPrimitive::Kind::kBox;
+  c.primitive.half_extent_m = V3(0.02, 0.006, 0.02);
+  c.primitive.radius_m = c.primitive.half_extent_m.norm();
+  c.axis_from_hand = 1;  // "hand_y": the box takes the hand's frame
+  c.centre_m = V3(0.0, 0.0, kR);
+  c.speed_m_per_s = 0.04;
+  tool.set_tool(c);
+  const Eigen::Matrix3d turned =
+      Eigen::AngleAxisd(0.5 * 3.14159265358979, V3::UnitZ()).toRotationMatrix();
+  std::int64_t t = 0;
+  for (int i = 0; i < 6; ++i, t += kTick) {
+    tool.step(t, true, i >= 2 && i < 4, V3(0.0, 0.0, 0.1), turned);
+  }
+  Driver d{tool, t};
+  d.settle();
+  ASSERT_FALSE(tool.flowing());
+  // The lowest point of the top within 3 mm of (x, y) on the plan.
+  const auto floor_at = [&tool](double x, double y) {
+    double z_min = 1.0;
+    const auto& mesh = tool.mesh();
+    for (const auto v : mesh.vertices()) {
+      const auto& p = mesh.point(v);
+      if (!mesh.status(v).deleted() && p[2] > 0.0 && std::hypot(p[0] - x, p[1] - y) < 0.003) {
+        z_min = std::min(z_min, static_cast<double>(p[2]));
+      }
+    }
+    return z_min;
+  };
+  // Along y the top is carved down to the box's floor (kR - 0.02); across (along x) it is not.
+  EXPECT_NEAR(floor_at(0.0, 0.012), kR - 0.02, 0.002);
+  EXPECT_GT(floor_at(0.012, 0.0), 0.046);
+  const auto info = info_of(tool);
+  EXPECT_TRUE(info.manifold);
+  EXPECT_TRUE(info.closed);
+  EXPECT_EQ(info.genus.value_or(-1), 0);
+}
+
 TEST(FlowTool, BadToolParametersNameTheField) {
   FlowTool tool(sphere_spec(2));
   FlowToolChoice c = stroke_tool(FlowToolKind::kEmboss);

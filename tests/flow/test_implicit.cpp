@@ -45,6 +45,37 @@ TEST(Implicit, SignedDistances) {
   EXPECT_THROW(validate(t), std::invalid_argument);
 }
 
+TEST(Implicit, ABoxTurnsWithItsFrame) {
+  ImplicitPrimitive b;
+  b.kind = ImplicitPrimitive::Kind::kBox;
+  b.centre_m = {0.5, 0, 0};
+  b.half_extent_m = {0.1, 1.0, 0.2};
+  // Its y axis along the world's x: the long side now lies along x.
+  b.box_frame = box_frame_along({1, 0, 0});
+  EXPECT_NEAR((b.box_frame.col(1) - Eigen::Vector3d::UnitX()).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(b.box_frame.determinant(), 1.0, 1e-12);
+  EXPECT_NO_THROW(validate(b));
+  EXPECT_NEAR(signed_distance(b, {1.2, 0, 0}), -0.1, 1e-12);   // inside, 0.1 from its long faces
+  EXPECT_NEAR(signed_distance(b, {2.0, 0, 0}), 0.5, 1e-12);    // beyond its end
+  // The two short sides: 0.1 and 0.2 along the frame's x and z, whichever world axes they are.
+  const Eigen::Vector3d side_x = b.box_frame.col(0);
+  const Eigen::Vector3d side_z = b.box_frame.col(2);
+  EXPECT_NEAR(signed_distance(b, b.centre_m + 0.5 * side_x), 0.4, 1e-12);
+  EXPECT_NEAR(signed_distance(b, b.centre_m + 0.5 * side_z), 0.3, 1e-12);
+  // Turned 45 degrees about z: a point on the diagonal is on its axis.
+  b.box_frame = box_frame_along({1, 1, 0});
+  EXPECT_NEAR(signed_distance(b, b.centre_m + 0.9 * Eigen::Vector3d(1, 1, 0).normalized()), -0.1,
+              1e-12);
+  EXPECT_EQ(box_frame_along({0, 1, 0}), Eigen::Matrix3d::Identity());
+  EXPECT_NEAR((box_frame_along({0, -1, 0}).col(1) + Eigen::Vector3d::UnitY()).norm(), 0.0, 1e-12);
+  // A frame that is not a rotation is refused.
+  b.box_frame = Eigen::Matrix3d::Identity() * 2.0;
+  EXPECT_THROW(validate(b), std::invalid_argument);
+  b.box_frame = Eigen::Vector3d(1, 1, -1).asDiagonal();
+  EXPECT_THROW(validate(b), std::invalid_argument);
+  EXPECT_THROW(box_frame_along(Eigen::Vector3d::Zero()), std::invalid_argument);
+}
+
 FlowParams primitive_flow() {
   FlowParams p;
   p.remesh.max_edge_m = 0.1;
