@@ -83,7 +83,7 @@ def head():
                  "hand": "right", "radius_m": 0.035, "stiffness_n_per_m": 100, "mobility": 0.5,
                  "geometry_rate_hz": 60},
         "hands": s.keys,
-        "head": [{"t_s": 0.0, "position_m": [0.25, 0.2, 0.45]}],
+        "head": [{"t_s": 0.0, "position_m": list(head)}],
         "events": [{"t_s": 0.05, "name": "haptics.arm", "params": {"hand": "both"}},
                    {"t_s": round(last + 0.2, 2), "name": "session.undo"},
                    {"t_s": round(last + 0.4, 2), "name": "session.redo"}],
@@ -130,7 +130,7 @@ def place(s, position, hold_s=0.6, wait_s=1.0):
     s.right(wait_s)
 
 
-def script(name, duration, flow, s, events, frame):
+def script(name, duration, flow, s, events, frame, head=(0.25, 0.2, 0.45)):
     return {
         "format": "sculptbench-script",
         "version": 2,
@@ -139,7 +139,7 @@ def script(name, duration, flow, s, events, frame):
         "duration_s": round(duration, 1),
         "flow": flow,
         "hands": s.keys,
-        "head": [{"t_s": 0.0, "position_m": [0.25, 0.2, 0.45]}],
+        "head": [{"t_s": 0.0, "position_m": list(head)}],
         "events": [{"t_s": 0.05, "name": "haptics.arm", "params": {"hand": "both"}}] + events,
         "frames": [{"t_s": round(duration - 0.3, 1), "name": frame, "output": "anaglyph"}],
     }
@@ -186,8 +186,9 @@ def starfish():
     s.right(0.5)
     flow = {"model": {"sphere": {"centre_m": centre, "radius_m": r, "subdivisions": 4}},
             "hand": "right", "geometry_rate_hz": 60}
+    # Seen from above, as it lies.
     return script("a starfish grown from a sphere by five strokes in the air", s.t + 0.8, flow,
-                  s, events, "starfish")
+                  s, events, "starfish", head=(0.0, 0.42, 0.32))
 
 
 def bunny_bank():
