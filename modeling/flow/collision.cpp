@@ -121,6 +121,85 @@ bool within_rings(const TriMesh& mesh, VertexHandle a, VertexHandle b, int rings
 
 namespace {
 
+// A bound on the normals of a set of vertices (those of a grid cell, or its probes): every
+// normal n of the set with n != 0 is within the angle a of the axis (cos_a = min axis . n > 0).
+// Two cones whose axes make the angle t bound the dot product of any two of their normals from
+// below by cos(t + a1 + a2) (triangle inequality on the sphere; when t + a1 + a2 < pi), so a
+// pair of cells whose bound is at least max_normal_dot holds no pair that passes the normal
+// test: such cells are skipped without a distance test. A zero normal dots to exactly 0 with
+// anything, so it passes the test only when max_normal_dot > 0: it is left out of the cone
+// otherwise and makes the cone unbounded then (as does a non-finite normal).
+struct NormalCone {
+  V3 axis = V3::Zero();
+  double cos_a = 1.0, sin_a = 0.0;
+  bool unbounded = false;  // no useful bound: the cell is always tested
+  bool empty = true;       // no normal that can pass the test: the cell is never tested
+};
+
+template <class Normals, class Range>
+NormalCone normal_cone(Normals&& normal_of, const Range& vertices, double max_normal_dot) {
+  NormalCone cone;
+  V3 sum = V3::Zero();
+  for (const auto v : vertices) {
+    const V3& n = normal_of(v);
+    if (!n.allFinite()) {
+      cone.unbounded = true;
+      return cone;
+    }
+    if (n.x() == 0.0 && n.y() == 0.0 && n.z() == 0.0) {
+      if (max_normal_dot > 0.0) {
+        cone.unbounded = true;
+        return cone;
+      }
+      continue;
+    }
+    sum += n;
+    cone.empty = false;
+  }
+  if (cone.empty) {
+    return cone;
+  }
+  const double l = sum.norm();
+  if (!(l > 0.0)) {
+    cone.unbounded = true;
+    return cone;
+  }
+  cone.axis = sum / l;
+  double cos_a = 1.0;
+  for (const auto v : vertices) {
+    const V3& n = normal_of(v);
+    if (n.x() != 0.0 || n.y() != 0.0 || n.z() != 0.0) {
+      cos_a = std::min(cos_a, cone.axis.dot(n));
+    }
+  }
+  if (!(cos_a > 0.0)) {  // half-angle of 90 deg or more: no use bounding it
+    cone.unbounded = true;
+    return cone;
+  }
+  cone.cos_a = std::min(cos_a, 1.0);
+  cone.sin_a = std::sqrt(std::max(0.0, 1.0 - cone.cos_a * cone.cos_a));
+  return cone;
+}
+
+// Whether a normal of cone p and one of cone q can have p . q < max_normal_dot. Conservative
+// by a margin (1e-9) far above the rounding of the dot products it stands for.
+bool may_face(const NormalCone& p, const NormalCone& q, double max_normal_dot) {
+  if (p.empty || q.empty) {
+    return false;
+  }
+  if (p.unbounded || q.unbounded) {
+    return true;
+  }
+  const double cos_t = std::clamp(p.axis.dot(q.axis), -1.0, 1.0);
+  const double sin_t = p.axis.cross(q.axis).norm();
+  const double cos_b = p.cos_a * q.cos_a - p.sin_a * q.sin_a;  // b = a_p + a_q < pi
+  const double sin_b = p.sin_a * q.cos_a + p.cos_a * q.sin_a;
+  if (cos_t < -cos_b) {
+    return true;  // t + b > pi: the two may be exactly opposite
+  }
+  return cos_t * cos_b - sin_t * sin_b < max_normal_dot + 1e-9;
+}
+
 // Per-vertex marks of one query: probes, vertices whose cell was done, and the ring
 // neighbourhood of the probe being tested. Valid when equal to the current epoch, so nothing is
 // cleared per query; all buffers are reused, so a query allocates nothing in steady state.
@@ -141,7 +220,11 @@ struct QueryScratch {
   std::vector<std::uint32_t> slot_epoch = std::vector<std::uint32_t>(kBucketSlots, 0);
   std::vector<const std::vector<int>*> slot_bucket =
       std::vector<const std::vector<int>*>(kBucketSlots, nullptr);
-  const std::vector<int>* bucket(const VertexGrid& grid, const Eigen::Vector3i& c) {
+  // The normal cone of each cached cell's vertices, computed when first asked for.
+  std::vector<std::uint8_t> slot_has_cone = std::vector<std::uint8_t>(kBucketSlots, 0);
+  std::vector<NormalCone> slot_cone = std::vector<NormalCone>(kBucketSlots);
+  // The slot of a cell (its bucket: slot_bucket[slot], nullptr when the cell is empty).
+  std::size_t slot_of(const VertexGrid& grid, const Eigen::Vector3i& c) {
     const auto u = [](int v) { return static_cast<std::uint64_t>(v + (1 << 20)) & 0x1FFFFFu; };
     const std::uint64_t key = (u(c.x()) << 42) | (u(c.y()) << 21) | u(c.z());
     const std::size_t slot = static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> 51);
@@ -149,8 +232,12 @@ struct QueryScratch {
       slot_epoch[slot] = epoch;
       slot_key[slot] = key;
       slot_bucket[slot] = grid.bucket(c);
+      slot_has_cone[slot] = 0;
     }
-    return slot_bucket[slot];
+    return slot;
+  }
+  const std::vector<int>* bucket(const VertexGrid& grid, const Eigen::Vector3i& c) {
+    return slot_bucket[slot_of(grid, c)];
   }
   void start(std::size_t n) {
     if (probe.size() < n) {
@@ -230,6 +317,8 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
         s.cell_probes.push_back(VertexHandle(v));
       }
     }
+    const auto normal_of = [&](auto v) -> const V3& { return normals.get(mesh, VertexHandle(v)); };
+    const NormalCone probe_cone = normal_cone(normal_of, s.cell_probes, params.max_normal_dot);
     // The candidates of the cell's probes (all vertices of the cells around it), gathered into
     // contiguous arrays once, cell by cell, so that the distance test over them is a tight loop
     // and a probe skips whole cells farther than r from it.
@@ -244,8 +333,18 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
       for (int y = -k; y <= k; ++y) {
         for (int z = -k; z <= k; ++z) {
           const Eigen::Vector3i nc = c + Eigen::Vector3i(x, y, z);
-          const std::vector<int>* b = s.bucket(grid, nc);
+          const std::size_t slot = s.slot_of(grid, nc);
+          const std::vector<int>* b = s.slot_bucket[slot];
           if (b == nullptr) {
+            continue;
+          }
+          // Cells whose normals cannot face the probes' (all of one smooth sheet): no pair
+          // of them passes the normal test, so none is gathered or measured.
+          if (!s.slot_has_cone[slot]) {
+            s.slot_cone[slot] = normal_cone(normal_of, *b, params.max_normal_dot);
+            s.slot_has_cone[slot] = 1;
+          }
+          if (!may_face(probe_cone, s.slot_cone[slot], params.max_normal_dot)) {
             continue;
           }
           // A pair of two probes is tested once: from the cell at a lexicographically

@@ -15,10 +15,15 @@
 //     closer than r over several rings, never collides with itself).
 // The query walks the grid cell by cell: each cell holding a probed vertex has the buckets of
 // the cells around it looked up once for all its probes (not once per vertex), a pair of two
-// probed vertices is tested once, and the tests run cheapest first (distance, normals, then the
-// ring exclusion: one bounded breadth-first stamp of the probe's neighbourhood, made only when a
-// candidate passes the first two tests and shared by all its candidates). A smooth surface thus
-// costs a few distance tests and normals per probed vertex and no ring search at all.
+// probed vertices is tested once, and the tests run cheapest first. First whole cells: each
+// cell's normals are bounded by a cone (axis and half-angle), and a cell whose cone cannot face
+// the cone of the probes' normals (the lower bound cos(angle between axes + both half-angles)
+// of every normal dot product is at least max_normal_dot) holds no pair that could pass the
+// normal test, so it is skipped without gathering or measuring its vertices. Then, in the cells
+// left, distance, normals, and the ring exclusion (one bounded breadth-first stamp of the
+// probe's neighbourhood, made only when a candidate passes the first two tests and shared by all
+// its candidates). A smooth surface thus costs a normal per vertex near the probes and a cone
+// test per pair of neighbouring cells: no distance test and no ring search at all.
 //
 // Lazy merging: CollisionTracker freezes both vertices of every colliding pair (the flow then
 // leaves them where they are, flow.h) and keeps the pairs until the model comes to rest or a

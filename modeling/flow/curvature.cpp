@@ -43,15 +43,24 @@ double face_area(const TriMesh& mesh, TriMesh::FaceHandle f) {
 }
 
 Eigen::Vector3d vertex_normal(const TriMesh& mesh, TriMesh::VertexHandle v) {
-  const V3 p = to_eigen(mesh.point(v));
+  // The outgoing halfedges walked by hand in voh_range's order (the same sum, bit for bit):
+  // collision detection asks for the normal of every vertex near the moving region each step,
+  // where the circulator objects cost more than the six cross products.
+  const OpenMesh::Vec3d* pts = mesh.points();
+  const V3 p = to_eigen(pts[v.idx()]);
   V3 n = V3::Zero();
-  for (auto h : mesh.voh_range(v)) {
-    if (mesh.is_boundary(h)) {
-      continue;
-    }
-    const V3 a = to_eigen(mesh.point(mesh.to_vertex_handle(h)));
-    const V3 b = to_eigen(mesh.point(mesh.to_vertex_handle(mesh.next_halfedge_handle(h))));
-    n += (a - p).cross(b - p);
+  const TriMesh::HalfedgeHandle h0 = mesh.halfedge_handle(v);
+  if (h0.is_valid()) {
+    TriMesh::HalfedgeHandle h = h0;
+    int guard = 0;
+    do {
+      if (!mesh.is_boundary(h)) {
+        const V3 a = to_eigen(pts[mesh.to_vertex_handle(h).idx()]);
+        const V3 b = to_eigen(pts[mesh.to_vertex_handle(mesh.next_halfedge_handle(h)).idx()]);
+        n += (a - p).cross(b - p);
+      }
+      h = mesh.next_halfedge_handle(mesh.opposite_halfedge_handle(h));
+    } while (h != h0 && ++guard < 1024);
   }
   const double l = n.norm();
   return l > 0.0 ? V3(n / l) : V3::Zero();

@@ -124,7 +124,8 @@ TEST(Collision, FindsTwoApproachingSheetsAndIgnoresTheirOwnNeighbours) {
 
 // The cell-wise query (collision.h) finds exactly the pairs of the definition, checked by brute
 // force over all pairs: two spheres pushed into each other by random dents, probed by random
-// subsets (a pair counts when at least one of its vertices is probed).
+// subsets (a pair counts when at least one of its vertices is probed), at the default normal
+// threshold and at looser ones where the cells' normal cones cull little.
 TEST(Collision, CellWiseQueryFindsTheSamePairsAsBruteForceOnRandomPushes) {
   TriMesh mesh = make_icosphere(1.0, 3);
   TriMesh b = make_icosphere(1.0, 3);
@@ -160,28 +161,52 @@ TEST(Collision, CellWiseQueryFindsTheSamePairsAsBruteForceOnRandomPushes) {
         probed[static_cast<std::size_t>(v.idx())] = 1;
       }
     }
-    std::vector<std::pair<int, int>> expected;
+    // The default normal threshold, and thresholds at which the cells' normal cones (the
+    // query's culling) decide little or nothing: a right angle, and nearly parallel normals
+    // (most pairs within the radius pass the normal test and the ring exclusion decides).
+    const std::vector<double> thresholds = {p.max_normal_dot, 0.0, 0.999};
+    std::vector<std::vector<std::pair<int, int>>> expected(thresholds.size());
     for (auto a : mesh.vertices()) {
       for (auto c : mesh.vertices()) {
         if (a.idx() >= c.idx() || !(probed[static_cast<std::size_t>(a.idx())] ||
                                     probed[static_cast<std::size_t>(c.idx())])) {
           continue;
         }
-        if ((ed.point(a) - ed.point(c)).squaredNorm() < p.radius_m * p.radius_m &&
-            vertex_normal(mesh, a).dot(vertex_normal(mesh, c)) < p.max_normal_dot &&
-            !within_rings(mesh, a, c, p.neighbour_rings)) {
-          expected.emplace_back(a.idx(), c.idx());
+        if ((ed.point(a) - ed.point(c)).squaredNorm() >= p.radius_m * p.radius_m) {
+          continue;
+        }
+        const double dot = vertex_normal(mesh, a).dot(vertex_normal(mesh, c));
+        bool near_on_mesh = false;
+        bool rings_known = false;
+        for (std::size_t t = 0; t < thresholds.size(); ++t) {
+          if (!(dot < thresholds[t])) {
+            continue;
+          }
+          if (!rings_known) {
+            near_on_mesh = within_rings(mesh, a, c, p.neighbour_rings);
+            rings_known = true;
+          }
+          if (!near_on_mesh) {
+            expected[t].emplace_back(a.idx(), c.idx());
+          }
         }
       }
     }
-    std::vector<std::pair<int, int>> got;
-    for (const auto& c : find_collisions(ed, probe, p)) {
-      ASSERT_LT(c.a.idx(), c.b.idx());
-      got.emplace_back(c.a.idx(), c.b.idx());
+    for (std::size_t t = 0; t < thresholds.size(); ++t) {
+      CollisionParams pt = p;
+      pt.max_normal_dot = thresholds[t];
+      std::vector<std::pair<int, int>> got;
+      for (const auto& c : find_collisions(ed, probe, pt)) {
+        ASSERT_LT(c.a.idx(), c.b.idx());
+        got.emplace_back(c.a.idx(), c.b.idx());
+      }
+      EXPECT_TRUE(std::is_sorted(got.begin(), got.end()))
+          << "round " << round << " max_normal_dot " << pt.max_normal_dot;
+      EXPECT_EQ(got, expected[t]) << "round " << round << " max_normal_dot " << pt.max_normal_dot;
+      found_total += t == 0 ? got.size() : 0;
     }
-    EXPECT_TRUE(std::is_sorted(got.begin(), got.end())) << "round " << round;
-    EXPECT_EQ(got, expected) << "round " << round;
-    found_total += got.size();
+    // The loosest threshold finds more than the default (the comparison is not vacuous).
+    EXPECT_GT(expected.back().size(), expected.front().size()) << "round " << round;
   }
   EXPECT_GT(found_total, 0u);  // the pushes did bring the sheets together
 }
