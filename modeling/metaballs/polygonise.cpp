@@ -192,6 +192,16 @@ float line_d2(const NearLine& l, float px, float py, float pz) {
   return ex * ex + ey * ey + ez * ez;
 }
 
+// A metaline in single precision relative to `origin`.
+NearLine near_line(const Metaline& line, const Eigen::Vector3d& origin) {
+  const Eigen::Vector3d a = line.a - origin;
+  const Eigen::Vector3d u = line.b - line.a;
+  const double uu = u.squaredNorm();
+  return {static_cast<float>(a.x()), static_cast<float>(a.y()), static_cast<float>(a.z()),
+          static_cast<float>(u.x()), static_cast<float>(u.y()), static_cast<float>(u.z()),
+          uu > 0.0 ? static_cast<float>(1.0 / uu) : 0.0f, static_cast<float>(line.influence)};
+}
+
 // Portable version: rows of kB points, the compiler vectorises the inner loops.
 void near_sums_portable(const NearSumInput& in, double* acc) {
   std::array<float, kB> xs{};
@@ -491,6 +501,133 @@ void near_sums(const NearSumInput& in, double* acc) {
   near_sums_portable(in, acc);
 }
 
+// Sum over metaballs (soa: n centre x, n y, n z, n influences, n a multiple of 8, padding with
+// influence 0) of the kernel at one point, in float: 8 lanes, each adding at most kNearChunk terms
+// in float before they go to a double, so that the rounding bound of near_sums holds.
+[[gnu::always_inline]] inline double ball_point_sum_body(bool inverse, float inv_r2, float px,
+                                                         float py, float pz, const float* soa,
+                                                         std::size_t n) {
+  constexpr std::size_t kLanes = 8;
+  const float* cx = soa;
+  const float* cy = soa + n;
+  const float* cz = soa + 2 * n;
+  const float* t = soa + 3 * n;
+  std::array<double, kLanes> total{};
+  for (std::size_t c0 = 0; c0 < n; c0 += kLanes * kNearChunk) {
+    const std::size_t c1 = std::min(n, c0 + kLanes * kNearChunk);
+    std::array<float, kLanes> part{};
+    for (std::size_t i = c0; i < c1; i += kLanes) {
+      for (std::size_t l = 0; l < kLanes; ++l) {
+        const float dx = px - cx[i + l];
+        const float dy = py - cy[i + l];
+        const float dz = pz - cz[i + l];
+        const float d2 = dx * dx + dy * dy + dz * dz;
+        if (inverse) {
+          part[l] += t[i + l] / (1.0f + d2);
+        } else {
+          const float w = std::max(0.0f, 1.0f - d2 * inv_r2);
+          part[l] += t[i + l] * w * w * w;
+        }
+      }
+    }
+    for (std::size_t l = 0; l < kLanes; ++l) {
+      total[l] += static_cast<double>(part[l]);
+    }
+  }
+  double sum = 0.0;
+  for (std::size_t l = 0; l < kLanes; ++l) {
+    sum += total[l];
+  }
+  return sum;
+}
+
+#ifdef SB_METABALLS_AVX2
+__attribute__((target("avx2,fma"))) double ball_point_sum_avx2(bool inverse, float inv_r2,
+                                                                float px, float py, float pz,
+                                                                const float* soa, std::size_t n) {
+  const float* cx = soa;
+  const float* cy = soa + n;
+  const float* cz = soa + 2 * n;
+  const float* t = soa + 3 * n;
+  const __m256 vx = _mm256_set1_ps(px);
+  const __m256 vy = _mm256_set1_ps(py);
+  const __m256 vz = _mm256_set1_ps(pz);
+  const __m256 ir2 = _mm256_set1_ps(inv_r2);
+  __m256d lo = _mm256_setzero_pd();
+  __m256d hi = _mm256_setzero_pd();
+  for (std::size_t c0 = 0; c0 < n; c0 += 8 * kNearChunk) {
+    const std::size_t c1 = std::min(n, c0 + 8 * kNearChunk);
+    __m256 part = _mm256_setzero_ps();
+    for (std::size_t i = c0; i < c1; i += 8) {
+      const __m256 dx = _mm256_sub_ps(vx, _mm256_loadu_ps(cx + i));
+      const __m256 dy = _mm256_sub_ps(vy, _mm256_loadu_ps(cy + i));
+      const __m256 dz = _mm256_sub_ps(vz, _mm256_loadu_ps(cz + i));
+      const __m256 d2 =
+          _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
+      part = _mm256_add_ps(part, kernel_avx2(inverse, d2, _mm256_loadu_ps(t + i), ir2));
+    }
+    lo = _mm256_add_pd(lo, _mm256_cvtps_pd(_mm256_castps256_ps128(part)));
+    hi = _mm256_add_pd(hi, _mm256_cvtps_pd(_mm256_extractf128_ps(part, 1)));
+  }
+  alignas(32) double out[8];
+  _mm256_store_pd(out, lo);
+  _mm256_store_pd(out + 4, hi);
+  double sum = 0.0;
+  for (const double x : out) {
+    sum += x;
+  }
+  return sum;
+}
+#endif
+
+double ball_point_sum(bool inverse, float inv_r2, float px, float py, float pz, const float* soa,
+                      std::size_t n) {
+#ifdef SB_METABALLS_AVX2
+  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  if (avx2) {
+    return ball_point_sum_avx2(inverse, inv_r2, px, py, pz, soa, n);
+  }
+#endif
+  return ball_point_sum_body(inverse, inv_r2, px, py, pz, soa, n);
+}
+
+// Sum over metalines of the kernel at one point, in float kNearChunk terms at a time.
+double line_point_sum(bool inverse, float inv_r2, float px, float py, float pz,
+                      const std::vector<NearLine>& lines) {
+  double sum = 0.0;
+  for (std::size_t l0 = 0; l0 < lines.size(); l0 += kNearChunk) {
+    const std::size_t l1 = std::min(lines.size(), l0 + kNearChunk);
+    float part = 0.0f;
+    for (std::size_t li = l0; li < l1; ++li) {
+      const auto& l = lines[li];
+      const float d2 = line_d2(l, px - l.ax, py - l.ay, pz - l.az);
+      if (inverse) {
+        part += l.t / (1.0f + d2);
+      } else {
+        const float w = std::max(0.0f, 1.0f - d2 * inv_r2);
+        part += l.t * w * w * w;
+      }
+    }
+    sum += static_cast<double>(part);
+  }
+  return sum;
+}
+
+// Trilinear interpolation of 8 corner values (bit 0: x, 1: y, 2: z) at local point (i, j, k) of a
+// block owning n points per axis.
+double trilinear(const std::array<double, 8>& f, const Eigen::Vector3i& n, int i, int j, int k) {
+  const double tx = n.x() > 1 ? static_cast<double>(i) / (n.x() - 1) : 0.0;
+  const double ty = n.y() > 1 ? static_cast<double>(j) / (n.y() - 1) : 0.0;
+  const double tz = n.z() > 1 ? static_cast<double>(k) / (n.z() - 1) : 0.0;
+  const double x00 = f[0] + tx * (f[1] - f[0]);
+  const double x10 = f[2] + tx * (f[3] - f[2]);
+  const double x01 = f[4] + tx * (f[5] - f[4]);
+  const double x11 = f[6] + tx * (f[7] - f[6]);
+  const double y0 = x00 + ty * (x10 - x00);
+  const double y1 = x01 + ty * (x11 - x01);
+  return y0 + tz * (y1 - y0);
+}
+
 // Bound, in cells, of how far an edge vertex interpolated from two values that differ by delta
 // and each carry an error of at most e is from the vertex the exact values give: with
 // t = (K - v0) / (v1 - v0) and errors d0, d1, the exact t moves by
@@ -605,6 +742,30 @@ struct Block {
   std::vector<std::uint32_t> near_lines;
   bool has_far = false;
   std::array<double, 8> far{};  // far field at the owned box corners (bit 0: x, 1: y, 2: z)
+  // The two passes (see the header comment): the primitives near for the strict budget but far
+  // for the loose one, and their sum at the owned box's corners. A loose value A holds them
+  // interpolated; its strict value is A - trilinear(mid_far) + their exact sum at the point.
+  std::vector<std::uint32_t> mid_balls;
+  std::vector<std::uint32_t> mid_lines;
+  std::array<double, 8> mid_far{};
+  double loose_bound = 0.0;  // bound of a loose value's error when computed
+  double sign_margin = std::numeric_limits<double>::infinity();  // min |A - K| - loose_bound
+  double loose_vmax = 0.0;   // largest |A|, for the rounding bound
+  double mid_vmax = 0.0;     // largest sum of the mid primitives at a strict point
+  double strict_far_bound = 0.0;
+  // A changed mid primitive's change was added to the values (or a changed mid metaline's drift
+  // kept): the correction from a loose to a strict value can no longer be computed from the
+  // current model.
+  bool mid_dirty = false;
+  std::uint32_t held_count = 0;   // points whose values it holds
+  std::uint32_t loose_count = 0;  // of those, holding only a loose value
+  // Per row (j + kB k), bit i: the point's value is >= K; the point holds a strict (or clipped)
+  // value; the point is an end of a crossing edge some active block reads (pass 3a: ends in this
+  // block, and per + face neighbour the ends in its face, index (other two local coordinates)).
+  std::array<std::uint8_t, kB * kB> sign_rows{};
+  std::array<std::uint8_t, kB * kB> strict_rows{};
+  std::array<std::uint8_t, kB * kB> cross_own{};
+  std::array<std::uint64_t, 3> cross_face{};
   // Local edge id (3 * local point + axis) of each edge vertex, increasing: vertex v lies on
   // edge vlocal[v] (kept sparse: a dense table per block would touch megabytes).
   std::vector<std::uint16_t> vlocal;
@@ -738,6 +899,23 @@ struct Polygoniser::State {
   bool border_may_be_inside() const;
   void decide_activity();
   void evaluate_block(std::size_t b);
+  // For `count` points of block b (local index i + kB (j + kB k)), the correction from the loose
+  // to the strict value: the mid primitives' sum there minus their trilinear interpolant; returns
+  // the largest of those sums (for the rounding bound). Valid while the mid primitives are as
+  // they were when the block was evaluated (see corrections_valid).
+  double mid_correction(std::size_t b, const std::uint16_t* pts, std::size_t count,
+                        double* out) const;
+  bool corrections_valid(std::size_t b) const;
+  // Sum of the listed primitives at the box's 8 corners.
+  void corner_sums(const Box& box, const std::vector<std::uint32_t>& balls,
+                   const std::vector<std::uint32_t>& lines, std::array<double, 8>& out) const;
+  // Pass 3: every end of a crossing edge holds a strict value (blocks whose loose-to-strict
+  // correction is no longer valid are evaluated again, until none is left).
+  void complete_crossings();
+  void find_crossings(std::size_t b);
+  // Gives strict values to the crossing ends of block b that hold loose ones; false when that
+  // needs the block evaluated again.
+  bool upgrade_crossings(std::size_t b);
   // The values of the (kB + 1)^3 points block bc's cells and edges read (its own and the first
   // layer of its + neighbours), local index i + kL (j + kL k); `ok` is 0 where the point is off
   // the grid or in a block that holds no values.
@@ -761,7 +939,8 @@ struct Polygoniser::State {
   // Whether apply_delta may bring block b up to date after the listed primitives changed.
   bool delta_applies(std::size_t b, const std::vector<std::size_t>& lines) const;
   // Adds the listed primitives' exact change (model minus old) to the values block b holds.
-  void apply_delta(std::size_t b, const FieldModel& old, const std::vector<std::size_t>& lines,
+  // False when a loose value's sign is no longer certain (then it must be evaluated again).
+  bool apply_delta(std::size_t b, const FieldModel& old, const std::vector<std::size_t>& lines,
                    double line_change);
 };
 
@@ -968,11 +1147,16 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   const double r = model.support_radius;
   blk.near_balls.clear();
   blk.near_lines.clear();
+  blk.mid_balls.clear();
+  blk.mid_lines.clear();
   blk.has_far = false;
   blk.far.fill(0.0);
+  blk.mid_far.fill(0.0);
+  blk.mid_dirty = false;
   blk.evaluations = 0;
   std::array<double, kBlockPoints> v{};
-  double far_bound = 0.0;
+  double far_bound = 0.0;        // of the strict values' interpolated part
+  double loose_far_bound = 0.0;  // of the loose values'
   // A block that only neighbours active ones evaluates just the faces they read (its own cells
   // hold no surface and its own edges cannot cross: its interval is clear of K).
   const std::uint8_t mask = blk.need_mask;
@@ -1010,10 +1194,12 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   } else {
     // Split near / far so that the far primitives' interpolation error bounds sum to at most
     // the approximation budget: bucket the bounds by binary exponent, take the far ones from
-    // the smallest bucket up.
+    // the smallest bucket up. The loose split goes on up to loose_factor times the budget; the
+    // primitives between the two cuts are the block's "mid" ones.
     const double hmax = h * static_cast<double>(n.maxCoeff() - 1);
     const double coef = hmax * hmax / 8.0;
     const double budget = tol * (1.0 - options.incremental_fraction);
+    const double loose_budget = budget * options.loose_factor;
     constexpr int kBuckets = 160;
     std::array<double, kBuckets> bucket_sum{};
     // Scratch kept per thread (every entry is written before it is read, the lists are cleared).
@@ -1067,7 +1253,8 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       bucket_of[nb + i] = static_cast<std::int16_t>(q);
       bucket_sum[static_cast<std::size_t>(q)] += e;
     }
-    int cut = 0;  // buckets below cut are far
+    int cut = 0;        // buckets below cut are far for the strict values
+    int cut_loose = 0;  // and below cut_loose for the loose ones
     if (kernel == Kernel::kInverseSquare) {
       double cum = 0.0;
       while (cut < kBuckets && cum + bucket_sum[static_cast<std::size_t>(cut)] <= budget) {
@@ -1075,26 +1262,56 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
         ++cut;
       }
       far_bound = cum;
+      cut_loose = cut;
+      while (cut_loose < kBuckets &&
+             cum + bucket_sum[static_cast<std::size_t>(cut_loose)] <= loose_budget) {
+        cum += bucket_sum[static_cast<std::size_t>(cut_loose)];
+        ++cut_loose;
+      }
     }
+    loose_far_bound = std::max(far_bound, [&] {
+      double cum = 0.0;
+      for (int q = 0; q < cut_loose; ++q) {
+        cum += bucket_sum[static_cast<std::size_t>(q)];
+      }
+      return cum;
+    }());
     thread_local std::vector<std::uint32_t> far_balls;
     thread_local std::vector<std::uint32_t> far_lines;
+    thread_local std::vector<std::uint32_t> loose_balls;
+    thread_local std::vector<std::uint32_t> loose_lines;
     far_balls.clear();
     far_lines.clear();
+    loose_balls.clear();
+    loose_lines.clear();
     for (std::size_t i = 0; i < nb; ++i) {
       const int q = bucket_of[i];
       if (q < 0) {
         continue;  // bounded kernel, out of reach: contributes exactly 0
       }
-      (q >= cut ? blk.near_balls : far_balls).push_back(static_cast<std::uint32_t>(i));
+      const auto idx = static_cast<std::uint32_t>(i);
+      if (q < cut) {
+        far_balls.push_back(idx);
+        continue;
+      }
+      blk.near_balls.push_back(idx);
+      (q >= cut_loose ? loose_balls : blk.mid_balls).push_back(idx);
     }
     for (std::size_t i = 0; i < model.lines.size(); ++i) {
       const int q = bucket_of[nb + i];
       if (q < 0) {
         continue;
       }
-      (q >= cut ? blk.near_lines : far_lines).push_back(static_cast<std::uint32_t>(i));
+      const auto idx = static_cast<std::uint32_t>(i);
+      if (q < cut) {
+        far_lines.push_back(idx);
+        continue;
+      }
+      blk.near_lines.push_back(idx);
+      (q >= cut_loose ? loose_lines : blk.mid_lines).push_back(idx);
     }
-    // Near primitives, exactly, in single precision relative to the block's corner.
+    // Near primitives of the loose values, exactly, in single precision relative to the block's
+    // corner.
     thread_local NearSumInput in;
     in.balls.clear();
     in.lines.clear();
@@ -1105,24 +1322,16 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     in.ny = n.y();
     in.nz = n.z();
     in.row_needed = row_needed.data();
-    in.balls.reserve(blk.near_balls.size());
-    for (const auto idx : blk.near_balls) {
+    in.balls.reserve(loose_balls.size());
+    for (const auto idx : loose_balls) {
       const auto& ball = model.balls[idx];
       const Eigen::Vector3d c = ball.centre - box.lo;
       in.balls.push_back({static_cast<float>(c.x()), static_cast<float>(c.y()),
                           static_cast<float>(c.z()), static_cast<float>(ball.influence)});
     }
-    in.lines.reserve(blk.near_lines.size());
-    for (const auto idx : blk.near_lines) {
-      const auto& line = model.lines[idx];
-      const Eigen::Vector3d a = line.a - box.lo;
-      const Eigen::Vector3d u = line.b - line.a;
-      const double uu = u.squaredNorm();
-      in.lines.push_back({static_cast<float>(a.x()), static_cast<float>(a.y()),
-                          static_cast<float>(a.z()), static_cast<float>(u.x()),
-                          static_cast<float>(u.y()), static_cast<float>(u.z()),
-                          uu > 0.0 ? static_cast<float>(1.0 / uu) : 0.0f,
-                          static_cast<float>(line.influence)});
+    in.lines.reserve(loose_lines.size());
+    for (const auto idx : loose_lines) {
+      in.lines.push_back(near_line(model.lines[idx], box.lo));
     }
     near_sums(in, v.data());
     std::uint64_t rows = 0;
@@ -1130,82 +1339,401 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       rows += needed_row;
     }
     blk.evaluations = rows * static_cast<std::uint64_t>(n.x()) *
-                      (blk.near_balls.size() + blk.near_lines.size());
-    // Far primitives: exactly at the owned box's corners, trilinear in between.
-    if (!far_balls.empty() || !far_lines.empty()) {
-      blk.has_far = true;
-      for (int c = 0; c < 8; ++c) {
-        const Eigen::Vector3d p((c & 1) ? box.hi.x() : box.lo.x(),
-                                (c & 2) ? box.hi.y() : box.lo.y(),
-                                (c & 4) ? box.hi.z() : box.lo.z());
-        double f = 0.0;
-        for (const auto idx : far_balls) {
-          const auto& ball = model.balls[idx];
-          f += kernel_value(kernel, (p - ball.centre).squaredNorm(), ball.influence, r);
-        }
-        for (const auto idx : far_lines) {
-          const auto& line = model.lines[idx];
-          f += kernel_value(kernel, (p - closest_point_on_segment(p, line.a, line.b)).squaredNorm(),
-                            line.influence, r);
-        }
-        blk.far[static_cast<std::size_t>(c)] = f;
+                      (loose_balls.size() + loose_lines.size());
+    // Far and mid primitives: exactly at the owned box's corners, trilinear in between.
+    corner_sums(box, far_balls, far_lines, blk.far);
+    corner_sums(box, blk.mid_balls, blk.mid_lines, blk.mid_far);
+    blk.has_far = !far_balls.empty() || !far_lines.empty();
+    const std::size_t interpolated =
+        far_balls.size() + far_lines.size() + blk.mid_balls.size() + blk.mid_lines.size();
+    if (interpolated > 0) {
+      blk.evaluations += 8 * interpolated;
+      std::array<double, 8> f{};
+      for (std::size_t c = 0; c < 8; ++c) {
+        f[c] = blk.far[c] + blk.mid_far[c];
       }
-      blk.evaluations += 8 * (far_balls.size() + far_lines.size());
       for (int k = 0; k < n.z(); ++k) {
-        const double tz = n.z() > 1 ? static_cast<double>(k) / (n.z() - 1) : 0.0;
         for (int j = 0; j < n.y(); ++j) {
-          const double ty = n.y() > 1 ? static_cast<double>(j) / (n.y() - 1) : 0.0;
           for (int i = 0; i < n.x(); ++i) {
-            const double tx = n.x() > 1 ? static_cast<double>(i) / (n.x() - 1) : 0.0;
-            const auto& f = blk.far;
-            const double x00 = f[0] + tx * (f[1] - f[0]);
-            const double x10 = f[2] + tx * (f[3] - f[2]);
-            const double x01 = f[4] + tx * (f[5] - f[4]);
-            const double x11 = f[6] + tx * (f[7] - f[6]);
-            const double y0 = x00 + ty * (x10 - x00);
-            const double y1 = x01 + ty * (x11 - x01);
-            const auto s = static_cast<std::size_t>(i + kB * (j + kB * k));
-            v[s] += y0 + tz * (y1 - y0);
+            v[static_cast<std::size_t>(i + kB * (j + kB * k))] += trilinear(f, n, i, j, k);
           }
         }
       }
     }
   }
+  // Loose bound: the interpolation bound plus the rounding (near_sums: at most kNearRoundingUlps
+  // units of 2^-24 of the value, all terms being positive, plus one for the stored float).
+  const double ulps = brute ? 1.0 : kNearRoundingUlps + 1.0;
+  double vmax = 0.0;
+  for (int k = 0; k < n.z(); ++k) {
+    for (int j = 0; j < n.y(); ++j) {
+      for (int i = 0; i < n.x(); ++i) {
+        if (all_points || required(i, j, k)) {
+          vmax = std::max(vmax, std::abs(v[static_cast<std::size_t>(i + kB * (j + kB * k))]));
+        }
+      }
+    }
+  }
+  vmax *= 1.0 + 0x1p-20;  // the float it is stored as may round up
+  blk.loose_vmax = vmax;
+  blk.strict_far_bound = far_bound;
+  blk.loose_bound = loose_far_bound + ulps * 0x1p-24 * vmax;
+  const bool two_pass = !brute && (!blk.mid_balls.empty() || !blk.mid_lines.empty());
+  // Pass 2 (inside the block): the points whose loose value does not settle their sign get their
+  // strict value.
+  std::array<std::uint8_t, kBlockPoints> strict{};
+  thread_local std::vector<std::uint16_t> uncertain;
+  uncertain.clear();
+  for (int k = 0; k < n.z(); ++k) {
+    for (int j = 0; j < n.y(); ++j) {
+      for (int i = 0; i < n.x(); ++i) {
+        if (!all_points && !required(i, j, k)) {
+          continue;
+        }
+        const auto s = static_cast<std::size_t>(i + kB * (j + kB * k));
+        const auto val = static_cast<double>(static_cast<float>(v[s]));
+        if (!two_pass) {
+          strict[s] = 1;
+        } else if (!(std::abs(val - k_iso) > blk.loose_bound)) {
+          strict[s] = 1;
+          uncertain.push_back(static_cast<std::uint16_t>(s));
+        }
+      }
+    }
+  }
+  blk.mid_vmax = 0.0;
+  if (!uncertain.empty()) {
+    thread_local std::vector<double> corr;
+    corr.resize(uncertain.size());
+    blk.mid_vmax = mid_correction(b, uncertain.data(), uncertain.size(), corr.data());
+    blk.evaluations += uncertain.size() * (blk.mid_balls.size() + blk.mid_lines.size());
+    for (std::size_t q = 0; q < uncertain.size(); ++q) {
+      double& x = v[uncertain[q]];
+      x += corr[q];
+      vmax = std::max(vmax, std::abs(x) * (1.0 + 0x1p-20));
+    }
+  }
   // Store, forcing border points outside so that the surface closes inside the grid.
   const float outside = static_cast<float>(k_iso) * (1.0f - 1e-4f);
-  float vmax = 0.0f;
   blk.clipped = 0;
+  blk.sign_rows.fill(0);
+  blk.strict_rows.fill(0);
+  double sign_gap = std::numeric_limits<double>::infinity();
+  blk.held_count = 0;
+  blk.loose_count = 0;
   for (int k = 0; k < n.z(); ++k) {
     const int gk = kB * bc.z() + k;
     for (int j = 0; j < n.y(); ++j) {
       const int gj = kB * bc.y() + j;
+      const auto row = static_cast<std::size_t>(j + kB * k);
       for (int i = 0; i < n.x(); ++i) {
         const int gi = kB * bc.x() + i;
         if (!all_points && !required(i, j, k)) {
           continue;
         }
-        float val = static_cast<float>(v[static_cast<std::size_t>(i + kB * (j + kB * k))]);
-        vmax = std::max(vmax, std::abs(val));
+        const auto s = static_cast<std::size_t>(i + kB * (j + kB * k));
+        float val = static_cast<float>(v[s]);
+        bool final_value = strict[s] != 0;
         const bool border = gi == 0 || gj == 0 || gk == 0 || gi == grid.cells.x() ||
                             gj == grid.cells.y() || gk == grid.cells.z();
         if (border && static_cast<double>(val) >= k_iso) {
           val = outside;
+          final_value = true;
           ++blk.clipped;
         }
         values[point_index(gi, gj, gk)] = val;
+        const auto bit = static_cast<std::uint8_t>(1u << i);
+        if (static_cast<double>(val) >= k_iso) {
+          blk.sign_rows[row] |= bit;
+        }
+        ++blk.held_count;
+        if (final_value) {
+          blk.strict_rows[row] |= bit;
+        } else {
+          ++blk.loose_count;
+          sign_gap = std::min(sign_gap, std::abs(static_cast<double>(val) - k_iso) - blk.loose_bound);
+        }
       }
     }
   }
-  // Rounding (near_sums): at most kNearRoundingUlps units of 2^-24 of the value, all terms being
-  // positive, plus one for the stored float.
-  const double ulps = brute ? 1.0 : kNearRoundingUlps + 1.0;
-  blk.approx_bound = far_bound + ulps * 0x1p-24 * static_cast<double>(vmax);
+  blk.sign_margin = sign_gap;
+  blk.approx_bound = far_bound + ulps * 0x1p-24 * vmax + kNearRoundingUlps * 0x1p-24 * blk.mid_vmax;
   blk.staleness = 0.0;
   blk.fixed_staleness = 0.0;
   blk.moved.clear();
   blk.evaluated = true;
   blk.eval_mask = mask;
   blk.values_changed = true;
+}
+
+double Polygoniser::State::mid_correction(std::size_t b, const std::uint16_t* pts,
+                                          std::size_t count, double* out) const {
+  const auto& blk = blocks[b];
+  const Eigen::Vector3i bc = block_coords(b);
+  const Eigen::Vector3i n = owned_count(bc);
+  const Box box = owned_box(bc);
+  const bool inverse = model.kernel == Kernel::kInverseSquare;
+  const float inv_r2 = static_cast<float>(1.0 / (model.support_radius * model.support_radius));
+  const float h = static_cast<float>(grid.cell_size);
+  // The mid metaballs in float relative to the block's corner, as arrays padded to 8 lanes with
+  // influence 0.
+  const std::size_t nb = blk.mid_balls.size();
+  const std::size_t np = (nb + 7) / 8 * 8;
+  thread_local std::vector<float> soa;
+  soa.assign(4 * np, 0.0f);
+  for (std::size_t i = 0; i < nb; ++i) {
+    const auto& ball = model.balls[blk.mid_balls[i]];
+    const Eigen::Vector3d c = ball.centre - box.lo;
+    soa[i] = static_cast<float>(c.x());
+    soa[np + i] = static_cast<float>(c.y());
+    soa[2 * np + i] = static_cast<float>(c.z());
+    soa[3 * np + i] = static_cast<float>(ball.influence);
+  }
+  thread_local std::vector<NearLine> lines;
+  lines.clear();
+  for (const auto idx : blk.mid_lines) {
+    lines.push_back(near_line(model.lines[idx], box.lo));
+  }
+  double mid_max = 0.0;
+  for (std::size_t q = 0; q < count; ++q) {
+    const int s = pts[q];
+    const int i = s % kB;
+    const int j = (s / kB) % kB;
+    const int k = s / (kB * kB);
+    const float px = h * static_cast<float>(i);
+    const float py = h * static_cast<float>(j);
+    const float pz = h * static_cast<float>(k);
+    double sum = np > 0 ? ball_point_sum(inverse, inv_r2, px, py, pz, soa.data(), np) : 0.0;
+    if (!lines.empty()) {
+      sum += line_point_sum(inverse, inv_r2, px, py, pz, lines);
+    }
+    mid_max = std::max(mid_max, sum);
+    out[q] = sum - trilinear(blk.mid_far, n, i, j, k);
+  }
+  return mid_max;
+}
+
+void Polygoniser::State::corner_sums(const Box& box, const std::vector<std::uint32_t>& balls,
+                                     const std::vector<std::uint32_t>& lines,
+                                     std::array<double, 8>& out) const {
+  out.fill(0.0);
+  const Kernel kernel = model.kernel;
+  const double r = model.support_radius;
+  const std::size_t nb = model.balls.size();
+  const double* cx = ball_soa.data();
+  const double* cy = cx + nb;
+  const double* cz = cy + nb;
+  for (const auto idx : balls) {
+    const std::array<double, 2> dx{box.lo.x() - cx[idx], box.hi.x() - cx[idx]};
+    const std::array<double, 2> dy{box.lo.y() - cy[idx], box.hi.y() - cy[idx]};
+    const std::array<double, 2> dz{box.lo.z() - cz[idx], box.hi.z() - cz[idx]};
+    const double t = model.balls[idx].influence;
+    for (std::size_t c = 0; c < 8; ++c) {
+      const double d2 = dx[c & 1] * dx[c & 1] + dy[(c >> 1) & 1] * dy[(c >> 1) & 1] +
+                        dz[c >> 2] * dz[c >> 2];
+      out[c] += kernel == Kernel::kInverseSquare ? t / (1.0 + d2)
+                                                 : kernel_value(kernel, d2, t, r);
+    }
+  }
+  for (const auto idx : lines) {
+    const auto& line = model.lines[idx];
+    for (int c = 0; c < 8; ++c) {
+      const Eigen::Vector3d p((c & 1) ? box.hi.x() : box.lo.x(), (c & 2) ? box.hi.y() : box.lo.y(),
+                              (c & 4) ? box.hi.z() : box.lo.z());
+      out[static_cast<std::size_t>(c)] += kernel_value(
+          kernel, (p - closest_point_on_segment(p, line.a, line.b)).squaredNorm(),
+          line.influence, r);
+    }
+  }
+}
+
+bool Polygoniser::State::corrections_valid(std::size_t b) const {
+  const auto& blk = blocks[b];
+  if (blk.mid_dirty) {
+    return false;
+  }
+  for (const auto& mb : blk.moved) {
+    if (std::binary_search(blk.mid_balls.begin(), blk.mid_balls.end(), mb.index)) {
+      return false;
+    }
+  }
+  return true;
+}
+
+void Polygoniser::State::find_crossings(std::size_t b) {
+  auto& blk = blocks[b];
+  blk.cross_own.fill(0);
+  blk.cross_face.fill(0);
+  if (!blk.active) {
+    return;  // no active block reads its own edges
+  }
+  const Eigen::Vector3i bc = block_coords(b);
+  const Eigen::Vector3i n = owned_count(bc);
+  // The + neighbours along each axis (needed, since this one is active), when they exist.
+  const Block* nbx = n.x() == kB && bc.x() + 1 < nblocks.x()
+                         ? &blocks[block_index(bc.x() + 1, bc.y(), bc.z())]
+                         : nullptr;
+  const Block* nby = n.y() == kB && bc.y() + 1 < nblocks.y()
+                         ? &blocks[block_index(bc.x(), bc.y() + 1, bc.z())]
+                         : nullptr;
+  const Block* nbz = n.z() == kB && bc.z() + 1 < nblocks.z()
+                         ? &blocks[block_index(bc.x(), bc.y(), bc.z() + 1)]
+                         : nullptr;
+  const auto xm = static_cast<std::uint8_t>((1u << n.x()) - 1u);
+  const auto& s = blk.sign_rows;
+  auto& own = blk.cross_own;
+  for (int k = 0; k < n.z(); ++k) {
+    for (int j = 0; j < n.y(); ++j) {
+      const auto row = static_cast<std::size_t>(j + kB * k);
+      const unsigned r = s[row];
+      // x edges inside the row (bit i: edge i -> i + 1 crosses), and to the + x neighbour.
+      const unsigned c = (r ^ (r >> 1)) & (xm >> 1u);
+      unsigned ends = c | (c << 1u);
+      if (nbx != nullptr && (((r >> 7u) ^ nbx->sign_rows[row]) & 1u) != 0) {
+        ends |= 0x80u;
+        blk.cross_face[0] |= std::uint64_t{1} << row;
+      }
+      own[row] = static_cast<std::uint8_t>(own[row] | ends);
+      if (j + 1 < n.y()) {
+        const auto d = static_cast<std::uint8_t>((r ^ s[row + 1]) & xm);
+        own[row] = static_cast<std::uint8_t>(own[row] | d);
+        own[row + 1] = static_cast<std::uint8_t>(own[row + 1] | d);
+      } else if (nby != nullptr) {
+        const auto d = static_cast<std::uint8_t>(
+            (r ^ nby->sign_rows[static_cast<std::size_t>(kB * k)]) & xm);
+        own[row] = static_cast<std::uint8_t>(own[row] | d);
+        blk.cross_face[1] |= static_cast<std::uint64_t>(d) << (kB * k);
+      }
+      if (k + 1 < n.z()) {
+        const auto d = static_cast<std::uint8_t>((r ^ s[row + kB]) & xm);
+        own[row] = static_cast<std::uint8_t>(own[row] | d);
+        own[row + kB] = static_cast<std::uint8_t>(own[row + kB] | d);
+      } else if (nbz != nullptr) {
+        const auto d = static_cast<std::uint8_t>(
+            (r ^ nbz->sign_rows[static_cast<std::size_t>(j)]) & xm);
+        own[row] = static_cast<std::uint8_t>(own[row] | d);
+        blk.cross_face[2] |= static_cast<std::uint64_t>(d) << (kB * j);
+      }
+    }
+  }
+}
+
+bool Polygoniser::State::upgrade_crossings(std::size_t b) {
+  auto& blk = blocks[b];
+  if (!blk.needed || !blk.evaluated) {
+    return true;
+  }
+  const Eigen::Vector3i bc = block_coords(b);
+  std::array<std::uint8_t, kB * kB> need{};
+  if (blk.active) {
+    need = blk.cross_own;
+  }
+  // Ends in this block's low faces of the edges that the - neighbours own.
+  if (bc.x() > 0) {
+    const auto& nb = blocks[block_index(bc.x() - 1, bc.y(), bc.z())];
+    for (std::size_t row = 0; row < kB * kB; ++row) {
+      need[row] = static_cast<std::uint8_t>(need[row] | ((nb.cross_face[0] >> row) & 1u));
+    }
+  }
+  if (bc.y() > 0) {
+    const auto& nb = blocks[block_index(bc.x(), bc.y() - 1, bc.z())];
+    for (int k = 0; k < kB; ++k) {
+      const auto row = static_cast<std::size_t>(kB * k);
+      need[row] = static_cast<std::uint8_t>(need[row] | (nb.cross_face[1] >> (kB * k)));
+    }
+  }
+  if (bc.z() > 0) {
+    const auto& nb = blocks[block_index(bc.x(), bc.y(), bc.z() - 1)];
+    for (int j = 0; j < kB; ++j) {
+      const auto row = static_cast<std::size_t>(j);
+      need[row] = static_cast<std::uint8_t>(need[row] | (nb.cross_face[2] >> (kB * j)));
+    }
+  }
+  thread_local std::vector<std::uint16_t> pts;
+  pts.clear();
+  for (std::size_t row = 0; row < kB * kB; ++row) {
+    unsigned up = need[row] & ~static_cast<unsigned>(blk.strict_rows[row]) & 0xFFu;
+    while (up != 0) {
+      const int i = std::countr_zero(up);
+      up &= up - 1;
+      pts.push_back(static_cast<std::uint16_t>(kB * row + static_cast<std::size_t>(i)));
+    }
+  }
+  if (pts.empty()) {
+    return true;
+  }
+  if (!corrections_valid(b)) {
+    return false;
+  }
+  thread_local std::vector<double> corr;
+  corr.resize(pts.size());
+  const double mid_max = mid_correction(b, pts.data(), pts.size(), corr.data());
+  const double k_iso = model.iso_level;
+  // The nearest floats on either side of K: a strict value is kept on the side its certain sign
+  // says (where the exact value is within the strict bound of K, it moves by less than that).
+  float k_in = static_cast<float>(k_iso);
+  if (static_cast<double>(k_in) < k_iso) {
+    k_in = std::nextafter(k_in, std::numeric_limits<float>::infinity());
+  }
+  float k_out = static_cast<float>(k_iso);
+  if (static_cast<double>(k_out) >= k_iso) {
+    k_out = std::nextafter(k_out, -std::numeric_limits<float>::infinity());
+  }
+  const Eigen::Vector3i base = kB * bc;
+  double vmax = blk.loose_vmax;
+  for (std::size_t q = 0; q < pts.size(); ++q) {
+    const int s = pts[q];
+    const int i = s % kB;
+    const int j = (s / kB) % kB;
+    const int k = s / (kB * kB);
+    float& v = values[point_index(base.x() + i, base.y() + j, base.z() + k)];
+    const bool in = static_cast<double>(v) >= k_iso;
+    const double x = static_cast<double>(v) + corr[q];
+    vmax = std::max(vmax, std::abs(x) * (1.0 + 0x1p-20));
+    float f = static_cast<float>(x);
+    if (in && !(static_cast<double>(f) >= k_iso)) {
+      f = k_in;
+    } else if (!in && static_cast<double>(f) >= k_iso) {
+      f = k_out;
+    }
+    v = f;
+    blk.strict_rows[static_cast<std::size_t>(j + kB * k)] |= static_cast<std::uint8_t>(1u << i);
+  }
+  blk.loose_count -= static_cast<std::uint32_t>(pts.size());
+  blk.mid_vmax = std::max(blk.mid_vmax, mid_max);
+  const double ulps = kNearRoundingUlps + 1.0;
+  blk.approx_bound =
+      std::max(blk.approx_bound, blk.strict_far_bound + ulps * 0x1p-24 * vmax +
+                                     kNearRoundingUlps * 0x1p-24 * blk.mid_vmax);
+  if (!blk.values_changed) {
+    blk.evaluations = 0;
+  }
+  blk.evaluations += pts.size() * (blk.mid_balls.size() + blk.mid_lines.size());
+  blk.values_changed = true;
+  return true;
+}
+
+void Polygoniser::State::complete_crossings() {
+  if (brute) {
+    return;
+  }
+  std::vector<std::uint8_t> again(blocks.size(), 0);
+  for (;;) {
+    parallel_for(blocks.size(), options.threads, [&](std::size_t b) { find_crossings(b); });
+    parallel_for(blocks.size(), options.threads,
+                 [&](std::size_t b) { again[b] = upgrade_crossings(b) ? 0 : 1; });
+    std::vector<std::size_t> work;
+    for (std::size_t b = 0; b < blocks.size(); ++b) {
+      if (again[b] != 0) {
+        work.push_back(b);
+      }
+    }
+    if (work.empty()) {
+      return;
+    }
+    // Fresh values: their corrections are valid, but their signs may differ from the stale ones.
+    parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
+  }
 }
 
 namespace {
@@ -1733,6 +2261,7 @@ void Polygoniser::State::assemble() {
 }
 
 void Polygoniser::State::finish_pass() {
+  complete_crossings();
   // Vertices of a block depend on its values and those of its + neighbours (edge ends) and on
   // which neighbours are needed; triangles of an active block on the vertices of the 8 blocks
   // its cells touch.
@@ -1804,9 +2333,21 @@ void Polygoniser::State::finish_pass() {
   std::size_t recomputed = 0;
   std::size_t clipped = 0;
   std::uint64_t evals = 0;
+  std::size_t strict_points = 0;
+  std::size_t loose_points = 0;
+  double loose_bound = 0.0;
+  double sign_margin = std::numeric_limits<double>::infinity();
   for (auto& blk : blocks) {
     active += blk.active ? 1 : 0;
     evaluated += blk.evaluated ? 1 : 0;
+    if (blk.needed && blk.evaluated) {
+      strict_points += blk.held_count - blk.loose_count;
+      loose_points += blk.loose_count;
+      if (blk.loose_count > 0) {
+        loose_bound = std::max(loose_bound, blk.loose_bound + blk.staleness);
+        sign_margin = std::min(sign_margin, blk.sign_margin - blk.staleness);
+      }
+    }
     if (blk.values_changed) {
       ++recomputed;
       evals += blk.evaluations;
@@ -1824,6 +2365,10 @@ void Polygoniser::State::finish_pass() {
   stats.kernel_evaluations += evals;
   stats.field_tolerance = brute ? 0.0 : tol;
   stats.clipped_points = clipped;
+  stats.strict_points = strict_points;
+  stats.loose_points = loose_points;
+  stats.max_loose_error_bound = loose_bound;
+  stats.min_sign_margin = sign_margin;
   stats.bounds_expansions = expansions;
 }
 
@@ -1932,6 +2477,11 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
           std::abs(nw.influence - o.influence) / std::max(nw.influence, 1e-300) * hi_n +
           moved * max_slope_beyond(model.kernel, d_sweep, o.influence, model.support_radius);
       change += std::min(std::max(hi_o, hi_n), by_slope);
+      if (blk.evaluated &&
+          std::binary_search(blk.mid_lines.begin(), blk.mid_lines.end(),
+                             static_cast<std::uint32_t>(i))) {
+        blk.mid_dirty = true;  // cleared if the block is evaluated again
+      }
     }
     line_drift[b] = change;
     // A metaball back where it was (or out of reach, for the bounded kernel) changed nothing here.
@@ -1953,7 +2503,8 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
     const bool covers = (blk.eval_mask & 1u) != 0 || (blk.need_mask & ~blk.eval_mask) == 0;
     if (blk.needed && (!blk.evaluated || !covers)) {
       work.push_back(b);
-    } else if (blk.needed && (drift[b] > tol_stale || blk.moved.size() > kMaxMovedBalls)) {
+    } else if (blk.needed && (drift[b] > tol_stale || blk.moved.size() > kMaxMovedBalls ||
+                              !(drift[b] < blk.sign_margin))) {
       (options.incremental_fraction > 0.0 && delta_applies(b, lines) ? delta_work : work)
           .push_back(b);
     } else if (blk.evaluated) {
@@ -1961,8 +2512,16 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
       blk.staleness = drift[b];
     }
   }
-  parallel_for(delta_work.size(), options.threads,
-               [&](std::size_t w) { apply_delta(delta_work[w], old, lines, line_drift[delta_work[w]]); });
+  std::vector<std::uint8_t> delta_ok(delta_work.size(), 1);
+  parallel_for(delta_work.size(), options.threads, [&](std::size_t w) {
+    delta_ok[w] = apply_delta(delta_work[w], old, lines, line_drift[delta_work[w]]) ? 1 : 0;
+  });
+  // A loose value the change brought too near K: the block is evaluated again.
+  for (std::size_t w = 0; w < delta_work.size(); ++w) {
+    if (delta_ok[w] == 0) {
+      work.push_back(delta_work[w]);
+    }
+  }
   parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
   finish_pass();
   stats.blocks_delta_updated = delta_work.size();
@@ -1989,7 +2548,7 @@ bool Polygoniser::State::delta_applies(std::size_t b,
   return true;
 }
 
-void Polygoniser::State::apply_delta(std::size_t b, const FieldModel& old,
+bool Polygoniser::State::apply_delta(std::size_t b, const FieldModel& old,
                                      const std::vector<std::size_t>& lines, double line_change) {
   auto& blk = blocks[b];
   const Eigen::Vector3i bc = block_coords(b);
@@ -1997,6 +2556,7 @@ void Polygoniser::State::apply_delta(std::size_t b, const FieldModel& old,
   const Kernel kernel = model.kernel;
   const double r = model.support_radius;
   double vmax = 0.0;
+  double sign_gap = std::numeric_limits<double>::infinity();
   for (int k = 0; k < n.z(); ++k) {
     for (int j = 0; j < n.y(); ++j) {
       for (int i = 0; i < n.x(); ++i) {
@@ -2023,7 +2583,29 @@ void Polygoniser::State::apply_delta(std::size_t b, const FieldModel& old,
         float& v = values[point_index(g.x(), g.y(), g.z())];
         v = static_cast<float>(static_cast<double>(v) + delta);
         vmax = std::max(vmax, std::abs(static_cast<double>(v)));
+        const auto row = static_cast<std::size_t>(j + kB * k);
+        const auto bit = static_cast<std::uint8_t>(1u << i);
+        blk.sign_rows[row] = static_cast<std::uint8_t>(
+            static_cast<double>(v) >= model.iso_level ? blk.sign_rows[row] | bit
+                                                      : blk.sign_rows[row] & ~bit);
+        if ((blk.strict_rows[row] & bit) == 0) {
+          sign_gap = std::min(sign_gap, std::abs(static_cast<double>(v) - model.iso_level) -
+                                        blk.loose_bound);
+        }
       }
+    }
+  }
+  // A mid primitive's change added: the loose-to-strict correction no longer follows from the
+  // current model.
+  for (const auto& mb : blk.moved) {
+    if (std::binary_search(blk.mid_balls.begin(), blk.mid_balls.end(), mb.index)) {
+      blk.mid_dirty = true;
+    }
+  }
+  for (const auto idx : lines) {
+    if (std::binary_search(blk.mid_lines.begin(), blk.mid_lines.end(),
+                           static_cast<std::uint32_t>(idx))) {
+      blk.mid_dirty = true;
     }
   }
   // The values now carry one more float rounding each (the change itself is exact in double); the
@@ -2033,7 +2615,9 @@ void Polygoniser::State::apply_delta(std::size_t b, const FieldModel& old,
   (void)line_change;
   blk.fixed_staleness += 0x1p-24 * vmax;
   blk.staleness = blk.fixed_staleness;
+  blk.sign_margin = sign_gap;
   blk.values_changed = true;
+  return sign_gap > blk.staleness;
 }
 
 double default_field_tolerance(const FieldModel& model, double cell_size, double max_error_cells) {
@@ -2118,6 +2702,10 @@ Polygoniser::Polygoniser(PolygoniseOptions options) : s_(std::make_unique<State>
   if (options.field_tolerance && !(*options.field_tolerance >= 0.0)) {
     throw std::invalid_argument("metaballs: field_tolerance = " +
                                 std::to_string(*options.field_tolerance) + ", expected >= 0");
+  }
+  if (!(options.loose_factor >= 1.0) || !std::isfinite(options.loose_factor)) {
+    throw std::invalid_argument("metaballs: loose_factor = " +
+                                std::to_string(options.loose_factor) + ", expected >= 1");
   }
   if (!(options.incremental_fraction >= 0.0 && options.incremental_fraction < 1.0)) {
     throw std::invalid_argument("metaballs: incremental_fraction = " +

@@ -23,6 +23,15 @@
 //     chosen per block and per primitive so that the sum of the interpolation error bounds
 //     (h^2 / 8 times a bound of the second derivatives, from each primitive's distance) stays
 //     below half the field tolerance: the error of every grid value is bounded and reported;
+//   - two passes (loose_factor > 1): a strict value is needed only where it matters. Each block
+//     first computes loose values A with the same split at loose_factor times the budget (bound
+//     E, interpolation plus rounding); a point with |A - K| > E has a certain sign and keeps A.
+//     The others get their strict value at once, A minus the trilinear interpolant of the "mid"
+//     primitives (near for the strict budget, far for the loose one) plus their exact sum there.
+//     When every sign is final, every end of a crossing edge an active block reads that still
+//     holds a loose value gets its strict value the same way (kept on the side of K its certain
+//     sign says), so that every vertex is interpolated from strict values only; the loose points
+//     only decide which cube configuration a cell has, and their signs are exact;
 //   - near sums run in single precision (8-lane AVX2 with a Newton-refined reciprocal where the
 //     CPU has it, chosen at run time; one register per row of 8 points, four rows per pass over
 //     the primitives so that each metaball's offsets are loaded once for four independent sums),
@@ -75,6 +84,11 @@
 // is projected with the exact field where that exceeds max_error_cells / 2. stats report the
 // largest bound over the vertices, with the drift of the blocks an update kept added to e.
 //
+// With two passes the stated field bound (max_field_error_bound) is that of the strict values,
+// which every vertex rests on; the loose values' bound and the smallest gap between it and |A - K|
+// are reported as max_loose_error_bound and min_sign_margin. An update keeps a block's values
+// while their drift stays below both the remaining tolerance and that gap.
+//
 // polygonise_brute_force is the reference: every grid point against every primitive, exactly.
 //
 // Threading: a Polygoniser belongs to one thread (it starts and joins its own worker threads
@@ -114,6 +128,9 @@ struct PolygoniseOptions {
   // re-evaluates it (0: re-evaluate every block the change can reach; then an update equals a
   // full re-polygonisation exactly).
   double incremental_fraction = 0.5;
+  // How much looser than the strict far-field budget the first (sign) pass of each block may be
+  // (>= 1; 1: every point gets the strict value directly). See "Two passes" in the header comment.
+  double loose_factor = 1000.0;
   int threads = 2;
 };
 
@@ -140,6 +157,13 @@ struct PolygoniseStats {
   double max_field_error_bound = 0.0;    // largest bound of any grid value's error used
   double max_displacement_bound_cells = 0.0;  // max over vertices of bound / |grad f| / h
   std::size_t refined_vertices = 0;  // vertices placed from exact values (see the header comment)
+  // The two passes: grid points holding a strict value (within max_field_error_bound) and points
+  // holding only a loose one, whose sign is certain (within max_loose_error_bound of the exact
+  // field, and farther than that from K by at least min_sign_margin).
+  std::size_t strict_points = 0;
+  std::size_t loose_points = 0;
+  double max_loose_error_bound = 0.0;
+  double min_sign_margin = 0.0;  // +infinity when no point holds only a loose value
   std::size_t clipped_points = 0;  // border points with field >= K, forced outside
   int bounds_expansions = 0;       // times the automatic bounds grew
   bool full_rebuild = true;        // update() started from nothing

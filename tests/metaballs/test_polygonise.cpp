@@ -446,3 +446,139 @@ TEST(MetaballPolygonise, AMetaballMovedBackAndForthDoesNotAccumulateDrift) {
   EXPECT_EQ(a.genus, b.genus);
   EXPECT_NEAR(*a.volume, *b.volume, 1e-3 * *b.volume);
 }
+
+namespace {
+
+// The benchmark's regime on a grid small enough for the brute force: `balls` metaballs in a cube of
+// side 60, `lines` metalines, the iso level 1 above the field at the centre.
+mb::FieldModel dense_model(unsigned seed, int balls, int lines) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> pos(0.0, 60.0);
+  std::uniform_real_distribution<double> off(-3.0, 3.0);
+  std::uniform_real_distribution<double> infl(1.5, 3.0);
+  mb::FieldModel m;
+  for (int i = 0; i < balls; ++i) {
+    m.balls.push_back({Eigen::Vector3d(pos(rng), pos(rng), pos(rng)), infl(rng)});
+  }
+  for (int i = 0; i < lines; ++i) {
+    const Eigen::Vector3d a(pos(rng), pos(rng), pos(rng));
+    m.lines.push_back({a, a + Eigen::Vector3d(off(rng), off(rng), off(rng)), infl(rng)});
+  }
+  m.iso_level = 1.0 + mb::field_value(m, Eigen::Vector3d(30.0, 30.0, 30.0));
+  return m;
+}
+
+// Fast (two passes, or one with loose_factor 1) against brute force: same topology and volume,
+// every vertex within its stated bound of the brute-force surface and that under max_error_cells.
+void expect_matches_brute_force(const mb::FieldModel& m, const mb::PolygoniseOptions& o,
+                                const mb::IsoSurface& fast, const mb::PolygoniseStats& st,
+                                const mb::IsoSurface& brute) {
+  ASSERT_FALSE(fast.triangles.empty());
+  EXPECT_LE(st.max_field_error_bound, st.field_tolerance);
+  EXPECT_LE(st.max_displacement_bound_cells, o.max_error_cells);
+  const auto dev = mb::deviation_from_exact(m, st.grid, fast, 2);
+  EXPECT_LE(dev.max_distance_cells, 1.5 * st.max_displacement_bound_cells + 1e-4);
+  EXPECT_LT(dev.max_distance_cells, o.max_error_cells);
+  const auto fi = info_of(fast);
+  const auto bi = info_of(brute);
+  expect_clean(fi);
+  EXPECT_EQ(fi.components, bi.components);
+  EXPECT_EQ(fi.genus, bi.genus);
+  ASSERT_TRUE(fi.volume && bi.volume);
+  EXPECT_NEAR(*fi.volume, *bi.volume, 1e-3 * *bi.volume);
+}
+
+}  // namespace
+
+TEST(MetaballPolygonise, TwoPassesMatchBruteForceOnAThousandMetaballsAndMetalines) {
+  // Loose values settle the signs of most points; the uncertain ones and every end of a crossing
+  // edge get strict values. The surface matches the brute force as the one-pass path does, and the
+  // loose values really are looser (their bound) while their signs are certain (a positive margin).
+  for (const int lines : {0, 40}) {
+    const auto m = dense_model(101 + static_cast<unsigned>(lines), 1000, lines);
+    mb::PolygoniseOptions o;
+    o.resolution = 40;
+    const auto brute = mb::polygonise_brute_force(m, o);
+    mb::PolygoniseStats st;
+    const auto fast = mb::polygonise(m, o, &st);
+    expect_matches_brute_force(m, o, fast, st, brute);
+    EXPECT_GT(st.loose_points, st.strict_points) << lines;
+    EXPECT_GT(st.strict_points, 0u);
+    EXPECT_GT(st.max_loose_error_bound, 10.0 * st.max_field_error_bound);
+    EXPECT_GT(st.min_sign_margin, 0.0);
+    mb::PolygoniseOptions one = o;
+    one.loose_factor = 1.0;
+    mb::PolygoniseStats st1;
+    const auto single = mb::polygonise(m, one, &st1);
+    expect_matches_brute_force(m, one, single, st1, brute);
+    EXPECT_EQ(st1.loose_points, 0u);
+    EXPECT_LT(st.kernel_evaluations, st1.kernel_evaluations);
+    // Not the thread count either.
+    o.threads = 1;
+    const auto a = mb::polygonise(m, o);
+    o.threads = 3;
+    const auto c = mb::polygonise(m, o);
+    EXPECT_EQ(a.positions, fast.positions);
+    EXPECT_EQ(a.triangles, fast.triangles);
+    EXPECT_EQ(c.positions, fast.positions);
+    EXPECT_EQ(c.triangles, fast.triangles);
+  }
+}
+
+TEST(MetaballPolygonise, ManyPointsNearKGetStrictValues) {
+  // A shell of far metaballs makes a nearly flat background and the iso level sits just above it,
+  // around three central metaballs: the field is within the loose bound of K over much of the
+  // grid, so many points need strict values, and the surface still matches the brute force.
+  std::mt19937 rng(5);
+  std::normal_distribution<double> dir(0.0, 1.0);
+  std::uniform_real_distribution<double> radius(30.0, 40.0);
+  std::uniform_real_distribution<double> infl(1.5, 3.0);
+  mb::FieldModel m;
+  for (int i = 0; i < 600; ++i) {
+    const Eigen::Vector3d d(dir(rng), dir(rng), dir(rng));
+    m.balls.push_back({radius(rng) * d.normalized(), infl(rng)});
+  }
+  m.balls.push_back({Eigen::Vector3d(-1.5, 0.0, 0.0), 4.0});
+  m.balls.push_back({Eigen::Vector3d(1.5, 0.5, 0.0), 3.0});
+  m.balls.push_back({Eigen::Vector3d(0.0, -1.0, 1.0), 5.0});
+  m.iso_level = mb::field_value(m, Eigen::Vector3d(6.5, 0.0, 0.0));
+  mb::PolygoniseOptions o;
+  o.resolution = 40;
+  o.bounds = Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-8.0), Eigen::Vector3d::Constant(8.0));
+  mb::PolygoniseStats st;
+  const auto fast = mb::polygonise(m, o, &st);
+  const auto brute = mb::polygonise_brute_force(m, o);
+  expect_matches_brute_force(m, o, fast, st, brute);
+  EXPECT_GT(st.strict_points, (st.strict_points + st.loose_points) / 5);
+  EXPECT_GT(st.min_sign_margin, 0.0);
+}
+
+TEST(MetaballPolygonise, TwoPassUpdatesOfAThousandMetaballsMatchBruteForce) {
+  // Moving metaballs of the dense scene: kept blocks stay within both the strict tolerance and
+  // their loose points' sign margin, blocks brought up to date give their new crossing ends strict
+  // values, and the result matches the brute force of the moved scene.
+  auto m = dense_model(7, 1000, 10);
+  mb::PolygoniseOptions o;
+  o.resolution = 40;
+  mb::Polygoniser inc(o);
+  inc.update(m);
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<std::size_t> pick(0, m.balls.size() - 1);
+  int updates = 0;
+  for (int step = 0; step < 6; ++step) {
+    m.balls[pick(rng)].centre += Eigen::Vector3d(0.6, -0.4, 0.5);
+    if (step == 3) {
+      m.lines[4].b += Eigen::Vector3d(0.5, 0.5, 0.0);
+    }
+    const auto& s = inc.update(m);
+    const auto st = inc.stats();
+    if (st.full_rebuild) {
+      continue;
+    }
+    ++updates;
+    EXPECT_LE(st.max_field_error_bound, st.field_tolerance * (1.0 + 1e-9));
+    EXPECT_GT(st.min_sign_margin, 0.0);
+    expect_matches_brute_force(m, o, s, st, mb::polygonise_brute_force(m, o));
+  }
+  EXPECT_GT(updates, 3);
+}
