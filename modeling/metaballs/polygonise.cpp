@@ -738,6 +738,8 @@ struct Block {
   };
   std::vector<MovedBall> moved;
   double fixed_staleness = 0.0;
+  // The primitives summed exactly at every point (near for the loose budget; sorted), and for the
+  // strict values also the mid ones (below): together the near primitives of the strict split.
   std::vector<std::uint32_t> near_balls;
   std::vector<std::uint32_t> near_lines;
   bool has_far = false;
@@ -745,8 +747,30 @@ struct Block {
   // The two passes (see the header comment): the primitives near for the strict budget but far
   // for the loose one, and their sum at the owned box's corners. A loose value A holds them
   // interpolated; its strict value is A - trilinear(mid_far) + their exact sum at the point.
-  std::vector<std::uint32_t> mid_balls;
+  // Metaballs as a bitmask (bit i of word i / 64: metaball i; most metaballs are mid in a block,
+  // so that a list would take kilobytes per block), metalines as a sorted list.
+  std::vector<std::uint64_t> mid_bits;
+  std::size_t mid_ball_count = 0;
   std::vector<std::uint32_t> mid_lines;
+  bool is_mid_ball(std::uint32_t i) const {
+    return mid_ball_count > 0 && ((mid_bits[i >> 6] >> (i & 63u)) & 1u) != 0;
+  }
+  bool is_near_ball(std::uint32_t i) const {
+    return is_mid_ball(i) || std::binary_search(near_balls.begin(), near_balls.end(), i);
+  }
+  template <class Fn>
+  void for_each_mid_ball(Fn&& fn) const {
+    if (mid_ball_count == 0) {
+      return;
+    }
+    for (std::size_t w = 0; w < mid_bits.size(); ++w) {
+      std::uint64_t bits = mid_bits[w];
+      while (bits != 0) {
+        fn(static_cast<std::uint32_t>(64 * w + static_cast<std::size_t>(std::countr_zero(bits))));
+        bits &= bits - 1;
+      }
+    }
+  }
   std::array<double, 8> mid_far{};
   double loose_bound = 0.0;  // bound of a loose value's error when computed
   double sign_margin = std::numeric_limits<double>::infinity();  // min |A - K| - loose_bound
@@ -799,7 +823,7 @@ struct Polygoniser::State {
   Eigen::Vector3i npts = Eigen::Vector3i::Zero();
   Eigen::Vector3i nblocks = Eigen::Vector3i::Zero();
   std::vector<float> values;
-  std::vector<double> ball_soa;  // every metaball's centre x, then y, then z
+  std::vector<double> ball_soa;  // every metaball's centre x, then y, then z, then influence
   std::vector<Block> blocks;
   double tol = 0.0;
   double margin = 0.0;
@@ -888,11 +912,12 @@ struct Polygoniser::State {
   void set_model(const FieldModel& m) {
     model = m;
     const std::size_t nb = model.balls.size();
-    ball_soa.resize(3 * nb);
+    ball_soa.resize(4 * nb);
     for (std::size_t i = 0; i < nb; ++i) {
       for (std::size_t a = 0; a < 3; ++a) {
         ball_soa[a * nb + i] = model.balls[i].centre[static_cast<Eigen::Index>(a)];
       }
+      ball_soa[3 * nb + i] = model.balls[i].influence;
     }
   }
   void classify_all();
@@ -1147,8 +1172,10 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   const double r = model.support_radius;
   blk.near_balls.clear();
   blk.near_lines.clear();
-  blk.mid_balls.clear();
+  blk.mid_ball_count = 0;
   blk.mid_lines.clear();
+  thread_local std::vector<std::uint32_t> mid_balls;
+  mid_balls.clear();
   blk.has_far = false;
   blk.far.fill(0.0);
   blk.mid_far.fill(0.0);
@@ -1230,16 +1257,29 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
         ball_d2[i] = dx * dx + dy * dy + dz * dz;
       }
     }
-    for (std::size_t i = 0; i < nb; ++i) {
-      const double d2 = ball_d2[i];
-      if (kernel == Kernel::kBounded) {
-        bucket_of[i] = static_cast<std::int16_t>(d2 < r * r ? kBuckets - 1 : -1);
-        continue;
+    if (kernel == Kernel::kBounded) {
+      for (std::size_t i = 0; i < nb; ++i) {
+        bucket_of[i] = static_cast<std::int16_t>(ball_d2[i] < r * r ? kBuckets - 1 : -1);
       }
-      const double e = coef * second_derivative_bound(d2, model.balls[i].influence);
-      const int q = bucket(e);
-      bucket_of[i] = static_cast<std::int16_t>(q);
-      bucket_sum[static_cast<std::size_t>(q)] += e;
+    } else {
+      // The bounds in a loop the compiler vectorises (in place of the distances), then their
+      // buckets, summed into four interleaved tables so that consecutive metaballs landing in the
+      // same bucket do not wait on each other's store.
+      const double* t = ball_soa.data() + 3 * nb;
+      for (std::size_t i = 0; i < nb; ++i) {
+        const double q = 1.0 + ball_d2[i];
+        ball_d2[i] = coef * (10.0 * t[i] / (q * q));  // second_derivative_bound
+      }
+      std::array<std::array<double, kBuckets>, 4> sums{};
+      for (std::size_t i = 0; i < nb; ++i) {
+        const double e = ball_d2[i];
+        const int q = bucket(e);
+        bucket_of[i] = static_cast<std::int16_t>(q);
+        sums[i & 3u][static_cast<std::size_t>(q)] += e;
+      }
+      for (std::size_t q = 0; q < kBuckets; ++q) {
+        bucket_sum[q] = (sums[0][q] + sums[1][q]) + (sums[2][q] + sums[3][q]);
+      }
     }
     for (std::size_t i = 0; i < model.lines.size(); ++i) {
       const auto& line = model.lines[i];
@@ -1278,12 +1318,8 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     }());
     thread_local std::vector<std::uint32_t> far_balls;
     thread_local std::vector<std::uint32_t> far_lines;
-    thread_local std::vector<std::uint32_t> loose_balls;
-    thread_local std::vector<std::uint32_t> loose_lines;
     far_balls.clear();
     far_lines.clear();
-    loose_balls.clear();
-    loose_lines.clear();
     for (std::size_t i = 0; i < nb; ++i) {
       const int q = bucket_of[i];
       if (q < 0) {
@@ -1294,8 +1330,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
         far_balls.push_back(idx);
         continue;
       }
-      blk.near_balls.push_back(idx);
-      (q >= cut_loose ? loose_balls : blk.mid_balls).push_back(idx);
+      (q >= cut_loose ? blk.near_balls : mid_balls).push_back(idx);
     }
     for (std::size_t i = 0; i < model.lines.size(); ++i) {
       const int q = bucket_of[nb + i];
@@ -1307,8 +1342,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
         far_lines.push_back(idx);
         continue;
       }
-      blk.near_lines.push_back(idx);
-      (q >= cut_loose ? loose_lines : blk.mid_lines).push_back(idx);
+      (q >= cut_loose ? blk.near_lines : blk.mid_lines).push_back(idx);
     }
     // Near primitives of the loose values, exactly, in single precision relative to the block's
     // corner.
@@ -1322,15 +1356,15 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     in.ny = n.y();
     in.nz = n.z();
     in.row_needed = row_needed.data();
-    in.balls.reserve(loose_balls.size());
-    for (const auto idx : loose_balls) {
+    in.balls.reserve(blk.near_balls.size());
+    for (const auto idx : blk.near_balls) {
       const auto& ball = model.balls[idx];
       const Eigen::Vector3d c = ball.centre - box.lo;
       in.balls.push_back({static_cast<float>(c.x()), static_cast<float>(c.y()),
                           static_cast<float>(c.z()), static_cast<float>(ball.influence)});
     }
-    in.lines.reserve(loose_lines.size());
-    for (const auto idx : loose_lines) {
+    in.lines.reserve(blk.near_lines.size());
+    for (const auto idx : blk.near_lines) {
       in.lines.push_back(near_line(model.lines[idx], box.lo));
     }
     near_sums(in, v.data());
@@ -1339,23 +1373,44 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       rows += needed_row;
     }
     blk.evaluations = rows * static_cast<std::uint64_t>(n.x()) *
-                      (loose_balls.size() + loose_lines.size());
+                      (blk.near_balls.size() + blk.near_lines.size());
     // Far and mid primitives: exactly at the owned box's corners, trilinear in between.
     corner_sums(box, far_balls, far_lines, blk.far);
-    corner_sums(box, blk.mid_balls, blk.mid_lines, blk.mid_far);
+    corner_sums(box, mid_balls, blk.mid_lines, blk.mid_far);
+    blk.mid_ball_count = mid_balls.size();
+    if (!mid_balls.empty()) {
+      blk.mid_bits.assign((nb + 63) / 64, 0);
+      for (const auto idx : mid_balls) {
+        blk.mid_bits[idx >> 6] |= std::uint64_t{1} << (idx & 63u);
+      }
+    }
     blk.has_far = !far_balls.empty() || !far_lines.empty();
     const std::size_t interpolated =
-        far_balls.size() + far_lines.size() + blk.mid_balls.size() + blk.mid_lines.size();
+        far_balls.size() + far_lines.size() + mid_balls.size() + blk.mid_lines.size();
     if (interpolated > 0) {
       blk.evaluations += 8 * interpolated;
       std::array<double, 8> f{};
       for (std::size_t c = 0; c < 8; ++c) {
         f[c] = blk.far[c] + blk.mid_far[c];
       }
+      // Linear along x: per row the interpolant at both ends, then the points in between.
+      std::array<double, kB> tx{};
+      for (int i = 0; i < n.x(); ++i) {
+        tx[static_cast<std::size_t>(i)] = n.x() > 1 ? static_cast<double>(i) / (n.x() - 1) : 0.0;
+      }
       for (int k = 0; k < n.z(); ++k) {
+        const double tz = n.z() > 1 ? static_cast<double>(k) / (n.z() - 1) : 0.0;
         for (int j = 0; j < n.y(); ++j) {
-          for (int i = 0; i < n.x(); ++i) {
-            v[static_cast<std::size_t>(i + kB * (j + kB * k))] += trilinear(f, n, i, j, k);
+          const double ty = n.y() > 1 ? static_cast<double>(j) / (n.y() - 1) : 0.0;
+          const double a0 = f[0] + ty * (f[2] - f[0]);
+          const double a1 = f[4] + ty * (f[6] - f[4]);
+          const double b0 = f[1] + ty * (f[3] - f[1]);
+          const double b1 = f[5] + ty * (f[7] - f[5]);
+          const double a = a0 + tz * (a1 - a0);
+          const double d = (b0 + tz * (b1 - b0)) - a;
+          double* row = v.data() + kB * (j + kB * k);
+          for (std::size_t i = 0; i < kB; ++i) {
+            row[i] += a + tx[i] * d;  // points past n.x are never read
           }
         }
       }
@@ -1378,7 +1433,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   blk.loose_vmax = vmax;
   blk.strict_far_bound = far_bound;
   blk.loose_bound = loose_far_bound + ulps * 0x1p-24 * vmax;
-  const bool two_pass = !brute && (!blk.mid_balls.empty() || !blk.mid_lines.empty());
+  const bool two_pass = !brute && (blk.mid_ball_count > 0 || !blk.mid_lines.empty());
   // Pass 2 (inside the block): the points whose loose value does not settle their sign get their
   // strict value.
   std::array<std::uint8_t, kBlockPoints> strict{};
@@ -1406,7 +1461,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     thread_local std::vector<double> corr;
     corr.resize(uncertain.size());
     blk.mid_vmax = mid_correction(b, uncertain.data(), uncertain.size(), corr.data());
-    blk.evaluations += uncertain.size() * (blk.mid_balls.size() + blk.mid_lines.size());
+    blk.evaluations += uncertain.size() * (blk.mid_ball_count + blk.mid_lines.size());
     for (std::size_t q = 0; q < uncertain.size(); ++q) {
       double& x = v[uncertain[q]];
       x += corr[q];
@@ -1477,18 +1532,20 @@ double Polygoniser::State::mid_correction(std::size_t b, const std::uint16_t* pt
   const float h = static_cast<float>(grid.cell_size);
   // The mid metaballs in float relative to the block's corner, as arrays padded to 8 lanes with
   // influence 0.
-  const std::size_t nb = blk.mid_balls.size();
+  const std::size_t nb = blk.mid_ball_count;
   const std::size_t np = (nb + 7) / 8 * 8;
   thread_local std::vector<float> soa;
   soa.assign(4 * np, 0.0f);
-  for (std::size_t i = 0; i < nb; ++i) {
-    const auto& ball = model.balls[blk.mid_balls[i]];
+  std::size_t at = 0;
+  blk.for_each_mid_ball([&](std::uint32_t idx) {
+    const auto& ball = model.balls[idx];
     const Eigen::Vector3d c = ball.centre - box.lo;
-    soa[i] = static_cast<float>(c.x());
-    soa[np + i] = static_cast<float>(c.y());
-    soa[2 * np + i] = static_cast<float>(c.z());
-    soa[3 * np + i] = static_cast<float>(ball.influence);
-  }
+    soa[at] = static_cast<float>(c.x());
+    soa[np + at] = static_cast<float>(c.y());
+    soa[2 * np + at] = static_cast<float>(c.z());
+    soa[3 * np + at] = static_cast<float>(ball.influence);
+    ++at;
+  });
   thread_local std::vector<NearLine> lines;
   lines.clear();
   for (const auto idx : blk.mid_lines) {
@@ -1553,7 +1610,7 @@ bool Polygoniser::State::corrections_valid(std::size_t b) const {
     return false;
   }
   for (const auto& mb : blk.moved) {
-    if (std::binary_search(blk.mid_balls.begin(), blk.mid_balls.end(), mb.index)) {
+    if (blk.is_mid_ball(mb.index)) {
       return false;
     }
   }
@@ -1708,7 +1765,7 @@ bool Polygoniser::State::upgrade_crossings(std::size_t b) {
   if (!blk.values_changed) {
     blk.evaluations = 0;
   }
-  blk.evaluations += pts.size() * (blk.mid_balls.size() + blk.mid_lines.size());
+  blk.evaluations += pts.size() * (blk.mid_ball_count + blk.mid_lines.size());
   blk.values_changed = true;
   return true;
 }
@@ -1788,19 +1845,30 @@ void Polygoniser::State::block_field(std::size_t b, const Eigen::Vector3d& pos, 
   const Eigen::Vector3d hbox = box.hi - box.lo;
   f = 0.0;
   g.setZero();
-  for (const auto idx : blk.near_balls) {
+  const auto add_ball = [&](std::uint32_t idx) {
     const auto& ball = model.balls[idx];
     const Eigen::Vector3d d = pos - ball.centre;
     const double d2 = d.squaredNorm();
     f += kernel_value(model.kernel, d2, ball.influence, model.support_radius);
     g += 2.0 * kernel_derivative_d2(model.kernel, d2, ball.influence, model.support_radius) * d;
-  }
-  for (const auto idx : blk.near_lines) {
+  };
+  const auto add_line = [&](std::uint32_t idx) {
     const auto& line = model.lines[idx];
     const Eigen::Vector3d d = pos - closest_point_on_segment(pos, line.a, line.b);
     const double d2 = d.squaredNorm();
     f += kernel_value(model.kernel, d2, line.influence, model.support_radius);
     g += 2.0 * kernel_derivative_d2(model.kernel, d2, line.influence, model.support_radius) * d;
+  };
+  // The strict split's near primitives: the loose near ones and the mid ones.
+  for (const auto idx : blk.near_balls) {
+    add_ball(idx);
+  }
+  blk.for_each_mid_ball(add_ball);
+  for (const auto idx : blk.near_lines) {
+    add_line(idx);
+  }
+  for (const auto idx : blk.mid_lines) {
+    add_line(idx);
   }
   if (!blk.has_far) {
     return;
@@ -1965,17 +2033,23 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
   const Eigen::Vector3d hbox = box.hi - box.lo;
   grad.assign(pos.size(), Eigen::Vector3d::Zero());
   // Near metaballs in float relative to the block's corner, as arrays, for ball_gradients.
-  const std::size_t nb = blk.near_balls.size();
+  const std::size_t nb = blk.near_balls.size() + blk.mid_ball_count;
   thread_local std::vector<float> soa;
   soa.resize(4 * nb);
-  for (std::size_t i = 0; i < nb; ++i) {
-    const auto& ball = model.balls[blk.near_balls[i]];
+  std::size_t i = 0;
+  const auto add_ball = [&](std::uint32_t idx) {
+    const auto& ball = model.balls[idx];
     const Eigen::Vector3d c = ball.centre - box.lo;
     soa[i] = static_cast<float>(c.x());
     soa[nb + i] = static_cast<float>(c.y());
     soa[2 * nb + i] = static_cast<float>(c.z());
     soa[3 * nb + i] = static_cast<float>(ball.influence);
+    ++i;
+  };
+  for (const auto idx : blk.near_balls) {
+    add_ball(idx);
   }
+  blk.for_each_mid_ball(add_ball);
   const float inv_r2 = static_cast<float>(1.0 / (model.support_radius * model.support_radius));
   const bool inverse = model.kernel == Kernel::kInverseSquare;
   for (std::size_t v = 0; v < pos.size(); ++v) {
@@ -1985,11 +2059,13 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
     ball_gradients(inverse, inv_r2, static_cast<float>(rel.x()), static_cast<float>(rel.y()),
                    static_cast<float>(rel.z()), soa.data(), nb, gb.data());
     Eigen::Vector3d g(gb[0], gb[1], gb[2]);
-    for (const auto idx : blk.near_lines) {
-      const auto& line = model.lines[idx];
-      const Eigen::Vector3d d = x - closest_point_on_segment(x, line.a, line.b);
-      g += 2.0 * kernel_derivative_d2(model.kernel, d.squaredNorm(), line.influence,
-                                      model.support_radius) * d;
+    for (const auto* list : {&blk.near_lines, &blk.mid_lines}) {
+      for (const auto idx : *list) {
+        const auto& line = model.lines[idx];
+        const Eigen::Vector3d d = x - closest_point_on_segment(x, line.a, line.b);
+        g += 2.0 * kernel_derivative_d2(model.kernel, d.squaredNorm(), line.influence,
+                                        model.support_radius) * d;
+      }
     }
     if (blk.has_far) {
       g += far_gradient(blk, box, hbox, x);
@@ -2535,13 +2611,14 @@ bool Polygoniser::State::delta_applies(std::size_t b,
     return false;
   }
   for (const auto& mb : blk.moved) {
-    if (!std::binary_search(blk.near_balls.begin(), blk.near_balls.end(), mb.index)) {
+    if (!blk.is_near_ball(mb.index)) {
       return false;
     }
   }
   for (const auto i : lines) {
-    if (!std::binary_search(blk.near_lines.begin(), blk.near_lines.end(),
-                            static_cast<std::uint32_t>(i))) {
+    const auto idx = static_cast<std::uint32_t>(i);
+    if (!std::binary_search(blk.near_lines.begin(), blk.near_lines.end(), idx) &&
+        !std::binary_search(blk.mid_lines.begin(), blk.mid_lines.end(), idx)) {
       return false;
     }
   }
@@ -2598,7 +2675,7 @@ bool Polygoniser::State::apply_delta(std::size_t b, const FieldModel& old,
   // A mid primitive's change added: the loose-to-strict correction no longer follows from the
   // current model.
   for (const auto& mb : blk.moved) {
-    if (std::binary_search(blk.mid_balls.begin(), blk.mid_balls.end(), mb.index)) {
+    if (blk.is_mid_ball(mb.index)) {
       blk.mid_dirty = true;
     }
   }
