@@ -941,12 +941,15 @@ struct Polygoniser::State {
   // Gives strict values to the crossing ends of block b that hold loose ones; false when that
   // needs the block evaluated again.
   bool upgrade_crossings(std::size_t b);
-  // The values of the (kB + 1)^3 points block bc's cells and edges read (its own and the first
-  // layer of its + neighbours), local index i + kL (j + kL k); `ok` is 0 where the point is off
-  // the grid or in a block that holds no values.
+  // The signs of the (kB + 1)^3 points active block bc's cells and edges read (its own and the
+  // first layer of its + neighbours, which are needed): per row (j + kL k), bit i set where the
+  // value is >= K; which of the kL point indices exist along each axis (bit i of `valid`).
   static constexpr int kL = kB + 1;
-  void gather_local(const Eigen::Vector3i& bc, std::array<float, kL * kL * kL>& lv,
-                    std::array<std::uint8_t, kL * kL * kL>& ok) const;
+  struct SignCube {
+    std::array<std::uint16_t, kL * kL> rows{};
+    std::array<std::uint16_t, 3> valid{};
+  };
+  void sign_cube(const Eigen::Vector3i& bc, SignCube& sc) const;
   void extract_vertices(std::size_t b);
   // The block's approximation of the field's gradient at each position (near metaballs in
   // single precision).
@@ -1877,30 +1880,35 @@ void Polygoniser::State::block_field(std::size_t b, const Eigen::Vector3d& pos, 
   g += far_gradient(blk, box, hbox, pos);
 }
 
-void Polygoniser::State::gather_local(const Eigen::Vector3i& bc,
-                                      std::array<float, kL * kL * kL>& lv,
-                                      std::array<std::uint8_t, kL * kL * kL>& ok) const {
-  // Whether each of the 8 blocks (this one and its + neighbours) holds values.
-  std::array<std::uint8_t, 8> held{};
+void Polygoniser::State::sign_cube(const Eigen::Vector3i& bc, SignCube& sc) const {
+  const Eigen::Vector3i n = owned_count(bc);
+  // Which of the 8 blocks (this one and its + neighbours) exist.
+  std::array<const Block*, 8> nb{};
   for (int d = 0; d < 8; ++d) {
     const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
-    held[static_cast<std::size_t>(d)] =
-        nc.x() < nblocks.x() && nc.y() < nblocks.y() && nc.z() < nblocks.z() &&
-        blocks[block_index(nc.x(), nc.y(), nc.z())].needed;
+    if (nc.x() < nblocks.x() && nc.y() < nblocks.y() && nc.z() < nblocks.z() &&
+        blocks[block_index(nc.x(), nc.y(), nc.z())].needed) {
+      nb[static_cast<std::size_t>(d)] = &blocks[block_index(nc.x(), nc.y(), nc.z())];
+    }
+  }
+  for (int a = 0; a < 3; ++a) {
+    auto v = static_cast<std::uint16_t>((1u << n[a]) - 1u);
+    if (n[a] == kB && nb[static_cast<std::size_t>(1 << a)] != nullptr) {
+      v = static_cast<std::uint16_t>(v | (1u << kB));
+    }
+    sc.valid[static_cast<std::size_t>(a)] = v;
   }
   for (int k = 0; k < kL; ++k) {
-    const int gk = kB * bc.z() + k;
     for (int j = 0; j < kL; ++j) {
-      const int gj = kB * bc.y() + j;
-      for (int i = 0; i < kL; ++i) {
-        const int gi = kB * bc.x() + i;
-        const auto l = static_cast<std::size_t>(i + kL * (j + kL * k));
-        const int d = (i == kB ? 1 : 0) + (j == kB ? 2 : 0) + (k == kB ? 4 : 0);
-        const bool on = gi < npts.x() && gj < npts.y() && gk < npts.z() &&
-                        held[static_cast<std::size_t>(d)] != 0;
-        ok[l] = on ? 1 : 0;
-        lv[l] = on ? values[point_index(gi, gj, gk)] : 0.0f;
+      const int d = (j == kB ? 2 : 0) + (k == kB ? 4 : 0);
+      const auto row = static_cast<std::size_t>((j % kB) + kB * (k % kB));
+      const Block* lo = nb[static_cast<std::size_t>(d)];
+      const Block* hi = nb[static_cast<std::size_t>(d + 1)];
+      unsigned r = lo != nullptr ? lo->sign_rows[row] : 0u;
+      if (hi != nullptr) {
+        r |= (hi->sign_rows[row] & 1u) << kB;
       }
+      sc.rows[static_cast<std::size_t>(j + kL * k)] = static_cast<std::uint16_t>(r);
     }
   }
 }
@@ -1931,28 +1939,35 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
   };
   thread_local std::vector<Crossing> crossings;
   crossings.clear();
-  std::array<float, kL * kL * kL> lv{};
-  std::array<std::uint8_t, kL * kL * kL> ok{};
-  gather_local(bc, lv, ok);
-  constexpr int kStep[3] = {1, kL, kL * kL};
+  // Crossing edges from the signs: per row of owned points, the bits where the + x, + y or + z
+  // neighbour (when it exists) has the other sign, visited in the order of the local edge ids.
+  SignCube sc;
+  sign_cube(bc, sc);
+  const unsigned own_x = (1u << n.x()) - 1u;
+  const unsigned vx = sc.valid[0];
   for (int k = 0; k < n.z(); ++k) {
+    const bool z_next = ((sc.valid[2] >> (k + 1)) & 1u) != 0;
     for (int j = 0; j < n.y(); ++j) {
-      for (int i = 0; i < n.x(); ++i) {
-        const int l0 = i + kL * (j + kL * k);
-        const double v0 = lv[static_cast<std::size_t>(l0)];
-        const bool in0 = v0 >= k_iso;
+      const bool y_next = ((sc.valid[1] >> (j + 1)) & 1u) != 0;
+      const unsigned r = sc.rows[static_cast<std::size_t>(j + kL * k)];
+      const std::array<unsigned, 3> cross{
+          (r ^ (r >> 1u)) & (vx >> 1u) & own_x,
+          y_next ? (r ^ sc.rows[static_cast<std::size_t>(j + 1 + kL * k)]) & own_x : 0u,
+          z_next ? (r ^ sc.rows[static_cast<std::size_t>(j + kL * (k + 1))]) & own_x : 0u};
+      unsigned any = cross[0] | cross[1] | cross[2];
+      while (any != 0) {
+        const int i = std::countr_zero(any);
+        any &= any - 1;
+        const Eigen::Vector3i p(kB * bc.x() + i, kB * bc.y() + j, kB * bc.z() + k);
+        const double v0 = values[point_index(p.x(), p.y(), p.z())];
+        const bool in0 = ((r >> i) & 1u) != 0;
         for (int dir = 0; dir < 3; ++dir) {
-          const auto l1 = static_cast<std::size_t>(l0 + kStep[dir]);
-          if (!ok[l1]) {
+          if (((cross[static_cast<std::size_t>(dir)] >> i) & 1u) == 0) {
             continue;
           }
-          const double v1 = lv[l1];
-          if (in0 == (v1 >= k_iso)) {
-            continue;
-          }
-          const Eigen::Vector3i p(kB * bc.x() + i, kB * bc.y() + j, kB * bc.z() + k);
           Eigen::Vector3i q = p;
           q[dir] += 1;
+          const double v1 = values[point_index(q.x(), q.y(), q.z())];
           const double q_bound =
               q[dir] % kB == 0
                   ? blocks[block_index(q.x() / kB, q.y() / kB, q.z() / kB)].approx_bound
@@ -2086,21 +2101,25 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
   blk.cgrad.clear();
   blk.cbound.clear();
   blk.refined_centres = 0;
-  std::array<float, kL * kL * kL> lv{};
-  std::array<std::uint8_t, kL * kL * kL> ok{};
-  gather_local(bc, lv, ok);
+  SignCube cube;
+  sign_cube(bc, cube);
   // Vertex index of every edge of the 8 blocks this block's cells touch (this one and its +
-  // neighbours), by (neighbour d, local edge id): a table on the stack, filled from their sparse
-  // lists, so that each edge reference is one load instead of a binary search.
+  // neighbours), by (neighbour d, local edge id): a per-thread table filled from their sparse
+  // lists, an entry valid when its stamp is this call's (so that nothing is cleared per block),
+  // and each edge reference is one load instead of a binary search.
   constexpr std::size_t kEdgesPerBlock = 3 * kBlockPoints;
   static constexpr std::uint16_t kNoVertex = 0xFFFF;
-  std::array<std::uint16_t, 8 * kEdgesPerBlock> vtable;
+  thread_local std::vector<std::uint16_t> vtable(8 * kEdgesPerBlock);
+  thread_local std::vector<std::uint32_t> vstamp(8 * kEdgesPerBlock, 0);
+  thread_local std::uint32_t stamp = 0;
+  if (++stamp == 0) {
+    std::fill(vstamp.begin(), vstamp.end(), 0u);
+    stamp = 1;
+  }
   std::array<std::size_t, 8> owner_of{};
   for (int d = 0; d < 8; ++d) {
     const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
     const auto du = static_cast<std::size_t>(d);
-    std::fill_n(vtable.begin() + static_cast<std::ptrdiff_t>(du * kEdgesPerBlock), kEdgesPerBlock,
-                kNoVertex);
     if (nc.x() >= nblocks.x() || nc.y() >= nblocks.y() || nc.z() >= nblocks.z()) {
       owner_of[du] = blocks.size();
       continue;
@@ -2108,37 +2127,50 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
     owner_of[du] = block_index(nc.x(), nc.y(), nc.z());
     const auto& owner = blocks[owner_of[du]];
     for (std::size_t v = 0; v < owner.vlocal.size(); ++v) {
-      vtable[du * kEdgesPerBlock + owner.vlocal[v]] = static_cast<std::uint16_t>(v);
+      const std::size_t e = du * kEdgesPerBlock + owner.vlocal[v];
+      vtable[e] = static_cast<std::uint16_t>(v);
+      vstamp[e] = stamp;
     }
   }
+  // Only the cells whose corners are not all on one side of K, found from the sign rows: per
+  // row of cells, a cell is mixed when some corner is inside and not all are.
+  const unsigned cells_x = ((1u << n.x()) - 1u) & (static_cast<unsigned>(cube.valid[0]) >> 1u);
   for (int k = 0; k < n.z(); ++k) {
     const int gk = kB * bc.z() + k;
-    if (gk >= grid.cells.z()) {
-      continue;
+    if (((cube.valid[2] >> (k + 1)) & 1u) == 0) {
+      continue;  // no cell: the grid ends
     }
     for (int j = 0; j < n.y(); ++j) {
       const int gj = kB * bc.y() + j;
-      if (gj >= grid.cells.y()) {
+      if (((cube.valid[1] >> (j + 1)) & 1u) == 0) {
         continue;
       }
-      for (int i = 0; i < n.x(); ++i) {
+      // Corner rows by (dy + 2 dz).
+      const std::array<unsigned, 4> rr{cube.rows[static_cast<std::size_t>(j + kL * k)],
+                                       cube.rows[static_cast<std::size_t>(j + 1 + kL * k)],
+                                       cube.rows[static_cast<std::size_t>(j + kL * (k + 1))],
+                                       cube.rows[static_cast<std::size_t>(j + 1 + kL * (k + 1))]};
+      const unsigned all = rr[0] & rr[1] & rr[2] & rr[3];
+      const unsigned some = rr[0] | rr[1] | rr[2] | rr[3];
+      unsigned mixed = (some | (some >> 1u)) & ~(all & (all >> 1u)) & cells_x;
+      while (mixed != 0) {
+        const int i = std::countr_zero(mixed);
+        mixed &= mixed - 1;
         const int gi = kB * bc.x() + i;
-        if (gi >= grid.cells.x()) {
-          continue;
-        }
-        std::array<double, 8> c{};
         int config = 0;
         for (int m = 0; m < 8; ++m) {
-          c[static_cast<std::size_t>(m)] = lv[static_cast<std::size_t>(
-              (i + (m & 1)) + kL * ((j + ((m >> 1) & 1)) + kL * (k + ((m >> 2) & 1))))];
-          if (c[static_cast<std::size_t>(m)] >= k_iso) {
-            config |= 1 << m;
-          }
-        }
-        if (config == 0 || config == 255) {
-          continue;
+          config |= static_cast<int>((rr[static_cast<std::size_t>((m >> 1) & 3)] >>
+                                      static_cast<unsigned>(i + (m & 1))) & 1u)
+                    << m;
         }
         const int amb = cube_table::ambiguous_faces(config);
+        std::array<double, 8> c{};
+        if (amb != 0) {
+          for (int m = 0; m < 8; ++m) {
+            c[static_cast<std::size_t>(m)] =
+                values[point_index(gi + (m & 1), gj + ((m >> 1) & 1), gk + ((m >> 2) & 1))];
+          }
+        }
         int joined = 0;
         for (int f = 0; f < 6; ++f) {
           if (((amb >> f) & 1) == 0) {
@@ -2167,8 +2199,8 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
           const int d = (lx == kB ? 1 : 0) + (ly == kB ? 2 : 0) + (lz == kB ? 4 : 0);
           const int local = 3 * ((lx % kB) + kB * ((ly % kB) + kB * (lz % kB))) + dir;
           const auto du = static_cast<std::size_t>(d);
-          const std::uint16_t vid =
-              vtable[du * kEdgesPerBlock + static_cast<std::size_t>(local)];
+          const std::size_t e = du * kEdgesPerBlock + static_cast<std::size_t>(local);
+          const std::uint16_t vid = vstamp[e] == stamp ? vtable[e] : kNoVertex;
           if (vid == kNoVertex) {
             // Cannot happen: both ends of a crossing edge of an active cell are in needed blocks.
             std::abort();
