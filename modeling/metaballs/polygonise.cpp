@@ -1419,17 +1419,32 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       }
     }
   }
+  // Which points of each row the block holds (bit i).
+  std::array<std::uint8_t, kB * kB> held{};
+  const auto own_x = static_cast<std::uint8_t>((1u << n.x()) - 1u);
+  for (int k = 0; k < n.z(); ++k) {
+    for (int j = 0; j < n.y(); ++j) {
+      const auto row = static_cast<std::size_t>(j + kB * k);
+      if (all_points) {
+        held[row] = own_x;
+      } else if (row_needed[row] != 0) {
+        for (int i = 0; i < n.x(); ++i) {
+          if (required(i, j, k)) {
+            held[row] = static_cast<std::uint8_t>(held[row] | (1u << i));
+          }
+        }
+      }
+    }
+  }
   // Loose bound: the interpolation bound plus the rounding (near_sums: at most kNearRoundingUlps
   // units of 2^-24 of the value, all terms being positive, plus one for the stored float).
   const double ulps = brute ? 1.0 : kNearRoundingUlps + 1.0;
   double vmax = 0.0;
-  for (int k = 0; k < n.z(); ++k) {
-    for (int j = 0; j < n.y(); ++j) {
-      for (int i = 0; i < n.x(); ++i) {
-        if (all_points || required(i, j, k)) {
-          vmax = std::max(vmax, std::abs(v[static_cast<std::size_t>(i + kB * (j + kB * k))]));
-        }
-      }
+  for (std::size_t row = 0; row < kB * kB; ++row) {
+    const unsigned hr = held[row];
+    const double* vr = v.data() + kB * row;
+    for (std::size_t i = 0; i < kB; ++i) {
+      vmax = std::max(vmax, ((hr >> i) & 1u) != 0 ? std::abs(vr[i]) : 0.0);
     }
   }
   vmax *= 1.0 + 0x1p-20;  // the float it is stored as may round up
@@ -1439,21 +1454,19 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   const bool two_pass = !brute && (blk.mid_ball_count > 0 || !blk.mid_lines.empty());
   // Pass 2 (inside the block): the points whose loose value does not settle their sign get their
   // strict value.
-  std::array<std::uint8_t, kBlockPoints> strict{};
+  blk.strict_rows = two_pass ? std::array<std::uint8_t, kB * kB>{} : held;
   thread_local std::vector<std::uint16_t> uncertain;
   uncertain.clear();
-  for (int k = 0; k < n.z(); ++k) {
-    for (int j = 0; j < n.y(); ++j) {
-      for (int i = 0; i < n.x(); ++i) {
-        if (!all_points && !required(i, j, k)) {
-          continue;
-        }
-        const auto s = static_cast<std::size_t>(i + kB * (j + kB * k));
+  if (two_pass) {
+    for (std::size_t row = 0; row < kB * kB; ++row) {
+      unsigned hr = held[row];
+      while (hr != 0) {
+        const int i = std::countr_zero(hr);
+        hr &= hr - 1;
+        const std::size_t s = kB * row + static_cast<std::size_t>(i);
         const auto val = static_cast<double>(static_cast<float>(v[s]));
-        if (!two_pass) {
-          strict[s] = 1;
-        } else if (!(std::abs(val - k_iso) > blk.loose_bound)) {
-          strict[s] = 1;
+        if (!(std::abs(val - k_iso) > blk.loose_bound)) {
+          blk.strict_rows[row] = static_cast<std::uint8_t>(blk.strict_rows[row] | (1u << i));
           uncertain.push_back(static_cast<std::uint16_t>(s));
         }
       }
@@ -1475,43 +1488,48 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   const float outside = static_cast<float>(k_iso) * (1.0f - 1e-4f);
   blk.clipped = 0;
   blk.sign_rows.fill(0);
-  blk.strict_rows.fill(0);
   double sign_gap = std::numeric_limits<double>::infinity();
   blk.held_count = 0;
   blk.loose_count = 0;
+  const int gi0 = kB * bc.x();
   for (int k = 0; k < n.z(); ++k) {
     const int gk = kB * bc.z() + k;
     for (int j = 0; j < n.y(); ++j) {
       const int gj = kB * bc.y() + j;
       const auto row = static_cast<std::size_t>(j + kB * k);
+      const unsigned hr = held[row];
+      if (hr == 0) {
+        continue;
+      }
+      const bool border_row =
+          gj == 0 || gk == 0 || gj == grid.cells.y() || gk == grid.cells.z();
+      float* out = values.data() + point_index(gi0, gj, gk);
+      const double* vr = v.data() + kB * row;
+      unsigned signs = 0;
+      unsigned strict_row = blk.strict_rows[row];
       for (int i = 0; i < n.x(); ++i) {
-        const int gi = kB * bc.x() + i;
-        if (!all_points && !required(i, j, k)) {
+        if (((hr >> i) & 1u) == 0) {
           continue;
         }
-        const auto s = static_cast<std::size_t>(i + kB * (j + kB * k));
-        float val = static_cast<float>(v[s]);
-        bool final_value = strict[s] != 0;
-        const bool border = gi == 0 || gj == 0 || gk == 0 || gi == grid.cells.x() ||
-                            gj == grid.cells.y() || gk == grid.cells.z();
-        if (border && static_cast<double>(val) >= k_iso) {
+        float val = static_cast<float>(vr[i]);
+        const int gi = gi0 + i;
+        if ((border_row || gi == 0 || gi == grid.cells.x()) && static_cast<double>(val) >= k_iso) {
           val = outside;
-          final_value = true;
+          strict_row |= 1u << i;
           ++blk.clipped;
         }
-        values[point_index(gi, gj, gk)] = val;
-        const auto bit = static_cast<std::uint8_t>(1u << i);
+        out[i] = val;
         if (static_cast<double>(val) >= k_iso) {
-          blk.sign_rows[row] |= bit;
+          signs |= 1u << i;
         }
-        ++blk.held_count;
-        if (final_value) {
-          blk.strict_rows[row] |= bit;
-        } else {
+        if (((strict_row >> i) & 1u) == 0) {
           ++blk.loose_count;
           sign_gap = std::min(sign_gap, std::abs(static_cast<double>(val) - k_iso) - blk.loose_bound);
         }
       }
+      blk.held_count += static_cast<std::uint32_t>(std::popcount(hr));
+      blk.sign_rows[row] = static_cast<std::uint8_t>(signs);
+      blk.strict_rows[row] = static_cast<std::uint8_t>(strict_row);
     }
   }
   blk.sign_margin = sign_gap;
