@@ -1190,18 +1190,22 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   // A block that only neighbours active ones evaluates just the faces they read (its own cells
   // hold no surface and its own edges cannot cross: its interval is clear of K).
   const std::uint8_t mask = blk.need_mask;
-  auto required = [mask](int i, int j, int k) { return point_required(mask, i, j, k); };
-  // Rows (fixed j, k) that hold a required point, and how many points are required.
+  // Which points of each row (fixed j, k) the block holds (bit i; see point_required: mask bit d
+  // asks for the points with local coordinate 0 on the axes in d), and the rows holding any.
+  std::array<std::uint8_t, kB * kB> held{};
   std::array<std::uint8_t, kB * kB> row_needed{};
-  const bool all_points = (mask & 1u) != 0;  // an active block: every point (the common case)
+  const auto own_x = static_cast<std::uint8_t>((1u << n.x()) - 1u);
   for (int k = 0; k < n.z(); ++k) {
     for (int j = 0; j < n.y(); ++j) {
-      for (int i = 0; i < n.x(); ++i) {
-        if (all_points || required(i, j, k)) {
-          row_needed[static_cast<std::size_t>(j + kB * k)] = 1;
-          break;
+      unsigned bits = 0;
+      for (int d = 0; d < 8; ++d) {
+        if (((mask >> d) & 1u) != 0 && ((d & 2) == 0 || j == 0) && ((d & 4) == 0 || k == 0)) {
+          bits |= (d & 1) != 0 ? 1u : own_x;
         }
       }
+      const auto row = static_cast<std::size_t>(j + kB * k);
+      held[row] = static_cast<std::uint8_t>(bits & own_x);
+      row_needed[row] = held[row] != 0 ? 1 : 0;
     }
   }
   if (brute) {
@@ -1414,23 +1418,6 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
           double* row = v.data() + kB * (j + kB * k);
           for (std::size_t i = 0; i < kB; ++i) {
             row[i] += a + tx[i] * d;  // points past n.x are never read
-          }
-        }
-      }
-    }
-  }
-  // Which points of each row the block holds (bit i).
-  std::array<std::uint8_t, kB * kB> held{};
-  const auto own_x = static_cast<std::uint8_t>((1u << n.x()) - 1u);
-  for (int k = 0; k < n.z(); ++k) {
-    for (int j = 0; j < n.y(); ++j) {
-      const auto row = static_cast<std::size_t>(j + kB * k);
-      if (all_points) {
-        held[row] = own_x;
-      } else if (row_needed[row] != 0) {
-        for (int i = 0; i < n.x(); ++i) {
-          if (required(i, j, k)) {
-            held[row] = static_cast<std::uint8_t>(held[row] | (1u << i));
           }
         }
       }
