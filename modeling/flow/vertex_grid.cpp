@@ -44,9 +44,49 @@ Eigen::Vector3i VertexGrid::cell_of_vertex(int v) const {
   return {coord(k >> 42), coord(k >> 21), coord(k)};
 }
 
-const std::vector<int>* VertexGrid::bucket(const Eigen::Vector3i& cell) const {
-  const auto it = cells_.find(key(cell));
-  return it == cells_.end() ? nullptr : &it->second;
+VertexGrid::Block& VertexGrid::block_for_insert(std::uint64_t bkey) {
+  if (2 * (blocks_ + 1) > slot_key_.size()) {
+    // Grow to keep the table at most half full (the only allocation besides new blocks and
+    // growing cell lists).
+    const std::size_t size = std::max<std::size_t>(64, 2 * slot_key_.size());
+    std::vector<std::uint64_t> keys(size, kAbsent);
+    std::vector<std::unique_ptr<Block>> blocks(size);
+    int shift = 64;
+    while ((std::size_t{1} << (64 - shift)) < size) {
+      --shift;
+    }
+    slot_shift_ = shift;
+    for (std::size_t i = 0; i < slot_key_.size(); ++i) {
+      if (slot_key_[i] != kAbsent) {
+        std::size_t j = home_slot(slot_key_[i]);
+        while (keys[j] != kAbsent) {
+          j = (j + 1) & (size - 1);
+        }
+        keys[j] = slot_key_[i];
+        blocks[j] = std::move(slot_block_[i]);
+      }
+    }
+    slot_key_ = std::move(keys);
+    slot_block_ = std::move(blocks);
+  }
+  const std::size_t mask = slot_key_.size() - 1;
+  std::size_t i = home_slot(bkey);
+  while (slot_key_[i] != kAbsent) {
+    if (slot_key_[i] == bkey) {
+      return *slot_block_[i];
+    }
+    i = (i + 1) & mask;
+  }
+  slot_key_[i] = bkey;
+  slot_block_[i] = std::make_unique<Block>();
+  ++blocks_;
+  return *slot_block_[i];
+}
+
+std::vector<int>& VertexGrid::cell_list_for_insert(std::uint64_t cell_key) {
+  const auto coord = [](std::uint64_t u) { return static_cast<int>(u & 0x1FFFFFu) - kRange; };
+  const Eigen::Vector3i c(coord(cell_key >> 42), coord(cell_key >> 21), coord(cell_key));
+  return block_for_insert(block_key(c)).cells[cell_in_block(c)];
 }
 
 void VertexGrid::insert(int v, const Eigen::Vector3d& p) {
@@ -56,7 +96,7 @@ void VertexGrid::insert(int v, const Eigen::Vector3d& p) {
   }
   const std::uint64_t k = key(cell_of(p));
   key_of_[i] = k;
-  cells_[k].push_back(v);
+  cell_list_for_insert(k).push_back(v);
   ++count_;
 }
 
@@ -65,14 +105,11 @@ void VertexGrid::remove(int v) {
     return;
   }
   const auto i = static_cast<std::size_t>(v);
-  auto it = cells_.find(key_of_[i]);
-  auto& bucket = it->second;
+  const Eigen::Vector3i c = cell_of_vertex(v);
+  auto& bucket = find_block(block_key(c))->cells[cell_in_block(c)];
   const auto pos = std::find(bucket.begin(), bucket.end(), v);
   *pos = bucket.back();
   bucket.pop_back();
-  if (bucket.empty()) {
-    cells_.erase(it);
-  }
   key_of_[i] = kAbsent;
   --count_;
 }
@@ -92,7 +129,10 @@ void VertexGrid::reserve(std::size_t n) {
 }
 
 void VertexGrid::clear() {
-  cells_.clear();
+  slot_key_.clear();
+  slot_block_.clear();
+  blocks_ = 0;
+  slot_shift_ = 64;
   std::fill(key_of_.begin(), key_of_.end(), kAbsent);  // keep the table's size (reserve)
   count_ = 0;
 }
