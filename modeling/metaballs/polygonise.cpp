@@ -591,6 +591,74 @@ double ball_point_sum(bool inverse, float inv_r2, float px, float py, float pz, 
   return ball_point_sum_body(inverse, inv_r2, px, py, pz, soa, n);
 }
 
+// Sum over the listed metaballs of T / (1 + d^2) at the 8 corners of [lo, hi] (bit 0: x, 1: y,
+// 2: z), in double: soa holds n centre x, n y, n z, n influences.
+[[gnu::always_inline]] inline void inverse_corner_sums_body(const double* lo, const double* hi,
+                                                            const double* soa, std::size_t n,
+                                                            const std::uint32_t* idx,
+                                                            std::size_t count, double* out) {
+  std::array<double, 8> acc{};
+  for (std::size_t q = 0; q < count; ++q) {
+    const std::size_t i = idx[q];
+    const double ax0 = lo[0] - soa[i];
+    const double ax1 = hi[0] - soa[i];
+    const double ay0 = lo[1] - soa[n + i];
+    const double ay1 = hi[1] - soa[n + i];
+    const double az0 = lo[2] - soa[2 * n + i];
+    const double az1 = hi[2] - soa[2 * n + i];
+    const double t = soa[3 * n + i];
+    const std::array<double, 2> x2{ax0 * ax0, ax1 * ax1};
+    const std::array<double, 2> y2{ay0 * ay0, ay1 * ay1};
+    const std::array<double, 2> z2{az0 * az0, az1 * az1};
+    for (std::size_t c = 0; c < 8; ++c) {
+      acc[c] += t / (1.0 + (x2[c & 1] + y2[(c >> 1) & 1] + z2[c >> 2]));
+    }
+  }
+  for (std::size_t c = 0; c < 8; ++c) {
+    out[c] += acc[c];
+  }
+}
+
+#ifdef SB_METABALLS_AVX2
+__attribute__((target("avx2,fma"))) void inverse_corner_sums_avx2(
+    const double* lo, const double* hi, const double* soa, std::size_t n,
+    const std::uint32_t* idx, std::size_t count, double* out) {
+  // Corners 0-3 in one register (x alternating, y in pairs, z low), 4-7 in the other (z high).
+  __m256d acc0 = _mm256_setzero_pd();
+  __m256d acc1 = _mm256_setzero_pd();
+  const __m256d one = _mm256_set1_pd(1.0);
+  const __m256d cx = _mm256_setr_pd(lo[0], hi[0], lo[0], hi[0]);
+  const __m256d cy = _mm256_setr_pd(lo[1], lo[1], hi[1], hi[1]);
+  for (std::size_t q = 0; q < count; ++q) {
+    const std::size_t i = idx[q];
+    const __m256d dx = _mm256_sub_pd(cx, _mm256_set1_pd(soa[i]));
+    const __m256d dy = _mm256_sub_pd(cy, _mm256_set1_pd(soa[n + i]));
+    const double z0 = lo[2] - soa[2 * n + i];
+    const double z1 = hi[2] - soa[2 * n + i];
+    const __m256d xy = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+    const __m256d t = _mm256_set1_pd(soa[3 * n + i]);
+    const __m256d q0 = _mm256_add_pd(one, _mm256_add_pd(xy, _mm256_set1_pd(z0 * z0)));
+    const __m256d q1 = _mm256_add_pd(one, _mm256_add_pd(xy, _mm256_set1_pd(z1 * z1)));
+    acc0 = _mm256_add_pd(acc0, _mm256_div_pd(t, q0));
+    acc1 = _mm256_add_pd(acc1, _mm256_div_pd(t, q1));
+  }
+  _mm256_storeu_pd(out, _mm256_add_pd(_mm256_loadu_pd(out), acc0));
+  _mm256_storeu_pd(out + 4, _mm256_add_pd(_mm256_loadu_pd(out + 4), acc1));
+}
+#endif
+
+void inverse_corner_sums(const double* lo, const double* hi, const double* soa, std::size_t n,
+                         const std::uint32_t* idx, std::size_t count, double* out) {
+#ifdef SB_METABALLS_AVX2
+  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  if (avx2) {
+    inverse_corner_sums_avx2(lo, hi, soa, n, idx, count, out);
+    return;
+  }
+#endif
+  inverse_corner_sums_body(lo, hi, soa, n, idx, count, out);
+}
+
 // Sum over metalines of the kernel at one point, in float kNearChunk terms at a time.
 double line_point_sum(bool inverse, float inv_r2, float px, float py, float pz,
                       const std::vector<NearLine>& lines) {
@@ -822,7 +890,10 @@ struct Polygoniser::State {
   int expansions = 0;
   Eigen::Vector3i npts = Eigen::Vector3i::Zero();
   Eigen::Vector3i nblocks = Eigen::Vector3i::Zero();
-  std::vector<float> values;
+  // Grid values, x fastest. Only the points needed blocks hold are ever written or read, so the
+  // buffer is not cleared (at 128^3 that would be 8.6 MB written for nothing).
+  std::unique_ptr<float[]> values;
+  std::size_t values_capacity = 0;
   std::vector<double> ball_soa;  // every metaball's centre x, then y, then z, then influence
   std::vector<Block> blocks;
   double tol = 0.0;
@@ -894,7 +965,11 @@ struct Polygoniser::State {
       nblocks[a] = (npts[a] + kB - 1) / kB;
     }
     blocks.assign(static_cast<std::size_t>(nblocks.prod()), Block{});
-    values.assign(static_cast<std::size_t>(npts.prod()), 0.0f);
+    const auto points = static_cast<std::size_t>(npts.prod());
+    if (values_capacity < points) {
+      values = std::make_unique_for_overwrite<float[]>(points);
+      values_capacity = points;
+    }
   }
 
   // Interval [lo, hi] of one primitive's contribution over a box.
@@ -1490,7 +1565,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       }
       const bool border_row =
           gj == 0 || gk == 0 || gj == grid.cells.y() || gk == grid.cells.z();
-      float* out = values.data() + point_index(gi0, gj, gk);
+      float* out = values.get() + point_index(gi0, gj, gk);
       const double* vr = v.data() + kB * row;
       unsigned signs = 0;
       unsigned strict_row = blk.strict_rows[row];
@@ -1585,19 +1660,25 @@ void Polygoniser::State::corner_sums(const Box& box, const std::vector<std::uint
   const Kernel kernel = model.kernel;
   const double r = model.support_radius;
   const std::size_t nb = model.balls.size();
-  const double* cx = ball_soa.data();
-  const double* cy = cx + nb;
-  const double* cz = cy + nb;
-  for (const auto idx : balls) {
-    const std::array<double, 2> dx{box.lo.x() - cx[idx], box.hi.x() - cx[idx]};
-    const std::array<double, 2> dy{box.lo.y() - cy[idx], box.hi.y() - cy[idx]};
-    const std::array<double, 2> dz{box.lo.z() - cz[idx], box.hi.z() - cz[idx]};
-    const double t = model.balls[idx].influence;
-    for (std::size_t c = 0; c < 8; ++c) {
-      const double d2 = dx[c & 1] * dx[c & 1] + dy[(c >> 1) & 1] * dy[(c >> 1) & 1] +
-                        dz[c >> 2] * dz[c >> 2];
-      out[c] += kernel == Kernel::kInverseSquare ? t / (1.0 + d2)
-                                                 : kernel_value(kernel, d2, t, r);
+  if (kernel == Kernel::kInverseSquare) {
+    const std::array<double, 3> lo{box.lo.x(), box.lo.y(), box.lo.z()};
+    const std::array<double, 3> hi{box.hi.x(), box.hi.y(), box.hi.z()};
+    inverse_corner_sums(lo.data(), hi.data(), ball_soa.data(), nb, balls.data(), balls.size(),
+                        out.data());
+  } else {
+    const double* cx = ball_soa.data();
+    const double* cy = cx + nb;
+    const double* cz = cy + nb;
+    for (const auto idx : balls) {
+      const std::array<double, 2> dx{box.lo.x() - cx[idx], box.hi.x() - cx[idx]};
+      const std::array<double, 2> dy{box.lo.y() - cy[idx], box.hi.y() - cy[idx]};
+      const std::array<double, 2> dz{box.lo.z() - cz[idx], box.hi.z() - cz[idx]};
+      const double t = model.balls[idx].influence;
+      for (std::size_t c = 0; c < 8; ++c) {
+        const double d2 = dx[c & 1] * dx[c & 1] + dy[(c >> 1) & 1] * dy[(c >> 1) & 1] +
+                          dz[c >> 2] * dz[c >> 2];
+        out[c] += kernel_value(kernel, d2, t, r);
+      }
     }
   }
   for (const auto idx : lines) {
@@ -2888,7 +2969,7 @@ IsoSurface polygonise(const FieldModel& model, const PolygoniseOptions& options,
   if (stats) {
     *stats = p.stats();
   }
-  return p.surface();
+  return std::move(p.s_->surface);  // p ends here: no copy of the surface
 }
 
 IsoSurface polygonise_brute_force(const FieldModel& model, const PolygoniseOptions& options,

@@ -193,6 +193,7 @@ class Polygoniser {
   void reset();  // forget the cache: the next update starts from nothing
 
  private:
+  friend IsoSurface polygonise(const FieldModel&, const PolygoniseOptions&, PolygoniseStats*);
   friend IsoSurface polygonise_brute_force(const FieldModel&, const PolygoniseOptions&,
                                           PolygoniseStats*);
   struct State;
