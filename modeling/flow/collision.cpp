@@ -124,14 +124,14 @@ namespace {
 // A bound on the normals of a set of vertices (those of a grid cell, or its probes): every
 // normal n of the set with n != 0 is within the angle a of the axis (cos_a = min axis . n > 0).
 // Two cones whose axes make the angle t bound the dot product of any two of their normals from
-// below by cos(t + a1 + a2) (triangle inequality on the sphere; when t + a1 + a2 < pi), so a
-// pair of cells whose bound is at least max_normal_dot holds no pair that passes the normal
-// test: such cells are skipped without a distance test. A zero normal dots to exactly 0 with
-// anything, so it passes the test only when max_normal_dot > 0: it is left out of the cone
+// below by cos(t + a1 + a2) (triangle inequality on the sphere; when t + a1 + a2 <= pi), so a
+// pair of cells with t + a1 + a2 below acos(max_normal_dot) holds no pair that passes the
+// normal test: such cells are skipped without a distance test. A zero normal dots to exactly 0
+// with anything, so it passes the test only when max_normal_dot > 0: it is left out of the cone
 // otherwise and makes the cone unbounded then (as does a non-finite normal).
 struct NormalCone {
   V3 axis = V3::Zero();
-  double cos_a = 1.0, sin_a = 0.0;
+  double angle = 0.0, cos_a = 1.0, sin_a = 0.0;  // a, in radians
   bool unbounded = false;  // no useful bound: the cell is always tested
   bool empty = true;       // no normal that can pass the test: the cell is never tested
 };
@@ -178,27 +178,44 @@ NormalCone normal_cone(Normals&& normal_of, const Range& vertices, double max_no
   }
   cone.cos_a = std::min(cos_a, 1.0);
   cone.sin_a = std::sqrt(std::max(0.0, 1.0 - cone.cos_a * cone.cos_a));
+  cone.angle = std::acos(cone.cos_a);
   return cone;
 }
 
-// Whether a normal of cone p and one of cone q can have p . q < max_normal_dot. Conservative
-// by a margin (1e-9) far above the rounding of the dot products it stands for.
-bool may_face(const NormalCone& p, const NormalCone& q, double max_normal_dot) {
-  if (p.empty || q.empty) {
-    return false;
+// The test of the cells around one probe cell against the cone of its probes: a cell's normals
+// may face the probes' when t + a_p + a_q >= acos(max_normal_dot) - 1e-6, i.e. unless
+// a_q <= g and axis_p . axis_q > cos(g - a_q) = cos g cos a_q + sin g sin a_q, where
+// g = acos(max_normal_dot) - 1e-6 - a_p (one dot product per cell, no root). The 1e-6 rad
+// margin exceeds the rounding of the angles from acos (at most about 2e-8 rad near 0) and keeps
+// the bound above max_normal_dot by far more than the rounding of the dot products it stands for.
+class FacingTest {
+ public:
+  FacingTest(const NormalCone& probes, double max_normal_dot) : probes_(probes) {
+    if (probes.empty) {
+      never_ = true;
+      return;
+    }
+    g_ = std::acos(std::clamp(max_normal_dot, -1.0, 1.0)) - 1e-6 - probes.angle;
+    always_ = probes.unbounded || !(g_ >= 0.0);
+    cos_g_ = std::cos(g_);
+    sin_g_ = std::sin(g_);
   }
-  if (p.unbounded || q.unbounded) {
-    return true;
+  bool never() const { return never_; }
+  bool may_face(const NormalCone& q) const {
+    if (never_ || q.empty) {
+      return false;
+    }
+    if (always_ || q.unbounded || q.angle > g_) {
+      return true;
+    }
+    return !(probes_.axis.dot(q.axis) > cos_g_ * q.cos_a + sin_g_ * q.sin_a);
   }
-  const double cos_t = std::clamp(p.axis.dot(q.axis), -1.0, 1.0);
-  const double sin_t = p.axis.cross(q.axis).norm();
-  const double cos_b = p.cos_a * q.cos_a - p.sin_a * q.sin_a;  // b = a_p + a_q < pi
-  const double sin_b = p.sin_a * q.cos_a + p.cos_a * q.sin_a;
-  if (cos_t < -cos_b) {
-    return true;  // t + b > pi: the two may be exactly opposite
-  }
-  return cos_t * cos_b - sin_t * sin_b < max_normal_dot + 1e-9;
-}
+
+ private:
+  const NormalCone& probes_;
+  bool never_ = false, always_ = false;
+  double g_ = 0.0, cos_g_ = 1.0, sin_g_ = 0.0;
+};
 
 // Per-vertex marks of one query: probes, vertices whose cell was done, and the ring
 // neighbourhood of the probe being tested. Valid when equal to the current epoch, so nothing is
@@ -319,6 +336,10 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
     }
     const auto normal_of = [&](auto v) -> const V3& { return normals.get(mesh, VertexHandle(v)); };
     const NormalCone probe_cone = normal_cone(normal_of, s.cell_probes, params.max_normal_dot);
+    const FacingTest facing(probe_cone, params.max_normal_dot);
+    if (facing.never()) {
+      continue;  // no probe of the cell can pass the normal test with anything
+    }
     // The candidates of the cell's probes (all vertices of the cells around it), gathered into
     // contiguous arrays once, cell by cell, so that the distance test over them is a tight loop
     // and a probe skips whole cells farther than r from it.
@@ -344,7 +365,7 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
             s.slot_cone[slot] = normal_cone(normal_of, *b, params.max_normal_dot);
             s.slot_has_cone[slot] = 1;
           }
-          if (!may_face(probe_cone, s.slot_cone[slot], params.max_normal_dot)) {
+          if (!facing.may_face(s.slot_cone[slot])) {
             continue;
           }
           // A pair of two probes is tested once: from the cell at a lexicographically

@@ -17,9 +17,10 @@
 // the cells around it looked up once for all its probes (not once per vertex), a pair of two
 // probed vertices is tested once, and the tests run cheapest first. First whole cells: each
 // cell's normals are bounded by a cone (axis and half-angle), and a cell whose cone cannot face
-// the cone of the probes' normals (the lower bound cos(angle between axes + both half-angles)
-// of every normal dot product is at least max_normal_dot) holds no pair that could pass the
-// normal test, so it is skipped without gathering or measuring its vertices. Then, in the cells
+// the cone of the probes' normals (the angle between the axes plus both half-angles stays
+// below acos(max_normal_dot), less a margin for rounding, so every normal dot product is above
+// max_normal_dot) holds no pair that could pass the normal test, so it is skipped without
+// gathering or measuring its vertices (one dot product per pair of cells). Then, in the cells
 // left, distance, normals, and the ring exclusion (one bounded breadth-first stamp of the
 // probe's neighbourhood, made only when a candidate passes the first two tests and shared by all
 // its candidates). A smooth surface thus costs a normal per vertex near the probes and a cone
