@@ -1,13 +1,18 @@
 // Figures of the stereo renderer on whatever Vulkan device is chosen (lavapipe on a headless
 // machine): a 2 x 1280x720 stereo frame of a 200k-triangle mesh with VK_KHR_multiview against
 // the two-pass path in the same run, and streaming a 1M-triangle mesh that changes every frame
-// into the ring buffers against a plain memcpy of the same bytes.
+// into the ring buffers against a plain memcpy of the same bytes; and a live flow session's view
+// of a 1M-vertex mesh edited locally (app/render_support.h RenderMeshSync) against converting and
+// streaming the whole mesh after each edit.
 #include <algorithm>
 #include <chrono>
 #include <cstring>
 #include <vector>
 
 #include "app/bench.h"
+#include "app/render_support.h"
+#include "modeling/flow/mutation.h"
+#include "modeling/mesh/primitives.h"
 #include "render/scene.h"
 #include "render/stereo_renderer.h"
 
@@ -127,6 +132,63 @@ std::vector<Figure> bench_render(const BenchOptions& options) {
   }
   out.push_back(lower_is_better("render.upload_1m_local_edit.ms", median(local), "ms",
                                 median(whole)));
+
+  // A live flow session's surface: a 1000 x 1000 grid (1M vertices, 2M triangles) edited through
+  // the mesh editor each frame (a 70 x 70 patch, about 5k vertices, moved, and 40 of its edges
+  // split), taken by RenderMeshSync from the editor's touch log and streamed; the baseline
+  // converts the whole mesh (to_render_mesh) and streams it whole, in the same run.
+  {
+    modeling::TriMesh grid = modeling::make_grid(0.0, 1.0, 0.0, 1.0, 999, 999);
+    modeling::flow::MeshEditor editor(grid);
+    modeling::flow::MeshEditor::TouchLog log;
+    editor.set_touch_log(&log);
+    RenderMeshSync view;
+    view.rebuild(grid);
+    render::StereoRenderer sync_renderer(ctx, small);
+    render::StereoRenderer full_renderer(ctx, small);
+    sync_renderer.stream_only(one_mesh(view.data()));
+    sync_renderer.stream_only(one_mesh(view.data()));
+    std::vector<double> synced;
+    std::vector<double> converted;
+    std::size_t written = 0;
+    for (int i = 0; i < std::max(5, frames); ++i) {
+      editor.begin_change("bench");
+      const int i0 = 400 + 7 * i;
+      for (int z = i0; z < i0 + 70; ++z) {
+        for (int x = 450; x < 520; ++x) {
+          const modeling::TriMesh::VertexHandle v(x + 1000 * z);
+          const Eigen::Vector3d p = editor.point(v);
+          editor.move_vertex(v, p + Eigen::Vector3d(0.0, (i % 2 == 0) ? 1e-4 : -1e-4, 0.0));
+        }
+      }
+      for (int k = 0; k < 40; ++k) {
+        const modeling::TriMesh::VertexHandle v(460 + k + 1000 * (i0 + 30));
+        const auto h = *grid.voh_range(v).begin();
+        editor.split_edge(grid.edge_handle(h),
+                          0.5 * (editor.point(v) + editor.point(grid.to_vertex_handle(h))));
+      }
+      editor.commit_change();
+      auto t0 = std::chrono::steady_clock::now();
+      view.update(grid, log.vertices, log.faces);
+      log.clear();
+      sync_renderer.stream_only(one_mesh(view.data()));
+      synced.push_back(
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      written = view.vertices_written();
+      t0 = std::chrono::steady_clock::now();
+      render::MeshData whole_mesh = to_render_mesh(grid);
+      render::mark_changed(whole_mesh);
+      full_renderer.stream_only(one_mesh(whole_mesh));
+      converted.push_back(
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    }
+    editor.set_touch_log(nullptr);
+    out.push_back(lower_is_better(
+        "render.flow_view_1m.ms", median(synced),
+        "ms (take the edit from the touch log and stream it; " + std::to_string(written) +
+            " vertices written; baseline: convert and stream the whole mesh)",
+        median(converted)));
+  }
   return out;
 }
 

@@ -352,6 +352,8 @@ void FlowTool::add_stroke_point(const V3& p_hand_m) {
   ++stroke_points_total_;
 }
 
+void FlowTool::set_touch_log(flow::MeshEditor::TouchLog* log) { editor_->set_touch_log(log); }
+
 void FlowTool::end_stroke() {
   drawing_ = false;
   if (stroke_points_.empty()) {

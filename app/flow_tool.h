@@ -178,6 +178,9 @@ class FlowTool {
   const modeling::TriMesh& mesh() const { return mesh_; }
   int hand() const { return spec_.hand; }
   void set_history(History* history) { history_ = history; }
+  // From now on every vertex and face the tool's edits write is appended to *log (the editor's
+  // touch log, modeling/flow/mutation.h), so that a view can take only those; nullptr stops.
+  void set_touch_log(modeling::flow::MeshEditor::TouchLog* log);
   // Whether a stroke's or primitive's flow is still running.
   bool flowing() const { return run_ != nullptr; }
   double mean_edge_m() const { return mean_edge_; }

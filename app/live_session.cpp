@@ -476,10 +476,11 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
 
   LiveResult result;
   SketchView view;  // the hands and the overlay; the surface is added below
-  render::MeshData surface;
-  std::shared_ptr<const FlowSnapshot> drawn;  // the snapshot the surface was converted at
+  // The surface's render copy takes only what the edits wrote (the editor's touch log).
+  RenderMeshSync surface;
+  modeling::flow::MeshEditor::TouchLog touched;
+  tool.set_touch_log(&touched);
   bool drawn_once = false;
-  std::size_t drawn_undo = 0, drawn_redo = 0;
   std::optional<std::pair<double, double>> last_cursor;
   double session_s = 0.0;
   FrameClock frame_clock(options);
@@ -534,17 +535,17 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
       session_s = static_cast<double>(result.ticks) / options.loop_rate_hz;
     }
 
-    // The frame: the surface (converted again only when a new state was published or the
-    // history moved), both hands, the overlay.
-    if (!drawn_once || tool.snapshot() != drawn || history.undo_depth() != drawn_undo ||
-        history.redo_depth() != drawn_redo) {
-      surface = to_render_mesh(mesh);
-      render::mark_changed(surface);
-      drawn = tool.snapshot();
+    // The frame: the surface (what the edits since the last frame wrote, undo and redo
+    // included), both hands, the overlay.
+    if (!drawn_once) {
+      surface.rebuild(mesh);
       drawn_once = true;
-      drawn_undo = history.undo_depth();
-      drawn_redo = history.redo_depth();
+    } else if (!touched.vertices.empty() || !touched.faces.empty() ||
+               mesh.n_vertices() != surface.data().vertex_count() ||
+               3 * mesh.n_faces() != surface.data().indices.size()) {
+      surface.update(mesh, touched.vertices, touched.faces);
     }
+    touched.clear();
     // How far the hand is from the surface (its nearest vertex), so that a user can tell when
     // closing it will grab.
     const Eigen::Vector3d hand = observer.hand_position_m[fs.hand];
@@ -553,6 +554,7 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
       const auto q = mesh.point(v);
       nearest2 = std::min(nearest2, (Eigen::Vector3d(q[0], q[1], q[2]) - hand).squaredNorm());
     }
+    const double nearest = std::sqrt(nearest2);
     const bool engaged = tool.snapshot() && tool.snapshot()->grab.engaged;
     const bool drawing = tool.snapshot() && tool.snapshot()->contact.count > 0;
     const SketchViewHands hands = view_hands(observer, fs.hand);
@@ -564,7 +566,7 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
     char line[160];
     std::snprintf(line, sizeof line, "flow %s %.0f mm: %s  surface %.0f mm away  undo %zu  redo %zu",
                   flow_tool_name(kind), size_m[static_cast<std::size_t>(kind)] * 1e3, doing,
-                  std::sqrt(nearest2) * 1e3, history.undo_depth(), history.redo_depth());
+                  nearest * 1e3, history.undo_depth(), history.redo_depth());
     char forces[96];
     std::snprintf(forces, sizeof forces, "hand feels %.1f N (largest so far %.1f N)",
                   tool.snapshot() ? tool.snapshot()->force_at(hand, observer.hand_velocity_m_per_s[fs.hand]).norm() : 0.0,
@@ -577,7 +579,7 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
       result.overlay += l + "\n";
     }
     render::Scene scene = view.scene(nullptr, hands, lines);
-    scene.meshes.push_back({&surface, glm::mat4(1.0F), {}});
+    scene.meshes.push_back({&surface.data(), glm::mat4(1.0F), {}});
     window.draw(scene, make_views(ViewOptions{}, 0.5F * static_cast<float>(fb_w) / static_cast<float>(fb_h)));
     ++result.frames;
     if (frame_clock.done(result.ticks)) {
@@ -586,6 +588,7 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
     }
   }
 
+  tool.set_touch_log(nullptr);
   tool.finish();
   write_surface();
   ++result.saves;

@@ -1,5 +1,8 @@
 #include "app/render_support.h"
 
+#include <algorithm>
+#include <array>
+
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -63,6 +66,189 @@ render::MeshData to_render_mesh(const modeling::TriMesh& mesh, const glm::vec3& 
   }
   render::compute_vertex_normals(out);
   return out;
+}
+
+namespace {
+constexpr std::uint32_t kJoinGap = 16;  // elements between two runs that join them
+}  // namespace
+
+void RenderMeshSync::write_face(const modeling::TriMesh& mesh, std::size_t f) {
+  const modeling::TriMesh::FaceHandle fh(static_cast<int>(f));
+  std::uint32_t* out = &data_.indices[3 * f];
+  if (mesh.status(fh).deleted()) {
+    out[0] = out[1] = out[2] = 0;  // degenerate: draws nothing, adds nothing to any normal
+    return;
+  }
+  int k = 0;
+  for (const auto v : mesh.fv_range(fh)) {
+    if (k < 3) {
+      out[k++] = static_cast<std::uint32_t>(v.idx());
+    }
+  }
+}
+
+void RenderMeshSync::rebuild(const modeling::TriMesh& mesh) {
+  data_.positions.resize(3 * mesh.n_vertices());
+  for (std::size_t i = 0; i < mesh.n_vertices(); ++i) {
+    const auto& p = mesh.point(modeling::TriMesh::VertexHandle(static_cast<int>(i)));
+    for (int c = 0; c < 3; ++c) {
+      data_.positions[3 * i + static_cast<std::size_t>(c)] = static_cast<float>(p[c]);
+    }
+  }
+  data_.indices.assign(3 * mesh.n_faces(), 0);
+  for (std::size_t f = 0; f < mesh.n_faces(); ++f) {
+    write_face(mesh, f);
+  }
+  data_.colors.resize(data_.positions.size());
+  for (std::size_t i = 0; i < data_.colors.size(); i += 3) {
+    data_.colors[i] = color_.r;
+    data_.colors[i + 1] = color_.g;
+    data_.colors[i + 2] = color_.b;
+  }
+  render::compute_vertex_normals(data_);
+  render::mark_changed(data_);
+  built_ = true;
+  vertices_written_ = mesh.n_vertices();
+  triangles_written_ = mesh.n_faces();
+}
+
+void RenderMeshSync::update(const modeling::TriMesh& mesh, const std::vector<int>& vertices,
+                            const std::vector<int>& faces) {
+  const std::size_t nv_old = data_.vertex_count();
+  const std::size_t nf_old = data_.indices.size() / 3;
+  const std::size_t nv = mesh.n_vertices();
+  const std::size_t nf = mesh.n_faces();
+  if (!built_ || nv < nv_old || nf < nf_old) {
+    rebuild(mesh);
+    return;
+  }
+  using VH = modeling::TriMesh::VertexHandle;
+  data_.positions.resize(3 * nv);
+  data_.normals.resize(3 * nv);
+  data_.colors.resize(3 * nv);
+  for (std::size_t i = nv_old; i < nv; ++i) {
+    data_.colors[3 * i] = color_.r;
+    data_.colors[3 * i + 1] = color_.g;
+    data_.colors[3 * i + 2] = color_.b;
+  }
+  data_.indices.resize(3 * nf);
+  if (stamp_.size() < nv) {
+    stamp_.resize(nv, 0);
+  }
+  if (++epoch_ == 0) {  // wrapped: forget every mark
+    std::fill(stamp_.begin(), stamp_.end(), 0);
+    epoch_ = 1;
+  }
+  renormal_.clear();
+  const auto queue = [&](std::size_t v) {
+    if (v < nv && stamp_[v] != epoch_) {
+      stamp_[v] = epoch_;
+      renormal_.push_back(static_cast<int>(v));
+    }
+  };
+  // Positions: the logged vertices and the new ones; their one-rings' normals change too.
+  const auto take_vertex = [&](std::size_t i) {
+    const VH vh(static_cast<int>(i));
+    const auto& p = mesh.point(vh);
+    for (int c = 0; c < 3; ++c) {
+      data_.positions[3 * i + static_cast<std::size_t>(c)] = static_cast<float>(p[c]);
+    }
+    queue(i);
+    if (!mesh.status(vh).deleted()) {
+      for (const auto w : mesh.vv_range(vh)) {
+        queue(static_cast<std::size_t>(w.idx()));
+      }
+    }
+  };
+  for (const int v : vertices) {
+    if (v >= 0 && static_cast<std::size_t>(v) < nv) {
+      take_vertex(static_cast<std::size_t>(v));
+    }
+  }
+  for (std::size_t i = nv_old; i < nv; ++i) {
+    take_vertex(i);
+  }
+  // Faces: the logged ones and the new ones; their corners' normals, before (the slot's old
+  // triangle) and after.
+  std::vector<render::ElementRange> index_runs;
+  triangles_written_ = 0;
+  const auto take_face = [&](std::size_t f) {
+    ++triangles_written_;
+    for (int k = 0; k < 3; ++k) {
+      queue(data_.indices[3 * f + static_cast<std::size_t>(k)]);
+    }
+    write_face(mesh, f);
+    for (int k = 0; k < 3; ++k) {
+      queue(data_.indices[3 * f + static_cast<std::size_t>(k)]);
+    }
+    const auto first = static_cast<std::uint32_t>(3 * f);
+    if (!index_runs.empty() &&
+        first <= index_runs.back().first + index_runs.back().count + 3 * kJoinGap) {
+      index_runs.back().count = first + 3 - index_runs.back().first;
+    } else {
+      index_runs.push_back({first, 3});
+    }
+  };
+  std::vector<int> sorted_faces;
+  sorted_faces.reserve(faces.size());
+  for (const int f : faces) {
+    if (f >= 0 && static_cast<std::size_t>(f) < nf_old) {
+      sorted_faces.push_back(f);
+    }
+  }
+  std::sort(sorted_faces.begin(), sorted_faces.end());
+  sorted_faces.erase(std::unique(sorted_faces.begin(), sorted_faces.end()), sorted_faces.end());
+  for (const int f : sorted_faces) {
+    take_face(static_cast<std::size_t>(f));
+  }
+  for (std::size_t f = nf_old; f < nf; ++f) {
+    for (int k = 0; k < 3; ++k) {
+      data_.indices[3 * f + static_cast<std::size_t>(k)] = 0;  // no old triangle to account for
+    }
+    take_face(f);
+  }
+  // Normals, area-weighted over the current faces, from the copied positions (as
+  // render::compute_vertex_normals computes them).
+  auto pos = [&](int i) {
+    const auto u = static_cast<std::size_t>(i);
+    return glm::vec3(data_.positions[3 * u], data_.positions[3 * u + 1],
+                     data_.positions[3 * u + 2]);
+  };
+  std::sort(renormal_.begin(), renormal_.end());
+  std::vector<render::ElementRange> vertex_runs;
+  for (const int i : renormal_) {
+    const VH vh(i);
+    glm::vec3 acc(0.0F);
+    if (!mesh.status(vh).deleted()) {
+      for (const auto f : mesh.vf_range(vh)) {
+        std::array<int, 3> c{};
+        int k = 0;
+        for (const auto w : mesh.fv_range(f)) {
+          if (k < 3) {
+            c[static_cast<std::size_t>(k++)] = w.idx();
+          }
+        }
+        acc += glm::cross(pos(c[1]) - pos(c[0]), pos(c[2]) - pos(c[0]));
+      }
+    }
+    const float len = glm::length(acc);
+    const glm::vec3 nn = len > 0.0F ? acc / len : glm::vec3(0, 0, 1);
+    const auto u = static_cast<std::size_t>(i);
+    data_.normals[3 * u] = nn.x;
+    data_.normals[3 * u + 1] = nn.y;
+    data_.normals[3 * u + 2] = nn.z;
+    const auto ui = static_cast<std::uint32_t>(i);
+    // Runs a few vertices apart are joined (the ones between are current too): fewer, longer
+    // copies for the renderer.
+    if (!vertex_runs.empty() &&
+        ui <= vertex_runs.back().first + vertex_runs.back().count + kJoinGap) {
+      vertex_runs.back().count = ui + 1 - vertex_runs.back().first;
+    } else {
+      vertex_runs.push_back({ui, 1});
+    }
+  }
+  vertices_written_ = renormal_.size();
+  render::mark_changed(data_, std::move(vertex_runs), std::move(index_runs));
 }
 
 glm::vec3 parse_vec3(const std::string& text, const std::string& option) {

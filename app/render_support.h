@@ -16,8 +16,10 @@
 // Threading: main thread.
 #pragma once
 
+#include <cstdint>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <Eigen/Geometry>
 
@@ -32,6 +34,41 @@ namespace sb::app {
 // Positions, area-weighted normals and a clay colour per vertex; one triangle per face.
 render::MeshData to_render_mesh(const modeling::TriMesh& mesh,
                                 const glm::vec3& color = {0.80F, 0.62F, 0.48F});
+
+// A render copy of a mesh that an editor changes in place (modeling/flow/mutation.h): vertex slot
+// i is the mesh's vertex i and triangle slot j its face j (a deleted face is a degenerate
+// triangle), so that an edit is taken by rewriting only the vertices and faces the editor's touch
+// log lists and what was added, with the normals around them, and the renderer is told those
+// runs (render::mark_changed) instead of copying the whole mesh. Normals are area-weighted as in
+// render::compute_vertex_normals. Threading: the mesh's owner.
+class RenderMeshSync {
+ public:
+  explicit RenderMeshSync(const glm::vec3& color = {0.80F, 0.62F, 0.48F}) : color_(color) {}
+  // Takes the whole mesh (the first time, and after anything the log does not cover: undo,
+  // redo, garbage collection, a new mesh).
+  void rebuild(const modeling::TriMesh& mesh);
+  // Takes the listed vertices (positions) and faces (indices), the vertices and faces added
+  // since the last call, and the normals of every vertex around them; rebuilds instead when the
+  // mesh has fewer vertices or faces than before or nothing was taken yet. Out-of-range entries
+  // are ignored.
+  void update(const modeling::TriMesh& mesh, const std::vector<int>& vertices,
+              const std::vector<int>& faces);
+  const render::MeshData& data() const { return data_; }
+  // What the last call wrote: vertices whose position or normal it rewrote, triangle slots.
+  std::size_t vertices_written() const { return vertices_written_; }
+  std::size_t triangles_written() const { return triangles_written_; }
+
+ private:
+  void write_face(const modeling::TriMesh& mesh, std::size_t f);
+  glm::vec3 color_;
+  render::MeshData data_;
+  bool built_ = false;
+  std::vector<std::uint32_t> stamp_;  // per vertex: the call that last queued its normal
+  std::uint32_t epoch_ = 0;
+  std::vector<int> renormal_;
+  std::size_t vertices_written_ = 0;
+  std::size_t triangles_written_ = 0;
+};
 
 // The hand glyph of a glove reading at a tracked hand pose (hand frame of render/glyphs.h):
 // flexion from the MCP/PIP/DIP (thumb: roll, MCP, IP) angles, abduction from the spreads between

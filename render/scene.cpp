@@ -33,12 +33,7 @@ void validate_part(const MeshData& m, std::size_t first_vertex, std::size_t vert
                                 " is not a multiple of 3");
   }
   if (check_indices) {
-    for (const std::uint32_t i : m.indices) {
-      if (i >= n) {
-        throw std::invalid_argument("mesh: indices: " + std::to_string(i) + " out of range (" +
-                                    std::to_string(n) + " vertices)");
-      }
-    }
+    validate_indices(m, 0, m.indices.size());
   }
   const std::size_t begin = std::min(first_vertex, n);
   const std::size_t end = std::min(n, begin + vertex_count);
@@ -46,6 +41,19 @@ void validate_part(const MeshData& m, std::size_t first_vertex, std::size_t vert
     if (!std::isfinite(m.positions[k])) {
       throw std::invalid_argument("mesh: positions: vertex " + std::to_string(k / 3) +
                                   " is not finite");
+    }
+  }
+}
+
+void validate_indices(const MeshData& m, std::size_t first, std::size_t count) {
+  const std::size_t n = m.vertex_count();
+  const std::size_t begin = std::min(first, m.indices.size());
+  const std::size_t end = std::min(m.indices.size(), begin + count);
+  for (std::size_t k = begin; k < end; ++k) {
+    const std::uint32_t i = m.indices[k];
+    if (i >= n) {
+      throw std::invalid_argument("mesh: indices: " + std::to_string(i) + " out of range (" +
+                                  std::to_string(n) + " vertices)");
     }
   }
 }
@@ -62,25 +70,34 @@ void record_change(MeshData& m, MeshChange c) {
   if (m.changes.size() >= kMaxMeshChanges) {
     m.changes.erase(m.changes.begin());
   }
-  m.changes.push_back(c);
+  m.changes.push_back(std::move(c));
 }
 }  // namespace
 
 void mark_changed(MeshData& m) {
   MeshChange c;
-  c.first_vertex = 0;
-  c.vertex_count = static_cast<std::uint32_t>(std::min<std::size_t>(m.vertex_count(), UINT32_MAX));
+  c.vertices.push_back(
+      {0, static_cast<std::uint32_t>(std::min<std::size_t>(m.vertex_count(), UINT32_MAX))});
   c.indices_changed = true;
-  record_change(m, c);
+  record_change(m, std::move(c));
 }
 
 void mark_changed(MeshData& m, std::uint32_t first_vertex, std::uint32_t vertex_count,
                   bool indices_changed) {
   MeshChange c;
-  c.first_vertex = first_vertex;
-  c.vertex_count = vertex_count;
+  if (vertex_count > 0) {
+    c.vertices.push_back({first_vertex, vertex_count});
+  }
   c.indices_changed = indices_changed;
-  record_change(m, c);
+  record_change(m, std::move(c));
+}
+
+void mark_changed(MeshData& m, std::vector<ElementRange> vertices,
+                  std::vector<ElementRange> indices) {
+  MeshChange c;
+  c.vertices = std::move(vertices);
+  c.indices = std::move(indices);
+  record_change(m, std::move(c));
 }
 
 void compute_vertex_normals(MeshData& m) {

@@ -20,17 +20,24 @@ namespace sb::render {
 // only the part that changed, if the owner says what changed:
 // - revision 0 (the default) means "unknown": the mesh is copied whole every frame;
 // - otherwise revision names the contents, unique in the process (mark_changed hands out the
-//   numbers), and `changes` lists the most recent edits, each saying which vertices (and whether
-//   the indices) differ from the contents at an earlier revision.
+//   numbers), and `changes` lists the most recent edits, each saying which runs of vertices and
+//   of the index array (or the whole index array) differ from the contents at an earlier
+//   revision.
 // A renderer slot that last saw revision R copies the union of the edits from R to the current
 // revision; when R is no longer in the list, or the layout moved, it copies the whole mesh. Edit
 // a tracked mesh without calling mark_changed and the renderer may keep showing the old contents.
+struct ElementRange {  // array elements [first, first + count)
+  std::uint32_t first = 0;
+  std::uint32_t count = 0;
+};
 struct MeshChange {
   std::uint64_t from_revision = 0;
   std::uint64_t to_revision = 0;
-  std::uint32_t first_vertex = 0;  // vertices [first_vertex, first_vertex + vertex_count) differ
-  std::uint32_t vertex_count = 0;  // (vertices appended past the old count are always copied)
-  bool indices_changed = false;    // the index array differs (topology or size)
+  // Vertices that differ (vertices appended past the old count are always copied).
+  std::vector<ElementRange> vertices;
+  // Index-array elements that differ (indices appended past the old size are always copied).
+  std::vector<ElementRange> indices;
+  bool indices_changed = false;  // the whole index array may differ
 };
 
 struct MeshData {
@@ -55,6 +62,10 @@ void mark_changed(MeshData& mesh);
 // and the indices if indices_changed. Thread: the mesh's owner.
 void mark_changed(MeshData& mesh, std::uint32_t first_vertex, std::uint32_t vertex_count,
                   bool indices_changed);
+// Gives the mesh a new revision and records that only these runs of vertices and of the index
+// array changed (besides what was appended).
+void mark_changed(MeshData& mesh, std::vector<ElementRange> vertices,
+                  std::vector<ElementRange> indices);
 
 // Throws std::invalid_argument naming the array that is inconsistent (sizes, indices in range,
 // finite positions).
@@ -63,6 +74,8 @@ void validate(const MeshData& mesh);
 // only when check_indices (what changed since a validated revision).
 void validate_part(const MeshData& mesh, std::size_t first_vertex, std::size_t vertex_count,
                    bool check_indices);
+// Whether index-array elements [first, first + count) name vertices in range (throws as above).
+void validate_indices(const MeshData& mesh, std::size_t first, std::size_t count);
 
 // Area-weighted vertex normals from the triangles (replaces mesh.normals).
 void compute_vertex_normals(MeshData& mesh);

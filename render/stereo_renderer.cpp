@@ -568,14 +568,38 @@ struct StereoRenderer::Impl {
     ++reallocations;
   }
 
+  struct Run {  // elements [begin, end)
+    std::size_t begin = 0;
+    std::size_t end = 0;
+  };
   struct CopyPlan {
     bool full = true;
-    std::size_t first_vertex = 0;  // when not full: vertices [first_vertex, end_vertex)
-    std::size_t end_vertex = 0;
-    bool indices = true;  // when not full: copy the index array
-    bool nothing() const { return !full && end_vertex <= first_vertex && !indices; }
+    std::vector<Run> vertices;  // when not full: these vertices
+    bool all_indices = true;    // when not full: the whole index array, else
+    std::vector<Run> indices;   // these index-array elements
+    bool nothing() const {
+      return !full && vertices.empty() && !all_indices && indices.empty();
+    }
   };
   std::vector<CopyPlan> plans;
+
+  // Sorted, merged, clipped to [0, n), empty runs dropped.
+  static void normalise(std::vector<Run>& runs, std::size_t n) {
+    for (Run& r : runs) {
+      r.end = std::min(r.end, n);
+    }
+    std::erase_if(runs, [](const Run& r) { return r.end <= r.begin; });
+    std::sort(runs.begin(), runs.end(), [](const Run& a, const Run& b) { return a.begin < b.begin; });
+    std::size_t out = 0;
+    for (const Run& r : runs) {
+      if (out > 0 && r.begin <= runs[out - 1].end) {
+        runs[out - 1].end = std::max(runs[out - 1].end, r.end);
+      } else {
+        runs[out++] = r;
+      }
+    }
+    runs.resize(out);
+  }
 
   // What of mesh d must be copied into a slot whose part at (vo, io) holds `held`.
   static CopyPlan plan_copy(const MeshData& d, const Slot::Cached& held, std::size_t vo,
@@ -586,32 +610,40 @@ struct StereoRenderer::Impl {
       return p;  // untracked, or the slot holds nothing of it, or the layout moved
     }
     const std::size_t n = d.vertex_count();
+    const std::size_t ni = d.indices.size();
     // Walk the recorded edits back from the current revision to the one the slot holds.
     std::uint64_t at = d.revision;
-    std::size_t first = n;
-    std::size_t end = 0;
-    bool indices = false;
+    CopyPlan q;
+    q.full = false;
+    q.all_indices = false;
     for (auto c = d.changes.rbegin(); at != held.revision; ++c) {
       if (c == d.changes.rend() || c->to_revision != at) {
         return p;  // the chain is broken (too many edits since, or an untracked one)
       }
-      first = std::min<std::size_t>(first, c->first_vertex);
-      end = std::max<std::size_t>(end, std::size_t{c->first_vertex} + c->vertex_count);
-      indices = indices || c->indices_changed;
+      for (const ElementRange& r : c->vertices) {
+        q.vertices.push_back({r.first, std::size_t{r.first} + r.count});
+      }
+      for (const ElementRange& r : c->indices) {
+        q.indices.push_back({r.first, std::size_t{r.first} + r.count});
+      }
+      q.all_indices = q.all_indices || c->indices_changed;
       at = c->from_revision;
     }
     if (n != held.vertex_count) {  // appended (or dropped) vertices: copy the tail
-      first = std::min(first, std::min(n, held.vertex_count));
-      end = std::max(end, n);
+      q.vertices.push_back({std::min(n, held.vertex_count), n});
     }
-    if (d.indices.size() != held.index_count) {
-      indices = true;
+    if (ni < held.index_count) {
+      q.all_indices = true;
+    } else if (ni > held.index_count) {  // appended indices
+      q.indices.push_back({held.index_count, ni});
     }
-    p.full = false;
-    p.first_vertex = std::min(first, n);
-    p.end_vertex = std::max(p.first_vertex, std::min(end, n));
-    p.indices = indices;
-    return p;
+    normalise(q.vertices, n);
+    if (q.all_indices) {
+      q.indices.clear();
+    } else {
+      normalise(q.indices, ni);
+    }
+    return q;
   }
 
   // Copies the scene's geometry into the slot's ring buffers and builds the draw list.
@@ -630,11 +662,17 @@ struct StereoRenderer::Impl {
         throw std::invalid_argument("scene: mesh instance without a mesh");
       }
       plans[k] = plan_copy(*m.mesh, s.cache[k], nv, ni);
-      if (plans[k].full) {
+      const CopyPlan& plan = plans[k];
+      if (plan.full) {
         validate(*m.mesh);
       } else {
-        validate_part(*m.mesh, plans[k].first_vertex, plans[k].end_vertex - plans[k].first_vertex,
-                      plans[k].indices);
+        validate_part(*m.mesh, 0, 0, plan.all_indices);  // sizes, and the whole index array
+        for (const Run& r : plan.vertices) {
+          validate_part(*m.mesh, r.begin, r.end - r.begin, false);
+        }
+        for (const Run& r : plan.indices) {
+          validate_indices(*m.mesh, r.begin, r.end - r.begin);
+        }
       }
       nv += m.mesh->vertex_count();
       ni += m.mesh->indices.size();
@@ -694,28 +732,45 @@ struct StereoRenderer::Impl {
       const bool has_c = !d.colors.empty();
       const bool has_s = !d.scalars.empty();
       const CopyPlan& plan = plans[k];
-      const std::size_t first = plan.full ? 0 : std::min(plan.first_vertex, n);
-      const std::size_t end = plan.full ? n : std::min(plan.end_vertex, n);
-      copied_vertices += end > first ? end - first : 0;
-      for (std::size_t i = first; i < end; ++i) {
-        GpuVertex& g = v[vo + i];
-        std::memcpy(g.position, &d.positions[3 * i], sizeof(g.position));
-        if (has_n) {
-          std::memcpy(g.normal, &d.normals[3 * i], sizeof(g.normal));
-        } else {
-          g.normal[0] = g.normal[1] = 0.0F;
-          g.normal[2] = 1.0F;
+      const auto copy_vertices = [&](std::size_t first, std::size_t end) {
+        copied_vertices += end > first ? end - first : 0;
+        for (std::size_t i = first; i < end; ++i) {
+          GpuVertex& g = v[vo + i];
+          std::memcpy(g.position, &d.positions[3 * i], sizeof(g.position));
+          if (has_n) {
+            std::memcpy(g.normal, &d.normals[3 * i], sizeof(g.normal));
+          } else {
+            g.normal[0] = g.normal[1] = 0.0F;
+            g.normal[2] = 1.0F;
+          }
+          if (has_c) {
+            std::memcpy(g.color, &d.colors[3 * i], sizeof(g.color));
+          } else {
+            g.color[0] = g.color[1] = g.color[2] = 0.8F;
+          }
+          g.scalar = has_s ? d.scalars[i] : 0.0F;
         }
-        if (has_c) {
-          std::memcpy(g.color, &d.colors[3 * i], sizeof(g.color));
-        } else {
-          g.color[0] = g.color[1] = g.color[2] = 0.8F;
+      };
+      const auto copy_indices = [&](std::size_t first, std::size_t end) {
+        if (end > first) {
+          std::memcpy(idx + io + first, d.indices.data() + first,
+                      (end - first) * sizeof(std::uint32_t));
+          copied_indices += end - first;
         }
-        g.scalar = has_s ? d.scalars[i] : 0.0F;
+      };
+      if (plan.full) {
+        copy_vertices(0, n);
+      } else {
+        for (const Run& r : plan.vertices) {
+          copy_vertices(r.begin, std::min(r.end, n));
+        }
       }
-      if (plan.full || plan.indices) {
-        std::memcpy(idx + io, d.indices.data(), d.indices.size() * sizeof(std::uint32_t));
-        copied_indices += d.indices.size();
+      if (plan.full || plan.all_indices) {
+        copy_indices(0, d.indices.size());
+      } else {
+        for (const Run& r : plan.indices) {
+          copy_indices(r.begin, std::min(r.end, d.indices.size()));
+        }
       }
       s.cache[k] = {d.revision, vo, io, n, d.indices.size()};
       Draw dr;

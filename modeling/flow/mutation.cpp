@@ -199,6 +199,9 @@ inline bool first_touch(std::vector<std::uint32_t>& stamps, std::size_t i, std::
 }  // namespace
 
 void MeshEditor::touch_vertex(VertexHandle v) {
+  if (touch_log_ != nullptr) {
+    touch_log_->vertices.push_back(v.idx());
+  }
   if (!open_) {
     return;
   }
@@ -237,6 +240,9 @@ void MeshEditor::touch_edge(EdgeHandle e) {
 }
 
 void MeshEditor::touch_face(FaceHandle f) {
+  if (touch_log_ != nullptr) {
+    touch_log_->faces.push_back(f.idx());
+  }
   if (!open_) {
     return;
   }
@@ -252,7 +258,7 @@ void MeshEditor::touch_face(FaceHandle f) {
 // one-ring vertices, the faces around a and b and all edges (both halfedges) of those faces and
 // of the fans. OpenMesh's operations write only inside this closure.
 void MeshEditor::touch_closure(VertexHandle a, VertexHandle b) {
-  if (!open_) {
+  if (!open_ && touch_log_ == nullptr) {
     return;
   }
   for (const VertexHandle v : {a, b}) {

@@ -116,6 +116,22 @@ class MeshEditor {
   const std::vector<VertexHandle>& active_vertices() const { return active_; }
   void clear_active();
 
+  // What a view of the mesh (a renderer's copy) must take again: from set_touch_log(log) on,
+  // every vertex and face index the editor records before writing it is appended to the log,
+  // again each time (unlike the open change, which records each element once); elements created
+  // since (past the counts the view last saw) need not be listed. Undo, redo and abort_change
+  // are logged too (they write through the same records); one that drops elements leaves the
+  // mesh with fewer than the view saw. nullptr stops logging.
+  struct TouchLog {
+    std::vector<int> vertices;
+    std::vector<int> faces;
+    void clear() {
+      vertices.clear();
+      faces.clear();
+    }
+  };
+  void set_touch_log(TouchLog* log) { touch_log_ = log; }
+
   // Registers a tool's own vertex property (trivially copyable T) so that undo restores it and
   // new vertices from a split get the value of the split edge's first endpoint.
   template <class T>
@@ -227,6 +243,7 @@ class MeshEditor {
 
   std::size_t splits_ = 0, collapses_ = 0, flips_ = 0;
   std::size_t faces_deleted_ = 0, faces_added_ = 0;
+  TouchLog* touch_log_ = nullptr;
   mutable std::vector<std::uint32_t> visit_;  // scratch marks of connected_in_ball
   mutable std::uint32_t visit_epoch_ = 0;
 };

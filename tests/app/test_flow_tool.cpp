@@ -11,6 +11,7 @@
 
 #include "app/flow_tool.h"
 #include "app/history.h"
+#include "app/render_support.h"
 #include "modeling/mesh/mesh_info.h"
 
 namespace sb::app {
@@ -271,6 +272,73 @@ TEST(FlowTool, ABoxHeldInTheHandTurnsWithIt) {
   EXPECT_TRUE(info.manifold);
   EXPECT_TRUE(info.closed);
   EXPECT_EQ(info.genus.value_or(-1), 0);
+}
+
+// The render copy a live session keeps (RenderMeshSync) against one built from scratch.
+void expect_same_view(const render::MeshData& got, const modeling::TriMesh& mesh, int step) {
+  RenderMeshSync fresh;
+  fresh.rebuild(mesh);
+  const render::MeshData& want = fresh.data();
+  ASSERT_EQ(got.positions, want.positions) << "step " << step;
+  ASSERT_EQ(got.indices, want.indices) << "step " << step;
+  ASSERT_EQ(got.colors, want.colors) << "step " << step;
+  ASSERT_EQ(got.normals.size(), want.normals.size()) << "step " << step;
+  for (std::size_t i = 0; i < got.normals.size(); ++i) {
+    ASSERT_NEAR(got.normals[i], want.normals[i], 1e-5F) << "step " << step << " float " << i;
+  }
+}
+
+TEST(FlowTool, AViewTakesOnlyWhatTheEditsWroteAndStaysTheMesh) {
+  // A drill right through (splits, collapses, flips, a merge: vertices and faces added and
+  // deleted), then undo and redo: after every geometry update the view updated from the touch
+  // log equals one converted whole, and an update writes a small part of the mesh.
+  FlowTool tool(sphere_spec(5));
+  History history;
+  tool.set_history(&history);
+  modeling::flow::MeshEditor::TouchLog log;
+  tool.set_touch_log(&log);
+  RenderMeshSync view;
+  view.rebuild(tool.mesh());
+  FlowToolChoice c;
+  c.kind = FlowToolKind::kDrill;
+  c.primitive.kind = modeling::flow::ImplicitPrimitive::Kind::kCylinder;
+  c.primitive.radius_m = 0.012;
+  c.primitive.half_length_m = 0.08;
+  c.primitive.axis = V3::UnitZ();
+  c.offset_m = V3(0.0, 0.0, -0.06);
+  c.speed_m_per_s = 0.04;
+  tool.set_tool(c);
+  std::int64_t t = 0;
+  std::size_t largest_update = 0;
+  int updates = 0;
+  const auto tick = [&](bool closed) {
+    tool.step(t, true, closed, V3(0.0, 0.0, 0.06));
+    t += kTick;
+    if (!log.vertices.empty() || !log.faces.empty()) {
+      view.update(tool.mesh(), log.vertices, log.faces);
+      log.clear();
+      largest_update = std::max(largest_update, view.vertices_written());
+      ++updates;
+      expect_same_view(view.data(), tool.mesh(), updates);
+    }
+  };
+  for (int i = 0; i < 2; ++i) tick(false);
+  for (int i = 0; i < 3; ++i) tick(true);
+  for (int i = 0; i < 2000 && (i < 2 || tool.flowing()); ++i) tick(false);
+  ASSERT_FALSE(tool.flowing());
+  EXPECT_EQ(info_of(tool).genus.value_or(-1), 1);
+  EXPECT_GT(updates, 10);
+  EXPECT_LT(largest_update, tool.mesh().n_vertices() / 3);
+  ASSERT_TRUE(history.undo());  // logged too; the mesh drops the drill's new elements
+  view.update(tool.mesh(), log.vertices, log.faces);
+  log.clear();
+  expect_same_view(view.data(), tool.mesh(), -1);
+  ASSERT_TRUE(history.redo());
+  view.update(tool.mesh(), log.vertices, log.faces);
+  log.clear();
+  expect_same_view(view.data(), tool.mesh(), -2);
+  tool.set_touch_log(nullptr);
+  history.clear();
 }
 
 TEST(FlowTool, BadToolParametersNameTheField) {

@@ -163,11 +163,57 @@ TEST_F(RenderTest, TrackedMeshIsCopiedOnlyWhereItChangedAndStillRendersExactly) 
     if (f == 0) {
       EXPECT_EQ(bytes, band * vertex_bytes) << "frame " << f;
     } else {
-      // The union of two bands 5 rings apart: from the earlier band's start to this one's end.
-      EXPECT_EQ(bytes, (first + band - previous_first) * vertex_bytes) << "frame " << f;
+      // Two bands 5 rings apart: each band, not the rings between them.
+      EXPECT_EQ(bytes, 2 * band * vertex_bytes) << "frame " << f;
+      EXPECT_LT(bytes, (first + band - previous_first) * vertex_bytes) << "frame " << f;
     }
     EXPECT_LT(bytes, full / 5) << "frame " << f;
     previous_first = first;
+  }
+}
+
+TEST_F(RenderTest, RunsOfVerticesAndIndicesAreCopiedAloneAndTheImageIsExact) {
+  StereoRenderer& r = renderer();
+  StereoRenderer& fresh = renderer();
+  const StereoViews views = workbench_views(WorkbenchSetup{});
+  MeshData mesh = make_sphere(0.12F, {0, 0, 0}, {0.8F, 0.7F, 0.6F}, 96, 48);
+  mark_changed(mesh);
+  Scene scene;
+  scene.meshes.push_back({&mesh, glm::mat4(1.0F), {}});
+  r.render(scene, views);
+  r.render(scene, views);
+  // Two bands pushed out and, in two runs of the index array, triangles turned into degenerate
+  // ones (holes), as an editor that rewrites a few faces in place reports them.
+  for (int f = 0; f < 2; ++f) {
+    const auto a = static_cast<std::uint32_t>(97 * (8 + 20 * f));
+    push_band(mesh, a, 97, 0.01F);
+    push_band(mesh, a + 97 * 10, 97, -0.01F);
+    const auto t0 = static_cast<std::uint32_t>(3 * (96 * 2 * (10 + 15 * f)));
+    for (std::uint32_t k = t0; k < t0 + 3 * 40; ++k) {
+      mesh.indices[k] = mesh.indices[t0];
+    }
+    const std::uint32_t t1 = t0 + 3 * 96 * 2 * 5;
+    for (std::uint32_t k = t1; k < t1 + 3 * 12; ++k) {
+      mesh.indices[k] = mesh.indices[t1];
+    }
+    mark_changed(mesh, {{a, 97}, {a + 97 * 10, 97}}, {{t0, 3 * 40}, {t1, 3 * 12}});
+    expect_same(r.render(scene, views), reference(fresh, mesh, views), f);
+    if (f == 1) {  // the slot last saw frame 0's state before its edits: both frames' runs
+      EXPECT_EQ(r.last_frame().vertices_copied, 4U * 97U);
+      EXPECT_EQ(r.last_frame().indices_copied, 2U * 3U * (40U + 12U));
+    } else {
+      EXPECT_EQ(r.last_frame().vertices_copied, 2U * 97U);
+      EXPECT_EQ(r.last_frame().indices_copied, 3U * (40U + 12U));
+    }
+  }
+  // A run naming an index out of range is refused with the array named.
+  mesh.indices[5] = static_cast<std::uint32_t>(mesh.vertex_count());
+  mark_changed(mesh, {}, {{3, 3}});
+  try {
+    r.render(scene, views);
+    FAIL() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("indices"), std::string::npos) << e.what();
   }
 }
 
