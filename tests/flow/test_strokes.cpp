@@ -57,6 +57,8 @@ struct StrokeResult {
   std::size_t raised = 0;
   bool at_rest = false;
   double shape_height = 0;
+  double width = 0;        // across the stroke's middle: the raised (or lowered) band
+  double shape_width = 0;  // the stroke shape's own width there, in the plane
 };
 
 StrokeResult stroke_on_grid(StrokeMode mode, double pressure_n, double smoothing) {
@@ -85,6 +87,9 @@ StrokeResult stroke_on_grid(StrokeMode mode, double pressure_n, double smoothing
     r.max_height = std::max(r.max_height, p.y());
     r.min_height = std::min(r.min_height, p.y());
     r.raised += std::abs(p.y()) > 1e-3 ? 1 : 0;
+    if (std::abs(p.x() - 0.5) < 0.03 && std::abs(p.y()) > 1e-3) {
+      r.width = std::max(r.width, 2.0 * std::abs(p.z() - 0.5));
+    }
     // The front reached the stroke's shape: no vertex is left inside it (emboss: above the
     // plane; engrave: below it) beyond the ramp's residual.
     if (smoothing == 0.0) {
@@ -98,6 +103,13 @@ StrokeResult stroke_on_grid(StrokeMode mode, double pressure_n, double smoothing
     (field.value({0.5, mid, 0.5}) > sp.iso ? lo : hi) = mid;
   }
   r.shape_height = lo;
+  lo = 0.0;
+  hi = 0.5;
+  for (int i = 0; i < 60; ++i) {  // where I(0.5, 0, z) = iso, across the stroke
+    const double mid = 0.5 * (lo + hi);
+    (field.value({0.5, 0.0, 0.5 + mid}) > sp.iso ? lo : hi) = mid;
+  }
+  r.shape_width = 2.0 * lo;
   for (auto v : original.vertices()) {
     const Eigen::Vector3d p = to_eigen(original.point(v));
     if (field.value(p) < 1e-6) {
@@ -133,6 +145,14 @@ TEST(Strokes, PressingHarderMakesAWiderTallerStrokeAndSmoothingKeepsItValid) {
   const auto hard = stroke_on_grid(StrokeMode::kEmboss, 3.0, 0.0);
   EXPECT_GT(hard.max_height, light.max_height * 1.2);
   EXPECT_GT(hard.raised, light.raised);
+  // The brush rule, measured across the stroke: the raised band is as wide as the stroke's
+  // shape within half the longest edge (edges 0.012-0.04 m; the band's rim is where the last
+  // raised vertex sits: measured 0.132 against 0.140 m light, 0.178 against 0.183 m hard), and
+  // pressing harder (3 N: blobs 4x as strong) widens both by about 4.5 cm.
+  EXPECT_GT(hard.shape_width, light.shape_width + 0.03);
+  EXPECT_NEAR(light.width, light.shape_width, 0.02);
+  EXPECT_NEAR(hard.width, hard.shape_width, 0.02);
+  EXPECT_GT(hard.width, light.width + 0.03);
   const auto smooth = stroke_on_grid(StrokeMode::kEmboss, 0.0, 1e-4);
   EXPECT_TRUE(smooth.at_rest);
   EXPECT_GT(smooth.max_height, 0.04);
