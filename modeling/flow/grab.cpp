@@ -95,8 +95,8 @@ FlowStepReport GrabTool::step(MeshEditor& editor, const Eigen::Vector3d& p_curso
     throw std::logic_error("GrabTool::step: not engaged");
   }
   // The support follows the grabbed point.
-  for (const VertexHandle v :
-       editor.connected_in_ball(anchor_, snapshot_.p_surface_m, grab_.radius_m)) {
+  editor.connected_in_ball(anchor_, snapshot_.p_surface_m, grab_.radius_m, support_);
+  for (const VertexHandle v : support_) {
     editor.set_active(v, true);
   }
   const FlowStepReport report =

@@ -16,6 +16,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <vector>
 
 #include "modeling/flow/flow.h"
 
@@ -83,6 +84,7 @@ class GrabTool {
   FlowParams flow_;
   VertexHandle anchor_;
   GrabSnapshot snapshot_;
+  std::vector<VertexHandle> support_;  // scratch of step: the patch within the radius
 };
 
 }  // namespace sb::modeling::flow

@@ -825,9 +825,16 @@ std::vector<VertexHandle> MeshEditor::vertices_in_ball(const Eigen::Vector3d& c,
 std::vector<VertexHandle> MeshEditor::connected_in_ball(VertexHandle seed,
                                                        const Eigen::Vector3d& c, double r) const {
   std::vector<VertexHandle> out;
+  connected_in_ball(seed, c, r, out);
+  return out;
+}
+
+void MeshEditor::connected_in_ball(VertexHandle seed, const Eigen::Vector3d& c, double r,
+                                   std::vector<VertexHandle>& out) const {
+  out.clear();
   const double r2 = r * r;
   if (!seed.is_valid() || mesh_.status(seed).deleted() || (point(seed) - c).squaredNorm() > r2) {
-    return out;
+    return;
   }
   if (visit_.size() < mesh_.n_vertices()) {
     visit_.resize(mesh_.n_vertices() + mesh_.n_vertices() / 4, 0);
@@ -838,16 +845,26 @@ std::vector<VertexHandle> MeshEditor::connected_in_ball(VertexHandle seed,
   }
   visit_[static_cast<std::size_t>(seed.idx())] = visit_epoch_;
   out.push_back(seed);
+  // The one-rings walked by hand in vv_range's order (the same patch in the same order): a grab
+  // walks its whole support every step.
+  const OpenMesh::Vec3d* pts = mesh_.points();
   for (std::size_t i = 0; i < out.size(); ++i) {
-    for (auto w : mesh_.vv_range(out[i])) {
+    const HalfedgeHandle h0 = mesh_.halfedge_handle(out[i]);
+    if (!h0.is_valid()) {
+      continue;
+    }
+    HalfedgeHandle h = h0;
+    int guard = 0;
+    do {
+      const VertexHandle w = mesh_.to_vertex_handle(h);
       auto& mark = visit_[static_cast<std::size_t>(w.idx())];
-      if (mark != visit_epoch_ && (point(w) - c).squaredNorm() <= r2) {
+      if (mark != visit_epoch_ && (to_eigen(pts[w.idx()]) - c).squaredNorm() <= r2) {
         mark = visit_epoch_;
         out.push_back(w);
       }
-    }
+      h = mesh_.next_halfedge_handle(mesh_.opposite_halfedge_handle(h));
+    } while (h != h0 && ++guard < 1024);
   }
-  return out;
 }
 
 VertexHandle MeshEditor::nearest_vertex(const Eigen::Vector3d& p) const {

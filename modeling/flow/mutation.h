@@ -174,6 +174,10 @@ class MeshEditor {
   // Empty when seed is outside the ball.
   std::vector<VertexHandle> connected_in_ball(VertexHandle seed, const Eigen::Vector3d& c,
                                               double r) const;
+  // The same into out (cleared first), in the same order: a tool calling it every step reuses
+  // the vector and allocates nothing once the patch's size has been seen.
+  void connected_in_ball(VertexHandle seed, const Eigen::Vector3d& c, double r,
+                         std::vector<VertexHandle>& out) const;
   // Nearest live vertex to p (searches outward through the grid); invalid when the mesh is empty.
   VertexHandle nearest_vertex(const Eigen::Vector3d& p) const;
   const VertexGrid& grid() const { return grid_; }
