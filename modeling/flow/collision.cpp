@@ -237,9 +237,11 @@ struct QueryScratch {
   std::vector<std::uint32_t> slot_epoch = std::vector<std::uint32_t>(kBucketSlots, 0);
   std::vector<const std::vector<int>*> slot_bucket =
       std::vector<const std::vector<int>*>(kBucketSlots, nullptr);
-  // The normal cone of each cached cell's vertices, computed when first asked for.
-  std::vector<std::uint8_t> slot_has_cone = std::vector<std::uint8_t>(kBucketSlots, 0);
-  std::vector<NormalCone> slot_cone = std::vector<NormalCone>(kBucketSlots);
+  // The normal cone of each cached cell's vertices, computed when first asked for: an index
+  // into cones (kNoCone before), which holds only the cones of this query's non-empty cells.
+  static constexpr std::uint32_t kNoCone = ~std::uint32_t{0};
+  std::vector<std::uint32_t> slot_cone = std::vector<std::uint32_t>(kBucketSlots, kNoCone);
+  std::vector<NormalCone> cones;
   // The slot of a cell (its bucket: slot_bucket[slot], nullptr when the cell is empty).
   std::size_t slot_of(const VertexGrid& grid, const Eigen::Vector3i& c) {
     const auto u = [](int v) { return static_cast<std::uint64_t>(v + (1 << 20)) & 0x1FFFFFu; };
@@ -249,7 +251,7 @@ struct QueryScratch {
       slot_epoch[slot] = epoch;
       slot_key[slot] = key;
       slot_bucket[slot] = grid.bucket(c);
-      slot_has_cone[slot] = 0;
+      slot_cone[slot] = kNoCone;
     }
     return slot;
   }
@@ -307,6 +309,7 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
   const double r2 = r * r;
   QueryScratch& s = g_query;
   s.start(mesh.n_vertices());
+  s.cones.clear();
   NormalCache& normals = g_normals;
   normals.next(mesh.n_vertices());
   for (const VertexHandle p : probe) {
@@ -361,11 +364,11 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
           }
           // Cells whose normals cannot face the probes' (all of one smooth sheet): no pair
           // of them passes the normal test, so none is gathered or measured.
-          if (!s.slot_has_cone[slot]) {
-            s.slot_cone[slot] = normal_cone(normal_of, *b, params.max_normal_dot);
-            s.slot_has_cone[slot] = 1;
+          if (s.slot_cone[slot] == QueryScratch::kNoCone) {
+            s.slot_cone[slot] = static_cast<std::uint32_t>(s.cones.size());
+            s.cones.push_back(normal_cone(normal_of, *b, params.max_normal_dot));
           }
-          if (!facing.may_face(s.slot_cone[slot])) {
+          if (!facing.may_face(s.cones[s.slot_cone[slot]])) {
             continue;
           }
           // A pair of two probes is tested once: from the cell at a lexicographically
