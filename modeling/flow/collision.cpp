@@ -131,7 +131,7 @@ namespace {
 // otherwise and makes the cone unbounded then (as does a non-finite normal).
 struct NormalCone {
   V3 axis = V3::Zero();
-  double angle = 0.0, cos_a = 1.0, sin_a = 0.0;  // a, in radians
+  double cos_a = 1.0, sin_a = 0.0;  // of the half-angle a
   bool unbounded = false;  // no useful bound: the cell is always tested
   bool empty = true;       // no normal that can pass the test: the cell is never tested
 };
@@ -165,11 +165,15 @@ NormalCone normal_cone(Normals&& normal_of, const Range& vertices, double max_no
     return cone;
   }
   cone.axis = sum / l;
-  double cos_a = 1.0;
+  // The cosine and the sine of the widest normal's angle, each from its own product (a sine
+  // from sqrt(1 - cos^2) would lose half its digits for the nearly parallel normals of a smooth
+  // cell, more than the test's margin).
+  double cos_a = 1.0, sin_a = 0.0;
   for (const auto v : vertices) {
     const V3& n = normal_of(v);
     if (n.x() != 0.0 || n.y() != 0.0 || n.z() != 0.0) {
       cos_a = std::min(cos_a, cone.axis.dot(n));
+      sin_a = std::max(sin_a, cone.axis.cross(n).norm());
     }
   }
   if (!(cos_a > 0.0)) {  // half-angle of 90 deg or more: no use bounding it
@@ -177,36 +181,35 @@ NormalCone normal_cone(Normals&& normal_of, const Range& vertices, double max_no
     return cone;
   }
   cone.cos_a = std::min(cos_a, 1.0);
-  cone.sin_a = std::sqrt(std::max(0.0, 1.0 - cone.cos_a * cone.cos_a));
-  cone.angle = std::acos(cone.cos_a);
+  cone.sin_a = std::min(sin_a, 1.0);
   return cone;
 }
 
-// The test of the cells around one probe cell against the cone of its probes: a cell's normals
-// may face the probes' when t + a_p + a_q >= acos(max_normal_dot) - 1e-6, i.e. unless
-// a_q <= g and axis_p . axis_q > cos(g - a_q) = cos g cos a_q + sin g sin a_q, where
-// g = acos(max_normal_dot) - 1e-6 - a_p (one dot product per cell, no root). The 1e-6 rad
-// margin exceeds the rounding of the angles from acos (at most about 2e-8 rad near 0) and keeps
-// the bound above max_normal_dot by far more than the rounding of the dot products it stands for.
+// The test of the cells around one probe cell against the cone of its probes. With
+// G = acos(max_normal_dot) - 1e-6 and g = G - a_p, a cell's normals cannot face the probes'
+// when a_q <= g (sin(g - a_q) >= 0) and axis_p . axis_q > cos(g - a_q): then t < g - a_q, so
+// t + a_p + a_q < G. Everything is sines and cosines (G's once per query): one dot product per
+// pair of cells. The 1e-6 rad margin exceeds what rounding can add to the angles (about 1e-8
+// rad, where the cosine of a near-zero angle is compared) and keeps the bound above
+// max_normal_dot by far more than the rounding of the dot products it stands for.
 class FacingTest {
  public:
-  FacingTest(const NormalCone& probes, double max_normal_dot) : probes_(probes) {
+  FacingTest(const NormalCone& probes, double cos_big_g, double sin_big_g) : probes_(probes) {
     if (probes.empty) {
       never_ = true;
       return;
     }
-    g_ = std::acos(std::clamp(max_normal_dot, -1.0, 1.0)) - 1e-6 - probes.angle;
-    always_ = probes.unbounded || !(g_ >= 0.0);
-    cos_g_ = std::cos(g_);
-    sin_g_ = std::sin(g_);
+    cos_g_ = cos_big_g * probes.cos_a + sin_big_g * probes.sin_a;
+    sin_g_ = sin_big_g * probes.cos_a - cos_big_g * probes.sin_a;
+    always_ = probes.unbounded || !(sin_g_ >= 0.0);  // g < 0: every cell may face
   }
   bool never() const { return never_; }
   bool may_face(const NormalCone& q) const {
     if (never_ || q.empty) {
       return false;
     }
-    if (always_ || q.unbounded || q.angle > g_) {
-      return true;
+    if (always_ || q.unbounded || !(sin_g_ * q.cos_a - cos_g_ * q.sin_a >= 0.0)) {
+      return true;  // a_q > g
     }
     return !(probes_.axis.dot(q.axis) > cos_g_ * q.cos_a + sin_g_ * q.sin_a);
   }
@@ -214,7 +217,7 @@ class FacingTest {
  private:
   const NormalCone& probes_;
   bool never_ = false, always_ = false;
-  double g_ = 0.0, cos_g_ = 1.0, sin_g_ = 0.0;
+  double cos_g_ = 1.0, sin_g_ = 0.0;
 };
 
 // Per-vertex marks of one query: probes, vertices whose cell was done, and the ring
@@ -322,6 +325,9 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
   // Every vertex within r of a point lies in the cells within k of the point's cell (the same
   // cells a ball query of radius r would visit, or a superset of them).
   const int k = std::max(1, static_cast<int>(std::ceil(r / grid.cell_size())));
+  // G of FacingTest: no pair of normals within G of each other can pass the normal test.
+  const double big_g = std::acos(std::clamp(params.max_normal_dot, -1.0, 1.0)) - 1e-6;
+  const double cos_big_g = std::cos(big_g), sin_big_g = std::sin(big_g);
   for (const VertexHandle seed : probe) {
     const auto seed_i = static_cast<std::size_t>(seed.idx());
     if (s.probe[seed_i] != s.epoch || s.cell_done[seed_i] == s.epoch) {
@@ -339,7 +345,7 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
     }
     const auto normal_of = [&](auto v) -> const V3& { return normals.get(mesh, VertexHandle(v)); };
     const NormalCone probe_cone = normal_cone(normal_of, s.cell_probes, params.max_normal_dot);
-    const FacingTest facing(probe_cone, params.max_normal_dot);
+    const FacingTest facing(probe_cone, cos_big_g, sin_big_g);
     if (facing.never()) {
       continue;  // no probe of the cell can pass the normal test with anything
     }
