@@ -1863,15 +1863,56 @@ void Polygoniser::State::complete_crossings() {
   if (brute) {
     return;
   }
+  // A block's crossing ends depend on its signs and activity and those of its + face neighbours;
+  // its upgrades on those of its own and its - face neighbours. Blocks around nothing that changed
+  // keep what the last pass found (all their crossing ends already hold strict values).
+  std::vector<std::uint8_t> dirty(blocks.size(), 0);
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    const auto& blk = blocks[b];
+    dirty[b] = blk.values_changed || blk.active != blk.was_active || blk.needed != blk.was_needed;
+  }
+  std::vector<std::uint8_t> found(blocks.size(), 0);
   std::vector<std::uint8_t> again(blocks.size(), 0);
+  std::vector<std::size_t> find_work;
+  std::vector<std::size_t> upgrade_work;
   for (;;) {
-    parallel_for(blocks.size(), options.threads, [&](std::size_t b) { find_crossings(b); });
-    parallel_for(blocks.size(), options.threads,
-                 [&](std::size_t b) { again[b] = upgrade_crossings(b) ? 0 : 1; });
-    std::vector<std::size_t> work;
+    find_work.clear();
+    upgrade_work.clear();
     for (std::size_t b = 0; b < blocks.size(); ++b) {
+      const Eigen::Vector3i bc = block_coords(b);
+      bool f = dirty[b] != 0;
+      for (int a = 0; a < 3 && !f; ++a) {
+        Eigen::Vector3i nc = bc;
+        nc[a] += 1;
+        f = nc[a] < nblocks[a] && dirty[block_index(nc.x(), nc.y(), nc.z())] != 0;
+      }
+      found[b] = f ? 1 : 0;
+      if (f) {
+        find_work.push_back(b);
+      }
+    }
+    for (std::size_t b = 0; b < blocks.size(); ++b) {
+      const Eigen::Vector3i bc = block_coords(b);
+      bool u = found[b] != 0;
+      for (int a = 0; a < 3 && !u; ++a) {
+        Eigen::Vector3i nc = bc;
+        nc[a] -= 1;
+        u = nc[a] >= 0 && found[block_index(nc.x(), nc.y(), nc.z())] != 0;
+      }
+      if (u) {
+        upgrade_work.push_back(b);
+      }
+    }
+    parallel_for(find_work.size(), options.threads,
+                 [&](std::size_t w) { find_crossings(find_work[w]); });
+    parallel_for(upgrade_work.size(), options.threads, [&](std::size_t w) {
+      again[upgrade_work[w]] = upgrade_crossings(upgrade_work[w]) ? 0 : 1;
+    });
+    std::vector<std::size_t> work;
+    for (const auto b : upgrade_work) {
       if (again[b] != 0) {
         work.push_back(b);
+        again[b] = 0;
       }
     }
     if (work.empty()) {
@@ -1879,6 +1920,10 @@ void Polygoniser::State::complete_crossings() {
     }
     // Fresh values: their corrections are valid, but their signs may differ from the stale ones.
     parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
+    std::fill(dirty.begin(), dirty.end(), 0);
+    for (const auto b : work) {
+      dirty[b] = 1;
+    }
   }
 }
 
@@ -2354,13 +2399,21 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
 }
 
 void Polygoniser::State::assemble() {
-  // Global ids: blocks in index order, each its edge vertices then its loop-centre vertices.
+  // Global ids: blocks in index order, each its edge vertices then its loop-centre vertices;
+  // triangles in block order. Offsets first, then every block copies its own part (in parallel:
+  // the parts are disjoint).
   std::vector<std::size_t> offset(blocks.size(), 0);
+  std::vector<std::size_t> tri_offset(blocks.size(), 0);
   std::size_t total = 0;
+  std::size_t tri_count = 0;
   for (std::size_t b = 0; b < blocks.size(); ++b) {
     if (blocks[b].needed) {
       offset[b] = total;
       total += blocks[b].vpos.size() + blocks[b].cpos.size();
+    }
+    if (blocks[b].active) {
+      tri_offset[b] = tri_count;
+      tri_count += blocks[b].tris.size() / 3;
     }
   }
   auto global = [&](std::uint64_t ref) {
@@ -2369,22 +2422,16 @@ void Polygoniser::State::assemble() {
     return offset[ref >> kLocalBits] +
            (local >= kCentreLocal ? owner.vpos.size() + (local - kCentreLocal) : local);
   };
-  std::size_t tri_count = 0;
-  for (const auto& blk : blocks) {
-    if (blk.active) {
-      tri_count += blk.tris.size() / 3;
-    }
-  }
   // Vertices no triangle uses are dropped (there should be none), keeping the order.
   std::vector<std::uint8_t> used(total, 0);
-  for (const auto& blk : blocks) {
-    if (!blk.active) {
-      continue;
+  parallel_for(blocks.size(), options.threads, [&](std::size_t b) {
+    if (!blocks[b].active) {
+      return;
     }
-    for (const auto ref : blk.tris) {
-      used[global(ref)] = 1;
+    for (const auto ref : blocks[b].tris) {
+      std::atomic_ref<std::uint8_t>(used[global(ref)]).store(1, std::memory_order_relaxed);
     }
-  }
+  });
   std::vector<std::uint32_t> remap(total, 0);
   std::size_t kept = 0;
   for (std::size_t v = 0; v < total; ++v) {
@@ -2394,14 +2441,20 @@ void Polygoniser::State::assemble() {
   surface.positions.resize(kept);
   surface.normals.resize(kept);
   surface.edge_keys.resize(kept);
-  double max_disp = 0.0;
-  double max_bound = 0.0;
-  std::size_t refined = 0;
+  surface.triangles.resize(tri_count);
   const double h = grid.cell_size;
-  for (std::size_t b = 0; b < blocks.size(); ++b) {
+  std::vector<double> block_disp(blocks.size(), 0.0);
+  parallel_for(blocks.size(), options.threads, [&](std::size_t b) {
     const auto& blk = blocks[b];
+    if (blk.active) {
+      std::size_t t = tri_offset[b];
+      for (std::size_t i = 0; i + 2 < blk.tris.size(); i += 3) {
+        surface.triangles[t++] = {remap[global(blk.tris[i])], remap[global(blk.tris[i + 1])],
+                                  remap[global(blk.tris[i + 2])]};
+      }
+    }
     if (!blk.needed) {
-      continue;
+      return;
     }
     // A vertex rests on values of this block and its + neighbours: add the largest drift of
     // theirs since (a conservative bound: the vertex may have been placed after some of it).
@@ -2416,10 +2469,7 @@ void Polygoniser::State::assemble() {
         }
       }
     }
-    if (blk.evaluated) {
-      max_bound = std::max(max_bound, blk.approx_bound + blk.staleness);
-    }
-    refined += blk.refined_edges + blk.refined_centres;
+    double max_disp = 0.0;
     const std::size_t nv = blk.vpos.size();
     for (std::size_t v = 0; v < nv + blk.cpos.size(); ++v) {
       const std::size_t g = offset[b] + v;
@@ -2437,17 +2487,21 @@ void Polygoniser::State::assemble() {
                  : edge_displacement_bound(blk.vbound[v] + stale, blk.vdelta[v]);
       max_disp = std::max(max_disp, disp);
     }
-  }
-  surface.triangles.resize(tri_count);
-  std::size_t t = 0;
-  for (const auto& blk : blocks) {
-    if (!blk.active) {
+    block_disp[b] = max_disp;
+  });
+  double max_disp = 0.0;
+  double max_bound = 0.0;
+  std::size_t refined = 0;
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    const auto& blk = blocks[b];
+    if (!blk.needed) {
       continue;
     }
-    for (std::size_t i = 0; i + 2 < blk.tris.size(); i += 3) {
-      surface.triangles[t++] = {remap[global(blk.tris[i])], remap[global(blk.tris[i + 1])],
-                                remap[global(blk.tris[i + 2])]};
+    if (blk.evaluated) {
+      max_bound = std::max(max_bound, blk.approx_bound + blk.staleness);
     }
+    refined += blk.refined_edges + blk.refined_centres;
+    max_disp = std::max(max_disp, block_disp[b]);
   }
   stats.max_displacement_bound_cells = brute ? 0.0 : max_disp;
   stats.max_field_error_bound = max_bound;
