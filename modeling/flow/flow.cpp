@@ -90,6 +90,7 @@ thread_local RemeshScratch g_remesh;
 struct FlowScratch {
   std::vector<VertexHandle> region, fast;
   std::vector<V3> vel;
+  std::vector<double> speed;  // |vel|, computed once for the three tests that read it
 };
 thread_local FlowScratch g_flow;
 
@@ -399,6 +400,8 @@ FlowStepReport flow_step(MeshEditor& editor, const VelocityFn& velocity,
 
   std::vector<V3>& vel = scratch.vel;
   vel.assign(region.size(), V3::Zero());
+  std::vector<double>& speed = scratch.speed;
+  speed.assign(region.size(), 0.0);
   double max_speed = 0.0;
   for (std::size_t i = 0; i < region.size(); ++i) {
     const VertexHandle v = region[i];
@@ -418,7 +421,8 @@ FlowStepReport flow_step(MeshEditor& editor, const VelocityFn& velocity,
       }
     }
     vel[i] = u;
-    max_speed = std::max(max_speed, u.norm());
+    speed[i] = u.norm();
+    max_speed = std::max(max_speed, speed[i]);
   }
   report.max_speed_m_per_s = max_speed;
 
@@ -428,7 +432,7 @@ FlowStepReport flow_step(MeshEditor& editor, const VelocityFn& velocity,
   {
     const OpenMesh::Vec3d* pts = mesh.points();
     for (std::size_t i = 0; i < region.size(); ++i) {
-      if (vel[i].norm() > params.rest_speed_m_per_s) {
+      if (speed[i] > params.rest_speed_m_per_s) {
         moving.set(region[i]);
         const V3 p = to_eigen(pts[region[i].idx()]);
         for_each_neighbour(mesh, region[i], [&](VertexHandle w) {
@@ -492,7 +496,7 @@ FlowStepReport flow_step(MeshEditor& editor, const VelocityFn& velocity,
     fast.clear();
     const double relax_speed = params.relax_speed_factor * params.rest_speed_m_per_s;
     for (std::size_t i = 0; i < region.size(); ++i) {
-      if (vel[i].norm() > relax_speed && !mesh.status(region[i]).deleted()) {
+      if (speed[i] > relax_speed && !mesh.status(region[i]).deleted()) {
         fast.push_back(region[i]);
       }
     }
