@@ -1903,8 +1903,10 @@ void Polygoniser::State::complete_crossings() {
         upgrade_work.push_back(b);
       }
     }
-    parallel_for(find_work.size(), options.threads,
-                 [&](std::size_t w) { find_crossings(find_work[w]); });
+    // Bit operations on a few rows per block: not worth waking a thread for.
+    for (const auto b : find_work) {
+      find_crossings(b);
+    }
     parallel_for(upgrade_work.size(), options.threads, [&](std::size_t w) {
       again[upgrade_work[w]] = upgrade_crossings(upgrade_work[w]) ? 0 : 1;
     });
@@ -2424,14 +2426,13 @@ void Polygoniser::State::assemble() {
   };
   // Vertices no triangle uses are dropped (there should be none), keeping the order.
   std::vector<std::uint8_t> used(total, 0);
-  parallel_for(blocks.size(), options.threads, [&](std::size_t b) {
-    if (!blocks[b].active) {
-      return;
+  for (const auto& blk : blocks) {
+    if (blk.active) {
+      for (const auto ref : blk.tris) {
+        used[global(ref)] = 1;
+      }
     }
-    for (const auto ref : blocks[b].tris) {
-      std::atomic_ref<std::uint8_t>(used[global(ref)]).store(1, std::memory_order_relaxed);
-    }
-  });
+  }
   std::vector<std::uint32_t> remap(total, 0);
   std::size_t kept = 0;
   for (std::size_t v = 0; v < total; ++v) {
