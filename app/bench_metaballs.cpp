@@ -113,7 +113,10 @@ std::vector<Figure> bench_metaballs(const BenchOptions& options) {
       "cells (largest offset of a fast vertex from the brute-force surface; stated bound " +
           std::to_string(stats.max_displacement_bound_cells) + ", " +
           std::to_string(stats.refined_vertices) + " of " +
-          std::to_string(surface.positions.size()) + " vertices placed from exact values)",
+          std::to_string(surface.positions.size()) + " vertices placed from exact values; " +
+          std::to_string(stats.strict_points) + " of " +
+          std::to_string(stats.strict_points + stats.loose_points) +
+          " grid points with strict values, the others' signs settled by loose ones)",
       std::nullopt, 0.01));
 
   // Moving one primitive: incremental update against a full polygonisation (same run).

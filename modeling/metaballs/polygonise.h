@@ -1,10 +1,13 @@
 // Polygonisation of a metaball field by marching cubes (seed 003, section 3.1), with interval
-// culling, vectorised sums, exact placement of the vertices whose bound is too large and
-// incremental updates. It is still far from the speed goal for 1000 primitives at 128^3
-// (see "With the paper's kernel" below). `sculptbench --json bench --only metaballs` on 2 cores
-// shared with builds (load about 5), December 2026: 100 primitives at 64^3 in about 10 ms (brute
-// force 44 ms), 1000 at 128^3 in 350 to 600 ms (brute force 4.5 to 5.5 s), moving one of those
-// 1000 in about 7.5 ms, every vertex within 0.00065 cells of the brute-force surface.
+// culling, two passes per block (loose values for the signs, strict ones where values matter),
+// vectorised sums, exact placement of the vertices whose bound is too large and incremental
+// updates. It is still far from the speed goal (2 ms for 100 primitives at 64^3, 16 ms
+// for 1000 at 128^3). On the 2 shared cores of December 2026 (load 2.5 to 5 from other builds, so
+// every figure here is rough), one thread, the best of repeated runs: 100 primitives at 64^3 in
+// about 6 to 8 ms (the one-pass code before: 9 to 14), 1000 at 128^3 in 160 to 180 ms (before:
+// 345 to 420), moving one of those 1000 in about 5.5 to 7.5 ms (as before); `sculptbench --json
+// bench --only metaballs` (two threads) swings by 2x or more from run to run under that load.
+// Every vertex stays within 0.00065 cells of the brute-force surface.
 //
 // The grid (cubic cells) covers `bounds`, by default a box that follows the primitives and grows
 // until the field on its border is certainly below K. Every cube is triangulated with the
@@ -32,6 +35,10 @@
 //     holds a loose value gets its strict value the same way (kept on the side of K its certain
 //     sign says), so that every vertex is interpolated from strict values only; the loose points
 //     only decide which cube configuration a cell has, and their signs are exact;
+//     At 1000 primitives and 128^3 (loose_factor 1000): 1.6e8 kernel evaluations instead of
+//     1.29e9, 97 thousand of the 1.2 million points strict; at 100 and 64^3, 3.1e6 instead of 1.8e7;
+//   - vertices and triangles come from per-row sign bits (crossing edges and cells the surface
+//     crosses found by bit operations, values loaded only there);
 //   - near sums run in single precision (8-lane AVX2 with a Newton-refined reciprocal where the
 //     CPU has it, chosen at run time; one register per row of 8 points, four rows per pass over
 //     the primitives so that each metaball's offsets are loaded once for four independent sums),
@@ -51,10 +58,12 @@
 // With the paper's kernel the far field's curvature (sum of 6T / d^4 over many primitives) keeps
 // the trilinear bound above a 0.01-cell tolerance unless nearly every primitive is "near" (in the
 // 1000-primitive benchmark: 1.3e9 kernel evaluations for 1.2 million points of 2261 active blocks
-// out of 4913), so the saving comes only from the skipped blocks and the vectorised sums, and the
-// cost still grows with points x primitives. What was measured or worked out against that
-// benchmark (tolerance 3.5e-4 on a field of about 4.5; blocks 4 model units wide, the kernel's
-// length scale being 1):
+// out of 4913, with one pass). The two passes take most of that away; what is left at 1000 and
+// 128^3 is spread thin (a profile on one thread: the per-block split and far corners about 20%,
+// page faults on fresh buffers 10% for a one-shot call, vertex gradients against the ~1000
+// strict-near metaballs 8%, strict corrections 8%, interval pre-pass 6%, near sums only 3%).
+// What was measured or worked out against that benchmark before the two passes (tolerance 3.5e-4
+// on a field of about 4.5; blocks 4 model units wide, the kernel's length scale being 1):
 //   - a first-order Taylor enclosure of the far metaballs at each block's centre (exact value and
 //     gradient there, remainder from |Hess| <= 6T / (1 + d^2)^2) is looser than the summed
 //     intervals on 8^3 blocks (e.g. [0.69, 2.91] against [1.27, 2.56]): it culls nothing more;
@@ -66,7 +75,9 @@
 //     (about 0.25 metaballs per block, 512 points per block);
 //   - culling 2-cell sub-boxes of the active blocks by their intervals would keep 48% (100
 //     primitives) to 62% (1000) of the rows the near sums compute.
-// None of these reaches the 16 ms for 1000 primitives at 128^3.
+// None of these reaches the 16 ms for 1000 primitives at 128^3. The loose factor was
+// tuned on that benchmark: 300 and 3000 both cost more than 1000 (more loose sums, or more
+// uncertain points and far corners).
 //
 // Error. A vertex on a crossing edge is the linear interpolation of the edge's two grid values,
 // as in the brute force. If each value is within e of the exact one and they differ by delta,
@@ -85,9 +96,14 @@
 // largest bound over the vertices, with the drift of the blocks an update kept added to e.
 //
 // With two passes the stated field bound (max_field_error_bound) is that of the strict values,
-// which every vertex rests on; the loose values' bound and the smallest gap between it and |A - K|
-// are reported as max_loose_error_bound and min_sign_margin. An update keeps a block's values
-// while their drift stays below both the remaining tolerance and that gap.
+// which every vertex (edge ends, ambiguous faces' saddles, loop centres through the strict near
+// list and far corners) rests on; a loose value only gives its point's sign, which is then the
+// exact field's (|A - exact| <= E < |A - K|). The loose values' bound and the smallest gap
+// |A - K| - E are reported as max_loose_error_bound and min_sign_margin (it must stay > 0). An
+// update keeps a block's values while their drift stays below both the remaining tolerance and
+// that gap; a loose value brought within E of K by an added change, or a crossing end in a block
+// whose mid primitives changed since it was evaluated (the loose-to-strict correction then no
+// longer follows from the model), has the block evaluated again.
 //
 // polygonise_brute_force is the reference: every grid point against every primitive, exactly.
 //
