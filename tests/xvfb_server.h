@@ -8,9 +8,12 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sys/socket.h>
+#include <sys/un.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -31,6 +34,32 @@ inline std::string find_xvfb() {
   return {};
 }
 
+// Whether the X server listening on `socket` answers a connection set-up (X11 protocol: a
+// 12-byte request without authorisation; the reply's first byte is 1 on success): a socket file
+// can be there before the server serves it, or be a stale one.
+inline bool x_server_answers(const std::string& socket) {
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
+  if (fd < 0) return false;
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  if (socket.size() >= sizeof addr.sun_path) {
+    ::close(fd);
+    return false;
+  }
+  std::copy(socket.begin(), socket.end(), addr.sun_path);
+  timeval timeout{2, 0};
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
+  bool ok = false;
+  if (::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) == 0) {
+    const unsigned char request[12] = {'l', 0, 11, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+    unsigned char reply = 0;
+    ok = ::write(fd, request, sizeof request) == static_cast<ssize_t>(sizeof request) &&
+         ::read(fd, &reply, 1) == 1 && reply == 1;
+  }
+  ::close(fd);
+  return ok;
+}
+
 class XvfbServer {
  public:
   explicit XvfbServer(const std::string& binary) {
@@ -41,7 +70,10 @@ class XvfbServer {
       }
       display_ = ":" + std::to_string(n);
       std::string screen = "640x480x24";
-      std::vector<std::string> args = {binary, display_, "-screen", "0", screen, "-nolisten", "tcp"};
+      // -noreset: by default the server resets when its last client leaves, and a connection
+      // made during the reset fails (a test that opens the display twice, or after the probe).
+      std::vector<std::string> args = {binary, display_, "-screen", "0", screen,
+                                       "-nolisten", "tcp", "-noreset"};
       std::vector<char*> argv;
       for (auto& a : args) argv.push_back(a.data());
       argv.push_back(nullptr);
@@ -55,9 +87,10 @@ class XvfbServer {
         pid_ = -1;
         return;
       }
-      // Ready when the display's socket exists and its lock names our server: another test
-      // process may have started a server on the same number at the same moment, and then ours
-      // exits while the socket (the other's) is there.
+      // Ready when the display's lock names our server and its socket answers an X connection
+      // set-up: another test process may have started a server on the same number at the same
+      // moment (then ours exits while the socket, the other's, is there), and a socket can
+      // exist before the server serves it.
       const std::string socket = "/tmp/.X11-unix/X" + std::to_string(n);
       const std::string lock = "/tmp/.X" + std::to_string(n) + "-lock";
       bool ours = false;
@@ -70,7 +103,7 @@ class XvfbServer {
         if (std::filesystem::exists(socket)) {
           long owner = -1;
           std::ifstream(lock) >> owner;
-          if (owner == static_cast<long>(pid_)) {
+          if (owner == static_cast<long>(pid_) && x_server_answers(socket)) {
             ours = true;
             break;
           }
