@@ -354,6 +354,22 @@ void FlowTool::add_stroke_point(const V3& p_hand_m) {
 
 void FlowTool::set_touch_log(flow::MeshEditor::TouchLog* log) { editor_->set_touch_log(log); }
 
+std::optional<double> FlowTool::nearest_vertex_distance_m(const V3& p, double max_m) const {
+  double best2 = max_m * max_m;
+  bool found = false;
+  editor_->grid().for_each_candidate(p, max_m, [&](int i) {
+    const double d2 = (editor_->point(flow::VertexHandle(i)) - p).squaredNorm();
+    if (d2 <= best2) {
+      best2 = d2;
+      found = true;
+    }
+  });
+  if (!found) {
+    return std::nullopt;
+  }
+  return std::sqrt(best2);
+}
+
 void FlowTool::end_stroke() {
   drawing_ = false;
   if (stroke_points_.empty()) {

@@ -181,6 +181,9 @@ class FlowTool {
   // From now on every vertex and face the tool's edits write is appended to *log (the editor's
   // touch log, modeling/flow/mutation.h), so that a view can take only those; nullptr stops.
   void set_touch_log(modeling::flow::MeshEditor::TouchLog* log);
+  // Distance from p to the nearest vertex of the surface when it is within max_m, else nullopt:
+  // a search of the editor's grid around p (not a scan of the mesh).
+  std::optional<double> nearest_vertex_distance_m(const Eigen::Vector3d& p, double max_m) const;
   // Whether a stroke's or primitive's flow is still running.
   bool flowing() const { return run_ != nullptr; }
   double mean_edge_m() const { return mean_edge_; }

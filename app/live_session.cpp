@@ -549,12 +549,13 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
     // How far the hand is from the surface (its nearest vertex), so that a user can tell when
     // closing it will grab.
     const Eigen::Vector3d hand = observer.hand_position_m[fs.hand];
-    double nearest2 = std::numeric_limits<double>::infinity();
-    for (const auto v : mesh.vertices()) {
-      const auto q = mesh.point(v);
-      nearest2 = std::min(nearest2, (Eigen::Vector3d(q[0], q[1], q[2]) - hand).squaredNorm());
+    const std::optional<double> nearest = tool.nearest_vertex_distance_m(hand, kLiveFlowNearM);
+    char away[48];
+    if (nearest) {
+      std::snprintf(away, sizeof away, "%.0f mm", *nearest * 1e3);
+    } else {
+      std::snprintf(away, sizeof away, "over %.0f mm", kLiveFlowNearM * 1e3);
     }
-    const double nearest = std::sqrt(nearest2);
     const bool engaged = tool.snapshot() && tool.snapshot()->grab.engaged;
     const bool drawing = tool.snapshot() && tool.snapshot()->contact.count > 0;
     const SketchViewHands hands = view_hands(observer, fs.hand);
@@ -564,9 +565,9 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
                         : button_fist  ? "closed"
                                        : "open";
     char line[160];
-    std::snprintf(line, sizeof line, "flow %s %.0f mm: %s  surface %.0f mm away  undo %zu  redo %zu",
+    std::snprintf(line, sizeof line, "flow %s %.0f mm: %s  surface %s away  undo %zu  redo %zu",
                   flow_tool_name(kind), size_m[static_cast<std::size_t>(kind)] * 1e3, doing,
-                  nearest * 1e3, history.undo_depth(), history.redo_depth());
+                  away, history.undo_depth(), history.redo_depth());
     char forces[96];
     std::snprintf(forces, sizeof forces, "hand feels %.1f N (largest so far %.1f N)",
                   tool.snapshot() ? tool.snapshot()->force_at(hand, observer.hand_velocity_m_per_s[fs.hand]).norm() : 0.0,

@@ -69,6 +69,8 @@ inline constexpr double kLiveRakeTiltStepM = 0.005;
 // operations; S writes the surface now; Esc quits. The model is LiveOptions::mesh_path (metres)
 // or an icosphere; the surface is written to <session>/flow_mesh.ply on exit.
 inline constexpr double kLiveFlowSizeStep = 1.25;
+// How far from the hand the overlay looks for the surface (beyond: "over 50 mm away").
+inline constexpr double kLiveFlowNearM = 0.05;
 inline constexpr double kLiveFlowMinSizeM = 0.002;
 inline constexpr double kLiveFlowMaxSizeM = 0.3;
 

@@ -341,6 +341,27 @@ TEST(FlowTool, AViewTakesOnlyWhatTheEditsWroteAndStaysTheMesh) {
   history.clear();
 }
 
+TEST(FlowTool, TheNearestVertexIsFoundAroundTheHandOnly) {
+  FlowTool tool(sphere_spec(4));
+  // 1 cm out from a vertex: the distance is the offset.
+  const auto& q0 = tool.mesh().point(modeling::TriMesh::VertexHandle(0));
+  const V3 v0(q0[0], q0[1], q0[2]);
+  const auto near = tool.nearest_vertex_distance_m(v0 + 0.01 * v0.normalized(), 0.05);
+  ASSERT_TRUE(near.has_value());
+  EXPECT_NEAR(*near, 0.01, 1e-9);
+  // The same as a scan of the mesh, from a point between vertices.
+  const V3 p(0.013, -0.007, kR + 0.004);
+  double best = 1e9;
+  for (const auto v : tool.mesh().vertices()) {
+    const auto& q = tool.mesh().point(v);
+    best = std::min(best, (V3(q[0], q[1], q[2]) - p).norm());
+  }
+  const auto got = tool.nearest_vertex_distance_m(p, 0.05);
+  ASSERT_TRUE(got.has_value());
+  EXPECT_DOUBLE_EQ(*got, best);
+  EXPECT_FALSE(tool.nearest_vertex_distance_m(1.1 * v0 + 0.06 * v0.normalized(), 0.05).has_value());
+}
+
 TEST(FlowTool, BadToolParametersNameTheField) {
   FlowTool tool(sphere_spec(2));
   FlowToolChoice c = stroke_tool(FlowToolKind::kEmboss);
