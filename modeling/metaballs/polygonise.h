@@ -2,12 +2,14 @@
 // culling, two passes per block (loose values for the signs, strict ones where values matter),
 // vectorised sums, exact placement of the vertices whose bound is too large and incremental
 // updates. It is still far from the speed goal (2 ms for 100 primitives at 64^3, 16 ms
-// for 1000 at 128^3). On the 2 shared cores of December 2026 (load 2.5 to 5 from other builds, so
-// every figure here is rough), one thread, the best of repeated runs: 100 primitives at 64^3 in
-// about 6 to 8 ms (the one-pass code before: 9 to 14), 1000 at 128^3 in 160 to 180 ms (before:
-// 345 to 420), moving one of those 1000 in about 5.5 to 7.5 ms (as before); `sculptbench --json
-// bench --only metaballs` (two threads) swings by 2x or more from run to run under that load.
-// Every vertex stays within 0.00065 cells of the brute-force surface.
+// for 1000 at 128^3). On the 2 shared cores of December 2026 (load 2.5 to 6 from other builds, so
+// every absolute figure here is rough), one thread, the best of repeated runs interleaved with
+// the one-pass code: 100 primitives at 64^3 in 6 to 12 ms, about 1.6x less; 1000 at 128^3 in 160
+// to 240 ms, about 2.1x less; moving one of those 1000 in 5.5 to 7.5 ms, as before. In
+// `sculptbench --json bench --only metaballs` (two threads) the fast path is 11x faster than the
+// brute force at 1000 and 128^3 (6x before), about 4x at 100 and 64^3 (as before); its absolute
+// times swing by 2x or more from run to run under that load. Every vertex stays within 0.00065
+// cells of the brute-force surface.
 //
 // The grid (cubic cells) covers `bounds`, by default a box that follows the primitives and grows
 // until the field on its border is certainly below K. Every cube is triangulated with the
