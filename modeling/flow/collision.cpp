@@ -28,34 +28,35 @@ std::uint64_t pair_key(VertexHandle a, VertexHandle b) {
 
 // Scratch of the ring search: marks valid when equal to the epoch, so no clearing per search.
 struct RingScratch {
-  std::vector<std::uint32_t> mark;
+  PagedArray<std::uint32_t> mark;  // paged (mutation.h): only the searched pages are allocated
   std::uint32_t epoch = 0;
   std::vector<VertexHandle> frontier, next;
 };
 thread_local RingScratch g_rings;
 
 // Vertex normals computed at most once per query (each vertex is a candidate of many probes).
+// Paged (mutation.h): a query near a few thousand vertices touches a few pages of a
+// million-vertex mesh, not a million stamps and normals.
 struct NormalCache {
-  std::vector<std::uint32_t> stamp;
-  std::vector<V3> normal;
+  struct Entry {
+    std::uint32_t stamp = 0;
+    V3 normal = V3::Zero();
+  };
+  PagedArray<Entry> entries;
   std::uint32_t epoch = 0;
-  void next(std::size_t n) {
-    if (stamp.size() < n) {
-      stamp.resize(n + n / 4 + 16, 0);
-      normal.resize(stamp.size());
-    }
+  void next() {
     if (++epoch == 0) {
-      std::fill(stamp.begin(), stamp.end(), 0);
+      entries.reset();
       epoch = 1;
     }
   }
   const V3& get(const TriMesh& mesh, VertexHandle v) {
-    const auto i = static_cast<std::size_t>(v.idx());
-    if (stamp[i] != epoch) {
-      stamp[i] = epoch;
-      normal[i] = vertex_normal(mesh, v);
+    Entry& e = entries.at(static_cast<std::size_t>(v.idx()));
+    if (e.stamp != epoch) {
+      e.stamp = epoch;
+      e.normal = vertex_normal(mesh, v);
     }
-    return normal[i];
+    return e.normal;
   }
 };
 thread_local NormalCache g_normals;
@@ -91,15 +92,12 @@ bool within_rings(const TriMesh& mesh, VertexHandle a, VertexHandle b, int rings
     return true;
   }
   RingScratch& s = g_rings;
-  if (s.mark.size() < mesh.n_vertices()) {
-    s.mark.resize(mesh.n_vertices() + mesh.n_vertices() / 4 + 16, 0);
-  }
   if (++s.epoch == 0) {
-    std::fill(s.mark.begin(), s.mark.end(), 0);
+    s.mark.reset();
     s.epoch = 1;
   }
   s.frontier.assign(1, a);
-  s.mark[static_cast<std::size_t>(a.idx())] = s.epoch;
+  s.mark.at(static_cast<std::size_t>(a.idx())) = s.epoch;
   for (int ring = 0; ring < rings && !s.frontier.empty(); ++ring) {
     s.next.clear();
     for (const VertexHandle v : s.frontier) {
@@ -107,7 +105,7 @@ bool within_rings(const TriMesh& mesh, VertexHandle a, VertexHandle b, int rings
         if (w == b) {
           return true;
         }
-        auto& m = s.mark[static_cast<std::size_t>(w.idx())];
+        auto& m = s.mark.at(static_cast<std::size_t>(w.idx()));
         if (m != s.epoch) {
           m = s.epoch;
           s.next.push_back(w);
@@ -224,7 +222,7 @@ class FacingTest {
 // neighbourhood of the probe being tested. Valid when equal to the current epoch, so nothing is
 // cleared per query; all buffers are reused, so a query allocates nothing in steady state.
 struct QueryScratch {
-  std::vector<std::uint32_t> probe, cell_done, ring;
+  PagedArray<std::uint32_t> probe, cell_done, ring;  // paged (mutation.h)
   std::uint32_t epoch = 0, ring_epoch = 0;
   std::vector<VertexHandle> cell_probes, frontier, next;
   std::vector<int> cand;  // candidate index q, or -q - 1 when q is a probe
@@ -261,16 +259,10 @@ struct QueryScratch {
   const std::vector<int>* bucket(const VertexGrid& grid, const Eigen::Vector3i& c) {
     return slot_bucket[slot_of(grid, c)];
   }
-  void start(std::size_t n) {
-    if (probe.size() < n) {
-      const std::size_t size = n + n / 4 + 16;
-      probe.resize(size, 0);
-      cell_done.resize(size, 0);
-      ring.resize(size, 0);
-    }
+  void start() {
     if (++epoch == 0) {
-      std::fill(probe.begin(), probe.end(), 0);
-      std::fill(cell_done.begin(), cell_done.end(), 0);
+      probe.reset();
+      cell_done.reset();
       std::fill(slot_epoch.begin(), slot_epoch.end(), 0);
       epoch = 1;
     }
@@ -279,16 +271,16 @@ struct QueryScratch {
   // within_rings(a, ., rings) is true, computed once per probe instead of once per candidate.
   void stamp_rings(const TriMesh& mesh, VertexHandle a, int rings) {
     if (++ring_epoch == 0) {
-      std::fill(ring.begin(), ring.end(), 0);
+      ring.reset();
       ring_epoch = 1;
     }
     frontier.assign(1, a);
-    ring[static_cast<std::size_t>(a.idx())] = ring_epoch;
+    ring.at(static_cast<std::size_t>(a.idx())) = ring_epoch;
     for (int k = 0; k < rings && !frontier.empty(); ++k) {
       next.clear();
       for (const VertexHandle v : frontier) {
         for (auto w : mesh.vv_range(v)) {
-          auto& m = ring[static_cast<std::size_t>(w.idx())];
+          auto& m = ring.at(static_cast<std::size_t>(w.idx()));
           if (m != ring_epoch) {
             m = ring_epoch;
             next.push_back(w);
@@ -311,16 +303,16 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
   const double r = params.radius_m;
   const double r2 = r * r;
   QueryScratch& s = g_query;
-  s.start(mesh.n_vertices());
+  s.start();
   s.cones.clear();
   NormalCache& normals = g_normals;
-  normals.next(mesh.n_vertices());
+  normals.next();
   for (const VertexHandle p : probe) {
     if (!mesh.status(p).deleted()) {
-      s.probe[static_cast<std::size_t>(p.idx())] = s.epoch;
+      s.probe.at(static_cast<std::size_t>(p.idx())) = s.epoch;
     }
   }
-  const auto is_probe = [&](int v) { return s.probe[static_cast<std::size_t>(v)] == s.epoch; };
+  const auto is_probe = [&](int v) { return s.probe.get(static_cast<std::size_t>(v)) == s.epoch; };
   const OpenMesh::Vec3d* pts = mesh.points();
   // Every vertex within r of a point lies in the cells within k of the point's cell (the same
   // cells a ball query of radius r would visit, or a superset of them).
@@ -330,7 +322,7 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
   const double cos_big_g = std::cos(big_g), sin_big_g = std::sin(big_g);
   for (const VertexHandle seed : probe) {
     const auto seed_i = static_cast<std::size_t>(seed.idx());
-    if (s.probe[seed_i] != s.epoch || s.cell_done[seed_i] == s.epoch) {
+    if (s.probe.get(seed_i) != s.epoch || s.cell_done.get(seed_i) == s.epoch) {
       continue;
     }
     // One cell at a time: its probes, and the buckets of the cells around it.
@@ -338,7 +330,7 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
     const std::vector<int>* own = s.bucket(grid, c);
     s.cell_probes.clear();
     for (const int v : *own) {
-      s.cell_done[static_cast<std::size_t>(v)] = s.epoch;
+      s.cell_done.at(static_cast<std::size_t>(v)) = s.epoch;
       if (is_probe(v)) {
         s.cell_probes.push_back(VertexHandle(v));
       }
@@ -450,7 +442,7 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
           s.stamp_rings(mesh, p, params.neighbour_rings);
           rings_stamped = true;
         }
-        if (s.ring[static_cast<std::size_t>(qi)] == s.ring_epoch) {
+        if (s.ring.get(static_cast<std::size_t>(qi)) == s.ring_epoch) {
           continue;
         }
         const VertexHandle a = p.idx() < qi ? p : q;

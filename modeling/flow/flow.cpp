@@ -23,23 +23,18 @@ void require(bool ok, const std::string& field, double value, const std::string&
 }
 
 // Per-vertex scratch marks without clearing: a mark is valid when it equals the current epoch.
+// Paged (mutation.h): only the pages of the region's vertices are ever allocated.
 struct Marks {
-  std::vector<std::uint32_t> mark;
+  PagedArray<std::uint32_t> mark;
   std::uint32_t epoch = 0;
-  void next(std::size_t n) {
-    if (mark.size() < n) {
-      mark.resize(n + n / 2 + 16, 0);
-    }
+  void next() {
     if (++epoch == 0) {
-      std::fill(mark.begin(), mark.end(), 0);
+      mark.reset();
       epoch = 1;
     }
   }
-  void set(VertexHandle v) { mark[static_cast<std::size_t>(v.idx())] = epoch; }
-  bool get(VertexHandle v) const {
-    const auto i = static_cast<std::size_t>(v.idx());
-    return i < mark.size() && mark[i] == epoch;
-  }
+  void set(VertexHandle v) { mark.at(static_cast<std::size_t>(v.idx())) = epoch; }
+  bool get(VertexHandle v) const { return mark.get(static_cast<std::size_t>(v.idx())) == epoch; }
 };
 
 thread_local Marks g_moving;
@@ -52,26 +47,21 @@ int valence_target(const TriMesh& mesh, VertexHandle v) { return mesh.is_boundar
 // the boundary, so only the valence part moves).
 struct ValenceCache {
   Marks marks;
-  std::vector<int> value;
-  void next(std::size_t n) {
-    marks.next(n);
-    if (value.size() < marks.mark.size()) {
-      value.resize(marks.mark.size(), 0);
-    }
-  }
+  PagedArray<int> value;
+  void next() { marks.next(); }
   void put(VertexHandle v, int deviation) {
     marks.set(v);
-    value[static_cast<std::size_t>(v.idx())] = deviation;
+    value.at(static_cast<std::size_t>(v.idx())) = deviation;
   }
   int get(const TriMesh& mesh, VertexHandle v) {
     if (!marks.get(v)) {
       put(v, static_cast<int>(fast_valence(mesh, v)) - valence_target(mesh, v));
     }
-    return value[static_cast<std::size_t>(v.idx())];
+    return value.get(static_cast<std::size_t>(v.idx()));
   }
   void add(VertexHandle v, int delta) {
     if (marks.get(v)) {
-      value[static_cast<std::size_t>(v.idx())] += delta;
+      value.at(static_cast<std::size_t>(v.idx())) += delta;
     }
   }
 };
@@ -197,7 +187,7 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
   if (params.flips) {
     candidates.clear();
     ValenceCache& valence = g_valence;
-    valence.next(mesh.n_vertices());
+    valence.next();
     for (const VertexHandle v : region) {
       int n = 0;
       for_each_outgoing(mesh, v, [&](HalfedgeHandle h) {
@@ -427,7 +417,7 @@ FlowStepReport flow_step(MeshEditor& editor, const VelocityFn& velocity,
   report.max_speed_m_per_s = max_speed;
 
   Marks& moving = g_moving;
-  moving.next(mesh.n_vertices());
+  moving.next();
   double min_edge2 = std::numeric_limits<double>::infinity();
   {
     const OpenMesh::Vec3d* pts = mesh.points();

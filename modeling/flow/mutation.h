@@ -27,6 +27,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
 #include <functional>
@@ -86,6 +87,47 @@ inline std::size_t fast_valence(const TriMesh& mesh, VertexHandle v) {
   } while (h != h0 && n < 1024);
   return n;
 }
+
+// Per-vertex scratch of the passes over the moving region (marks, cached normals and valences),
+// indexed by vertex index but stored in pages of 4096 entries, each allocated and zeroed when
+// first written: a pass over a few thousand vertices of a million-vertex mesh touches a few
+// pages, where one array of a million entries costs its whole size in zeroing and page faults
+// on first use (the first step of an edit). Pages are kept, so a pass allocates nothing once its
+// region has been seen.
+template <class T>
+class PagedArray {
+ public:
+  static constexpr std::size_t kShift = 12;
+  static constexpr std::size_t kPage = std::size_t{1} << kShift;
+
+  // The entry at i, T{} where never written.
+  T get(std::size_t i) const {
+    const std::size_t p = i >> kShift;
+    return p < pages_.size() && pages_[p] ? pages_[p][i & (kPage - 1)] : T{};
+  }
+  // The entry at i for writing (its page allocated, zeroed, on first use).
+  T& at(std::size_t i) {
+    const std::size_t p = i >> kShift;
+    if (p >= pages_.size()) {
+      pages_.resize(p + 1);
+    }
+    if (!pages_[p]) {
+      pages_[p] = std::make_unique<T[]>(kPage);
+    }
+    return pages_[p][i & (kPage - 1)];
+  }
+  // Every entry back to T{} (an epoch counter that wrapped).
+  void reset() {
+    for (auto& page : pages_) {
+      if (page) {
+        std::fill(page.get(), page.get() + kPage, T{});
+      }
+    }
+  }
+
+ private:
+  std::vector<std::unique_ptr<T[]>> pages_;
+};
 
 struct CollapseLimits {
   double max_result_edge_m = std::numeric_limits<double>::infinity();
