@@ -6,8 +6,13 @@
 // (FlowParams::whole_mesh: every vertex evaluated, every edge considered for remeshing, every
 // vertex probed for collisions by the same cell-wise query), measured in the same run on a copy
 // of the same mesh. The collision detection's own share is a figure of its own
-// (flow.collision_*.ms). Both the step and the query reuse their scratch from step to step, so
-// the local figures measure work, not allocation.
+// (flow.collision_*.ms): every step it computes the normal of every vertex in the cells around
+// the probed ones and tests each pair of neighbouring cells by their normal cones; on this
+// smooth bump no pair of cells can face, so no distance is measured (a pair that could collide
+// is measured as before: collision.h). Both the step and the query reuse their scratch from
+// step to step, and their per-vertex scratch is paged (only the pages of the region's vertices
+// are ever allocated), so the local figures measure work, not allocation; the first step of
+// each drag also records the undo state of every vertex it touches, and is counted.
 //
 // Times are the simulation thread's CPU time (CLOCK_THREAD_CPUTIME_ID) per step, for both the
 // figure and its baseline: on a shared machine wall time mostly measures the other processes.
