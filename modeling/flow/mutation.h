@@ -89,15 +89,17 @@ inline std::size_t fast_valence(const TriMesh& mesh, VertexHandle v) {
 }
 
 // Per-vertex scratch of the passes over the moving region (marks, cached normals and valences),
-// indexed by vertex index but stored in pages of 4096 entries, each allocated and zeroed when
+// indexed by vertex index but stored in pages of 128 entries, each allocated and zeroed when
 // first written: a pass over a few thousand vertices of a million-vertex mesh touches a few
-// pages, where one array of a million entries costs its whole size in zeroing and page faults
-// on first use (the first step of an edit). Pages are kept, so a pass allocates nothing once its
-// region has been seen.
+// hundred small pages, where one array of a million entries costs its whole size in zeroing and
+// page faults on first use (the first step of an edit). Small pages because a region's indices
+// come in short runs (a row of a scanned grid, a patch of a remeshed one) spread over the whole
+// range: pages of 4096 entries made the first step of the 1M drag zero and fault in megabytes of
+// cached normals. Pages are kept, so a pass allocates nothing once its region has been seen.
 template <class T>
 class PagedArray {
  public:
-  static constexpr std::size_t kShift = 12;
+  static constexpr std::size_t kShift = 7;
   static constexpr std::size_t kPage = std::size_t{1} << kShift;
 
   // The entry at i, T{} where never written.
