@@ -38,6 +38,19 @@ render::HandGlyph hand_glyph_from_glove(const Eigen::Isometry3d& T_world_hand,
   return h;
 }
 
+namespace {
+// Sizes colors for `end` vertices and gives vertices [begin, end) the colour.
+void fill_colors(std::vector<float>& colors, std::size_t begin, std::size_t end,
+                 const glm::vec3& color) {
+  colors.resize(3 * end);
+  for (std::size_t i = begin; i < end; ++i) {
+    colors[3 * i] = color.r;
+    colors[3 * i + 1] = color.g;
+    colors[3 * i + 2] = color.b;
+  }
+}
+}  // namespace
+
 render::MeshData to_render_mesh(const modeling::TriMesh& mesh, const glm::vec3& color) {
   render::MeshData out;
   out.positions.reserve(mesh.n_vertices() * 3);
@@ -58,12 +71,7 @@ render::MeshData to_render_mesh(const modeling::TriMesh& mesh, const glm::vec3& 
       out.indices.push_back(static_cast<std::uint32_t>(v.idx()));
     }
   }
-  out.colors.resize(out.positions.size());
-  for (std::size_t i = 0; i < out.colors.size(); i += 3) {
-    out.colors[i] = color.r;
-    out.colors[i + 1] = color.g;
-    out.colors[i + 2] = color.b;
-  }
+  fill_colors(out.colors, 0, out.vertex_count(), color);
   render::compute_vertex_normals(out);
   return out;
 }
@@ -99,12 +107,7 @@ void RenderMeshSync::rebuild(const modeling::TriMesh& mesh) {
   for (std::size_t f = 0; f < mesh.n_faces(); ++f) {
     write_face(mesh, f);
   }
-  data_.colors.resize(data_.positions.size());
-  for (std::size_t i = 0; i < data_.colors.size(); i += 3) {
-    data_.colors[i] = color_.r;
-    data_.colors[i + 1] = color_.g;
-    data_.colors[i + 2] = color_.b;
-  }
+  fill_colors(data_.colors, 0, data_.vertex_count(), color_);
   render::compute_vertex_normals(data_);
   render::mark_changed(data_);
   built_ = true;
@@ -125,12 +128,7 @@ void RenderMeshSync::update(const modeling::TriMesh& mesh, const std::vector<int
   using VH = modeling::TriMesh::VertexHandle;
   data_.positions.resize(3 * nv);
   data_.normals.resize(3 * nv);
-  data_.colors.resize(3 * nv);
-  for (std::size_t i = nv_old; i < nv; ++i) {
-    data_.colors[3 * i] = color_.r;
-    data_.colors[3 * i + 1] = color_.g;
-    data_.colors[3 * i + 2] = color_.b;
-  }
+  fill_colors(data_.colors, nv_old, nv, color_);
   data_.indices.resize(3 * nf);
   if (stamp_.size() < nv) {
     stamp_.resize(nv, 0);

@@ -90,6 +90,20 @@ FlowToolChoice stroke_tool(FlowToolKind kind) {
   return c;
 }
 
+// A drill along z whose cylinder (radius r, 16 cm long) runs through the sphere from a hand
+// closing 6 cm in front of it.
+FlowToolChoice through_drill(double r) {
+  FlowToolChoice c;
+  c.kind = FlowToolKind::kDrill;
+  c.primitive.kind = modeling::flow::ImplicitPrimitive::Kind::kCylinder;
+  c.primitive.radius_m = r;
+  c.primitive.half_length_m = 0.08;
+  c.primitive.axis = V3::UnitZ();
+  c.offset_m = V3(0.0, 0.0, -0.06);
+  c.speed_m_per_s = 0.04;
+  return c;
+}
+
 // Draws a stroke along the surface at +z, pressing `press_m` in, then opens the hand.
 void draw_on_surface(Driver& d, double press_m) {
   d.step(false, at(-0.3, kR + 0.02), 3);
@@ -179,15 +193,7 @@ TEST(FlowTool, DrillingACylinderThroughTheSphereMakesAHoleAndUndoRestoresIt) {
   History history;
   tool.set_history(&history);
   const std::string before = mesh_bytes(tool, "drill_before");
-  FlowToolChoice c;
-  c.kind = FlowToolKind::kDrill;
-  c.primitive.kind = modeling::flow::ImplicitPrimitive::Kind::kCylinder;
-  c.primitive.radius_m = 0.015;
-  c.primitive.half_length_m = 0.08;
-  c.primitive.axis = V3::UnitZ();
-  c.offset_m = V3(0.0, 0.0, -0.06);  // the hand closes in front: the cylinder runs through
-  c.speed_m_per_s = 0.04;
-  tool.set_tool(c);
+  tool.set_tool(through_drill(0.015));
   Driver d{tool};
   d.step(false, V3(0.0, 0.0, 0.06), 2);
   d.step(true, V3(0.0, 0.0, 0.06), 3);
@@ -299,15 +305,7 @@ TEST(FlowTool, AViewTakesOnlyWhatTheEditsWroteAndStaysTheMesh) {
   tool.set_touch_log(&log);
   RenderMeshSync view;
   view.rebuild(tool.mesh());
-  FlowToolChoice c;
-  c.kind = FlowToolKind::kDrill;
-  c.primitive.kind = modeling::flow::ImplicitPrimitive::Kind::kCylinder;
-  c.primitive.radius_m = 0.012;
-  c.primitive.half_length_m = 0.08;
-  c.primitive.axis = V3::UnitZ();
-  c.offset_m = V3(0.0, 0.0, -0.06);
-  c.speed_m_per_s = 0.04;
-  tool.set_tool(c);
+  tool.set_tool(through_drill(0.012));
   std::int64_t t = 0;
   std::size_t largest_update = 0;
   int updates = 0;
