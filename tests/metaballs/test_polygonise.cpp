@@ -28,6 +28,17 @@ void expect_clean(const MeshInfo& info) {
   EXPECT_TRUE(info.genus.has_value());
 }
 
+// The fast surface is clean and has the brute force's components, genus and volume (within 0.1%).
+void expect_same_surface(const mb::IsoSurface& fast, const mb::IsoSurface& brute) {
+  const auto fi = info_of(fast);
+  const auto bi = info_of(brute);
+  expect_clean(fi);
+  EXPECT_EQ(fi.components, bi.components);
+  EXPECT_EQ(fi.genus, bi.genus);
+  ASSERT_TRUE(fi.volume && bi.volume);
+  EXPECT_NEAR(*fi.volume, *bi.volume, 1e-3 * *bi.volume);
+}
+
 mb::FieldModel random_model(unsigned seed, int balls, int lines, double extent) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> pos(-extent, extent);
@@ -184,13 +195,7 @@ TEST(MetaballPolygonise, FastMatchesBruteForceWithinItsStatedError) {
   EXPECT_LT(dev.max_distance_cells, 0.01);
   const auto brute_dev = mb::deviation_from_exact(m, brute_stats.grid, brute, 2);
   EXPECT_LT(brute_dev.max_distance_cells, 1e-4);
-  const auto fi = info_of(fast);
-  const auto bi = info_of(brute);
-  expect_clean(fi);
-  EXPECT_EQ(fi.components, bi.components);
-  EXPECT_EQ(fi.genus, bi.genus);
-  ASSERT_TRUE(fi.volume && bi.volume);
-  EXPECT_NEAR(*fi.volume, *bi.volume, 1e-3 * *bi.volume);
+  expect_same_surface(fast, brute);
 }
 
 TEST(MetaballPolygonise, IncrementalUpdateEqualsAFullPolygonisation) {
@@ -390,13 +395,7 @@ TEST(MetaballPolygonise, ThousandPrimitivesOnASmallGridMatchBruteForce) {
   EXPECT_LE(dev.max_distance_cells, 1.5 * st.max_displacement_bound_cells + 1e-4);
   EXPECT_LT(dev.max_distance_cells, o.max_error_cells);
   const auto brute = mb::polygonise_brute_force(m, o);
-  const auto fi = info_of(fast);
-  const auto bi = info_of(brute);
-  expect_clean(fi);
-  EXPECT_EQ(fi.components, bi.components);
-  EXPECT_EQ(fi.genus, bi.genus);
-  ASSERT_TRUE(fi.volume && bi.volume);
-  EXPECT_NEAR(*fi.volume, *bi.volume, 1e-3 * *bi.volume);
+  expect_same_surface(fast, brute);
   o.threads = 1;
   const auto one = mb::polygonise(m, o);
   EXPECT_EQ(one.positions, fast.positions);
@@ -479,13 +478,7 @@ void expect_matches_brute_force(const mb::FieldModel& m, const mb::PolygoniseOpt
   const auto dev = mb::deviation_from_exact(m, st.grid, fast, 2);
   EXPECT_LE(dev.max_distance_cells, 1.5 * st.max_displacement_bound_cells + 1e-4);
   EXPECT_LT(dev.max_distance_cells, o.max_error_cells);
-  const auto fi = info_of(fast);
-  const auto bi = info_of(brute);
-  expect_clean(fi);
-  EXPECT_EQ(fi.components, bi.components);
-  EXPECT_EQ(fi.genus, bi.genus);
-  ASSERT_TRUE(fi.volume && bi.volume);
-  EXPECT_NEAR(*fi.volume, *bi.volume, 1e-3 * *bi.volume);
+  expect_same_surface(fast, brute);
 }
 
 }  // namespace
