@@ -112,7 +112,6 @@ void RenderMeshSync::rebuild(const modeling::TriMesh& mesh) {
   render::mark_changed(data_);
   built_ = true;
   vertices_written_ = mesh.n_vertices();
-  triangles_written_ = mesh.n_faces();
 }
 
 void RenderMeshSync::update(const modeling::TriMesh& mesh, const std::vector<int>& vertices,
@@ -169,9 +168,7 @@ void RenderMeshSync::update(const modeling::TriMesh& mesh, const std::vector<int
   // Faces: the logged ones and the new ones; their corners' normals, before (the slot's old
   // triangle) and after.
   std::vector<render::ElementRange> index_runs;
-  triangles_written_ = 0;
   const auto take_face = [&](std::size_t f) {
-    ++triangles_written_;
     for (int k = 0; k < 3; ++k) {
       queue(data_.indices[3 * f + static_cast<std::size_t>(k)]);
     }

@@ -44,8 +44,8 @@ render::MeshData to_render_mesh(const modeling::TriMesh& mesh,
 class RenderMeshSync {
  public:
   explicit RenderMeshSync(const glm::vec3& color = {0.80F, 0.62F, 0.48F}) : color_(color) {}
-  // Takes the whole mesh (the first time, and after anything the log does not cover: undo,
-  // redo, garbage collection, a new mesh).
+  // Takes the whole mesh (the first time, and after anything the touch log does not cover:
+  // garbage collection, a new mesh; undo, redo and aborts are logged).
   void rebuild(const modeling::TriMesh& mesh);
   // Takes the listed vertices (positions) and faces (indices), the vertices and faces added
   // since the last call, and the normals of every vertex around them; rebuilds instead when the
@@ -54,9 +54,8 @@ class RenderMeshSync {
   void update(const modeling::TriMesh& mesh, const std::vector<int>& vertices,
               const std::vector<int>& faces);
   const render::MeshData& data() const { return data_; }
-  // What the last call wrote: vertices whose position or normal it rewrote, triangle slots.
+  // Vertices whose position or normal the last call rewrote.
   std::size_t vertices_written() const { return vertices_written_; }
-  std::size_t triangles_written() const { return triangles_written_; }
 
  private:
   void write_face(const modeling::TriMesh& mesh, std::size_t f);
@@ -67,7 +66,6 @@ class RenderMeshSync {
   std::uint32_t epoch_ = 0;
   std::vector<int> renormal_;
   std::size_t vertices_written_ = 0;
-  std::size_t triangles_written_ = 0;
 };
 
 // The hand glyph of a glove reading at a tracked hand pose (hand frame of render/glyphs.h):
