@@ -226,176 +226,106 @@ class RecordingSession::Impl {
     std::uint64_t seq = 0;
   };
 
-  class RecTracker final : public Tracker {
-   public:
-    RecTracker(Impl* m, Tracker* inner, int slot) : m_(m), inner_(inner), slot_(slot) {}
-    const DeviceCapabilities& capabilities() const noexcept override { return inner_->capabilities(); }
-    bool read(TrackerSample& out) noexcept override {
-      const std::int64_t t0 = m_->clock_.now_ns();
-      const bool got = inner_->read(out);
-      const std::int64_t t1 = m_->clock_.now_ns();
-      m_->stall(slot_, t0, t1);
-      m_->connection(slot_, inner_->connected(), st_.have_conn, st_.conn);
-      if (got && (!st_.have_seq || out.sequence != st_.seq)) {
-        st_.have_seq = true;
-        st_.seq = out.sequence;
-        if (std::uint8_t* p = m_->begin_record(RecordType::kTracker, slot_, t1)) {
-          Writer w(p);
-          w.put(out.t_ns);
-          w.put(out.sequence);
-          w.put(static_cast<std::uint8_t>(out.valid ? 1 : 0));
-          w.put_pose(out.T_ref_tracker);
-        }
-      }
-      return got;
+  // What each record type writes after the common fields. Sensing records start with the
+  // sample's time, sequence and validity; force records end with whether the device took it.
+  static void put_tracker(Writer& w, const TrackerSample& s) noexcept { w.put_pose(s.T_ref_tracker); }
+  static void put_glove(Writer& w, const GloveSample& s) noexcept {
+    for (double a : s.angles_rad) {
+      w.put(a);
     }
+    for (double a : s.raw) {
+      w.put(a);
+    }
+  }
+  static void put_buttons(Writer& w, const ButtonSample& s) noexcept {
+    w.put(s.pressed);
+    w.put(s.axis_x);
+    w.put(s.axis_y);
+  }
+  static void put_wrist_force(Writer& w, const Eigen::Vector3d& f) noexcept {
+    for (int i = 0; i < 3; ++i) {
+      w.put(f[i]);
+    }
+  }
+  static void put_finger_forces(Writer& w, const FingerForces& f) noexcept {
+    for (double v : f) {
+      w.put(v);
+    }
+  }
+
+  // A recorded device passes every call through to the live one and records its connection
+  // changes; the recorded devices differ only in the interface, the value type and its payload.
+  template <class Base>
+  class RecDevice : public Base {
+   public:
+    RecDevice(Impl* m, Base* inner, int slot) : m_(m), inner_(inner), slot_(slot) {}
+    const DeviceCapabilities& capabilities() const noexcept override { return inner_->capabilities(); }
     bool connected() const noexcept override {
       const bool c = inner_->connected();
       m_->connection(slot_, c, st_.have_conn, st_.conn);
       return c;
     }
 
-   private:
+   protected:
     Impl* m_;
-    Tracker* inner_;
+    Base* inner_;
     int slot_;
     mutable SlotState st_;
   };
 
-  class RecGlove final : public Glove {
+  // A sensing device: the time the read took (a stall when the clock moved), and each new
+  // sample (by sequence number) once.
+  template <class Base, class Sample, RecordType kType, void (*kPut)(Writer&, const Sample&) noexcept>
+  class RecReader final : public RecDevice<Base> {
    public:
-    RecGlove(Impl* m, Glove* inner, int slot) : m_(m), inner_(inner), slot_(slot) {}
-    const DeviceCapabilities& capabilities() const noexcept override { return inner_->capabilities(); }
-    bool read(GloveSample& out) noexcept override {
-      const std::int64_t t0 = m_->clock_.now_ns();
-      const bool got = inner_->read(out);
-      const std::int64_t t1 = m_->clock_.now_ns();
-      m_->stall(slot_, t0, t1);
-      m_->connection(slot_, inner_->connected(), st_.have_conn, st_.conn);
-      if (got && (!st_.have_seq || out.sequence != st_.seq)) {
-        st_.have_seq = true;
-        st_.seq = out.sequence;
-        if (std::uint8_t* p = m_->begin_record(RecordType::kGlove, slot_, t1)) {
+    using RecDevice<Base>::RecDevice;
+    bool read(Sample& out) noexcept override {
+      Impl* m = this->m_;
+      SlotState& st = this->st_;
+      const std::int64_t t0 = m->clock_.now_ns();
+      const bool got = this->inner_->read(out);
+      const std::int64_t t1 = m->clock_.now_ns();
+      m->stall(this->slot_, t0, t1);
+      m->connection(this->slot_, this->inner_->connected(), st.have_conn, st.conn);
+      if (got && (!st.have_seq || out.sequence != st.seq)) {
+        st.have_seq = true;
+        st.seq = out.sequence;
+        if (std::uint8_t* p = m->begin_record(kType, this->slot_, t1)) {
           Writer w(p);
           w.put(out.t_ns);
           w.put(out.sequence);
           w.put(static_cast<std::uint8_t>(out.valid ? 1 : 0));
-          for (double a : out.angles_rad) {
-            w.put(a);
-          }
-          for (double a : out.raw) {
-            w.put(a);
-          }
+          kPut(w, out);
         }
       }
       return got;
     }
-    bool connected() const noexcept override {
-      const bool c = inner_->connected();
-      m_->connection(slot_, c, st_.have_conn, st_.conn);
-      return c;
-    }
-
-   private:
-    Impl* m_;
-    Glove* inner_;
-    int slot_;
-    mutable SlotState st_;
   };
 
-  class RecButtons final : public Buttons {
+  // A force actuator: every command written and whether the device took it.
+  template <class Base, class Value, RecordType kType, void (*kPut)(Writer&, const Value&) noexcept>
+  class RecWriter final : public RecDevice<Base> {
    public:
-    RecButtons(Impl* m, Buttons* inner, int slot) : m_(m), inner_(inner), slot_(slot) {}
-    const DeviceCapabilities& capabilities() const noexcept override { return inner_->capabilities(); }
-    bool read(ButtonSample& out) noexcept override {
-      const std::int64_t t0 = m_->clock_.now_ns();
-      const bool got = inner_->read(out);
-      const std::int64_t t1 = m_->clock_.now_ns();
-      m_->stall(slot_, t0, t1);
-      m_->connection(slot_, inner_->connected(), st_.have_conn, st_.conn);
-      if (got && (!st_.have_seq || out.sequence != st_.seq)) {
-        st_.have_seq = true;
-        st_.seq = out.sequence;
-        if (std::uint8_t* p = m_->begin_record(RecordType::kButtons, slot_, t1)) {
-          Writer w(p);
-          w.put(out.t_ns);
-          w.put(out.sequence);
-          w.put(static_cast<std::uint8_t>(out.valid ? 1 : 0));
-          w.put(out.pressed);
-          w.put(out.axis_x);
-          w.put(out.axis_y);
-        }
-      }
-      return got;
-    }
-    bool connected() const noexcept override {
-      const bool c = inner_->connected();
-      m_->connection(slot_, c, st_.have_conn, st_.conn);
-      return c;
-    }
-
-   private:
-    Impl* m_;
-    Buttons* inner_;
-    int slot_;
-    mutable SlotState st_;
-  };
-
-  class RecWrist final : public WristForceActuator {
-   public:
-    RecWrist(Impl* m, WristForceActuator* inner, int slot) : m_(m), inner_(inner), slot_(slot) {}
-    const DeviceCapabilities& capabilities() const noexcept override { return inner_->capabilities(); }
-    bool write(const Eigen::Vector3d& f, std::int64_t t_ns) noexcept override {
-      const bool ok = inner_->write(f, t_ns);
-      if (std::uint8_t* p = m_->begin_record(RecordType::kWristForce, slot_, m_->clock_.now_ns())) {
+    using RecDevice<Base>::RecDevice;
+    bool write(const Value& v, std::int64_t t_ns) noexcept override {
+      Impl* m = this->m_;
+      const bool ok = this->inner_->write(v, t_ns);
+      if (std::uint8_t* p = m->begin_record(kType, this->slot_, m->clock_.now_ns())) {
         Writer w(p);
-        for (int i = 0; i < 3; ++i) {
-          w.put(f[i]);
-        }
+        kPut(w, v);
         w.put(static_cast<std::uint8_t>(ok ? 1 : 0));
       }
       return ok;
     }
-    bool connected() const noexcept override {
-      const bool c = inner_->connected();
-      m_->connection(slot_, c, st_.have_conn, st_.conn);
-      return c;
-    }
-
-   private:
-    Impl* m_;
-    WristForceActuator* inner_;
-    int slot_;
-    mutable SlotState st_;
   };
 
-  class RecFingers final : public FingerForceActuators {
-   public:
-    RecFingers(Impl* m, FingerForceActuators* inner, int slot) : m_(m), inner_(inner), slot_(slot) {}
-    const DeviceCapabilities& capabilities() const noexcept override { return inner_->capabilities(); }
-    bool write(const FingerForces& f, std::int64_t t_ns) noexcept override {
-      const bool ok = inner_->write(f, t_ns);
-      if (std::uint8_t* p = m_->begin_record(RecordType::kFingerForce, slot_, m_->clock_.now_ns())) {
-        Writer w(p);
-        for (double v : f) {
-          w.put(v);
-        }
-        w.put(static_cast<std::uint8_t>(ok ? 1 : 0));
-      }
-      return ok;
-    }
-    bool connected() const noexcept override {
-      const bool c = inner_->connected();
-      m_->connection(slot_, c, st_.have_conn, st_.conn);
-      return c;
-    }
-
-   private:
-    Impl* m_;
-    FingerForceActuators* inner_;
-    int slot_;
-    mutable SlotState st_;
-  };
+  using RecTracker = RecReader<Tracker, TrackerSample, RecordType::kTracker, &Impl::put_tracker>;
+  using RecGlove = RecReader<Glove, GloveSample, RecordType::kGlove, &Impl::put_glove>;
+  using RecButtons = RecReader<Buttons, ButtonSample, RecordType::kButtons, &Impl::put_buttons>;
+  using RecWrist = RecWriter<WristForceActuator, Eigen::Vector3d, RecordType::kWristForce,
+                             &Impl::put_wrist_force>;
+  using RecFingers = RecWriter<FingerForceActuators, FingerForces, RecordType::kFingerForce,
+                               &Impl::put_finger_forces>;
 
   Clock& clock_;
   std::vector<std::uint8_t> buffer_;
