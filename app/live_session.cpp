@@ -140,6 +140,124 @@ std::optional<render::WindowInput> next_input(render::StereoWindow& window, cons
   return in;
 }
 
+// The frames of a live session: each starts with the hook and the window's input, runs the
+// loop ticks that session time advanced by, and ends drawing the scene with its overlay.
+class LiveFrames {
+ public:
+  LiveFrames(render::StereoWindow& window, const LiveOptions& options, const LiveFrameHook& hook,
+             LiveResult& result)
+      : window_(window), options_(options), hook_(hook), result_(result), clock_(options) {}
+
+  // The frame's input; nullopt (the exit reason set) when the window was closed.
+  std::optional<render::WindowInput> begin() {
+    std::optional<render::WindowInput> in = next_input(window_, hook_, session_s_, result_);
+    fb_w_ = std::max(window_.framebuffer_width(), 1);
+    fb_h_ = std::max(window_.framebuffer_height(), 1);
+    return in;
+  }
+  int fb_w() const { return fb_w_; }
+  int fb_h() const { return fb_h_; }
+
+  // Runs the ticks this frame's session time holds; returns how many.
+  template <class Tick>
+  std::uint64_t advance(LoopRunner& runner, Tick& tick) {
+    const std::uint64_t ticks = clock_.ticks_for_frame(result_.ticks);
+    if (ticks > 0) {
+      runner.run(tick, ticks);
+      result_.ticks += ticks;
+      session_s_ = static_cast<double>(result_.ticks) / options_.loop_rate_hz;
+    }
+    return ticks;
+  }
+  double session_s() const { return session_s_; }
+
+  // Draws the frame (the overlay's lines kept as the result's text); true when the session has
+  // run for exit_after_s.
+  bool end(const render::Scene& scene, const std::vector<std::string>& lines, const ViewOptions& vo = {}) {
+    result_.overlay.clear();
+    for (const std::string& l : lines) {
+      result_.overlay += l + "\n";
+    }
+    window_.draw(scene, make_views(vo, 0.5F * static_cast<float>(fb_w_) / static_cast<float>(fb_h_)));
+    ++result_.frames;
+    if (clock_.done(result_.ticks)) {
+      result_.exit_reason = "exit-after";
+      return true;
+    }
+    return false;
+  }
+
+ private:
+  render::StereoWindow& window_;
+  const LiveOptions& options_;
+  const LiveFrameHook& hook_;
+  LiveResult& result_;
+  FrameClock clock_;
+  double session_s_ = 0.0;
+  int fb_w_ = 1;
+  int fb_h_ = 1;
+};
+
+// The keys every live tool shares: Z / Y undo and redo (undo_redo(true) undoes), S saves now,
+// Esc quits (quit set). Returns whether key was one of them.
+template <class UndoRedo, class Save>
+bool shared_key(int key, UndoRedo&& undo_redo, Save&& save, LiveResult& result, bool& quit) {
+  if (key == 'Z' || key == 'Y') {
+    undo_redo(key == 'Z');
+  } else if (key == 'S') {
+    save();
+    ++result.saves;
+  } else if (key == render::kKeyEscape) {
+    quit = true;
+    result.exit_reason = "escape";
+  } else {
+    return false;
+  }
+  return true;
+}
+
+// The haptic scene the loop reads, published every 10 ms of session time (as scripted) and at
+// the next tick when asked.
+class ScenePublisher {
+ public:
+  explicit ScenePublisher(SnapshotExchange<HapticScene>& scenes) : scenes_(scenes) {}
+  void request() { requested_ = true; }
+  void tick(const SceneSpec& spec, std::int64_t t_ns) {
+    if (requested_ || t_ns - last_ns_ >= kPeriodNs) {
+      auto s = std::make_shared<ScriptScene>(spec);
+      s->published_ns = t_ns;
+      scenes_.publish(std::move(s));
+      last_ns_ = t_ns;
+      requested_ = false;
+    }
+  }
+
+ private:
+  static constexpr std::int64_t kPeriodNs = 10'000'000;
+  SnapshotExchange<HapticScene>& scenes_;
+  bool requested_ = false;
+  std::int64_t last_ns_ = -kPeriodNs;
+};
+
+void create_session_dir(const LiveOptions& options) {
+  std::error_code ec;
+  std::filesystem::create_directories(options.session_dir, ec);
+  if (ec) {
+    throw UsageError("--session " + options.session_dir.string() + ": cannot create it: " +
+                     ec.message());
+  }
+}
+
+// At the end of a session: the history's depths into the result, then the history emptied
+// (its operations point at the tool).
+template <class Tool>
+void close_history(Tool& tool, History& history, LiveResult& result) {
+  result.undo_depth = history.undo_depth();
+  result.redo_depth = history.redo_depth();
+  tool.set_history(nullptr);
+  history.clear();
+}
+
 // Both hands as the observer last saw them, for the view.
 SketchViewHands view_hands(const SessionObserver& observer, int active) {
   SketchViewHands hands;
@@ -217,32 +335,19 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
   RakeTool tool(rs);
   History history;
   tool.set_history(&history);
-  std::error_code ec;
-  std::filesystem::create_directories(options.session_dir, ec);
-  if (ec) {
-    throw UsageError("--session " + options.session_dir.string() + ": cannot create it: " +
-                     ec.message());
-  }
+  create_session_dir(options);
 
   SceneSpec spec;
-  bool republish = false;
-  const std::int64_t scene_period_ns = 10'000'000;
-  std::int64_t last_publish_ns = -scene_period_ns;
+  ScenePublisher publisher(scenes);
   auto tick = [&](const TickInfo& info) {
-    if (republish || info.start_ns - last_publish_ns >= scene_period_ns) {
-      auto s = std::make_shared<ScriptScene>(spec);
-      s->published_ns = info.start_ns;
-      scenes.publish(std::move(s));
-      last_publish_ns = info.start_ns;
-      republish = false;
-    }
+    publisher.tick(spec, info.start_ns);
     loop.tick(info);
     if (tool.step(info.start_ns, observer.hand_tracked[kLeftHand] && observer.hand_tracked[kRightHand],
                   observer.hand_T_world[kLeftHand], observer.hand_T_world[kRightHand],
                             0.5 * (observer.hand_velocity_m_per_s[kLeftHand] +
                                    observer.hand_velocity_m_per_s[kRightHand]))) {
       spec.rake = tool.snapshot();
-      republish = true;
+      publisher.request();
     }
     return true;
   };
@@ -270,12 +375,17 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
   render::MeshData rake_glyph;
   std::uint64_t drawn_revision = ~std::uint64_t{0};
   std::optional<std::pair<double, double>> last_cursor;
-  double session_s = 0.0;
-  FrameClock frame_clock(options);
+  LiveFrames frames(window, options, hook, result);
   auto write_clay = [&] { return tool.write_outputs(options.session_dir); };
+  auto undo_redo = [&](bool undo) {
+    tool.finish();  // an open stroke becomes an operation first
+    undo ? history.undo() : history.redo();
+    spec.rake = tool.snapshot();
+    publisher.request();
+  };
 
   for (;;) {
-    const std::optional<render::WindowInput> input = next_input(window, hook, session_s, result);
+    const std::optional<render::WindowInput> input = frames.begin();
     if (!input) {
       break;
     }
@@ -284,24 +394,15 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
     for (const int key : in.keys_pressed) {
       if (key == 'Q' || key == 'E') {
         tilt += key == 'Q' ? kLiveRakeTiltStepM : -kLiveRakeTiltStepM;
-      } else if (key == 'Z' || key == 'Y') {
-        tool.finish();  // an open stroke becomes an operation first
-        key == 'Z' ? history.undo() : history.redo();
-        spec.rake = tool.snapshot();
-        republish = true;
-      } else if (key == 'S') {
-        write_clay();
-        ++result.saves;
-      } else if (key == render::kKeyEscape) {
-        quit = true;
+      } else {
+        shared_key(key, undo_redo, write_clay, result, quit);
       }
     }
     if (quit) {
-      result.exit_reason = "escape";
       break;
     }
-    const int fb_w = std::max(window.framebuffer_width(), 1);
-    const int fb_h = std::max(window.framebuffer_height(), 1);
+    const int fb_w = frames.fb_w();
+    const int fb_h = frames.fb_h();
     if (in.inside && (!last_cursor || last_cursor->first != in.cursor_x ||
                       last_cursor->second != in.cursor_y)) {
       centre_x = (in.cursor_x / fb_w - 0.5) * kLiveRakeReachXM;
@@ -310,12 +411,7 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
     }
     height_y = std::clamp(height_y + in.scroll * kLiveRakeHeightStepM, -0.08, 0.12);
     place_hands();
-
-    if (const std::uint64_t ticks = frame_clock.ticks_for_frame(result.ticks); ticks > 0) {
-      runner.run(tick, ticks);
-      result.ticks += ticks;
-      session_s = static_cast<double>(result.ticks) / options.loop_rate_hz;
-    }
+    frames.advance(runner, tick);
 
     // The frame: the clay (converted again only when it changed), the rake where the hands hold
     // it, and the overlay.
@@ -335,10 +431,6 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
                   observer.max_force_n[kLeftHand], observer.max_force_n[kRightHand]);
     const std::vector<std::string> lines = {
         line, forces, "mouse: move and pull (down = toward you)  wheel: height  Q/E: tilt  Z/Y: undo/redo"};
-    result.overlay.clear();
-    for (const std::string& l : lines) {
-      result.overlay += l + "\n";
-    }
     render::Scene scene = view.scene(nullptr, hands, lines);
     scene.meshes.push_back({&clay, glm::mat4(1.0F), {}});
     Eigen::Isometry3d T_blade = Eigen::Isometry3d::Identity();
@@ -351,10 +443,7 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
     }
     ViewOptions vo;
     vo.head = glm::vec3(0.0F, 0.35F, 0.45F);  // over the bench, looking down at the clay
-    window.draw(scene, make_views(vo, 0.5F * static_cast<float>(fb_w) / static_cast<float>(fb_h)));
-    ++result.frames;
-    if (frame_clock.done(result.ticks)) {
-      result.exit_reason = "exit-after";
+    if (frames.end(scene, lines, vo)) {
       break;
     }
   }
@@ -362,14 +451,11 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
   tool.finish();
   const nlohmann::json clay_report = write_clay();
   ++result.saves;
-  result.session_s = session_s;
-  result.undo_depth = history.undo_depth();
-  result.redo_depth = history.redo_depth();
+  result.session_s = frames.session_s();
   result.rake_strokes = static_cast<int>(history.undo_depth() + history.redo_depth());
   result.removed_m3 = clay_report.value("removed_m3", 0.0);
   result.state = "rake";
-  tool.set_history(nullptr);
-  history.clear();
+  close_history(tool, history, result);
   return result;
 }
 
@@ -401,32 +487,19 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
   FlowTool& tool = *made;
   History history;
   tool.set_history(&history);
-  std::error_code ec;
-  std::filesystem::create_directories(options.session_dir, ec);
-  if (ec) {
-    throw UsageError("--session " + options.session_dir.string() + ": cannot create it: " +
-                     ec.message());
-  }
+  create_session_dir(options);
 
   SceneSpec spec;
   spec.flow = tool.snapshot();
-  bool republish = false;
-  const std::int64_t scene_period_ns = 10'000'000;
-  std::int64_t last_publish_ns = -scene_period_ns;
+  ScenePublisher publisher(scenes);
   auto tick = [&](const TickInfo& info) {
-    if (republish || info.start_ns - last_publish_ns >= scene_period_ns) {
-      auto s = std::make_shared<ScriptScene>(spec);
-      s->published_ns = info.start_ns;
-      scenes.publish(std::move(s));
-      last_publish_ns = info.start_ns;
-      republish = false;
-    }
+    publisher.tick(spec, info.start_ns);
     loop.tick(info);
     const int h = tool.hand();
     const bool closed = observer.recognizers[h].current().posture == haptics::Posture::kFist;
     if (tool.step(info.start_ns, observer.hand_tracked[h], closed, observer.hand_position_m[h])) {
       spec.flow = tool.snapshot();
-      republish = true;
+      publisher.request();
     }
     return true;
   };
@@ -471,7 +544,7 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
     tool.set_tool(c);  // finishes (and records) what the current tool was doing
     kind = k;
     spec.flow = tool.snapshot();
-    republish = true;
+    publisher.request();
   };
 
   LiveResult result;
@@ -482,13 +555,18 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
   tool.set_touch_log(&touched);
   bool drawn_once = false;
   std::optional<std::pair<double, double>> last_cursor;
-  double session_s = 0.0;
-  FrameClock frame_clock(options);
+  LiveFrames frames(window, options, hook, result);
   auto write_surface = [&] { return tool.write_outputs(options.session_dir); };
+  auto undo_redo = [&](bool undo) {
+    tool.finish();  // an engaged grab, a stroke or a primitive becomes an operation first
+    undo ? history.undo() : history.redo();
+    spec.flow = tool.snapshot();
+    publisher.request();
+  };
   const auto& mesh = tool.mesh();
 
   for (;;) {
-    const std::optional<render::WindowInput> input = next_input(window, hook, session_s, result);
+    const std::optional<render::WindowInput> input = frames.begin();
     if (!input) {
       break;
     }
@@ -504,20 +582,11 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
         size = std::clamp(key == ']' ? size * kLiveFlowSizeStep : size / kLiveFlowSizeStep,
                           kLiveFlowMinSizeM, kLiveFlowMaxSizeM);
         choose(kind);
-      } else if (key == 'Z' || key == 'Y') {
-        tool.finish();  // an engaged grab, a stroke or a primitive becomes an operation first
-        key == 'Z' ? history.undo() : history.redo();
-        spec.flow = tool.snapshot();
-        republish = true;
-      } else if (key == 'S') {
-        write_surface();
-        ++result.saves;
-      } else if (key == render::kKeyEscape) {
-        quit = true;
+      } else {
+        shared_key(key, undo_redo, write_surface, result, quit);
       }
     }
     if (quit) {
-      result.exit_reason = "escape";
       break;
     }
     // The left button closes the hand while it is held.
@@ -525,15 +594,8 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
       button_fist = in.buttons_down[0];
       set_posture(button_fist ? "fist" : "point");
     }
-    const int fb_w = std::max(window.framebuffer_width(), 1);
-    const int fb_h = std::max(window.framebuffer_height(), 1);
-    move_in_view_plane(in, fb_w, fb_h, last_cursor, target);
-
-    if (const std::uint64_t ticks = frame_clock.ticks_for_frame(result.ticks); ticks > 0) {
-      runner.run(tick, ticks);
-      result.ticks += ticks;
-      session_s = static_cast<double>(result.ticks) / options.loop_rate_hz;
-    }
+    move_in_view_plane(in, frames.fb_w(), frames.fb_h(), last_cursor, target);
+    frames.advance(runner, tick);
 
     // The frame: the surface (what the edits since the last frame wrote, undo and redo
     // included), both hands, the overlay.
@@ -575,16 +637,9 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
     const std::vector<std::string> lines = {
         line, forces, "G grab  E emboss  R engrave  B blend  D drill  [ ] size",
         "mouse, wheel: move  left button: close  Z/Y: undo/redo  S: save"};
-    result.overlay.clear();
-    for (const std::string& l : lines) {
-      result.overlay += l + "\n";
-    }
     render::Scene scene = view.scene(nullptr, hands, lines);
     scene.meshes.push_back({&surface.data(), glm::mat4(1.0F), {}});
-    window.draw(scene, make_views(ViewOptions{}, 0.5F * static_cast<float>(fb_w) / static_cast<float>(fb_h)));
-    ++result.frames;
-    if (frame_clock.done(result.ticks)) {
-      result.exit_reason = "exit-after";
+    if (frames.end(scene, lines)) {
       break;
     }
   }
@@ -593,13 +648,10 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
   tool.finish();
   write_surface();
   ++result.saves;
-  result.session_s = session_s;
-  result.undo_depth = history.undo_depth();
-  result.redo_depth = history.redo_depth();
+  result.session_s = frames.session_s();
   result.flow_operations = static_cast<int>(history.undo_depth() + history.redo_depth());
   result.state = "flow";
-  tool.set_history(nullptr);
-  history.clear();
+  close_history(tool, history, result);
   return result;
 }
 
@@ -671,21 +723,16 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
 
   SceneSpec spec;
   sketch::SketchInput sketch_in;
-  bool sketch_fired = false;
-  const std::int64_t geometry_period_ns = 10'000'000;  // scene published at 100 Hz, as scripted
-  std::int64_t last_publish_ns = -geometry_period_ns;
+  ScenePublisher publisher(scenes);  // and at the next tick after a transition fired
   auto tick = [&](const TickInfo& info) {
-    if (sketch_fired || info.start_ns - last_publish_ns >= geometry_period_ns) {
-      auto s = std::make_shared<ScriptScene>(spec);
-      s->published_ns = info.start_ns;
-      scenes.publish(std::move(s));
-      last_publish_ns = info.start_ns;
-    }
+    publisher.tick(spec, info.start_ns);
     loop.tick(info);
     fill_sketch_input(observer, sketch_in);
     tool.step(info.start_ns, sketch_in);
     spec.sketch_force = tool.output().forces;
-    sketch_fired = tool.output().fired_row >= 0;
+    if (tool.output().fired_row >= 0) {
+      publisher.request();
+    }
     return true;
   };
 
@@ -704,8 +751,7 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
   auto rate_since = WallClock::now();
   std::uint64_t rate_ticks = 0;
   double loop_rate_hz = 0.0;
-  double session_s = 0.0;
-  FrameClock frame_clock(options);
+  LiveFrames frames(window, options, hook, result);
 
   auto set_posture = [&](int hand, const char* name) {
     sim::PostureShape shape;
@@ -715,8 +761,11 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
     }
   };
 
+  auto undo_redo = [&](bool undo) { undo ? history.undo() : history.redo(); };
+  auto save_now = [&] { save_session(document(frames.session_s()), options.session_dir); };
+
   for (;;) {
-    const std::optional<render::WindowInput> input = next_input(window, hook, session_s, result);
+    const std::optional<render::WindowInput> input = frames.begin();
     if (!input) {
       break;
     }
@@ -728,33 +777,20 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
       } else if (key == render::kKeyTab) {
         active = active == kRightHand ? kLeftHand : kRightHand;
         last_cursor.reset();  // the new hand stays put until the mouse moves
-      } else if (key == 'Z') {
-        history.undo();
-      } else if (key == 'Y') {
-        history.redo();
-      } else if (key == 'S') {
-        save_session(document(session_s), options.session_dir);
-        ++result.saves;
-      } else if (key == render::kKeyEscape) {
-        quit = true;
+      } else {
+        shared_key(key, undo_redo, save_now, result, quit);
       }
     }
     if (quit) {
-      result.exit_reason = "escape";
       break;
     }
-    const int fb_w = std::max(window.framebuffer_width(), 1);
-    const int fb_h = std::max(window.framebuffer_height(), 1);
-    move_in_view_plane(in, fb_w, fb_h, last_cursor, plan.targets().hands[active].T_world_hand);
+    move_in_view_plane(in, frames.fb_w(), frames.fb_h(), last_cursor,
+                       plan.targets().hands[active].T_world_hand);
 
     // Session time: in step with wall time (or fixed per frame), as whole loop ticks.
     const auto now = WallClock::now();
-    if (const std::uint64_t ticks = frame_clock.ticks_for_frame(result.ticks); ticks > 0) {
-      runner.run(tick, ticks);
-      result.ticks += ticks;
-      rate_ticks += ticks;
-      session_s = static_cast<double>(result.ticks) / options.loop_rate_hz;
-    }
+    rate_ticks += frames.advance(runner, tick);
+    const double session_s = frames.session_s();
     const double rate_window_s = std::chrono::duration<double>(now - rate_since).count();
     if (rate_window_s >= 0.5) {
       loop_rate_hz = static_cast<double>(rate_ticks) / rate_window_s;
@@ -792,27 +828,15 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
             std::to_string(history.undo_depth()) + "  redo " +
             std::to_string(history.redo_depth()),
     };
-    result.overlay.clear();
-    for (const std::string& line : lines) {
-      result.overlay += line + "\n";
-    }
-    const render::Scene& scene = view.scene(&tool, hands, lines);
-    const render::StereoViews views =
-        make_views(ViewOptions{}, 0.5F * static_cast<float>(fb_w) / static_cast<float>(fb_h));
-    window.draw(scene, views);
-    ++result.frames;
-    if (frame_clock.done(result.ticks)) {
-      result.exit_reason = "exit-after";
+    if (frames.end(view.scene(&tool, hands, lines), lines)) {
       break;
     }
   }
 
+  const double session_s = frames.session_s();
   autosaver.flush(history.revision(), document(session_s));
   result.saves += autosaver.saves();
-  result.undo_depth = history.undo_depth();
-  result.redo_depth = history.redo_depth();
-  tool.set_history(nullptr);
-  history.clear();  // its operations point at the tool
+  close_history(tool, history, result);
   result.session_s = session_s;
   result.metaballs = tool.session().model.balls.size();
   result.metalines = tool.session().model.lines.size();

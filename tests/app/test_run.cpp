@@ -308,6 +308,36 @@ TEST_F(LiveRun, TheDrillMakesAHoleThroughTheSphere) {
   EXPECT_EQ(*info.genus, 1);
 }
 
+// Every tool shares S (save now: the session folder holds the tool's file before the session
+// ends) and Esc (quit at once, long before exit_after_s).
+TEST_F(LiveRun, EveryToolSavesOnSAndQuitsOnEscape) {
+  const std::pair<const char*, const char*> tools[] = {
+      {"sketch", "session.json"}, {"rake", "rake_mesh.ply"}, {"flow", "flow_mesh.ply"}};
+  for (const auto& [tool, file] : tools) {
+    SCOPED_TRACE(tool);
+    render::WindowOptions wo;
+    wo.width = 320;
+    wo.height = 200;
+    render::StereoWindow window(wo);
+    LiveOptions o;
+    o.tool = tool;
+    o.session_dir = fresh_dir(std::string("run_keys_") + tool) + "/session";
+    o.frame_s = 0.02;
+    o.exit_after_s = 30.0;
+    bool saved_before_exit = false;
+    const LiveResult r = run_live(window, o, [&](render::StereoWindow& w, int frame, double) {
+      if (frame == 3) w.inject_key('S');
+      if (frame == 5) saved_before_exit = fs::exists(o.session_dir / file);
+      if (frame == 6) w.inject_key(render::kKeyEscape);
+    });
+    EXPECT_TRUE(saved_before_exit);
+    EXPECT_EQ(r.exit_reason, "escape");
+    EXPECT_EQ(r.frames, 6);  // the Esc frame draws nothing
+    EXPECT_LT(r.session_s, 1.0);
+    EXPECT_GE(r.saves, 2);  // S, and the save on exit
+  }
+}
+
 TEST(LiveRunFlow, AMissingMeshIsBadInput) {
   const auto r = run_sculptbench({"run", "--tool", "flow", "--mesh", "/nonexistent/scan.ply"});
   EXPECT_EQ(r.exit_code, 2) << r.err;
