@@ -35,7 +35,9 @@ struct Counters {
 class OpenGlovesGlove::Impl {
  public:
   Impl(OpenGlovesGlove* owner, Clock& clock, const OpenGlovesConfig& c)
-      : owner_(owner), clock_(clock), config_(c), glove_(this), buttons_(this), fingers_(this) {
+      : owner_(owner), clock_(clock), config_(c), glove_(this, glove_sample_, glove_caps_),
+        buttons_(this, button_sample_, buttons_caps_),
+        fingers_(this) {
     glove_caps_ = {.name = c.name + ".glove", .kind = DeviceKind::kGlove, .sample_rate_hz = 100.0,
                    .dof_sensed = kGloveAngles};
     buttons_caps_ = {.name = c.name + ".buttons", .kind = DeviceKind::kButtons,
@@ -51,13 +53,17 @@ class OpenGlovesGlove::Impl {
     close_port();
   }
 
-  class GloveDev final : public Glove {
+  // The sensing devices read the newest sample the reader thread stored (none before the
+  // first one, none while disconnected); they differ only in the interface and which sample.
+  template <class Base, class Sample>
+  class SampleDev final : public Base {
    public:
-    explicit GloveDev(Impl* m) : m_(m) {}
-    const DeviceCapabilities& capabilities() const noexcept override { return m_->glove_caps_; }
-    bool read(GloveSample& out) noexcept override {
-      GloveSample s;
-      if (!m_->owner_->connected() || !m_->glove_sample_.try_read(s) || s.sequence == 0) {
+    SampleDev(Impl* m, SeqLock<Sample>& sample, const DeviceCapabilities& caps)
+        : m_(m), sample_(sample), caps_(caps) {}
+    const DeviceCapabilities& capabilities() const noexcept override { return caps_; }
+    bool read(Sample& out) noexcept override {
+      Sample s;
+      if (!m_->owner_->connected() || !sample_.try_read(s) || s.sequence == 0) {
         return false;
       }
       out = s;
@@ -67,23 +73,8 @@ class OpenGlovesGlove::Impl {
 
    private:
     Impl* m_;
-  };
-  class ButtonsDev final : public Buttons {
-   public:
-    explicit ButtonsDev(Impl* m) : m_(m) {}
-    const DeviceCapabilities& capabilities() const noexcept override { return m_->buttons_caps_; }
-    bool read(ButtonSample& out) noexcept override {
-      ButtonSample s;
-      if (!m_->owner_->connected() || !m_->button_sample_.try_read(s) || s.sequence == 0) {
-        return false;
-      }
-      out = s;
-      return true;
-    }
-    bool connected() const noexcept override { return m_->owner_->connected(); }
-
-   private:
-    Impl* m_;
+    SeqLock<Sample>& sample_;
+    const DeviceCapabilities& caps_;
   };
   class FingersDev final : public FingerForceActuators {
    public:
@@ -282,8 +273,8 @@ class OpenGlovesGlove::Impl {
   Clock& clock_;
   OpenGlovesConfig config_;
   DeviceCapabilities glove_caps_, buttons_caps_, finger_caps_;
-  GloveDev glove_;
-  ButtonsDev buttons_;
+  SampleDev<Glove, GloveSample> glove_;
+  SampleDev<Buttons, ButtonSample> buttons_;
   FingersDev fingers_;
   SeqLock<GloveSample> glove_sample_;
   SeqLock<ButtonSample> button_sample_;

@@ -39,33 +39,31 @@ bool hits_box(const Eigen::Vector3d& a, const Eigen::Vector3d& inv_d, double t_m
   return true;
 }
 
+// The vertices of a flat x, y, z array, in double.
+template <class Real>
+std::vector<Eigen::Vector3d> points(std::span<const Real> xyz) {
+  if (xyz.size() % 3 != 0 || xyz.empty()) {
+    throw std::invalid_argument("triangle mesh: vertex array size " + std::to_string(xyz.size()) +
+                                ", expected a multiple of 3 > 0");
+  }
+  std::vector<Eigen::Vector3d> v(xyz.size() / 3);
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    v[i] = Eigen::Vector3d(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]);
+  }
+  return v;
+}
+
 }  // namespace
 
 TriangleBvh::TriangleBvh(std::span<const double> vertices_xyz,
-                         std::span<const std::uint32_t> triangles) {
-  if (vertices_xyz.size() % 3 != 0 || vertices_xyz.empty()) {
-    throw std::invalid_argument("triangle mesh: vertex array size " +
-                                std::to_string(vertices_xyz.size()) + ", expected a multiple of 3 > 0");
-  }
-  v_.resize(vertices_xyz.size() / 3);
-  for (std::size_t i = 0; i < v_.size(); ++i) {
-    v_[i] = Eigen::Vector3d(vertices_xyz[3 * i], vertices_xyz[3 * i + 1], vertices_xyz[3 * i + 2]);
-  }
-  tri_.assign(triangles.begin(), triangles.end());
+                         std::span<const std::uint32_t> triangles)
+    : v_(points(vertices_xyz)), tri_(triangles.begin(), triangles.end()) {
   build();
 }
 
 TriangleBvh::TriangleBvh(std::span<const float> vertices_xyz,
-                         std::span<const std::uint32_t> triangles) {
-  if (vertices_xyz.size() % 3 != 0 || vertices_xyz.empty()) {
-    throw std::invalid_argument("triangle mesh: vertex array size " +
-                                std::to_string(vertices_xyz.size()) + ", expected a multiple of 3 > 0");
-  }
-  v_.resize(vertices_xyz.size() / 3);
-  for (std::size_t i = 0; i < v_.size(); ++i) {
-    v_[i] = Eigen::Vector3d(vertices_xyz[3 * i], vertices_xyz[3 * i + 1], vertices_xyz[3 * i + 2]);
-  }
-  tri_.assign(triangles.begin(), triangles.end());
+                         std::span<const std::uint32_t> triangles)
+    : v_(points(vertices_xyz)), tri_(triangles.begin(), triangles.end()) {
   build();
 }
 
