@@ -2,6 +2,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <bit>
 #include <stdexcept>
 #include <vector>
 
@@ -48,8 +49,24 @@ Eigen::Vector3d edge_midpoint(int e) {
 struct Tables {
   std::array<std::array<int, 4>, 6> faces{};
   std::array<std::uint8_t, 256> ambiguous{};
-  std::vector<Case> cases;  // 256 * 64
+  // Per configuration, one case per subset of its ambiguous faces (the joined bits of the other
+  // faces are ignored), in the order of compress_joined: 1 KB of offsets and about 900 cases
+  // instead of 256 * 64 (1.5 MB read at random, a TLB miss per cell).
+  std::array<std::uint16_t, 256> offset{};
+  std::vector<Case> cases;
 };
+
+// The joined bits of the ambiguous faces `amb`, packed: bit q for the q-th face of amb.
+int compress_joined(int joined, unsigned amb) {
+  int r = 0;
+  int q = 0;
+  for (unsigned m = amb; m != 0; m &= m - 1, ++q) {
+    if ((static_cast<unsigned>(joined) & m & (~m + 1u)) != 0) {
+      r |= 1 << q;
+    }
+  }
+  return r;
+}
 
 Case build_case(const Tables& t, int config, int joined) {
   std::array<int, 12> next;
@@ -199,11 +216,16 @@ const Tables& tables() {
       }
       r.ambiguous[static_cast<std::size_t>(config)] = mask;
     }
-    r.cases.resize(256 * 64);
     for (int config = 0; config < 256; ++config) {
+      const unsigned amb = r.ambiguous[static_cast<std::size_t>(config)];
+      r.offset[static_cast<std::size_t>(config)] = static_cast<std::uint16_t>(r.cases.size());
+      const std::size_t first = r.cases.size();
+      r.cases.resize(first + (std::size_t{1} << std::popcount(amb)));
       for (int joined = 0; joined < 64; ++joined) {
-        const int j = joined & r.ambiguous[static_cast<std::size_t>(config)];
-        r.cases[static_cast<std::size_t>(config * 64 + joined)] = build_case(r, config, j);
+        if ((static_cast<unsigned>(joined) & ~amb) == 0) {
+          r.cases[first + static_cast<std::size_t>(compress_joined(joined, amb))] =
+              build_case(r, config, joined);
+        }
       }
     }
     return r;
@@ -220,7 +242,9 @@ std::uint8_t ambiguous_faces(int config) {
 }
 
 const Case& lookup(int config, int joined) {
-  return tables().cases[static_cast<std::size_t>(config * 64 + (joined & 63))];
+  const auto& t = tables();
+  const auto c = static_cast<std::size_t>(config);
+  return t.cases[t.offset[c] + static_cast<std::size_t>(compress_joined(joined, t.ambiguous[c]))];
 }
 
 }  // namespace sb::modeling::metaballs::cube_table
