@@ -5,9 +5,11 @@
 #include <bit>
 #include <cmath>
 #include <limits>
+#include <mutex>
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <type_traits>
 
 #if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
 #include <immintrin.h>
@@ -36,6 +38,97 @@ constexpr double kRefineFraction = 0.5;
 // the edge from its end nearer K (not on the grid point itself: no degenerate triangles).
 constexpr double kMissedInset = 1e-3;
 
+// Helper threads shared by every polygonisation in the process, started when first asked for and
+// never stopped (a one-shot polygonise() call would otherwise start and join a thread per
+// phase: six per call, each a clone and a wait on a thread that a busy machine may not schedule
+// for a while). One job at a time: a caller that finds the pool busy (another thread's
+// polygonisation) starts its own threads as before. A job is open until the caller has run out
+// of items; a helper that wakes after that does not join it, so the caller only ever waits for
+// helpers that are running items.
+class WorkPool {
+ public:
+  static WorkPool& instance() {
+    static WorkPool* pool = new WorkPool;  // never destroyed: its threads outlive main
+    return *pool;
+  }
+
+  // Runs call(ctx, i) for every i in [0, n) on the calling thread and up to `helpers` pool
+  // threads; false (nothing run) when the pool is busy.
+  bool try_run(std::size_t n, std::size_t helpers, void (*call)(void*, std::size_t), void* ctx) {
+    std::unique_lock<std::mutex> lock(busy_, std::try_to_lock);
+    if (!lock.owns_lock()) {
+      return false;
+    }
+    helpers = std::min<std::size_t>(helpers, kMaxHelpers);
+    const std::uint64_t before = ctl_.load(std::memory_order_relaxed) >> 32;
+    while (threads_.size() < helpers) {
+      threads_.emplace_back([this, before] { helper_loop(before); });
+    }
+    call_ = call;
+    ctx_ = ctx;
+    n_ = n;
+    next_.store(0, std::memory_order_relaxed);
+    done_.store(0, std::memory_order_relaxed);
+    const std::uint64_t gen = before + 1;
+    ctl_.store(gen << 32 | static_cast<std::uint64_t>(helpers) << 16, std::memory_order_release);
+    ctl_.notify_all();
+    work();
+    const std::uint64_t old = ctl_.fetch_or(kClosed, std::memory_order_acq_rel);
+    const auto joined = static_cast<std::uint32_t>(old & kJoinedMask);
+    for (std::uint32_t d = done_.load(std::memory_order_acquire); d != joined;
+         d = done_.load(std::memory_order_acquire)) {
+      done_.wait(d, std::memory_order_acquire);
+    }
+    return true;
+  }
+
+ private:
+  // ctl_: generation << 32 | closed << 31 | helpers allowed << 16 | helpers joined.
+  static constexpr std::uint64_t kClosed = std::uint64_t{1} << 31;
+  static constexpr std::uint64_t kJoinedMask = 0xFFFF;
+  static constexpr std::size_t kMaxHelpers = 63;
+
+  void work() {
+    for (;;) {
+      const std::size_t i = next_.fetch_add(1, std::memory_order_relaxed);
+      if (i >= n_) {
+        return;
+      }
+      call_(ctx_, i);
+    }
+  }
+
+  void helper_loop(std::uint64_t seen) {
+    for (;;) {
+      std::uint64_t c = ctl_.load(std::memory_order_acquire);
+      while ((c >> 32) == seen) {
+        ctl_.wait(c, std::memory_order_acquire);
+        c = ctl_.load(std::memory_order_acquire);
+      }
+      seen = c >> 32;
+      while ((c >> 32) == seen && (c & kClosed) == 0 &&
+             (c & kJoinedMask) < ((c >> 16) & 0x7FFF)) {
+        if (ctl_.compare_exchange_weak(c, c + 1, std::memory_order_acq_rel,
+                                       std::memory_order_acquire)) {
+          work();
+          done_.fetch_add(1, std::memory_order_release);
+          done_.notify_one();
+          break;
+        }
+      }
+    }
+  }
+
+  std::mutex busy_;
+  std::vector<std::thread> threads_;
+  std::atomic<std::uint64_t> ctl_{0};
+  std::atomic<std::uint32_t> done_{0};
+  std::atomic<std::size_t> next_{0};
+  void (*call_)(void*, std::size_t) = nullptr;
+  void* ctx_ = nullptr;
+  std::size_t n_ = 0;
+};
+
 // Runs fn(i) for i in [0, n) on up to `threads` threads (the caller's included). fn must not
 // throw. Which thread runs which i does not matter: each i writes only its own outputs.
 template <class Fn>
@@ -45,6 +138,12 @@ void parallel_for(std::size_t n, int threads, Fn&& fn) {
     for (std::size_t i = 0; i < n; ++i) {
       fn(i);
     }
+    return;
+  }
+  using F = std::remove_reference_t<Fn>;
+  auto call = [](void* ctx, std::size_t i) { (*static_cast<F*>(ctx))(i); };
+  if (WorkPool::instance().try_run(n, t - 1, call,
+                                   const_cast<void*>(static_cast<const void*>(&fn)))) {
     return;
   }
   std::atomic<std::size_t> next{0};
