@@ -1499,8 +1499,10 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     }());
     thread_local std::vector<std::uint32_t> far_balls;
     thread_local std::vector<std::uint32_t> far_lines;
+    thread_local std::vector<std::uint32_t> near_tmp;
     far_balls.clear();
     far_lines.clear();
+    near_tmp.clear();
     for (std::size_t i = 0; i < nb; ++i) {
       const int q = bucket_of[i];
       if (q < 0) {
@@ -1511,8 +1513,9 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
         far_balls.push_back(idx);
         continue;
       }
-      (q >= cut_loose ? blk.near_balls : mid_balls).push_back(idx);
+      (q >= cut_loose ? near_tmp : mid_balls).push_back(idx);
     }
+    blk.near_balls.assign(near_tmp.begin(), near_tmp.end());  // one allocation
     for (std::size_t i = 0; i < model.lines.size(); ++i) {
       const int q = bucket_of[nb + i];
       if (q < 0) {
@@ -2171,6 +2174,9 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
   };
   thread_local std::vector<Crossing> crossings;
   crossings.clear();
+  // Positions first in per-thread scratch, then one allocation per array of the block.
+  thread_local std::vector<Eigen::Vector3d> tpos;
+  tpos.clear();
   // Crossing edges from the signs: per row of owned points, the bits where the + x, + y or + z
   // neighbour (when it exists) has the other sign, visited in the order of the local edge ids.
   SignCube sc;
@@ -2212,11 +2218,19 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
                                3 * static_cast<std::uint64_t>(pi) +
                                    static_cast<std::uint64_t>(dir),
                                in0, std::max(blk.approx_bound, q_bound), std::abs(v1 - v0)});
-          blk.vpos.push_back(pos);
+          tpos.push_back(pos);
         }
       }
     }
   }
+  blk.vpos.assign(tpos.begin(), tpos.end());
+  const std::size_t nv = crossings.size();
+  blk.vlocal.reserve(nv);
+  blk.vnorm.reserve(nv);
+  blk.vgrad.reserve(nv);
+  blk.vbound.reserve(nv);
+  blk.vdelta.reserve(nv);
+  blk.vkey.reserve(nv);
   thread_local std::vector<Eigen::Vector3d> grads;
   block_gradients(b, blk.vpos, grads);
   for (std::size_t c = 0; c < crossings.size(); ++c) {
@@ -2333,6 +2347,8 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
   blk.cgrad.clear();
   blk.cbound.clear();
   blk.refined_centres = 0;
+  // About two triangles per edge vertex: mostly one allocation.
+  blk.tris.reserve(6 * blk.vlocal.size() + 48);
   SignCube cube;
   sign_cube(bc, cube);
   // Vertex index of every edge of the 8 blocks this block's cells touch (this one and its +
