@@ -37,13 +37,7 @@ ClayStrokes::ClayStrokes(const ClaySpec& spec, std::string tool) : tool_(std::mo
   } else {
     mesh_ = modeling::read_mesh(spec.mesh_path);
   }
-  double sum = 0.0;
-  std::size_t n = 0;
-  for (const auto e : mesh_.edges()) {
-    sum += mesh_.calc_edge_length(e);
-    ++n;
-  }
-  mean_edge_m_ = n > 0 ? sum / static_cast<double>(n) : 0.0;
+  mean_edge_m_ = modeling::mean_edge_length(mesh_);
   initial_volume_m3_ = modeling::compute_mesh_info(mesh_).volume.value_or(0.0);
   editor_ = std::make_unique<modeling::flow::MeshEditor>(mesh_);
 }

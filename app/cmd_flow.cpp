@@ -79,14 +79,6 @@ void require_set(const std::string& op, const std::string& option, const std::st
   }
 }
 
-double mean_edge_length(const modeling::TriMesh& mesh) {
-  double sum = 0.0;
-  for (auto e : mesh.edges()) {
-    sum += mesh.calc_edge_length(e);
-  }
-  return mesh.n_edges() > 0 ? sum / static_cast<double>(mesh.n_edges()) : 0.0;
-}
-
 struct Options {
   std::string in, out, op;
   double edge_min = 0.0, edge_max = 0.0;  // 0: from the mesh's mean edge length
@@ -224,7 +216,7 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
   on_chosen(sub, ctx, [ctx, o]() {
     modeling::format_from_path(o->out);  // reject a bad output name before any work
     modeling::TriMesh mesh = modeling::read_mesh(o->in);
-    const double mean_edge = mean_edge_length(mesh);
+    const double mean_edge = modeling::mean_edge_length(mesh);
     if (!(mean_edge > 0.0)) {
       throw UsageError("flow " + o->in + ": the mesh has no edges");
     }

@@ -99,13 +99,6 @@ V3 parse_direction(const std::string& option, const std::string& text) {
   return d.normalized();
 }
 
-double mean_edge_length(const modeling::TriMesh& mesh) {
-  double sum = 0.0;
-  for (auto e : mesh.edges())
-    sum += mesh.calc_edge_length(e);
-  return sum / static_cast<double>(std::max<std::size_t>(1, mesh.n_edges()));
-}
-
 // The pad at p, pressed along -up, x along the stroke.
 Eigen::Isometry3d pad_pose(const V3& p, const V3& direction, const V3& up) {
   const V3 z = up.normalized();
@@ -202,7 +195,7 @@ int run_rake(const Options& o, CommandContext ctx) {
   const auto passes = parse_passes(o, up, "blade");
 
   modeling::TriMesh mesh = modeling::read_mesh(o.in);
-  const double mean_edge = mean_edge_length(mesh);
+  const double mean_edge = modeling::mean_edge_length(mesh);
   sc::RemovalParams rp;
   rp.max_edge_m = o.max_edge_m > 0.0 ? o.max_edge_m : std::max(1e-4, 0.6 * mean_edge);
   rp.min_edge_m = 0.4 * rp.max_edge_m;
@@ -294,7 +287,7 @@ int run_sand(const Options& o, CommandContext ctx) {
 
   modeling::TriMesh mesh = modeling::read_mesh(o.in);
   sc::SandingParams sp;
-  sp.max_edge_m = o.max_edge_m > 0.0 ? o.max_edge_m : std::max(1e-4, 1.5 * mean_edge_length(mesh));
+  sp.max_edge_m = o.max_edge_m > 0.0 ? o.max_edge_m : std::max(1e-4, 1.5 * modeling::mean_edge_length(mesh));
   sp.min_edge_m = 0.4 * sp.max_edge_m;
   sp.max_substep_m = std::min(sp.max_substep_m, 0.1 * pad.radius_m);
   try {

@@ -97,13 +97,7 @@ FlowTool::FlowTool(const FlowToolSpec& spec) : spec_(spec) {
   } else {
     mesh_ = modeling::read_mesh(spec_.mesh_path);
   }
-  double sum = 0.0;
-  std::size_t n = 0;
-  for (const auto e : mesh_.edges()) {
-    sum += mesh_.calc_edge_length(e);
-    ++n;
-  }
-  mean_edge_ = n > 0 ? sum / static_cast<double>(n) : 0.0;
+  mean_edge_ = modeling::mean_edge_length(mesh_);
   flow_params_.remesh.min_edge_m = 0.5 * mean_edge_;
   flow_params_.remesh.max_edge_m = 1.5 * mean_edge_;
   flow_params_.rest_speed_m_per_s = 1e-6 * mean_edge_;

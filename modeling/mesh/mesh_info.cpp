@@ -142,4 +142,12 @@ MeshInfo compute_mesh_info(const TriMesh& mesh, std::size_t load_repairs) {
   return info;
 }
 
+double mean_edge_length(const TriMesh& mesh) {
+  double sum = 0.0;
+  for (const auto e : mesh.edges()) {
+    sum += mesh.calc_edge_length(e);
+  }
+  return mesh.n_edges() > 0 ? sum / static_cast<double>(mesh.n_edges()) : 0.0;
+}
+
 }  // namespace sb::modeling

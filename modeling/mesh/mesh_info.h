@@ -42,4 +42,7 @@ struct MeshInfo {
 // means the file's mesh is not manifold, even though the loaded structure is valid.
 MeshInfo compute_mesh_info(const TriMesh& mesh, std::size_t load_repairs = 0);
 
+// The mean length of the mesh's edges (0 without edges).
+double mean_edge_length(const TriMesh& mesh);
+
 }  // namespace sb::modeling

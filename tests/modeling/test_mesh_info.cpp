@@ -30,6 +30,17 @@ TEST(MeshInfo, UnitCube) {
   EXPECT_EQ(info.degenerate_faces, 0U);
 }
 
+// A 1 x 1 x 1 box of 3 x 3 squares per face, each cut by one diagonal: 108 sides of 1/3 (24 per
+// face, the 12 x 3 on the cube's edges shared by two faces) and 54 diagonals of sqrt(2)/3.
+TEST(MeshInfo, MeanEdgeLengthOfTheCubeAndOfNothing) {
+  const TriMesh cube = make_box({0, 0, 0}, {1, 1, 1}, 3);
+  ASSERT_EQ(cube.n_edges(), 162U);
+  const double mean = (108.0 / 3.0 + 54.0 * std::sqrt(2.0) / 3.0) / 162.0;
+  EXPECT_NEAR(mean_edge_length(cube), mean, 1e-12);
+  EXPECT_NEAR(compute_mesh_info(cube).edge_length_mean, mean, 1e-12);
+  EXPECT_EQ(mean_edge_length(TriMesh{}), 0.0);
+}
+
 TEST(MeshInfo, FineIcosphereIsWithinOnePercentOfTheSphere) {
   const double r = 0.5;
   const auto info = compute_mesh_info(make_icosphere(r, 5));
