@@ -758,6 +758,112 @@ void inverse_corner_sums(const double* lo, const double* hi, const double* soa, 
   inverse_corner_sums_body(lo, hi, soa, n, idx, count, out);
 }
 
+#ifdef SB_METABALLS_AVX2
+// Lane masks of 4 doubles / 8 floats from the low bits of `bits`.
+__attribute__((target("avx2,fma"))) inline __m256d lanes_pd(unsigned bits) {
+  const __m256i lane = _mm256_setr_epi64x(1, 2, 4, 8);
+  return _mm256_castsi256_pd(_mm256_cmpeq_epi64(
+      _mm256_and_si256(_mm256_set1_epi64x(static_cast<long long>(bits)), lane), lane));
+}
+__attribute__((target("avx2,fma"))) inline __m256i lanes_ps(unsigned bits) {
+  const __m256i lane = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+  return _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(static_cast<int>(bits)), lane),
+                            lane);
+}
+
+// evaluate_block's scans of the loose values, 8 points (one row) at a time, with the same
+// comparisons as its portable loops: the largest |v| over the held points; per row the held
+// points whose stored (float) value is not farther than `bound` from K.
+__attribute__((target("avx2,fma"))) double max_abs_rows_avx2(const double* v,
+                                                             const std::uint8_t* held) {
+  const __m256d sign = _mm256_set1_pd(-0.0);
+  __m256d vmax = _mm256_setzero_pd();
+  for (std::size_t row = 0; row < kB * kB; ++row) {
+    const unsigned hr = held[row];
+    if (hr == 0) {
+      continue;
+    }
+    const __m256d lo = _mm256_loadu_pd(v + kB * row);
+    const __m256d hi = _mm256_loadu_pd(v + kB * row + 4);
+    vmax = _mm256_max_pd(vmax, _mm256_and_pd(_mm256_andnot_pd(sign, lo), lanes_pd(hr)));
+    vmax = _mm256_max_pd(vmax, _mm256_and_pd(_mm256_andnot_pd(sign, hi), lanes_pd(hr >> 4)));
+  }
+  alignas(32) double m[4];
+  _mm256_store_pd(m, vmax);
+  return std::max(std::max(m[0], m[1]), std::max(m[2], m[3]));
+}
+
+__attribute__((target("avx2,fma"))) void unsure_rows_avx2(const double* v,
+                                                          const std::uint8_t* held, double k_iso,
+                                                          double bound, std::uint8_t* unsure) {
+  const __m256d sign = _mm256_set1_pd(-0.0);
+  const __m256d k = _mm256_set1_pd(k_iso);
+  const __m256d e = _mm256_set1_pd(bound);
+  for (std::size_t row = 0; row < kB * kB; ++row) {
+    const unsigned hr = held[row];
+    if (hr == 0) {
+      unsure[row] = 0;
+      continue;
+    }
+    const __m256d flo = _mm256_cvtps_pd(_mm256_cvtpd_ps(_mm256_loadu_pd(v + kB * row)));
+    const __m256d fhi = _mm256_cvtps_pd(_mm256_cvtpd_ps(_mm256_loadu_pd(v + kB * row + 4)));
+    const __m256d dlo = _mm256_andnot_pd(sign, _mm256_sub_pd(flo, k));
+    const __m256d dhi = _mm256_andnot_pd(sign, _mm256_sub_pd(fhi, k));
+    const unsigned clear =
+        static_cast<unsigned>(_mm256_movemask_pd(_mm256_cmp_pd(dlo, e, _CMP_GT_OQ))) |
+        static_cast<unsigned>(_mm256_movemask_pd(_mm256_cmp_pd(dhi, e, _CMP_GT_OQ))) << 4;
+    unsure[row] = static_cast<std::uint8_t>(hr & ~clear);
+  }
+}
+
+// evaluate_block's store of one row of held points (bits `hr`) as floats, those of `border` at or
+// above K forced to `outside` (and made strict); returns the row's sign bits and updates the
+// strict bits, the clipped and loose counts and the smallest loose |value - K| - loose_bound.
+__attribute__((target("avx2,fma"))) unsigned store_row_avx2(const double* vr, unsigned hr,
+                                                            unsigned border, float outside,
+                                                            double k_iso, double loose_bound,
+                                                            float* out, unsigned& strict_row,
+                                                            std::size_t& clipped,
+                                                            std::uint32_t& loose, double& gap) {
+  const __m256d k = _mm256_set1_pd(k_iso);
+  const __m128 flo = _mm256_cvtpd_ps(_mm256_loadu_pd(vr));
+  const __m128 fhi = _mm256_cvtpd_ps(_mm256_loadu_pd(vr + 4));
+  const __m256d dlo = _mm256_cvtps_pd(flo);
+  const __m256d dhi = _mm256_cvtps_pd(fhi);
+  const unsigned in =
+      (static_cast<unsigned>(_mm256_movemask_pd(_mm256_cmp_pd(dlo, k, _CMP_GE_OQ))) |
+       static_cast<unsigned>(_mm256_movemask_pd(_mm256_cmp_pd(dhi, k, _CMP_GE_OQ))) << 4) &
+      hr;
+  const unsigned clip = in & border;
+  __m256 f = _mm256_set_m128(fhi, flo);
+  if (clip != 0) {
+    f = _mm256_blendv_ps(f, _mm256_set1_ps(outside), _mm256_castsi256_ps(lanes_ps(clip)));
+    strict_row |= clip;
+    clipped += static_cast<std::size_t>(std::popcount(clip));
+  }
+  if (hr == 0xFFu) {
+    _mm256_storeu_ps(out, f);
+  } else {
+    _mm256_maskstore_ps(out, lanes_ps(hr), f);
+  }
+  const unsigned loose_bits = hr & ~strict_row;
+  if (loose_bits != 0) {
+    loose += static_cast<std::uint32_t>(std::popcount(loose_bits));
+    const __m256d sign = _mm256_set1_pd(-0.0);
+    const __m256d e = _mm256_set1_pd(loose_bound);
+    const __m256d inf = _mm256_set1_pd(std::numeric_limits<double>::infinity());
+    const __m256d glo = _mm256_sub_pd(_mm256_andnot_pd(sign, _mm256_sub_pd(dlo, k)), e);
+    const __m256d ghi = _mm256_sub_pd(_mm256_andnot_pd(sign, _mm256_sub_pd(dhi, k)), e);
+    const __m256d g = _mm256_min_pd(_mm256_blendv_pd(inf, glo, lanes_pd(loose_bits)),
+                                    _mm256_blendv_pd(inf, ghi, lanes_pd(loose_bits >> 4)));
+    alignas(32) double m[4];
+    _mm256_store_pd(m, g);
+    gap = std::min(gap, std::min(std::min(m[0], m[1]), std::min(m[2], m[3])));
+  }
+  return in & ~clip;
+}
+#endif
+
 // Sum over metalines of the kernel at one point, in float kNearChunk terms at a time.
 double line_point_sum(bool inverse, float inv_r2, float px, float py, float pz,
                       const std::vector<NearLine>& lines) {
@@ -1603,12 +1709,24 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   // Loose bound: the interpolation bound plus the rounding (near_sums: at most kNearRoundingUlps
   // units of 2^-24 of the value, all terms being positive, plus one for the stored float).
   const double ulps = brute ? 1.0 : kNearRoundingUlps + 1.0;
+#ifdef SB_METABALLS_AVX2
+  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+#else
+  constexpr bool avx2 = false;
+#endif
   double vmax = 0.0;
-  for (std::size_t row = 0; row < kB * kB; ++row) {
-    const unsigned hr = held[row];
-    const double* vr = v.data() + kB * row;
-    for (std::size_t i = 0; i < kB; ++i) {
-      vmax = std::max(vmax, ((hr >> i) & 1u) != 0 ? std::abs(vr[i]) : 0.0);
+#ifdef SB_METABALLS_AVX2
+  if (avx2) {
+    vmax = max_abs_rows_avx2(v.data(), held.data());
+  }
+#endif
+  if (!avx2) {
+    for (std::size_t row = 0; row < kB * kB; ++row) {
+      const unsigned hr = held[row];
+      const double* vr = v.data() + kB * row;
+      for (std::size_t i = 0; i < kB; ++i) {
+        vmax = std::max(vmax, ((hr >> i) & 1u) != 0 ? std::abs(vr[i]) : 0.0);
+      }
     }
   }
   vmax *= 1.0 + 0x1p-20;  // the float it is stored as may round up
@@ -1622,7 +1740,20 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   thread_local std::vector<std::uint16_t> uncertain;
   uncertain.clear();
   if (two_pass) {
-    for (std::size_t row = 0; row < kB * kB; ++row) {
+#ifdef SB_METABALLS_AVX2
+    if (avx2) {
+      unsure_rows_avx2(v.data(), held.data(), k_iso, blk.loose_bound, blk.strict_rows.data());
+      for (std::size_t row = 0; row < kB * kB; ++row) {
+        unsigned u = blk.strict_rows[row];
+        while (u != 0) {
+          const int i = std::countr_zero(u);
+          u &= u - 1;
+          uncertain.push_back(static_cast<std::uint16_t>(kB * row + static_cast<std::size_t>(i)));
+        }
+      }
+    }
+#endif
+    for (std::size_t row = 0; row < kB * kB && !avx2; ++row) {
       unsigned hr = held[row];
       while (hr != 0) {
         const int i = std::countr_zero(hr);
@@ -1656,6 +1787,10 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   blk.held_count = 0;
   blk.loose_count = 0;
   const int gi0 = kB * bc.x();
+  // The points of each row on the grid's x border.
+  const unsigned border_x =
+      (gi0 == 0 ? 1u : 0u) |
+      (grid.cells.x() - gi0 < kB ? 1u << (grid.cells.x() - gi0) : 0u);
   for (int k = 0; k < n.z(); ++k) {
     const int gk = kB * bc.z() + k;
     for (int j = 0; j < n.y(); ++j) {
@@ -1671,7 +1806,14 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       const double* vr = v.data() + kB * row;
       unsigned signs = 0;
       unsigned strict_row = blk.strict_rows[row];
-      for (int i = 0; i < n.x(); ++i) {
+#ifdef SB_METABALLS_AVX2
+      if (avx2) {
+        const unsigned border = border_row ? 0xFFu : border_x;
+        signs = store_row_avx2(vr, hr, border, outside, k_iso, blk.loose_bound, out, strict_row,
+                               blk.clipped, blk.loose_count, sign_gap);
+      }
+#endif
+      for (int i = 0; i < n.x() && !avx2; ++i) {
         if (((hr >> i) & 1u) == 0) {
           continue;
         }
