@@ -21,6 +21,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 #include <string>
 
@@ -39,7 +40,30 @@ struct DragTiming {
   std::size_t active = 0;  // mean active-region size
   double collision_ms_per_step = 0.0;  // part of ms_per_step
   std::size_t collisions = 0;  // pairs found over the drag (a smooth bump has none)
+  std::uint64_t mesh_hash = 0;  // of the mesh after the drag (positions and faces' vertices)
 };
+
+// FNV-1a over the bits of every position and every face's vertex indices: equal before and
+// after a change of the step's code when that change is meant to leave the result alone.
+std::uint64_t mesh_hash(const modeling::TriMesh& mesh) {
+  std::uint64_t h = 1469598103934665603ull;
+  const auto mix = [&h](const void* data, std::size_t n) {
+    const auto* b = static_cast<const unsigned char*>(data);
+    for (std::size_t i = 0; i < n; ++i) {
+      h = (h ^ b[i]) * 1099511628211ull;
+    }
+  };
+  for (auto v : mesh.vertices()) {
+    mix(mesh.point(v).data(), 3 * sizeof(double));
+  }
+  for (auto f : mesh.faces()) {
+    for (auto v : mesh.fv_range(f)) {
+      const int i = v.idx();
+      mix(&i, sizeof(i));
+    }
+  }
+  return h;
+}
 
 // Grabs the middle of the grid and drags it up and sideways for `steps` steps.
 DragTiming time_drag(modeling::TriMesh& mesh, double spacing, double radius, int steps,
@@ -90,6 +114,7 @@ DragTiming time_drag(modeling::TriMesh& mesh, double spacing, double radius, int
   t.active = active / static_cast<std::size_t>(steps);
   t.collision_ms_per_step = collision_ms / steps;
   t.collisions = collisions;
+  t.mesh_hash = mesh_hash(editor.mesh());
   if (published.version == 0) {
     spdlog::warn("bench flow: no snapshot was published");
   }
@@ -119,11 +144,11 @@ std::vector<Figure> bench_flow(const BenchOptions& options) {
     const DragTiming slow = time_drag(whole, spacing, radius, size.baseline_steps, true);
     spdlog::info("bench flow {}: {} vertices (built in {:.0f} ms), {} active on average, "
                  "{:.3f} ms/step local vs {:.1f} ms/step whole-mesh; collision detection "
-                 "{:.3f} vs {:.1f} ms/step, {} pairs",
+                 "{:.3f} vs {:.1f} ms/step, {} pairs; mesh after the drag {:016x}",
                  size.name, grid.n_vertices(),
                  std::chrono::duration<double, std::milli>(t_build1 - t_build0).count(),
                  fast.active, fast.ms_per_step, slow.ms_per_step, fast.collision_ms_per_step,
-                 slow.collision_ms_per_step, fast.collisions + slow.collisions);
+                 slow.collision_ms_per_step, fast.collisions + slow.collisions, fast.mesh_hash);
     out.push_back(lower_is_better(std::string("flow.step_") + size.name + ".ms", fast.ms_per_step,
                                   "ms", slow.ms_per_step,
                                   std::string(size.name) == "1m" ? std::optional<double>(2.0)
