@@ -1698,6 +1698,9 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
           const double b1 = f[5] + ty * (f[7] - f[5]);
           const double a = a0 + tz * (a1 - a0);
           const double d = (b0 + tz * (b1 - b0)) - a;
+          if (held[static_cast<std::size_t>(j + kB * k)] == 0) {
+            continue;  // no point of the row is kept
+          }
           double* row = v.data() + kB * (j + kB * k);
           for (std::size_t i = 0; i < kB; ++i) {
             row[i] += a + tx[i] * d;  // points past n.x are never read
@@ -2323,6 +2326,17 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
   // neighbour (when it exists) has the other sign, visited in the order of the local edge ids.
   SignCube sc;
   sign_cube(bc, sc);
+  // The error bound of the + neighbour along each axis, which holds an edge's far end when it
+  // crosses the block's face (read only then: the neighbour exists and is needed).
+  std::array<double, 3> next_bound{};
+  for (int a = 0; a < 3; ++a) {
+    Eigen::Vector3i nc = bc;
+    nc[a] += 1;
+    if (nc[a] < nblocks[a]) {
+      next_bound[static_cast<std::size_t>(a)] =
+          blocks[block_index(nc.x(), nc.y(), nc.z())].approx_bound;
+    }
+  }
   const unsigned own_x = (1u << n.x()) - 1u;
   const unsigned vx = sc.valid[0];
   for (int k = 0; k < n.z(); ++k) {
@@ -2349,9 +2363,7 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
           q[dir] += 1;
           const double v1 = values[point_index(q.x(), q.y(), q.z())];
           const double q_bound =
-              q[dir] % kB == 0
-                  ? blocks[block_index(q.x() / kB, q.y() / kB, q.z() / kB)].approx_bound
-                  : blk.approx_bound;
+              q[dir] % kB == 0 ? next_bound[static_cast<std::size_t>(dir)] : blk.approx_bound;
           const Eigen::Vector3d p0 = grid.point(p.x(), p.y(), p.z());
           Eigen::Vector3d pos = p0;
           pos[dir] += (k_iso - v0) / (v1 - v0) * h;
