@@ -67,6 +67,19 @@ struct ValenceCache {
 };
 thread_local ValenceCache g_valence;
 
+// What the flip pass may keep from one pass to the next: a set of vertices no interior edge
+// between two of which has a flip gain (the pass would flip none of them), valid while the
+// editor's connectivity is the one it was made on (topology_version; 0: no set). A flip's test
+// of gain reads valences and the boundary alone, so it holds as long as nothing is split,
+// collapsed or flipped, however the vertices move; the fold-over guard (geometry) is only
+// consulted for edges with a gain.
+struct FlipMemo {
+  std::uint64_t topology = 0;
+  Marks quiet;
+  std::vector<VertexHandle> fresh;  // region vertices not in the set yet
+};
+thread_local FlipMemo g_flip_memo;
+
 // Candidate lists of remesh_active, reused from step to step.
 struct RemeshScratch {
   std::vector<VertexHandle> region;
@@ -183,42 +196,96 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
   // 1. Flips toward valence 6 (seed 004, 0.2.1): flip when sum (valence - target)^2 over the
   //    four vertices strictly drops. The region's valences come from the same walk that gathers
   //    the candidate edges.
+  //    A pass that found no edge with a gain leaves its region as a quiet set (FlipMemo); while
+  //    the connectivity stays the same, the next pass only tests the edges of the vertices that
+  //    joined the region since (to the set or to the region), and does nothing when none has a
+  //    gain: exactly what the whole pass would have done (every other candidate's gain is
+  //    unchanged, so no flip). When one has a gain, the whole pass runs, in its order.
   collect_region();
   if (params.flips) {
     candidates.clear();
     ValenceCache& valence = g_valence;
     valence.next();
-    for (const VertexHandle v : region) {
-      int n = 0;
-      for_each_outgoing(mesh, v, [&](HalfedgeHandle h) {
-        ++n;
-        const VertexHandle w = mesh.to_vertex_handle(h);
-        if (v.idx() < w.idx() && in_region(w) && !mesh.is_boundary(mesh.edge_handle(h))) {
-          candidates.push_back(h);
+    // sum over the four of (dev + delta)^2 - dev^2 < 0, with deltas -1, -1, +1, +1:
+    // 4 + 2 (dev_c + dev_d - dev_a - dev_b) < 0, i.e. a gain dev_a + dev_b - dev_c - dev_d > 2.
+    struct Quad {
+      VertexHandle a, b, c, d;  // the edge's ends, the opposite corners
+    };
+    const auto quad_of = [&](HalfedgeHandle h) {
+      return Quad{mesh.to_vertex_handle(h), mesh.from_vertex_handle(h),
+                  mesh.to_vertex_handle(mesh.next_halfedge_handle(h)),
+                  mesh.to_vertex_handle(
+                      mesh.next_halfedge_handle(mesh.opposite_halfedge_handle(h)))};
+    };
+    const auto gain_of = [&](const Quad& q) {
+      return valence.get(mesh, q.a) + valence.get(mesh, q.b) - valence.get(mesh, q.c) -
+             valence.get(mesh, q.d);
+    };
+    FlipMemo& memo = g_flip_memo;
+    bool quiet = false;
+    if (!whole_mesh && memo.topology != 0 && memo.topology == editor.topology_version()) {
+      quiet = true;
+      memo.fresh.clear();
+      for (const VertexHandle v : region) {
+        if (memo.quiet.get(v)) {
+          continue;
         }
-      });
-      valence.put(v, n - valence_target(mesh, v));
-    }
-    for (const HalfedgeHandle h : candidates) {
-      const auto e = mesh.edge_handle(h);
-      if (mesh.status(e).deleted() || mesh.is_boundary(e)) {
-        continue;
+        memo.fresh.push_back(v);
+        for_each_outgoing(mesh, v, [&](HalfedgeHandle h) {
+          const VertexHandle w = mesh.to_vertex_handle(h);
+          if (quiet && (memo.quiet.get(w) || in_region(w)) &&
+              !mesh.is_boundary(mesh.edge_handle(h)) && gain_of(quad_of(h)) > 2) {
+            quiet = false;
+          }
+        });
+        if (!quiet) {
+          break;
+        }
       }
-      const VertexHandle a = mesh.to_vertex_handle(h);
-      const VertexHandle b = mesh.from_vertex_handle(h);
-      const VertexHandle c = mesh.to_vertex_handle(mesh.next_halfedge_handle(h));
-      const VertexHandle d =
-          mesh.to_vertex_handle(mesh.next_halfedge_handle(mesh.opposite_halfedge_handle(h)));
-      // sum over the four of (dev + delta)^2 - dev^2 < 0, with deltas -1, -1, +1, +1:
-      // 4 + 2 (dev_c + dev_d - dev_a - dev_b) < 0.
-      const int gain = valence.get(mesh, a) + valence.get(mesh, b) - valence.get(mesh, c) -
-                       valence.get(mesh, d);
-      if (gain > 2 && editor.flip_edge(e, params.min_normal_cos) == MutationCheck::kOk) {
-        valence.add(a, -1);
-        valence.add(b, -1);
-        valence.add(c, 1);
-        valence.add(d, 1);
-        ++report.flips;
+      if (quiet) {
+        for (const VertexHandle v : memo.fresh) {
+          memo.quiet.set(v);
+        }
+      }
+    }
+    if (!quiet) {
+      for (const VertexHandle v : region) {
+        int n = 0;
+        for_each_outgoing(mesh, v, [&](HalfedgeHandle h) {
+          ++n;
+          const VertexHandle w = mesh.to_vertex_handle(h);
+          if (v.idx() < w.idx() && in_region(w) && !mesh.is_boundary(mesh.edge_handle(h))) {
+            candidates.push_back(h);
+          }
+        });
+        valence.put(v, n - valence_target(mesh, v));
+      }
+      bool any_gain = false;
+      for (const HalfedgeHandle h : candidates) {
+        const auto e = mesh.edge_handle(h);
+        if (mesh.status(e).deleted() || mesh.is_boundary(e)) {
+          continue;
+        }
+        const Quad q = quad_of(h);
+        if (gain_of(q) <= 2) {
+          continue;
+        }
+        any_gain = true;
+        if (editor.flip_edge(e, params.min_normal_cos) == MutationCheck::kOk) {
+          valence.add(q.a, -1);
+          valence.add(q.b, -1);
+          valence.add(q.c, 1);
+          valence.add(q.d, 1);
+          ++report.flips;
+        }
+      }
+      memo.topology = 0;
+      if (!whole_mesh && !any_gain) {  // nothing flipped: the region is a quiet set
+        memo.quiet.next();
+        for (const VertexHandle v : region) {
+          memo.quiet.set(v);
+        }
+        memo.topology = editor.topology_version();
       }
     }
   }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <utility>
 
@@ -112,6 +113,12 @@ MeshEditor::MeshEditor(TriMesh& mesh, EditorParams params)
   track_vertex_property(frozen_prop_);
   active_pos_.assign(vstamp_.size(), -1);
   rebuild_index();
+  topology_changed();
+}
+
+void MeshEditor::topology_changed() {
+  static std::atomic<std::uint64_t> next{1};
+  topology_version_ = next.fetch_add(1, std::memory_order_relaxed);
 }
 
 MeshEditor::~MeshEditor() {
@@ -429,6 +436,7 @@ void MeshEditor::apply_swap(Change& c) {
   for (const auto& r : c.v) {
     reconcile_vertex(r.idx);
   }
+  topology_changed();  // the swapped states may hold connectivity
   c = std::move(cur);
 }
 
@@ -467,6 +475,7 @@ void MeshEditor::collect_garbage() {
     throw std::logic_error("MeshEditor::collect_garbage: a change is open (" + open_->label + ")");
   }
   mesh_.garbage_collection();
+  topology_changed();
   undo_.clear();
   redo_.clear();
   vstamp_.clear();
@@ -509,6 +518,7 @@ VertexHandle MeshEditor::split_edge(EdgeHandle e, const Eigen::Vector3d& p) {
     }
   }
   const VertexHandle v = mesh_.split(e, to_om(p));
+  topology_changed();
   {
     const unsigned char* in = props.data();
     for (const auto& t : tracked_) {
@@ -657,6 +667,7 @@ MutationCheck MeshEditor::collapse_edge(HalfedgeHandle h, const Eigen::Vector3d&
   grid_.remove(v0.idx());
   active_erase(v0);
   mesh_.collapse(h);
+  topology_changed();
   mesh_.set_point(v1, to_om(p));
   grid_.move(v1.idx(), p);
   ++collapses_;
@@ -720,6 +731,7 @@ MutationCheck MeshEditor::flip_edge(EdgeHandle e, double min_normal_cos) {
   const auto h0 = mesh_.halfedge_handle(e, 0);
   touch_closure(mesh_.from_vertex_handle(h0), mesh_.to_vertex_handle(h0));
   mesh_.flip(e);
+  topology_changed();
   ++flips_;
   return MutationCheck::kOk;
 }
@@ -739,6 +751,7 @@ void MeshEditor::delete_face(FaceHandle f) {
   touch_closure(vs[0], vs[1]);
   touch_closure(vs[2], vs[2]);
   mesh_.delete_face(f, true);
+  topology_changed();
   for (const VertexHandle v : vs) {
     if (mesh_.status(v).deleted()) {
       grid_.remove(v.idx());
@@ -767,6 +780,7 @@ FaceHandle MeshEditor::add_face(VertexHandle a, VertexHandle b, VertexHandle c) 
   touch_closure(a, b);
   touch_closure(c, c);
   const FaceHandle f = mesh_.add_face(a, b, c);
+  topology_changed();
   if (f.is_valid()) {
     ++faces_added_;
   }
@@ -776,6 +790,7 @@ FaceHandle MeshEditor::add_face(VertexHandle a, VertexHandle b, VertexHandle c) 
 VertexHandle MeshEditor::add_vertex(const Eigen::Vector3d& p) {
   require_change("add_vertex");
   const VertexHandle v = mesh_.add_vertex(to_om(p));
+  topology_changed();
   for (const auto& t : tracked_) {
     const std::vector<unsigned char> zero(t.bytes, 0);
     t.load(v.idx(), zero.data());

@@ -252,6 +252,13 @@ class MeshEditor {
   std::size_t faces_deleted() const { return faces_deleted_; }
   std::size_t faces_added() const { return faces_added_; }
 
+  // A value that changes with every change of the connectivity (split, collapse, flip, face
+  // deletion or addition, vertex addition, undo, redo, abort, garbage collection) and is never
+  // shared by two editors or two connectivities of one (a process-wide counter): a pass over the
+  // region may keep what depends on connectivity alone (valences, one-rings, the boundary)
+  // while it is unchanged, as the flip pass does (flow.cpp).
+  std::uint64_t topology_version() const { return topology_version_; }
+
   struct Change;  // recorded element states (mutation.cpp)
 
  private:
@@ -271,6 +278,7 @@ class MeshEditor {
   void reconcile_vertex(int v);
   void active_insert(VertexHandle v);
   void active_erase(VertexHandle v);
+  void topology_changed();
 
   TriMesh& mesh_;
   EditorParams params_;
@@ -292,6 +300,7 @@ class MeshEditor {
   std::size_t splits_ = 0, collapses_ = 0, flips_ = 0;
   std::size_t faces_deleted_ = 0, faces_added_ = 0;
   TouchLog* touch_log_ = nullptr;
+  std::uint64_t topology_version_ = 0;
   mutable std::vector<std::uint32_t> visit_;  // scratch marks of connected_in_ball
   mutable std::uint32_t visit_epoch_ = 0;
 };

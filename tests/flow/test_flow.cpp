@@ -261,6 +261,56 @@ TEST(Flow, OpenMeshFixedBoundaryStaysAndSlidingBoundarySlides) {
   }
 }
 
+// The flip pass keeps a quiet set from one pass to the next (flow.cpp, FlipMemo): a vertex that
+// joins the region later, next to an edge with a gain, still gets its flip, as does the region
+// after an undo brings the irregular edge back.
+TEST(Flow, FlipPassSeesWhatJoinsTheRegionAndWhatUndoBringsBack) {
+  TriMesh mesh = make_grid(0, 1, 0, 1, 20, 20);
+  MeshEditor ed(mesh);
+  RemeshParams p;
+  p.max_edge_m = 10.0;  // no splits
+  p.min_edge_m = 1e-6;  // no collapses
+  p.relax_weight = 0.0;
+  // An interior edge near one corner, flipped away from valence 6 (gain 4 to flip it back).
+  const VertexHandle corner = ed.nearest_vertex(Eigen::Vector3d(0.2, 0.0, 0.2));
+  EdgeHandle e;
+  for (auto h : mesh.voh_range(corner)) {
+    if (!mesh.is_boundary(mesh.edge_handle(h))) {
+      e = mesh.edge_handle(h);
+      break;
+    }
+  }
+  ASSERT_TRUE(e.is_valid());
+  ed.begin_change("irregular");
+  ASSERT_EQ(ed.flip_edge(e), MutationCheck::kOk);
+  ed.commit_change();
+  const auto near = [&](const Eigen::Vector3d& c, double r) {
+    std::vector<VertexHandle> out;
+    for (auto v : mesh.vertices()) {
+      if ((ed.point(v) - c).norm() < r) out.push_back(v);
+    }
+    return out;
+  };
+  ed.begin_change("flips");
+  // A regular patch far from it: nothing to flip, twice (the second pass from the quiet set).
+  for (const VertexHandle v : near(Eigen::Vector3d(0.75, 0.0, 0.75), 0.15)) ed.set_active(v, true);
+  EXPECT_EQ(remesh_active(ed, p, BoundaryMode::kFixed).flips, 0u);
+  EXPECT_EQ(remesh_active(ed, p, BoundaryMode::kFixed).flips, 0u);
+  // The region grows over the irregular edge without any change of connectivity.
+  for (const VertexHandle v : near(Eigen::Vector3d(0.2, 0.0, 0.2), 0.15)) ed.set_active(v, true);
+  EXPECT_EQ(remesh_active(ed, p, BoundaryMode::kFixed).flips, 1u);
+  EXPECT_EQ(remesh_active(ed, p, BoundaryMode::kFixed).flips, 0u);
+  ed.clear_active();
+  ed.commit_change();
+  // Undo brings the irregular edge back under a region whose vertices were all quiet.
+  ASSERT_TRUE(ed.undo());
+  ed.begin_change("again");
+  for (const VertexHandle v : near(Eigen::Vector3d(0.2, 0.0, 0.2), 0.15)) ed.set_active(v, true);
+  EXPECT_EQ(remesh_active(ed, p, BoundaryMode::kFixed).flips, 1u);
+  ed.clear_active();
+  ed.commit_change();
+}
+
 TEST(Flow, BadParametersAreRejected) {
   FlowParams p;
   EXPECT_THROW(validate(p), std::invalid_argument);  // no edge bounds
