@@ -2467,6 +2467,24 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
   blk.for_each_mid_ball(add_ball);
   const float inv_r2 = static_cast<float>(1.0 / (model.support_radius * model.support_radius));
   const bool inverse = model.kernel == Kernel::kInverseSquare;
+  // Differences of the far corners along each axis over the box's width there (0 for a flat
+  // box), indexed by the other two axes' corner bits (lower axis first).
+  std::array<double, 4> dfx{};
+  std::array<double, 4> dfy{};
+  std::array<double, 4> dfz{};
+  {
+    const auto& f = blk.far;
+    const Eigen::Vector3d inv(hbox.x() > 0.0 ? 1.0 / hbox.x() : 0.0,
+                              hbox.y() > 0.0 ? 1.0 / hbox.y() : 0.0,
+                              hbox.z() > 0.0 ? 1.0 / hbox.z() : 0.0);
+    for (std::size_t q = 0; q < 4; ++q) {
+      const std::size_t lo = q & 1u;  // the lower of the other two axes' bit
+      const std::size_t hi = q >> 1;  // the higher one's
+      dfx[q] = (f[1 | lo << 1 | hi << 2] - f[lo << 1 | hi << 2]) * inv.x();
+      dfy[q] = (f[2 | lo | hi << 2] - f[lo | hi << 2]) * inv.y();
+      dfz[q] = (f[4 | lo | hi << 1] - f[lo | hi << 1]) * inv.z();
+    }
+  }
   for (std::size_t v = 0; v < pos.size(); ++v) {
     const Eigen::Vector3d x = pos[v];
     const Eigen::Vector3d rel = x - box.lo;
@@ -2483,7 +2501,13 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
       }
     }
     if (blk.has_far) {
-      g += far_gradient(blk, box, hbox, x);
+      // The far field's trilinear gradient from its per-axis differences (as far_gradient, in
+      // fewer operations: no division per corner).
+      const Eigen::Vector3d t = far_weights(box, hbox, x);
+      const Eigen::Vector3d u = Eigen::Vector3d::Ones() - t;
+      g.x() += ((dfx[0] * u.y() + dfx[1] * t.y()) * u.z() + (dfx[2] * u.y() + dfx[3] * t.y()) * t.z());
+      g.y() += ((dfy[0] * u.x() + dfy[1] * t.x()) * u.z() + (dfy[2] * u.x() + dfy[3] * t.x()) * t.z());
+      g.z() += ((dfz[0] * u.x() + dfz[1] * t.x()) * u.y() + (dfz[2] * u.x() + dfz[3] * t.x()) * t.y());
     }
     grad[v] = g;
   }
