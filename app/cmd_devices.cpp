@@ -69,6 +69,18 @@ std::uint64_t uint_field(const std::string& file, const json& o, const std::stri
   bad(file, path + "." + key, v, "an integer 0.." + std::to_string(max) + " (or a \"0x..\" string)");
 }
 
+// A number field (default when absent).
+double number_field(const std::string& file, const json& j, const std::string& path, const char* key,
+                    double dflt) {
+  if (!j.contains(key)) {
+    return dflt;
+  }
+  if (!j[key].is_number()) {
+    bad(file, path + "." + key, j[key], "a number");
+  }
+  return j[key].get<double>();
+}
+
 std::vector<hid::HidField> fields(const std::string& file, const json& j, const char* list) {
   std::vector<hid::HidField> out;
   if (!j.contains(list)) {
@@ -93,8 +105,8 @@ std::vector<hid::HidField> fields(const std::string& file, const json& j, const 
       bad(file, p + ".meaning", f.value("meaning", json(nullptr)),
           "one of glove_angle, position, orientation, button, axis, finger_pull, wrist_force");
     }
-    h.scale = f.value("scale", 1.0);
-    h.offset = f.value("offset", 0.0);
+    h.scale = number_field(file, f, p, "scale", 1.0);
+    h.offset = number_field(file, f, p, "offset", 0.0);
     if (f.contains("joint")) {
       const int j2 = f["joint"].is_string() ? haptics::glove_joint_from_name(f["joint"].get<std::string>().c_str()) : -1;
       if (j2 < 0) {
@@ -120,13 +132,16 @@ hid::HidDeviceMap load_map(const std::string& file) {
   } catch (const json::parse_error& e) {
     throw UsageError(file + ": not valid JSON: " + e.what());
   }
-  if (!j.is_object() || j.value("format", "") != "sculptbench-hid-map") {
+  if (!j.is_object() || j.value("format", json(nullptr)) != "sculptbench-hid-map") {
     bad(file, ".format", j.is_object() ? j.value("format", json(nullptr)) : j, "\"sculptbench-hid-map\"");
   }
-  if (j.value("version", 0) != 1) {
+  if (j.value("version", json(nullptr)) != 1) {
     bad(file, ".version", j.value("version", json(nullptr)), "1");
   }
   hid::HidDeviceMap m;
+  if (j.contains("name") && !j["name"].is_string()) {
+    bad(file, ".name", j["name"], "a string");
+  }
   m.name = j.value("name", file);
   m.vendor_id = static_cast<std::uint16_t>(uint_field(file, j, "", "vendor_id", 0xffff));
   m.product_id = static_cast<std::uint16_t>(uint_field(file, j, "", "product_id", 0xffff));

@@ -69,16 +69,18 @@ DeviceConfig load_device_config(const std::string& path) {
   } catch (const nlohmann::json::exception& e) {
     fail(path, "file", std::string("not valid JSON: ") + e.what());
   }
-  if (!j.is_object() || j.value("format", std::string()) != "sculptbench-devices") {
-    fail(path, "format", "expected \"sculptbench-devices\"");
+  if (!j.is_object() || j.value("format", nlohmann::json()) != "sculptbench-devices") {
+    fail(path, "format",
+         "found " + (j.is_object() ? j.value("format", nlohmann::json()).dump() : j.dump()) +
+             "; expected \"sculptbench-devices\"");
   }
   if (!j.contains("version") || !j["version"].is_number_integer() || j["version"].get<int>() != 1) {
     fail(path, "version", "found " + (j.contains("version") ? j["version"].dump() : std::string("nothing")) + "; expected 1");
   }
-  cfg.workstation = j.value("workstation", std::string("sim"));
-  if (cfg.workstation != "sim") {
-    fail(path, "workstation", "found \"" + cfg.workstation +
-                                  "\"; this build drives \"sim\" (the simulated workstation); hardware "
+  const nlohmann::json workstation = j.value("workstation", nlohmann::json("sim"));
+  if (workstation != "sim") {
+    fail(path, "workstation", "found " + workstation.dump() +
+                                  "; this build drives \"sim\" (the simulated workstation); hardware "
                                   "drivers are configured per device under \"devices\"");
   }
   if (j.contains("sim")) {

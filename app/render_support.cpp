@@ -336,7 +336,7 @@ ViewFile load_view_file(const std::string& path) {
   if (!f.j.is_object()) {
     f.fail("(top level)", "expected a JSON object");
   }
-  if (f.j.value("format", std::string()) != "sculptbench-view") {
+  if (f.j.value("format", json()) != "sculptbench-view") {
     f.fail("format", "expected \"sculptbench-view\"");
   }
   if (!f.j.contains("version") || f.j["version"] != 1) {

@@ -605,7 +605,7 @@ RakeToolSpec parse_rake(const Ctx& c, const json& v, const std::string& file) {
                              ? c.number(b["width_m"], ".rake.blade.width_m", 0.005, 0.5,
                                         "a blade width within [0.005, 0.5] m")
                              : 0.05;
-    const std::string profile = b.value("profile", std::string("straight"));
+    const json profile = b.value("profile", json("straight"));
     if (profile == "straight") {
       t.rake.profile = sc::RakeProfile::straight(width);
     } else if (profile == "arc") {

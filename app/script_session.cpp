@@ -58,7 +58,7 @@ double num_param(const ScriptEvent& e, const char* key, double dflt, double lo, 
 }
 
 int hand_param(const ScriptEvent& e, const std::string& file) {
-  const std::string h = e.params.value("hand", std::string("both"));
+  const nlohmann::json h = e.params.value("hand", nlohmann::json("both"));
   if (h == "left") {
     return kLeftHand;
   }
@@ -68,8 +68,8 @@ int hand_param(const ScriptEvent& e, const std::string& file) {
   if (h == "both") {
     return -1;
   }
-  throw ScriptError(file + ": event " + e.name + " params.hand: \"" + h +
-                    "\": expected \"left\", \"right\" or \"both\"");
+  throw ScriptError(file + ": event " + e.name + " params.hand: " + h.dump() +
+                    ": expected \"left\", \"right\" or \"both\"");
 }
 
 // Applies a haptics.* event to the scene; false for events of other capabilities.

@@ -95,6 +95,15 @@ TEST(CalibrateCli, BadInputIsExitCodeTwo) {
        "--out", dir + "/c.json"});
   EXPECT_EQ(bad_cfg.exit_code, 2);
   EXPECT_NE(bad_cfg.err.find("sim.mounting"), std::string::npos) << bad_cfg.err;
+  const auto number_workstation = run_sculptbench(
+      {"calibrate", "--config", put(dir, "d2.json", R"({"format": "sculptbench-devices", "version": 1, "workstation": 3})"),
+       "--out", dir + "/c.json"});
+  EXPECT_EQ(number_workstation.exit_code, 2);
+  EXPECT_NE(number_workstation.err.find("workstation: found 3"), std::string::npos) << number_workstation.err;
+  const auto null_format = run_sculptbench(
+      {"calibrate", "--config", put(dir, "d3.json", R"({"format": null, "version": 1})"), "--out", dir + "/c.json"});
+  EXPECT_EQ(null_format.exit_code, 2);
+  EXPECT_NE(null_format.err.find("format: found null"), std::string::npos) << null_format.err;
 
   const auto corrupt = run_sculptbench({"calibrate", "--procedure", "gravity", "--in",
                                         put(dir, "bad.json", "{\"format\": \"sculptbench-calibration\", \"vers"),

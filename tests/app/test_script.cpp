@@ -133,6 +133,10 @@ TEST(ScriptCommand, BadScriptsExitTwoNamingFileFieldValueAndExpectation) {
       {R"({"format":"sculptbench-script","version":1,"duration_s":1,"extra":1})", ".extra: 1: expected one of the known fields"},
       {R"({"format":"sculptbench-script","version":1,"duration_s":1,"events":[{"t_s":0,"name":"haptics.sphere","params":{"radius_m":-1}}]})",
        "params.radius_m: -1"},
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"events":[{"t_s":0,"name":"haptics.arm","params":{"hand":3}}]})",
+       "params.hand: 3: expected \"left\", \"right\" or \"both\""},
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"events":[{"t_s":0,"name":"haptics.attractor","params":{"hand":null}}]})",
+       "params.hand: null"},
       {R"({not json)", "not valid JSON"},
   };
   int i = 0;
@@ -194,6 +198,21 @@ TEST(DevicesCommand, BadMapExitsTwoNamingTheField) {
   const auto r2 = run_sculptbench({"devices", "--map", file});
   EXPECT_EQ(r2.exit_code, 2);
   EXPECT_NE(r2.err.find(".inputs[0].type: \"u24\""), std::string::npos) << r2.err;
+  // Fields of the wrong JSON type are bad input too, not a failure of the program.
+  const std::pair<const char*, const char*> wrong_types[] = {
+      {R"({"format":true,"version":1})", ".format: true"},
+      {R"({"format":"sculptbench-hid-map","version":"1"})", ".version: \"1\""},
+      {R"({"format":"sculptbench-hid-map","version":1,"name":[],"vendor_id":1,"product_id":2})", ".name: []"},
+      {R"({"format":"sculptbench-hid-map","version":1,"vendor_id":1,"product_id":2,"input_report_bytes":4,
+          "inputs":[{"report_id":1,"byte_offset":1,"type":"u8","meaning":"button","index":0,"scale":"x"}]})",
+       ".inputs[0].scale: \"x\": expected a number"},
+  };
+  for (const auto& [body, needle] : wrong_types) {
+    std::ofstream(file) << body;
+    const auto r3 = run_sculptbench({"devices", "--map", file});
+    EXPECT_EQ(r3.exit_code, 2) << body << "\n" << r3.err;
+    EXPECT_NE(r3.err.find(needle), std::string::npos) << "wanted '" << needle << "' in " << r3.err;
+  }
 }
 
 }  // namespace
