@@ -2619,11 +2619,13 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
           const int sc = cube_table::kEdgeStartCorner[edge];
           const int dir = cube_table::kEdgeDirection[edge];
           // Local point (i, j, k) + the corner: in this block or the + neighbour d.
-          const int lx = i + (sc & 1);
-          const int ly = j + ((sc >> 1) & 1);
-          const int lz = k + ((sc >> 2) & 1);
-          const int d = (lx == kB ? 1 : 0) + (ly == kB ? 2 : 0) + (lz == kB ? 4 : 0);
-          const int local = 3 * ((lx % kB) + kB * ((ly % kB) + kB * (lz % kB))) + dir;
+          // (kB = 8: the neighbour's bit is bit 3 of the coordinate, the local one bits 0-2.)
+          const auto lx = static_cast<unsigned>(i + (sc & 1));
+          const auto ly = static_cast<unsigned>(j + ((sc >> 1) & 1));
+          const auto lz = static_cast<unsigned>(k + ((sc >> 2) & 1));
+          const unsigned d = (lx >> 3) | ((ly >> 3) << 1) | ((lz >> 3) << 2);
+          const unsigned local = 3 * ((lx & 7u) + kB * ((ly & 7u) + kB * (lz & 7u))) +
+                                 static_cast<unsigned>(dir);
           const auto du = static_cast<std::size_t>(d);
           const std::size_t e = du * kEdgesPerBlock + static_cast<std::size_t>(local);
           const std::uint16_t vid = vstamp[e] == stamp ? vtable[e] : kNoVertex;
@@ -2698,12 +2700,14 @@ void Polygoniser::State::assemble() {
   // triangles in block order. Offsets first, then every block copies its own part (in parallel:
   // the parts are disjoint).
   std::vector<std::size_t> offset(blocks.size(), 0);
+  std::vector<std::size_t> centre_offset(blocks.size(), 0);  // its loop-centre vertices'
   std::vector<std::size_t> tri_offset(blocks.size(), 0);
   std::size_t total = 0;
   std::size_t tri_count = 0;
   for (std::size_t b = 0; b < blocks.size(); ++b) {
     if (blocks[b].needed) {
       offset[b] = total;
+      centre_offset[b] = total + blocks[b].vpos.size() - kCentreLocal;
       total += blocks[b].vpos.size() + blocks[b].cpos.size();
     }
     if (blocks[b].active) {
@@ -2712,10 +2716,8 @@ void Polygoniser::State::assemble() {
     }
   }
   auto global = [&](std::uint64_t ref) {
-    const auto& owner = blocks[ref >> kLocalBits];
     const auto local = static_cast<std::size_t>(ref & kLocalMask);
-    return offset[ref >> kLocalBits] +
-           (local >= kCentreLocal ? owner.vpos.size() + (local - kCentreLocal) : local);
+    return (local >= kCentreLocal ? centre_offset : offset)[ref >> kLocalBits] + local;
   };
   // Vertices no triangle uses are dropped (there should be none), keeping the order.
   std::vector<std::uint8_t> used(total, 0);
