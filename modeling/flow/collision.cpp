@@ -225,6 +225,7 @@ struct QueryScratch {
   PagedArray<std::uint32_t> probe, cell_done, ring;  // paged (mutation.h)
   std::uint32_t epoch = 0, ring_epoch = 0;
   std::vector<VertexHandle> cell_probes, frontier, next;
+  std::vector<std::pair<std::uint64_t, int>> cells;  // probe cells: (order key, a probe in it)
   std::vector<int> cand;  // candidate index q, or -q - 1 when q is a probe
   std::vector<double> cx, cy, cz, d2;
   std::vector<std::uint32_t> hits;
@@ -320,17 +321,33 @@ void find_collisions(const MeshEditor& editor, const std::vector<VertexHandle>& 
   // G of FacingTest: no pair of normals within G of each other can pass the normal test.
   const double big_g = std::acos(std::clamp(params.max_normal_dot, -1.0, 1.0)) - 1e-6;
   const double cos_big_g = std::cos(big_g), sin_big_g = std::sin(big_g);
+  // The cells holding probes, each once, visited in lexicographic order (z, y, x; x fastest)
+  // rather than in the probes' order: neighbouring cells share most of their stencils, and on a
+  // mesh whose vertex order follows space (a scanned or generated grid) their vertices, so each
+  // cell's buckets, points and cached normals are still in cache when the next one asks. The
+  // pairs found do not depend on the order (each cell is processed once, the tests of a pair
+  // of cells are symmetric, the output is sorted).
+  s.cells.clear();
   for (const VertexHandle seed : probe) {
     const auto seed_i = static_cast<std::size_t>(seed.idx());
     if (s.probe.get(seed_i) != s.epoch || s.cell_done.get(seed_i) == s.epoch) {
       continue;
     }
-    // One cell at a time: its probes, and the buckets of the cells around it.
     const Eigen::Vector3i c = grid.cell_of_vertex(seed.idx());
+    for (const int v : *s.bucket(grid, c)) {
+      s.cell_done.at(static_cast<std::size_t>(v)) = s.epoch;
+    }
+    const auto u = [](int v) { return static_cast<std::uint64_t>(v + (1 << 20)) & 0x1FFFFFu; };
+    s.cells.emplace_back((u(c.z()) << 42) | (u(c.y()) << 21) | u(c.x()), seed.idx());
+  }
+  std::sort(s.cells.begin(), s.cells.end());
+  for (const auto& [order_key, seed_idx] : s.cells) {
+    (void)order_key;
+    // One cell at a time: its probes, and the buckets of the cells around it.
+    const Eigen::Vector3i c = grid.cell_of_vertex(seed_idx);
     const std::vector<int>* own = s.bucket(grid, c);
     s.cell_probes.clear();
     for (const int v : *own) {
-      s.cell_done.at(static_cast<std::size_t>(v)) = s.epoch;
       if (is_probe(v)) {
         s.cell_probes.push_back(VertexHandle(v));
       }
