@@ -1386,12 +1386,13 @@ bool Polygoniser::State::border_may_be_inside() const {
         } else {
           face.lo[a] = face.hi[a];
         }
+        // The upper ends of ball_interval only (the paper's kernel inline).
+        const bool inverse = model.kernel == Kernel::kInverseSquare;
         double hi_sum = 0.0;
         for (const auto& ball : model.balls) {
-          double lo = 0.0;
-          double hi = 0.0;
-          ball_interval(face, ball, lo, hi);
-          hi_sum += hi;
+          const double d2 = dist2_min(face, ball.centre);
+          hi_sum += inverse ? ball.influence / (1.0 + d2)
+                            : kernel_value(model.kernel, d2, ball.influence, model.support_radius);
         }
         for (const auto& line : model.lines) {
           double lo = 0.0;
@@ -1670,9 +1671,18 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     blk.mid_ball_count = mid_balls.size();
     if (!mid_balls.empty()) {
       blk.mid_bits.assign((nb + 63) / 64, 0);
+      // The indices increase: each word is built in a register and stored once.
+      std::size_t w = mid_balls.front() >> 6;
+      std::uint64_t word = 0;
       for (const auto idx : mid_balls) {
-        blk.mid_bits[idx >> 6] |= std::uint64_t{1} << (idx & 63u);
+        if ((idx >> 6) != w) {
+          blk.mid_bits[w] |= word;
+          w = idx >> 6;
+          word = 0;
+        }
+        word |= std::uint64_t{1} << (idx & 63u);
       }
+      blk.mid_bits[w] |= word;
     }
     blk.has_far = !far_balls.empty() || !far_lines.empty();
     const std::size_t interpolated =
