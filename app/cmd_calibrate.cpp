@@ -100,7 +100,8 @@ int run_calibrate(const CalibrateOptions& o, const GlobalOptions& g) {
                               {"touch_residuals_right_mm", nlohmann::json::array()},
                               {"join_residuals_mm", nlohmann::json::array()},
                               {"head_residuals_mm", nlohmann::json::array()},
-                              {"retaken_samples", r.retaken_samples}};
+                              {"retaken_samples", r.retaken_samples},
+                              {"rest_windows", r.rest_windows}};
     for (double v : r.hands.touch_residuals_left_m) report["registration"]["touch_residuals_left_mm"].push_back(v * 1e3);
     for (double v : r.hands.touch_residuals_right_m) report["registration"]["touch_residuals_right_mm"].push_back(v * 1e3);
     for (double v : r.hands.join_residuals_m) report["registration"]["join_residuals_mm"].push_back(v * 1e3);

@@ -332,8 +332,8 @@ class SimCalibrationSession::Impl {
         recorder_(&sim_, static_cast<std::size_t>(std::max(options.window_s, options.gravity_window_s) * kLoopRateHz) + 16),
         rng_(options.seed) {
     if (opt_.reference_points_m.size() < 3 || opt_.touches_per_point < 1 || opt_.window_s <= 0 ||
-        opt_.settle_s < 0 || opt_.joins < 0 || opt_.head_touches < 0) {
-      throw std::invalid_argument("calibration procedure: expected >= 3 reference points, >= 1 touch each, a positive window");
+        opt_.settle_s < 0 || !(opt_.rest_wait_s >= 0) || opt_.joins < 0 || opt_.head_touches < 0) {
+      throw std::invalid_argument("calibration procedure: expected >= 3 reference points, >= 1 touch each, a positive window, no negative waits");
     }
     sim_.set_plan(&plan_);
     haptics::HapticLoopConfig lc;
@@ -380,15 +380,24 @@ class SimCalibrationSession::Impl {
     return worst_scatter <= opt_.max_still_std_m;
   }
 
-  // Settles, then takes a still sample, retaking it up to kStillTries times.
+  // Settles, waits up to rest_wait_s for a still window, then retakes the sample up to
+  // kStillTries times, asking the person to hold still.
   std::optional<RegistrationError> still_sample(const std::array<bool, kHands>& hands, bool head,
                                                 std::array<Eigen::Isometry3d, kHands>& out,
                                                 Eigen::Isometry3d& head_out) {
     run_s(opt_.settle_s);
-    for (int attempt = 0; attempt < kStillTries; ++attempt) {
+    double waited_s = 0.0;
+    for (int attempt = 0; attempt < kStillTries;) {
       std::vector<Recorder::Row> rows;
       double scatter = 0.0;
-      if (still_window(opt_.window_s, hands, head, rows, scatter)) {
+      const bool still = still_window(opt_.window_s, hands, head, rows, scatter);
+      if (!still && waited_s < opt_.rest_wait_s) {
+        waited_s += opt_.window_s;  // still coming to rest: no word yet
+        ++rest_windows_;
+        continue;
+      }
+      ++attempt;
+      if (still) {
         for (int h = 0; h < kHands; ++h) {
           if (!hands[h]) continue;
           std::vector<Eigen::Isometry3d> poses;
@@ -413,6 +422,7 @@ class SimCalibrationSession::Impl {
 
   std::optional<RegistrationError> registration(Calibration& c, RegistrationReport* report) {
     retaken_ = 0;
+    rest_windows_ = 0;
     std::vector<TouchSample> touches[kHands];
     const auto rest = hs::rest_targets();
     const double turn = opt_.wrist_turn_deg * kDeg;
@@ -499,6 +509,7 @@ class SimCalibrationSession::Impl {
       report->hands = hands;
       report->head_residuals_m = all.head_residuals_m;
       report->retaken_samples = retaken_;
+      report->rest_windows = rest_windows_;
     }
     return std::nullopt;
   }
@@ -630,6 +641,7 @@ class SimCalibrationSession::Impl {
   std::unique_ptr<haptics::HapticLoop> loop_;
   std::mt19937_64 rng_;
   int retaken_ = 0;
+  int rest_windows_ = 0;
 };
 
 SimCalibrationSession::SimCalibrationSession(const hs::SimConfig& config, const ProcedureOptions& options,

@@ -4,8 +4,10 @@
 // Each procedure prints its guidance through a callback ("Touch reference point 3 with your LEFT
 // hand, wrist turned ..."), moves the virtual user accordingly, runs the real haptic loop on a
 // virtual clock, waits for the hand to be still, and averages the tracker samples over a window.
-// A sample whose positions scatter more than max_still_std_m is retaken (the person is told to
-// hold still); after three tries the procedure fails with that advice.
+// A person takes a moment to come to rest on a mark: for up to rest_wait_s the procedure keeps
+// sampling without a word until a window's positions scatter less than max_still_std_m. After
+// that a sample that scatters more is retaken (the person is told to hold still); after three
+// such tries the procedure fails with that advice.
 //
 //   registration: each hand touches every reference point touches_per_point times with the wrist
 //     turned differently, then both hands join at `joins` places, then the right hand touches the
@@ -47,6 +49,7 @@ struct ProcedureOptions {
   double settle_s = 0.8;
   double window_s = 0.25;
   double max_still_std_m = 0.0005;
+  double rest_wait_s = 1.0;  // silent waiting for rest after settle_s (above)
   // The point on the HMD a hand touches, in the head frame (front of the visor).
   Eigen::Vector3d head_marker_m = Eigen::Vector3d(0.0, 0.04, -0.11);
   // The screen whose corners the screen procedure touches (world frame truth of the simulator).
@@ -67,7 +70,8 @@ using Guidance = std::function<void(const std::string&)>;
 struct RegistrationReport {
   RegistrationResult hands;  // rms and max cover every residual, the head's too
   std::vector<double> head_residuals_m;
-  int retaken_samples = 0;
+  int retaken_samples = 0;  // samples the person was asked to hold still for
+  int rest_windows = 0;     // windows sampled while waiting for a hand to come to rest
 };
 
 struct ComfortReport {

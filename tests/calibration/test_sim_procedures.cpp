@@ -2,6 +2,7 @@
 // offsets and tracker noise; the procedures only see what the devices report.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -60,6 +61,13 @@ TEST(SimCalibration, RecoversUnknownMountingsWithin1mmAnd02Degrees) {
     const auto err = session.registration(c, &report);
     ASSERT_FALSE(err.has_value()) << err->reason;
     EXPECT_FALSE(guidance.empty());
+    // The virtual user is still settling onto some marks when the first window opens: the
+    // procedure waits for rest without a word, and nobody is ever told to hold still.
+    EXPECT_GT(report.rest_windows, 0);
+    EXPECT_EQ(report.retaken_samples, 0);
+    for (const std::string& line : guidance) {
+      EXPECT_EQ(line.find("hold still ("), std::string::npos) << line;
+    }
     for (int h = 0; h < 2; ++h) {
       const auto& got = c.trackers.at(h == 0 ? "left" : "right");
       const auto& mount = config.mounts[static_cast<std::size_t>(h)];
@@ -92,6 +100,25 @@ TEST(SimCalibration, RecoversUnknownMountingsWithin1mmAnd02Degrees) {
     }
     EXPECT_EQ(c.devices.size(), 3U);
   }
+}
+
+// Hands that never come to rest (trackers scattering by millimetres): after the silent wait the
+// person is asked to hold still three times, then the procedure gives up with advice.
+TEST(SimCalibration, HandsThatNeverRestAreAskedThreeTimesThenTheProcedureFails) {
+  hs::SimConfig config = random_mounting(5);
+  config.tracker_noise_m = 0.002;
+  std::vector<std::string> guidance;
+  SimCalibrationSession session(config, quick(), [&](const std::string& s) { guidance.push_back(s); });
+  Calibration c;
+  RegistrationReport report;
+  const auto err = session.registration(c, &report);
+  ASSERT_TRUE(err.has_value());
+  EXPECT_NE(err->reason.find("hands not still"), std::string::npos) << err->reason;
+  EXPECT_NE(err->reason.find("hold the hand still"), std::string::npos) << err->reason;
+  const auto asked = std::count_if(guidance.begin(), guidance.end(), [](const std::string& l) {
+    return l.find("hold still (the tracker moved") != std::string::npos;
+  });
+  EXPECT_EQ(asked, 3);
 }
 
 TEST(SimCalibration, ScreenCornersAreFoundAfterRegistration) {
