@@ -2,14 +2,14 @@
 // culling, two passes per block (loose values for the signs, strict ones where values matter),
 // vectorised sums, exact placement of the vertices whose bound is too large and incremental
 // updates. It is still far from the speed goal (2 ms for 100 primitives at 64^3, 16 ms
-// for 1000 at 128^3). On the 2 shared cores of December 2026 (load 2.5 to 6 from other builds, so
-// every absolute figure here is rough), one thread, the best of repeated runs interleaved with
-// the one-pass code: 100 primitives at 64^3 in 6 to 12 ms, about 1.6x less; 1000 at 128^3 in 160
-// to 240 ms, about 2.1x less; moving one of those 1000 in 5.5 to 7.5 ms, as before. In
-// `sculptbench --json bench --only metaballs` (two threads) the fast path is 11x faster than the
-// brute force at 1000 and 128^3 (6x before), about 4x at 100 and 64^3 (as before); its absolute
-// times swing by 2x or more from run to run under that load. Every vertex stays within 0.00065
-// cells of the brute-force surface.
+// for 1000 at 128^3). On the 2 shared cores of December 2026 (load 2 to 5 from other builds, so
+// every absolute figure here is rough, and a second thread rarely found a free core), one
+// thread, the best of repeated runs interleaved with the code of the start of that session: 100
+// primitives at 64^3 in 4.2 ms against 5.3 (1.25x; in `sculptbench --json bench --only
+// metaballs` 4.8 to 5.4 ms, 7x to 8x faster than the brute force of the same run, 4x to 5x before);
+// 1000 at 128^3 in about 117 ms of CPU against 125 (about 11x to 12x the brute force, as
+// before); moving one of those 1000 in 5 to 5.5 ms. Every vertex stays within 0.00065 cells of
+// the brute-force surface.
 //
 // The grid (cubic cells) covers `bounds`, by default a box that follows the primitives and grows
 // until the field on its border is certainly below K. Every cube is triangulated with the
@@ -46,9 +46,11 @@
 //     the primitives so that each metaball's offsets are loaded once for four independent sums),
 //     summed 16 terms at a time in float and then in double, so that their rounding is bounded
 //     by 25 units of 2^-24 of the value (all terms are positive);
-//   - blocks run on `threads` threads; the output does not depend on the thread count (it may
-//     differ in the last bits between a CPU with AVX2 and one without, and between builds: the
-//     compiler may fuse multiply-adds);
+//   - blocks run on `threads` threads (the caller and helper threads shared by the process,
+//     started once: a one-shot call no longer starts and joins a thread in each of its six
+//     parallel phases); the output does not depend on the thread count (it may differ in the
+//     last bits between a CPU with AVX2 and one without, and between builds: the compiler may
+//     fuse multiply-adds);
 //   - Polygoniser::update keeps each block's values and only brings up to date the blocks whose
 //     field may have changed by more than the remaining tolerance since they were computed. A
 //     block that keeps its values remembers, for each metaball moved since, the state it had then
@@ -61,9 +63,20 @@
 // the trilinear bound above a 0.01-cell tolerance unless nearly every primitive is "near" (in the
 // 1000-primitive benchmark: 1.3e9 kernel evaluations for 1.2 million points of 2261 active blocks
 // out of 4913, with one pass). The two passes take most of that away; what is left at 1000 and
-// 128^3 is spread thin (a profile on one thread: the per-block split and far corners about 20%,
-// page faults on fresh buffers 10% for a one-shot call, vertex gradients against the ~1000
-// strict-near metaballs 8%, strict corrections 8%, interval pre-pass 6%, near sums only 3%).
+// 128^3 is spread thin (a profile on one thread after this session's changes: evaluate_block's
+// own bookkeeping 16% (split, buckets, interpolation, stores), vertex gradients against the
+// ~1000 strict-near metaballs 13%, strict corrections 10%, interval pre-pass 9% (two double
+// divisions per metaball and block), page faults on fresh buffers 7% (values, blocks, the
+// surface's arrays: about 4000 per one-shot call), far corners 5%, near sums 4%). At 100 and
+// 64^3 the 3.1e6 kernel evaluations are not what costs (one pass, 1.8e7 of them, takes only
+// 1.2x as long): per-point and per-vertex bookkeeping does, spread as thinly (evaluate_block's
+// own 20%, vertex pass 8% and its gradients 10%, triangle pass 10%, strict corrections 12%,
+// assembly 5%, crossings 4%, intervals 4%). Tried then and not kept: the vertex gradients with a
+// reciprocal estimate instead of the division (no faster).
+// What paid at 100 and 64^3: a block's scans and stores of its values 8 points at a time (AVX2,
+// about 8%), one allocation per block array (about 6%), the far gradient from per-axis
+// differences (about 5%), smaller ones; the compact case table and the shared helper threads
+// showed no change measurable on that loaded machine.
 // What was measured or worked out against that benchmark before the two passes (tolerance 3.5e-4
 // on a field of about 4.5; blocks 4 model units wide, the kernel's length scale being 1):
 //   - a first-order Taylor enclosure of the far metaballs at each block's centre (exact value and
@@ -109,8 +122,11 @@
 //
 // polygonise_brute_force is the reference: every grid point against every primitive, exactly.
 //
-// Threading: a Polygoniser belongs to one thread (it starts and joins its own worker threads
-// inside update); the free functions are pure and may run on any thread.
+// Threading: a Polygoniser belongs to one thread; the free functions are pure and may run on
+// any thread. Their parallel phases run on the calling thread and on helper threads shared by
+// the whole process (started on first use, never stopped), one job at a time: a call that finds
+// them busy with another thread's job starts its own threads for that phase. A job stays open
+// only until the caller runs out of items, so a helper that wakes late does not hold it up.
 #pragma once
 
 #include <Eigen/Core>
