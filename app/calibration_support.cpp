@@ -7,9 +7,12 @@
 namespace sb::app {
 
 AppliedCalibration load_calibration_for(const std::string& path,
-                                        const std::map<std::string, calibration::DeviceIdentity>& attached) {
+                                        const std::map<std::string, calibration::DeviceIdentity>& attached,
+                                        bool nominal_wanted) {
   AppliedCalibration out;
-  if (path.empty()) {
+  if (path.empty() && nominal_wanted) {
+    spdlog::debug("nominal tracker frames and no gravity compensation, as asked");
+  } else if (path.empty()) {
     out.warnings.push_back(
         "no calibration given (--calibration FILE, made by `sculptbench calibrate`): using the "
         "workstation's nominal tracker frames and no gravity compensation");

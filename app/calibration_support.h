@@ -27,9 +27,12 @@ struct AppliedCalibration {
   std::string source;  // the file, or "" when none was used
 };
 
-// path may be empty (no calibration). Warnings are also logged.
+// path may be empty (no calibration): that is warned about unless nominal_wanted says the
+// nominal frames are meant (a script authored for the workstation as mounted, the live mode on
+// the simulated workstation). Warnings are also logged.
 AppliedCalibration load_calibration_for(const std::string& path,
-                                        const std::map<std::string, calibration::DeviceIdentity>& attached);
+                                        const std::map<std::string, calibration::DeviceIdentity>& attached,
+                                        bool nominal_wanted = false);
 
 // Sets the loop's tracker frames (calibrated, else `nominal_T_world_base` / `nominal_head`) and
 // its compensation (calibrated fields, else none). `applied` must outlive the loop's use of it.

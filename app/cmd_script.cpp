@@ -24,8 +24,12 @@ void add_script_command(CLI::App& app, CommandContext ctx) {
                   "Replay this recording (recording.sbrec) instead of simulating the devices");
   sub->add_option("--config", o->run.devices_path,
                   "Device configuration (docs/devices.md); default: the simulated workstation");
-  sub->add_option("--calibration", o->run.calibration_path,
-                  "Calibration from `sculptbench calibrate` (tracker frames, gravity compensation)");
+  auto* calibration = sub->add_option("--calibration", o->run.calibration_path,
+                                      "Calibration from `sculptbench calibrate` (tracker frames, gravity compensation)");
+  sub->add_flag("--nominal", o->run.nominal,
+                "No calibration, on purpose: the workstation's nominal tracker frames and no gravity "
+                "compensation, without the warning (scripts authored for the workstation as mounted)")
+      ->excludes(calibration);
   on_chosen(sub, ctx, [o, ctx]() {
     const Script script = load_script(o->file);
     const ScriptRunResult r = run_script(script, o->run);

@@ -74,7 +74,9 @@ struct LiveRig {
         observer(0),  // no force rows kept: live mode writes no CSVs
         runner(clock, LoopConfig{.rate_hz = loop_rate_hz}) {
     workstation.set_plan(&plan);
-    const AppliedCalibration calib = load_calibration_for("", calibration::sim_identities(config));
+    // The simulated workstation as mounted: its nominal frames are its true ones.
+    const AppliedCalibration calib =
+        load_calibration_for("", calibration::sim_identities(config), /*nominal_wanted=*/true);
     const Eigen::Isometry3d nominal[kHands] = {nominal_T_world_base(0), nominal_T_world_base(1)};
     apply_calibration(calib, loop, nominal, nominal_T_world_head_ref());
     loop.set_scenes(&scenes);

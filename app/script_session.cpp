@@ -219,7 +219,7 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
 
   HapticLoop loop(clock, devices, HapticLoopConfig{.rate_hz = script.loop_rate_hz});
   const AppliedCalibration calib =
-      load_calibration_for(options.calibration_path, calibration::sim_identities(config));
+      load_calibration_for(options.calibration_path, calibration::sim_identities(config), options.nominal);
   const Eigen::Isometry3d nominal[kHands] = {nominal_T_world_base(0), nominal_T_world_base(1)};
   apply_calibration(calib, loop, nominal, nominal_T_world_head_ref());
   SnapshotExchange<HapticScene> scenes;

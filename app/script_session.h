@@ -25,6 +25,7 @@ struct ScriptRunOptions {
   std::string replay_path;  // non-empty: devices come from this recording instead of the sim
   std::string devices_path;      // device configuration (docs/devices.md); "" for the default
   std::string calibration_path;  // calibration file (docs/calibration.md); "" for none
+  bool nominal = false;  // no calibration on purpose (`--nominal`): no warning about it
 };
 
 struct ScriptRunResult {

@@ -77,6 +77,21 @@ TEST(CalibrateCli, ScriptUsesAMatchingCalibrationAndWarnsAboutAnother) {
   r = run_sculptbench({"script", script, "--calibration", dir + "/nope.json", "--out", dir + "/none"});
   EXPECT_EQ(r.exit_code, 0);
   EXPECT_NE(r.err.find("missing"), std::string::npos) << r.err;
+  // None: warned about, unless --nominal says the nominal frames are meant; --nominal with a
+  // calibration is bad usage.
+  r = run_sculptbench({"script", script, "--out", dir + "/nominal_warned", "--json"});
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_NE(r.err.find("no calibration given"), std::string::npos) << r.err;
+  EXPECT_FALSE(nlohmann::json::parse(r.out)["calibration_warnings"].empty());
+  r = run_sculptbench({"script", script, "--nominal", "--out", dir + "/nominal", "--json"});
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_EQ(r.err.find("calibration"), std::string::npos) << r.err;
+  j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["calibration"].is_null());
+  EXPECT_TRUE(j["calibration_warnings"].empty());
+  r = run_sculptbench({"script", script, "--nominal", "--calibration", dir + "/calib.json", "--out", dir + "/both"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--nominal"), std::string::npos) << r.err;
   // Corrupt: bad input.
   std::ofstream(dir + "/corrupt.json") << "{\"format\": \"sculptbench-calibration\", \"version\": 1, \"registration\": {\"left\": 3}}";
   r = run_sculptbench({"script", script, "--calibration", dir + "/corrupt.json", "--out", dir + "/bad"});
