@@ -86,6 +86,9 @@ struct RemeshScratch {
   std::vector<HalfedgeHandle> candidates, collapse_candidates;
   std::vector<std::pair<VertexHandle, Eigen::Vector3d>> targets;
   std::vector<std::pair<HalfedgeHandle, Eigen::Vector3d>> tries;
+  std::vector<VertexHandle> short_from;  // the vertex whose walk found each collapse candidate
+  Marks split_near;  // the last split pass's new vertices and their one-rings
+  Marks split_near_any;  // the same over all split passes of the call
 };
 thread_local RemeshScratch g_remesh;
 
@@ -333,16 +336,30 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
 
   // 3. Splits above the maximum length, at the midpoint, until none is left. The first pass's
   //    walk also gathers the collapse candidates of step 4, used when no split changed the mesh.
+  //    A split moves no vertex and changes only the edges at its new vertex, so every edge of a
+  //    later pass longer than the maximum has an end that is new or next to a new vertex
+  //    (split_near, marked as each vertex is made: an adjacency to a vertex made earlier can
+  //    only come from a split that makes a newer one): a later pass walks only those vertices,
+  //    in the region's order, and finds the same candidates in the same order as a walk of
+  //    the whole region.
   const double max2 = params.max_edge_m * params.max_edge_m;
   const double min2 = params.min_edge_m * params.min_edge_m;
   std::vector<HalfedgeHandle>& short_edges = scratch.collapse_candidates;
+  std::vector<VertexHandle>& short_from = scratch.short_from;
   short_edges.clear();
+  short_from.clear();
+  Marks& near = scratch.split_near;
+  Marks& near_any = scratch.split_near_any;
+  near_any.next();
   bool split_any = false;
   for (int pass = 0; pass < params.max_split_passes; ++pass) {
     collect_region();
     candidates.clear();
     const OpenMesh::Vec3d* pts = mesh.points();
     for (const VertexHandle v : region) {
+      if (pass > 0 && !near.get(v)) {
+        continue;
+      }
       const V3 pv = to_eigen(pts[v.idx()]);
       for_each_outgoing(mesh, v, [&](HalfedgeHandle h) {
         const VertexHandle w = mesh.to_vertex_handle(h);
@@ -352,6 +369,7 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
             candidates.push_back(h);
           } else if (pass == 0 && l2 < min2) {
             short_edges.push_back(h);
+            short_from.push_back(v);
           }
         }
       });
@@ -360,6 +378,7 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
       break;
     }
     split_any = true;
+    near.next();  // this pass's new vertices and their rings, for the next pass
     // Longest first, so that a split never leaves a neighbour's longer edge for later.
     std::sort(candidates.begin(), candidates.end(), [&](HalfedgeHandle x, HalfedgeHandle y) {
       return mesh.calc_edge_sqr_length(x) > mesh.calc_edge_sqr_length(y);
@@ -371,27 +390,49 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
       }
       const V3 mid = 0.5 * (editor.point(mesh.from_vertex_handle(h)) +
                             editor.point(mesh.to_vertex_handle(h)));
-      editor.split_edge(e, mid);
+      const VertexHandle v = editor.split_edge(e, mid);
+      near.set(v);
+      near_any.set(v);
+      for_each_neighbour(mesh, v, [&](VertexHandle w) {
+        near.set(w);
+        near_any.set(w);
+      });
       ++report.splits;
     }
   }
 
   // 4. Collapses below the minimum length, never creating an edge above the maximum, never
-  //    removing a boundary vertex.
+  //    removing a boundary vertex. After splits, the candidates are gathered again, in the
+  //    region's order; only the vertices at the splits (split_near_any) are walked again: the
+  //    others kept their one-rings, positions and neighbours, so their walk finds what the
+  //    first split pass's walk found (short_from), and the new vertices come after the old
+  //    ones in the region, which keeps its order otherwise.
   if (split_any) {
     collect_region();
-    short_edges.clear();
+    std::vector<HalfedgeHandle>& gathered = scratch.candidates;  // free now: the splits are done
+    gathered.clear();
+    std::size_t j = 0;
     const OpenMesh::Vec3d* pts = mesh.points();
     for (const VertexHandle v : region) {
+      const bool walk = near_any.get(v);
+      for (; j < short_from.size() && short_from[j] == v; ++j) {
+        if (!walk) {
+          gathered.push_back(short_edges[j]);
+        }
+      }
+      if (!walk) {
+        continue;
+      }
       const V3 pv = to_eigen(pts[v.idx()]);
       for_each_outgoing(mesh, v, [&](HalfedgeHandle h) {
         const VertexHandle w = mesh.to_vertex_handle(h);
         if (v.idx() < w.idx() && in_region(w) &&
             (to_eigen(pts[w.idx()]) - pv).squaredNorm() < min2) {
-          short_edges.push_back(h);
+          gathered.push_back(h);
         }
       });
     }
+    std::swap(short_edges, gathered);
   }
   CollapseLimits limits;
   limits.max_result_edge_m = params.max_edge_m;
