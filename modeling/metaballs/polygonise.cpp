@@ -864,6 +864,68 @@ __attribute__((target("avx2,fma"))) unsigned store_row_avx2(const double* vr, un
 }
 #endif
 
+// Sum over metaballs (soa: n centre x, n y, n z, n influences) of T / (1 + d^2) at the largest
+// (lo) and the smallest (hi) distance from the box [blo, bhi]: the interval of their field over
+// it. Four interleaved partial sums (one chain of dependent additions would be the limit) added
+// in a fixed order; T / qf and T / qn from one division (qf, qn >= 1: a few units of rounding,
+// far inside the margin the intervals are used with).
+[[gnu::always_inline]] inline void inverse_box_interval_body(const double* blo, const double* bhi,
+                                                             const double* soa, std::size_t n,
+                                                             double& lo, double& hi) {
+  const double* cx = soa;
+  const double* cy = soa + n;
+  const double* cz = soa + 2 * n;
+  const double* t = soa + 3 * n;
+  std::array<double, 4> lo4{};
+  std::array<double, 4> hi4{};
+  const auto term = [&](std::size_t q, std::size_t l) {
+    const double nx = std::max(std::max(blo[0] - cx[q], 0.0), cx[q] - bhi[0]);
+    const double ny = std::max(std::max(blo[1] - cy[q], 0.0), cy[q] - bhi[1]);
+    const double nz = std::max(std::max(blo[2] - cz[q], 0.0), cz[q] - bhi[2]);
+    const double fx = std::max(std::abs(cx[q] - blo[0]), std::abs(cx[q] - bhi[0]));
+    const double fy = std::max(std::abs(cy[q] - blo[1]), std::abs(cy[q] - bhi[1]));
+    const double fz = std::max(std::abs(cz[q] - blo[2]), std::abs(cz[q] - bhi[2]));
+    const double qf = 1.0 + (fx * fx + fy * fy + fz * fz);
+    const double qn = 1.0 + (nx * nx + ny * ny + nz * nz);
+    const double r = t[q] / (qf * qn);
+    lo4[l] += r * qn;
+    hi4[l] += r * qf;
+  };
+  std::size_t q = 0;
+  for (; q + 4 <= n; q += 4) {
+    for (std::size_t l = 0; l < 4; ++l) {
+      term(q + l, l);
+    }
+  }
+  for (std::size_t l = 0; q < n; ++q, ++l) {
+    term(q, l);
+  }
+  lo = (lo4[0] + lo4[1]) + (lo4[2] + lo4[3]);
+  hi = (hi4[0] + hi4[1]) + (hi4[2] + hi4[3]);
+}
+
+#ifdef SB_METABALLS_AVX2
+__attribute__((target("avx2,fma"))) void inverse_box_interval_avx2(const double* blo,
+                                                                   const double* bhi,
+                                                                   const double* soa,
+                                                                   std::size_t n, double& lo,
+                                                                   double& hi) {
+  inverse_box_interval_body(blo, bhi, soa, n, lo, hi);
+}
+#endif
+
+void inverse_box_interval(const double* blo, const double* bhi, const double* soa, std::size_t n,
+                          double& lo, double& hi) {
+#ifdef SB_METABALLS_AVX2
+  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  if (avx2) {
+    inverse_box_interval_avx2(blo, bhi, soa, n, lo, hi);
+    return;
+  }
+#endif
+  inverse_box_interval_body(blo, bhi, soa, n, lo, hi);
+}
+
 // Sum over metalines of the kernel at one point, in float kNearChunk terms at a time.
 double line_point_sum(bool inverse, float inv_r2, float px, float py, float pz,
                       const std::vector<NearLine>& lines) {
@@ -1322,22 +1384,9 @@ void Polygoniser::State::classify_all() {
           double lo_sum = base_lo;
           double hi_sum = base_hi;
           if (inverse) {
-            const double* cx = kept.data();
-            const double* cy = cx + nk;
-            const double* cz = cy + nk;
-            const double* t = cz + nk;
             double lo_k = 0.0;
             double hi_k = 0.0;
-            for (std::size_t q = 0; q < nk; ++q) {
-              const double nx = std::max(std::max(box.lo.x() - cx[q], 0.0), cx[q] - box.hi.x());
-              const double ny = std::max(std::max(box.lo.y() - cy[q], 0.0), cy[q] - box.hi.y());
-              const double nz = std::max(std::max(box.lo.z() - cz[q], 0.0), cz[q] - box.hi.z());
-              const double fx = std::max(std::abs(cx[q] - box.lo.x()), std::abs(cx[q] - box.hi.x()));
-              const double fy = std::max(std::abs(cy[q] - box.lo.y()), std::abs(cy[q] - box.hi.y()));
-              const double fz = std::max(std::abs(cz[q] - box.lo.z()), std::abs(cz[q] - box.hi.z()));
-              lo_k += t[q] / (1.0 + (fx * fx + fy * fy + fz * fz));
-              hi_k += t[q] / (1.0 + (nx * nx + ny * ny + nz * nz));
-            }
+            inverse_box_interval(box.lo.data(), box.hi.data(), kept.data(), nk, lo_k, hi_k);
             lo_sum += lo_k;
             hi_sum += hi_k;
           } else {
