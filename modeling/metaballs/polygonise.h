@@ -5,11 +5,12 @@
 // for 1000 at 128^3). On the 2 shared cores of December 2026 (load 2 to 5 from other builds, so
 // every absolute figure here is rough, and a second thread rarely found a free core), one
 // thread, the best of repeated runs interleaved with the code of the start of that session: 100
-// primitives at 64^3 in 4.2 ms against 5.3 (1.25x; in `sculptbench --json bench --only
-// metaballs` 4.8 to 5.4 ms, 7x to 8x faster than the brute force of the same run, 4x to 5x before);
-// 1000 at 128^3 in about 117 ms of CPU against 125 (about 11x to 12x the brute force, as
-// before); moving one of those 1000 in 5 to 5.5 ms. Every vertex stays within 0.00065 cells of
-// the brute-force surface.
+// primitives at 64^3 about 1.25x less (4.2 ms against 5.3 in a fast phase of the machine, 5.3
+// against 7.2 in a slow one; in `sculptbench --json bench --only metaballs` 4.8 to 5.4 ms, 7x to
+// 8x faster than the brute force of the same run, 4x to 5x before); 1000 at 128^3 about 1.13x
+// less (134 ms of CPU against 151 in a slow phase; about 11x to 12x the brute force); moving one
+// of those 1000 in 5 to 5.5 ms. Every vertex stays within 0.00065 cells of the brute-force
+// surface.
 //
 // The grid (cubic cells) covers `bounds`, by default a box that follows the primitives and grows
 // until the field on its border is certainly below K. Every cube is triangulated with the
@@ -65,14 +66,15 @@
 // out of 4913, with one pass). The two passes take most of that away; what is left at 1000 and
 // 128^3 is spread thin (a profile on one thread after this session's changes: evaluate_block's
 // own bookkeeping 16% (split, buckets, interpolation, stores), vertex gradients against the
-// ~1000 strict-near metaballs 13%, strict corrections 10%, interval pre-pass 9% (two double
-// divisions per metaball and block), page faults on fresh buffers 7% (values, blocks, the
-// surface's arrays: about 4000 per one-shot call), far corners 5%, near sums 4%). At 100 and
-// 64^3 the 3.1e6 kernel evaluations are not what costs (one pass, 1.8e7 of them, takes only
-// 1.2x as long): per-point and per-vertex bookkeeping does, spread as thinly (evaluate_block's
-// own 20%, vertex pass 8% and its gradients 10%, triangle pass 10%, strict corrections 12%,
-// assembly 5%, crossings 4%, intervals 4%). Tried then and not kept: the vertex gradients with a
-// reciprocal estimate instead of the division (no faster).
+// ~1000 strict-near metaballs 13%, strict corrections 10%, interval pre-pass 5% (9% while its
+// per-block sum was one chain of dependent additions), page faults on fresh buffers 7%
+// (values, blocks, the surface's arrays: about 4000 per one-shot call), far corners 5%, near
+// sums 4%). At 100 and 64^3 the 3.1e6 kernel evaluations are not what costs (one pass, 1.8e7 of
+// them, takes only 1.2x as long): per-point and per-vertex bookkeeping does, spread as thinly
+// (evaluate_block's own 20%, vertex pass 8% and its gradients 10%, triangle pass 10%, strict
+// corrections 12%, assembly 5%, crossings 4%, intervals 4%). Tried then and not kept: the vertex gradients with a
+// reciprocal estimate instead of the division, also in two sets of sums (no faster, slower), and
+// the far corners' two divisions per metaball as one (no faster).
 // What paid at 100 and 64^3: a block's scans and stores of its values 8 points at a time (AVX2,
 // about 8%), one allocation per block array (about 6%), the far gradient from per-axis
 // differences (about 5%), smaller ones; the compact case table and the shared helper threads
