@@ -72,9 +72,9 @@
 // sums 4%). At 100 and 64^3 the 3.1e6 kernel evaluations are not what costs (one pass, 1.8e7 of
 // them, takes only 1.2x as long): per-point and per-vertex bookkeeping does, spread as thinly
 // (evaluate_block's own 20%, vertex pass 8% and its gradients 10%, triangle pass 10%, strict
-// corrections 12%, assembly 5%, crossings 4%, intervals 4%). Tried then and not kept: the vertex gradients with a
-// reciprocal estimate instead of the division, also in two sets of sums (no faster, slower), and
-// the far corners' two divisions per metaball as one (no faster).
+// corrections 12%, assembly 5%, crossings 4%, intervals 4%). Tried then and not kept: the
+// vertex gradients with a reciprocal estimate instead of the division, also in two sets of sums
+// (no faster, slower), and the far corners' two divisions per metaball as one (no faster).
 // What paid at 100 and 64^3: a block's scans and stores of its values 8 points at a time (AVX2,
 // about 8%), one allocation per block array (about 6%), the far gradient from per-axis
 // differences (about 5%), smaller ones; the compact case table and the shared helper threads
