@@ -35,6 +35,11 @@ struct Marks {
   }
   void set(VertexHandle v) { mark.at(static_cast<std::size_t>(v.idx())) = epoch; }
   bool get(VertexHandle v) const { return mark.get(static_cast<std::size_t>(v.idx())) == epoch; }
+  void clear(VertexHandle v) {
+    if (get(v)) {
+      mark.at(static_cast<std::size_t>(v.idx())) = 0;  // epochs start at 1
+    }
+  }
 };
 
 thread_local Marks g_moving;
@@ -67,16 +72,23 @@ struct ValenceCache {
 };
 thread_local ValenceCache g_valence;
 
-// What the flip pass may keep from one pass to the next: a set of vertices no interior edge
-// between two of which has a flip gain (the pass would flip none of them), valid while the
-// editor's connectivity is the one it was made on (topology_version; 0: no set). A flip's test
-// of gain reads valences and the boundary alone, so it holds as long as nothing is split,
-// collapsed or flipped, however the vertices move; the fold-over guard (geometry) is only
-// consulted for edges with a gain.
+// What the flip pass may keep from one pass to the next: a quiet set of vertices, no interior
+// edge between two of which has a flip gain, valid while the editor's connectivity is the one
+// it was made on (topology_version; 0: no set) or one that remesh_active changed itself and
+// accounted for (a split or collapse takes the vertices within two rings of where it happened
+// out of the set: the valences and corners it changed are theirs). A flip's test of gain
+// reads valences and the boundary alone, so the set holds however the vertices move; the
+// fold-over guard (geometry) is only consulted for edges with a gain.
 struct FlipMemo {
   std::uint64_t topology = 0;
   Marks quiet;
-  std::vector<VertexHandle> fresh;  // region vertices not in the set yet
+  Marks hot;        // the pass's vertices whose edges may have a gain (pass 1 of remesh_active)
+  Marks changed;    // the pass's vertices near a flip or at a refused one: not quiet after it
+  Marks processed;  // the pass's region vertices whose turn has come
+  Marks snapped;    // vertices whose pass-start candidates are in snapshot
+  PagedArray<std::uint32_t> snap_first, snap_n;
+  std::vector<HalfedgeHandle> snapshot, mine;
+  std::vector<VertexHandle> frontier, next;
 };
 thread_local FlipMemo g_flip_memo;
 
@@ -195,6 +207,21 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
     }
   };
   std::vector<HalfedgeHandle>& candidates = scratch.candidates;
+  // After a split or collapse of this call, at `at` (the new or the kept vertex): the flip
+  // pass's quiet set follows when it was current before (FlipMemo), else it is dropped.
+  const auto own_topology_change = [&](std::uint64_t before, VertexHandle at) {
+    FlipMemo& memo = g_flip_memo;
+    if (whole_mesh || memo.topology == 0 || memo.topology != before) {
+      memo.topology = 0;
+      return;
+    }
+    memo.quiet.clear(at);
+    for_each_neighbour(mesh, at, [&](VertexHandle w) {
+      memo.quiet.clear(w);
+      for_each_neighbour(mesh, w, [&](VertexHandle u) { memo.quiet.clear(u); });
+    });
+    memo.topology = editor.topology_version();
+  };
 
   // 1. Flips toward valence 6 (seed 004, 0.2.1): flip when sum (valence - target)^2 over the
   //    four vertices strictly drops. The region's valences come from the same walk that gathers
@@ -225,33 +252,105 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
              valence.get(mesh, q.d);
     };
     FlipMemo& memo = g_flip_memo;
-    bool quiet = false;
+    // The candidates of v as the pass's start saw them: v's outgoing halfedges to a higher
+    // region vertex over an interior edge, in for_each_outgoing's order (into out).
+    const auto gather = [&](VertexHandle v, std::vector<HalfedgeHandle>& out) {
+      for_each_outgoing(mesh, v, [&](HalfedgeHandle h) {
+        const VertexHandle w = mesh.to_vertex_handle(h);
+        if (v.idx() < w.idx() && in_region(w) && !mesh.is_boundary(mesh.edge_handle(h))) {
+          out.push_back(h);
+        }
+      });
+    };
+    const auto heat_ring = [&](VertexHandle v, bool changed) {
+      memo.hot.set(v);
+      if (changed) {
+        memo.changed.set(v);
+      }
+      for_each_neighbour(mesh, v, [&](VertexHandle w) {
+        memo.hot.set(w);
+        if (changed) {
+          memo.changed.set(w);
+        }
+      });
+    };
+    memo.hot.next();
+    memo.changed.next();
+    // The pass's candidates in order, and what it does with each: skip a deleted or boundary
+    // edge or one without a gain, else try the flip. Each flip heats its four vertices and
+    // their rings (every edge whose gain it changed has an end there).
+    bool any_gain = false;
+    const auto try_edge = [&](HalfedgeHandle h, bool emulated) {
+      const auto e = mesh.edge_handle(h);
+      if (mesh.status(e).deleted() || mesh.is_boundary(e)) {
+        return;
+      }
+      const Quad q = quad_of(h);
+      if (gain_of(q) <= 2) {
+        return;
+      }
+      any_gain = true;
+      if (emulated) {
+        // The four vertices' rings change with the flip: keep the pass-start candidates of
+        // those whose turn is still to come.
+        for (const VertexHandle x : {q.a, q.b, q.c, q.d}) {
+          if (!memo.processed.get(x) && !memo.snapped.get(x) && in_region(x)) {
+            memo.snapped.set(x);
+            memo.snap_first.at(static_cast<std::size_t>(x.idx())) =
+                static_cast<std::uint32_t>(memo.snapshot.size());
+            gather(x, memo.snapshot);
+            memo.snap_n.at(static_cast<std::size_t>(x.idx())) =
+                static_cast<std::uint32_t>(memo.snapshot.size()) -
+                memo.snap_first.get(static_cast<std::size_t>(x.idx()));
+          }
+        }
+      }
+      if (editor.flip_edge(e, params.min_normal_cos) == MutationCheck::kOk) {
+        valence.add(q.a, -1);
+        valence.add(q.b, -1);
+        valence.add(q.c, 1);
+        valence.add(q.d, 1);
+        ++report.flips;
+        for (const VertexHandle x : {q.a, q.b, q.c, q.d}) {
+          heat_ring(x, true);
+        }
+      } else {
+        memo.changed.set(q.a);  // its gain stays: test it again next pass
+        memo.changed.set(q.b);
+      }
+    };
     if (!whole_mesh && memo.topology != 0 && memo.topology == editor.topology_version()) {
-      quiet = true;
-      memo.fresh.clear();
+      // The same pass, visiting only what can flip: the region in order, each vertex's
+      // pass-start candidates, but only for hot vertices. At the start the hot vertices are
+      // those outside the quiet set and their rings (an edge with a gain has a non-quiet end);
+      // a vertex that is not hot at its turn has only candidates whose gain nothing changed
+      // since the start, where it was at most 2: the whole pass would skip them too.
       for (const VertexHandle v : region) {
-        if (memo.quiet.get(v)) {
+        if (!memo.quiet.get(v)) {
+          heat_ring(v, false);
+        }
+      }
+      memo.processed.next();
+      memo.snapped.next();
+      memo.snapshot.clear();
+      for (const VertexHandle v : region) {
+        memo.processed.set(v);
+        if (!memo.hot.get(v)) {
           continue;
         }
-        memo.fresh.push_back(v);
-        for_each_outgoing(mesh, v, [&](HalfedgeHandle h) {
-          const VertexHandle w = mesh.to_vertex_handle(h);
-          if (quiet && (memo.quiet.get(w) || in_region(w)) &&
-              !mesh.is_boundary(mesh.edge_handle(h)) && gain_of(quad_of(h)) > 2) {
-            quiet = false;
-          }
-        });
-        if (!quiet) {
-          break;
+        memo.mine.clear();
+        if (memo.snapped.get(v)) {
+          const std::uint32_t first = memo.snap_first.get(static_cast<std::size_t>(v.idx()));
+          const std::uint32_t n = memo.snap_n.get(static_cast<std::size_t>(v.idx()));
+          memo.mine.assign(memo.snapshot.begin() + first, memo.snapshot.begin() + first + n);
+        } else {
+          gather(v, memo.mine);
+        }
+        for (const HalfedgeHandle h : memo.mine) {
+          try_edge(h, true);
         }
       }
-      if (quiet) {
-        for (const VertexHandle v : memo.fresh) {
-          memo.quiet.set(v);
-        }
-      }
-    }
-    if (!quiet) {
+    } else {
       for (const VertexHandle v : region) {
         int n = 0;
         for_each_outgoing(mesh, v, [&](HalfedgeHandle h) {
@@ -263,34 +362,24 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
         });
         valence.put(v, n - valence_target(mesh, v));
       }
-      bool any_gain = false;
       for (const HalfedgeHandle h : candidates) {
-        const auto e = mesh.edge_handle(h);
-        if (mesh.status(e).deleted() || mesh.is_boundary(e)) {
-          continue;
-        }
-        const Quad q = quad_of(h);
-        if (gain_of(q) <= 2) {
-          continue;
-        }
-        any_gain = true;
-        if (editor.flip_edge(e, params.min_normal_cos) == MutationCheck::kOk) {
-          valence.add(q.a, -1);
-          valence.add(q.b, -1);
-          valence.add(q.c, 1);
-          valence.add(q.d, 1);
-          ++report.flips;
-        }
-      }
-      memo.topology = 0;
-      if (!whole_mesh && !any_gain) {  // nothing flipped: the region is a quiet set
-        memo.quiet.next();
-        for (const VertexHandle v : region) {
-          memo.quiet.set(v);
-        }
-        memo.topology = editor.topology_version();
+        try_edge(h, false);
       }
     }
+    // The region less the vertices near a flip or at a refused one is quiet: an edge between
+    // two such vertices had no gain at its turn (or at the start, when it was not visited)
+    // and no later flip changed its gain.
+    memo.topology = 0;
+    if (!whole_mesh) {
+      memo.quiet.next();
+      for (const VertexHandle v : region) {
+        if (!memo.changed.get(v)) {
+          memo.quiet.set(v);
+        }
+      }
+      memo.topology = editor.topology_version();
+    }
+    (void)any_gain;
   }
 
   // 2. Tangential relaxation (eq. 6), Jacobi style: all targets from the same positions. The
@@ -390,7 +479,9 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
       }
       const V3 mid = 0.5 * (editor.point(mesh.from_vertex_handle(h)) +
                             editor.point(mesh.to_vertex_handle(h)));
+      const std::uint64_t before = editor.topology_version();
       const VertexHandle v = editor.split_edge(e, mid);
+      own_topology_change(before, v);
       near.set(v);
       near_any.set(v);
       for_each_neighbour(mesh, v, [&](VertexHandle w) {
@@ -466,7 +557,10 @@ RemeshReport remesh_active(MeshEditor& editor, const RemeshParams& params, Bound
       tries.emplace_back(mesh.opposite_halfedge_handle(h), editor.point(a));
     }
     for (const auto& [hh, p] : tries) {
+      const std::uint64_t before = editor.topology_version();
+      const VertexHandle kept = mesh.to_vertex_handle(hh);
       if (editor.collapse_edge(hh, p, limits) == MutationCheck::kOk) {
+        own_topology_change(before, kept);
         ++report.collapses;
         break;
       }

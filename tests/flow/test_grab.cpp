@@ -152,6 +152,62 @@ TEST(Grab, LargeRadiusDeformsGloballySmallRadiusLocally) {
   EXPECT_LT(frac_local, 0.2);
 }
 
+// The remeshing passes keep what they found from one step to the next while the connectivity is
+// theirs (flow.cpp: the flip pass's quiet set, the split passes' marks). Two drags stepped in
+// turn on two copies of a mesh never find their own state (each step follows the other
+// mesh's), so they remesh from scratch every step: all three meshes must end bit-identical.
+TEST(Grab, DragGivesTheSameMeshWithAndWithoutKeptRemeshingState) {
+  const int n = 60;
+  const double spacing = 1.0 / n;
+  const double radius = 12.0 * spacing;
+  const int steps = 60;
+  const TriMesh grid = make_grid(0, 1, 0, 1, n, n);
+  TriMesh alone = grid;  // three copies alike (a copy's state need not equal the original's)
+  TriMesh first = grid;
+  TriMesh second = grid;
+  FlowParams params;
+  params.remesh.max_edge_m = 2.0 * spacing;
+  params.remesh.min_edge_m = 0.5 * spacing;
+  GrabParams grab;
+  grab.radius_m = radius;
+  const Eigen::Vector3d centre(0.5, 0.0, 0.5);
+  const auto cursor = [&](int k) {
+    const double s = static_cast<double>(k) / steps;
+    return Eigen::Vector3d(centre + Eigen::Vector3d(0.6 * radius * s, 1.5 * radius * s, 0.0));
+  };
+  MeshEditor ea(alone), eb(first), ec(second);
+  GrabTool ta(grab, params), tb(grab, params), tc(grab, params);
+  ta.begin(ea, centre);
+  tb.begin(eb, centre);
+  tc.begin(ec, centre);
+  RemeshReport total;
+  for (int k = 1; k <= steps; ++k) {
+    const RemeshReport r = ta.step(ea, cursor(k)).remesh;
+    total.splits += r.splits;
+    total.collapses += r.collapses;
+    total.flips += r.flips;
+  }
+  for (int k = 1; k <= steps; ++k) {
+    tb.step(eb, cursor(k));
+    tc.step(ec, cursor(k));
+  }
+  ta.end(ea);
+  tb.end(eb);
+  tc.end(ec);
+  EXPECT_GT(total.splits, 20u);  // the drag remeshes: the test compares something
+  EXPECT_GT(total.flips, 20u);
+  // Everything but the vertex colours (a split vertex's colour depends on the thread's history
+  // of earlier meshes, with or without the kept state: not part of the result).
+  const auto state = [](const TriMesh& m) {
+    testing::MeshState s = capture(m);
+    s.colors.clear();
+    return s;
+  };
+  EXPECT_TRUE(state(alone) == state(first));
+  EXPECT_TRUE(state(alone) == state(second));
+  EXPECT_TRUE(connectivity_consistent(alone));
+}
+
 TEST(Grab, BadParametersAreRejected) {
   GrabParams g;
   g.radius_m = -1;
