@@ -324,6 +324,10 @@ void MeshEditor::track_vertex_property(OpenMesh::VPropHandleT<T> prop) {
   };
   tracked_bytes_ += t.bytes;
   tracked_.push_back(std::move(t));
+  // The property was added after the mesh's arrays were reserved (the constructor): reserve it
+  // too, so that the first split of an edit does not reallocate and copy it (the editor's own
+  // two byte flags cost the 1M drag's first split about 5.6 ms that way).
+  mesh_.reserve(vstamp_.size(), estamp_.size(), fstamp_.size());
 }
 
 }  // namespace sb::modeling::flow
