@@ -13,6 +13,13 @@
 // step to step, and their per-vertex scratch is paged (only the pages of the region's vertices
 // are ever allocated), so the local figures measure work, not allocation; the first step of
 // each drag also records the undo state of every vertex it touches, and is counted.
+// Every step does the whole of its work: remeshing keeps from step to step only what it can
+// prove unchanged (flow.cpp: the flip pass's quiet set, valid while the connectivity is the
+// one it saw or changed itself; it then visits only the vertices where a flip can happen, in
+// the whole pass's order), and the result is the same mesh, bit for bit, as without it: the
+// log line (--log-level info) gives a hash of each drag's mesh to check a change against.
+// On this drag splits start about two thirds of the way (the bump's edges stretch); from
+// there most steps split a few edges and flip a few.
 //
 // Times are the simulation thread's CPU time (CLOCK_THREAD_CPUTIME_ID) per step, for both the
 // figure and its baseline: on a shared machine wall time mostly measures the other processes.
