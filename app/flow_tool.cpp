@@ -5,6 +5,8 @@
 #include <limits>
 #include <stdexcept>
 
+#include <spdlog/spdlog.h>
+
 #include "modeling/flow/merge.h"
 #include "modeling/mesh/closest_point.h"
 #include "modeling/mesh/mesh_info.h"
@@ -190,6 +192,9 @@ void FlowTool::start_run(std::string label, flow::ShapeField field,
   // thousands of steps).
   fp.rest_speed_m_per_s = std::max(fp.rest_speed_m_per_s, 2e-4 * mean_edge_);
   run->prepared = flow::prepare_shape_flow(field, direction, shape_params(), fp);
+  if (direction == flow::ShapeDirection::kInward) {
+    flow::confine_inward(run->prepared, *editor_);  // engrave, drill: see advance_run
+  }
   run->field = std::move(field);
   run->max_merges = choice_.max_merges;
   editor_->begin_change(std::move(label));
@@ -217,6 +222,18 @@ void FlowTool::advance_run(bool to_rest) {
   for (int i = 0; i < max_steps && t_s < budget_s && !r.done; ++i) {
     const flow::FlowStepReport step = flow::flow_step(*editor_, r.prepared.velocity, r.prepared.flow);
     ++steps_;
+    if (r.prepared.fronts_crossed()) {
+      // The carving turned inside out (shape_flow.h): the operation is taken back whole.
+      spdlog::warn("flow: {} not done: {}", flow_tool_name(r.kind), flow::FrontsCrossed().what());
+      if (r.tracker) {
+        r.tracker->release(*editor_);
+      }
+      editor_->clear_active();
+      editor_->abort_change();
+      ++refused_;
+      run_.reset();
+      return;
+    }
     if (++r.steps >= spec_.max_operation_steps) {
       r.done = true;
     }
@@ -504,6 +521,7 @@ nlohmann::json FlowTool::write_outputs(const std::filesystem::path& dir) const {
   j["drills"] = counts_[kind_index(FlowToolKind::kDrill)];
   j["merges"] = merges_;
   j["collisions"] = collisions_;
+  j["refused"] = refused_;
   j["stroke_points"] = stroke_points_total_;
   j["max_stroke_pressure_n"] = max_pressure_n_;
   j["flow_steps"] = steps_;

@@ -225,6 +225,7 @@ class FlowTool {
   int counts_[5] = {0, 0, 0, 0, 0};  // operations recorded per tool kind
   std::size_t merges_ = 0;
   std::size_t collisions_ = 0;
+  int refused_ = 0;  // drills and engravings taken back because their fronts crossed
   std::uint64_t steps_ = 0;
   double max_pull_m_ = 0.0;
   double max_pressure_n_ = 0.0;

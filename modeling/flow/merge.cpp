@@ -402,13 +402,20 @@ MergingRunReport apply_primitive_merging(MeshEditor& editor, const ImplicitPrimi
                                          const MergeParams& merge, int max_steps,
                                          int max_merges) {
   const ShapeField field = primitive_shape(primitive);
-  const PreparedShapeFlow prepared = prepare_shape_flow(
+  PreparedShapeFlow prepared = prepare_shape_flow(
       field, op == PrimitiveOp::kBlend ? ShapeDirection::kOutward : ShapeDirection::kInward,
       params, flow);
+  if (op == PrimitiveOp::kDrill) {
+    confine_inward(prepared, editor);
+  }
   const auto reactivate = [field](MeshEditor& ed) { activate_inside(ed, field); };
   reactivate(editor);
-  return run_flow_merging(editor, prepared.velocity, prepared.flow, collision, merge, max_steps,
-                          max_merges, reactivate);
+  MergingRunReport report = run_flow_merging(editor, prepared.velocity, prepared.flow, collision,
+                                             merge, max_steps, max_merges, reactivate);
+  if (prepared.fronts_crossed()) {
+    throw FrontsCrossed();
+  }
+  return report;
 }
 
 }  // namespace sb::modeling::flow

@@ -54,15 +54,51 @@ PreparedShapeFlow prepare_shape_flow(const ShapeField& field, ShapeDirection dir
   // With speed v ramp(depth) the front approaches depth 0 like exp(-v t / ramp): dt <= ramp / v
   // keeps it from overshooting the shape's surface.
   flow.max_dt_s = std::min(flow.max_dt_s, 0.5 * ramp / params.speed_m_per_s);
-  return {flow, shape_velocity(field, direction, params, ramp)};
+  return {flow, shape_velocity(field, direction, params, ramp), nullptr};
 }
+
+void confine_inward(PreparedShapeFlow& prepared, const MeshEditor& editor) {
+  const TriMesh& mesh = editor.mesh();
+  Eigen::AlignedBox3d box;
+  for (const VertexHandle v : mesh.vertices()) {
+    box.extend(to_eigen(mesh.point(v)));
+  }
+  const Eigen::Vector3d margin = Eigen::Vector3d::Constant(2.0 * prepared.flow.remesh.max_edge_m);
+  const Eigen::AlignedBox3d allowed(box.min() - margin, box.max() + margin);
+  auto escaped = std::make_shared<std::atomic<bool>>(false);
+  prepared.velocity = [inner = std::move(prepared.velocity), allowed, escaped](
+                          const TriMesh& m, VertexHandle v) -> Eigen::Vector3d {
+    if (escaped->load(std::memory_order_relaxed)) {
+      return Eigen::Vector3d::Zero();
+    }
+    if (!allowed.contains(to_eigen(m.point(v)))) {
+      escaped->store(true, std::memory_order_relaxed);
+      return Eigen::Vector3d::Zero();
+    }
+    return inner(m, v);
+  };
+  prepared.escaped = std::move(escaped);
+}
+
+FrontsCrossed::FrontsCrossed()
+    : std::invalid_argument(
+          "drill/engrave: the inward flow's fronts crossed each other and turned inside out: "
+          "the shape covers the mesh's whole cross-section there, which carving by surface flow "
+          "cannot part (cut the mesh in two instead); nothing was changed") {}
 
 FlowRunReport run_shape_flow(MeshEditor& editor, const ShapeField& field,
                              ShapeDirection direction, const ShapeFlowParams& params,
                              FlowParams flow, int max_steps) {
-  const PreparedShapeFlow prepared = prepare_shape_flow(field, direction, params, flow);
+  PreparedShapeFlow prepared = prepare_shape_flow(field, direction, params, flow);
+  if (direction == ShapeDirection::kInward) {
+    confine_inward(prepared, editor);
+  }
   activate_inside(editor, field);
-  return run_flow(editor, prepared.velocity, prepared.flow, max_steps);
+  const FlowRunReport report = run_flow(editor, prepared.velocity, prepared.flow, max_steps);
+  if (prepared.fronts_crossed()) {
+    throw FrontsCrossed();
+  }
+  return report;
 }
 
 }  // namespace sb::modeling::flow

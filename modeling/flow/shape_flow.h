@@ -13,6 +13,10 @@
 // Threading: simulation thread.
 #pragma once
 
+#include <atomic>
+#include <memory>
+#include <stdexcept>
+
 #include <Eigen/Core>
 #include <functional>
 
@@ -46,9 +50,29 @@ std::size_t activate_inside(MeshEditor& editor, const ShapeField& field);
 struct PreparedShapeFlow {
   FlowParams flow;
   VelocityFn velocity;
+  // Set by confine_inward (below) once the fronts crossed; null when not confined.
+  std::shared_ptr<std::atomic<bool>> escaped;
+  bool fronts_crossed() const { return escaped && escaped->load(std::memory_order_relaxed); }
 };
 PreparedShapeFlow prepare_shape_flow(const ShapeField& field, ShapeDirection direction,
                                      const ShapeFlowParams& params, FlowParams flow);
+
+// Inward flows (engrave, drill) only take material away: no vertex of their result lies outside
+// the mesh's bounding box before the flow. Fronts that pass through each other without merging
+// (a primitive covering the mesh's whole cross-section moves its two sides toward each other)
+// turn inside out and then grow without end, out to the primitive's surface. Confined, the
+// velocity stops every vertex once one is more than two maximum edge lengths outside the box the
+// editor's live vertices span now, and prepared.fronts_crossed() says so: the caller takes the
+// edit back (FrontsCrossed below).
+void confine_inward(PreparedShapeFlow& prepared, const MeshEditor& editor);
+
+// Thrown by run_shape_flow (and the primitive and volume operations built on it) when an inward
+// flow's fronts crossed; the change is still open, for the caller to abort. An invalid_argument:
+// the operation cannot be done with that shape (the command line exits with code 2).
+class FrontsCrossed : public std::invalid_argument {
+ public:
+  FrontsCrossed();
+};
 
 // Activates, then flows until the region is at rest or max_steps. Requires an open change.
 // The flow's diffusion coefficient is raised to the smoothing coefficient.

@@ -210,6 +210,32 @@ TEST(FlowTool, DrillingACylinderThroughTheSphereMakesAHoleAndUndoRestoresIt) {
   history.clear();
 }
 
+// A drill wider than the sphere (a 20 cm cylinder through its middle) cannot part it by
+// carving: the operation is refused when its fronts cross, the mesh is as before, nothing is in
+// the history, and the summary counts it.
+TEST(FlowTool, ADrillWiderThanTheSphereIsRefusedAndLeavesTheMesh) {
+  FlowTool tool(sphere_spec());
+  History history;
+  tool.set_history(&history);
+  const std::string before = mesh_bytes(tool, "wide_drill_before");
+  FlowToolChoice c = through_drill(0.2);
+  c.primitive.half_length_m = 0.02;  // a band around the equator, not the whole sphere
+  c.offset_m = V3(0.0, 0.0, -0.06);
+  tool.set_tool(c);
+  Driver d{tool};
+  d.step(false, V3(0.0, 0.0, 0.06), 2);
+  d.step(true, V3(0.0, 0.0, 0.06), 3);
+  d.step(false, V3(0.0, 0.0, 0.06), 2);
+  d.settle();
+  ASSERT_FALSE(tool.flowing());
+  EXPECT_EQ(mesh_bytes(tool, "wide_drill_after"), before);
+  EXPECT_TRUE(history.labels().empty());
+  const auto summary = tool.write_outputs(fs::temp_directory_path());
+  EXPECT_EQ(summary["refused"], 1) << summary.dump();
+  EXPECT_EQ(summary["drills"], 0);
+  history.clear();
+}
+
 TEST(FlowTool, BlendingATorusRingThroughTheSphereAddsAHandle) {
   FlowTool tool(sphere_spec());
   History history;

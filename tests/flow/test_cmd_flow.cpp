@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -158,6 +159,18 @@ TEST(FlowCommand, BadParametersExitWithTwo) {
     for (const auto& a : args) joined += a + " ";
     EXPECT_EQ(r.exit_code, 2) << joined << "\n" << r.err;
     EXPECT_FALSE(r.err.empty()) << joined;
+  }
+  // A drill wider than the sphere through its middle cannot part it by carving (its fronts
+  // would cross and turn inside out): refused, nothing written, with or without merging.
+  for (const char* merge : {"", "--merge"}) {
+    std::vector<std::string> args = {"flow", in, out, "--op", "drill", "--primitive", "cylinder",
+                                     "--centre", "0,0,0", "--radius", "2.5", "--half-length", "0.4"};
+    if (*merge != 0) args.push_back(merge);
+    const auto r = run_sculptbench(args);
+    EXPECT_EQ(r.exit_code, 2) << merge << "\n" << r.err;
+    EXPECT_NE(r.err.find("fronts crossed"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("cut the mesh in two"), std::string::npos) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(out));
   }
 }
 

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "modeling/flow/implicit.h"
+#include "modeling/flow/merge.h"
 #include "modeling/mesh/mesh_info.h"
 #include "modeling/mesh/primitives.h"
 #include "tests/flow/flow_test_util.h"
@@ -148,6 +149,42 @@ TEST(Implicit, DrillingWithACylinderCarvesABlindHole) {
   EXPECT_TRUE(info.closed && info.manifold);
   EXPECT_EQ(info.genus.value_or(-1), 0);  // blind hole: no topology change without merging
   EXPECT_LT(info.volume.value(), volume0);
+}
+
+// A cylinder wider than the sphere through its middle: the band it covers shrinks toward the
+// axis from all sides, its fronts pass through each other, turn inside out and would grow out
+// to the cylinder's surface (a slab of the cylinder's radius). The drill stops that at once,
+// throws FrontsCrossed, and the aborted change leaves the mesh as it was; with merging too.
+TEST(Implicit, ADrillCoveringTheWholeCrossSectionIsRefusedNotTurnedInsideOut) {
+  for (const bool merging : {false, true}) {
+    SCOPED_TRACE(merging ? "merging" : "plain");
+    TriMesh mesh = make_icosphere(1.0, 3);
+    mesh.update_normals();
+    const auto before = capture(mesh);
+    MeshEditor ed(mesh);
+    ImplicitPrimitive drill;
+    drill.kind = ImplicitPrimitive::Kind::kCylinder;
+    drill.centre_m = {0, 0, 0};
+    drill.radius_m = 2.5;
+    drill.half_length_m = 0.4;  // a band from y = -0.4 to 0.4
+    ShapeFlowParams sf;
+    sf.speed_m_per_s = 0.5;
+    ed.begin_change("drill");
+    if (merging) {
+      EXPECT_THROW(apply_primitive_merging(ed, drill, PrimitiveOp::kDrill, sf, primitive_flow()),
+                   FrontsCrossed);
+    } else {
+      EXPECT_THROW(apply_primitive(ed, drill, PrimitiveOp::kDrill, sf, primitive_flow()),
+                   FrontsCrossed);
+    }
+    // Nothing went farther than the confinement's margin out of the sphere's box.
+    for (auto v : mesh.vertices()) {
+      EXPECT_LT(ed.point(v).cwiseAbs().maxCoeff(), 1.0 + 2.0 * primitive_flow().remesh.max_edge_m + 0.1);
+    }
+    ed.clear_active();
+    ed.abort_change();
+    EXPECT_EQ(capture(mesh), before);
+  }
 }
 
 }  // namespace
