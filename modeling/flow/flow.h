@@ -17,6 +17,13 @@
 // dt <= diffusion_fraction * m_e^2 / D, which the seed omits and without which explicit
 // mean-curvature flow blows up on fine meshes. D is declared in FlowParams by the caller.
 //
+// Kept state. The passes reuse per-thread scratch, and remesh_active keeps one thing from call
+// to call: the flip pass's quiet set (vertices between which no edge can gain by a flip), used
+// only while the editor's connectivity is the one it was made on or one the call changed and
+// accounted for (MeshEditor::topology_version); any other editor, undo, redo or outside edit
+// drops it. It changes what a pass visits, never what it does: the mesh is the same, bit for
+// bit, as with a fresh pass (tests/flow/test_grab.cpp).
+//
 // Threading: simulation thread (the editor's owner).
 #pragma once
 
