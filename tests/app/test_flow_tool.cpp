@@ -45,6 +45,14 @@ struct Driver {
       step(false, V3(0.0, 0.0, 0.3));
     }
   }
+  // Closes the hand at p for a few ticks (placing a primitive there), opens it, and lets the
+  // surface come to rest.
+  void close_once_at(const V3& p) {
+    step(false, p, 2);
+    step(true, p, 3);
+    step(false, p, 2);
+    settle();
+  }
 };
 
 // On the sphere at angle a (radians) from +z toward +x, at radius r.
@@ -195,10 +203,7 @@ TEST(FlowTool, DrillingACylinderThroughTheSphereMakesAHoleAndUndoRestoresIt) {
   const std::string before = mesh_bytes(tool, "drill_before");
   tool.set_tool(through_drill(0.015));
   Driver d{tool};
-  d.step(false, V3(0.0, 0.0, 0.06), 2);
-  d.step(true, V3(0.0, 0.0, 0.06), 3);
-  d.step(false, V3(0.0, 0.0, 0.06), 2);
-  d.settle();
+  d.close_once_at(V3(0.0, 0.0, 0.06));
   ASSERT_FALSE(tool.flowing());
   const auto info = info_of(tool);
   EXPECT_TRUE(info.manifold);
@@ -223,10 +228,7 @@ TEST(FlowTool, ADrillWiderThanTheSphereIsRefusedAndLeavesTheMesh) {
   c.offset_m = V3(0.0, 0.0, -0.06);
   tool.set_tool(c);
   Driver d{tool};
-  d.step(false, V3(0.0, 0.0, 0.06), 2);
-  d.step(true, V3(0.0, 0.0, 0.06), 3);
-  d.step(false, V3(0.0, 0.0, 0.06), 2);
-  d.settle();
+  d.close_once_at(V3(0.0, 0.0, 0.06));
   ASSERT_FALSE(tool.flowing());
   EXPECT_EQ(mesh_bytes(tool, "wide_drill_after"), before);
   EXPECT_TRUE(history.labels().empty());
