@@ -518,6 +518,9 @@ VertexHandle MeshEditor::split_edge(EdgeHandle e, const Eigen::Vector3d& p) {
     }
   }
   const VertexHandle v = mesh_.split(e, to_om(p));
+  // OpenMesh leaves a new element's colour unset (whatever the reused memory held): the new
+  // vertex takes its first end's, so a mesh never depends on the thread's earlier meshes.
+  mesh_.set_color(v, mesh_.color(a));
   topology_changed();
   {
     const unsigned char* in = props.data();
@@ -790,6 +793,7 @@ FaceHandle MeshEditor::add_face(VertexHandle a, VertexHandle b, VertexHandle c) 
 VertexHandle MeshEditor::add_vertex(const Eigen::Vector3d& p) {
   require_change("add_vertex");
   const VertexHandle v = mesh_.add_vertex(to_om(p));
+  mesh_.set_color(v, TriMesh::Color(255, 255, 255));  // set, not left to the reused memory
   topology_changed();
   for (const auto& t : tracked_) {
     const std::vector<unsigned char> zero(t.bytes, 0);

@@ -196,15 +196,10 @@ TEST(Grab, DragGivesTheSameMeshWithAndWithoutKeptRemeshingState) {
   tc.end(ec);
   EXPECT_GT(total.splits, 20u);  // the drag remeshes: the test compares something
   EXPECT_GT(total.flips, 20u);
-  // Everything but the vertex colours (a split vertex's colour depends on the thread's history
-  // of earlier meshes, with or without the kept state: not part of the result).
-  const auto state = [](const TriMesh& m) {
-    testing::MeshState s = capture(m);
-    s.colors.clear();
-    return s;
-  };
-  EXPECT_TRUE(state(alone) == state(first));
-  EXPECT_TRUE(state(alone) == state(second));
+  // Everything, vertex colours included (a split vertex's colour once came from whatever memory
+  // the thread's earlier meshes left: MeshEditor::split_edge sets it now).
+  EXPECT_TRUE(capture(alone) == capture(first));
+  EXPECT_TRUE(capture(alone) == capture(second));
   EXPECT_TRUE(connectivity_consistent(alone));
 }
 
