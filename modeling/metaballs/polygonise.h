@@ -10,7 +10,10 @@
 // 8x faster than the brute force of the same run, 4x to 5x before); 1000 at 128^3 about 1.13x
 // less (134 ms of CPU against 151 in a slow phase; about 11x to 12x the brute force); moving one
 // of those 1000 in 5 to 5.5 ms. Every vertex stays within 0.00065 cells of the brute-force
-// surface.
+// surface. At the end of that session, on an idle machine (load 1, both cores free), three runs
+// of `sculptbench --json bench --only metaballs,flow --duration 1`: 100 at 64^3 in 2.50 to 2.56
+// ms on two threads (8.5x the brute force; one thread 4.3 ms), 1000 at 128^3 in 103 to 104 ms
+// (13.1x to 13.4x), moving one of those in 3.5 to 3.8 ms.
 //
 // The grid (cubic cells) covers `bounds`, by default a box that follows the primitives and grows
 // until the field on its border is certainly below K. Every cube is triangulated with the
