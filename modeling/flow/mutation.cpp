@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "modeling/flow/curvature.h"
+#include "modeling/mesh/mesh_info.h"
 
 namespace sb::modeling::flow {
 
@@ -69,13 +70,7 @@ double initial_cell(const TriMesh& mesh, double requested) {
   if (requested > 0.0) {
     return requested;
   }
-  double sum = 0.0;
-  std::size_t n = 0;
-  for (auto e : mesh.edges()) {
-    sum += mesh.calc_edge_length(e);
-    ++n;
-  }
-  const double mean = n > 0 ? sum / static_cast<double>(n) : 1.0;
+  const double mean = mean_edge_length(mesh);  // 0 without edges
   return mean > 0.0 ? 2.0 * mean : 1.0;
 }
 }  // namespace
