@@ -126,14 +126,25 @@ void expect_same(const StereoImages& a, const StereoImages& b, int frame) {
   }
 }
 
+// A tracked sphere of 96 x 48 segments (rings of 97 vertices), marked changed, alone in a scene.
+struct TrackedSphere {
+  MeshData mesh = make_sphere(0.12F, {0, 0, 0}, {0.8F, 0.7F, 0.6F}, 96, 48);
+  Scene scene;
+  TrackedSphere() {
+    mark_changed(mesh);
+    scene.meshes.push_back({&mesh, glm::mat4(1.0F), {}});
+  }
+  TrackedSphere(const TrackedSphere&) = delete;  // the scene points at the mesh
+  TrackedSphere& operator=(const TrackedSphere&) = delete;
+};
+
 TEST_F(RenderTest, TrackedMeshIsCopiedOnlyWhereItChangedAndStillRendersExactly) {
   StereoRenderer& r = renderer();
   StereoRenderer& fresh = renderer();
   const StereoViews views = workbench_views(WorkbenchSetup{});
-  MeshData mesh = make_sphere(0.12F, {0, 0, 0}, {0.8F, 0.7F, 0.6F}, 96, 48);
-  mark_changed(mesh);
-  Scene scene;
-  scene.meshes.push_back({&mesh, glm::mat4(1.0F), {}});
+  TrackedSphere sphere;
+  MeshData& mesh = sphere.mesh;
+  const Scene& scene = sphere.scene;
   const std::size_t n = mesh.vertex_count();
   const std::size_t index_bytes = mesh.indices.size() * sizeof(std::uint32_t);
 
@@ -176,10 +187,9 @@ TEST_F(RenderTest, RunsOfVerticesAndIndicesAreCopiedAloneAndTheImageIsExact) {
   StereoRenderer& r = renderer();
   StereoRenderer& fresh = renderer();
   const StereoViews views = workbench_views(WorkbenchSetup{});
-  MeshData mesh = make_sphere(0.12F, {0, 0, 0}, {0.8F, 0.7F, 0.6F}, 96, 48);
-  mark_changed(mesh);
-  Scene scene;
-  scene.meshes.push_back({&mesh, glm::mat4(1.0F), {}});
+  TrackedSphere sphere;
+  MeshData& mesh = sphere.mesh;
+  const Scene& scene = sphere.scene;
   r.render(scene, views);
   r.render(scene, views);
   // Two bands pushed out and, in two runs of the index array, triangles turned into degenerate
