@@ -1565,7 +1565,12 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     const double budget = tol * (1.0 - options.incremental_fraction);
     const double loose_budget = budget * options.loose_factor;
     constexpr int kBuckets = 160;
-    std::array<double, kBuckets> bucket_sum{};
+    // Per-thread tables, all zero between blocks: only the buckets in use, [q_lo, q_hi], are
+    // read, and cleared again after (clearing every table per block cost more than the split).
+    thread_local std::array<double, kBuckets> bucket_sum{};
+    thread_local std::array<std::array<double, kBuckets>, 4> sums{};
+    int q_lo = kBuckets;
+    int q_hi = -1;
     // Scratch kept per thread (every entry is written before it is read, the lists are cleared).
     thread_local std::vector<std::int16_t> bucket_of;
     bucket_of.resize(model.primitive_count());
@@ -1607,17 +1612,17 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
         const double q = 1.0 + ball_d2[i];
         ball_d2[i] = coef * (10.0 * t[i] / (q * q));  // second_derivative_bound
       }
-      std::array<std::array<double, kBuckets>, 4> sums{};
       for (std::size_t i = 0; i < nb; ++i) {
         const double e = ball_d2[i];
         const int q = bucket(e);
         bucket_of[i] = static_cast<std::int16_t>(q);
         sums[i & 3u][static_cast<std::size_t>(q)] += e;
-      }
-      for (std::size_t q = 0; q < kBuckets; ++q) {
-        bucket_sum[q] = (sums[0][q] + sums[1][q]) + (sums[2][q] + sums[3][q]);
+        q_lo = std::min(q_lo, q);
+        q_hi = std::max(q_hi, q);
       }
     }
+    thread_local std::vector<double> line_e;
+    line_e.resize(model.lines.size());
     for (std::size_t i = 0; i < model.lines.size(); ++i) {
       const auto& line = model.lines[i];
       const double d2 = dist2_min_segment(box, line.a, line.b);
@@ -1628,31 +1633,50 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       const double e = coef * second_derivative_bound(d2, line.influence);
       const int q = bucket(e);
       bucket_of[nb + i] = static_cast<std::int16_t>(q);
-      bucket_sum[static_cast<std::size_t>(q)] += e;
+      line_e[i] = e;
+      q_lo = std::min(q_lo, q);
+      q_hi = std::max(q_hi, q);
     }
+    for (int q = q_lo; q <= q_hi; ++q) {
+      const auto u = static_cast<std::size_t>(q);
+      bucket_sum[u] = (sums[0][u] + sums[1][u]) + (sums[2][u] + sums[3][u]);
+      sums[0][u] = sums[1][u] = sums[2][u] = sums[3][u] = 0.0;
+    }
+    for (std::size_t i = 0; i < model.lines.size(); ++i) {
+      if (kernel != Kernel::kBounded) {
+        bucket_sum[static_cast<std::size_t>(bucket_of[nb + i])] += line_e[i];
+      }
+    }
+    // Buckets below q_lo and above q_hi are empty: a cut that passes q_hi takes every bucket.
     int cut = 0;        // buckets below cut are far for the strict values
     int cut_loose = 0;  // and below cut_loose for the loose ones
     if (kernel == Kernel::kInverseSquare) {
       double cum = 0.0;
-      while (cut < kBuckets && cum + bucket_sum[static_cast<std::size_t>(cut)] <= budget) {
+      cut = q_lo;
+      while (cut <= q_hi && cum + bucket_sum[static_cast<std::size_t>(cut)] <= budget) {
         cum += bucket_sum[static_cast<std::size_t>(cut)];
         ++cut;
       }
       far_bound = cum;
       cut_loose = cut;
-      while (cut_loose < kBuckets &&
+      while (cut_loose <= q_hi &&
              cum + bucket_sum[static_cast<std::size_t>(cut_loose)] <= loose_budget) {
         cum += bucket_sum[static_cast<std::size_t>(cut_loose)];
         ++cut_loose;
       }
+      cut = cut > q_hi ? kBuckets : cut;
+      cut_loose = cut_loose > q_hi ? kBuckets : cut_loose;
     }
     loose_far_bound = std::max(far_bound, [&] {
       double cum = 0.0;
-      for (int q = 0; q < cut_loose; ++q) {
+      for (int q = q_lo; q < std::min(cut_loose, q_hi + 1); ++q) {
         cum += bucket_sum[static_cast<std::size_t>(q)];
       }
       return cum;
     }());
+    for (int q = q_lo; q <= q_hi; ++q) {
+      bucket_sum[static_cast<std::size_t>(q)] = 0.0;
+    }
     thread_local std::vector<std::uint32_t> far_balls;
     thread_local std::vector<std::uint32_t> far_lines;
     thread_local std::vector<std::uint32_t> near_tmp;
