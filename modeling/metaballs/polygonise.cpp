@@ -679,6 +679,96 @@ __attribute__((target("avx2,fma"))) double ball_point_sum_avx2(bool inverse, flo
 }
 #endif
 
+#ifdef SB_METABALLS_AVX2
+// ball_point_sum_avx2 at four points at once (each point's terms are added in the same order as
+// alone, so the sums are the same to the bit): the metaballs' arrays are loaded once for four
+// independent chains of additions.
+// One term of ball_point_sums4_avx2: the kernel of 8 metaballs at the point (px, py, pz),
+// broadcast from memory (a load each: kept in registers for four points, they would push the
+// sums onto the stack).
+template <bool kInverse>
+__attribute__((target("avx2,fma"), always_inline)) inline __m256 ball_term_avx2(
+    const float* px, const float* py, const float* pz, __m256 bx, __m256 by, __m256 bz,
+    __m256 bt, __m256 ir2) {
+  const __m256 dx = _mm256_sub_ps(_mm256_broadcast_ss(px), bx);
+  const __m256 dy = _mm256_sub_ps(_mm256_broadcast_ss(py), by);
+  const __m256 dz = _mm256_sub_ps(_mm256_broadcast_ss(pz), bz);
+  const __m256 d2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
+  return kernel_avx2(kInverse, d2, bt, ir2);
+}
+
+__attribute__((target("avx2,fma"), always_inline)) inline void widen_add(__m256d& lo, __m256d& hi,
+                                                                         __m256 part) {
+  lo = _mm256_add_pd(lo, _mm256_cvtps_pd(_mm256_castps256_ps128(part)));
+  hi = _mm256_add_pd(hi, _mm256_cvtps_pd(_mm256_extractf128_ps(part, 1)));
+}
+
+__attribute__((target("avx2,fma"), always_inline)) inline double lane_total(__m256d lo,
+                                                                           __m256d hi) {
+  alignas(32) double lanes[8];
+  _mm256_store_pd(lanes, lo);
+  _mm256_store_pd(lanes + 4, hi);
+  double sum = 0.0;
+  for (const double x : lanes) {
+    sum += x;
+  }
+  return sum;
+}
+
+template <bool kInverse>
+__attribute__((target("avx2,fma"))) void ball_point_sums4_avx2(float inv_r2, const float* px,
+                                                                const float* py, const float* pz,
+                                                                const float* soa, std::size_t n,
+                                                                double* out) {
+  const float* cx = soa;
+  const float* cy = soa + n;
+  const float* cz = soa + 2 * n;
+  const float* t = soa + 3 * n;
+  const __m256 ir2 = _mm256_set1_ps(inv_r2);
+  __m256d lo0 = _mm256_setzero_pd();
+  __m256d lo1 = lo0;
+  __m256d lo2 = lo0;
+  __m256d lo3 = lo0;
+  __m256d hi0 = lo0;
+  __m256d hi1 = lo0;
+  __m256d hi2 = lo0;
+  __m256d hi3 = lo0;
+  for (std::size_t c0 = 0; c0 < n; c0 += 8 * kNearChunk) {
+    const std::size_t c1 = std::min(n, c0 + 8 * kNearChunk);
+    __m256 part0 = _mm256_setzero_ps();
+    __m256 part1 = part0;
+    __m256 part2 = part0;
+    __m256 part3 = part0;
+    for (std::size_t i = c0; i < c1; i += 8) {
+      const __m256 bx = _mm256_loadu_ps(cx + i);
+      const __m256 by = _mm256_loadu_ps(cy + i);
+      const __m256 bz = _mm256_loadu_ps(cz + i);
+      const __m256 bt = _mm256_loadu_ps(t + i);
+      part0 = _mm256_add_ps(
+          part0, ball_term_avx2<kInverse>(px + 0, py + 0, pz + 0, bx, by, bz, bt, ir2));
+      part1 = _mm256_add_ps(
+          part1, ball_term_avx2<kInverse>(px + 1, py + 1, pz + 1, bx, by, bz, bt, ir2));
+      part2 = _mm256_add_ps(
+          part2, ball_term_avx2<kInverse>(px + 2, py + 2, pz + 2, bx, by, bz, bt, ir2));
+      part3 = _mm256_add_ps(
+          part3, ball_term_avx2<kInverse>(px + 3, py + 3, pz + 3, bx, by, bz, bt, ir2));
+    }
+    widen_add(lo0, hi0, part0);
+    widen_add(lo1, hi1, part1);
+    widen_add(lo2, hi2, part2);
+    widen_add(lo3, hi3, part3);
+  }
+  out[0] = lane_total(lo0, hi0);
+  out[1] = lane_total(lo1, hi1);
+  out[2] = lane_total(lo2, hi2);
+  out[3] = lane_total(lo3, hi3);
+}
+#endif
+
+// ball_point_sum at `count` points (px, py, pz: their coordinates): the same sums.
+void ball_point_sums(bool inverse, float inv_r2, const float* px, const float* py, const float* pz,
+                     std::size_t count, const float* soa, std::size_t n, double* out);
+
 double ball_point_sum(bool inverse, float inv_r2, float px, float py, float pz, const float* soa,
                       std::size_t n) {
 #ifdef SB_METABALLS_AVX2
@@ -688,6 +778,23 @@ double ball_point_sum(bool inverse, float inv_r2, float px, float py, float pz, 
   }
 #endif
   return ball_point_sum_body(inverse, inv_r2, px, py, pz, soa, n);
+}
+
+void ball_point_sums(bool inverse, float inv_r2, const float* px, const float* py, const float* pz,
+                     std::size_t count, const float* soa, std::size_t n, double* out) {
+  std::size_t q = 0;
+#ifdef SB_METABALLS_AVX2
+  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  if (avx2) {
+    for (; q + 4 <= count; q += 4) {
+      (inverse ? ball_point_sums4_avx2<true>
+               : ball_point_sums4_avx2<false>)(inv_r2, px + q, py + q, pz + q, soa, n, out + q);
+    }
+  }
+#endif
+  for (; q < count; ++q) {
+    out[q] = ball_point_sum(inverse, inv_r2, px[q], py[q], pz[q], soa, n);
+  }
 }
 
 // Sum over the listed metaballs of T / (1 + d^2) at the 8 corners of [lo, hi] (bit 0: x, 1: y,
@@ -774,6 +881,42 @@ __attribute__((target("avx2,fma"))) inline __m256i lanes_ps(unsigned bits) {
 // evaluate_block's scans of the loose values, 8 points (one row) at a time, with the same
 // comparisons as its portable loops: the largest |v| over the held points; per row the held
 // points whose stored (float) value is not farther than `bound` from K.
+// Adds the trilinear interpolant of the corner values f (bit 0: x, 1: y, 2: z) at the held
+// points of a block of n points per axis; per row the interpolant at both ends, then the points
+// in between, in the operations and order of the portable loop in evaluate_block (the same sums).
+__attribute__((target("avx2,fma"))) void add_trilinear_avx2(const std::array<double, 8>& f,
+                                                            const Eigen::Vector3i& n,
+                                                            const std::uint8_t* held, double* v) {
+  alignas(32) double tx[kB] = {};
+  for (int i = 0; i < n.x(); ++i) {
+    tx[i] = n.x() > 1 ? static_cast<double>(i) / (n.x() - 1) : 0.0;
+  }
+  const __m256d tx0 = _mm256_load_pd(tx);
+  const __m256d tx1 = _mm256_load_pd(tx + 4);
+  for (int k = 0; k < n.z(); ++k) {
+    const double tz = n.z() > 1 ? static_cast<double>(k) / (n.z() - 1) : 0.0;
+    for (int j = 0; j < n.y(); ++j) {
+      if (held[j + kB * k] == 0) {
+        continue;
+      }
+      const double ty = n.y() > 1 ? static_cast<double>(j) / (n.y() - 1) : 0.0;
+      const double a0 = f[0] + ty * (f[2] - f[0]);
+      const double a1 = f[4] + ty * (f[6] - f[4]);
+      const double b0 = f[1] + ty * (f[3] - f[1]);
+      const double b1 = f[5] + ty * (f[7] - f[5]);
+      const double a = a0 + tz * (a1 - a0);
+      const double d = (b0 + tz * (b1 - b0)) - a;
+      const __m256d va = _mm256_set1_pd(a);
+      const __m256d vd = _mm256_set1_pd(d);
+      double* row = v + kB * (j + kB * k);
+      _mm256_storeu_pd(row, _mm256_add_pd(_mm256_loadu_pd(row),
+                                          _mm256_add_pd(va, _mm256_mul_pd(tx0, vd))));
+      _mm256_storeu_pd(row + 4, _mm256_add_pd(_mm256_loadu_pd(row + 4),
+                                              _mm256_add_pd(va, _mm256_mul_pd(tx1, vd))));
+    }
+  }
+}
+
 __attribute__((target("avx2,fma"))) double max_abs_rows_avx2(const double* v,
                                                              const std::uint8_t* held) {
   const __m256d sign = _mm256_set1_pd(-0.0);
@@ -1766,12 +1909,21 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       for (std::size_t c = 0; c < 8; ++c) {
         f[c] = blk.far[c] + blk.mid_far[c];
       }
+#ifdef SB_METABALLS_AVX2
+      static const bool avx2_far =
+          __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+      if (avx2_far) {
+        add_trilinear_avx2(f, n, held.data(), v.data());
+      }
+#else
+      constexpr bool avx2_far = false;
+#endif
       // Linear along x: per row the interpolant at both ends, then the points in between.
       std::array<double, kB> tx{};
       for (int i = 0; i < n.x(); ++i) {
         tx[static_cast<std::size_t>(i)] = n.x() > 1 ? static_cast<double>(i) / (n.x() - 1) : 0.0;
       }
-      for (int k = 0; k < n.z(); ++k) {
+      for (int k = 0; k < n.z() && !avx2_far; ++k) {
         const double tz = n.z() > 1 ? static_cast<double>(k) / (n.z() - 1) : 0.0;
         for (int j = 0; j < n.y(); ++j) {
           const double ty = n.y() > 1 ? static_cast<double>(j) / (n.y() - 1) : 0.0;
@@ -1964,18 +2116,32 @@ double Polygoniser::State::mid_correction(std::size_t b, const std::uint16_t* pt
   for (const auto idx : blk.mid_lines) {
     lines.push_back(near_line(model.lines[idx], box.lo));
   }
+  // The points' coordinates relative to the corner, then the metaballs' sums at all of them.
+  thread_local std::vector<float> pxyz;
+  pxyz.resize(3 * count);
+  float* px = pxyz.data();
+  float* py = px + count;
+  float* pz = py + count;
+  for (std::size_t q = 0; q < count; ++q) {
+    const int s = pts[q];
+    px[q] = h * static_cast<float>(s % kB);
+    py[q] = h * static_cast<float>((s / kB) % kB);
+    pz[q] = h * static_cast<float>(s / (kB * kB));
+  }
+  if (np > 0) {
+    ball_point_sums(inverse, inv_r2, px, py, pz, count, soa.data(), np, out);
+  } else {
+    std::fill(out, out + count, 0.0);
+  }
   double mid_max = 0.0;
   for (std::size_t q = 0; q < count; ++q) {
     const int s = pts[q];
     const int i = s % kB;
     const int j = (s / kB) % kB;
     const int k = s / (kB * kB);
-    const float px = h * static_cast<float>(i);
-    const float py = h * static_cast<float>(j);
-    const float pz = h * static_cast<float>(k);
-    double sum = np > 0 ? ball_point_sum(inverse, inv_r2, px, py, pz, soa.data(), np) : 0.0;
+    double sum = out[q];
     if (!lines.empty()) {
-      sum += line_point_sum(inverse, inv_r2, px, py, pz, lines);
+      sum += line_point_sum(inverse, inv_r2, px[q], py[q], pz[q], lines);
     }
     mid_max = std::max(mid_max, sum);
     out[q] = sum - trilinear(blk.mid_far, n, i, j, k);
