@@ -99,6 +99,35 @@
 // tuned on that benchmark: 300 and 3000 both cost more than 1000 (more loose sums, or more
 // uncertain points and far corners).
 //
+// Why 16 ms at 1000 and 128^3 needs another method (measured and worked out on 2026-12-18). That
+// surface has 72 thousand vertices; 1397 of the 2261 active blocks hold some of it; 97 thousand
+// points need strict values. Per block, 31 metaballs are near for the loose values and 940 of the
+// 1000 are "mid": strict values and vertex gradients are exact sums over about 940 metaballs at
+// about 170 thousand points, a quarter of the time; the rest is spread over every phase (one
+// thread: intervals 6.5 ms, setting up the block array 5 ms, evaluation 55, crossings 8, vertices
+// 31, triangles 13, assembly 13; page faults about 7% of it all). The mid set is that large
+// because the strict budget (1.75e-4 on a field of about 4.5, i.e. 4e-5 of it) is small against
+// the trilinear bound of a single metaball d units away from an 8-cell block (about 56 / d^4: 7e-5
+// even 30 units away). Loosening does little: 4 times the budget leaves 855 mid metaballs, 16
+// times 659, 64 times 337, 256 times 94. Worked out and not built, since none removes enough:
+//   - tricubic interpolation from a lattice of block corners shared by all blocks: its bound
+//     (fourth derivatives: several thousand T / d^6 at that spacing) needs every metaball within
+//     about 90 units summed exactly;
+//   - a kernel split with a Gaussian-screened near part (as Ewald sums do; screening length 2 to
+//     4 units, near part cut at 4 of them): the smooth far part's fourth derivatives need a
+//     lattice finer than the grid itself for 1e-4;
+//   - trilinear interpolation of the far part less its quadratic Taylor term at the block centre:
+//     the remainder's bound (third derivatives, 72 T / (1 + d^2)^2.5) is no smaller while H / d
+//     is 0.2 to 0.5;
+//   - an interpolation-based fast multipole method (Chebyshev nodes on the targets, a hierarchy
+//     of blocks): 4e-5 needs 6 to 7 nodes per axis, 216 to 343 nodes per block against about 120
+//     strict points and vertices per block, and with 1000 sources compressing them gains nothing.
+// The sums themselves are what a GPU does well (1.6e8 terms are about a millisecond there).
+// At 100 and 64^3 the parallel phases (evaluation, vertices, triangles) run 1.6 times faster on
+// two threads; the intervals (27 superblocks), crossings and assembly, 0.6 ms of the 2.4, not at
+// all. Handing out items in chunks, finding crossings and marking used vertices in parallel, made
+// no difference measurable on this machine; nor did four-vertex gradient sums (register spills).
+//
 // Error. A vertex on a crossing edge is the linear interpolation of the edge's two grid values,
 // as in the brute force. If each value is within e of the exact one and they differ by delta,
 // the vertex is within e / (delta - 2e) of the edge's exact crossing (the brute-force vertex),
