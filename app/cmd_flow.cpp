@@ -6,6 +6,7 @@
 // pastes the open patch --source onto the mesh (cut_paste.h). Bad parameters exit with code 2.
 #include <spdlog/spdlog.h>
 
+#include <chrono>
 #include <cmath>
 #include <iostream>
 #include <limits>
@@ -29,6 +30,9 @@
 
 namespace sb::app {
 namespace {
+
+// How often a long flow reports its progress on stderr (not with --json).
+constexpr auto kProgressInterval = std::chrono::seconds(5);
 
 namespace flow = modeling::flow;
 
@@ -269,6 +273,31 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
     };
 
     flow::MeshEditor editor(mesh);
+    // Progress on stderr while a flow runs long (a blend onto a primitive much larger than the
+    // mesh grows it for minutes): after the first few seconds, a line every few seconds.
+    const std::size_t vertices0 = mesh.n_vertices();
+    const std::size_t splits0 = editor.splits();
+    const std::size_t collapses0 = editor.collapses();
+    const auto started = std::chrono::steady_clock::now();
+    auto next_report = started + kProgressInterval;
+    const auto progress = [&](const flow::FlowRunReport& so_far, const flow::FlowStepReport& step) {
+      const auto now = std::chrono::steady_clock::now();
+      if (now < next_report) {
+        return;
+      }
+      next_report = now + kProgressInterval;
+      // Each split adds a vertex, each collapse removes one.
+      const std::size_t vertices =
+          vertices0 + (editor.splits() - splits0) - (editor.collapses() - collapses0);
+      std::cerr << "flow " << o->op << ": " << so_far.steps << " of at most " << o->max_steps
+                << " steps, " << vertices
+                << " vertices (" << step.active_after << " moving), "
+                << static_cast<long>(std::chrono::duration<double>(now - started).count())
+                << " s\n";
+    };
+    if (!ctx.global->json) {
+      fp.on_step = progress;
+    }
     flow::FlowRunReport run;
     std::optional<flow::CutReport> cut;
     std::optional<flow::StitchReport> stitched;
@@ -290,6 +319,9 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
         const auto step = tool.step(editor, to);
         run.time_s += step.dt_s;
         run.max_active = std::max(run.max_active, step.evaluated);
+        if (fp.on_step) {
+          fp.on_step(run, step);
+        }
         if ((tool.snapshot().p_surface_m - to).norm() < 1e-3 * mean_edge) {
           run.at_rest = true;
           break;

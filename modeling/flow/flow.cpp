@@ -709,10 +709,16 @@ FlowRunReport run_flow(MeshEditor& editor, const VelocityFn& velocity, const Flo
     run.max_active = std::max(run.max_active, step.evaluated);
     if (step.at_rest) {
       run.at_rest = true;
+    } else {
+      run.time_s += step.dt_s;
+      ++run.steps;
+    }
+    if (params.on_step) {
+      params.on_step(run, step);
+    }
+    if (run.at_rest) {
       break;
     }
-    run.time_s += step.dt_s;
-    ++run.steps;
   }
   return run;
 }

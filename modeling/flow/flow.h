@@ -51,6 +51,9 @@ struct RemeshParams {
   int max_split_passes = 8;
 };
 
+struct FlowRunReport;
+struct FlowStepReport;
+
 struct FlowParams {
   RemeshParams remesh;
   bool remesh_enabled = true;
@@ -70,6 +73,9 @@ struct FlowParams {
   // Baseline for benchmarks: evaluate and remesh every vertex of the mesh each step, as a
   // global method would (the active flags are then ignored).
   bool whole_mesh = false;
+  // Called by run_flow (so by every operation built on it) after each step, on the flow's
+  // thread, with the run so far and that step: for progress output. Empty: nothing is called.
+  std::function<void(const FlowRunReport& run, const FlowStepReport& step)> on_step;
 };
 
 // Throws std::invalid_argument naming the field when a parameter is out of range.

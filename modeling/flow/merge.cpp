@@ -356,6 +356,11 @@ MergingRunReport run_flow_merging(MeshEditor& editor, const VelocityFn& velocity
     if (!step.at_rest) {
       run.time_s += step.dt_s;
       ++run.steps;
+    }
+    if (flow.on_step) {
+      flow.on_step(run, step);
+    }
+    if (!step.at_rest) {
       quiet_steps = tracker.detect_and_freeze(editor, editor.active_vertices()) > 0
                         ? 0
                         : quiet_steps + 1;

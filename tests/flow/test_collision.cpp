@@ -338,10 +338,21 @@ TEST(Merge, BlendingATorusOntoASphereClosesAHandle) {
   torus.minor_radius_m = 0.15;  // the ring pierces the sphere twice; the outer arc is a handle
   ShapeFlowParams sf;
   sf.speed_m_per_s = 0.5;
+  // Progress is reported after every step of the merging run too.
+  FlowParams fp = primitive_flow();
+  int last_reported = -1;
+  std::size_t reports = 0;
+  fp.on_step = [&](const FlowRunReport& so_far, const FlowStepReport&) {
+    EXPECT_GE(so_far.steps, last_reported);
+    last_reported = so_far.steps;
+    ++reports;
+  };
   ed.begin_change("blend");
-  const auto run = apply_primitive_merging(ed, torus, PrimitiveOp::kBlend, sf, primitive_flow());
+  const auto run = apply_primitive_merging(ed, torus, PrimitiveOp::kBlend, sf, fp);
   ed.commit_change();
   EXPECT_TRUE(run.flow.at_rest);
+  EXPECT_EQ(last_reported, run.flow.steps);
+  EXPECT_GE(reports, static_cast<std::size_t>(run.flow.steps));
   EXPECT_EQ(run.merges, 1u) << to_string(run.last_merge);
   EXPECT_TRUE(valid_closed_oriented(mesh));
   const auto info = compacted_info(mesh);

@@ -206,10 +206,21 @@ TEST(Flow, RegionComesToRestAndEmpties) {
     if ((q.normalized() - pole).norm() > 0.5) return Eigen::Vector3d::Zero().eval();
     return Eigen::Vector3d(std::max(0.0, 1.2 - q.norm()) * q.normalized());
   };
+  // Progress: one call per step with the run so far; the last is the step that found the
+  // region at rest.
+  std::vector<std::pair<int, bool>> calls;
+  p.on_step = [&](const FlowRunReport& so_far, const FlowStepReport& step) {
+    calls.emplace_back(so_far.steps, step.at_rest);
+  };
   ed.begin_change("rest");
   for (const VertexHandle v : ed.vertices_in_ball(pole, 0.5)) ed.set_active(v, true);
   const auto run = run_flow(ed, vel, p, 5000);
   ed.commit_change();
+  ASSERT_EQ(calls.size(), static_cast<std::size_t>(run.steps) + 1);
+  for (int i = 0; i < run.steps; ++i) {
+    EXPECT_EQ(calls[static_cast<std::size_t>(i)], std::make_pair(i + 1, false));
+  }
+  EXPECT_EQ(calls.back(), std::make_pair(run.steps, true));
   EXPECT_TRUE(run.at_rest) << run.steps << " steps, t = " << run.time_s << ", max active "
                            << run.max_active << ", now " << ed.active_vertices().size();
   EXPECT_TRUE(ed.active_vertices().empty());
