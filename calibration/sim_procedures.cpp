@@ -88,6 +88,7 @@ class Plan final : public hs::UserPlan {
     for (int h = 0; h < kHands; ++h) {
       if (passive_[h]) {
         out.hands[h].T_world_hand = true_hand_world(h);
+        out.hands[h].relaxed = true;  // a limp arm carries none of its weight
         continue;
       }
       Eigen::Isometry3d t = commanded(h, t_ns);
@@ -321,13 +322,21 @@ std::map<std::string, DeviceIdentity> sim_identities(const hs::SimConfig& config
   return ids;
 }
 
+// The procedures' plan places the wrists (its marks and comfort points are wrist points, its
+// corrections follow the true wrist), so their virtual user puts the wrist, not the tracker, at
+// its targets.
+hs::SimConfig wrist_placing(hs::SimConfig c) {
+  c.user.places_tracker = false;
+  return c;
+}
+
 class SimCalibrationSession::Impl {
  public:
   Impl(const hs::SimConfig& config, const ProcedureOptions& options, Guidance guidance)
       : config_(config),
         opt_(options),
         guide_(std::move(guidance)),
-        sim_(clock_, config),
+        sim_(clock_, wrist_placing(config)),
         plan_(&sim_),
         recorder_(&sim_, static_cast<std::size_t>(std::max(options.window_s, options.gravity_window_s) * kLoopRateHz) + 16),
         rng_(options.seed) {

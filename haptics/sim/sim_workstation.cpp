@@ -192,9 +192,21 @@ class SimWorkstation::Impl {
     Eigen::Vector3d v = Eigen::Vector3d::Zero();
     Eigen::Quaterniond q = Eigen::Quaterniond::Identity();  // wrist orientation, base frame
     GloveAngles angles{};
+    // The fraction of the arm's weight the user carries, learned (step()). It starts at all of
+    // it: at the start nothing else holds the arm (the loop's forces ramp in).
+    double carried = 0.0;
   };
 
   explicit Impl(SimWorkstation* owner);
+
+  // Where the user puts its wrist (base frame) for a hand target: the target is the tracker's
+  // pose unless VirtualUserParameters::places_tracker is off.
+  Eigen::Isometry3d wrist_target(int h, const HandTarget& t) const noexcept {
+    const SimConfig& c = owner_->config_;
+    const Eigen::Isometry3d T_base_target = c.mounts[h].T_world_base.inverse() * t.T_world_hand;
+    return c.user.places_tracker ? Eigen::Isometry3d(T_base_target * c.mounts[h].T_wrist_tracker.inverse())
+                                 : T_base_target;
+  }
 
   bool active(SimDevice d, FaultKind k) const noexcept {
     const std::int64_t now = owner_->clock_.now_ns();
@@ -320,11 +332,12 @@ SimWorkstation::Impl::Impl(SimWorkstation* owner) : owner_(owner) {
     owner->plan_->targets_at(sim_t_ns_, targets_);
   }
   for (int h = 0; h < kHands; ++h) {
-    const Eigen::Isometry3d T_base_hand =
-        c.mounts[h].T_world_base.inverse() * targets_.hands[h].T_world_hand;
+    const Eigen::Isometry3d T_base_hand = wrist_target(h, targets_.hands[h]);
     arm_[h].p = T_base_hand.translation();
     arm_[h].q = Eigen::Quaterniond(T_base_hand.linear());
     arm_[h].angles = targets_.hands[h].angles_rad;
+    arm_[h].carried = c.user.load_adaptation_time_constant_s > 0.0 ? 1.0 : 0.0;
+    owner->truth_.arms[h].carried_weight_fraction = arm_[h].carried;
     owner->truth_.arms[h].wrist_base_m = arm_[h].p;
     owner->truth_.arms[h].orientation_base = arm_[h].q;
     owner->truth_.arms[h].angles_rad = arm_[h].angles;
@@ -349,16 +362,38 @@ void SimWorkstation::Impl::step(std::int64_t t_ns, double dt) noexcept {
   for (int h = 0; h < kHands; ++h) {
     ArmState& a = arm_[h];
     const ArmDynamics& dyn = owner_->dynamics_[h];
-    const Eigen::Isometry3d T_base_target =
-        c.mounts[h].T_world_base.inverse() * targets_.hands[h].T_world_hand;
-    Eigen::Vector3d f_user =
-        u.stiffness_n_per_m * (T_base_target.translation() - a.p) - u.damping_n_s_per_m * a.v;
-    if (f_user.norm() > u.max_force_n) {
+    const Eigen::Isometry3d T_base_target = wrist_target(h, targets_.hands[h]);
+    const HandTarget& ht = targets_.hands[h];
+    const Eigen::Vector3d f_grav = dyn.gravity_load_n(a.p);
+    // The user carries its arm as a person does: a feed-forward of the arm's own gravity load
+    // (its shape over the workspace is the arm's: a person knows its arm), scaled by how much
+    // of it the user has found it must carry. That fraction is an integral of the position
+    // error along the load, with a time constant of a few hundred ms, bounded to [0, 1]: the
+    // user carries at most its whole arm and never learns to push the arm down. Learning only
+    // this one number, and only along gravity, is deliberate: an integral on the whole error
+    // would, within the same few hundred ms, cancel every force the system means the user to
+    // feel (the sphere's and the clay's resistance, the rake's and the flow tools' contact,
+    // the attractors and the guidance), and the hand would go through a surface to its target.
+    // This way a contact changes at most the carried fraction of the weight (about 15 N), only
+    // its vertical part, and with gravity compensation none (the fraction sits at its bound).
+    const Eigen::Vector3d e = T_base_target.translation() - a.p;
+    const Eigen::Vector3d f_carry = ht.relaxed ? Eigen::Vector3d::Zero() : Eigen::Vector3d(-a.carried * f_grav);
+    Eigen::Vector3d f_user = ht.relaxed ? Eigen::Vector3d(-u.damping_n_s_per_m * a.v)
+                                            : Eigen::Vector3d(u.stiffness_n_per_m * e - u.damping_n_s_per_m * a.v + f_carry);
+    const bool saturated = f_user.norm() > u.max_force_n;
+    if (saturated) {
       f_user *= u.max_force_n / f_user.norm();
+    }
+    // The base frame's +y is up.
+    if (!ht.relaxed && !saturated && u.load_adaptation_time_constant_s > 0.0 && f_grav.y() < -1e-6) {
+      // d(carried)/dt = (the fraction of the weight missing in the vertical balance) / tau: a
+      // hand sagging by (1 - carried) load / k is pulled back with time constant tau. Only the
+      // vertical error teaches it, so a sideways push teaches nothing.
+      const double missing = -u.stiffness_n_per_m * e.y() / f_grav.y();
+      a.carried = std::clamp(a.carried + missing * dt / u.load_adaptation_time_constant_s, 0.0, 1.0);
     }
     const Eigen::Vector3d f_act =
         wrist_force_[h]->connected() ? wrist_force_[h]->force_n_ : Eigen::Vector3d::Zero();
-    const Eigen::Vector3d f_grav = dyn.gravity_load_n(a.p);
     Eigen::Vector3d f = f_user + f_act + f_grav - dyn.parameters().damping_n_s_per_m * a.v;
     // Joint limits: a stiff stop at the reach and at the base.
     const double r = a.p.norm();
@@ -390,6 +425,7 @@ void SimWorkstation::Impl::step(std::int64_t t_ns, double dt) noexcept {
     tr.velocity_base_m_per_s = a.v;
     tr.orientation_base = a.q;
     tr.user_force_base_n = f_user;
+    tr.carried_weight_fraction = a.carried;
     tr.actuator_force_base_n = f_act;
     tr.gravity_load_base_n = f_grav;
     tr.angles_rad = a.angles;

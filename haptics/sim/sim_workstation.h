@@ -6,7 +6,11 @@
 //   loop writes, by gravity, by joint friction and by the virtual user.
 // - A virtual user whose hands are impedance-controlled toward targets (a UserPlan: a script,
 //   or mouse and keyboard later), so the system's forces really move or resist the hands, and
-//   whose fingers follow glove-angle targets against the finger pull actuators.
+//   whose fingers follow glove-angle targets against the finger pull actuators. Like a person
+//   it carries its arm: it learns, in a few hundred milliseconds, how much of the arm's weight
+//   the workstation leaves to it (all without gravity compensation, none with it), so its
+//   hands reach their targets either way. A target is where it puts the hand's tracker: where
+//   the system, calibrated, sees and draws the hand.
 // - Per hand a wrist tracker, a 22-angle glove (raw 8-bit sensor counts plus angles, with
 //   noise), a wrist force actuator, finger pull actuators and buttons; a head tracker.
 // - Mounting offsets of every tracker (arm base in the world, tracker on the wrist, head tracker
@@ -79,9 +83,13 @@ struct SimFault {
 };
 
 struct HandTarget {
+  // The hand's pose: its tracker's (VirtualUserParameters::places_tracker), else the wrist's.
   Eigen::Isometry3d T_world_hand = Eigen::Isometry3d::Identity();
   GloveAngles angles_rad{};
   std::uint32_t buttons = 0;
+  // The user lets the arm go limp (as the gravity calibration asks): it carries none of the
+  // arm's weight and learns nothing; T_world_hand should then follow the hand.
+  bool relaxed = false;
 };
 
 struct UserTargets {
@@ -100,6 +108,17 @@ struct VirtualUserParameters {
   double stiffness_n_per_m = 500.0;  // impedance of the arm holding the hand at its target
   double damping_n_s_per_m = 35.0;
   double max_force_n = 60.0;         // what a person pushes with, at most
+  // How fast the user learns how much of its arm's weight it carries itself (all of it without
+  // gravity compensation, none with a good one): the time constant of an integral on the
+  // hand's position error along the arm's gravity load. It learns only that fraction of the
+  // weight, bounded to [0, 1], never a contact force (sim_workstation.cpp says why). 0: no
+  // learning, a pure impedance spring that carries nothing, so the hand sags under any load
+  // the workstation does not carry.
+  double load_adaptation_time_constant_s = 0.0;
+  // A hand target is where the user puts the hand's tracker, as a person puts the hand where
+  // the system draws it (with a calibration, where the trackers are; the tracker sits a few
+  // centimetres from the wrist). Off: the target is the wrist's pose.
+  bool places_tracker = false;
   double orientation_time_constant_s = 0.05;
   double finger_stiffness_n = 15.0;  // pull that straightens a fully curled finger
   double finger_time_constant_s = 0.04;
@@ -148,6 +167,8 @@ struct ArmTruth {
   Eigen::Vector3d user_force_base_n = Eigen::Vector3d::Zero();
   Eigen::Vector3d actuator_force_base_n = Eigen::Vector3d::Zero();
   Eigen::Vector3d gravity_load_base_n = Eigen::Vector3d::Zero();
+  // The fraction of its arm's weight the user has learned to carry (user_force_base_n holds it).
+  double carried_weight_fraction = 0.0;
   GloveAngles angles_rad{};
   FingerForces finger_pull_n{};
 };

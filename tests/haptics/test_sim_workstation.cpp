@@ -95,17 +95,126 @@ TEST(SimWorkstation, MountsAreConfigurable) {
   EXPECT_LT((s.T_ref_tracker.translation() - (a.wrist_base_m + a.orientation_base * Eigen::Vector3d(0, 0.1, 0))).norm(), 1e-9);
 }
 
-TEST(SimWorkstation, WithoutForceTheArmSagsUnderItsGravityLoadAgainstTheUser) {
+// The virtual user that carries its arm (load adaptation, 0.3 s) and places its tracker.
+SimConfig carrying_user() {
+  SimConfig c;
+  c.user.load_adaptation_time_constant_s = 0.3;
+  c.user.places_tracker = true;
+  return c;
+}
+
+// Where the wrist goes for the rest target (base frame).
+Eigen::Vector3d rest_target_base(const SimWorkstation& sim, int hand) {
+  const ArmMount& m = sim.config().mounts[hand];
+  const Eigen::Isometry3d T_base_target = m.T_world_base.inverse() * rest_targets().hands[hand].T_world_hand;
+  return (sim.config().user.places_tracker ? Eigen::Isometry3d(T_base_target * m.T_wrist_tracker.inverse())
+                                           : T_base_target)
+      .translation();
+}
+
+// Runs the simulation for `seconds` in 1 ms steps; each step the wrist actuator pushes with
+// push(truth) (a stand-in for the haptic loop).
+template <class Push>
+void run_pushing(VirtualClock& clock, SimWorkstation& sim, int hand, double seconds, Push push) {
+  auto dev = sim.devices();
+  for (int i = 0; i < static_cast<int>(seconds * 1000.0); ++i) {
+    sim.sync();
+    ASSERT_TRUE(dev.hands[hand].wrist_force->write(push(sim.ground_truth().arms[hand]), clock.now_ns()));
+    clock.advance_ns(kMs);
+  }
+  sim.sync();
+}
+
+TEST(SimWorkstation, WithoutLoadAdaptationTheArmSagsUnderItsGravityLoadAgainstTheUser) {
   VirtualClock clock;
-  SimWorkstation sim(clock, {});
-  const Eigen::Vector3d target = sim.config().mounts[kRightHand].T_world_base.inverse() *
-                                 rest_targets().hands[kRightHand].T_world_hand.translation();
+  SimConfig c;
+  c.user.load_adaptation_time_constant_s = 0.0;  // the pure impedance spring
+  SimWorkstation sim(clock, c);
+  const Eigen::Vector3d target = rest_target_base(sim, kRightHand);
   clock.advance_ns(2000 * kMs);
   sim.sync();
   const auto& a = sim.ground_truth().arms[kRightHand];
   // Equilibrium: user force balances gravity, the hand sits below its target.
   EXPECT_NEAR((a.user_force_base_n + a.gravity_load_base_n).norm(), 0.0, 0.05);
   EXPECT_LT(a.wrist_base_m.y(), target.y() - 0.01);
+  EXPECT_EQ(a.carried_weight_fraction, 0.0);
+}
+
+TEST(SimWorkstation, TheUserCarriesItsArmAndHoldsTheHandAtItsTargetWithoutCompensation) {
+  VirtualClock clock;
+  SimWorkstation sim(clock, carrying_user());
+  for (int h = 0; h < kHands; ++h) {
+    // A hand that starts sagging (as after a relaxed arm) learns to carry the weight again.
+    clock.advance_ns(3000 * kMs);
+    sim.sync();
+    const auto& a = sim.ground_truth().arms[h];
+    EXPECT_LT((a.wrist_base_m - rest_target_base(sim, h)).norm(), 0.001) << hand_name(h);
+    EXPECT_NEAR(a.carried_weight_fraction, 1.0, 0.02);
+    EXPECT_NEAR((a.user_force_base_n + a.gravity_load_base_n).norm(), 0.0, 0.3);
+  }
+}
+
+TEST(SimWorkstation, WithGravityCompensationTheUserLearnsToCarryNothingAndStillHoldsItsTarget) {
+  VirtualClock clock;
+  SimWorkstation sim(clock, carrying_user());
+  const ArmDynamics& dyn = sim.arm_dynamics(kLeftHand);
+  // Compensation ramped in over 0.3 s, as the guard ramps a force in.
+  int step = 0;
+  run_pushing(clock, sim, kLeftHand, 3.0, [&](const ArmTruth& a) {
+    return Eigen::Vector3d(-std::min(1.0, ++step / 300.0) * dyn.gravity_load_n(a.wrist_base_m));
+  });
+  const auto& a = sim.ground_truth().arms[kLeftHand];
+  EXPECT_LT((a.wrist_base_m - rest_target_base(sim, kLeftHand)).norm(), 0.001);
+  EXPECT_LT(a.carried_weight_fraction, 0.02);
+  EXPECT_LT(a.user_force_base_n.norm(), 0.3);  // the compensation carries the arm
+}
+
+TEST(SimWorkstation, TheUserLearnsOnlyItsArmsWeightNotAContactForce) {
+  // A contact pushing the hand up (a surface pressed from above) and one pushing it sideways
+  // still hold the hand off its target after seconds: with compensation fully, without it
+  // less the weight the user stops carrying (at most all of it).
+  const double contact_n = 25.0;
+  for (const bool compensated : {true, false}) {
+    for (const Eigen::Vector3d dir : {Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()}) {
+      VirtualClock clock;
+      SimWorkstation sim(clock, carrying_user());
+      const ArmDynamics& dyn = sim.arm_dynamics(kRightHand);
+      run_pushing(clock, sim, kRightHand, 4.0, [&](const ArmTruth& a) {
+        const Eigen::Vector3d comp = compensated ? Eigen::Vector3d(-dyn.gravity_load_n(a.wrist_base_m)) : Eigen::Vector3d::Zero();
+        return Eigen::Vector3d(comp + contact_n * dir);
+      });
+      const auto& a = sim.ground_truth().arms[kRightHand];
+      const double moved = (a.wrist_base_m - rest_target_base(sim, kRightHand)).dot(dir);
+      const double k = sim.config().user.stiffness_n_per_m;
+      const double weight_n = a.gravity_load_base_n.norm();
+      const double least = compensated || dir.y() == 0.0 ? contact_n : contact_n - weight_n;
+      EXPECT_GT(moved, 0.95 * least / k) << "compensated " << compensated << " dir " << dir.transpose();
+      if (compensated) {
+        EXPECT_LT(a.carried_weight_fraction, 0.02);
+      }
+      // At rest: user, gravity and actuator balance.
+      EXPECT_NEAR((a.user_force_base_n + a.gravity_load_base_n + a.actuator_force_base_n).norm(), 0.0, 0.3);
+    }
+  }
+}
+
+TEST(SimWorkstation, ARelaxedArmCarriesNothing) {
+  struct Limp final : UserPlan {
+    void targets_at(std::int64_t, UserTargets& out) const noexcept override {
+      out = rest_targets();
+      for (auto& h : out.hands) h.relaxed = true;
+    }
+  } limp;
+  VirtualClock clock;
+  SimWorkstation sim(clock, carrying_user());
+  sim.set_plan(&limp);
+  clock.advance_ns(200 * kMs);
+  sim.sync();
+  const auto& a = sim.ground_truth().arms[kLeftHand];
+  // Falling: the user's force is only its damping, against the fall.
+  EXPECT_LT(a.velocity_base_m_per_s.y(), -0.05);
+  EXPECT_NEAR(a.user_force_base_n.y(), -sim.config().user.damping_n_s_per_m * a.velocity_base_m_per_s.y(), 0.01);
+  EXPECT_EQ(a.carried_weight_fraction, 1.0);  // what it learned stays for when it takes the arm again
 }
 
 TEST(SimWorkstation, ActuatorForceMovesTheHandAndTheUserResists) {
