@@ -19,7 +19,8 @@
 //      by strokes in the air and embosses and drills a bank by surface flow (scripted sessions:
 //      the flow.tool event's drill, blend and emboss).
 // Steps 1, 2, 4 and 5 run the same subcommands a user would (this executable, spawned), each
-// writing its JSON report to DIR/reports/.
+// writing its JSON report to DIR/reports/. Every scripted session runs with the calibration of
+// step 1 (or --calibration), as a person calibrates first and then works.
 #include <spdlog/spdlog.h>
 
 #include <fcntl.h>
@@ -167,10 +168,11 @@ int run_demo(const DemoOptions& o, const GlobalOptions& global) {
   //    (docs/sketching.md) on the simulated workstation: six balls and four metalines, a
   //    skeleton of thirteen joints, a wave of the right paw in four key frames; the script
   //    renders stereo frames while sketching and of the wave, and its model is shown again.
-  say("the scripted sessions below were authored for the workstation as mounted: they run on its "
-      "nominal tracker frames, without gravity compensation (script --nominal)");
+  //    Like every scripted session below it runs with the calibration of step 1, as a person
+  //    calibrates first and then works (the virtual user carries its arms' weight where the
+  //    compensation does not).
   say("sketching a teddy bear with both hands and making it wave (examples/scripts/sketch-teddy.json)");
-  run_step("sketch", {"script", (examples / "scripts" / "sketch-teddy.json").string(), "--nominal", "--out",
+  run_step("sketch", {"script", (examples / "scripts" / "sketch-teddy.json").string(), "--calibration", calib, "--out",
                       (out / "sketch").string()},
            reports / "sketch.json");
   run_step("render sketch", {"render", (out / "sketch" / "sketch_mesh.obj").string(), "--fit",
@@ -206,34 +208,34 @@ int run_demo(const DemoOptions& o, const GlobalOptions& global) {
   //    through the haptic loop and the force guards, seven passes into a rounded car-body
   //    section, with an undo and a redo of the last stroke.
   say("scraping a car-body section with a rake held in both hands (examples/scripts/rake-car-body.json)");
-  run_step("rake", {"script", (examples / "scripts" / "rake-car-body.json").string(), "--nominal", "--out",
+  run_step("rake", {"script", (examples / "scripts" / "rake-car-body.json").string(), "--calibration", calib, "--out",
                     (out / "rake").string()},
            reports / "rake.json");
   // 10. Surface flow by hand: the virtual user's right hand grabs a sphere and pulls a nose out
   //     of it, then pushes two eye sockets in, feeling the spring through its force guard.
   say("pulling a nose out of a head by surface flow (examples/scripts/flow-head.json)");
-  run_step("flow head", {"script", (examples / "scripts" / "flow-head.json").string(), "--nominal", "--out",
+  run_step("flow head", {"script", (examples / "scripts" / "flow-head.json").string(), "--calibration", calib, "--out",
                          (out / "flow_head").string()},
            reports / "flow_head.json");
   // 11. The other flow tools by hand: cylinders drilled right through the head (genus 2), and a
   //     cup blended, hollowed and given a torus handle (genus 1).
   say("drilling the eyes through the head (examples/scripts/flow-head-eyes.json)");
   run_step("flow head eyes",
-           {"script", (examples / "scripts" / "flow-head-eyes.json").string(), "--nominal", "--out",
+           {"script", (examples / "scripts" / "flow-head-eyes.json").string(), "--calibration", calib, "--out",
             (out / "flow_head_eyes").string()},
            reports / "flow_head_eyes.json");
   say("blending and drilling a cup with a handle (examples/scripts/flow-cup.json)");
-  run_step("flow cup", {"script", (examples / "scripts" / "flow-cup.json").string(), "--nominal", "--out",
+  run_step("flow cup", {"script", (examples / "scripts" / "flow-cup.json").string(), "--calibration", calib, "--out",
                         (out / "flow_cup").string()},
            reports / "flow_cup.json");
   say("embossing a starfish out of a sphere (examples/scripts/flow-starfish.json)");
   run_step("flow starfish",
-           {"script", (examples / "scripts" / "flow-starfish.json").string(), "--nominal", "--out",
+           {"script", (examples / "scripts" / "flow-starfish.json").string(), "--calibration", calib, "--out",
             (out / "flow_starfish").string()},
            reports / "flow_starfish.json");
   say("embossing a sign and drilling a coin slot (examples/scripts/flow-bunny-bank.json)");
   run_step("flow bunny bank",
-           {"script", (examples / "scripts" / "flow-bunny-bank.json").string(), "--nominal", "--out",
+           {"script", (examples / "scripts" / "flow-bunny-bank.json").string(), "--calibration", calib, "--out",
             (out / "flow_bunny_bank").string()},
            reports / "flow_bunny_bank.json");
   if (global.json) {

@@ -14,14 +14,16 @@ flow-bunny-bank.json: a round bank body with an embossed "S" drawn on its surfac
 presses: the blobs follow the pressure) and a coin slot drilled with a box.
 The strokes follow the tracked hand, so those two need --refine.
 The targets are corrected by running the scripts (refine_targets.py):
-  python3 examples/scripts/make-flow-scripts.py --refine build/bin/sculptbench
+  build/bin/sculptbench calibrate --procedure all --out /tmp/calibration.json --comfort-points 4
+  python3 examples/scripts/make-flow-scripts.py --refine build/bin/sculptbench \
+      --calibration /tmp/calibration.json
 """
 import argparse
 import json
 import math
 import os
 
-from refine_targets import refine
+from refine_targets import calibrations, refine
 
 CENTRE = (0.0, 0.05, 0.0)
 RADIUS = 0.08
@@ -83,7 +85,7 @@ def head():
                  "hand": "right", "radius_m": 0.035, "stiffness_n_per_m": 100, "mobility": 0.5,
                  "geometry_rate_hz": 60},
         "hands": s.keys,
-        "head": [{"t_s": 0.0, "position_m": list(head)}],
+        "head": [{"t_s": 0.0, "position_m": [0.25, 0.2, 0.45]}],
         "events": [{"t_s": 0.05, "name": "haptics.arm", "params": {"hand": "both"}},
                    {"t_s": round(last + 0.2, 2), "name": "session.undo"},
                    {"t_s": round(last + 0.4, 2), "name": "session.redo"}],
@@ -262,6 +264,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--refine", metavar="SCULPTBENCH")
     parser.add_argument("--iterations", type=int, default=4)
+    parser.add_argument("--calibration", metavar="FILE",
+                        help="refine for this calibration (the demo's) instead of --nominal")
     parser.add_argument("--only", action="append", choices=sorted(SCRIPTS),
                         help="write only this script (repeatable)")
     args = parser.parse_args()
@@ -270,7 +274,7 @@ def main():
     for name in args.only or sorted(scripts, key=lambda n: (n != "flow-head.json", n)):
         sc = scripts[name]()
         if args.refine:
-            sc = refine(sc, args.refine, args.iterations)
+            sc = refine(sc, args.refine, args.iterations, calibrations(args))
         path = os.path.join(os.path.dirname(os.path.abspath(__file__)), name)
         with open(path, "w") as f:
             json.dump(sc, f, indent=1)

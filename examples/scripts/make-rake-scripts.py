@@ -12,14 +12,17 @@ it toward the user (+z) through a clay buck, pass after pass:
     steep along the pull, so that the blade's edge sweeps a twisted (ruled) surface.
   - sand-finish.json: a sanded finish. A sanding pad in the right hand is pressed onto the
     roughly shaped top of a buck and moved over it in a raster, row after row, twice.
-The targets are corrected by running the scripts (refine_targets.py):
-  python3 examples/scripts/make-rake-scripts.py --refine build/bin/sculptbench
+The sander's targets are corrected by running the script (refine_targets.py; the rakes' are
+used as designed, see main()):
+  build/bin/sculptbench calibrate --procedure all --out /tmp/calibration.json --comfort-points 4
+  python3 examples/scripts/make-rake-scripts.py --refine build/bin/sculptbench \
+      --calibration /tmp/calibration.json
 """
 import argparse
 import json
 import os
 
-from refine_targets import refine
+from refine_targets import calibrations, refine
 
 GRIP_HALF_SPAN_M = 0.1
 LIFT_Y_M = 0.04  # above the clay between passes
@@ -178,6 +181,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--refine", metavar="SCULPTBENCH")
     parser.add_argument("--iterations", type=int, default=4)
+    parser.add_argument("--calibration", metavar="FILE",
+                        help="refine for this calibration (the demo's) instead of --nominal")
     parser.add_argument("--only", help="write only this script (a file name)")
     args = parser.parse_args()
     here = os.path.dirname(os.path.abspath(__file__))
@@ -186,8 +191,11 @@ def main():
         if args.only and args.only != name:
             continue
         sc = make()
-        if args.refine:
-            sc = refine(sc, args.refine, args.iterations)
+        # The rakes' targets are the passes as designed: the virtual user puts its trackers on
+        # them, and refining would chase the clay's resistance (the blade held up by the clay
+        # at a keyframe moves the target deeper, pass after pass: deeper, torn grooves).
+        if args.refine and name == "sand-finish.json":
+            sc = refine(sc, args.refine, args.iterations, calibrations(args))
         with open(os.path.join(here, name), "w") as f:
             json.dump(sc, f, indent=1)
             f.write("\n")

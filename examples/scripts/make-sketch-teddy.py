@@ -5,21 +5,23 @@ The script is what a person at the workbench would do, one gesture at a time (do
 "How a sketch goes"): point and close the hand to create a ball and draw its radius, two fingers
 on both hands and close them to create a metaline (arms and legs), select the body as the root,
 bones from each joint to the next, then grab the timeline and the right paw to record a wave.
-The virtual user's hands are held at their targets by a spring, so the arms' weight, the tracker
-mounts and the guidance forces put the tracked hand a centimetre or three away from where it was
-asked to be. A person corrects that by eye; this generator does it by running the script on the
-simulated workstation (nominal tracker frames, no calibration, as `sculptbench script` runs it
-by default) and moving each target by how far the tracked hand missed it, a few times over.
+The virtual user holds its wrists at their targets (and carries its arms' weight), but the
+tracker mounts and the guidance forces put the tracked hand a centimetre or three away from
+where it was asked to be. A person corrects that by eye; this generator does it by running the
+script on the simulated workstation with the demo's calibration and moving each target by how
+far the tracked hand missed it, a few times over (refine_targets.py).
 
 Run it again after changing the figure:
-  python3 examples/scripts/make-sketch-teddy.py --refine build/bin/sculptbench
+  build/bin/sculptbench calibrate --procedure all --out /tmp/calibration.json --comfort-points 4
+  python3 examples/scripts/make-sketch-teddy.py --refine build/bin/sculptbench \
+      --calibration /tmp/calibration.json
 """
 import argparse
 import json
 import math
 import os
 
-from refine_targets import refine
+from refine_targets import calibrations, refine
 
 UNIT_M = 0.02  # metres per model unit
 ORIGIN_M = (0.0, 0.02, 0.08)  # where the model's origin sits on the bench
@@ -241,10 +243,12 @@ def cli():
     parser.add_argument("--refine", metavar="SCULPTBENCH",
                         help="correct the targets by running the script with this executable")
     parser.add_argument("--iterations", type=int, default=4)
+    parser.add_argument("--calibration", metavar="FILE",
+                        help="refine for this calibration (the demo's) instead of --nominal")
     args = parser.parse_args()
     script = main()
     if args.refine:
-        script = refine(script, args.refine, args.iterations)
+        script = refine(script, args.refine, args.iterations, calibrations(args))
     path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "sketch-teddy.json")
     with open(path, "w") as f:
         json.dump(script, f, indent=1)

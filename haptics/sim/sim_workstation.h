@@ -114,11 +114,11 @@ struct VirtualUserParameters {
   // weight, bounded to [0, 1], never a contact force (sim_workstation.cpp says why). 0: no
   // learning, a pure impedance spring that carries nothing, so the hand sags under any load
   // the workstation does not carry.
-  double load_adaptation_time_constant_s = 0.0;
+  double load_adaptation_time_constant_s = 0.3;
   // A hand target is where the user puts the hand's tracker, as a person puts the hand where
   // the system draws it (with a calibration, where the trackers are; the tracker sits a few
   // centimetres from the wrist). Off: the target is the wrist's pose.
-  bool places_tracker = false;
+  bool places_tracker = true;
   double orientation_time_constant_s = 0.05;
   double finger_stiffness_n = 15.0;  // pull that straightens a fully curled finger
   double finger_time_constant_s = 0.04;

@@ -28,6 +28,15 @@ std::string fresh_dir(const std::string& name) {
   return dir.string();
 }
 
+std::string demo_calibration() {
+  static const std::string path = [] {
+    const std::string file = fresh_dir("demo_calibration_" + std::to_string(::getpid())) + "/calibration.json";
+    const CliResult r = run_sculptbench({"calibrate", "--procedure", "all", "--out", file, "--comfort-points", "4"});
+    return r.exit_code == 0 ? file : std::string("demo calibration failed: ") + r.err;
+  }();
+  return path;
+}
+
 CliResult run_sculptbench(const std::vector<std::string>& args) {
   const std::string tmp = fresh_dir("capture_" + std::to_string(::getpid()));
   const std::string out_path = tmp + "/out.txt";

@@ -21,4 +21,8 @@ std::string read_file(const std::string& path);
 // A fresh, empty folder for one test.
 std::string fresh_dir(const std::string& name);
 
+// The calibration the demo makes (`calibrate --procedure all --comfort-points 4` on the default
+// simulated workstation), made once per test process; the example scripts are authored for it.
+std::string demo_calibration();
+
 }  // namespace sb::testing

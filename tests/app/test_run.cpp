@@ -243,9 +243,11 @@ FlowLive pull_live(const std::string& dir, bool undo) {
   o.exit_after_s = 4.0;
   FlowLive out;
   out.result = run_live(window, o, [&](render::StereoWindow& w, int frame, double) {
-    // In front of the sphere's centre (x 0, y 0.05), then 6 wheel steps in: z 0.15 -> 0.09.
+    // In front of the sphere's centre (x 0, y 0.05), then 8 wheel steps in: z 0.15 -> 0.07, on
+    // the surface (z 0.08) as the hand's tracker is seen on the nominal frames (about 7 mm
+    // nearer the user than its target).
     if (frame == 1) w.inject_cursor(0.5 * w.framebuffer_width(), 0.375 * w.framebuffer_height());
-    if (frame == 2) w.inject_scroll(-6);
+    if (frame == 2) w.inject_scroll(-8);
     if (frame == 40) w.inject_button(0, true);
     if (frame >= 70 && frame < 120 && frame % 10 == 0) w.inject_scroll(1);  // pull 5 cm
     if (frame == 160) w.inject_button(0, false);

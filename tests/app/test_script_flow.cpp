@@ -98,7 +98,8 @@ TEST_P(ScriptFlowExample, RunsThroughTheGuardToAValidManifoldOfItsGenus) {
   const Example& ex = GetParam();
   const std::string out = fresh_dir(std::string("flow_example_") + ex.file);
   const std::string path = (fs::path(SB_SOURCE_DIR) / "examples" / "scripts" / ex.file).string();
-  const auto r = run_sculptbench({"script", path, "--out", out, "--json"});
+  // With the demo's calibration, for which the examples are authored.
+  const auto r = run_sculptbench({"script", path, "--calibration", demo_calibration(), "--out", out, "--json"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const json summary = json::parse(r.out);
   const json& flow = summary.at("flow");

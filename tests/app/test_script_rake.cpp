@@ -130,7 +130,8 @@ TEST(ScriptRake, TheExamplesScrapeACarBodySectionAndACPillar) {
   for (const char* name : {"rake-car-body.json", "rake-c-pillar.json"}) {
     const std::string out = fresh_dir(std::string("rake_example_") + name);
     const std::string path = (fs::path(SB_SOURCE_DIR) / "examples" / "scripts" / name).string();
-    const auto r = run_sculptbench({"script", path, "--out", out, "--json"});
+    // With the demo's calibration, for which the examples are authored (the demo runs them so).
+    const auto r = run_sculptbench({"script", path, "--calibration", demo_calibration(), "--out", out, "--json"});
     ASSERT_EQ(r.exit_code, 0) << r.err;
     const json summary = json::parse(r.out);
     const json& rake = summary.at("rake");
@@ -177,7 +178,7 @@ TEST(ScriptSander, TheSandedFinishExampleSmoothsTheTopAndOnlyRemovesClay) {
   const std::string out = fresh_dir("sander_example");
   const std::string path =
       (fs::path(SB_SOURCE_DIR) / "examples" / "scripts" / "sand-finish.json").string();
-  const auto r = run_sculptbench({"script", path, "--out", out, "--json"});
+  const auto r = run_sculptbench({"script", path, "--calibration", demo_calibration(), "--out", out, "--json"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const json summary = json::parse(r.out);
   const json& sander = summary.at("sander");
@@ -190,10 +191,12 @@ TEST(ScriptSander, TheSandedFinishExampleSmoothsTheTopAndOnlyRemovesClay) {
             0.5 * sander.at("top_roughness_before_m").get<double>())
       << sander.dump();
   EXPECT_GT(sander.at("removed_m3").get<double>(), 0.0);
-  // The pad pressed on the clay through the right hand's guard; the left hand felt nothing.
+  // The pad pressed on the clay, felt through the right hand's guard (beside the gravity
+  // compensation, about 15 N: the arm's weight); the left hand felt only its compensation.
+  EXPECT_GT(sander.at("max_pressing_force_n").get<double>(), 2.0) << sander.dump();
   EXPECT_GT(summary.at("hands").at("right").at("max_force_n").get<double>(), 2.0);
   EXPECT_LE(summary.at("hands").at("right").at("max_force_n").get<double>(), 40.0);
-  EXPECT_EQ(summary.at("hands").at("left").at("max_force_n").get<double>(), 0.0);
+  EXPECT_LT(summary.at("hands").at("left").at("max_force_n").get<double>(), 17.0);
   EXPECT_EQ(summary.at("history").at("operations").size(),
             static_cast<std::size_t>(sander.at("strokes").get<int>()));
 }
@@ -224,7 +227,7 @@ TEST(ScriptFlow, TheHeadExamplePullsANoseAndPushesEyesThroughTheGuard) {
   const std::string out = fresh_dir("flow_head");
   const std::string path =
       (fs::path(SB_SOURCE_DIR) / "examples" / "scripts" / "flow-head.json").string();
-  const auto r = run_sculptbench({"script", path, "--out", out, "--json"});
+  const auto r = run_sculptbench({"script", path, "--calibration", demo_calibration(), "--out", out, "--json"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const json summary = json::parse(r.out);
   const json& flow = summary.at("flow");

@@ -108,9 +108,12 @@ TEST(ScriptSketch, TheTeddyIsSketchedRiggedAndWavesWithFramesAtChosenTimes) {
   const std::string out = fresh_dir("script_teddy");
   const std::string teddy =
       (fs::path(SB_SOURCE_DIR) / "examples" / "scripts" / "sketch-teddy.json").string();
-  const auto r = run_sculptbench({"script", teddy, "--out", out, "--json"});
+  // With the demo's calibration (gravity compensation on, the virtual user carries nothing), as
+  // the demo runs it and as the script's targets are authored.
+  const auto r = run_sculptbench({"script", teddy, "--calibration", demo_calibration(), "--out", out, "--json"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto summary = nlohmann::json::parse(r.out);
+  EXPECT_FALSE(summary.at("calibration").is_null());
   const auto& sk = summary.at("sketch");
   // Body, belly, head, two ears and a snout; two arms and two legs as metalines; the root, head,
   // ears, snout and two joints per limb; four key frames of the wave; nothing refused.
