@@ -27,6 +27,9 @@ constexpr int kLocalBits = 20;        // packed vertex reference: block << 20 | 
 constexpr std::uint32_t kCentreLocal = 4096;  // local ids of loop-centre vertices start here
 constexpr std::uint64_t kLocalMask = (std::uint64_t{1} << kLocalBits) - 1;
 constexpr int kSuper = 4;             // blocks per superblock side (interval pre-pass)
+// Items handed out at a time by the parallel loops whose items are mostly tiny (per block
+// bookkeeping over every block of the grid).
+constexpr std::size_t kSmallGrain = 16;
 constexpr int kMaxExpansions = 6;
 constexpr int kCentreNewtonSteps = 12;  // projection of loop-centre vertices onto the surface
 constexpr int kCentreBisectionSteps = 52;  // its fallback: bisection to a double's precision
@@ -53,8 +56,9 @@ class WorkPool {
   }
 
   // Runs call(ctx, i) for every i in [0, n) on the calling thread and up to `helpers` pool
-  // threads; false (nothing run) when the pool is busy.
-  bool try_run(std::size_t n, std::size_t helpers, void (*call)(void*, std::size_t), void* ctx) {
+  // threads, `grain` consecutive items at a time; false (nothing run) when the pool is busy.
+  bool try_run(std::size_t n, std::size_t helpers, std::size_t grain,
+               void (*call)(void*, std::size_t), void* ctx) {
     std::unique_lock<std::mutex> lock(busy_, std::try_to_lock);
     if (!lock.owns_lock()) {
       return false;
@@ -67,6 +71,7 @@ class WorkPool {
     call_ = call;
     ctx_ = ctx;
     n_ = n;
+    grain_ = std::max<std::size_t>(grain, 1);
     next_.store(0, std::memory_order_relaxed);
     done_.store(0, std::memory_order_relaxed);
     const std::uint64_t gen = before + 1;
@@ -90,11 +95,14 @@ class WorkPool {
 
   void work() {
     for (;;) {
-      const std::size_t i = next_.fetch_add(1, std::memory_order_relaxed);
+      const std::size_t i = next_.fetch_add(grain_, std::memory_order_relaxed);
       if (i >= n_) {
         return;
       }
-      call_(ctx_, i);
+      const std::size_t end = std::min(n_, i + grain_);
+      for (std::size_t j = i; j < end; ++j) {
+        call_(ctx_, j);
+      }
     }
   }
 
@@ -127,12 +135,15 @@ class WorkPool {
   void (*call_)(void*, std::size_t) = nullptr;
   void* ctx_ = nullptr;
   std::size_t n_ = 0;
+  std::size_t grain_ = 1;
 };
 
-// Runs fn(i) for i in [0, n) on up to `threads` threads (the caller's included). fn must not
-// throw. Which thread runs which i does not matter: each i writes only its own outputs.
+// Runs fn(i) for i in [0, n) on up to `threads` threads (the caller's included), handing out
+// `grain` consecutive items at a time (more than 1 where most items are tiny: each hand-out is an
+// atomic add on a line both cores write). fn must not throw. Which thread runs which i does not
+// matter: each i writes only its own outputs.
 template <class Fn>
-void parallel_for(std::size_t n, int threads, Fn&& fn) {
+void parallel_for(std::size_t n, int threads, Fn&& fn, std::size_t grain = 1) {
   const std::size_t t = std::min<std::size_t>(static_cast<std::size_t>(std::max(threads, 1)), n);
   if (t <= 1) {
     for (std::size_t i = 0; i < n; ++i) {
@@ -142,7 +153,7 @@ void parallel_for(std::size_t n, int threads, Fn&& fn) {
   }
   using F = std::remove_reference_t<Fn>;
   auto call = [](void* ctx, std::size_t i) { (*static_cast<F*>(ctx))(i); };
-  if (WorkPool::instance().try_run(n, t - 1, call,
+  if (WorkPool::instance().try_run(n, t - 1, grain, call,
                                    const_cast<void*>(static_cast<const void*>(&fn)))) {
     return;
   }
@@ -2399,13 +2410,16 @@ void Polygoniser::State::complete_crossings() {
         upgrade_work.push_back(b);
       }
     }
-    // Bit operations on a few rows per block: not worth waking a thread for.
-    for (const auto b : find_work) {
-      find_crossings(b);
-    }
-    parallel_for(upgrade_work.size(), options.threads, [&](std::size_t w) {
-      again[upgrade_work[w]] = upgrade_crossings(upgrade_work[w]) ? 0 : 1;
-    });
+    // Bit operations on a few rows per block, and mostly nothing to upgrade: many at a time.
+    parallel_for(
+        find_work.size(), options.threads, [&](std::size_t w) { find_crossings(find_work[w]); },
+        kSmallGrain);
+    parallel_for(
+        upgrade_work.size(), options.threads,
+        [&](std::size_t w) {
+          again[upgrade_work[w]] = upgrade_crossings(upgrade_work[w]) ? 0 : 1;
+        },
+        kSmallGrain);
     std::vector<std::size_t> work;
     for (const auto b : upgrade_work) {
       if (again[b] != 0) {
@@ -2968,20 +2982,25 @@ void Polygoniser::State::assemble() {
     const auto local = static_cast<std::size_t>(ref & kLocalMask);
     return (local >= kCentreLocal ? centre_offset : offset)[ref >> kLocalBits] + local;
   };
-  // Vertices no triangle uses are dropped (there should be none), keeping the order.
-  std::vector<std::uint8_t> used(total, 0);
-  for (const auto& blk : blocks) {
-    if (blk.active) {
-      for (const auto ref : blk.tris) {
-        used[global(ref)] = 1;
-      }
-    }
-  }
+  // Vertices no triangle uses are dropped (there should be none), keeping the order. Marked on
+  // the polygoniser's threads (a vertex is marked by the triangles of up to 8 blocks: atomic
+  // byte stores, plain stores on x86).
+  std::vector<std::atomic<std::uint8_t>> used(total);
+  parallel_for(
+      blocks.size(), options.threads,
+      [&](std::size_t b) {
+        if (blocks[b].active) {
+          for (const auto ref : blocks[b].tris) {
+            used[global(ref)].store(1, std::memory_order_relaxed);
+          }
+        }
+      },
+      kSmallGrain);
   std::vector<std::uint32_t> remap(total, 0);
   std::size_t kept = 0;
   for (std::size_t v = 0; v < total; ++v) {
     remap[v] = static_cast<std::uint32_t>(kept);
-    kept += used[v];
+    kept += used[v].load(std::memory_order_relaxed);
   }
   surface.positions.resize(kept);
   surface.normals.resize(kept);
@@ -3018,7 +3037,7 @@ void Polygoniser::State::assemble() {
     const std::size_t nv = blk.vpos.size();
     for (std::size_t v = 0; v < nv + blk.cpos.size(); ++v) {
       const std::size_t g = offset[b] + v;
-      if (!used[g]) {
+      if (used[g].load(std::memory_order_relaxed) == 0) {
         continue;
       }
       const std::size_t o = remap[g];
@@ -3033,7 +3052,7 @@ void Polygoniser::State::assemble() {
       max_disp = std::max(max_disp, disp);
     }
     block_disp[b] = max_disp;
-  });
+  }, 4);
   double max_disp = 0.0;
   double max_bound = 0.0;
   std::size_t refined = 0;
