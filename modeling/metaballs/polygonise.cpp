@@ -652,48 +652,6 @@ void near_sums(const NearSumInput& in, double* acc) {
 }
 
 #ifdef SB_METABALLS_AVX2
-__attribute__((target("avx2,fma"))) double ball_point_sum_avx2(bool inverse, float inv_r2,
-                                                                float px, float py, float pz,
-                                                                const float* soa, std::size_t n) {
-  const float* cx = soa;
-  const float* cy = soa + n;
-  const float* cz = soa + 2 * n;
-  const float* t = soa + 3 * n;
-  const __m256 vx = _mm256_set1_ps(px);
-  const __m256 vy = _mm256_set1_ps(py);
-  const __m256 vz = _mm256_set1_ps(pz);
-  const __m256 ir2 = _mm256_set1_ps(inv_r2);
-  __m256d lo = _mm256_setzero_pd();
-  __m256d hi = _mm256_setzero_pd();
-  for (std::size_t c0 = 0; c0 < n; c0 += 8 * kNearChunk) {
-    const std::size_t c1 = std::min(n, c0 + 8 * kNearChunk);
-    __m256 part = _mm256_setzero_ps();
-    for (std::size_t i = c0; i < c1; i += 8) {
-      const __m256 dx = _mm256_sub_ps(vx, _mm256_loadu_ps(cx + i));
-      const __m256 dy = _mm256_sub_ps(vy, _mm256_loadu_ps(cy + i));
-      const __m256 dz = _mm256_sub_ps(vz, _mm256_loadu_ps(cz + i));
-      const __m256 d2 =
-          _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
-      part = _mm256_add_ps(part, kernel_avx2(inverse, d2, _mm256_loadu_ps(t + i), ir2));
-    }
-    lo = _mm256_add_pd(lo, _mm256_cvtps_pd(_mm256_castps256_ps128(part)));
-    hi = _mm256_add_pd(hi, _mm256_cvtps_pd(_mm256_extractf128_ps(part, 1)));
-  }
-  alignas(32) double out[8];
-  _mm256_store_pd(out, lo);
-  _mm256_store_pd(out + 4, hi);
-  double sum = 0.0;
-  for (const double x : out) {
-    sum += x;
-  }
-  return sum;
-}
-#endif
-
-#ifdef SB_METABALLS_AVX2
-// ball_point_sum_avx2 at four points at once (each point's terms are added in the same order as
-// alone, so the sums are the same to the bit): the metaballs' arrays are loaded once for four
-// independent chains of additions.
 // One term of ball_point_sums4_avx2: the kernel of 8 metaballs at the point (px, py, pz),
 // broadcast from memory (a load each: kept in registers for four points, they would push the
 // sums onto the stack).
@@ -726,6 +684,40 @@ __attribute__((target("avx2,fma"), always_inline)) inline double lane_total(__m2
   return sum;
 }
 
+__attribute__((target("avx2,fma"))) double ball_point_sum_avx2(bool inverse, float inv_r2,
+                                                                float px, float py, float pz,
+                                                                const float* soa, std::size_t n) {
+  const float* cx = soa;
+  const float* cy = soa + n;
+  const float* cz = soa + 2 * n;
+  const float* t = soa + 3 * n;
+  const __m256 vx = _mm256_set1_ps(px);
+  const __m256 vy = _mm256_set1_ps(py);
+  const __m256 vz = _mm256_set1_ps(pz);
+  const __m256 ir2 = _mm256_set1_ps(inv_r2);
+  __m256d lo = _mm256_setzero_pd();
+  __m256d hi = _mm256_setzero_pd();
+  for (std::size_t c0 = 0; c0 < n; c0 += 8 * kNearChunk) {
+    const std::size_t c1 = std::min(n, c0 + 8 * kNearChunk);
+    __m256 part = _mm256_setzero_ps();
+    for (std::size_t i = c0; i < c1; i += 8) {
+      const __m256 dx = _mm256_sub_ps(vx, _mm256_loadu_ps(cx + i));
+      const __m256 dy = _mm256_sub_ps(vy, _mm256_loadu_ps(cy + i));
+      const __m256 dz = _mm256_sub_ps(vz, _mm256_loadu_ps(cz + i));
+      const __m256 d2 =
+          _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
+      part = _mm256_add_ps(part, kernel_avx2(inverse, d2, _mm256_loadu_ps(t + i), ir2));
+    }
+    widen_add(lo, hi, part);
+  }
+  return lane_total(lo, hi);
+}
+#endif
+
+#ifdef SB_METABALLS_AVX2
+// ball_point_sum_avx2 at four points at once (each point's terms are added in the same order as
+// alone, so the sums are the same to the bit): the metaballs' arrays are loaded once for four
+// independent chains of additions.
 template <bool kInverse>
 __attribute__((target("avx2,fma"))) void ball_point_sums4_avx2(float inv_r2, const float* px,
                                                                 const float* py, const float* pz,
