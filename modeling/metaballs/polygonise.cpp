@@ -868,6 +868,17 @@ void inverse_corner_sums(const double* lo, const double* hi, const double* soa, 
   inverse_corner_sums_body(lo, hi, soa, n, idx, count, out);
 }
 
+// The trilinear interpolant of corner values f (bit 0: x, 1: y, 2: z) along the x row at (ty, tz)
+// of the box: its value a at the row's start and its rise d to the row's end.
+inline void row_ends(const std::array<double, 8>& f, double ty, double tz, double& a, double& d) {
+  const double a0 = f[0] + ty * (f[2] - f[0]);
+  const double a1 = f[4] + ty * (f[6] - f[4]);
+  const double b0 = f[1] + ty * (f[3] - f[1]);
+  const double b1 = f[5] + ty * (f[7] - f[5]);
+  a = a0 + tz * (a1 - a0);
+  d = (b0 + tz * (b1 - b0)) - a;
+}
+
 #ifdef SB_METABALLS_AVX2
 // Lane masks of 4 doubles / 8 floats from the low bits of `bits`.
 __attribute__((target("avx2,fma"))) inline __m256d lanes_pd(unsigned bits) {
@@ -903,12 +914,9 @@ __attribute__((target("avx2,fma"))) void add_trilinear_avx2(const std::array<dou
         continue;
       }
       const double ty = n.y() > 1 ? static_cast<double>(j) / (n.y() - 1) : 0.0;
-      const double a0 = f[0] + ty * (f[2] - f[0]);
-      const double a1 = f[4] + ty * (f[6] - f[4]);
-      const double b0 = f[1] + ty * (f[3] - f[1]);
-      const double b1 = f[5] + ty * (f[7] - f[5]);
-      const double a = a0 + tz * (a1 - a0);
-      const double d = (b0 + tz * (b1 - b0)) - a;
+      double a = 0.0;
+      double d = 0.0;
+      row_ends(f, ty, tz, a, d);
       const __m256d va = _mm256_set1_pd(a);
       const __m256d vd = _mm256_set1_pd(d);
       double* row = v + kB * (j + kB * k);
@@ -1930,12 +1938,9 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
         const double tz = n.z() > 1 ? static_cast<double>(k) / (n.z() - 1) : 0.0;
         for (int j = 0; j < n.y(); ++j) {
           const double ty = n.y() > 1 ? static_cast<double>(j) / (n.y() - 1) : 0.0;
-          const double a0 = f[0] + ty * (f[2] - f[0]);
-          const double a1 = f[4] + ty * (f[6] - f[4]);
-          const double b0 = f[1] + ty * (f[3] - f[1]);
-          const double b1 = f[5] + ty * (f[7] - f[5]);
-          const double a = a0 + tz * (a1 - a0);
-          const double d = (b0 + tz * (b1 - b0)) - a;
+          double a = 0.0;
+          double d = 0.0;
+          row_ends(f, ty, tz, a, d);
           if (held[static_cast<std::size_t>(j + kB * k)] == 0) {
             continue;  // no point of the row is kept
           }
@@ -2028,8 +2033,9 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   blk.held_count = 0;
   blk.loose_count = 0;
   const int gi0 = kB * bc.x();
-  // The points of each row on the grid's x border.
-  const unsigned border_x =
+  // The points of each row on the grid's x border (for the AVX2 stores; the portable loop tests
+  // each point's x).
+  [[maybe_unused]] const unsigned border_x =
       (gi0 == 0 ? 1u : 0u) |
       (grid.cells.x() - gi0 < kB ? 1u << (grid.cells.x() - gi0) : 0u);
   for (int k = 0; k < n.z(); ++k) {
