@@ -110,10 +110,12 @@ struct VirtualUserParameters {
   double max_force_n = 60.0;         // what a person pushes with, at most
   // How fast the user learns how much of its arm's weight it carries itself (all of it without
   // gravity compensation, none with a good one): the time constant of an integral on the
-  // hand's position error along the arm's gravity load. It learns only that fraction of the
-  // weight, bounded to [0, 1], never a contact force (sim_workstation.cpp says why). 0: no
-  // learning, a pure impedance spring that carries nothing, so the hand sags under any load
-  // the workstation does not carry.
+  // hand's vertical position error. It learns only that fraction of the weight, bounded to
+  // [0, 1], so a contact force is still felt (a contact from below takes away at most the
+  // weight carried; sim_workstation.cpp says why). 0: no learning, a pure impedance spring
+  // that carries nothing, so the hand sags under any load the workstation does not carry.
+  // 0.2 s tightened the default registration (rms 0.15 mm against 0.36 mm) but loosened the
+  // random mountings' (1.1-1.3 mm, their test asks 1 mm).
   double load_adaptation_time_constant_s = 0.3;
   // A hand target is where the user puts the hand's tracker, as a person puts the hand where
   // the system draws it (with a calibration, where the trackers are; the tracker sits a few
