@@ -243,6 +243,23 @@ Eigen::Isometry3d mean_pose(const std::vector<Eigen::Isometry3d>& poses) {
   return pose(t / static_cast<double>(poses.size()), qm.toRotationMatrix());
 }
 
+// How far the mean position of a window's second half is from its first half's: a hand still
+// drifting onto its mark (an arm still learning its load, say) scatters little within one short
+// window and yet moves.
+double drift_m(const std::vector<Eigen::Isometry3d>& poses) {
+  const std::size_t half = poses.size() / 2;
+  if (half == 0) {
+    return 0.0;
+  }
+  Eigen::Vector3d first = Eigen::Vector3d::Zero();
+  Eigen::Vector3d second = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < half; ++i) {
+    first += poses[i].translation();
+    second += poses[poses.size() - half + i].translation();
+  }
+  return (second - first).norm() / static_cast<double>(half);
+}
+
 double scatter_m(const std::vector<Eigen::Isometry3d>& poses, const Eigen::Vector3d& mean) {
   double sum = 0.0;
   for (const auto& p : poses) {
@@ -360,15 +377,21 @@ class SimCalibrationSession::Impl {
   std::int64_t now() const { return clock_.now_ns(); }
   std::int64_t ns(double s) const { return static_cast<std::int64_t>(s * 1e9); }
 
-  // Runs a window and returns the rows; false when a tracker was lost or the hands moved.
+  // Runs a window and returns the rows; false when a tracker was lost or the hands moved
+  // (scattered by more than max_still_std_m, or drifted by more than max_still_drift_m).
   bool still_window(double window_s, const std::array<bool, kHands>& hands, bool head,
-                    std::vector<Recorder::Row>& rows, double& worst_scatter) {
+                    std::vector<Recorder::Row>& rows, double& worst_scatter, double& worst_drift) {
     recorder_.start();
     run_s(window_s);
     recorder_.stop();
     rows = recorder_.rows();
     worst_scatter = 0.0;
+    worst_drift = 0.0;
     if (rows.empty()) return false;
+    const auto judge = [&](const std::vector<Eigen::Isometry3d>& poses) {
+      worst_scatter = std::max(worst_scatter, scatter_m(poses, mean_pose(poses).translation()));
+      worst_drift = std::max(worst_drift, drift_m(poses));
+    };
     for (int h = 0; h < kHands; ++h) {
       if (!hands[h]) continue;
       std::vector<Eigen::Isometry3d> poses;
@@ -376,7 +399,7 @@ class SimCalibrationSession::Impl {
         if (!r.tracked[h]) return false;
         poses.push_back(r.T_ref_tracker[h]);
       }
-      worst_scatter = std::max(worst_scatter, scatter_m(poses, mean_pose(poses).translation()));
+      judge(poses);
     }
     if (head) {
       std::vector<Eigen::Isometry3d> poses;
@@ -384,9 +407,9 @@ class SimCalibrationSession::Impl {
         if (!r.head_tracked) return false;
         poses.push_back(r.T_head_raw);
       }
-      worst_scatter = std::max(worst_scatter, scatter_m(poses, mean_pose(poses).translation()));
+      judge(poses);
     }
-    return worst_scatter <= opt_.max_still_std_m;
+    return worst_scatter <= opt_.max_still_std_m && worst_drift <= opt_.max_still_drift_m;
   }
 
   // Settles, waits up to rest_wait_s for a still window, then retakes the sample up to
@@ -399,7 +422,8 @@ class SimCalibrationSession::Impl {
     for (int attempt = 0; attempt < kStillTries;) {
       std::vector<Recorder::Row> rows;
       double scatter = 0.0;
-      const bool still = still_window(opt_.window_s, hands, head, rows, scatter);
+      double drift = 0.0;
+      const bool still = still_window(opt_.window_s, hands, head, rows, scatter, drift);
       if (!still && waited_s < opt_.rest_wait_s) {
         waited_s += opt_.window_s;  // still coming to rest: no word yet
         ++rest_windows_;
@@ -421,11 +445,13 @@ class SimCalibrationSession::Impl {
         return std::nullopt;
       }
       ++retaken_;
-      say("  hold still (the tracker moved " + std::to_string(scatter * 1000.0) +
+      say("  hold still (the tracker scattered by " + std::to_string(scatter * 1000.0) +
+          " mm and drifted by " + std::to_string(drift * 1000.0) +
           " mm during the sample, or was lost); taking it again");
     }
-    return RegistrationError{"hands not still: three samples in a row moved more than " +
-                             std::to_string(opt_.max_still_std_m * 1000.0) +
+    return RegistrationError{"hands not still: three samples in a row scattered by more than " +
+                             std::to_string(opt_.max_still_std_m * 1000.0) + " mm, drifted by more than " +
+                             std::to_string(opt_.max_still_drift_m * 1000.0) +
                              " mm or lost tracking; rest the elbow and hold the hand still on the mark"};
   }
 

@@ -5,9 +5,11 @@
 // hand, wrist turned ..."), moves the virtual user accordingly, runs the real haptic loop on a
 // virtual clock, waits for the hand to be still, and averages the tracker samples over a window.
 // A person takes a moment to come to rest on a mark: for up to rest_wait_s the procedure keeps
-// sampling without a word until a window's positions scatter less than max_still_std_m. After
-// that a sample that scatters more is retaken (the person is told to hold still); after three
-// such tries the procedure fails with that advice.
+// sampling without a word until a window's positions scatter less than max_still_std_m and its
+// second half's mean has moved less than max_still_drift_m from its first half's (an arm still
+// settling onto its mark drifts slowly yet scatters little). After that a sample that moves more
+// is retaken (the person is told to hold still); after three such tries the procedure fails with
+// that advice.
 //
 //   registration: each hand touches every reference point touches_per_point times with the wrist
 //     turned differently, then both hands join at `joins` places, then the right hand touches the
@@ -49,7 +51,10 @@ struct ProcedureOptions {
   double settle_s = 0.8;
   double window_s = 0.25;
   double max_still_std_m = 0.0005;
-  double rest_wait_s = 1.0;  // silent waiting for rest after settle_s (above)
+  // Largest move of a window's second half from its first (mean positions): a hand drifting
+  // slowly onto the mark scatters little within a window yet would bias the sample.
+  double max_still_drift_m = 0.0001;
+  double rest_wait_s = 2.0;  // silent waiting for rest after settle_s (above)
   // The point on the HMD a hand touches, in the head frame (front of the visor).
   Eigen::Vector3d head_marker_m = Eigen::Vector3d(0.0, 0.04, -0.11);
   // The screen whose corners the screen procedure touches (world frame truth of the simulator).

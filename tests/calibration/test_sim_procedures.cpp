@@ -102,6 +102,35 @@ TEST(SimCalibration, RecoversUnknownMountingsWithin1mmAnd02Degrees) {
   }
 }
 
+// The virtual user learns its arm's load over about 0.3 s, as a person does: while it does, the
+// hand drifts slowly onto the mark and scatters little within one window. Sampled then, the
+// registration was off by most of a millimetre; waiting until the window's two halves agree keeps
+// it within a few tenths.
+TEST(SimCalibration, ASampleWaitsUntilTheHandStopsDrifting) {
+  const auto worst_error_m = [](const ProcedureOptions& o) {
+    double worst = 0.0;
+    for (std::uint32_t seed : {1000U, 1001U}) {
+      const hs::SimConfig config = random_mounting(seed);
+      SimCalibrationSession session(config, o);
+      Calibration c;
+      const auto err = session.registration(c);
+      EXPECT_FALSE(err.has_value()) << err->reason;
+      for (int h = 0; h < 2; ++h) {
+        const auto& got = c.trackers.at(h == 0 ? "left" : "right").T_world_base;
+        const auto& want = config.mounts[static_cast<std::size_t>(h)].T_world_base;
+        worst = std::max(worst, (got.translation() - want.translation()).norm());
+      }
+    }
+    return worst;
+  };
+  const double with_drift_test = worst_error_m(ProcedureOptions{});
+  ProcedureOptions scatter_only;
+  scatter_only.max_still_drift_m = 1.0;  // any drift passes: only the scatter is judged
+  const double without = worst_error_m(scatter_only);
+  EXPECT_LT(with_drift_test, 0.0003);
+  EXPECT_GT(without, 2.0 * with_drift_test);
+}
+
 // Hands that never come to rest (trackers scattering by millimetres): after the silent wait the
 // person is asked to hold still three times, then the procedure gives up with advice.
 TEST(SimCalibration, HandsThatNeverRestAreAskedThreeTimesThenTheProcedureFails) {
@@ -116,7 +145,7 @@ TEST(SimCalibration, HandsThatNeverRestAreAskedThreeTimesThenTheProcedureFails) 
   EXPECT_NE(err->reason.find("hands not still"), std::string::npos) << err->reason;
   EXPECT_NE(err->reason.find("hold the hand still"), std::string::npos) << err->reason;
   const auto asked = std::count_if(guidance.begin(), guidance.end(), [](const std::string& l) {
-    return l.find("hold still (the tracker moved") != std::string::npos;
+    return l.find("hold still (the tracker") != std::string::npos;
   });
   EXPECT_EQ(asked, 3);
 }
