@@ -398,6 +398,31 @@ void near_sums_portable(const NearSumInput& in, double* acc) {
 
 #if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
 #define SB_METABALLS_AVX2 1
+bool cpu_has_avx512();  // below, with the AVX-512 sums
+
+// The high 8 lanes of a 16-lane register (the intrinsics that extract it, and GCC 12's
+// _mm512_reduce_add_*, read an undefined register and trip -Wuninitialized).
+__attribute__((target("avx512f"), always_inline)) inline __m256 high_half(__m512 v) {
+  return _mm512_castps512_ps256(_mm512_shuffle_f32x4(v, v, _MM_SHUFFLE(3, 2, 3, 2)));
+}
+__attribute__((target("avx512f"), always_inline)) inline double lane_total_avx512(__m512d v) {
+  alignas(64) double lanes[8];
+  _mm512_store_pd(lanes, v);
+  double sum = 0.0;
+  for (const double x : lanes) {
+    sum += x;
+  }
+  return sum;
+}
+__attribute__((target("avx512f"), always_inline)) inline float lane_total_avx512(__m512 v) {
+  alignas(64) float lanes[16];
+  _mm512_store_ps(lanes, v);
+  float sum = 0.0f;
+  for (const float x : lanes) {
+    sum += x;
+  }
+  return sum;
+}
 // AVX2 + FMA version (chosen at run time): one 8-lane register per row of kB = 8 points, the
 // reciprocal from rcp_ps refined by one Newton step (relative error about 2^-22 before rounding).
 __attribute__((target("avx2,fma"))) inline __m256 kernel_avx2(bool inverse, __m256 d2, __m256 t,
@@ -420,7 +445,9 @@ __attribute__((target("avx2,fma"))) inline void add_to_double(double* a, __m256 
                                         _mm256_cvtps_pd(_mm256_extractf128_ps(v, 1))));
 }
 
-__attribute__((target("avx2,fma"))) void near_sums_avx2(const NearSumInput& in, double* acc) {
+// with_balls false: only the metalines (near_sums_avx512 sums the metaballs itself).
+__attribute__((target("avx2,fma"))) void near_sums_avx2(const NearSumInput& in, double* acc,
+                                                        bool with_balls = true) {
   static_assert(kB == 8, "one 8-lane register per row; rows four at a time");
   const float h = in.h;
   const __m256 xs = _mm256_setr_ps(0.0f, h, 2.0f * h, 3.0f * h, 4.0f * h, 5.0f * h, 6.0f * h,
@@ -431,7 +458,7 @@ __attribute__((target("avx2,fma"))) void near_sums_avx2(const NearSumInput& in, 
   const bool inverse = in.kernel == Kernel::kInverseSquare;
   // Per metaball: the squared x offsets of the row's points, and those along y and z of each
   // row index, so that the loop over rows, outside, keeps its partial sum in a register.
-  const std::size_t nb = in.balls.size();
+  const std::size_t nb = with_balls ? in.balls.size() : 0;
   // Scratch kept per thread (every entry used is written first): no allocation per block.
   thread_local std::vector<float> dx2;
   thread_local std::vector<float> dyz2;  // ball b: kB values along y, then kB along z
@@ -454,7 +481,7 @@ __attribute__((target("avx2,fma"))) void near_sums_avx2(const NearSumInput& in, 
   // Metaballs: four rows (j0 .. j0 + 3, k) at a time, so that each metaball's x offsets are loaded
   // once for four independent sums (each row's terms are added in the same order as one at a time).
   constexpr int kRowsAtOnce = 4;
-  for (int k = 0; k < in.nz; ++k) {
+  for (int k = 0; k < in.nz && nb > 0; ++k) {
     for (int j0 = 0; j0 < in.ny; j0 += kRowsAtOnce) {
       const int row0 = j0 + kB * k;
       bool any = false;
@@ -531,6 +558,94 @@ __attribute__((target("avx2,fma"))) void near_sums_avx2(const NearSumInput& in, 
 }
 #endif
 
+#ifdef SB_METABALLS_AVX2
+__attribute__((target("avx512f"), always_inline)) inline __m512 kernel_avx512(bool inverse,
+                                                                             __m512 d2, __m512 t,
+                                                                             __m512 inv_r2);
+
+// near_sums_avx2's metaballs on 16 lanes: two rows of 8 points per register, the 8 rows of a
+// slice (fixed k) in four, so that each metaball's offsets are loaded once for all of them; each
+// row's terms added in the same order, kNearChunk at a time, as there. The metalines as there.
+__attribute__((target("avx512f"))) void near_sums_avx512(const NearSumInput& in, double* acc) {
+  static_assert(kB == 8, "two rows of 8 points per 16-lane register");
+  const float h = in.h;
+  const __m512 xs = _mm512_setr_ps(0.0f, h, 2.0f * h, 3.0f * h, 4.0f * h, 5.0f * h, 6.0f * h,
+                                   7.0f * h, 0.0f, h, 2.0f * h, 3.0f * h, 4.0f * h, 5.0f * h,
+                                   6.0f * h, 7.0f * h);
+  const __m512 inv_r2 = _mm512_set1_ps(in.inv_r2);
+  const bool inverse = in.kernel == Kernel::kInverseSquare;
+  constexpr std::size_t kPairs = kB / 2;
+  const std::size_t nb = in.balls.size();
+  // Per metaball: the squared x offsets of a row, twice; per pair of rows (2p, 2p + 1) their
+  // squared y offsets, 8 lanes each; the squared z offset of each slice. Scratch kept per thread.
+  thread_local std::vector<float> dx2;
+  thread_local std::vector<float> y2;
+  thread_local std::vector<float> z2;
+  thread_local std::vector<float> t;
+  dx2.resize(16 * nb);
+  y2.resize(16 * kPairs * nb);
+  z2.resize(kB * nb);
+  t.resize(nb);
+  for (std::size_t b = 0; b < nb; ++b) {
+    const auto& ball = in.balls[b];
+    const __m512 dx = _mm512_sub_ps(xs, _mm512_set1_ps(ball.cx));
+    _mm512_storeu_ps(dx2.data() + 16 * b, _mm512_mul_ps(dx, dx));
+    for (std::size_t p = 0; p < kPairs; ++p) {
+      const float y0 = h * static_cast<float>(2 * p) - ball.cy;
+      const float y1 = h * static_cast<float>(2 * p + 1) - ball.cy;
+      _mm512_storeu_ps(y2.data() + 16 * (kPairs * b + p),
+                       _mm512_mask_blend_ps(0xFF00, _mm512_set1_ps(y0 * y0),
+                                            _mm512_set1_ps(y1 * y1)));
+    }
+    for (int i = 0; i < kB; ++i) {
+      const float z = h * static_cast<float>(i) - ball.cz;
+      z2[kB * b + static_cast<std::size_t>(i)] = z * z;
+    }
+    t[b] = ball.t;
+  }
+  for (int k = 0; k < in.nz && nb > 0; ++k) {
+    bool any = false;
+    for (int j = 0; j < in.ny; ++j) {
+      any = any || in.row_needed[j + kB * k] != 0;
+    }
+    if (!any) {
+      continue;
+    }
+    for (std::size_t b0 = 0; b0 < nb; b0 += kNearChunk) {
+      const std::size_t b1 = std::min(nb, b0 + kNearChunk);
+      __m512 part[kPairs];
+      for (auto& x : part) {
+        x = _mm512_setzero_ps();
+      }
+      for (std::size_t b = b0; b < b1; ++b) {
+        const __m512 zk = _mm512_set1_ps(z2[kB * b + static_cast<std::size_t>(k)]);
+        const __m512 dx = _mm512_loadu_ps(dx2.data() + 16 * b);
+        const __m512 tb = _mm512_set1_ps(t[b]);
+        const float* yb = y2.data() + 16 * kPairs * b;
+        for (std::size_t p = 0; p < kPairs; ++p) {
+          const __m512 d2 = _mm512_add_ps(_mm512_add_ps(_mm512_loadu_ps(yb + 16 * p), zk), dx);
+          part[p] = _mm512_add_ps(part[p], kernel_avx512(inverse, d2, tb, inv_r2));
+        }
+      }
+      // Rows past the block's points or not needed are computed but not kept.
+      for (std::size_t p = 0; p < kPairs; ++p) {
+        const __m256 rows[2] = {_mm512_castps512_ps256(part[p]), high_half(part[p])};
+        for (std::size_t r = 0; r < 2; ++r) {
+          const int j = static_cast<int>(2 * p + r);
+          if (j < in.ny && in.row_needed[j + kB * k]) {
+            double* a = acc + kB * (j + kB * k);
+            _mm512_storeu_pd(a, _mm512_add_pd(_mm512_loadu_pd(a), _mm512_cvtps_pd(rows[r])));
+          }
+        }
+      }
+    }
+  }
+  if (!in.lines.empty()) {
+    near_sums_avx2(in, acc, false);
+  }
+}
+#endif
+
 // Sum over metaballs (soa: n centre x, n y, n z, n influences) of the kernel's gradient at p, in
 // float: 8 interleaved partial sums (so that the loop vectorises), added in a fixed order.
 [[gnu::always_inline]] inline void ball_gradients_body(bool inverse, float inv_r2, float px,
@@ -586,9 +701,18 @@ __attribute__((target("avx2,fma"))) void ball_gradients_avx2(bool inverse, float
 }
 #endif
 
+#ifdef SB_METABALLS_AVX2
+void ball_gradients_avx512(bool inverse, float inv_r2, float px, float py, float pz,
+                           const float* soa, std::size_t n, float* out);
+#endif
+
 void ball_gradients(bool inverse, float inv_r2, float px, float py, float pz, const float* soa,
                     std::size_t n, float* out) {
 #ifdef SB_METABALLS_AVX2
+  if (cpu_has_avx512()) {
+    ball_gradients_avx512(inverse, inv_r2, px, py, pz, soa, n, out);
+    return;
+  }
   static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   if (avx2) {
     ball_gradients_avx2(inverse, inv_r2, px, py, pz, soa, n, out);
@@ -602,6 +726,10 @@ void ball_gradients(bool inverse, float inv_r2, float px, float py, float pz, co
 // the needed rows.
 void near_sums(const NearSumInput& in, double* acc) {
 #ifdef SB_METABALLS_AVX2
+  if (cpu_has_avx512()) {
+    near_sums_avx512(in, acc);
+    return;
+  }
   static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   if (avx2) {
     near_sums_avx2(in, acc);
@@ -768,6 +896,133 @@ __attribute__((target("avx2,fma"))) void ball_point_sums4_avx2(float inv_r2, con
 }
 #endif
 
+#ifdef SB_METABALLS_AVX2
+// AVX-512F versions of the two largest sums, the mid metaballs at strict points and the vertex
+// gradients, chosen at run time where the CPU has AVX-512F (checked with the OS's support for its
+// registers): 16 lanes per instruction. On the AMD Zen 5 cores this was measured on (512-bit
+// units) each runs about 1.7 times as fast as its AVX2 version; their results differ from it in
+// the last bits (other partial sums, a more accurate reciprocal estimate), as the AVX2 results do
+// from the portable ones. Every point's sum takes the same path on one machine, so the output
+// still does not depend on the thread count or on how points are batched.
+bool cpu_has_avx512() {
+  static const bool avx512 = __builtin_cpu_supports("avx512f");
+  return avx512;
+}
+
+// kernel_avx2 on 16 lanes; the reciprocal from rcp14 (relative error below 2^-14) refined by one
+// Newton step (about 2^-28 before rounding), so the rounding bound of the AVX2 sums holds.
+__attribute__((target("avx512f"), always_inline)) inline __m512 kernel_avx512(bool inverse,
+                                                                             __m512 d2, __m512 t,
+                                                                             __m512 inv_r2) {
+  const __m512 one = _mm512_set1_ps(1.0f);
+  if (inverse) {
+    const __m512 q = _mm512_add_ps(one, d2);
+    const __m512 r0 = _mm512_rcp14_ps(q);
+    const __m512 r1 = _mm512_mul_ps(r0, _mm512_fnmadd_ps(q, r0, _mm512_set1_ps(2.0f)));
+    return _mm512_mul_ps(t, r1);
+  }
+  const __m512 w = _mm512_max_ps(_mm512_setzero_ps(), _mm512_fnmadd_ps(d2, inv_r2, one));
+  return _mm512_mul_ps(t, _mm512_mul_ps(w, _mm512_mul_ps(w, w)));
+}
+
+// The lanes of the metaballs from i on (n in all) that exist: all 16 but at the end of the arrays.
+inline __mmask16 lanes_from(std::size_t i, std::size_t n) {
+  return n - i >= 16 ? static_cast<__mmask16>(0xFFFF)
+                     : static_cast<__mmask16>((1u << (n - i)) - 1u);
+}
+
+// ball_point_sum at kPoints points at once on 16 lanes: each lane adds at most kNearChunk terms in
+// float before they go to a double (as the AVX2 sums), each point's terms in the same order
+// whatever kPoints is, so a point's sum is the same to the bit alone or in a batch.
+template <bool kInverse, int kPoints>
+__attribute__((target("avx512f"))) void ball_point_sums_avx512(float inv_r2, const float* px,
+                                                               const float* py, const float* pz,
+                                                               const float* soa, std::size_t n,
+                                                               double* out) {
+  const float* cx = soa;
+  const float* cy = soa + n;
+  const float* cz = soa + 2 * n;
+  const float* t = soa + 3 * n;
+  const __m512 ir2 = _mm512_set1_ps(inv_r2);
+  __m512d lo[kPoints];
+  __m512d hi[kPoints];
+  for (int q = 0; q < kPoints; ++q) {
+    lo[q] = hi[q] = _mm512_setzero_pd();
+  }
+  for (std::size_t c0 = 0; c0 < n; c0 += 16 * kNearChunk) {
+    const std::size_t c1 = std::min(n, c0 + 16 * kNearChunk);
+    __m512 part[kPoints];
+    for (auto& x : part) {
+      x = _mm512_setzero_ps();
+    }
+    for (std::size_t i = c0; i < c1; i += 16) {
+      // Lanes past the end load influence 0 and add exactly 0.
+      const __mmask16 m = lanes_from(i, c1);
+      const __m512 bx = _mm512_maskz_loadu_ps(m, cx + i);
+      const __m512 by = _mm512_maskz_loadu_ps(m, cy + i);
+      const __m512 bz = _mm512_maskz_loadu_ps(m, cz + i);
+      const __m512 bt = _mm512_maskz_loadu_ps(m, t + i);
+      for (int q = 0; q < kPoints; ++q) {
+        const __m512 dx = _mm512_sub_ps(_mm512_set1_ps(px[q]), bx);
+        const __m512 dy = _mm512_sub_ps(_mm512_set1_ps(py[q]), by);
+        const __m512 dz = _mm512_sub_ps(_mm512_set1_ps(pz[q]), bz);
+        const __m512 d2 = _mm512_fmadd_ps(dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_mul_ps(dx, dx)));
+        part[q] = _mm512_add_ps(part[q], kernel_avx512(kInverse, d2, bt, ir2));
+      }
+    }
+    for (int q = 0; q < kPoints; ++q) {
+      // The low 8 lanes to one register of doubles, the high 8 to the other.
+      lo[q] = _mm512_add_pd(lo[q], _mm512_cvtps_pd(_mm512_castps512_ps256(part[q])));
+      hi[q] = _mm512_add_pd(hi[q], _mm512_cvtps_pd(high_half(part[q])));
+    }
+  }
+  for (int q = 0; q < kPoints; ++q) {
+    out[q] = lane_total_avx512(_mm512_add_pd(lo[q], hi[q]));
+  }
+}
+
+// ball_gradients_body on 16 lanes (the same division; one chain of additions per axis).
+__attribute__((target("avx512f"))) void ball_gradients_avx512(bool inverse, float inv_r2, float px,
+                                                              float py, float pz, const float* soa,
+                                                              std::size_t n, float* out) {
+  const float* cx = soa;
+  const float* cy = soa + n;
+  const float* cz = soa + 2 * n;
+  const float* t = soa + 3 * n;
+  const __m512 vx = _mm512_set1_ps(px);
+  const __m512 vy = _mm512_set1_ps(py);
+  const __m512 vz = _mm512_set1_ps(pz);
+  const __m512 one = _mm512_set1_ps(1.0f);
+  const __m512 ir2 = _mm512_set1_ps(inv_r2);
+  __m512 gx = _mm512_setzero_ps();
+  __m512 gy = gx;
+  __m512 gz = gx;
+  for (std::size_t i = 0; i < n; i += 16) {
+    const __mmask16 m = lanes_from(i, n);  // influence 0 past the end: no contribution
+    const __m512 dx = _mm512_sub_ps(vx, _mm512_maskz_loadu_ps(m, cx + i));
+    const __m512 dy = _mm512_sub_ps(vy, _mm512_maskz_loadu_ps(m, cy + i));
+    const __m512 dz = _mm512_sub_ps(vz, _mm512_maskz_loadu_ps(m, cz + i));
+    const __m512 d2 = _mm512_fmadd_ps(dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_mul_ps(dx, dx)));
+    const __m512 tt = _mm512_maskz_loadu_ps(m, t + i);
+    __m512 s;  // 2 k'(d^2)
+    if (inverse) {
+      const __m512 q = _mm512_add_ps(one, d2);
+      s = _mm512_div_ps(_mm512_mul_ps(_mm512_set1_ps(-2.0f), tt), _mm512_mul_ps(q, q));
+    } else {
+      const __m512 w = _mm512_max_ps(_mm512_setzero_ps(), _mm512_fnmadd_ps(d2, ir2, one));
+      s = _mm512_mul_ps(_mm512_mul_ps(_mm512_mul_ps(_mm512_set1_ps(-6.0f), tt), _mm512_mul_ps(w, w)),
+                        ir2);
+    }
+    gx = _mm512_fmadd_ps(s, dx, gx);
+    gy = _mm512_fmadd_ps(s, dy, gy);
+    gz = _mm512_fmadd_ps(s, dz, gz);
+  }
+  out[0] = lane_total_avx512(gx);
+  out[1] = lane_total_avx512(gy);
+  out[2] = lane_total_avx512(gz);
+}
+#endif
+
 // ball_point_sum at `count` points (px, py, pz: their coordinates): the same sums.
 void ball_point_sums(bool inverse, float inv_r2, const float* px, const float* py, const float* pz,
                      std::size_t count, const float* soa, std::size_t n, double* out);
@@ -775,6 +1030,12 @@ void ball_point_sums(bool inverse, float inv_r2, const float* px, const float* p
 double ball_point_sum(bool inverse, float inv_r2, float px, float py, float pz, const float* soa,
                       std::size_t n) {
 #ifdef SB_METABALLS_AVX2
+  if (cpu_has_avx512()) {
+    double out = 0.0;
+    (inverse ? ball_point_sums_avx512<true, 1> : ball_point_sums_avx512<false, 1>)(
+        inv_r2, &px, &py, &pz, soa, n, &out);
+    return out;
+  }
   static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   if (avx2) {
     return ball_point_sum_avx2(inverse, inv_r2, px, py, pz, soa, n);
@@ -788,7 +1049,12 @@ void ball_point_sums(bool inverse, float inv_r2, const float* px, const float* p
   std::size_t q = 0;
 #ifdef SB_METABALLS_AVX2
   static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  if (avx2) {
+  if (cpu_has_avx512()) {
+    for (; q + 4 <= count; q += 4) {
+      (inverse ? ball_point_sums_avx512<true, 4> : ball_point_sums_avx512<false, 4>)(
+          inv_r2, px + q, py + q, pz + q, soa, n, out + q);
+    }
+  } else if (avx2) {
     for (; q + 4 <= count; q += 4) {
       (inverse ? ball_point_sums4_avx2<true>
                : ball_point_sums4_avx2<false>)(inv_r2, px + q, py + q, pz + q, soa, n, out + q);
@@ -856,9 +1122,36 @@ __attribute__((target("avx2,fma"))) void inverse_corner_sums_avx2(
 }
 #endif
 
+#ifdef SB_METABALLS_AVX2
+// inverse_corner_sums_avx2 with the 8 corners in one register (corner c in lane c).
+__attribute__((target("avx512f"))) void inverse_corner_sums_avx512(
+    const double* lo, const double* hi, const double* soa, std::size_t n,
+    const std::uint32_t* idx, std::size_t count, double* out) {
+  __m512d acc = _mm512_setzero_pd();
+  const __m512d one = _mm512_set1_pd(1.0);
+  const __m512d cx = _mm512_setr_pd(lo[0], hi[0], lo[0], hi[0], lo[0], hi[0], lo[0], hi[0]);
+  const __m512d cy = _mm512_setr_pd(lo[1], lo[1], hi[1], hi[1], lo[1], lo[1], hi[1], hi[1]);
+  const __m512d cz = _mm512_setr_pd(lo[2], lo[2], lo[2], lo[2], hi[2], hi[2], hi[2], hi[2]);
+  for (std::size_t q = 0; q < count; ++q) {
+    const std::size_t i = idx[q];
+    const __m512d dx = _mm512_sub_pd(cx, _mm512_set1_pd(soa[i]));
+    const __m512d dy = _mm512_sub_pd(cy, _mm512_set1_pd(soa[n + i]));
+    const __m512d dz = _mm512_sub_pd(cz, _mm512_set1_pd(soa[2 * n + i]));
+    const __m512d xy = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
+    const __m512d d2 = _mm512_add_pd(one, _mm512_add_pd(xy, _mm512_mul_pd(dz, dz)));
+    acc = _mm512_add_pd(acc, _mm512_div_pd(_mm512_set1_pd(soa[3 * n + i]), d2));
+  }
+  _mm512_storeu_pd(out, _mm512_add_pd(_mm512_loadu_pd(out), acc));
+}
+#endif
+
 void inverse_corner_sums(const double* lo, const double* hi, const double* soa, std::size_t n,
                          const std::uint32_t* idx, std::size_t count, double* out) {
 #ifdef SB_METABALLS_AVX2
+  if (cpu_has_avx512()) {
+    inverse_corner_sums_avx512(lo, hi, soa, n, idx, count, out);
+    return;
+  }
   static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   if (avx2) {
     inverse_corner_sums_avx2(lo, hi, soa, n, idx, count, out);
@@ -1023,6 +1316,7 @@ __attribute__((target("avx2,fma"))) unsigned store_row_avx2(const double* vr, un
 // it. Four interleaved partial sums (one chain of dependent additions would be the limit) added
 // in a fixed order; T / qf and T / qn from one division (qf, qn >= 1: a few units of rounding,
 // far inside the margin the intervals are used with).
+template <std::size_t kLanes = 4>
 [[gnu::always_inline]] inline void inverse_box_interval_body(const double* blo, const double* bhi,
                                                              const double* soa, std::size_t n,
                                                              double& lo, double& hi) {
@@ -1030,8 +1324,8 @@ __attribute__((target("avx2,fma"))) unsigned store_row_avx2(const double* vr, un
   const double* cy = soa + n;
   const double* cz = soa + 2 * n;
   const double* t = soa + 3 * n;
-  std::array<double, 4> lo4{};
-  std::array<double, 4> hi4{};
+  std::array<double, kLanes> lo4{};
+  std::array<double, kLanes> hi4{};
   const auto term = [&](std::size_t q, std::size_t l) {
     const double nx = std::max(std::max(blo[0] - cx[q], 0.0), cx[q] - bhi[0]);
     const double ny = std::max(std::max(blo[1] - cy[q], 0.0), cy[q] - bhi[1]);
@@ -1046,16 +1340,23 @@ __attribute__((target("avx2,fma"))) unsigned store_row_avx2(const double* vr, un
     hi4[l] += r * qf;
   };
   std::size_t q = 0;
-  for (; q + 4 <= n; q += 4) {
-    for (std::size_t l = 0; l < 4; ++l) {
+  for (; q + kLanes <= n; q += kLanes) {
+    for (std::size_t l = 0; l < kLanes; ++l) {
       term(q + l, l);
     }
   }
   for (std::size_t l = 0; q < n; ++q, ++l) {
     term(q, l);
   }
-  lo = (lo4[0] + lo4[1]) + (lo4[2] + lo4[3]);
-  hi = (hi4[0] + hi4[1]) + (hi4[2] + hi4[3]);
+  // Neighbours pairwise, in a fixed order: (0 + 1) + (2 + 3) for 4 lanes.
+  for (std::size_t w = 1; w < kLanes; w *= 2) {
+    for (std::size_t l = 0; l < kLanes; l += 2 * w) {
+      lo4[l] += lo4[l + w];
+      hi4[l] += hi4[l + w];
+    }
+  }
+  lo = lo4[0];
+  hi = hi4[0];
 }
 
 #ifdef SB_METABALLS_AVX2
@@ -1066,11 +1367,22 @@ __attribute__((target("avx2,fma"))) void inverse_box_interval_avx2(const double*
                                                                    double& hi) {
   inverse_box_interval_body(blo, bhi, soa, n, lo, hi);
 }
+
+// The same on 8 lanes of 512-bit registers.
+__attribute__((target("avx512f,prefer-vector-width=512"))) void inverse_box_interval_avx512(
+    const double* blo, const double* bhi, const double* soa, std::size_t n, double& lo,
+    double& hi) {
+  inverse_box_interval_body<8>(blo, bhi, soa, n, lo, hi);
+}
 #endif
 
 void inverse_box_interval(const double* blo, const double* bhi, const double* soa, std::size_t n,
                           double& lo, double& hi) {
 #ifdef SB_METABALLS_AVX2
+  if (cpu_has_avx512()) {
+    inverse_box_interval_avx512(blo, bhi, soa, n, lo, hi);
+    return;
+  }
   static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   if (avx2) {
     inverse_box_interval_avx2(blo, bhi, soa, n, lo, hi);
@@ -1100,6 +1412,46 @@ double line_point_sum(bool inverse, float inv_r2, float px, float py, float pz,
     sum += static_cast<double>(part);
   }
   return sum;
+}
+
+// Squared distances of the n metaballs (soa: centre x, y, z, influence) from the box; with
+// coef > 0 (paper kernel), in their place each one's trilinear interpolation bound over the box,
+// coef * second_derivative_bound.
+[[gnu::always_inline]] inline void box_distances_body(const Box& box, const double* soa,
+                                                      std::size_t n, double coef, double* out) {
+  const double* cx = soa;
+  const double* cy = cx + n;
+  const double* cz = cy + n;
+  const double* t = cz + n;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double dx = std::max(std::max(box.lo.x() - cx[i], 0.0), cx[i] - box.hi.x());
+    const double dy = std::max(std::max(box.lo.y() - cy[i], 0.0), cy[i] - box.hi.y());
+    const double dz = std::max(std::max(box.lo.z() - cz[i], 0.0), cz[i] - box.hi.z());
+    out[i] = dx * dx + dy * dy + dz * dz;
+  }
+  if (coef > 0.0) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const double q = 1.0 + out[i];
+      out[i] = coef * (10.0 * t[i] / (q * q));  // second_derivative_bound
+    }
+  }
+}
+
+#ifdef SB_METABALLS_AVX2
+__attribute__((target("avx512f,prefer-vector-width=512"))) void box_distances_avx512(
+    const Box& box, const double* soa, std::size_t n, double coef, double* out) {
+  box_distances_body(box, soa, n, coef, out);
+}
+#endif
+
+void box_distances(const Box& box, const double* soa, std::size_t n, double coef, double* out) {
+#ifdef SB_METABALLS_AVX2
+  if (cpu_has_avx512()) {
+    box_distances_avx512(box, soa, n, coef, out);
+    return;
+  }
+#endif
+  box_distances_body(box, soa, n, coef, out);
 }
 
 // Trilinear interpolation of 8 corner values (bit 0: x, 1: y, 2: z) at local point (i, j, k) of a
@@ -1739,33 +2091,19 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       return std::clamp(exponent + 120, 1, kBuckets - 1);
     };
     const std::size_t nb = model.balls.size();
-    // Squared distances of the metaballs from the box, in a loop the compiler vectorises.
+    // Squared distances of the metaballs from the box, or (paper kernel) in their place the
+    // bounds, in loops the compiler vectorises.
     thread_local std::vector<double> ball_d2;
     ball_d2.resize(nb);
-    {
-      const double* cx = ball_soa.data();
-      const double* cy = cx + nb;
-      const double* cz = cy + nb;
-      for (std::size_t i = 0; i < nb; ++i) {
-        const double dx = std::max(std::max(box.lo.x() - cx[i], 0.0), cx[i] - box.hi.x());
-        const double dy = std::max(std::max(box.lo.y() - cy[i], 0.0), cy[i] - box.hi.y());
-        const double dz = std::max(std::max(box.lo.z() - cz[i], 0.0), cz[i] - box.hi.z());
-        ball_d2[i] = dx * dx + dy * dy + dz * dz;
-      }
-    }
+    box_distances(box, ball_soa.data(), nb, kernel == Kernel::kBounded ? 0.0 : coef,
+                  ball_d2.data());
     if (kernel == Kernel::kBounded) {
       for (std::size_t i = 0; i < nb; ++i) {
         bucket_of[i] = static_cast<std::int16_t>(ball_d2[i] < r * r ? kBuckets - 1 : -1);
       }
     } else {
-      // The bounds in a loop the compiler vectorises (in place of the distances), then their
-      // buckets, summed into four interleaved tables so that consecutive metaballs landing in the
-      // same bucket do not wait on each other's store.
-      const double* t = ball_soa.data() + 3 * nb;
-      for (std::size_t i = 0; i < nb; ++i) {
-        const double q = 1.0 + ball_d2[i];
-        ball_d2[i] = coef * (10.0 * t[i] / (q * q));  // second_derivative_bound
-      }
+      // The bounds' buckets, summed into four interleaved tables so that consecutive metaballs
+      // landing in the same bucket do not wait on each other's store.
       for (std::size_t i = 0; i < nb; ++i) {
         const double e = ball_d2[i];
         const int q = bucket(e);
@@ -2104,10 +2442,10 @@ double Polygoniser::State::mid_correction(std::size_t b, const std::uint16_t* pt
   const bool inverse = model.kernel == Kernel::kInverseSquare;
   const float inv_r2 = static_cast<float>(1.0 / (model.support_radius * model.support_radius));
   const float h = static_cast<float>(grid.cell_size);
-  // The mid metaballs in float relative to the block's corner, as arrays padded to 8 lanes with
-  // influence 0.
+  // The mid metaballs in float relative to the block's corner, as arrays padded to 16 lanes with
+  // influence 0 (the 8-lane sums add the padding's zeros exactly).
   const std::size_t nb = blk.mid_ball_count;
-  const std::size_t np = (nb + 7) / 8 * 8;
+  const std::size_t np = (nb + 15) / 16 * 16;
   thread_local std::vector<float> soa;
   soa.assign(4 * np, 0.0f);
   std::size_t at = 0;

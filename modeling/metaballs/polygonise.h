@@ -49,12 +49,18 @@
 //     CPU has it, chosen at run time; one register per row of 8 points, four rows per pass over
 //     the primitives so that each metaball's offsets are loaded once for four independent sums),
 //     summed 16 terms at a time in float and then in double, so that their rounding is bounded
-//     by 25 units of 2^-24 of the value (all terms are positive);
+//     by 25 units of 2^-24 of the value (all terms are positive). Where the CPU has AVX-512F
+//     the near sums (two rows per register), the mid sums at strict points, the vertex
+//     gradients, the far corners (all 8 in one register), the intervals and the split's
+//     distances run on 16 floats or 8 doubles per instruction instead, with rcp14 for the
+//     reciprocal: on the Zen 5 cores of December 2026 each kernel about 1.7 times as fast, the
+//     whole 1000 primitives at 128^3 1.23 times (45 against 56 ms on two threads, 74 against 95
+//     on one, paired runs), 100 at 64^3 1.04 times (3.07 against 3.19 ms; 1.08 on one thread);
 //   - blocks run on `threads` threads (the caller and helper threads shared by the process,
 //     started once: a one-shot call no longer starts and joins a thread in each of its six
 //     parallel phases); the output does not depend on the thread count (it may differ in the
-//     last bits between a CPU with AVX2 and one without, and between builds: the compiler may
-//     fuse multiply-adds);
+//     last bits between CPUs with AVX-512F, with only AVX2 and with neither, and between builds:
+//     the compiler may fuse multiply-adds);
 //   - Polygoniser::update keeps each block's values and only brings up to date the blocks whose
 //     field may have changed by more than the remaining tolerance since they were computed. A
 //     block that keeps its values remembers, for each metaball moved since, the state it had then
