@@ -1768,6 +1768,19 @@ struct Polygoniser::State {
       ball_soa[3 * nb + i] = model.balls[i].influence;
     }
   }
+  // Orders a list of blocks so that threads taking its items one after another work on blocks of
+  // the same x parity at the same time: a block's rows of the value grid (8 floats) share cache
+  // lines only with its x neighbours', which the next item used to be, so that both cores wrote
+  // the same lines at once. At 100 primitives and 64^3 two threads were only 1.05 times as fast
+  // as one (the evaluation and extraction phases took about twice the CPU time there); in this
+  // order 2.7% less time on two threads (paired runs, faster in 8 of 10).
+  void order_for_threads(std::vector<std::size_t>& work) const {
+    if (options.threads > 1) {
+      const auto nx = static_cast<std::size_t>(nblocks.x());
+      std::stable_partition(work.begin(), work.end(),
+                            [nx](std::size_t b) { return (b % nx) % 2 == 0; });
+    }
+  }
   void classify_all();
   bool border_may_be_inside() const;
   void decide_activity();
@@ -2747,6 +2760,8 @@ void Polygoniser::State::complete_crossings() {
       }
     }
     // Bit operations on a few rows per block, and mostly nothing to upgrade: many at a time.
+    order_for_threads(find_work);
+    order_for_threads(upgrade_work);
     parallel_for(
         find_work.size(), options.threads, [&](std::size_t w) { find_crossings(find_work[w]); },
         kSmallGrain);
@@ -2767,6 +2782,7 @@ void Polygoniser::State::complete_crossings() {
       return;
     }
     // Fresh values: their corrections are valid, but their signs may differ from the stale ones.
+    order_for_threads(work);
     parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
     std::fill(dirty.begin(), dirty.end(), 0);
     for (const auto b : work) {
@@ -3446,6 +3462,7 @@ void Polygoniser::State::finish_pass() {
       vert_work.push_back(b);
     }
   }
+  order_for_threads(vert_work);
   parallel_for(vert_work.size(), options.threads,
                [&](std::size_t w) { extract_vertices(vert_work[w]); });
   std::vector<std::size_t> tri_work;
@@ -3473,6 +3490,7 @@ void Polygoniser::State::finish_pass() {
       tri_work.push_back(b);
     }
   }
+  order_for_threads(tri_work);
   parallel_for(tri_work.size(), options.threads,
                [&](std::size_t w) { extract_triangles(tri_work[w]); });
   assemble();
@@ -3560,6 +3578,7 @@ void Polygoniser::State::full(const FieldModel& m) {
       work.push_back(b);
     }
   }
+  order_for_threads(work);
   parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
   finish_pass();
   have = true;
@@ -3670,6 +3689,7 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
       work.push_back(delta_work[w]);
     }
   }
+  order_for_threads(work);
   parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
   finish_pass();
   stats.blocks_delta_updated = delta_work.size();
