@@ -1667,6 +1667,32 @@ struct Polygoniser::State {
   // buffer is not cleared (at 128^3 that would be 8.6 MB written for nothing).
   std::unique_ptr<float[]> values;
   std::size_t values_capacity = 0;
+  // What a polygoniser on this thread left when it ended (its value buffer and its blocks with
+  // their lists' storage), for the next one to take: a one-shot polygonise() would otherwise
+  // allocate every block's lists again, on both threads at once, and free them all when it
+  // returns (at 100 primitives and 64^3, 10% of the time on two threads went to malloc and
+  // free). Kept while the grid has at most kMaxSparePoints points.
+  static constexpr std::size_t kMaxSparePoints = std::size_t{1} << 24;  // 64 MiB of values
+  struct Spare {
+    std::unique_ptr<float[]> values;
+    std::size_t capacity = 0;
+    std::vector<Block> blocks;
+  };
+  static Spare& spare() {
+    thread_local Spare kept;
+    return kept;
+  }
+  ~State() {
+    auto& kept = spare();
+    if (values_capacity <= kMaxSparePoints && values_capacity >= kept.capacity) {
+      kept.values = std::move(values);
+      kept.capacity = values_capacity;
+      kept.blocks = std::move(blocks);
+    }
+  }
+  State() = default;
+  State(const State&) = delete;
+  State& operator=(const State&) = delete;
   std::vector<double> ball_soa;  // every metaball's centre x, then y, then z, then influence
   std::vector<Block> blocks;
   double tol = 0.0;
@@ -1737,8 +1763,17 @@ struct Polygoniser::State {
     for (int a = 0; a < 3; ++a) {
       nblocks[a] = (npts[a] + kB - 1) / kB;
     }
-    blocks.assign(static_cast<std::size_t>(nblocks.prod()), Block{});
     const auto points = static_cast<std::size_t>(npts.prod());
+    auto& kept = spare();
+    if (values_capacity == 0 && kept.capacity >= points) {
+      values = std::move(kept.values);
+      values_capacity = kept.capacity;
+      kept.capacity = 0;
+      blocks = std::move(kept.blocks);
+      kept.blocks.clear();
+    }
+    // Assigned over the blocks there are, their lists keep their storage.
+    blocks.assign(static_cast<std::size_t>(nblocks.prod()), Block{});
     if (values_capacity < points) {
       values = std::make_unique_for_overwrite<float[]>(points);
       values_capacity = points;

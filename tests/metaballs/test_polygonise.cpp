@@ -5,6 +5,7 @@
 #include <cmath>
 #include <numbers>
 #include <random>
+#include <thread>
 
 #include "modeling/mesh/mesh_info.h"
 #include "modeling/metaballs/field.h"
@@ -264,6 +265,46 @@ TEST(MetaballPolygonise, SameInputGivesTheSameSurfaceWithOneOrTwoThreads) {
   EXPECT_EQ(a.triangles, b.triangles);
   EXPECT_EQ(b.positions, c.positions);
   EXPECT_EQ(b.triangles, c.triangles);
+}
+
+TEST(MetaballPolygonise, ACallAfterOthersOnTheSameThreadGivesTheSameSurfaceAsAFreshThread) {
+  // A polygoniser takes over the value buffer and the blocks (with their lists' storage) that the
+  // last one on its thread left: nothing of their contents may carry over.
+  const auto a_model = random_model(31, 40, 6, 5.0);
+  mb::PolygoniseOptions a_opts;
+  a_opts.resolution = 48;
+  a_opts.bounds = Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-8.0), Eigen::Vector3d::Constant(8.0));
+  mb::IsoSurface fresh;
+  std::thread([&] { fresh = mb::polygonise(a_model, a_opts); }).join();
+  ASSERT_FALSE(fresh.triangles.empty());
+
+  // Larger and smaller grids, another kernel, an incremental update and the brute force first.
+  mb::PolygoniseOptions big;
+  big.resolution = 96;
+  (void)mb::polygonise(random_model(32, 120, 0, 9.0), big);
+  auto bounded = random_model(33, 30, 4, 4.0);
+  bounded.kernel = mb::Kernel::kBounded;
+  bounded.support_radius = 2.5;
+  bounded.iso_level = 0.3;
+  mb::PolygoniseOptions small;
+  small.resolution = 20;
+  (void)mb::polygonise(bounded, small);
+  {
+    mb::Polygoniser p(a_opts);
+    auto moved = a_model;
+    p.update(moved);
+    moved.balls[3].centre.x() += 0.4;
+    p.update(moved);
+  }
+  (void)mb::polygonise_brute_force(a_model, small);
+  // Last, another model on the same grid: the same number of blocks, all of them reused.
+  (void)mb::polygonise(random_model(34, 60, 8, 6.0), a_opts);
+
+  const auto again = mb::polygonise(a_model, a_opts);
+  EXPECT_EQ(again.positions, fresh.positions);
+  EXPECT_EQ(again.normals, fresh.normals);
+  EXPECT_EQ(again.triangles, fresh.triangles);
+  EXPECT_EQ(again.edge_keys, fresh.edge_keys);
 }
 
 TEST(MetaballPolygonise, FastMatchesBruteForceOnRandomModelsOfBothKernels) {
