@@ -1010,8 +1010,8 @@ __attribute__((target("avx512f"))) void ball_gradients_avx512(bool inverse, floa
       s = _mm512_div_ps(_mm512_mul_ps(_mm512_set1_ps(-2.0f), tt), _mm512_mul_ps(q, q));
     } else {
       const __m512 w = _mm512_max_ps(_mm512_setzero_ps(), _mm512_fnmadd_ps(d2, ir2, one));
-      s = _mm512_mul_ps(_mm512_mul_ps(_mm512_mul_ps(_mm512_set1_ps(-6.0f), tt), _mm512_mul_ps(w, w)),
-                        ir2);
+      const __m512 t6 = _mm512_mul_ps(_mm512_set1_ps(-6.0f), tt);
+      s = _mm512_mul_ps(_mm512_mul_ps(t6, _mm512_mul_ps(w, w)), ir2);
     }
     gx = _mm512_fmadd_ps(s, dx, gx);
     gy = _mm512_fmadd_ps(s, dy, gy);

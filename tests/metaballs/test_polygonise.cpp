@@ -273,7 +273,8 @@ TEST(MetaballPolygonise, ACallAfterOthersOnTheSameThreadGivesTheSameSurfaceAsAFr
   const auto a_model = random_model(31, 40, 6, 5.0);
   mb::PolygoniseOptions a_opts;
   a_opts.resolution = 48;
-  a_opts.bounds = Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-8.0), Eigen::Vector3d::Constant(8.0));
+  a_opts.bounds =
+      Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-8.0), Eigen::Vector3d::Constant(8.0));
   mb::IsoSurface fresh;
   std::thread([&] { fresh = mb::polygonise(a_model, a_opts); }).join();
   ASSERT_FALSE(fresh.triangles.empty());
