@@ -6,6 +6,10 @@
 #include <exception>
 #include <iostream>
 
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
+
 #include "app/command.h"
 #include "app/version.h"
 
@@ -19,10 +23,24 @@ void set_up_logging(const std::string& level) {
   spdlog::set_level(spdlog::level::from_str(level));
 }
 
+// glibc gives freed blocks above 128 KiB back to the system (and moves its threshold only up to
+// the sizes it has seen freed), so a loop that polygonises, flows or renders every frame maps
+// fresh pages for its buffers and faults on each of them every time. Measured on the metaballs
+// benchmark (two threads, 2026-12-23): the median polygonisation of 1000 primitives at 128^3
+// took 54 ms against a best run of 44; keeping freed memory in the process, 43.6 ms against
+// 43.3 (100 at 64^3: 3.8 to 4.0 ms against 2.7). The process keeps up to 128 MiB freed.
+void keep_freed_memory() {
+#if defined(__GLIBC__)
+  mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  mallopt(M_TRIM_THRESHOLD, 128 << 20);
+#endif
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   using namespace sb::app;
+  keep_freed_memory();
   CLI::App app{"Sculptbench: a haptic, stereoscopic shape-modeling workbench", "sculptbench"};
   app.set_version_flag("--version", std::string("sculptbench ") + kVersion);
   app.require_subcommand(1);
