@@ -59,6 +59,9 @@ class WorkPool {
   // threads, `grain` consecutive items at a time; false (nothing run) when the pool is busy.
   bool try_run(std::size_t n, std::size_t helpers, std::size_t grain,
                void (*call)(void*, std::size_t), void* ctx) {
+    if (n > kMaxItems) {
+      return false;
+    }
     std::unique_lock<std::mutex> lock(busy_, std::try_to_lock);
     if (!lock.owns_lock()) {
       return false;
@@ -70,14 +73,13 @@ class WorkPool {
     }
     call_ = call;
     ctx_ = ctx;
-    n_ = n;
     grain_ = std::max<std::size_t>(grain, 1);
-    next_.store(0, std::memory_order_relaxed);
+    range_.store(static_cast<std::uint64_t>(n) << 32, std::memory_order_relaxed);
     done_.store(0, std::memory_order_relaxed);
     const std::uint64_t gen = before + 1;
     ctl_.store(gen << 32 | static_cast<std::uint64_t>(helpers) << 16, std::memory_order_release);
     ctl_.notify_all();
-    work();
+    work(false);
     const std::uint64_t old = ctl_.fetch_or(kClosed, std::memory_order_acq_rel);
     const auto joined = static_cast<std::uint32_t>(old & kJoinedMask);
     for (std::uint32_t d = done_.load(std::memory_order_acquire); d != joined;
@@ -92,17 +94,37 @@ class WorkPool {
   static constexpr std::uint64_t kClosed = std::uint64_t{1} << 31;
   static constexpr std::uint64_t kJoinedMask = 0xFFFF;
   static constexpr std::size_t kMaxHelpers = 63;
+  static constexpr std::size_t kMaxItems = 0xFFFFFFFFu;  // range_ holds two 32-bit ends
 
-  void work() {
+  // Runs items until none is left: from the front of the range (the caller, and every other
+  // helper) or from its back (the first helper, every other one). With two threads each runs a
+  // contiguous run of the items, the caller the first ones and the helper the last, wherever
+  // they meet; the parallel phases list blocks in the same (index) order, so a block's data and
+  // its neighbours' are mostly made and then read again on the same core. Handing items out
+  // alternately instead (one counter) made the cores read each other's results all the time:
+  // at 100 primitives and 64^3 the same items took 1.5 times as long on two threads as on one.
+  void work(bool from_back) {
+    const std::size_t grain = grain_;
+    const auto call = call_;
+    void* const ctx = ctx_;
+    std::uint64_t r = range_.load(std::memory_order_relaxed);
     for (;;) {
-      const std::size_t i = next_.fetch_add(grain_, std::memory_order_relaxed);
-      if (i >= n_) {
+      const std::uint64_t front = r & 0xFFFFFFFFu;
+      const std::uint64_t back = r >> 32;
+      if (front >= back) {
         return;
       }
-      const std::size_t end = std::min(n_, i + grain_);
-      for (std::size_t j = i; j < end; ++j) {
-        call_(ctx_, j);
+      const std::uint64_t take = std::min<std::uint64_t>(grain, back - front);
+      const std::uint64_t next =
+          from_back ? (front | (back - take) << 32) : ((front + take) | back << 32);
+      if (!range_.compare_exchange_weak(r, next, std::memory_order_relaxed)) {
+        continue;  // r holds the range now
       }
+      const std::size_t first = from_back ? back - take : front;
+      for (std::size_t j = first; j < first + take; ++j) {
+        call(ctx, j);
+      }
+      r = range_.load(std::memory_order_relaxed);
     }
   }
 
@@ -118,7 +140,7 @@ class WorkPool {
              (c & kJoinedMask) < ((c >> 16) & 0x7FFF)) {
         if (ctl_.compare_exchange_weak(c, c + 1, std::memory_order_acq_rel,
                                        std::memory_order_acquire)) {
-          work();
+          work((c & kJoinedMask) % 2 == 0);
           done_.fetch_add(1, std::memory_order_release);
           done_.notify_one();
           break;
@@ -131,10 +153,11 @@ class WorkPool {
   std::vector<std::thread> threads_;
   std::atomic<std::uint64_t> ctl_{0};
   std::atomic<std::uint32_t> done_{0};
-  std::atomic<std::size_t> next_{0};
-  void (*call_)(void*, std::size_t) = nullptr;
+  // The items not handed out yet, [front, back) as front | back << 32, alone on its cache line
+  // (it goes back and forth between the cores at every hand-out).
+  alignas(64) std::atomic<std::uint64_t> range_{0};
+  alignas(64) void (*call_)(void*, std::size_t) = nullptr;
   void* ctx_ = nullptr;
-  std::size_t n_ = 0;
   std::size_t grain_ = 1;
 };
 
@@ -1803,19 +1826,6 @@ struct Polygoniser::State {
       ball_soa[3 * nb + i] = model.balls[i].influence;
     }
   }
-  // Orders a list of blocks so that threads taking its items one after another work on blocks of
-  // the same x parity at the same time: a block's rows of the value grid (8 floats) share cache
-  // lines only with its x neighbours', which the next item used to be, so that both cores wrote
-  // the same lines at once. At 100 primitives and 64^3 two threads were only 1.05 times as fast
-  // as one (the evaluation and extraction phases took about twice the CPU time there); in this
-  // order 2.7% less time on two threads (paired runs, faster in 8 of 10).
-  void order_for_threads(std::vector<std::size_t>& work) const {
-    if (options.threads > 1) {
-      const auto nx = static_cast<std::size_t>(nblocks.x());
-      std::stable_partition(work.begin(), work.end(),
-                            [nx](std::size_t b) { return (b % nx) % 2 == 0; });
-    }
-  }
   void classify_all();
   bool border_may_be_inside() const;
   void decide_activity();
@@ -2795,8 +2805,6 @@ void Polygoniser::State::complete_crossings() {
       }
     }
     // Bit operations on a few rows per block, and mostly nothing to upgrade: many at a time.
-    order_for_threads(find_work);
-    order_for_threads(upgrade_work);
     parallel_for(
         find_work.size(), options.threads, [&](std::size_t w) { find_crossings(find_work[w]); },
         kSmallGrain);
@@ -2817,7 +2825,6 @@ void Polygoniser::State::complete_crossings() {
       return;
     }
     // Fresh values: their corrections are valid, but their signs may differ from the stale ones.
-    order_for_threads(work);
     parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
     std::fill(dirty.begin(), dirty.end(), 0);
     for (const auto b : work) {
@@ -3497,7 +3504,6 @@ void Polygoniser::State::finish_pass() {
       vert_work.push_back(b);
     }
   }
-  order_for_threads(vert_work);
   parallel_for(vert_work.size(), options.threads,
                [&](std::size_t w) { extract_vertices(vert_work[w]); });
   std::vector<std::size_t> tri_work;
@@ -3525,7 +3531,6 @@ void Polygoniser::State::finish_pass() {
       tri_work.push_back(b);
     }
   }
-  order_for_threads(tri_work);
   parallel_for(tri_work.size(), options.threads,
                [&](std::size_t w) { extract_triangles(tri_work[w]); });
   assemble();
@@ -3613,7 +3618,6 @@ void Polygoniser::State::full(const FieldModel& m) {
       work.push_back(b);
     }
   }
-  order_for_threads(work);
   parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
   finish_pass();
   have = true;
@@ -3724,7 +3728,6 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
       work.push_back(delta_work[w]);
     }
   }
-  order_for_threads(work);
   parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
   finish_pass();
   stats.blocks_delta_updated = delta_work.size();
