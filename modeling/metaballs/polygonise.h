@@ -1,19 +1,20 @@
 // Polygonisation of a metaball field by marching cubes (seed 003, section 3.1), with interval
 // culling, two passes per block (loose values for the signs, strict ones where values matter),
 // vectorised sums, exact placement of the vertices whose bound is too large and incremental
-// updates. It is still far from the speed goal (2 ms for 100 primitives at 64^3, 16 ms
-// for 1000 at 128^3). On the 2 shared cores of December 2026 (load 2 to 5 from other builds, so
-// every absolute figure here is rough, and a second thread rarely found a free core), one
-// thread, the best of repeated runs interleaved with the code of the start of that session: 100
-// primitives at 64^3 about 1.25x less (4.2 ms against 5.3 in a fast phase of the machine, 5.3
-// against 7.2 in a slow one; in `sculptbench --json bench --only metaballs` 4.8 to 5.4 ms, 7x to
-// 8x faster than the brute force of the same run, 4x to 5x before); 1000 at 128^3 about 1.13x
-// less (134 ms of CPU against 151 in a slow phase; about 11x to 12x the brute force); moving one
-// of those 1000 in 5 to 5.5 ms. Every vertex stays within 0.00065 cells of the brute-force
-// surface. At the end of that session, on an idle machine (load 1, both cores free), three runs
-// of `sculptbench --json bench --only metaballs,flow --duration 1`: 100 at 64^3 in 2.50 to 2.56
-// ms on two threads (8.5x the brute force; one thread 4.3 ms), 1000 at 128^3 in 103 to 104 ms
-// (13.1x to 13.4x), moving one of those in 3.5 to 3.8 ms.
+// updates. Against the speed goals (2 ms for 100 primitives at 64^3, 16 ms for 1000 at
+// 128^3, on 2 cores): three runs of `sculptbench --json bench --only metaballs --duration 2` on
+// the idle 2-core Zen 5 machine of 2026-12-23 gave 100 at 64^3 in 1.95 to 1.97 ms (about 10x
+// the brute force of the same run), 1000 at 128^3 in 38.3 to 38.7 ms (about 31x), moving one of
+// those 1000 in 2.75 to 2.85 ms, every vertex within 0.00036 and 0.00065 cells of the
+// brute-force surface. The first is met there, just; the second is 2.4 times too slow (see
+// "Why 16 ms" below). What that day's changes gave, in paired runs against the code before them
+// (two threads): the AVX-512 sums 1.23x at 1000 and 128^3, 1.04x at 100 and 64^3; blocks and
+// the value buffer taken over from the last polygoniser on the thread 1.08x and 1.04x; the
+// process keeping freed memory (app/main.cpp) about 1.1x at the bench's medians; each thread
+// running a contiguous run of each phase's blocks (WorkPool) 1.40x at 100 and 64^3 (2.65 against
+// 1.89 ms, faster in 10 of 10) and 1.17x at 1000 and 128^3. Two threads are now 1.6 times as fast
+// as one at 100 and 64^3 (1.05 before), 1.96 times at 1000 and 128^3. Before that day, on a
+// loaded machine: 100 at 64^3 in 2.5 ms, 1000 at 128^3 in 61 to 103 ms.
 //
 // The grid (cubic cells) covers `bounds`, by default a box that follows the primitives and grows
 // until the field on its border is certainly below K. Every cube is triangulated with the
@@ -129,10 +130,14 @@
 //     of blocks): 4e-5 needs 6 to 7 nodes per axis, 216 to 343 nodes per block against about 120
 //     strict points and vertices per block, and with 1000 sources compressing them gains nothing.
 // The sums themselves are what a GPU does well (1.6e8 terms are about a millisecond there).
-// At 100 and 64^3 the parallel phases (evaluation, vertices, triangles) run 1.6 times faster on
-// two threads; the intervals (27 superblocks), crossings and assembly, 0.6 ms of the 2.4, not at
-// all. Handing out items in chunks, finding crossings and marking used vertices in parallel, made
-// no difference measurable on this machine; nor did four-vertex gradient sums (register spills).
+// Where the time goes now (2026-12-23, one thread, then two): at 1000 and 128^3 intervals 4.2 /
+// 2.4 ms, evaluation 34.5 / 17.7, crossings 6.0 / 3.1, vertices 21.7 / 11.1, triangles 10.3 /
+// 5.3, assembly 5.8 / 3.9; at 100 and 64^3 (microseconds) intervals 94 / 64, evaluation 1303 /
+// 751, crossings 171 / 131, vertices 755 / 450, triangles 515 / 320, assembly 203 / 164. Tried
+// that day and not kept: helpers polling for the next job for 0.5 ms before sleeping (they were
+// not late: a helper joined each job within 15 us), 64-byte aligned block lists, emptying each
+// block's lists in place when a polygoniser starts again (assigning fresh blocks over them
+// already keeps their storage).
 //
 // Error. A vertex on a crossing edge is the linear interpolation of the edge's two grid values,
 // as in the brute force. If each value is within e of the exact one and they differ by delta,
@@ -166,7 +171,12 @@
 // any thread. Their parallel phases run on the calling thread and on helper threads shared by
 // the whole process (started on first use, never stopped), one job at a time: a call that finds
 // them busy with another thread's job starts its own threads for that phase. A job stays open
-// only until the caller runs out of items, so a helper that wakes late does not hold it up.
+// only until the caller runs out of items, so a helper that wakes late does not hold it up. The
+// caller takes a phase's blocks from the front of its list and the first helper from the back,
+// so that each core mostly reads again the blocks it made itself (on these machines reading the
+// other core's results made the same work 1.5 times as slow). A polygoniser that ends leaves its
+// value buffer and blocks (with their lists' storage) to the next one on its thread, up to 2^24
+// grid points: one-shot calls then allocate almost nothing.
 #pragma once
 
 #include <Eigen/Core>
