@@ -1838,7 +1838,7 @@ struct Polygoniser::State {
                         double* out) const;
   bool corrections_valid(std::size_t b) const;
   // Sum of the listed primitives at the box's 8 corners.
-  void corner_sums(const Box& box, const std::vector<std::uint32_t>& balls,
+  void corner_sums(const Box& box, const std::uint32_t* balls, std::size_t ball_count,
                    const std::vector<std::uint32_t>& lines, std::array<double, 8>& out) const;
   // Pass 3: every end of a crossing edge holds a strict value (blocks whose loose-to-strict
   // correction is no longer valid are evaluated again, until none is left).
@@ -2071,8 +2071,6 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   blk.near_lines.clear();
   blk.mid_ball_count = 0;
   blk.mid_lines.clear();
-  thread_local std::vector<std::uint32_t> mid_balls;
-  mid_balls.clear();
   blk.has_far = false;
   blk.far.fill(0.0);
   blk.mid_far.fill(0.0);
@@ -2227,25 +2225,41 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     for (int q = q_lo; q <= q_hi; ++q) {
       bucket_sum[static_cast<std::size_t>(q)] = 0.0;
     }
-    thread_local std::vector<std::uint32_t> far_balls;
     thread_local std::vector<std::uint32_t> far_lines;
-    thread_local std::vector<std::uint32_t> near_tmp;
-    far_balls.clear();
     far_lines.clear();
-    near_tmp.clear();
-    for (std::size_t i = 0; i < nb; ++i) {
-      const int q = bucket_of[i];
-      if (q < 0) {
-        continue;  // bounded kernel, out of reach: contributes exactly 0
+    // The metaballs' classes without branches (most are mid, in no order a predictor could
+    // follow): each index is written to all three lists and kept in the one it belongs to, and
+    // the mid ones' bits are built a word at a time. A bucket below 0 (bounded kernel, out of
+    // reach: contributes exactly 0) is in none.
+    thread_local std::vector<std::uint32_t> class_lists;
+    class_lists.resize(3 * nb);
+    std::uint32_t* far_list = class_lists.data();
+    std::uint32_t* near_list = far_list + nb;
+    std::uint32_t* mid_list = near_list + nb;
+    std::size_t far_count = 0;
+    std::size_t near_count = 0;
+    std::size_t mid_count = 0;
+    blk.mid_bits.assign((nb + 63) / 64, 0);
+    for (std::size_t w0 = 0; w0 < nb; w0 += 64) {
+      const std::size_t w1 = std::min(nb, w0 + 64);
+      std::uint64_t word = 0;
+      for (std::size_t i = w0; i < w1; ++i) {
+        const int q = bucket_of[i];
+        const auto idx = static_cast<std::uint32_t>(i);
+        const bool is_far = q >= 0 && q < cut;
+        const bool is_near = q >= 0 && q >= cut_loose;
+        const bool is_mid = q >= 0 && q >= cut && q < cut_loose;
+        far_list[far_count] = idx;
+        near_list[near_count] = idx;
+        mid_list[mid_count] = idx;
+        far_count += is_far ? 1 : 0;
+        near_count += is_near ? 1 : 0;
+        mid_count += is_mid ? 1 : 0;
+        word |= static_cast<std::uint64_t>(is_mid) << (i - w0);
       }
-      const auto idx = static_cast<std::uint32_t>(i);
-      if (q < cut) {
-        far_balls.push_back(idx);
-        continue;
-      }
-      (q >= cut_loose ? near_tmp : mid_balls).push_back(idx);
+      blk.mid_bits[w0 / 64] = word;
     }
-    blk.near_balls.assign(near_tmp.begin(), near_tmp.end());  // one allocation
+    blk.near_balls.assign(near_list, near_list + near_count);  // one allocation
     for (std::size_t i = 0; i < model.lines.size(); ++i) {
       const int q = bucket_of[nb + i];
       if (q < 0) {
@@ -2289,27 +2303,12 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     blk.evaluations = rows * static_cast<std::uint64_t>(n.x()) *
                       (blk.near_balls.size() + blk.near_lines.size());
     // Far and mid primitives: exactly at the owned box's corners, trilinear in between.
-    corner_sums(box, far_balls, far_lines, blk.far);
-    corner_sums(box, mid_balls, blk.mid_lines, blk.mid_far);
-    blk.mid_ball_count = mid_balls.size();
-    if (!mid_balls.empty()) {
-      blk.mid_bits.assign((nb + 63) / 64, 0);
-      // The indices increase: each word is built in a register and stored once.
-      std::size_t w = mid_balls.front() >> 6;
-      std::uint64_t word = 0;
-      for (const auto idx : mid_balls) {
-        if ((idx >> 6) != w) {
-          blk.mid_bits[w] |= word;
-          w = idx >> 6;
-          word = 0;
-        }
-        word |= std::uint64_t{1} << (idx & 63u);
-      }
-      blk.mid_bits[w] |= word;
-    }
-    blk.has_far = !far_balls.empty() || !far_lines.empty();
+    corner_sums(box, far_list, far_count, far_lines, blk.far);
+    corner_sums(box, mid_list, mid_count, blk.mid_lines, blk.mid_far);
+    blk.mid_ball_count = mid_count;
+    blk.has_far = far_count > 0 || !far_lines.empty();
     const std::size_t interpolated =
-        far_balls.size() + far_lines.size() + mid_balls.size() + blk.mid_lines.size();
+        far_count + far_lines.size() + mid_count + blk.mid_lines.size();
     if (interpolated > 0) {
       blk.evaluations += 8 * interpolated;
       std::array<double, 8> f{};
@@ -2554,7 +2553,8 @@ double Polygoniser::State::mid_correction(std::size_t b, const std::uint16_t* pt
   return mid_max;
 }
 
-void Polygoniser::State::corner_sums(const Box& box, const std::vector<std::uint32_t>& balls,
+void Polygoniser::State::corner_sums(const Box& box, const std::uint32_t* balls,
+                                     std::size_t ball_count,
                                      const std::vector<std::uint32_t>& lines,
                                      std::array<double, 8>& out) const {
   out.fill(0.0);
@@ -2564,13 +2564,14 @@ void Polygoniser::State::corner_sums(const Box& box, const std::vector<std::uint
   if (kernel == Kernel::kInverseSquare) {
     const std::array<double, 3> lo{box.lo.x(), box.lo.y(), box.lo.z()};
     const std::array<double, 3> hi{box.hi.x(), box.hi.y(), box.hi.z()};
-    inverse_corner_sums(lo.data(), hi.data(), ball_soa.data(), nb, balls.data(), balls.size(),
+    inverse_corner_sums(lo.data(), hi.data(), ball_soa.data(), nb, balls, ball_count,
                         out.data());
   } else {
     const double* cx = ball_soa.data();
     const double* cy = cx + nb;
     const double* cz = cy + nb;
-    for (const auto idx : balls) {
+    for (std::size_t q = 0; q < ball_count; ++q) {
+      const std::uint32_t idx = balls[q];
       const std::array<double, 2> dx{box.lo.x() - cx[idx], box.hi.x() - cx[idx]};
       const std::array<double, 2> dy{box.lo.y() - cy[idx], box.hi.y() - cy[idx]};
       const std::array<double, 2> dz{box.lo.z() - cz[idx], box.hi.z() - cz[idx]};
