@@ -1477,6 +1477,118 @@ void box_distances(const Box& box, const double* soa, std::size_t n, double coef
   box_distances_body(box, soa, n, coef, out);
 }
 
+// The metaballs' exact field and gradient at p, in double: soa holds n centre x, n y, n z and n
+// influences; out: value, then gradient x, y, z. kLanes interleaved partial sums (so that the
+// loop vectorises), added pairwise in a fixed order; the same value as field_value to rounding.
+template <std::size_t kLanes, bool kInverse, bool kGradient>
+[[gnu::always_inline]] inline void exact_balls_kernel(double inv_r2, const double* soa,
+                                                      std::size_t n, const double* p,
+                                                      double* out) {
+  const double* cx = soa;
+  const double* cy = soa + n;
+  const double* cz = soa + 2 * n;
+  const double* t = soa + 3 * n;
+  std::array<double, kLanes> f{};
+  std::array<double, kLanes> gx{};
+  std::array<double, kLanes> gy{};
+  std::array<double, kLanes> gz{};
+  const auto term = [&](std::size_t i, std::size_t l) {
+    const double dx = p[0] - cx[i];
+    const double dy = p[1] - cy[i];
+    const double dz = p[2] - cz[i];
+    const double d2 = dx * dx + dy * dy + dz * dz;
+    double k = 0.0;  // the kernel
+    double s = 0.0;  // 2 k'(d^2)
+    if constexpr (kInverse) {
+      const double q = 1.0 + d2;
+      k = t[i] / q;
+      if constexpr (kGradient) {
+        s = -2.0 * k / q;
+      }
+    } else {
+      const double w = std::max(0.0, 1.0 - d2 * inv_r2);
+      k = t[i] * w * w * w;
+      if constexpr (kGradient) {
+        s = -6.0 * t[i] * w * w * inv_r2;
+      }
+    }
+    f[l] += k;
+    if constexpr (kGradient) {
+      gx[l] += s * dx;
+      gy[l] += s * dy;
+      gz[l] += s * dz;
+    }
+  };
+  std::size_t i = 0;
+  for (; i + kLanes <= n; i += kLanes) {
+    for (std::size_t l = 0; l < kLanes; ++l) {
+      term(i + l, l);
+    }
+  }
+  for (std::size_t l = 0; i < n; ++i, ++l) {
+    term(i, l);
+  }
+  for (std::size_t w = 1; w < kLanes; w *= 2) {
+    for (std::size_t l = 0; l < kLanes; l += 2 * w) {
+      f[l] += f[l + w];
+      gx[l] += gx[l + w];
+      gy[l] += gy[l + w];
+      gz[l] += gz[l + w];
+    }
+  }
+  out[0] = f[0];
+  out[1] = gx[0];
+  out[2] = gy[0];
+  out[3] = gz[0];
+}
+
+// exact_balls_kernel for the model's kernel, with the gradient (out[1..3]) or without (0 there).
+template <std::size_t kLanes>
+[[gnu::always_inline]] inline void exact_balls_body(bool inverse, bool gradient, double inv_r2,
+                                                    const double* soa, std::size_t n,
+                                                    const double* p, double* out) {
+  // Direct calls (not through a pointer), so that each is inlined into the caller's target.
+  if (inverse && gradient) {
+    exact_balls_kernel<kLanes, true, true>(inv_r2, soa, n, p, out);
+  } else if (inverse) {
+    exact_balls_kernel<kLanes, true, false>(inv_r2, soa, n, p, out);
+  } else if (gradient) {
+    exact_balls_kernel<kLanes, false, true>(inv_r2, soa, n, p, out);
+  } else {
+    exact_balls_kernel<kLanes, false, false>(inv_r2, soa, n, p, out);
+  }
+}
+
+#ifdef SB_METABALLS_AVX2
+__attribute__((target("avx512f,prefer-vector-width=512"))) void exact_balls_avx512(
+    bool inverse, bool gradient, double inv_r2, const double* soa, std::size_t n,
+    const double* p, double* out) {
+  exact_balls_body<8>(inverse, gradient, inv_r2, soa, n, p, out);
+}
+__attribute__((target("avx2,fma"))) void exact_balls_avx2(bool inverse, bool gradient,
+                                                          double inv_r2, const double* soa,
+                                                          std::size_t n, const double* p,
+                                                          double* out) {
+  exact_balls_body<4>(inverse, gradient, inv_r2, soa, n, p, out);
+}
+#endif
+
+void exact_balls(bool inverse, bool gradient, double inv_r2, const double* soa, std::size_t n,
+                 const Eigen::Vector3d& p, double* out) {
+#ifdef SB_METABALLS_AVX2
+  if (cpu_has_avx512()) {
+    exact_balls_avx512(inverse, gradient, inv_r2, soa, n, p.data(), out);
+    return;
+  }
+  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  if (avx2) {
+    exact_balls_avx2(inverse, gradient, inv_r2, soa, n, p.data(), out);
+    return;
+  }
+#endif
+  exact_balls_body<4>(inverse, gradient, inv_r2, soa, n, p.data(), out);
+}
+
 // Trilinear interpolation of 8 corner values (bit 0: x, 1: y, 2: z) at local point (i, j, k) of a
 // block owning n points per axis.
 double trilinear(const std::array<double, 8>& f, const Eigen::Vector3i& n, int i, int j, int k) {
@@ -1826,6 +1938,34 @@ struct Polygoniser::State {
       ball_soa[3 * nb + i] = model.balls[i].influence;
     }
   }
+  // The exact field and its gradient at p, in double (every primitive: the metaballs from
+  // ball_soa, vectorised; the metalines as field_value does).
+  void exact_field(const Eigen::Vector3d& p, double& f, Eigen::Vector3d& g) const {
+    double out[4];
+    exact_balls(model.kernel == Kernel::kInverseSquare, true,
+                1.0 / (model.support_radius * model.support_radius), ball_soa.data(),
+                model.balls.size(), p, out);
+    f = out[0];
+    g = Eigen::Vector3d(out[1], out[2], out[3]);
+    for (const auto& l : model.lines) {
+      const Eigen::Vector3d d = p - closest_point_on_segment(p, l.a, l.b);
+      const double d2 = d.squaredNorm();
+      f += kernel_value(model.kernel, d2, l.influence, model.support_radius);
+      g += 2.0 * kernel_derivative_d2(model.kernel, d2, l.influence, model.support_radius) * d;
+    }
+  }
+  double exact_value(const Eigen::Vector3d& p) const {
+    double out[4];
+    exact_balls(model.kernel == Kernel::kInverseSquare, false,
+                1.0 / (model.support_radius * model.support_radius), ball_soa.data(),
+                model.balls.size(), p, out);
+    double f = out[0];
+    for (const auto& l : model.lines) {
+      f += kernel_value(model.kernel, (p - closest_point_on_segment(p, l.a, l.b)).squaredNorm(),
+                        l.influence, model.support_radius);
+    }
+    return f;
+  }
   void classify_all();
   bool border_may_be_inside() const;
   void decide_activity();
@@ -1863,7 +2003,11 @@ struct Polygoniser::State {
                        std::vector<Eigen::Vector3d>& grad) const;
   // The block's approximation of the field and its gradient at p (near primitives exactly, the
   // far field's trilinear interpolant).
-  void block_field(std::size_t b, const Eigen::Vector3d& p, double& f, Eigen::Vector3d& g) const;
+  // near_soa: the strict near metaballs of block b (its loose near and mid ones) as arrays of
+  // centre x, y, z and influence, from strict_near_soa.
+  void block_field(std::size_t b, const std::vector<double>& near_soa, const Eigen::Vector3d& p,
+                   double& f, Eigen::Vector3d& g) const;
+  void strict_near_soa(std::size_t b, std::vector<double>& soa) const;
   void extract_triangles(std::size_t b);
   void assemble();
   void full(const FieldModel& m);
@@ -2879,20 +3023,30 @@ Eigen::Vector3d far_gradient(const Block& blk, const Box& box, const Eigen::Vect
 
 }  // namespace
 
-void Polygoniser::State::block_field(std::size_t b, const Eigen::Vector3d& pos, double& f,
+void Polygoniser::State::strict_near_soa(std::size_t b, std::vector<double>& soa) const {
+  const auto& blk = blocks[b];
+  const std::size_t n = blk.near_balls.size() + blk.mid_ball_count;
+  soa.resize(4 * n);
+  std::size_t i = 0;
+  const std::size_t nb = model.balls.size();
+  const auto add = [&](std::uint32_t idx) {
+    for (std::size_t a = 0; a < 4; ++a) {
+      soa[a * n + i] = ball_soa[a * nb + idx];
+    }
+    ++i;
+  };
+  for (const auto idx : blk.near_balls) {
+    add(idx);
+  }
+  blk.for_each_mid_ball(add);
+}
+
+void Polygoniser::State::block_field(std::size_t b, const std::vector<double>& near_soa,
+                                     const Eigen::Vector3d& pos, double& f,
                                      Eigen::Vector3d& g) const {
   const auto& blk = blocks[b];
   const Box box = owned_box(block_coords(b));
   const Eigen::Vector3d hbox = box.hi - box.lo;
-  f = 0.0;
-  g.setZero();
-  const auto add_ball = [&](std::uint32_t idx) {
-    const auto& ball = model.balls[idx];
-    const Eigen::Vector3d d = pos - ball.centre;
-    const double d2 = d.squaredNorm();
-    f += kernel_value(model.kernel, d2, ball.influence, model.support_radius);
-    g += 2.0 * kernel_derivative_d2(model.kernel, d2, ball.influence, model.support_radius) * d;
-  };
   const auto add_line = [&](std::uint32_t idx) {
     const auto& line = model.lines[idx];
     const Eigen::Vector3d d = pos - closest_point_on_segment(pos, line.a, line.b);
@@ -2900,11 +3054,13 @@ void Polygoniser::State::block_field(std::size_t b, const Eigen::Vector3d& pos, 
     f += kernel_value(model.kernel, d2, line.influence, model.support_radius);
     g += 2.0 * kernel_derivative_d2(model.kernel, d2, line.influence, model.support_radius) * d;
   };
-  // The strict split's near primitives: the loose near ones and the mid ones.
-  for (const auto idx : blk.near_balls) {
-    add_ball(idx);
-  }
-  blk.for_each_mid_ball(add_ball);
+  // The strict split's near primitives: the loose near ones and the mid ones (exactly, in double).
+  double out[4];
+  exact_balls(model.kernel == Kernel::kInverseSquare, true,
+              1.0 / (model.support_radius * model.support_radius), near_soa.data(),
+              near_soa.size() / 4, pos, out);
+  f = out[0];
+  g = Eigen::Vector3d(out[1], out[2], out[3]);
   for (const auto idx : blk.near_lines) {
     add_line(idx);
   }
@@ -3058,12 +3214,13 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
       // exactly, as the brute force does, and interpolate those.
       Eigen::Vector3d p1 = cr.p0;
       p1[cr.dir] += h;
-      const double e0 = field_value(model, cr.p0);
-      const double e1 = field_value(model, p1);
+      const double e0 = exact_value(cr.p0);
+      const double e1 = exact_value(p1);
       pos = cr.p0;
+      double unused = 0.0;
       if ((e0 >= k_iso) != (e1 >= k_iso)) {
         pos[cr.dir] += (k_iso - e0) / (e1 - e0) * h;
-        g = field_gradient(model, pos);
+        exact_field(pos, unused, g);
         gn = g.norm();
         bound = 0.0;
         delta = std::abs(e1 - e0);
@@ -3074,9 +3231,10 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
         const double t_near = std::abs(e0 - k_iso) <= std::abs(e1 - k_iso) ? kMissedInset
                                                                             : 1.0 - kMissedInset;
         pos[cr.dir] += t_near * h;
-        g = field_gradient(model, pos);
+        double f_near = 0.0;
+        exact_field(pos, f_near, g);
         gn = g.norm();
-        const double off = std::abs(field_value(model, pos) - k_iso);
+        const double off = std::abs(f_near - k_iso);
         // Stored so that edge_displacement_bound gives off / (|grad f| h) before drift.
         bound = off;
         delta = gn * h + 2.0 * off;
@@ -3185,6 +3343,9 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
   blk.refined_centres = 0;
   // About two triangles per edge vertex: mostly one allocation.
   blk.tris.reserve(6 * blk.vlocal.size() + 48);
+  // The block's strict near metaballs as arrays, made at its first loop-centre vertex.
+  thread_local std::vector<double> near_soa;
+  bool near_soa_built = false;
   SignCube cube;
   sign_cube(bc, cube);
   // Vertex index of every edge of the 8 blocks this block's cells touch (this one and its +
@@ -3318,16 +3479,19 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
           const Eigen::Vector3d cell_hi = grid.point(gi + 1, gj + 1, gk + 1);
           double f = 0.0;
           Eigen::Vector3d g = Eigen::Vector3d::Zero();
+          if (!near_soa_built) {
+            strict_near_soa(b, near_soa);
+            near_soa_built = true;
+          }
           const auto approx = [&](const Eigen::Vector3d& y, double& fy, Eigen::Vector3d& gy) {
-            block_field(b, y, fy, gy);
+            block_field(b, near_soa, y, fy, gy);
           };
           Eigen::Vector3d x = project_centre(sum / len, cell_lo, cell_hi, k_iso, approx, f, g);
           double bound = blk.approx_bound;
           if (!brute && !(centre_displacement_bound(bound, g.norm(), grid.cell_size) <=
                           kRefineFraction * options.max_error_cells)) {
             const auto exact = [&](const Eigen::Vector3d& y, double& fy, Eigen::Vector3d& gy) {
-              fy = field_value(model, y);
-              gy = field_gradient(model, y);
+              exact_field(y, fy, gy);
             };
             x = project_centre(x, cell_lo, cell_hi, k_iso, exact, f, g);
             bound = 0.0;

@@ -146,7 +146,9 @@
 // max_error_cells * h * g0 / 2, where g0 is the smallest field gradient on a lone primitive's
 // surface; that is not enough where delta is small (edges nearly tangent to the surface, necks
 // where the gradient is small), so every vertex whose bound exceeds max_error_cells / 2 is placed
-// again from exact double-precision values of its edge's ends: then it is the brute-force vertex.
+// again from exact double-precision values of its edge's ends: then it is the brute-force vertex
+// (to rounding: these exact sums, like the loop centres' below, are vectorised over the
+// metaballs and add the same terms as field_value in another order).
 // Where the exact field does not cross that edge (the approximate grid values, which decide the
 // topology and are not refined, did), the vertex sits at the edge's end nearer K and its bound
 // is its first-order distance from the exact surface, |f - K| / |grad f|. A loop-centre vertex
