@@ -1589,6 +1589,60 @@ void exact_balls(bool inverse, bool gradient, double inv_r2, const double* soa, 
   exact_balls_body<4>(inverse, gradient, inv_r2, soa, n, p.data(), out);
 }
 
+#ifdef SB_METABALLS_AVX2
+// append_balls with AVX-512 compressing stores, 8 metaballs at a time.
+__attribute__((target("avx512f,avx512vl,popcnt"))) std::size_t append_balls_avx512(
+    const double* soa, std::size_t nb, const std::uint64_t* bits, const double* origin,
+    float* const* out, std::size_t at) {
+  const __m512d o[3] = {_mm512_set1_pd(origin[0]), _mm512_set1_pd(origin[1]),
+                        _mm512_set1_pd(origin[2])};
+  for (std::size_t w = 0; 64 * w < nb; ++w) {
+    std::uint64_t word = bits[w];
+    for (std::size_t i = 64 * w; word != 0; i += 8, word >>= 8) {
+      const auto m = static_cast<__mmask8>(word & 0xFFu);
+      if (m == 0) {
+        continue;
+      }
+      // Only the lanes set are read (all below nb: the bits past the last metaball are 0).
+      for (std::size_t a = 0; a < 3; ++a) {
+        const __m512d v = _mm512_sub_pd(_mm512_maskz_loadu_pd(m, soa + a * nb + i), o[a]);
+        _mm256_mask_compressstoreu_ps(out[a] + at, m, _mm512_cvtpd_ps(v));
+      }
+      _mm256_mask_compressstoreu_ps(out[3] + at, m,
+                                    _mm512_cvtpd_ps(_mm512_maskz_loadu_pd(m, soa + 3 * nb + i)));
+      at += static_cast<std::size_t>(__builtin_popcount(m));
+    }
+  }
+  return at;
+}
+#endif
+
+// Appends the metaballs whose bits are set (bit i of word i / 64: metaball i of soa, which holds
+// nb centre x, y, z and influences), in index order, to the float arrays out[0..3] (centre x, y,
+// z relative to origin, influence) from index `at`; returns the new count.
+std::size_t append_balls(const double* soa, std::size_t nb, const std::uint64_t* bits,
+                         const Eigen::Vector3d& origin, float* const* out, std::size_t at) {
+#ifdef SB_METABALLS_AVX2
+  static const bool avx512vl = cpu_has_avx512() && __builtin_cpu_supports("avx512vl");
+  if (avx512vl) {
+    return append_balls_avx512(soa, nb, bits, origin.data(), out, at);
+  }
+#endif
+  for (std::size_t w = 0; 64 * w < nb; ++w) {
+    std::uint64_t word = bits[w];
+    while (word != 0) {
+      const std::size_t i = 64 * w + static_cast<std::size_t>(std::countr_zero(word));
+      word &= word - 1;
+      for (std::size_t a = 0; a < 3; ++a) {
+        out[a][at] = static_cast<float>(soa[a * nb + i] - origin[static_cast<Eigen::Index>(a)]);
+      }
+      out[3][at] = static_cast<float>(soa[3 * nb + i]);
+      ++at;
+    }
+  }
+  return at;
+}
+
 // Trilinear interpolation of 8 corner values (bit 0: x, 1: y, 2: z) at local point (i, j, k) of a
 // block owning n points per axis.
 double trilinear(const std::array<double, 8>& f, const Eigen::Vector3i& n, int i, int j, int k) {
@@ -2648,17 +2702,15 @@ double Polygoniser::State::mid_correction(std::size_t b, const std::uint16_t* pt
   const std::size_t nb = blk.mid_ball_count;
   const std::size_t np = (nb + 15) / 16 * 16;
   thread_local std::vector<float> soa;
-  soa.assign(4 * np, 0.0f);
-  std::size_t at = 0;
-  blk.for_each_mid_ball([&](std::uint32_t idx) {
-    const auto& ball = model.balls[idx];
-    const Eigen::Vector3d c = ball.centre - box.lo;
-    soa[at] = static_cast<float>(c.x());
-    soa[np + at] = static_cast<float>(c.y());
-    soa[2 * np + at] = static_cast<float>(c.z());
-    soa[3 * np + at] = static_cast<float>(ball.influence);
-    ++at;
-  });
+  soa.resize(4 * np);
+  if (nb > 0) {
+    float* const arrays[4] = {soa.data(), soa.data() + np, soa.data() + 2 * np,
+                              soa.data() + 3 * np};
+    append_balls(ball_soa.data(), model.balls.size(), blk.mid_bits.data(), box.lo, arrays, 0);
+    for (float* a : arrays) {
+      std::fill(a + nb, a + np, 0.0f);
+    }
+  }
   thread_local std::vector<NearLine> lines;
   lines.clear();
   for (const auto idx : blk.mid_lines) {
@@ -3280,7 +3332,11 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
   for (const auto idx : blk.near_balls) {
     add_ball(idx);
   }
-  blk.for_each_mid_ball(add_ball);
+  if (blk.mid_ball_count > 0) {
+    float* const arrays[4] = {soa.data(), soa.data() + nb, soa.data() + 2 * nb,
+                              soa.data() + 3 * nb};
+    append_balls(ball_soa.data(), model.balls.size(), blk.mid_bits.data(), box.lo, arrays, i);
+  }
   const float inv_r2 = static_cast<float>(1.0 / (model.support_radius * model.support_radius));
   const bool inverse = model.kernel == Kernel::kInverseSquare;
   // Differences of the far corners along each axis over the box's width there (0 for a flat
