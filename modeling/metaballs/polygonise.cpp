@@ -1589,6 +1589,47 @@ void exact_balls(bool inverse, bool gradient, double inv_r2, const double* soa, 
   exact_balls_body<4>(inverse, gradient, inv_r2, soa, n, p.data(), out);
 }
 
+// The buckets of the split's bounds: 0 for a bound that is not positive, else the binary exponent
+// (std::ilogb for the positive normal numbers the bounds are, read from the bits) + 120, within
+// [1, kBoundBuckets - 1]; lo and hi become the smallest and largest bucket.
+constexpr int kBoundBuckets = 160;
+[[gnu::always_inline]] inline int bound_bucket(double x) {
+  const int exponent = static_cast<int>((std::bit_cast<std::uint64_t>(x) >> 52) & 0x7FFu) - 1023;
+  return x > 0.0 ? std::clamp(exponent + 120, 1, kBoundBuckets - 1) : 0;
+}
+[[gnu::always_inline]] inline void bound_buckets_body(const double* e, std::size_t n,
+                                                      std::int16_t* q, int& lo, int& hi) {
+  int qmin = kBoundBuckets;
+  int qmax = -1;
+  for (std::size_t i = 0; i < n; ++i) {
+    const int b = bound_bucket(e[i]);
+    q[i] = static_cast<std::int16_t>(b);
+    qmin = std::min(qmin, b);
+    qmax = std::max(qmax, b);
+  }
+  lo = qmin;
+  hi = qmax;
+}
+
+#ifdef SB_METABALLS_AVX2
+__attribute__((target("avx512f,avx512bw,avx512vl,prefer-vector-width=512"))) void
+bound_buckets_avx512(const double* e, std::size_t n, std::int16_t* q, int& lo, int& hi) {
+  bound_buckets_body(e, n, q, lo, hi);
+}
+#endif
+
+void bound_buckets(const double* e, std::size_t n, std::int16_t* q, int& lo, int& hi) {
+#ifdef SB_METABALLS_AVX2
+  static const bool avx512 = cpu_has_avx512() && __builtin_cpu_supports("avx512bw") &&
+                             __builtin_cpu_supports("avx512vl");
+  if (avx512) {
+    bound_buckets_avx512(e, n, q, lo, hi);
+    return;
+  }
+#endif
+  bound_buckets_body(e, n, q, lo, hi);
+}
+
 #ifdef SB_METABALLS_AVX2
 // append_balls with AVX-512 compressing stores, 8 metaballs at a time.
 __attribute__((target("avx512f,avx512vl,popcnt"))) std::size_t append_balls_avx512(
@@ -2324,7 +2365,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     const double coef = hmax * hmax / 8.0;
     const double budget = tol * (1.0 - options.incremental_fraction);
     const double loose_budget = budget * options.loose_factor;
-    constexpr int kBuckets = 160;
+    constexpr int kBuckets = kBoundBuckets;
     // Per-thread tables, all zero between blocks: only the buckets in use, [q_lo, q_hi], are
     // read, and cleared again after (clearing every table per block cost more than the split).
     thread_local std::array<double, kBuckets> bucket_sum{};
@@ -2334,16 +2375,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     // Scratch kept per thread (every entry is written before it is read, the lists are cleared).
     thread_local std::vector<std::int16_t> bucket_of;
     bucket_of.resize(model.primitive_count());
-    auto bucket = [](double x) {
-      if (!(x > 0.0)) {
-        return 0;
-      }
-      // The binary exponent (std::ilogb for the positive normal numbers the bounds are, read from
-      // the bits: ilogb is a library call, here once per primitive and block).
-      const int exponent =
-          static_cast<int>((std::bit_cast<std::uint64_t>(x) >> 52) & 0x7FFu) - 1023;
-      return std::clamp(exponent + 120, 1, kBuckets - 1);
-    };
+
     const std::size_t nb = model.balls.size();
     // Squared distances of the metaballs from the box, or (paper kernel) in their place the
     // bounds, in loops the compiler vectorises.
@@ -2356,15 +2388,12 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
         bucket_of[i] = static_cast<std::int16_t>(ball_d2[i] < r * r ? kBuckets - 1 : -1);
       }
     } else {
-      // The bounds' buckets, summed into four interleaved tables so that consecutive metaballs
-      // landing in the same bucket do not wait on each other's store.
+      // The bounds' buckets (a loop the compiler vectorises), then their sums in four interleaved
+      // tables so that consecutive metaballs landing in the same bucket do not wait on each
+      // other's store.
+      bound_buckets(ball_d2.data(), nb, bucket_of.data(), q_lo, q_hi);
       for (std::size_t i = 0; i < nb; ++i) {
-        const double e = ball_d2[i];
-        const int q = bucket(e);
-        bucket_of[i] = static_cast<std::int16_t>(q);
-        sums[i & 3u][static_cast<std::size_t>(q)] += e;
-        q_lo = std::min(q_lo, q);
-        q_hi = std::max(q_hi, q);
+        sums[i & 3u][static_cast<std::size_t>(bucket_of[i])] += ball_d2[i];
       }
     }
     thread_local std::vector<double> line_e;
@@ -2377,7 +2406,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
         continue;
       }
       const double e = coef * second_derivative_bound(d2, line.influence);
-      const int q = bucket(e);
+      const int q = bound_bucket(e);
       bucket_of[nb + i] = static_cast<std::int16_t>(q);
       line_e[i] = e;
       q_lo = std::min(q_lo, q);
