@@ -1631,6 +1631,46 @@ void bound_buckets(const double* e, std::size_t n, std::int16_t* q, int& lo, int
 }
 
 #ifdef SB_METABALLS_AVX2
+// The metaballs' classes from their buckets q (far: 0 <= q < cut, mid: cut <= q < cut_loose,
+// near: q >= cut_loose; none below 0), 16 at a time with compressing stores: their indices
+// appended to the three lists in index order, the mid ones' bits set in mid_bits (zeroed).
+__attribute__((target("avx512f,avx512bw,avx512vl,popcnt"))) void classify_balls_avx512(
+    const std::int16_t* q, std::size_t n, int cut, int cut_loose, std::uint32_t* far_list,
+    std::uint32_t* near_list, std::uint32_t* mid_list, std::size_t* counts,
+    std::uint64_t* mid_bits) {
+  const __m512i zero = _mm512_setzero_si512();
+  const __m512i vcut = _mm512_set1_epi32(cut);
+  const __m512i vloose = _mm512_set1_epi32(cut_loose);
+  const __m512i iota =
+      _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  std::size_t nf = 0;
+  std::size_t nn = 0;
+  std::size_t nm = 0;
+  for (std::size_t i = 0; i < n; i += 16) {
+    const auto valid = static_cast<__mmask16>(n - i >= 16 ? 0xFFFFu : (1u << (n - i)) - 1u);
+    const __m512i b = _mm512_cvtepi16_epi32(_mm256_maskz_loadu_epi16(valid, q + i));
+    const __mmask16 reach = _mm512_mask_cmpge_epi32_mask(valid, b, zero);
+    const __mmask16 below_cut = _mm512_cmplt_epi32_mask(b, vcut);
+    const __mmask16 below_loose = _mm512_cmplt_epi32_mask(b, vloose);
+    const auto far = static_cast<__mmask16>(reach & below_cut);
+    const auto near = static_cast<__mmask16>(reach & ~below_loose);
+    const auto mid = static_cast<__mmask16>(reach & ~below_cut & below_loose);
+    const __m512i idx = _mm512_add_epi32(iota, _mm512_set1_epi32(static_cast<int>(i)));
+    _mm512_mask_compressstoreu_epi32(far_list + nf, far, idx);
+    _mm512_mask_compressstoreu_epi32(near_list + nn, near, idx);
+    _mm512_mask_compressstoreu_epi32(mid_list + nm, mid, idx);
+    nf += static_cast<std::size_t>(__builtin_popcount(far));
+    nn += static_cast<std::size_t>(__builtin_popcount(near));
+    nm += static_cast<std::size_t>(__builtin_popcount(mid));
+    mid_bits[i / 64] |= static_cast<std::uint64_t>(mid) << (i % 64);
+  }
+  counts[0] = nf;
+  counts[1] = nn;
+  counts[2] = nm;
+}
+#endif
+
+#ifdef SB_METABALLS_AVX2
 // append_balls with AVX-512 compressing stores, 8 metaballs at a time.
 __attribute__((target("avx512f,avx512vl,popcnt"))) std::size_t append_balls_avx512(
     const double* soa, std::size_t nb, const std::uint64_t* bits, const double* origin,
@@ -2467,7 +2507,23 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     std::size_t near_count = 0;
     std::size_t mid_count = 0;
     blk.mid_bits.assign((nb + 63) / 64, 0);
-    for (std::size_t w0 = 0; w0 < nb; w0 += 64) {
+#ifdef SB_METABALLS_AVX2
+    static const bool avx512bw = cpu_has_avx512() && __builtin_cpu_supports("avx512bw") &&
+                                  __builtin_cpu_supports("avx512vl");
+#else
+    constexpr bool avx512bw = false;
+#endif
+    if (avx512bw) {
+#ifdef SB_METABALLS_AVX2
+      std::size_t counts[3];
+      classify_balls_avx512(bucket_of.data(), nb, cut, cut_loose, far_list, near_list, mid_list,
+                            counts, blk.mid_bits.data());
+      far_count = counts[0];
+      near_count = counts[1];
+      mid_count = counts[2];
+#endif
+    }
+    for (std::size_t w0 = 0; w0 < nb && !avx512bw; w0 += 64) {
       const std::size_t w1 = std::min(nb, w0 + 64);
       std::uint64_t word = 0;
       for (std::size_t i = w0; i < w1; ++i) {
