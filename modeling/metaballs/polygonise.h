@@ -2,19 +2,20 @@
 // culling, two passes per block (loose values for the signs, strict ones where values matter),
 // vectorised sums, exact placement of the vertices whose bound is too large and incremental
 // updates. Against the speed goals (2 ms for 100 primitives at 64^3, 16 ms for 1000 at
-// 128^3, on 2 cores): three runs of `sculptbench --json bench --only metaballs --duration 2` on
-// the idle 2-core Zen 5 machine of 2026-12-23 gave 100 at 64^3 in 1.95 to 1.97 ms (about 10x
-// the brute force of the same run), 1000 at 128^3 in 38.3 to 38.7 ms (about 31x), moving one of
-// those 1000 in 2.75 to 2.85 ms, every vertex within 0.00036 and 0.00065 cells of the
-// brute-force surface. The first is met there, just; the second is 2.4 times too slow (see
-// "Why 16 ms" below). What that day's changes gave, in paired runs against the code before them
-// (two threads): the AVX-512 sums 1.23x at 1000 and 128^3, 1.04x at 100 and 64^3; blocks and
-// the value buffer taken over from the last polygoniser on the thread 1.08x and 1.04x; the
+// 128^3, on 2 cores): three runs of `sculptbench --json bench --only metaballs` on the idle
+// 2-core Zen 5 machine of 2026-12-23 gave 100 at 64^3 in 1.81 to 1.84 ms (about 11x the brute
+// force of the same run), 1000 at 128^3 in 27.0 to 27.2 ms (about 44x), moving one of those 1000
+// in 2.4 ms, every vertex within 0.00036 and 0.00065 cells of the brute-force surface. The first
+// is met there; the second is 1.7 times too slow (see "Why 16 ms" below). With the AVX-512 paths
+// turned off (an AVX2 CPU), the best runs were 2.1 and 58 ms. What that day's changes gave, in paired runs against the code
+// before each (two threads, 1000 at 128^3 / 100 at 64^3): the AVX-512 sums 1.23x / 1.04x; blocks
+// and the value buffer taken over from the last polygoniser on the thread 1.04x / 1.08x; the
 // process keeping freed memory (app/main.cpp) about 1.1x at the bench's medians; each thread
-// running a contiguous run of each phase's blocks (WorkPool) 1.40x at 100 and 64^3 (2.65 against
-// 1.89 ms, faster in 10 of 10) and 1.17x at 1000 and 128^3. Two threads are now 1.6 times as fast
-// as one at 100 and 64^3 (1.05 before), 1.96 times at 1000 and 128^3. Before that day, on a
-// loaded machine: 100 at 64^3 in 2.5 ms, 1000 at 128^3 in 61 to 103 ms.
+// running a contiguous run of each phase's blocks (WorkPool) 1.17x / 1.40x; the exact sums in
+// double vectorised 1.10x / 1.0x; the mid metaballs' arrays gathered with compressing stores
+// 1.05x / 1.01x; the split's buckets and classes vectorised 1.06x and 1.06x / 1.03x. Two threads
+// are now 1.6 times as fast as one at 100 and 64^3 (1.05 before), 1.8 times at 1000 and 128^3.
+// Before that day, on a loaded machine: 100 at 64^3 in 2.5 ms, 1000 at 128^3 in 61 to 103 ms.
 //
 // The grid (cubic cells) covers `bounds`, by default a box that follows the primitives and grows
 // until the field on its border is certainly below K. Every cube is triangulated with the
@@ -130,11 +131,14 @@
 //     of blocks): 4e-5 needs 6 to 7 nodes per axis, 216 to 343 nodes per block against about 120
 //     strict points and vertices per block, and with 1000 sources compressing them gains nothing.
 // The sums themselves are what a GPU does well (1.6e8 terms are about a millisecond there).
-// Where the time goes now (2026-12-23, one thread, then two): at 1000 and 128^3 intervals 4.2 /
-// 2.4 ms, evaluation 34.5 / 17.7, crossings 6.0 / 3.1, vertices 21.7 / 11.1, triangles 10.3 /
-// 5.3, assembly 5.8 / 3.9; at 100 and 64^3 (microseconds) intervals 94 / 64, evaluation 1303 /
-// 751, crossings 171 / 131, vertices 755 / 450, triangles 515 / 320, assembly 203 / 164. Tried
-// that day and not kept: helpers polling for the next job for 0.5 ms before sleeping (they were
+// Where the time goes now (2026-12-23, one thread, then two): at 1000 and 128^3 intervals 4.3 /
+// 2.3 ms, evaluation 22.9 / 12.1, crossings 4.9 / 2.8, vertices 16.2 / 8.7, triangles 5.2 / 3.1,
+// assembly 4.0 / 3.2; at 100 and 64^3 (microseconds) intervals 95 / 63, evaluation 1168 / 654,
+// crossings 158 / 124, vertices 713 / 419, triangles 493 / 295, assembly 206 / 168. At 1000 and
+// 128^3 half of it is the sums themselves (vertex gradients 15%, strict points 13%, far corners
+// 6%, near sums 5%, intervals 4%), each near the 512-bit units' throughput. The loose factor is
+// still best at 1000 (300: 29.3 ms, 3000: 31.8, 10000: 52.3 at 1000 and 128^3). Tried that day
+// and not kept: helpers polling for the next job for 0.5 ms before sleeping (they were
 // not late: a helper joined each job within 15 us), 64-byte aligned block lists, emptying each
 // block's lists in place when a polygoniser starts again (assigning fresh blocks over them
 // already keeps their storage).
