@@ -141,7 +141,8 @@
 // and not kept: helpers polling for the next job for 0.5 ms before sleeping (they were
 // not late: a helper joined each job within 15 us), 64-byte aligned block lists, emptying each
 // block's lists in place when a polygoniser starts again (assigning fresh blocks over them
-// already keeps their storage).
+// already keeps their storage), the vertex gradients in two sets of 16-lane sums (19% faster
+// alone in a loop, 1.5% slower in the polygonisation).
 //
 // Error. A vertex on a crossing edge is the linear interpolation of the edge's two grid values,
 // as in the brute force. If each value is within e of the exact one and they differ by delta,
