@@ -1943,16 +1943,26 @@ struct Polygoniser::State {
   // returns (at 100 primitives and 64^3, 10% of the time on two threads went to malloc and
   // free). Kept while the grid has at most kMaxSparePoints points.
   static constexpr std::size_t kMaxSparePoints = std::size_t{1} << 24;  // 64 MiB of values
+  // A polygoniser that ends after its thread's spare did (a static one, at exit) keeps its
+  // storage to itself: spare_gone, trivially destructible, stays readable until the thread ends.
+  static inline thread_local bool spare_gone = false;
   struct Spare {
     std::unique_ptr<float[]> values;
     std::size_t capacity = 0;
     std::vector<Block> blocks;
+    Spare() = default;
+    Spare(const Spare&) = delete;
+    Spare& operator=(const Spare&) = delete;
+    ~Spare() { spare_gone = true; }
   };
   static Spare& spare() {
     thread_local Spare kept;
     return kept;
   }
   ~State() {
+    if (spare_gone) {
+      return;
+    }
     auto& kept = spare();
     if (values_capacity <= kMaxSparePoints && values_capacity >= kept.capacity) {
       kept.values = std::move(values);
@@ -2034,8 +2044,8 @@ struct Polygoniser::State {
       nblocks[a] = (npts[a] + kB - 1) / kB;
     }
     const auto points = static_cast<std::size_t>(npts.prod());
-    auto& kept = spare();
-    if (values_capacity == 0 && kept.capacity >= points) {
+    if (values_capacity == 0 && !spare_gone && spare().capacity >= points) {
+      auto& kept = spare();
       values = std::move(kept.values);
       values_capacity = kept.capacity;
       kept.capacity = 0;

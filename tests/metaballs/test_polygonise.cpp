@@ -308,6 +308,18 @@ TEST(MetaballPolygonise, ACallAfterOthersOnTheSameThreadGivesTheSameSurfaceAsAFr
   EXPECT_EQ(again.edge_keys, fresh.edge_keys);
 }
 
+TEST(MetaballPolygonise, APolygoniserThatOutlivesItsThreadsSpareEndsCleanly) {
+  // A static polygoniser is destroyed at exit, after the thread's spare storage: it must not hand
+  // its storage to the spare then (a crash or a double free at the end of this test program).
+  const auto m = random_model(35, 20, 2, 4.0);
+  mb::PolygoniseOptions o;
+  o.resolution = 32;
+  (void)mb::polygonise(m, o);  // leaves the spare holding blocks and a value buffer
+  static mb::Polygoniser kept_until_exit(o);
+  EXPECT_FALSE(kept_until_exit.update(m).triangles.empty());
+  (void)mb::polygonise(m, o);  // the spare again holds storage when the program ends
+}
+
 TEST(MetaballPolygonise, FastMatchesBruteForceOnRandomModelsOfBothKernels) {
   // Metaballs and metalines, the paper's kernel and the bounded one: every fast vertex is within
   // its reported bound of the brute-force surface, and that is under max_error_cells.
