@@ -669,6 +669,31 @@ __attribute__((target("avx512f"))) void near_sums_avx512(const NearSumInput& in,
 }
 #endif
 
+// Calls term(i, l) for every i in [0, n), item i on lane l = i % kLanes: kLanes independent
+// chains of additions, in a loop the compiler vectorises.
+template <std::size_t kLanes, class Term>
+[[gnu::always_inline]] inline void for_each_lane(std::size_t n, Term&& term) {
+  std::size_t i = 0;
+  for (; i + kLanes <= n; i += kLanes) {
+    for (std::size_t l = 0; l < kLanes; ++l) {
+      term(i + l, l);
+    }
+  }
+  for (std::size_t l = 0; i < n; ++i, ++l) {
+    term(i, l);
+  }
+}
+
+// Adds the lanes into lane 0, neighbours pairwise in a fixed order: (0 + 1) + (2 + 3) for 4.
+template <std::size_t kLanes>
+[[gnu::always_inline]] inline void add_lanes_pairwise(std::array<double, kLanes>& a) {
+  for (std::size_t w = 1; w < kLanes; w *= 2) {
+    for (std::size_t l = 0; l < kLanes; l += 2 * w) {
+      a[l] += a[l + w];
+    }
+  }
+}
+
 // Sum over metaballs (soa: n centre x, n y, n z, n influences) of the kernel's gradient at p, in
 // float: 8 interleaved partial sums (so that the loop vectorises), added in a fixed order.
 [[gnu::always_inline]] inline void ball_gradients_body(bool inverse, float inv_r2, float px,
@@ -682,7 +707,6 @@ __attribute__((target("avx512f"))) void near_sums_avx512(const NearSumInput& in,
   const float* cy = soa + n;
   const float* cz = soa + 2 * n;
   const float* t = soa + 3 * n;
-  std::size_t i = 0;
   auto lane = [&](std::size_t l, std::size_t idx) {
     const float dx = px - cx[idx];
     const float dy = py - cy[idx];
@@ -700,14 +724,7 @@ __attribute__((target("avx512f"))) void near_sums_avx512(const NearSumInput& in,
     gy[l] += s * dy;
     gz[l] += s * dz;
   };
-  for (; i + kLanes <= n; i += kLanes) {
-    for (std::size_t l = 0; l < kLanes; ++l) {
-      lane(l, i + l);
-    }
-  }
-  for (std::size_t l = 0; i < n; ++i, ++l) {
-    lane(l, i);
-  }
+  for_each_lane<kLanes>(n, [&](std::size_t idx, std::size_t l) { lane(l, idx); });
   out[0] = out[1] = out[2] = 0.0f;
   for (std::size_t l = 0; l < kLanes; ++l) {
     out[0] += gx[l];
@@ -1362,22 +1379,9 @@ template <std::size_t kLanes = 4>
     lo4[l] += r * qn;
     hi4[l] += r * qf;
   };
-  std::size_t q = 0;
-  for (; q + kLanes <= n; q += kLanes) {
-    for (std::size_t l = 0; l < kLanes; ++l) {
-      term(q + l, l);
-    }
-  }
-  for (std::size_t l = 0; q < n; ++q, ++l) {
-    term(q, l);
-  }
-  // Neighbours pairwise, in a fixed order: (0 + 1) + (2 + 3) for 4 lanes.
-  for (std::size_t w = 1; w < kLanes; w *= 2) {
-    for (std::size_t l = 0; l < kLanes; l += 2 * w) {
-      lo4[l] += lo4[l + w];
-      hi4[l] += hi4[l + w];
-    }
-  }
+  for_each_lane<kLanes>(n, term);
+  add_lanes_pairwise(lo4);
+  add_lanes_pairwise(hi4);
   lo = lo4[0];
   hi = hi4[0];
 }
@@ -1519,22 +1523,9 @@ template <std::size_t kLanes, bool kInverse, bool kGradient>
       gz[l] += s * dz;
     }
   };
-  std::size_t i = 0;
-  for (; i + kLanes <= n; i += kLanes) {
-    for (std::size_t l = 0; l < kLanes; ++l) {
-      term(i + l, l);
-    }
-  }
-  for (std::size_t l = 0; i < n; ++i, ++l) {
-    term(i, l);
-  }
-  for (std::size_t w = 1; w < kLanes; w *= 2) {
-    for (std::size_t l = 0; l < kLanes; l += 2 * w) {
-      f[l] += f[l + w];
-      gx[l] += gx[l + w];
-      gy[l] += gy[l + w];
-      gz[l] += gz[l + w];
-    }
+  for_each_lane<kLanes>(n, term);
+  for (auto* a : {&f, &gx, &gy, &gz}) {
+    add_lanes_pairwise(*a);
   }
   out[0] = f[0];
   out[1] = gx[0];
