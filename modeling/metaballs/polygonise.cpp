@@ -56,7 +56,8 @@ class WorkPool {
   }
 
   // Runs call(ctx, i) for every i in [0, n) on the calling thread and up to `helpers` pool
-  // threads, `grain` consecutive items at a time; false (nothing run) when the pool is busy.
+  // threads, `grain` consecutive items at a time; false (nothing run) when the pool is busy or
+  // n does not fit its 32-bit range.
   bool try_run(std::size_t n, std::size_t helpers, std::size_t grain,
                void (*call)(void*, std::size_t), void* ctx) {
     if (n > kMaxItems) {
@@ -1931,8 +1932,8 @@ struct Polygoniser::State {
   // What a polygoniser on this thread left when it ended (its value buffer and its blocks with
   // their lists' storage), for the next one to take: a one-shot polygonise() would otherwise
   // allocate every block's lists again, on both threads at once, and free them all when it
-  // returns (at 100 primitives and 64^3, 10% of the time on two threads went to malloc and
-  // free). Kept while the grid has at most kMaxSparePoints points.
+  // returns (at 100 primitives and 64^3 on two threads, taking them over saves 7.6% of the
+  // time). Kept while the grid has at most kMaxSparePoints points.
   static constexpr std::size_t kMaxSparePoints = std::size_t{1} << 24;  // 64 MiB of values
   // A polygoniser that ends after its thread's spare did (a static one, at exit) keeps its
   // storage to itself: spare_gone, trivially destructible, stays readable until the thread ends.
@@ -3355,10 +3356,10 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
       const double e0 = exact_value(cr.p0);
       const double e1 = exact_value(p1);
       pos = cr.p0;
-      double unused = 0.0;
+      double f_pos = 0.0;  // (the gradient's pass gives the value too)
       if ((e0 >= k_iso) != (e1 >= k_iso)) {
         pos[cr.dir] += (k_iso - e0) / (e1 - e0) * h;
-        exact_field(pos, unused, g);
+        exact_field(pos, f_pos, g);
         gn = g.norm();
         bound = 0.0;
         delta = std::abs(e1 - e0);
