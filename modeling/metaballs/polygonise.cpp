@@ -938,9 +938,10 @@ __attribute__((target("avx2,fma"))) void ball_point_sums4_avx2(float inv_r2, con
 #endif
 
 #ifdef SB_METABALLS_AVX2
-// AVX-512F versions of the two largest sums, the mid metaballs at strict points and the vertex
-// gradients, chosen at run time where the CPU has AVX-512F (checked with the OS's support for its
-// registers): 16 lanes per instruction. On the AMD Zen 5 cores this was measured on (512-bit
+// AVX-512F versions of the sums (here the mid metaballs at strict points and the vertex
+// gradients; the near sums, far corners, intervals, the split's distances, buckets and classes
+// and the exact sums elsewhere), chosen at run time where the CPU has AVX-512F (checked with the
+// OS's support for its registers): 16 floats or 8 doubles per instruction. On the AMD Zen 5 cores this was measured on (512-bit
 // units) each runs about 1.7 times as fast as its AVX2 version; their results differ from it in
 // the last bits (other partial sums, a more accurate reciprocal estimate), as the AVX2 results do
 // from the portable ones. Every point's sum takes the same path on one machine, so the output
@@ -2075,31 +2076,29 @@ struct Polygoniser::State {
       ball_soa[3 * nb + i] = model.balls[i].influence;
     }
   }
-  // The exact field and its gradient at p, in double (every primitive: the metaballs from
-  // ball_soa, vectorised; the metalines as field_value does).
-  void exact_field(const Eigen::Vector3d& p, double& f, Eigen::Vector3d& g) const {
-    double out[4];
-    exact_balls(model.kernel == Kernel::kInverseSquare, true,
-                1.0 / (model.support_radius * model.support_radius), ball_soa.data(),
-                model.balls.size(), p, out);
-    f = out[0];
-    g = Eigen::Vector3d(out[1], out[2], out[3]);
-    for (const auto& l : model.lines) {
-      const Eigen::Vector3d d = p - closest_point_on_segment(p, l.a, l.b);
-      const double d2 = d.squaredNorm();
-      f += kernel_value(model.kernel, d2, l.influence, model.support_radius);
-      g += 2.0 * kernel_derivative_d2(model.kernel, d2, l.influence, model.support_radius) * d;
+  // Adds metaline `line`'s kernel at p to f, and its gradient to *g unless g is null.
+  void add_line_field(const Metaline& line, const Eigen::Vector3d& p, double& f,
+                      Eigen::Vector3d* g) const {
+    const Eigen::Vector3d d = p - closest_point_on_segment(p, line.a, line.b);
+    const double d2 = d.squaredNorm();
+    f += kernel_value(model.kernel, d2, line.influence, model.support_radius);
+    if (g != nullptr) {
+      *g += 2.0 * kernel_derivative_d2(model.kernel, d2, line.influence, model.support_radius) * d;
     }
   }
-  double exact_value(const Eigen::Vector3d& p) const {
+  // The exact field at p, in double, and its gradient unless g is null (every primitive: the
+  // metaballs from ball_soa, vectorised; the metalines as field_value does).
+  double exact_field(const Eigen::Vector3d& p, Eigen::Vector3d* g) const {
     double out[4];
-    exact_balls(model.kernel == Kernel::kInverseSquare, false,
+    exact_balls(model.kernel == Kernel::kInverseSquare, g != nullptr,
                 1.0 / (model.support_radius * model.support_radius), ball_soa.data(),
                 model.balls.size(), p, out);
     double f = out[0];
-    for (const auto& l : model.lines) {
-      f += kernel_value(model.kernel, (p - closest_point_on_segment(p, l.a, l.b)).squaredNorm(),
-                        l.influence, model.support_radius);
+    if (g != nullptr) {
+      *g = Eigen::Vector3d(out[1], out[2], out[3]);
+    }
+    for (const auto& line : model.lines) {
+      add_line_field(line, p, f, g);
     }
     return f;
   }
@@ -3186,13 +3185,6 @@ void Polygoniser::State::block_field(std::size_t b, const std::vector<double>& n
   const auto& blk = blocks[b];
   const Box box = owned_box(block_coords(b));
   const Eigen::Vector3d hbox = box.hi - box.lo;
-  const auto add_line = [&](std::uint32_t idx) {
-    const auto& line = model.lines[idx];
-    const Eigen::Vector3d d = pos - closest_point_on_segment(pos, line.a, line.b);
-    const double d2 = d.squaredNorm();
-    f += kernel_value(model.kernel, d2, line.influence, model.support_radius);
-    g += 2.0 * kernel_derivative_d2(model.kernel, d2, line.influence, model.support_radius) * d;
-  };
   // The strict split's near primitives: the loose near ones and the mid ones (exactly, in double).
   double out[4];
   exact_balls(model.kernel == Kernel::kInverseSquare, true,
@@ -3200,11 +3192,10 @@ void Polygoniser::State::block_field(std::size_t b, const std::vector<double>& n
               near_soa.size() / 4, pos, out);
   f = out[0];
   g = Eigen::Vector3d(out[1], out[2], out[3]);
-  for (const auto idx : blk.near_lines) {
-    add_line(idx);
-  }
-  for (const auto idx : blk.mid_lines) {
-    add_line(idx);
+  for (const auto* list : {&blk.near_lines, &blk.mid_lines}) {
+    for (const auto idx : *list) {
+      add_line_field(model.lines[idx], pos, f, &g);
+    }
   }
   if (!blk.has_far) {
     return;
@@ -3353,13 +3344,12 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
       // exactly, as the brute force does, and interpolate those.
       Eigen::Vector3d p1 = cr.p0;
       p1[cr.dir] += h;
-      const double e0 = exact_value(cr.p0);
-      const double e1 = exact_value(p1);
+      const double e0 = exact_field(cr.p0, nullptr);
+      const double e1 = exact_field(p1, nullptr);
       pos = cr.p0;
-      double f_pos = 0.0;  // (the gradient's pass gives the value too)
       if ((e0 >= k_iso) != (e1 >= k_iso)) {
         pos[cr.dir] += (k_iso - e0) / (e1 - e0) * h;
-        exact_field(pos, f_pos, g);
+        exact_field(pos, &g);
         gn = g.norm();
         bound = 0.0;
         delta = std::abs(e1 - e0);
@@ -3370,8 +3360,7 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
         const double t_near = std::abs(e0 - k_iso) <= std::abs(e1 - k_iso) ? kMissedInset
                                                                             : 1.0 - kMissedInset;
         pos[cr.dir] += t_near * h;
-        double f_near = 0.0;
-        exact_field(pos, f_near, g);
+        const double f_near = exact_field(pos, &g);
         gn = g.norm();
         const double off = std::abs(f_near - k_iso);
         // Stored so that edge_displacement_bound gives off / (|grad f| h) before drift.
@@ -3634,7 +3623,7 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
           if (!brute && !(centre_displacement_bound(bound, g.norm(), grid.cell_size) <=
                           kRefineFraction * options.max_error_cells)) {
             const auto exact = [&](const Eigen::Vector3d& y, double& fy, Eigen::Vector3d& gy) {
-              exact_field(y, fy, gy);
+              fy = exact_field(y, &gy);
             };
             x = project_centre(x, cell_lo, cell_hi, k_iso, exact, f, g);
             bound = 0.0;
