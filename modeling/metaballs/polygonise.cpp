@@ -27,6 +27,9 @@ constexpr int kLocalBits = 20;        // packed vertex reference: block << 20 | 
 constexpr std::uint32_t kCentreLocal = 4096;  // local ids of loop-centre vertices start here
 constexpr std::uint64_t kLocalMask = (std::uint64_t{1} << kLocalBits) - 1;
 constexpr int kSuper = 4;             // blocks per superblock side (interval pre-pass)
+// Largest coordinate (relative to a superblock's centre) for which the intervals are summed in
+// single precision (their relative widening is then at most about 2.4e-3; at 100 units, 2.6e-5).
+constexpr double kMaxSingleIntervalExtent = 1e4;
 // Items handed out at a time by the parallel loops whose items are mostly tiny (per block
 // bookkeeping over every block of the grid).
 constexpr std::size_t kSmallGrain = 16;
@@ -1355,57 +1358,69 @@ __attribute__((target("avx2,fma"))) unsigned store_row_avx2(const double* vr, un
 
 // Sum over metaballs (soa: n centre x, n y, n z, n influences) of T / (1 + d^2) at the largest
 // (lo) and the smallest (hi) distance from the box [blo, bhi]: the interval of their field over
-// it. Four interleaved partial sums (one chain of dependent additions would be the limit) added
-// in a fixed order; T / qf and T / qn from one division (qf, qn >= 1: a few units of rounding,
-// far inside the margin the intervals are used with).
-template <std::size_t kLanes = 4>
-[[gnu::always_inline]] inline void inverse_box_interval_body(const double* blo, const double* bhi,
-                                                             const double* soa, std::size_t n,
+// it. kLanes interleaved partial sums in Real, each adding kNearChunk terms before they go to a
+// double (one chain of dependent additions would be the limit), added in a fixed order; T / qf
+// and T / qn from one division. In double (qf, qn >= 1) that is a few units of rounding, far
+// inside the margin the intervals are used with; in float see inverse_interval_widening.
+template <class Real, std::size_t kLanes>
+[[gnu::always_inline]] inline void inverse_box_interval_body(const Real* blo, const Real* bhi,
+                                                             const Real* soa, std::size_t n,
                                                              double& lo, double& hi) {
-  const double* cx = soa;
-  const double* cy = soa + n;
-  const double* cz = soa + 2 * n;
-  const double* t = soa + 3 * n;
-  std::array<double, kLanes> lo4{};
-  std::array<double, kLanes> hi4{};
-  const auto term = [&](std::size_t q, std::size_t l) {
-    const double nx = std::max(std::max(blo[0] - cx[q], 0.0), cx[q] - bhi[0]);
-    const double ny = std::max(std::max(blo[1] - cy[q], 0.0), cy[q] - bhi[1]);
-    const double nz = std::max(std::max(blo[2] - cz[q], 0.0), cz[q] - bhi[2]);
-    const double fx = std::max(std::abs(cx[q] - blo[0]), std::abs(cx[q] - bhi[0]));
-    const double fy = std::max(std::abs(cy[q] - blo[1]), std::abs(cy[q] - bhi[1]));
-    const double fz = std::max(std::abs(cz[q] - blo[2]), std::abs(cz[q] - bhi[2]));
-    const double qf = 1.0 + (fx * fx + fy * fy + fz * fz);
-    const double qn = 1.0 + (nx * nx + ny * ny + nz * nz);
-    const double r = t[q] / (qf * qn);
-    lo4[l] += r * qn;
-    hi4[l] += r * qf;
-  };
-  for_each_lane<kLanes>(n, term);
-  add_lanes_pairwise(lo4);
-  add_lanes_pairwise(hi4);
-  lo = lo4[0];
-  hi = hi4[0];
+  const Real* cx = soa;
+  const Real* cy = soa + n;
+  const Real* cz = soa + 2 * n;
+  const Real* t = soa + 3 * n;
+  const Real zero = 0;
+  const Real one = 1;
+  std::array<double, kLanes> lo_d{};
+  std::array<double, kLanes> hi_d{};
+  for (std::size_t c0 = 0; c0 < n; c0 += kLanes * kNearChunk) {
+    std::array<Real, kLanes> lo_r{};
+    std::array<Real, kLanes> hi_r{};
+    for_each_lane<kLanes>(std::min(n - c0, kLanes * kNearChunk), [&](std::size_t i, std::size_t l) {
+      const std::size_t q = c0 + i;
+      const Real nx = std::max(std::max(blo[0] - cx[q], zero), cx[q] - bhi[0]);
+      const Real ny = std::max(std::max(blo[1] - cy[q], zero), cy[q] - bhi[1]);
+      const Real nz = std::max(std::max(blo[2] - cz[q], zero), cz[q] - bhi[2]);
+      const Real fx = std::max(std::abs(cx[q] - blo[0]), std::abs(cx[q] - bhi[0]));
+      const Real fy = std::max(std::abs(cy[q] - blo[1]), std::abs(cy[q] - bhi[1]));
+      const Real fz = std::max(std::abs(cz[q] - blo[2]), std::abs(cz[q] - bhi[2]));
+      const Real qf = one + (fx * fx + fy * fy + fz * fz);
+      const Real qn = one + (nx * nx + ny * ny + nz * nz);
+      const Real r = t[q] / (qf * qn);
+      lo_r[l] += r * qn;
+      hi_r[l] += r * qf;
+    });
+    for (std::size_t l = 0; l < kLanes; ++l) {
+      lo_d[l] += static_cast<double>(lo_r[l]);
+      hi_d[l] += static_cast<double>(hi_r[l]);
+    }
+  }
+  add_lanes_pairwise(lo_d);
+  add_lanes_pairwise(hi_d);
+  lo = lo_d[0];
+  hi = hi_d[0];
 }
 
+// inverse_box_interval_body on 256-bit and 512-bit registers (4 or 8 doubles, 8 or 16 floats).
 #ifdef SB_METABALLS_AVX2
-__attribute__((target("avx2,fma"))) void inverse_box_interval_avx2(const double* blo,
-                                                                   const double* bhi,
-                                                                   const double* soa,
+template <class Real>
+__attribute__((target("avx2,fma"))) void inverse_box_interval_avx2(const Real* blo,
+                                                                   const Real* bhi,
+                                                                   const Real* soa,
                                                                    std::size_t n, double& lo,
                                                                    double& hi) {
-  inverse_box_interval_body(blo, bhi, soa, n, lo, hi);
+  inverse_box_interval_body<Real, 32 / sizeof(Real)>(blo, bhi, soa, n, lo, hi);
 }
-
-// The same on 8 lanes of 512-bit registers.
+template <class Real>
 __attribute__((target("avx512f,prefer-vector-width=512"))) void inverse_box_interval_avx512(
-    const double* blo, const double* bhi, const double* soa, std::size_t n, double& lo,
-    double& hi) {
-  inverse_box_interval_body<8>(blo, bhi, soa, n, lo, hi);
+    const Real* blo, const Real* bhi, const Real* soa, std::size_t n, double& lo, double& hi) {
+  inverse_box_interval_body<Real, 64 / sizeof(Real)>(blo, bhi, soa, n, lo, hi);
 }
 #endif
 
-void inverse_box_interval(const double* blo, const double* bhi, const double* soa, std::size_t n,
+template <class Real>
+void inverse_box_interval(const Real* blo, const Real* bhi, const Real* soa, std::size_t n,
                           double& lo, double& hi) {
 #ifdef SB_METABALLS_AVX2
   if (cpu_has_avx512()) {
@@ -1418,7 +1433,17 @@ void inverse_box_interval(const double* blo, const double* bhi, const double* so
     return;
   }
 #endif
-  inverse_box_interval_body(blo, bhi, soa, n, lo, hi);
+  inverse_box_interval_body<Real, 32 / sizeof(Real)>(blo, bhi, soa, n, lo, hi);
+}
+
+// The relative error bound of inverse_box_interval's sums in float, when every coordinate it
+// was given (centres and box, relative to their origin) is at most `extent` in magnitude and was
+// rounded to float once. With u = 2^-24: each per-axis distance is off by at most 2 u extent
+// from the coordinates' rounding plus u of itself from the subtraction, so 1 + d^2 is off by a
+// relative sqrt(3) 2 u extent + 6 u at most (2 d / (1 + d^2) <= 1); T / q and its products add
+// 3 u, the float sums of at most kNearChunk positive terms 16 u, the rounding of T 1 u.
+double inverse_interval_widening(double extent) {
+  return 0x1p-24 * (4.0 * extent + 32.0);
 }
 
 // Sum over metalines of the kernel at one point, in float kNearChunk terms at a time.
@@ -2184,28 +2209,77 @@ void Polygoniser::State::classify_all() {
     double base_hi = 0.0;
     std::vector<std::uint32_t> balls;
     std::vector<std::uint32_t> lines;
-    for (std::size_t i = 0; i < model.balls.size(); ++i) {
-      double lo = 0.0;
-      double hi = 0.0;
-      ball_interval(sbox, model.balls[i], lo, hi);
-      if (hi - lo < fold_width) {
-        base_lo += lo;
-        base_hi += hi;
-      } else {
-        balls.push_back(static_cast<std::uint32_t>(i));
+    const bool inverse = model.kernel == Kernel::kInverseSquare;
+    const std::size_t nb = model.balls.size();
+    if (inverse) {
+      // The paper's kernel: every metaball's interval over the superblock in a loop the compiler
+      // vectorises (the terms ball_interval computes), then the ones to fold.
+      thread_local std::vector<double> lo_of;
+      thread_local std::vector<double> hi_of;
+      lo_of.resize(nb);
+      hi_of.resize(nb);
+      const double* cx = ball_soa.data();
+      const double* cy = cx + nb;
+      const double* cz = cy + nb;
+      const double* ct = cz + nb;
+      for (std::size_t i = 0; i < nb; ++i) {
+        const double nx = std::max(std::max(sbox.lo.x() - cx[i], 0.0), cx[i] - sbox.hi.x());
+        const double ny = std::max(std::max(sbox.lo.y() - cy[i], 0.0), cy[i] - sbox.hi.y());
+        const double nz = std::max(std::max(sbox.lo.z() - cz[i], 0.0), cz[i] - sbox.hi.z());
+        const double fx = std::max(std::abs(cx[i] - sbox.lo.x()), std::abs(cx[i] - sbox.hi.x()));
+        const double fy = std::max(std::abs(cy[i] - sbox.lo.y()), std::abs(cy[i] - sbox.hi.y()));
+        const double fz = std::max(std::abs(cz[i] - sbox.lo.z()), std::abs(cz[i] - sbox.hi.z()));
+        lo_of[i] = ct[i] / (1.0 + (fx * fx + fy * fy + fz * fz));
+        hi_of[i] = ct[i] / (1.0 + (nx * nx + ny * ny + nz * nz));
+      }
+      for (std::size_t i = 0; i < nb; ++i) {
+        if (hi_of[i] - lo_of[i] < fold_width) {
+          base_lo += lo_of[i];
+          base_hi += hi_of[i];
+        } else {
+          balls.push_back(static_cast<std::uint32_t>(i));
+        }
+      }
+    } else {
+      for (std::size_t i = 0; i < nb; ++i) {
+        double lo = 0.0;
+        double hi = 0.0;
+        ball_interval(sbox, model.balls[i], lo, hi);
+        if (hi - lo < fold_width) {
+          base_lo += lo;
+          base_hi += hi;
+        } else {
+          balls.push_back(static_cast<std::uint32_t>(i));
+        }
       }
     }
-    // The paper's kernel: the kept metaballs' centres and influences as arrays, for a loop over
-    // them that the compiler vectorises (the same terms ball_interval computes).
-    const bool inverse = model.kernel == Kernel::kInverseSquare;
+    // The paper's kernel: the kept metaballs' centres relative to the superblock's centre and
+    // their influences as float arrays for inverse_box_interval, its sums widened by
+    // inverse_interval_widening (in double, the centres as they are, where the coordinates are
+    // too large for that widening to stay small).
+    const Eigen::Vector3d centre = 0.5 * (sbox.lo + sbox.hi);
     const std::size_t nk = balls.size();
-    std::vector<double> kept(inverse ? 4 * nk : 0);
-    if (inverse) {
-      for (std::size_t q = 0; q < nk; ++q) {
-        const auto& ball = model.balls[balls[q]];
-        kept[q] = ball.centre.x();
-        kept[nk + q] = ball.centre.y();
-        kept[2 * nk + q] = ball.centre.z();
+    double extent = (0.5 * (sbox.hi - sbox.lo)).maxCoeff();
+    for (const auto i : balls) {
+      extent = std::max(extent, (model.balls[i].centre - centre).cwiseAbs().maxCoeff());
+    }
+    const bool single = inverse && extent <= kMaxSingleIntervalExtent;
+    const double widening = inverse_interval_widening(extent);
+    std::vector<double> kept(inverse && !single ? 4 * nk : 0);
+    std::vector<float> kept_f(single ? 4 * nk : 0);
+    for (std::size_t q = 0; q < nk && inverse; ++q) {
+      const auto& ball = model.balls[balls[q]];
+      for (std::size_t a = 0; a < 3; ++a) {
+        const auto ai = static_cast<Eigen::Index>(a);
+        if (single) {
+          kept_f[a * nk + q] = static_cast<float>(ball.centre[ai] - centre[ai]);
+        } else {
+          kept[a * nk + q] = ball.centre[ai];
+        }
+      }
+      if (single) {
+        kept_f[3 * nk + q] = static_cast<float>(ball.influence);
+      } else {
         kept[3 * nk + q] = ball.influence;
       }
     }
@@ -2227,7 +2301,20 @@ void Polygoniser::State::classify_all() {
           const Box box = cell_box(bc);
           double lo_sum = base_lo;
           double hi_sum = base_hi;
-          if (inverse) {
+          if (single) {
+            std::array<float, 3> flo{};
+            std::array<float, 3> fhi{};
+            for (std::size_t a = 0; a < 3; ++a) {
+              const auto ai = static_cast<Eigen::Index>(a);
+              flo[a] = static_cast<float>(box.lo[ai] - centre[ai]);
+              fhi[a] = static_cast<float>(box.hi[ai] - centre[ai]);
+            }
+            double lo_k = 0.0;
+            double hi_k = 0.0;
+            inverse_box_interval(flo.data(), fhi.data(), kept_f.data(), nk, lo_k, hi_k);
+            lo_sum += lo_k * (1.0 - widening);
+            hi_sum += hi_k * (1.0 + widening);
+          } else if (inverse) {
             double lo_k = 0.0;
             double hi_k = 0.0;
             inverse_box_interval(box.lo.data(), box.hi.data(), kept.data(), nk, lo_k, hi_k);

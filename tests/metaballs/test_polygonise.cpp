@@ -456,6 +456,32 @@ TEST(MetaballPolygonise, ThousandPrimitivesOnASmallGridMatchBruteForce) {
   EXPECT_EQ(one.triangles, fast.triangles);
 }
 
+TEST(MetaballPolygonise, MetaballsFarFromTheGridStillGiveTheBruteForceSurface) {
+  // Metaballs 20000 units away whose influence adds a background of about 2 make every
+  // superblock's coordinates too large for the intervals' single-precision sums (their widening
+  // grows with the coordinates): those are then summed in double, and the surface is still the
+  // brute force's. (Such a metaball's lone surface has a tiny gradient, so the default tolerance
+  // falls below the float sums' rounding; the vertices' own bounds keep them within the target.)
+  auto m = random_model(23, 40, 0, 4.0);
+  mb::FieldModel far;
+  for (int i = 0; i < 8; ++i) {
+    far.balls.push_back({Eigen::Vector3d(2e4 * (i % 2 == 0 ? 1 : -1), 1e3 * i, -5e3), 1e8});
+  }
+  m.iso_level = 1.5 + mb::field_value(far, Eigen::Vector3d::Zero());
+  m.balls.insert(m.balls.end(), far.balls.begin(), far.balls.end());
+  mb::PolygoniseOptions o;
+  o.resolution = 48;
+  o.bounds = Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-10.0), Eigen::Vector3d::Constant(10.0));
+  mb::PolygoniseStats st;
+  const auto fast = mb::polygonise(m, o, &st);
+  ASSERT_FALSE(fast.triangles.empty());
+  EXPECT_EQ(st.clipped_points, 0u);
+  EXPECT_LE(st.max_displacement_bound_cells, o.max_error_cells);
+  const auto dev = mb::deviation_from_exact(m, st.grid, fast, 2);
+  EXPECT_LT(dev.max_distance_cells, o.max_error_cells);
+  expect_same_surface(fast, mb::polygonise_brute_force(m, o));
+}
+
 TEST(MetaballPolygonise, AMetaballMovedBackAndForthDoesNotAccumulateDrift) {
   // Each block that keeps its values bounds its change from the state the moved metaball had when
   // they were computed, so moving one metaball away and back does not add up: the thirtieth
