@@ -1206,6 +1206,120 @@ void inverse_corner_sums(const double* lo, const double* hi, const double* soa, 
   inverse_corner_sums_body(lo, hi, soa, n, idx, count, out);
 }
 
+// Sum of T / (1 + d^2) over metaballs (soa: np centre x, np y, np z, np influences, as floats
+// relative to the box's low corner, np a multiple of 16, padding with influence 0) at the 8
+// corners of the box [0, ext] (bit 0 of the corner: x, 1: y, 2: z), added to out: lanes over
+// the metaballs, kNearChunk terms per lane in float before they go to a double, so within
+// kNearRoundingUlps units of 2^-24 of each sum (see kNearChunk).
+template <std::size_t kLanes>
+[[gnu::always_inline]] inline void inverse_corner_sums_f_body(const float* ext, const float* soa,
+                                                              std::size_t np, double* out) {
+  const float* cx = soa;
+  const float* cy = soa + np;
+  const float* cz = soa + 2 * np;
+  const float* t = soa + 3 * np;
+  std::array<std::array<double, kLanes>, 8> acc{};
+  for (std::size_t c0 = 0; c0 < np; c0 += kLanes * kNearChunk) {
+    std::array<std::array<float, kLanes>, 8> part{};
+    for_each_lane<kLanes>(std::min(np - c0, kLanes * kNearChunk), [&](std::size_t i,
+                                                                      std::size_t l) {
+      const std::size_t q = c0 + i;
+      const float ax1 = ext[0] - cx[q];
+      const float ay1 = ext[1] - cy[q];
+      const float az1 = ext[2] - cz[q];
+      const float x2[2] = {1.0f + cx[q] * cx[q], 1.0f + ax1 * ax1};
+      const float y2[2] = {cy[q] * cy[q], ay1 * ay1};
+      const float z2[2] = {cz[q] * cz[q], az1 * az1};
+      for (std::size_t c = 0; c < 8; ++c) {
+        part[c][l] += t[q] / (x2[c & 1] + (y2[(c >> 1) & 1] + z2[c >> 2]));
+      }
+    });
+    for (std::size_t c = 0; c < 8; ++c) {
+      for (std::size_t l = 0; l < kLanes; ++l) {
+        acc[c][l] += static_cast<double>(part[c][l]);
+      }
+    }
+  }
+  for (std::size_t c = 0; c < 8; ++c) {
+    add_lanes_pairwise(acc[c]);
+    out[c] += acc[c][0];
+  }
+}
+
+#ifdef SB_METABALLS_AVX2
+__attribute__((target("avx2,fma"))) void inverse_corner_sums_f_avx2(const float* ext,
+                                                                    const float* soa,
+                                                                    std::size_t np, double* out) {
+  inverse_corner_sums_f_body<8>(ext, soa, np, out);
+}
+
+// The same on 16 lanes, with the reciprocal of kernel_avx512.
+__attribute__((target("avx512f"))) void inverse_corner_sums_f_avx512(const float* ext,
+                                                                     const float* soa,
+                                                                     std::size_t np, double* out) {
+  const float* cx = soa;
+  const float* cy = soa + np;
+  const float* cz = soa + 2 * np;
+  const float* t = soa + 3 * np;
+  const __m512 one = _mm512_set1_ps(1.0f);
+  const __m512 ex = _mm512_set1_ps(ext[0]);
+  const __m512 ey = _mm512_set1_ps(ext[1]);
+  const __m512 ez = _mm512_set1_ps(ext[2]);
+  __m512d lo[8];
+  __m512d hi[8];
+  for (std::size_t c = 0; c < 8; ++c) {
+    lo[c] = hi[c] = _mm512_setzero_pd();
+  }
+  for (std::size_t c0 = 0; c0 < np; c0 += 16 * kNearChunk) {
+    const std::size_t c1 = std::min(np, c0 + 16 * kNearChunk);
+    __m512 part[8];
+    for (auto& x : part) {
+      x = _mm512_setzero_ps();
+    }
+    for (std::size_t i = c0; i < c1; i += 16) {
+      const __m512 bx = _mm512_loadu_ps(cx + i);
+      const __m512 by = _mm512_loadu_ps(cy + i);
+      const __m512 bz = _mm512_loadu_ps(cz + i);
+      const __m512 bt = _mm512_loadu_ps(t + i);
+      const __m512 x1 = _mm512_sub_ps(ex, bx);
+      const __m512 y1 = _mm512_sub_ps(ey, by);
+      const __m512 z1 = _mm512_sub_ps(ez, bz);
+      const __m512 x2[2] = {_mm512_fmadd_ps(bx, bx, one), _mm512_fmadd_ps(x1, x1, one)};
+      const __m512 y2[2] = {_mm512_mul_ps(by, by), _mm512_mul_ps(y1, y1)};
+      const __m512 z2[2] = {_mm512_mul_ps(bz, bz), _mm512_mul_ps(z1, z1)};
+      for (std::size_t c = 0; c < 8; ++c) {
+        const __m512 q = _mm512_add_ps(x2[c & 1], _mm512_add_ps(y2[(c >> 1) & 1], z2[c >> 2]));
+        const __m512 r0 = _mm512_rcp14_ps(q);
+        const __m512 e = _mm512_fnmadd_ps(q, r0, _mm512_set1_ps(2.0f));
+        part[c] = _mm512_fmadd_ps(_mm512_mul_ps(bt, r0), e, part[c]);
+      }
+    }
+    for (std::size_t c = 0; c < 8; ++c) {
+      lo[c] = _mm512_add_pd(lo[c], _mm512_cvtps_pd(_mm512_castps512_ps256(part[c])));
+      hi[c] = _mm512_add_pd(hi[c], _mm512_cvtps_pd(high_half(part[c])));
+    }
+  }
+  for (std::size_t c = 0; c < 8; ++c) {
+    out[c] += lane_total_avx512(_mm512_add_pd(lo[c], hi[c]));
+  }
+}
+#endif
+
+void inverse_corner_sums_f(const float* ext, const float* soa, std::size_t np, double* out) {
+#ifdef SB_METABALLS_AVX2
+  if (cpu_has_avx512()) {
+    inverse_corner_sums_f_avx512(ext, soa, np, out);
+    return;
+  }
+  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  if (avx2) {
+    inverse_corner_sums_f_avx2(ext, soa, np, out);
+    return;
+  }
+#endif
+  inverse_corner_sums_f_body<8>(ext, soa, np, out);
+}
+
 // The trilinear interpolant of corner values f (bit 0: x, 1: y, 2: z) along the x row at (ty, tz)
 // of the box: its value a at the row's start and its rise d to the row's end.
 inline void row_ends(const std::array<double, 8>& f, double ty, double tz, double& a, double& d) {
@@ -2135,8 +2249,13 @@ struct Polygoniser::State {
   // to the strict value: the mid primitives' sum there minus their trilinear interpolant; returns
   // the largest of those sums (for the rounding bound). Valid while the mid primitives are as
   // they were when the block was evaluated (see corrections_valid).
-  double mid_correction(std::size_t b, const std::uint16_t* pts, std::size_t count,
-                        double* out) const;
+  // soa, np: the block's mid metaballs from mid_ball_soa.
+  double mid_correction(std::size_t b, const float* soa, std::size_t np, const std::uint16_t* pts,
+                        std::size_t count, double* out) const;
+  // The mid metaballs of block b in float relative to its owned box's corner, as four arrays
+  // (centre x, y, z, influence) of np entries each, padded to a multiple of 16 with influence 0;
+  // returns np.
+  std::size_t mid_ball_soa(std::size_t b, std::vector<float>& soa) const;
   bool corrections_valid(std::size_t b) const;
   // Sum of the listed primitives at the box's 8 corners.
   void corner_sums(const Box& box, const std::uint32_t* balls, std::size_t ball_count,
@@ -2444,6 +2563,10 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   blk.mid_dirty = false;
   blk.evaluations = 0;
   std::array<double, kBlockPoints> v{};
+  thread_local std::vector<float> mid_soa;  // the mid metaballs (mid_ball_soa)
+  std::size_t mid_np = 0;
+  double mid_corner_rounding = 0.0;  // of their corner sums in float
+  bool mid_gathered = false;
   double far_bound = 0.0;        // of the strict values' interpolated part
   double loose_far_bound = 0.0;  // of the loose values'
   // A block that only neighbours active ones evaluates just the faces they read (its own cells
@@ -2675,8 +2798,25 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
                       (blk.near_balls.size() + blk.near_lines.size());
     // Far and mid primitives: exactly at the owned box's corners, trilinear in between.
     corner_sums(box, far_list, far_count, far_lines, blk.far);
-    corner_sums(box, mid_list, mid_count, blk.mid_lines, blk.mid_far);
     blk.mid_ball_count = mid_count;
+    // The mid metaballs once in float (for their corner sums with the paper's kernel and the
+    // strict values below). Their corner sums' rounding goes into the loose bound only: a strict
+    // value subtracts the same corner values' interpolant that its loose value added.
+    const bool float_corners = kernel == Kernel::kInverseSquare && mid_count >= 256;
+    if (float_corners) {
+      mid_np = mid_ball_soa(b, mid_soa);
+      const Eigen::Vector3d ext = box.hi - box.lo;
+      const std::array<float, 3> fext{static_cast<float>(ext.x()), static_cast<float>(ext.y()),
+                                      static_cast<float>(ext.z())};
+      corner_sums(box, nullptr, 0, blk.mid_lines, blk.mid_far);
+      inverse_corner_sums_f(fext.data(), mid_soa.data(), mid_np, blk.mid_far.data());
+      mid_gathered = true;
+      for (const double x : blk.mid_far) {
+        mid_corner_rounding = std::max(mid_corner_rounding, kNearRoundingUlps * 0x1p-24 * x);
+      }
+    } else {
+      corner_sums(box, mid_list, mid_count, blk.mid_lines, blk.mid_far);
+    }
     blk.has_far = far_count > 0 || !far_lines.empty();
     const std::size_t interpolated =
         far_count + far_lines.size() + mid_count + blk.mid_lines.size();
@@ -2744,7 +2884,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   vmax *= 1.0 + 0x1p-20;  // the float it is stored as may round up
   blk.loose_vmax = vmax;
   blk.strict_far_bound = far_bound;
-  blk.loose_bound = loose_far_bound + ulps * 0x1p-24 * vmax;
+  blk.loose_bound = loose_far_bound + ulps * 0x1p-24 * vmax + mid_corner_rounding;
   const bool two_pass = !brute && (blk.mid_ball_count > 0 || !blk.mid_lines.empty());
   // Pass 2 (inside the block): the points whose loose value does not settle their sign get their
   // strict value.
@@ -2783,7 +2923,11 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   if (!uncertain.empty()) {
     thread_local std::vector<double> corr;
     corr.resize(uncertain.size());
-    blk.mid_vmax = mid_correction(b, uncertain.data(), uncertain.size(), corr.data());
+    if (!mid_gathered) {
+      mid_np = mid_ball_soa(b, mid_soa);
+    }
+    blk.mid_vmax =
+        mid_correction(b, mid_soa.data(), mid_np, uncertain.data(), uncertain.size(), corr.data());
     blk.evaluations += uncertain.size() * (blk.mid_ball_count + blk.mid_lines.size());
     for (std::size_t q = 0; q < uncertain.size(); ++q) {
       double& x = v[uncertain[q]];
@@ -2861,20 +3005,11 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   blk.values_changed = true;
 }
 
-double Polygoniser::State::mid_correction(std::size_t b, const std::uint16_t* pts,
-                                          std::size_t count, double* out) const {
+std::size_t Polygoniser::State::mid_ball_soa(std::size_t b, std::vector<float>& soa) const {
   const auto& blk = blocks[b];
-  const Eigen::Vector3i bc = block_coords(b);
-  const Eigen::Vector3i n = owned_count(bc);
-  const Box box = owned_box(bc);
-  const bool inverse = model.kernel == Kernel::kInverseSquare;
-  const float inv_r2 = static_cast<float>(1.0 / (model.support_radius * model.support_radius));
-  const float h = static_cast<float>(grid.cell_size);
-  // The mid metaballs in float relative to the block's corner, as arrays padded to 16 lanes with
-  // influence 0 (the 8-lane sums add the padding's zeros exactly).
+  const Box box = owned_box(block_coords(b));
   const std::size_t nb = blk.mid_ball_count;
   const std::size_t np = (nb + 15) / 16 * 16;
-  thread_local std::vector<float> soa;
   soa.resize(4 * np);
   if (nb > 0) {
     float* const arrays[4] = {soa.data(), soa.data() + np, soa.data() + 2 * np,
@@ -2884,6 +3019,19 @@ double Polygoniser::State::mid_correction(std::size_t b, const std::uint16_t* pt
       std::fill(a + nb, a + np, 0.0f);
     }
   }
+  return np;
+}
+
+double Polygoniser::State::mid_correction(std::size_t b, const float* soa, std::size_t np,
+                                          const std::uint16_t* pts, std::size_t count,
+                                          double* out) const {
+  const auto& blk = blocks[b];
+  const Eigen::Vector3i bc = block_coords(b);
+  const Eigen::Vector3i n = owned_count(bc);
+  const Box box = owned_box(bc);
+  const bool inverse = model.kernel == Kernel::kInverseSquare;
+  const float inv_r2 = static_cast<float>(1.0 / (model.support_radius * model.support_radius));
+  const float h = static_cast<float>(grid.cell_size);
   thread_local std::vector<NearLine> lines;
   lines.clear();
   for (const auto idx : blk.mid_lines) {
@@ -2902,7 +3050,7 @@ double Polygoniser::State::mid_correction(std::size_t b, const std::uint16_t* pt
     pz[q] = h * static_cast<float>(s / (kB * kB));
   }
   if (np > 0) {
-    ball_point_sums(inverse, inv_r2, px, py, pz, count, soa.data(), np, out);
+    ball_point_sums(inverse, inv_r2, px, py, pz, count, soa, np, out);
   } else {
     std::fill(out, out + count, 0.0);
   }
@@ -3084,7 +3232,9 @@ bool Polygoniser::State::upgrade_crossings(std::size_t b) {
   }
   thread_local std::vector<double> corr;
   corr.resize(pts.size());
-  const double mid_max = mid_correction(b, pts.data(), pts.size(), corr.data());
+  thread_local std::vector<float> mid_soa;
+  const std::size_t np = mid_ball_soa(b, mid_soa);
+  const double mid_max = mid_correction(b, mid_soa.data(), np, pts.data(), pts.size(), corr.data());
   const double k_iso = model.iso_level;
   // The nearest floats on either side of K: a strict value is kept on the side its certain sign
   // says (where the exact value is within the strict bound of K, it moves by less than that).
