@@ -1803,42 +1803,66 @@ __attribute__((target("avx512f,avx512bw,avx512vl,popcnt"))) void classify_balls_
 #endif
 
 #ifdef SB_METABALLS_AVX2
-// append_balls with AVX-512 compressing stores, 8 metaballs at a time.
-__attribute__((target("avx512f,avx512vl,popcnt"))) std::size_t append_balls_avx512(
-    const double* soa, std::size_t nb, const std::uint64_t* bits, const double* origin,
-    float* const* out, std::size_t at) {
-  const __m512d o[3] = {_mm512_set1_pd(origin[0]), _mm512_set1_pd(origin[1]),
-                        _mm512_set1_pd(origin[2])};
-  for (std::size_t w = 0; 64 * w < nb; ++w) {
-    std::uint64_t word = bits[w];
-    for (std::size_t i = 64 * w; word != 0; i += 8, word >>= 8) {
-      const auto m = static_cast<__mmask8>(word & 0xFFu);
-      if (m == 0) {
-        continue;
+// append_balls with AVX-512, 16 metaballs at a time, from their coordinates as pairs of floats
+// (split: State::ball_split, np per array) less the origin's (o_hi + o_lo per axis): each
+// coordinate is (hi - o_hi) + (lo - o_lo), within about 2.5 units of 2^-24 of itself (the first
+// difference is exact when the two are close, else rounded relative to the result), against 1
+// for append_balls' double difference rounded once. Each array in turn, the lanes set packed in
+// a register and all 16 stored (a compressing store to memory is several times slower on the
+// Zen cores of 2026): up to 15 floats past an array's new end are overwritten, the next array's
+// first ones (which its own pass writes after) or past the last array's end.
+__attribute__((target("avx512f,popcnt"))) std::size_t append_balls_avx512(
+    const float* split, std::size_t np, const std::uint64_t* bits, const float* o_hi,
+    const float* o_lo, float* const* out, std::size_t at) {
+  std::size_t end = at;
+  for (std::size_t a = 0; a < 4; ++a) {
+    const float* hi = split + (a < 3 ? a : 6) * np;
+    const float* lo = split + (3 + a) * np;  // read for a < 3 only
+    const __m512 vh = _mm512_set1_ps(a < 3 ? o_hi[a] : 0.0f);
+    const __m512 vl = _mm512_set1_ps(a < 3 ? o_lo[a] : 0.0f);
+    float* dst = out[a];
+    end = at;
+    for (std::size_t w = 0; 64 * w < np; ++w) {
+      std::uint64_t word = bits[w];
+      for (std::size_t i = 64 * w; word != 0; i += 16, word >>= 16) {
+        const auto m = static_cast<__mmask16>(word & 0xFFFFu);
+        if (m == 0) {
+          continue;
+        }
+        __m512 v = _mm512_maskz_loadu_ps(m, hi + i);
+        if (a < 3) {
+          v = _mm512_add_ps(_mm512_sub_ps(v, vh),
+                            _mm512_sub_ps(_mm512_maskz_loadu_ps(m, lo + i), vl));
+        }
+        _mm512_storeu_ps(dst + end, _mm512_maskz_compress_ps(m, v));
+        end += static_cast<std::size_t>(__builtin_popcount(m));
       }
-      // Only the lanes set are read (all below nb: the bits past the last metaball are 0).
-      for (std::size_t a = 0; a < 3; ++a) {
-        const __m512d v = _mm512_sub_pd(_mm512_maskz_loadu_pd(m, soa + a * nb + i), o[a]);
-        _mm256_mask_compressstoreu_ps(out[a] + at, m, _mm512_cvtpd_ps(v));
-      }
-      _mm256_mask_compressstoreu_ps(out[3] + at, m,
-                                    _mm512_cvtpd_ps(_mm512_maskz_loadu_pd(m, soa + 3 * nb + i)));
-      at += static_cast<std::size_t>(__builtin_popcount(m));
     }
   }
-  return at;
+  return end;
 }
 #endif
 
 // Appends the metaballs whose bits are set (bit i of word i / 64: metaball i of soa, which holds
 // nb centre x, y, z and influences), in index order, to the float arrays out[0..3] (centre x, y,
 // z relative to origin, influence) from index `at`; returns the new count.
-std::size_t append_balls(const double* soa, std::size_t nb, const std::uint64_t* bits,
-                         const Eigen::Vector3d& origin, float* const* out, std::size_t at) {
+// split: the same metaballs as State::ball_split. May overwrite the 15 floats past each array's
+// new end (see append_balls_avx512): the arrays follow each other in one buffer with 16 floats
+// to spare after the last, and what the caller keeps past an array's end is written after it.
+std::size_t append_balls(const double* soa, const float* split, std::size_t nb,
+                         const std::uint64_t* bits, const Eigen::Vector3d& origin,
+                         float* const* out, std::size_t at) {
 #ifdef SB_METABALLS_AVX2
-  static const bool avx512vl = cpu_has_avx512() && __builtin_cpu_supports("avx512vl");
-  if (avx512vl) {
-    return append_balls_avx512(soa, nb, bits, origin.data(), out, at);
+  if (cpu_has_avx512()) {
+    std::array<float, 3> o_hi{};
+    std::array<float, 3> o_lo{};
+    for (std::size_t a = 0; a < 3; ++a) {
+      const double x = origin[static_cast<Eigen::Index>(a)];
+      o_hi[a] = static_cast<float>(x);
+      o_lo[a] = static_cast<float>(x - static_cast<double>(o_hi[a]));
+    }
+    return append_balls_avx512(split, (nb + 15) / 16 * 16, bits, o_hi.data(), o_lo.data(), out,
+                               at);
   }
 #endif
   for (std::size_t w = 0; 64 * w < nb; ++w) {
@@ -2106,6 +2130,10 @@ struct Polygoniser::State {
   State(const State&) = delete;
   State& operator=(const State&) = delete;
   std::vector<double> ball_soa;  // every metaball's centre x, then y, then z, then influence
+  // The same in float, as arrays of a multiple of 16 (padded with 0): each centre coordinate as
+  // the float nearest to it (x, y, z) and the float nearest to what that leaves (x, y, z), then
+  // the influences: for append_balls_avx512.
+  std::vector<float> ball_split;
   std::vector<Block> blocks;
   double tol = 0.0;
   double margin = 0.0;
@@ -2208,11 +2236,18 @@ struct Polygoniser::State {
     model = m;
     const std::size_t nb = model.balls.size();
     ball_soa.resize(4 * nb);
+    const std::size_t np = (nb + 15) / 16 * 16;
+    ball_split.assign(7 * np, 0.0f);
     for (std::size_t i = 0; i < nb; ++i) {
       for (std::size_t a = 0; a < 3; ++a) {
-        ball_soa[a * nb + i] = model.balls[i].centre[static_cast<Eigen::Index>(a)];
+        const double c = model.balls[i].centre[static_cast<Eigen::Index>(a)];
+        ball_soa[a * nb + i] = c;
+        const auto hi = static_cast<float>(c);
+        ball_split[a * np + i] = hi;
+        ball_split[(3 + a) * np + i] = static_cast<float>(c - static_cast<double>(hi));
       }
       ball_soa[3 * nb + i] = model.balls[i].influence;
+      ball_split[6 * np + i] = static_cast<float>(model.balls[i].influence);
     }
   }
   // Adds metaline `line`'s kernel at p to f, and its gradient to *g unless g is null.
@@ -2802,7 +2837,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     // The mid metaballs once in float (for their corner sums with the paper's kernel and the
     // strict values below). Their corner sums' rounding goes into the loose bound only: a strict
     // value subtracts the same corner values' interpolant that its loose value added.
-    const bool float_corners = kernel == Kernel::kInverseSquare && mid_count >= 256;
+    const bool float_corners = kernel == Kernel::kInverseSquare && mid_count > 0;
     if (float_corners) {
       mid_np = mid_ball_soa(b, mid_soa);
       const Eigen::Vector3d ext = box.hi - box.lo;
@@ -3010,11 +3045,12 @@ std::size_t Polygoniser::State::mid_ball_soa(std::size_t b, std::vector<float>& 
   const Box box = owned_box(block_coords(b));
   const std::size_t nb = blk.mid_ball_count;
   const std::size_t np = (nb + 15) / 16 * 16;
-  soa.resize(4 * np);
+  soa.resize(4 * np + 16);  // 16 to spare for append_balls
   if (nb > 0) {
     float* const arrays[4] = {soa.data(), soa.data() + np, soa.data() + 2 * np,
                               soa.data() + 3 * np};
-    append_balls(ball_soa.data(), model.balls.size(), blk.mid_bits.data(), box.lo, arrays, 0);
+    append_balls(ball_soa.data(), ball_split.data(), model.balls.size(), blk.mid_bits.data(),
+                 box.lo, arrays, 0);
     for (float* a : arrays) {
       std::fill(a + nb, a + np, 0.0f);
     }
@@ -3628,10 +3664,11 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
   const Box box = owned_box(block_coords(b));
   const Eigen::Vector3d hbox = box.hi - box.lo;
   grad.assign(pos.size(), Eigen::Vector3d::Zero());
-  // Near metaballs in float relative to the block's corner, as arrays, for ball_gradients.
+  // Near metaballs in float relative to the block's corner, as arrays, for ball_gradients: the
+  // mid ones first (append_balls may write past their end), then the loose near ones.
   const std::size_t nb = blk.near_balls.size() + blk.mid_ball_count;
   thread_local std::vector<float> soa;
-  soa.resize(4 * nb);
+  soa.resize(4 * nb + 16);
   std::size_t i = 0;
   const auto add_ball = [&](std::uint32_t idx) {
     const auto& ball = model.balls[idx];
@@ -3642,13 +3679,14 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
     soa[3 * nb + i] = static_cast<float>(ball.influence);
     ++i;
   };
-  for (const auto idx : blk.near_balls) {
-    add_ball(idx);
-  }
   if (blk.mid_ball_count > 0) {
     float* const arrays[4] = {soa.data(), soa.data() + nb, soa.data() + 2 * nb,
                               soa.data() + 3 * nb};
-    append_balls(ball_soa.data(), model.balls.size(), blk.mid_bits.data(), box.lo, arrays, i);
+    i = append_balls(ball_soa.data(), ball_split.data(), model.balls.size(), blk.mid_bits.data(),
+                     box.lo, arrays, 0);
+  }
+  for (const auto idx : blk.near_balls) {
+    add_ball(idx);
   }
   const float inv_r2 = static_cast<float>(1.0 / (model.support_radius * model.support_radius));
   const bool inverse = model.kernel == Kernel::kInverseSquare;
