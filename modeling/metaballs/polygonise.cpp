@@ -1849,7 +1849,7 @@ __attribute__((target("avx512f,popcnt"))) std::size_t append_balls_avx512(
 // split: the same metaballs as State::ball_split. May overwrite the 15 floats past each array's
 // new end (see append_balls_avx512): the arrays follow each other in one buffer with 16 floats
 // to spare after the last, and what the caller keeps past an array's end is written after it.
-std::size_t append_balls(const double* soa, const float* split, std::size_t nb,
+std::size_t append_balls(const double* soa, [[maybe_unused]] const float* split, std::size_t nb,
                          const std::uint64_t* bits, const Eigen::Vector3d& origin,
                          float* const* out, std::size_t at) {
 #ifdef SB_METABALLS_AVX2
