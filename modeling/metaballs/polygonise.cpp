@@ -942,10 +942,11 @@ __attribute__((target("avx2,fma"))) void ball_point_sums4_avx2(float inv_r2, con
 
 #ifdef SB_METABALLS_AVX2
 // AVX-512F versions of the sums (here the mid metaballs at strict points and the vertex
-// gradients; the near sums, far corners, intervals, the split's distances, buckets and classes
-// and the exact sums elsewhere), chosen at run time where the CPU has AVX-512F (checked with the
-// OS's support for its registers): 16 floats or 8 doubles per instruction. On the AMD Zen 5 cores this was measured on (512-bit
-// units) each runs about 1.7 times as fast as its AVX2 version; their results differ from it in
+// gradients; the near sums, far and mid corners, intervals, the split's distances, buckets and
+// classes, the gathering of mid metaballs and the exact sums elsewhere), chosen at run time where
+// the CPU has AVX-512F (checked with the OS's support for its registers): 16 floats or 8 doubles
+// per instruction. On the AMD Zen 5 cores this was measured on (512-bit units) each runs about
+// 1.7 times as fast as its AVX2 version; their results differ from it in
 // the last bits (other partial sums, a more accurate reciprocal estimate), as the AVX2 results do
 // from the portable ones. Every point's sum takes the same path on one machine, so the output
 // still does not depend on the thread count or on how points are batched.
