@@ -2090,8 +2090,10 @@ struct Polygoniser::State {
   int expansions = 0;
   Eigen::Vector3i npts = Eigen::Vector3i::Zero();
   Eigen::Vector3i nblocks = Eigen::Vector3i::Zero();
-  // Grid values, x fastest. Only the points needed blocks hold are ever written or read, so the
-  // buffer is not cleared (at 128^3 that would be 8.6 MB written for nothing).
+  // Grid values, block by block (value_index: each block's kB^3 points together, x fastest, so
+  // that a block and the first layer of its + neighbours are a few KB rather than rows spread
+  // over 8 slices of the grid). Only the points needed blocks hold are ever written or read, so
+  // the buffer is not cleared (at 128^3 that would be 8.6 MB written for nothing).
   std::unique_ptr<float[]> values;
   std::size_t values_capacity = 0;
   // What a polygoniser on this thread left when it ended (its value buffer and its blocks with
@@ -2141,11 +2143,18 @@ struct Polygoniser::State {
   IsoSurface surface;
   PolygoniseStats stats;
 
+  // The grid point's index in the grid, x fastest (the surface's edge keys use it).
   std::size_t point_index(int i, int j, int k) const {
     return static_cast<std::size_t>(i) +
            static_cast<std::size_t>(npts.x()) *
                (static_cast<std::size_t>(j) + static_cast<std::size_t>(npts.y()) *
                                                   static_cast<std::size_t>(k));
+  }
+  // Where the grid point's value is kept in `values`.
+  std::size_t value_index(int i, int j, int k) const {
+    const auto local = static_cast<std::size_t>((i & (kB - 1)) +
+                                                kB * ((j & (kB - 1)) + kB * (k & (kB - 1))));
+    return block_index(i / kB, j / kB, k / kB) * kBlockPoints + local;
   }
   std::size_t block_index(int bi, int bj, int bk) const {
     return static_cast<std::size_t>(bi) +
@@ -2204,7 +2213,7 @@ struct Polygoniser::State {
     for (int a = 0; a < 3; ++a) {
       nblocks[a] = (npts[a] + kB - 1) / kB;
     }
-    const auto points = static_cast<std::size_t>(npts.prod());
+    const auto points = static_cast<std::size_t>(nblocks.prod()) * kBlockPoints;
     if (values_capacity == 0 && !spare_gone && spare().capacity >= points) {
       auto& kept = spare();
       values = std::move(kept.values);
@@ -2995,7 +3004,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       }
       const bool border_row =
           gj == 0 || gk == 0 || gj == grid.cells.y() || gk == grid.cells.z();
-      float* out = values.get() + point_index(gi0, gj, gk);
+      float* out = values.get() + value_index(gi0, gj, gk);
       const double* vr = v.data() + kB * row;
       unsigned signs = 0;
       unsigned strict_row = blk.strict_rows[row];
@@ -3290,7 +3299,7 @@ bool Polygoniser::State::upgrade_crossings(std::size_t b) {
     const int i = s % kB;
     const int j = (s / kB) % kB;
     const int k = s / (kB * kB);
-    float& v = values[point_index(base.x() + i, base.y() + j, base.z() + k)];
+    float& v = values[value_index(base.x() + i, base.y() + j, base.z() + k)];
     const bool in = static_cast<double>(v) >= k_iso;
     const double x = static_cast<double>(v) + corr[q];
     vmax = std::max(vmax, std::abs(x) * (1.0 + 0x1p-20));
@@ -3571,7 +3580,7 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
         const int i = std::countr_zero(any);
         any &= any - 1;
         const Eigen::Vector3i p(kB * bc.x() + i, kB * bc.y() + j, kB * bc.z() + k);
-        const double v0 = values[point_index(p.x(), p.y(), p.z())];
+        const double v0 = values[value_index(p.x(), p.y(), p.z())];
         const bool in0 = ((r >> i) & 1u) != 0;
         for (int dir = 0; dir < 3; ++dir) {
           if (((cross[static_cast<std::size_t>(dir)] >> i) & 1u) == 0) {
@@ -3579,7 +3588,7 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
           }
           Eigen::Vector3i q = p;
           q[dir] += 1;
-          const double v1 = values[point_index(q.x(), q.y(), q.z())];
+          const double v1 = values[value_index(q.x(), q.y(), q.z())];
           const double q_bound =
               q[dir] % kB == 0 ? next_bound[static_cast<std::size_t>(dir)] : blk.approx_bound;
           const Eigen::Vector3d p0 = grid.point(p.x(), p.y(), p.z());
@@ -3821,7 +3830,7 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
         if (amb != 0) {
           for (int m = 0; m < 8; ++m) {
             c[static_cast<std::size_t>(m)] =
-                values[point_index(gi + (m & 1), gj + ((m >> 1) & 1), gk + ((m >> 2) & 1))];
+                values[value_index(gi + (m & 1), gj + ((m >> 1) & 1), gk + ((m >> 2) & 1))];
           }
         }
         int joined = 0;
@@ -4360,7 +4369,7 @@ bool Polygoniser::State::apply_delta(std::size_t b, const FieldModel& old,
                    kernel_value(kernel, (p - closest_point_on_segment(p, o.a, o.b)).squaredNorm(),
                                 o.influence, r);
         }
-        float& v = values[point_index(g.x(), g.y(), g.z())];
+        float& v = values[value_index(g.x(), g.y(), g.z())];
         v = static_cast<float>(static_cast<double>(v) + delta);
         vmax = std::max(vmax, std::abs(static_cast<double>(v)));
         const auto row = static_cast<std::size_t>(j + kB * k);
