@@ -2688,7 +2688,18 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       // tables so that consecutive metaballs landing in the same bucket do not wait on each
       // other's store.
       bound_buckets(ball_d2.data(), nb, bucket_of.data(), q_lo, q_hi);
-      for (std::size_t i = 0; i < nb; ++i) {
+      auto& s0 = sums[0];
+      auto& s1 = sums[1];
+      auto& s2 = sums[2];
+      auto& s3 = sums[3];
+      std::size_t i = 0;
+      for (; i + 4 <= nb; i += 4) {
+        s0[static_cast<std::size_t>(bucket_of[i])] += ball_d2[i];
+        s1[static_cast<std::size_t>(bucket_of[i + 1])] += ball_d2[i + 1];
+        s2[static_cast<std::size_t>(bucket_of[i + 2])] += ball_d2[i + 2];
+        s3[static_cast<std::size_t>(bucket_of[i + 3])] += ball_d2[i + 3];
+      }
+      for (; i < nb; ++i) {
         sums[i & 3u][static_cast<std::size_t>(bucket_of[i])] += ball_d2[i];
       }
     }
