@@ -645,10 +645,23 @@ __attribute__((target("avx512f"))) void near_sums_avx512(const NearSumInput& in,
         x = _mm512_setzero_ps();
       }
       for (std::size_t b = b0; b < b1; ++b) {
-        const __m512 zk = _mm512_set1_ps(z2[kB * b + static_cast<std::size_t>(k)]);
+        const float zz = z2[kB * b + static_cast<std::size_t>(k)];
         const __m512 dx = _mm512_loadu_ps(dx2.data() + 16 * b);
         const __m512 tb = _mm512_set1_ps(t[b]);
         const float* yb = y2.data() + 16 * kPairs * b;
+        if (inverse) {
+          // 1 + d^2 with the 1 in the slice's term, and T r0 (2 - q r0) as one multiply-add
+          // onto the sum: kernel_avx512's Newton step in two fewer instructions.
+          const __m512 zk = _mm512_set1_ps(1.0f + zz);
+          for (std::size_t p = 0; p < kPairs; ++p) {
+            const __m512 q = _mm512_add_ps(_mm512_add_ps(_mm512_loadu_ps(yb + 16 * p), zk), dx);
+            const __m512 r0 = _mm512_rcp14_ps(q);
+            const __m512 e = _mm512_fnmadd_ps(q, r0, _mm512_set1_ps(2.0f));
+            part[p] = _mm512_fmadd_ps(_mm512_mul_ps(tb, r0), e, part[p]);
+          }
+          continue;
+        }
+        const __m512 zk = _mm512_set1_ps(zz);
         for (std::size_t p = 0; p < kPairs; ++p) {
           const __m512 d2 = _mm512_add_ps(_mm512_add_ps(_mm512_loadu_ps(yb + 16 * p), zk), dx);
           part[p] = _mm512_add_ps(part[p], kernel_avx512(inverse, d2, tb, inv_r2));
@@ -1012,8 +1025,19 @@ __attribute__((target("avx512f"))) void ball_point_sums_avx512(float inv_r2, con
         const __m512 dx = _mm512_sub_ps(_mm512_set1_ps(px[q]), bx);
         const __m512 dy = _mm512_sub_ps(_mm512_set1_ps(py[q]), by);
         const __m512 dz = _mm512_sub_ps(_mm512_set1_ps(pz[q]), bz);
-        const __m512 d2 = _mm512_fmadd_ps(dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_mul_ps(dx, dx)));
-        part[q] = _mm512_add_ps(part[q], kernel_avx512(kInverse, d2, bt, ir2));
+        if (kInverse) {
+          // 1 + d^2 in the chain of products, and T r0 (2 - q r0) as one multiply-add onto the
+          // sum: the same Newton step in two fewer instructions.
+          const __m512 qq = _mm512_fmadd_ps(
+              dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_fmadd_ps(dx, dx, _mm512_set1_ps(1.0f))));
+          const __m512 r0 = _mm512_rcp14_ps(qq);
+          const __m512 e = _mm512_fnmadd_ps(qq, r0, _mm512_set1_ps(2.0f));
+          part[q] = _mm512_fmadd_ps(_mm512_mul_ps(bt, r0), e, part[q]);
+        } else {
+          const __m512 d2 =
+              _mm512_fmadd_ps(dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_mul_ps(dx, dx)));
+          part[q] = _mm512_add_ps(part[q], kernel_avx512(kInverse, d2, bt, ir2));
+        }
       }
     }
     for (int q = 0; q < kPoints; ++q) {
@@ -1048,13 +1072,14 @@ __attribute__((target("avx512f"))) void ball_gradients_avx512(bool inverse, floa
     const __m512 dx = _mm512_sub_ps(vx, _mm512_maskz_loadu_ps(m, cx + i));
     const __m512 dy = _mm512_sub_ps(vy, _mm512_maskz_loadu_ps(m, cy + i));
     const __m512 dz = _mm512_sub_ps(vz, _mm512_maskz_loadu_ps(m, cz + i));
-    const __m512 d2 = _mm512_fmadd_ps(dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_mul_ps(dx, dx)));
     const __m512 tt = _mm512_maskz_loadu_ps(m, t + i);
     __m512 s;  // 2 k'(d^2)
     if (inverse) {
-      const __m512 q = _mm512_add_ps(one, d2);
+      const __m512 q =
+          _mm512_fmadd_ps(dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_fmadd_ps(dx, dx, one)));
       s = _mm512_div_ps(_mm512_mul_ps(_mm512_set1_ps(-2.0f), tt), _mm512_mul_ps(q, q));
     } else {
+      const __m512 d2 = _mm512_fmadd_ps(dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_mul_ps(dx, dx)));
       const __m512 w = _mm512_max_ps(_mm512_setzero_ps(), _mm512_fnmadd_ps(d2, ir2, one));
       const __m512 t6 = _mm512_mul_ps(_mm512_set1_ps(-6.0f), tt);
       s = _mm512_mul_ps(_mm512_mul_ps(t6, _mm512_mul_ps(w, w)), ir2);
