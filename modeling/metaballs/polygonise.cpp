@@ -2166,7 +2166,9 @@ struct Polygoniser::State {
   double tol = 0.0;
   double margin = 0.0;
   IsoSurface surface;
-  PolygoniseStats stats;
+  PolygoniseStats stats;       // in the normalised model's units (see normalised_model)
+  PolygoniseStats user_stats;  // the same in the caller's units
+  double scale = 1.0;          // the caller's iso level, by which the model was divided
 
   // The grid point's index in the grid, x fastest (the surface's edge keys use it).
   std::size_t point_index(int i, int j, int k) const {
@@ -4207,7 +4209,7 @@ void Polygoniser::State::full(const FieldModel& m) {
   for (;;) {
     set_grid(g);
     tol = options.field_tolerance
-              ? *options.field_tolerance
+              ? *options.field_tolerance / scale
               : default_field_tolerance(model, grid.cell_size, options.max_error_cells);
     margin = 2.0 * tol + 1e-5 * model.iso_level;
     classify_all();
@@ -4547,14 +4549,53 @@ Polygoniser& Polygoniser::operator=(Polygoniser&&) noexcept = default;
 void Polygoniser::reset() { s_->have = false; }
 
 const IsoSurface& Polygoniser::surface() const { return s_->surface; }
-const PolygoniseStats& Polygoniser::stats() const { return s_->stats; }
+const PolygoniseStats& Polygoniser::stats() const { return s_->user_stats; }
 
-const IsoSurface& Polygoniser::update(const FieldModel& model) {
-  validate(model);
+namespace {
+
+// The field is linear in the influences: dividing them and the iso level by the iso level
+// leaves the surface as it is and brings the values the polygonisation sums in single precision
+// to about 1 (an influence of 1e39 would overflow a float, one of 1e-45 vanish in it; both are
+// finite and valid). Throws std::invalid_argument where a ratio is too large for that.
+FieldModel normalised_model(const FieldModel& m) {
+  FieldModel n = m;
+  const double k = m.iso_level;
+  constexpr double kMaxRatio = 1e30;
+  const auto scaled = [&](double t, const char* what, std::size_t i) {
+    const double r = t / k;
+    if (!(r <= kMaxRatio)) {
+      throw std::invalid_argument("metaballs: " + std::string(what) + " " + std::to_string(i) +
+                                  " influence / iso_level = " + std::to_string(r) +
+                                  ", expected at most 1e30");
+    }
+    return r;
+  };
+  for (std::size_t i = 0; i < n.balls.size(); ++i) {
+    n.balls[i].influence = scaled(n.balls[i].influence, "metaball", i);
+  }
+  for (std::size_t i = 0; i < n.lines.size(); ++i) {
+    n.lines[i].influence = scaled(n.lines[i].influence, "metaline", i);
+  }
+  n.iso_level = 1.0;
+  return n;
+}
+
+}  // namespace
+
+const IsoSurface& Polygoniser::update(const FieldModel& user_model) {
+  validate(user_model);
+  const FieldModel model = normalised_model(user_model);
   auto& s = *s_;
+  const auto report = [&s] {
+    s.user_stats = s.stats;
+    s.user_stats.field_tolerance *= s.scale;
+    s.user_stats.max_field_error_bound *= s.scale;
+    s.user_stats.max_loose_error_bound *= s.scale;
+    s.user_stats.min_sign_margin *= s.scale;
+  };
   bool incremental = s.have && !s.brute && model.balls.size() == s.model.balls.size() &&
                      model.lines.size() == s.model.lines.size() &&
-                     model.iso_level == s.model.iso_level && model.kernel == s.model.kernel &&
+                     user_model.iso_level == s.scale && model.kernel == s.model.kernel &&
                      model.support_radius == s.model.support_radius;
   std::vector<std::size_t> balls;
   std::vector<std::size_t> lines;
@@ -4580,6 +4621,7 @@ const IsoSurface& Polygoniser::update(const FieldModel& model) {
       s.stats.blocks_recomputed = 0;
       s.stats.blocks_delta_updated = 0;
       s.stats.kernel_evaluations = 0;
+      report();
       return s.surface;
     }
     incremental = 8 * (balls.size() + lines.size()) <= model.primitive_count();
@@ -4587,8 +4629,10 @@ const IsoSurface& Polygoniser::update(const FieldModel& model) {
   if (incremental) {
     s.incremental(model, balls, lines);
   } else {
+    s.scale = user_model.iso_level;
     s.full(model);
   }
+  report();
   return s.surface;
 }
 

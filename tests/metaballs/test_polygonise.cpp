@@ -482,6 +482,44 @@ TEST(MetaballPolygonise, MetaballsFarFromTheGridStillGiveTheBruteForceSurface) {
   expect_same_surface(fast, mb::polygonise_brute_force(m, o));
 }
 
+TEST(MetaballPolygonise, InfluencesAndIsoLevelScaledTogetherGiveTheSameSurface) {
+  // The field is linear in the influences: scaling them and K together changes nothing, even
+  // where the values would overflow (1e39) or vanish (1e-45) in single precision; a ratio of
+  // influence to K beyond 1e30 is refused. (Before the polygoniser divided by K, 1e39 aborted.)
+  auto m = random_model(5, 30, 4, 3.0);
+  m.iso_level = 1.5;
+  mb::PolygoniseOptions o;
+  o.resolution = 40;
+  mb::PolygoniseStats ref_stats;
+  const auto ref = mb::polygonise(m, o, &ref_stats);
+  ASSERT_FALSE(ref.triangles.empty());
+  for (const double f : {1e39, 1e-45, 1e200}) {
+    auto scaled = m;
+    scaled.iso_level *= f;
+    for (auto& b : scaled.balls) {
+      b.influence *= f;
+    }
+    for (auto& l : scaled.lines) {
+      l.influence *= f;
+    }
+    mb::PolygoniseStats st;
+    const auto s = mb::polygonise(scaled, o, &st);
+    EXPECT_EQ(s.triangles, ref.triangles) << f;
+    ASSERT_EQ(s.positions.size(), ref.positions.size()) << f;
+    for (std::size_t v = 0; v < s.positions.size(); ++v) {
+      // (The scaled influences round differently, and so do the float sums.)
+      EXPECT_LT((s.positions[v] - ref.positions[v]).norm(), 1e-4 * ref_stats.grid.cell_size) << f;
+    }
+    // The reported bounds are in the model's own units.
+    EXPECT_NEAR(st.field_tolerance / f, ref_stats.field_tolerance,
+                1e-9 * ref_stats.field_tolerance);
+    expect_same_surface(s, mb::polygonise_brute_force(scaled, o));
+  }
+  auto extreme = m;
+  extreme.balls[0].influence = 1e31 * m.iso_level;
+  EXPECT_THROW(mb::polygonise(extreme, o), std::invalid_argument);
+}
+
 TEST(MetaballPolygonise, AMetaballMovedBackAndForthDoesNotAccumulateDrift) {
   // Each block that keeps its values bounds its change from the state the moved metaball had when
   // they were computed, so moving one metaball away and back does not add up: the thirtieth
