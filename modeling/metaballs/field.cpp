@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 
@@ -11,7 +12,21 @@ namespace {
 
 bool finite(const Eigen::Vector3d& v) { return v.allFinite(); }
 
-std::string str(double v) { return std::to_string(v); }
+// Shortest form that shows the value (std::to_string would print 1e-45 as 0.000000).
+std::string str(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+// The polygonisation divides influences by the iso level and sums them in single precision.
+void check_ratio(const char* what, std::size_t i, double influence, double iso_level) {
+  if (!(influence / iso_level <= kMaxInfluenceRatio)) {
+    throw std::invalid_argument("metaballs: " + std::string(what) + " " + std::to_string(i) +
+                                " influence = " + str(influence) + ", expected at most 1e30 " +
+                                "times iso_level (" + str(iso_level) + ")");
+  }
+}
 
 }  // namespace
 
@@ -35,6 +50,7 @@ void validate(const FieldModel& model) {
       throw std::invalid_argument("metaballs: metaball " + std::to_string(i) + " influence = " +
                                   str(b.influence) + ", expected a finite number > 0");
     }
+    check_ratio("metaball", i, b.influence, model.iso_level);
   }
   for (std::size_t i = 0; i < model.lines.size(); ++i) {
     const auto& l = model.lines[i];
@@ -46,6 +62,7 @@ void validate(const FieldModel& model) {
       throw std::invalid_argument("metaballs: metaline " + std::to_string(i) + " influence = " +
                                   str(l.influence) + ", expected a finite number > 0");
     }
+    check_ratio("metaline", i, l.influence, model.iso_level);
   }
 }
 

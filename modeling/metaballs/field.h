@@ -41,8 +41,12 @@ struct FieldModel {
   std::size_t primitive_count() const { return balls.size() + lines.size(); }
 };
 
+// Largest influence / iso_level validate accepts (the polygonisation's float sums need it).
+inline constexpr double kMaxInfluenceRatio = 1e30;
+
 // Throws std::invalid_argument naming the primitive and the value when a coordinate is not
-// finite, an influence or the iso level is not > 0, or the support radius is not > 0.
+// finite, an influence or the iso level is not > 0, an influence exceeds kMaxInfluenceRatio
+// times the iso level, or the support radius is not > 0.
 void validate(const FieldModel& model);
 
 // k(d^2) * T and its derivative with respect to d^2.

@@ -4556,25 +4556,14 @@ namespace {
 // The field is linear in the influences: dividing them and the iso level by the iso level
 // leaves the surface as it is and brings the values the polygonisation sums in single precision
 // to about 1 (an influence of 1e39 would overflow a float, one of 1e-45 vanish in it; both are
-// finite and valid). Throws std::invalid_argument where a ratio is too large for that.
+// finite and valid). validate() has checked that no ratio exceeds kMaxInfluenceRatio.
 FieldModel normalised_model(const FieldModel& m) {
   FieldModel n = m;
-  const double k = m.iso_level;
-  constexpr double kMaxRatio = 1e30;
-  const auto scaled = [&](double t, const char* what, std::size_t i) {
-    const double r = t / k;
-    if (!(r <= kMaxRatio)) {
-      throw std::invalid_argument("metaballs: " + std::string(what) + " " + std::to_string(i) +
-                                  " influence / iso_level = " + std::to_string(r) +
-                                  ", expected at most 1e30");
-    }
-    return r;
-  };
-  for (std::size_t i = 0; i < n.balls.size(); ++i) {
-    n.balls[i].influence = scaled(n.balls[i].influence, "metaball", i);
+  for (auto& b : n.balls) {
+    b.influence /= m.iso_level;
   }
-  for (std::size_t i = 0; i < n.lines.size(); ++i) {
-    n.lines[i].influence = scaled(n.lines[i].influence, "metaline", i);
+  for (auto& l : n.lines) {
+    l.influence /= m.iso_level;
   }
   n.iso_level = 1.0;
   return n;

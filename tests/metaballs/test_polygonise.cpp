@@ -98,6 +98,16 @@ TEST(MetaballField, RejectsBadModels) {
   m.iso_level = 1.0;
   m.balls[0].centre.x() = std::nan("");
   EXPECT_THROW(mb::validate(m), std::invalid_argument);
+  m.balls[0].centre.x() = 0.0;
+  m.iso_level = 1e-40;  // an influence 1e40 times the iso level
+  try {
+    mb::validate(m);
+    ADD_FAILURE() << "accepted influence / iso_level = 1e40";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("metaball 0 influence = 1, expected at most 1e30"),
+              std::string::npos)
+        << e.what();
+  }
 }
 
 TEST(MetaballPolygonise, SingleMetaballIsTheSphereOfRadiusSqrtTOverKMinusOne) {
