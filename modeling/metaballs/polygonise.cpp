@@ -2168,7 +2168,7 @@ struct Polygoniser::State {
   IsoSurface surface;
   PolygoniseStats stats;       // in the normalised model's units (see normalised_model)
   PolygoniseStats user_stats;  // the same in the caller's units
-  double scale = 1.0;          // the caller's iso level, by which the model was divided
+  double scale = 1.0;          // the power of two the caller's model was divided by
 
   // The grid point's index in the grid, x fastest (the surface's edge keys use it).
   std::size_t point_index(int i, int j, int k) const {
@@ -4553,19 +4553,23 @@ const PolygoniseStats& Polygoniser::stats() const { return s_->user_stats; }
 
 namespace {
 
-// The field is linear in the influences: dividing them and the iso level by the iso level
-// leaves the surface as it is and brings the values the polygonisation sums in single precision
-// to about 1 (an influence of 1e39 would overflow a float, one of 1e-45 vanish in it; both are
-// finite and valid). validate() has checked that no ratio exceeds kMaxInfluenceRatio.
+// The field is linear in the influences: dividing them and the iso level by the same number
+// leaves the surface as it is. Divided by the power of two at or below the iso level, the values
+// the polygonisation sums in single precision stay near 1 (an influence of 1e39 would overflow a
+// float, one of 1e-45 vanish in it; both are finite and valid; validate() has checked that no
+// ratio to the iso level exceeds kMaxInfluenceRatio), and every value and bound is the one of
+// the model as given times an exact power of two: the same splits and surfaces to the bit.
+double model_scale(const FieldModel& m) { return std::ldexp(1.0, std::ilogb(m.iso_level)); }
 FieldModel normalised_model(const FieldModel& m) {
+  const double scale = model_scale(m);
   FieldModel n = m;
   for (auto& b : n.balls) {
-    b.influence /= m.iso_level;
+    b.influence /= scale;
   }
   for (auto& l : n.lines) {
-    l.influence /= m.iso_level;
+    l.influence /= scale;
   }
-  n.iso_level = 1.0;
+  n.iso_level /= scale;
   return n;
 }
 
@@ -4584,7 +4588,8 @@ const IsoSurface& Polygoniser::update(const FieldModel& user_model) {
   };
   bool incremental = s.have && !s.brute && model.balls.size() == s.model.balls.size() &&
                      model.lines.size() == s.model.lines.size() &&
-                     user_model.iso_level == s.scale && model.kernel == s.model.kernel &&
+                     model.iso_level == s.model.iso_level &&
+                     model_scale(user_model) == s.scale && model.kernel == s.model.kernel &&
                      model.support_radius == s.model.support_radius;
   std::vector<std::size_t> balls;
   std::vector<std::size_t> lines;
@@ -4618,7 +4623,7 @@ const IsoSurface& Polygoniser::update(const FieldModel& user_model) {
   if (incremental) {
     s.incremental(model, balls, lines);
   } else {
-    s.scale = user_model.iso_level;
+    s.scale = model_scale(user_model);
     s.full(model);
   }
   report();

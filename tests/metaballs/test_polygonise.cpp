@@ -495,7 +495,9 @@ TEST(MetaballPolygonise, MetaballsFarFromTheGridStillGiveTheBruteForceSurface) {
 TEST(MetaballPolygonise, InfluencesAndIsoLevelScaledTogetherGiveTheSameSurface) {
   // The field is linear in the influences: scaling them and K together changes nothing, even
   // where the values would overflow (1e39) or vanish (1e-45) in single precision; a ratio of
-  // influence to K beyond 1e30 is refused. (Before the polygoniser divided by K, 1e39 aborted.)
+  // influence to K beyond 1e30 is refused. (Before the polygoniser divided the model by the power
+  // of two nearest below K, 1e39 aborted and 1e-45 lost the surface.) Scaled by a power of two,
+  // the surface is the same to the bit.
   auto m = random_model(5, 30, 4, 3.0);
   m.iso_level = 1.5;
   mb::PolygoniseOptions o;
@@ -524,6 +526,20 @@ TEST(MetaballPolygonise, InfluencesAndIsoLevelScaledTogetherGiveTheSameSurface) 
     EXPECT_NEAR(st.field_tolerance / f, ref_stats.field_tolerance,
                 1e-9 * ref_stats.field_tolerance);
     expect_same_surface(s, mb::polygonise_brute_force(scaled, o));
+  }
+  {
+    auto scaled = m;
+    scaled.iso_level *= 0x1p100;
+    for (auto& b : scaled.balls) {
+      b.influence *= 0x1p100;
+    }
+    for (auto& l : scaled.lines) {
+      l.influence *= 0x1p100;
+    }
+    const auto s = mb::polygonise(scaled, o);
+    EXPECT_EQ(s.positions, ref.positions);
+    EXPECT_EQ(s.normals, ref.normals);
+    EXPECT_EQ(s.triangles, ref.triangles);
   }
   auto extreme = m;
   extreme.balls[0].influence = 1e31 * m.iso_level;
