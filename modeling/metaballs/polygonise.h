@@ -2,20 +2,31 @@
 // culling, two passes per block (loose values for the signs, strict ones where values matter),
 // vectorised sums, exact placement of the vertices whose bound is too large and incremental
 // updates. Against the issue's speed goals (2 ms for 100 primitives at 64^3, 16 ms for 1000 at
-// 128^3, on 2 cores): three runs of `sculptbench --json bench --only metaballs` on the idle
-// 2-core Zen 5 machine of 2026-12-23 gave 100 at 64^3 in 1.81 to 1.84 ms (about 11x the brute
-// force of the same run), 1000 at 128^3 in 27.0 to 27.2 ms (about 44x), moving one of those 1000
-// in 2.4 ms, every vertex within 0.00036 and 0.00065 cells of the brute-force surface. The first
-// is met there; the second is 1.7 times too slow (see "Why 16 ms" below). With the AVX-512 paths
-// turned off (an AVX2 CPU), the best runs were 2.1 and 58 ms. What that day's changes gave, in paired runs against the code
-// before each (two threads, 1000 at 128^3 / 100 at 64^3): the AVX-512 sums 1.23x / 1.04x; blocks
+// 128^3, on 2 cores): three runs of `sculptbench --json bench --only metaballs` on the 2-core
+// Zen 5 machine of the second session of 2026-12-23 gave 100 at 64^3 in 1.79 to 1.84 ms (about
+// 11x the brute force of the same run), 1000 at 128^3 in 24.7 to 25.4 ms (about 47x), moving one
+// of those 1000 in 2.45 to 2.54 ms, every vertex within 0.00036 and 0.00065 cells of the
+// brute-force surface. The first is met there; the second is 1.55 times too slow (see "Why 16
+// ms" below). With the AVX-512 paths turned off (an AVX2 CPU), the best runs were 1.93 and 41.7
+// ms. That session's changes, in paired runs against the code before each (two threads, 1000 at
+// 128^3 / 100 at 64^3; all together 0.875x / 0.987x, 27.9 -> 24.4 ms in the same run): the
+// paper kernel's block intervals in float with a stated widening, and the superblock pre-pass
+// vectorised, 4.2%; the mid metaballs' corner sums in float from the arrays their strict values
+// use 1.8%; gathering those arrays from float pairs without compressing stores 3.4%; the grid
+// values block by block 1.3%; 1 + d^2 and the Newton step's last multiply folded into
+// multiply-adds 2.0% / 0.6%; the split's bucket sums unrolled 0.5% / 0.3%. Earlier that day:
+// the AVX-512 sums 1.23x / 1.04x; blocks
 // and the value buffer taken over from the last polygoniser on the thread 1.04x / 1.08x; the
 // process keeping freed memory (app/main.cpp) about 1.1x at the bench's medians; each thread
 // running a contiguous run of each phase's blocks (WorkPool) 1.17x / 1.40x; the exact sums in
 // double vectorised 1.10x / 1.0x; the mid metaballs' arrays gathered with compressing stores
 // 1.05x / 1.01x; the split's buckets and classes vectorised 1.06x and 1.06x / 1.03x. Two threads
-// are now 1.6 times as fast as one at 100 and 64^3 (1.05 before), 1.8 times at 1000 and 128^3.
+// are now 1.6 times as fast as one at 100 and 64^3 (1.05 before), 1.9 times at 1000 and 128^3.
 // Before that day, on a loaded machine: 100 at 64^3 in 2.5 ms, 1000 at 128^3 in 61 to 103 ms.
+//
+// The model is first divided by the power of two at or below its iso level (the surface is the
+// same, every value and bound that of the model as given times that power of two, reported back
+// in the model's units), so that the sums in single precision stay near 1 whatever the units.
 //
 // The grid (cubic cells) covers `bounds`, by default a box that follows the primitives and grows
 // until the field on its border is certainly below K. Every cube is triangulated with the
@@ -28,7 +39,9 @@
 //   - the grid is cut into blocks of 8^3 points; an interval bound of the field over each block
 //     (from each primitive's nearest and farthest distance) skips blocks the surface cannot cross,
 //     and a block that only borders such a block evaluates just the face points its neighbours'
-//     cells read;
+//     cells read (with the paper's kernel the intervals are summed in float, centres relative to
+//     each 4^3-block superblock's centre, and widened by a bound of that rounding, a relative
+//     2^-24 (4 extent + 32) for coordinates up to `extent`; in double beyond 1e4 units);
 //   - in a block that is evaluated, the primitives near the block are summed exactly at every
 //     point, the far ones only at the block's 8 corners and interpolated trilinearly. "Far" is
 //     chosen per block and per primitive so that the sum of the interpolation error bounds
@@ -38,7 +51,9 @@
 //     first computes loose values A with the same split at loose_factor times the budget (bound
 //     E, interpolation plus rounding); a point with |A - K| > E has a certain sign and keeps A.
 //     The others get their strict value at once, A minus the trilinear interpolant of the "mid"
-//     primitives (near for the strict budget, far for the loose one) plus their exact sum there.
+//     primitives (near for the strict budget, far for the loose one) plus their exact sum there
+//     (the mid corner sums are in float: their rounding is in E only, since a strict value
+//     subtracts the very interpolant its loose value added).
 //     When every sign is final, every end of a crossing edge an active block reads that still
 //     holds a loose value gets its strict value the same way (kept on the side of K its certain
 //     sign says), so that every vertex is interpolated from strict values only; the loose points
@@ -131,18 +146,35 @@
 //     of blocks): 4e-5 needs 6 to 7 nodes per axis, 216 to 343 nodes per block against about 120
 //     strict points and vertices per block, and with 1000 sources compressing them gains nothing.
 // The sums themselves are what a GPU does well (1.6e8 terms are about a millisecond there).
-// Where the time goes now (2026-12-23, one thread, then two): at 1000 and 128^3 intervals 4.3 /
-// 2.3 ms, evaluation 22.9 / 12.1, crossings 4.9 / 2.8, vertices 16.2 / 8.7, triangles 5.2 / 3.1,
-// assembly 4.0 / 3.2; at 100 and 64^3 (microseconds) intervals 95 / 63, evaluation 1168 / 654,
-// crossings 158 / 124, vertices 713 / 419, triangles 493 / 295, assembly 206 / 168. At 1000 and
-// 128^3 half of it is the sums themselves (vertex gradients 15%, strict points 13%, far corners
-// 6%, near sums 5%, intervals 4%), each near the 512-bit units' throughput. The loose factor is
-// still best at 1000 (300: 29.3 ms, 3000: 31.8, 10000: 52.3 at 1000 and 128^3). Tried that day
-// and not kept: helpers polling for the next job for 0.5 ms before sleeping (they were
-// not late: a helper joined each job within 15 us), 64-byte aligned block lists, emptying each
-// block's lists in place when a polygoniser starts again (assigning fresh blocks over them
-// already keeps their storage), the vertex gradients in two sets of 16-lane sums (19% faster
-// alone in a loop, 1.5% slower in the polygonisation).
+// A profile at 1000 and 128^3 on one thread after the second session of 2026-12-23: vertex
+// gradients 16.5%, mid sums at strict points 14%, near sums 5.3%, the mid arrays' gathering 4.1%,
+// intervals 3.9%, mid corners 2.5%, split distances 2.3% (each sum near the 512-bit units'
+// throughput: the gradients' division and the others' instruction count are the limits, not
+// latency: four points per pass over the metaballs instead of one gain nothing), and the block
+// bookkeeping of evaluation 6.9%, triangles 6.7%, vertices 6.0%, assembly 4.9%. Tried that
+// session and not kept: the gathering's stores placed from counts made first (2% slower), only
+// the neighbours' face vertices put in the triangle pass's table (no change), the vertex
+// gradients with a reciprocal estimate and a Newton step (4% slower) or from -2T stored once
+// (no change), the intervals on four registers of sums (no faster; padding cost 2% at 100 and
+// 64^3); loose factors 500, 700, 1500, 2000 (1000 still best: 25.9, 24.9, 25.1, 26.4 against 24.6
+// ms). Worked out and not built: tensor Chebyshev interpolation of the mid metaballs on boxes of
+// 2 or 4 blocks (degree 7 leaves 143 of 920 mid metaballs exact, but its 512 nodes per box cost
+// as many sums as the about 500 strict points and vertices of a 2-block box; on 4-block boxes
+// 1.35x fewer sums in all), vertex gradients interpolated along the edge from gradients at its
+// ends (the ends outnumber the vertices: about 4% fewer sums), a medium third pass for the
+// uncertain points (about 11% fewer strict sums, 1.5% in all).
+// Where the time went (first session of 2026-12-23, one thread, then two): at 1000 and 128^3
+// intervals 4.3 / 2.3 ms, evaluation 22.9 / 12.1, crossings 4.9 / 2.8, vertices 16.2 / 8.7,
+// triangles 5.2 / 3.1, assembly 4.0 / 3.2; at 100 and 64^3 (microseconds) intervals 95 / 63,
+// evaluation 1168 / 654, crossings 158 / 124, vertices 713 / 419, triangles 493 / 295, assembly
+// 206 / 168. At 1000 and 128^3 half of it is the sums themselves (vertex gradients 15%, strict
+// points 13%, far corners 6%, near sums 5%, intervals 4%), each near the 512-bit units'
+// throughput. The loose factor is still best at 1000 (300: 29.3 ms, 3000: 31.8, 10000: 52.3 at
+// 1000 and 128^3). Tried that day and not kept: helpers polling for the next job for 0.5 ms before
+// sleeping (they were not late: a helper joined each job within 15 us), 64-byte aligned block
+// lists, emptying each block's lists in place when a polygoniser starts again (assigning fresh
+// blocks over them already keeps their storage), the vertex gradients in two sets of 16-lane sums
+// (19% faster alone in a loop, 1.5% slower in the polygonisation).
 //
 // Error. A vertex on a crossing edge is the linear interpolation of the edge's two grid values,
 // as in the brute force. If each value is within e of the exact one and they differ by delta,
