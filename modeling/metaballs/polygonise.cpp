@@ -2400,6 +2400,16 @@ void Polygoniser::State::classify_all() {
     double base_hi = 0.0;
     std::vector<std::uint32_t> balls;
     std::vector<std::uint32_t> lines;
+    // A primitive whose contribution varies by less than fold_width over the superblock is
+    // folded into its base interval; the others are kept for each block.
+    const auto fold = [&](double lo, double hi, std::size_t i, std::vector<std::uint32_t>& kept) {
+      if (hi - lo < fold_width) {
+        base_lo += lo;
+        base_hi += hi;
+      } else {
+        kept.push_back(static_cast<std::uint32_t>(i));
+      }
+    };
     const bool inverse = model.kernel == Kernel::kInverseSquare;
     const std::size_t nb = model.balls.size();
     if (inverse) {
@@ -2424,24 +2434,14 @@ void Polygoniser::State::classify_all() {
         hi_of[i] = ct[i] / (1.0 + (nx * nx + ny * ny + nz * nz));
       }
       for (std::size_t i = 0; i < nb; ++i) {
-        if (hi_of[i] - lo_of[i] < fold_width) {
-          base_lo += lo_of[i];
-          base_hi += hi_of[i];
-        } else {
-          balls.push_back(static_cast<std::uint32_t>(i));
-        }
+        fold(lo_of[i], hi_of[i], i, balls);
       }
     } else {
       for (std::size_t i = 0; i < nb; ++i) {
         double lo = 0.0;
         double hi = 0.0;
         ball_interval(sbox, model.balls[i], lo, hi);
-        if (hi - lo < fold_width) {
-          base_lo += lo;
-          base_hi += hi;
-        } else {
-          balls.push_back(static_cast<std::uint32_t>(i));
-        }
+        fold(lo, hi, i, balls);
       }
     }
     // The paper's kernel: the kept metaballs' centres relative to the superblock's centre and
@@ -2478,12 +2478,7 @@ void Polygoniser::State::classify_all() {
       double lo = 0.0;
       double hi = 0.0;
       line_interval(sbox, model.lines[i], lo, hi);
-      if (hi - lo < fold_width) {
-        base_lo += lo;
-        base_hi += hi;
-      } else {
-        lines.push_back(static_cast<std::uint32_t>(i));
-      }
+      fold(lo, hi, i, lines);
     }
     for (int bk = b0.z(); bk < b1.z(); ++bk) {
       for (int bj = b0.y(); bj < b1.y(); ++bj) {
