@@ -464,6 +464,19 @@ __attribute__((target("avx2,fma"))) inline __m256 kernel_avx2(bool inverse, __m2
   const __m256 w = _mm256_max_ps(_mm256_setzero_ps(), _mm256_fnmadd_ps(d2, inv_r2, one));
   return _mm256_mul_ps(t, _mm256_mul_ps(w, _mm256_mul_ps(w, w)));
 }
+// acc + kernel_avx2(...): for the paper's kernel T r0 (2 - q r0) added with one multiply-add
+// (the same Newton step, one instruction fewer).
+__attribute__((target("avx2,fma"))) inline __m256 add_kernel_avx2(__m256 acc, bool inverse,
+                                                                __m256 d2, __m256 t,
+                                                                __m256 inv_r2) {
+  if (inverse) {
+    const __m256 q = _mm256_add_ps(_mm256_set1_ps(1.0f), d2);
+    const __m256 r0 = _mm256_rcp_ps(q);
+    const __m256 e = _mm256_fnmadd_ps(q, r0, _mm256_set1_ps(2.0f));
+    return _mm256_fmadd_ps(_mm256_mul_ps(t, r0), e, acc);
+  }
+  return _mm256_add_ps(acc, kernel_avx2(false, d2, t, inv_r2));
+}
 
 // Adds 8 floats to 8 doubles.
 __attribute__((target("avx2,fma"))) inline void add_to_double(double* a, __m256 v) {
@@ -529,14 +542,14 @@ __attribute__((target("avx2,fma"))) void near_sums_avx2(const NearSumInput& in, 
           const float zk = yz[kB + k];
           const __m256 dx = _mm256_loadu_ps(dx2.data() + kB * b);
           const __m256 tb = _mm256_set1_ps(t[b]);
-          p0 = _mm256_add_ps(
-              p0, kernel_avx2(inverse, _mm256_add_ps(_mm256_set1_ps(yz[j0] + zk), dx), tb, inv_r2));
-          p1 = _mm256_add_ps(p1, kernel_avx2(inverse, _mm256_add_ps(_mm256_set1_ps(yz[j0 + 1] + zk), dx),
-                                             tb, inv_r2));
-          p2 = _mm256_add_ps(p2, kernel_avx2(inverse, _mm256_add_ps(_mm256_set1_ps(yz[j0 + 2] + zk), dx),
-                                             tb, inv_r2));
-          p3 = _mm256_add_ps(p3, kernel_avx2(inverse, _mm256_add_ps(_mm256_set1_ps(yz[j0 + 3] + zk), dx),
-                                             tb, inv_r2));
+          const __m256 d0 = _mm256_add_ps(_mm256_set1_ps(yz[j0] + zk), dx);
+          const __m256 d1 = _mm256_add_ps(_mm256_set1_ps(yz[j0 + 1] + zk), dx);
+          const __m256 d2 = _mm256_add_ps(_mm256_set1_ps(yz[j0 + 2] + zk), dx);
+          const __m256 d3 = _mm256_add_ps(_mm256_set1_ps(yz[j0 + 3] + zk), dx);
+          p0 = add_kernel_avx2(p0, inverse, d0, tb, inv_r2);
+          p1 = add_kernel_avx2(p1, inverse, d1, tb, inv_r2);
+          p2 = add_kernel_avx2(p2, inverse, d2, tb, inv_r2);
+          p3 = add_kernel_avx2(p3, inverse, d3, tb, inv_r2);
         }
         // Rows past the block's points or not needed are computed but not kept.
         const __m256 parts[kRowsAtOnce] = {p0, p1, p2, p3};
@@ -576,7 +589,7 @@ __attribute__((target("avx2,fma"))) void near_sums_avx2(const NearSumInput& in, 
           const __m256 ez = _mm256_sub_ps(pz, _mm256_mul_ps(sc, uz));
           const __m256 d2 = _mm256_add_ps(
               _mm256_add_ps(_mm256_mul_ps(ex, ex), _mm256_mul_ps(ey, ey)), _mm256_mul_ps(ez, ez));
-          part = _mm256_add_ps(part, kernel_avx2(inverse, d2, _mm256_set1_ps(l.t), inv_r2));
+          part = add_kernel_avx2(part, inverse, d2, _mm256_set1_ps(l.t), inv_r2);
         }
         add_to_double(a, part);
       }
@@ -837,18 +850,18 @@ void near_sums(const NearSumInput& in, double* acc) {
 }
 
 #ifdef SB_METABALLS_AVX2
-// One term of ball_point_sums4_avx2: the kernel of 8 metaballs at the point (px, py, pz),
-// broadcast from memory (a load each: kept in registers for four points, they would push the
-// sums onto the stack).
+// One term of ball_point_sums4_avx2 added to acc: the kernel of 8 metaballs at the point (px,
+// py, pz), broadcast from memory (a load each: kept in registers for four points, they would
+// push the sums onto the stack).
 template <bool kInverse>
 __attribute__((target("avx2,fma"), always_inline)) inline __m256 ball_term_avx2(
-    const float* px, const float* py, const float* pz, __m256 bx, __m256 by, __m256 bz,
-    __m256 bt, __m256 ir2) {
+    __m256 acc, const float* px, const float* py, const float* pz, __m256 bx, __m256 by,
+    __m256 bz, __m256 bt, __m256 ir2) {
   const __m256 dx = _mm256_sub_ps(_mm256_broadcast_ss(px), bx);
   const __m256 dy = _mm256_sub_ps(_mm256_broadcast_ss(py), by);
   const __m256 dz = _mm256_sub_ps(_mm256_broadcast_ss(pz), bz);
   const __m256 d2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
-  return kernel_avx2(kInverse, d2, bt, ir2);
+  return add_kernel_avx2(acc, kInverse, d2, bt, ir2);
 }
 
 __attribute__((target("avx2,fma"), always_inline)) inline void widen_add(__m256d& lo, __m256d& hi,
@@ -891,7 +904,7 @@ __attribute__((target("avx2,fma"))) double ball_point_sum_avx2(bool inverse, flo
       const __m256 dz = _mm256_sub_ps(vz, _mm256_loadu_ps(cz + i));
       const __m256 d2 =
           _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
-      part = _mm256_add_ps(part, kernel_avx2(inverse, d2, _mm256_loadu_ps(t + i), ir2));
+      part = add_kernel_avx2(part, inverse, d2, _mm256_loadu_ps(t + i), ir2);
     }
     widen_add(lo, hi, part);
   }
@@ -932,14 +945,10 @@ __attribute__((target("avx2,fma"))) void ball_point_sums4_avx2(float inv_r2, con
       const __m256 by = _mm256_loadu_ps(cy + i);
       const __m256 bz = _mm256_loadu_ps(cz + i);
       const __m256 bt = _mm256_loadu_ps(t + i);
-      part0 = _mm256_add_ps(
-          part0, ball_term_avx2<kInverse>(px + 0, py + 0, pz + 0, bx, by, bz, bt, ir2));
-      part1 = _mm256_add_ps(
-          part1, ball_term_avx2<kInverse>(px + 1, py + 1, pz + 1, bx, by, bz, bt, ir2));
-      part2 = _mm256_add_ps(
-          part2, ball_term_avx2<kInverse>(px + 2, py + 2, pz + 2, bx, by, bz, bt, ir2));
-      part3 = _mm256_add_ps(
-          part3, ball_term_avx2<kInverse>(px + 3, py + 3, pz + 3, bx, by, bz, bt, ir2));
+      part0 = ball_term_avx2<kInverse>(part0, px + 0, py + 0, pz + 0, bx, by, bz, bt, ir2);
+      part1 = ball_term_avx2<kInverse>(part1, px + 1, py + 1, pz + 1, bx, by, bz, bt, ir2);
+      part2 = ball_term_avx2<kInverse>(part2, px + 2, py + 2, pz + 2, bx, by, bz, bt, ir2);
+      part3 = ball_term_avx2<kInverse>(part3, px + 3, py + 3, pz + 3, bx, by, bz, bt, ir2);
     }
     widen_add(lo0, hi0, part0);
     widen_add(lo1, hi1, part1);
