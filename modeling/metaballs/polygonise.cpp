@@ -599,9 +599,23 @@ __attribute__((target("avx2,fma"))) void near_sums_avx2(const NearSumInput& in, 
 #endif
 
 #ifdef SB_METABALLS_AVX2
-__attribute__((target("avx512f"), always_inline)) inline __m512 kernel_avx512(bool inverse,
-                                                                             __m512 d2, __m512 t,
-                                                                             __m512 inv_r2);
+// acc + T / q on 16 lanes, for q = 1 + d^2 (the paper's kernel): the reciprocal from rcp14
+// (relative error below 2^-14) refined by one Newton step (about 2^-28 before rounding, so the
+// rounding bound of the AVX2 sums holds), T r0 (2 - q r0) added with one multiply-add.
+__attribute__((target("avx512f"), always_inline)) inline __m512 add_inverse_avx512(__m512 acc,
+                                                                                  __m512 q,
+                                                                                  __m512 t) {
+  const __m512 r0 = _mm512_rcp14_ps(q);
+  const __m512 e = _mm512_fnmadd_ps(q, r0, _mm512_set1_ps(2.0f));
+  return _mm512_fmadd_ps(_mm512_mul_ps(t, r0), e, acc);
+}
+// acc + the bounded kernel T (1 - d^2 / r^2)^3 on 16 lanes.
+__attribute__((target("avx512f"), always_inline)) inline __m512 add_bounded_avx512(
+    __m512 acc, __m512 d2, __m512 t, __m512 inv_r2) {
+  const __m512 w =
+      _mm512_max_ps(_mm512_setzero_ps(), _mm512_fnmadd_ps(d2, inv_r2, _mm512_set1_ps(1.0f)));
+  return _mm512_add_ps(acc, _mm512_mul_ps(t, _mm512_mul_ps(w, _mm512_mul_ps(w, w))));
+}
 
 // near_sums_avx2's metaballs on 16 lanes: two rows of 8 points per register, the 8 rows of a
 // slice (fixed k) in four, so that each metaball's offsets are loaded once for all of them; each
@@ -663,21 +677,18 @@ __attribute__((target("avx512f"))) void near_sums_avx512(const NearSumInput& in,
         const __m512 tb = _mm512_set1_ps(t[b]);
         const float* yb = y2.data() + 16 * kPairs * b;
         if (inverse) {
-          // 1 + d^2 with the 1 in the slice's term, and T r0 (2 - q r0) as one multiply-add
-          // onto the sum: kernel_avx512's Newton step in two fewer instructions.
+          // 1 + d^2 with the 1 in the slice's term.
           const __m512 zk = _mm512_set1_ps(1.0f + zz);
           for (std::size_t p = 0; p < kPairs; ++p) {
             const __m512 q = _mm512_add_ps(_mm512_add_ps(_mm512_loadu_ps(yb + 16 * p), zk), dx);
-            const __m512 r0 = _mm512_rcp14_ps(q);
-            const __m512 e = _mm512_fnmadd_ps(q, r0, _mm512_set1_ps(2.0f));
-            part[p] = _mm512_fmadd_ps(_mm512_mul_ps(tb, r0), e, part[p]);
+            part[p] = add_inverse_avx512(part[p], q, tb);
           }
           continue;
         }
         const __m512 zk = _mm512_set1_ps(zz);
         for (std::size_t p = 0; p < kPairs; ++p) {
           const __m512 d2 = _mm512_add_ps(_mm512_add_ps(_mm512_loadu_ps(yb + 16 * p), zk), dx);
-          part[p] = _mm512_add_ps(part[p], kernel_avx512(inverse, d2, tb, inv_r2));
+          part[p] = add_bounded_avx512(part[p], d2, tb, inv_r2);
         }
       }
       // Rows past the block's points or not needed are computed but not kept.
@@ -977,22 +988,6 @@ bool cpu_has_avx512() {
   return avx512;
 }
 
-// kernel_avx2 on 16 lanes; the reciprocal from rcp14 (relative error below 2^-14) refined by one
-// Newton step (about 2^-28 before rounding), so the rounding bound of the AVX2 sums holds.
-__attribute__((target("avx512f"), always_inline)) inline __m512 kernel_avx512(bool inverse,
-                                                                             __m512 d2, __m512 t,
-                                                                             __m512 inv_r2) {
-  const __m512 one = _mm512_set1_ps(1.0f);
-  if (inverse) {
-    const __m512 q = _mm512_add_ps(one, d2);
-    const __m512 r0 = _mm512_rcp14_ps(q);
-    const __m512 r1 = _mm512_mul_ps(r0, _mm512_fnmadd_ps(q, r0, _mm512_set1_ps(2.0f)));
-    return _mm512_mul_ps(t, r1);
-  }
-  const __m512 w = _mm512_max_ps(_mm512_setzero_ps(), _mm512_fnmadd_ps(d2, inv_r2, one));
-  return _mm512_mul_ps(t, _mm512_mul_ps(w, _mm512_mul_ps(w, w)));
-}
-
 // The lanes of the metaballs from i on (n in all) that exist: all 16 but at the end of the arrays.
 inline __mmask16 lanes_from(std::size_t i, std::size_t n) {
   return n - i >= 16 ? static_cast<__mmask16>(0xFFFF)
@@ -1035,17 +1030,14 @@ __attribute__((target("avx512f"))) void ball_point_sums_avx512(float inv_r2, con
         const __m512 dy = _mm512_sub_ps(_mm512_set1_ps(py[q]), by);
         const __m512 dz = _mm512_sub_ps(_mm512_set1_ps(pz[q]), bz);
         if (kInverse) {
-          // 1 + d^2 in the chain of products, and T r0 (2 - q r0) as one multiply-add onto the
-          // sum: the same Newton step in two fewer instructions.
+          // 1 + d^2 in the chain of products.
           const __m512 qq = _mm512_fmadd_ps(
               dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_fmadd_ps(dx, dx, _mm512_set1_ps(1.0f))));
-          const __m512 r0 = _mm512_rcp14_ps(qq);
-          const __m512 e = _mm512_fnmadd_ps(qq, r0, _mm512_set1_ps(2.0f));
-          part[q] = _mm512_fmadd_ps(_mm512_mul_ps(bt, r0), e, part[q]);
+          part[q] = add_inverse_avx512(part[q], qq, bt);
         } else {
           const __m512 d2 =
               _mm512_fmadd_ps(dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_mul_ps(dx, dx)));
-          part[q] = _mm512_add_ps(part[q], kernel_avx512(kInverse, d2, bt, ir2));
+          part[q] = add_bounded_avx512(part[q], d2, bt, ir2);
         }
       }
     }
@@ -1288,7 +1280,7 @@ __attribute__((target("avx2,fma"))) void inverse_corner_sums_f_avx2(const float*
   inverse_corner_sums_f_body<8>(ext, soa, np, out);
 }
 
-// The same on 16 lanes, with the reciprocal of kernel_avx512.
+// The same on 16 lanes, with add_inverse_avx512.
 __attribute__((target("avx512f"))) void inverse_corner_sums_f_avx512(const float* ext,
                                                                      const float* soa,
                                                                      std::size_t np, double* out) {
@@ -1324,9 +1316,7 @@ __attribute__((target("avx512f"))) void inverse_corner_sums_f_avx512(const float
       const __m512 z2[2] = {_mm512_mul_ps(bz, bz), _mm512_mul_ps(z1, z1)};
       for (std::size_t c = 0; c < 8; ++c) {
         const __m512 q = _mm512_add_ps(x2[c & 1], _mm512_add_ps(y2[(c >> 1) & 1], z2[c >> 2]));
-        const __m512 r0 = _mm512_rcp14_ps(q);
-        const __m512 e = _mm512_fnmadd_ps(q, r0, _mm512_set1_ps(2.0f));
-        part[c] = _mm512_fmadd_ps(_mm512_mul_ps(bt, r0), e, part[c]);
+        part[c] = add_inverse_avx512(part[c], q, bt);
       }
     }
     for (std::size_t c = 0; c < 8; ++c) {
