@@ -8,6 +8,7 @@ add_library(sculptbench_modeling STATIC
   mesh/primitives.cpp
   metaballs/field.cpp
   metaballs/cube_table.cpp
+  metaballs/expansion.cpp
   metaballs/polygonise.cpp
   metaballs/skeleton.cpp
   flow/vertex_grid.cpp

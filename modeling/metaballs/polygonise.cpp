@@ -16,6 +16,7 @@
 #endif
 
 #include "modeling/metaballs/cube_table.h"
+#include "modeling/metaballs/expansion.h"
 
 namespace sb::modeling::metaballs {
 
@@ -43,6 +44,20 @@ constexpr double kRefineFraction = 0.5;
 // Where the exact field misses an edge the grid values cross, the vertex sits this fraction of
 // the edge from its end nearer K (not on the grid point itself: no degenerate triangles).
 constexpr double kMissedInset = 1e-3;
+// Local expansions (polygonise.h): the share of the strict budget the trilinear far part gives
+// up for them (they take what it leaves), their highest degree, the fewest strict points and
+// mid metaballs times strict points for which a block makes one (and metaballs in the model for
+// which any block does: with fewer, the far part's smaller budget costs more than they save),
+// and how many coefficients a
+// metaball's expansion may cost per strict point of the block (measured on Zen 5: 0.125 ns per
+// coefficient and metaball to build, against 0.17 ns per metaball and strict point summed
+// directly, counting the vertex gradients expected there).
+constexpr double kExpansionShare = 0.9;
+constexpr int kExpansionMaxDegree = 6;
+constexpr std::size_t kExpansionMinStrict = 16;
+constexpr std::size_t kExpansionMinWork = 30000;
+constexpr std::size_t kExpansionMinBalls = 256;
+constexpr double kCoefficientsPerStrictPoint = 1.36;
 
 // Helper threads shared by every polygonisation in the process, started when first asked for and
 // never stopped (a one-shot polygonise() call would otherwise start and join a thread per
@@ -2064,6 +2079,18 @@ struct Block {
     }
   }
   std::array<double, 8> mid_far{};
+  // Local expansion (expansion.h) of the mid metaballs that are not summed directly, made when
+  // the block was evaluated with enough strict points for it to pay (polygonise.h, "Local
+  // expansions"); valid while corrections_valid() holds. The directly summed mid metaballs as a
+  // bitmask like mid_bits, and the expansion's bound (remainder and rounding).
+  bool expansion_valid = false;
+  LocalExpansion expansion;
+  std::vector<std::uint64_t> direct_bits;
+  std::size_t direct_count = 0;
+  double expansion_bound = 0.0;
+  // The remainder's parts by degree (eps times the expanded T / D of each degree), for the
+  // smaller bound of a point nearer the centre (strict_point_bound); kept with the values.
+  std::array<double, 6> expansion_part{};
   double loose_bound = 0.0;  // bound of a loose value's error when computed
   double sign_margin = std::numeric_limits<double>::infinity();  // min |A - K| - loose_bound
   double loose_vmax = 0.0;   // largest |A|, for the rounding bound
@@ -2327,6 +2354,15 @@ struct Polygoniser::State {
   // (centre x, y, z, influence) of np entries each, padded to a multiple of 16 with influence 0;
   // returns np.
   std::size_t mid_ball_soa(std::size_t b, std::vector<float>& soa) const;
+  // The error bound of a strict value block b holds at x (its approx_bound, less where a local
+  // expansion's remainder is smaller there than at its radius).
+  double strict_point_bound(const Block& blk, const Eigen::Vector3d& x) const;
+  // Whether block b's strict values and gradients use its local expansion.
+  bool uses_expansion(std::size_t b) const;
+  // Makes block b's local expansion from its `count` mid metaballs (mid_bits) when that pays for
+  // `strict` strict points (and the vertices expected near them), its remainders within `budget`;
+  // returns whether it did.
+  bool build_expansion(std::size_t b, std::size_t count, std::size_t strict, double budget);
   bool corrections_valid(std::size_t b) const;
   // Sum of the listed primitives at the box's 8 corners.
   void corner_sums(const Box& box, const std::uint32_t* balls, std::size_t ball_count,
@@ -2627,8 +2663,18 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   blk.far.fill(0.0);
   blk.mid_far.fill(0.0);
   blk.mid_dirty = false;
+  blk.moved.clear();  // the values about to be computed follow the current model
+  blk.expansion_valid = false;
+  blk.expansion_bound = 0.0;
   blk.evaluations = 0;
   std::array<double, kBlockPoints> v{};
+  // Local expansions where they may pay (polygonise.h): they then take kExpansionShare of the
+  // strict budget, the trilinear far part the rest.
+  // (Not with one pass, loose_factor 1: then there are no mid metaballs to expand.)
+  const bool use_expansions = !brute && options.local_expansions && options.loose_factor > 1.0 &&
+                          model.kernel == Kernel::kInverseSquare &&
+                          model.balls.size() >= kExpansionMinBalls && LocalExpansion::vectorised();
+  double strict_budget = 0.0;
   thread_local std::vector<float> mid_soa;  // the mid metaballs (mid_ball_soa)
   std::size_t mid_np = 0;
   double mid_corner_rounding = 0.0;  // of their corner sums in float
@@ -2680,8 +2726,10 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     // primitives between the two cuts are the block's "mid" ones.
     const double hmax = h * static_cast<double>(n.maxCoeff() - 1);
     const double coef = hmax * hmax / 8.0;
-    const double budget = tol * (1.0 - options.incremental_fraction);
-    const double loose_budget = budget * options.loose_factor;
+    strict_budget = tol * (1.0 - options.incremental_fraction);
+    const double budget =
+        use_expansions ? strict_budget * (1.0 - kExpansionShare) : strict_budget;
+    const double loose_budget = strict_budget * options.loose_factor;
     constexpr int kBuckets = kBoundBuckets;
     // Per-thread tables, all zero between blocks: only the buckets in use, [q_lo, q_hi], are
     // read, and cleared again after (clearing every table per block cost more than the split).
@@ -2997,6 +3045,11 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     }
   }
   blk.mid_vmax = 0.0;
+  if (use_expansions && uncertain.size() >= kExpansionMinStrict && blk.mid_ball_count > 0 &&
+      blk.mid_ball_count * uncertain.size() >= kExpansionMinWork &&
+      build_expansion(b, blk.mid_ball_count, uncertain.size(), strict_budget - far_bound)) {
+    mid_gathered = false;  // the strict values now sum only the direct mid metaballs
+  }
   if (!uncertain.empty()) {
     thread_local std::vector<double> corr;
     corr.resize(uncertain.size());
@@ -3005,7 +3058,9 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     }
     blk.mid_vmax =
         mid_correction(b, mid_soa.data(), mid_np, uncertain.data(), uncertain.size(), corr.data());
-    blk.evaluations += uncertain.size() * (blk.mid_ball_count + blk.mid_lines.size());
+    blk.evaluations +=
+        uncertain.size() * ((blk.expansion_valid ? blk.direct_count : blk.mid_ball_count) +
+                            blk.mid_lines.size());
     for (std::size_t q = 0; q < uncertain.size(); ++q) {
       double& x = v[uncertain[q]];
       x += corr[q];
@@ -3073,7 +3128,8 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     }
   }
   blk.sign_margin = sign_gap;
-  blk.approx_bound = far_bound + ulps * 0x1p-24 * vmax + kNearRoundingUlps * 0x1p-24 * blk.mid_vmax;
+  blk.approx_bound = far_bound + blk.expansion_bound + ulps * 0x1p-24 * vmax +
+                     kNearRoundingUlps * 0x1p-24 * blk.mid_vmax;
   blk.staleness = 0.0;
   blk.fixed_staleness = 0.0;
   blk.moved.clear();
@@ -3085,14 +3141,16 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
 std::size_t Polygoniser::State::mid_ball_soa(std::size_t b, std::vector<float>& soa) const {
   const auto& blk = blocks[b];
   const Box box = owned_box(block_coords(b));
-  const std::size_t nb = blk.mid_ball_count;
+  // With a local expansion, only the mid metaballs summed directly.
+  const bool expanded = uses_expansion(b);
+  const std::size_t nb = expanded ? blk.direct_count : blk.mid_ball_count;
   const std::size_t np = (nb + 15) / 16 * 16;
   soa.resize(4 * np + 16);  // 16 to spare for append_balls
   if (nb > 0) {
     float* const arrays[4] = {soa.data(), soa.data() + np, soa.data() + 2 * np,
                               soa.data() + 3 * np};
-    append_balls(ball_soa.data(), ball_split.data(), model.balls.size(), blk.mid_bits.data(),
-                 box.lo, arrays, 0);
+    append_balls(ball_soa.data(), ball_split.data(), model.balls.size(),
+                 (expanded ? blk.direct_bits : blk.mid_bits).data(), box.lo, arrays, 0);
     for (float* a : arrays) {
       std::fill(a + nb, a + np, 0.0f);
     }
@@ -3132,6 +3190,24 @@ double Polygoniser::State::mid_correction(std::size_t b, const float* soa, std::
   } else {
     std::fill(out, out + count, 0.0);
   }
+  // The expanded mid metaballs at the same points (in double; their bound is expansion_bound).
+  thread_local std::vector<double> expanded;
+  const bool use_expansion = uses_expansion(b);
+  if (use_expansion) {
+    thread_local std::vector<double> xyz;
+    xyz.resize(3 * count);
+    for (std::size_t q = 0; q < count; ++q) {
+      const int s = pts[q];
+      const Eigen::Vector3d p = grid.point(kB * bc.x() + s % kB, kB * bc.y() + (s / kB) % kB,
+                                           kB * bc.z() + s / (kB * kB));
+      xyz[q] = p.x();
+      xyz[count + q] = p.y();
+      xyz[2 * count + q] = p.z();
+    }
+    expanded.assign(count, 0.0);
+    blk.expansion.add_values(count, xyz.data(), xyz.data() + count, xyz.data() + 2 * count,
+                             expanded.data());
+  }
   double mid_max = 0.0;
   for (std::size_t q = 0; q < count; ++q) {
     const int s = pts[q];
@@ -3142,7 +3218,10 @@ double Polygoniser::State::mid_correction(std::size_t b, const float* soa, std::
     if (!lines.empty()) {
       sum += line_point_sum(inverse, inv_r2, px[q], py[q], pz[q], lines);
     }
-    mid_max = std::max(mid_max, sum);
+    mid_max = std::max(mid_max, sum);  // the part summed in float, for its rounding bound
+    if (use_expansion) {
+      sum += expanded[q];
+    }
     out[q] = sum - trilinear(blk.mid_far, n, i, j, k);
   }
   return mid_max;
@@ -3188,6 +3267,95 @@ void Polygoniser::State::corner_sums(const Box& box, const std::uint32_t* balls,
           line.influence, r);
     }
   }
+}
+
+double Polygoniser::State::strict_point_bound(const Block& blk, const Eigen::Vector3d& x) const {
+  if (!(blk.expansion_bound > 0.0)) {
+    return blk.approx_bound;
+  }
+  // The expansion's remainder at x rather than at its radius: degree p's part times at most
+  // (p + 2) / (p + 2 - (p + 1) kMaxRho) (s / R)^(p + 1) (expansion.h, remainder_scale).
+  static const auto factor = [] {
+    std::array<double, kExpansionMaxDegree> f{};
+    for (int p = 1; p <= kExpansionMaxDegree; ++p) {
+      f[static_cast<std::size_t>(p - 1)] = remainder_scale(1.0, p);
+    }
+    return f;
+  }();
+  const double ratio =
+      std::min(1.0, (x - blk.expansion.centre()).norm() / blk.expansion.radius());
+  double power = ratio * ratio;
+  double part = blk.expansion.rounding_bound();
+  for (std::size_t p = 0; p < kExpansionMaxDegree; ++p) {
+    part += blk.expansion_part[p] * std::min(1.0, factor[p] * power);
+    power *= ratio;
+  }
+  return blk.approx_bound - blk.expansion_bound + std::min(part, blk.expansion_bound);
+}
+
+bool Polygoniser::State::uses_expansion(std::size_t b) const {
+  return blocks[b].expansion_valid && corrections_valid(b);
+}
+
+bool Polygoniser::State::build_expansion(std::size_t b, std::size_t count, std::size_t strict,
+                                         double budget) {
+  auto& blk = blocks[b];
+  blk.expansion_valid = false;
+  // The targets: the owned points and the vertices and loop centres of the cells they start,
+  // which reach one cell past the owned box on the + sides.
+  const Box box = owned_box(block_coords(b));
+  const Eigen::Vector3d hi = box.hi + Eigen::Vector3d::Constant(grid.cell_size);
+  const Eigen::Vector3d centre = 0.5 * (box.lo + hi);
+  const double radius = 0.5 * (hi - box.lo).norm() * (1.0 + 1e-9);
+  // The highest degree that pays for this many strict points.
+  int max_degree = 0;
+  while (max_degree < kExpansionMaxDegree &&
+         static_cast<double>(LocalExpansion::coefficient_count(max_degree + 1)) <=
+             kCoefficientsPerStrictPoint * static_cast<double>(strict)) {
+    ++max_degree;
+  }
+  if (max_degree == 0) {
+    return false;
+  }
+  const std::size_t nb = model.balls.size();
+  const double* cx = ball_soa.data();
+  const double* cy = cx + nb;
+  const double* cz = cy + nb;
+  const double* ct = cz + nb;
+  // The mid metaballs of each degree, and those summed directly (max_degree + 1), as bitmasks.
+  const std::size_t words = (nb + 63) / 64;
+  thread_local std::vector<std::uint64_t> masks;
+  masks.resize(static_cast<std::size_t>(max_degree) * words);
+  blk.direct_bits.resize(words);
+  std::array<std::uint64_t*, kExpansionMaxDegree + 1> mask{};
+  for (int p = 0; p < max_degree; ++p) {
+    mask[static_cast<std::size_t>(p)] = masks.data() + static_cast<std::size_t>(p) * words;
+  }
+  mask[static_cast<std::size_t>(max_degree)] = blk.direct_bits.data();
+  std::array<double, kExpansionMaxDegree> weight{};
+  const double eps = choose_degrees(cx, cy, cz, ct, blk.mid_bits.data(), nb, centre, radius,
+                                    budget, max_degree, mask.data(), weight.data());
+  double bound = 0.0;
+  for (int p = 0; p < kExpansionMaxDegree; ++p) {
+    blk.expansion_part[static_cast<std::size_t>(p)] = eps * weight[static_cast<std::size_t>(p)];
+    bound += blk.expansion_part[static_cast<std::size_t>(p)];
+  }
+  blk.direct_count = 0;
+  for (const auto word : blk.direct_bits) {
+    blk.direct_count += static_cast<std::size_t>(std::popcount(word));
+  }
+  if (blk.direct_count == count) {
+    return false;  // nothing to expand
+  }
+  blk.expansion.reset(centre, radius);
+  for (int p = 1; p <= max_degree; ++p) {
+    blk.expansion.add(p, cx, cy, cz, ct, mask[static_cast<std::size_t>(p - 1)], nb);
+  }
+  blk.expansion.finish();
+  blk.expansion_bound = bound + blk.expansion.rounding_bound();
+  blk.expansion_valid = true;
+  blk.evaluations += count - blk.direct_count;
+  return true;
 }
 
 bool Polygoniser::State::corrections_valid(std::size_t b) const {
@@ -3347,13 +3515,15 @@ bool Polygoniser::State::upgrade_crossings(std::size_t b) {
   blk.loose_count -= static_cast<std::uint32_t>(pts.size());
   blk.mid_vmax = std::max(blk.mid_vmax, mid_max);
   const double ulps = kNearRoundingUlps + 1.0;
-  blk.approx_bound =
-      std::max(blk.approx_bound, blk.strict_far_bound + ulps * 0x1p-24 * vmax +
-                                     kNearRoundingUlps * 0x1p-24 * blk.mid_vmax);
+  const bool expanded = uses_expansion(b);
+  blk.approx_bound = std::max(
+      blk.approx_bound, blk.strict_far_bound + (expanded ? blk.expansion_bound : 0.0) +
+                            ulps * 0x1p-24 * vmax + kNearRoundingUlps * 0x1p-24 * blk.mid_vmax);
   if (!blk.values_changed) {
     blk.evaluations = 0;
   }
-  blk.evaluations += pts.size() * (blk.mid_ball_count + blk.mid_lines.size());
+  blk.evaluations +=
+      pts.size() * ((expanded ? blk.direct_count : blk.mid_ball_count) + blk.mid_lines.size());
   blk.values_changed = true;
   return true;
 }
@@ -3575,6 +3745,7 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
     bool in0;
     double bound;  // of the two values' errors
     double delta;  // |v1 - v0|
+    const Block* far_block;  // the one holding the edge's far end
   };
   thread_local std::vector<Crossing> crossings;
   crossings.clear();
@@ -3585,15 +3756,14 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
   // neighbour (when it exists) has the other sign, visited in the order of the local edge ids.
   SignCube sc;
   sign_cube(bc, sc);
-  // The error bound of the + neighbour along each axis, which holds an edge's far end when it
-  // crosses the block's face (read only then: the neighbour exists and is needed).
-  std::array<double, 3> next_bound{};
+  // The + neighbour along each axis, which holds an edge's far end when it crosses the block's
+  // face (read only then: the neighbour exists and is needed), for the bound of that value.
+  std::array<const Block*, 3> next{};
   for (int a = 0; a < 3; ++a) {
     Eigen::Vector3i nc = bc;
     nc[a] += 1;
     if (nc[a] < nblocks[a]) {
-      next_bound[static_cast<std::size_t>(a)] =
-          blocks[block_index(nc.x(), nc.y(), nc.z())].approx_bound;
+      next[static_cast<std::size_t>(a)] = &blocks[block_index(nc.x(), nc.y(), nc.z())];
     }
   }
   const unsigned own_x = (1u << n.x()) - 1u;
@@ -3621,16 +3791,18 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
           Eigen::Vector3i q = p;
           q[dir] += 1;
           const double v1 = values[value_index(q.x(), q.y(), q.z())];
-          const double q_bound =
-              q[dir] % kB == 0 ? next_bound[static_cast<std::size_t>(dir)] : blk.approx_bound;
           const Eigen::Vector3d p0 = grid.point(p.x(), p.y(), p.z());
+          Eigen::Vector3d p1 = p0;
+          p1[dir] += h;
+          const Block* q_block = q[dir] % kB == 0 ? next[static_cast<std::size_t>(dir)] : &blk;
           Eigen::Vector3d pos = p0;
           pos[dir] += (k_iso - v0) / (v1 - v0) * h;
           const std::size_t pi = point_index(p.x(), p.y(), p.z());
           crossings.push_back({p0, dir, 3 * (i + kB * (j + kB * k)) + dir,
                                3 * static_cast<std::uint64_t>(pi) +
                                    static_cast<std::uint64_t>(dir),
-                               in0, std::max(blk.approx_bound, q_bound), std::abs(v1 - v0)});
+                               in0, std::max(blk.approx_bound, q_block->approx_bound),
+                               std::abs(v1 - v0), q_block});
           tpos.push_back(pos);
         }
       }
@@ -3653,6 +3825,15 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
     double gn = g.norm();
     double bound = cr.bound;
     double delta = cr.delta;
+    if (!brute && !(edge_displacement_bound(bound, delta) <=
+                    kRefineFraction * options.max_error_cells) &&
+        (blk.expansion_bound > 0.0 || cr.far_block->expansion_bound > 0.0)) {
+      // Too large with the blocks' bounds: the ends' own, smaller where a local expansion's
+      // remainder is (nearer its centre).
+      Eigen::Vector3d p1 = cr.p0;
+      p1[cr.dir] += h;
+      bound = std::max(strict_point_bound(blk, cr.p0), strict_point_bound(*cr.far_block, p1));
+    }
     if (!brute && !(edge_displacement_bound(bound, delta) <=
                     kRefineFraction * options.max_error_cells)) {
       // The vertex could move by more than the refinement threshold: recompute the edge's ends
@@ -3707,8 +3888,11 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
   const Eigen::Vector3d hbox = box.hi - box.lo;
   grad.assign(pos.size(), Eigen::Vector3d::Zero());
   // Near metaballs in float relative to the block's corner, as arrays, for ball_gradients: the
-  // mid ones first (append_balls may write past their end), then the loose near ones.
-  const std::size_t nb = blk.near_balls.size() + blk.mid_ball_count;
+  // mid ones first (append_balls may write past their end), then the loose near ones. With a
+  // local expansion, only the mid ones it leaves out, and the expansion's gradient added below.
+  const bool expanded = uses_expansion(b);
+  const std::size_t mid_direct = expanded ? blk.direct_count : blk.mid_ball_count;
+  const std::size_t nb = blk.near_balls.size() + mid_direct;
   thread_local std::vector<float> soa;
   soa.resize(4 * nb + 16);
   std::size_t i = 0;
@@ -3721,11 +3905,25 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
     soa[3 * nb + i] = static_cast<float>(ball.influence);
     ++i;
   };
-  if (blk.mid_ball_count > 0) {
+  if (mid_direct > 0) {
     float* const arrays[4] = {soa.data(), soa.data() + nb, soa.data() + 2 * nb,
                               soa.data() + 3 * nb};
-    i = append_balls(ball_soa.data(), ball_split.data(), model.balls.size(), blk.mid_bits.data(),
-                     box.lo, arrays, 0);
+    i = append_balls(ball_soa.data(), ball_split.data(), model.balls.size(),
+                     (expanded ? blk.direct_bits : blk.mid_bits).data(), box.lo, arrays, 0);
+  }
+  thread_local std::vector<double> expanded_grad;
+  if (expanded) {
+    thread_local std::vector<double> xyz;
+    const std::size_t count = pos.size();
+    xyz.resize(3 * count);
+    for (std::size_t v = 0; v < count; ++v) {
+      xyz[v] = pos[v].x();
+      xyz[count + v] = pos[v].y();
+      xyz[2 * count + v] = pos[v].z();
+    }
+    expanded_grad.assign(3 * count, 0.0);
+    blk.expansion.add_gradients(count, xyz.data(), xyz.data() + count, xyz.data() + 2 * count,
+                                expanded_grad.data());
   }
   for (const auto idx : blk.near_balls) {
     add_ball(idx);
@@ -3757,6 +3955,10 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
     ball_gradients(inverse, inv_r2, static_cast<float>(rel.x()), static_cast<float>(rel.y()),
                    static_cast<float>(rel.z()), soa.data(), nb, gb.data());
     Eigen::Vector3d g(gb[0], gb[1], gb[2]);
+    if (expanded) {
+      g += Eigen::Vector3d(expanded_grad[3 * v], expanded_grad[3 * v + 1],
+                           expanded_grad[3 * v + 2]);
+    }
     for (const auto* list : {&blk.near_lines, &blk.mid_lines}) {
       for (const auto idx : *list) {
         const auto& line = model.lines[idx];
@@ -4151,6 +4353,7 @@ void Polygoniser::State::finish_pass() {
   std::size_t active = 0;
   std::size_t evaluated = 0;
   std::size_t recomputed = 0;
+  std::size_t expanded = 0;
   std::size_t clipped = 0;
   std::uint64_t evals = 0;
   std::size_t strict_points = 0;
@@ -4174,6 +4377,7 @@ void Polygoniser::State::finish_pass() {
     }
     if (blk.evaluated) {
       clipped += blk.clipped;
+      expanded += blk.expansion_bound > 0.0 ? 1 : 0;
     }
     blk.values_changed = false;
   }
@@ -4182,6 +4386,7 @@ void Polygoniser::State::finish_pass() {
   stats.blocks_active = active;
   stats.blocks_evaluated = evaluated;
   stats.blocks_recomputed = recomputed;
+  stats.blocks_expanded = expanded;
   stats.kernel_evaluations += evals;
   stats.field_tolerance = brute ? 0.0 : tol;
   stats.clipped_points = clipped;

@@ -254,6 +254,9 @@ struct PolygoniseOptions {
   // How much looser than the strict far-field budget the first (sign) pass of each block may be
   // (>= 1; 1: every point gets the strict value directly). See "Two passes" in the header comment.
   double loose_factor = 1000.0;
+  // Whether blocks with many strict points sum their mid metaballs through a local expansion
+  // (see "Local expansions" in the header comment; paper kernel, CPUs with AVX-512F only).
+  bool local_expansions = true;
   int threads = 2;
 };
 
@@ -275,6 +278,7 @@ struct PolygoniseStats {
   std::size_t blocks_evaluated = 0;  // blocks holding field values
   std::size_t blocks_recomputed = 0; // blocks evaluated by the last call
   std::size_t blocks_delta_updated = 0;  // of those, updated by adding a changed primitive's change
+  std::size_t blocks_expanded = 0;  // blocks whose strict values came through a local expansion
   std::uint64_t kernel_evaluations = 0;  // primitive-point evaluations by the last call
   double field_tolerance = 0.0;          // the bound the fast path was asked to keep
   double max_field_error_bound = 0.0;    // largest bound of any grid value's error used

@@ -2,12 +2,14 @@
 // incremental updates and determinism.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
 #include <thread>
 
 #include "modeling/mesh/mesh_info.h"
+#include "modeling/metaballs/expansion.h"
 #include "modeling/metaballs/field.h"
 #include "modeling/metaballs/polygonise.h"
 
@@ -718,4 +720,210 @@ TEST(MetaballPolygonise, TwoPassUpdatesOfAThousandMetaballsMatchBruteForce) {
     expect_matches_brute_force(m, o, s, st, mb::polygonise_brute_force(m, o));
   }
   EXPECT_GT(updates, 3);
+}
+
+// dense_model with the iso level at the median field of random points, as in the benchmark: much
+// of the grid is near K, so that blocks hold many strict points.
+mb::FieldModel median_level_model(unsigned seed, int balls, int lines) {
+  auto m = dense_model(seed, balls, lines);
+  std::mt19937 rng(seed + 1);
+  std::uniform_real_distribution<double> pos(0.0, 60.0);
+  std::vector<double> f;
+  for (int i = 0; i < 64; ++i) {
+    f.push_back(mb::field_value(m, Eigen::Vector3d(pos(rng), pos(rng), pos(rng))));
+  }
+  std::nth_element(f.begin(), f.begin() + 32, f.end());
+  m.iso_level = 1.0 + f[32];
+  return m;
+}
+
+TEST(MetaballPolygonise, LocalExpansionsMatchBruteForceAndTheDirectSums) {
+  // A thousand metaballs at 64^3: blocks with many strict points sum most mid metaballs through a
+  // local expansion. The surface still matches the brute force within the stated bound, as it
+  // does with expansions turned off, and does not depend on the thread count.
+  for (const int lines : {0, 30}) {
+    const auto m = median_level_model(1001 + static_cast<unsigned>(lines), 1000, lines);
+    mb::PolygoniseOptions o;
+    o.resolution = 64;
+    const auto brute = mb::polygonise_brute_force(m, o);
+    mb::PolygoniseStats st;
+    const auto fast = mb::polygonise(m, o, &st);
+    if (mb::LocalExpansion::vectorised()) {
+      EXPECT_GT(st.blocks_expanded, 40u) << lines;
+    }
+    expect_matches_brute_force(m, o, fast, st, brute);
+    mb::PolygoniseOptions off = o;
+    off.local_expansions = false;
+    mb::PolygoniseStats st_off;
+    const auto direct = mb::polygonise(m, off, &st_off);
+    EXPECT_EQ(st_off.blocks_expanded, 0u);
+    expect_matches_brute_force(m, off, direct, st_off, brute);
+    if (st.blocks_expanded > 0) {
+      EXPECT_LT(st.kernel_evaluations, st_off.kernel_evaluations);
+    }
+    o.threads = 1;
+    const auto one = mb::polygonise(m, o);
+    EXPECT_EQ(one.positions, fast.positions);
+    EXPECT_EQ(one.normals, fast.normals);
+    EXPECT_EQ(one.triangles, fast.triangles);
+  }
+}
+
+TEST(MetaballPolygonise, UpdatesWithLocalExpansionsMatchAFreshRun) {
+  // Moving metaballs that blocks hold in their expansions (an update adds their change or evaluates
+  // the block again, which makes its expansion anew): with incremental_fraction 0 an update
+  // equals a fresh polygonisation exactly; with the default it stays within the bound.
+  auto m = median_level_model(23, 1000, 0);
+  mb::PolygoniseOptions o;
+  o.resolution = 64;
+  o.incremental_fraction = 0.0;
+  mb::Polygoniser p(o);
+  p.update(m);
+  if (mb::LocalExpansion::vectorised()) {
+    EXPECT_GT(p.stats().blocks_expanded, 40u);
+  }
+  for (const std::size_t i : {std::size_t{10}, std::size_t{500}, std::size_t{999}}) {
+    m.balls[i].centre += Eigen::Vector3d(0.7, -0.4, 0.3);
+  }
+  const auto& updated = p.update(m);
+  const auto fresh = mb::polygonise(m, o);
+  EXPECT_FALSE(p.stats().full_rebuild);
+  EXPECT_EQ(updated.positions, fresh.positions);
+  EXPECT_EQ(updated.normals, fresh.normals);
+  EXPECT_EQ(updated.triangles, fresh.triangles);
+  mb::PolygoniseOptions d;
+  d.resolution = 64;
+  mb::Polygoniser q(d);
+  q.update(m);
+  m.balls[321].centre += Eigen::Vector3d(0.05, 0.02, -0.03);
+  const auto& kept = q.update(m);
+  EXPECT_FALSE(q.stats().full_rebuild);
+  EXPECT_GT(q.stats().blocks_total, q.stats().blocks_recomputed);
+  // (Not the stated bound: after an update it adds the kept blocks' drift to vertices placed
+  // before it, and on edges nearly tangent to the surface that can pass max_error_cells, with
+  // or without expansions; the vertices themselves stay close.)
+  const auto dev = mb::deviation_from_exact(m, q.stats().grid, kept, 2);
+  EXPECT_LT(dev.max_distance_cells, 0.1 * d.max_error_cells);
+  expect_same_surface(kept, mb::polygonise_brute_force(m, d));
+}
+
+TEST(MetaballLocalExpansion, StaysWithinItsBoundOfTheDirectSum) {
+  // Metaballs around a box of targets, their degrees chosen for a budget: at points within the
+  // radius the expansion is within its bound of the direct sum (and within the smaller bound
+  // of a point nearer the centre), its gradient close to the exact one; the portable code gives
+  // the same values as the vectorised one to rounding.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> pos(0.0, 60.0);
+  std::uniform_real_distribution<double> infl(1.5, 3.0);
+  const std::size_t n = 1000;
+  std::vector<double> soa(4 * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    soa[i] = pos(rng);
+    soa[n + i] = pos(rng);
+    soa[2 * n + i] = pos(rng);
+    soa[3 * n + i] = infl(rng);
+  }
+  const double* x = soa.data();
+  const double* y = x + n;
+  const double* z = y + n;
+  const double* t = z + n;
+  const Eigen::Vector3d centre(31.0, 29.0, 30.5);
+  const double radius = 3.9;
+  const int max_degree = 6;
+  const std::size_t words = (n + 63) / 64;
+  std::vector<std::uint64_t> all(words, ~std::uint64_t{0});
+  all.back() = (std::uint64_t{1} << (n % 64)) - 1;
+  std::vector<std::uint64_t> masks((max_degree + 1) * words);
+  std::vector<std::uint64_t*> mask;
+  for (int p = 0; p <= max_degree; ++p) {
+    mask.push_back(masks.data() + static_cast<std::size_t>(p) * words);
+  }
+  std::array<double, max_degree> weight{};
+  const double budget = 1e-4;
+  const double eps = mb::choose_degrees(x, y, z, t, all.data(), n, centre, radius, budget,
+                                        max_degree, mask.data(), weight.data());
+  ASSERT_GT(eps, 0.0);
+  double bound = 0.0;
+  for (const double w : weight) {
+    bound += eps * w;
+  }
+  EXPECT_LE(bound, budget * (1.0 + 1e-9));
+  // Every metaball in exactly one mask; the expanded ones' bounds within eps T / D.
+  std::vector<int> degree(n, -1);
+  for (int p = 0; p <= max_degree; ++p) {
+    for (std::size_t i = 0; i < n; ++i) {
+      if (((mask[static_cast<std::size_t>(p)][i >> 6] >> (i & 63u)) & 1u) != 0) {
+        EXPECT_EQ(degree[i], -1) << i;
+        degree[i] = p + 1;
+      }
+    }
+  }
+  std::size_t expanded = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    ASSERT_GE(degree[i], 1) << i;
+    if (degree[i] <= max_degree) {
+      ++expanded;
+      const double d2 = (centre - Eigen::Vector3d(x[i], y[i], z[i])).squaredNorm();
+      EXPECT_LE(mb::LocalExpansion::remainder_bound(t[i], d2, radius, degree[i]),
+                eps * t[i] / (1.0 + d2) * (1.0 + 1e-9));
+    }
+  }
+  EXPECT_GT(expanded, n / 2);
+  const auto build = [&](bool vectorised) {
+    mb::LocalExpansion::set_vectorised(vectorised);
+    mb::LocalExpansion e;
+    e.reset(centre, radius);
+    for (int p = 1; p <= max_degree; ++p) {
+      e.add(p, x, y, z, t, mask[static_cast<std::size_t>(p - 1)], n);
+    }
+    e.finish();
+    return e;
+  };
+  const bool cpu = mb::LocalExpansion::vectorised();
+  const auto fast = build(true);
+  const auto portable = build(false);
+  mb::LocalExpansion::set_vectorised(cpu);
+  std::normal_distribution<double> dir(0.0, 1.0);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  const std::size_t points = 300;
+  std::vector<double> px(points);
+  std::vector<double> py(points);
+  std::vector<double> pz(points);
+  for (std::size_t k = 0; k < points; ++k) {
+    const Eigen::Vector3d d = Eigen::Vector3d(dir(rng), dir(rng), dir(rng)).normalized() *
+                              radius * (k < 50 ? 1.0 : unit(rng));
+    px[k] = centre.x() + d.x();
+    py[k] = centre.y() + d.y();
+    pz[k] = centre.z() + d.z();
+  }
+  std::vector<double> value(points, 0.0);
+  std::vector<double> value_portable(points, 0.0);
+  std::vector<double> grad(3 * points, 0.0);
+  fast.add_values(points, px.data(), py.data(), pz.data(), value.data());
+  portable.add_values(points, px.data(), py.data(), pz.data(), value_portable.data());
+  fast.add_gradients(points, px.data(), py.data(), pz.data(), grad.data());
+  for (std::size_t k = 0; k < points; ++k) {
+    const Eigen::Vector3d q(px[k], py[k], pz[k]);
+    double exact = 0.0;
+    Eigen::Vector3d g = Eigen::Vector3d::Zero();
+    for (std::size_t i = 0; i < n; ++i) {
+      if (degree[i] > max_degree) {
+        continue;
+      }
+      const Eigen::Vector3d dd = q - Eigen::Vector3d(x[i], y[i], z[i]);
+      const double qq = 1.0 + dd.squaredNorm();
+      exact += t[i] / qq;
+      g += -2.0 * t[i] / (qq * qq) * dd;
+    }
+    const double ratio = (q - centre).norm() / radius;
+    double near_bound = fast.rounding_bound();
+    for (int p = 1; p <= max_degree; ++p) {
+      near_bound += eps * weight[static_cast<std::size_t>(p - 1)] * mb::remainder_scale(ratio, p);
+    }
+    EXPECT_LE(std::abs(value[k] - exact), bound + fast.rounding_bound()) << k;
+    EXPECT_LE(std::abs(value[k] - exact), near_bound) << k;
+    EXPECT_NEAR(value_portable[k], value[k], 1e-12 * exact) << k;
+    const Eigen::Vector3d ge(grad[3 * k], grad[3 * k + 1], grad[3 * k + 2]);
+    EXPECT_LT((ge - g).norm(), 1e-3 * g.norm() + 1e-4) << k;
+  }
 }

@@ -1,0 +1,112 @@
+// Local (Taylor) expansions of the paper kernel's field, for the polygoniser's strict values and
+// vertex gradients (polygonise.h, "Local expansions").
+//
+// The field of a metaball, T / (1 + |x - c|^2), is expanded about the centre b of a box of
+// targets in the scaled offset u = (x - b) / R, R the box's half diagonal, to a degree p (at most
+// kMaxDegree); the expansions of many metaballs add up to one polynomial of
+// coefficient_count(p) coefficients, which every target then evaluates instead of summing the
+// metaballs one by one. With v = b - c and D = 1 + |v|^2 the coefficients follow from
+// (D + 2 R v.u + R^2 |u|^2) g(u) = T:
+//   g_0 = T / D,   g_a = -(2 R sum_i v_i g_{a - e_i} + R^2 sum_i g_{a - 2 e_i}) / D,
+// six multiply-adds per coefficient at most. Along any ray from b the kernel is
+// T / ((t - t1)(t - t2)) with |t1| = |t2| = sqrt(D), so its k-th Taylor coefficient is at most
+// (k + 1) T D^(-(k + 2) / 2) (a Chebyshev polynomial of the second kind's bound) and the
+// remainder of degree p anywhere within R of b is at most
+//   (T / D) sum_{k > p} (k + 1) rho^k = (T / D) rho^(p+1) (p + 2 - (p + 1) rho) / (1 - rho)^2,
+// rho = R / sqrt(D) < 1 (remainder_bound). Sums run in double; their rounding is bounded by a small
+// multiple of 2^-53 of the constant coefficient while every metaball has rho <= kMaxRho
+// (rounding_bound, expansion.cpp).
+//
+// The sums over metaballs run on 8 doubles per instruction where the CPU has AVX-512F and in
+// plain C++ elsewhere (the same operations in the same order per lane; the compiler may fuse
+// multiply-adds differently in the two, so their last bits may differ; each is deterministic).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace sb::modeling::metaballs {
+
+class LocalExpansion {
+ public:
+  static constexpr int kMaxDegree = 8;
+  // Metaballs farther in than this (rho = R / sqrt(D)) are never expanded: their bound's
+  // (1 - rho)^-2 and the coefficients' growth make summing them directly the better choice.
+  static constexpr double kMaxRho = 0.8;
+  static constexpr int coefficient_count(int degree) {
+    return (degree + 1) * (degree + 2) * (degree + 3) / 6;
+  }
+  static constexpr int kMaxCoefficients = 165;  // coefficient_count(kMaxDegree)
+
+  // Starts an empty expansion for targets within `radius` (> 0) of `centre`.
+  void reset(const Eigen::Vector3d& centre, double radius);
+  // Adds metaballs idx[0..n) of the arrays x, y, z (centres) and t (influences), expanded to
+  // `degree` (1 to kMaxDegree). The expansion's degree becomes the largest added. Call finish()
+  // after the last add() and before add_gradients().
+  void add(int degree, const double* x, const double* y, const double* z, const double* t,
+           const std::uint32_t* idx, std::size_t n);
+  // The same for the metaballs whose bit is set in `bits` (bit i of word i / 64, n metaballs).
+  void add(int degree, const double* x, const double* y, const double* z, const double* t,
+           const std::uint64_t* bits, std::size_t n);
+  void finish();
+  // out[i] += the expansion at (x[i], y[i], z[i]) (points within `radius` of the centre).
+  void add_values(std::size_t n, const double* x, const double* y, const double* z,
+                  double* out) const;
+  // g[3 i + a] += its gradient's component a there.
+  void add_gradients(std::size_t n, const double* x, const double* y, const double* z,
+                     double* g) const;
+  int degree() const { return degree_; }
+  bool empty() const { return degree_ < 0; }
+  double constant() const { return coef_.empty() ? 0.0 : coef_[0]; }  // sum of T / D
+  const Eigen::Vector3d& centre() const { return centre_; }
+  double radius() const { return radius_; }
+  // Bound of the rounding in the coefficients and an evaluation (expansion.cpp).
+  double rounding_bound() const;
+
+  // The remainder bound above for one metaball: influence t, squared distance d2 from the centre,
+  // targets within `radius`; +infinity when rho >= 1.
+  static double remainder_bound(double t, double d2, double radius, int degree);
+  // Runs add() and the evaluations on 8 doubles per instruction (AVX-512F) when `on`, in plain
+  // C++ otherwise (tests compare the two). By default: where the CPU has AVX-512F.
+  static void set_vectorised(bool on);
+
+  // Whether add() and the evaluations run vectorised on this CPU (AVX-512F).
+  static bool vectorised();
+
+ private:
+  Eigen::Vector3d centre_ = Eigen::Vector3d::Zero();
+  double radius_ = 1.0;
+  int degree_ = -1;
+  std::size_t groups_ = 0;    // groups of 8 metaballs added
+  std::vector<double> coef_;  // coefficient_count(kMaxDegree), graded order (expansion.cpp)
+  std::vector<double> grad_;  // derivative coefficients, made by finish()
+};
+
+// For the n metaballs (arrays x, y, z, t) whose bit is set in `bits` (bit i of word i / 64): the
+// lowest degree p in 1..max_degree whose remainder about (centre, radius) is at most eps T / D,
+// with eps = budget / (the sum of their T / D); none where no degree up to max_degree is (or
+// rho > kMaxRho): those are summed directly. masks[p - 1] (p = 1..max_degree + 1, each
+// (n + 63) / 64 words) receives the bits of the metaballs of degree p, masks[max_degree] those
+// summed directly, weight[p - 1] the sum of T / D of those of degree p. Returns eps (0, with every
+// metaball direct, when the sum of T / D is 0): the remainder of all those expanded is at most
+// eps times the sum of weight, at most budget.
+double choose_degrees(const double* x, const double* y, const double* z, const double* t,
+                      const std::uint64_t* bits, std::size_t n, const Eigen::Vector3d& centre,
+                      double radius, double budget, int max_degree, std::uint64_t* const* masks,
+                      double* weight);
+
+// A remainder of degree `degree` at a point s from the centre, s / radius = rho_ratio, against
+// the bound for the whole radius: at most this factor times it (rho <= kMaxRho).
+double remainder_scale(double rho_ratio, int degree);
+
+// The bound relative to T / D: remainder_bound = (T / D) relative_remainder(rho, degree).
+double relative_remainder(double rho, int degree);
+
+// For each degree p from 1 to max_degree, a rho^2 (at most kMaxRho^2, within 2^-10 kMaxRho of
+// the largest) at which relative_remainder(rho, p) <= eps, and below which it holds; 0 where none
+// is. rho2[p - 1] receives it.
+void rho2_thresholds(double eps, int max_degree, double* rho2);
+
+}  // namespace sb::modeling::metaballs
