@@ -287,7 +287,8 @@ void LocalExpansion::add(int degree, const double* x, const double* y, const dou
   for (std::size_t w = 0; w < (n + 63) / 64; ++w) {
     std::uint64_t m = bits[w];
     while (m != 0) {
-      idx.push_back(static_cast<std::uint32_t>(64 * w + static_cast<std::size_t>(std::countr_zero(m))));
+      const auto bit = static_cast<std::size_t>(std::countr_zero(m));
+      idx.push_back(static_cast<std::uint32_t>(64 * w + bit));
       m &= m - 1;
     }
   }

@@ -77,7 +77,33 @@
 //     started once: a one-shot call no longer starts and joins a thread in each of its six
 //     parallel phases); the output does not depend on the thread count (it may differ in the
 //     last bits between CPUs with AVX-512F, with only AVX2 and with neither, and between builds:
-//     the compiler may fuse multiply-adds);
+//     the compiler may fuse multiply-adds; and, within the stated bound, where local expansions
+//     run on CPUs with AVX-512F only);
+//   - local expansions (local_expansions; the paper kernel, models of at least 256 metaballs,
+//     CPUs with AVX-512F). In a block with at least 16 strict points whose mid metaballs times
+//     strict points reach 30000, the mid metaballs are no longer all summed one by one at every
+//     strict point and vertex. Each gets the lowest degree (up to 6) of its Taylor expansion
+//     about the centre of the block's target box (its owned box and one cell more on the + sides:
+//     every strict point, edge vertex and loop centre) whose remainder is at most eps T / D
+//     (expansion.h: along any ray the kernel's k-th coefficient is at most (k + 1) T D^-(k+2)/2),
+//     eps such that all the remainders add up to the strict budget the trilinear far part leaves
+//     (it gives up 90% of its own for them), as long as that degree's coefficient count is at most
+//     1.36 times the block's strict points (on Zen 5 an expansion costs 0.125 ns per coefficient
+//     and metaball to build, a direct sum 0.17 ns per metaball and strict point, the vertex
+//     gradients expected there included); the others are summed directly. Strict values and
+//     vertex gradients then add the polynomial (in double, vectorised over 8 points) to the
+//     direct sums in float. The remainder at an edge's end is bounded from its distance s to the
+//     centre (degree p's part shrinks as (s / R)^(p+1), expansion.h remainder_scale) where the
+//     blocks' bound would have the vertex placed from exact values: at 1000 and 128^3, 130
+//     vertices are, against 904 before. An expansion is used while no mid metaball of its block
+//     has moved since (an update brings such a block up to date by evaluating it again, or sums
+//     directly). At 1000 and 128^3: 497 of 3075 evaluated blocks expanded, 1.03e8 kernel
+//     evaluations instead of 1.60e8, 0.946 times the time in paired runs (two threads, 6 of 6;
+//     0.934 on one, 0.969 at 256^3), 100 at 64^3 and moving one metaball unchanged. Worked out
+//     on that benchmark: a per-block optimal (Lagrangian) choice of degrees would halve the time
+//     of the sums it replaces; a fixed relative bound per block gets part of that at a fraction of
+//     the choosing cost, whose own passes over all the metaballs (weights, degrees, the
+//     coefficients' groups) now take about as long as the expansions' coefficients;
 //   - Polygoniser::update keeps each block's values and only brings up to date the blocks whose
 //     field may have changed by more than the remaining tolerance since they were computed. A
 //     block that keeps its values remembers, for each metaball moved since, the state it had then
