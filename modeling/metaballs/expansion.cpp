@@ -280,21 +280,6 @@ void LocalExpansion::add(int degree, const double* x, const double* y, const dou
   groups_ += count;
 }
 
-void LocalExpansion::add(int degree, const double* x, const double* y, const double* z,
-                         const double* t, const std::uint64_t* bits, std::size_t n) {
-  thread_local std::vector<std::uint32_t> idx;
-  idx.clear();
-  for (std::size_t w = 0; w < (n + 63) / 64; ++w) {
-    std::uint64_t m = bits[w];
-    while (m != 0) {
-      const auto bit = static_cast<std::size_t>(std::countr_zero(m));
-      idx.push_back(static_cast<std::uint32_t>(64 * w + bit));
-      m &= m - 1;
-    }
-  }
-  add(degree, x, y, z, t, idx.data(), idx.size());
-}
-
 void LocalExpansion::finish() {
   // d/du_a of sum_c G_c u^c = sum over b of (b_a + 1) G_{b + e_a} u^b, b of degree < p; in the
   // scaled offset, so divided by the radius for the gradient in model units.
@@ -454,23 +439,12 @@ __attribute__((always_inline)) inline double weights_body(const double* x, const
   return sum;
 }
 
-// Per byte of x (8 lanes' degrees), whether it equals d, as 8 bits (lane l: bit l).
-inline unsigned bytes_equal(std::uint64_t x, unsigned d) {
-  constexpr std::uint64_t kOnes = 0x0101010101010101ull;
-  constexpr std::uint64_t kHigh = 0x8080808080808080ull;
-  const std::uint64_t y = x ^ (kOnes * d);
-  // High bit of each byte that is zero (no false hits: the bytes are at most kMaxDeg + 1 < 128).
-  const std::uint64_t zero = ~(((y & ~kHigh) + ~kHigh) | y) & kHigh;
-  return static_cast<unsigned>(((zero >> 7) * 0x0102040810204080ull) >> 56);
-}
-
 __attribute__((always_inline)) inline void degrees_body(const std::uint64_t* bits, std::size_t n,
-                                                         const double* w, const double* rr,
-                                                         const double* rho2, int max_degree,
-                                                         std::uint8_t* const* masks,
-                                                         double* weight) {
-  // rho2 holds kMaxDeg thresholds, +infinity past max_degree; masks[d] as bytes, 8 metaballs
-  // each, degree d + 1 (d = max_degree: direct); weight[d] the sum of T / D of degree d + 1.
+                                                       const double* w, const double* rr,
+                                                       const double* rho2, int max_degree,
+                                                       std::uint8_t* degree, double* weight) {
+  // rho2 holds kMaxDeg thresholds, +infinity past max_degree. degree[i]: 0 for a metaball not
+  // in bits, its degree, or max_degree + 1 (direct); weight[d] the sum of T / D of degree d + 1.
   v8d acc[kMaxDeg] = {};
   std::size_t i = 0;
   for (; i + 8 <= n; i += 8) {
@@ -483,19 +457,19 @@ __attribute__((always_inline)) inline void degrees_body(const std::uint64_t* bit
     for (int d = 0; d < kMaxDeg; ++d) {
       p += r > rho2[d] ? 1.0 : 0.0;
     }
+    const unsigned in = static_cast<unsigned>(bits[i >> 6] >> (i & 63u)) & 0xFFu;
+    v8d inside;
+    for (int l = 0; l < 8; ++l) {
+      inside[l] = ((in >> l) & 1u) != 0 ? 1.0 : 0.0;
+    }
+    p *= inside;
 #pragma GCC unroll 8
     for (int d = 0; d < kMaxDeg; ++d) {
-      acc[d] += p == static_cast<double>(d + 1) ? wv : 0.0;  // 0 past max_degree: none there
+      acc[d] += p == static_cast<double>(d + 1) ? wv : 0.0;  // none past max_degree
     }
-    const unsigned in = static_cast<unsigned>(bits[i >> 6] >> (i & 63u)) & 0xFFu;
     typedef std::int8_t v8b __attribute__((vector_size(8)));
     const v8b pb = __builtin_convertvector(p, v8b);
-    std::uint64_t packed = 0;
-    __builtin_memcpy(&packed, &pb, sizeof packed);
-    for (int d = 0; d <= max_degree; ++d) {
-      const unsigned m = bytes_equal(packed, static_cast<unsigned>(d + 1));
-      masks[d][i / 8] = static_cast<std::uint8_t>(m & in);
-    }
+    __builtin_memcpy(degree + i, &pb, sizeof pb);
   }
   for (int d = 0; d < kMaxDeg; ++d) {
     double sum = 0.0;
@@ -504,23 +478,15 @@ __attribute__((always_inline)) inline void degrees_body(const std::uint64_t* bit
     }
     weight[d] = d < max_degree ? sum : 0.0;
   }
-  if (i < n) {  // the last few, in one partial byte
-    std::array<unsigned, kMaxDeg + 1> m{};
-    for (std::size_t k = i; k < n; ++k) {
-      int p = 1;
-      for (int d = 0; d < kMaxDeg; ++d) {
-        p += rr[k] > rho2[d] ? 1 : 0;
-      }
-      if (((bits[k >> 6] >> (k & 63u)) & 1u) == 0) {
-        continue;
-      }
-      m[static_cast<std::size_t>(p - 1)] |= 1u << (k - i);
-      if (p <= max_degree) {
-        weight[p - 1] += w[k];
-      }
+  for (; i < n; ++i) {
+    int p = 1;
+    for (int d = 0; d < kMaxDeg; ++d) {
+      p += rr[i] > rho2[d] ? 1 : 0;
     }
-    for (int d = 0; d <= max_degree; ++d) {
-      masks[d][i / 8] = static_cast<std::uint8_t>(m[static_cast<std::size_t>(d)]);
+    p = ((bits[i >> 6] >> (i & 63u)) & 1u) != 0 ? p : 0;
+    degree[i] = static_cast<std::uint8_t>(p);
+    if (p >= 1 && p <= max_degree) {
+      weight[p - 1] += w[i];
     }
   }
 }
@@ -540,28 +506,30 @@ __attribute__((noinline)) double weights_portable(const double* x, const double*
 }
 SB_EXPANSION_AVX512 void degrees_avx512(const std::uint64_t* bits, std::size_t n,
                                         const double* w, const double* rr, const double* rho2,
-                                        int max_degree, std::uint8_t* const* masks,
-                                        double* weight) {
-  degrees_body(bits, n, w, rr, rho2, max_degree, masks, weight);
+                                        int max_degree, std::uint8_t* degree, double* weight) {
+  degrees_body(bits, n, w, rr, rho2, max_degree, degree, weight);
 }
 __attribute__((noinline)) void degrees_portable(const std::uint64_t* bits, std::size_t n,
                                                 const double* w, const double* rr,
                                                 const double* rho2, int max_degree,
-                                                std::uint8_t* const* masks, double* weight) {
-  degrees_body(bits, n, w, rr, rho2, max_degree, masks, weight);
+                                                std::uint8_t* degree, double* weight) {
+  degrees_body(bits, n, w, rr, rho2, max_degree, degree, weight);
 }
 
 }  // namespace
 
-double choose_degrees(const double* x, const double* y, const double* z, const double* t,
-                      const std::uint64_t* bits, std::size_t n, const Eigen::Vector3d& centre,
-                      double radius, double budget, int max_degree, std::uint64_t* const* masks,
-                      double* weight) {
+std::size_t LocalExpansion::expand(const double* x, const double* y, const double* z,
+                                   const double* t, const std::uint64_t* bits, std::size_t n,
+                                   const Eigen::Vector3d& centre, double radius, double budget,
+                                   int max_degree, std::uint64_t* direct, double* part) {
   max_degree = std::clamp(max_degree, 1, kMaxDeg);
+  reset(centre, radius);
   thread_local std::vector<double> w;
   thread_local std::vector<double> rr;
+  thread_local std::vector<std::uint8_t> degree;
   w.resize(n);
   rr.resize(n);
+  degree.resize(n);
   const double c[3] = {centre.x(), centre.y(), centre.z()};
   const bool fast = use_avx512();
   const double total = (fast ? weights_avx512 : weights_portable)(x, y, z, t, bits, n, c,
@@ -574,21 +542,63 @@ double choose_degrees(const double* x, const double* y, const double* z, const d
   } else {
     std::fill(rho2.begin(), rho2.begin() + max_degree, -1.0);  // nothing is expanded
   }
-  // The masks as bytes (little-endian: byte k of a word holds bits 8k to 8k + 7), zero past the
-  // last metaball.
-  const std::size_t words = (n + 63) / 64;
-  std::array<std::uint8_t*, kMaxDeg + 1> bytes{};
-  for (int d = 0; d <= max_degree; ++d) {
-    std::fill(masks[d], masks[d] + words, std::uint64_t{0});
-    bytes[static_cast<std::size_t>(d)] = reinterpret_cast<std::uint8_t*>(masks[d]);
-  }
-  static_assert(std::endian::native == std::endian::little);
-  std::array<double, kMaxDeg> part{};
+  std::array<double, kMaxDeg> weight{};
   (fast ? degrees_avx512 : degrees_portable)(bits, n, w.data(), rr.data(), rho2.data(),
-                                             max_degree, bytes.data(), part.data());
-  std::copy(part.begin(), part.begin() + max_degree, weight);
+                                             max_degree, degree.data(), weight.data());
   // (1 + 1e-12): the thresholds' own rounding.
-  return total > 0.0 ? budget / total * (1.0 + 1e-12) : 0.0;
+  const double eps = total > 0.0 ? budget / total * (1.0 + 1e-12) : 0.0;
+  for (int d = 0; d < max_degree; ++d) {
+    part[d] = eps * weight[static_cast<std::size_t>(d)];
+  }
+  // Each metaball into its degree's groups of 8 (x[8], y[8], z[8], t[8]) without branches:
+  // buffer 0 takes the metaballs not in bits and buffer max_degree + 1 the direct ones, unread.
+  thread_local std::array<std::vector<double>, kMaxDeg + 2> groups;
+  const std::size_t capacity = 32 * (n / 8 + 1);
+  for (int d = 0; d <= max_degree + 1; ++d) {
+    groups[static_cast<std::size_t>(d)].resize(capacity);
+  }
+  std::array<double*, kMaxDeg + 2> buf{};
+  for (int d = 0; d <= max_degree + 1; ++d) {
+    buf[static_cast<std::size_t>(d)] = groups[static_cast<std::size_t>(d)].data();
+  }
+  std::array<std::size_t, kMaxDeg + 2> count{};
+  const std::size_t words = (n + 63) / 64;
+  std::fill(direct, direct + words, std::uint64_t{0});
+  const auto last = static_cast<std::uint8_t>(max_degree + 1);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint8_t d = degree[i];
+    const std::size_t k = count[d]++;
+    double* q = buf[d] + 32 * (k / 8) + k % 8;
+    q[0] = x[i];
+    q[8] = y[i];
+    q[16] = z[i];
+    q[24] = t[i];
+    direct[i >> 6] |= static_cast<std::uint64_t>(d == last) << (i & 63u);
+  }
+  static constexpr auto fast_build = avx512_table(std::make_integer_sequence<int, kMaxDeg>{});
+  static constexpr auto slow_build = portable_table(std::make_integer_sequence<int, kMaxDeg>{});
+  const double b[3] = {centre.x(), centre.y(), centre.z()};
+  for (int d = 1; d <= max_degree; ++d) {
+    const std::size_t k = count[static_cast<std::size_t>(d)];
+    if (k == 0) {
+      continue;
+    }
+    double* g = buf[static_cast<std::size_t>(d)];
+    for (std::size_t e = k; e % 8 != 0; ++e) {  // the last group's unused lanes: influence 0
+      double* q = g + 32 * (e / 8) + e % 8;
+      q[0] = b[0] + 2.0 * radius;
+      q[8] = b[1];
+      q[16] = b[2];
+      q[24] = 0.0;
+    }
+    const std::size_t groups_d = (k + 7) / 8;
+    (fast ? fast_build : slow_build)[static_cast<std::size_t>(d - 1)](g, groups_d, b, radius_,
+                                                                     coef_.data());
+    degree_ = std::max(degree_, d);
+    groups_ += groups_d;
+  }
+  finish();
+  return count[last];
 }
 
 double remainder_scale(double rho_ratio, int degree) {

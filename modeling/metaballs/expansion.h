@@ -47,10 +47,18 @@ class LocalExpansion {
   // after the last add() and before add_gradients().
   void add(int degree, const double* x, const double* y, const double* z, const double* t,
            const std::uint32_t* idx, std::size_t n);
-  // The same for the metaballs whose bit is set in `bits` (bit i of word i / 64, n metaballs).
-  void add(int degree, const double* x, const double* y, const double* z, const double* t,
-           const std::uint64_t* bits, std::size_t n);
   void finish();
+  // The whole expansion of the n metaballs (arrays x, y, z, t) whose bit is set in `bits` (bit i
+  // of word i / 64) about (centre, radius): each to the lowest degree up to max_degree whose
+  // remainder is at most eps T / D, eps = budget / (their sum of T / D); those needing more (or
+  // with rho > kMaxRho) are left out, their bits set in `direct` ((n + 63) / 64 words). Resets
+  // and finishes the expansion. part[p - 1] (p = 1..max_degree) receives the bound of degree p's
+  // remainders, eps times their T / D (all together at most budget). Returns how many it left
+  // out (all of them, with an empty expansion, when their T / D sum to 0).
+  std::size_t expand(const double* x, const double* y, const double* z, const double* t,
+                     const std::uint64_t* bits, std::size_t n, const Eigen::Vector3d& centre,
+                     double radius, double budget, int max_degree, std::uint64_t* direct,
+                     double* part);
   // out[i] += the expansion at (x[i], y[i], z[i]) (points within `radius` of the centre).
   void add_values(std::size_t n, const double* x, const double* y, const double* z,
                   double* out) const;
@@ -83,19 +91,6 @@ class LocalExpansion {
   std::vector<double> coef_;  // coefficient_count(kMaxDegree), graded order (expansion.cpp)
   std::vector<double> grad_;  // derivative coefficients, made by finish()
 };
-
-// For the n metaballs (arrays x, y, z, t) whose bit is set in `bits` (bit i of word i / 64): the
-// lowest degree p in 1..max_degree whose remainder about (centre, radius) is at most eps T / D,
-// with eps = budget / (the sum of their T / D); none where no degree up to max_degree is (or
-// rho > kMaxRho): those are summed directly. masks[p - 1] (p = 1..max_degree + 1, each
-// (n + 63) / 64 words) receives the bits of the metaballs of degree p, masks[max_degree] those
-// summed directly, weight[p - 1] the sum of T / D of those of degree p. Returns eps (0, with every
-// metaball direct, when the sum of T / D is 0): the remainder of all those expanded is at most
-// eps times the sum of weight, at most budget.
-double choose_degrees(const double* x, const double* y, const double* z, const double* t,
-                      const std::uint64_t* bits, std::size_t n, const Eigen::Vector3d& centre,
-                      double radius, double budget, int max_degree, std::uint64_t* const* masks,
-                      double* weight);
 
 // A remainder of degree `degree` at a point s from the centre, s / radius = rho_ratio, against
 // the bound for the whole radius: at most this factor times it (rho <= kMaxRho).

@@ -3322,36 +3322,19 @@ bool Polygoniser::State::build_expansion(std::size_t b, std::size_t count, std::
   const double* cy = cx + nb;
   const double* cz = cy + nb;
   const double* ct = cz + nb;
-  // The mid metaballs of each degree, and those summed directly (max_degree + 1), as bitmasks.
-  const std::size_t words = (nb + 63) / 64;
-  thread_local std::vector<std::uint64_t> masks;
-  masks.resize(static_cast<std::size_t>(max_degree) * words);
-  blk.direct_bits.resize(words);
-  std::array<std::uint64_t*, kExpansionMaxDegree + 1> mask{};
-  for (int p = 0; p < max_degree; ++p) {
-    mask[static_cast<std::size_t>(p)] = masks.data() + static_cast<std::size_t>(p) * words;
+  // The mid metaballs expanded, those left out summed directly (direct_bits).
+  blk.direct_bits.resize((nb + 63) / 64);
+  blk.expansion_part.fill(0.0);
+  blk.direct_count =
+      blk.expansion.expand(cx, cy, cz, ct, blk.mid_bits.data(), nb, centre, radius, budget,
+                           max_degree, blk.direct_bits.data(), blk.expansion_part.data());
+  if (blk.direct_count == count || blk.expansion.empty()) {
+    return false;  // nothing expanded
   }
-  mask[static_cast<std::size_t>(max_degree)] = blk.direct_bits.data();
-  std::array<double, kExpansionMaxDegree> weight{};
-  const double eps = choose_degrees(cx, cy, cz, ct, blk.mid_bits.data(), nb, centre, radius,
-                                    budget, max_degree, mask.data(), weight.data());
   double bound = 0.0;
-  for (int p = 0; p < kExpansionMaxDegree; ++p) {
-    blk.expansion_part[static_cast<std::size_t>(p)] = eps * weight[static_cast<std::size_t>(p)];
-    bound += blk.expansion_part[static_cast<std::size_t>(p)];
+  for (const double part : blk.expansion_part) {
+    bound += part;
   }
-  blk.direct_count = 0;
-  for (const auto word : blk.direct_bits) {
-    blk.direct_count += static_cast<std::size_t>(std::popcount(word));
-  }
-  if (blk.direct_count == count) {
-    return false;  // nothing to expand
-  }
-  blk.expansion.reset(centre, radius);
-  for (int p = 1; p <= max_degree; ++p) {
-    blk.expansion.add(p, cx, cy, cz, ct, mask[static_cast<std::size_t>(p - 1)], nb);
-  }
-  blk.expansion.finish();
   blk.expansion_bound = bound + blk.expansion.rounding_bound();
   blk.expansion_valid = true;
   blk.evaluations += count - blk.direct_count;

@@ -808,10 +808,10 @@ TEST(MetaballPolygonise, UpdatesWithLocalExpansionsMatchAFreshRun) {
 }
 
 TEST(MetaballLocalExpansion, StaysWithinItsBoundOfTheDirectSum) {
-  // Metaballs around a box of targets, their degrees chosen for a budget: at points within the
-  // radius the expansion is within its bound of the direct sum (and within the smaller bound
-  // of a point nearer the centre), its gradient close to the exact one; the portable code gives
-  // the same values as the vectorised one to rounding.
+  // Metaballs around a box of targets expanded within a budget: the nearest are left out, and at
+  // points within the radius the expansion is within its bound of the sum of the others (and
+  // within the smaller bound of a point nearer the centre), its gradient close to the exact one;
+  // the portable code makes the same choices and gives the same values to rounding.
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> pos(0.0, 60.0);
   std::uniform_real_distribution<double> infl(1.5, 3.0);
@@ -833,56 +833,49 @@ TEST(MetaballLocalExpansion, StaysWithinItsBoundOfTheDirectSum) {
   const std::size_t words = (n + 63) / 64;
   std::vector<std::uint64_t> all(words, ~std::uint64_t{0});
   all.back() = (std::uint64_t{1} << (n % 64)) - 1;
-  std::vector<std::uint64_t> masks((max_degree + 1) * words);
-  std::vector<std::uint64_t*> mask;
-  for (int p = 0; p <= max_degree; ++p) {
-    mask.push_back(masks.data() + static_cast<std::size_t>(p) * words);
-  }
-  std::array<double, max_degree> weight{};
+  all[3] &= ~std::uint64_t{0xF0};  // four metaballs not taking part at all
   const double budget = 1e-4;
-  const double eps = mb::choose_degrees(x, y, z, t, all.data(), n, centre, radius, budget,
-                                        max_degree, mask.data(), weight.data());
-  ASSERT_GT(eps, 0.0);
+  std::vector<std::uint64_t> direct(words);
+  std::vector<std::uint64_t> direct_portable(words);
+  std::array<double, max_degree> part{};
+  std::array<double, max_degree> part_portable{};
+  const bool cpu = mb::LocalExpansion::vectorised();
+  mb::LocalExpansion fast;
+  mb::LocalExpansion::set_vectorised(true);
+  const std::size_t left = fast.expand(x, y, z, t, all.data(), n, centre, radius, budget,
+                                       max_degree, direct.data(), part.data());
+  mb::LocalExpansion portable;
+  mb::LocalExpansion::set_vectorised(false);
+  const std::size_t left_portable =
+      portable.expand(x, y, z, t, all.data(), n, centre, radius, budget, max_degree,
+                      direct_portable.data(), part_portable.data());
+  mb::LocalExpansion::set_vectorised(cpu);
+  EXPECT_EQ(left, left_portable);
+  EXPECT_EQ(direct, direct_portable);
   double bound = 0.0;
-  for (const double w : weight) {
-    bound += eps * w;
+  for (const double p : part) {
+    bound += p;
   }
   EXPECT_LE(bound, budget * (1.0 + 1e-9));
-  // Every metaball in exactly one mask; the expanded ones' bounds within eps T / D.
-  std::vector<int> degree(n, -1);
-  for (int p = 0; p <= max_degree; ++p) {
-    for (std::size_t i = 0; i < n; ++i) {
-      if (((mask[static_cast<std::size_t>(p)][i >> 6] >> (i & 63u)) & 1u) != 0) {
-        EXPECT_EQ(degree[i], -1) << i;
-        degree[i] = p + 1;
-      }
-    }
-  }
-  std::size_t expanded = 0;
+  EXPECT_GT(bound, 0.0);
+  // Left out: the nearest (rho > kMaxRho among them), only metaballs that take part.
+  std::size_t counted = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    ASSERT_GE(degree[i], 1) << i;
-    if (degree[i] <= max_degree) {
-      ++expanded;
-      const double d2 = (centre - Eigen::Vector3d(x[i], y[i], z[i])).squaredNorm();
-      EXPECT_LE(mb::LocalExpansion::remainder_bound(t[i], d2, radius, degree[i]),
-                eps * t[i] / (1.0 + d2) * (1.0 + 1e-9));
+    const bool out = ((direct[i >> 6] >> (i & 63u)) & 1u) != 0;
+    const bool in = ((all[i >> 6] >> (i & 63u)) & 1u) != 0;
+    EXPECT_TRUE(in || !out) << i;
+    counted += out ? 1 : 0;
+    const double d2 = (centre - Eigen::Vector3d(x[i], y[i], z[i])).squaredNorm();
+    if (in && radius * radius > 0.64 * (1.0 + d2)) {
+      EXPECT_TRUE(out) << i;
     }
   }
-  EXPECT_GT(expanded, n / 2);
-  const auto build = [&](bool vectorised) {
-    mb::LocalExpansion::set_vectorised(vectorised);
-    mb::LocalExpansion e;
-    e.reset(centre, radius);
-    for (int p = 1; p <= max_degree; ++p) {
-      e.add(p, x, y, z, t, mask[static_cast<std::size_t>(p - 1)], n);
-    }
-    e.finish();
-    return e;
+  EXPECT_EQ(counted, left);
+  EXPECT_GT(left, 0u);
+  EXPECT_LT(left, n / 2);
+  const auto expanded = [&](std::size_t i) {
+    return ((all[i >> 6] >> (i & 63u)) & 1u) != 0 && ((direct[i >> 6] >> (i & 63u)) & 1u) == 0;
   };
-  const bool cpu = mb::LocalExpansion::vectorised();
-  const auto fast = build(true);
-  const auto portable = build(false);
-  mb::LocalExpansion::set_vectorised(cpu);
   std::normal_distribution<double> dir(0.0, 1.0);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   const std::size_t points = 300;
@@ -907,7 +900,7 @@ TEST(MetaballLocalExpansion, StaysWithinItsBoundOfTheDirectSum) {
     double exact = 0.0;
     Eigen::Vector3d g = Eigen::Vector3d::Zero();
     for (std::size_t i = 0; i < n; ++i) {
-      if (degree[i] > max_degree) {
+      if (!expanded(i)) {
         continue;
       }
       const Eigen::Vector3d dd = q - Eigen::Vector3d(x[i], y[i], z[i]);
@@ -918,7 +911,7 @@ TEST(MetaballLocalExpansion, StaysWithinItsBoundOfTheDirectSum) {
     const double ratio = (q - centre).norm() / radius;
     double near_bound = fast.rounding_bound();
     for (int p = 1; p <= max_degree; ++p) {
-      near_bound += eps * weight[static_cast<std::size_t>(p - 1)] * mb::remainder_scale(ratio, p);
+      near_bound += part[static_cast<std::size_t>(p - 1)] * mb::remainder_scale(ratio, p);
     }
     EXPECT_LE(std::abs(value[k] - exact), bound + fast.rounding_bound()) << k;
     EXPECT_LE(std::abs(value[k] - exact), near_bound) << k;
