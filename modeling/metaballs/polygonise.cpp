@@ -2079,18 +2079,13 @@ struct Block {
     }
   }
   std::array<double, 8> mid_far{};
-  // Local expansion (expansion.h) of the mid metaballs that are not summed directly, made when
-  // the block was evaluated with enough strict points for it to pay (polygonise.h, "Local
-  // expansions"); valid while corrections_valid() holds. The directly summed mid metaballs as a
-  // bitmask like mid_bits, and the expansion's bound (remainder and rounding).
+  // Whether the block's strict values and vertex gradients use its local expansion (kept in
+  // State::block_expansions, polygonise.h "local expansions"): made when the block was evaluated
+  // with enough strict points for it to pay, valid while corrections_valid() holds.
+  // expansion_bound: that expansion's bound (remainder and rounding) in its strict values, 0
+  // without one.
   bool expansion_valid = false;
-  LocalExpansion expansion;
-  std::vector<std::uint64_t> direct_bits;
-  std::size_t direct_count = 0;
   double expansion_bound = 0.0;
-  // The remainder's parts by degree (eps times the expanded T / D of each degree), for the
-  // smaller bound of a point nearer the centre (strict_point_bound); kept with the values.
-  std::array<double, 6> expansion_part{};
   double loose_bound = 0.0;  // bound of a loose value's error when computed
   double sign_margin = std::numeric_limits<double>::infinity();  // min |A - K| - loose_bound
   double loose_vmax = 0.0;   // largest |A|, for the rounding bound
@@ -2129,6 +2124,17 @@ struct Block {
   std::uint64_t evaluations = 0;
 };
 
+// A block's local expansion and what goes with it, kept apart from the blocks (most have none):
+// the directly summed mid metaballs as a bitmask like mid_bits, and the remainder's parts by
+// degree (eps times the expanded T / D of each degree) for the smaller bound of a point nearer
+// the centre (strict_point_bound).
+struct BlockExpansion {
+  LocalExpansion expansion;
+  std::vector<std::uint64_t> direct_bits;
+  std::size_t direct_count = 0;
+  std::array<double, 6> part{};
+};
+
 }  // namespace
 
 struct Polygoniser::State {
@@ -2160,6 +2166,7 @@ struct Polygoniser::State {
     std::unique_ptr<float[]> values;
     std::size_t capacity = 0;
     std::vector<Block> blocks;
+    std::vector<BlockExpansion> expansions;
     Spare() = default;
     Spare(const Spare&) = delete;
     Spare& operator=(const Spare&) = delete;
@@ -2178,6 +2185,7 @@ struct Polygoniser::State {
       kept.values = std::move(values);
       kept.capacity = values_capacity;
       kept.blocks = std::move(blocks);
+      kept.expansions = std::move(block_expansions);
     }
   }
   State() = default;
@@ -2189,6 +2197,7 @@ struct Polygoniser::State {
   // the influences: for append_balls_avx512.
   std::vector<float> ball_split;
   std::vector<Block> blocks;
+  std::vector<BlockExpansion> block_expansions;  // by block index
   double tol = 0.0;
   double margin = 0.0;
   IsoSurface surface;
@@ -2274,9 +2283,13 @@ struct Polygoniser::State {
       kept.capacity = 0;
       blocks = std::move(kept.blocks);
       kept.blocks.clear();
+      block_expansions = std::move(kept.expansions);
+      kept.expansions.clear();
     }
-    // Assigned over the blocks there are, their lists keep their storage.
+    // Assigned over the blocks there are, their lists keep their storage. The expansions are
+    // only resized: a block's is read only once the block made it (expansion_bound, _valid).
     blocks.assign(static_cast<std::size_t>(nblocks.prod()), Block{});
+    block_expansions.resize(blocks.size());
     if (values_capacity < points) {
       values = std::make_unique_for_overwrite<float[]>(points);
       values_capacity = points;
@@ -2356,7 +2369,7 @@ struct Polygoniser::State {
   std::size_t mid_ball_soa(std::size_t b, std::vector<float>& soa) const;
   // The error bound of a strict value block b holds at x (its approx_bound, less where a local
   // expansion's remainder is smaller there than at its radius).
-  double strict_point_bound(const Block& blk, const Eigen::Vector3d& x) const;
+  double strict_point_bound(std::size_t b, const Eigen::Vector3d& x) const;
   // Whether block b's strict values and gradients use its local expansion.
   bool uses_expansion(std::size_t b) const;
   // Makes block b's local expansion from its `count` mid metaballs (mid_bits) when that pays for
@@ -3059,8 +3072,9 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     blk.mid_vmax =
         mid_correction(b, mid_soa.data(), mid_np, uncertain.data(), uncertain.size(), corr.data());
     blk.evaluations +=
-        uncertain.size() * ((blk.expansion_valid ? blk.direct_count : blk.mid_ball_count) +
-                            blk.mid_lines.size());
+        uncertain.size() *
+        ((blk.expansion_valid ? block_expansions[b].direct_count : blk.mid_ball_count) +
+         blk.mid_lines.size());
     for (std::size_t q = 0; q < uncertain.size(); ++q) {
       double& x = v[uncertain[q]];
       x += corr[q];
@@ -3143,14 +3157,15 @@ std::size_t Polygoniser::State::mid_ball_soa(std::size_t b, std::vector<float>& 
   const Box box = owned_box(block_coords(b));
   // With a local expansion, only the mid metaballs summed directly.
   const bool expanded = uses_expansion(b);
-  const std::size_t nb = expanded ? blk.direct_count : blk.mid_ball_count;
+  const std::size_t nb = expanded ? block_expansions[b].direct_count : blk.mid_ball_count;
   const std::size_t np = (nb + 15) / 16 * 16;
   soa.resize(4 * np + 16);  // 16 to spare for append_balls
   if (nb > 0) {
     float* const arrays[4] = {soa.data(), soa.data() + np, soa.data() + 2 * np,
                               soa.data() + 3 * np};
     append_balls(ball_soa.data(), ball_split.data(), model.balls.size(),
-                 (expanded ? blk.direct_bits : blk.mid_bits).data(), box.lo, arrays, 0);
+                 (expanded ? block_expansions[b].direct_bits : blk.mid_bits).data(), box.lo, arrays,
+                 0);
     for (float* a : arrays) {
       std::fill(a + nb, a + np, 0.0f);
     }
@@ -3205,7 +3220,8 @@ double Polygoniser::State::mid_correction(std::size_t b, const float* soa, std::
       xyz[2 * count + q] = p.z();
     }
     expanded.assign(count, 0.0);
-    blk.expansion.add_values(count, xyz.data(), xyz.data() + count, xyz.data() + 2 * count,
+    block_expansions[b].expansion.add_values(count, xyz.data(), xyz.data() + count,
+                                       xyz.data() + 2 * count,
                              expanded.data());
   }
   double mid_max = 0.0;
@@ -3269,7 +3285,8 @@ void Polygoniser::State::corner_sums(const Box& box, const std::uint32_t* balls,
   }
 }
 
-double Polygoniser::State::strict_point_bound(const Block& blk, const Eigen::Vector3d& x) const {
+double Polygoniser::State::strict_point_bound(std::size_t b, const Eigen::Vector3d& x) const {
+  const auto& blk = blocks[b];
   if (!(blk.expansion_bound > 0.0)) {
     return blk.approx_bound;
   }
@@ -3282,12 +3299,13 @@ double Polygoniser::State::strict_point_bound(const Block& blk, const Eigen::Vec
     }
     return f;
   }();
+  const auto& ex = block_expansions[b];
   const double ratio =
-      std::min(1.0, (x - blk.expansion.centre()).norm() / blk.expansion.radius());
+      std::min(1.0, (x - ex.expansion.centre()).norm() / ex.expansion.radius());
   double power = ratio * ratio;
-  double part = blk.expansion.rounding_bound();
+  double part = ex.expansion.rounding_bound();
   for (std::size_t p = 0; p < kExpansionMaxDegree; ++p) {
-    part += blk.expansion_part[p] * std::min(1.0, factor[p] * power);
+    part += ex.part[p] * std::min(1.0, factor[p] * power);
     power *= ratio;
   }
   return blk.approx_bound - blk.expansion_bound + std::min(part, blk.expansion_bound);
@@ -3323,21 +3341,21 @@ bool Polygoniser::State::build_expansion(std::size_t b, std::size_t count, std::
   const double* cz = cy + nb;
   const double* ct = cz + nb;
   // The mid metaballs expanded, those left out summed directly (direct_bits).
-  blk.direct_bits.resize((nb + 63) / 64);
-  blk.expansion_part.fill(0.0);
-  blk.direct_count =
-      blk.expansion.expand(cx, cy, cz, ct, blk.mid_bits.data(), nb, centre, radius, budget,
-                           max_degree, blk.direct_bits.data(), blk.expansion_part.data());
-  if (blk.direct_count == count || blk.expansion.empty()) {
+  auto& ex = block_expansions[b];
+  ex.direct_bits.resize((nb + 63) / 64);
+  ex.part.fill(0.0);
+  ex.direct_count = ex.expansion.expand(cx, cy, cz, ct, blk.mid_bits.data(), nb, centre, radius,
+                                        budget, max_degree, ex.direct_bits.data(), ex.part.data());
+  if (ex.direct_count == count || ex.expansion.empty()) {
     return false;  // nothing expanded
   }
   double bound = 0.0;
-  for (const double part : blk.expansion_part) {
+  for (const double part : ex.part) {
     bound += part;
   }
-  blk.expansion_bound = bound + blk.expansion.rounding_bound();
+  blk.expansion_bound = bound + ex.expansion.rounding_bound();
   blk.expansion_valid = true;
-  blk.evaluations += count - blk.direct_count;
+  blk.evaluations += count - ex.direct_count;
   return true;
 }
 
@@ -3506,7 +3524,8 @@ bool Polygoniser::State::upgrade_crossings(std::size_t b) {
     blk.evaluations = 0;
   }
   blk.evaluations +=
-      pts.size() * ((expanded ? blk.direct_count : blk.mid_ball_count) + blk.mid_lines.size());
+      pts.size() * ((expanded ? block_expansions[b].direct_count : blk.mid_ball_count) +
+                    blk.mid_lines.size());
   blk.values_changed = true;
   return true;
 }
@@ -3728,7 +3747,7 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
     bool in0;
     double bound;  // of the two values' errors
     double delta;  // |v1 - v0|
-    const Block* far_block;  // the one holding the edge's far end
+    std::size_t far_block;  // the one holding the edge's far end
   };
   thread_local std::vector<Crossing> crossings;
   crossings.clear();
@@ -3741,12 +3760,12 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
   sign_cube(bc, sc);
   // The + neighbour along each axis, which holds an edge's far end when it crosses the block's
   // face (read only then: the neighbour exists and is needed), for the bound of that value.
-  std::array<const Block*, 3> next{};
+  std::array<std::size_t, 3> next{};
   for (int a = 0; a < 3; ++a) {
     Eigen::Vector3i nc = bc;
     nc[a] += 1;
     if (nc[a] < nblocks[a]) {
-      next[static_cast<std::size_t>(a)] = &blocks[block_index(nc.x(), nc.y(), nc.z())];
+      next[static_cast<std::size_t>(a)] = block_index(nc.x(), nc.y(), nc.z());
     }
   }
   const unsigned own_x = (1u << n.x()) - 1u;
@@ -3777,14 +3796,14 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
           const Eigen::Vector3d p0 = grid.point(p.x(), p.y(), p.z());
           Eigen::Vector3d p1 = p0;
           p1[dir] += h;
-          const Block* q_block = q[dir] % kB == 0 ? next[static_cast<std::size_t>(dir)] : &blk;
+          const std::size_t q_block = q[dir] % kB == 0 ? next[static_cast<std::size_t>(dir)] : b;
           Eigen::Vector3d pos = p0;
           pos[dir] += (k_iso - v0) / (v1 - v0) * h;
           const std::size_t pi = point_index(p.x(), p.y(), p.z());
           crossings.push_back({p0, dir, 3 * (i + kB * (j + kB * k)) + dir,
                                3 * static_cast<std::uint64_t>(pi) +
                                    static_cast<std::uint64_t>(dir),
-                               in0, std::max(blk.approx_bound, q_block->approx_bound),
+                               in0, std::max(blk.approx_bound, blocks[q_block].approx_bound),
                                std::abs(v1 - v0), q_block});
           tpos.push_back(pos);
         }
@@ -3810,12 +3829,12 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
     double delta = cr.delta;
     if (!brute && !(edge_displacement_bound(bound, delta) <=
                     kRefineFraction * options.max_error_cells) &&
-        (blk.expansion_bound > 0.0 || cr.far_block->expansion_bound > 0.0)) {
+        (blk.expansion_bound > 0.0 || blocks[cr.far_block].expansion_bound > 0.0)) {
       // Too large with the blocks' bounds: the ends' own, smaller where a local expansion's
       // remainder is (nearer its centre).
       Eigen::Vector3d p1 = cr.p0;
       p1[cr.dir] += h;
-      bound = std::max(strict_point_bound(blk, cr.p0), strict_point_bound(*cr.far_block, p1));
+      bound = std::max(strict_point_bound(b, cr.p0), strict_point_bound(cr.far_block, p1));
     }
     if (!brute && !(edge_displacement_bound(bound, delta) <=
                     kRefineFraction * options.max_error_cells)) {
@@ -3874,7 +3893,7 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
   // mid ones first (append_balls may write past their end), then the loose near ones. With a
   // local expansion, only the mid ones it leaves out, and the expansion's gradient added below.
   const bool expanded = uses_expansion(b);
-  const std::size_t mid_direct = expanded ? blk.direct_count : blk.mid_ball_count;
+  const std::size_t mid_direct = expanded ? block_expansions[b].direct_count : blk.mid_ball_count;
   const std::size_t nb = blk.near_balls.size() + mid_direct;
   thread_local std::vector<float> soa;
   soa.resize(4 * nb + 16);
@@ -3892,7 +3911,8 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
     float* const arrays[4] = {soa.data(), soa.data() + nb, soa.data() + 2 * nb,
                               soa.data() + 3 * nb};
     i = append_balls(ball_soa.data(), ball_split.data(), model.balls.size(),
-                     (expanded ? blk.direct_bits : blk.mid_bits).data(), box.lo, arrays, 0);
+                     (expanded ? block_expansions[b].direct_bits : blk.mid_bits).data(), box.lo,
+                     arrays, 0);
   }
   thread_local std::vector<double> expanded_grad;
   if (expanded) {
@@ -3905,7 +3925,8 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
       xyz[2 * count + v] = pos[v].z();
     }
     expanded_grad.assign(3 * count, 0.0);
-    blk.expansion.add_gradients(count, xyz.data(), xyz.data() + count, xyz.data() + 2 * count,
+    block_expansions[b].expansion.add_gradients(count, xyz.data(), xyz.data() + count,
+                                          xyz.data() + 2 * count,
                                 expanded_grad.data());
   }
   for (const auto idx : blk.near_balls) {

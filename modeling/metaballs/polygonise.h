@@ -305,7 +305,9 @@ struct PolygoniseStats {
   std::size_t blocks_recomputed = 0; // blocks evaluated by the last call
   std::size_t blocks_delta_updated = 0;  // of those, updated by adding a changed primitive's change
   std::size_t blocks_expanded = 0;  // blocks whose strict values came through a local expansion
-  std::uint64_t kernel_evaluations = 0;  // primitive-point evaluations by the last call
+  // Primitive-point evaluations by the last call (a metaball in a block's local expansion counts
+  // once for the block).
+  std::uint64_t kernel_evaluations = 0;
   double field_tolerance = 0.0;          // the bound the fast path was asked to keep
   double max_field_error_bound = 0.0;    // largest bound of any grid value's error used
   double max_displacement_bound_cells = 0.0;  // max over vertices of bound / |grad f| / h
