@@ -1,14 +1,19 @@
 // Polygonisation of a metaball field by marching cubes (seed 003, section 3.1), with interval
 // culling, two passes per block (loose values for the signs, strict ones where values matter),
 // vectorised sums, exact placement of the vertices whose bound is too large and incremental
-// updates. Against the issue's speed goals (2 ms for 100 primitives at 64^3, 16 ms for 1000 at
-// 128^3, on 2 cores): three runs of `sculptbench --json bench --only metaballs` on the 2-core
-// Zen 5 machine of the second session of 2026-12-23 gave 100 at 64^3 in 1.79 to 1.84 ms (about
-// 11x the brute force of the same run), 1000 at 128^3 in 24.7 to 25.4 ms (about 47x), moving one
-// of those 1000 in 2.45 to 2.54 ms, every vertex within 0.00036 and 0.00065 cells of the
-// brute-force surface. The first is met there; the second is 1.55 times too slow (see "Why 16
-// ms" below). With the AVX-512 paths turned off (an AVX2 CPU), the best runs were 1.93 and 41.7
-// ms. That session's changes, in paired runs against the code before each (two threads, 1000 at
+// updates, and local (Taylor) expansions of the many metaballs between near and far in blocks
+// the surface crosses densely. Against the issue's speed goals (2 ms for 100 primitives at
+// 64^3, 16 ms for 1000 at 128^3, on 2 cores): three runs of `sculptbench --json bench --only
+// metaballs` on the 2-core Zen 5 machine of the third session of 2026-12-23, alternating with the
+// session's starting build, gave 100 at 64^3 in 1.80 to 1.82 ms (1.77 to 1.82 before; about 11x
+// the brute force of the same run), 1000 at 128^3 in 23.1 to 23.8 ms (24.2 to 24.7 before; about
+// 50x), moving one of those 1000 in 2.38 to 2.41 ms (2.42 to 2.44), every vertex within 0.00036
+// and 0.0001 cells of the brute-force surface. The first goal is met; the second is 1.45 times
+// too slow (see "Why 16 ms" below). In paired runs of that session (minimum of 8 calls, 6 pairs)
+// the local expansions made 1000 at 128^3 0.952 times as long (23.7 -> 22.5 ms; 0.949 on one
+// thread, 0.952 at 256^3) and left 100 at 64^3 (0.991) and moving one metaball as they were.
+// With the AVX-512 paths turned off (an AVX2 CPU, no expansions), the best runs were 1.93 and
+// 41.7 ms, the surfaces the same as before that session to the bit. The second session's changes, in paired runs against the code before each (two threads, 1000 at
 // 128^3 / 100 at 64^3; all together 0.875x / 0.987x, 27.9 -> 24.4 ms in the same run): the
 // paper kernel's block intervals in float with a stated widening, and the superblock pre-pass
 // vectorised, 4.2%; the mid metaballs' corner sums in float from the arrays their strict values
@@ -97,13 +102,15 @@
 //     blocks' bound would have the vertex placed from exact values: at 1000 and 128^3, 130
 //     vertices are, against 904 before. An expansion is used while no mid metaball of its block
 //     has moved since (an update brings such a block up to date by evaluating it again, or sums
-//     directly). At 1000 and 128^3: 497 of 3075 evaluated blocks expanded, 1.03e8 kernel
-//     evaluations instead of 1.60e8, 0.946 times the time in paired runs (two threads, 6 of 6;
-//     0.934 on one, 0.969 at 256^3), 100 at 64^3 and moving one metaball unchanged. Worked out
-//     on that benchmark: a per-block optimal (Lagrangian) choice of degrees would halve the time
-//     of the sums it replaces; a fixed relative bound per block gets part of that at a fraction of
-//     the choosing cost, whose own passes over all the metaballs (weights, degrees, the
-//     coefficients' groups) now take about as long as the expansions' coefficients;
+//     directly). The expansions are kept beside the blocks, taken over with them. At 1000 and
+//     128^3: 497 of 3075 evaluated blocks expanded, 1.03e8 kernel evaluations instead of 1.60e8
+//     (a metaball expanded in a block counted once), the sums at strict points and vertices
+//     about half as long, the expansions' making (three vectorised passes over the metaballs and
+//     the coefficients) taking back about half of that: 0.952 times the time in all. Worked
+//     out on that benchmark (measured costs, per block): an optimal (Lagrangian) choice of
+//     degrees per block would make the sums it replaces 2 times as fast, the fixed relative
+//     bound used 1.6 to 1.8 times, without a search per block; expansions for the vertex
+//     gradients alone, in blocks without one for the values, were slower (1.04x);
 //   - Polygoniser::update keeps each block's values and only brings up to date the blocks whose
 //     field may have changed by more than the remaining tolerance since they were computed. A
 //     block that keeps its values remembers, for each metaball moved since, the state it had then
@@ -171,6 +178,12 @@
 //   - an interpolation-based fast multipole method (Chebyshev nodes on the targets, a hierarchy
 //     of blocks): 4e-5 needs 6 to 7 nodes per axis, 216 to 343 nodes per block against about 120
 //     strict points and vertices per block, and with 1000 sources compressing them gains nothing.
+// Local Taylor expansions per block (third session of 2026-12-23, above) are the one such
+// method that paid, and only 5%: a block the surface crosses holds about 120 strict points and
+// vertices, and a metaball's expansion to the degree its bound needs there (3 to 6, 20 to 84
+// coefficients at 0.125 ns each) costs nearly as much as summing it directly at those targets
+// (0.17 ns each); blocks of 16 cells (4 times the targets) need degrees 6 to 10 for the same
+// bound and gain no more. Finer grids gain more (more targets per block).
 // The sums themselves are what a GPU does well (1.6e8 terms are about a millisecond there).
 // A profile at 1000 and 128^3 on one thread after the second session of 2026-12-23: vertex
 // gradients 16.5%, mid sums at strict points 14%, near sums 5.3%, the mid arrays' gathering 4.1%,
