@@ -13,8 +13,9 @@
 // the local expansions made 1000 at 128^3 0.952 times as long (23.7 -> 22.5 ms; 0.949 on one
 // thread, 0.952 at 256^3) and left 100 at 64^3 (0.991) and moving one metaball as they were.
 // With the AVX-512 paths turned off (an AVX2 CPU, no expansions), the best runs were 1.93 and
-// 41.7 ms, the surfaces the same as before that session to the bit. The second session's changes, in paired runs against the code before each (two threads, 1000 at
-// 128^3 / 100 at 64^3; all together 0.875x / 0.987x, 27.9 -> 24.4 ms in the same run): the
+// 41.7 ms, the surfaces the same as before that session to the bit. The second session's
+// changes, in paired runs against the code before each (two threads, 1000 at 128^3 / 100 at
+// 64^3; all together 0.875x / 0.987x, 27.9 -> 24.4 ms in the same run): the
 // paper kernel's block intervals in float with a stated widening, and the superblock pre-pass
 // vectorised, 4.2%; the mid metaballs' corner sums in float from the arrays their strict values
 // use 1.8%; gathering those arrays from float pairs without compressing stores 3.4%; the grid
