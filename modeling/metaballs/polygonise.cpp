@@ -2110,9 +2110,16 @@ struct Block {
   std::vector<Eigen::Vector3d> vpos;
   std::vector<Eigen::Vector3d> vnorm;
   std::vector<float> vgrad;  // |grad f| at each vertex
-  std::vector<double> vbound;  // bound of the field error its position rests on, when placed
+  // Bound of the field error its position rests on, when placed; negative (or -0) for a vertex
+  // placed from exact values, the field error of which is only the drift since (vertex_stale).
+  std::vector<double> vbound;
   std::vector<double> vdelta;  // |difference| of the two values it was interpolated from
   std::vector<std::uint64_t> vkey;
+  // The drift of the values its edge vertices rest on (vertex_staleness) when they were placed,
+  // and the drift at which the displacement bound of one of them would pass max_error_cells:
+  // past it they are placed again (finish_pass).
+  double vertex_stale = 0.0;
+  double vertex_stale_limit = std::numeric_limits<double>::infinity();
   std::vector<std::uint64_t> tris;  // packed references, 3 per triangle
   std::vector<Eigen::Vector3d> cpos;  // loop-centre vertices of its cells
   std::vector<Eigen::Vector3d> cnorm;
@@ -2370,6 +2377,8 @@ struct Polygoniser::State {
   // The error bound of a strict value block b holds at x (its approx_bound, less where a local
   // expansion's remainder is smaller there than at its radius).
   double strict_point_bound(std::size_t b, const Eigen::Vector3d& x) const;
+  // The largest drift of the values block b's vertices rest on (its own and its + neighbours').
+  double vertex_staleness(std::size_t b) const;
   // Whether block b's strict values and gradients use its local expansion.
   bool uses_expansion(std::size_t b) const;
   // Makes block b's local expansion from its `count` mid metaballs (mid_bits) when that pays for
@@ -3311,6 +3320,21 @@ double Polygoniser::State::strict_point_bound(std::size_t b, const Eigen::Vector
   return blk.approx_bound - blk.expansion_bound + std::min(part, blk.expansion_bound);
 }
 
+double Polygoniser::State::vertex_staleness(std::size_t b) const {
+  double stale = blocks[b].staleness;
+  const Eigen::Vector3i bc = block_coords(b);
+  for (int d = 1; d < 8; ++d) {
+    const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
+    if (nc.x() < nblocks.x() && nc.y() < nblocks.y() && nc.z() < nblocks.z()) {
+      const auto& nb = blocks[block_index(nc.x(), nc.y(), nc.z())];
+      if (nb.needed) {
+        stale = std::max(stale, nb.staleness);
+      }
+    }
+  }
+  return stale;
+}
+
 bool Polygoniser::State::uses_expansion(std::size_t b) const {
   return blocks[b].expansion_valid && corrections_valid(b);
 }
@@ -3820,6 +3844,14 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
   blk.vkey.reserve(nv);
   thread_local std::vector<Eigen::Vector3d> grads;
   block_gradients(b, blk.vpos, grads);
+  // The values' drift so far counts against a vertex placed from them (assemble adds it), and
+  // the drift at which one would pass max_error_cells has them placed again (finish_pass).
+  const double stale = brute ? 0.0 : vertex_staleness(b);
+  blk.vertex_stale = stale;
+  blk.vertex_stale_limit = std::numeric_limits<double>::infinity();
+  // edge_displacement_bound(e, delta) <= max_error_cells while e <= delta m / (1 + 2 m).
+  const double m = options.max_error_cells;
+  const double allowed = m / (1.0 + 2.0 * m);
   for (std::size_t c = 0; c < crossings.size(); ++c) {
     const auto& cr = crossings[c];
     Eigen::Vector3d& pos = blk.vpos[c];
@@ -3827,7 +3859,8 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
     double gn = g.norm();
     double bound = cr.bound;
     double delta = cr.delta;
-    if (!brute && !(edge_displacement_bound(bound, delta) <=
+    bool exact = false;
+    if (!brute && !(edge_displacement_bound(bound + stale, delta) <=
                     kRefineFraction * options.max_error_cells) &&
         (blk.expansion_bound > 0.0 || blocks[cr.far_block].expansion_bound > 0.0)) {
       // Too large with the blocks' bounds: the ends' own, smaller where a local expansion's
@@ -3836,10 +3869,11 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
       p1[cr.dir] += h;
       bound = std::max(strict_point_bound(b, cr.p0), strict_point_bound(cr.far_block, p1));
     }
-    if (!brute && !(edge_displacement_bound(bound, delta) <=
+    if (!brute && !(edge_displacement_bound(bound + stale, delta) <=
                     kRefineFraction * options.max_error_cells)) {
       // The vertex could move by more than the refinement threshold: recompute the edge's ends
       // exactly, as the brute force does, and interpolate those.
+      exact = true;
       Eigen::Vector3d p1 = cr.p0;
       p1[cr.dir] += h;
       const double e0 = exact_field(cr.p0, nullptr);
@@ -3876,9 +3910,11 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
     blk.vlocal.push_back(static_cast<std::uint16_t>(cr.local));  // the loops visit edges in order
     blk.vnorm.push_back(normal);
     blk.vgrad.push_back(static_cast<float>(gn));
-    blk.vbound.push_back(bound);
+    blk.vbound.push_back(exact ? -bound : bound);
     blk.vdelta.push_back(delta);
     blk.vkey.push_back(cr.key);
+    blk.vertex_stale_limit = std::min(
+        blk.vertex_stale_limit, delta * allowed - bound + (exact ? stale : 0.0));
   }
   blk.verts_changed = true;
 }
@@ -4235,18 +4271,10 @@ void Polygoniser::State::assemble() {
       return;
     }
     // A vertex rests on values of this block and its + neighbours: add the largest drift of
-    // theirs since (a conservative bound: the vertex may have been placed after some of it).
-    double stale = blk.staleness;
-    const Eigen::Vector3i bc = block_coords(b);
-    for (int d = 1; d < 8; ++d) {
-      const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
-      if (nc.x() < nblocks.x() && nc.y() < nblocks.y() && nc.z() < nblocks.z()) {
-        const auto& nb = blocks[block_index(nc.x(), nc.y(), nc.z())];
-        if (nb.needed) {
-          stale = std::max(stale, nb.staleness);
-        }
-      }
-    }
+    // theirs since (a conservative bound for a loop centre: it may have been placed after some of
+    // it); for an edge vertex placed from exact values, only the drift since it was.
+    const double stale = vertex_staleness(b);
+    const double since = std::max(0.0, stale - blk.vertex_stale);
     double max_disp = 0.0;
     const std::size_t nv = blk.vpos.size();
     for (std::size_t v = 0; v < nv + blk.cpos.size(); ++v) {
@@ -4262,7 +4290,9 @@ void Polygoniser::State::assemble() {
       const double gn = static_cast<double>(centre ? blk.cgrad[v - nv] : blk.vgrad[v]);
       const double disp =
           centre ? centre_displacement_bound(blk.cbound[v - nv] + stale, gn, h)
-                 : edge_displacement_bound(blk.vbound[v] + stale, blk.vdelta[v]);
+                 : edge_displacement_bound(std::abs(blk.vbound[v]) +
+                                               (std::signbit(blk.vbound[v]) ? since : stale),
+                                           blk.vdelta[v]);
       max_disp = std::max(max_disp, disp);
     }
     block_disp[b] = max_disp;
@@ -4310,7 +4340,8 @@ void Polygoniser::State::finish_pass() {
       }
       continue;
     }
-    bool redo = blk.values_changed || !blk.was_active;
+    bool redo = blk.values_changed || !blk.was_active ||
+                (!brute && vertex_staleness(b) > blk.vertex_stale_limit);
     const Eigen::Vector3i bc = block_coords(b);
     for (int a = 0; a < 3 && !redo; ++a) {
       Eigen::Vector3i nc = bc;

@@ -119,7 +119,12 @@
 //     such metaballs the block is brought up to date). It is brought up to date by adding those
 //     metaballs' exact change (now minus then, in double; one more float rounding, kept in its
 //     bound) when they are all near the block, by evaluating it again otherwise; only the blocks
-//     around those are extracted again.
+//     around those are extracted again, and the blocks whose vertices the drift of the values
+//     they rest on would take past max_error_cells (on edges nearly tangent to the surface a
+//     small drift does: until the third session of 2026-12-23 an update could state 0.0116
+//     cells): a vertex's bound is its values' error when placed plus the drift since they were
+//     computed (since it was placed, for one placed from exact values), and a vertex is placed
+//     from exact values where that sum, with the drift so far, passes half of max_error_cells;
 // With the paper's kernel the far field's curvature (sum of 6T / d^4 over many primitives) keeps
 // the trilinear bound above a 0.01-cell tolerance unless nearly every primitive is "near" (in the
 // 1000-primitive benchmark: 1.3e9 kernel evaluations for 1.2 million points of 2261 active blocks

@@ -799,12 +799,18 @@ TEST(MetaballPolygonise, UpdatesWithLocalExpansionsMatchAFreshRun) {
   const auto& kept = q.update(m);
   EXPECT_FALSE(q.stats().full_rebuild);
   EXPECT_GT(q.stats().blocks_total, q.stats().blocks_recomputed);
-  // (Not the stated bound: after an update it adds the kept blocks' drift to vertices placed
-  // before it, and on edges nearly tangent to the surface that can pass max_error_cells, with
-  // or without expansions; the vertices themselves stay close.)
-  const auto dev = mb::deviation_from_exact(m, q.stats().grid, kept, 2);
-  EXPECT_LT(dev.max_distance_cells, 0.1 * d.max_error_cells);
-  expect_same_surface(kept, mb::polygonise_brute_force(m, d));
+  // The stated bound holds after the update too: vertices on edges nearly tangent to the
+  // surface, whose bound the kept blocks' drift would push past max_error_cells, are placed
+  // again (with or without expansions).
+  expect_matches_brute_force(m, d, kept, q.stats(), mb::polygonise_brute_force(m, d));
+  d.local_expansions = false;
+  mb::Polygoniser r(d);
+  m.balls[321].centre -= Eigen::Vector3d(0.05, 0.02, -0.03);
+  r.update(m);
+  m.balls[321].centre += Eigen::Vector3d(0.05, 0.02, -0.03);
+  const auto& direct = r.update(m);
+  EXPECT_FALSE(r.stats().full_rebuild);
+  expect_matches_brute_force(m, d, direct, r.stats(), mb::polygonise_brute_force(m, d));
 }
 
 TEST(MetaballLocalExpansion, StaysWithinItsBoundOfTheDirectSum) {
