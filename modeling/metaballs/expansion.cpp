@@ -213,6 +213,41 @@ constexpr std::array<EvalFn, sizeof...(P)> eval_table(bool fast, std::integer_se
               : std::array<EvalFn, sizeof...(P)>{eval_portable<P + 1, Outputs>...};
 }
 
+// The remainder's bound relative to T / D: rho^(p+1) (p + 2 - (p + 1) rho) / (1 - rho)^2.
+double relative_remainder(double rho, int degree) {
+  if (!(rho < 1.0)) {
+    return std::numeric_limits<double>::infinity();
+  }
+  const double m = static_cast<double>(degree + 1);
+  return std::pow(rho, m) * (1.0 + m * (1.0 - rho)) / ((1.0 - rho) * (1.0 - rho));
+}
+
+// For each degree p from 1 to max_degree, a rho^2 (at most kMaxRho^2, within 2^-10 kMaxRho of
+// the largest) at which relative_remainder(rho, p) <= eps, and below which it holds; 0 where none
+// is. rho2[p - 1] receives it.
+void rho2_thresholds(double eps, int max_degree, double* rho2) {
+  // relative_remainder increases with rho: per degree, the values at 1024 steps of kMaxRho / 1024,
+  // searched for the last step at or below eps.
+  constexpr int kSteps = 1024;
+  static const auto table = [] {
+    std::vector<double> t(static_cast<std::size_t>(kMaxDeg * (kSteps + 1)));
+    for (int p = 1; p <= kMaxDeg; ++p) {
+      for (int i = 0; i <= kSteps; ++i) {
+        t[static_cast<std::size_t>((p - 1) * (kSteps + 1) + i)] =
+            relative_remainder(LocalExpansion::kMaxRho * i / kSteps, p);
+      }
+    }
+    return t;
+  }();
+  max_degree = std::clamp(max_degree, 0, kMaxDeg);
+  for (int p = 1; p <= max_degree; ++p) {
+    const double* row = table.data() + (p - 1) * (kSteps + 1);
+    const auto it = std::upper_bound(row, row + kSteps + 1, eps);  // first step above eps
+    const auto last = static_cast<int>(it - row) - 1;              // -1: even rho = 0 is above
+    const double rho = last < 0 ? 0.0 : LocalExpansion::kMaxRho * last / kSteps;
+    rho2[p - 1] = rho * rho;
+  }
+}
 bool cpu_avx512() {
 #if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
   static const bool avx512 = __builtin_cpu_supports("avx512f");
@@ -244,40 +279,6 @@ void LocalExpansion::reset(const Eigen::Vector3d& centre, double radius) {
   groups_ = 0;
   coef_.assign(kN, 0.0);
   grad_.resize(3 * kN);  // finish() writes the part in use
-}
-
-void LocalExpansion::add(int degree, const double* x, const double* y, const double* z,
-                         const double* t, const std::uint32_t* idx, std::size_t n) {
-  if (n == 0) {
-    return;
-  }
-  degree = std::clamp(degree, 1, kMaxDegree);
-  // Groups of 8 (x[8], y[8], z[8], t[8]), the last one padded with influence 0.
-  thread_local std::vector<double> groups;
-  const std::size_t count = (n + 7) / 8;
-  groups.resize(32 * count);
-  for (std::size_t i = 0; i < n; ++i) {
-    double* q = groups.data() + 32 * (i / 8) + i % 8;
-    const std::uint32_t k = idx[i];
-    q[0] = x[k];
-    q[8] = y[k];
-    q[16] = z[k];
-    q[24] = t[k];
-  }
-  for (std::size_t i = n; i < 8 * count; ++i) {
-    double* q = groups.data() + 32 * (i / 8) + i % 8;
-    q[0] = centre_.x() + 2.0 * radius_;  // any point: its influence is 0
-    q[8] = centre_.y();
-    q[16] = centre_.z();
-    q[24] = 0.0;
-  }
-  const double b[3] = {centre_.x(), centre_.y(), centre_.z()};
-  static constexpr auto fast = avx512_table(std::make_integer_sequence<int, kMaxDeg>{});
-  static constexpr auto slow = portable_table(std::make_integer_sequence<int, kMaxDeg>{});
-  const auto fn = (use_avx512() ? fast : slow)[static_cast<std::size_t>(degree - 1)];
-  fn(groups.data(), count, b, radius_, coef_.data());
-  degree_ = std::max(degree_, degree);
-  groups_ += count;
 }
 
 void LocalExpansion::finish() {
@@ -350,42 +351,6 @@ void LocalExpansion::add_gradients(std::size_t n, const double* x, const double*
                       });
 }
 
-double LocalExpansion::remainder_bound(double t, double d2, double radius, int degree) {
-  const double d = 1.0 + d2;
-  return t / d * relative_remainder(radius / std::sqrt(d), degree);
-}
-
-double relative_remainder(double rho, int degree) {
-  if (!(rho < 1.0)) {
-    return std::numeric_limits<double>::infinity();
-  }
-  const double m = static_cast<double>(degree + 1);
-  return std::pow(rho, m) * (1.0 + m * (1.0 - rho)) / ((1.0 - rho) * (1.0 - rho));
-}
-
-void rho2_thresholds(double eps, int max_degree, double* rho2) {
-  // relative_remainder increases with rho: per degree, the values at 1024 steps of kMaxRho / 1024,
-  // searched for the last step at or below eps.
-  constexpr int kSteps = 1024;
-  static const auto table = [] {
-    std::vector<double> t(static_cast<std::size_t>(kMaxDeg * (kSteps + 1)));
-    for (int p = 1; p <= kMaxDeg; ++p) {
-      for (int i = 0; i <= kSteps; ++i) {
-        t[static_cast<std::size_t>((p - 1) * (kSteps + 1) + i)] =
-            relative_remainder(LocalExpansion::kMaxRho * i / kSteps, p);
-      }
-    }
-    return t;
-  }();
-  max_degree = std::clamp(max_degree, 0, kMaxDeg);
-  for (int p = 1; p <= max_degree; ++p) {
-    const double* row = table.data() + (p - 1) * (kSteps + 1);
-    const auto it = std::upper_bound(row, row + kSteps + 1, eps);  // first step above eps
-    const auto last = static_cast<int>(it - row) - 1;              // -1: even rho = 0 is above
-    const double rho = last < 0 ? 0.0 : LocalExpansion::kMaxRho * last / kSteps;
-    rho2[p - 1] = rho * rho;
-  }
-}
 
 namespace {
 

@@ -13,7 +13,7 @@
 // (k + 1) T D^(-(k + 2) / 2) (a Chebyshev polynomial of the second kind's bound) and the
 // remainder of degree p anywhere within R of b is at most
 //   (T / D) sum_{k > p} (k + 1) rho^k = (T / D) rho^(p+1) (p + 2 - (p + 1) rho) / (1 - rho)^2,
-// rho = R / sqrt(D) < 1 (remainder_bound). Sums run in double; their rounding is bounded by a small
+// rho = R / sqrt(D) < 1. Sums run in double; their rounding is bounded by a small
 // multiple of 2^-53 of the constant coefficient while every metaball has rho <= kMaxRho
 // (rounding_bound, expansion.cpp).
 //
@@ -40,19 +40,11 @@ class LocalExpansion {
   }
   static constexpr int kMaxCoefficients = 165;  // coefficient_count(kMaxDegree)
 
-  // Starts an empty expansion for targets within `radius` (> 0) of `centre`.
-  void reset(const Eigen::Vector3d& centre, double radius);
-  // Adds metaballs idx[0..n) of the arrays x, y, z (centres) and t (influences), expanded to
-  // `degree` (1 to kMaxDegree). The expansion's degree becomes the largest added. Call finish()
-  // after the last add() and before add_gradients().
-  void add(int degree, const double* x, const double* y, const double* z, const double* t,
-           const std::uint32_t* idx, std::size_t n);
-  void finish();
-  // The whole expansion of the n metaballs (arrays x, y, z, t) whose bit is set in `bits` (bit i
+  // The expansion of the n metaballs (arrays x, y, z, t) whose bit is set in `bits` (bit i
   // of word i / 64) about (centre, radius): each to the lowest degree up to max_degree whose
   // remainder is at most eps T / D, eps = budget / (their sum of T / D); those needing more (or
-  // with rho > kMaxRho) are left out, their bits set in `direct` ((n + 63) / 64 words). Resets
-  // and finishes the expansion. part[p - 1] (p = 1..max_degree) receives the bound of degree p's
+  // with rho > kMaxRho) are left out, their bits set in `direct` ((n + 63) / 64 words); any
+  // earlier expansion is replaced. part[p - 1] (p = 1..max_degree) receives the bound of degree p's
   // remainders, eps times their T / D (all together at most budget). Returns how many it left
   // out (all of them, with an empty expansion, when their T / D sum to 0).
   std::size_t expand(const double* x, const double* y, const double* z, const double* t,
@@ -73,14 +65,11 @@ class LocalExpansion {
   // Bound of the rounding in the coefficients and an evaluation (expansion.cpp).
   double rounding_bound() const;
 
-  // The remainder bound above for one metaball: influence t, squared distance d2 from the centre,
-  // targets within `radius`; +infinity when rho >= 1.
-  static double remainder_bound(double t, double d2, double radius, int degree);
-  // Runs add() and the evaluations on 8 doubles per instruction (AVX-512F) when `on`, in plain
+  // Runs expand() and the evaluations on 8 doubles per instruction (AVX-512F) when `on`, in plain
   // C++ otherwise (tests compare the two). By default: where the CPU has AVX-512F.
   static void set_vectorised(bool on);
 
-  // Whether add() and the evaluations run vectorised on this CPU (AVX-512F).
+  // Whether expand() and the evaluations run vectorised (AVX-512F).
   static bool vectorised();
 
  private:
@@ -90,18 +79,12 @@ class LocalExpansion {
   std::size_t groups_ = 0;    // groups of 8 metaballs added
   std::vector<double> coef_;  // coefficient_count(kMaxDegree), graded order (expansion.cpp)
   std::vector<double> grad_;  // derivative coefficients, made by finish()
+  void reset(const Eigen::Vector3d& centre, double radius);
+  void finish();
 };
 
 // A remainder of degree `degree` at a point s from the centre, s / radius = rho_ratio, against
 // the bound for the whole radius: at most this factor times it (rho <= kMaxRho).
 double remainder_scale(double rho_ratio, int degree);
-
-// The bound relative to T / D: remainder_bound = (T / D) relative_remainder(rho, degree).
-double relative_remainder(double rho, int degree);
-
-// For each degree p from 1 to max_degree, a rho^2 (at most kMaxRho^2, within 2^-10 kMaxRho of
-// the largest) at which relative_remainder(rho, p) <= eps, and below which it holds; 0 where none
-// is. rho2[p - 1] receives it.
-void rho2_thresholds(double eps, int max_degree, double* rho2);
 
 }  // namespace sb::modeling::metaballs

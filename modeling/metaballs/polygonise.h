@@ -7,7 +7,8 @@
 // metaballs` on the 2-core Zen 5 machine of the third session of 2026-12-23, alternating with the
 // session's starting build, gave 100 at 64^3 in 1.80 to 1.82 ms (1.77 to 1.82 before; about 11x
 // the brute force of the same run), 1000 at 128^3 in 23.1 to 23.8 ms (24.2 to 24.7 before; about
-// 50x), moving one of those 1000 in 2.38 to 2.41 ms (2.42 to 2.44), every vertex within 0.00036
+// 50x), moving one of those 1000 in 2.38 to 2.41 ms (2.42 to 2.44; 1.02 times that since
+// updates keep their stated bound, below), every vertex within 0.00036
 // and 0.0001 cells of the brute-force surface. The first goal is met; the second is 1.45 times
 // too slow (see "Why 16 ms" below). In paired runs of that session (minimum of 8 calls, 6 pairs)
 // the local expansions made 1000 at 128^3 0.952 times as long (23.7 -> 22.5 ms; 0.949 on one
