@@ -566,12 +566,16 @@ std::size_t LocalExpansion::expand(const double* x, const double* y, const doubl
   return count[last];
 }
 
+double remainder_scale_constant(int degree) {
+  const double p = static_cast<double>(degree);
+  return (p + 2.0) / (p + 2.0 - (p + 1.0) * LocalExpansion::kMaxRho);
+}
+
 double remainder_scale(double rho_ratio, int degree) {
   // b_p(rho s / R) / b_p(rho) = (s / R)^(p+1) (p + 2 - (p + 1) rho s / R) / (p + 2 - (p + 1) rho)
   //   (1 - rho)^2 / (1 - rho s / R)^2 <= (s / R)^(p+1) (p + 2) / (p + 2 - (p + 1) kMaxRho).
-  const double p = static_cast<double>(degree);
-  const double c = (p + 2.0) / (p + 2.0 - (p + 1.0) * LocalExpansion::kMaxRho);
-  return std::min(1.0, c * std::pow(std::clamp(rho_ratio, 0.0, 1.0), p + 1.0));
+  return std::min(1.0, remainder_scale_constant(degree) *
+                           std::pow(std::clamp(rho_ratio, 0.0, 1.0), degree + 1.0));
 }
 
 }  // namespace sb::modeling::metaballs

@@ -84,7 +84,9 @@ class LocalExpansion {
 };
 
 // A remainder of degree `degree` at a point s from the centre, s / radius = rho_ratio, against
-// the bound for the whole radius: at most this factor times it (rho <= kMaxRho).
+// the bound for the whole radius: at most this factor times it (rho <= kMaxRho), which is
+// min(1, remainder_scale_constant(degree) rho_ratio^(degree + 1)).
 double remainder_scale(double rho_ratio, int degree);
+double remainder_scale_constant(int degree);  // (p + 2) / (p + 2 - (p + 1) kMaxRho), > 1
 
 }  // namespace sb::modeling::metaballs

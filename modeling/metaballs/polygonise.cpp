@@ -48,10 +48,9 @@ constexpr double kMissedInset = 1e-3;
 // up for them (they take what it leaves), their highest degree, the fewest strict points and
 // mid metaballs times strict points for which a block makes one (and metaballs in the model for
 // which any block does: with fewer, the far part's smaller budget costs more than they save),
-// and how many coefficients a
-// metaball's expansion may cost per strict point of the block (measured on Zen 5: 0.125 ns per
-// coefficient and metaball to build, against 0.17 ns per metaball and strict point summed
-// directly, counting the vertex gradients expected there).
+// and how many coefficients a metaball's expansion may cost per strict point of the block
+// (measured on Zen 5: 0.125 ns per coefficient and metaball to build, against 0.17 ns per
+// metaball and strict point summed directly, counting the vertex gradients expected there).
 constexpr double kExpansionShare = 0.9;
 constexpr int kExpansionMaxDegree = 6;
 constexpr std::size_t kExpansionMinStrict = 16;
@@ -2139,7 +2138,7 @@ struct BlockExpansion {
   LocalExpansion expansion;
   std::vector<std::uint64_t> direct_bits;
   std::size_t direct_count = 0;
-  std::array<double, 6> part{};
+  std::array<double, kExpansionMaxDegree> part{};
 };
 
 }  // namespace
@@ -2690,8 +2689,8 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   blk.expansion_bound = 0.0;
   blk.evaluations = 0;
   std::array<double, kBlockPoints> v{};
-  // Local expansions where they may pay (polygonise.h): they then take kExpansionShare of the
-  // strict budget, the trilinear far part the rest.
+  // Local expansions where they may pay (polygonise.h): the trilinear far part then gives up
+  // kExpansionShare of the strict budget, the expansions take what it leaves.
   // (Not with one pass, loose_factor 1: then there are no mid metaballs to expand.)
   const bool use_expansions = !brute && options.local_expansions && options.loose_factor > 1.0 &&
                           model.kernel == Kernel::kInverseSquare &&
@@ -3230,8 +3229,7 @@ double Polygoniser::State::mid_correction(std::size_t b, const float* soa, std::
     }
     expanded.assign(count, 0.0);
     block_expansions[b].expansion.add_values(count, xyz.data(), xyz.data() + count,
-                                       xyz.data() + 2 * count,
-                             expanded.data());
+                                             xyz.data() + 2 * count, expanded.data());
   }
   double mid_max = 0.0;
   for (std::size_t q = 0; q < count; ++q) {
@@ -3304,7 +3302,7 @@ double Polygoniser::State::strict_point_bound(std::size_t b, const Eigen::Vector
   static const auto factor = [] {
     std::array<double, kExpansionMaxDegree> f{};
     for (int p = 1; p <= kExpansionMaxDegree; ++p) {
-      f[static_cast<std::size_t>(p - 1)] = remainder_scale(1.0, p);
+      f[static_cast<std::size_t>(p - 1)] = remainder_scale_constant(p);
     }
     return f;
   }();
@@ -3962,8 +3960,7 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
     }
     expanded_grad.assign(3 * count, 0.0);
     block_expansions[b].expansion.add_gradients(count, xyz.data(), xyz.data() + count,
-                                          xyz.data() + 2 * count,
-                                expanded_grad.data());
+                                                xyz.data() + 2 * count, expanded_grad.data());
   }
   for (const auto idx : blk.near_balls) {
     add_ball(idx);
