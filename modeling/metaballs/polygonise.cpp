@@ -2204,6 +2204,7 @@ struct Polygoniser::State {
   std::vector<float> ball_split;
   std::vector<Block> blocks;
   std::vector<BlockExpansion> block_expansions;  // by block index
+  bool any_drift = false;  // some block's values drifted since computed (finish_pass)
   double tol = 0.0;
   double margin = 0.0;
   IsoSurface surface;
@@ -3844,7 +3845,7 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
   block_gradients(b, blk.vpos, grads);
   // The values' drift so far counts against a vertex placed from them (assemble adds it), and
   // the drift at which one would pass max_error_cells has them placed again (finish_pass).
-  const double stale = brute ? 0.0 : vertex_staleness(b);
+  const double stale = brute || !any_drift ? 0.0 : vertex_staleness(b);
   blk.vertex_stale = stale;
   blk.vertex_stale_limit = std::numeric_limits<double>::infinity();
   // edge_displacement_bound(e, delta) <= max_error_cells while e <= delta m / (1 + 2 m).
@@ -4270,7 +4271,7 @@ void Polygoniser::State::assemble() {
     // A vertex rests on values of this block and its + neighbours: add the largest drift of
     // theirs since (a conservative bound for a loop centre: it may have been placed after some of
     // it); for an edge vertex placed from exact values, only the drift since it was.
-    const double stale = vertex_staleness(b);
+    const double stale = any_drift ? vertex_staleness(b) : 0.0;
     const double since = std::max(0.0, stale - blk.vertex_stale);
     double max_disp = 0.0;
     const std::size_t nv = blk.vpos.size();
@@ -4315,6 +4316,12 @@ void Polygoniser::State::assemble() {
 
 void Polygoniser::State::finish_pass() {
   complete_crossings();
+  // Whether any block's values drifted (not in a first polygonisation): only then do vertices
+  // count drift (vertex_staleness).
+  any_drift = false;
+  for (const auto& blk : blocks) {
+    any_drift = any_drift || blk.staleness > 0.0;
+  }
   // Vertices of a block depend on its values and those of its + neighbours (edge ends) and on
   // which neighbours are needed; triangles of an active block on the vertices of the 8 blocks
   // its cells touch.
@@ -4338,7 +4345,7 @@ void Polygoniser::State::finish_pass() {
       continue;
     }
     bool redo = blk.values_changed || !blk.was_active ||
-                (!brute && vertex_staleness(b) > blk.vertex_stale_limit);
+                (any_drift && !brute && vertex_staleness(b) > blk.vertex_stale_limit);
     const Eigen::Vector3i bc = block_coords(b);
     for (int a = 0; a < 3 && !redo; ++a) {
       Eigen::Vector3i nc = bc;
