@@ -5,14 +5,17 @@
 // the surface crosses densely. Against the speed goals (2 ms for 100 primitives at
 // 64^3, 16 ms for 1000 at 128^3, on 2 cores): three runs of `sculptbench --json bench --only
 // metaballs` on the 2-core Zen 5 machine of the third session of 2026-12-23, alternating with the
-// session's starting build, gave 100 at 64^3 in 1.80 to 1.82 ms (1.77 to 1.82 before; about 11x
-// the brute force of the same run), 1000 at 128^3 in 23.1 to 23.8 ms (24.2 to 24.7 before; about
-// 50x), moving one of those 1000 in 2.38 to 2.41 ms (2.42 to 2.44; 1.02 times that since
-// updates keep their stated bound, below), every vertex within 0.00036
-// and 0.0001 cells of the brute-force surface. The first goal is met; the second is 1.45 times
-// too slow (see "Why 16 ms" below). In paired runs of that session (minimum of 8 calls, 6 pairs)
-// the local expansions made 1000 at 128^3 0.952 times as long (23.7 -> 22.5 ms; 0.949 on one
-// thread, 0.952 at 256^3) and left 100 at 64^3 (0.991) and moving one metaball as they were.
+// session's starting build, gave 100 at 64^3 in 1.78 to 1.89 ms (1.76 to 1.78 before; about 11x
+// the brute force of the same run), 1000 at 128^3 in 24.1 to 24.8 ms (24.4 to 24.8 before;
+// about 48x), moving one of those 1000 in 2.41 to 2.44 ms (2.39 to 2.43), every vertex within
+// 0.00036 and 0.0001 cells of the brute-force surface. The first goal is met; the second is 1.5
+// times too slow (see "Why 16 ms" below). The bench's medians move by a few percent from run to
+// run on this machine; paired runs of the same code built with the project's flags (minimum of 8
+// calls, alternating builds) show the session's change better: 1000 at 128^3 0.977 times as
+// long (24.2 -> 23.5 ms, 6 of 6 pairs; 44.0 against 45.0 ms on one thread), 100 at 64^3 1.009
+// times (1 of 8 faster), moving one metaball 1.016 times (the stated bound kept after updates).
+// Built with -march=native the same comparison gives 0.958 at 1000 and 128^3 (0.962 on one
+// thread, 0.961 at 256^3).
 // With the AVX-512 paths turned off (an AVX2 CPU, no expansions), the best runs were 1.93 and
 // 41.7 ms, the surfaces the same as before that session to the bit. The second session's
 // changes, in paired runs against the code before each (two threads, 1000 at 128^3 / 100 at
@@ -101,14 +104,15 @@
 //     vertex gradients then add the polynomial (in double, vectorised over 8 points) to the
 //     direct sums in float. The remainder at an edge's end is bounded from its distance s to the
 //     centre (degree p's part shrinks as (s / R)^(p+1), expansion.h remainder_scale) where the
-//     blocks' bound would have the vertex placed from exact values: at 1000 and 128^3, 130
+//     blocks' bound would have the vertex placed from exact values: at 1000 and 128^3, 439
 //     vertices are, against 904 before. An expansion is used while no mid metaball of its block
 //     has moved since (an update brings such a block up to date by evaluating it again, or sums
 //     directly). The expansions are kept beside the blocks, taken over with them. At 1000 and
 //     128^3: 497 of 3075 evaluated blocks expanded, 1.03e8 kernel evaluations instead of 1.60e8
 //     (a metaball expanded in a block counted once), the sums at strict points and vertices
 //     about half as long, the expansions' making (three vectorised passes over the metaballs and
-//     the coefficients) taking back about half of that: 0.952 times the time in all. Worked
+//     the coefficients) and the smaller far part (every block sums more mid metaballs) taking back
+//     most of that: 0.977 times the time in all (0.958 built with -march=native). Worked
 //     out on that benchmark (measured costs, per block): an optimal (Lagrangian) choice of
 //     degrees per block would make the sums it replaces 2 times as fast, the fixed relative
 //     bound used 1.6 to 1.8 times, without a search per block; expansions for the vertex
@@ -186,11 +190,12 @@
 //     of blocks): 4e-5 needs 6 to 7 nodes per axis, 216 to 343 nodes per block against about 120
 //     strict points and vertices per block, and with 1000 sources compressing them gains nothing.
 // Local Taylor expansions per block (third session of 2026-12-23, above) are the one such
-// method that paid, and only 5%: a block the surface crosses holds about 120 strict points and
-// vertices, and a metaball's expansion to the degree its bound needs there (3 to 6, 20 to 84
+// method that paid, and only 2 to 5%: a block the surface crosses holds about 120 strict points
+// and vertices, and a metaball's expansion to the degree its bound needs there (3 to 6, 20 to 84
 // coefficients at 0.125 ns each) costs nearly as much as summing it directly at those targets
 // (0.17 ns each); blocks of 16 cells (4 times the targets) need degrees 6 to 10 for the same
-// bound and gain no more. Finer grids gain more (more targets per block).
+// bound and gain no more, and at 256^3 they gained as much as at 128^3 (more strict points per
+// block, but a tolerance that halves with the cell).
 // The sums themselves are what a GPU does well (1.6e8 terms are about a millisecond there).
 // A profile at 1000 and 128^3 on one thread after the second session of 2026-12-23: vertex
 // gradients 16.5%, mid sums at strict points 14%, near sums 5.3%, the mid arrays' gathering 4.1%,
