@@ -351,10 +351,9 @@ void LocalExpansion::add_gradients(std::size_t n, const double* x, const double*
                       });
 }
 
-
 namespace {
 
-// The two passes of choose_degrees over all n metaballs, 8 at a time (partial sums per lane, so
+// The two passes of expand() over all n metaballs, 8 at a time (partial sums per lane, so
 // that the compiler need not keep one sequential sum), the last few one by one.
 __attribute__((always_inline)) inline double weights_body(const double* x, const double* y,
                                                          const double* z, const double* t,
