@@ -3155,7 +3155,6 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
                      kNearRoundingUlps * 0x1p-24 * blk.mid_vmax;
   blk.staleness = 0.0;
   blk.fixed_staleness = 0.0;
-  blk.moved.clear();
   blk.evaluated = true;
   blk.eval_mask = mask;
   blk.values_changed = true;
