@@ -92,6 +92,7 @@ void add_metaballs_command(CLI::App& app, CommandContext ctx) {
                        {"field_tolerance", stats.field_tolerance},
                        {"max_displacement_bound_cells", stats.max_displacement_bound_cells},
                        {"blocks_evaluated", stats.blocks_evaluated},
+                       {"blocks_sign_only", stats.blocks_sign_only},
                        {"blocks_total", stats.blocks_total}};
       std::cout << j.dump(2) << "\n";
     } else {

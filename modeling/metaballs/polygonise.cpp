@@ -2022,6 +2022,10 @@ struct Block {
   double hi = 0.0;
   bool evaluated = false;
   bool needed = false;
+  // A needed block that is not active holds no values until an edge into it crosses: its
+  // interval is clear of K, so every point has the sign that says (set_sign_only).
+  bool sign_only = false;
+  bool sign_inside = false;
   // Which of its points the cells of active blocks read: bit 0 all of them (the block is active),
   // bit d (d = dx + 2 dy + 4 dz, d != 0) the points with local coordinate 0 on the axes where the
   // active block at (this - d) reaches in.
@@ -2363,6 +2367,7 @@ struct Polygoniser::State {
   bool border_may_be_inside() const;
   void decide_activity();
   void evaluate_block(std::size_t b);
+  bool set_sign_only(std::size_t b);
   // For `count` points of block b (local index i + kB (j + kB k)), the correction from the loose
   // to the strict value: the mid primitives' sum there minus their trilinear interpolant; returns
   // the largest of those sums (for the rounding bound). Valid while the mid primitives are as
@@ -2668,8 +2673,50 @@ void Polygoniser::State::decide_activity() {
   }
 }
 
+// A needed block that is not active: the interval over its cell box is clear of K (by the margin
+// the strict values keep: every value evaluate_block would give it has the exact field's sign), or
+// it holds only grid points on the border, which count as outside. Its signs come from that, and
+// its values are computed (complete_crossings) only if an edge some active block reads crosses
+// into it, which only an active - face neighbour's edges can (any other edge into it lies in its
+// cell box, or in that of a - neighbour that is itself sign-only with the same sign). Most are
+// never evaluated: at 1000 metaballs and 128^3, none of 814. Returns whether its signs changed.
+bool Polygoniser::State::set_sign_only(std::size_t b) {
+  auto& blk = blocks[b];
+  const Eigen::Vector3i bc = block_coords(b);
+  const bool inside = has_cells(bc) && blk.lo - margin > model.iso_level;
+  const bool changed = !blk.sign_only || blk.evaluated || blk.sign_inside != inside;
+  blk.sign_only = true;
+  blk.sign_inside = inside;
+  blk.evaluated = false;
+  blk.eval_mask = 0;
+  blk.held_count = 0;
+  blk.loose_count = 0;
+  blk.evaluations = 0;
+  blk.staleness = 0.0;
+  blk.fixed_staleness = 0.0;
+  blk.moved.clear();
+  blk.expansion_valid = false;
+  blk.expansion_bound = 0.0;
+  blk.approx_bound = 0.0;
+  blk.clipped = 0;
+  if (changed) {
+    const Eigen::Vector3i n = owned_count(bc);
+    const auto row_bits = static_cast<std::uint8_t>(inside ? (1u << n.x()) - 1u : 0u);
+    blk.sign_rows.fill(0);
+    blk.strict_rows.fill(0);
+    for (int k = 0; k < n.z(); ++k) {
+      for (int j = 0; j < n.y(); ++j) {
+        blk.sign_rows[static_cast<std::size_t>(j + kB * k)] = row_bits;
+      }
+    }
+    blk.values_changed = true;
+  }
+  return changed;
+}
+
 void Polygoniser::State::evaluate_block(std::size_t b) {
   auto& blk = blocks[b];
+  blk.sign_only = false;
   const Eigen::Vector3i bc = block_coords(b);
   const Eigen::Vector3i n = owned_count(bc);
   const Box box = owned_box(bc);
@@ -3454,7 +3501,7 @@ void Polygoniser::State::find_crossings(std::size_t b) {
 
 bool Polygoniser::State::upgrade_crossings(std::size_t b) {
   auto& blk = blocks[b];
-  if (!blk.needed || !blk.evaluated) {
+  if (!blk.needed || (!blk.evaluated && !blk.sign_only)) {
     return true;
   }
   const Eigen::Vector3i bc = block_coords(b);
@@ -3496,8 +3543,8 @@ bool Polygoniser::State::upgrade_crossings(std::size_t b) {
   if (pts.empty()) {
     return true;
   }
-  if (!corrections_valid(b)) {
-    return false;
+  if (!blk.evaluated || !corrections_valid(b)) {
+    return false;  // evaluated, then upgraded
   }
   thread_local std::vector<double> corr;
   corr.resize(pts.size());
@@ -4097,12 +4144,22 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
                     << m;
         }
         const int amb = cube_table::ambiguous_faces(config);
+        // The values of the ambiguous faces' corners only: each is an end of crossing edges, so
+        // its block holds values (a sign-only block may hold none, set_sign_only).
         std::array<double, 8> c{};
-        if (amb != 0) {
-          for (int m = 0; m < 8; ++m) {
-            c[static_cast<std::size_t>(m)] =
-                values[value_index(gi + (m & 1), gj + ((m >> 1) & 1), gk + ((m >> 2) & 1))];
+        unsigned amb_corners = 0;
+        for (int f = 0; f < 6; ++f) {
+          if (((amb >> f) & 1) != 0) {
+            for (const int q : faces[static_cast<std::size_t>(f)]) {
+              amb_corners |= 1u << q;
+            }
           }
+        }
+        while (amb_corners != 0) {
+          const int m = std::countr_zero(amb_corners);
+          amb_corners &= amb_corners - 1;
+          c[static_cast<std::size_t>(m)] =
+              values[value_index(gi + (m & 1), gj + ((m >> 1) & 1), gk + ((m >> 2) & 1))];
         }
         int joined = 0;
         for (int f = 0; f < 6; ++f) {
@@ -4392,6 +4449,7 @@ void Polygoniser::State::finish_pass() {
   std::size_t evaluated = 0;
   std::size_t recomputed = 0;
   std::size_t expanded = 0;
+  std::size_t sign_only = 0;
   std::size_t clipped = 0;
   std::uint64_t evals = 0;
   std::size_t strict_points = 0;
@@ -4409,10 +4467,11 @@ void Polygoniser::State::finish_pass() {
         sign_margin = std::min(sign_margin, blk.sign_margin - blk.staleness);
       }
     }
-    if (blk.values_changed) {
+    if (blk.values_changed && !blk.sign_only) {
       ++recomputed;
       evals += blk.evaluations;
     }
+    sign_only += blk.needed && blk.sign_only ? 1 : 0;
     if (blk.evaluated) {
       clipped += blk.clipped;
       expanded += blk.expansion_bound > 0.0 ? 1 : 0;
@@ -4425,6 +4484,7 @@ void Polygoniser::State::finish_pass() {
   stats.blocks_evaluated = evaluated;
   stats.blocks_recomputed = recomputed;
   stats.blocks_expanded = expanded;
+  stats.blocks_sign_only = sign_only;
   stats.kernel_evaluations += evals;
   stats.field_tolerance = brute ? 0.0 : tol;
   stats.clipped_points = clipped;
@@ -4471,8 +4531,10 @@ void Polygoniser::State::full(const FieldModel& m) {
   for (std::size_t b = 0; b < blocks.size(); ++b) {
     blocks[b].was_needed = false;
     blocks[b].was_active = false;
-    if (blocks[b].needed) {
+    if (blocks[b].active || (brute && blocks[b].needed)) {
       work.push_back(b);
+    } else if (blocks[b].needed) {
+      set_sign_only(b);
     }
   }
   parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
@@ -4564,7 +4626,11 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
   for (std::size_t b = 0; b < blocks.size(); ++b) {
     auto& blk = blocks[b];
     const bool covers = (blk.eval_mask & 1u) != 0 || (blk.need_mask & ~blk.eval_mask) == 0;
-    if (blk.needed && (!blk.evaluated || !covers)) {
+    if (blk.needed && !blk.active && (!blk.evaluated || !covers || drift[b] > tol_stale ||
+                                      blk.moved.size() > kMaxMovedBalls ||
+                                      !(drift[b] < blk.sign_margin))) {
+      set_sign_only(b);  // evaluated only if an edge into it crosses (complete_crossings)
+    } else if (blk.needed && (!blk.evaluated || !covers)) {
       work.push_back(b);
     } else if (blk.needed && (drift[b] > tol_stale || blk.moved.size() > kMaxMovedBalls ||
                               !(drift[b] < blk.sign_margin))) {

@@ -47,11 +47,17 @@
 //
 // Speed (Polygoniser, polygonise):
 //   - the grid is cut into blocks of 8^3 points; an interval bound of the field over each block
-//     (from each primitive's nearest and farthest distance) skips blocks the surface cannot cross,
-//     and a block that only borders such a block evaluates just the face points its neighbours'
-//     cells read (with the paper's kernel the intervals are summed in float, centres relative to
+//     (from each primitive's nearest and farthest distance) skips blocks the surface cannot cross.
+//     A block the surface cannot cross that borders one it may cross ("sign-only") takes the sign
+//     its interval gives (clear of K by more than any value's error bound; border points count
+//     as outside) for every point, and is evaluated, just the face points its neighbours' cells
+//     read, only if an edge into it crosses: only an edge from a - face neighbour the surface may
+//     cross can (any other edge into it lies inside its own cell box, or in that of a sign-only
+//     neighbour with the same sign). At 1000 primitives and 128^3 none of the 814 is evaluated
+//     (0.93 times the time), at 100 and 64^3 4 of 227 (0.96 times); the surface is the same to
+//     the bit. (With the paper's kernel the intervals are summed in float, centres relative to
 //     each 4^3-block superblock's centre, and widened by a bound of that rounding, a relative
-//     2^-24 (4 extent + 32) for coordinates up to `extent`; in double beyond 1e4 units);
+//     2^-24 (4 extent + 32) for coordinates up to `extent`; in double beyond 1e4 units.)
 //   - in a block that is evaluated, the primitives near the block are summed exactly at every
 //     point, the far ones only at the block's 8 corners and interpolated trilinearly. "Far" is
 //     chosen per block and per primitive so that the sum of the interpolation error bounds
@@ -330,6 +336,9 @@ struct PolygoniseStats {
   std::size_t blocks_recomputed = 0; // blocks evaluated by the last call
   std::size_t blocks_delta_updated = 0;  // of those, updated by adding a changed primitive's change
   std::size_t blocks_expanded = 0;  // blocks whose strict values came through a local expansion
+  // Needed blocks (neighbours of active ones) holding only signs, from their interval: no edge
+  // into them crosses (see the header comment).
+  std::size_t blocks_sign_only = 0;
   // Primitive-point evaluations by the last call (a metaball in a block's local expansion counts
   // once for the block).
   std::uint64_t kernel_evaluations = 0;

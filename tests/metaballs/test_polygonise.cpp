@@ -189,6 +189,58 @@ TEST(MetaballPolygonise, BoundsThatCutTheSurfaceStillGiveAClosedMesh) {
   EXPECT_GT(st.clipped_points, 0u);
 }
 
+TEST(MetaballPolygonise, NeighbourBlocksHoldOnlySignsUntilAnEdgeIntoThemCrosses) {
+  // Bounds cutting the sphere on the + sides, 32 cells a side: the last block along each axis
+  // holds only the border layer (outside), and the surface's edges into it cross, so those
+  // sign-only blocks are evaluated; the other neighbours of active blocks never are.
+  for (const auto kernel : {mb::Kernel::kInverseSquare, mb::Kernel::kBounded}) {
+    mb::FieldModel m;
+    m.kernel = kernel;
+    m.support_radius = 4.0;
+    m.balls.push_back({Eigen::Vector3d::Zero(), 5.0});
+    m.balls.push_back({Eigen::Vector3d(-1.2, 0.4, 0.3), 2.0});
+    for (int i = 0; i < 6; ++i) {  // faint ones, so that moving one is an incremental update
+      m.balls.push_back({Eigen::Vector3d(-3.0 + 0.4 * i, -3.0, -2.5 + 0.3 * i), 0.2});
+    }
+    mb::PolygoniseOptions o;
+    o.resolution = 32;
+    o.bounds = Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-3.5), Eigen::Vector3d::Constant(1.5));
+    mb::PolygoniseStats st;
+    mb::PolygoniseStats brute_stats;
+    mb::IsoSurface s;
+    // On a fresh thread, so that no value buffer another call left holds these values already.
+    std::thread([&] { s = mb::polygonise(m, o, &st); }).join();
+    const auto brute = mb::polygonise_brute_force(m, o, &brute_stats);
+    EXPECT_GT(st.blocks_sign_only, 0u);
+    EXPECT_GT(st.blocks_evaluated, st.blocks_active);  // some evaluated for their crossings
+    EXPECT_GT(st.clipped_points, 0u);
+    expect_same_surface(s, brute);
+    // Vertex by vertex (the same signs give the same vertices in the same order) within the
+    // stated bound of the brute force's (clipped: not the exact field's surface at the border).
+    ASSERT_EQ(s.positions.size(), brute.positions.size());
+    double worst = 0.0;
+    for (std::size_t v = 0; v < s.positions.size(); ++v) {
+      worst = std::max(worst, (s.positions[v] - brute.positions[v]).norm() / st.grid.cell_size);
+    }
+    EXPECT_LE(worst, 1.5 * st.max_displacement_bound_cells + 1e-4);
+    // An update that moves the surface across those blocks equals a fresh run.
+    o.incremental_fraction = 0.0;
+    mb::Polygoniser inc(o);
+    inc.update(m);
+    m.balls[0].centre += Eigen::Vector3d(0.35, 0.2, -0.15);
+    const auto& moved = inc.update(m);
+    EXPECT_FALSE(inc.stats().full_rebuild);
+    const auto fresh = mb::polygonise(m, o);
+    EXPECT_EQ(moved.positions, fresh.positions);
+    EXPECT_EQ(moved.triangles, fresh.triangles);
+    m.balls[0].centre -= Eigen::Vector3d(1.5, 1.0, 1.0);  // back inside the bounds
+    const auto& inside = inc.update(m);
+    const auto fresh_inside = mb::polygonise(m, o);
+    EXPECT_EQ(inside.positions, fresh_inside.positions);
+    EXPECT_EQ(inside.triangles, fresh_inside.triangles);
+  }
+}
+
 TEST(MetaballPolygonise, FastMatchesBruteForceWithinItsStatedError) {
   auto m = random_model(11, 40, 8, 4.0);
   m.iso_level = 1.5;
