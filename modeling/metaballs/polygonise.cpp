@@ -1829,7 +1829,9 @@ __attribute__((target("avx512f,avx512bw,avx512vl,popcnt"))) void classify_balls_
     const __m512i idx = _mm512_add_epi32(iota, _mm512_set1_epi32(static_cast<int>(i)));
     _mm512_mask_compressstoreu_epi32(far_list + nf, far, idx);
     _mm512_mask_compressstoreu_epi32(near_list + nn, near, idx);
-    _mm512_mask_compressstoreu_epi32(mid_list + nm, mid, idx);
+    if (mid_list != nullptr) {  // (not needed with the paper's kernel: mid_bits are)
+      _mm512_mask_compressstoreu_epi32(mid_list + nm, mid, idx);
+    }
     nf += static_cast<std::size_t>(__builtin_popcount(far));
     nn += static_cast<std::size_t>(__builtin_popcount(near));
     nm += static_cast<std::size_t>(__builtin_popcount(mid));
@@ -2921,7 +2923,8 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     if (avx512bw) {
 #ifdef SB_METABALLS_AVX2
       std::size_t counts[3];
-      classify_balls_avx512(bucket_of.data(), nb, cut, cut_loose, far_list, near_list, mid_list,
+      classify_balls_avx512(bucket_of.data(), nb, cut, cut_loose, far_list, near_list,
+                            kernel == Kernel::kInverseSquare ? nullptr : mid_list,
                             counts, blk.mid_bits.data());
       far_count = counts[0];
       near_count = counts[1];
