@@ -4,8 +4,27 @@
 // updates, and local (Taylor) expansions of the many metaballs between near and far in blocks
 // the surface crosses densely. Against the speed goals (2 ms for 100 primitives at
 // 64^3, 16 ms for 1000 at 128^3, on 2 cores): three runs of `sculptbench --json bench --only
-// metaballs` on the 2-core Zen 5 machine of the third session of 2026-12-23, alternating with the
-// session's starting build, gave 100 at 64^3 in 1.78 to 1.89 ms (1.76 to 1.78 before; about 11x
+// metaballs` on the 2-core Zen 5 machine of the fourth session of 2026-12-23, alternating with
+// that session's starting build (8bcb442), gave 100 at 64^3 in 1.72 to 1.73 ms (1.79 to 1.81
+// before; about 12x the brute force of the same run), 1000 at 128^3 in 21.6 to 21.9 ms (23.4 to
+// 23.5 before; about 54x), moving one of those in 2.34 to 2.39 ms (2.41 to 2.44), every vertex
+// within 0.00036 and 0.0001 cells of the brute-force surface (the surfaces are the same to the
+// bit): the second goal is still 1.35 times too slow. That session's change is the sign-only
+// blocks below (paired runs with the project's flags: 0.932 times the time at 1000 and 128^3,
+// 0.928 on one thread, 0.954 at 100 and 64^3, 0.967 moving one metaball). Tried then and not
+// kept: the vertex gradients 4 vertices per pass over the metaballs (the same values; 10% faster
+// alone in a loop, no faster in the polygonisation: 1.003 / 0.997), the crossing edges inside a
+// block given their strict values with the uncertain points in one pass (fewer sums, 82.6e6
+// against 95.2e6, and 782 blocks expanded against 497, yet 1.01 to 1.04 times slower), loose
+// factors 700, 1400, 2000 (1000 still best), a tighter interval of each evaluated block from its
+// own split (near metaballs' intervals plus the interpolant's range: proves only 31 of the 864
+// blocks without a crossing empty). Measured then: skipping the vertex gradients' sums altogether
+// would save 7% (that is all they cost), and a split of their own for the gradients (far
+// metaballs' trilinear gradient error, about 4 / (box width) times their value bound, within
+// 0.5% of the smallest lone-surface gradient: normals to 0.3 degrees) would still leave 870 of
+// the 1000 metaballs summed directly in a block the surface crosses (950 for the values).
+// The third session of 2026-12-23, alternating with its starting build, gave 100 at 64^3 in
+// 1.78 to 1.89 ms (1.76 to 1.78 before; about 11x
 // the brute force of the same run), 1000 at 128^3 in 24.1 to 24.8 ms (24.4 to 24.8 before;
 // about 48x), moving one of those 1000 in 2.41 to 2.44 ms (2.39 to 2.43), every vertex within
 // 0.00036 and 0.0001 cells of the brute-force surface. The first goal is met; the second is 1.5
