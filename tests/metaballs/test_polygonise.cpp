@@ -223,21 +223,20 @@ TEST(MetaballPolygonise, NeighbourBlocksHoldOnlySignsUntilAnEdgeIntoThemCrosses)
       worst = std::max(worst, (s.positions[v] - brute.positions[v]).norm() / st.grid.cell_size);
     }
     EXPECT_LE(worst, 1.5 * st.max_displacement_bound_cells + 1e-4);
-    // An update that moves the surface across those blocks equals a fresh run.
+    // Updates that move the surface across those blocks, and back inside the bounds, equal
+    // fresh runs.
     o.incremental_fraction = 0.0;
     mb::Polygoniser inc(o);
     inc.update(m);
-    m.balls[0].centre += Eigen::Vector3d(0.35, 0.2, -0.15);
-    const auto& moved = inc.update(m);
-    EXPECT_FALSE(inc.stats().full_rebuild);
-    const auto fresh = mb::polygonise(m, o);
-    EXPECT_EQ(moved.positions, fresh.positions);
-    EXPECT_EQ(moved.triangles, fresh.triangles);
-    m.balls[0].centre -= Eigen::Vector3d(1.5, 1.0, 1.0);  // back inside the bounds
-    const auto& inside = inc.update(m);
-    const auto fresh_inside = mb::polygonise(m, o);
-    EXPECT_EQ(inside.positions, fresh_inside.positions);
-    EXPECT_EQ(inside.triangles, fresh_inside.triangles);
+    for (const Eigen::Vector3d& step : {Eigen::Vector3d(0.35, 0.2, -0.15),
+                                        Eigen::Vector3d(-1.5, -1.0, -1.0)}) {
+      m.balls[0].centre += step;
+      const auto& updated = inc.update(m);
+      EXPECT_FALSE(inc.stats().full_rebuild);
+      const auto fresh = mb::polygonise(m, o);
+      EXPECT_EQ(updated.positions, fresh.positions);
+      EXPECT_EQ(updated.triangles, fresh.triangles);
+    }
   }
 }
 
