@@ -2369,7 +2369,7 @@ struct Polygoniser::State {
   bool border_may_be_inside() const;
   void decide_activity();
   void evaluate_block(std::size_t b);
-  bool set_sign_only(std::size_t b);
+  void set_sign_only(std::size_t b);
   // For `count` points of block b (local index i + kB (j + kB k)), the correction from the loose
   // to the strict value: the mid primitives' sum there minus their trilinear interpolant; returns
   // the largest of those sums (for the rounding bound). Valid while the mid primitives are as
@@ -2681,8 +2681,9 @@ void Polygoniser::State::decide_activity() {
 // its values are computed (complete_crossings) only if an edge some active block reads crosses
 // into it, which only an active - face neighbour's edges can (any other edge into it lies in its
 // cell box, or in that of a - neighbour that is itself sign-only with the same sign). Most are
-// never evaluated: at 1000 metaballs and 128^3, none of 814. Returns whether its signs changed.
-bool Polygoniser::State::set_sign_only(std::size_t b) {
+// never evaluated: at 1000 metaballs and 128^3, none of 814. Its neighbours are extracted again
+// (values_changed) only when its signs change.
+void Polygoniser::State::set_sign_only(std::size_t b) {
   auto& blk = blocks[b];
   const Eigen::Vector3i bc = block_coords(b);
   const bool inside = has_cells(bc) && blk.lo - margin > model.iso_level;
@@ -2713,7 +2714,6 @@ bool Polygoniser::State::set_sign_only(std::size_t b) {
     }
     blk.values_changed = true;
   }
-  return changed;
 }
 
 void Polygoniser::State::evaluate_block(std::size_t b) {
@@ -4629,14 +4629,13 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
   for (std::size_t b = 0; b < blocks.size(); ++b) {
     auto& blk = blocks[b];
     const bool covers = (blk.eval_mask & 1u) != 0 || (blk.need_mask & ~blk.eval_mask) == 0;
-    if (blk.needed && !blk.active && (!blk.evaluated || !covers || drift[b] > tol_stale ||
-                                      blk.moved.size() > kMaxMovedBalls ||
-                                      !(drift[b] < blk.sign_margin))) {
+    const bool drifted = drift[b] > tol_stale || blk.moved.size() > kMaxMovedBalls ||
+                         !(drift[b] < blk.sign_margin);
+    if (blk.needed && !blk.active && (!blk.evaluated || !covers || drifted)) {
       set_sign_only(b);  // evaluated only if an edge into it crosses (complete_crossings)
     } else if (blk.needed && (!blk.evaluated || !covers)) {
       work.push_back(b);
-    } else if (blk.needed && (drift[b] > tol_stale || blk.moved.size() > kMaxMovedBalls ||
-                              !(drift[b] < blk.sign_margin))) {
+    } else if (blk.needed && drifted) {
       (options.incremental_fraction > 0.0 && delta_applies(b, lines) ? delta_work : work)
           .push_back(b);
     } else if (blk.evaluated) {
