@@ -2299,9 +2299,13 @@ struct Polygoniser::State {
       block_expansions = std::move(kept.expansions);
       kept.expansions.clear();
     }
-    // Assigned over the blocks there are, their lists keep their storage. The expansions are
-    // only resized: a block's is read only once the block made it (expansion_bound, _valid).
-    blocks.assign(static_cast<std::size_t>(nblocks.prod()), Block{});
+    // Assigned over the blocks there are (on the polygoniser's threads), their lists keep their
+    // storage. The expansions are only resized: a block's is read only once the block made it
+    // (expansion_bound, _valid).
+    blocks.resize(static_cast<std::size_t>(nblocks.prod()));
+    static const Block empty{};
+    parallel_for(blocks.size(), options.threads, [&](std::size_t b) { blocks[b] = empty; },
+                 kSmallGrain);
     block_expansions.resize(blocks.size());
     if (values_capacity < points) {
       values = std::make_unique_for_overwrite<float[]>(points);
@@ -2426,6 +2430,11 @@ struct Polygoniser::State {
   void strict_near_soa(std::size_t b, std::vector<double>& soa) const;
   void extract_triangles(std::size_t b);
   void assemble();
+  // The largest displacement bound (cells) of block b's vertices (those `used` marks, from its
+  // first vertex's entry, when given).
+  double block_displacement(std::size_t b, const std::atomic<std::uint8_t>* used) const;
+  void drop_unused_vertices(const std::vector<std::atomic<std::uint8_t>>& used,
+                            std::vector<double>& block_disp);
   void full(const FieldModel& m);
   void incremental(const FieldModel& m, const std::vector<std::size_t>& balls,
                    const std::vector<std::size_t>& lines);
@@ -4287,73 +4296,53 @@ void Polygoniser::State::assemble() {
   }
   auto global = [&](std::uint64_t ref) {
     const auto local = static_cast<std::size_t>(ref & kLocalMask);
-    return (local >= kCentreLocal ? centre_offset : offset)[ref >> kLocalBits] + local;
+    return static_cast<std::uint32_t>(
+        (local >= kCentreLocal ? centre_offset : offset)[ref >> kLocalBits] + local);
   };
-  // Vertices no triangle uses are dropped (there should be none), keeping the order. Marked on
-  // the polygoniser's threads (a vertex is marked by the triangles of up to 8 blocks: atomic
-  // byte stores, plain stores on x86).
+  // Every vertex should be used by some triangle (a crossing edge's vertex by each cell around
+  // the edge, a loop centre by its cell's): the vertices and triangles are copied in one pass as
+  // if so, marking the vertices the triangles use (a vertex is marked by the triangles of up to 8
+  // blocks: atomic byte stores, plain stores on x86), and the unused ones, if any, are dropped
+  // afterwards, keeping the order.
   std::vector<std::atomic<std::uint8_t>> used(total);
-  parallel_for(
-      blocks.size(), options.threads,
-      [&](std::size_t b) {
-        if (blocks[b].active) {
-          for (const auto ref : blocks[b].tris) {
-            used[global(ref)].store(1, std::memory_order_relaxed);
-          }
-        }
-      },
-      kSmallGrain);
-  std::vector<std::uint32_t> remap(total, 0);
-  std::size_t kept = 0;
-  for (std::size_t v = 0; v < total; ++v) {
-    remap[v] = static_cast<std::uint32_t>(kept);
-    kept += used[v].load(std::memory_order_relaxed);
-  }
-  surface.positions.resize(kept);
-  surface.normals.resize(kept);
-  surface.edge_keys.resize(kept);
+  surface.positions.resize(total);
+  surface.normals.resize(total);
+  surface.edge_keys.resize(total);
   surface.triangles.resize(tri_count);
-  const double h = grid.cell_size;
   std::vector<double> block_disp(blocks.size(), 0.0);
   parallel_for(blocks.size(), options.threads, [&](std::size_t b) {
     const auto& blk = blocks[b];
     if (blk.active) {
       std::size_t t = tri_offset[b];
       for (std::size_t i = 0; i + 2 < blk.tris.size(); i += 3) {
-        surface.triangles[t++] = {remap[global(blk.tris[i])], remap[global(blk.tris[i + 1])],
-                                  remap[global(blk.tris[i + 2])]};
+        const std::array<std::uint32_t, 3> tri{global(blk.tris[i]), global(blk.tris[i + 1]),
+                                               global(blk.tris[i + 2])};
+        for (const auto v : tri) {
+          used[v].store(1, std::memory_order_relaxed);
+        }
+        surface.triangles[t++] = tri;
       }
     }
     if (!blk.needed) {
       return;
     }
-    // A vertex rests on values of this block and its + neighbours: add the largest drift of
-    // theirs since (a conservative bound for a loop centre: it may have been placed after some of
-    // it); for an edge vertex placed from exact values, only the drift since it was.
-    const double stale = any_drift ? vertex_staleness(b) : 0.0;
-    const double since = std::max(0.0, stale - blk.vertex_stale);
-    double max_disp = 0.0;
+    const std::size_t o = offset[b];
     const std::size_t nv = blk.vpos.size();
-    for (std::size_t v = 0; v < nv + blk.cpos.size(); ++v) {
-      const std::size_t g = offset[b] + v;
-      if (used[g].load(std::memory_order_relaxed) == 0) {
-        continue;
-      }
-      const std::size_t o = remap[g];
-      const bool centre = v >= nv;
-      surface.positions[o] = centre ? blk.cpos[v - nv] : blk.vpos[v];
-      surface.normals[o] = centre ? blk.cnorm[v - nv] : blk.vnorm[v];
-      surface.edge_keys[o] = centre ? kNoEdge : blk.vkey[v];
-      const double gn = static_cast<double>(centre ? blk.cgrad[v - nv] : blk.vgrad[v]);
-      const double disp =
-          centre ? centre_displacement_bound(blk.cbound[v - nv] + stale, gn, h)
-                 : edge_displacement_bound(std::abs(blk.vbound[v]) +
-                                               (std::signbit(blk.vbound[v]) ? since : stale),
-                                           blk.vdelta[v]);
-      max_disp = std::max(max_disp, disp);
-    }
-    block_disp[b] = max_disp;
+    std::copy(blk.vpos.begin(), blk.vpos.end(), surface.positions.begin() + o);
+    std::copy(blk.cpos.begin(), blk.cpos.end(), surface.positions.begin() + o + nv);
+    std::copy(blk.vnorm.begin(), blk.vnorm.end(), surface.normals.begin() + o);
+    std::copy(blk.cnorm.begin(), blk.cnorm.end(), surface.normals.begin() + o + nv);
+    std::copy(blk.vkey.begin(), blk.vkey.end(), surface.edge_keys.begin() + o);
+    std::fill_n(surface.edge_keys.begin() + o + nv, blk.cpos.size(), kNoEdge);
+    block_disp[b] = block_displacement(b, nullptr);
   }, 4);
+  std::size_t kept = 0;
+  for (std::size_t v = 0; v < total; ++v) {
+    kept += used[v].load(std::memory_order_relaxed);
+  }
+  if (kept < total) {
+    drop_unused_vertices(used, block_disp);
+  }
   double max_disp = 0.0;
   double max_bound = 0.0;
   std::size_t refined = 0;
@@ -4371,6 +4360,66 @@ void Polygoniser::State::assemble() {
   stats.max_displacement_bound_cells = brute ? 0.0 : max_disp;
   stats.max_field_error_bound = max_bound;
   stats.refined_vertices = refined;
+}
+
+double Polygoniser::State::block_displacement(std::size_t b,
+                                              const std::atomic<std::uint8_t>* used) const {
+  // A vertex rests on values of this block and its + neighbours: add the largest drift of
+  // theirs since (a conservative bound for a loop centre: it may have been placed after some of
+  // it); for an edge vertex placed from exact values, only the drift since it was.
+  const auto& blk = blocks[b];
+  const double h = grid.cell_size;
+  const double stale = any_drift ? vertex_staleness(b) : 0.0;
+  const double since = std::max(0.0, stale - blk.vertex_stale);
+  double max_disp = 0.0;
+  const std::size_t nv = blk.vpos.size();
+  for (std::size_t v = 0; v < nv; ++v) {
+    if (used == nullptr || used[v].load(std::memory_order_relaxed) != 0) {
+      const double e = std::abs(blk.vbound[v]) + (std::signbit(blk.vbound[v]) ? since : stale);
+      max_disp = std::max(max_disp, edge_displacement_bound(e, blk.vdelta[v]));
+    }
+  }
+  for (std::size_t v = 0; v < blk.cpos.size(); ++v) {
+    if (used == nullptr || used[nv + v].load(std::memory_order_relaxed) != 0) {
+      max_disp = std::max(max_disp, centre_displacement_bound(
+                                        blk.cbound[v] + stale,
+                                        static_cast<double>(blk.cgrad[v]), h));
+    }
+  }
+  return max_disp;
+}
+
+void Polygoniser::State::drop_unused_vertices(const std::vector<std::atomic<std::uint8_t>>& used,
+                                              std::vector<double>& block_disp) {
+  // Not expected (see assemble): renumber the used vertices in order, move them down, and bound
+  // each block's displacement over its used vertices only.
+  const std::size_t total = used.size();
+  std::vector<std::uint32_t> remap(total, 0);
+  std::size_t kept = 0;
+  for (std::size_t v = 0; v < total; ++v) {
+    remap[v] = static_cast<std::uint32_t>(kept);
+    if (used[v].load(std::memory_order_relaxed) != 0) {
+      surface.positions[kept] = surface.positions[v];
+      surface.normals[kept] = surface.normals[v];
+      surface.edge_keys[kept] = surface.edge_keys[v];
+      ++kept;
+    }
+  }
+  surface.positions.resize(kept);
+  surface.normals.resize(kept);
+  surface.edge_keys.resize(kept);
+  for (auto& tri : surface.triangles) {
+    for (auto& v : tri) {
+      v = remap[v];
+    }
+  }
+  std::size_t o = 0;
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    if (blocks[b].needed) {
+      block_disp[b] = block_displacement(b, used.data() + o);
+      o += blocks[b].vpos.size() + blocks[b].cpos.size();
+    }
+  }
 }
 
 void Polygoniser::State::finish_pass() {
