@@ -4076,6 +4076,21 @@ void Polygoniser::State::block_gradients(std::size_t b, const std::vector<Eigen:
   }
 }
 
+namespace {
+
+// Local edge id (3 * local point + axis) of each cube edge of a cell, less its lowest corner's.
+constexpr std::array<std::size_t, 12> kEdgeLocalOffset = [] {
+  std::array<std::size_t, 12> o{};
+  for (std::size_t e = 0; e < 12; ++e) {
+    const int c = cube_table::kEdgeStartCorner[e];
+    o[e] = static_cast<std::size_t>(3 * ((c & 1) + kB * (((c >> 1) & 1) + kB * ((c >> 2) & 1))) +
+                                    cube_table::kEdgeDirection[e]);
+  }
+  return o;
+}();
+
+}  // namespace
+
 void Polygoniser::State::extract_triangles(std::size_t b) {
   auto& blk = blocks[b];
   const Eigen::Vector3i bc = block_coords(b);
@@ -4191,7 +4206,18 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
           }
         }
         const auto& cs = cube_table::lookup(config, joined);
+        // A cell inside the block (not on its last layer along any axis) has all its edges here.
+        const bool inner = i < kB - 1 && j < kB - 1 && k < kB - 1;
+        const auto cell_local = static_cast<std::size_t>(3 * (i + kB * (j + kB * k)));
         auto edge_ref = [&](int edge) {
+          if (inner) {
+            const std::size_t e = cell_local + kEdgeLocalOffset[static_cast<std::size_t>(edge)];
+            if (vstamp[e] != stamp) {
+              std::abort();  // cannot happen, as below
+            }
+            return (static_cast<std::uint64_t>(b) << kLocalBits) |
+                   static_cast<std::uint64_t>(vtable[e]);
+          }
           const int sc = cube_table::kEdgeStartCorner[edge];
           const int dir = cube_table::kEdgeDirection[edge];
           // Local point (i, j, k) + the corner: in this block or the + neighbour d.
