@@ -2038,6 +2038,7 @@ struct Block {
   bool was_active = false;
   bool values_changed = false;
   bool verts_changed = false;
+  bool tris_changed = false;  // its triangles or loop-centre vertices made again by this pass
   double approx_bound = 0.0;  // bound of the error of its values when computed
   double staleness = 0.0;     // bound of the field change since
   // Metaballs moved since the values were computed, each with its state then and the bound of
@@ -2214,6 +2215,10 @@ struct Polygoniser::State {
   double tol = 0.0;
   double margin = 0.0;
   IsoSurface surface;
+  // Each block's vertex and triangle counts in `surface` as the last assembly wrote it, for the
+  // next one to write only what changed; empty when the whole surface must be written.
+  std::vector<std::uint32_t> assembled_vertices;
+  std::vector<std::uint32_t> assembled_triangles;
   PolygoniseStats stats;       // in the normalised model's units (see normalised_model)
   PolygoniseStats user_stats;  // the same in the caller's units
   double scale = 1.0;          // the power of two the caller's model was divided by
@@ -2429,7 +2434,7 @@ struct Polygoniser::State {
                    double& f, Eigen::Vector3d& g) const;
   void strict_near_soa(std::size_t b, std::vector<double>& soa) const;
   void extract_triangles(std::size_t b);
-  void assemble();
+  void assemble(bool whole = false);
   // The largest displacement bound (cells) of block b's vertices (those `used` marks, from its
   // first vertex's entry, when given).
   double block_displacement(std::size_t b, const std::atomic<std::uint8_t>* used) const;
@@ -4300,26 +4305,39 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
   }
 }
 
-void Polygoniser::State::assemble() {
+void Polygoniser::State::assemble(bool whole) {
   // Global ids: blocks in index order, each its edge vertices then its loop-centre vertices;
   // triangles in block order. Offsets first, then every block copies its own part (in parallel:
   // the parts are disjoint).
-  std::vector<std::size_t> offset(blocks.size(), 0);
-  std::vector<std::size_t> centre_offset(blocks.size(), 0);  // its loop-centre vertices'
-  std::vector<std::size_t> tri_offset(blocks.size(), 0);
+  const std::size_t nblk = blocks.size();
+  std::vector<std::size_t> offset(nblk, 0);
+  std::vector<std::size_t> centre_offset(nblk, 0);  // its loop-centre vertices'
+  std::vector<std::size_t> tri_offset(nblk, 0);
   std::size_t total = 0;
   std::size_t tri_count = 0;
-  for (std::size_t b = 0; b < blocks.size(); ++b) {
-    if (blocks[b].needed) {
-      offset[b] = total;
-      centre_offset[b] = total + blocks[b].vpos.size() - kCentreLocal;
-      total += blocks[b].vpos.size() + blocks[b].cpos.size();
-    }
-    if (blocks[b].active) {
-      tri_offset[b] = tri_count;
-      tri_count += blocks[b].tris.size() / 3;
+  // After an update only the blocks from the first whose vertices or triangles changed are
+  // written again (the ids of every vertex before it are the same), and the triangles of the
+  // blocks before it that use vertices from there (a block's cells reach its + neighbours only,
+  // at most `reach` blocks further on).
+  const bool partial = !whole && assembled_vertices.size() == nblk;
+  std::size_t first = partial ? nblk : 0;
+  for (std::size_t b = 0; b < nblk; ++b) {
+    const auto& blk = blocks[b];
+    const std::size_t nv = blk.needed ? blk.vpos.size() + blk.cpos.size() : 0;
+    const std::size_t nt = blk.active ? blk.tris.size() / 3 : 0;
+    offset[b] = total;
+    centre_offset[b] = total + blk.vpos.size() - kCentreLocal;
+    tri_offset[b] = tri_count;
+    total += nv;
+    tri_count += nt;
+    if (first == nblk && (blk.verts_changed || blk.tris_changed || nv != assembled_vertices[b] ||
+                          nt != assembled_triangles[b])) {
+      first = b;
     }
   }
+  const std::size_t reach = block_index(1, 1, 1);
+  const std::size_t tri_first = first > reach ? first - reach : 0;
+  const std::size_t v_first = first < nblk ? offset[first] : total;
   auto global = [&](std::uint64_t ref) {
     const auto local = static_cast<std::size_t>(ref & kLocalMask);
     return static_cast<std::uint32_t>(
@@ -4327,24 +4345,26 @@ void Polygoniser::State::assemble() {
   };
   // Every vertex should be used by some triangle (a crossing edge's vertex by each cell around
   // the edge, a loop centre by its cell's): the vertices and triangles are copied in one pass as
-  // if so, marking the vertices the triangles use (a vertex is marked by the triangles of up to 8
-  // blocks: atomic byte stores, plain stores on x86), and the unused ones, if any, are dropped
-  // afterwards, keeping the order.
-  std::vector<std::atomic<std::uint8_t>> used(total);
+  // if so, marking the vertices written again that the triangles use (a vertex is marked by the
+  // triangles of up to 8 blocks: atomic byte stores, plain stores on x86), and the unused ones,
+  // if any, are dropped afterwards, keeping the order.
+  std::vector<std::atomic<std::uint8_t>> used(total - v_first);
   surface.positions.resize(total);
   surface.normals.resize(total);
   surface.edge_keys.resize(total);
   surface.triangles.resize(tri_count);
-  std::vector<double> block_disp(blocks.size(), 0.0);
-  parallel_for(blocks.size(), options.threads, [&](std::size_t b) {
+  std::vector<double> block_disp(nblk, 0.0);
+  parallel_for(nblk, options.threads, [&](std::size_t b) {
     const auto& blk = blocks[b];
-    if (blk.active) {
+    if (blk.active && b >= tri_first) {
       std::size_t t = tri_offset[b];
       for (std::size_t i = 0; i + 2 < blk.tris.size(); i += 3) {
         const std::array<std::uint32_t, 3> tri{global(blk.tris[i]), global(blk.tris[i + 1]),
                                                global(blk.tris[i + 2])};
         for (const auto v : tri) {
-          used[v].store(1, std::memory_order_relaxed);
+          if (v >= v_first) {
+            used[v - v_first].store(1, std::memory_order_relaxed);
+          }
         }
         surface.triangles[t++] = tri;
       }
@@ -4352,27 +4372,43 @@ void Polygoniser::State::assemble() {
     if (!blk.needed) {
       return;
     }
-    const std::size_t o = offset[b];
-    const std::size_t nv = blk.vpos.size();
-    std::copy(blk.vpos.begin(), blk.vpos.end(), surface.positions.begin() + o);
-    std::copy(blk.cpos.begin(), blk.cpos.end(), surface.positions.begin() + o + nv);
-    std::copy(blk.vnorm.begin(), blk.vnorm.end(), surface.normals.begin() + o);
-    std::copy(blk.cnorm.begin(), blk.cnorm.end(), surface.normals.begin() + o + nv);
-    std::copy(blk.vkey.begin(), blk.vkey.end(), surface.edge_keys.begin() + o);
-    std::fill_n(surface.edge_keys.begin() + o + nv, blk.cpos.size(), kNoEdge);
+    if (b >= first) {
+      const std::size_t o = offset[b];
+      const std::size_t nv = blk.vpos.size();
+      std::copy(blk.vpos.begin(), blk.vpos.end(), surface.positions.begin() + o);
+      std::copy(blk.cpos.begin(), blk.cpos.end(), surface.positions.begin() + o + nv);
+      std::copy(blk.vnorm.begin(), blk.vnorm.end(), surface.normals.begin() + o);
+      std::copy(blk.cnorm.begin(), blk.cnorm.end(), surface.normals.begin() + o + nv);
+      std::copy(blk.vkey.begin(), blk.vkey.end(), surface.edge_keys.begin() + o);
+      std::fill_n(surface.edge_keys.begin() + o + nv, blk.cpos.size(), kNoEdge);
+    }
     block_disp[b] = block_displacement(b, nullptr);
   }, 4);
   std::size_t kept = 0;
-  for (std::size_t v = 0; v < total; ++v) {
-    kept += used[v].load(std::memory_order_relaxed);
+  for (const auto& u : used) {
+    kept += u.load(std::memory_order_relaxed);
   }
-  if (kept < total) {
+  if (kept < used.size()) {
+    if (v_first > 0) {
+      assemble(true);  // dropping vertices renumbers them all
+      return;
+    }
     drop_unused_vertices(used, block_disp);
+    assembled_vertices.clear();
+  } else {
+    assembled_vertices.resize(nblk);
+    assembled_triangles.resize(nblk);
+    for (std::size_t b = 0; b < nblk; ++b) {
+      assembled_vertices[b] = static_cast<std::uint32_t>(b + 1 < nblk ? offset[b + 1] - offset[b]
+                                                                        : total - offset[b]);
+      assembled_triangles[b] = static_cast<std::uint32_t>(
+          b + 1 < nblk ? tri_offset[b + 1] - tri_offset[b] : tri_count - tri_offset[b]);
+    }
   }
   double max_disp = 0.0;
   double max_bound = 0.0;
   std::size_t refined = 0;
-  for (std::size_t b = 0; b < blocks.size(); ++b) {
+  for (std::size_t b = 0; b < nblk; ++b) {
     const auto& blk = blocks[b];
     if (!blk.needed) {
       continue;
@@ -4386,6 +4422,7 @@ void Polygoniser::State::assemble() {
   stats.max_displacement_bound_cells = brute ? 0.0 : max_disp;
   stats.max_field_error_bound = max_bound;
   stats.refined_vertices = refined;
+  stats.vertices_written = total - v_first;
 }
 
 double Polygoniser::State::block_displacement(std::size_t b,
@@ -4499,6 +4536,7 @@ void Polygoniser::State::finish_pass() {
   for (std::size_t b = 0; b < blocks.size(); ++b) {
     auto& blk = blocks[b];
     if (!blk.active) {
+      blk.tris_changed = !blk.tris.empty() || !blk.cpos.empty();
       blk.tris.clear();
       blk.cpos.clear();
       blk.cnorm.clear();
@@ -4516,6 +4554,7 @@ void Polygoniser::State::finish_pass() {
         redo = nb.verts_changed || nb.values_changed;
       }
     }
+    blk.tris_changed = redo;
     if (redo) {
       tri_work.push_back(b);
     }
@@ -4616,6 +4655,7 @@ void Polygoniser::State::full(const FieldModel& m) {
     }
   }
   parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
+  assembled_vertices.clear();
   finish_pass();
   have = true;
 }
@@ -4694,7 +4734,7 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
       ball_change += mb.drift;
     }
     drift[b] = blk.fixed_staleness + change + ball_change;
-  });
+  }, kSmallGrain);
   decide_activity();
   // A needed block that drifted too far is brought up to date: by adding the changed primitives'
   // exact change at its points when they are all near it (and, with incremental_fraction 0, never:

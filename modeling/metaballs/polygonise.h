@@ -374,6 +374,9 @@ struct PolygoniseStats {
   double min_sign_margin = 0.0;  // +infinity when no point holds only a loose value
   std::size_t clipped_points = 0;  // border points with field >= K, forced outside
   int bounds_expansions = 0;       // times the automatic bounds grew
+  // Surface vertices the last call wrote: all of them in a full run; in an update those from the
+  // first block whose vertices or triangles changed on (the ones before keep their ids).
+  std::size_t vertices_written = 0;
   bool full_rebuild = true;        // update() started from nothing
 };
 

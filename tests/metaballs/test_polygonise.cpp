@@ -287,6 +287,50 @@ TEST(MetaballPolygonise, IncrementalUpdateEqualsAFullPolygonisation) {
   EXPECT_EQ(s1.triangles, s2.triangles);
 }
 
+TEST(MetaballPolygonise, RandomUpdatesEqualFreshRunsWritingOnlyTheSurfaceAfterTheirChange) {
+  // Several primitives moved at a time, both kernels, bounds that cut the surface, no drift
+  // allowed: every update equals a fresh run exactly, the vertex ids and edges included, while
+  // an update writes only the vertices from the first block its change reaches (the surface's
+  // arrays are in block order: the triangles of the blocks before that which use vertices after
+  // it are written again too). With the paper's kernel and no drift allowed every block is
+  // evaluated again, and the whole surface written.
+  for (const auto kernel : {mb::Kernel::kInverseSquare, mb::Kernel::kBounded}) {
+    auto m = random_model(21, 80, 4, 5.0);
+    m.kernel = kernel;
+    m.support_radius = 3.0;
+    mb::PolygoniseOptions o;
+    o.resolution = 40;
+    o.incremental_fraction = 0.0;
+    o.bounds = Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-5.5), Eigen::Vector3d::Constant(4));
+    mb::Polygoniser inc(o);
+    inc.update(m);
+    std::mt19937 rng(7);
+    std::uniform_int_distribution<int> pick(0, 79);
+    std::uniform_real_distribution<double> step(-0.6, 0.6);
+    std::size_t partial = 0;
+    for (int u = 0; u < 12; ++u) {
+      for (int q = 0; q <= u % 3; ++q) {
+        m.balls[static_cast<std::size_t>(pick(rng))].centre +=
+            Eigen::Vector3d(step(rng), step(rng), step(rng));
+      }
+      if (u % 4 == 1) {
+        m.lines[static_cast<std::size_t>(u % 4)].b += Eigen::Vector3d(0.3, -0.2, 0.1);
+      }
+      const auto& s = inc.update(m);
+      ASSERT_FALSE(inc.stats().full_rebuild);
+      partial += inc.stats().vertices_written < s.positions.size() ? 1 : 0;
+      const auto fresh = mb::polygonise(m, o);
+      ASSERT_EQ(s.positions, fresh.positions) << "update " << u;
+      ASSERT_EQ(s.normals, fresh.normals) << "update " << u;
+      ASSERT_EQ(s.edge_keys, fresh.edge_keys) << "update " << u;
+      ASSERT_EQ(s.triangles, fresh.triangles) << "update " << u;
+    }
+    if (kernel == mb::Kernel::kBounded) {
+      EXPECT_GT(partial, 3u);
+    }
+  }
+}
+
 TEST(MetaballPolygonise, IncrementalUpdateOfThePaperFieldStaysWithinTheTolerance) {
   auto m = random_model(9, 80, 0, 8.0);
   m.iso_level = 1.2;
