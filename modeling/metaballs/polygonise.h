@@ -4,12 +4,25 @@
 // updates, and local (Taylor) expansions of the many metaballs between near and far in blocks
 // the surface crosses densely. Against the speed goals (2 ms for 100 primitives at
 // 64^3, 16 ms for 1000 at 128^3, on 2 cores): three runs of `sculptbench --json bench --only
-// metaballs` on the 2-core Zen 5 machine of the fourth session of 2026-12-23, alternating with
-// that session's starting build (8bcb442), gave 100 at 64^3 in 1.72 to 1.73 ms (1.79 to 1.81
+// metaballs` on the 2-core Zen 5 machine of 2026-12-24, alternating with that session's starting
+// build (0899bc2), gave 100 at 64^3 in 1.67 to 1.68 ms (1.73 to 1.74 before), 1000 at 128^3 in
+// 21.7 to 21.8 ms (22.2 to 22.5 before; about 54x the brute force), moving one of those in 1.86
+// to 1.88 ms (2.40 to 2.41 before), every vertex within 0.00036 and 0.0001 cells of the
+// brute-force surface (the surfaces are the same to the bit): the second goal is still 1.35 times
+// too slow. That session's changes, all bookkeeping (paired runs, project flags): the surface's
+// vertices and triangles copied in one pass with the used marks (0.988 at 1000 and 128^3), the
+// blocks reset on both threads (0.993), the cells inside a block finding their edges' vertices
+// by a fixed offset per cube edge (0.990; 0.986 at 100 and 64^3); for updates, writing the
+// surface only from the first block that changed (0.953 moving one metaball) and the blocks'
+// drift bounded 16 blocks per hand-out instead of one (0.885: the hand-outs, an atomic on a line
+// both cores write, cost more than the bounds). Tried then and not kept: fetching the values the
+// vertex pass reads ahead (no change), the triangle references through per-thread scratch and
+// the vertex arrays written by index (no change). The fourth session of 2026-12-23, alternating
+// with its starting build (8bcb442), gave 100 at 64^3 in 1.72 to 1.73 ms (1.79 to 1.81
 // before; about 12x the brute force of the same run), 1000 at 128^3 in 21.6 to 21.9 ms (23.4 to
 // 23.5 before; about 54x), moving one of those in 2.34 to 2.39 ms (2.41 to 2.44), every vertex
 // within 0.00036 and 0.0001 cells of the brute-force surface (the surfaces are the same to the
-// bit): the second goal is still 1.35 times too slow. That session's change is the sign-only
+// bit): the second goal was 1.35 times too slow. That session's change is the sign-only
 // blocks below (paired runs with the project's flags: 0.932 times the time at 1000 and 128^3,
 // 0.928 on one thread, 0.954 at 100 and 64^3, 0.967 moving one metaball). Tried then and not
 // kept: the vertex gradients 4 vertices per pass over the metaballs (the same values; 10% faster
@@ -154,7 +167,12 @@
 //     small drift does: until the third session of 2026-12-23 an update could state 0.0116
 //     cells): a vertex's bound is its values' error when placed plus the drift since they were
 //     computed (since it was placed, for one placed from exact values), and a vertex is placed
-//     from exact values where that sum, with the drift so far, passes half of max_error_cells;
+//     from exact values where that sum, with the drift so far, passes half of max_error_cells.
+//     The surface's arrays are in block order: an update writes them only from the first block
+//     whose vertices or triangles changed (and the triangles of the blocks before it whose cells
+//     reach it), stats().vertices_written; moving one of 1000 metaballs at 128^3 that is most of
+//     it (the bench's metaball is near the grid's first layers): assembling is still a third of
+//     that update's 1.9 ms;
 // With the paper's kernel the far field's curvature (sum of 6T / d^4 over many primitives) keeps
 // the trilinear bound above a 0.01-cell tolerance unless nearly every primitive is "near" (in the
 // 1000-primitive benchmark: 1.3e9 kernel evaluations for 1.2 million points of 2261 active blocks
