@@ -59,6 +59,16 @@ mb::FieldModel random_model(unsigned seed, int balls, int lines, double extent) 
   return m;
 }
 
+// Options for updates that must equal fresh runs exactly (no drift allowed), on the bounds
+// [lo, hi]^3.
+mb::PolygoniseOptions exact_update_options(int resolution, double lo, double hi) {
+  mb::PolygoniseOptions o;
+  o.resolution = resolution;
+  o.incremental_fraction = 0.0;
+  o.bounds = Eigen::AlignedBox3d(Eigen::Vector3d::Constant(lo), Eigen::Vector3d::Constant(hi));
+  return o;
+}
+
 }  // namespace
 
 TEST(MetaballField, GradientMatchesFiniteDifferences) {
@@ -268,10 +278,7 @@ TEST(MetaballPolygonise, IncrementalUpdateEqualsAFullPolygonisation) {
   auto m = random_model(5, 60, 10, 6.0);
   m.kernel = mb::Kernel::kBounded;
   m.support_radius = 2.0;
-  mb::PolygoniseOptions o;
-  o.resolution = 64;
-  o.incremental_fraction = 0.0;
-  o.bounds = Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-9), Eigen::Vector3d::Constant(9));
+  const auto o = exact_update_options(64, -9.0, 9.0);
   mb::Polygoniser inc(o);
   inc.update(m);
   const std::size_t evaluated = inc.stats().blocks_evaluated;
@@ -298,10 +305,7 @@ TEST(MetaballPolygonise, RandomUpdatesEqualFreshRunsWritingOnlyTheSurfaceAfterTh
     auto m = random_model(21, 80, 4, 5.0);
     m.kernel = kernel;
     m.support_radius = 3.0;
-    mb::PolygoniseOptions o;
-    o.resolution = 40;
-    o.incremental_fraction = 0.0;
-    o.bounds = Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-5.5), Eigen::Vector3d::Constant(4));
+    const auto o = exact_update_options(40, -5.5, 4.0);
     mb::Polygoniser inc(o);
     inc.update(m);
     std::mt19937 rng(7);
