@@ -4320,6 +4320,10 @@ void Polygoniser::State::assemble(bool whole) {
   // blocks before it that use vertices from there (a block's cells reach its + neighbours only,
   // at most `reach` blocks further on).
   const bool partial = !whole && assembled_vertices.size() == nblk;
+  if (!partial) {
+    assembled_vertices.assign(nblk, 0);
+    assembled_triangles.assign(nblk, 0);
+  }
   std::size_t first = partial ? nblk : 0;
   for (std::size_t b = 0; b < nblk; ++b) {
     const auto& blk = blocks[b];
@@ -4334,6 +4338,8 @@ void Polygoniser::State::assemble(bool whole) {
                           nt != assembled_triangles[b])) {
       first = b;
     }
+    assembled_vertices[b] = static_cast<std::uint32_t>(nv);
+    assembled_triangles[b] = static_cast<std::uint32_t>(nt);
   }
   const std::size_t reach = block_index(1, 1, 1);
   const std::size_t tri_first = first > reach ? first - reach : 0;
@@ -4394,16 +4400,7 @@ void Polygoniser::State::assemble(bool whole) {
       return;
     }
     drop_unused_vertices(used, block_disp);
-    assembled_vertices.clear();
-  } else {
-    assembled_vertices.resize(nblk);
-    assembled_triangles.resize(nblk);
-    for (std::size_t b = 0; b < nblk; ++b) {
-      assembled_vertices[b] = static_cast<std::uint32_t>(b + 1 < nblk ? offset[b + 1] - offset[b]
-                                                                        : total - offset[b]);
-      assembled_triangles[b] = static_cast<std::uint32_t>(
-          b + 1 < nblk ? tri_offset[b + 1] - tri_offset[b] : tri_count - tri_offset[b]);
-    }
+    assembled_vertices.clear();  // the next assembly writes the whole surface
   }
   double max_disp = 0.0;
   double max_bound = 0.0;

@@ -318,7 +318,7 @@ TEST(MetaballPolygonise, RandomUpdatesEqualFreshRunsWritingOnlyTheSurfaceAfterTh
             Eigen::Vector3d(step(rng), step(rng), step(rng));
       }
       if (u % 4 == 1) {
-        m.lines[static_cast<std::size_t>(u % 4)].b += Eigen::Vector3d(0.3, -0.2, 0.1);
+        m.lines[1].b += Eigen::Vector3d(0.3, -0.2, 0.1);
       }
       const auto& s = inc.update(m);
       ASSERT_FALSE(inc.stats().full_rebuild);
