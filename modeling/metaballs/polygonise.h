@@ -1,70 +1,11 @@
-// Polygonisation of a metaball field by marching cubes (seed 003, section 3.1), with interval
-// culling, two passes per block (loose values for the signs, strict ones where values matter),
-// vectorised sums, exact placement of the vertices whose bound is too large and incremental
-// updates, and local (Taylor) expansions of the many metaballs between near and far in blocks
-// the surface crosses densely. Against the speed goals (2 ms for 100 primitives at
-// 64^3, 16 ms for 1000 at 128^3, on 2 cores): three runs of `sculptbench --json bench --only
-// metaballs` on the 2-core Zen 5 machine of 2026-12-24, alternating with that session's starting
-// build (0899bc2), gave 100 at 64^3 in 1.67 to 1.68 ms (1.73 to 1.74 before), 1000 at 128^3 in
-// 21.7 to 21.8 ms (22.2 to 22.5 before; about 54x the brute force), moving one of those in 1.86
-// to 1.88 ms (2.40 to 2.41 before), every vertex within 0.00036 and 0.0001 cells of the
-// brute-force surface (the surfaces are the same to the bit): the second goal is still 1.35 times
-// too slow. That session's changes, all bookkeeping (paired runs, project flags): the surface's
-// vertices and triangles copied in one pass with the used marks (0.988 at 1000 and 128^3), the
-// blocks reset on both threads (0.993), the cells inside a block finding their edges' vertices
-// by a fixed offset per cube edge (0.990; 0.986 at 100 and 64^3); for updates, writing the
-// surface only from the first block that changed (0.953 moving one metaball) and the blocks'
-// drift bounded 16 blocks per hand-out instead of one (0.885: the hand-outs, an atomic on a line
-// both cores write, cost more than the bounds). Tried then and not kept: fetching the values the
-// vertex pass reads ahead (no change), the triangle references through per-thread scratch and
-// the vertex arrays written by index (no change). The fourth session of 2026-12-23, alternating
-// with its starting build (8bcb442), gave 100 at 64^3 in 1.72 to 1.73 ms (1.79 to 1.81
-// before; about 12x the brute force of the same run), 1000 at 128^3 in 21.6 to 21.9 ms (23.4 to
-// 23.5 before; about 54x), moving one of those in 2.34 to 2.39 ms (2.41 to 2.44), every vertex
-// within 0.00036 and 0.0001 cells of the brute-force surface (the surfaces are the same to the
-// bit): the second goal was 1.35 times too slow. That session's change is the sign-only
-// blocks below (paired runs with the project's flags: 0.932 times the time at 1000 and 128^3,
-// 0.928 on one thread, 0.954 at 100 and 64^3, 0.967 moving one metaball). Tried then and not
-// kept: the vertex gradients 4 vertices per pass over the metaballs (the same values; 10% faster
-// alone in a loop, no faster in the polygonisation: 1.003 / 0.997), the crossing edges inside a
-// block given their strict values with the uncertain points in one pass (fewer sums, 82.6e6
-// against 95.2e6, and 782 blocks expanded against 497, yet 1.01 to 1.04 times slower), loose
-// factors 700, 1400, 2000 (1000 still best), a tighter interval of each evaluated block from its
-// own split (near metaballs' intervals plus the interpolant's range: proves only 31 of the 864
-// blocks without a crossing empty). Measured then: skipping the vertex gradients' sums altogether
-// would save 7% (that is all they cost), and a split of their own for the gradients (far
-// metaballs' trilinear gradient error, about 4 / (box width) times their value bound, within
-// 0.5% of the smallest lone-surface gradient: normals to 0.3 degrees) would still leave 870 of
-// the 1000 metaballs summed directly in a block the surface crosses (950 for the values).
-// The third session of 2026-12-23, alternating with its starting build, gave 100 at 64^3 in
-// 1.78 to 1.89 ms (1.76 to 1.78 before; about 11x
-// the brute force of the same run), 1000 at 128^3 in 24.1 to 24.8 ms (24.4 to 24.8 before;
-// about 48x), moving one of those 1000 in 2.41 to 2.44 ms (2.39 to 2.43), every vertex within
-// 0.00036 and 0.0001 cells of the brute-force surface. The first goal is met; the second is 1.5
-// times too slow (see "Why 16 ms" below). The bench's medians move by a few percent from run to
-// run on this machine; paired runs of the same code built with the project's flags (minimum of 8
-// calls, alternating builds) show the session's change better: 1000 at 128^3 0.977 times as
-// long (24.2 -> 23.5 ms, 6 of 6 pairs; 44.0 against 45.0 ms on one thread), 100 at 64^3 1.009
-// times (1 of 8 faster), moving one metaball 1.016 times (the stated bound kept after updates).
-// Built with -march=native the same comparison gives 0.958 at 1000 and 128^3 (0.962 on one
-// thread, 0.961 at 256^3).
-// With the AVX-512 paths turned off (an AVX2 CPU, no expansions), the best runs were 1.93 and
-// 41.7 ms, the surfaces the same as before that session to the bit. The second session's
-// changes, in paired runs against the code before each (two threads, 1000 at 128^3 / 100 at
-// 64^3; all together 0.875x / 0.987x, 27.9 -> 24.4 ms in the same run): the
-// paper kernel's block intervals in float with a stated widening, and the superblock pre-pass
-// vectorised, 4.2%; the mid metaballs' corner sums in float from the arrays their strict values
-// use 1.8%; gathering those arrays from float pairs without compressing stores 3.4%; the grid
-// values block by block 1.3%; 1 + d^2 and the Newton step's last multiply folded into
-// multiply-adds 2.0% / 0.6%; the split's bucket sums unrolled 0.5% / 0.3%. Earlier that day:
-// the AVX-512 sums 1.23x / 1.04x; blocks
-// and the value buffer taken over from the last polygoniser on the thread 1.04x / 1.08x; the
-// process keeping freed memory (app/main.cpp) about 1.1x at the bench's medians; each thread
-// running a contiguous run of each phase's blocks (WorkPool) 1.17x / 1.40x; the exact sums in
-// double vectorised 1.10x / 1.0x; the mid metaballs' arrays gathered with compressing stores
-// 1.05x / 1.01x; the split's buckets and classes vectorised 1.06x and 1.06x / 1.03x. Two threads
-// are now 1.6 times as fast as one at 100 and 64^3 (1.05 before), 1.9 times at 1000 and 128^3.
-// Before that day, on a loaded machine: 100 at 64^3 in 2.5 ms, 1000 at 128^3 in 61 to 103 ms.
+// Polygonisation of a metaball field by marching cubes (seed 003, section 3.1): every grid value
+// within a stated bound of the exact field, every vertex within max_error_cells of the
+// brute-force surface (the bound is reported), the output watertight, manifold and oriented
+// outward. The paper evaluated every grid point against every primitive, which limited it to
+// about 100 primitives; this sums a primitive exactly only where its error bound needs it.
+// The figures behind the choices below, what was tried and not kept, and why 1000 primitives at
+// 128^3 still take 1.35 times the 16 ms of the goal on two cores (100 at 64^3 meet their
+// 2 ms): docs/metaballs-performance.md.
 //
 // The model is first divided by the power of two at or below its iso level (the surface is the
 // same, every value and bound that of the model as given times that power of two, reported back
@@ -85,17 +26,16 @@
 //     as outside) for every point, and is evaluated, just the face points its neighbours' cells
 //     read, only if an edge into it crosses: only an edge from a - face neighbour the surface may
 //     cross can (any other edge into it lies inside its own cell box, or in that of a sign-only
-//     neighbour with the same sign). At 1000 primitives and 128^3 none of the 814 is evaluated
-//     (0.93 times the time), at 100 and 64^3 4 of 227 (0.96 times); the surface is the same to
-//     the bit. (With the paper's kernel the intervals are summed in float, centres relative to
-//     each 4^3-block superblock's centre, and widened by a bound of that rounding, a relative
-//     2^-24 (4 extent + 32) for coordinates up to `extent`; in double beyond 1e4 units.)
+//     neighbour with the same sign). (With the paper's kernel the intervals are summed in float,
+//     centres relative to each 4^3-block superblock's centre, and widened by a bound of that
+//     rounding, a relative 2^-24 (4 extent + 32) for coordinates up to `extent`; in double beyond
+//     1e4 units.)
 //   - in a block that is evaluated, the primitives near the block are summed exactly at every
 //     point, the far ones only at the block's 8 corners and interpolated trilinearly. "Far" is
 //     chosen per block and per primitive so that the sum of the interpolation error bounds
 //     (h^2 / 8 times a bound of the second derivatives, from each primitive's distance) stays
 //     below half the field tolerance: the error of every grid value is bounded and reported;
-//   - two passes (loose_factor > 1): a strict value is needed only where it matters. Each block
+//   - Two passes (loose_factor > 1): a strict value is needed only where it matters. Each block
 //     first computes loose values A with the same split at loose_factor times the budget (bound
 //     E, interpolation plus rounding); a point with |A - K| > E has a certain sign and keeps A.
 //     The others get their strict value at once, A minus the trilinear interpolant of the "mid"
@@ -105,9 +45,10 @@
 //     When every sign is final, every end of a crossing edge an active block reads that still
 //     holds a loose value gets its strict value the same way (kept on the side of K its certain
 //     sign says), so that every vertex is interpolated from strict values only; the loose points
-//     only decide which cube configuration a cell has, and their signs are exact;
-//     At 1000 primitives and 128^3 (loose_factor 1000): 1.6e8 kernel evaluations instead of
-//     1.29e9, 97 thousand of the 1.2 million points strict; at 100 and 64^3, 3.1e6 instead of 1.8e7;
+//     only decide which cube configuration a cell has, and their signs are exact. With the
+//     paper's kernel most primitives are mid (its far field's curvature, a sum of 6T / d^4 over
+//     many primitives, keeps the trilinear bound above the strict budget unless nearly every
+//     primitive is summed), and only a few percent of the points need strict values;
 //   - vertices and triangles come from per-row sign bits (crossing edges and cells the surface
 //     crosses found by bit operations, values loaded only there);
 //   - near sums run in single precision (8-lane AVX2 with a Newton-refined reciprocal where the
@@ -118,16 +59,13 @@
 //     the near sums (two rows per register), the mid sums at strict points, the vertex
 //     gradients, the far corners (all 8 in one register), the intervals and the split's
 //     distances run on 16 floats or 8 doubles per instruction instead, with rcp14 for the
-//     reciprocal: on the Zen 5 cores of December 2026 each kernel about 1.7 times as fast, the
-//     whole 1000 primitives at 128^3 1.23 times (45 against 56 ms on two threads, 74 against 95
-//     on one, paired runs), 100 at 64^3 1.04 times (3.07 against 3.19 ms; 1.08 on one thread);
+//     reciprocal;
 //   - blocks run on `threads` threads (the caller and helper threads shared by the process,
-//     started once: a one-shot call no longer starts and joins a thread in each of its six
-//     parallel phases); the output does not depend on the thread count (it may differ in the
+//     started once); the output does not depend on the thread count (it may differ in the
 //     last bits between CPUs with AVX-512F, with only AVX2 and with neither, and between builds:
 //     the compiler may fuse multiply-adds; and, within the stated bound, where local expansions
 //     run on CPUs with AVX-512F only);
-//   - local expansions (local_expansions; the paper kernel, models of at least 256 metaballs,
+//   - Local expansions (local_expansions; the paper kernel, models of at least 256 metaballs,
 //     CPUs with AVX-512F). In a block with at least 16 strict points whose mid metaballs times
 //     strict points reach 30000, the mid metaballs are no longer all summed one by one at every
 //     strict point and vertex. Each gets the lowest degree (up to 6) of its Taylor expansion
@@ -142,19 +80,10 @@
 //     vertex gradients then add the polynomial (in double, vectorised over 8 points) to the
 //     direct sums in float. The remainder at an edge's end is bounded from its distance s to the
 //     centre (degree p's part shrinks as (s / R)^(p+1), expansion.h remainder_scale) where the
-//     blocks' bound would have the vertex placed from exact values: at 1000 and 128^3, 439
-//     vertices are, against 904 before. An expansion is used while no mid metaball of its block
-//     has moved since (an update brings such a block up to date by evaluating it again, or sums
-//     directly). The expansions are kept beside the blocks, taken over with them. At 1000 and
-//     128^3: 497 of 3075 evaluated blocks expanded, 1.03e8 kernel evaluations instead of 1.60e8
-//     (a metaball expanded in a block counted once), the sums at strict points and vertices
-//     about half as long, the expansions' making (three vectorised passes over the metaballs and
-//     the coefficients) and the smaller far part (every block sums more mid metaballs) taking back
-//     most of that: 0.977 times the time in all (0.958 built with -march=native). Worked
-//     out on that benchmark (measured costs, per block): an optimal (Lagrangian) choice of
-//     degrees per block would make the sums it replaces 2 times as fast, the fixed relative
-//     bound used 1.6 to 1.8 times, without a search per block; expansions for the vertex
-//     gradients alone, in blocks without one for the values, were slower (1.04x);
+//     blocks' bound would have the vertex placed from exact values. An expansion is used while no
+//     mid metaball of its block has moved since (an update brings such a block up to date by
+//     evaluating it again, or sums directly). The expansions are kept beside the blocks, taken
+//     over with them;
 //   - Polygoniser::update keeps each block's values and only brings up to date the blocks whose
 //     field may have changed by more than the remaining tolerance since they were computed. A
 //     block that keeps its values remembers, for each metaball moved since, the state it had then
@@ -164,111 +93,12 @@
 //     bound) when they are all near the block, by evaluating it again otherwise; only the blocks
 //     around those are extracted again, and the blocks whose vertices the drift of the values
 //     they rest on would take past max_error_cells (on edges nearly tangent to the surface a
-//     small drift does: until the third session of 2026-12-23 an update could state 0.0116
-//     cells): a vertex's bound is its values' error when placed plus the drift since they were
-//     computed (since it was placed, for one placed from exact values), and a vertex is placed
-//     from exact values where that sum, with the drift so far, passes half of max_error_cells.
-//     The surface's arrays are in block order: an update writes them only from the first block
-//     whose vertices or triangles changed (and the triangles of the blocks before it whose cells
-//     reach it), stats().vertices_written; moving one of 1000 metaballs at 128^3 that is most of
-//     it (the bench's metaball is near the grid's first layers): assembling is still a third of
-//     that update's 1.9 ms;
-// With the paper's kernel the far field's curvature (sum of 6T / d^4 over many primitives) keeps
-// the trilinear bound above a 0.01-cell tolerance unless nearly every primitive is "near" (in the
-// 1000-primitive benchmark: 1.3e9 kernel evaluations for 1.2 million points of 2261 active blocks
-// out of 4913, with one pass). The two passes take most of that away; what is left at 1000 and
-// 128^3 is spread thin (a profile on one thread after this session's changes: evaluate_block's
-// own bookkeeping 16% (split, buckets, interpolation, stores), vertex gradients against the
-// ~1000 strict-near metaballs 13%, strict corrections 10%, interval pre-pass 5% (9% while its
-// per-block sum was one chain of dependent additions), page faults on fresh buffers 7%
-// (values, blocks, the surface's arrays: about 4000 per one-shot call), far corners 5%, near
-// sums 4%). At 100 and 64^3 the 3.1e6 kernel evaluations are not what costs (one pass, 1.8e7 of
-// them, takes only 1.2x as long): per-point and per-vertex bookkeeping does, spread as thinly
-// (evaluate_block's own 20%, vertex pass 8% and its gradients 10%, triangle pass 10%, strict
-// corrections 12%, assembly 5%, crossings 4%, intervals 4%). Tried then and not kept: the
-// vertex gradients with a reciprocal estimate instead of the division, also in two sets of sums
-// (no faster, slower), and the far corners' two divisions per metaball as one (no faster).
-// What paid at 100 and 64^3: a block's scans and stores of its values 8 points at a time (AVX2,
-// about 8%), one allocation per block array (about 6%), the far gradient from per-axis
-// differences (about 5%), smaller ones; the compact case table and the shared helper threads
-// showed no change measurable on that loaded machine.
-// What was measured or worked out against that benchmark before the two passes (tolerance 3.5e-4
-// on a field of about 4.5; blocks 4 model units wide, the kernel's length scale being 1):
-//   - a first-order Taylor enclosure of the far metaballs at each block's centre (exact value and
-//     gradient there, remainder from |Hess| <= 6T / (1 + d^2)^2) is looser than the summed
-//     intervals on 8^3 blocks (e.g. [0.69, 2.91] against [1.27, 2.56]): it culls nothing more;
-//   - tensor Chebyshev interpolation of the far field over a block, with the Bernstein-ellipse
-//     bound (the kernel's complex singularities are sqrt(1 + d^2) away), needs degree 5 per axis
-//     to leave about 80 metaballs near; the other 920 must still be summed at its 216 nodes, 36
-//     rows against the grid's 64 per metaball: at most about 1.6x fewer operations. A multilevel
-//     version does not change that, since a block's far shell already holds most metaballs
-//     (about 0.25 metaballs per block, 512 points per block);
-//   - culling 2-cell sub-boxes of the active blocks by their intervals would keep 48% (100
-//     primitives) to 62% (1000) of the rows the near sums compute.
-// None of these reaches the 16 ms for 1000 primitives at 128^3. The loose factor was
-// tuned on that benchmark: 300 and 3000 both cost more than 1000 (more loose sums, or more
-// uncertain points and far corners).
-//
-// Why 16 ms at 1000 and 128^3 needs another method (measured and worked out on 2026-12-18). That
-// surface has 72 thousand vertices; 1397 of the 2261 active blocks hold some of it; 97 thousand
-// points need strict values. Per block, 31 metaballs are near for the loose values and 940 of the
-// 1000 are "mid": strict values and vertex gradients are exact sums over about 940 metaballs at
-// about 170 thousand points, a quarter of the time; the rest is spread over every phase (one
-// thread: intervals 6.5 ms, setting up the block array 5 ms, evaluation 55, crossings 8, vertices
-// 31, triangles 13, assembly 13; page faults about 7% of it all). The mid set is that large
-// because the strict budget (1.75e-4 on a field of about 4.5, i.e. 4e-5 of it) is small against
-// the trilinear bound of a single metaball d units away from an 8-cell block (about 56 / d^4: 7e-5
-// even 30 units away). Loosening does little: 4 times the budget leaves 855 mid metaballs, 16
-// times 659, 64 times 337, 256 times 94. Worked out and not built, since none removes enough:
-//   - tricubic interpolation from a lattice of block corners shared by all blocks: its bound
-//     (fourth derivatives: several thousand T / d^6 at that spacing) needs every metaball within
-//     about 90 units summed exactly;
-//   - a kernel split with a Gaussian-screened near part (as Ewald sums do; screening length 2 to
-//     4 units, near part cut at 4 of them): the smooth far part's fourth derivatives need a
-//     lattice finer than the grid itself for 1e-4;
-//   - trilinear interpolation of the far part less its quadratic Taylor term at the block centre:
-//     the remainder's bound (third derivatives, 72 T / (1 + d^2)^2.5) is no smaller while H / d
-//     is 0.2 to 0.5;
-//   - an interpolation-based fast multipole method (Chebyshev nodes on the targets, a hierarchy
-//     of blocks): 4e-5 needs 6 to 7 nodes per axis, 216 to 343 nodes per block against about 120
-//     strict points and vertices per block, and with 1000 sources compressing them gains nothing.
-// Local Taylor expansions per block (third session of 2026-12-23, above) are the one such
-// method that paid, and only 2 to 5%: a block the surface crosses holds about 120 strict points
-// and vertices, and a metaball's expansion to the degree its bound needs there (3 to 6, 20 to 84
-// coefficients at 0.125 ns each) costs nearly as much as summing it directly at those targets
-// (0.17 ns each); blocks of 16 cells (4 times the targets) need degrees 6 to 10 for the same
-// bound and gain no more, and at 256^3 they gained as much as at 128^3 (more strict points per
-// block, but a tolerance that halves with the cell).
-// The sums themselves are what a GPU does well (1.6e8 terms are about a millisecond there).
-// A profile at 1000 and 128^3 on one thread after the second session of 2026-12-23: vertex
-// gradients 16.5%, mid sums at strict points 14%, near sums 5.3%, the mid arrays' gathering 4.1%,
-// intervals 3.9%, mid corners 2.5%, split distances 2.3% (each sum near the 512-bit units'
-// throughput: the gradients' division and the others' instruction count are the limits, not
-// latency: four points per pass over the metaballs instead of one gain nothing), and the block
-// bookkeeping of evaluation 6.9%, triangles 6.7%, vertices 6.0%, assembly 4.9%. Tried that
-// session and not kept: the gathering's stores placed from counts made first (2% slower), only
-// the neighbours' face vertices put in the triangle pass's table (no change), the vertex
-// gradients with a reciprocal estimate and a Newton step (4% slower) or from -2T stored once
-// (no change), the intervals on four registers of sums (no faster; padding cost 2% at 100 and
-// 64^3); loose factors 500, 700, 1500, 2000 (1000 still best: 25.9, 24.9, 25.1, 26.4 against 24.6
-// ms). Worked out and not built: tensor Chebyshev interpolation of the mid metaballs on boxes of
-// 2 or 4 blocks (degree 7 leaves 143 of 920 mid metaballs exact, but its 512 nodes per box cost
-// as many sums as the about 500 strict points and vertices of a 2-block box; on 4-block boxes
-// 1.35x fewer sums in all), vertex gradients interpolated along the edge from gradients at its
-// ends (the ends outnumber the vertices: about 4% fewer sums), a medium third pass for the
-// uncertain points (about 11% fewer strict sums, 1.5% in all).
-// Where the time went (first session of 2026-12-23, one thread, then two): at 1000 and 128^3
-// intervals 4.3 / 2.3 ms, evaluation 22.9 / 12.1, crossings 4.9 / 2.8, vertices 16.2 / 8.7,
-// triangles 5.2 / 3.1, assembly 4.0 / 3.2; at 100 and 64^3 (microseconds) intervals 95 / 63,
-// evaluation 1168 / 654, crossings 158 / 124, vertices 713 / 419, triangles 493 / 295, assembly
-// 206 / 168. At 1000 and 128^3 half of it is the sums themselves (vertex gradients 15%, strict
-// points 13%, far corners 6%, near sums 5%, intervals 4%), each near the 512-bit units'
-// throughput. The loose factor is still best at 1000 (300: 29.3 ms, 3000: 31.8, 10000: 52.3 at
-// 1000 and 128^3). Tried that day and not kept: helpers polling for the next job for 0.5 ms before
-// sleeping (they were not late: a helper joined each job within 15 us), 64-byte aligned block
-// lists, emptying each block's lists in place when a polygoniser starts again (assigning fresh
-// blocks over them already keeps their storage), the vertex gradients in two sets of 16-lane sums
-// (19% faster alone in a loop, 1.5% slower in the polygonisation).
+//     small drift does): a vertex's bound is its values' error when placed plus the drift since
+//     they were computed (since it was placed, for one placed from exact values), and a vertex is
+//     placed from exact values where that sum, with the drift so far, passes half of
+//     max_error_cells. The surface's arrays are in block order: an update writes them only from
+//     the first block whose vertices or triangles changed (and the triangles of the blocks before
+//     it whose cells reach it), stats().vertices_written.
 //
 // Error. A vertex on a crossing edge is the linear interpolation of the edge's two grid values,
 // as in the brute force. If each value is within e of the exact one and they differ by delta,
