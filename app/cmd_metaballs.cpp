@@ -69,7 +69,7 @@ void add_metaballs_command(CLI::App& app, CommandContext ctx) {
     for (const auto v : mesh.vertices()) {
       mesh.set_point(v, mesh.point(v) * scale);
     }
-    modeling::write_mesh(mesh, o->out);
+    modeling::write_mesh(mesh, o->out, {.vertex_normals = true});  // the field's gradient
     if (!o->save_session.empty()) {
       save_metaball_session(session, o->save_session);
     }

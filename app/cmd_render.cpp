@@ -85,7 +85,9 @@ int run_render(const RenderOptions& o, const GlobalOptions& global) {
 
   modeling::MeshLoadReport load;
   const modeling::TriMesh tri = modeling::read_mesh(o.mesh, &load);
-  render::MeshData mesh = to_render_mesh(tri);
+  // A file's own normals (a polygonised field's gradient, say) are drawn as they are.
+  render::MeshData mesh = to_render_mesh(
+      tri, kClayColor, load.normals_from_file ? RenderNormals::kMesh : RenderNormals::kFromFaces);
   glm::mat4 model = glm::translate(glm::mat4(1.0F), offset);
   if (o.fit && mesh.vertex_count() > 0) {
     // Centre the bounding box on the offset and scale its largest side to 0.4 m x model-scale.

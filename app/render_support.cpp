@@ -51,7 +51,8 @@ void fill_colors(std::vector<float>& colors, std::size_t begin, std::size_t end,
 }
 }  // namespace
 
-render::MeshData to_render_mesh(const modeling::TriMesh& mesh, const glm::vec3& color) {
+render::MeshData to_render_mesh(const modeling::TriMesh& mesh, const glm::vec3& color,
+                                RenderNormals normals) {
   render::MeshData out;
   out.positions.reserve(mesh.n_vertices() * 3);
   // Every vertex slot, deleted ones included (unreferenced), so that indices stay the mesh's own:
@@ -72,7 +73,17 @@ render::MeshData to_render_mesh(const modeling::TriMesh& mesh, const glm::vec3& 
     }
   }
   fill_colors(out.colors, 0, out.vertex_count(), color);
-  render::compute_vertex_normals(out);
+  if (normals == RenderNormals::kMesh) {
+    out.normals.reserve(mesh.n_vertices() * 3);
+    for (std::size_t i = 0; i < mesh.n_vertices(); ++i) {
+      const auto& n = mesh.normal(modeling::TriMesh::VertexHandle(static_cast<int>(i)));
+      for (int c = 0; c < 3; ++c) {
+        out.normals.push_back(static_cast<float>(n[c]));
+      }
+    }
+  } else {
+    render::compute_vertex_normals(out);
+  }
   return out;
 }
 

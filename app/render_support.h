@@ -31,9 +31,15 @@
 
 namespace sb::app {
 
-// Positions, area-weighted normals and a clay colour per vertex; one triangle per face.
+inline constexpr glm::vec3 kClayColor{0.80F, 0.62F, 0.48F};
+enum class RenderNormals { kFromFaces, kMesh };
+
+// Positions, normals and a clay colour per vertex; one triangle per face. The normals are
+// area-weighted from the faces, or the mesh's own vertex normals (kMesh: a polygonised field's
+// gradient, or those a file came with).
 render::MeshData to_render_mesh(const modeling::TriMesh& mesh,
-                                const glm::vec3& color = {0.80F, 0.62F, 0.48F});
+                                const glm::vec3& color = kClayColor,
+                                RenderNormals normals = RenderNormals::kFromFaces);
 
 // A render copy of a mesh that an editor changes in place (modeling/flow/mutation.h): vertex slot
 // i is the mesh's vertex i and triangle slot j its face j (a deleted face is a degenerate

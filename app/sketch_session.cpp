@@ -379,7 +379,7 @@ nlohmann::json SketchTool::write_outputs(const std::filesystem::path& dir) const
     for (const auto v : mesh.vertices()) {
       mesh.set_point(v, mesh.point(v) * session_.unit_m);
     }
-    modeling::write_mesh(mesh, dir / "sketch_mesh.obj");
+    modeling::write_mesh(mesh, dir / "sketch_mesh.obj", {.vertex_normals = true});  // the field's
     j["mesh"] = "sketch_mesh.obj";
     j["mesh_triangles"] = surface.triangles.size();
   } else {

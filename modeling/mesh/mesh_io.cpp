@@ -80,6 +80,26 @@ const char* format_name(MeshFormat format) {
   return "?";
 }
 
+namespace {
+
+// The vertex normals a file gave, made unit length, when every one is finite and not zero; false,
+// changing nothing, otherwise.
+bool keep_file_normals(TriMesh& mesh) {
+  for (const auto v : mesh.vertices()) {
+    const auto& n = mesh.normal(v);
+    const double len = n.norm();
+    if (!std::isfinite(len) || !(len > 1e-12)) {
+      return false;
+    }
+  }
+  for (const auto v : mesh.vertices()) {
+    mesh.set_normal(v, mesh.normal(v) / mesh.normal(v).norm());
+  }
+  return true;
+}
+
+}  // namespace
+
 TriMesh read_mesh(const fs::path& path, MeshLoadReport* report) {
   const MeshFormat format = format_from_path(path);
   const std::string data = read_all(path);
@@ -100,6 +120,7 @@ TriMesh read_mesh(const fs::path& path, MeshLoadReport* report) {
   if (scan.binary) {
     opt += OpenMesh::IO::Options::Binary;
   }
+  opt += OpenMesh::IO::Options::VertexNormal;  // on return: whether the file had them
   if (!OpenMesh::IO::read_mesh(mesh, file, opt)) {
     throw MeshFileError(file + ": " + format_name(format) +
                         ": OpenMesh could not read the file although its structure checked out; "
@@ -120,9 +141,16 @@ TriMesh read_mesh(const fs::path& path, MeshLoadReport* report) {
     }
   }
   mesh.update_face_normals();
-  mesh.update_vertex_normals();
+  // Only where the file gave every vertex its normal and OpenMesh added every face as it came.
+  const bool normals_from_file = opt.vertex_has_normal() && scan.every_vertex_normal &&
+                                 mesh.n_vertices() == scan.vertices &&
+                                 mesh.n_faces() == scan.triangles && keep_file_normals(mesh);
+  if (!normals_from_file) {
+    mesh.update_vertex_normals();
+  }
 
   if (report) {
+    report->normals_from_file = normals_from_file;
     report->format = format;
     report->binary = scan.binary;
     report->expected_faces = scan.triangles;
@@ -153,6 +181,11 @@ void write_mesh(const TriMesh& mesh, const fs::path& path, const MeshWriteOption
   OpenMesh::IO::Options opt;
   if (options.binary || format == MeshFormat::kOm) {
     opt += OpenMesh::IO::Options::Binary;
+  }
+  // Not in binary OFF: its readers (and this one's check) expect coordinates only there.
+  if (options.vertex_normals && format != MeshFormat::kStl &&
+      !(format == MeshFormat::kOff && opt.check(OpenMesh::IO::Options::Binary))) {
+    opt += OpenMesh::IO::Options::VertexNormal;
   }
   const bool ok = OpenMesh::IO::write_mesh(mesh, tmp.string(), opt,
                                            static_cast<std::streamsize>(options.precision));

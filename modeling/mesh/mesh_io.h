@@ -2,8 +2,10 @@
 // binary), OFF (ASCII and binary), OM.
 //
 // Reading validates the file before OpenMesh sees it (counts against the file's size, every
-// coordinate finite, every face index in range, nothing truncated), so that a bad file is a
-// clear error and never a crash or a silently wrong mesh. Writing is atomic: a temporary file in
+// coordinate and vertex normal finite, every face index and OBJ normal reference in range,
+// nothing truncated), so that a bad file is a clear error and never a crash or a silently wrong
+// mesh. Vertex normals are the file's where it gives every vertex one (OpenMesh leaves the others
+// uninitialised), the faces' area-weighted average otherwise. Writing is atomic: a temporary file in
 // the same folder, flushed to disk, renamed over the target, so a crash never leaves a broken
 // file behind.
 //
@@ -40,6 +42,9 @@ struct MeshLoadReport {
   std::size_t faces_dropped = 0;     // could not be added at all
   std::size_t vertices_split = 0;    // duplicated by OpenMesh to add a face at a non-manifold edge
   std::size_t degenerate_input_faces = 0;  // repeated vertex within one face in the file
+  // Whether the vertex normals are the file's (made unit length: every vertex had a finite,
+  // non-zero one) rather than computed from the faces (area-weighted), as they are otherwise.
+  bool normals_from_file = false;
 
   std::size_t repairs() const { return faces_dropped + vertices_split; }
 };
@@ -51,6 +56,10 @@ TriMesh read_mesh(const std::filesystem::path& path, MeshLoadReport* report = nu
 struct MeshWriteOptions {
   bool binary = false;  // PLY, STL and OFF; OM is always binary, OBJ always text
   int precision = 10;   // significant digits in text formats
+  // The mesh's vertex normals too (OBJ vn, PLY nx ny nz, OFF as NOFF, OM), for meshes whose
+  // normals are worth more than the faces' average: a polygonised field's gradient, or normals a
+  // file came with. STL holds only facet normals (from the faces) and ignores this.
+  bool vertex_normals = false;
 };
 
 // Atomic write. Throws MeshFileError for an unknown extension, std::runtime_error on I/O failure.

@@ -107,19 +107,26 @@ std::optional<long long> parse_int(std::string_view tok) {
 
 std::string where(std::size_t line) { return "line " + std::to_string(line); }
 
-double finite_coordinate(std::optional<std::string_view> tok, const std::string& file,
-                         const std::string& field) {
+// A number that must be finite (what = "coordinate", "normal", "value"): OpenMesh's text readers
+// cannot read NaN or infinity, and a vertex normal must be a direction.
+double finite_number(std::optional<std::string_view> tok, const std::string& file,
+                     const std::string& field, const std::string& what, const std::string& missing) {
   if (!tok) {
-    fail(file, field, "missing coordinate; expected three numbers x y z");
+    fail(file, field, "missing " + what + "; expected " + missing);
   }
   const auto v = parse_double(*tok);
   if (!v) {
-    fail(file, field, "coordinate " + quote(*tok) + " is not a number");
+    fail(file, field, what + " " + quote(*tok) + " is not a number");
   }
   if (!std::isfinite(*v)) {
-    fail(file, field, "coordinate " + quote(*tok) + " is not finite; expected a finite number");
+    fail(file, field, what + " " + quote(*tok) + " is not finite; expected a finite number");
   }
   return *v;
+}
+
+double finite_coordinate(std::optional<std::string_view> tok, const std::string& file,
+                         const std::string& field) {
+  return finite_number(tok, file, field, "coordinate", "three numbers x y z");
 }
 
 // Counts the triangles of a polygon and whether it repeats a vertex.
@@ -237,18 +244,27 @@ ScanResult scan_obj(std::string_view data, const std::string& file) {
   ScanResult r;
   Lines lines(data);
   std::vector<long long> idx;
+  long long normals = 0;  // vn lines so far
+  std::vector<bool> has_normal;  // per vertex: some face corner gives it one
   while (auto line = lines.next()) {
     Tokens tok(*line);
     const auto key = tok.next();
     if (!key || key->front() == '#') {
       continue;
     }
-    if (*key == "v") {
+    if (*key == "vn") {
+      const std::string field = where(lines.number()) + " (normal " + std::to_string(normals + 1) + ")";
+      for (int k = 0; k < 3; ++k) {
+        finite_number(tok.next(), file, field, "normal", "three numbers x y z");
+      }
+      ++normals;
+    } else if (*key == "v") {
       const std::string field = where(lines.number()) + " (vertex " + std::to_string(r.vertices + 1) + ")";
       finite_coordinate(tok.next(), file, field);
       finite_coordinate(tok.next(), file, field);
       finite_coordinate(tok.next(), file, field);
       ++r.vertices;
+      has_normal.push_back(false);
     } else if (*key == "f") {
       idx.clear();
       const std::string field = where(lines.number()) + " (face)";
@@ -267,6 +283,18 @@ ScanResult scan_obj(std::string_view data, const std::string& file) {
                    std::to_string(n) + " vertices defined so far");
         }
         idx.push_back(*i > 0 ? *i - 1 : n + *i);
+        // v//vn or v/vt/vn: the normal must be one defined so far.
+        const auto second = slash == std::string_view::npos ? slash : ref->find('/', slash + 1);
+        if (second != std::string_view::npos) {
+          const auto ni = parse_int(ref->substr(second + 1));
+          if (!ni || *ni == 0 || *ni > normals || *ni < -normals) {
+            fail(file, field,
+                 "normal reference in " + quote(*ref) + " is not one of the " +
+                     std::to_string(normals) + " normals defined so far; expected 1.." +
+                     std::to_string(normals) + " (or -1..-" + std::to_string(normals) + ")");
+          }
+          has_normal[static_cast<std::size_t>(idx.back())] = true;
+        }
       }
       if (idx.size() < 3) {
         fail(file, field, std::to_string(idx.size()) + " vertex references; expected at least 3");
@@ -278,6 +306,7 @@ ScanResult scan_obj(std::string_view data, const std::string& file) {
     fail(file, "file", "empty; expected OBJ 'v' and 'f' lines");
   }
   require_some(r, file);
+  r.every_vertex_normal = std::find(has_normal.begin(), has_normal.end(), false) == has_normal.end();
   return r;
 }
 
@@ -375,6 +404,8 @@ ScanResult scan_off(std::string_view data, const std::string& file) {
     head = Tokens(*line);
     counts_tok = head.next();
   }
+  // Text OFF: "N" in the prefix (NOFF, CNOFF, STNOFF, ...) gives every vertex line a normal.
+  r.every_vertex_normal = magic->substr(0, magic->size() - 3).find('N') != std::string_view::npos;
   const auto nv = counts_tok ? parse_int(*counts_tok) : std::nullopt;
   const auto nf_tok = head.next();
   const auto nf = nf_tok ? parse_int(*nf_tok) : std::nullopt;
@@ -397,6 +428,10 @@ ScanResult scan_off(std::string_view data, const std::string& file) {
     finite_coordinate(tok.next(), file, field);
     finite_coordinate(tok.next(), file, field);
     finite_coordinate(tok.next(), file, field);
+    // Then the normal, colour and texture coordinates the header's prefix (N, C, ST) announces.
+    while (const auto t = tok.next()) {
+      finite_number(t, file, field, "value", "numbers");
+    }
   }
   r.vertices = static_cast<std::size_t>(*nv);
   std::vector<long long> idx;
@@ -540,6 +575,13 @@ ScanResult scan_ply(std::string_view data, const std::string& file) {
     fail(file, "header", "no 'vertex' element");
   }
   r.vertices = vertex_el->count;
+  for (const char* axis : {"nx", "ny", "nz"}) {
+    r.every_vertex_normal = std::any_of(vertex_el->properties.begin(), vertex_el->properties.end(),
+                                        [&](const PlyProperty& p) { return !p.is_list && p.name == axis; });
+    if (!r.every_vertex_normal) {
+      break;
+    }
+  }
 
   ByteReader bin(data, body, enc == Enc::kBig);
   Lines text(data.substr(std::min(body, data.size())));
@@ -612,6 +654,12 @@ ScanResult scan_ply(std::string_view data, const std::string& file) {
           }
           if (is_vertex && (p.name == "x" || p.name == "y" || p.name == "z") && !std::isfinite(v)) {
             fail(file, field, "coordinate " + p.name + " is not finite; expected a finite number");
+          }
+          if (is_vertex && (p.name == "nx" || p.name == "ny" || p.name == "nz") && !std::isfinite(v)) {
+            fail(file, field, "normal " + p.name + " is not finite; expected a finite number");
+          }
+          if (!r.binary && !std::isfinite(v)) {  // OpenMesh's text reader cannot read it
+            fail(file, field, "property " + p.name + " is not finite; expected a finite number");
           }
         }
       }
@@ -767,6 +815,7 @@ ScanResult scan_om(std::string_view data, const std::string& file) {
   }
   r.vertices = nv;
   r.triangles = nf;
+  r.every_vertex_normal = true;  // an OM file's vertex normals, if it has them, are one per vertex
   if (nv == 0 || nf == 0) {
     fail(file, "header", "no vertices or no faces; expected a mesh with at least one face");
   }

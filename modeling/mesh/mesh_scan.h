@@ -14,6 +14,8 @@ struct ScanResult {
   std::size_t vertices = 0;
   std::size_t triangles = 0;        // after fanning polygons
   std::size_t degenerate_faces = 0;  // a vertex repeated within a face
+  // Whether the file gives every vertex a normal (OpenMesh leaves the others' uninitialised).
+  bool every_vertex_normal = false;
 };
 
 // Each throws MeshFileError naming `file`, the field and what was expected.

@@ -155,6 +155,30 @@ TEST(Cli, ConvertPicksFormatsByExtension) {
   EXPECT_EQ(r.exit_code, 2);
 }
 
+// Vertex normals a file has (here, not the faces' average) survive a conversion to a format that
+// holds them; a file without them converts to one without them.
+TEST(Cli, ConvertKeepsTheVertexNormalsTheInputHas) {
+  const std::string dir = fresh_dir("convert_normals");
+  auto sphere = make_icosphere(0.5, 2);
+  for (const auto v : sphere.vertices()) {
+    sphere.set_normal(v, (sphere.normal(v) + OpenMesh::Vec3d(0.3, 0.0, 0.0)).normalized());
+  }
+  write_mesh(sphere, dir + "/with.obj", {.vertex_normals = true});
+  write_mesh(sphere, dir + "/without.obj");
+  for (const std::string name : {"with", "without"}) {
+    const auto r = run_sculptbench({"convert", dir + "/" + name + ".obj", dir + "/" + name + ".ply"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    sb::modeling::MeshLoadReport report;
+    const auto back = sb::modeling::read_mesh(dir + "/" + name + ".ply", &report);
+    EXPECT_EQ(report.normals_from_file, name == "with");
+    if (report.normals_from_file) {
+      for (const auto v : back.vertices()) {
+        EXPECT_LT((back.normal(v) - sphere.normal(v)).norm(), 1e-6);
+      }
+    }
+  }
+}
+
 TEST(Cli, DemoWritesItsModelsAndReportsThem) {
   const std::string dir = fresh_dir("demo");
   const auto r = run_sculptbench({"demo", "--out", dir, "--json"});

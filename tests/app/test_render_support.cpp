@@ -8,6 +8,7 @@
 
 #include "app/render_support.h"
 #include "cli_runner.h"
+#include "modeling/mesh/primitives.h"
 
 namespace sb::app {
 namespace {
@@ -43,6 +44,24 @@ TEST(MakeViews, AScreenFromAViewFileIsKept) {
   const render::StereoViews v = make_views(o, 2.0F);  // not the screen's 5:3: stretched, kept
   EXPECT_NEAR(ndc(v.mono, {0.5F, 0.0F, 0.0F}).x, 1.0F, 1e-4F);   // the right edge at the image's
   EXPECT_NEAR(std::abs(ndc(v.mono, {0.0F, 0.3F, 0.0F}).y), 1.0F, 1e-4F);  // and top edge
+}
+
+// The mesh's own normals when asked (a field's gradient, a file's), else the faces' average.
+TEST(ToRenderMesh, TakesTheMeshsNormalsOnlyWhenAsked) {
+  auto mesh = modeling::make_icosphere(0.2, 1);
+  for (const auto v : mesh.vertices()) {
+    mesh.set_normal(v, OpenMesh::Vec3d(0.0, 0.0, 1.0));
+  }
+  const render::MeshData own = to_render_mesh(mesh, kClayColor, RenderNormals::kMesh);
+  const render::MeshData faces = to_render_mesh(mesh);
+  ASSERT_EQ(own.normals.size(), 3 * mesh.n_vertices());
+  ASSERT_EQ(faces.normals.size(), own.normals.size());
+  int differ = 0;
+  for (std::size_t i = 0; i < mesh.n_vertices(); ++i) {
+    EXPECT_EQ(own.normals[3 * i + 2], 1.0F);
+    differ += faces.normals[3 * i + 2] < 0.9F ? 1 : 0;
+  }
+  EXPECT_GT(differ, 0);  // the sphere's faces point every way
 }
 
 }  // namespace

@@ -100,6 +100,25 @@ TEST(MetaballCommand, PolygonisesTheTeddyIntoOneClosedManifold) {
     // Metres: the teddy is about 10 model units (0.02 m each) wide.
     EXPECT_GT(info.bbox_max.x() - info.bbox_min.x(), 0.1);
     EXPECT_LT(info.bbox_max.x() - info.bbox_min.x(), 0.4);
+    // The file carries the field's normals (its gradient), which the faces' average is not.
+    ASSERT_TRUE(report.normals_from_file) << time;
+    const auto session = sb::app::load_metaball_session(kTeddy);
+    mb::PolygoniseOptions po;
+    po.resolution = 64;
+    const auto surface = mb::polygonise(session.model_at(std::stod(time)), po);
+    ASSERT_EQ(mesh.n_vertices(), surface.normals.size());
+    auto faces_average = mesh;
+    faces_average.update_vertex_normals();
+    double worst = 0.0;
+    double off_faces = 0.0;
+    for (const auto v : mesh.vertices()) {
+      const auto& n = mesh.normal(v);
+      const Eigen::Vector3d field = surface.normals[static_cast<std::size_t>(v.idx())];
+      worst = std::max(worst, (Eigen::Vector3d(n[0], n[1], n[2]) - field).norm());
+      off_faces = std::max(off_faces, (n - faces_average.normal(v)).norm());
+    }
+    EXPECT_LT(worst, 1e-6) << time;  // PLY stores float32
+    EXPECT_GT(off_faces, 1e-3) << time;
   }
 }
 

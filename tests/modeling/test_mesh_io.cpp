@@ -2,6 +2,7 @@
 // rejected with a message that names the file and the problem.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -102,6 +103,84 @@ INSTANTIATE_TEST_SUITE_P(AllFormats, MeshRoundTrip,
                            return std::string(p.param.ext + 1) +
                                   (p.param.binary ? "_binary" : "_ascii");
                          });
+
+// Vertex normals that are not the faces' average (each vertex's turned 0.3 rad about z) survive
+// a round trip where the format holds them; elsewhere, and by default, the normals read back are
+// the faces' (area-weighted).
+TEST_P(MeshRoundTrip, KeepsVertexNormalsWhenAskedAndTheFormatHoldsThem) {
+  const auto [ext, binary] = GetParam();
+  TriMesh original = make_icosphere(0.25, 2, {0.1, -0.2, 0.3});
+  const Eigen::AngleAxisd turn(0.3, Eigen::Vector3d::UnitZ());
+  for (const auto v : original.vertices()) {
+    const auto& n = original.normal(v);
+    const Eigen::Vector3d t = turn * Eigen::Vector3d(n[0], n[1], n[2]);
+    original.set_normal(v, OpenMesh::Vec3d(t.x(), t.y(), t.z()));
+  }
+  const bool holds = std::string(ext) != ".stl" && !(std::string(ext) == ".off" && binary);
+  for (const bool ask : {false, true}) {
+    const fs::path p = dir_ / (std::string(ask ? "with" : "without") + ext);
+    write_mesh(original, p, {.binary = binary, .vertex_normals = ask});
+    MeshLoadReport report;
+    const TriMesh back = read_mesh(p, &report);
+    ASSERT_EQ(back.n_vertices(), original.n_vertices());
+    EXPECT_EQ(report.normals_from_file, ask && holds) << p;
+    TriMesh faces_average = back;
+    faces_average.update_vertex_normals();
+    double from_original = 0.0;
+    double from_faces = 0.0;
+    for (const auto v : back.vertices()) {
+      // Formats that hold normals keep the vertex order.
+      from_original = std::max(from_original, (back.normal(v) - original.normal(v)).norm());
+      from_faces = std::max(from_faces, (back.normal(v) - faces_average.normal(v)).norm());
+      EXPECT_NEAR(back.normal(v).norm(), 1.0, 1e-9);
+    }
+    if (ask && holds) {
+      EXPECT_LT(from_original, 1e-6) << p;  // float32 in binary PLY
+    } else {
+      EXPECT_EQ(from_faces, 0.0) << p;
+    }
+  }
+}
+
+TEST_F(MeshIo, BadVertexNormalsAreRejectedAndMissingOnesComputed) {
+  const std::string tet_v = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n";
+  const std::string tet_f = "f 1//1 3//1 2//1\nf 1//1 2//1 4//1\nf 1//1 4//1 3//1\nf 2//1 3//1 4//1\n";
+  expect_rejected(write_text("nan_vn.obj", tet_v + "vn nan 0 1\n" + tet_f), "normal 'nan' is not finite");
+  expect_rejected(write_text("short_vn.obj", tet_v + "vn 0 1\n" + tet_f), "missing normal");
+  expect_rejected(write_text("ref_vn.obj", tet_v + "vn 0 0 1\nf 1//2 3//1 2//1\n"),
+                  "normal reference in '1//2' is not one of the 1 normals");
+  expect_rejected(write_text("nan_n.off", "NOFF\n3 1 0\n0 0 0 0 0 1\n1 0 0 nan 0 1\n0 1 0 0 0 1\n3 0 1 2\n"),
+                  "vertex 1 (line 4): value 'nan' is not finite");
+  const std::string ply_head =
+      "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+      "property float nx\nproperty float ny\nproperty float nz\nelement face 1\n"
+      "property list uchar int vertex_indices\nend_header\n";
+  expect_rejected(write_text("nan_n.ply", "ply\nformat ascii 1.0\n" + ply_head +
+                                              "0 0 0 0 0 1\n1 0 0 0 0 1\n0 1 0 0 inf 1\n3 0 1 2\n"),
+                  "vertex 2: normal ny is not finite");
+  std::string ply = "ply\nformat binary_little_endian 1.0\n" + ply_head;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float v[18] = {0, 0, 0, 0, 0, 1, 1, 0, 0, nan, 0, 1, 0, 1, 0, 0, 0, 1};
+  ply.append(reinterpret_cast<const char*>(v), sizeof(v));
+  const unsigned char count = 3;
+  const std::int32_t idx[3] = {0, 1, 2};
+  ply.append(reinterpret_cast<const char*>(&count), 1);
+  ply.append(reinterpret_cast<const char*>(idx), sizeof(idx));
+  expect_rejected(write_bytes("nan_n_binary.ply", ply), "vertex 1: normal nx is not finite");
+  // A zero normal, or a vertex no face gives one: the faces' normals for every vertex.
+  for (const std::string& obj :
+       {tet_v + "vn 0 0 0\n" + tet_f,
+        tet_v + "vn 0 0 1\nf 1//1 3//1 2//1\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"}) {
+    MeshLoadReport report;
+    const TriMesh m = read_mesh(write_text("computed.obj", obj), &report);
+    EXPECT_FALSE(report.normals_from_file);
+    TriMesh expected = m;
+    expected.update_vertex_normals();
+    for (const auto vh : m.vertices()) {
+      EXPECT_EQ(m.normal(vh), expected.normal(vh));
+    }
+  }
+}
 
 TEST_F(MeshIo, TorusRoundTripKeepsGenus) {
   const fs::path p = dir_ / "torus.ply";
