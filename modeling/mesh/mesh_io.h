@@ -2,8 +2,8 @@
 // binary), OFF (ASCII and binary), OM.
 //
 // Reading validates the file before OpenMesh sees it (counts against the file's size, every
-// coordinate and vertex normal finite, every face index and OBJ normal reference in range,
-// nothing truncated), so that a bad file is a clear error and never a crash or a silently wrong
+// coordinate and vertex normal finite, every face index and OBJ normal reference in range, an OM
+// file's chunks and half-edge connectivity consistent, nothing truncated), so that a bad file is a clear error and never a crash or a silently wrong
 // mesh. Vertex normals are the file's where it gives every vertex one (OpenMesh leaves the others
 // uninitialised), the faces' area-weighted average otherwise. Writing is atomic: a temporary file in
 // the same folder, flushed to disk, renamed over the target, so a crash never leaves a broken

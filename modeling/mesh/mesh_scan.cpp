@@ -792,6 +792,37 @@ ScanResult scan_stl(std::string_view data, const std::string& file) {
 
 // ---------------------------------------------------------------- OM
 
+// OM (OpenMesh's own binary format, version 2: half-edge connectivity). OpenMesh's reader asserts
+// on chunk shapes it does not expect and builds whatever connectivity the indices say, so a
+// damaged file would abort or crash it: every chunk's framing is checked here, only the chunks a
+// triangle mesh needs are accepted (positions, vertex and face normals, the three topology
+// chunks), and the connectivity must be a consistent half-edge structure of triangles.
+namespace {
+
+struct OmChunk {
+  unsigned name = 0, entity = 0, type = 0, is_float = 0, dim = 0, bits = 0;
+};
+
+OmChunk om_chunk(std::uint16_t h) {
+  return {(h >> 1) & 1U, (h >> 2) & 7U, (h >> 5) & 15U, (h >> 10) & 1U, ((h >> 11) & 7U) + 1,
+          (h >> 14) & 3U};
+}
+
+constexpr unsigned kOmVertex = 0, kOmFace = 2, kOmHalfedge = 6, kOmSentinel = 7;
+constexpr unsigned kOmPos = 0, kOmNormal = 1, kOmTopology = 7;
+
+// Reads an OM index of 1, 2, 4 or 8 bytes (bits 0..3), signed.
+bool om_index(ByteReader& in, unsigned bits, long long& out) {
+  switch (bits) {
+    case 0: { std::int8_t v; if (!in.read(v)) return false; out = v; return true; }
+    case 1: { std::int16_t v; if (!in.read(v)) return false; out = v; return true; }
+    case 2: { std::int32_t v; if (!in.read(v)) return false; out = v; return true; }
+    default: { std::int64_t v; if (!in.read(v)) return false; out = v; return true; }
+  }
+}
+
+}  // namespace
+
 ScanResult scan_om(std::string_view data, const std::string& file) {
   ScanResult r;
   r.binary = true;
@@ -801,23 +832,147 @@ ScanResult scan_om(std::string_view data, const std::string& file) {
   if (data.size() < 16 || data[0] != 'O' || data[1] != 'M') {
     fail(file, "header", "not an OpenMesh OM file (expected the magic 'OM' and a 16-byte header)");
   }
+  const auto version = static_cast<unsigned char>(data[3]);
+  if ((version >> 5) != 2) {
+    fail(file, "header", "OM version " + std::to_string(version >> 5) + "." +
+                             std::to_string(version & 31) + "; expected version 2 (OpenMesh 7 or later)");
+  }
   ByteReader in(data, 4, false);
   std::uint32_t nv = 0, nf = 0, ne = 0;
   in.read(nv);
   in.read(nf);
   in.read(ne);
-  // Positions alone take 12 bytes a vertex; each face at least a 4-byte halfedge reference.
-  const unsigned long long need = 12ULL * nv + 4ULL * nf;
+  // Positions alone take 12 bytes a vertex; each face at least a 1-byte halfedge reference.
+  const unsigned long long need = 12ULL * nv + 1ULL * nf + 6ULL * ne;
   if (need > data.size() - 16) {
-    fail(file, "header", "claims " + std::to_string(nv) + " vertices and " + std::to_string(nf) +
-                             " faces, which need at least " + std::to_string(need) +
-                             " bytes; the file holds " + std::to_string(data.size() - 16) + " after the header");
+    fail(file, "header", "claims " + std::to_string(nv) + " vertices, " + std::to_string(nf) +
+                             " faces and " + std::to_string(ne) + " edges, which need at least " +
+                             std::to_string(need) + " bytes; the file holds " +
+                             std::to_string(data.size() - 16) + " after the header");
   }
   r.vertices = nv;
   r.triangles = nf;
-  r.every_vertex_normal = true;  // an OM file's vertex normals, if it has them, are one per vertex
-  if (nv == 0 || nf == 0) {
-    fail(file, "header", "no vertices or no faces; expected a mesh with at least one face");
+  if (nv == 0 || nf == 0 || ne == 0) {
+    fail(file, "header", "no vertices, faces or edges; expected a mesh with at least one face");
+  }
+  const std::size_t nh = 2 * static_cast<std::size_t>(ne);
+  std::vector<long long> next(nh), to(nh), face(nh), vertex_he(nv), face_he(nf);
+  bool have_pos = false, have_he = false, have_vtopo = false, have_ftopo = false;
+  for (int c = 0;; ++c) {
+    const std::string field = "chunk " + std::to_string(c);
+    std::uint16_t raw = 0;
+    if (!in.read(raw)) {
+      fail(file, field, "the file ends before the end-of-chunks marker; it is truncated");
+    }
+    const OmChunk h = om_chunk(raw);
+    if (h.entity == kOmSentinel) {
+      break;
+    }
+    if (h.name) {
+      fail(file, field, "a named (custom) property; expected only positions, normals and topology");
+    }
+    const bool vec3 = h.is_float && h.dim == 3 && h.bits <= 1;  // float32 or float64 triples
+    const std::size_t count = h.entity == kOmVertex ? nv : h.entity == kOmFace ? nf : ne;
+    if ((h.entity == kOmVertex || h.entity == kOmFace) && (h.type == kOmPos || h.type == kOmNormal) &&
+        vec3 && !(h.entity == kOmFace && h.type == kOmPos)) {
+      if (h.type == kOmPos ? have_pos : false) {
+        fail(file, field, "a second position chunk");
+      }
+      const std::size_t scalar = h.bits == 0 ? 4 : 8;
+      if (count * 3 * scalar > in.remaining()) {
+        fail(file, field, "truncated; the file ends inside the chunk");
+      }
+      for (std::size_t i = 0; i < count * 3; ++i) {
+        double v = 0.0;
+        if (h.bits == 0) {
+          float f = 0.0F;
+          in.read(f);
+          v = f;
+        } else {
+          in.read(v);
+        }
+        if (!std::isfinite(v)) {
+          const char* what = h.type == kOmPos ? "coordinate" : "normal";
+          fail(file, (h.entity == kOmVertex ? "vertex " : "face ") + std::to_string(i / 3),
+               std::string(what) + " is not finite; expected a finite number");
+        }
+      }
+      if (h.type == kOmPos) {
+        have_pos = true;
+      } else if (h.entity == kOmVertex) {
+        r.every_vertex_normal = true;
+      }
+      continue;
+    }
+    // (OpenMesh's writer leaves the float and dimension fields of topology chunks set as they
+    // were: only the size field counts there.)
+    if (h.type != kOmTopology ||
+        !(h.entity == kOmVertex || h.entity == kOmFace || h.entity == kOmHalfedge)) {
+      fail(file, field, "entity " + std::to_string(h.entity) + ", type " + std::to_string(h.type) +
+                            " (colours, texture coordinates, status or custom data); expected only "
+                            "positions, normals and topology");
+    }
+    bool& seen = h.entity == kOmVertex ? have_vtopo : h.entity == kOmFace ? have_ftopo : have_he;
+    if (seen) {
+      fail(file, field, "a second topology chunk for the same elements");
+    }
+    seen = true;
+    const std::size_t per = h.entity == kOmHalfedge ? 6 : 1;
+    if (count * per * (std::size_t{1} << h.bits) > in.remaining()) {
+      fail(file, field, "truncated; the file ends inside the chunk");
+    }
+    for (std::size_t i = 0; i < count; ++i) {
+      if (h.entity == kOmHalfedge) {
+        for (std::size_t k = 0; k < 2; ++k) {  // the edge's two halfedges: next, to-vertex, face
+          om_index(in, h.bits, next[2 * i + k]);
+          om_index(in, h.bits, to[2 * i + k]);
+          om_index(in, h.bits, face[2 * i + k]);
+        }
+      } else {
+        om_index(in, h.bits, h.entity == kOmVertex ? vertex_he[i] : face_he[i]);
+      }
+    }
+  }
+  if (in.remaining() != 0) {
+    fail(file, "file", std::to_string(in.remaining()) + " bytes after the end-of-chunks marker; expected none");
+  }
+  if (!have_pos || !have_he || !have_vtopo || !have_ftopo) {
+    fail(file, "file", "missing the vertex positions or a topology chunk; expected an OM file of a mesh");
+  }
+  // A consistent half-edge structure: indices in range, next() a permutation that leaves each
+  // halfedge where the one before it ended and stays in its face, faces of three halfedges.
+  const auto H = static_cast<long long>(nh), V = static_cast<long long>(nv), F = static_cast<long long>(nf);
+  std::vector<unsigned char> has_prev(nh, 0);
+  for (std::size_t hi = 0; hi < nh; ++hi) {
+    const std::string field = "halfedge " + std::to_string(hi);
+    if (next[hi] < 0 || next[hi] >= H || to[hi] < 0 || to[hi] >= V || face[hi] < -1 || face[hi] >= F) {
+      fail(file, field, "index out of range (next " + std::to_string(next[hi]) + ", vertex " +
+                            std::to_string(to[hi]) + ", face " + std::to_string(face[hi]) + ")");
+    }
+    const auto n = static_cast<std::size_t>(next[hi]);
+    if (to[n ^ 1] != to[hi] || face[n] != face[hi] || has_prev[n]) {
+      fail(file, field, "its next halfedge does not continue it; the connectivity is corrupt");
+    }
+    has_prev[n] = 1;
+  }
+  std::vector<int> per_face(nf, 0);
+  for (std::size_t hi = 0; hi < nh; ++hi) {
+    if (face[hi] >= 0) {
+      ++per_face[static_cast<std::size_t>(face[hi])];
+    }
+  }
+  for (std::size_t f = 0; f < nf; ++f) {
+    const long long h0 = face_he[f];
+    if (h0 < 0 || h0 >= H || face[static_cast<std::size_t>(h0)] != static_cast<long long>(f) || per_face[f] != 3 ||
+        next[static_cast<std::size_t>(next[static_cast<std::size_t>(next[static_cast<std::size_t>(h0)])])] != h0) {
+      fail(file, "face " + std::to_string(f), "not a triangle of the connectivity; the file is corrupt");
+    }
+  }
+  for (std::size_t v = 0; v < nv; ++v) {
+    const long long h0 = vertex_he[v];
+    if (h0 < -1 || h0 >= H || (h0 >= 0 && to[static_cast<std::size_t>(h0) ^ 1] != static_cast<long long>(v))) {
+      fail(file, "vertex " + std::to_string(v), "its halfedge does not start at it; the file is corrupt");
+    }
   }
   return r;
 }

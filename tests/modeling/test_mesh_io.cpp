@@ -8,6 +8,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <string>
 
@@ -182,6 +183,84 @@ TEST_F(MeshIo, BadVertexNormalsAreRejectedAndMissingOnesComputed) {
   }
 }
 
+// OpenMesh's OM reader aborts on chunk shapes it does not expect and builds whatever connectivity
+// the indices say: a damaged OM file must be an error, never a crash. The icosphere's file (OM 2.2):
+// header, positions (float64), halfedge topology (next, to-vertex, face per halfedge, int16),
+// vertex and face topology, end marker.
+TEST_F(MeshIo, DamagedOmFilesAreRejected) {
+  const fs::path good = dir_ / "good.om";
+  write_mesh(make_icosphere(1.0, 1), good);  // 42 vertices, 80 faces, 120 edges
+  std::string bytes;
+  {
+    std::ifstream in(good, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  ASSERT_EQ(read_mesh(good).n_faces(), 80U);
+  const std::size_t pos = 16 + 2 + 42 * 24;  // the halfedge chunk's header
+  ASSERT_EQ(static_cast<unsigned char>(bytes[pos]) >> 2 & 7, 6);  // entity: halfedge
+  const std::size_t he = pos + 2;                                   // its first halfedge
+  auto put16 = [](std::string b, std::size_t at, std::int16_t v) {
+    std::memcpy(b.data() + at, &v, 2);
+    return b;
+  };
+  expect_rejected(write_bytes("next_range.om", put16(bytes, he, 240)), "index out of range");
+  expect_rejected(write_bytes("vertex_range.om", put16(bytes, he + 2, 42)), "index out of range");
+  expect_rejected(write_bytes("face_range.om", put16(bytes, he + 4, 80)), "index out of range");
+  // In range but wrong: the first halfedge's next is itself, or it changes face.
+  expect_rejected(write_bytes("next_wrong.om", put16(bytes, he, 0)), "connectivity is corrupt");
+  std::int16_t f0 = 0;
+  std::memcpy(&f0, bytes.data() + he + 4, 2);
+  expect_rejected(write_bytes("face_wrong.om", put16(bytes, he + 4, static_cast<std::int16_t>((f0 + 1) % 80))),
+                  "corrupt");
+  // A vertex's halfedge that does not start at it (the vertex chunk follows the halfedges).
+  const std::size_t vtopo = he + 120 * 12 + 2;
+  std::int16_t h0 = 0;
+  std::memcpy(&h0, bytes.data() + vtopo, 2);
+  expect_rejected(write_bytes("vertex_he.om", put16(bytes, vtopo, static_cast<std::int16_t>(h0 ^ 1))),
+                  "does not start at it");
+  // A chunk OpenMesh would assert on (positions of dimension 2), a custom property, an unknown
+  // version, no end marker, bytes after it.
+  std::string dim2 = bytes;
+  dim2[17] = static_cast<char>((static_cast<unsigned char>(dim2[17]) & ~0x38) | 0x08);
+  expect_rejected(write_bytes("dim2.om", dim2), "expected only positions, normals and topology");
+  std::string named = bytes;
+  named[16] = static_cast<char>(named[16] | 0x02);
+  expect_rejected(write_bytes("named.om", named), "custom");
+  std::string v1 = bytes;
+  v1[3] = 0x20;
+  expect_rejected(write_bytes("v1.om", v1), "expected version 2");
+  expect_rejected(write_bytes("no_end.om", bytes.substr(0, bytes.size() - 2)), "truncated");
+  expect_rejected(write_bytes("trailing.om", bytes + "xyz"), "after the end-of-chunks marker");
+}
+
+TEST_F(MeshIo, OpenMeshesAndNormalsRoundTripThroughOm) {
+  // A cube with its top missing: boundary halfedges (no face) and a boundary loop.
+  TriMesh open = make_box({0, 0, 0}, {1, 1, 1}, 2);
+  std::vector<TriMesh::FaceHandle> top;
+  for (const auto f : open.faces()) {
+    bool up = true;
+    for (const auto v : open.fv_range(f)) {
+      up = up && open.point(v)[2] > 0.999;
+    }
+    if (up) {
+      top.push_back(f);
+    }
+  }
+  ASSERT_FALSE(top.empty());
+  open.request_face_status();
+  for (const auto f : top) {
+    open.delete_face(f, true);
+  }
+  open.garbage_collection();
+  const fs::path p = dir_ / "open.om";
+  write_mesh(open, p, {.vertex_normals = true});
+  MeshLoadReport report;
+  const TriMesh back = read_mesh(p, &report);
+  EXPECT_EQ(back.n_faces(), open.n_faces());
+  EXPECT_EQ(compute_mesh_info(back).boundary_loops, 1U);
+  EXPECT_TRUE(report.normals_from_file);
+}
+
 TEST_F(MeshIo, TorusRoundTripKeepsGenus) {
   const fs::path p = dir_ / "torus.ply";
   write_mesh(make_torus(1.0, 0.4, 24, 12), p, {.binary = true});
@@ -273,7 +352,7 @@ TEST_F(MeshIo, CountsTheFileCannotHoldAreRejected) {
   om[0] = 'O';
   om[1] = 'M';
   om[2] = 'T';
-  om[3] = 2;
+  om[3] = 0x42;  // version 2.2
   const std::uint32_t counts[3] = {100000000, 200000000, 300000000};
   std::memcpy(om.data() + 4, counts, sizeof(counts));
   expect_rejected(write_bytes("huge.om", om), "the file holds");
