@@ -11,6 +11,7 @@
 #include <iterator>
 #include <limits>
 #include <string>
+#include <vector>
 
 #include "modeling/mesh/mesh_info.h"
 #include "modeling/mesh/mesh_io.h"
@@ -53,6 +54,22 @@ class MeshIo : public ::testing::Test {
 
   fs::path dir_;
 };
+
+// A little-endian binary PLY of 3 vertices with the given float properties (values: 3 times as many
+// as properties) and one triangle.
+std::string binary_ply_triangle(const std::vector<std::string>& properties, const std::vector<float>& values) {
+  std::string ply = "ply\nformat binary_little_endian 1.0\nelement vertex 3\n";
+  for (const auto& p : properties) {
+    ply += "property float " + p + "\n";
+  }
+  ply += "element face 1\nproperty list uchar int vertex_indices\nend_header\n";
+  ply.append(reinterpret_cast<const char*>(values.data()), values.size() * sizeof(float));
+  const unsigned char count = 3;
+  const std::int32_t idx[3] = {0, 1, 2};
+  ply.append(reinterpret_cast<const char*>(&count), 1);
+  ply.append(reinterpret_cast<const char*>(idx), sizeof(idx));
+  return ply;
+}
 
 // The largest distance from a vertex of a to the nearest vertex of b.
 double max_vertex_distance(const TriMesh& a, const TriMesh& b) {
@@ -159,15 +176,11 @@ TEST_F(MeshIo, BadVertexNormalsAreRejectedAndMissingOnesComputed) {
   expect_rejected(write_text("nan_n.ply", "ply\nformat ascii 1.0\n" + ply_head +
                                               "0 0 0 0 0 1\n1 0 0 0 0 1\n0 1 0 0 inf 1\n3 0 1 2\n"),
                   "vertex 2: normal ny is not finite");
-  std::string ply = "ply\nformat binary_little_endian 1.0\n" + ply_head;
   const float nan = std::numeric_limits<float>::quiet_NaN();
-  const float v[18] = {0, 0, 0, 0, 0, 1, 1, 0, 0, nan, 0, 1, 0, 1, 0, 0, 0, 1};
-  ply.append(reinterpret_cast<const char*>(v), sizeof(v));
-  const unsigned char count = 3;
-  const std::int32_t idx[3] = {0, 1, 2};
-  ply.append(reinterpret_cast<const char*>(&count), 1);
-  ply.append(reinterpret_cast<const char*>(idx), sizeof(idx));
-  expect_rejected(write_bytes("nan_n_binary.ply", ply), "vertex 1: normal nx is not finite");
+  expect_rejected(write_bytes("nan_n_binary.ply",
+                              binary_ply_triangle({"x", "y", "z", "nx", "ny", "nz"},
+                                                  {0, 0, 0, 0, 0, 1, 1, 0, 0, nan, 0, 1, 0, 1, 0, 0, 0, 1})),
+                  "vertex 1: normal nx is not finite");
   // A zero normal, or a vertex no face gives one: the faces' normals for every vertex.
   for (const std::string& obj :
        {tet_v + "vn 0 0 0\n" + tet_f,
@@ -317,16 +330,10 @@ TEST_F(MeshIo, NonFiniteCoordinatesAreRejected) {
   std::memcpy(stl.data() + 84 + 12 + 4, &nan, 4);
   expect_rejected(write_bytes("nan_binary.stl", stl), "not finite");
   // Binary PLY with an infinite coordinate.
-  std::string ply =
-      "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-      "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n";
-  float v[9] = {0, 0, 0, 1, 0, 0, 0, std::numeric_limits<float>::infinity(), 0};
-  ply.append(reinterpret_cast<const char*>(v), sizeof(v));
-  const unsigned char count = 3;
-  const std::int32_t idx[3] = {0, 1, 2};
-  ply.append(reinterpret_cast<const char*>(&count), 1);
-  ply.append(reinterpret_cast<const char*>(idx), sizeof(idx));
-  expect_rejected(write_bytes("inf_binary.ply", ply), "not finite");
+  expect_rejected(write_bytes("inf_binary.ply",
+                              binary_ply_triangle({"x", "y", "z"}, {0, 0, 0, 1, 0, 0, 0,
+                                                                    std::numeric_limits<float>::infinity(), 0})),
+                  "not finite");
 }
 
 TEST_F(MeshIo, FaceIndicesOutOfRangeAreRejected) {
