@@ -57,7 +57,9 @@ void add_convert_command(CLI::App& app, CommandContext ctx) {
     for (const auto& w : load_warnings(o->in, report, info)) {
       spdlog::warn("{}", w);
     }
-    modeling::write_mesh(mesh, o->out, {o->binary, o->precision, report.normals_from_file});
+    modeling::write_mesh(mesh, o->out, {.binary = o->binary,
+                                        .precision = o->precision,
+                                        .vertex_normals = report.normals_from_file});
     if (ctx.global->json) {
       std::cout << nlohmann::json{{"in", o->in}, {"out", o->out}, {"vertices", info.vertices},
                                   {"faces", info.faces}}

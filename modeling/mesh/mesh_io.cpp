@@ -56,6 +56,22 @@ void fsync_path(const fs::path& path, int flags) {
   }
 }
 
+// The vertex normals a file gave, made unit length, when every one is finite and not zero; false,
+// changing nothing, otherwise.
+bool keep_file_normals(TriMesh& mesh) {
+  for (const auto v : mesh.vertices()) {
+    const auto& n = mesh.normal(v);
+    const double len = n.norm();
+    if (!std::isfinite(len) || !(len > 1e-12)) {
+      return false;
+    }
+  }
+  for (const auto v : mesh.vertices()) {
+    mesh.set_normal(v, mesh.normal(v) / mesh.normal(v).norm());
+  }
+  return true;
+}
+
 }  // namespace
 
 MeshFormat format_from_path(const fs::path& path) {
@@ -79,26 +95,6 @@ const char* format_name(MeshFormat format) {
   }
   return "?";
 }
-
-namespace {
-
-// The vertex normals a file gave, made unit length, when every one is finite and not zero; false,
-// changing nothing, otherwise.
-bool keep_file_normals(TriMesh& mesh) {
-  for (const auto v : mesh.vertices()) {
-    const auto& n = mesh.normal(v);
-    const double len = n.norm();
-    if (!std::isfinite(len) || !(len > 1e-12)) {
-      return false;
-    }
-  }
-  for (const auto v : mesh.vertices()) {
-    mesh.set_normal(v, mesh.normal(v) / mesh.normal(v).norm());
-  }
-  return true;
-}
-
-}  // namespace
 
 TriMesh read_mesh(const fs::path& path, MeshLoadReport* report) {
   const MeshFormat format = format_from_path(path);
