@@ -53,7 +53,12 @@ constexpr const char* kPostureKeys[] = {"open", "point", "two", "fist", "relaxed
 // physics inside them, on the same thread (see the header).
 class LivePlan final : public sim::UserPlan {
  public:
-  LivePlan() : targets_(sim::rest_targets()) {}
+  LivePlan() : targets_(sim::rest_targets()) {
+    for (int h = 0; h < kHands; ++h) {
+      targets_.hands[h].T_world_hand.translation() = Eigen::Vector3d(
+          h == kLeftHand ? -kLiveStartXM : kLiveStartXM, kLiveStartYM, kLiveStartZM);
+    }
+  }
   void targets_at(std::int64_t /*t_ns*/, sim::UserTargets& out) const noexcept override {
     out = targets_;
   }

@@ -42,6 +42,12 @@ namespace sb::app {
 inline constexpr double kLiveReachXM = 0.6;      // window width maps to this much world x
 inline constexpr double kLiveReachYM = 0.4;      // window height maps to this much world y
 inline constexpr double kLiveDepthStepM = 0.01;  // per wheel step
+// Where each hand's index fingertip starts (world metres; the left hand at -x): in front of the
+// screen and well inside the window's view. The simulated workstation's rest pose (0.2 m to each
+// side, 0.2 m out) leaves the hands cut by the window's edges.
+inline constexpr double kLiveStartXM = 0.14;
+inline constexpr double kLiveStartYM = 0.05;
+inline constexpr double kLiveStartZM = 0.15;
 
 // Live scraping (`sculptbench run --tool rake`): both hands hold a rake over a clay buck
 // (app/rake_tool.h). The mouse moves the pair of hands over the bench (window x: world x across

@@ -6,8 +6,11 @@
 #include <filesystem>
 #include <fstream>
 
+#include "app/live_session.h"
 #include "app/render_support.h"
+#include "app/sketch_view.h"
 #include "cli_runner.h"
+#include "haptics/sim/hand_postures.h"
 #include "modeling/mesh/primitives.h"
 
 namespace sb::app {
@@ -44,6 +47,44 @@ TEST(MakeViews, AScreenFromAViewFileIsKept) {
   const render::StereoViews v = make_views(o, 2.0F);  // not the screen's 5:3: stretched, kept
   EXPECT_NEAR(ndc(v.mono, {0.5F, 0.0F, 0.0F}).x, 1.0F, 1e-4F);   // the right edge at the image's
   EXPECT_NEAR(std::abs(ndc(v.mono, {0.0F, 0.3F, 0.0F}).y), 1.0F, 1e-4F);  // and top edge
+}
+
+// Live mode: both hands at their start pose (relaxed, index fingertips at the kLiveStart* points)
+// lie inside both eyes' views of the window `sculptbench run` opens (1280 x 480, side by side).
+// The simulated workstation's own rest pose (fingertips 0.2 m to each side, 0.2 m out) does not.
+TEST(LiveStart, BothHandsAreInsideTheView) {
+  const render::StereoViews views = make_views(ViewOptions{}, 640.0F / 480.0F);
+  haptics::sim::PostureShape relaxed;
+  ASSERT_TRUE(haptics::sim::named_posture("relaxed", relaxed));
+  auto outside = [&](double x, double y, double z) {
+    SketchViewHands hands;
+    for (int h = 0; h < haptics::kHands; ++h) {
+      hands.tracked[h] = true;
+      hands.T_world_hand[h].translation() =
+          Eigen::Vector3d(h == haptics::kLeftHand ? -x : x, y, z);
+      hands.angles_rad[h] = haptics::sim::posture_angles(relaxed);
+    }
+    SketchView view;
+    const render::Scene& scene = view.scene(nullptr, hands, {});
+    std::size_t out = 0;
+    std::size_t vertices = 0;
+    for (const auto& m : scene.meshes) {
+      for (std::size_t i = 0; i < m.mesh->vertex_count(); ++i) {
+        const glm::vec3 p(m.mesh->positions[3 * i], m.mesh->positions[3 * i + 1],
+                          m.mesh->positions[3 * i + 2]);
+        const glm::vec3 w = glm::vec3(m.model * glm::vec4(p, 1.0F));
+        for (const render::EyeView* eye : {&views.eye[0], &views.eye[1]}) {
+          const glm::vec2 q = ndc(*eye, w);
+          out += std::abs(q.x) > 1.0F || std::abs(q.y) > 1.0F ? 1 : 0;
+        }
+        ++vertices;
+      }
+    }
+    EXPECT_GT(vertices, 100U);
+    return out;
+  };
+  EXPECT_EQ(outside(kLiveStartXM, kLiveStartYM, kLiveStartZM), 0U);
+  EXPECT_GT(outside(0.2, 0.0, 0.2), 0U);  // the workstation's rest pose
 }
 
 // The mesh's own normals when asked (a field's gradient, a file's), else the faces' average.
