@@ -575,13 +575,11 @@ ScanResult scan_ply(std::string_view data, const std::string& file) {
     fail(file, "header", "no 'vertex' element");
   }
   r.vertices = vertex_el->count;
-  for (const char* axis : {"nx", "ny", "nz"}) {
-    r.every_vertex_normal = std::any_of(vertex_el->properties.begin(), vertex_el->properties.end(),
-                                        [&](const PlyProperty& p) { return !p.is_list && p.name == axis; });
-    if (!r.every_vertex_normal) {
-      break;
-    }
-  }
+  auto vertex_has = [&](std::string_view name) {
+    return std::any_of(vertex_el->properties.begin(), vertex_el->properties.end(),
+                       [&](const PlyProperty& p) { return !p.is_list && p.name == name; });
+  };
+  r.every_vertex_normal = vertex_has("nx") && vertex_has("ny") && vertex_has("nz");
 
   ByteReader bin(data, body, enc == Enc::kBig);
   Lines text(data.substr(std::min(body, data.size())));
