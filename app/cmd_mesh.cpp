@@ -27,9 +27,12 @@ void add_mesh_info_command(CLI::App& app, CommandContext ctx) {
       j["binary"] = report.binary;
       j["faces_dropped"] = report.faces_dropped;
       j["vertices_split"] = report.vertices_split;
+      j["vertex_normals"] = report.normals_from_file ? "file" : "faces";
       std::cout << j.dump(2) << "\n";
     } else {
-      std::cout << mesh_info_text(*file, info);
+      std::cout << mesh_info_text(*file, info) << "  vertex normals "
+                << (report.normals_from_file ? "from the file" : "from the faces (area-weighted)")
+                << "\n";
     }
     return 0;
   });

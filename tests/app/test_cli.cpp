@@ -171,6 +171,7 @@ TEST(Cli, ConvertKeepsTheVertexNormalsTheInputHas) {
     sb::modeling::MeshLoadReport report;
     const auto back = sb::modeling::read_mesh(dir + "/" + name + ".ply", &report);
     EXPECT_EQ(report.normals_from_file, name == "with");
+    EXPECT_EQ(mesh_info(dir + "/" + name + ".ply")["vertex_normals"], name == "with" ? "file" : "faces");
     if (report.normals_from_file) {
       for (const auto v : back.vertices()) {
         EXPECT_LT((back.normal(v) - sphere.normal(v)).norm(), 1e-6);
