@@ -870,10 +870,11 @@ ScanResult scan_om(std::string_view data, const std::string& file) {
       fail(file, field, "a named (custom) property; expected only positions, normals and topology");
     }
     const bool vec3 = h.is_float && h.dim == 3 && h.bits <= 1;  // float32 or float64 triples
+    // Elements in the chunk (the halfedge topology comes per edge, both halfedges together).
     const std::size_t count = h.entity == kOmVertex ? nv : h.entity == kOmFace ? nf : ne;
     if ((h.entity == kOmVertex || h.entity == kOmFace) && (h.type == kOmPos || h.type == kOmNormal) &&
         vec3 && !(h.entity == kOmFace && h.type == kOmPos)) {
-      if (h.type == kOmPos ? have_pos : false) {
+      if (h.type == kOmPos && have_pos) {
         fail(file, field, "a second position chunk");
       }
       const std::size_t scalar = h.bits == 0 ? 4 : 8;
@@ -942,14 +943,15 @@ ScanResult scan_om(std::string_view data, const std::string& file) {
   const auto H = static_cast<long long>(nh), V = static_cast<long long>(nv), F = static_cast<long long>(nf);
   std::vector<unsigned char> has_prev(nh, 0);
   for (std::size_t hi = 0; hi < nh; ++hi) {
-    const std::string field = "halfedge " + std::to_string(hi);
     if (next[hi] < 0 || next[hi] >= H || to[hi] < 0 || to[hi] >= V || face[hi] < -1 || face[hi] >= F) {
-      fail(file, field, "index out of range (next " + std::to_string(next[hi]) + ", vertex " +
-                            std::to_string(to[hi]) + ", face " + std::to_string(face[hi]) + ")");
+      fail(file, "halfedge " + std::to_string(hi),
+           "index out of range (next " + std::to_string(next[hi]) + ", vertex " +
+               std::to_string(to[hi]) + ", face " + std::to_string(face[hi]) + ")");
     }
     const auto n = static_cast<std::size_t>(next[hi]);
     if (to[n ^ 1] != to[hi] || face[n] != face[hi] || has_prev[n]) {
-      fail(file, field, "its next halfedge does not continue it; the connectivity is corrupt");
+      fail(file, "halfedge " + std::to_string(hi),
+           "its next halfedge does not continue it; the connectivity is corrupt");
     }
     has_prev[n] = 1;
   }
@@ -959,10 +961,12 @@ ScanResult scan_om(std::string_view data, const std::string& file) {
       ++per_face[static_cast<std::size_t>(face[hi])];
     }
   }
+  // Every next[] is in range by now.
+  auto after = [&](long long h) { return next[static_cast<std::size_t>(h)]; };
   for (std::size_t f = 0; f < nf; ++f) {
     const long long h0 = face_he[f];
-    if (h0 < 0 || h0 >= H || face[static_cast<std::size_t>(h0)] != static_cast<long long>(f) || per_face[f] != 3 ||
-        next[static_cast<std::size_t>(next[static_cast<std::size_t>(next[static_cast<std::size_t>(h0)])])] != h0) {
+    if (h0 < 0 || h0 >= H || face[static_cast<std::size_t>(h0)] != static_cast<long long>(f) ||
+        per_face[f] != 3 || after(after(after(h0))) != h0) {
       fail(file, "face " + std::to_string(f), "not a triangle of the connectivity; the file is corrupt");
     }
   }
