@@ -1884,6 +1884,17 @@ __attribute__((target("avx512f,popcnt"))) std::size_t append_balls_avx512(
 }
 #endif
 
+// x as hi + lo, hi = x rounded to float and lo = the rest rounded to float. The rounded hi goes
+// through a volatile: GCC 12.2 (Debian 12) at -O2 and -O3 folds (double)(float)x back to x when
+// its SLP vectoriser takes such a loop, which made every lo 0 and cost the AVX-512 gathering
+// its precision far from the origin (errors of 1e-4 at coordinates of 4000, against a bound
+// of 4e-6; -fno-tree-slp-vectorize avoids it too).
+void split_to_floats(double x, float& hi, float& lo) {
+  const volatile float rounded = static_cast<float>(x);
+  hi = rounded;
+  lo = static_cast<float>(x - static_cast<double>(hi));
+}
+
 // Appends the metaballs whose bits are set (bit i of word i / 64: metaball i of soa, which holds
 // nb centre x, y, z and influences), in index order, to the float arrays out[0..3] (centre x, y,
 // z relative to origin, influence) from index `at`; returns the new count.
@@ -1898,9 +1909,7 @@ std::size_t append_balls(const double* soa, [[maybe_unused]] const float* split,
     std::array<float, 3> o_hi{};
     std::array<float, 3> o_lo{};
     for (std::size_t a = 0; a < 3; ++a) {
-      const double x = origin[static_cast<Eigen::Index>(a)];
-      o_hi[a] = static_cast<float>(x);
-      o_lo[a] = static_cast<float>(x - static_cast<double>(o_hi[a]));
+      split_to_floats(origin[static_cast<Eigen::Index>(a)], o_hi[a], o_lo[a]);
     }
     return append_balls_avx512(split, (nb + 15) / 16 * 16, bits, o_hi.data(), o_lo.data(), out,
                                at);
@@ -2224,6 +2233,13 @@ struct Polygoniser::State {
   double scale = 1.0;          // the power of two the caller's model was divided by
 
   // The grid point's index in the grid, x fastest (the surface's edge keys use it).
+  // The grid coordinates of point_index pi.
+  Eigen::Vector3i point_coords(std::uint64_t pi) const {
+    const auto nx = static_cast<std::uint64_t>(npts.x());
+    const auto ny = static_cast<std::uint64_t>(npts.y());
+    return {static_cast<int>(pi % nx), static_cast<int>((pi / nx) % ny),
+            static_cast<int>(pi / (nx * ny))};
+  }
   std::size_t point_index(int i, int j, int k) const {
     return static_cast<std::size_t>(i) +
            static_cast<std::size_t>(npts.x()) *
@@ -2340,9 +2356,7 @@ struct Polygoniser::State {
       for (std::size_t a = 0; a < 3; ++a) {
         const double c = model.balls[i].centre[static_cast<Eigen::Index>(a)];
         ball_soa[a * nb + i] = c;
-        const auto hi = static_cast<float>(c);
-        ball_split[a * np + i] = hi;
-        ball_split[(3 + a) * np + i] = static_cast<float>(c - static_cast<double>(hi));
+        split_to_floats(c, ball_split[a * np + i], ball_split[(3 + a) * np + i]);
       }
       ball_soa[3 * nb + i] = model.balls[i].influence;
       ball_split[6 * np + i] = static_cast<float>(model.balls[i].influence);
@@ -2357,6 +2371,22 @@ struct Polygoniser::State {
     if (g != nullptr) {
       *g += 2.0 * kernel_derivative_d2(model.kernel, d2, line.influence, model.support_radius) * d;
     }
+  }
+  // The value a border point at or above K holds instead of the field, so that the surface
+  // closes inside the grid (both polygonisers).
+  float clipped_value() const { return static_cast<float>(model.iso_level) * (1.0f - 1e-4f); }
+  // The exact value of grid point p as the brute force stores it: the field, or clipped_value()
+  // on the grid's border where the field (as the float stored) is at or above K.
+  double exact_grid_value(const Eigen::Vector3i& p) const {
+    const double e = exact_field(grid.point(p.x(), p.y(), p.z()), nullptr);
+    bool border = false;
+    for (int a = 0; a < 3; ++a) {
+      border = border || p[a] == 0 || p[a] == grid.cells[a];
+    }
+    if (border && static_cast<double>(static_cast<float>(e)) >= model.iso_level) {
+      return static_cast<double>(clipped_value());
+    }
+    return e;
   }
   // The exact field at p, in double, and its gradient unless g is null (every primitive: the
   // metaballs from ball_soa, vectorised; the metalines as field_value does).
@@ -2811,6 +2841,12 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     // primitives between the two cuts are the block's "mid" ones.
     const double hmax = h * static_cast<double>(n.maxCoeff() - 1);
     const double coef = hmax * hmax / 8.0;
+    // The block's vertex gradients and loop centres are evaluated up to one cell past its own
+    // points on the + sides (on edges and in cells reaching into its + neighbours): with the
+    // bounded kernel the primitives are classified against that box of its cells, so that one
+    // reaching only that layer is near, not dropped. (The paper kernel's far part is there the
+    // trilinear interpolant one cell past its corners; nothing whose bound is stated rests on it.)
+    const Box split_box = kernel == Kernel::kBounded ? cell_box(bc) : box;
     strict_budget = tol * (1.0 - options.incremental_fraction);
     const double budget =
         use_expansions ? strict_budget * (1.0 - kExpansionShare) : strict_budget;
@@ -2831,7 +2867,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     // bounds, in loops the compiler vectorises.
     thread_local std::vector<double> ball_d2;
     ball_d2.resize(nb);
-    box_distances(box, ball_soa.data(), nb, kernel == Kernel::kBounded ? 0.0 : coef,
+    box_distances(split_box, ball_soa.data(), nb, kernel == Kernel::kBounded ? 0.0 : coef,
                   ball_d2.data());
     if (kernel == Kernel::kBounded) {
       for (std::size_t i = 0; i < nb; ++i) {
@@ -2861,7 +2897,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     line_e.resize(model.lines.size());
     for (std::size_t i = 0; i < model.lines.size(); ++i) {
       const auto& line = model.lines[i];
-      const double d2 = dist2_min_segment(box, line.a, line.b);
+      const double d2 = dist2_min_segment(split_box, line.a, line.b);
       if (kernel == Kernel::kBounded) {
         bucket_of[nb + i] = static_cast<std::int16_t>(d2 < r * r ? kBuckets - 1 : -1);
         continue;
@@ -3155,7 +3191,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
     }
   }
   // Store, forcing border points outside so that the surface closes inside the grid.
-  const float outside = static_cast<float>(k_iso) * (1.0f - 1e-4f);
+  const float outside = clipped_value();
   blk.clipped = 0;
   blk.sign_rows.fill(0);
   double sign_gap = std::numeric_limits<double>::infinity();
@@ -3934,12 +3970,15 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
     if (!brute && !(edge_displacement_bound(bound + stale, delta) <=
                     kRefineFraction * options.max_error_cells)) {
       // The vertex could move by more than the refinement threshold: recompute the edge's ends
-      // exactly, as the brute force does, and interpolate those.
+      // exactly, as the brute force does (clipped on the grid's border), and interpolate those.
       exact = true;
       Eigen::Vector3d p1 = cr.p0;
       p1[cr.dir] += h;
-      const double e0 = exact_field(cr.p0, nullptr);
-      const double e1 = exact_field(p1, nullptr);
+      const Eigen::Vector3i q0 = point_coords(cr.key / 3);
+      Eigen::Vector3i q1 = q0;
+      q1[cr.dir] += 1;
+      const double e0 = exact_grid_value(q0);
+      const double e1 = exact_grid_value(q1);
       pos = cr.p0;
       if ((e0 >= k_iso) != (e1 >= k_iso)) {
         pos[cr.dir] += (k_iso - e0) / (e1 - e0) * h;
@@ -4276,7 +4315,10 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
           };
           Eigen::Vector3d x = project_centre(sum / len, cell_lo, cell_hi, k_iso, approx, f, g);
           double bound = blk.approx_bound;
-          if (!brute && !(centre_displacement_bound(bound, g.norm(), grid.cell_size) <=
+          // Against the gradient its bound is reported with (cgrad below: the smaller of the
+          // centre's and its loop's vertices'), so that the reported bound is the one checked.
+          const double g_bound = std::min(static_cast<double>(gmin), g.norm());
+          if (!brute && !(centre_displacement_bound(bound, g_bound, grid.cell_size) <=
                           kRefineFraction * options.max_error_cells)) {
             const auto exact = [&](const Eigen::Vector3d& y, double& fy, Eigen::Vector3d& gy) {
               fy = exact_field(y, &gy);

@@ -34,7 +34,10 @@
 //     point, the far ones only at the block's 8 corners and interpolated trilinearly. "Far" is
 //     chosen per block and per primitive so that the sum of the interpolation error bounds
 //     (h^2 / 8 times a bound of the second derivatives, from each primitive's distance) stays
-//     below half the field tolerance: the error of every grid value is bounded and reported;
+//     below half the field tolerance: the error of every grid value is bounded and reported.
+//     With the bounded kernel a primitive is near when its support reaches the box of the
+//     block's cells, one cell past its own points on the + sides, where its vertex gradients and
+//     loop centres are evaluated;
 //   - Two passes (loose_factor > 1): a strict value is needed only where it matters. Each block
 //     first computes loose values A with the same split at loose_factor times the budget (bound
 //     E, interpolation plus rounding); a point with |A - K| > E has a certain sign and keeps A.
@@ -107,16 +110,20 @@
 // max_error_cells * h * g0 / 2, where g0 is the smallest field gradient on a lone primitive's
 // surface; that is not enough where delta is small (edges nearly tangent to the surface, necks
 // where the gradient is small), so every vertex whose bound exceeds max_error_cells / 2 is placed
-// again from exact double-precision values of its edge's ends: then it is the brute-force vertex
+// again from exact double-precision values of its edge's ends (a border end at or above K
+// clipped, as the brute force stores it): then it is the brute-force vertex
 // (to rounding: these exact sums, like the loop centres' below, are vectorised over the
 // metaballs and add the same terms as field_value in another order).
 // Where the exact field does not cross that edge (the approximate grid values, which decide the
 // topology and are not refined, did), the vertex sits at the edge's end nearer K and its bound
 // is its first-order distance from the exact surface, |f - K| / |grad f|. A loop-centre vertex
 // is projected onto the surface inside its cell (Newton steps, then bisection towards a corner
-// across K when Newton stalls against a wall); its bound is the first-order e / |grad f|, and it
-// is projected with the exact field where that exceeds max_error_cells / 2. stats report the
-// largest bound over the vertices, with the drift of the blocks an update kept added to e.
+// across K when Newton stalls against a wall); its bound is the first-order e / g, g the smaller
+// of |grad f| there and at its loop's vertices, and it is projected with the exact field where
+// that exceeds max_error_cells / 2. (Both polygonisers put it on the exact surface, not always
+// at the same point of it: Newton from nearly the same start can end elsewhere in the cell.)
+// stats report the largest bound over the vertices, with the drift of the blocks an update kept
+// added to e.
 //
 // With two passes the stated field bound (max_field_error_bound) is that of the strict values,
 // which every vertex (edge ends, ambiguous faces' saddles, loop centres through the strict near

@@ -4,9 +4,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <thread>
+#include <unordered_map>
 
 #include "modeling/mesh/mesh_info.h"
 #include "modeling/metaballs/expansion.h"
@@ -1024,4 +1026,179 @@ TEST(MetaballLocalExpansion, StaysWithinItsBoundOfTheDirectSum) {
     const Eigen::Vector3d ge(grad[3 * k], grad[3 * k + 1], grad[3 * k + 2]);
     EXPECT_LT((ge - g).norm(), 1e-3 * g.norm() + 1e-4) << k;
   }
+}
+
+namespace {
+
+// How far the fast surface's vertices are from the brute force's, in cells: an edge vertex from
+// the brute-force vertex on the same grid edge, a loop-centre vertex from the nearest brute-force
+// loop centre; also the largest angle between the two edge vertices' normals (radians).
+struct BruteOffsets {
+  double edge_cells = 0.0;
+  double centre_cells = 0.0;
+  double normal_angle = 0.0;
+  std::size_t matched_edges = 0;
+  std::size_t centres = 0;
+};
+BruteOffsets offsets_from_brute(const mb::IsoSurface& fast, const mb::IsoSurface& brute, double h) {
+  BruteOffsets r;
+  std::unordered_map<std::uint64_t, std::size_t> on_edge;
+  std::vector<std::size_t> centres;
+  for (std::size_t v = 0; v < brute.edge_keys.size(); ++v) {
+    if (brute.edge_keys[v] == mb::kNoEdge) {
+      centres.push_back(v);
+    } else {
+      on_edge[brute.edge_keys[v]] = v;
+    }
+  }
+  for (std::size_t v = 0; v < fast.edge_keys.size(); ++v) {
+    if (fast.edge_keys[v] == mb::kNoEdge) {
+      double nearest = std::numeric_limits<double>::infinity();
+      for (const auto u : centres) {
+        nearest = std::min(nearest, (fast.positions[v] - brute.positions[u]).norm() / h);
+      }
+      r.centre_cells = std::max(r.centre_cells, nearest);
+      ++r.centres;
+      continue;
+    }
+    const auto it = on_edge.find(fast.edge_keys[v]);
+    if (it == on_edge.end()) {
+      continue;  // a point whose value is within the tolerance of K took the other sign
+    }
+    ++r.matched_edges;
+    r.edge_cells =
+        std::max(r.edge_cells, (fast.positions[v] - brute.positions[it->second]).norm() / h);
+    const double c = std::clamp(fast.normals[v].dot(brute.normals[it->second]), -1.0, 1.0);
+    r.normal_angle = std::max(r.normal_angle, std::acos(c));
+  }
+  return r;
+}
+
+}  // namespace
+
+TEST(MetaballPolygonise, FarFromTheOriginTheSurfaceKeepsItsStatedError) {
+  // The same small scenes at the origin and thousands of units away: the fast surface stays within
+  // its bound of the brute force's. (The AVX-512 gathering's coordinates relative to each block
+  // lost the low part of the block's origin, which GCC 12 folded away: 0.07 cells at 4000 units,
+  // 0.8 at 20000, against a bound of 0.003.)
+  for (const double offset : {0.0, 4000.0, 20000.0}) {
+    for (const int balls : {1, 30}) {
+      mb::FieldModel m;
+      m.iso_level = balls == 1 ? 0.6 : 3.0;
+      for (int i = 0; i < balls; ++i) {
+        m.balls.push_back({Eigen::Vector3d(offset + 0.37 * i, 0.5 * offset + 0.21 * (i % 5),
+                                           -offset + 0.13 * (i % 7)),
+                           1.0 + 0.05 * i});
+      }
+      mb::PolygoniseOptions o;
+      o.resolution = 77;
+      mb::PolygoniseStats st;
+      const auto fast = mb::polygonise(m, o, &st);
+      const auto brute = mb::polygonise_brute_force(m, o);
+      ASSERT_FALSE(fast.triangles.empty());
+      EXPECT_GT(st.loose_points, 0u);  // two passes: the metaballs are mid for most blocks
+      const auto off = offsets_from_brute(fast, brute, st.grid.cell_size);
+      EXPECT_GT(off.matched_edges, fast.positions.size() * 9 / 10);
+      EXPECT_LE(off.edge_cells, 1.5 * st.max_displacement_bound_cells + 1e-4)
+          << offset << " " << balls;
+      EXPECT_LT(off.edge_cells, o.max_error_cells) << offset << " " << balls;
+    }
+  }
+}
+
+TEST(MetaballPolygonise, TheBoundedKernelOnACoarseGridMatchesBruteForceEverywhere) {
+  // Supports of one or two cells: a block's loop centres and vertex gradients in its last layer
+  // of cells (between its own points and its + neighbours') see the metaballs that reach only that
+  // layer. (They were classified against the block's own points and dropped: loop centres a cell
+  // off the surface, wrong normals, an infinite reported bound.)
+  std::size_t centres = 0;
+  for (unsigned seed = 1; seed <= 12; ++seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> pos(0.0, 14.0);
+    std::uniform_real_distribution<double> infl(45.0, 90.0);
+    mb::FieldModel m;
+    m.kernel = mb::Kernel::kBounded;
+    m.support_radius = 3.9;
+    for (int i = 0; i < 44; ++i) {
+      m.balls.push_back({Eigen::Vector3d(pos(rng), pos(rng), pos(rng)), infl(rng)});
+    }
+    m.iso_level = 24.5;
+    mb::PolygoniseOptions o;
+    o.resolution = 14;
+    mb::PolygoniseStats st;
+    const auto fast = mb::polygonise(m, o, &st);
+    const auto brute = mb::polygonise_brute_force(m, o);
+    ASSERT_FALSE(fast.triangles.empty()) << seed;
+    EXPECT_LE(st.max_displacement_bound_cells, o.max_error_cells) << seed;
+    const auto off = offsets_from_brute(fast, brute, st.grid.cell_size);
+    EXPECT_LT(off.edge_cells, o.max_error_cells) << seed;
+    EXPECT_LT(off.centre_cells, o.max_error_cells) << seed;
+    EXPECT_LT(off.normal_angle, 1e-3) << seed;
+    for (std::size_t v = 0; v < fast.positions.size(); ++v) {
+      if (fast.edge_keys[v] == mb::kNoEdge) {
+        EXPECT_NEAR(mb::field_value(m, fast.positions[v]), m.iso_level, 1e-6) << seed;
+      }
+    }
+    centres += off.centres;
+    expect_same_surface(fast, brute);
+  }
+  EXPECT_GT(centres, 50u);  // the scenes do have loop centres
+}
+
+TEST(MetaballPolygonise, BoundsThatCutTheSurfaceGiveTheBruteForceVerticesThere) {
+  // A vertex on an edge into the clipped border, placed again from exact values, takes the
+  // border end's clipped value as the brute force does. (It took the field there, so that the
+  // exact values did not cross and the vertex sat at the other end: up to a cell away.)
+  {
+    // Found by a randomised comparison with the brute force: 0.59 cells off before the fix.
+    mb::FieldModel m;
+    m.iso_level = 2.4702054311700463;
+    m.balls = {{{3.5818270404650878, 2.4085471097553657, 2.5629025514955495}, 1.3774698679658171},
+               {{4.0791703031013853, 4.0452128482236311, 0.45692505717530485}, 2.4377835450538843},
+               {{0.44315148417934347, 2.7472221249689999, 4.688583363513537}, 2.5628932191594895},
+               {{4.1275360217823787, 3.3520236611623857, 2.3364365712650335}, 2.1040629690758252},
+               {{3.3814643669085092, 1.8018108980653118, 2.7562780375573679}, 2.3456907378627161},
+               {{3.526467665678509, 0.028067780057261509, 4.5301623154959261}, 2.1655854933481837},
+               {{2.8161139026003155, 3.4095256677575754, 0.97766550393431595}, 2.0600919873791774},
+               {{1.671456820812798, 0.86745462828399478, 0.31570115292768924}, 2.0950977834914477}};
+    mb::PolygoniseOptions o;
+    o.resolution = 25;
+    o.threads = 1;
+    o.bounds = Eigen::AlignedBox3d(
+        Eigen::Vector3d(0.900670414119352, 0.10268289894217553, 0.58336446306081147),
+        Eigen::Vector3d(4.0199482673448736, 1.2239054835489387, 2.5251801003870331));
+    mb::PolygoniseStats st;
+    const auto fast = mb::polygonise(m, o, &st);
+    const auto brute = mb::polygonise_brute_force(m, o);
+    EXPECT_GT(st.clipped_points, 0u);
+    EXPECT_GT(st.refined_vertices, 0u);
+    const auto off = offsets_from_brute(fast, brute, st.grid.cell_size);
+    EXPECT_LT(off.edge_cells, o.max_error_cells);
+    expect_same_surface(fast, brute);
+  }
+  std::size_t clipped = 0;
+  for (unsigned seed = 1; seed <= 16; ++seed) {
+    auto m = random_model(100 + seed, 8, seed % 4 == 0 ? 3 : 0, 1.5);
+    m.iso_level = 2.0 + 0.1 * static_cast<double>(seed % 5);
+    if (seed % 3 == 0) {
+      m.kernel = mb::Kernel::kBounded;
+      m.support_radius = 2.0;
+      m.iso_level = 0.8;
+    }
+    mb::PolygoniseOptions o;
+    o.resolution = 20 + static_cast<int>(seed);
+    o.bounds =
+        Eigen::AlignedBox3d(Eigen::Vector3d(-1.6, -1.4, -1.5), Eigen::Vector3d(0.6, 0.3, 0.5));
+    mb::PolygoniseStats st;
+    const auto fast = mb::polygonise(m, o, &st);
+    const auto brute = mb::polygonise_brute_force(m, o);
+    if (fast.triangles.empty()) {
+      continue;
+    }
+    clipped += st.clipped_points;
+    const auto off = offsets_from_brute(fast, brute, st.grid.cell_size);
+    EXPECT_LT(off.edge_cells, o.max_error_cells) << seed;
+    expect_same_surface(fast, brute);
+  }
+  EXPECT_GT(clipped, 100u);
 }
