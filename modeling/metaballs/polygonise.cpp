@@ -2167,6 +2167,14 @@ struct Polygoniser::State {
   GridSpec initial_grid;
   GridSpec grid;
   int expansions = 0;
+  // Why full() grew the bounds each time: a border face of that grid where the field may reach K
+  // (and the grid's cell size, for that grid's margin). An update keeps the grid only while every
+  // such face still may (else a fresh polygonisation would stop growing sooner).
+  struct GrowthWitness {
+    Box face;
+    double cell_size = 0.0;
+  };
+  std::vector<GrowthWitness> growth_witnesses;
   Eigen::Vector3i npts = Eigen::Vector3i::Zero();
   Eigen::Vector3i nblocks = Eigen::Vector3i::Zero();
   // Grid values, block by block (value_index: each block's kB^3 points together, x fastest, so
@@ -2405,7 +2413,18 @@ struct Polygoniser::State {
     return f;
   }
   void classify_all();
-  bool border_may_be_inside() const;
+  // Whether the field may reach K (less `margin`) on the border of the grid; the first border
+  // face where it may into *witness when given.
+  bool border_may_be_inside(Box* witness = nullptr) const;
+  // Whether the field may reach k_minus_margin on `face` (the upper ends of the intervals).
+  bool face_may_be_inside(const Box& face, double k_minus_margin) const;
+  // The margin of the sign tests on a grid of cells `h` (full: every value's error bound twice).
+  double margin_for(double h) const {
+    const double t = options.field_tolerance
+                         ? *options.field_tolerance / scale
+                         : default_field_tolerance(model, h, options.max_error_cells);
+    return 2.0 * t + 1e-5 * model.iso_level;
+  }
   void decide_activity();
   void evaluate_block(std::size_t b);
   void set_sign_only(std::size_t b);
@@ -2471,7 +2490,9 @@ struct Polygoniser::State {
   void drop_unused_vertices(const std::vector<std::atomic<std::uint8_t>>& used,
                             std::vector<double>& block_disp);
   void full(const FieldModel& m);
-  void incremental(const FieldModel& m, const std::vector<std::size_t>& balls,
+  // Brings the cached blocks up to date after the listed primitives changed; false (before
+  // evaluating anything) when a fresh polygonisation would grow the bounds: then call full().
+  bool incremental(const FieldModel& m, const std::vector<std::size_t>& balls,
                    const std::vector<std::size_t>& lines);
   void finish_pass();
   // Whether apply_delta may bring block b up to date after the listed primitives changed.
@@ -2640,7 +2661,25 @@ void Polygoniser::State::classify_all() {
 }
 
 // True when the field could reach K on the grid's border (then automatic bounds grow).
-bool Polygoniser::State::border_may_be_inside() const {
+bool Polygoniser::State::face_may_be_inside(const Box& face, double k_minus_margin) const {
+  // The upper ends of ball_interval only (the paper's kernel inline).
+  const bool inverse = model.kernel == Kernel::kInverseSquare;
+  double hi_sum = 0.0;
+  for (const auto& ball : model.balls) {
+    const double d2 = dist2_min(face, ball.centre);
+    hi_sum += inverse ? ball.influence / (1.0 + d2)
+                      : kernel_value(model.kernel, d2, ball.influence, model.support_radius);
+  }
+  for (const auto& line : model.lines) {
+    double lo = 0.0;
+    double hi = 0.0;
+    line_interval(face, line, lo, hi);
+    hi_sum += hi;
+  }
+  return hi_sum >= k_minus_margin;
+}
+
+bool Polygoniser::State::border_may_be_inside(Box* witness) const {
   const double k = model.iso_level;
   for (std::size_t b = 0; b < blocks.size(); ++b) {
     const Eigen::Vector3i bc = block_coords(b);
@@ -2660,21 +2699,10 @@ bool Polygoniser::State::border_may_be_inside() const {
         } else {
           face.lo[a] = face.hi[a];
         }
-        // The upper ends of ball_interval only (the paper's kernel inline).
-        const bool inverse = model.kernel == Kernel::kInverseSquare;
-        double hi_sum = 0.0;
-        for (const auto& ball : model.balls) {
-          const double d2 = dist2_min(face, ball.centre);
-          hi_sum += inverse ? ball.influence / (1.0 + d2)
-                            : kernel_value(model.kernel, d2, ball.influence, model.support_radius);
-        }
-        for (const auto& line : model.lines) {
-          double lo = 0.0;
-          double hi = 0.0;
-          line_interval(face, line, lo, hi);
-          hi_sum += hi;
-        }
-        if (hi_sum + margin >= k) {
+        if (face_may_be_inside(face, k - margin)) {
+          if (witness != nullptr) {
+            *witness = face;
+          }
           return true;
         }
       }
@@ -4656,6 +4684,7 @@ void Polygoniser::State::full(const FieldModel& m) {
   initial_grid = make_grid(model, options);
   GridSpec g = initial_grid;
   expansions = 0;
+  growth_witnesses.clear();
   stats = PolygoniseStats{};
   stats.full_rebuild = true;
   std::uint64_t interval_work = 0;
@@ -4664,12 +4693,14 @@ void Polygoniser::State::full(const FieldModel& m) {
     tol = options.field_tolerance
               ? *options.field_tolerance / scale
               : default_field_tolerance(model, grid.cell_size, options.max_error_cells);
-    margin = 2.0 * tol + 1e-5 * model.iso_level;
+    margin = margin_for(grid.cell_size);
     classify_all();
     interval_work += blocks.size() * model.primitive_count();
-    if (options.bounds || expansions >= kMaxExpansions || !border_may_be_inside()) {
+    Box witness;
+    if (options.bounds || expansions >= kMaxExpansions || !border_may_be_inside(&witness)) {
       break;
     }
+    growth_witnesses.push_back({witness, grid.cell_size});
     // Grow by a quarter of the longest side on every side, keeping the resolution.
     const double grow = 0.25 * grid.cell_size * grid.cells.maxCoeff();
     Eigen::AlignedBox3d box(grid.origin, grid.point(grid.cells.x(), grid.cells.y(),
@@ -4699,7 +4730,7 @@ void Polygoniser::State::full(const FieldModel& m) {
   have = true;
 }
 
-void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std::size_t>& balls,
+bool Polygoniser::State::incremental(const FieldModel& m, const std::vector<std::size_t>& balls,
                                      const std::vector<std::size_t>& lines) {
   const FieldModel old = model;
   set_model(m);
@@ -4774,6 +4805,17 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
     }
     drift[b] = blk.fixed_staleness + change + ball_change;
   }, kSmallGrain);
+  // The grid a fresh polygonisation would choose, or full() from nothing: it would grow the
+  // bounds where the surface may now reach their border, and stop growing them sooner where a
+  // face that made it grow is clear of K now.
+  if (!options.bounds && expansions < kMaxExpansions && border_may_be_inside()) {
+    return false;
+  }
+  for (const auto& w : growth_witnesses) {
+    if (!face_may_be_inside(w.face, model.iso_level - margin_for(w.cell_size))) {
+      return false;
+    }
+  }
   decide_activity();
   // A needed block that drifted too far is brought up to date: by adding the changed primitives'
   // exact change at its points when they are all near it (and, with incremental_fraction 0, never:
@@ -4810,6 +4852,7 @@ void Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
   parallel_for(work.size(), options.threads, [&](std::size_t w) { evaluate_block(work[w]); });
   finish_pass();
   stats.blocks_delta_updated = delta_work.size();
+  return true;
 }
 
 bool Polygoniser::State::delta_applies(std::size_t b,
@@ -5080,8 +5123,9 @@ const IsoSurface& Polygoniser::update(const FieldModel& user_model) {
     incremental = 8 * (balls.size() + lines.size()) <= model.primitive_count();
   }
   if (incremental) {
-    s.incremental(model, balls, lines);
-  } else {
+    incremental = s.incremental(model, balls, lines);
+  }
+  if (!incremental) {
     s.scale = model_scale(user_model);
     s.full(model);
   }

@@ -88,7 +88,9 @@
 //     evaluating it again, or sums directly). The expansions are kept beside the blocks, taken
 //     over with them;
 //   - Polygoniser::update keeps each block's values and only brings up to date the blocks whose
-//     field may have changed by more than the remaining tolerance since they were computed. A
+//     field may have changed by more than the remaining tolerance since they were computed (on
+//     the grid a fresh polygonisation would choose: where bounds that follow the primitives would
+//     now grow more, or less, it starts from nothing). A
 //     block that keeps its values remembers, for each metaball moved since, the state it had then
 //     and bounds the change from that state (a metaball moved away and back adds nothing; after 8
 //     such metaballs the block is brought up to date). It is brought up to date by adding those

@@ -1202,3 +1202,45 @@ TEST(MetaballPolygonise, BoundsThatCutTheSurfaceGiveTheBruteForceVerticesThere) 
   }
   EXPECT_GT(clipped, 100u);
 }
+
+TEST(MetaballPolygonise, AnUpdateChoosesTheGridAFreshRunWould) {
+  // Bounds that follow the primitives grow until the field on their border is below K. After a
+  // change that keeps the primitives' box, a fresh polygonisation may grow them more (the surface
+  // now reaches the border: an update that kept the grid cut it there) or less (the face that made
+  // them grow is clear now: an update that kept the grid was coarser than asked). An update
+  // follows (seeds 23, 148: more; 53, 299: less; found by comparing updates with fresh runs).
+  int more = 0;
+  int less = 0;
+  for (const unsigned seed : {23u, 53u, 148u, 213u, 299u, 353u}) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    mb::FieldModel m;
+    const int n = 8 + static_cast<int>(seed % 6);
+    for (int i = 0; i < n; ++i) {
+      m.balls.push_back({Eigen::Vector3d(4 * u(rng), 4 * u(rng), 4 * u(rng)), 1.0 + 2 * u(rng)});
+    }
+    m.iso_level = 0.6 + 1.5 * u(rng);
+    mb::PolygoniseOptions o;
+    o.resolution = 24;
+    o.incremental_fraction = 0.0;  // an update must then equal a fresh run exactly
+    o.threads = 1;
+    mb::Polygoniser p(o);
+    p.update(m);
+    const int grown = p.stats().bounds_expansions;
+    auto moved = m;
+    auto& ball = moved.balls[seed % static_cast<unsigned>(n)];
+    ball.centre += Eigen::Vector3d(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5) * 0.6;
+    ball.influence *= 0.7 + 0.6 * u(rng);
+    const auto& updated = p.update(moved);
+    mb::PolygoniseStats fresh_stats;
+    const auto fresh = mb::polygonise(moved, o, &fresh_stats);
+    EXPECT_EQ(p.stats().grid, fresh_stats.grid) << seed;
+    EXPECT_EQ(p.stats().bounds_expansions, fresh_stats.bounds_expansions) << seed;
+    EXPECT_EQ(updated.positions, fresh.positions) << seed;
+    EXPECT_EQ(updated.triangles, fresh.triangles) << seed;
+    more += fresh_stats.bounds_expansions > grown ? 1 : 0;
+    less += fresh_stats.bounds_expansions < grown ? 1 : 0;
+  }
+  EXPECT_GE(more, 2);
+  EXPECT_GE(less, 2);
+}
