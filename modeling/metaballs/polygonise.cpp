@@ -2060,6 +2060,10 @@ struct Block {
   };
   std::vector<MovedBall> moved;
   double fixed_staleness = 0.0;
+  // The sum of the bounds of each update's change of the field here since the values were
+  // computed. Unlike staleness (which a metaball moved back lowers) it only grows, so that the
+  // change between two moments is at most the difference of its values then (drift_since).
+  double drift_total = 0.0;
   // The primitives summed exactly at every point (near for the loose budget; sorted), and for the
   // strict values also the mid ones (below): together the near primitives of the strict split.
   std::vector<std::uint32_t> near_balls;
@@ -2126,20 +2130,29 @@ struct Block {
   std::vector<Eigen::Vector3d> vnorm;
   std::vector<float> vgrad;  // |grad f| at each vertex
   // Bound of the field error its position rests on, when placed; negative (or -0) for a vertex
-  // placed from exact values, the field error of which is only the drift since (vertex_stale).
+  // placed from exact values, the field error of which is only the drift since (drift_since).
   std::vector<double> vbound;
   std::vector<double> vdelta;  // |difference| of the two values it was interpolated from
   std::vector<std::uint64_t> vkey;
-  // The drift of the values its edge vertices rest on (vertex_staleness) when they were placed,
-  // and the drift at which the displacement bound of one of them would pass max_error_cells:
-  // past it they are placed again (finish_pass).
-  double vertex_stale = 0.0;
+  // The drift at which the displacement bound of one of its edge vertices would pass
+  // max_error_cells, for those placed from the values (vertex_staleness) and for those placed
+  // from exact values (drift_since their marks: the drift totals of this block and its +
+  // neighbours then): past it they are placed again (finish_pass).
   double vertex_stale_limit = std::numeric_limits<double>::infinity();
+  double vertex_since_limit = std::numeric_limits<double>::infinity();
+  std::array<double, 8> vertex_marks{};
+  double vertex_stale = 0.0;        // vertex_staleness when they were placed
   std::vector<std::uint64_t> tris;  // packed references, 3 per triangle
   std::vector<Eigen::Vector3d> cpos;  // loop-centre vertices of its cells
   std::vector<Eigen::Vector3d> cnorm;
   std::vector<float> cgrad;
+  // As vbound: negative (or -0) for a loop centre projected with the exact field.
   std::vector<double> cbound;
+  // The same for its loop centres (extract_triangles).
+  double centre_stale_limit = std::numeric_limits<double>::infinity();
+  double centre_since_limit = std::numeric_limits<double>::infinity();
+  std::array<double, 8> centre_marks{};
+  double centre_stale = 0.0;
   std::size_t refined_edges = 0;    // edge vertices placed from exact values
   std::size_t refined_centres = 0;  // loop-centre vertices projected with the exact field
   std::size_t clipped = 0;
@@ -2443,7 +2456,17 @@ struct Polygoniser::State {
   // expansion's remainder is smaller there than at its radius).
   double strict_point_bound(std::size_t b, const Eigen::Vector3d& x) const;
   // The largest drift of the values block b's vertices rest on (its own and its + neighbours').
-  double vertex_staleness(std::size_t b) const;
+  // The largest staleness of block b and its needed + neighbours, as finish_pass found it.
+  double vertex_staleness(std::size_t b) const { return stale_around[b]; }
+  double staleness_around(std::size_t b) const;
+  std::vector<double> stale_around;  // by block, filled by finish_pass when any_drift
+  // drift_total of block b and its + neighbours (d: bit 0 x, 1 y, 2 z; 0 where none is needed).
+  std::array<double, 8> drift_totals(std::size_t b) const;
+  // Bound of the change of the values a vertex of block b rests on since it was placed, when
+  // the totals were `marks` and vertex_staleness `stale_then`: the smaller of the largest growth
+  // of the totals and the drifts then and now added (both bound it; the first grows while a
+  // metaball goes back and forth, the second does not).
+  double drift_since(std::size_t b, const std::array<double, 8>& marks, double stale_then) const;
   // Whether block b's strict values and gradients use its local expansion.
   bool uses_expansion(std::size_t b) const;
   // Makes block b's local expansion from its `count` mid metaballs (mid_bits) when that pays for
@@ -2769,6 +2792,7 @@ void Polygoniser::State::set_sign_only(std::size_t b) {
   blk.evaluations = 0;
   blk.staleness = 0.0;
   blk.fixed_staleness = 0.0;
+  blk.drift_total = 0.0;
   blk.moved.clear();
   blk.expansion_valid = false;
   blk.expansion_bound = 0.0;
@@ -3283,6 +3307,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
                      kNearRoundingUlps * 0x1p-24 * blk.mid_vmax;
   blk.staleness = 0.0;
   blk.fixed_staleness = 0.0;
+  blk.drift_total = 0.0;
   blk.evaluated = true;
   blk.eval_mask = mask;
   blk.values_changed = true;
@@ -3446,7 +3471,32 @@ double Polygoniser::State::strict_point_bound(std::size_t b, const Eigen::Vector
   return blk.approx_bound - blk.expansion_bound + std::min(part, blk.expansion_bound);
 }
 
-double Polygoniser::State::vertex_staleness(std::size_t b) const {
+std::array<double, 8> Polygoniser::State::drift_totals(std::size_t b) const {
+  std::array<double, 8> t{};
+  const Eigen::Vector3i bc = block_coords(b);
+  for (int d = 0; d < 8; ++d) {
+    const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
+    if (nc.x() < nblocks.x() && nc.y() < nblocks.y() && nc.z() < nblocks.z()) {
+      const auto& nb = blocks[block_index(nc.x(), nc.y(), nc.z())];
+      if (d == 0 || nb.needed) {
+        t[static_cast<std::size_t>(d)] = nb.drift_total;
+      }
+    }
+  }
+  return t;
+}
+
+double Polygoniser::State::drift_since(std::size_t b, const std::array<double, 8>& marks,
+                                       double stale_then) const {
+  const auto now = drift_totals(b);
+  double grown = 0.0;
+  for (std::size_t d = 0; d < 8; ++d) {
+    grown = std::max(grown, now[d] - marks[d]);
+  }
+  return std::min(grown, stale_then + vertex_staleness(b));
+}
+
+double Polygoniser::State::staleness_around(std::size_t b) const {
   double stale = blocks[b].staleness;
   const Eigen::Vector3i bc = block_coords(b);
   for (int d = 1; d < 8; ++d) {
@@ -3973,8 +4023,10 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
   // The values' drift so far counts against a vertex placed from them (assemble adds it), and
   // the drift at which one would pass max_error_cells has them placed again (finish_pass).
   const double stale = brute || !any_drift ? 0.0 : vertex_staleness(b);
+  blk.vertex_marks = drift_totals(b);
   blk.vertex_stale = stale;
   blk.vertex_stale_limit = std::numeric_limits<double>::infinity();
+  blk.vertex_since_limit = std::numeric_limits<double>::infinity();
   // edge_displacement_bound(e, delta) <= max_error_cells while e <= delta m / (1 + 2 m).
   const double m = options.max_error_cells;
   const double allowed = m / (1.0 + 2.0 * m);
@@ -4042,8 +4094,8 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
     blk.vbound.push_back(exact ? -bound : bound);
     blk.vdelta.push_back(delta);
     blk.vkey.push_back(cr.key);
-    blk.vertex_stale_limit = std::min(
-        blk.vertex_stale_limit, delta * allowed - bound + (exact ? stale : 0.0));
+    auto& limit = exact ? blk.vertex_since_limit : blk.vertex_stale_limit;
+    limit = std::min(limit, delta * allowed - bound);
   }
   blk.verts_changed = true;
 }
@@ -4175,6 +4227,14 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
   blk.cgrad.clear();
   blk.cbound.clear();
   blk.refined_centres = 0;
+  // The drift of the values so far counts against a loop centre placed from them, and the drift
+  // at which one would pass max_error_cells has them placed again (finish_pass), as for the
+  // edge vertices.
+  const double stale = brute || !any_drift ? 0.0 : vertex_staleness(b);
+  blk.centre_marks = drift_totals(b);
+  blk.centre_stale = stale;
+  blk.centre_stale_limit = std::numeric_limits<double>::infinity();
+  blk.centre_since_limit = std::numeric_limits<double>::infinity();
   // About two triangles per edge vertex: mostly one allocation.
   blk.tris.reserve(6 * blk.vlocal.size() + 48);
   // The block's strict near metaballs as arrays, made at its first loop-centre vertex.
@@ -4345,18 +4405,25 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
           double bound = blk.approx_bound;
           // Against the gradient its bound is reported with (cgrad below: the smaller of the
           // centre's and its loop's vertices'), so that the reported bound is the one checked.
-          const double g_bound = std::min(static_cast<double>(gmin), g.norm());
-          if (!brute && !(centre_displacement_bound(bound, g_bound, grid.cell_size) <=
+          double g_bound = std::min(static_cast<double>(gmin), g.norm());
+          bool exact_centre = false;
+          if (!brute && !(centre_displacement_bound(bound + stale, g_bound, grid.cell_size) <=
                           kRefineFraction * options.max_error_cells)) {
             const auto exact = [&](const Eigen::Vector3d& y, double& fy, Eigen::Vector3d& gy) {
               fy = exact_field(y, &gy);
             };
             x = project_centre(x, cell_lo, cell_hi, k_iso, exact, f, g);
             bound = 0.0;
+            exact_centre = true;
+            g_bound = std::min(static_cast<double>(gmin), g.norm());
             ++blk.refined_centres;
           }
           blk.cpos.push_back(x);
-          blk.cbound.push_back(bound);
+          blk.cbound.push_back(exact_centre ? -bound : bound);
+          // centre_displacement_bound(e, g_bound, h) <= max_error_cells while e <= this.
+          const double allowed = options.max_error_cells * g_bound * grid.cell_size;
+          auto& limit = exact_centre ? blk.centre_since_limit : blk.centre_stale_limit;
+          limit = std::min(limit, allowed - bound);
           const double gn = g.norm();
           const double nn = nsum.norm();
           blk.cnorm.push_back(gn > 0.0 ? Eigen::Vector3d(-g / gn)
@@ -4495,25 +4562,40 @@ void Polygoniser::State::assemble(bool whole) {
 double Polygoniser::State::block_displacement(std::size_t b,
                                               const std::atomic<std::uint8_t>* used) const {
   // A vertex rests on values of this block and its + neighbours: add the largest drift of
-  // theirs since (a conservative bound for a loop centre: it may have been placed after some of
-  // it); for an edge vertex placed from exact values, only the drift since it was.
+  // theirs since they were computed; for a vertex or loop centre placed from exact values, the
+  // drift since it was (drift_since its block's marks).
   const auto& blk = blocks[b];
   const double h = grid.cell_size;
   const double stale = any_drift ? vertex_staleness(b) : 0.0;
-  const double since = std::max(0.0, stale - blk.vertex_stale);
+  // Computed at the first vertex or centre placed from exact values only (drift_totals is a
+  // walk over the neighbours).
+  double since = -1.0;
+  const auto since_vertices = [&] {
+    if (since < 0.0) {
+      since = any_drift ? drift_since(b, blk.vertex_marks, blk.vertex_stale) : 0.0;
+    }
+    return since;
+  };
   double max_disp = 0.0;
   const std::size_t nv = blk.vpos.size();
   for (std::size_t v = 0; v < nv; ++v) {
     if (used == nullptr || used[v].load(std::memory_order_relaxed) != 0) {
-      const double e = std::abs(blk.vbound[v]) + (std::signbit(blk.vbound[v]) ? since : stale);
+      const double e =
+          std::abs(blk.vbound[v]) + (std::signbit(blk.vbound[v]) ? since_vertices() : stale);
       max_disp = std::max(max_disp, edge_displacement_bound(e, blk.vdelta[v]));
     }
   }
+  // A loop centre projected with the exact field: only the drift since (like an edge vertex).
+  double centre_since = -1.0;
   for (std::size_t v = 0; v < blk.cpos.size(); ++v) {
     if (used == nullptr || used[nv + v].load(std::memory_order_relaxed) != 0) {
-      max_disp = std::max(max_disp, centre_displacement_bound(
-                                        blk.cbound[v] + stale,
-                                        static_cast<double>(blk.cgrad[v]), h));
+      if (std::signbit(blk.cbound[v]) && centre_since < 0.0) {
+        centre_since = any_drift ? drift_since(b, blk.centre_marks, blk.centre_stale) : 0.0;
+      }
+      const double e =
+          std::abs(blk.cbound[v]) + (std::signbit(blk.cbound[v]) ? centre_since : stale);
+      max_disp =
+          std::max(max_disp, centre_displacement_bound(e, static_cast<double>(blk.cgrad[v]), h));
     }
   }
   return max_disp;
@@ -4560,6 +4642,12 @@ void Polygoniser::State::finish_pass() {
   for (const auto& blk : blocks) {
     any_drift = any_drift || blk.staleness > 0.0;
   }
+  if (any_drift) {
+    stale_around.resize(blocks.size());
+    parallel_for(
+        blocks.size(), options.threads,
+        [&](std::size_t b) { stale_around[b] = staleness_around(b); }, kSmallGrain);
+  }
   // Vertices of a block depend on its values and those of its + neighbours (edge ends) and on
   // which neighbours are needed; triangles of an active block on the vertices of the 8 blocks
   // its cells touch.
@@ -4583,7 +4671,10 @@ void Polygoniser::State::finish_pass() {
       continue;
     }
     bool redo = blk.values_changed || !blk.was_active ||
-                (any_drift && !brute && vertex_staleness(b) > blk.vertex_stale_limit);
+                (any_drift && !brute &&
+                 (vertex_staleness(b) > blk.vertex_stale_limit ||
+                  (blk.vertex_since_limit < std::numeric_limits<double>::infinity() &&
+                   drift_since(b, blk.vertex_marks, blk.vertex_stale) > blk.vertex_since_limit)));
     const Eigen::Vector3i bc = block_coords(b);
     for (int a = 0; a < 3 && !redo; ++a) {
       Eigen::Vector3i nc = bc;
@@ -4612,7 +4703,13 @@ void Polygoniser::State::finish_pass() {
       blk.refined_centres = 0;
       continue;
     }
-    bool redo = !blk.was_active;
+    // Its loop centres are placed again where the drift of its values would take one past
+    // max_error_cells (as its edge vertices are, extract_vertices).
+    bool redo = !blk.was_active ||
+                (any_drift && !brute &&
+                 (vertex_staleness(b) > blk.centre_stale_limit ||
+                  (blk.centre_since_limit < std::numeric_limits<double>::infinity() &&
+                   drift_since(b, blk.centre_marks, blk.centre_stale) > blk.centre_since_limit)));
     const Eigen::Vector3i bc = block_coords(b);
     for (int d = 0; d < 8 && !redo; ++d) {
       const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
@@ -4741,6 +4838,7 @@ bool Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
   // metalines' part of it from this update.
   std::vector<double> drift(blocks.size(), 0.0);
   std::vector<double> line_drift(blocks.size(), 0.0);
+  std::vector<double> step_drift(blocks.size(), 0.0);  // this update's change alone
   parallel_for(blocks.size(), options.threads, [&](std::size_t b) {
     auto& blk = blocks[b];
     const Box box = cell_box(block_coords(b));
@@ -4764,6 +4862,7 @@ bool Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
                              [&](const Block::MovedBall& mb) { return mb.index == i; });
       const Metaball& then = it != blk.moved.end() ? it->original : o;
       const double d = ball_drift(box, then, nw, model.kernel, model.support_radius);
+      step_drift[b] += ball_drift(box, o, nw, model.kernel, model.support_radius);
       if (it != blk.moved.end()) {
         it->drift = d;
       } else if (d > 0.0) {
@@ -4797,6 +4896,7 @@ bool Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
       }
     }
     line_drift[b] = change;
+    step_drift[b] += change;
     // A metaball back where it was (or out of reach, for the bounded kernel) changed nothing here.
     std::erase_if(blk.moved, [](const Block::MovedBall& mb) { return !(mb.drift > 0.0); });
     double ball_change = 0.0;
@@ -4837,6 +4937,7 @@ bool Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
     } else if (blk.evaluated) {
       blk.fixed_staleness += line_drift[b];
       blk.staleness = drift[b];
+      blk.drift_total += step_drift[b];
     }
   }
   std::vector<std::uint8_t> delta_ok(delta_work.size(), 1);

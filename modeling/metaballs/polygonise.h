@@ -96,14 +96,16 @@
 //     such metaballs the block is brought up to date). It is brought up to date by adding those
 //     metaballs' exact change (now minus then, in double; one more float rounding, kept in its
 //     bound) when they are all near the block, by evaluating it again otherwise; only the blocks
-//     around those are extracted again, and the blocks whose vertices the drift of the values
-//     they rest on would take past max_error_cells (on edges nearly tangent to the surface a
-//     small drift does): a vertex's bound is its values' error when placed plus the drift since
-//     they were computed (since it was placed, for one placed from exact values), and a vertex is
-//     placed from exact values where that sum, with the drift so far, passes half of
-//     max_error_cells. The surface's arrays are in block order: an update writes them only from
-//     the first block whose vertices or triangles changed (and the triangles of the blocks before
-//     it whose cells reach it), stats().vertices_written.
+//     around those are extracted again, and the blocks whose vertices or loop centres the drift
+//     of the values they rest on would take past max_error_cells (on edges nearly tangent to the
+//     surface a small drift does): a vertex's bound is its values' error when placed plus the
+//     drift since they were computed, and a vertex is placed from exact values where that sum
+//     passes half of max_error_cells. For one placed from exact values the bound is the change
+//     since: the smaller of the drifts then and now added and the growth since of a per-block
+//     total of every update's change bound (the drift since evaluation alone is no bound of it:
+//     a metaball moved back lowers it). The surface's arrays are in block order: an update writes
+//     them only from the first block whose vertices or triangles changed (and the triangles of the
+//     blocks before it whose cells reach it), stats().vertices_written.
 //
 // Error. A vertex on a crossing edge is the linear interpolation of the edge's two grid values,
 // as in the brute force. If each value is within e of the exact one and they differ by delta,

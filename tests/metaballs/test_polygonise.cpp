@@ -1244,3 +1244,46 @@ TEST(MetaballPolygonise, AnUpdateChoosesTheGridAFreshRunWould) {
   EXPECT_GE(more, 2);
   EXPECT_GE(less, 2);
 }
+
+TEST(MetaballPolygonise, UpdatesPlaceVerticesAgainBeforeTheirDriftPassesTheBound) {
+  // An update that keeps drifted values counts the drift in the bound of every vertex resting on
+  // them and places it again before that passes max_error_cells. Loop centres did not count it
+  // (0.0144 and 0.0129 cells reported after a few small moves in seeds 270 and 356); a vertex
+  // placed from exact values counted the drift since as the difference of the block's drift
+  // bounds then and now, which a metaball moved back lowers (seed 271: 0.016 cells off the brute
+  // force, 0.009 reported); each update's change now adds to a total that only grows.
+  for (const unsigned seed : {270u, 356u, 271u, 357u}) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    const bool bounded = seed % 2 == 0;
+    mb::FieldModel m;
+    for (int i = 0; i < 40; ++i) {
+      m.balls.push_back({Eigen::Vector3d(12 * u(rng), 12 * u(rng), 12 * u(rng)),
+                         bounded ? 45 + 45 * u(rng) : 1.5 + 1.5 * u(rng)});
+    }
+    if (bounded) {
+      m.kernel = mb::Kernel::kBounded;
+      m.support_radius = 3.9;
+      m.iso_level = 24.5;
+    } else {
+      m.iso_level = 0.9;
+    }
+    mb::PolygoniseOptions o;
+    o.resolution = bounded ? 14 : 30;
+    o.threads = 1;
+    mb::Polygoniser p(o);
+    p.update(m);
+    for (int round = 0; round < 6; ++round) {
+      m.balls[(seed + static_cast<unsigned>(round)) % 40].centre +=
+          Eigen::Vector3d(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5) * 0.2;
+      const auto& s = p.update(m);
+      EXPECT_LE(p.stats().max_displacement_bound_cells, o.max_error_cells) << seed << " " << round;
+      mb::PolygoniseStats bst;
+      const auto brute = mb::polygonise_brute_force(m, o, &bst);
+      ASSERT_EQ(bst.grid, p.stats().grid);
+      const double off = offsets_from_brute(s, brute, bst.grid.cell_size).edge_cells;
+      EXPECT_LT(off, o.max_error_cells) << seed << " " << round;
+      EXPECT_LE(off, 1.5 * p.stats().max_displacement_bound_cells + 1e-4) << seed << " " << round;
+    }
+  }
+}
