@@ -1287,3 +1287,130 @@ TEST(MetaballPolygonise, UpdatesPlaceVerticesAgainBeforeTheirDriftPassesTheBound
     }
   }
 }
+
+namespace {
+
+// A random scene of the kinds that found the faults above: a few to 1500 metaballs, some
+// metalines, spread or in clusters, near the origin or thousands of units away, either kernel,
+// the iso level a percentile of the field, coarse to fine grids, and sometimes bounds that cut.
+void random_scene(unsigned seed, mb::FieldModel& m, mb::PolygoniseOptions& o) {
+  std::mt19937 rng(seed);
+  const auto uniform = [&](double a, double b) {
+    return std::uniform_real_distribution<double>(a, b)(rng);
+  };
+  const auto integer = [&](int a, int b) { return std::uniform_int_distribution<int>(a, b)(rng); };
+  const int kind = integer(0, 4);
+  const int balls = kind == 0   ? integer(1, 5)
+                    : kind == 1 ? integer(5, 60)
+                    : kind == 2 ? integer(60, 400)
+                    : kind == 3 ? integer(400, 1500)
+                                : integer(1, 30);
+  const int lines = integer(0, 3) == 0 ? integer(1, 40) : 0;
+  const double extent = uniform(1.0, 8.0) * std::cbrt(static_cast<double>(balls + lines));
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();
+  if (integer(0, 3) == 0) {
+    offset = Eigen::Vector3d(uniform(-1, 1), uniform(-1, 1), uniform(-1, 1)) *
+             std::pow(10.0, uniform(1, 4.5));
+  }
+  const bool clustered = integer(0, 2) == 0;
+  std::vector<Eigen::Vector3d> centres;
+  for (int c = 0; c < 4; ++c) {
+    centres.emplace_back(uniform(0, extent), uniform(0, extent), uniform(0, extent));
+  }
+  double t_lo = uniform(0.2, 3.0);
+  double t_hi = t_lo * uniform(1.0, 4.0);
+  if (integer(0, 4) == 0) {
+    t_lo *= 30;
+    t_hi *= 30;
+  }
+  std::normal_distribution<double> spread(0.0, 0.1 * extent);
+  const auto point = [&]() -> Eigen::Vector3d {
+    if (clustered) {
+      return centres[static_cast<std::size_t>(integer(0, 3))] +
+             Eigen::Vector3d(spread(rng), spread(rng), spread(rng)) + offset;
+    }
+    return Eigen::Vector3d(uniform(0, extent), uniform(0, extent), uniform(0, extent)) + offset;
+  };
+  m = mb::FieldModel{};
+  for (int i = 0; i < balls; ++i) {
+    m.balls.push_back({point(), uniform(t_lo, t_hi)});
+  }
+  for (int i = 0; i < lines; ++i) {
+    const Eigen::Vector3d a = point();
+    Eigen::Vector3d d(uniform(-3, 3), uniform(-3, 3), uniform(-3, 3));
+    if (integer(0, 5) == 0) {
+      d.setZero();
+    }
+    m.lines.push_back({a, a + d, uniform(t_lo, t_hi)});
+  }
+  if (integer(0, 3) == 0) {
+    m.kernel = mb::Kernel::kBounded;
+    m.support_radius = uniform(1.0, 6.0);
+  }
+  std::vector<double> f;
+  for (int i = 0; i < 32; ++i) {
+    f.push_back(mb::field_value(m, point()));
+  }
+  std::sort(f.begin(), f.end());
+  m.iso_level = f[static_cast<std::size_t>(integer(8, 30))] * uniform(0.8, 1.3);
+  m.iso_level = std::max(m.iso_level, m.kernel == mb::Kernel::kBounded ? 0.05 * t_lo : 1e-3);
+  o = mb::PolygoniseOptions{};
+  o.resolution = integer(0, 2) == 0 ? integer(4, 24) : integer(24, balls > 400 ? 56 : 80);
+  o.max_error_cells = integer(0, 2) == 0 ? std::pow(10.0, uniform(-3, -1)) : 0.01;
+  o.threads = integer(1, 3);
+  if (integer(0, 3) == 0) {
+    o.loose_factor = std::pow(10.0, uniform(0, 4));
+  }
+  if (integer(0, 5) == 0) {
+    o.local_expansions = false;
+  }
+  if (integer(0, 4) == 0) {
+    const Eigen::Vector3d lo =
+        offset + Eigen::Vector3d(uniform(-2, 0.5 * extent), uniform(-2, 0.5 * extent),
+                                 uniform(-2, 0.5 * extent));
+    o.bounds = Eigen::AlignedBox3d(
+        lo, lo + Eigen::Vector3d(uniform(1, extent), uniform(1, extent), uniform(1, extent)));
+  }
+}
+
+}  // namespace
+
+TEST(MetaballPolygonise, RandomScenesAndUpdatesKeepTheirReportedBoundOfTheBruteForce) {
+  // On the grid the brute force uses, every edge vertex is within its reported bound of the
+  // brute-force vertex on the same edge, for a fresh polygonisation and after each of a few
+  // random changes (moves, an influence, a metaline). (Vertices whose edge crosses in only one
+  // of them, where a point within the tolerance of K took the other sign, and loop centres,
+  // which both put on the exact surface but not always at the same point, are not compared.)
+  for (unsigned seed = 1; seed <= 60; ++seed) {
+    mb::FieldModel m;
+    mb::PolygoniseOptions o;
+    random_scene(seed, m, o);
+    mb::Polygoniser p(o);
+    std::mt19937 rng(1000 + seed);
+    std::uniform_real_distribution<double> unit(-1.0, 1.0);
+    for (int round = 0; round < (seed % 2 == 0 ? 4 : 1); ++round) {
+      if (round > 0) {
+        auto& ball = m.balls[rng() % m.balls.size()];
+        ball.centre += 0.05 * Eigen::Vector3d(unit(rng), unit(rng), unit(rng)) *
+                       (1.0 + std::sqrt(ball.influence));
+        if (round == 2) {
+          m.balls[rng() % m.balls.size()].influence *= 1.0 + 0.2 * unit(rng);
+        }
+        if (round == 3 && !m.lines.empty()) {
+          m.lines[rng() % m.lines.size()].b += 0.2 * Eigen::Vector3d(unit(rng), unit(rng), 0.0);
+        }
+      }
+      const auto& s = p.update(m);
+      mb::PolygoniseStats bst;
+      const auto brute = mb::polygonise_brute_force(m, o, &bst);
+      ASSERT_EQ(p.stats().grid, bst.grid) << seed << " " << round;
+      const auto off = offsets_from_brute(s, brute, bst.grid.cell_size);
+      EXPECT_LE(off.edge_cells, 1.5 * p.stats().max_displacement_bound_cells + 1e-4)
+          << seed << " " << round;
+      if (!s.triangles.empty()) {
+        const auto info = info_of(s);
+        EXPECT_TRUE(info.closed && info.manifold) << seed << " " << round;
+      }
+    }
+  }
+}
