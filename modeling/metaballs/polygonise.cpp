@@ -2431,13 +2431,13 @@ struct Polygoniser::State {
   bool border_may_be_inside(Box* witness = nullptr) const;
   // Whether the field may reach k_minus_margin on `face` (the upper ends of the intervals).
   bool face_may_be_inside(const Box& face, double k_minus_margin) const;
-  // The margin of the sign tests on a grid of cells `h` (full: every value's error bound twice).
-  double margin_for(double h) const {
-    const double t = options.field_tolerance
-                         ? *options.field_tolerance / scale
-                         : default_field_tolerance(model, h, options.max_error_cells);
-    return 2.0 * t + 1e-5 * model.iso_level;
+  // The field tolerance on a grid of cells `h`, and the margin of the sign tests there (every
+  // value's error bound twice).
+  double tolerance_for(double h) const {
+    return options.field_tolerance ? *options.field_tolerance / scale
+                                   : default_field_tolerance(model, h, options.max_error_cells);
   }
+  double margin_for(double h) const { return 2.0 * tolerance_for(h) + 1e-5 * model.iso_level; }
   void decide_activity();
   void evaluate_block(std::size_t b);
   void set_sign_only(std::size_t b);
@@ -2455,8 +2455,8 @@ struct Polygoniser::State {
   // The error bound of a strict value block b holds at x (its approx_bound, less where a local
   // expansion's remainder is smaller there than at its radius).
   double strict_point_bound(std::size_t b, const Eigen::Vector3d& x) const;
-  // The largest drift of the values block b's vertices rest on (its own and its + neighbours').
-  // The largest staleness of block b and its needed + neighbours, as finish_pass found it.
+  // The largest drift of the values block b's vertices rest on (its own and its needed +
+  // neighbours'), as finish_pass found it (staleness_around).
   double vertex_staleness(std::size_t b) const { return stale_around[b]; }
   double staleness_around(std::size_t b) const;
   std::vector<double> stale_around;  // by block, filled by finish_pass when any_drift
@@ -2683,7 +2683,6 @@ void Polygoniser::State::classify_all() {
   });
 }
 
-// True when the field could reach K on the grid's border (then automatic bounds grow).
 bool Polygoniser::State::face_may_be_inside(const Box& face, double k_minus_margin) const {
   // The upper ends of ball_interval only (the paper's kernel inline).
   const bool inverse = model.kernel == Kernel::kInverseSquare;
@@ -2702,6 +2701,7 @@ bool Polygoniser::State::face_may_be_inside(const Box& face, double k_minus_marg
   return hi_sum >= k_minus_margin;
 }
 
+// True when the field could reach K on the grid's border (then automatic bounds grow).
 bool Polygoniser::State::border_may_be_inside(Box* witness) const {
   const double k = model.iso_level;
   for (std::size_t b = 0; b < blocks.size(); ++b) {
@@ -4023,7 +4023,8 @@ void Polygoniser::State::extract_vertices(std::size_t b) {
   // The values' drift so far counts against a vertex placed from them (assemble adds it), and
   // the drift at which one would pass max_error_cells has them placed again (finish_pass).
   const double stale = brute || !any_drift ? 0.0 : vertex_staleness(b);
-  blk.vertex_marks = drift_totals(b);
+  // (Without drift the totals' marks stay 0: if drift comes later, all the totals count.)
+  blk.vertex_marks = any_drift ? drift_totals(b) : std::array<double, 8>{};
   blk.vertex_stale = stale;
   blk.vertex_stale_limit = std::numeric_limits<double>::infinity();
   blk.vertex_since_limit = std::numeric_limits<double>::infinity();
@@ -4231,7 +4232,7 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
   // at which one would pass max_error_cells has them placed again (finish_pass), as for the
   // edge vertices.
   const double stale = brute || !any_drift ? 0.0 : vertex_staleness(b);
-  blk.centre_marks = drift_totals(b);
+  blk.centre_marks = any_drift ? drift_totals(b) : std::array<double, 8>{};
   blk.centre_stale = stale;
   blk.centre_stale_limit = std::numeric_limits<double>::infinity();
   blk.centre_since_limit = std::numeric_limits<double>::infinity();
@@ -4567,25 +4568,20 @@ double Polygoniser::State::block_displacement(std::size_t b,
   const auto& blk = blocks[b];
   const double h = grid.cell_size;
   const double stale = any_drift ? vertex_staleness(b) : 0.0;
-  // Computed at the first vertex or centre placed from exact values only (drift_totals is a
-  // walk over the neighbours).
+  // The drift since placement, computed at the first vertex (and the first loop centre) placed
+  // from exact values only (drift_totals walks the neighbours).
   double since = -1.0;
-  const auto since_vertices = [&] {
-    if (since < 0.0) {
-      since = any_drift ? drift_since(b, blk.vertex_marks, blk.vertex_stale) : 0.0;
-    }
-    return since;
-  };
   double max_disp = 0.0;
   const std::size_t nv = blk.vpos.size();
   for (std::size_t v = 0; v < nv; ++v) {
     if (used == nullptr || used[v].load(std::memory_order_relaxed) != 0) {
-      const double e =
-          std::abs(blk.vbound[v]) + (std::signbit(blk.vbound[v]) ? since_vertices() : stale);
+      if (std::signbit(blk.vbound[v]) && since < 0.0) {
+        since = any_drift ? drift_since(b, blk.vertex_marks, blk.vertex_stale) : 0.0;
+      }
+      const double e = std::abs(blk.vbound[v]) + (std::signbit(blk.vbound[v]) ? since : stale);
       max_disp = std::max(max_disp, edge_displacement_bound(e, blk.vdelta[v]));
     }
   }
-  // A loop centre projected with the exact field: only the drift since (like an edge vertex).
   double centre_since = -1.0;
   for (std::size_t v = 0; v < blk.cpos.size(); ++v) {
     if (used == nullptr || used[nv + v].load(std::memory_order_relaxed) != 0) {
@@ -4787,10 +4783,8 @@ void Polygoniser::State::full(const FieldModel& m) {
   std::uint64_t interval_work = 0;
   for (;;) {
     set_grid(g);
-    tol = options.field_tolerance
-              ? *options.field_tolerance / scale
-              : default_field_tolerance(model, grid.cell_size, options.max_error_cells);
-    margin = margin_for(grid.cell_size);
+    tol = tolerance_for(grid.cell_size);
+    margin = 2.0 * tol + 1e-5 * model.iso_level;  // margin_for(grid.cell_size)
     classify_all();
     interval_work += blocks.size() * model.primitive_count();
     Box witness;
