@@ -2437,7 +2437,8 @@ struct Polygoniser::State {
     return options.field_tolerance ? *options.field_tolerance / scale
                                    : default_field_tolerance(model, h, options.max_error_cells);
   }
-  double margin_for(double h) const { return 2.0 * tolerance_for(h) + 1e-5 * model.iso_level; }
+  double margin_of(double tolerance) const { return 2.0 * tolerance + 1e-5 * model.iso_level; }
+  double margin_for(double h) const { return margin_of(tolerance_for(h)); }
   void decide_activity();
   void evaluate_block(std::size_t b);
   void set_sign_only(std::size_t b);
@@ -4784,7 +4785,7 @@ void Polygoniser::State::full(const FieldModel& m) {
   for (;;) {
     set_grid(g);
     tol = tolerance_for(grid.cell_size);
-    margin = 2.0 * tol + 1e-5 * model.iso_level;  // margin_for(grid.cell_size)
+    margin = margin_of(tol);
     classify_all();
     interval_work += blocks.size() * model.primitive_count();
     Box witness;
