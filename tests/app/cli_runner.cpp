@@ -29,12 +29,25 @@ std::string fresh_dir(const std::string& name) {
 }
 
 std::string demo_calibration() {
-  static const std::string path = [] {
-    const std::string file = fresh_dir("demo_calibration_" + std::to_string(::getpid())) + "/calibration.json";
-    const CliResult r = run_sculptbench({"calibrate", "--procedure", "all", "--out", file, "--comfort-points", "4"});
-    return r.exit_code == 0 ? file : std::string("demo calibration failed: ") + r.err;
-  }();
-  return path;
+  // Made once per process (ctest runs test processes side by side), removed when it exits.
+  struct Made {
+    std::string dir = fresh_dir("demo_calibration_" + std::to_string(::getpid()));
+    std::string path;  // the file, or why it could not be made
+    Made() {
+      const std::string file = dir + "/calibration.json";
+      const CliResult r = run_sculptbench(
+          {"calibrate", "--procedure", "all", "--out", file, "--comfort-points", "4"});
+      path = r.exit_code == 0 ? file : std::string("demo calibration failed: ") + r.err;
+    }
+    Made(const Made&) = delete;
+    Made& operator=(const Made&) = delete;
+    ~Made() {
+      std::error_code ec;
+      std::filesystem::remove_all(dir, ec);
+    }
+  };
+  static const Made made;
+  return made.path;
 }
 
 CliResult run_sculptbench(const std::vector<std::string>& args) {

@@ -58,9 +58,15 @@ struct Driver {
 // On the sphere at angle a (radians) from +z toward +x, at radius r.
 V3 at(double a, double r) { return {r * std::sin(a), 0.0, r * std::cos(a)}; }
 
-std::string mesh_bytes(const FlowTool& tool, const std::string& name) {
+// A folder of its own for one test's outputs.
+fs::path outputs_dir(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / ("sb_flow_tool_" + name);
   fs::create_directories(dir);
+  return dir;
+}
+
+std::string mesh_bytes(const FlowTool& tool, const std::string& name) {
+  const fs::path dir = outputs_dir(name);
   tool.write_outputs(dir);
   std::ifstream f(dir / "flow_mesh.ply", std::ios::binary);
   std::stringstream ss;
@@ -208,7 +214,7 @@ TEST(FlowTool, DrillingACylinderThroughTheSphereMakesAHoleAndUndoRestoresIt) {
   const auto info = info_of(tool);
   EXPECT_TRUE(info.manifold);
   EXPECT_TRUE(info.closed);
-  EXPECT_EQ(info.genus.value_or(-1), 1) << tool.write_outputs(fs::temp_directory_path()).dump();
+  EXPECT_EQ(info.genus.value_or(-1), 1) << tool.write_outputs(outputs_dir("drill_outputs")).dump();
   EXPECT_EQ(history.labels().back(), "flow: drill 1");
   ASSERT_TRUE(history.undo());
   EXPECT_EQ(mesh_bytes(tool, "drill_undone"), before);
@@ -232,7 +238,7 @@ TEST(FlowTool, ADrillWiderThanTheSphereIsRefusedAndLeavesTheMesh) {
   ASSERT_FALSE(tool.flowing());
   EXPECT_EQ(mesh_bytes(tool, "wide_drill_after"), before);
   EXPECT_TRUE(history.labels().empty());
-  const auto summary = tool.write_outputs(fs::temp_directory_path());
+  const auto summary = tool.write_outputs(outputs_dir("wide_drill_outputs"));
   EXPECT_EQ(summary["refused"], 1) << summary.dump();
   EXPECT_EQ(summary["drills"], 0);
   history.clear();
@@ -258,7 +264,7 @@ TEST(FlowTool, BlendingATorusRingThroughTheSphereAddsAHandle) {
   d.settle();
   const auto info = info_of(tool);
   EXPECT_TRUE(info.manifold);
-  EXPECT_EQ(info.genus.value_or(-1), 1) << tool.write_outputs(fs::temp_directory_path()).dump();
+  EXPECT_EQ(info.genus.value_or(-1), 1) << tool.write_outputs(outputs_dir("blend_outputs")).dump();
   EXPECT_EQ(history.labels().back(), "flow: blend 1");
   ASSERT_TRUE(history.undo());
   EXPECT_EQ(mesh_bytes(tool, "blend_undone"), before);
