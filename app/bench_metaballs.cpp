@@ -6,7 +6,9 @@
 // that about half the primitives show as blobs above the background the infinite tails add up to.
 #include <algorithm>
 #include <chrono>
+#include <cstdint>
 #include <random>
+#include <vector>
 
 #include "app/bench.h"
 #include "modeling/metaballs/polygonise.h"
@@ -58,6 +60,22 @@ double median_ms(Fn&& fn, int min_runs, double budget_s) {
   return t[t.size() / 2];
 }
 
+// Whether two surfaces on the same grid have their edge vertices on the same grid edges and as
+// many triangles (the same cube configurations, loop centres aside).
+bool same_crossings(const mb::IsoSurface& a, const mb::IsoSurface& b) {
+  const auto edges = [](const mb::IsoSurface& s) {
+    std::vector<std::uint64_t> keys;
+    for (const auto k : s.edge_keys) {
+      if (k != mb::kNoEdge) {
+        keys.push_back(k);
+      }
+    }
+    std::sort(keys.begin(), keys.end());
+    return keys;
+  };
+  return a.triangles.size() == b.triangles.size() && edges(a) == edges(b);
+}
+
 }  // namespace
 
 std::vector<Figure> bench_metaballs(const BenchOptions& options) {
@@ -74,7 +92,9 @@ std::vector<Figure> bench_metaballs(const BenchOptions& options) {
     mb::IsoSurface surface;
     const double fast =
         median_ms([&] { surface = mb::polygonise(scene, o, &stats); }, 3, budget);
-    const double brute = median_ms([&] { (void)mb::polygonise_brute_force(scene, o); }, 1, 0.0);
+    mb::IsoSurface brute_surface;
+    const double brute =
+        median_ms([&] { brute_surface = mb::polygonise_brute_force(scene, o); }, 1, 0.0);
     out.push_back(lower_is_better("metaballs.mc_100_64.ms", fast,
                                   "ms (2 threads; baseline: brute force, same grid)", brute, 2.0));
     const auto dev = mb::deviation_from_exact(scene, stats.grid, surface, 2);
@@ -83,7 +103,10 @@ std::vector<Figure> bench_metaballs(const BenchOptions& options) {
         "cells (largest offset of a fast vertex from the brute-force surface; stated bound " +
             std::to_string(stats.max_displacement_bound_cells) + ", " +
             std::to_string(stats.refined_vertices) + " of " +
-            std::to_string(surface.positions.size()) + " vertices placed from exact values)",
+            std::to_string(surface.positions.size()) + " vertices placed from exact values; " +
+            std::to_string(stats.exact_sign_points) + " grid points near K computed exactly; " +
+            (same_crossings(surface, brute_surface) ? "the" : "NOT the") +
+            " brute force's crossed edges and triangles)",
         std::nullopt, 0.01));
   }
 
@@ -116,7 +139,8 @@ std::vector<Figure> bench_metaballs(const BenchOptions& options) {
           std::to_string(surface.positions.size()) + " vertices placed from exact values; " +
           std::to_string(stats.strict_points) + " of " +
           std::to_string(stats.strict_points + stats.loose_points) +
-          " grid points with strict values, the others' signs settled by loose ones)",
+          " grid points with strict values, the others' signs settled by loose ones; " +
+          std::to_string(stats.exact_sign_points) + " near K computed exactly)",
       std::nullopt, 0.01));
 
   // Moving one primitive: incremental update against a full polygonisation (same run).

@@ -1461,6 +1461,51 @@ __attribute__((target("avx2,fma"))) void unsure_rows_avx2(const double* v,
   }
 }
 
+// The same as unsure_rows_avx2 for the strict values of a block in one pass: `near` the held
+// points whose float value is within `bound` of K; returns the smallest |value - K| - bound of
+// the others (+infinity if none).
+__attribute__((target("avx2,fma"))) double near_rows_avx2(const double* v, const std::uint8_t* held,
+                                                          double k_iso, double bound,
+                                                          std::uint8_t* near) {
+  const __m256d sign = _mm256_set1_pd(-0.0);
+  const __m256d k = _mm256_set1_pd(k_iso);
+  const __m256d e = _mm256_set1_pd(bound);
+  const __m256d inf = _mm256_set1_pd(std::numeric_limits<double>::infinity());
+  // Lane masks of the bits of a nibble.
+  const __m256i lane_bits = _mm256_setr_epi64x(1, 2, 4, 8);
+  __m256d gap = inf;
+  for (std::size_t row = 0; row < kB * kB; ++row) {
+    const unsigned hr = held[row];
+    if (hr == 0) {
+      near[row] = 0;
+      continue;
+    }
+    const __m256d flo = _mm256_cvtps_pd(_mm256_cvtpd_ps(_mm256_loadu_pd(v + kB * row)));
+    const __m256d fhi = _mm256_cvtps_pd(_mm256_cvtpd_ps(_mm256_loadu_pd(v + kB * row + 4)));
+    const __m256d glo = _mm256_sub_pd(_mm256_andnot_pd(sign, _mm256_sub_pd(flo, k)), e);
+    const __m256d ghi = _mm256_sub_pd(_mm256_andnot_pd(sign, _mm256_sub_pd(fhi, k)), e);
+    const __m256d clo = _mm256_cmp_pd(glo, _mm256_setzero_pd(), _CMP_GT_OQ);
+    const __m256d chi = _mm256_cmp_pd(ghi, _mm256_setzero_pd(), _CMP_GT_OQ);
+    const unsigned clear = static_cast<unsigned>(_mm256_movemask_pd(clo)) |
+                           static_cast<unsigned>(_mm256_movemask_pd(chi)) << 4;
+    near[row] = static_cast<std::uint8_t>(hr & ~clear);
+    // The clear held lanes' gaps.
+    const __m256i hlo = _mm256_cmpeq_epi64(
+        _mm256_and_si256(_mm256_set1_epi64x(static_cast<long long>(hr & 15u)), lane_bits),
+        lane_bits);
+    const __m256i hhi = _mm256_cmpeq_epi64(
+        _mm256_and_si256(_mm256_set1_epi64x(static_cast<long long>(hr >> 4u)), lane_bits),
+        lane_bits);
+    gap = _mm256_min_pd(gap,
+                        _mm256_blendv_pd(inf, glo, _mm256_and_pd(clo, _mm256_castsi256_pd(hlo))));
+    gap = _mm256_min_pd(gap,
+                        _mm256_blendv_pd(inf, ghi, _mm256_and_pd(chi, _mm256_castsi256_pd(hhi))));
+  }
+  alignas(32) double g[4];
+  _mm256_store_pd(g, gap);
+  return std::min(std::min(g[0], g[1]), std::min(g[2], g[3]));
+}
+
 // evaluate_block's store of one row of held points (bits `hr`) as floats, those of `border` at or
 // above K forced to `outside` (and made strict); returns the row's sign bits and updates the
 // strict bits, the clipped and loose counts and the smallest loose |value - K| - loose_bound.
@@ -1957,6 +2002,48 @@ double edge_displacement_bound(double e, double delta) {
   return delta > 2.0 * e ? e / (delta - 2.0 * e) : std::numeric_limits<double>::infinity();
 }
 
+// Of the points pts of v, those whose float value is within [lo, hi] go to near (count of them);
+// returns the smallest distance of the others' from that range (+infinity if none).
+double near_points(const double* v, const std::uint16_t* pts, std::size_t n, double lo, double hi,
+                   std::uint16_t* near, std::size_t& count) {
+  double least = std::numeric_limits<double>::infinity();
+  count = 0;
+  for (std::size_t q = 0; q < n; ++q) {
+    const auto val = static_cast<double>(static_cast<float>(v[pts[q]]));
+    const bool in = val >= lo && val <= hi;
+    near[count] = pts[q];
+    count += in ? 1 : 0;
+    least = std::min(least, in ? least : std::max(val - hi, lo - val));
+  }
+  return least;
+}
+
+// How far each corner value of an ambiguous face (corners q, in order around it) may move
+// without changing its saddle test, (c0 c2 - c1 c3) / (c0 + c2 - c1 - c3) >= K, as computed in
+// double by both polygonisers. With b = c - K the saddle less K is N / D, N = b0 b2 - b1 b3,
+// D = b0 + b2 - b1 - b3, where D keeps its sign (the corners' signs are exact:
+// D = +-(|b0| + |b1| + |b2| + |b3|)); moving each value by at most e moves N by at most
+// e |D| + 2 e^2, and the formula's rounding is far below 2^-40 of its products: the test holds
+// while that stays below |N| less the rounding.
+double saddle_margin(const std::array<double, 8>& c, const std::array<int, 4>& q, double k) {
+  const double a0 = c[static_cast<std::size_t>(q[0])];
+  const double a1 = c[static_cast<std::size_t>(q[1])];
+  const double a2 = c[static_cast<std::size_t>(q[2])];
+  const double a3 = c[static_cast<std::size_t>(q[3])];
+  const double b0 = a0 - k;
+  const double b1 = a1 - k;
+  const double b2 = a2 - k;
+  const double b3 = a3 - k;
+  const double den = std::abs(b0) + std::abs(b1) + std::abs(b2) + std::abs(b3);
+  const double rounding = 0x1p-40 * (std::abs(a0 * a2) + std::abs(a1 * a3) + std::abs(k) * den);
+  const double excess = std::abs(b0 * b2 - b1 * b3) - rounding;
+  if (!(excess > 0.0)) {
+    return 0.0;
+  }
+  // The root of 2 e^2 + D e = excess, in the form that keeps its digits when excess << D^2.
+  return 2.0 * excess / (den + std::sqrt(den * den + 8.0 * excess));
+}
+
 // First-order estimate, in cells, for a loop-centre vertex placed on a field with error e:
 // e / |grad f| / h (not a strict bound: curvature inside the cell is neglected).
 double centre_displacement_bound(double e, double grad_norm, double h) {
@@ -2107,6 +2194,9 @@ struct Block {
   double expansion_bound = 0.0;
   double loose_bound = 0.0;  // bound of a loose value's error when computed
   double sign_margin = std::numeric_limits<double>::infinity();  // min |A - K| - loose_bound
+  // min over its strict points (not clipped) of |S - K| less their error bound and
+  // sign_slack(): while its values drift by less, their signs stay those of the exact field.
+  double strict_margin = std::numeric_limits<double>::infinity();
   double loose_vmax = 0.0;   // largest |A|, for the rounding bound
   double mid_vmax = 0.0;     // largest sum of the mid primitives at a strict point
   double strict_far_bound = 0.0;
@@ -2121,6 +2211,7 @@ struct Block {
   // block, and per + face neighbour the ends in its face, index (other two local coordinates)).
   std::array<std::uint8_t, kB * kB> sign_rows{};
   std::array<std::uint8_t, kB * kB> strict_rows{};
+  std::array<std::uint8_t, kB * kB> exact_rows{};  // of those, the exact field (float-rounded)
   std::array<std::uint8_t, kB * kB> cross_own{};
   std::array<std::uint64_t, 3> cross_face{};
   // Local edge id (3 * local point + axis) of each edge vertex, increasing: vertex v lies on
@@ -2155,6 +2246,9 @@ struct Block {
   double centre_stale = 0.0;
   std::size_t refined_edges = 0;    // edge vertices placed from exact values
   std::size_t refined_centres = 0;  // loop-centre vertices projected with the exact field
+  std::size_t exact_points = 0;     // strict points given the exact field (exact_rows)
+  std::size_t exact_saddles = 0;    // ambiguous faces decided from exact values
+  std::uint64_t refresh_evaluations = 0;  // by refresh_near_k since the last pass
   std::size_t clipped = 0;
   std::uint64_t evaluations = 0;
 };
@@ -2396,6 +2490,9 @@ struct Polygoniser::State {
   // The value a border point at or above K holds instead of the field, so that the surface
   // closes inside the grid (both polygonisers).
   float clipped_value() const { return static_cast<float>(model.iso_level) * (1.0f - 1e-4f); }
+  // More than a float's rounding near K: a value farther than this from K, plus its error bound,
+  // has the sign of the brute force's value (the exact field stored as a float).
+  double sign_slack() const { return 0x1p-22 * std::abs(model.iso_level); }
   // The exact value of grid point p as the brute force stores it: the field, or clipped_value()
   // on the grid's border where the field (as the float stored) is at or above K.
   double exact_grid_value(const Eigen::Vector3i& p) const {
@@ -2475,6 +2572,11 @@ struct Polygoniser::State {
   // returns whether it did.
   bool build_expansion(std::size_t b, std::size_t count, std::size_t strict, double budget);
   bool corrections_valid(std::size_t b) const;
+  // Strict values of block b (kept, its values drifted by `drift` since evaluated, or just
+  // changed by apply_delta) that may now be within their bound of K, and every one computed
+  // exactly before, take the exact field again (as evaluate_block's), so that their signs stay
+  // the brute force's; strict_margin is made again against that drift.
+  void refresh_near_k(std::size_t b, double drift);
   // Sum of the listed primitives at the box's 8 corners.
   void corner_sums(const Box& box, const std::uint32_t* balls, std::size_t ball_count,
                    const std::vector<std::uint32_t>& lines, std::array<double, 8>& out) const;
@@ -3184,7 +3286,8 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   vmax *= 1.0 + 0x1p-20;  // the float it is stored as may round up
   blk.loose_vmax = vmax;
   blk.strict_far_bound = far_bound;
-  blk.loose_bound = loose_far_bound + ulps * 0x1p-24 * vmax + mid_corner_rounding;
+  // (With sign_slack: a certain sign is also that of the brute force's float.)
+  blk.loose_bound = loose_far_bound + ulps * 0x1p-24 * vmax + mid_corner_rounding + sign_slack();
   const bool two_pass = !brute && (blk.mid_ball_count > 0 || !blk.mid_lines.empty());
   // Pass 2 (inside the block): the points whose loose value does not settle their sign get their
   // strict value.
@@ -3243,6 +3346,92 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       vmax = std::max(vmax, std::abs(x) * (1.0 + 0x1p-20));
     }
   }
+  // Signs as the brute force's: a strict value nearer K than its error bound and sign_slack() is
+  // replaced by the exact field rounded to float, the value the brute force stores, so that every
+  // point takes the brute force's sign (polygonise.h, "Error"). (Border points need none: they
+  // are outside either way, clipped when at or above K.)
+  blk.exact_rows.fill(0);
+  blk.exact_points = 0;
+  double strict_gap = std::numeric_limits<double>::infinity();
+  if (!brute) {
+    const auto strict_bound = [&](double vm) {
+      return far_bound + blk.expansion_bound + ulps * 0x1p-24 * vm +
+             kNearRoundingUlps * 0x1p-24 * blk.mid_vmax;
+    };
+    // At least the bound the block reports below: an exact value moves vmax by less than 2 b0.
+    const double b0 = strict_bound(vmax);
+    const double bound = strict_bound(vmax + 2.0 * b0);
+    const double slack = sign_slack();
+    const double lo = k_iso - bound - slack;
+    const double hi = k_iso + bound + slack;
+    // Point s, whose (float) value is within [lo, hi], takes the exact field; returns its margin
+    // (+infinity on the border).
+    const auto settle = [&](std::size_t s) {
+      double& x = v[s];
+      const int i = static_cast<int>(s % kB);
+      const int j = static_cast<int>((s / kB) % kB);
+      const int k = static_cast<int>(s / (kB * kB));
+      const Eigen::Vector3i g(kB * bc.x() + i, kB * bc.y() + j, kB * bc.z() + k);
+      if (g.x() == 0 || g.y() == 0 || g.z() == 0 || g.x() == grid.cells.x() ||
+          g.y() == grid.cells.y() || g.z() == grid.cells.z()) {
+        return std::numeric_limits<double>::infinity();
+      }
+      x = static_cast<double>(
+          static_cast<float>(exact_field(grid.point(g.x(), g.y(), g.z()), nullptr)));
+      vmax = std::max(vmax, std::abs(x) * (1.0 + 0x1p-20));
+      blk.exact_rows[s / kB] = static_cast<std::uint8_t>(blk.exact_rows[s / kB] | (1u << i));
+      ++blk.exact_points;
+      blk.evaluations += model.primitive_count();
+      return std::abs(x - k_iso) - 0x1p-24 * std::abs(x) - slack;
+    };
+    const auto gap_of = [&](double x) {
+      const auto val = static_cast<double>(static_cast<float>(x));
+      return val >= lo && val <= hi ? -1.0 : std::max(val - hi, lo - val);
+    };
+    if (two_pass) {
+      thread_local std::vector<std::uint16_t> near;
+      near.resize(uncertain.size());
+      std::size_t count = 0;
+      strict_gap =
+          near_points(v.data(), uncertain.data(), uncertain.size(), lo, hi, near.data(), count);
+      for (std::size_t q = 0; q < count; ++q) {
+        strict_gap = std::min(strict_gap, settle(near[q]));
+      }
+    } else {
+      // Every point held is strict: a row at a time, the rare ones near K afterwards.
+      std::array<std::uint8_t, kB * kB> near_rows{};
+#ifdef SB_METABALLS_AVX2
+      if (avx2) {
+        strict_gap = near_rows_avx2(v.data(), held.data(), k_iso, bound + slack, near_rows.data());
+      }
+#endif
+      for (std::size_t row = 0; row < kB * kB && !avx2; ++row) {
+        const unsigned hr = held[row];
+        if (hr == 0) {
+          continue;
+        }
+        unsigned near = 0;
+        double row_gap = std::numeric_limits<double>::infinity();
+        for (std::size_t i = 0; i < kB; ++i) {
+          const double gap = gap_of(v[kB * row + i]);
+          const bool kept = ((hr >> i) & 1u) != 0;
+          near |= (kept && gap < 0.0 ? 1u : 0u) << i;
+          row_gap = std::min(row_gap, kept && gap >= 0.0 ? gap : row_gap);
+        }
+        strict_gap = std::min(strict_gap, row_gap);
+        near_rows[row] = static_cast<std::uint8_t>(near);
+      }
+      for (std::size_t row = 0; row < kB * kB; ++row) {
+        unsigned near = near_rows[row];
+        while (near != 0) {
+          const int i = std::countr_zero(near);
+          near &= near - 1;
+          strict_gap = std::min(strict_gap, settle(kB * row + static_cast<std::size_t>(i)));
+        }
+      }
+    }
+  }
+  blk.strict_margin = strict_gap;
   // Store, forcing border points outside so that the surface closes inside the grid.
   const float outside = clipped_value();
   blk.clipped = 0;
@@ -4258,6 +4447,9 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
     stamp = 1;
   }
   std::array<std::size_t, 8> owner_of{};
+  // Bound of the error of any value its cells read, against the brute force's (the exact field
+  // as a float): for the ambiguous faces' saddles below.
+  double face_bound = 0.0;
   for (int d = 0; d < 8; ++d) {
     const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
     const auto du = static_cast<std::size_t>(d);
@@ -4267,6 +4459,7 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
     }
     owner_of[du] = block_index(nc.x(), nc.y(), nc.z());
     const auto& owner = blocks[owner_of[du]];
+    face_bound = std::max(face_bound, owner.approx_bound);
     for (std::size_t v = 0; v < owner.vlocal.size(); ++v) {
       const std::size_t e = du * kEdgesPerBlock + owner.vlocal[v];
       vtable[e] = static_cast<std::uint16_t>(v);
@@ -4276,6 +4469,8 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
   // Only the cells whose corners are not all on one side of K, found from the sign rows: per
   // row of cells, a cell is mixed when some corner is inside and not all are.
   const unsigned cells_x = ((1u << n.x()) - 1u) & (static_cast<unsigned>(cube.valid[0]) >> 1u);
+  face_bound += stale + sign_slack();
+  blk.exact_saddles = 0;
   for (int k = 0; k < n.z(); ++k) {
     const int gk = kB * bc.z() + k;
     if (((cube.valid[2] >> (k + 1)) & 1u) == 0) {
@@ -4323,19 +4518,45 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
               values[value_index(gi + (m & 1), gj + ((m >> 1) & 1), gk + ((m >> 2) & 1))];
         }
         int joined = 0;
+        unsigned exact_corners = 0;  // corners of c holding the brute force's value
         for (int f = 0; f < 6; ++f) {
           if (((amb >> f) & 1) == 0) {
             continue;
           }
           const auto& q = faces[static_cast<std::size_t>(f)];
-          const double a0 = c[static_cast<std::size_t>(q[0])];
-          const double a1 = c[static_cast<std::size_t>(q[1])];
-          const double a2 = c[static_cast<std::size_t>(q[2])];
-          const double a3 = c[static_cast<std::size_t>(q[3])];
           // Bilinear saddle value: the inside corners are joined across the face when it is
           // inside too.
-          const double saddle = (a0 * a2 - a1 * a3) / (a0 + a2 - a1 - a3);
-          if (saddle >= k_iso) {
+          const auto saddle_of = [&] {
+            const double a0 = c[static_cast<std::size_t>(q[0])];
+            const double a1 = c[static_cast<std::size_t>(q[1])];
+            const double a2 = c[static_cast<std::size_t>(q[2])];
+            const double a3 = c[static_cast<std::size_t>(q[3])];
+            return (a0 * a2 - a1 * a3) / (a0 + a2 - a1 - a3);
+          };
+          if (!brute) {
+            // The test holds for values within face_bound of these, so for the brute force's,
+            // while the values drift by less than what is left (they are placed again then, as
+            // the loop centres are: finish_pass). Nearer than that, the brute force's values of
+            // its corners decide, through the same formula (so that the cell takes the brute
+            // force's configuration), while the field changes by less than their margin.
+            const double room = saddle_margin(c, q, k_iso);
+            const bool exact_face = !(room > face_bound);
+            if (!exact_face) {
+              blk.centre_stale_limit = std::min(blk.centre_stale_limit, room - face_bound + stale);
+            } else {
+              for (const int m : q) {
+                if (((exact_corners >> m) & 1u) == 0) {
+                  c[static_cast<std::size_t>(m)] = static_cast<double>(static_cast<float>(
+                      exact_grid_value({gi + (m & 1), gj + ((m >> 1) & 1), gk + ((m >> 2) & 1)})));
+                  exact_corners |= 1u << m;
+                }
+              }
+              blk.centre_since_limit =
+                  std::min(blk.centre_since_limit, saddle_margin(c, q, k_iso) - sign_slack());
+              ++blk.exact_saddles;
+            }
+          }
+          if (saddle_of() >= k_iso) {
             joined |= 1 << f;
           }
         }
@@ -4732,6 +4953,8 @@ void Polygoniser::State::finish_pass() {
   std::uint64_t evals = 0;
   std::size_t strict_points = 0;
   std::size_t loose_points = 0;
+  std::size_t exact_points = 0;
+  std::size_t exact_saddles = 0;
   double loose_bound = 0.0;
   double sign_margin = std::numeric_limits<double>::infinity();
   for (auto& blk : blocks) {
@@ -4740,6 +4963,7 @@ void Polygoniser::State::finish_pass() {
     if (blk.needed && blk.evaluated) {
       strict_points += blk.held_count - blk.loose_count;
       loose_points += blk.loose_count;
+      exact_points += blk.exact_points;
       if (blk.loose_count > 0) {
         loose_bound = std::max(loose_bound, blk.loose_bound + blk.staleness);
         sign_margin = std::min(sign_margin, blk.sign_margin - blk.staleness);
@@ -4749,7 +4973,10 @@ void Polygoniser::State::finish_pass() {
       ++recomputed;
       evals += blk.evaluations;
     }
+    evals += blk.refresh_evaluations;
+    blk.refresh_evaluations = 0;
     sign_only += blk.needed && blk.sign_only ? 1 : 0;
+    exact_saddles += blk.active ? blk.exact_saddles : 0;
     if (blk.evaluated) {
       clipped += blk.clipped;
       expanded += blk.expansion_bound > 0.0 ? 1 : 0;
@@ -4768,6 +4995,8 @@ void Polygoniser::State::finish_pass() {
   stats.clipped_points = clipped;
   stats.strict_points = strict_points;
   stats.loose_points = loose_points;
+  stats.exact_sign_points = exact_points;
+  stats.exact_saddles = exact_saddles;
   stats.max_loose_error_bound = loose_bound;
   stats.min_sign_margin = sign_margin;
   stats.bounds_expansions = expansions;
@@ -4917,6 +5146,7 @@ bool Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
   // then an update must equal a fresh run exactly), by evaluating it again otherwise.
   std::vector<std::size_t> work;
   std::vector<std::size_t> delta_work;
+  std::vector<std::size_t> refresh_work;
   for (std::size_t b = 0; b < blocks.size(); ++b) {
     auto& blk = blocks[b];
     const bool covers = (blk.eval_mask & 1u) != 0 || (blk.need_mask & ~blk.eval_mask) == 0;
@@ -4933,8 +5163,15 @@ bool Polygoniser::State::incremental(const FieldModel& m, const std::vector<std:
       blk.fixed_staleness += line_drift[b];
       blk.staleness = drift[b];
       blk.drift_total += step_drift[b];
+      if (blk.needed && !(drift[b] < blk.strict_margin)) {
+        refresh_work.push_back(b);
+      }
     }
   }
+  // Strict values the drift may have brought within their bound of K: computed exactly again.
+  parallel_for(
+      refresh_work.size(), options.threads,
+      [&](std::size_t w) { refresh_near_k(refresh_work[w], drift[refresh_work[w]]); }, kSmallGrain);
   std::vector<std::uint8_t> delta_ok(delta_work.size(), 1);
   parallel_for(delta_work.size(), options.threads, [&](std::size_t w) {
     delta_ok[w] = apply_delta(delta_work[w], old, lines, line_drift[delta_work[w]]) ? 1 : 0;
@@ -5042,7 +5279,54 @@ bool Polygoniser::State::apply_delta(std::size_t b, const FieldModel& old,
   blk.staleness = blk.fixed_staleness;
   blk.sign_margin = sign_gap;
   blk.values_changed = true;
+  refresh_near_k(b, blk.staleness);
   return sign_gap > blk.staleness;
+}
+
+void Polygoniser::State::refresh_near_k(std::size_t b, double drift) {
+  auto& blk = blocks[b];
+  const Eigen::Vector3i bc = block_coords(b);
+  const Eigen::Vector3i n = owned_count(bc);
+  const double k_iso = model.iso_level;
+  const double slack = sign_slack();
+  double least = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < n.z(); ++k) {
+    for (int j = 0; j < n.y(); ++j) {
+      const auto row = static_cast<std::size_t>(j + kB * k);
+      unsigned bits = blk.strict_rows[row];
+      while (bits != 0) {
+        const int i = std::countr_zero(bits);
+        bits &= bits - 1;
+        const Eigen::Vector3i g(kB * bc.x() + i, kB * bc.y() + j, kB * bc.z() + k);
+        if (g.x() == 0 || g.y() == 0 || g.z() == 0 || g.x() == grid.cells.x() ||
+            g.y() == grid.cells.y() || g.z() == grid.cells.z()) {
+          continue;  // outside either way
+        }
+        float& v = values[value_index(g.x(), g.y(), g.z())];
+        const auto bit = static_cast<std::uint8_t>(1u << i);
+        const bool exact = (blk.exact_rows[row] & bit) != 0;
+        const double off = std::abs(static_cast<double>(v) - k_iso) - slack;
+        if (!exact && off - blk.approx_bound > drift) {
+          least = std::min(least, off - blk.approx_bound);
+          continue;
+        }
+        // (Every exact one again, so that all count their margin from this drift.)
+        const bool was_in = static_cast<double>(v) >= k_iso;
+        v = static_cast<float>(exact_field(grid.point(g.x(), g.y(), g.z()), nullptr));
+        blk.exact_rows[row] = static_cast<std::uint8_t>(blk.exact_rows[row] | bit);
+        blk.refresh_evaluations += model.primitive_count();
+        const bool in = static_cast<double>(v) >= k_iso;
+        if (in != was_in) {
+          blk.sign_rows[row] =
+              static_cast<std::uint8_t>(in ? blk.sign_rows[row] | bit : blk.sign_rows[row] & ~bit);
+          blk.values_changed = true;
+        }
+        least = std::min(least, std::abs(static_cast<double>(v) - k_iso) - slack -
+                                    0x1p-24 * std::abs(static_cast<double>(v)) + drift);
+      }
+    }
+  }
+  blk.strict_margin = least;
 }
 
 double default_field_tolerance(const FieldModel& model, double cell_size, double max_error_cells) {

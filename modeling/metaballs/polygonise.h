@@ -118,9 +118,10 @@
 // clipped, as the brute force stores it): then it is the brute-force vertex
 // (to rounding: these exact sums, like the loop centres' below, are vectorised over the
 // metaballs and add the same terms as field_value in another order).
-// Where the exact field does not cross that edge (the approximate grid values, which decide the
-// topology and are not refined, did), the vertex sits at the edge's end nearer K and its bound
-// is its first-order distance from the exact surface, |f - K| / |grad f|. A loop-centre vertex
+// Where the exact field does not cross that edge (the grid values, which decide the topology
+// and are the brute force's floats, did: an end within a float's rounding of K), the vertex sits
+// at the edge's end nearer K and its bound is its first-order distance from the exact surface,
+// |f - K| / |grad f|. A loop-centre vertex
 // is projected onto the surface inside its cell (Newton steps, then bisection towards a corner
 // across K when Newton stalls against a wall); its bound is the first-order e / g, g the smaller
 // of |grad f| there and at its loop's vertices, and it is projected with the exact field where
@@ -129,15 +130,29 @@
 // stats report the largest bound over the vertices, with the drift of the blocks an update kept
 // added to e.
 //
+// Signs and topology are the brute force's. Every grid point takes the sign the brute force
+// gives it (the exact field stored as a float, at or above K), so both cross the same edges and
+// triangulate every cell from the same configuration: a loose value's sign is taken when it is
+// farther from K than its bound plus a float's rounding there (sign_slack, in that bound); a
+// strict value nearer K than its bound plus that slack is replaced by the exact field rounded to
+// float, the brute force's value (stats().exact_sign_points: 60 of the 97 thousand strict
+// points at 1000 metaballs and 128^3); an ambiguous face whose saddle test could go either way
+// within its corners' bounds is decided from their brute-force values through the same formula
+// (saddle_margin, stats().exact_saddles). An update keeps a block's values only while their
+// drift stays below its strict values' margin too, and triangulates its cells again where the
+// drift passes what a saddle test's margin leaves. (The exact sums add field_value's terms in
+// another order: a point whose two sums round to different floats on either side of K would
+// differ, which needs a value within about 1e-16 of a float halfway point at K.)
+//
 // With two passes the stated field bound (max_field_error_bound) is that of the strict values,
 // which every vertex (edge ends, ambiguous faces' saddles, loop centres through the strict near
 // list and far corners) rests on; a loose value only gives its point's sign, which is then the
 // exact field's (|A - exact| <= E < |A - K|). The loose values' bound and the smallest gap
 // |A - K| - E are reported as max_loose_error_bound and min_sign_margin (it must stay > 0). An
-// update keeps a block's values while their drift stays below both the remaining tolerance and
-// that gap; a loose value brought within E of K by an added change, or a crossing end in a block
-// whose mid primitives changed since it was evaluated (the loose-to-strict correction then no
-// longer follows from the model), has the block evaluated again.
+// update keeps a block's values while their drift stays below the remaining tolerance, that gap
+// and the strict values' (above); a loose value brought within E of K by an added change, or a
+// crossing end in a block whose mid primitives changed since it was evaluated (the loose-to-strict
+// correction then no longer follows from the model), has the block evaluated again.
 //
 // polygonise_brute_force is the reference: every grid point against every primitive, exactly.
 //
@@ -231,6 +246,11 @@ struct PolygoniseStats {
   std::size_t loose_points = 0;
   double max_loose_error_bound = 0.0;
   double min_sign_margin = 0.0;  // +infinity when no point holds only a loose value
+  // Strict points nearer K than their bound, given the exact field (as the brute force stores
+  // it), and ambiguous faces whose saddle test was as near, decided from such values (see
+  // "Error" in the header comment): the signs and cube configurations are the brute force's.
+  std::size_t exact_sign_points = 0;
+  std::size_t exact_saddles = 0;
   std::size_t clipped_points = 0;  // border points with field >= K, forced outside
   int bounds_expansions = 0;       // times the automatic bounds grew
   // Surface vertices the last call wrote: all of them in a full run; in an update those from the

@@ -1040,6 +1040,18 @@ struct BruteOffsets {
   std::size_t matched_edges = 0;
   std::size_t centres = 0;
 };
+// The grid edges a surface's edge vertices lie on, sorted (the cube configurations decide them).
+std::vector<std::uint64_t> crossed_edges(const mb::IsoSurface& s) {
+  std::vector<std::uint64_t> keys;
+  for (const auto k : s.edge_keys) {
+    if (k != mb::kNoEdge) {
+      keys.push_back(k);
+    }
+  }
+  std::sort(keys.begin(), keys.end());
+  return keys;
+}
+
 BruteOffsets offsets_from_brute(const mb::IsoSurface& fast, const mb::IsoSurface& brute, double h) {
   BruteOffsets r;
   std::unordered_map<std::uint64_t, std::size_t> on_edge;
@@ -1063,7 +1075,7 @@ BruteOffsets offsets_from_brute(const mb::IsoSurface& fast, const mb::IsoSurface
     }
     const auto it = on_edge.find(fast.edge_keys[v]);
     if (it == on_edge.end()) {
-      continue;  // a point whose value is within the tolerance of K took the other sign
+      continue;  // (the tests below expect the same edges)
     }
     ++r.matched_edges;
     r.edge_cells =
@@ -1376,11 +1388,12 @@ void random_scene(unsigned seed, mb::FieldModel& m, mb::PolygoniseOptions& o) {
 }  // namespace
 
 TEST(MetaballPolygonise, RandomScenesAndUpdatesKeepTheirReportedBoundOfTheBruteForce) {
-  // On the grid the brute force uses, every edge vertex is within its reported bound of the
-  // brute-force vertex on the same edge, for a fresh polygonisation and after each of a few
-  // random changes (moves, an influence, a metaline). (Vertices whose edge crosses in only one
-  // of them, where a point within the tolerance of K took the other sign, and loop centres,
-  // which both put on the exact surface but not always at the same point, are not compared.)
+  // On the grid the brute force uses, for a fresh polygonisation and after each of a few random
+  // changes (moves, an influence, a metaline): every grid point has the brute force's sign and
+  // every ambiguous face its decision, so the surface crosses the same edges with the same
+  // triangles, and every edge vertex is within its reported bound of the brute-force vertex on
+  // the same edge. (Loop centres, which both put on the exact surface but not always at the same
+  // point of it in the cell, are not compared.)
   for (unsigned seed = 1; seed <= 60; ++seed) {
     mb::FieldModel m;
     mb::PolygoniseOptions o;
@@ -1404,6 +1417,8 @@ TEST(MetaballPolygonise, RandomScenesAndUpdatesKeepTheirReportedBoundOfTheBruteF
       mb::PolygoniseStats bst;
       const auto brute = mb::polygonise_brute_force(m, o, &bst);
       ASSERT_EQ(p.stats().grid, bst.grid) << seed << " " << round;
+      EXPECT_TRUE(crossed_edges(s) == crossed_edges(brute)) << seed << " " << round;
+      EXPECT_EQ(s.triangles.size(), brute.triangles.size()) << seed << " " << round;
       const auto off = offsets_from_brute(s, brute, bst.grid.cell_size);
       EXPECT_LE(off.edge_cells, 1.5 * p.stats().max_displacement_bound_cells + 1e-4)
           << seed << " " << round;
@@ -1411,6 +1426,56 @@ TEST(MetaballPolygonise, RandomScenesAndUpdatesKeepTheirReportedBoundOfTheBruteF
         const auto info = info_of(s);
         EXPECT_TRUE(info.closed && info.manifold) << seed << " " << round;
       }
+    }
+  }
+}
+
+TEST(MetaballPolygonise, GridPointsAtTheIsoLevelTakeTheBruteForceSign) {
+  // The iso level set to the exact field at a grid point on the surface (to within 1e-9): its
+  // strict value is nearer K than its error bound, so that only the exact field (as the brute
+  // force stores it, in float) can give it the brute force's sign. Eight scenes, each crossing
+  // the same edges as the brute force with the same triangles, and so do updates of four of them.
+  for (unsigned seed = 1; seed <= 8; ++seed) {
+    mb::FieldModel m = median_level_model(seed, 300, 2);
+    mb::PolygoniseOptions o;
+    o.resolution = 48;
+    o.bounds =
+        Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-12.0), Eigen::Vector3d::Constant(72.0));
+    const mb::GridSpec g = mb::make_grid(m, o);
+    // A grid point at an end of a crossing edge of the brute-force surface, well inside the grid.
+    const auto brute0 = mb::polygonise_brute_force(m, o);
+    const auto keys = crossed_edges(brute0);
+    ASSERT_FALSE(keys.empty());
+    const std::uint64_t point = keys[keys.size() / 2] / 3;
+    const auto nx = static_cast<std::uint64_t>(g.cells.x() + 1);
+    const auto ny = static_cast<std::uint64_t>(g.cells.y() + 1);
+    const Eigen::Vector3d p =
+        g.point(static_cast<int>(point % nx), static_cast<int>((point / nx) % ny),
+                static_cast<int>(point / (nx * ny)));
+    m.iso_level = mb::field_value(m, p) * (1.0 + (seed % 2 == 0 ? 1e-9 : -1e-9));
+    mb::PolygoniseStats st;
+    const auto fast = mb::polygonise(m, o, &st);
+    const auto brute = mb::polygonise_brute_force(m, o);
+    ASSERT_EQ(st.clipped_points, 0u) << seed;  // the surface lies inside the bounds
+    EXPECT_GE(st.exact_sign_points, 1u) << seed;
+    EXPECT_TRUE(crossed_edges(fast) == crossed_edges(brute)) << seed;
+    EXPECT_EQ(fast.triangles.size(), brute.triangles.size()) << seed;
+    expect_matches_brute_force(m, o, fast, st, brute);
+    if (seed > 4) {
+      continue;
+    }
+    // Updates: a metaball moved back and forth changes the field at that point by far more than
+    // its distance from K, to one side and then the other; the kept blocks' values must follow.
+    mb::Polygoniser pz(o);
+    pz.update(m);
+    auto& moving = m.balls[seed * 37 % m.balls.size()];
+    for (int round = 0; round < 4; ++round) {
+      moving.centre.x() += round % 2 == 0 ? 0.3 : -0.2;
+      const auto& up = pz.update(m);
+      const auto b2 = mb::polygonise_brute_force(m, o);
+      EXPECT_FALSE(pz.stats().full_rebuild) << seed << " " << round;
+      EXPECT_TRUE(crossed_edges(up) == crossed_edges(b2)) << seed << " " << round;
+      EXPECT_EQ(up.triangles.size(), b2.triangles.size()) << seed << " " << round;
     }
   }
 }
