@@ -117,7 +117,10 @@
 // again from exact double-precision values of its edge's ends (a border end at or above K
 // clipped, as the brute force stores it): then it is the brute-force vertex
 // (to rounding: these exact sums, like the loop centres' below, are vectorised over the
-// metaballs and add the same terms as field_value in another order).
+// metaballs and add the same terms as field_value in another order; and polygonise_brute_force
+// interpolates its values as stored, in float, which on an edge whose two values differ by only
+// some thousand float roundings puts its vertex farther from the exact crossing than this one:
+// 0.0014 cells in one of 12000 random scenes and changes).
 // Where the exact field does not cross that edge (the grid values, which decide the topology
 // and are the brute force's floats, did: an end within a float's rounding of K), the vertex sits
 // at the edge's end nearer K and its bound is its first-order distance from the exact surface,
