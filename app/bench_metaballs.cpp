@@ -6,9 +6,7 @@
 // that about half the primitives show as blobs above the background the infinite tails add up to.
 #include <algorithm>
 #include <chrono>
-#include <cstdint>
 #include <random>
-#include <vector>
 
 #include "app/bench.h"
 #include "modeling/metaballs/polygonise.h"
@@ -63,17 +61,7 @@ double median_ms(Fn&& fn, int min_runs, double budget_s) {
 // Whether two surfaces on the same grid have their edge vertices on the same grid edges and as
 // many triangles (the same cube configurations, loop centres aside).
 bool same_crossings(const mb::IsoSurface& a, const mb::IsoSurface& b) {
-  const auto edges = [](const mb::IsoSurface& s) {
-    std::vector<std::uint64_t> keys;
-    for (const auto k : s.edge_keys) {
-      if (k != mb::kNoEdge) {
-        keys.push_back(k);
-      }
-    }
-    std::sort(keys.begin(), keys.end());
-    return keys;
-  };
-  return a.triangles.size() == b.triangles.size() && edges(a) == edges(b);
+  return a.triangles.size() == b.triangles.size() && mb::crossed_edges(a) == mb::crossed_edges(b);
 }
 
 }  // namespace

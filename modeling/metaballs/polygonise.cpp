@@ -1438,32 +1438,10 @@ __attribute__((target("avx2,fma"))) double max_abs_rows_avx2(const double* v,
   return std::max(std::max(m[0], m[1]), std::max(m[2], m[3]));
 }
 
-__attribute__((target("avx2,fma"))) void unsure_rows_avx2(const double* v,
-                                                          const std::uint8_t* held, double k_iso,
-                                                          double bound, std::uint8_t* unsure) {
-  const __m256d sign = _mm256_set1_pd(-0.0);
-  const __m256d k = _mm256_set1_pd(k_iso);
-  const __m256d e = _mm256_set1_pd(bound);
-  for (std::size_t row = 0; row < kB * kB; ++row) {
-    const unsigned hr = held[row];
-    if (hr == 0) {
-      unsure[row] = 0;
-      continue;
-    }
-    const __m256d flo = _mm256_cvtps_pd(_mm256_cvtpd_ps(_mm256_loadu_pd(v + kB * row)));
-    const __m256d fhi = _mm256_cvtps_pd(_mm256_cvtpd_ps(_mm256_loadu_pd(v + kB * row + 4)));
-    const __m256d dlo = _mm256_andnot_pd(sign, _mm256_sub_pd(flo, k));
-    const __m256d dhi = _mm256_andnot_pd(sign, _mm256_sub_pd(fhi, k));
-    const unsigned clear =
-        static_cast<unsigned>(_mm256_movemask_pd(_mm256_cmp_pd(dlo, e, _CMP_GT_OQ))) |
-        static_cast<unsigned>(_mm256_movemask_pd(_mm256_cmp_pd(dhi, e, _CMP_GT_OQ))) << 4;
-    unsure[row] = static_cast<std::uint8_t>(hr & ~clear);
-  }
-}
-
-// The same as unsure_rows_avx2 for the strict values of a block in one pass: `near` the held
-// points whose float value is within `bound` of K; returns the smallest |value - K| - bound of
-// the others (+infinity if none).
+// Per row, the held points whose stored (float) value is not farther than `bound` from K
+// (`near`); with kGap, returns the smallest |value - K| - bound of the others (+infinity if
+// none; 0 without kGap).
+template <bool kGap>
 __attribute__((target("avx2,fma"))) double near_rows_avx2(const double* v, const std::uint8_t* held,
                                                           double k_iso, double bound,
                                                           std::uint8_t* near) {
@@ -1471,8 +1449,7 @@ __attribute__((target("avx2,fma"))) double near_rows_avx2(const double* v, const
   const __m256d k = _mm256_set1_pd(k_iso);
   const __m256d e = _mm256_set1_pd(bound);
   const __m256d inf = _mm256_set1_pd(std::numeric_limits<double>::infinity());
-  // Lane masks of the bits of a nibble.
-  const __m256i lane_bits = _mm256_setr_epi64x(1, 2, 4, 8);
+  const __m256i lane_bits = _mm256_setr_epi64x(1, 2, 4, 8);  // a nibble's bit per lane
   __m256d gap = inf;
   for (std::size_t row = 0; row < kB * kB; ++row) {
     const unsigned hr = held[row];
@@ -1482,24 +1459,29 @@ __attribute__((target("avx2,fma"))) double near_rows_avx2(const double* v, const
     }
     const __m256d flo = _mm256_cvtps_pd(_mm256_cvtpd_ps(_mm256_loadu_pd(v + kB * row)));
     const __m256d fhi = _mm256_cvtps_pd(_mm256_cvtpd_ps(_mm256_loadu_pd(v + kB * row + 4)));
-    const __m256d glo = _mm256_sub_pd(_mm256_andnot_pd(sign, _mm256_sub_pd(flo, k)), e);
-    const __m256d ghi = _mm256_sub_pd(_mm256_andnot_pd(sign, _mm256_sub_pd(fhi, k)), e);
-    const __m256d clo = _mm256_cmp_pd(glo, _mm256_setzero_pd(), _CMP_GT_OQ);
-    const __m256d chi = _mm256_cmp_pd(ghi, _mm256_setzero_pd(), _CMP_GT_OQ);
+    const __m256d dlo = _mm256_andnot_pd(sign, _mm256_sub_pd(flo, k));
+    const __m256d dhi = _mm256_andnot_pd(sign, _mm256_sub_pd(fhi, k));
+    const __m256d clo = _mm256_cmp_pd(dlo, e, _CMP_GT_OQ);
+    const __m256d chi = _mm256_cmp_pd(dhi, e, _CMP_GT_OQ);
     const unsigned clear = static_cast<unsigned>(_mm256_movemask_pd(clo)) |
                            static_cast<unsigned>(_mm256_movemask_pd(chi)) << 4;
     near[row] = static_cast<std::uint8_t>(hr & ~clear);
-    // The clear held lanes' gaps.
-    const __m256i hlo = _mm256_cmpeq_epi64(
-        _mm256_and_si256(_mm256_set1_epi64x(static_cast<long long>(hr & 15u)), lane_bits),
-        lane_bits);
-    const __m256i hhi = _mm256_cmpeq_epi64(
-        _mm256_and_si256(_mm256_set1_epi64x(static_cast<long long>(hr >> 4u)), lane_bits),
-        lane_bits);
-    gap = _mm256_min_pd(gap,
-                        _mm256_blendv_pd(inf, glo, _mm256_and_pd(clo, _mm256_castsi256_pd(hlo))));
-    gap = _mm256_min_pd(gap,
-                        _mm256_blendv_pd(inf, ghi, _mm256_and_pd(chi, _mm256_castsi256_pd(hhi))));
+    if constexpr (kGap) {
+      // The clear held lanes' gaps.
+      const __m256i hlo = _mm256_cmpeq_epi64(
+          _mm256_and_si256(_mm256_set1_epi64x(static_cast<long long>(hr & 15u)), lane_bits),
+          lane_bits);
+      const __m256i hhi = _mm256_cmpeq_epi64(
+          _mm256_and_si256(_mm256_set1_epi64x(static_cast<long long>(hr >> 4u)), lane_bits),
+          lane_bits);
+      gap = _mm256_min_pd(gap, _mm256_blendv_pd(inf, _mm256_sub_pd(dlo, e),
+                                                _mm256_and_pd(clo, _mm256_castsi256_pd(hlo))));
+      gap = _mm256_min_pd(gap, _mm256_blendv_pd(inf, _mm256_sub_pd(dhi, e),
+                                                _mm256_and_pd(chi, _mm256_castsi256_pd(hhi))));
+    }
+  }
+  if constexpr (!kGap) {
+    return 0.0;
   }
   alignas(32) double g[4];
   _mm256_store_pd(g, gap);
@@ -3297,7 +3279,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   if (two_pass) {
 #ifdef SB_METABALLS_AVX2
     if (avx2) {
-      unsure_rows_avx2(v.data(), held.data(), k_iso, blk.loose_bound, blk.strict_rows.data());
+      near_rows_avx2<false>(v.data(), held.data(), k_iso, blk.loose_bound, blk.strict_rows.data());
       for (std::size_t row = 0; row < kB * kB; ++row) {
         unsigned u = blk.strict_rows[row];
         while (u != 0) {
@@ -3402,7 +3384,8 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       std::array<std::uint8_t, kB * kB> near_rows{};
 #ifdef SB_METABALLS_AVX2
       if (avx2) {
-        strict_gap = near_rows_avx2(v.data(), held.data(), k_iso, bound + slack, near_rows.data());
+        strict_gap =
+            near_rows_avx2<true>(v.data(), held.data(), k_iso, bound + slack, near_rows.data());
       }
 #endif
       for (std::size_t row = 0; row < kB * kB && !avx2; ++row) {
@@ -5521,6 +5504,18 @@ IsoSurface polygonise(const FieldModel& model, const PolygoniseOptions& options,
     *stats = p.stats();
   }
   return std::move(p.s_->surface);  // p ends here: no copy of the surface
+}
+
+std::vector<std::uint64_t> crossed_edges(const IsoSurface& surface) {
+  std::vector<std::uint64_t> keys;
+  keys.reserve(surface.edge_keys.size());
+  for (const auto k : surface.edge_keys) {
+    if (k != kNoEdge) {
+      keys.push_back(k);
+    }
+  }
+  std::sort(keys.begin(), keys.end());
+  return keys;
 }
 
 IsoSurface polygonise_brute_force(const FieldModel& model, const PolygoniseOptions& options,

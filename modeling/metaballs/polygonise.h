@@ -325,6 +325,10 @@ struct SurfaceDeviation {
 SurfaceDeviation deviation_from_exact(const FieldModel& model, const GridSpec& grid,
                                       const IsoSurface& surface, int threads);
 
+// The grid edges a surface's edge vertices lie on (edge_keys without the loop centres), sorted:
+// two surfaces on one grid with the same cube configurations have the same ones.
+std::vector<std::uint64_t> crossed_edges(const IsoSurface& surface);
+
 // A modeling TriMesh (shared vertices, vertex normals from the field, face normals computed).
 TriMesh to_trimesh(const IsoSurface& surface);
 

@@ -1040,18 +1040,6 @@ struct BruteOffsets {
   std::size_t matched_edges = 0;
   std::size_t centres = 0;
 };
-// The grid edges a surface's edge vertices lie on, sorted (the cube configurations decide them).
-std::vector<std::uint64_t> crossed_edges(const mb::IsoSurface& s) {
-  std::vector<std::uint64_t> keys;
-  for (const auto k : s.edge_keys) {
-    if (k != mb::kNoEdge) {
-      keys.push_back(k);
-    }
-  }
-  std::sort(keys.begin(), keys.end());
-  return keys;
-}
-
 BruteOffsets offsets_from_brute(const mb::IsoSurface& fast, const mb::IsoSurface& brute, double h) {
   BruteOffsets r;
   std::unordered_map<std::uint64_t, std::size_t> on_edge;
@@ -1417,7 +1405,7 @@ TEST(MetaballPolygonise, RandomScenesAndUpdatesKeepTheirReportedBoundOfTheBruteF
       mb::PolygoniseStats bst;
       const auto brute = mb::polygonise_brute_force(m, o, &bst);
       ASSERT_EQ(p.stats().grid, bst.grid) << seed << " " << round;
-      EXPECT_TRUE(crossed_edges(s) == crossed_edges(brute)) << seed << " " << round;
+      EXPECT_TRUE(mb::crossed_edges(s) == mb::crossed_edges(brute)) << seed << " " << round;
       EXPECT_EQ(s.triangles.size(), brute.triangles.size()) << seed << " " << round;
       const auto off = offsets_from_brute(s, brute, bst.grid.cell_size);
       EXPECT_LE(off.edge_cells, 1.5 * p.stats().max_displacement_bound_cells + 1e-4)
@@ -1444,7 +1432,7 @@ TEST(MetaballPolygonise, GridPointsAtTheIsoLevelTakeTheBruteForceSign) {
     const mb::GridSpec g = mb::make_grid(m, o);
     // A grid point at an end of a crossing edge of the brute-force surface, well inside the grid.
     const auto brute0 = mb::polygonise_brute_force(m, o);
-    const auto keys = crossed_edges(brute0);
+    const auto keys = mb::crossed_edges(brute0);
     ASSERT_FALSE(keys.empty());
     const std::uint64_t point = keys[keys.size() / 2] / 3;
     const auto nx = static_cast<std::uint64_t>(g.cells.x() + 1);
@@ -1458,7 +1446,7 @@ TEST(MetaballPolygonise, GridPointsAtTheIsoLevelTakeTheBruteForceSign) {
     const auto brute = mb::polygonise_brute_force(m, o);
     ASSERT_EQ(st.clipped_points, 0u) << seed;  // the surface lies inside the bounds
     EXPECT_GE(st.exact_sign_points, 1u) << seed;
-    EXPECT_TRUE(crossed_edges(fast) == crossed_edges(brute)) << seed;
+    EXPECT_TRUE(mb::crossed_edges(fast) == mb::crossed_edges(brute)) << seed;
     EXPECT_EQ(fast.triangles.size(), brute.triangles.size()) << seed;
     expect_matches_brute_force(m, o, fast, st, brute);
     if (seed > 4) {
@@ -1474,7 +1462,7 @@ TEST(MetaballPolygonise, GridPointsAtTheIsoLevelTakeTheBruteForceSign) {
       const auto& up = pz.update(m);
       const auto b2 = mb::polygonise_brute_force(m, o);
       EXPECT_FALSE(pz.stats().full_rebuild) << seed << " " << round;
-      EXPECT_TRUE(crossed_edges(up) == crossed_edges(b2)) << seed << " " << round;
+      EXPECT_TRUE(mb::crossed_edges(up) == mb::crossed_edges(b2)) << seed << " " << round;
       EXPECT_EQ(up.triangles.size(), b2.triangles.size()) << seed << " " << round;
     }
   }
