@@ -2228,7 +2228,6 @@ struct Block {
   double centre_stale = 0.0;
   std::size_t refined_edges = 0;    // edge vertices placed from exact values
   std::size_t refined_centres = 0;  // loop-centre vertices projected with the exact field
-  std::size_t exact_points = 0;     // strict points given the exact field (exact_rows)
   std::size_t exact_saddles = 0;    // ambiguous faces decided from exact values
   std::uint64_t refresh_evaluations = 0;  // by refresh_near_k since the last pass
   std::size_t clipped = 0;
@@ -2477,13 +2476,13 @@ struct Polygoniser::State {
   double sign_slack() const { return 0x1p-22 * std::abs(model.iso_level); }
   // The exact value of grid point p as the brute force stores it: the field, or clipped_value()
   // on the grid's border where the field (as the float stored) is at or above K.
+  // Whether grid point p lies on the grid's border (outside either way: clipped at or above K).
+  bool on_border(const Eigen::Vector3i& p) const {
+    return (p.array() == 0).any() || (p.array() == grid.cells.array()).any();
+  }
   double exact_grid_value(const Eigen::Vector3i& p) const {
     const double e = exact_field(grid.point(p.x(), p.y(), p.z()), nullptr);
-    bool border = false;
-    for (int a = 0; a < 3; ++a) {
-      border = border || p[a] == 0 || p[a] == grid.cells[a];
-    }
-    if (border && static_cast<double>(static_cast<float>(e)) >= model.iso_level) {
+    if (on_border(p) && static_cast<double>(static_cast<float>(e)) >= model.iso_level) {
       return static_cast<double>(clipped_value());
     }
     return e;
@@ -3333,7 +3332,6 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
   // point takes the brute force's sign (polygonise.h, "Error"). (Border points need none: they
   // are outside either way, clipped when at or above K.)
   blk.exact_rows.fill(0);
-  blk.exact_points = 0;
   double strict_gap = std::numeric_limits<double>::infinity();
   if (!brute) {
     const auto strict_bound = [&](double vm) {
@@ -3354,15 +3352,13 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       const int j = static_cast<int>((s / kB) % kB);
       const int k = static_cast<int>(s / (kB * kB));
       const Eigen::Vector3i g(kB * bc.x() + i, kB * bc.y() + j, kB * bc.z() + k);
-      if (g.x() == 0 || g.y() == 0 || g.z() == 0 || g.x() == grid.cells.x() ||
-          g.y() == grid.cells.y() || g.z() == grid.cells.z()) {
+      if (on_border(g)) {
         return std::numeric_limits<double>::infinity();
       }
       x = static_cast<double>(
           static_cast<float>(exact_field(grid.point(g.x(), g.y(), g.z()), nullptr)));
       vmax = std::max(vmax, std::abs(x) * (1.0 + 0x1p-20));
       blk.exact_rows[s / kB] = static_cast<std::uint8_t>(blk.exact_rows[s / kB] | (1u << i));
-      ++blk.exact_points;
       blk.evaluations += model.primitive_count();
       return std::abs(x - k_iso) - 0x1p-24 * std::abs(x) - slack;
     };
@@ -4946,7 +4942,9 @@ void Polygoniser::State::finish_pass() {
     if (blk.needed && blk.evaluated) {
       strict_points += blk.held_count - blk.loose_count;
       loose_points += blk.loose_count;
-      exact_points += blk.exact_points;
+      for (const auto row : blk.exact_rows) {
+        exact_points += static_cast<std::size_t>(std::popcount(row));
+      }
       if (blk.loose_count > 0) {
         loose_bound = std::max(loose_bound, blk.loose_bound + blk.staleness);
         sign_margin = std::min(sign_margin, blk.sign_margin - blk.staleness);
@@ -5281,9 +5279,8 @@ void Polygoniser::State::refresh_near_k(std::size_t b, double drift) {
         const int i = std::countr_zero(bits);
         bits &= bits - 1;
         const Eigen::Vector3i g(kB * bc.x() + i, kB * bc.y() + j, kB * bc.z() + k);
-        if (g.x() == 0 || g.y() == 0 || g.z() == 0 || g.x() == grid.cells.x() ||
-            g.y() == grid.cells.y() || g.z() == grid.cells.z()) {
-          continue;  // outside either way
+        if (on_border(g)) {
+          continue;
         }
         float& v = values[value_index(g.x(), g.y(), g.z())];
         const auto bit = static_cast<std::uint8_t>(1u << i);
