@@ -4,6 +4,8 @@
 #include <atomic>
 #include <bit>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <mutex>
 #include <stdexcept>
@@ -334,6 +336,22 @@ struct NearSumInput {
 // bound of the field's rounding error is therefore kNearRoundingUlps * 2^-24 * value.
 constexpr int kNearChunk = 16;
 constexpr double kNearRoundingUlps = kNearChunk + 8.0;
+
+// The set bits of a block's per-row bit array, 8 rows a word (std::popcount is a library call
+// in a build for x86-64 without POPCNT; this was 0.7% of a polygonisation at 1000 and 128^3).
+std::uint32_t count_row_bits(const std::array<std::uint8_t, 64>& rows) {
+  std::uint64_t total = 0;
+  for (std::size_t w = 0; w < 8; ++w) {
+    std::uint64_t x = 0;
+    std::memcpy(&x, rows.data() + 8 * w, 8);
+    x -= (x >> 1) & 0x5555555555555555ull;
+    x = (x & 0x3333333333333333ull) + ((x >> 2) & 0x3333333333333333ull);
+    total += (x + (x >> 4)) & 0x0F0F0F0F0F0F0F0Full;  // each byte's count, at most 8 a word
+  }
+  // The 8 byte counts (at most 64 each) as 4 16-bit ones, then their sum (at most 512).
+  total = (total & 0x00FF00FF00FF00FFull) + ((total >> 8) & 0x00FF00FF00FF00FFull);
+  return static_cast<std::uint32_t>((total * 0x0001000100010001ull) >> 48);
+}
 
 float line_d2(const NearLine& l, float px, float py, float pz) {
   const float s = std::clamp((px * l.ux + py * l.uy + pz * l.uz) * l.inv_uu, 0.0f, 1.0f);
@@ -3466,11 +3484,11 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
           sign_gap = std::min(sign_gap, std::abs(static_cast<double>(val) - k_iso) - blk.loose_bound);
         }
       }
-      blk.held_count += static_cast<std::uint32_t>(std::popcount(hr));
       blk.sign_rows[row] = static_cast<std::uint8_t>(signs);
       blk.strict_rows[row] = static_cast<std::uint8_t>(strict_row);
     }
   }
+  blk.held_count = count_row_bits(held);
   blk.sign_margin = sign_gap;
   blk.approx_bound = far_bound + blk.expansion_bound + ulps * 0x1p-24 * vmax +
                      kNearRoundingUlps * 0x1p-24 * blk.mid_vmax;
@@ -4942,9 +4960,7 @@ void Polygoniser::State::finish_pass() {
     if (blk.needed && blk.evaluated) {
       strict_points += blk.held_count - blk.loose_count;
       loose_points += blk.loose_count;
-      for (const auto row : blk.exact_rows) {
-        exact_points += static_cast<std::size_t>(std::popcount(row));
-      }
+      exact_points += count_row_bits(blk.exact_rows);
       if (blk.loose_count > 0) {
         loose_bound = std::max(loose_bound, blk.loose_bound + blk.staleness);
         sign_margin = std::min(sign_margin, blk.sign_margin - blk.staleness);
