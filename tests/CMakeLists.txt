@@ -20,7 +20,7 @@ sb_add_test_executable(sb_tests_runtime
 
 if(NOT SCULPTBENCH_TSAN)
   sb_add_test_executable(sb_tests_metaballs
-    SOURCES metaballs/test_polygonise.cpp metaballs/test_skeleton.cpp
+    SOURCES metaballs/test_polygonise.cpp metaballs/test_skeleton.cpp metaballs/test_cube_table.cpp
     LIBS sb::modeling
     LABEL metaballs)
   sb_add_test_executable(sb_tests_metaballs_app

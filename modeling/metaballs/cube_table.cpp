@@ -247,4 +247,9 @@ const Case& lookup(int config, int joined) {
   return t.cases[t.offset[c] + static_cast<std::size_t>(compress_joined(joined, t.ambiguous[c]))];
 }
 
+View view() {
+  const auto& t = tables();
+  return {t.ambiguous.data(), t.offset.data(), t.cases.data()};
+}
+
 }  // namespace sb::modeling::metaballs::cube_table

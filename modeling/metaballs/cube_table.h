@@ -51,4 +51,27 @@ std::uint8_t ambiguous_faces(int config);
 // are joined (bits of unambiguous faces are ignored).
 const Case& lookup(int config, int joined);
 
+// The same tables for a loop over many cells: taken once (view()), read with plain loads
+// (ambiguous_faces and lookup above go through the thread-safe static on every call, which cost
+// about 1% of a polygonisation).
+struct View {
+  const std::uint8_t* ambiguous;  // per configuration, as ambiguous_faces
+  const std::uint16_t* offset;    // per configuration, its first case
+  const Case* cases;              // one per subset of its ambiguous faces, in packed order
+  std::uint8_t ambiguous_faces(int config) const {
+    return ambiguous[static_cast<unsigned>(config) & 0xFFu];
+  }
+  const Case& lookup(int config, int joined) const {
+    const unsigned c = static_cast<unsigned>(config) & 0xFFu;
+    // The joined bits of the ambiguous faces, packed: bit q for the q-th face of ambiguous[c].
+    unsigned packed = 0;
+    unsigned q = 0;
+    for (unsigned m = ambiguous[c]; m != 0; m &= m - 1, ++q) {
+      packed |= ((static_cast<unsigned>(joined) & m & (~m + 1u)) != 0 ? 1u : 0u) << q;
+    }
+    return cases[offset[c] + packed];
+  }
+};
+View view();
+
 }  // namespace sb::modeling::metaballs::cube_table

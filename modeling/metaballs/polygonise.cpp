@@ -4409,6 +4409,7 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
   const Eigen::Vector3i n = owned_count(bc);
   const double k_iso = model.iso_level;
   const auto& faces = cube_table::face_corners();
+  const cube_table::View table = cube_table::view();
   blk.tris.clear();
   blk.cpos.clear();
   blk.cnorm.clear();
@@ -4496,7 +4497,7 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
                                       static_cast<unsigned>(i + (m & 1))) & 1u)
                     << m;
         }
-        const int amb = cube_table::ambiguous_faces(config);
+        const int amb = table.ambiguous_faces(config);
         // The values of the ambiguous faces' corners only: each is an end of crossing edges, so
         // its block holds values (a sign-only block may hold none, set_sign_only).
         std::array<double, 8> c{};
@@ -4557,7 +4558,7 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
             joined |= 1 << f;
           }
         }
-        const auto& cs = cube_table::lookup(config, joined);
+        const auto& cs = table.lookup(config, joined);
         // A cell inside the block (not on its last layer along any axis) has all its edges here.
         const bool inner = i < kB - 1 && j < kB - 1 && k < kB - 1;
         const auto cell_local = static_cast<std::size_t>(3 * (i + kB * (j + kB * k)));
