@@ -2652,8 +2652,12 @@ void Polygoniser::State::classify_all() {
     sbox.hi = cell_box(b1 - Eigen::Vector3i::Ones()).hi;
     double base_lo = 0.0;
     double base_hi = 0.0;
-    std::vector<std::uint32_t> balls;
-    std::vector<std::uint32_t> lines;
+    // Per-thread scratch, cleared per superblock (allocated per superblock, these were about a
+    // thousand allocations a polygonisation).
+    thread_local std::vector<std::uint32_t> balls;
+    thread_local std::vector<std::uint32_t> lines;
+    balls.clear();
+    lines.clear();
     // A primitive whose contribution varies by less than fold_width over the superblock is
     // folded into its base interval; the others are kept for each block.
     const auto fold = [&](double lo, double hi, std::size_t i, std::vector<std::uint32_t>& kept) {
@@ -2710,8 +2714,10 @@ void Polygoniser::State::classify_all() {
     }
     const bool single = inverse && extent <= kMaxSingleIntervalExtent;
     const double widening = inverse_interval_widening(extent);
-    std::vector<double> kept(inverse && !single ? 4 * nk : 0);
-    std::vector<float> kept_f(single ? 4 * nk : 0);
+    thread_local std::vector<double> kept;
+    thread_local std::vector<float> kept_f;
+    kept.resize(inverse && !single ? 4 * nk : 0);
+    kept_f.resize(single ? 4 * nk : 0);
     for (std::size_t q = 0; q < nk && inverse; ++q) {
       const auto& ball = model.balls[balls[q]];
       for (std::size_t a = 0; a < 3; ++a) {
