@@ -3939,32 +3939,36 @@ void Polygoniser::State::complete_crossings() {
   std::vector<std::uint8_t> again(blocks.size(), 0);
   std::vector<std::size_t> find_work;
   std::vector<std::size_t> upgrade_work;
+  // Blocks in index order (x fastest), their face neighbours by stride (block_coords divides,
+  // twice per block, which an update's two passes over every block felt).
+  const auto nx = static_cast<std::size_t>(nblocks.x());
+  const auto ny = static_cast<std::size_t>(nblocks.y());
+  const auto nz = static_cast<std::size_t>(nblocks.z());
+  const std::array<std::size_t, 3> stride{1, nx, nx * ny};
   for (;;) {
     find_work.clear();
     upgrade_work.clear();
-    for (std::size_t b = 0; b < blocks.size(); ++b) {
-      const Eigen::Vector3i bc = block_coords(b);
-      bool f = dirty[b] != 0;
-      for (int a = 0; a < 3 && !f; ++a) {
-        Eigen::Vector3i nc = bc;
-        nc[a] += 1;
-        f = nc[a] < nblocks[a] && dirty[block_index(nc.x(), nc.y(), nc.z())] != 0;
-      }
-      found[b] = f ? 1 : 0;
-      if (f) {
-        find_work.push_back(b);
+    for (std::size_t z = 0, b = 0; z < nz; ++z) {
+      for (std::size_t y = 0; y < ny; ++y) {
+        for (std::size_t x = 0; x < nx; ++x, ++b) {
+          const bool f = dirty[b] != 0 || (x + 1 < nx && dirty[b + stride[0]] != 0) ||
+                         (y + 1 < ny && dirty[b + stride[1]] != 0) ||
+                         (z + 1 < nz && dirty[b + stride[2]] != 0);
+          found[b] = f ? 1 : 0;
+          if (f) {
+            find_work.push_back(b);
+          }
+        }
       }
     }
-    for (std::size_t b = 0; b < blocks.size(); ++b) {
-      const Eigen::Vector3i bc = block_coords(b);
-      bool u = found[b] != 0;
-      for (int a = 0; a < 3 && !u; ++a) {
-        Eigen::Vector3i nc = bc;
-        nc[a] -= 1;
-        u = nc[a] >= 0 && found[block_index(nc.x(), nc.y(), nc.z())] != 0;
-      }
-      if (u) {
-        upgrade_work.push_back(b);
+    for (std::size_t z = 0, b = 0; z < nz; ++z) {
+      for (std::size_t y = 0; y < ny; ++y) {
+        for (std::size_t x = 0; x < nx; ++x, ++b) {
+          if (found[b] != 0 || (x > 0 && found[b - stride[0]] != 0) ||
+              (y > 0 && found[b - stride[1]] != 0) || (z > 0 && found[b - stride[2]] != 0)) {
+            upgrade_work.push_back(b);
+          }
+        }
       }
     }
     // Bit operations on a few rows per block, and mostly nothing to upgrade: many at a time.
