@@ -2378,6 +2378,20 @@ struct Polygoniser::State {
     return {static_cast<int>(b % nx), static_cast<int>((b / nx) % ny),
             static_cast<int>(b / (nx * ny))};
   }
+  // fn(b, coordinates) for every block in index order, the coordinates counted rather than
+  // divided out (block_coords' two divisions per block were felt in an update's passes over
+  // every block).
+  template <class Fn>
+  void for_each_block(Fn&& fn) const {
+    std::size_t b = 0;
+    for (int k = 0; k < nblocks.z(); ++k) {
+      for (int j = 0; j < nblocks.y(); ++j) {
+        for (int i = 0; i < nblocks.x(); ++i, ++b) {
+          fn(b, Eigen::Vector3i(i, j, k));
+        }
+      }
+    }
+  }
   // Points owned by block bc: [8 bc, 8 bc + n) per axis.
   Eigen::Vector3i owned_count(const Eigen::Vector3i& bc) const {
     Eigen::Vector3i n;
@@ -2553,10 +2567,11 @@ struct Polygoniser::State {
   // expansion's remainder is smaller there than at its radius).
   double strict_point_bound(std::size_t b, const Eigen::Vector3d& x) const;
   // The largest drift of the values block b's vertices rest on (its own and its needed +
-  // neighbours'), as finish_pass found it (staleness_around).
+  // neighbours'), as finish_pass found it.
   double vertex_staleness(std::size_t b) const { return stale_around[b]; }
-  double staleness_around(std::size_t b) const;
   std::vector<double> stale_around;  // by block, filled by finish_pass when any_drift
+  std::vector<double> stale_own;     // its scratch: each block's staleness,
+  std::vector<double> stale_needed;  // and the needed ones' (0 for the others)
   // drift_total of block b and its + neighbours (d: bit 0 x, 1 y, 2 z; 0 where none is needed).
   std::array<double, 8> drift_totals(std::size_t b) const;
   // Bound of the change of the values a vertex of block b rests on since it was placed, when
@@ -2851,22 +2866,20 @@ void Polygoniser::State::decide_activity() {
     blk.active = false;
     blk.need_mask = 0;
   }
-  for (std::size_t b = 0; b < blocks.size(); ++b) {
-    const Eigen::Vector3i bc = block_coords(b);
+  for_each_block([&](std::size_t b, const Eigen::Vector3i& bc) {
     if (!has_cells(bc)) {
-      continue;
+      return;
     }
     auto& blk = blocks[b];
     const bool straddles = blk.lo - margin <= k && blk.hi + margin >= k;
     // Border points are forced outside, so a border block that may be inside holds surface.
     const bool clipped = touches_border(bc) && blk.hi + margin >= k;
     blk.active = brute || straddles || clipped;
-  }
-  for (std::size_t b = 0; b < blocks.size(); ++b) {
+  });
+  for_each_block([&](std::size_t b, const Eigen::Vector3i& bc) {
     if (!blocks[b].active) {
-      continue;
+      return;
     }
-    const Eigen::Vector3i bc = block_coords(b);
     for (int d = 0; d < 8; ++d) {
       const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
       if (nc.x() < nblocks.x() && nc.y() < nblocks.y() && nc.z() < nblocks.z()) {
@@ -2875,7 +2888,7 @@ void Polygoniser::State::decide_activity() {
         nb.need_mask = static_cast<std::uint8_t>(nb.need_mask | (1u << d));
       }
     }
-  }
+  });
 }
 
 // A needed block that is not active: the interval over its cell box is clear of K (by the margin
@@ -3687,21 +3700,6 @@ double Polygoniser::State::drift_since(std::size_t b, const std::array<double, 8
     grown = std::max(grown, now[d] - marks[d]);
   }
   return std::min(grown, stale_then + vertex_staleness(b));
-}
-
-double Polygoniser::State::staleness_around(std::size_t b) const {
-  double stale = blocks[b].staleness;
-  const Eigen::Vector3i bc = block_coords(b);
-  for (int d = 1; d < 8; ++d) {
-    const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
-    if (nc.x() < nblocks.x() && nc.y() < nblocks.y() && nc.z() < nblocks.z()) {
-      const auto& nb = blocks[block_index(nc.x(), nc.y(), nc.z())];
-      if (nb.needed) {
-        stale = std::max(stale, nb.staleness);
-      }
-    }
-  }
-  return stale;
 }
 
 bool Polygoniser::State::uses_expansion(std::size_t b) const {
@@ -4864,21 +4862,41 @@ void Polygoniser::State::finish_pass() {
   complete_crossings();
   // Whether any block's values drifted (not in a first polygonisation): only then do vertices
   // count drift (vertex_staleness).
+  // Each block's staleness and, for the neighbours' maxima, that of the needed ones (0 for the
+  // others, as staleness is never negative), read once per block.
   any_drift = false;
-  for (const auto& blk : blocks) {
+  stale_own.resize(blocks.size());
+  stale_needed.resize(blocks.size());
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    const auto& blk = blocks[b];
     any_drift = any_drift || blk.staleness > 0.0;
+    stale_own[b] = blk.staleness;
+    stale_needed[b] = blk.needed ? blk.staleness : 0.0;
   }
   if (any_drift) {
     stale_around.resize(blocks.size());
-    parallel_for(
-        blocks.size(), options.threads,
-        [&](std::size_t b) { stale_around[b] = staleness_around(b); }, kSmallGrain);
+    const auto sy = static_cast<std::size_t>(nblocks.x());
+    const std::size_t sz = sy * static_cast<std::size_t>(nblocks.y());
+    for_each_block([&](std::size_t b, const Eigen::Vector3i& bc) {
+      double stale = stale_own[b];
+      const bool x = bc.x() + 1 < nblocks.x();
+      const bool y = bc.y() + 1 < nblocks.y();
+      const bool z = bc.z() + 1 < nblocks.z();
+      for (int d = 1; d < 8; ++d) {
+        if (((d & 1) == 0 || x) && ((d & 2) == 0 || y) && ((d & 4) == 0 || z)) {
+          const std::size_t nb =
+              b + ((d & 1) != 0 ? 1 : 0) + ((d & 2) != 0 ? sy : 0) + ((d & 4) != 0 ? sz : 0);
+          stale = std::max(stale, stale_needed[nb]);
+        }
+      }
+      stale_around[b] = stale;
+    });
   }
   // Vertices of a block depend on its values and those of its + neighbours (edge ends) and on
   // which neighbours are needed; triangles of an active block on the vertices of the 8 blocks
   // its cells touch.
   std::vector<std::size_t> vert_work;
-  for (std::size_t b = 0; b < blocks.size(); ++b) {
+  for_each_block([&](std::size_t b, const Eigen::Vector3i& bc) {
     auto& blk = blocks[b];
     blk.verts_changed = false;
     if (!blk.active) {
@@ -4894,14 +4912,13 @@ void Polygoniser::State::finish_pass() {
         blk.vlocal.clear();
         blk.verts_changed = true;
       }
-      continue;
+      return;
     }
     bool redo = blk.values_changed || !blk.was_active ||
                 (any_drift && !brute &&
                  (vertex_staleness(b) > blk.vertex_stale_limit ||
                   (blk.vertex_since_limit < std::numeric_limits<double>::infinity() &&
                    drift_since(b, blk.vertex_marks, blk.vertex_stale) > blk.vertex_since_limit)));
-    const Eigen::Vector3i bc = block_coords(b);
     for (int a = 0; a < 3 && !redo; ++a) {
       Eigen::Vector3i nc = bc;
       nc[a] += 1;
@@ -4913,11 +4930,11 @@ void Polygoniser::State::finish_pass() {
     if (redo) {
       vert_work.push_back(b);
     }
-  }
+  });
   parallel_for(vert_work.size(), options.threads,
                [&](std::size_t w) { extract_vertices(vert_work[w]); });
   std::vector<std::size_t> tri_work;
-  for (std::size_t b = 0; b < blocks.size(); ++b) {
+  for_each_block([&](std::size_t b, const Eigen::Vector3i& bc) {
     auto& blk = blocks[b];
     if (!blk.active) {
       blk.tris_changed = !blk.tris.empty() || !blk.cpos.empty();
@@ -4927,7 +4944,7 @@ void Polygoniser::State::finish_pass() {
       blk.cgrad.clear();
       blk.cbound.clear();
       blk.refined_centres = 0;
-      continue;
+      return;
     }
     // Its loop centres are placed again where the drift of its values would take one past
     // max_error_cells (as its edge vertices are, extract_vertices).
@@ -4936,7 +4953,6 @@ void Polygoniser::State::finish_pass() {
                  (vertex_staleness(b) > blk.centre_stale_limit ||
                   (blk.centre_since_limit < std::numeric_limits<double>::infinity() &&
                    drift_since(b, blk.centre_marks, blk.centre_stale) > blk.centre_since_limit)));
-    const Eigen::Vector3i bc = block_coords(b);
     for (int d = 0; d < 8 && !redo; ++d) {
       const Eigen::Vector3i nc = bc + Eigen::Vector3i(d & 1, (d >> 1) & 1, (d >> 2) & 1);
       if (nc.x() < nblocks.x() && nc.y() < nblocks.y() && nc.z() < nblocks.z()) {
@@ -4948,7 +4964,7 @@ void Polygoniser::State::finish_pass() {
     if (redo) {
       tri_work.push_back(b);
     }
-  }
+  });
   parallel_for(tri_work.size(), options.threads,
                [&](std::size_t w) { extract_triangles(tri_work[w]); });
   assemble();
