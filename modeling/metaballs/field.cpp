@@ -66,24 +66,6 @@ void validate(const FieldModel& model) {
   }
 }
 
-double kernel_value(Kernel kernel, double d2, double influence, double support_radius) {
-  if (kernel == Kernel::kInverseSquare) {
-    return influence / (1.0 + d2);
-  }
-  const double w = 1.0 - d2 / (support_radius * support_radius);
-  return w > 0.0 ? influence * w * w * w : 0.0;
-}
-
-double kernel_derivative_d2(Kernel kernel, double d2, double influence, double support_radius) {
-  if (kernel == Kernel::kInverseSquare) {
-    const double q = 1.0 + d2;
-    return -influence / (q * q);
-  }
-  const double r2 = support_radius * support_radius;
-  const double w = 1.0 - d2 / r2;
-  return w > 0.0 ? -3.0 * influence * w * w / r2 : 0.0;
-}
-
 Eigen::Vector3d closest_point_on_segment(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
                                          const Eigen::Vector3d& b) {
   const Eigen::Vector3d u = b - a;

@@ -49,9 +49,25 @@ inline constexpr double kMaxInfluenceRatio = 1e30;
 // times the iso level, or the support radius is not > 0.
 void validate(const FieldModel& model);
 
-// k(d^2) * T and its derivative with respect to d^2.
-double kernel_value(Kernel kernel, double d2, double influence, double support_radius);
-double kernel_derivative_d2(Kernel kernel, double d2, double influence, double support_radius);
+// k(d^2) * T and its derivative with respect to d^2 (inline: the polygoniser's intervals and
+// drift bounds call them per block and primitive).
+inline double kernel_value(Kernel kernel, double d2, double influence, double support_radius) {
+  if (kernel == Kernel::kInverseSquare) {
+    return influence / (1.0 + d2);
+  }
+  const double w = 1.0 - d2 / (support_radius * support_radius);
+  return w > 0.0 ? influence * w * w * w : 0.0;
+}
+inline double kernel_derivative_d2(Kernel kernel, double d2, double influence,
+                                   double support_radius) {
+  if (kernel == Kernel::kInverseSquare) {
+    const double q = 1.0 + d2;
+    return -influence / (q * q);
+  }
+  const double r2 = support_radius * support_radius;
+  const double w = 1.0 - d2 / r2;
+  return w > 0.0 ? -3.0 * influence * w * w / r2 : 0.0;
+}
 
 // Closest point of segment [a, b] to p (a when a == b).
 Eigen::Vector3d closest_point_on_segment(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
