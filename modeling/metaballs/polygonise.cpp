@@ -26,9 +26,12 @@ namespace {
 
 constexpr int kB = 8;                 // grid points per block side
 constexpr int kBlockPoints = kB * kB * kB;
-constexpr int kLocalBits = 20;        // packed vertex reference: block << 20 | local vertex
 constexpr std::uint32_t kCentreLocal = 4096;  // local ids of loop-centre vertices start here
-constexpr std::uint64_t kLocalMask = (std::uint64_t{1} << kLocalBits) - 1;
+// A triangle's vertex reference, 16 bits: d << kRefBits | local, d the block holding the vertex
+// (this one, 0, or a + neighbour: bit 0 x, 1 y, 2 z), local its id there (an edge vertex's index,
+// below 3 * 512; a loop centre's kCentreLocal + index, below 4096 + 4 * 512, always in d = 0).
+constexpr int kRefBits = 13;
+constexpr std::uint32_t kRefLocalMask = (1u << kRefBits) - 1u;
 constexpr int kSuper = 4;             // blocks per superblock side (interval pre-pass)
 // Largest coordinate (relative to a superblock's centre) for which the intervals are summed in
 // single precision (their relative widening is then at most about 2.4e-3; at 100 units, 2.6e-5).
@@ -2233,7 +2236,7 @@ struct Block {
   double vertex_since_limit = std::numeric_limits<double>::infinity();
   std::array<double, 8> vertex_marks{};
   double vertex_stale = 0.0;        // vertex_staleness when they were placed
-  std::vector<std::uint64_t> tris;  // packed references, 3 per triangle
+  std::vector<std::uint16_t> tris;  // vertex references (kRefBits), 3 per triangle
   std::vector<Eigen::Vector3d> cpos;  // loop-centre vertices of its cells
   std::vector<Eigen::Vector3d> cnorm;
   std::vector<float> cgrad;
@@ -4576,8 +4579,7 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
             if (vstamp[e] != stamp) {
               std::abort();  // cannot happen, as below
             }
-            return (static_cast<std::uint64_t>(b) << kLocalBits) |
-                   static_cast<std::uint64_t>(vtable[e]);
+            return vtable[e];  // d = 0
           }
           const int sc = cube_table::kEdgeStartCorner[edge];
           const int dir = cube_table::kEdgeDirection[edge];
@@ -4596,10 +4598,9 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
             // Cannot happen: both ends of a crossing edge of an active cell are in needed blocks.
             std::abort();
           }
-          return (static_cast<std::uint64_t>(owner_of[du]) << kLocalBits) |
-                 static_cast<std::uint64_t>(vid);
+          return static_cast<std::uint16_t>(d << kRefBits | vid);
         };
-        std::array<std::uint64_t, cube_table::kMaxCentres> centre_ref{};
+        std::array<std::uint16_t, cube_table::kMaxCentres> centre_ref{};
         for (int ci = 0; ci < cs.centre_count; ++ci) {
           const auto cidx = static_cast<std::size_t>(ci);
           Eigen::Vector3d sum = Eigen::Vector3d::Zero();
@@ -4607,16 +4608,14 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
           float gmin = std::numeric_limits<float>::infinity();
           const int len = cs.centre_loop_size[cidx];
           for (int q = 0; q < len; ++q) {
-            const auto ref = edge_ref(cs.centre_loop[cidx][static_cast<std::size_t>(q)]);
-            const auto& owner = blocks[ref >> kLocalBits];
-            const auto local = static_cast<std::size_t>(ref & kLocalMask);
+            const unsigned ref = edge_ref(cs.centre_loop[cidx][static_cast<std::size_t>(q)]);
+            const auto& owner = blocks[owner_of[ref >> kRefBits]];
+            const auto local = static_cast<std::size_t>(ref & kRefLocalMask);
             sum += owner.vpos[local];
             nsum += owner.vnorm[local];
             gmin = std::min(gmin, owner.vgrad[local]);
           }
-          centre_ref[cidx] =
-              (static_cast<std::uint64_t>(b) << kLocalBits) |
-              static_cast<std::uint64_t>(kCentreLocal + blk.cpos.size());
+          centre_ref[cidx] = static_cast<std::uint16_t>(kCentreLocal + blk.cpos.size());
           // The loop's centroid, moved onto the block's approximation of the surface; onto the
           // exact surface when the approximation's displacement bound is too large.
           const Eigen::Vector3d cell_lo = grid.point(gi, gj, gk);
@@ -4710,11 +4709,8 @@ void Polygoniser::State::assemble(bool whole) {
   const std::size_t reach = block_index(1, 1, 1);
   const std::size_t tri_first = first > reach ? first - reach : 0;
   const std::size_t v_first = first < nblk ? offset[first] : total;
-  auto global = [&](std::uint64_t ref) {
-    const auto local = static_cast<std::size_t>(ref & kLocalMask);
-    return static_cast<std::uint32_t>(
-        (local >= kCentreLocal ? centre_offset : offset)[ref >> kLocalBits] + local);
-  };
+  const auto sy = static_cast<std::size_t>(nblocks.x());
+  const std::size_t sz = sy * static_cast<std::size_t>(nblocks.y());
   // Every vertex should be used by some triangle (a crossing edge's vertex by each cell around
   // the edge, a loop centre by its cell's): the vertices and triangles are copied in one pass as
   // if so, marking the vertices written again that the triangles use (a vertex is marked by the
@@ -4729,6 +4725,25 @@ void Polygoniser::State::assemble(bool whole) {
   parallel_for(nblk, options.threads, [&](std::size_t b) {
     const auto& blk = blocks[b];
     if (blk.active && b >= tri_first) {
+      // The first global id of each block a reference may name (d; a + neighbour past the
+      // grid's end is never named), the loop centres' in the last entry.
+      const Eigen::Vector3i bc = block_coords(b);
+      std::array<std::size_t, 9> base{};
+      for (std::size_t d = 0; d < 8; ++d) {
+        const bool x = (d & 1) != 0;
+        const bool y = (d & 2) != 0;
+        const bool z = (d & 4) != 0;
+        if ((!x || bc.x() + 1 < nblocks.x()) && (!y || bc.y() + 1 < nblocks.y()) &&
+            (!z || bc.z() + 1 < nblocks.z())) {
+          base[d] = offset[b + (x ? 1 : 0) + (y ? sy : 0) + (z ? sz : 0)];
+        }
+      }
+      base[8] = centre_offset[b];
+      const auto global = [&](unsigned ref) {
+        const unsigned local = ref & kRefLocalMask;
+        return static_cast<std::uint32_t>(base[local >= kCentreLocal ? 8 : ref >> kRefBits] +
+                                          local);
+      };
       std::size_t t = tri_offset[b];
       for (std::size_t i = 0; i + 2 < blk.tris.size(); i += 3) {
         const std::array<std::uint32_t, 3> tri{global(blk.tris[i]), global(blk.tris[i + 1]),
