@@ -4744,16 +4744,21 @@ void Polygoniser::State::assemble(bool whole) {
         return static_cast<std::uint32_t>(base[local >= kCentreLocal ? 8 : ref >> kRefBits] +
                                           local);
       };
-      std::size_t t = tri_offset[b];
-      for (std::size_t i = 0; i + 2 < blk.tris.size(); i += 3) {
-        const std::array<std::uint32_t, 3> tri{global(blk.tris[i]), global(blk.tris[i + 1]),
-                                               global(blk.tris[i + 2])};
+      // In locals, so that the atomic stores do not have them loaded again for every vertex.
+      const std::uint16_t* const refs = blk.tris.data();
+      const std::size_t nref = blk.tris.size();
+      std::atomic<std::uint8_t>* const marks = used.data();
+      const auto first_id = static_cast<std::uint32_t>(v_first);
+      std::array<std::uint32_t, 3>* out = surface.triangles.data() + tri_offset[b];
+      for (std::size_t i = 0; i + 2 < nref; i += 3) {
+        const std::array<std::uint32_t, 3> tri{global(refs[i]), global(refs[i + 1]),
+                                               global(refs[i + 2])};
         for (const auto v : tri) {
-          if (v >= v_first) {
-            used[v - v_first].store(1, std::memory_order_relaxed);
+          if (v >= first_id) {
+            marks[v - first_id].store(1, std::memory_order_relaxed);
           }
         }
-        surface.triangles[t++] = tri;
+        *out++ = tri;
       }
     }
     if (!blk.needed) {
