@@ -4,7 +4,7 @@
 // outward. The paper evaluated every grid point against every primitive, which limited it to
 // about 100 primitives; this sums a primitive exactly only where its error bound needs it.
 // The figures behind the choices below, what was tried and not kept, and why 1000 primitives at
-// 128^3 still take about 1.36 times the 16 ms of the goal on two cores (100 at 64^3 meet
+// 128^3 still take about 1.34 times the 16 ms of the goal on two cores (100 at 64^3 meet
 // their 2 ms): docs/metaballs-performance.md.
 //
 // The model is first divided by the power of two at or below its iso level (the surface is the
