@@ -56,18 +56,6 @@ struct Tables {
   std::vector<Case> cases;
 };
 
-// The joined bits of the ambiguous faces `amb`, packed: bit q for the q-th face of amb.
-int compress_joined(int joined, unsigned amb) {
-  int r = 0;
-  int q = 0;
-  for (unsigned m = amb; m != 0; m &= m - 1, ++q) {
-    if ((static_cast<unsigned>(joined) & m & (~m + 1u)) != 0) {
-      r |= 1 << q;
-    }
-  }
-  return r;
-}
-
 Case build_case(const Tables& t, int config, int joined) {
   std::array<int, 12> next;
   next.fill(-1);
@@ -241,15 +229,15 @@ std::uint8_t ambiguous_faces(int config) {
   return tables().ambiguous[static_cast<std::size_t>(config)];
 }
 
-const Case& lookup(int config, int joined) {
-  const auto& t = tables();
-  const auto c = static_cast<std::size_t>(config);
-  return t.cases[t.offset[c] + static_cast<std::size_t>(compress_joined(joined, t.ambiguous[c]))];
-}
-
 View view() {
   const auto& t = tables();
   return {t.ambiguous.data(), t.offset.data(), t.cases.data()};
+}
+
+const Case& lookup(int config, int joined) {
+  const auto& t = tables();
+  const auto c = static_cast<std::size_t>(config);
+  return t.cases[t.offset[c] + compress_joined(joined, t.ambiguous[c])];
 }
 
 }  // namespace sb::modeling::metaballs::cube_table

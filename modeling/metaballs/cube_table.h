@@ -51,6 +51,17 @@ std::uint8_t ambiguous_faces(int config);
 // are joined (bits of unambiguous faces are ignored).
 const Case& lookup(int config, int joined);
 
+// The joined bits of the ambiguous faces `amb`, packed: bit q for the q-th face of amb (the order
+// in which a configuration's cases are stored).
+inline unsigned compress_joined(int joined, unsigned amb) {
+  unsigned packed = 0;
+  unsigned q = 0;
+  for (unsigned m = amb; m != 0; m &= m - 1, ++q) {
+    packed |= ((static_cast<unsigned>(joined) & m & (~m + 1u)) != 0 ? 1u : 0u) << q;
+  }
+  return packed;
+}
+
 // The same tables for a loop over many cells: taken once (view()), read with plain loads
 // (ambiguous_faces and lookup above go through the thread-safe static on every call, which cost
 // about 1% of a polygonisation).
@@ -63,13 +74,7 @@ struct View {
   }
   const Case& lookup(int config, int joined) const {
     const unsigned c = static_cast<unsigned>(config) & 0xFFu;
-    // The joined bits of the ambiguous faces, packed: bit q for the q-th face of ambiguous[c].
-    unsigned packed = 0;
-    unsigned q = 0;
-    for (unsigned m = ambiguous[c]; m != 0; m &= m - 1, ++q) {
-      packed |= ((static_cast<unsigned>(joined) & m & (~m + 1u)) != 0 ? 1u : 0u) << q;
-    }
-    return cases[offset[c] + packed];
+    return cases[offset[c] + compress_joined(joined, ambiguous[c])];
   }
 };
 View view();

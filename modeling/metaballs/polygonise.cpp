@@ -3940,38 +3940,27 @@ void Polygoniser::State::complete_crossings() {
   std::vector<std::uint8_t> again(blocks.size(), 0);
   std::vector<std::size_t> find_work;
   std::vector<std::size_t> upgrade_work;
-  // Blocks in index order (x fastest), their face neighbours by stride (block_coords divides,
-  // twice per block, which an update's two passes over every block felt).
-  const auto nx = static_cast<std::size_t>(nblocks.x());
-  const auto ny = static_cast<std::size_t>(nblocks.y());
-  const auto nz = static_cast<std::size_t>(nblocks.z());
-  const std::array<std::size_t, 3> stride{1, nx, nx * ny};
+  // The face neighbours by stride (index order, x fastest).
+  const auto sy = static_cast<std::size_t>(nblocks.x());
+  const std::size_t sz = sy * static_cast<std::size_t>(nblocks.y());
   for (;;) {
     find_work.clear();
     upgrade_work.clear();
-    for (std::size_t z = 0, b = 0; z < nz; ++z) {
-      for (std::size_t y = 0; y < ny; ++y) {
-        for (std::size_t x = 0; x < nx; ++x, ++b) {
-          const bool f = dirty[b] != 0 || (x + 1 < nx && dirty[b + stride[0]] != 0) ||
-                         (y + 1 < ny && dirty[b + stride[1]] != 0) ||
-                         (z + 1 < nz && dirty[b + stride[2]] != 0);
-          found[b] = f ? 1 : 0;
-          if (f) {
-            find_work.push_back(b);
-          }
-        }
+    for_each_block([&](std::size_t b, const Eigen::Vector3i& bc) {
+      const bool f = dirty[b] != 0 || (bc.x() + 1 < nblocks.x() && dirty[b + 1] != 0) ||
+                     (bc.y() + 1 < nblocks.y() && dirty[b + sy] != 0) ||
+                     (bc.z() + 1 < nblocks.z() && dirty[b + sz] != 0);
+      found[b] = f ? 1 : 0;
+      if (f) {
+        find_work.push_back(b);
       }
-    }
-    for (std::size_t z = 0, b = 0; z < nz; ++z) {
-      for (std::size_t y = 0; y < ny; ++y) {
-        for (std::size_t x = 0; x < nx; ++x, ++b) {
-          if (found[b] != 0 || (x > 0 && found[b - stride[0]] != 0) ||
-              (y > 0 && found[b - stride[1]] != 0) || (z > 0 && found[b - stride[2]] != 0)) {
-            upgrade_work.push_back(b);
-          }
-        }
+    });
+    for_each_block([&](std::size_t b, const Eigen::Vector3i& bc) {
+      if (found[b] != 0 || (bc.x() > 0 && found[b - 1] != 0) ||
+          (bc.y() > 0 && found[b - sy] != 0) || (bc.z() > 0 && found[b - sz] != 0)) {
+        upgrade_work.push_back(b);
       }
-    }
+    });
     // Bit operations on a few rows per block, and mostly nothing to upgrade: many at a time.
     parallel_for(
         find_work.size(), options.threads, [&](std::size_t w) { find_crossings(find_work[w]); },
