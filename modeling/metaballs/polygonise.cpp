@@ -2522,6 +2522,10 @@ struct Polygoniser::State {
     }
     return e;
   }
+  // What the brute force stores at grid point p: exact_grid_value as a float.
+  float brute_value(const Eigen::Vector3i& p) const {
+    return static_cast<float>(exact_grid_value(p));
+  }
   // The exact field at p, in double, and its gradient unless g is null (every primitive: the
   // metaballs from ball_soa, vectorised; the metalines as field_value does).
   double exact_field(const Eigen::Vector3d& p, Eigen::Vector3d* g) const {
@@ -3395,8 +3399,7 @@ void Polygoniser::State::evaluate_block(std::size_t b) {
       if (on_border(g)) {
         return std::numeric_limits<double>::infinity();
       }
-      x = static_cast<double>(
-          static_cast<float>(exact_field(grid.point(g.x(), g.y(), g.z()), nullptr)));
+      x = static_cast<double>(brute_value(g));
       vmax = std::max(vmax, std::abs(x) * (1.0 + 0x1p-20));
       blk.exact_rows[s / kB] = static_cast<std::uint8_t>(blk.exact_rows[s / kB] | (1u << i));
       blk.evaluations += model.primitive_count();
@@ -4544,8 +4547,8 @@ void Polygoniser::State::extract_triangles(std::size_t b) {
             } else {
               for (const int m : q) {
                 if (((exact_corners >> m) & 1u) == 0) {
-                  c[static_cast<std::size_t>(m)] = static_cast<double>(static_cast<float>(
-                      exact_grid_value({gi + (m & 1), gj + ((m >> 1) & 1), gk + ((m >> 2) & 1)})));
+                  c[static_cast<std::size_t>(m)] = static_cast<double>(
+                      brute_value({gi + (m & 1), gj + ((m >> 1) & 1), gk + ((m >> 2) & 1)}));
                   exact_corners |= 1u << m;
                 }
               }
@@ -5344,7 +5347,7 @@ void Polygoniser::State::refresh_near_k(std::size_t b, double drift) {
         }
         // (Every exact one again, so that all count their margin from this drift.)
         const bool was_in = static_cast<double>(v) >= k_iso;
-        v = static_cast<float>(exact_field(grid.point(g.x(), g.y(), g.z()), nullptr));
+        v = brute_value(g);
         blk.exact_rows[row] = static_cast<std::uint8_t>(blk.exact_rows[row] | bit);
         blk.refresh_evaluations += model.primitive_count();
         const bool in = static_cast<double>(v) >= k_iso;
