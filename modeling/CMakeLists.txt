@@ -10,6 +10,8 @@ add_library(sculptbench_modeling STATIC
   metaballs/cube_table.cpp
   metaballs/expansion.cpp
   metaballs/polygonise.cpp
+  metaballs/sums.cpp
+  metaballs/work_pool.cpp
   metaballs/skeleton.cpp
   flow/vertex_grid.cpp
   flow/mutation.cpp

@@ -5,7 +5,8 @@
 // about 100 primitives; this sums a primitive exactly only where its error bound needs it.
 // The figures behind the choices below, what was tried and not kept, and why 1000 primitives at
 // 128^3 still take about 1.34 times the 16 ms of the goal on two cores (100 at 64^3 meet
-// their 2 ms): docs/metaballs-performance.md.
+// their 2 ms): docs/metaballs-performance.md. The kernel sums and their rounding bounds are in
+// sums.h, the helper threads of the parallel phases in work_pool.h.
 //
 // The model is first divided by the power of two at or below its iso level (the surface is the
 // same, every value and bound that of the model as given times that power of two, reported back
