@@ -24,6 +24,7 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
     bool validation = false;
     std::string gpu;
     std::string screenshot;  // PNG of the last frame, as the window showed it
+    bool fresh = false;      // --new: start over in a folder that holds a saved session
   };
   auto o = std::make_shared<Options>();
   sub->add_option("--session", o->session_dir, "Session folder for autosaves and --recover")
@@ -31,7 +32,12 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("--autosave-s", o->live.autosave_s,
                   "Session seconds between autosaves (when the history changed)")
       ->capture_default_str();
-  sub->add_flag("--recover", o->live.recover, "Load the session folder's session before starting");
+  auto* recover = sub->add_flag("--recover", o->live.recover,
+                                "Load the session folder's session before starting");
+  sub->add_flag("--new", o->fresh,
+                "--tool sketch: start a new session in a folder that holds a saved one (the first "
+                "save replaces it)")
+      ->excludes(recover);
   sub->add_option("--exit-after", o->live.exit_after_s,
                   "Stop after this many seconds of session time (0: until Esc)")
       ->capture_default_str();
@@ -62,6 +68,20 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
     if (!o->live.mesh_path.empty() && !std::filesystem::is_regular_file(o->live.mesh_path)) {
       throw UsageError("run --mesh " + o->live.mesh_path.string() +
                        ": no such file, expected a mesh (OBJ, PLY, STL, OFF, OM) in metres");
+    }
+    // The session folder before anything else: a file there, or a saved session that this one's
+    // first save would replace, is refused before any work is done.
+    const std::filesystem::path dir = o->session_dir;
+    std::error_code ec;
+    if (std::filesystem::exists(dir, ec) && !std::filesystem::is_directory(dir, ec)) {
+      throw UsageError("run --session " + o->session_dir +
+                       ": is a file, not a folder; expected a session folder (made if missing)");
+    }
+    if (o->live.tool == "sketch" && !o->live.recover && !o->fresh &&
+        std::filesystem::exists(dir / "session.json", ec)) {
+      throw UsageError("run --session " + o->session_dir +
+                       ": holds a saved session (session.json); expected --recover to go on with "
+                       "it, --new to start over (the first save replaces it), or another folder");
     }
     if (!render::display_available()) {
       throw UsageError(

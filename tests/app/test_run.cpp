@@ -69,6 +69,36 @@ TEST(LiveRunNoDisplay, ExitsTwoAndPointsAtScript) {
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;  // one line
 }
 
+// The session folder is checked before any work (and before the display): a file in its place,
+// or a saved session that the new one's first save would replace, is bad input, and the saved
+// files stay as they were. (A run on such a folder without --recover used to replace the saved
+// model with an empty one at exit.)
+TEST(LiveRunSessionFolder, ASavedSessionIsKeptUnlessRecoveredOrStartedAnew) {
+  const std::string dir = fresh_dir("run_saved") + "/session";
+  SessionDocument doc;
+  doc.metaballs.emplace();
+  doc.metaballs->model.balls.push_back({Eigen::Vector3d(0.0, 0.0, 4.0), 2.0});
+  save_session(doc, dir);
+  const auto before = fs::last_write_time(fs::path(dir) / "session.json");
+  const auto r = run_sculptbench({"run", "--session", dir, "--exit-after", "0.1"});
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("holds a saved session"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--recover"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--new"), std::string::npos) << r.err;
+  EXPECT_EQ(fs::last_write_time(fs::path(dir) / "session.json"), before);
+  ASSERT_TRUE(load_session(dir).metaballs.has_value());
+  EXPECT_EQ(load_session(dir).metaballs->model.balls.size(), 1U);
+
+  const auto both = run_sculptbench({"run", "--session", dir, "--recover", "--new"});
+  EXPECT_EQ(both.exit_code, 2) << both.err;  // one or the other
+
+  const std::string file = fresh_dir("run_file") + "/not-a-folder";
+  std::ofstream(file) << "x";
+  const auto f = run_sculptbench({"run", "--session", file, "--exit-after", "0.1"});
+  EXPECT_EQ(f.exit_code, 2) << f.err;
+  EXPECT_NE(f.err.find("is a file, not a folder"), std::string::npos) << f.err;
+}
+
 TEST_F(LiveRun, ExitsAfterAndAutosavesThenRecovers) {
   const std::string dir = fresh_dir("run_session") + "/session";
   const auto r = run_sculptbench({"--json", "run", "--session", dir, "--exit-after", "0.5"});
