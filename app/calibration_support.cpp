@@ -1,8 +1,11 @@
 #include "app/calibration_support.h"
 
+#include <filesystem>
+#include <system_error>
+
 #include <spdlog/spdlog.h>
 
-#include <filesystem>
+#include "app/command.h"
 
 namespace sb::app {
 
@@ -16,9 +19,13 @@ AppliedCalibration load_calibration_for(const std::string& path,
     out.warnings.push_back(
         "no calibration given (--calibration FILE, made by `sculptbench calibrate`): using the "
         "workstation's nominal tracker frames and no gravity compensation");
-  } else if (!std::filesystem::exists(path)) {
-    out.warnings.push_back(path + ": calibration file missing: using the workstation's nominal "
-                                  "tracker frames and no gravity compensation");
+  } else if (std::error_code ec; !std::filesystem::is_regular_file(path, ec)) {
+    // Named but not there (a typo, a folder): an error, not a session run without the gravity
+    // compensation the user asked for.
+    throw UsageError(
+        path + (std::filesystem::is_directory(path, ec) ? ": is a folder" : ": no such file") +
+        "; expected a calibration file made by `sculptbench calibrate` (without "
+        "--calibration the nominal tracker frames are used)");
   } else {
     calibration::Calibration c = calibration::load_calibration(path);  // throws on a corrupt file
     const auto mismatches = calibration::check_devices(c, attached);

@@ -1,9 +1,10 @@
 // Loading a calibration for a command that drives a workstation (`script`, `demo`, `run`) and
 // applying it to the haptic loop: tracker frames into the world, gravity compensation.
 //
-// A missing calibration, or one measured on other devices or mountings, is warned about and not
+// No calibration given, or one measured on other devices or mountings, is warned about and not
 // used: the loop then runs on the workstation's nominal frames (the drawing's placement) with
-// no compensation. A corrupt calibration file is bad input (exit code 2).
+// no compensation. A calibration file named but not there, or corrupt, is bad input (exit code
+// 2).
 //
 // Threading: main thread, before the loop starts.
 #pragma once

@@ -73,10 +73,11 @@ TEST(CalibrateCli, ScriptUsesAMatchingCalibrationAndWarnsAboutAnother) {
   j = nlohmann::json::parse(r.out);
   EXPECT_TRUE(j["calibration"].is_null());
   EXPECT_NE(r.err.find("recalibrate"), std::string::npos) << r.err;
-  // Missing: warned about, nominal frames.
+  // Named but missing (a typo): bad input, not a session without the compensation asked for.
   r = run_sculptbench({"script", script, "--calibration", dir + "/nope.json", "--out", dir + "/none"});
-  EXPECT_EQ(r.exit_code, 0);
-  EXPECT_NE(r.err.find("missing"), std::string::npos) << r.err;
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("nope.json: no such file"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir + "/none/summary.json"));
   // None: warned about, unless --nominal says the nominal frames are meant; --nominal with a
   // calibration is bad usage.
   r = run_sculptbench({"script", script, "--out", dir + "/nominal_warned", "--json"});
