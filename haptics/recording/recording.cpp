@@ -1,5 +1,6 @@
 #include "haptics/recording/recording.h"
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstdio>
@@ -164,7 +165,8 @@ std::vector<Record> decode_all(const std::uint8_t* data, std::size_t size, const
                                std::uint64_t count) {
   Reader r(data, size, file);
   std::vector<Record> out;
-  out.reserve(count);
+  // (count is the file's word: no more records than its bytes can hold are reserved.)
+  out.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(count, size / kRecordHeaderBytes)));
   while (r.pos() < r.size()) {
     out.push_back(decode_one(r));
   }
@@ -505,6 +507,13 @@ void save_recording(const Recording& rec, const std::string& path) {
 }
 
 Recording load_recording(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) {
+    throw std::invalid_argument(
+        path +
+        (std::filesystem::is_directory(path, ec) ? ": is a folder, not a file" : ": no such file") +
+        "; expected a sculptbench recording (docs/recording-format.md)");
+  }
   std::ifstream f(path, std::ios::binary);
   if (!f) {
     throw std::runtime_error(path + ": cannot open the recording");

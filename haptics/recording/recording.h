@@ -79,8 +79,8 @@ struct Recording {
 };
 
 // Throws std::invalid_argument naming the file, the byte offset, the field, the value and what
-// was expected, for a file that is not a valid version-1 recording; std::runtime_error when the
-// file cannot be read.
+// was expected, for a file that is not a valid version-1 recording (or no file at all: missing,
+// a folder); std::runtime_error when the file cannot be read.
 Recording load_recording(const std::string& path);
 // Atomic write (temporary file, flush, rename). Throws std::runtime_error on I/O failure.
 void save_recording(const Recording& rec, const std::string& path);

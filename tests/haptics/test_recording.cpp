@@ -1,9 +1,12 @@
 // Recording and replay: a faulty session on the simulated workstation recorded through the
 // haptic loop, saved, loaded, replayed through the same loop: identical samples and forces.
-#include <gtest/gtest.h>
-
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <string>
+
+#include <gtest/gtest.h>
 
 #include "haptics/recording/recording.h"
 #include "loop_fixture.h"
@@ -179,6 +182,36 @@ TEST(Recording, LoadRejectsBadFilesNamingTheField) {
   recording::save_recording(rec.recording(), bad);
   std::filesystem::resize_file(bad, std::filesystem::file_size(bad) - 5);
   EXPECT_THROW(recording::load_recording(bad), std::invalid_argument);
+  // A record count far beyond what the file holds (one damaged byte): bad input, not an attempt
+  // to reserve 2^60 records (std::length_error from the reservation, exit code 1).
+  recording::save_recording(rec.recording(), bad);
+  {
+    std::ifstream in(bad, std::ios::binary);
+    std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+    const std::uint64_t count = rec.recording().records.size();
+    ASSERT_GT(count, 0U);
+    std::string field(16, '\0');  // dropped records (0), then the record count
+    std::memcpy(field.data() + 8, &count, 8);
+    const auto at = bytes.find(field);
+    ASSERT_NE(at, std::string::npos);
+    bytes[at + 15] = '\x10';  // the count's top byte: about 2^60 records
+    std::ofstream(bad, std::ios::binary | std::ios::trunc) << bytes;
+  }
+  try {
+    recording::load_recording(bad);
+    FAIL() << "accepted a record count of 2^60";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("record count"), std::string::npos) << e.what();
+  }
+  // No file, or a folder: bad input naming the path.
+  for (const auto& path : {(dir / "sb_no_such.sbrec").string(), dir.string()}) {
+    try {
+      recording::load_recording(path);
+      FAIL() << "loaded " << path;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    }
+  }
   std::filesystem::remove(bad);
 }
 
