@@ -14,6 +14,7 @@
 // Errors name the option, the value and what was expected, and exit with code 2.
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <functional>
 #include <iostream>
 #include <memory>
@@ -138,6 +139,19 @@ double roughness_near(const modeling::TriMesh& mesh, const V3& a, const V3& b, d
   return n == 0 ? 0.0 : std::sqrt(sum2 / static_cast<double>(n));
 }
 
+// --max-edge against the clay's own edges: far finer would refine the cut region to millions of
+// faces (about (mean / max-edge)^2 times as many there) before anything is seen.
+constexpr double kMaxRefinement = 20.0;
+void check_max_edge(const Options& o, double mean_edge) {
+  if (o.max_edge_m > 0.0 && o.max_edge_m * kMaxRefinement < mean_edge) {
+    char what[200];
+    std::snprintf(what, sizeof what,
+                  "scrape --max-edge %g: expected at least 1/%g of the clay's mean edge (%g m)",
+                  o.max_edge_m, kMaxRefinement, mean_edge);
+    throw UsageError(what);
+  }
+}
+
 std::vector<std::pair<V3, V3>> parse_passes(const Options& o, const V3& up, const char* across) {
   std::vector<std::pair<V3, V3>> passes;
   for (const auto& p : o.passes) {
@@ -196,6 +210,7 @@ int run_rake(const Options& o, CommandContext ctx) {
 
   modeling::TriMesh mesh = modeling::read_mesh(o.in);
   const double mean_edge = modeling::mean_edge_length(mesh);
+  check_max_edge(o, mean_edge);
   sc::RemovalParams rp;
   rp.max_edge_m = o.max_edge_m > 0.0 ? o.max_edge_m : std::max(1e-4, 0.6 * mean_edge);
   rp.min_edge_m = 0.4 * rp.max_edge_m;
@@ -231,7 +246,12 @@ int run_rake(const Options& o, CommandContext ctx) {
     const sc::RakeForce force = sc::rake_force(patch, rake, fp, Tm, velocity);
 
     editor.begin_change("scrape");
-    const sc::RemovalReport r = sc::remove_material(editor, rake, Ta, Tb, rp);
+    sc::RemovalReport r;
+    try {
+      r = sc::remove_material(editor, rake, Ta, Tb, rp);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError("scrape --pass " + o.passes[i] + ": " + e.what());
+    }
     editor.commit_change();
     const double after = modeling::compute_mesh_info(mesh).volume.value_or(0.0);
     report.push_back({{"pass", i},
@@ -286,6 +306,7 @@ int run_sand(const Options& o, CommandContext ctx) {
   const sc::SandingPad pad{o.pad_radius_m};
 
   modeling::TriMesh mesh = modeling::read_mesh(o.in);
+  check_max_edge(o, modeling::mean_edge_length(mesh));
   sc::SandingParams sp;
   sp.max_edge_m = o.max_edge_m > 0.0 ? o.max_edge_m : std::max(1e-4, 1.5 * modeling::mean_edge_length(mesh));
   sp.min_edge_m = 0.4 * sp.max_edge_m;

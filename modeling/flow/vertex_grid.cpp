@@ -94,7 +94,14 @@ void VertexGrid::insert(int v, const Eigen::Vector3d& p) {
   if (i >= key_of_.size()) {
     key_of_.resize(std::max(i + 1, key_of_.size() + key_of_.size() / 4 + 1024), kAbsent);
   }
-  const std::uint64_t k = key(cell_of(p));
+  const Eigen::Vector3i c = cell_of(p);
+  if (filed_lo_.x() > filed_hi_.x()) {  // the first since clear()
+    filed_lo_ = filed_hi_ = c;
+  } else {
+    filed_lo_ = filed_lo_.cwiseMin(c);
+    filed_hi_ = filed_hi_.cwiseMax(c);
+  }
+  const std::uint64_t k = key(c);
   key_of_[i] = k;
   cell_list_for_insert(k).push_back(v);
   ++count_;
@@ -135,6 +142,8 @@ void VertexGrid::clear() {
   slot_shift_ = 64;
   std::fill(key_of_.begin(), key_of_.end(), kAbsent);  // keep the table's size (reserve)
   count_ = 0;
+  filed_lo_ = Eigen::Vector3i::Constant(1);
+  filed_hi_ = Eigen::Vector3i::Constant(0);
 }
 
 }  // namespace sb::modeling::flow

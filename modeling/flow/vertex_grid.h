@@ -41,11 +41,13 @@ class VertexGrid {
   // Sizes the per-vertex table for vertex indices below n (avoids growth during an edit).
   void reserve(std::size_t n);
 
-  // Calls fn(int v) for every vertex in the cells overlapping the box [c - r, c + r].
+  // Calls fn(int v) for every vertex in the cells overlapping the box [c - r, c + r]. Only the
+  // cells within the box of every cell a vertex was ever filed under are walked, so that a huge
+  // ball (a tool swept across kilometres) costs the occupied cells, not 2^21 per axis.
   template <class Fn>
   void for_each_candidate(const Eigen::Vector3d& c, double r, Fn&& fn) const {
-    const Eigen::Vector3i lo = cell_of(c - Eigen::Vector3d::Constant(r));
-    const Eigen::Vector3i hi = cell_of(c + Eigen::Vector3d::Constant(r));
+    const Eigen::Vector3i lo = cell_of(c - Eigen::Vector3d::Constant(r)).cwiseMax(filed_lo_);
+    const Eigen::Vector3i hi = cell_of(c + Eigen::Vector3d::Constant(r)).cwiseMin(filed_hi_);
     for (int x = lo.x(); x <= hi.x(); ++x) {
       for (int y = lo.y(); y <= hi.y(); ++y) {
         for (int z = lo.z(); z <= hi.z(); ++z) {
@@ -118,6 +120,9 @@ class VertexGrid {
 
   double cell_;
   std::size_t count_ = 0;
+  // The box of the cells vertices were filed under since the last clear() (empty: lo > hi).
+  Eigen::Vector3i filed_lo_ = Eigen::Vector3i::Constant(1);
+  Eigen::Vector3i filed_hi_ = Eigen::Vector3i::Constant(0);
   // The block table: keys (kAbsent where free) and the blocks, parallel; never more than half
   // full. A block is owned through a pointer so that growing the table moves no vertex list.
   std::vector<std::uint64_t> slot_key_;

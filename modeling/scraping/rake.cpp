@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
-#include <nlohmann/json.hpp>
 #include <sstream>
 #include <utility>
+
+#include <nlohmann/json.hpp>
 
 namespace sb::modeling::scraping {
 
@@ -13,6 +15,9 @@ namespace {
 
 using V3 = Eigen::Vector3d;
 using nlohmann::json;
+
+// Deepest nesting of arrays and objects a file may have (these need 4).
+constexpr int kMaxDepth = 64;
 
 constexpr double kPi = 3.14159265358979323846;
 
@@ -201,12 +206,21 @@ void validate(const Rake& rake) {
 Rake load_rake(const std::string& path) {
   const Reader r(path);
   std::ifstream in(path);
-  if (!in) {
+  if (!in || std::filesystem::is_directory(path)) {
     r.fail("file", "cannot be opened; expected a readable rake template (JSON)");
   }
   json doc;
+  // Nesting is limited so that copying a value or showing it in a message (both recursive in
+  // nlohmann::json) stays shallow.
+  const auto shallow = [&r](int depth, json::parse_event_t, json&) {
+    if (depth > kMaxDepth) {
+      r.fail("file", "arrays and objects nested deeper than " + std::to_string(kMaxDepth) +
+                         " levels; expected a rake template");
+    }
+    return true;
+  };
   try {
-    in >> doc;
+    doc = json::parse(in, shallow);
   } catch (const json::exception& e) {
     r.fail("file", std::string("not valid JSON (") + e.what() + "); expected a JSON object");
   }

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -14,7 +15,6 @@ namespace {
 using V3 = Eigen::Vector3d;
 using flow::VertexHandle;
 
-constexpr int kMaxSubsteps = 20000;
 // A vertex closer than this above the floor counts as on it (already cut).
 constexpr double kOnFloorM = 1e-9;
 
@@ -47,8 +47,17 @@ double max_point_motion(const Rake& rake, const Eigen::Isometry3d& a, const Eige
 std::vector<Substep> make_substeps(const Rake& rake, const Eigen::Isometry3d& A,
                                    const Eigen::Isometry3d& B, const RemovalParams& params) {
   const double motion = max_point_motion(rake, A, B);
-  const int n = std::clamp(static_cast<int>(std::ceil(motion / params.max_substep_m)), 1,
-                           kMaxSubsteps);
+  const double needed = std::ceil(motion / params.max_substep_m);
+  if (!(needed <= kMaxRemovalSubsteps)) {
+    char what[160];
+    std::snprintf(what, sizeof what,
+                  "pass: the blade moves %g m; expected at most %d sub-steps of max_substep_m = "
+                  "%g m (%g m)",
+                  motion, kMaxRemovalSubsteps, params.max_substep_m,
+                  kMaxRemovalSubsteps * params.max_substep_m);
+    throw std::invalid_argument(what);
+  }
+  const int n = std::max(1, static_cast<int>(needed));
   const double reach = std::hypot(0.5 * rake.width_m(),
                                   rake.height_m + rake.profile.max_reach_m());
   std::vector<Substep> steps(static_cast<std::size_t>(n));

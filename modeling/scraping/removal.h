@@ -57,6 +57,10 @@ struct RemovalParams {
 // Throws std::invalid_argument naming the field.
 void validate(const RemovalParams& params);
 
+// Most sub-steps of one pass: a pass along which some point of the blade moves farther than this
+// many max_substep_m is refused (20 m at the default 1 mm), not cut coarser than asked.
+inline constexpr int kMaxRemovalSubsteps = 20000;
+
 struct RemovalReport {
   int substeps = 0;
   std::size_t candidates = 0;  // vertices examined
@@ -70,7 +74,8 @@ struct RemovalReport {
 
 // One pass of the blade from T_world_blade_a to T_world_blade_b. Requires an open change on the
 // editor when it records history (std::logic_error otherwise, from the layer). Validates rake and
-// params (std::invalid_argument). Leaves the editor's active region empty.
+// params, and refuses a pass of more than kMaxRemovalSubsteps sub-steps (std::invalid_argument).
+// Leaves the editor's active region empty.
 RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
                               const Eigen::Isometry3d& T_world_blade_a,
                               const Eigen::Isometry3d& T_world_blade_b,

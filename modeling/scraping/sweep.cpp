@@ -346,6 +346,10 @@ void validate_profile(const SweepProfile& profile) {
     bad("profile: " + std::to_string(n) + " points, expected at least " + std::to_string(need) +
         (profile.closed ? " for a closed profile" : " for an open profile"));
   }
+  if (n > kMaxProfilePoints) {
+    bad("profile: " + std::to_string(n) + " points, expected at most " +
+        std::to_string(kMaxProfilePoints));
+  }
   double extent = 0.0;
   for (std::size_t i = 0; i < n; ++i) {
     const V2& q = profile.points_m[i];
@@ -407,8 +411,9 @@ SweepProfile circle_profile(double radius_m, int segments) {
   if (!(std::isfinite(radius_m) && radius_m > 0.0)) {
     bad("circle radius_m = " + std::to_string(radius_m) + ": expected a finite length > 0");
   }
-  if (segments < 3) {
-    bad("circle segments = " + std::to_string(segments) + ": expected at least 3");
+  if (segments < 3 || static_cast<std::size_t>(segments) > kMaxProfilePoints) {
+    bad("circle segments = " + std::to_string(segments) + ": expected 3 to " +
+        std::to_string(kMaxProfilePoints));
   }
   SweepProfile p;
   p.closed = true;

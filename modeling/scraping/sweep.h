@@ -80,7 +80,11 @@ struct SweepProfile {
   bool closed = false;
 };
 
-// A closed circle of `segments` points, counter-clockwise.
+// Most points a profile may have (a sweep's surface has a row of faces per profile segment and
+// pose; more than this is no smoother on screen, only slower and larger).
+inline constexpr std::size_t kMaxProfilePoints = 4096;
+
+// A closed circle of `segments` points (3 to kMaxProfilePoints), counter-clockwise.
 SweepProfile circle_profile(double radius_m, int segments);
 
 using SurfaceNormalFn = std::function<Eigen::Vector3d(const Eigen::Vector3d&)>;

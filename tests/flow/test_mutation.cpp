@@ -1,11 +1,12 @@
 // The mutation layer: exact undo/redo of every kind of change, consistency of the spatial index
 // and the active set, and the collapse/flip guards.
-#include <gtest/gtest.h>
-
 #include <random>
+
+#include <gtest/gtest.h>
 
 #include "modeling/flow/curvature.h"
 #include "modeling/flow/mutation.h"
+#include "modeling/flow/vertex_grid.h"
 #include "modeling/mesh/primitives.h"
 #include "tests/flow/flow_test_util.h"
 
@@ -281,6 +282,32 @@ TEST(Mutation, NearestVertexMatchesBruteForce) {
     for (auto v : mesh.vertices()) best = std::min(best, (ed.point(v) - q).norm());
     EXPECT_DOUBLE_EQ((ed.point(ed.nearest_vertex(q)) - q).norm(), best);
   }
+}
+
+// A ball far larger than the mesh (a tool swept across kilometres, a volume with a huge spacing)
+// walks only the cells vertices were filed under: it returns every vertex, and returns at all.
+// (It walked every cell of its bounding box, up to 2^21 a side: such calls never came back.)
+TEST(Mutation, HugeBallQueriesVisitOnlyTheOccupiedCells) {
+  TriMesh mesh = make_icosphere(1.0, 3);
+  MeshEditor ed(mesh);
+  EXPECT_EQ(ed.vertices_in_ball(Eigen::Vector3d::Zero(), 1e30).size(), mesh.n_vertices());
+  EXPECT_EQ(ed.vertices_in_ball(Eigen::Vector3d(1e29, 0.0, 0.0), 1e30).size(), mesh.n_vertices());
+  EXPECT_TRUE(ed.vertices_in_ball(Eigen::Vector3d(1e6, 0.0, 0.0), 10.0).empty());
+  // Moved far away and back, the vertices are still found; the grid cleared and filled again too.
+  const VertexHandle v0(0);
+  const Eigen::Vector3d p0 = ed.point(v0);
+  ed.begin_change("far");
+  ed.move_vertex(v0, Eigen::Vector3d(500.0, 0.0, 0.0));
+  ed.commit_change();
+  EXPECT_EQ(ed.vertices_in_ball(Eigen::Vector3d(500.0, 0.0, 0.0), 1.0).size(), 1U);
+  EXPECT_EQ(ed.vertices_in_ball(p0, 1e9).size(), mesh.n_vertices());
+  VertexGrid grid(0.1);
+  grid.insert(7, Eigen::Vector3d(1.0, 2.0, 3.0));
+  grid.clear();
+  grid.insert(8, Eigen::Vector3d(-4.0, 0.0, 0.0));
+  std::vector<int> seen;
+  grid.for_each_candidate(Eigen::Vector3d::Zero(), 1e30, [&](int v) { seen.push_back(v); });
+  EXPECT_EQ(seen, std::vector<int>{8});
 }
 
 }  // namespace

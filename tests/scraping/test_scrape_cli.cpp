@@ -3,7 +3,9 @@
 // NURBS patch; `--tool sand` smooths a noisy slab and reports the pad's force; `--tool sweep`
 // makes a cylinder from a circle and an open strip over a surface; bad requests exit 2.
 #include <cmath>
+#include <fstream>
 #include <random>
+#include <string>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -61,7 +63,15 @@ TEST(ScrapeCommand, BadRequestsExitWithTwo) {
       {"scrape", in, out, "--pass", "0,0,0;0,0,1", "--rake", dir + "/missing.json"},
       {"scrape", in, out, "--pass", "0,0,0;0,0,1", "--width", "-1"},
       {"scrape", dir + "/missing.ply", out, "--pass", "0,0,0;0,0,1"},
+      // Requests that hung or ate memory without end: a pass 2e30 m long (more sub-steps than
+      // a pass may have; each of the capped ones walked its ball's cells, 2^21 a side), edges a
+      // billionth of a metre, a rake template that is a folder or nested 100000 deep.
+      {"scrape", in, out, "--pass", "0,-0.002,-1e30;0,-0.002,1e30"},
+      {"scrape", in, out, "--pass", "0,0,0;0,0,1", "--max-edge", "1e-9"},
+      {"scrape", in, out, "--pass", "0,0,0;0,0,1", "--rake", dir},
+      {"scrape", in, out, "--pass", "0,0,0;0,0,1", "--rake", dir + "/deep.json"},
   };
+  std::ofstream(dir + "/deep.json") << std::string(100000, '[') << std::string(100000, ']');
   for (const auto& args : bad) {
     const auto r = run_sculptbench(args);
     EXPECT_EQ(r.exit_code, 2) << (args.size() > 4 ? args[4] : args[1]) << ": " << r.err;
@@ -170,6 +180,7 @@ TEST(ScrapeCommand, BadSandAndSweepRequestsExitWithTwo) {
       {"scrape", in, out, "--pass", line, "--tool", "sweep", "--rule", "constant_axis", "--axis",
        "0,0,0"},
       {"scrape", in, out, "--pass", "0,0,0;0,0.1,0", "--tool", "sweep"},
+      {"scrape", in, out, "--pass", line, "--tool", "sweep", "--profile", "circle:0.01:100000000"},
   };
   for (const auto& args : bad) {
     const auto r = run_sculptbench(args);
