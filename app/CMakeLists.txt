@@ -20,6 +20,8 @@ add_library(sculptbench_app STATIC
   bench_runtime.cpp
   bench_scraping.cpp
   atomic_file.cpp
+  cli_checks.cpp
+  json_input.cpp
   history.cpp
   session_store.cpp
   calibration_support.cpp

@@ -13,6 +13,10 @@ namespace sb::app {
 
 void write_file_atomically(const std::filesystem::path& path, std::string_view text) {
   const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : ".";
+  if (std::error_code ec; std::filesystem::is_directory(path, ec)) {
+    throw std::invalid_argument(path.string() +
+                                ": is a folder; expected the path of a file to write");
+  }
   const std::filesystem::path tmp =
       dir / ("." + path.filename().string() + ".tmp-" + std::to_string(::getpid()));
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
@@ -40,8 +44,10 @@ void write_file_atomically(const std::filesystem::path& path, std::string_view t
   }
   std::filesystem::rename(tmp, path, ec);
   if (ec) {
+    const std::string why = ec.message();  // (before remove() sets ec again)
     std::filesystem::remove(tmp, ec);
-    throw std::runtime_error(path.string() + ": cannot rename the temporary file into place");
+    throw std::runtime_error(path.string() +
+                             ": cannot rename the temporary file into place: " + why);
   }
 }
 

@@ -10,7 +10,8 @@
 
 namespace sb::app {
 
-// Throws std::runtime_error naming the file when it cannot be written or renamed.
+// Throws std::invalid_argument when path is a folder, std::runtime_error naming the file when it
+// cannot be written or renamed.
 void write_file_atomically(const std::filesystem::path& path, std::string_view text);
 
 }  // namespace sb::app

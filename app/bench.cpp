@@ -1,16 +1,16 @@
 #include "app/bench.h"
 
-#include <time.h>
-
-#include <spdlog/spdlog.h>
-#include <sys/utsname.h>
-
 #include <fstream>
 #include <iostream>
 #include <memory>
-#include <nlohmann/json.hpp>
 #include <thread>
 
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+#include <sys/utsname.h>
+#include <time.h>
+
+#include "app/cli_checks.h"
 #include "app/command.h"
 #include "app/version.h"
 
@@ -97,7 +97,7 @@ void add_bench_command(CLI::App& app, CommandContext ctx) {
       ->check(CLI::IsMember(names))
       ->delimiter(',');
   sub->add_option("--duration", o->bench.duration_s, "Seconds per measured loop configuration")
-      ->check(CLI::Range(0.05, 120.0))
+      ->check(finite_range(0.05, 120.0))
       ->capture_default_str();
   on_chosen(sub, ctx, [ctx, o]() {
     nlohmann::json out;

@@ -2,15 +2,16 @@
 // runs the calibration procedures (calibration/sim_procedures.h) with console guidance and
 // writes the calibration file atomically. On the simulated workstation it also scores the
 // result against the simulator's truth, which no other part of the system sees.
-#include <spdlog/spdlog.h>
-
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <memory>
-#include <nlohmann/json.hpp>
 #include <numbers>
 
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "app/cli_checks.h"
 #include "app/command.h"
 #include "app/device_config.h"
 #include "calibration/calibration_file.h"
@@ -162,14 +163,17 @@ void add_calibrate_command(CLI::App& app, CommandContext ctx) {
       ->capture_default_str();
   sub->add_option("--out", o->out, "Calibration file to write (atomically)")->required();
   sub->add_option("--in", o->in, "Start from this calibration (keeps what is not re-measured)");
-  sub->add_option("--user-arm-share", o->user_arm_share, "Share of the user's own arm weight to carry")
-      ->check(CLI::Range(0.0, 1.0))
+  sub->add_option("--user-arm-share", o->user_arm_share,
+                  "Share of the user's own arm weight to carry")
+      ->check(finite_range(0.0, 1.0))
       ->capture_default_str();
-  sub->add_option("--user-arm-weight", o->user_arm_weight_n, "The user's forearm-and-hand weight, N")
-      ->check(CLI::Range(0.0, 100.0))
+  sub->add_option("--user-arm-weight", o->user_arm_weight_n,
+                  "The user's forearm-and-hand weight, N")
+      ->check(finite_range(0.0, 100.0))
       ->capture_default_str();
-  sub->add_option("--comfort-points", o->comfort_points, "Places at which the comfort figure is measured")
-      ->check(CLI::Range(1, 200))
+  sub->add_option("--comfort-points", o->comfort_points,
+                  "Places at which the comfort figure is measured")
+      ->check(finite_range(1, 200))
       ->capture_default_str();
   on_chosen(sub, ctx, [ctx, o]() { return run_calibrate(*o, *ctx.global); });
 }

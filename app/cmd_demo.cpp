@@ -21,20 +21,20 @@
 // Steps 1, 2, 4 and 5 run the same subcommands a user would (this executable, spawned), each
 // writing its JSON report to DIR/reports/. Every scripted session runs with the calibration of
 // step 1 (or --calibration), as a person calibrates first and then works.
-#include <spdlog/spdlog.h>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
 
 #include <fcntl.h>
+#include <nlohmann/json.hpp>
 #include <spawn.h>
+#include <spdlog/spdlog.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <filesystem>
-#include <iostream>
-#include <memory>
-#include <nlohmann/json.hpp>
-#include <cstring>
-#include <fstream>
-
+#include "app/cli_checks.h"
 #include "app/command.h"
 #include "app/demo_stereo.h"
 #include "app/mesh_report.h"
@@ -268,7 +268,7 @@ void add_demo_command(CLI::App& app, CommandContext ctx) {
   auto o = std::make_shared<DemoOptions>();
   sub->add_option("--out", o->out, "Folder for everything the demo writes")->capture_default_str();
   sub->add_option("--sphere-subdivisions", o->sphere_subdivisions, "Icosphere subdivision level")
-      ->check(CLI::Range(0, 7))
+      ->check(finite_range(0, 7))
       ->capture_default_str();
   sub->add_option("--calibration", o->calibration,
                   "Use this calibration instead of calibrating the simulated workstation first");

@@ -5,9 +5,11 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+
 #include <nlohmann/json.hpp>
 
 #include "app/command.h"
+#include "app/json_input.h"
 #include "haptics/hid/enumerate.h"
 #include "haptics/hid/hid_map.h"
 #include "haptics/runtime/clock.h"
@@ -122,16 +124,7 @@ std::vector<hid::HidField> fields(const std::string& file, const json& j, const 
 }
 
 hid::HidDeviceMap load_map(const std::string& file) {
-  std::ifstream in(file);
-  if (!in) {
-    throw UsageError(file + ": cannot open the device map");
-  }
-  json j;
-  try {
-    j = json::parse(in);
-  } catch (const json::parse_error& e) {
-    throw UsageError(file + ": not valid JSON: " + e.what());
-  }
+  const json j = read_json_file(file, "a device map (docs/hid-device-map.md)");
   if (!j.is_object() || j.value("format", json(nullptr)) != "sculptbench-hid-map") {
     bad(file, ".format", j.is_object() ? j.value("format", json(nullptr)) : j, "\"sculptbench-hid-map\"");
   }

@@ -4,19 +4,20 @@
 // the part of the mesh inside (--keep outside) or outside (--keep inside) a primitive; stitch
 // joins the two boundary loops nearest --at and --to by a band with a smoothed seam; paste
 // pastes the open patch --source onto the mesh (cut_paste.h). Bad parameters exit with code 2.
-#include <spdlog/spdlog.h>
-
 #include <chrono>
 #include <cmath>
 #include <iostream>
 #include <limits>
 #include <memory>
 #include <optional>
-#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "app/cli_checks.h"
 #include "app/command.h"
 #include "modeling/flow/cut_paste.h"
 #include "modeling/flow/grab.h"
@@ -148,14 +149,14 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
       ->check(CLI::IsMember({"grab", "emboss", "engrave", "drill", "blend", "smooth", "sharpen",
                              "merge", "cut", "stitch", "paste"}));
   sub->add_option("--edge-min", o->edge_min, "Remeshing: collapse below (m; default 0.5 mean)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(finite_non_negative());
   sub->add_option("--edge-max", o->edge_max, "Remeshing: split above (m; default 1.5 mean)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(finite_non_negative());
   sub->add_option("--boundary", o->boundary, "Boundary vertices: fixed or sliding")
       ->check(CLI::IsMember({"fixed", "sliding"}))
       ->capture_default_str();
   sub->add_option("--max-steps", o->max_steps, "Most flow steps")
-      ->check(CLI::Range(1, 1000000))
+      ->check(finite_range(1, 1000000))
       ->capture_default_str();
   sub->add_option("--at", o->at,
                   "grab: point to pick; smooth: centre of the region; stitch: near the first "
@@ -165,37 +166,38 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
                   "second loop");
   sub->add_option("--radius", o->radius,
                   "grab: support radius; smooth: region radius; drill/blend: primitive radius")
-      ->check(CLI::NonNegativeNumber);
-  sub->add_option("--stiffness", o->stiffness, "grab: spring constant (N/m)")->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(finite_non_negative());
+  sub->add_option("--stiffness", o->stiffness, "grab: spring constant (N/m)")
+      ->capture_default_str()
+      ->check(finite_positive());
   sub->add_option("--mobility", o->mobility, "grab: surface speed per newton (m/s/N)")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(finite_positive());
   sub->add_option("--time", o->time,
                   "smooth: mean-curvature flow time (s); stitch/paste: seam smoothing time (s, "
                   "default from the band width)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(finite_non_negative());
   sub->add_option("--stroke", o->stroke, "emboss/engrave: polyline X,Y,Z;X,Y,Z;...");
   sub->add_option("--pressure", o->pressure, "emboss/engrave: pressure per point (N), P1,P2,...");
   sub->add_option("--blob-radius", o->blob_radius, "emboss/engrave: blob radius (m)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(finite_non_negative());
   sub->add_option("--speed", o->speed, "emboss/engrave/drill/blend: front speed (m/s)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(finite_non_negative());
   sub->add_option("--smoothing", o->smoothing, "emboss/engrave/drill/blend: curvature term (m^2/s)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(finite_non_negative());
   sub->add_option("--primitive", o->primitive, "drill/blend/cut: sphere, cylinder, torus or box");
   sub->add_option("--centre", o->centre, "drill/blend/cut: primitive centre (X,Y,Z)");
   sub->add_option("--axis", o->axis, "drill/blend/cut: cylinder/torus axis, the box's y axis (X,Y,Z)")
       ->capture_default_str();
   sub->add_option("--minor-radius", o->minor_radius, "drill/blend: torus tube radius (m)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(finite_non_negative());
   sub->add_option("--half-length", o->half_length, "drill/blend: cylinder half length (m)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(finite_non_negative());
   sub->add_option("--half-extent", o->half_extent, "drill/blend: box half extents (X,Y,Z)");
   sub->add_flag("--merge", o->merge,
                 "drill/blend: detect collisions and merge the fronts that meet (a hole, a handle)");
   sub->add_option("--max-merges", o->max_merges, "drill/blend --merge, merge: most merges")
-      ->check(CLI::Range(1, 64))
+      ->check(finite_range(1, 64))
       ->capture_default_str();
   sub->add_option("--volume", o->volume,
                   "drill/blend: a sampled volume (sculptbench-volume JSON) instead of --primitive");
@@ -212,10 +214,10 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
       ->capture_default_str();
   sub->add_option("--rings", o->rings,
                   "stitch/paste: width of the smoothed seam band, in edges (default 3, paste 2)")
-      ->check(CLI::Range(1, 64));
+      ->check(finite_range(1, 64));
   sub->add_option("--steps", o->steps,
                   "stitch/paste: implicit smoothing steps of the seam, 0 for none (default 4)")
-      ->check(CLI::Range(0, 1000));
+      ->check(finite_range(0, 1000));
 
   on_chosen(sub, ctx, [ctx, o]() {
     modeling::format_from_path(o->out);  // reject a bad output name before any work

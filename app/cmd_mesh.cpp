@@ -1,9 +1,10 @@
 // `sculptbench mesh-info FILE` and `sculptbench convert IN OUT`.
-#include <spdlog/spdlog.h>
-
 #include <iostream>
 #include <memory>
 
+#include <spdlog/spdlog.h>
+
+#include "app/cli_checks.h"
 #include "app/command.h"
 #include "app/mesh_report.h"
 
@@ -50,7 +51,7 @@ void add_convert_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("OUT", o->out, "Output mesh file (written atomically)")->required();
   sub->add_flag("--binary", o->binary, "Binary PLY, STL or OFF (OM is always binary)");
   sub->add_option("--precision", o->precision, "Significant digits in text formats")
-      ->check(CLI::Range(3, 17))
+      ->check(finite_range(3, 17))
       ->capture_default_str();
   on_chosen(sub, ctx, [ctx, o]() {
     modeling::format_from_path(o->out);  // reject a bad output name before reading

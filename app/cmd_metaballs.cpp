@@ -1,13 +1,14 @@
 // `sculptbench metaballs FILE.json --out MESH [--resolution N] [--time T]`: polygonises a metaball
 // session (app/metaball_session.h) at a time of its animation and writes the mesh.
-#include <spdlog/spdlog.h>
-
 #include <chrono>
 #include <iostream>
 #include <memory>
-#include <nlohmann/json.hpp>
 #include <optional>
 
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "app/cli_checks.h"
 #include "app/command.h"
 #include "app/metaball_session.h"
 #include "modeling/mesh/mesh_info.h"
@@ -35,11 +36,11 @@ void add_metaballs_command(CLI::App& app, CommandContext ctx) {
       ->required();
   sub->add_option("--resolution", o->resolution,
                   "Grid cells along the longest side (default: the session's)")
-      ->check(CLI::Range(2, 1024));
+      ->check(finite_range(2, 1024));
   sub->add_option("--time", o->time_s, "Animation time in seconds (key frames interpolated)")
       ->capture_default_str();
   sub->add_option("--threads", o->threads, "Polygoniser threads")
-      ->check(CLI::Range(1, 64))
+      ->check(finite_range(1, 64))
       ->capture_default_str();
   sub->add_flag("--brute-force", o->brute_force,
                 "Evaluate every grid point against every primitive (the reference)");
@@ -64,6 +65,14 @@ void add_metaballs_command(CLI::App& app, CommandContext ctx) {
                              : modeling::metaballs::polygonise(model, po, &stats);
     const double ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    if (surface.triangles.empty()) {
+      // Not an error (a model may be all below its iso level at some time), but never silent.
+      spdlog::warn(
+          "metaballs: {} at {} s: the surface is empty (the field reaches iso_level {} "
+          "at no grid point of {} x {} x {} cells of {:g}); writing an empty mesh",
+          o->file, o->time_s, model.iso_level, stats.grid.cells.x(), stats.grid.cells.y(),
+          stats.grid.cells.z(), stats.grid.cell_size);
+    }
     auto mesh = modeling::metaballs::to_trimesh(surface);
     const double scale = o->model_units ? 1.0 : session.unit_m;
     for (const auto v : mesh.vertices()) {

@@ -2,12 +2,14 @@
 
 #include <cmath>
 #include <fstream>
-#include <nlohmann/json.hpp>
 #include <numbers>
 #include <random>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "app/command.h"
+#include "app/json_input.h"
 
 namespace sb::app {
 namespace {
@@ -30,12 +32,13 @@ Eigen::Isometry3d jitter(const Eigen::Isometry3d& t, std::mt19937_64& rng, doubl
 
 double number(const nlohmann::json& j, const std::string& file, const std::string& field, double lo, double hi) {
   if (!j.is_number()) {
-    fail(file, field, "found " + j.dump() + "; expected a number");
+    fail(file, field, "found " + json_excerpt(j) + "; expected a number");
   }
   const double v = j.get<double>();
   if (!std::isfinite(v) || v < lo || v > hi) {
-    fail(file, field, "found " + j.dump() + "; expected a number in [" + std::to_string(lo) + ", " +
-                          std::to_string(hi) + "]");
+    fail(file, field,
+         "found " + json_excerpt(j) + "; expected a number in [" + std::to_string(lo) + ", " +
+             std::to_string(hi) + "]");
   }
   return v;
 }
@@ -57,31 +60,24 @@ DeviceConfig default_device_config() { return DeviceConfig{}; }
 DeviceConfig load_device_config(const std::string& path) {
   DeviceConfig cfg;
   cfg.file = path;
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    fail(path, "file", "cannot be opened; expected a device configuration (docs/devices.md)");
-  }
-  std::stringstream ss;
-  ss << in.rdbuf();
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(ss.str());
-  } catch (const nlohmann::json::exception& e) {
-    fail(path, "file", std::string("not valid JSON: ") + e.what());
-  }
+  const nlohmann::json j = read_json_file(path, "a device configuration (docs/devices.md)");
   if (!j.is_object() || j.value("format", nlohmann::json()) != "sculptbench-devices") {
     fail(path, "format",
-         "found " + (j.is_object() ? j.value("format", nlohmann::json()).dump() : j.dump()) +
+         "found " +
+             (j.is_object() ? json_excerpt(j.value("format", nlohmann::json())) : json_excerpt(j)) +
              "; expected \"sculptbench-devices\"");
   }
   if (!j.contains("version") || !j["version"].is_number_integer() || j["version"].get<int>() != 1) {
-    fail(path, "version", "found " + (j.contains("version") ? j["version"].dump() : std::string("nothing")) + "; expected 1");
+    fail(path, "version",
+         "found " + (j.contains("version") ? json_excerpt(j["version"]) : std::string("nothing")) +
+             "; expected 1");
   }
   const nlohmann::json workstation = j.value("workstation", nlohmann::json("sim"));
   if (workstation != "sim") {
-    fail(path, "workstation", "found " + workstation.dump() +
-                                  "; this build drives \"sim\" (the simulated workstation); hardware "
-                                  "drivers are configured per device under \"devices\"");
+    fail(path, "workstation",
+         "found " + json_excerpt(workstation) +
+             "; this build drives \"sim\" (the simulated workstation); hardware "
+             "drivers are configured per device under \"devices\"");
   }
   if (j.contains("sim")) {
     const auto& s = j["sim"];

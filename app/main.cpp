@@ -10,6 +10,7 @@
 #include <malloc.h>
 #endif
 
+#include "app/cli_checks.h"
 #include "app/command.h"
 #include "app/version.h"
 
@@ -67,6 +68,14 @@ int main(int argc, char** argv) {
   add_run_command(app, ctx);
   add_nurbs_command(app, ctx);
   add_scrape_command(app, ctx);
+  // No option takes NaN or an infinity for a number (app/cli_checks.h).
+  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) {
+    for (CLI::Option* opt : sub->get_options()) {
+      if (opt->get_items_expected_max() > 0) {
+        opt->check(no_non_finite_numbers());
+      }
+    }
+  }
 
   try {
     app.parse(argc, argv);

@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "app/atomic_file.h"
+#include "app/json_input.h"
 
 namespace sb::app {
 
@@ -120,7 +121,10 @@ MetaballSession metaball_session_from_json(const json& j, const std::string& fil
     }
   }
   if (j.contains("unit_m")) {
-    s.unit_m = r.number(j.at("unit_m"), "unit_m", "a number > 0", true);
+    s.unit_m = r.number(j.at("unit_m"), "unit_m", "a length in metres > 0 and at most 1000", true);
+    if (s.unit_m > kMaxUnitM) {
+      r.fail("unit_m", j.at("unit_m"), "a length in metres > 0 and at most 1000");
+    }
   }
   if (j.contains("resolution")) {
     const json& res = j.at("resolution");
@@ -385,18 +389,8 @@ json metaball_session_to_json(const MetaballSession& s) {
 }
 
 MetaballSession load_metaball_session(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) {
-    throw std::invalid_argument(path.string() + ": cannot open, expected a readable " +
-                                kMetaballSessionFormat + " JSON file");
-  }
-  json j;
-  try {
-    j = json::parse(in);
-  } catch (const json::parse_error& e) {
-    throw std::invalid_argument(path.string() + ": (document) is not valid JSON (" + e.what() +
-                                "), expected a " + kMetaballSessionFormat + " file");
-  }
+  const json j =
+      read_json_file(path.string(), std::string("a ") + kMetaballSessionFormat + " JSON file");
   return metaball_session_from_json(j, path.string());
 }
 

@@ -20,6 +20,9 @@ namespace sb::app {
 
 inline constexpr const char* kMetaballSessionFormat = "sculptbench-metaballs";
 inline constexpr int kMetaballSessionVersion = 1;
+// The largest unit_m a file may give (a model unit of a kilometre: a mesh in metres stays far
+// from overflow whatever the model's own coordinates).
+inline constexpr double kMaxUnitM = 1000.0;
 
 struct MetaballSession {
   modeling::metaballs::FieldModel model;  // the rest pose

@@ -2,17 +2,16 @@
 
 #include <algorithm>
 #include <array>
-
 #include <cmath>
 #include <fstream>
-#include <nlohmann/json.hpp>
 #include <sstream>
 
+#include <glm/gtc/type_ptr.hpp>
+#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
-#include <glm/gtc/type_ptr.hpp>
-
 #include "app/command.h"
+#include "app/json_input.h"
 
 namespace sb::app {
 
@@ -315,13 +314,13 @@ struct ViewFile {
   }
   float number(const json& v, const std::string& field) const {
     if (!v.is_number() || !std::isfinite(v.get<double>())) {
-      fail(field, "found " + v.dump() + "; expected a finite number");
+      fail(field, "found " + json_excerpt(v) + "; expected a finite number");
     }
     return v.get<float>();
   }
   glm::vec3 vec3(const json& v, const std::string& field) const {
     if (!v.is_array() || v.size() != 3) {
-      fail(field, "found " + v.dump() + "; expected [x, y, z]");
+      fail(field, "found " + json_excerpt(v) + "; expected [x, y, z]");
     }
     return {number(v[0], field), number(v[1], field), number(v[2], field)};
   }
@@ -334,16 +333,7 @@ struct ViewFile {
 };
 
 ViewFile load_view_file(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) {
-    throw UsageError(path + ": cannot open the view file");
-  }
-  ViewFile f{path, {}};
-  try {
-    f.j = json::parse(in);
-  } catch (const json::exception& e) {
-    throw UsageError(path + ": not valid JSON (" + std::string(e.what()) + ")");
-  }
+  ViewFile f{path, read_json_file(path, "a view file (sculptbench render --help)")};
   if (!f.j.is_object()) {
     f.fail("(top level)", "expected a JSON object");
   }
@@ -380,7 +370,7 @@ render::StereoViews make_views(const ViewOptions& o, float aspect) {
   if (setup.empty() && file && file->j.contains("setup")) {
     setup = file->j["setup"].is_string() ? file->j["setup"].get<std::string>() : "?";
     if (setup != "workbench" && setup != "hmd" && setup != "monitor") {
-      file->fail("setup", "found " + file->j["setup"].dump() +
+      file->fail("setup", "found " + json_excerpt(file->j["setup"]) +
                               "; expected \"workbench\", \"hmd\" or \"monitor\"");
     }
   }

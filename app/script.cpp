@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "app/json_input.h"
 #include "haptics/sim/hand_postures.h"
 
 namespace sb::app {
@@ -1014,15 +1015,11 @@ Script parse_script(const json& j, const std::string& file) {
 }
 
 Script load_script(const std::string& path) {
-  std::ifstream f(path);
-  if (!f) {
-    throw ScriptError(path + ": cannot open the script file");
-  }
   json j;
   try {
-    j = json::parse(f);
-  } catch (const json::parse_error& e) {
-    throw ScriptError(path + ": not valid JSON: " + e.what());
+    j = read_json_file(path, "a script (docs/scripted-sessions.md)");
+  } catch (const UsageError& e) {
+    throw ScriptError(e.what());
   }
   return parse_script(j, path);
 }

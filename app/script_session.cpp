@@ -7,8 +7,11 @@
 #include <memory>
 #include <optional>
 
+#include <glm/gtc/type_ptr.hpp>
+
 #include "app/calibration_support.h"
 #include "app/device_config.h"
+#include "app/json_input.h"
 #include "app/render_support.h"
 #include "app/script_frames.h"
 #include "app/session_haptics.h"
@@ -21,14 +24,28 @@
 #include "modeling/metaballs/polygonise.h"
 #include "render/glyphs.h"
 
-#include <glm/gtc/type_ptr.hpp>
-
 namespace sb::app {
 namespace fs = std::filesystem;
 using namespace sb::haptics;
 namespace mb = modeling::metaballs;
 
 namespace {
+
+// A CSV field (RFC 4180): quoted, its quotes doubled, when it holds a comma, a quote or a line
+// break (the events' parameters are JSON, full of both).
+std::string csv_field(const std::string& text) {
+  if (text.find_first_of(",\"\r\n") == std::string::npos) {
+    return text;
+  }
+  std::string out = "\"";
+  for (const char c : text) {
+    out += c;
+    if (c == '"') {
+      out += '"';
+    }
+  }
+  return out + "\"";
+}
 
 Eigen::Vector3d vec3_param(const ScriptEvent& e, const char* key, const Eigen::Vector3d& dflt,
                            const std::string& file) {
@@ -37,7 +54,7 @@ Eigen::Vector3d vec3_param(const ScriptEvent& e, const char* key, const Eigen::V
   }
   const auto& v = e.params[key];
   if (!v.is_array() || v.size() != 3 || !v[0].is_number() || !v[1].is_number() || !v[2].is_number()) {
-    throw ScriptError(file + ": event " + e.name + " params." + key + ": " + v.dump() +
+    throw ScriptError(file + ": event " + e.name + " params." + key + ": " + json_excerpt(v) +
                       ": expected an array of 3 numbers (metres)");
   }
   return {v[0].get<double>(), v[1].get<double>(), v[2].get<double>()};
@@ -50,7 +67,7 @@ double num_param(const ScriptEvent& e, const char* key, double dflt, double lo, 
   }
   const auto& v = e.params[key];
   if (!v.is_number() || v.get<double>() < lo || v.get<double>() > hi) {
-    throw ScriptError(file + ": event " + e.name + " params." + key + ": " + v.dump() +
+    throw ScriptError(file + ": event " + e.name + " params." + key + ": " + json_excerpt(v) +
                       ": expected a number within [" + std::to_string(lo) + ", " +
                       std::to_string(hi) + "]");
   }
@@ -68,7 +85,7 @@ int hand_param(const ScriptEvent& e, const std::string& file) {
   if (h == "both") {
     return -1;
   }
-  throw ScriptError(file + ": event " + e.name + " params.hand: " + h.dump() +
+  throw ScriptError(file + ": event " + e.name + " params.hand: " + json_excerpt(h) +
                     ": expected \"left\", \"right\" or \"both\"");
 }
 
@@ -425,11 +442,12 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
             mine = true;
           }
           changed = changed || mine;
-          events_csv += std::to_string(info.start_ns) + "," + e.name + "," +
+          events_csv += std::to_string(info.start_ns) + "," + csv_field(e.name) + "," +
                         (mine ? (e.name.rfind("session.", 0) == 0 ? "session"
-                                  : e.name.rfind("flow.", 0) == 0 ? "flow"
+                                 : e.name.rfind("flow.", 0) == 0  ? "flow"
                                                                   : "haptics")
-                               : "later capability") + ",\"" + e.params.dump() + "\"\n";
+                              : "later capability") +
+                        "," + csv_field(e.params.dump()) + "\n";
           if (!mine) {
             passed.push_back({{"t_s", e.t_s}, {"name", e.name}});
           }

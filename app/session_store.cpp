@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "app/atomic_file.h"
+#include "app/json_input.h"
 #include "modeling/mesh/mesh_io.h"
 
 namespace sb::app {
@@ -40,15 +41,15 @@ bool valid_name(const std::string& name) {
 fs::path member(const fs::path& dir, const fs::path& file, const std::string& field,
                 const json& value) {
   if (!value.is_string()) {
-    bad(file, field, value.dump(), "a file name");
+    bad(file, field, json_excerpt(value), "a file name");
   }
   const std::string name = value.get<std::string>();
   if (name.empty() || name.find('/') != std::string::npos || name == "." || name == "..") {
-    bad(file, field, value.dump(), "a file name inside the session folder");
+    bad(file, field, json_excerpt(value), "a file name inside the session folder");
   }
   const fs::path p = dir / name;
   if (!fs::is_regular_file(p)) {
-    bad(file, field, value.dump(), "an existing file in " + dir.string());
+    bad(file, field, json_excerpt(value), "an existing file in " + dir.string());
   }
   return p;
 }
@@ -125,75 +126,69 @@ std::uint64_t save_session(const SessionDocument& doc, const fs::path& dir) {
 
 SessionDocument load_session(const fs::path& dir) {
   const fs::path file = dir / kSessionFile;
-  std::ifstream in(file);
-  if (!in) {
-    throw std::invalid_argument(file.string() + ": cannot open (no saved session here)");
-  }
-  json j;
-  try {
-    j = json::parse(in);
-  } catch (const json::exception& e) {
-    throw std::invalid_argument(file.string() + ": not valid JSON (" + e.what() + ")");
-  }
+  const json j = read_json_file(file.string(), "a saved session (none is saved here)");
   if (!j.is_object()) {
-    bad(file, "(document)", j.dump().substr(0, 40), "a JSON object");
+    bad(file, "(document)", json_excerpt(j, 40), "a JSON object");
   }
   if (j.value("format", json()) != kSessionFormat) {
-    bad(file, "format", j.value("format", json()).dump(), std::string("\"") + kSessionFormat + "\"");
+    bad(file, "format", json_excerpt(j.value("format", json())),
+        std::string("\"") + kSessionFormat + "\"");
   }
   if (!j.contains("version") || !j["version"].is_number_integer() ||
       j["version"].get<int>() != kSessionVersion) {
-    bad(file, "version", j.value("version", json()).dump(), std::to_string(kSessionVersion));
+    bad(file, "version", json_excerpt(j.value("version", json())), std::to_string(kSessionVersion));
   }
   SessionDocument doc;
   if (!j.contains("time_s") || !j["time_s"].is_number() ||
       !std::isfinite(j["time_s"].get<double>())) {
-    bad(file, "time_s", j.value("time_s", json()).dump(), "a finite number of seconds");
+    bad(file, "time_s", json_excerpt(j.value("time_s", json())), "a finite number of seconds");
   }
   doc.time_s = j["time_s"].get<double>();
   if (j.contains("calibration") && !j["calibration"].is_null()) {
     if (!j["calibration"].is_string()) {
-      bad(file, "calibration", j["calibration"].dump(), "a path or null");
+      bad(file, "calibration", json_excerpt(j["calibration"]), "a path or null");
     }
     doc.calibration_file = j["calibration"].get<std::string>();
   }
   if (j.contains("tools")) {
     if (!j["tools"].is_object()) {
-      bad(file, "tools", j["tools"].dump().substr(0, 40), "an object");
+      bad(file, "tools", json_excerpt(j["tools"], 40), "an object");
     }
     doc.tools = j["tools"];
   }
   if (j.contains("history")) {
     if (!j["history"].is_array()) {
-      bad(file, "history", j["history"].dump().substr(0, 40), "an array of labels");
+      bad(file, "history", json_excerpt(j["history"], 40), "an array of labels");
     }
     for (std::size_t i = 0; i < j["history"].size(); ++i) {
       if (!j["history"][i].is_string()) {
-        bad(file, "history[" + std::to_string(i) + "]", j["history"][i].dump(), "a string");
+        bad(file, "history[" + std::to_string(i) + "]", json_excerpt(j["history"][i]), "a string");
       }
       doc.history.push_back(j["history"][i].get<std::string>());
     }
   }
   if (!j.contains("meshes") || !j["meshes"].is_array()) {
-    bad(file, "meshes", j.value("meshes", json()).dump().substr(0, 40), "an array");
+    bad(file, "meshes", json_excerpt(j.value("meshes", json()), 40), "an array");
   }
   for (std::size_t i = 0; i < j["meshes"].size(); ++i) {
     const json& m = j["meshes"][i];
     const std::string field = "meshes[" + std::to_string(i) + "]";
     if (!m.is_object() || !m.contains("name") || !m["name"].is_string() ||
         !valid_name(m["name"].get<std::string>())) {
-      bad(file, field + ".name", m.is_object() ? m.value("name", json()).dump() : m.dump(),
+      bad(file, field + ".name",
+          m.is_object() ? json_excerpt(m.value("name", json())) : json_excerpt(m),
           "1-64 letters, digits, '_' or '-'");
     }
     const std::string name = m["name"].get<std::string>();
     if (doc.meshes.count(name) != 0) {
-      bad(file, field + ".name", m["name"].dump(), "a name not used before");
+      bad(file, field + ".name", json_excerpt(m["name"]), "a name not used before");
     }
     const fs::path p = member(dir, file, field + ".file", m.value("file", json()));
     try {
       doc.meshes.emplace(name, modeling::read_mesh(p));
     } catch (const std::exception& e) {
-      bad(file, field + ".file", m["file"].dump(), std::string("a readable mesh (") + e.what() + ")");
+      bad(file, field + ".file", json_excerpt(m["file"]),
+          std::string("a readable mesh (") + e.what() + ")");
     }
   }
   if (j.contains("metaballs") && !j["metaballs"].is_null()) {

@@ -14,6 +14,9 @@ using nlohmann::json;
 
 namespace {
 
+// Deepest nesting of arrays and objects a file may have (these need 4).
+constexpr int kMaxDepth = 64;
+
 class Reader {
  public:
   explicit Reader(std::string file) : file_(std::move(file)) {}
@@ -111,14 +114,23 @@ Calibration load_calibration(const fs::path& path) {
   const std::string file = path.string();
   Reader r(file);
   std::ifstream in(path, std::ios::binary);
-  if (!in) {
+  if (!in || fs::is_directory(path)) {
     r.fail("file", "cannot be opened; expected a calibration file written by `sculptbench calibrate`");
   }
   std::stringstream ss;
   ss << in.rdbuf();
   json doc;
+  // Nesting is limited so that copying a value or showing it in a message (both recursive in
+  // nlohmann::json) stays shallow.
+  const auto shallow = [&r](int depth, json::parse_event_t, json&) {
+    if (depth > kMaxDepth) {
+      r.fail("file", "arrays and objects nested deeper than " + std::to_string(kMaxDepth) +
+                         " levels; expected a calibration file");
+    }
+    return true;
+  };
   try {
-    doc = json::parse(ss.str());
+    doc = json::parse(ss.str(), shallow);
   } catch (const json::exception& e) {
     r.fail("file", std::string("not valid JSON (") + e.what() + "); the file is truncated or corrupt");
   }
@@ -266,6 +278,10 @@ void save_calibration(const Calibration& c, const fs::path& path) {
   doc["gravity"] = g;
 
   const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
+  if (std::error_code ec; fs::is_directory(path, ec)) {
+    throw std::invalid_argument(path.string() +
+                                ": is a folder; expected the path of a file to write");
+  }
   std::string tmp_name = ".";
   tmp_name += path.filename().string();
   tmp_name += ".tmp-";
@@ -292,8 +308,9 @@ void save_calibration(const Calibration& c, const fs::path& path) {
   std::error_code ec;
   fs::rename(tmp, path, ec);
   if (ec) {
+    const std::string why = ec.message();  // (before remove() sets ec again)
     fs::remove(tmp, ec);
-    throw std::runtime_error(path.string() + ": rename failed: " + ec.message());
+    throw std::runtime_error(path.string() + ": rename failed: " + why);
   }
 }
 

@@ -19,6 +19,9 @@ using V3 = Eigen::Vector3d;
 
 namespace {
 
+// Deepest nesting of arrays and objects a file may have (these need 4).
+constexpr int kMaxDepth = 64;
+
 static_assert(std::endian::native == std::endian::little,
               "the volume format's raw samples are little-endian floats");
 
@@ -136,12 +139,21 @@ double SampledVolume::bounding_radius_m() const {
 
 SampledVolume load_volume(const fs::path& path) {
   std::ifstream in(path);
-  if (!in) {
+  if (!in || fs::is_directory(path)) {
     throw std::invalid_argument(path.string() + ": cannot open the volume file");
   }
   json j;
+  // Nesting is limited so that copying a value or showing it in a message (both recursive in
+  // nlohmann::json) stays shallow.
+  const auto shallow = [&path](int depth, json::parse_event_t, json&) {
+    if (depth > kMaxDepth) {
+      throw std::invalid_argument(path.string() + ": arrays and objects nested deeper than " +
+                                  std::to_string(kMaxDepth) + " levels; expected a volume file");
+    }
+    return true;
+  };
   try {
-    j = json::parse(in);
+    j = json::parse(in, shallow);
   } catch (const json::exception& e) {
     throw std::invalid_argument(path.string() + ": not valid JSON (" + e.what() + ")");
   }

@@ -167,6 +167,9 @@ void write_mesh(const TriMesh& mesh, const fs::path& path, const MeshWriteOption
   if (!fs::is_directory(dir, ec)) {
     throw std::runtime_error(path.string() + ": folder " + dir.string() + " does not exist");
   }
+  if (fs::is_directory(path, ec)) {
+    throw MeshFileError(path.string() + ": is a folder; expected the path of a mesh file to write");
+  }
   // Same folder (so rename is atomic), same extension (so OpenMesh picks the writer).
   std::string tmp_name = ".";
   tmp_name += path.stem().string();
@@ -192,8 +195,9 @@ void write_mesh(const TriMesh& mesh, const fs::path& path, const MeshWriteOption
   fsync_path(tmp, O_RDONLY);
   fs::rename(tmp, path, ec);
   if (ec) {
+    const std::string why = ec.message();  // (before remove() sets ec again)
     fs::remove(tmp, ec);
-    throw std::runtime_error(path.string() + ": rename of the temporary file failed: " + ec.message());
+    throw std::runtime_error(path.string() + ": rename of the temporary file failed: " + why);
   }
   fsync_path(dir, O_RDONLY | O_DIRECTORY);
 }

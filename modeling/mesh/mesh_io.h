@@ -62,7 +62,8 @@ struct MeshWriteOptions {
   bool vertex_normals = false;
 };
 
-// Atomic write. Throws MeshFileError for an unknown extension, std::runtime_error on I/O failure.
+// Atomic write. Throws MeshFileError for an unknown extension or a folder at path,
+// std::runtime_error on I/O failure.
 void write_mesh(const TriMesh& mesh, const std::filesystem::path& path,
                 const MeshWriteOptions& options = {});
 

@@ -135,6 +135,63 @@ TEST(Cli, EveryBadInputIsExitCodeTwoWithAOneLineReason) {
   EXPECT_FALSE(fs::exists(dir + "/out.obj"));
 }
 
+// The JSON documents a user hands the program, broken in every way a file can be: each is exit
+// code 2 with a one-line reason naming the file, never a crash (a 100000-deep document crashed
+// the message that showed it), a hang, or exit code 1. Also numbers that are not finite on the
+// command line, and a folder where a file is to be written.
+TEST(Cli, BrokenJsonInputsNonFiniteOptionsAndFolderOutputsAreExitCodeTwo) {
+  const std::string dir = fresh_dir("bad_json");
+  auto put = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir + "/" + name, std::ios::binary) << text;
+    return dir + "/" + name;
+  };
+  const std::string deep = put("deep.json", std::string(100000, '[') + std::string(100000, ']'));
+  const std::string huge = put("huge.json", R"({"format": "sculptbench-metaballs", "version": 1,
+      "iso_level": 1e400, "metaballs": [], "metalines": []})");
+  const std::string cut = put("cut.json", R"({"format": "sculptbench-metaballs", "vers)");
+  const std::string empty = put("empty.json", "");
+  fs::create_directories(dir + "/folder.json");
+  const std::string folder = dir + "/folder.json";
+  const std::string missing = dir + "/missing.json";
+  const std::string mesh = dir + "/box.obj";
+  write_mesh(make_icosphere(0.1, 2), mesh);
+  for (const auto& f : {deep, huge, cut, empty, folder, missing}) {
+    for (const auto& args : std::vector<std::vector<std::string>>{
+             {"metaballs", f, "--out", dir + "/m.obj"},
+             {"script", f, "--out", dir + "/s"},
+             {"render", mesh, "--size", "32x24", "--view", f, "--out", dir + "/r.png"},
+             {"devices", "--map", f},
+             {"calibrate", "--procedure", "screen", "--in", f, "--out", dir + "/c.json"},
+             {"flow", mesh, dir + "/f.obj", "--op", "blend", "--volume", f}}) {
+      const auto r = run_sculptbench(args);
+      EXPECT_EQ(r.exit_code, 2) << args[0] << " " << f << ": " << r.err;
+      EXPECT_EQ(line_count(r.err), 1U) << args[0] << " " << f << ": " << r.err;
+      EXPECT_NE(r.err.find(f), std::string::npos) << "reason must name the file: " << r.err;
+    }
+  }
+  for (const auto& args : std::vector<std::vector<std::string>>{
+           {"bench", "--only", "runtime", "--duration", "nan"},
+           {"flow", mesh, dir + "/f.obj", "--op", "grab", "--radius", "nan"},
+           {"flow", mesh, dir + "/f.obj", "--op", "grab", "--mobility", "inf"},
+           {"flow", mesh, dir + "/f.obj", "--op", "grab", "--at", "0,nan,0", "--to", "0,0,1"},
+           {"calibrate", "--procedure", "gravity", "--user-arm-share", "nan", "--out",
+            dir + "/c.json"}}) {
+    const auto r = run_sculptbench(args);
+    EXPECT_EQ(r.exit_code, 2) << args[0] << ": " << r.err;
+    EXPECT_NE(r.err.find("not a finite number"), std::string::npos) << r.err;
+    EXPECT_LT(r.err.size(), 200U) << r.err;  // (CLI11's ranges printed 309 digits)
+  }
+  EXPECT_FALSE(fs::exists(dir + "/c.json"));
+  fs::create_directories(dir + "/folder.obj");
+  for (const auto& args : std::vector<std::vector<std::string>>{
+           {"convert", mesh, dir + "/folder.obj"},
+           {"calibrate", "--procedure", "registration", "--out", folder}}) {
+    const auto r = run_sculptbench(args);
+    EXPECT_EQ(r.exit_code, 2) << args[0] << ": " << r.err;
+    EXPECT_NE(r.err.find("is a folder"), std::string::npos) << r.err;
+  }
+}
+
 TEST(Cli, ConvertPicksFormatsByExtension) {
   const std::string dir = fresh_dir("convert");
   write_mesh(make_icosphere(0.5, 3), dir + "/a.obj");

@@ -1,12 +1,13 @@
 // `sculptbench script`: runs the shipped example scripts, replays a recording bit-exactly, and
 // rejects bad scripts with exit code 2 and a message naming file, field, value and expectation.
-#include <gtest/gtest.h>
-
 #include <filesystem>
 #include <fstream>
-#include <nlohmann/json.hpp>
+#include <iterator>
 #include <set>
 #include <sstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "cli_runner.h"
 
@@ -54,6 +55,42 @@ TEST(ScriptCommand, PressSphereFeelsTheSphereAndRecognisesPostures) {
   EXPECT_TRUE(seen.count("left:two")) << s["postures"].dump();
   ASSERT_EQ(s["events_for_later_capabilities"].size(), 1U);
   EXPECT_EQ(s["events_for_later_capabilities"][0]["name"], "metaballs.add");
+
+  // events.csv is CSV (RFC 4180): every row four fields, the parameters' JSON intact. (Its
+  // quotes were not doubled: a reader split one row into up to 11 fields.)
+  std::ifstream csv(fs::path(out) / "events.csv");
+  const std::string text{std::istreambuf_iterator<char>(csv), std::istreambuf_iterator<char>()};
+  std::vector<std::vector<std::string>> rows(1, std::vector<std::string>(1));
+  bool quoted = false;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (quoted) {
+      if (c == '"' && i + 1 < text.size() && text[i + 1] == '"') {
+        rows.back().back() += '"';
+        ++i;
+      } else if (c == '"') {
+        quoted = false;
+      } else {
+        rows.back().back() += c;
+      }
+    } else if (c == '"') {
+      quoted = true;
+    } else if (c == ',') {
+      rows.back().emplace_back();
+    } else if (c == '\n') {
+      rows.emplace_back(1);
+    } else {
+      rows.back().back() += c;
+    }
+  }
+  EXPECT_FALSE(quoted);
+  rows.pop_back();  // after the last line break
+  ASSERT_GT(rows.size(), 2U);
+  EXPECT_EQ(rows[0], (std::vector<std::string>{"t_ns", "name", "handled_by", "params"}));
+  for (std::size_t i = 1; i < rows.size(); ++i) {
+    ASSERT_EQ(rows[i].size(), 4U) << "row " << i;
+    EXPECT_TRUE(nlohmann::json::parse(rows[i][3]).is_object()) << rows[i][3];
+  }
 }
 
 TEST(ScriptCommand, FaultsScriptTripsAndReArms) {

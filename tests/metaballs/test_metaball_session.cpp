@@ -166,18 +166,26 @@ TEST(MetaballCommand, BadSessionFilesExitWithCode2) {
       {"centre", head + R"("metaballs": [{"centre": [0, 0], "influence": 2}]})",
        "metaballs[0].centre"},
       {"kernel", head + R"("kernel": "gaussian"})", "kernel"},
-      {"parent", head + R"("metaballs": [{"centre": [0, 0, 0], "influence": 2}, {"centre": [1, 0, 0], "influence": 2}],
+      {"parent",
+       head +
+           R"("metaballs": [{"centre": [0, 0, 0], "influence": 2}, {"centre": [1, 0, 0], "influence": 2}],
         "skeleton": {"joints": [{"name": "a", "parent": null, "metaball": 0},
                                 {"name": "b", "parent": "zz", "metaball": 1}]}})",
        "skeleton.joints[1].parent"},
       {"anchor", head + R"("metaballs": [{"centre": [0, 0, 0], "influence": 2}],
         "skeleton": {"joints": [{"name": "a", "parent": null, "metaball": 3}]}})",
        "skeleton.joints[0].metaball = 3"},
-      {"keyjoint", head + R"("metaballs": [{"centre": [0, 0, 0], "influence": 2}, {"centre": [1, 0, 0], "influence": 2}],
+      {"keyjoint",
+       head +
+           R"("metaballs": [{"centre": [0, 0, 0], "influence": 2}, {"centre": [1, 0, 0], "influence": 2}],
         "skeleton": {"joints": [{"name": "a", "parent": null, "metaball": 0},
                                 {"name": "b", "parent": "a", "metaball": 1}]},
         "animation": {"keyframes": [{"time_s": 0, "rotations": {"q": {"axis": [0, 0, 1], "angle_deg": 3}}}]}})",
        "rotations.q"},
+      // Metres per unit past a kilometre: the mesh in metres overflowed to -inf, written as
+      // such with exit code 0.
+      {"unit", head + R"("unit_m": 1e300, "metaballs": [{"centre": [0, 0, 0], "influence": 2}]})",
+       "unit_m = 1e+300"},
   };
   for (const auto& c : cases) {
     const std::string path = dir + "/" + c.name + ".json";

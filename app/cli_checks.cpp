@@ -1,0 +1,81 @@
+#include "app/cli_checks.h"
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+namespace sb::app {
+
+namespace {
+
+std::string shown(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", x);
+  return buf;
+}
+
+// The whole of `text` as a number (strtod's grammar: decimal, hexadecimal, nan, inf).
+bool as_number(const std::string& text, double& x) {
+  if (text.empty()) {
+    return false;
+  }
+  char* end = nullptr;
+  x = std::strtod(text.c_str(), &end);
+  return end == text.c_str() + text.size();
+}
+
+CLI::Validator finite_check(double lo, double hi, const std::string& description) {
+  return CLI::Validator(
+      [lo, hi, description](std::string& input) {
+        double x = 0.0;
+        if (!as_number(input, x) || !std::isfinite(x)) {
+          return input + " is not a finite number; expected " + description;
+        }
+        if (!(x >= lo && x <= hi)) {
+          return input + " is out of range; expected " + description;
+        }
+        return std::string();
+      },
+      description);
+}
+
+}  // namespace
+
+CLI::Validator finite_range(double lo, double hi) {
+  return finite_check(lo, hi, "a number in [" + shown(lo) + ", " + shown(hi) + "]");
+}
+
+CLI::Validator finite_positive() {
+  return finite_check(std::nextafter(0.0, 1.0), HUGE_VAL, "a finite number > 0");
+}
+
+CLI::Validator finite_non_negative() {
+  return finite_check(0.0, HUGE_VAL, "a finite number >= 0");
+}
+
+CLI::Validator no_non_finite_numbers() {
+  return CLI::Validator(
+      [](std::string& input) {
+        std::size_t start = 0;
+        while (start <= input.size()) {
+          const std::size_t end = input.find_first_of(",;:", start);
+          std::string item = input.substr(start, end == std::string::npos ? end : end - start);
+          const auto first = item.find_first_not_of(" \t");
+          const auto last = item.find_last_not_of(" \t");
+          item = first == std::string::npos ? std::string() : item.substr(first, last - first + 1);
+          double x = 0.0;
+          if (as_number(item, x) && !std::isfinite(x)) {
+            return item + " is not a finite number; expected finite numbers";
+          }
+          if (end == std::string::npos) {
+            break;
+          }
+          start = end + 1;
+        }
+        return std::string();
+      },
+      "");
+}
+
+}  // namespace sb::app
