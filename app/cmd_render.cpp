@@ -22,7 +22,7 @@ namespace {
 
 struct RenderOptions {
   std::string mesh;
-  std::string setup = "workbench";
+  std::string setup;  // empty: the view file's, else workbench
   std::string head;
   std::optional<float> ipd;
   std::string size = "1280x720";
@@ -208,9 +208,8 @@ void add_render_command(CLI::App& app, CommandContext ctx) {
   auto* sub = app.add_subcommand("render", "Render a stereo frame of a mesh file to PNG (offscreen)");
   auto o = std::make_shared<RenderOptions>();
   sub->add_option("MESH", o->mesh, "Mesh file (OBJ, PLY, STL, OFF, OM)")->required();
-  sub->add_option("--setup", o->setup, "Stereo set-up")
-      ->check(CLI::IsMember({"workbench", "hmd", "monitor"}))
-      ->capture_default_str();
+  sub->add_option("--setup", o->setup, "Stereo set-up (default: the --view file's, else workbench)")
+      ->check(CLI::IsMember({"workbench", "hmd", "monitor"}));
   sub->add_option("--head", o->head,
                   "Head (workbench, hmd) or camera (monitor) position X,Y,Z in metres "
                   "(default 0,0,0.6)");

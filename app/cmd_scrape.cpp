@@ -22,6 +22,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "app/cli_checks.h"
 #include "app/command.h"
 #include "modeling/flow/curvature.h"
 #include "modeling/flow/mutation.h"
@@ -505,6 +506,7 @@ void add_scrape_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("--rake", o->rake_file, "Rake template file (sculptbench.rake JSON)");
   sub->add_option("--width", o->width_m, "Straight or arc blade width (m)")->capture_default_str();
   sub->add_option("--sagitta", o->sagitta_m, "Arc blade: depth of the curve (m); 0: straight")
+      ->check(finite_non_negative())
       ->capture_default_str();
   sub->add_option("--up", o->up, "Direction the blade plate rises (X,Y,Z)")->capture_default_str();
   sub->add_option("--max-edge", o->max_edge_m,

@@ -86,6 +86,19 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
+    // A word where a command should be is named, with the commands there are (CLI11 only says
+    // that one is required).
+    const auto rest = app.remaining();
+    if (app.get_subcommands().empty() && !rest.empty() && !rest.front().empty() &&
+        rest.front()[0] != '-') {
+      std::string names;
+      for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; })) {
+        names += (names.empty() ? "" : ", ") + sub->get_name();
+      }
+      std::fprintf(stderr, "sculptbench: usage error: unknown command '%s'; expected one of %s\n",
+                   rest.front().c_str(), names.c_str());
+      return 2;
+    }
     std::fprintf(stderr, "sculptbench: usage error: %s (see --help)\n", e.what());
     return 2;
   }

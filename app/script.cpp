@@ -715,6 +715,13 @@ std::vector<FrameSpec> parse_frames(const Ctx& c, const json& arr, double durati
       std::snprintf(buf, sizeof buf, "frame_%02zu", i);
       spec.name = buf;
     }
+    // Two frames of one name would write one file, the second over the first.
+    for (const auto& earlier : frames) {
+      if (earlier.name == spec.name) {
+        c.fail(p + ".name", f.contains("name") ? f["name"] : json(spec.name),
+               "a name no other frame has (each frame is written to NAME.png)");
+      }
+    }
     frames.push_back(spec);
   }
   return frames;
@@ -915,6 +922,29 @@ Script parse_script(const json& j, const std::string& file) {
       e.params = arr[i].value("params", json::object());
       if (!e.params.is_object()) {
         c.fail(p + ".params", e.params, "an object");
+      }
+      // The haptics capability's events and their parameters (app/script_session.cpp,
+      // apply_event): a misspelt one would silently be its default, or pass as a later
+      // capability's event.
+      if (e.name.rfind("haptics.", 0) == 0) {
+        const std::string pp = p + ".params";
+        if (e.name == "haptics.sphere") {
+          c.only(e.params, pp,
+                 {"center_m", "radius_m", "stiffness_n_per_m", "damping_n_s_per_m", "max_force_n",
+                  "static_friction", "dynamic_friction", "finger_pull_n"});
+        } else if (e.name == "haptics.attractor") {
+          c.only(e.params, pp,
+                 {"hand", "target_m", "stiffness_n_per_m", "capture_radius_m", "max_force_n"});
+        } else if (e.name == "haptics.arm") {
+          c.only(e.params, pp, {"hand"});
+        } else if (e.name == "haptics.clear") {
+          if (!e.params.empty()) {
+            c.fail(pp, e.params, "no parameters (haptics.clear takes none)");
+          }
+        } else {
+          c.fail(p + ".name", name,
+                 "one of haptics.sphere, haptics.attractor, haptics.arm, haptics.clear");
+        }
       }
       if (!s.events.empty() && e.t_s < s.events.back().t_s) {
         c.fail(p + ".t_s", arr[i]["t_s"], "events in time order");

@@ -51,6 +51,10 @@ TEST(Cli, BadUsageIsExitCodeTwoWithOneLine) {
     EXPECT_EQ(r.exit_code, 2) << (args.empty() ? "" : args[0]) << ": " << r.err;
     EXPECT_EQ(line_count(r.err), 1U) << r.err;
   }
+  const auto unknown = run_sculptbench({"frobnicate"});
+  EXPECT_NE(unknown.err.find("unknown command 'frobnicate'; expected one of demo"),
+            std::string::npos)
+      << unknown.err;
 }
 
 TEST(Cli, MeshInfoKnownAnswers) {

@@ -154,9 +154,12 @@ TEST(ScriptCommand, BadScriptsExitTwoNamingFileFieldValueAndExpectation) {
     std::string needle;
   };
   const Case cases[] = {
-      {R"({"format":"sculptbench-script","version":3,"duration_s":1})", ".version: 3: expected 1 or 2"},
-      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"sketch":{}})", ".sketch: {}: expected no sketch tool in version 1"},
-      {R"({"format":"sculptbench-script","version":2,"duration_s":1,"sketch":{"resolution":4}})", ".sketch.resolution: 4: expected an integer"},
+      {R"({"format":"sculptbench-script","version":3,"duration_s":1})",
+       ".version: 3: expected 1 or 2"},
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"sketch":{}})",
+       ".sketch: {}: expected no sketch tool in version 1"},
+      {R"({"format":"sculptbench-script","version":2,"duration_s":1,"sketch":{"resolution":4}})",
+       ".sketch.resolution: 4: expected an integer"},
       {R"({"format":"other","version":1,"duration_s":1})", ".format: \"other\": expected"},
       {R"({"format":"sculptbench-script","version":1})", ".duration_s"},
       {R"({"format":"sculptbench-script","version":1,"duration_s":1,"hands":{"right":[{"t_s":0,"posture":"fisst"}]}})",
@@ -167,13 +170,22 @@ TEST(ScriptCommand, BadScriptsExitTwoNamingFileFieldValueAndExpectation) {
        ".hands.left[0].glove_rad.index_pop"},
       {R"({"format":"sculptbench-script","version":1,"duration_s":1,"faults":[{"t_s":0,"device":"right.wrist","kind":"gremlin","duration_s":1}]})",
        ".faults[0].kind: \"gremlin\""},
-      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"extra":1})", ".extra: 1: expected one of the known fields"},
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"extra":1})",
+       ".extra: 1: expected one of the known fields"},
       {R"({"format":"sculptbench-script","version":1,"duration_s":1,"events":[{"t_s":0,"name":"haptics.sphere","params":{"radius_m":-1}}]})",
        "params.radius_m: -1"},
       {R"({"format":"sculptbench-script","version":1,"duration_s":1,"events":[{"t_s":0,"name":"haptics.arm","params":{"hand":3}}]})",
        "params.hand: 3: expected \"left\", \"right\" or \"both\""},
       {R"({"format":"sculptbench-script","version":1,"duration_s":1,"events":[{"t_s":0,"name":"haptics.attractor","params":{"hand":null}}]})",
        "params.hand: null"},
+      // A misspelt parameter (it was the default, silently) and a misspelt event (it passed as
+      // a later capability's).
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"events":[{"t_s":0,"name":"haptics.sphere","params":{"stiffnes_n_per_m":900}}]})",
+       ".events[0].params.stiffnes_n_per_m: 900: expected one of the known fields"},
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"events":[{"t_s":0,"name":"haptics.spere"}]})",
+       ".events[0].name: \"haptics.spere\": expected one of haptics.sphere"},
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"events":[{"t_s":0,"name":"haptics.clear","params":{"all":true}}]})",
+       ".events[0].params"},
       {R"({not json)", "not valid JSON"},
   };
   int i = 0;

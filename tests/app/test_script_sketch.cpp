@@ -176,6 +176,13 @@ TEST(ScriptSketch, BadFramesAndSketchKernelsAreRefusedNamingTheField) {
        ".frames[0].size"},
       {R"({"version": 2, )" + base + R"("frames": [{"t_s": 0.5, "name": "../x"}]})",
        ".frames[0].name"},
+      // One name twice: the second frame would overwrite the first's file.
+      {R"({"version": 2, )" + base +
+           R"("frames": [{"t_s": 0.2, "name": "a"}, {"t_s": 0.5, "name": "a"}]})",
+       ".frames[1].name"},
+      {R"({"version": 2, )" + base +
+           R"("frames": [{"t_s": 0.2, "name": "frame_01"}, {"t_s": 0.5}]})",
+       ".frames[1].name"},
       {R"({"version": 2, )" + base + R"("sketch": {"kernel": "gauss"}})", ".sketch.kernel"},
       {R"({"version": 2, )" + base + R"("sketch": {"support_radius": 2}})",
        ".sketch.support_radius"},

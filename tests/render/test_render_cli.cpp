@@ -107,6 +107,34 @@ TEST(RenderCli, ViewFileDescribesAHorizontalTable) {
                                   "--vk-validation"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_GT(load(out).lit(0, 128), 50);
+
+  // The file's set-up is the one used when --setup is not given (it was ignored for the default
+  // workbench: a monitor file rendered as no file at all, its fields never read).
+  const fs::path monitor = fs::path(dir) / "monitor.json";
+  std::ofstream(monitor) << R"({"format": "sculptbench-view", "version": 1, "setup": "monitor",
+    "head": {"position": [0.0, 0.0, 0.9]},
+    "monitor": {"target": [0, 0, 0], "vertical_fov_rad": 0.5, "convergence_m": 0.9}})";
+  const auto render = [&](const std::vector<std::string>& extra, const fs::path& png) {
+    std::vector<std::string> args = {"render", mesh.string(), "--size",
+                                     "96x64",  "--out",       png.string()};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const auto rr = run_sculptbench(args);
+    EXPECT_EQ(rr.exit_code, 0) << rr.err;
+    return load(png).rgba;
+  };
+  const auto from_file = render({"--view", monitor.string()}, fs::path(dir) / "m1.png");
+  const auto from_both =
+      render({"--view", monitor.string(), "--setup", "monitor"}, fs::path(dir) / "m2.png");
+  const auto no_file = render({}, fs::path(dir) / "m3.png");
+  ASSERT_FALSE(from_file.empty());
+  EXPECT_EQ(from_file, from_both);
+  EXPECT_NE(from_file, no_file);
+  std::ofstream(monitor) << R"({"format": "sculptbench-view", "version": 1, "setup": "monitor",
+    "monitor": {"target": [0, 0, 0], "up": [0, 0, 0]}})";
+  const auto zero_up = run_sculptbench({"render", mesh.string(), "--view", monitor.string(),
+                                        "--out", (fs::path(dir) / "m4.png").string()});
+  EXPECT_EQ(zero_up.exit_code, 2) << zero_up.err;
+  EXPECT_NE(zero_up.err.find("up"), std::string::npos) << zero_up.err;
 }
 
 TEST(RenderCli, BadArgumentsExitWithCodeTwoAndOneLineReason) {
