@@ -84,6 +84,12 @@ void run_step(const std::string& name, std::vector<std::string> args, const fs::
 
 int run_demo(const DemoOptions& o, const GlobalOptions& global) {
   std::error_code ec;
+  // Before any step: every step after the first would fail on it.
+  if (!o.calibration.empty() && !fs::is_regular_file(o.calibration, ec)) {
+    throw UsageError("--calibration " + o.calibration +
+                     ": no such file; expected a calibration file made by `sculptbench "
+                     "calibrate` (without --calibration the demo makes one)");
+  }
   fs::create_directories(fs::path(o.out) / "reports", ec);
   if (ec) {
     throw UsageError("--out " + o.out + ": cannot create the folder: " + ec.message());

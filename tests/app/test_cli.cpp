@@ -186,6 +186,10 @@ TEST(Cli, BrokenJsonInputsNonFiniteOptionsAndFolderOutputsAreExitCodeTwo) {
     EXPECT_LT(r.err.size(), 200U) << r.err;  // (CLI11's ranges printed 309 digits)
   }
   EXPECT_FALSE(fs::exists(dir + "/c.json"));
+  const auto demo = run_sculptbench({"demo", "--out", dir + "/demo", "--calibration", missing});
+  EXPECT_EQ(demo.exit_code, 2) << demo.err;  // before any step (each would fail on it)
+  EXPECT_NE(demo.err.find(missing), std::string::npos) << demo.err;
+  EXPECT_FALSE(fs::exists(dir + "/demo/reports/calibrate.json"));
   fs::create_directories(dir + "/folder.obj");
   for (const auto& args : std::vector<std::vector<std::string>>{
            {"convert", mesh, dir + "/folder.obj"},
