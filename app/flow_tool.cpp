@@ -510,6 +510,11 @@ void FlowTool::finish() {
 nlohmann::json FlowTool::write_outputs(const std::filesystem::path& dir) const {
   modeling::TriMesh compact = mesh_;
   compact.garbage_collection();
+  if (compact.n_faces() == 0) {
+    // (A cut that takes the whole surface away, say: written as it is, never silently.)
+    spdlog::warn("flow: the surface has no faces left; {} is an empty mesh",
+                 (dir / "flow_mesh.ply").string());
+  }
   modeling::write_mesh(compact, dir / "flow_mesh.ply", {.binary = true});
   const auto info = modeling::compute_mesh_info(compact);
   nlohmann::json j;
