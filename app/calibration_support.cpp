@@ -1,11 +1,8 @@
 #include "app/calibration_support.h"
 
-#include <filesystem>
-#include <system_error>
-
 #include <spdlog/spdlog.h>
 
-#include "app/command.h"
+#include "app/json_input.h"
 
 namespace sb::app {
 
@@ -19,14 +16,10 @@ AppliedCalibration load_calibration_for(const std::string& path,
     out.warnings.push_back(
         "no calibration given (--calibration FILE, made by `sculptbench calibrate`): using the "
         "workstation's nominal tracker frames and no gravity compensation");
-  } else if (std::error_code ec; !std::filesystem::is_regular_file(path, ec)) {
+  } else {
     // Named but not there (a typo, a folder): an error, not a session run without the gravity
     // compensation the user asked for.
-    throw UsageError(
-        path + (std::filesystem::is_directory(path, ec) ? ": is a folder" : ": no such file") +
-        "; expected a calibration file made by `sculptbench calibrate` (without "
-        "--calibration the nominal tracker frames are used)");
-  } else {
+    require_input_file(path, kCalibrationExpected);
     calibration::Calibration c = calibration::load_calibration(path);  // throws on a corrupt file
     const auto mismatches = calibration::check_devices(c, attached);
     if (!mismatches.empty()) {

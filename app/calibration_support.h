@@ -21,6 +21,11 @@
 
 namespace sb::app {
 
+// What a --calibration that is not there should have been (for its error message).
+inline constexpr const char* kCalibrationExpected =
+    "a calibration file made by `sculptbench calibrate` (without --calibration the nominal "
+    "tracker frames are used)";
+
 struct AppliedCalibration {
   std::optional<calibration::Calibration> calibration;  // empty: not used
   std::unique_ptr<calibration::GravityCompensation> compensation;
@@ -28,6 +33,7 @@ struct AppliedCalibration {
   std::string source;  // the file, or "" when none was used
 };
 
+// Throws UsageError when path names no regular file (require_input_file).
 // path may be empty (no calibration): that is warned about unless nominal_wanted says the
 // nominal frames are meant (a script authored for the workstation as mounted, the live mode on
 // the simulated workstation). Warnings are also logged.

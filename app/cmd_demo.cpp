@@ -34,9 +34,11 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "app/calibration_support.h"
 #include "app/cli_checks.h"
 #include "app/command.h"
 #include "app/demo_stereo.h"
+#include "app/json_input.h"
 #include "app/mesh_report.h"
 #include "modeling/mesh/mesh_io.h"
 #include "modeling/mesh/primitives.h"
@@ -85,10 +87,8 @@ void run_step(const std::string& name, std::vector<std::string> args, const fs::
 int run_demo(const DemoOptions& o, const GlobalOptions& global) {
   std::error_code ec;
   // Before any step: every step after the first would fail on it.
-  if (!o.calibration.empty() && !fs::is_regular_file(o.calibration, ec)) {
-    throw UsageError("--calibration " + o.calibration +
-                     ": no such file; expected a calibration file made by `sculptbench "
-                     "calibrate` (without --calibration the demo makes one)");
+  if (!o.calibration.empty()) {
+    require_input_file(o.calibration, kCalibrationExpected);
   }
   fs::create_directories(fs::path(o.out) / "reports", ec);
   if (ec) {

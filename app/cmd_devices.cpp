@@ -2,7 +2,6 @@
 // devices (hidapi), serial ports (libserialport), the simulated workstation (always there, the
 // default without hardware) with every device's capabilities, and HID device maps given with
 // --map (docs/hid-device-map.md), validated, with whether their device is attached.
-#include <fstream>
 #include <iostream>
 #include <memory>
 

@@ -1,10 +1,8 @@
 #include "app/device_config.h"
 
 #include <cmath>
-#include <fstream>
 #include <numbers>
 #include <random>
-#include <sstream>
 
 #include <nlohmann/json.hpp>
 

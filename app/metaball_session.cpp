@@ -1,9 +1,7 @@
 #include "app/metaball_session.h"
 
 #include <cmath>
-#include <fstream>
 #include <numbers>
-#include <sstream>
 #include <stdexcept>
 
 #include "app/atomic_file.h"

@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 
 #include "app/json_input.h"
 #include "haptics/sim/hand_postures.h"
