@@ -25,22 +25,26 @@ void write_file_atomically(const std::filesystem::path& path, std::string_view t
                              std::strerror(errno) + ")");
   }
   std::size_t done = 0;
-  bool ok = true;
+  int failed = 0;  // errno of the first failing call
   while (done < text.size()) {
     const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
     if (n < 0) {
       if (errno == EINTR) continue;
-      ok = false;
+      failed = errno;
       break;
     }
     done += static_cast<std::size_t>(n);
   }
-  ok = ok && ::fsync(fd) == 0;
-  ok = (::close(fd) == 0) && ok;
+  if (failed == 0 && ::fsync(fd) != 0) {
+    failed = errno;
+  }
+  if (::close(fd) != 0 && failed == 0) {
+    failed = errno;
+  }
   std::error_code ec;
-  if (!ok) {
+  if (failed != 0) {
     std::filesystem::remove(tmp, ec);
-    throw std::runtime_error(tmp.string() + ": write failed");
+    throw std::runtime_error(tmp.string() + ": write failed (" + std::strerror(failed) + ")");
   }
   std::filesystem::rename(tmp, path, ec);
   if (ec) {
@@ -48,6 +52,18 @@ void write_file_atomically(const std::filesystem::path& path, std::string_view t
     std::filesystem::remove(tmp, ec);
     throw std::runtime_error(path.string() +
                              ": cannot rename the temporary file into place: " + why);
+  }
+  sync_folder(dir);
+}
+
+void sync_folder(const std::filesystem::path& dir) {
+  // The rename is durable once the folder's entry is on disk (a power cut could otherwise bring
+  // back the old entry after the caller removed the files it named). Best effort: a folder that
+  // cannot be opened or synced (some file systems refuse) leaves the rename as the kernel has it.
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {
+    ::fsync(dfd);
+    ::close(dfd);
   }
 }
 

@@ -3,6 +3,7 @@
 #include <random>
 #include <stdexcept>
 
+#include "app/editor_operation.h"
 #include "modeling/mesh/mesh_info.h"
 #include "modeling/mesh/mesh_io.h"
 #include "modeling/mesh/primitives.h"
@@ -10,7 +11,9 @@
 namespace sb::app {
 
 ClayStrokes::ClayStrokes(const ClaySpec& spec, std::string tool) : tool_(std::move(tool)) {
-  if (spec.mesh_path.empty()) {
+  if (spec.mesh) {
+    mesh_ = *spec.mesh;
+  } else if (spec.mesh_path.empty()) {
     if (!((spec.box_max_m - spec.box_min_m).array() > 0.0).all() || spec.box_cells < 1 ||
         !(spec.roughness_m >= 0.0)) {
       throw std::invalid_argument(
@@ -68,17 +71,15 @@ void ClayStrokes::end_stroke() {
   idle_updates_ = 0;
   ++strokes_;
   if (history_ != nullptr) {
-    history_->record(make_operation(
-        tool_ + ": stroke " + std::to_string(strokes_),
-        [this] {
-          editor_->redo();
-          if (on_change_) on_change_();
-        },
-        [this] {
-          editor_->undo();
-          if (on_change_) on_change_();
-        }));
+    history_->record(
+        editor_operation(tool_ + ": stroke " + std::to_string(strokes_), *editor_, on_change_));
   }
+}
+
+void ClayStrokes::set_history(History* history, std::function<void()> on_change) {
+  history_ = history;
+  on_change_ = std::move(on_change);
+  follow_history(*editor_, history);
 }
 
 void ClayStrokes::finish() {

@@ -19,6 +19,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include <Eigen/Core>
@@ -37,6 +38,7 @@ struct ClaySpec {
   double roughness_m = 0.0;   // top face of the box only
   std::uint64_t seed = 1;     // of the roughness
   std::string mesh_path;      // non-empty: the clay is this mesh file instead of the box
+  std::optional<modeling::TriMesh> mesh;  // set: the clay is this mesh (a recovered session)
 };
 
 inline constexpr int kStrokeEndUpdates = 6;  // 0.1 s at 60 Hz
@@ -58,10 +60,8 @@ class ClayStrokes {
   // Ends an open stroke (records it).
   void finish();
 
-  void set_history(History* history, std::function<void()> on_change) {
-    history_ = history;
-    on_change_ = std::move(on_change);
-  }
+  // The history every stroke is recorded in (null: none); the editor then keeps what it limits.
+  void set_history(History* history, std::function<void()> on_change);
 
   // Writes the clay (a compact copy: the editor keeps deleted elements) as a binary PLY and
   // returns its report: faces, closed, manifold, genus, volume, removed volume, strokes.

@@ -35,8 +35,8 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
   auto* recover = sub->add_flag("--recover", o->live.recover,
                                 "Load the session folder's session before starting");
   sub->add_flag("--new", o->fresh,
-                "--tool sketch: start a new session in a folder that holds a saved one (the first "
-                "save replaces it)")
+                "Start a new session in a folder that holds a saved one (the first save replaces "
+                "it)")
       ->excludes(recover);
   sub->add_option("--exit-after", o->live.exit_after_s,
                   "Stop after this many seconds of session time (0: until Esc)")
@@ -77,8 +77,7 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
       throw UsageError("run --session " + o->session_dir +
                        ": is a file, not a folder; expected a session folder (made if missing)");
     }
-    if (o->live.tool == "sketch" && !o->live.recover && !o->fresh &&
-        std::filesystem::exists(dir / "session.json", ec)) {
+    if (!o->live.recover && !o->fresh && std::filesystem::exists(dir / "session.json", ec)) {
       throw UsageError("run --session " + o->session_dir +
                        ": holds a saved session (session.json); expected --recover to go on with "
                        "it, --new to start over (the first save replaces it), or another folder");

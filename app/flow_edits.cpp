@@ -3,6 +3,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "app/editor_operation.h"
 #include "app/flow_tool.h"
 #include "modeling/flow/cut_paste.h"
 #include "modeling/mesh/mesh_info.h"
@@ -23,7 +24,7 @@ const char* flow_edit_name(FlowEdit::Kind kind) {
 
 nlohmann::json FlowTool::apply_edit(const FlowEdit& edit) {
   finish();  // what the current tool was doing becomes an operation first
-  const std::size_t changes_before = editor_->undo_depth();
+  const std::uint64_t commits_before = editor_->commits();
   nlohmann::json report;
   report["edit"] = flow_edit_name(edit.kind);
   switch (edit.kind) {
@@ -65,14 +66,13 @@ nlohmann::json FlowTool::apply_edit(const FlowEdit& edit) {
       break;
     }
   }
-  const bool changed = editor_->undo_depth() != changes_before;
+  const bool changed = editor_->commits() != commits_before;
   if (changed) {
     ++edits_;
     const std::string label = std::string("flow: ") + flow_edit_name(edit.kind) + " " +
                               std::to_string(edits_);
     if (history_ != nullptr) {
-      history_->record(make_operation(label, [this] { editor_->redo(); },
-                                      [this] { editor_->undo(); }));
+      history_->record(editor_operation(label, *editor_));
     }
     report["operation"] = label;
   }

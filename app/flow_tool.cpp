@@ -7,6 +7,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "app/editor_operation.h"
 #include "modeling/flow/merge.h"
 #include "modeling/mesh/closest_point.h"
 #include "modeling/mesh/mesh_info.h"
@@ -89,7 +90,10 @@ FlowTool::FlowTool(const FlowToolSpec& spec) : spec_(spec) {
         "max_steps_per_update >= 1 and max_operation_steps >= 1 expected");
   }
   flow::validate(spec_.grab);
-  if (spec_.mesh_path.empty()) {
+  if (spec_.mesh) {
+    mesh_ = *spec_.mesh;
+    spec_.mesh.reset();  // (the spec is kept; the tool's mesh_ is the model from here on)
+  } else if (spec_.mesh_path.empty()) {
     if (!(spec_.sphere_radius_m > 0.0) || spec_.sphere_subdivisions < 0 ||
         spec_.sphere_subdivisions > 7) {
       throw std::invalid_argument("flow tool: sphere radius > 0 and 0..7 subdivisions expected");
@@ -110,6 +114,11 @@ FlowTool::FlowTool(const FlowToolSpec& spec) : spec_(spec) {
 }
 
 FlowTool::~FlowTool() = default;
+
+void FlowTool::set_history(History* history) {
+  history_ = history;
+  follow_history(*editor_, history);
+}
 
 void FlowTool::set_tool(const FlowToolChoice& choice) {
   FlowToolChoice c = choice;
@@ -170,8 +179,7 @@ void FlowTool::release() {
   ++counts_[kind_index(FlowToolKind::kGrab)];
   const std::string label = "flow: grab " + std::to_string(grabs_);
   if (history_ != nullptr) {
-    history_->record(make_operation(label, [this] { editor_->redo(); },
-                                    [this] { editor_->undo(); }));
+    history_->record(editor_operation(label, *editor_));
   }
 }
 
@@ -299,8 +307,7 @@ void FlowTool::advance_run(bool to_rest) {
       std::string("flow: ") + flow_tool_name(r.kind) + " " + std::to_string(counts_[k]);
   run_.reset();
   if (history_ != nullptr) {
-    history_->record(make_operation(label, [this] { editor_->redo(); },
-                                    [this] { editor_->undo(); }));
+    history_->record(editor_operation(label, *editor_));
   }
 }
 

@@ -108,6 +108,7 @@ struct FlowToolSpec {
   double sphere_radius_m = 0.08;
   int sphere_subdivisions = 4;
   std::string mesh_path;
+  std::optional<modeling::TriMesh> mesh;  // set: the model is this mesh (a recovered session)
   int hand = haptics::kRightHand;
   modeling::flow::GrabParams grab;
   double grab_distance_m = 0.02;  // a fist this close to the surface grabs it
@@ -177,7 +178,8 @@ class FlowTool {
   std::shared_ptr<const FlowSnapshot> snapshot() const { return snapshot_; }
   const modeling::TriMesh& mesh() const { return mesh_; }
   int hand() const { return spec_.hand; }
-  void set_history(History* history) { history_ = history; }
+  // The history every operation is recorded in (null: none); the editor then keeps what it limits.
+  void set_history(History* history);
   // From now on every vertex and face the tool's edits write is appended to *log (the editor's
   // touch log, modeling/flow/mutation.h), so that a view can take only those; nullptr stops.
   void set_touch_log(modeling::flow::MeshEditor::TouchLog* log);

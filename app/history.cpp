@@ -9,29 +9,40 @@ namespace {
 class FunctionOperation final : public Operation {
  public:
   FunctionOperation(std::string label, std::function<void()> redo, std::function<void()> undo,
-                    std::size_t bytes)
-      : label_(std::move(label)), redo_(std::move(redo)), undo_(std::move(undo)), bytes_(bytes) {}
+                    std::size_t bytes, std::function<void()> forget)
+      : label_(std::move(label)),
+        redo_(std::move(redo)),
+        undo_(std::move(undo)),
+        forget_(std::move(forget)),
+        bytes_(bytes) {}
   const std::string& label() const override { return label_; }
   void redo() override { redo_(); }
   void undo() override { undo_(); }
   std::size_t bytes() const override { return bytes_; }
+  void forget() override {
+    if (forget_) {
+      forget_();
+    }
+  }
 
  private:
   std::string label_;
   std::function<void()> redo_;
   std::function<void()> undo_;
+  std::function<void()> forget_;
   std::size_t bytes_;
 };
 
 }  // namespace
 
 std::unique_ptr<Operation> make_operation(std::string label, std::function<void()> redo,
-                                          std::function<void()> undo, std::size_t bytes) {
+                                          std::function<void()> undo, std::size_t bytes,
+                                          std::function<void()> forget) {
   if (!redo || !undo) {
     throw std::invalid_argument("history: operation '" + label + "' needs both redo and undo");
   }
   return std::make_unique<FunctionOperation>(std::move(label), std::move(redo), std::move(undo),
-                                             bytes);
+                                             bytes, std::move(forget));
 }
 
 History::History(HistoryLimits limits) : limits_(limits) {
@@ -111,6 +122,7 @@ void History::enforce_limits() {
   while (done_.size() > 1 &&
          (done_.size() > limits_.max_operations || bytes_ > limits_.max_bytes)) {
     bytes_ -= done_.front()->bytes();
+    done_.front()->forget();
     done_.pop_front();
     ++dropped_;
   }

@@ -4,8 +4,9 @@
 //
 // Tools in modeling/ expose what an operation needs (the flow mutation layer's exact undo, or a
 // value to snapshot); app/ wraps that in an Operation and records it. The two kinds used so far:
-//   - make_operation(label, redo, undo): the tool keeps its own exact change record (for example
-//     MeshEditor::undo/redo for the flow and scraping tools);
+//   - make_operation(label, redo, undo, bytes, forget): the tool keeps its own exact change record
+//     (for example MeshEditor::undo/redo for the flow and scraping tools: editor_operation below,
+//     the history then the only limit on what can be undone);
 //   - make_snapshot_operation(label, target, before): a small document (a metaball session) whose
 //     value before and after is kept.
 //
@@ -33,12 +34,17 @@ class Operation {
   virtual void redo() = 0;
   // Returns the document to its state before the operation.
   virtual void undo() = 0;
-  // Memory the operation holds (for the history's budget), bytes.
+  // Memory the operation holds (for the history's budget), bytes; the same for its lifetime.
   virtual std::size_t bytes() const { return 0; }
+  // Called when the history drops the operation for its limits (it will never be undone): a
+  // tool whose own change log holds the undo data frees it there.
+  virtual void forget() {}
 };
 
+// forget as in Operation::forget (empty: nothing to free).
 std::unique_ptr<Operation> make_operation(std::string label, std::function<void()> redo,
-                                          std::function<void()> undo, std::size_t bytes = 0);
+                                          std::function<void()> undo, std::size_t bytes = 0,
+                                          std::function<void()> forget = {});
 
 // An operation over a copyable value: `target` already holds the new value; undo puts `before`
 // back, redo the new value again. bytes is sizeof(T) twice unless given.

@@ -205,6 +205,104 @@ class LiveFrames {
   int fb_h_ = 1;
 };
 
+// The session document of a live run and its saving (DESIGN.md, "Sessions and history"). What
+// --recover loaded (nothing for a new session) is kept whole and written back with the tool's
+// own parts replaced, the history's labels after the recovered ones, the clock going on from the
+// saved time. Autosaves come at the interval when the history changed, S saves at once, the exit
+// always saves. A failed autosave or S is a warning (the folder keeps the last good save) tried
+// again an interval later; a failed exit save is a runtime failure. The folder is locked for the
+// run: a second session in it is refused.
+class LiveSaver {
+ public:
+  // The tool's parts of the document (its model, its settings) written into doc.
+  using Fill = std::function<void(SessionDocument& doc)>;
+
+  explicit LiveSaver(const LiveOptions& options)
+      : dir_(options.session_dir),
+        lock_(lock(options.session_dir)),
+        autosaver_(options.session_dir, options.autosave_s) {
+    if (options.recover) {
+      try {
+        loaded_ = load_session(dir_);
+      } catch (const std::invalid_argument& e) {
+        throw UsageError(std::string("--recover: ") + e.what());
+      }
+      recovered_ = true;
+    }
+  }
+
+  const SessionDocument& loaded() const { return loaded_; }
+  bool recovered() const { return recovered_; }
+  void set_fill(Fill fill) { fill_ = std::move(fill); }
+  // The recovered document is what the folder holds: nothing to autosave until it changes.
+  void started(const History& history) {
+    if (recovered_) {
+      autosaver_.mark_saved(history.revision(), 0.0);
+    }
+  }
+
+  void tick(double session_s, const History& history) {
+    if (autosaver_.due(session_s, history.revision())) {
+      report(autosaver_.tick(session_s, history.revision(), document(session_s, history)),
+             "autosaved", session_s);
+    }
+  }
+  bool save_now(double session_s, const History& history) {
+    return report(autosaver_.save_now(session_s, history.revision(), document(session_s, history)),
+                  "saved", session_s);
+  }
+  void finish(double session_s, const History& history) {
+    try {
+      save_session(document(session_s, history), dir_);
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error("run: the save on exit failed (" + std::string(e.what()) + "); " +
+                               dir_.string() + " holds the last save that succeeded");
+    }
+    ++saves_;
+  }
+  int saves() const { return saves_ + autosaver_.saves(); }
+
+ private:
+  static SessionLock lock(const std::filesystem::path& dir) {
+    try {
+      return SessionLock(dir);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--session ") + e.what());
+    }
+  }
+  SessionDocument document(double session_s, const History& history) const {
+    SessionDocument doc = loaded_;
+    doc.time_s = loaded_.time_s + session_s;
+    const std::vector<std::string> labels = history.labels();
+    doc.history.insert(doc.history.end(), labels.begin(), labels.end());
+    if (fill_) {
+      fill_(doc);
+    }
+    return doc;
+  }
+  bool report(bool saved, const char* what, double session_s) {
+    if (saved) {
+      spdlog::info("run: {} {} at {:.1f} s", what, dir_.string(), session_s);
+    } else if (autosaver_.failures() != failures_seen_) {
+      failures_seen_ = autosaver_.failures();
+      spdlog::warn(
+          "run: saving into {} failed ({}); the folder keeps the last good save, the "
+          "session goes on and saves again later",
+          dir_.string(), autosaver_.last_error());
+    }
+    return saved;
+  }
+
+  std::filesystem::path dir_;
+  SessionLock lock_;
+  Autosaver autosaver_;
+  SessionDocument loaded_;
+  bool recovered_ = false;
+  Fill fill_;
+  int saves_ = 0;
+  int failures_seen_ = 0;
+};
+
 // The keys every live tool shares: Z / Y undo and redo (undo_redo(true) undoes), S saves now,
 // Esc quits (quit set). Returns whether key was one of them.
 template <class UndoRedo, class Save>
@@ -213,7 +311,6 @@ bool shared_key(int key, UndoRedo&& undo_redo, Save&& save, LiveResult& result, 
     undo_redo(key == 'Z');
   } else if (key == 'S') {
     save();
-    ++result.saves;
   } else if (key == render::kKeyEscape) {
     quit = true;
     result.exit_reason = "escape";
@@ -245,15 +342,6 @@ class ScenePublisher {
   bool requested_ = false;
   std::int64_t last_ns_ = -kPeriodNs;
 };
-
-void create_session_dir(const LiveOptions& options) {
-  std::error_code ec;
-  std::filesystem::create_directories(options.session_dir, ec);
-  if (ec) {
-    throw UsageError("--session " + options.session_dir.string() + ": cannot create it: " +
-                     ec.message());
-  }
-}
 
 // At the end of a session: the history's depths into the result, then the history emptied
 // (its operations point at the tool).
@@ -339,10 +427,22 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
   rs.removal.min_edge_m = 0.0016;
   rs.removal.max_substep_m = 0.002;
   rs.geometry_rate_hz = 30.0;
+  LiveSaver saver(options);
+  if (const auto it = saver.loaded().meshes.find(kLiveClayMesh);
+      it != saver.loaded().meshes.end()) {
+    rs.clay.mesh = it->second;  // go on scraping the recovered clay
+  }
   RakeTool tool(rs);
   History history;
   tool.set_history(&history);
-  create_session_dir(options);
+  saver.set_fill([&](SessionDocument& doc) {
+    modeling::TriMesh compact = tool.mesh();
+    compact.garbage_collection();
+    doc.meshes[kLiveClayMesh] = std::move(compact);
+    doc.tools["rake"] = {{"material", std::string(rs.force.material.name)},
+                         {"width_m", rs.rake.width_m()}};
+  });
+  saver.started(history);
 
   SceneSpec spec;
   ScenePublisher publisher(scenes);
@@ -384,6 +484,10 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
   std::optional<std::pair<double, double>> last_cursor;
   LiveFrames frames(window, options, hook, result);
   auto write_clay = [&] { return tool.write_outputs(options.session_dir); };
+  auto save_now = [&] {
+    write_clay();
+    saver.save_now(frames.session_s(), history);
+  };
   auto undo_redo = [&](bool undo) {
     tool.finish();  // an open stroke becomes an operation first
     undo ? history.undo() : history.redo();
@@ -402,7 +506,7 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
       if (key == 'Q' || key == 'E') {
         tilt += key == 'Q' ? kLiveRakeTiltStepM : -kLiveRakeTiltStepM;
       } else {
-        shared_key(key, undo_redo, write_clay, result, quit);
+        shared_key(key, undo_redo, save_now, result, quit);
       }
     }
     if (quit) {
@@ -419,6 +523,7 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
     height_y = std::clamp(height_y + in.scroll * kLiveRakeHeightStepM, -0.08, 0.12);
     place_hands();
     frames.advance(runner, tick);
+    saver.tick(frames.session_s(), history);
 
     // The frame: the clay (converted again only when it changed), the rake where the hands hold
     // it, and the overlay.
@@ -457,7 +562,8 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
 
   tool.finish();
   const nlohmann::json clay_report = write_clay();
-  ++result.saves;
+  saver.finish(frames.session_s(), history);
+  result.saves = saver.saves();
   result.session_s = frames.session_s();
   result.rake_strokes = static_cast<int>(history.undo_depth() + history.redo_depth());
   result.removed_m3 = clay_report.value("removed_m3", 0.0);
@@ -485,6 +591,16 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
   if (!fs.mesh_path.empty() && !std::filesystem::is_regular_file(options.mesh_path)) {
     throw UsageError("--mesh " + fs.mesh_path + ": no such file, expected a mesh (OBJ, PLY, STL, OFF, OM)");
   }
+  LiveSaver saver(options);
+  if (const auto it = saver.loaded().meshes.find(kLiveFlowMesh);
+      it != saver.loaded().meshes.end()) {
+    if (!fs.mesh_path.empty()) {
+      throw UsageError("--mesh " + fs.mesh_path +
+                       " with --recover: the recovered session already "
+                       "holds the surface; expected one or the other");
+    }
+    fs.mesh = it->second;  // go on editing the recovered surface
+  }
   std::optional<FlowTool> made;
   try {
     made.emplace(fs);
@@ -494,7 +610,13 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
   FlowTool& tool = *made;
   History history;
   tool.set_history(&history);
-  create_session_dir(options);
+  saver.set_fill([&](SessionDocument& doc) {
+    modeling::TriMesh compact = tool.mesh();
+    compact.garbage_collection();
+    doc.meshes[kLiveFlowMesh] = std::move(compact);
+    doc.tools["flow"] = {{"hand", haptics::hand_name(tool.hand())}};
+  });
+  saver.started(history);
 
   SceneSpec spec;
   spec.flow = tool.snapshot();
@@ -564,6 +686,10 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
   std::optional<std::pair<double, double>> last_cursor;
   LiveFrames frames(window, options, hook, result);
   auto write_surface = [&] { return tool.write_outputs(options.session_dir); };
+  auto save_now = [&] {
+    write_surface();
+    saver.save_now(frames.session_s(), history);
+  };
   auto undo_redo = [&](bool undo) {
     tool.finish();  // an engaged grab, a stroke or a primitive becomes an operation first
     undo ? history.undo() : history.redo();
@@ -590,7 +716,7 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
                           kLiveFlowMinSizeM, kLiveFlowMaxSizeM);
         choose(kind);
       } else {
-        shared_key(key, undo_redo, write_surface, result, quit);
+        shared_key(key, undo_redo, save_now, result, quit);
       }
     }
     if (quit) {
@@ -603,6 +729,7 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
     }
     move_in_view_plane(in, frames.fb_w(), frames.fb_h(), last_cursor, target);
     frames.advance(runner, tick);
+    saver.tick(frames.session_s(), history);
 
     // The frame: the surface (what the edits since the last frame wrote, undo and redo
     // included), both hands, the overlay.
@@ -654,7 +781,8 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
   tool.set_touch_log(nullptr);
   tool.finish();
   write_surface();
-  ++result.saves;
+  saver.finish(frames.session_s(), history);
+  result.saves = saver.saves();
   result.session_s = frames.session_s();
   result.flow_operations = static_cast<int>(history.undo_depth() + history.redo_depth());
   result.state = "flow";
@@ -685,19 +813,13 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
   if (options.tool != "sketch") {
     throw UsageError("--tool " + options.tool + ": expected sketch, rake or flow");
   }
-  std::optional<MetaballSession> recovered;
-  if (options.recover) {
-    SessionDocument doc;
-    try {
-      doc = load_session(options.session_dir);
-    } catch (const std::invalid_argument& e) {
-      throw UsageError(std::string("--recover: ") + e.what());
-    }
-    if (!doc.metaballs) {
-      throw UsageError("--recover: " + (options.session_dir / "session.json").string() +
-                       ": metaballs = null, expected a metaball session to recover");
-    }
-    recovered = std::move(doc.metaballs);
+  LiveSaver saver(options);
+  std::optional<MetaballSession> recovered = saver.loaded().metaballs;
+  if (saver.recovered() && !recovered) {
+    spdlog::info(
+        "run: {} holds no metaball model; sketching starts with none (the rest of the "
+        "session is kept)",
+        options.session_dir.string());
   }
 
   // The simulated workstation and the haptic loop, on the virtual clock the frames step.
@@ -708,25 +830,21 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
   SessionObserver& observer = rig.observer;
   LoopRunner& runner = rig.runner;
 
-  // The document: the sketch tool's session, its one history, the autosaver.
+  // The document: the sketch tool's session, its one history, the saver.
   SketchTool tool(spec_for(recovered));
   if (recovered) {
     tool.restore(*recovered);
   }
   History history;
   tool.set_history(&history);
-  Autosaver autosaver(options.session_dir, options.autosave_s);
   LiveResult result;
-  auto document = [&](double session_s) {
-    SessionDocument doc;
+  saver.set_fill([&](SessionDocument& doc) {
     doc.metaballs = tool.session();
-    doc.time_s = session_s;
-    doc.history = history.labels();
     doc.tools["sketch"] = {{"unit_m", tool.session().unit_m},
                            {"iso_level", tool.session().model.iso_level},
                            {"resolution", tool.session().resolution}};
-    return doc;
-  };
+  });
+  saver.started(history);
 
   SceneSpec spec;
   sketch::SketchInput sketch_in;
@@ -769,7 +887,7 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
   };
 
   auto undo_redo = [&](bool undo) { undo ? history.undo() : history.redo(); };
-  auto save_now = [&] { save_session(document(frames.session_s()), options.session_dir); };
+  auto save_now = [&] { saver.save_now(frames.session_s(), history); };
 
   for (;;) {
     const std::optional<render::WindowInput> input = frames.begin();
@@ -805,9 +923,7 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
       rate_since = now;
     }
 
-    if (autosaver.tick(session_s, history.revision(), document(session_s))) {
-      spdlog::info("run: autosaved {} at {:.1f} s", options.session_dir.string(), session_s);
-    }
+    saver.tick(session_s, history);
 
     // The frame.
     if (tool.model_revision() != drawn_revision) {
@@ -841,8 +957,8 @@ LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
   }
 
   const double session_s = frames.session_s();
-  autosaver.flush(history.revision(), document(session_s));
-  result.saves += autosaver.saves();
+  saver.finish(session_s, history);
+  result.saves = saver.saves();
   close_history(tool, history, result);
   result.session_s = session_s;
   result.metaballs = tool.session().model.balls.size();

@@ -25,9 +25,14 @@
 // allocates). The cost: the loop's ticks are bunched per frame in wall time, which a simulated
 // device cannot feel; real hardware would use the threaded runtime instead.
 //
-// Sessions: every autosave_s seconds of session time, when the history changed, and on exit the
-// session (its metaball document) is saved atomically into session_dir; with recover, that
-// folder's session is loaded first.
+// Sessions (every tool): every autosave_s seconds of session time, when the history changed, on
+// S and on exit the session document is saved atomically into session_dir (app/session_store.h):
+// the sketch's metaball session, the rake's clay (mesh kLiveClayMesh), the flow tool's surface
+// (mesh kLiveFlowMesh), each with its settings under "tools". With recover, that folder's
+// session is loaded first and the tool goes on from its part; everything else the document holds
+// (the other tools' models and settings, the calibration, the history's labels, the clock) is
+// written back as it was. The folder is locked while the session runs; an autosave that fails is
+// a warning and is tried again at the next interval.
 #pragma once
 
 #include <cstdint>
@@ -57,6 +62,8 @@ inline constexpr double kLiveStartZM = 0.15;
 // kLiveRakeTiltStepM per press), Z / Y undo and redo strokes, S writes the clay now, Esc quits.
 // The clay is written to <session>/rake_mesh.ply on exit.
 inline constexpr double kLiveRakeReachXM = 0.3;
+inline constexpr const char* kLiveClayMesh = "clay";     // the rake's clay in the session
+inline constexpr const char* kLiveFlowMesh = "surface";  // the flow tool's surface
 inline constexpr double kLiveRakeFarZM = -0.12;
 inline constexpr double kLiveRakeNearZM = 0.2;
 inline constexpr double kLiveRakeHeightStepM = 0.002;

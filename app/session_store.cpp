@@ -1,9 +1,16 @@
 #include "app/session_store.h"
 
+#include <cerrno>
 #include <cmath>
-#include <fstream>
+#include <cstring>
+#include <limits>
 #include <set>
 #include <stdexcept>
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/file.h>
+#include <unistd.h>
 
 #include "app/atomic_file.h"
 #include "app/json_input.h"
@@ -54,20 +61,73 @@ fs::path member(const fs::path& dir, const fs::path& file, const std::string& fi
   return p;
 }
 
-std::uint64_t current_generation(const fs::path& dir) {
-  std::ifstream in(dir / kSessionFile);
-  if (!in) {
-    return 0;
+// What the folder's current session.json says: its generation (0 when there is none, or it
+// cannot be read) and the files it names (the only files a save may remove later).
+struct SavedState {
+  std::uint64_t generation = 0;
+  std::set<std::string> files;
+};
+
+SavedState saved_state(const fs::path& dir) {
+  SavedState st;
+  std::error_code ec;
+  if (!fs::is_regular_file(dir / kSessionFile, ec)) {
+    return st;
   }
   try {
-    const json j = json::parse(in);
-    if (j.is_object() && j.contains("generation") && j["generation"].is_number_unsigned()) {
-      return j["generation"].get<std::uint64_t>();
+    const json j = read_json_file((dir / kSessionFile).string(), "the saved session");
+    if (!j.is_object()) {
+      return st;
     }
-  } catch (const json::exception&) {
-    // An unreadable session is replaced by the new one.
+    if (j.contains("generation") && j["generation"].is_number_unsigned()) {
+      st.generation = j["generation"].get<std::uint64_t>();
+    }
+    const auto add = [&](const json& v) {
+      if (v.is_string()) {
+        const std::string name = v.get<std::string>();
+        if (!name.empty() && name.find('/') == std::string::npos && name != "." && name != ".." &&
+            name != kSessionFile) {
+          st.files.insert(name);
+        }
+      }
+    };
+    if (j.contains("metaballs")) {
+      add(j["metaballs"]);
+    }
+    if (j.contains("meshes") && j["meshes"].is_array()) {
+      for (const json& m : j["meshes"]) {
+        if (m.is_object() && m.contains("file")) {
+          add(m["file"]);
+        }
+      }
+    }
+  } catch (const std::exception&) {
+    // An unreadable session is replaced by the new one; it names nothing to remove.
   }
-  return 0;
+  return st;
+}
+
+// A temporary file that an atomic write of this process, or of one that has ended, left in the
+// folder (".NAME.tmp-PID" or ".STEM.tmp-PID.EXT"): another live process's is left alone.
+bool stale_temporary(const std::string& name) {
+  const std::size_t at = name.find(".tmp-");
+  if (!name.starts_with(".") || at == std::string::npos) {
+    return false;
+  }
+  std::size_t end = at + 5;
+  long long pid = 0;
+  while (end < name.size() && name[end] >= '0' && name[end] <= '9' && pid < (1LL << 40)) {
+    pid = 10 * pid + (name[end] - '0');
+    ++end;
+  }
+  if (end == at + 5 || (end < name.size() && name[end] != '.')) {
+    return false;
+  }
+  if (pid == ::getpid()) {
+    return true;
+  }
+  return pid > 0 && pid <= std::numeric_limits<pid_t>::max() &&
+         ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH;
 }
 
 }  // namespace
@@ -84,7 +144,8 @@ std::uint64_t save_session(const SessionDocument& doc, const fs::path& dir) {
   if (ec || !fs::is_directory(dir)) {
     throw std::runtime_error(dir.string() + ": cannot create the session folder");
   }
-  const std::uint64_t gen = current_generation(dir) + 1;
+  const SavedState before = saved_state(dir);
+  const std::uint64_t gen = before.generation + 1;
   const std::string g = std::to_string(gen);
   json j;
   j["format"] = kSessionFormat;
@@ -112,15 +173,17 @@ std::uint64_t save_session(const SessionDocument& doc, const fs::path& dir) {
     j["metaballs"] = nullptr;
   }
   write_file_atomically(dir / kSessionFile, j.dump(2) + "\n");
-  // Only now are the older generation's files unreferenced.
+  // Only now are the older generation's files unreferenced. Only those (the files the previous
+  // session.json named) and stale temporaries are removed: whatever else the folder holds is
+  // the user's.
   for (const auto& entry : fs::directory_iterator(dir, ec)) {
     const std::string name = entry.path().filename().string();
-    const bool temporary = name.starts_with(".") && name.find(".tmp-") != std::string::npos;
-    const bool ours = temporary || name.ends_with(".om") || name.ends_with(".json");
+    const bool ours = before.files.count(name) != 0 || stale_temporary(name);
     if (ours && keep.count(name) == 0 && entry.is_regular_file()) {
       fs::remove(entry.path(), ec);
     }
   }
+  sync_folder(dir);
   return gen;
 }
 
@@ -204,15 +267,31 @@ Autosaver::Autosaver(fs::path dir, double interval_s) : dir_(std::move(dir)), in
   }
 }
 
-bool Autosaver::tick(double now_s, std::uint64_t revision, const SessionDocument& doc) {
-  if (saved_revision_ == revision || now_s - last_save_s_ < interval_s_) {
+bool Autosaver::try_save(double now_s, std::uint64_t revision, const SessionDocument& doc) {
+  last_save_s_ = now_s;  // a failure is tried again an interval later, not every frame
+  try {
+    save_session(doc, dir_);
+  } catch (const std::runtime_error& e) {
+    ++failures_;
+    last_error_ = e.what();
     return false;
   }
-  save_session(doc, dir_);
   saved_revision_ = revision;
-  last_save_s_ = now_s;
   ++saves_;
   return true;
+}
+
+void Autosaver::mark_saved(std::uint64_t revision, double now_s) {
+  saved_revision_ = revision;
+  last_save_s_ = now_s;
+}
+
+bool Autosaver::tick(double now_s, std::uint64_t revision, const SessionDocument& doc) {
+  return due(now_s, revision) && try_save(now_s, revision, doc);
+}
+
+bool Autosaver::save_now(double now_s, std::uint64_t revision, const SessionDocument& doc) {
+  return try_save(now_s, revision, doc);
 }
 
 bool Autosaver::flush(std::uint64_t revision, const SessionDocument& doc) {
@@ -223,6 +302,49 @@ bool Autosaver::flush(std::uint64_t revision, const SessionDocument& doc) {
   saved_revision_ = revision;
   ++saves_;
   return true;
+}
+
+namespace {
+constexpr const char* kLockFile = ".sculptbench-lock";
+}  // namespace
+
+SessionLock::SessionLock(const fs::path& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec || !fs::is_directory(dir)) {
+    throw std::runtime_error(dir.string() + ": cannot create the session folder");
+  }
+  const fs::path file = dir / kLockFile;
+  fd_ = ::open(file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd_ < 0) {
+    throw std::runtime_error(file.string() + ": cannot create the session's lock file (" +
+                             std::strerror(errno) + ")");
+  }
+  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+    const int why = errno;
+    char text[32] = {};
+    const ssize_t n = ::pread(fd_, text, sizeof text - 1, 0);
+    ::close(fd_);
+    fd_ = -1;
+    if (why == EWOULDBLOCK) {
+      const std::string pid = n > 0 ? std::string(text, static_cast<std::size_t>(n)) : "?";
+      throw std::invalid_argument(dir.string() +
+                                  ": in use by another sculptbench session (process " + pid +
+                                  "); expected a folder no other session is working in");
+    }
+    throw std::runtime_error(file.string() + ": cannot lock the session folder (" +
+                             std::strerror(why) + ")");
+  }
+  const std::string pid = std::to_string(::getpid());
+  if (::ftruncate(fd_, 0) == 0) {
+    [[maybe_unused]] const ssize_t w = ::pwrite(fd_, pid.data(), pid.size(), 0);
+  }
+}
+
+SessionLock::~SessionLock() {
+  if (fd_ >= 0) {
+    ::close(fd_);  // releases the flock
+  }
 }
 
 }  // namespace sb::app

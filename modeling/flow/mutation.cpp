@@ -309,9 +309,35 @@ void MeshEditor::commit_change() {
   }
   undo_.push_back(std::move(open_));
   redo_.clear();
+  ++commits_;
   if (undo_.size() > params_.max_history) {
     undo_.erase(undo_.begin());
   }
+}
+
+void MeshEditor::set_max_history(std::size_t n) {
+  params_.max_history = n;
+  if (undo_.size() > n) {
+    undo_.erase(undo_.begin(), undo_.begin() + static_cast<std::ptrdiff_t>(undo_.size() - n));
+  }
+}
+
+std::size_t MeshEditor::last_change_bytes() const {
+  if (undo_.empty()) {
+    return 0;
+  }
+  const Change& c = *undo_.back();
+  return sizeof(Change) + c.label.capacity() + c.v.capacity() * sizeof(VRec) + c.vextra.capacity() +
+         c.h.capacity() * sizeof(HRec) + c.e.capacity() * sizeof(ERec) +
+         c.f.capacity() * sizeof(FRec);
+}
+
+bool MeshEditor::drop_oldest_change() {
+  if (undo_.empty()) {
+    return false;
+  }
+  undo_.erase(undo_.begin());
+  return true;
 }
 
 void MeshEditor::abort_change() {

@@ -239,6 +239,16 @@ class MeshEditor {
   std::size_t undo_depth() const { return undo_.size(); }
   std::size_t redo_depth() const { return redo_.size(); }
   const std::string& undo_label() const;
+  // Committed changes since construction (a change made, whatever the log's depth limit kept).
+  std::uint64_t commits() const { return commits_; }
+  // Sets EditorParams::max_history (dropping the oldest committed changes beyond it now). An
+  // editor whose changes an app History records takes no limit of its own: the history's limits
+  // decide, and drop_oldest_change follows them.
+  void set_max_history(std::size_t n);
+  // Memory the newest committed change holds, bytes (0 when there is none).
+  std::size_t last_change_bytes() const;
+  // Forgets the oldest committed change (it can no longer be undone); false when there is none.
+  bool drop_oldest_change();
 
   // Compacts deleted elements (handles change), rebuilds the index and active list, clears the
   // history. Throws std::logic_error inside a change.
@@ -294,6 +304,7 @@ class MeshEditor {
   std::unique_ptr<Change> open_;
   std::vector<std::unique_ptr<Change>> undo_;
   std::vector<std::unique_ptr<Change>> redo_;
+  std::uint64_t commits_ = 0;
   std::uint32_t stamp_ = 0;  // id of the open change; element stamps equal to it are recorded
   std::vector<std::uint32_t> vstamp_, hstamp_, estamp_, fstamp_;
 

@@ -1,9 +1,9 @@
 // The session's one history: undo and redo in order across tools, the redo branch dropped by a
 // new operation, limits, and the flow mutation layer's exact undo driven through it.
-#include "app/history.h"
-
 #include <gtest/gtest.h>
 
+#include "app/editor_operation.h"
+#include "app/history.h"
 #include "modeling/flow/mutation.h"
 #include "modeling/mesh/primitives.h"
 
@@ -123,6 +123,56 @@ TEST(History, FlowMeshChangesUndoExactlyThroughTheHistory) {
   for (auto v : mesh.vertices()) {
     EXPECT_EQ(mesh.point(v), after_one.point(v));
   }
+}
+
+// An editor that follows the history keeps every change the history can still undo: 70 changes
+// (beyond the editor's own default depth of 64) all undo, back to the original mesh. Before, the
+// six oldest undos did nothing while the history counted them done. The history's limits drop
+// the editor's oldest changes with its own, and each operation's bytes are the change's.
+TEST(History, AnEditorFollowingTheHistoryUndoesAllItHoldsAndForgetsWhatItDrops) {
+  modeling::TriMesh mesh = modeling::make_icosphere(1.0, 2);
+  const modeling::TriMesh original = mesh;
+  modeling::flow::MeshEditor editor(mesh);
+  HistoryLimits limits;
+  limits.max_operations = 80;
+  History h(limits);
+  follow_history(editor, &h);
+  auto edit = [&](int i) {
+    editor.begin_change("push");
+    for (auto v : mesh.vertices()) {
+      if (mesh.point(v)[2] > 0.5) {
+        const auto q = mesh.point(v);
+        editor.move_vertex(v, Eigen::Vector3d(q[0], q[1], q[2] + 0.001 * (i + 1)));
+      }
+    }
+    editor.commit_change();
+    h.record(editor_operation("push " + std::to_string(i), editor));
+  };
+  for (int i = 0; i < 70; ++i) {
+    edit(i);
+  }
+  EXPECT_EQ(editor.undo_depth(), 70U);
+  EXPECT_GT(h.bytes(), 70 * sizeof(Eigen::Vector3d));  // the changes' memory is counted
+  int undone = 0;
+  while (h.undo()) {
+    ++undone;
+  }
+  EXPECT_EQ(undone, 70);
+  for (auto v : mesh.vertices()) {
+    ASSERT_EQ(mesh.point(v), original.point(v));
+  }
+  // Redo them all, then ten more: the history drops its ten oldest, the editor its ten oldest.
+  while (h.redo()) {
+  }
+  for (int i = 70; i < 90; ++i) {
+    edit(i);
+  }
+  EXPECT_EQ(h.undo_depth(), 80U);
+  EXPECT_EQ(editor.undo_depth(), 80U);
+  EXPECT_EQ(h.dropped(), 10U);
+  // Without a history the editor has its own limit again.
+  follow_history(editor, nullptr);
+  EXPECT_EQ(editor.undo_depth(), modeling::flow::EditorParams{}.max_history);
 }
 
 }  // namespace

@@ -188,16 +188,17 @@ TEST_F(LiveRun, InjectedInputSketchesABallAndUndoesIt) {
 
 // --tool rake: the mouse pulls the rake held in both hands through the clay buck; Z undoes the
 // stroke and the clay written on exit is the untouched buck again.
-LiveResult scrape_live(const std::string& dir, bool undo) {
+LiveResult scrape_live_in(const fs::path& session, bool undo, double autosave_s = 30.0) {
   render::WindowOptions wo;
   wo.width = 320;
   wo.height = 200;
   render::StereoWindow window(wo);
   LiveOptions o;
   o.tool = "rake";
-  o.session_dir = fresh_dir(dir) + "/session";
+  o.session_dir = session;
   o.frame_s = 0.02;
   o.exit_after_s = 3.0;
+  o.autosave_s = autosave_s;
   return run_live(window, o, [&](render::StereoWindow& w, int frame, double) {
     const double h = w.framebuffer_height();
     if (frame == 1) w.inject_cursor(0.5 * w.framebuffer_width(), 0.0);  // far end, above the clay
@@ -209,6 +210,9 @@ LiveResult scrape_live(const std::string& dir, bool undo) {
     if (frame == 105) w.inject_scroll(30);  // lift it out
     if (undo && frame == 140) w.inject_key('Z');
   });
+}
+LiveResult scrape_live(const std::string& dir, bool undo) {
+  return scrape_live_in(fresh_dir(dir) + "/session", undo);
 }
 
 TEST_F(LiveRun, TheRakeScrapesTheClayAndUndoTakesTheStrokeBack) {
@@ -261,34 +265,53 @@ struct FlowLive {
   double max_z_m = 0.0;
   std::size_t vertices = 0;
 };
-FlowLive pull_live(const std::string& dir, bool undo) {
+FlowLive read_flow_output(const fs::path& session) {
+  FlowLive out;
+  const modeling::TriMesh m = modeling::read_mesh(session / "flow_mesh.ply");
+  out.vertices = m.n_vertices();
+  for (const auto v : m.vertices()) {
+    out.max_z_m = std::max(out.max_z_m, static_cast<double>(m.point(v)[2]));
+  }
+  return out;
+}
+FlowLive pull_live_in(const fs::path& session, bool undo, double autosave_s = 30.0,
+                      const LiveFrameHook& also = {}) {
   render::WindowOptions wo;
   wo.width = 320;
   wo.height = 200;
   render::StereoWindow window(wo);
   LiveOptions o;
   o.tool = "flow";
-  o.session_dir = fresh_dir(dir) + "/session";
+  o.session_dir = session;
   o.frame_s = 0.02;
   o.exit_after_s = 4.0;
-  FlowLive out;
-  out.result = run_live(window, o, [&](render::StereoWindow& w, int frame, double) {
+  o.autosave_s = autosave_s;
+  LiveResult result;
+  result = run_live(window, o, [&](render::StereoWindow& w, int frame, double t) {
+    if (also)
+      also(w, frame, t);
     // In front of the sphere's centre (x 0, y 0.05), then 8 wheel steps in: z 0.15 -> 0.07, on
     // the surface (z 0.08) as the hand's tracker is seen on the nominal frames (about 7 mm
     // nearer the user than its target).
-    if (frame == 1) w.inject_cursor(0.5 * w.framebuffer_width(), 0.375 * w.framebuffer_height());
-    if (frame == 2) w.inject_scroll(-8);
-    if (frame == 40) w.inject_button(0, true);
-    if (frame >= 70 && frame < 120 && frame % 10 == 0) w.inject_scroll(1);  // pull 5 cm
-    if (frame == 160) w.inject_button(0, false);
-    if (undo && frame == 180) w.inject_key('Z');
+    if (frame == 1)
+      w.inject_cursor(0.5 * w.framebuffer_width(), 0.375 * w.framebuffer_height());
+    if (frame == 2)
+      w.inject_scroll(-8);
+    if (frame == 40)
+      w.inject_button(0, true);
+    if (frame >= 70 && frame < 120 && frame % 10 == 0)
+      w.inject_scroll(1);  // pull 5 cm
+    if (frame == 160)
+      w.inject_button(0, false);
+    if (undo && frame == 180)
+      w.inject_key('Z');
   });
-  const modeling::TriMesh m = modeling::read_mesh(o.session_dir / "flow_mesh.ply");
-  out.vertices = m.n_vertices();
-  for (const auto v : m.vertices()) {
-    out.max_z_m = std::max(out.max_z_m, static_cast<double>(m.point(v)[2]));
-  }
+  FlowLive out = read_flow_output(session);
+  out.result = result;
   return out;
+}
+FlowLive pull_live(const std::string& dir, bool undo) {
+  return pull_live_in(fresh_dir(dir) + "/session", undo);
 }
 
 TEST_F(LiveRun, TheFlowGrabPullsTheSurfaceAndUndoTakesItBack) {
@@ -368,6 +391,124 @@ TEST_F(LiveRun, EveryToolSavesOnSAndQuitsOnEscape) {
     EXPECT_LT(r.session_s, 1.0);
     EXPECT_GE(r.saves, 2);  // S, and the save on exit
   }
+}
+
+// The rake and the flow tool keep their model in the session as the sketch does: autosaved
+// while the session runs (a crash loses at most an interval), saved on exit, and --recover goes
+// on from it. (They used to write only their output file at exit and ignore --recover: the
+// saved surface was replaced by a fresh sphere.)
+TEST_F(LiveRun, RakeAndFlowSessionsAutosaveAndRecoverGoesOnFromTheirModel) {
+  const fs::path flow_dir = fresh_dir("run_flow_recover") + "/session";
+  bool autosaved_pull = false;
+  const FlowLive pulled =
+      pull_live_in(flow_dir, false, 0.5, [&](render::StereoWindow&, int frame, double) {
+        if (frame == 199) {  // 0.76 s after the grab ended, before the save on exit
+          const SessionDocument doc = load_session(flow_dir);
+          if (doc.meshes.count(kLiveFlowMesh) != 0) {
+            double z = 0.0;
+            const modeling::TriMesh& m = doc.meshes.at(kLiveFlowMesh);
+            for (const auto v : m.vertices())
+              z = std::max(z, static_cast<double>(m.point(v)[2]));
+            autosaved_pull = z > 0.09;
+          }
+        }
+      });
+  EXPECT_TRUE(autosaved_pull);
+  ASSERT_EQ(pulled.result.flow_operations, 1);
+  render::WindowOptions wo;
+  wo.width = 320;
+  wo.height = 200;
+  {
+    render::StereoWindow window(wo);
+    LiveOptions o;
+    o.tool = "flow";
+    o.session_dir = flow_dir;
+    o.recover = true;
+    o.frame_s = 0.02;
+    o.exit_after_s = 0.2;
+    run_live(window, o);
+  }
+  const FlowLive again = read_flow_output(flow_dir);
+  EXPECT_EQ(again.vertices, pulled.vertices);
+  EXPECT_EQ(again.max_z_m, pulled.max_z_m);
+  const SessionDocument flow_doc = load_session(flow_dir);
+  EXPECT_NEAR(flow_doc.time_s, 4.2, 1e-9);  // the clock goes on
+  ASSERT_FALSE(flow_doc.history.empty());
+  EXPECT_EQ(flow_doc.history.front(), "flow: grab 1");
+
+  const fs::path rake_dir = fresh_dir("run_rake_recover") + "/session";
+  const LiveResult scraped = scrape_live_in(rake_dir, false);
+  ASSERT_GT(scraped.removed_m3, 1e-6);
+  const auto volume = [](const modeling::TriMesh& m) {
+    return modeling::compute_mesh_info(m).volume.value_or(0.0);
+  };
+  const double scraped_volume = volume(load_session(rake_dir).meshes.at(kLiveClayMesh));
+  {
+    render::StereoWindow window(wo);
+    LiveOptions o;
+    o.tool = "rake";
+    o.session_dir = rake_dir;
+    o.recover = true;
+    o.frame_s = 0.02;
+    o.exit_after_s = 0.2;
+    const LiveResult r = run_live(window, o);
+    EXPECT_NEAR(r.removed_m3, 0.0, 1e-12);  // nothing scraped in this run
+  }
+  EXPECT_NEAR(volume(modeling::read_mesh(rake_dir / "rake_mesh.ply")), scraped_volume, 1e-9);
+  EXPECT_NEAR(volume(load_session(rake_dir).meshes.at(kLiveClayMesh)), scraped_volume, 1e-15);
+}
+
+// --recover keeps the whole document: the sketch writes back its metaballs with everything else
+// the session held (a clay mesh, the calibration, other tools' settings, the history's labels,
+// the clock). It used to keep only the metaballs, and its first save removed the clay's file.
+TEST_F(LiveRun, RecoverKeepsWhatTheSessionHeldBesideTheSketch) {
+  const fs::path dir = fresh_dir("run_recover_all") + "/session";
+  SessionDocument doc;
+  doc.metaballs.emplace();
+  doc.metaballs->model.balls.push_back({Eigen::Vector3d(0.0, 0.0, 4.0), 2.0});
+  doc.meshes.emplace("clay", modeling::make_icosphere(0.1, 1));
+  doc.calibration_file = "calibration.json";
+  doc.tools = {{"rake", {{"material", "medium_oil_clay"}}}};
+  doc.history = {"rake: stroke 1", "rake: stroke 2"};
+  doc.time_s = 42.0;
+  save_session(doc, dir);
+  render::WindowOptions wo;
+  wo.width = 320;
+  wo.height = 200;
+  render::StereoWindow window(wo);
+  LiveOptions o;
+  o.session_dir = dir;
+  o.recover = true;
+  o.frame_s = 0.02;
+  o.exit_after_s = 0.2;
+  o.autosave_s = 0.05;
+  const LiveResult r = run_live(window, o);
+  EXPECT_EQ(r.metaballs, 1U);
+  EXPECT_EQ(r.saves, 1);  // unchanged: only the save on exit
+  const SessionDocument back = load_session(dir);
+  ASSERT_EQ(back.meshes.count("clay"), 1U);
+  EXPECT_EQ(back.meshes.at("clay").n_vertices(), doc.meshes.at("clay").n_vertices());
+  EXPECT_EQ(back.calibration_file, "calibration.json");
+  EXPECT_TRUE(back.tools.contains("rake"));
+  EXPECT_TRUE(back.tools.contains("sketch"));
+  EXPECT_EQ(back.history, doc.history);
+  EXPECT_NEAR(back.time_s, 42.2, 1e-9);
+  ASSERT_TRUE(back.metaballs.has_value());
+  EXPECT_EQ(back.metaballs->model.balls.size(), 1U);
+}
+
+// Two sessions in one folder would remove each other's files: the second is refused (exit code
+// 2) while the first holds the folder.
+TEST_F(LiveRun, ASecondSessionInAFolderInUseIsRefused) {
+  const fs::path dir = fresh_dir("run_locked") + "/session";
+  const SessionLock held(dir);
+  for (const char* tool : {"sketch", "rake", "flow"}) {
+    const auto r =
+        run_sculptbench({"run", "--tool", tool, "--session", dir.string(), "--exit-after", "0.1"});
+    EXPECT_EQ(r.exit_code, 2) << tool << ": " << r.err;
+    EXPECT_NE(r.err.find("in use by another sculptbench session"), std::string::npos) << r.err;
+  }
+  EXPECT_FALSE(fs::exists(dir / "session.json"));
 }
 
 TEST(LiveRunFlow, AMissingMeshIsBadInput) {

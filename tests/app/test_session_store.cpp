@@ -160,5 +160,82 @@ TEST(Autosaver, SavesOnChangeAtTheIntervalAndOnFlushAndRecovers) {
   fs::remove_all(dir);
 }
 
+// A save removes only the files the previous session.json named and temporary files of saves
+// that died: a user's own files in the folder stay (they used to be removed if they ended in
+// .json or .om), and so does the temporary file of another process that is saving now.
+TEST(SessionStore, ASaveRemovesOnlyWhatThePreviousSessionNamed) {
+  const fs::path dir = fresh_dir("others");
+  fs::create_directories(dir);
+  std::ofstream(dir / "my_teddy.json") << "{}";
+  std::ofstream(dir / "scan.om") << "mine";
+  std::ofstream(dir / "notes.txt") << "mine";
+  // A save by a process that has ended (no such pid), and one of a live process (pid 1).
+  std::ofstream(dir / ".metaballs.2.json.tmp-999999999") << "{";
+  std::ofstream(dir / ".clay.tmp-1.om") << "half";
+  SessionDocument d = sample();
+  save_session(d, dir);
+  save_session(d, dir);
+  for (const char* mine : {"my_teddy.json", "scan.om", "notes.txt", ".clay.tmp-1.om"}) {
+    EXPECT_TRUE(fs::exists(dir / mine)) << mine;
+  }
+  EXPECT_FALSE(fs::exists(dir / ".metaballs.2.json.tmp-999999999"));
+  EXPECT_FALSE(fs::exists(dir / "clay.1.om"));  // the first generation's, named by it
+  EXPECT_TRUE(fs::exists(dir / "clay.2.om"));
+  fs::remove_all(dir);
+}
+
+TEST(SessionLock, ASecondHolderOfTheFolderIsRefusedUntilTheFirstLetsGo) {
+  const fs::path dir = fresh_dir("lock") / "session";
+  {
+    const SessionLock first(dir);  // makes the folder
+    EXPECT_TRUE(fs::is_directory(dir));
+    try {
+      const SessionLock second(dir);
+      FAIL() << "a second lock on the folder was granted";
+    } catch (const std::invalid_argument& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("in use by another sculptbench session"), std::string::npos) << what;
+      EXPECT_NE(what.find(std::to_string(::getpid())), std::string::npos) << what;
+    }
+  }
+  EXPECT_NO_THROW(SessionLock again(dir));
+  fs::remove_all(dir.parent_path());
+}
+
+// A save that fails (here: the folder cannot be made, a file stands where it should be) does not
+// end the session: it is counted, reported, and tried again an interval later; the save on exit
+// does throw.
+TEST(Autosaver, AFailedSaveIsCountedAndTriedAgainAnIntervalLater) {
+  const fs::path base = fresh_dir("autosave_fail");
+  fs::create_directories(base);
+  std::ofstream(base / "file") << "x";
+  Autosaver saver(base / "file" / "session", 5.0);
+  History h;
+  int value = 0;
+  value = 1;
+  h.record(make_snapshot_operation("set", value, 0));
+  const SessionDocument d = sample();
+  EXPECT_TRUE(saver.due(5.0, h.revision()));
+  EXPECT_FALSE(saver.tick(5.0, h.revision(), d));
+  EXPECT_EQ(saver.failures(), 1);
+  EXPECT_NE(saver.last_error().find("session"), std::string::npos) << saver.last_error();
+  EXPECT_FALSE(saver.due(6.0, h.revision()));  // not every frame
+  EXPECT_FALSE(saver.tick(10.0, h.revision(), d));
+  EXPECT_EQ(saver.failures(), 2);
+  EXPECT_FALSE(saver.save_now(11.0, h.revision(), d));
+  EXPECT_EQ(saver.failures(), 3);
+  EXPECT_EQ(saver.saves(), 0);
+  EXPECT_THROW(saver.flush(h.revision(), d), std::runtime_error);
+  // A recovered document is what the folder holds: nothing is due until it changes.
+  const fs::path dir = fresh_dir("autosave_marked");
+  Autosaver marked(dir, 5.0);
+  marked.mark_saved(h.revision(), 0.0);
+  EXPECT_FALSE(marked.due(100.0, h.revision()));
+  h.undo();
+  EXPECT_TRUE(marked.due(100.0, h.revision()));
+  fs::remove_all(base);
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace sb::app
