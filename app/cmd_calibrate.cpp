@@ -121,9 +121,7 @@ int run_calibrate(const CalibrateOptions& o, const GlobalOptions& g) {
     session.gravity(c);
     c.user_arm_share = o.user_arm_share;
     c.user_arm_weight_n = o.user_arm_weight_n;
-    for (auto& [key, field] : c.gravity) {
-      field.extra_force_n = Eigen::Vector3d(0.0, o.user_arm_share * o.user_arm_weight_n, 0.0);
-    }
+    apply_user_arm_share(c);
     report["comfort"] = {{"left", effort_json(session.comfort(c, 0, o.comfort_points))},
                          {"right", effort_json(session.comfort(c, 1, o.comfort_points))}};
   }

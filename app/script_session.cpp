@@ -500,6 +500,13 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
         return true;
       },
       ticks);
+  // The session is over: every actuator is sent zero and disarmed (so the recording ends at
+  // zero force too); the summary reports the guards as the session left them.
+  std::array<GuardState, kHands> guard_at_end{};
+  for (int h = 0; h < kHands; ++h) {
+    guard_at_end[h] = loop.wrist_guard(h).state();
+  }
+  loop.shutdown();
 
   // Outputs.
   recording::Recording rec;
@@ -568,7 +575,7 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   for (int h = 0; h < kHands; ++h) {
     nlohmann::json hj;
     hj["max_force_n"] = observer.max_force_n[h];
-    hj["guard"] = guard_state_name(loop.wrist_guard(h).state());
+    hj["guard"] = guard_state_name(guard_at_end[h]);
     hj["trip_faults"] = guard_faults_text(loop.wrist_guard(h).trip_faults());
     summary["hands"][hand_name(h)] = hj;
   }

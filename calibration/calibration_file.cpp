@@ -1,12 +1,14 @@
 #include "calibration/calibration_file.h"
 
-#include <fcntl.h>
-#include <unistd.h>
-
 #include <cmath>
 #include <fstream>
-#include <nlohmann/json.hpp>
 #include <sstream>
+
+#include <fcntl.h>
+#include <nlohmann/json.hpp>
+#include <unistd.h>
+
+#include "haptics/devices/capabilities.h"
 
 namespace sb::calibration {
 namespace fs = std::filesystem;
@@ -212,7 +214,18 @@ Calibration load_calibration(const fs::path& path) {
       std::vector<Eigen::Vector3d> values;
       values.reserve(count);
       for (std::size_t i = 0; i < count; ++i) {
-        values.push_back(r.vec3(forces[i], f + ".forces_n[" + std::to_string(i) + "]"));
+        const std::string fi = f + ".forces_n[" + std::to_string(i) + "]";
+        const Eigen::Vector3d v = r.vec3(forces[i], fi);
+        // The force that held the arm up against gravity there: upward, and within what any
+        // supported device can push (a field of 1000 N downward used to drive both wrists down
+        // at the guard's limit, with no warning).
+        if (!(v.y() >= 0.0) || !(v.cwiseAbs().maxCoeff() <= haptics::kHapticMasterRatingN) ||
+            !(v.norm() <= haptics::kHapticMasterRatingN)) {
+          r.fail(fi, "found " + Reader::shown(forces[i]) +
+                         "; expected the force that holds the arm up there: y >= 0, at most " +
+                         std::to_string(static_cast<int>(haptics::kHapticMasterRatingN)) + " N");
+        }
+        values.push_back(v);
       }
       GravityField field(spec, std::move(values));
       if (a.contains("fade_margin_m")) field.fade_margin_m = r.number(a["fade_margin_m"], f + ".fade_margin_m");
@@ -230,8 +243,17 @@ Calibration load_calibration(const fs::path& path) {
     if (c.user_arm_weight_n < 0 || c.user_arm_weight_n > 100) {
       r.fail("gravity.user_arm_weight_n", "found " + std::to_string(c.user_arm_weight_n) + "; expected 0..100 N");
     }
+    // The share of the user's own arm the fields carry, as calibrate measured it (it used to be
+    // lost here: a session using the file carried none of it).
+    apply_user_arm_share(c);
   }
   return c;
+}
+
+void apply_user_arm_share(Calibration& c) {
+  for (auto& [key, field] : c.gravity) {
+    field.extra_force_n = Eigen::Vector3d(0.0, c.user_arm_share * c.user_arm_weight_n, 0.0);
+  }
 }
 
 void save_calibration(const Calibration& c, const fs::path& path) {

@@ -55,7 +55,11 @@ struct Calibration {
 inline constexpr const char* kCalibrationFormat = "sculptbench-calibration";
 inline constexpr int kCalibrationVersion = 1;
 
+// Throws std::invalid_argument naming the file and field for a bad file; the gravity fields come
+// back with the user's arm share applied (apply_user_arm_share).
 Calibration load_calibration(const std::filesystem::path& path);
+// Sets every gravity field's extra_force_n to user_arm_share * user_arm_weight_n, upward.
+void apply_user_arm_share(Calibration& calibration);
 void save_calibration(const Calibration& calibration, const std::filesystem::path& path);
 
 // One warning line per mismatch: a device in the file that is not attached, or attached with

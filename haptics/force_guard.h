@@ -7,7 +7,8 @@
 //   any armed state --fault--> fault ramp-down (to zero within fault_ramp_periods ticks)
 //   --> tripped (zero until request_arm(), which starts over at "waiting")
 //
-// On top of the state machine every output is clamped to min(device rating, configured limit)
+// On top of the state machine every output is clamped to min(device rating, configured limit),
+// the rating itself at most kMaxForceRatingN (kMaxFingerRatingN for fingers),
 // and rate-limited (slew_rate_n_per_s) except on the way down after a fault, which must reach
 // zero within two loop periods whatever the slew limit. A non-finite command is never sent: it
 // counts as a fault (kNonFiniteCommand).
@@ -17,11 +18,14 @@
 // other threads post through an atomic flag).
 #pragma once
 
-#include <Eigen/Core>
 #include <cmath>
 #include <cstdint>
 #include <stdexcept>
 #include <string>
+
+#include <Eigen/Core>
+
+#include "haptics/devices/capabilities.h"
 
 namespace sb::haptics {
 
@@ -34,6 +38,11 @@ inline constexpr double kEngageThresholdN = 0.5;
 inline constexpr double kDefaultRampInS = 0.25;
 // After a fault the output reaches zero within this many loop periods.
 inline constexpr int kFaultRampPeriods = 2;
+// Hard caps on a guard's rating, whatever a device, configuration or recording claims: the
+// strongest actuators the design names (DESIGN.md: HapticMaster 250 N for arms and wrists,
+// CyberGrasp 10 N per finger). A rating above them is refused.
+inline constexpr double kMaxForceRatingN = kHapticMasterRatingN;
+inline constexpr double kMaxFingerRatingN = kCyberGraspFingerRatingN;
 
 enum class GuardState : std::uint8_t {
   kDisarmed,             // never armed: output zero
@@ -80,6 +89,12 @@ class ForceGuard {
     if (!(limits_.rating_n > 0.0) || !std::isfinite(limits_.rating_n)) {
       throw std::invalid_argument("force guard: rating_n must be positive, got " +
                                   std::to_string(limits_.rating_n));
+    }
+    const double cap = limits_.pull_only ? kMaxFingerRatingN : kMaxForceRatingN;
+    if (limits_.rating_n > cap) {
+      throw std::invalid_argument("force guard: rating_n " + std::to_string(limits_.rating_n) +
+                                  " N exceeds the hard cap of " + std::to_string(cap) +
+                                  " N (the strongest device supported)");
     }
     if (limits_.limit_n <= 0.0) {
       limits_.limit_n = limits_.rating_n;
@@ -185,7 +200,13 @@ class ForceGuard {
       v = v.cwiseMax(0.0);
     }
     const double n = v.norm();
-    if (n > limits_.limit_n) {
+    if (!std::isfinite(n)) {
+      // A finite command whose norm overflows (components beyond about 1e154): scaled by its
+      // largest component first, so that it is clamped to the limit along its direction rather
+      // than to a force of zero.
+      v /= v.cwiseAbs().maxCoeff();
+      v *= limits_.limit_n / v.norm();
+    } else if (n > limits_.limit_n) {
       v *= limits_.limit_n / n;
     }
     return v;

@@ -272,6 +272,7 @@ void HapticLoop::tick(const TickInfo& info) noexcept {
     if (dev.finger_force != nullptr && !dev.finger_force->connected()) {
       hr.glove_faults |= kFaultDisconnected;
     }
+    hr.glove_faults |= finger_write_failed_[h];
     hr.faults |= write_failed_[h];
     // The finger pull depends on where the hand is, so a wrist fault stops the fingers too.
     hr.glove_faults |= hr.faults;
@@ -381,13 +382,37 @@ void HapticLoop::tick(const TickInfo& info) noexcept {
       hr.fingers_sent_n[f] =
           finger_guards_[h][f].update(FingerForceGuard::Vec(c), hr.glove_faults, dt_s_)(0);
     }
+    finger_write_failed_[h] = kFaultNone;
     if (dev.finger_force != nullptr && dev.finger_force->connected()) {
-      dev.finger_force->write(hr.fingers_sent_n, now_ns);
+      if (!dev.finger_force->write(hr.fingers_sent_n, now_ns)) {
+        finger_write_failed_[h] = kFaultWriteFailed;
+      }
     }
   }
   report_.query = &query_;
   if (observer_ != nullptr) {
     observer_->on_tick(report_);
+  }
+}
+
+HapticLoop::~HapticLoop() {
+  shutdown();
+}
+
+void HapticLoop::shutdown() noexcept {
+  const std::int64_t now_ns = clock_.now_ns();
+  for (int h = 0; h < kHands; ++h) {
+    wrist_guards_[h].disarm();
+    for (auto& g : finger_guards_[h]) {
+      g.disarm();
+    }
+    const HandDevices& dev = devices_.hands[h];
+    if (dev.wrist_force != nullptr && dev.wrist_force->connected()) {
+      dev.wrist_force->write(Eigen::Vector3d::Zero(), now_ns);
+    }
+    if (dev.finger_force != nullptr && dev.finger_force->connected()) {
+      dev.finger_force->write(FingerForces{}, now_ns);
+    }
   }
 }
 

@@ -99,6 +99,16 @@ class HapticLoop {
   // Throws std::invalid_argument for a rate outside [kMinLoopRateHz, kMaxLoopRateHz] or limits
   // above a device's rating.
   HapticLoop(Clock& clock, const WorkstationDevices& devices, const HapticLoopConfig& config);
+  // Calls shutdown(): the devices must outlive the loop (it holds pointers to them).
+  ~HapticLoop();
+  HapticLoop(const HapticLoop&) = delete;
+  HapticLoop& operator=(const HapticLoop&) = delete;
+
+  // Stops every actuator at once: each guard is disarmed (output zero) and zero force is written
+  // to every connected wrist and finger actuator. The end of a session, normal or not (the
+  // destructor calls it, so an exception unwinding past the loop stops the forces too); after
+  // it the loop sends only zero until re-armed. On the loop's thread, or after it stopped.
+  void shutdown() noexcept;
 
   void set_scenes(SnapshotExchange<HapticScene>* scenes) noexcept { scenes_ = scenes; }
   void set_observer(TickObserver* observer) noexcept { observer_ = observer; }
@@ -171,7 +181,8 @@ class HapticLoop {
   std::array<bool, kHands> glove_have_any_{};
   std::array<std::int64_t, kHands> glove_last_t_ns_{};
   std::array<ButtonSample, kHands> buttons_{};
-  std::array<std::uint32_t, kHands> write_failed_{};
+  std::array<std::uint32_t, kHands> write_failed_{};         // the wrist's, for the next tick
+  std::array<std::uint32_t, kHands> finger_write_failed_{};  // the fingers' (a glove-path fault)
 
   // Snapshot interpolation: the force that the previous snapshot gave fades out linearly.
   const HapticScene* scene_ = nullptr;

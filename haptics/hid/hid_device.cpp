@@ -1,10 +1,12 @@
 #include "haptics/hid/hid_device.h"
 
-#include <hidapi.h>
-
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <vector>
+
+#include <hidapi.h>
 
 namespace sb::haptics::hid {
 namespace {
@@ -63,18 +65,35 @@ class HidMappedDevice::Impl {
     glove_caps_ = {.name = n + ".glove", .kind = DeviceKind::kGlove, .dof_sensed = kGloveAngles};
     tracker_caps_ = {.name = n + ".tracker", .kind = DeviceKind::kTracker, .dof_sensed = 6};
     buttons_caps_ = {.name = n + ".buttons", .kind = DeviceKind::kButtons, .dof_sensed = kMaxButtons};
-    double finger_max = 0.0;
-    double wrist_max = 0.0;
+    // The rating as far as the map says: the largest force every field of the kind can carry
+    // (both ways for the wrist's components), so that nothing the guard lets through is refused
+    // by a field; at most the CyberForce's and CyberGrasp's ratings.
+    double finger_max = std::numeric_limits<double>::infinity();
+    double wrist_max = std::numeric_limits<double>::infinity();
+    bool fingers = false;
+    bool wrist = false;
     for (const HidField& f : map_.outputs) {
-      // The largest force the field can carry is the device's rating as far as the map says.
-      const double full = std::abs(f.scale) * (field_type_bytes(f.type) == 1 ? 255.0 : 32767.0) + std::abs(f.offset);
-      (f.meaning == Meaning::kFingerPull ? finger_max : wrist_max) =
-          std::max(f.meaning == Meaning::kFingerPull ? finger_max : wrist_max, full);
+      double lo = 0.0;
+      double hi = 0.0;
+      output_force_range(f, lo, hi);
+      if (f.meaning == Meaning::kFingerPull) {
+        fingers = true;
+        finger_max = std::min(finger_max, hi);
+      } else {
+        wrist = true;
+        wrist_max = std::min({wrist_max, -lo, hi});
+      }
     }
-    finger_caps_ = {.name = n + ".finger_force", .kind = DeviceKind::kFingerForce,
-                    .dof_actuated = kFingers, .max_force_n = std::min(finger_max, 10.0)};
-    wrist_caps_ = {.name = n + ".wrist_force", .kind = DeviceKind::kWristForce, .dof_actuated = 3,
-                   .max_force_n = std::min(wrist_max, 80.0)};
+    finger_caps_ = {
+        .name = n + ".finger_force",
+        .kind = DeviceKind::kFingerForce,
+        .dof_actuated = kFingers,
+        .max_force_n = fingers ? std::clamp(finger_max, 0.0, kCyberGraspFingerRatingN) : 0.0};
+    wrist_caps_ = {
+        .name = n + ".wrist_force",
+        .kind = DeviceKind::kWristForce,
+        .dof_actuated = 3,
+        .max_force_n = wrist ? std::clamp(wrist_max, 0.0, kCyberForceWristRatingN) : 0.0};
     thread_ = std::thread([this] { run(); });
   }
   ~Impl() {
@@ -117,17 +136,36 @@ class HidMappedDevice::Impl {
       if (!map_.outputs.empty() && command_.version() != sent) {
         sent = command_.version();
         const Pulls p = command_.load();
-        if (build_output_report(map_, p.fingers_n, Eigen::Vector3d(p.wrist_n[0], p.wrist_n[1], p.wrist_n[2]), out)) {
-          if (source_->write_report(out.data(), out.size()) < 0) {
-            owner_->connected_.store(false, std::memory_order_release);
-            return;
-          }
-          ++outputs_sent_;
-        } else {
+        if (!build_output_report(map_, p.fingers_n,
+                                 Eigen::Vector3d(p.wrist_n[0], p.wrist_n[1], p.wrist_n[2]), out)) {
+          // A command the map cannot carry: never leave the last force on. Zero goes out instead
+          // (every output field carries it, validate_hid_map) and the next write() fails, so the
+          // loop's guard trips.
           ++outputs_refused_;
+          refused_wrist_.store(true, std::memory_order_release);
+          refused_fingers_.store(true, std::memory_order_release);
+          build_output_report(map_, FingerForces{}, Eigen::Vector3d::Zero(), out);
         }
+        if (source_->write_report(out.data(), out.size()) < 0) {
+          owner_->connected_.store(false, std::memory_order_release);
+          return;
+        }
+        ++outputs_sent_;
       }
     }
+    // Stopping: zero force is the last thing the device is told.
+    if (!map_.outputs.empty() &&
+        build_output_report(map_, FingerForces{}, Eigen::Vector3d::Zero(), out)) {
+      source_->write_report(out.data(), out.size());
+    }
+  }
+  // A report was refused since the last write of the wrist / of the fingers (that write()
+  // then fails once: both actuators' guards trip, as both were sent zero).
+  bool take_wrist_refusal() noexcept {
+    return refused_wrist_.exchange(false, std::memory_order_acq_rel);
+  }
+  bool take_finger_refusal() noexcept {
+    return refused_fingers_.exchange(false, std::memory_order_acq_rel);
   }
 
   HidMappedDevice* owner_;
@@ -143,6 +181,8 @@ class HidMappedDevice::Impl {
   std::uint64_t sequence_ = 0;
   std::atomic<std::uint64_t> reports_{0}, rejected_{0}, outputs_sent_{0}, outputs_refused_{0};
   std::atomic<bool> stop_{false};
+  std::atomic<bool> refused_wrist_{false};
+  std::atomic<bool> refused_fingers_{false};
   std::thread thread_;
 };
 
@@ -217,7 +257,7 @@ class FingerDev final : public FingerForceActuators {
         return false;
       }
     }
-    if (!m_->owner_->connected()) {
+    if (!m_->owner_->connected() || m_->take_finger_refusal()) {
       return false;
     }
     m_->pulls_.fingers_n = f;
@@ -235,7 +275,7 @@ class WristDev final : public WristForceActuator {
   explicit WristDev(HidMappedDevice::Impl* m) : m_(m) {}
   const DeviceCapabilities& capabilities() const noexcept override { return m_->wrist_caps_; }
   bool write(const Eigen::Vector3d& f, std::int64_t) noexcept override {
-    if (!f.allFinite() || !m_->owner_->connected()) {
+    if (!f.allFinite() || !m_->owner_->connected() || m_->take_wrist_refusal()) {
       return false;
     }
     m_->pulls_.wrist_n = {f.x(), f.y(), f.z()};

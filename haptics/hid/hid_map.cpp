@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
@@ -63,6 +64,41 @@ bool write_field(FieldType t, double v, std::uint8_t* p) noexcept {
     }
   }
   return false;
+}
+
+// The raw values a field type holds.
+void raw_range(FieldType t, double& lo, double& hi) noexcept {
+  switch (t) {
+    case FieldType::kU8:
+      lo = 0;
+      hi = 255;
+      return;
+    case FieldType::kI8:
+      lo = -128;
+      hi = 127;
+      return;
+    case FieldType::kU16Le:
+      lo = 0;
+      hi = 65535;
+      return;
+    case FieldType::kI16Le:
+      lo = -32768;
+      hi = 32767;
+      return;
+    case FieldType::kU32Le:
+      lo = 0;
+      hi = 4294967295.0;
+      return;
+    case FieldType::kI32Le:
+      lo = -2147483648.0;
+      hi = 2147483647.0;
+      return;
+    case FieldType::kF32Le:
+      lo = -3.4e38;
+      hi = 3.4e38;
+      return;
+  }
+  lo = hi = 0;
 }
 
 int index_limit(Meaning m) noexcept {
@@ -148,6 +184,22 @@ void validate_hid_map(const HidDeviceMap& m) {
       if (!std::isfinite(f.scale) || !std::isfinite(f.offset) || (output && f.scale == 0.0)) {
         fail(at + ".scale", std::to_string(f.scale), "a finite, non-zero scale");
       }
+      if (output) {
+        // Zero force must be sendable (a fault and the end of a session send it), and a wrist
+        // force both ways: otherwise a command the field cannot hold leaves the last force on.
+        double lo = 0.0;
+        double hi = 0.0;
+        output_force_range(f, lo, hi);
+        const bool wrist = f.meaning == Meaning::kWristForce;
+        if (wrist ? !(lo < 0.0 && hi > 0.0) : !(lo <= 0.0 && hi > 0.0)) {
+          char range[64];
+          std::snprintf(range, sizeof range, " (forces %g..%g N)", lo, hi);
+          fail(at + ".type", kTypeNames[static_cast<int>(f.type)] + std::string(range),
+               wrist ? "a field that carries forces both ways: a signed type, or an offset "
+                       "inside the raw range"
+                     : "a field that carries zero and pulls above it");
+        }
+      }
     }
   };
   check(m.inputs, "inputs", m.input_report_bytes, false);
@@ -202,6 +254,16 @@ ReportStatus parse_input_report(const HidDeviceMap& m, std::span<const std::uint
     out.T_ref_tracker.linear() = qq.normalized().toRotationMatrix();
   }
   return ReportStatus::kOk;
+}
+
+void output_force_range(const HidField& f, double& lo, double& hi) noexcept {
+  double rlo = 0.0;
+  double rhi = 0.0;
+  raw_range(f.type, rlo, rhi);
+  const double a = f.offset + f.scale * rlo;
+  const double b = f.offset + f.scale * rhi;
+  lo = std::min(a, b);
+  hi = std::max(a, b);
 }
 
 bool build_output_report(const HidDeviceMap& m, const FingerForces& pull_n,

@@ -64,9 +64,14 @@ struct HidDeviceMap {
 };
 
 // Throws std::invalid_argument naming the field (inputs[3].byte_offset, ...), its value and what
-// was expected, for fields outside the report, bad indices, zero scales of outputs, or a map
-// with neither inputs nor outputs.
+// was expected, for fields outside the report, bad indices, zero scales of outputs, output
+// fields that cannot carry zero force (a wrist force field must carry forces both ways: a signed
+// type, or an offset inside the raw range; a finger pull field zero and up), or a map with
+// neither inputs nor outputs.
 void validate_hid_map(const HidDeviceMap& map);
+
+// The forces an output field can carry, lo <= hi (offset + scale * the type's raw range).
+void output_force_range(const HidField& field, double& lo, double& hi) noexcept;
 
 struct HidInput {
   bool has_glove = false;

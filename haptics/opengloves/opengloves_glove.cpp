@@ -260,6 +260,12 @@ class OpenGlovesGlove::Impl {
         next_command_ns = wall.now_ns() + static_cast<std::int64_t>(1e9 / config_.command_rate_hz);
       }
     }
+    // Stopping: zero pull is the last thing the glove is told.
+    if (is_open()) {
+      char out[64];
+      const std::size_t len = encode_force_feedback(std::array<double, 5>{}, out, sizeof out);
+      write_some(out, len);
+    }
   }
 
   void lost() {

@@ -9,6 +9,8 @@
 #include <fstream>
 #include <stdexcept>
 
+#include "haptics/force_guard.h"
+
 namespace sb::haptics::recording {
 
 static_assert(std::endian::native == std::endian::little,
@@ -572,6 +574,19 @@ Recording load_recording(const std::string& path) {
     c.workspace_m = Eigen::AlignedBox3d(lo, hi);
     if (!(c.max_force_n >= 0.0) || !std::isfinite(c.max_force_n)) {
       r.fail("max_force_n", std::to_string(c.max_force_n), "a finite value >= 0");
+    }
+    // A replayed actuator's rating becomes its force guard's: within the hard caps, and not 0.
+    const bool wrist = c.kind == DeviceKind::kWristForce;
+    const bool finger = c.kind == DeviceKind::kFingerForce;
+    const double cap = finger ? kMaxFingerRatingN : kMaxForceRatingN;
+    if ((wrist || finger) && !(c.max_force_n > 0.0 && c.max_force_n <= cap)) {
+      char expected[96];
+      std::snprintf(expected, sizeof expected,
+                    "%s rating above 0, at most %g N (the strongest supported)",
+                    finger ? "a finger actuator's" : "a wrist actuator's", cap);
+      char value[32];
+      std::snprintf(value, sizeof value, "%g", c.max_force_n);
+      r.fail("max_force_n", value, expected);
     }
   }
   rec.dropped_records = r.get<std::uint64_t>("dropped records");

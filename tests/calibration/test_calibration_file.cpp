@@ -40,6 +40,7 @@ Calibration sample() {
   c.gravity.emplace("left", GravityField(spec, v));
   c.user_arm_share = 0.25;
   c.user_arm_weight_n = 30.0;
+  apply_user_arm_share(c);  // as calibrate leaves it
   return c;
 }
 
@@ -84,6 +85,9 @@ TEST_F(CalibrationFile, RoundTripKeepsEverything) {
   const Eigen::Vector3d p(0.05, 0.02, -0.1);
   EXPECT_TRUE(back.gravity.at("left").evaluate(p).isApprox(c.gravity.at("left").evaluate(p), 1e-12));
   EXPECT_DOUBLE_EQ(back.user_arm_share, 0.25);
+  // The share of the user's arm is carried by the loaded fields too (it used to be lost here, so
+  // a session using the file carried none of it).
+  EXPECT_EQ(back.gravity.at("left").extra_force_n, Eigen::Vector3d(0.0, 7.5, 0.0));
   EXPECT_TRUE(back.T_world_base("head").isApprox(Eigen::Isometry3d::Identity()));
 }
 
@@ -107,6 +111,16 @@ TEST_F(CalibrationFile, CorruptTruncatedAndWrongFilesAreClearErrors) {
   expect_error(put("nodes.json", edit("\"nodes\": [\n        3,", "\"nodes\": [\n        300,")), "nodes");
   expect_error(put("forces.json", edit("\"forces_n\": [\n        [", "\"forces_n\": [\n        [1e999, ")),
                "not valid JSON");
+  // A holding force that pushes down, or more than any supported device can: such a field used
+  // to drive both wrists down at the guard's limit with no warning.
+  expect_error(
+      put("down.json", edit("\"forces_n\": [\n        [\n          0.0,\n          5.0,",
+                            "\"forces_n\": [\n        [\n          0.0,\n          -5.0,")),
+      "gravity.left.forces_n[0]");
+  expect_error(
+      put("huge.json", edit("\"forces_n\": [\n        [\n          0.0,\n          5.0,",
+                            "\"forces_n\": [\n        [\n          1e300,\n          5.0,")),
+      "at most 250 N");
   // A non-rigid matrix must never become a transform.
   std::string s = good;
   const auto at = s.find("\"T_world_base\": [");

@@ -48,6 +48,28 @@ TEST(ForceGuard, RejectsALimitAboveTheRatingAndBadParameters) {
                std::invalid_argument);
 }
 
+// No device, configuration or recording can give a guard a rating above the strongest device
+// supported (a replayed recording claiming 1000 N used to let 250 N through an 80 N wrist's
+// guard): HapticMaster 250 N for a wrist or arm, CyberGrasp 10 N per finger.
+TEST(ForceGuard, ARatingAboveTheHardCapIsRefused) {
+  EXPECT_NO_THROW(WristForceGuard(ForceGuardLimits{.rating_n = kMaxForceRatingN}));
+  EXPECT_THROW(WristForceGuard(ForceGuardLimits{.rating_n = 1000.0}), std::invalid_argument);
+  EXPECT_THROW(FingerForceGuard(ForceGuardLimits{.rating_n = 11.0, .pull_only = true}),
+               std::invalid_argument);
+  EXPECT_DOUBLE_EQ(kMaxForceRatingN, 250.0);
+  EXPECT_DOUBLE_EQ(kMaxFingerRatingN, 10.0);
+}
+
+// A command so large that its norm overflows is clamped to the limit along its direction (it
+// used to come out as zero force, with no fault: safe, but not what the limit says).
+TEST(ForceGuard, AHugeFiniteCommandIsClampedNotZeroed) {
+  auto g = armed_wrist_guard();
+  const V out = settle(g, V(1e300, -1e300, 0.0));
+  EXPECT_NEAR(out.norm(), kCyberForceWristRatingN, 1e-9);
+  EXPECT_NEAR(out.x(), -out.y(), 1e-9);
+  EXPECT_GT(out.x(), 0.0);
+}
+
 TEST(ForceGuard, ClampsToTheDeviceRating) {
   auto g = armed_wrist_guard();
   ASSERT_EQ(g.state(), GuardState::kActive);

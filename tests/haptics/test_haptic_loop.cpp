@@ -139,6 +139,32 @@ TEST(HapticLoop, DisconnectMidStrokeDropsForceKeepsRunningAndNeedsReArm) {
   EXPECT_NEAR(f.right_sent_n(), 25.0, 1e-6);
 }
 
+// The end of a session, normal or by an exception: shutdown() (the loop's destructor calls it)
+// disarms every guard and writes zero to every actuator. Before, the device kept the last force
+// the loop had sent, 25 N here.
+TEST(HapticLoop, ShutdownWritesZeroToEveryActuatorAndDisarms) {
+  LoopFixture f({}, armed());
+  f.publish([](const ForceQuery& q, ContactState&, ForceOutput& out) {
+    const double ramp = std::min(1.0, static_cast<double>(q.t_ns) * 1e-9 / 0.3);
+    out.hands[kRightHand].wrist_n = Eigen::Vector3d(0.0, 0.0, 25.0 * ramp);
+    out.hands[kRightHand].fingers_n.fill(4.0 * ramp);
+  });
+  f.run_seconds(1.0);
+  f.sim.sync();
+  ASSERT_GT(f.sim.ground_truth().arms[kRightHand].actuator_force_base_n.norm(), 20.0);
+  f.loop.shutdown();
+  f.clock.advance_ns(kMs);
+  f.sim.sync();
+  EXPECT_EQ(f.sim.ground_truth().arms[kRightHand].actuator_force_base_n.norm(), 0.0);
+  for (const double p : f.sim.ground_truth().arms[kRightHand].finger_pull_n) {
+    EXPECT_EQ(p, 0.0);
+  }
+  EXPECT_EQ(f.loop.wrist_guard(kRightHand).state(), GuardState::kDisarmed);
+  EXPECT_EQ(f.loop.finger_guard(kRightHand, 1).state(), GuardState::kDisarmed);
+  f.run_seconds(0.1);  // and it stays at zero until re-armed
+  EXPECT_EQ(f.right_sent_n(), 0.0);
+}
+
 TEST(HapticLoop, NaNAndHugeForcesFromTheSourceAreNeverSent) {
   LoopFixture f({}, armed());
   f.publish(steady_push({10.0, 0.0, 0.0}));

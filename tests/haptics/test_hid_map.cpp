@@ -105,6 +105,21 @@ TEST(HidMap, ValidationNamesTheField) {
   m = glove_map();
   m.outputs[1].scale = 0.0;
   EXPECT_THROW(validate_hid_map(m), std::invalid_argument);
+  // An output field that cannot carry zero force, or a wrist force both ways: a command it could
+  // not hold used to be dropped, leaving the last force on the device.
+  m = glove_map();
+  m.outputs[1].type = FieldType::kU8;  // wrist z in 0..2.55 N only
+  try {
+    validate_hid_map(m);
+    FAIL() << "accepted an unsigned wrist force field";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("outputs[1].type: u8"), std::string::npos) << e.what();
+  }
+  m.outputs[1].offset = -1.0;  // raw 0..255 is -1..1.55 N: both ways
+  EXPECT_NO_THROW(validate_hid_map(m));
+  m = glove_map();
+  m.outputs[0].offset = 1.0;  // a pull of 1..3.6 N: zero cannot be sent
+  EXPECT_THROW(validate_hid_map(m), std::invalid_argument);
   FieldType t{};
   EXPECT_TRUE(field_type_from_name("i16le", t));
   EXPECT_FALSE(field_type_from_name("i24le", t));
@@ -208,6 +223,23 @@ TEST(HidMappedDevice, TurnsReportsIntoSamplesAndForcesIntoReports) {
     ASSERT_EQ(shared->out.back().size(), 6U);
     EXPECT_EQ(shared->out.back()[0], 2);
     EXPECT_EQ(shared->out.back()[1], 255);
+  }
+  // A wrist command the map cannot carry (its i16 field holds +-327 N): zero goes out instead of
+  // the last force staying on, and the next write fails so that the loop's guard trips.
+  ASSERT_TRUE(dev.wrist_force().write(Eigen::Vector3d(0, 0, 500.0), 0));
+  ASSERT_TRUE(eventually([&] { return dev.stats().outputs_refused == 1U; }));
+  {
+    std::lock_guard<std::mutex> lock(shared->m);
+    EXPECT_EQ(shared->out.back()[1], 0);  // the finger pull too
+    EXPECT_EQ(shared->out.back()[2], 0);
+    EXPECT_EQ(shared->out.back()[3], 0);
+  }
+  EXPECT_FALSE(dev.wrist_force().write(Eigen::Vector3d::Zero(), 0));
+  EXPECT_FALSE(dev.finger_force().write(FingerForces{}, 0));
+  EXPECT_TRUE(dev.wrist_force().write(Eigen::Vector3d::Zero(), 0));
+  EXPECT_DOUBLE_EQ(dev.wrist_force().capabilities().max_force_n, kCyberForceWristRatingN);
+  {
+    std::lock_guard<std::mutex> lock(shared->m);
     shared->gone = true;
   }
   ASSERT_TRUE(eventually([&] { return !dev.connected(); }));

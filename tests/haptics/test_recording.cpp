@@ -178,6 +178,23 @@ TEST(Recording, LoadRejectsBadFilesNamingTheField) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("version is 9, expected 1"), std::string::npos) << e.what();
   }
+  // A wrist actuator claiming 1000 N (the rating becomes its guard's: a replay of such a file
+  // let 250 N through an 80 N wrist), or a rating of 0: refused naming the field.
+  for (const double rating : {1000.0, 0.0}) {
+    recording::Recording r = rec.recording();
+    const std::size_t slot = 7;  // right.wrist_force
+    ASSERT_TRUE(r.present[slot]);
+    ASSERT_EQ(r.capabilities[slot].kind, DeviceKind::kWristForce);
+    r.capabilities[slot].max_force_n = rating;
+    recording::save_recording(r, bad);
+    try {
+      recording::load_recording(bad);
+      FAIL() << "accepted a wrist rating of " << rating;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("max_force_n"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
+    }
+  }
   // Truncated.
   recording::save_recording(rec.recording(), bad);
   std::filesystem::resize_file(bad, std::filesystem::file_size(bad) - 5);
