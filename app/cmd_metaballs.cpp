@@ -1,6 +1,7 @@
 // `sculptbench metaballs FILE.json --out MESH [--resolution N] [--time T]`: polygonises a metaball
 // session (app/metaball_session.h) at a time of its animation and writes the mesh.
 #include <chrono>
+#include <cstdio>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -60,9 +61,16 @@ void add_metaballs_command(CLI::App& app, CommandContext ctx) {
     po.threads = o->threads;
     modeling::metaballs::PolygoniseStats stats;
     const auto t0 = std::chrono::steady_clock::now();
-    const auto surface = o->brute_force
-                             ? modeling::metaballs::polygonise_brute_force(model, po, &stats)
-                             : modeling::metaballs::polygonise(model, po, &stats);
+    modeling::metaballs::IsoSurface surface;
+    try {
+      surface = o->brute_force ? modeling::metaballs::polygonise_brute_force(model, po, &stats)
+                               : modeling::metaballs::polygonise(model, po, &stats);
+    } catch (const std::invalid_argument& e) {
+      // The model as posed at that time (a key frame's root far out, say): name the file.
+      char at[48];
+      std::snprintf(at, sizeof at, "%g", o->time_s);
+      throw UsageError(o->file + ": the model at t = " + at + " s: " + e.what());
+    }
     const double ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     if (surface.triangles.empty()) {

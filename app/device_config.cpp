@@ -65,7 +65,8 @@ DeviceConfig load_device_config(const std::string& path) {
              (j.is_object() ? json_excerpt(j.value("format", nlohmann::json())) : json_excerpt(j)) +
              "; expected \"sculptbench-devices\"");
   }
-  if (!j.contains("version") || !j["version"].is_number_integer() || j["version"].get<int>() != 1) {
+  if (!j.contains("version") || !j["version"].is_number_integer() ||
+      j["version"].get<long long>() != 1) {
     fail(path, "version",
          "found " + (j.contains("version") ? json_excerpt(j["version"]) : std::string("nothing")) +
              "; expected 1");

@@ -100,7 +100,7 @@ MetaballSession metaball_session_from_json(const json& j, const std::string& fil
     r.fail("format", format, std::string("\"") + kMetaballSessionFormat + "\"");
   }
   const json& version = r.member(j, "version", "version", "1");
-  if (!version.is_number_integer() || version.get<int>() != kMetaballSessionVersion) {
+  if (!version.is_number_integer() || version.get<long long>() != kMetaballSessionVersion) {
     r.fail("version", version, "1");
   }
   s.model.iso_level = r.number(r.member(j, "iso_level", "iso_level", "a number > 0"),
@@ -126,7 +126,7 @@ MetaballSession metaball_session_from_json(const json& j, const std::string& fil
   }
   if (j.contains("resolution")) {
     const json& res = j.at("resolution");
-    if (!res.is_number_integer() || res.get<int>() < 2 || res.get<int>() > 1024) {
+    if (!res.is_number_integer() || res.get<long long>() < 2 || res.get<long long>() > 1024) {
       r.fail("resolution", res, "an integer from 2 to 1024");
     }
     s.resolution = res.get<int>();
@@ -299,8 +299,10 @@ MetaballSession metaball_session_from_json(const json& j, const std::string& fil
               c[e] = r.number(qa[e], rf + ".quaternion", "[w, x, y, z], not all zero", false);
             }
             q = Eigen::Quaterniond(c[0], c[1], c[2], c[3]);
-            if (!(q.norm() > 1e-9)) {
-              r.fail(rf + ".quaternion", qa, "[w, x, y, z], not all zero");
+            // (A norm that overflows, components beyond about 1e154, would normalise to zero:
+            // no rotation at all where one was asked for.)
+            if (!(q.norm() > 1e-9) || !std::isfinite(q.norm())) {
+              r.fail(rf + ".quaternion", qa, "[w, x, y, z], not all zero, of a finite length");
             }
             // Keep a unit quaternion bit for bit (so that a saved session reloads the same).
             if (std::abs(q.norm() - 1.0) > 1e-12) {
@@ -310,12 +312,16 @@ MetaballSession metaball_session_from_json(const json& j, const std::string& fil
             const Eigen::Vector3d axis =
                 r.vec3(r.member(value, rf + ".axis", "axis", "an array of 3 finite numbers"),
                        rf + ".axis");
-            if (!(axis.norm() > 1e-12)) {
-              r.fail(rf + ".axis", value.at("axis"), "a non-zero axis");
+            if (!(axis.norm() > 1e-12) || !std::isfinite(axis.norm())) {
+              r.fail(rf + ".axis", value.at("axis"), "a non-zero axis of a finite length");
             }
-            const double deg = r.number(
-                r.member(value, rf + ".angle_deg", "angle_deg", "a finite number of degrees"),
-                rf + ".angle_deg", "a finite number of degrees", false);
+            const json& angle =
+                r.member(value, rf + ".angle_deg", "angle_deg", "a finite number of degrees");
+            const double deg =
+                r.number(angle, rf + ".angle_deg", "a finite number of degrees", false);
+            if (!(std::abs(deg) <= 1e6)) {  // (deg * pi overflowed to a rotation by inf)
+              r.fail(rf + ".angle_deg", angle, "an angle within +-1e6 degrees");
+            }
             q = Eigen::Quaterniond(
                 Eigen::AngleAxisd(deg * std::numbers::pi / 180.0, axis.normalized()));
           }

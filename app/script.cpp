@@ -178,7 +178,7 @@ ClaySpec parse_clay(const Ctx& c, const json& clay, const std::string& p, const 
     }
     if (box.contains("cells")) {
       const json& n = box["cells"];
-      if (!n.is_number_integer() || n.get<int>() < 1 || n.get<int>() > 256) {
+      if (!n.is_number_integer() || n.get<long long>() < 1 || n.get<long long>() > 256) {
         c.fail(p + ".box.cells", n, "an integer number of cells within [1, 256]");
       }
       t.box_cells = n.get<int>();
@@ -276,7 +276,7 @@ FlowToolSpec parse_flow(const Ctx& c, const json& v, const std::string& file) {
       }
       if (sp.contains("subdivisions")) {
         const json& n = sp["subdivisions"];
-        if (!n.is_number_integer() || n.get<int>() < 0 || n.get<int>() > 7) {
+        if (!n.is_number_integer() || n.get<long long>() < 0 || n.get<long long>() > 7) {
           c.fail(".flow.model.sphere.subdivisions", n, "an integer within [0, 7]");
         }
         t.sphere_subdivisions = n.get<int>();
@@ -494,7 +494,7 @@ FlowToolChoice parse_flow_tool(const Ctx& c, const json& v, const std::string& p
     merge_field();
     if (v.contains("max_merges")) {
       const json& m = v["max_merges"];
-      if (!m.is_number_integer() || m.get<int>() < 1 || m.get<int>() > 64) {
+      if (!m.is_number_integer() || m.get<long long>() < 1 || m.get<long long>() > 64) {
         c.fail(path + ".max_merges", m, "an integer within [1, 64]");
       }
       t.max_merges = m.get<int>();
@@ -693,8 +693,8 @@ std::vector<FrameSpec> parse_frames(const Ctx& c, const json& arr, double durati
     if (f.contains("size")) {
       const json& z = f["size"];
       if (!z.is_array() || z.size() != 2 || !z[0].is_number_integer() ||
-          !z[1].is_number_integer() || z[0].get<int>() < 16 || z[0].get<int>() > 4096 ||
-          z[1].get<int>() < 16 || z[1].get<int>() > 4096) {
+          !z[1].is_number_integer() || z[0].get<long long>() < 16 || z[0].get<long long>() > 4096 ||
+          z[1].get<long long>() < 16 || z[1].get<long long>() > 4096) {
         c.fail(p + ".size", z, "[width, height] of one eye in pixels, each within [16, 4096]");
       }
       spec.width = z[0].get<int>();
@@ -761,14 +761,14 @@ SketchToolSpec parse_sketch(const Ctx& c, const json& v) {
   }
   if (v.contains("resolution")) {
     const json& r = v["resolution"];
-    if (!r.is_number_integer() || r.get<int>() < 8 || r.get<int>() > 256) {
+    if (!r.is_number_integer() || r.get<long long>() < 8 || r.get<long long>() > 256) {
       c.fail(".sketch.resolution", r, "an integer number of cells within [8, 256]");
     }
     t.resolution = r.get<int>();
   }
   if (v.contains("dwell_ticks")) {
     const json& d = v["dwell_ticks"];
-    if (!d.is_number_integer() || d.get<int>() < 1 || d.get<int>() > 10000) {
+    if (!d.is_number_integer() || d.get<long long>() < 1 || d.get<long long>() > 10000) {
       c.fail(".sketch.dwell_ticks", d, "an integer number of ticks within [1, 10000]");
     }
     t.dwell_ticks = d.get<int>();
@@ -835,8 +835,8 @@ Script parse_script(const json& j, const std::string& file) {
     c.fail(".format", format, "\"sculptbench-script\"");
   }
   const json& version = c.need(j, "", "version");
-  if (!version.is_number_integer() || version.get<int>() < 1 ||
-      version.get<int>() > kScriptVersion) {
+  if (!version.is_number_integer() || version.get<long long>() < 1 ||
+      version.get<long long>() > kScriptVersion) {
     c.fail(".version", version, "1 or 2");
   }
   Script s;
@@ -952,19 +952,19 @@ Script parse_script(const json& j, const std::string& file) {
     }
   }
   if (j.contains("sketch")) {
-    if (version.get<int>() < 2) {
+    if (version.get<long long>() < 2) {
       c.fail(".sketch", j["sketch"], "no sketch tool in version 1 (it needs \"version\": 2)");
     }
     s.sketch = parse_sketch(c, j["sketch"]);
   }
   if (j.contains("rake")) {
-    if (version.get<int>() < 2) {
+    if (version.get<long long>() < 2) {
       c.fail(".rake", j["rake"], "no rake tool in version 1 (it needs \"version\": 2)");
     }
     s.rake = parse_rake(c, j["rake"], file);
   }
   if (j.contains("sander")) {
-    if (version.get<int>() < 2) {
+    if (version.get<long long>() < 2) {
       c.fail(".sander", j["sander"], "no sanding tool in version 1 (it needs \"version\": 2)");
     }
     if (s.rake) {
@@ -973,7 +973,7 @@ Script parse_script(const json& j, const std::string& file) {
     s.sander = parse_sander(c, j["sander"], file);
   }
   if (j.contains("flow")) {
-    if (version.get<int>() < 2) {
+    if (version.get<long long>() < 2) {
       c.fail(".flow", j["flow"], "no surface-flow tool in version 1 (it needs \"version\": 2)");
     }
     s.flow = parse_flow(c, j["flow"], file);
@@ -996,7 +996,7 @@ Script parse_script(const json& j, const std::string& file) {
     }
   }
   if (j.contains("frames")) {
-    if (version.get<int>() < 2) {
+    if (version.get<long long>() < 2) {
       c.fail(".frames", j["frames"], "no stereo frames in version 1 (they need \"version\": 2)");
     }
     s.frames = parse_frames(c, j["frames"], s.duration_s);

@@ -198,7 +198,7 @@ SessionDocument load_session(const fs::path& dir) {
         std::string("\"") + kSessionFormat + "\"");
   }
   if (!j.contains("version") || !j["version"].is_number_integer() ||
-      j["version"].get<int>() != kSessionVersion) {
+      j["version"].get<long long>() != kSessionVersion) {
     bad(file, "version", json_excerpt(j.value("version", json())), std::to_string(kSessionVersion));
   }
   SessionDocument doc;

@@ -164,7 +164,7 @@ SampledVolume load_volume(const fs::path& path) {
     bad(path, "format", shown(j.value("format", json())), std::string("\"") + kVolumeFormat + "\"");
   }
   if (!j.contains("version") || !j["version"].is_number_integer() ||
-      j["version"].get<int>() != kVolumeVersion) {
+      j["version"].get<long long>() != kVolumeVersion) {
     bad(path, "version", shown(j.value("version", json())), std::to_string(kVolumeVersion));
   }
   SampledVolume v;

@@ -186,6 +186,27 @@ TEST(MetaballCommand, BadSessionFilesExitWithCode2) {
       // such with exit code 0.
       {"unit", head + R"("unit_m": 1e300, "metaballs": [{"centre": [0, 0, 0], "influence": 2}]})",
        "unit_m = 1e+300"},
+      // Integers beyond an int used to wrap: version 2^32 + 1 read as 1, resolution 2^32 + 2 as 2.
+      {"version_wrap",
+       R"({"format": "sculptbench-metaballs", "version": 4294967297, "iso_level": 1})",
+       "version = 4294967297"},
+      {"resolution_wrap", head + R"("resolution": 4294967298})", "resolution = 4294967298"},
+      // Rotations whose length overflows used to normalise to zero, no rotation at all; an angle
+      // whose radians overflow, to a rotation by infinity.
+      {"quaternion_huge",
+       head +
+           R"("metaballs": [{"centre": [0, 0, 0], "influence": 2}, {"centre": [1, 0, 0], "influence": 2}],
+        "skeleton": {"joints": [{"name": "a", "parent": null, "metaball": 0},
+                                {"name": "b", "parent": "a", "metaball": 1}]},
+        "animation": {"keyframes": [{"time_s": 0, "rotations": {"b": {"quaternion": [1e300, 1e300, 0, 0]}}}]}})",
+       "rotations.b.quaternion"},
+      {"angle_huge",
+       head +
+           R"("metaballs": [{"centre": [0, 0, 0], "influence": 2}, {"centre": [1, 0, 0], "influence": 2}],
+        "skeleton": {"joints": [{"name": "a", "parent": null, "metaball": 0},
+                                {"name": "b", "parent": "a", "metaball": 1}]},
+        "animation": {"keyframes": [{"time_s": 0, "rotations": {"b": {"axis": [0, 0, 1], "angle_deg": 1e308}}}]}})",
+       "rotations.b.angle_deg"},
   };
   for (const auto& c : cases) {
     const std::string path = dir + "/" + c.name + ".json";
