@@ -38,67 +38,40 @@ double read_field(FieldType t, const std::uint8_t* p) noexcept {
   return 0.0;
 }
 
+// The raw values a field type holds (a float: its finite range).
+struct RawRange {
+  double lo;
+  double hi;
+};
+constexpr RawRange kRawRange[] = {{0, 255},          {-128, 127},
+                                  {0, 65535},        {-32768, 32767},
+                                  {0, 4294967295.0}, {-2147483648.0, 2147483647.0},
+                                  {-3.4e38, 3.4e38}};
+
 bool write_field(FieldType t, double v, std::uint8_t* p) noexcept {
   if (!std::isfinite(v)) {
     return false;
   }
-  auto put = [p](std::uint32_t bits, int n) {
-    for (int i = 0; i < n; ++i) {
+  auto put = [p](std::uint32_t bits, std::size_t n) {
+    for (std::size_t i = 0; i < n; ++i) {
       p[i] = static_cast<std::uint8_t>((bits >> (8 * i)) & 0xff);
     }
   };
+  if (t == FieldType::kF32Le) {
+    const float f = static_cast<float>(v);
+    std::uint32_t bits;
+    std::memcpy(&bits, &f, 4);
+    put(bits, 4);
+    return true;
+  }
   const double r = std::round(v);
-  switch (t) {
-    case FieldType::kU8: if (r < 0 || r > 255) return false; put(static_cast<std::uint32_t>(r), 1); return true;
-    case FieldType::kI8: if (r < -128 || r > 127) return false; put(static_cast<std::uint32_t>(static_cast<std::int32_t>(r)), 1); return true;
-    case FieldType::kU16Le: if (r < 0 || r > 65535) return false; put(static_cast<std::uint32_t>(r), 2); return true;
-    case FieldType::kI16Le: if (r < -32768 || r > 32767) return false; put(static_cast<std::uint32_t>(static_cast<std::int32_t>(r)), 2); return true;
-    case FieldType::kU32Le: if (r < 0 || r > 4294967295.0) return false; put(static_cast<std::uint32_t>(r), 4); return true;
-    case FieldType::kI32Le: if (r < -2147483648.0 || r > 2147483647.0) return false; put(static_cast<std::uint32_t>(static_cast<std::int32_t>(r)), 4); return true;
-    case FieldType::kF32Le: {
-      const float f = static_cast<float>(v);
-      std::uint32_t bits;
-      std::memcpy(&bits, &f, 4);
-      put(bits, 4);
-      return true;
-    }
+  const RawRange& range = kRawRange[static_cast<int>(t)];
+  if (r < range.lo || r > range.hi) {
+    return false;
   }
-  return false;
-}
-
-// The raw values a field type holds.
-void raw_range(FieldType t, double& lo, double& hi) noexcept {
-  switch (t) {
-    case FieldType::kU8:
-      lo = 0;
-      hi = 255;
-      return;
-    case FieldType::kI8:
-      lo = -128;
-      hi = 127;
-      return;
-    case FieldType::kU16Le:
-      lo = 0;
-      hi = 65535;
-      return;
-    case FieldType::kI16Le:
-      lo = -32768;
-      hi = 32767;
-      return;
-    case FieldType::kU32Le:
-      lo = 0;
-      hi = 4294967295.0;
-      return;
-    case FieldType::kI32Le:
-      lo = -2147483648.0;
-      hi = 2147483647.0;
-      return;
-    case FieldType::kF32Le:
-      lo = -3.4e38;
-      hi = 3.4e38;
-      return;
-  }
-  lo = hi = 0;
+  // Two's complement of the signed types, as the low bytes of an int64.
+  put(static_cast<std::uint32_t>(static_cast<std::int64_t>(r)), field_type_bytes(t));
+  return true;
 }
 
 int index_limit(Meaning m) noexcept {
@@ -257,11 +230,9 @@ ReportStatus parse_input_report(const HidDeviceMap& m, std::span<const std::uint
 }
 
 void output_force_range(const HidField& f, double& lo, double& hi) noexcept {
-  double rlo = 0.0;
-  double rhi = 0.0;
-  raw_range(f.type, rlo, rhi);
-  const double a = f.offset + f.scale * rlo;
-  const double b = f.offset + f.scale * rhi;
+  const RawRange& range = kRawRange[static_cast<int>(f.type)];
+  const double a = f.offset + f.scale * range.lo;
+  const double b = f.offset + f.scale * range.hi;
   lo = std::min(a, b);
   hi = std::max(a, b);
 }

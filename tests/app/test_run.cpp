@@ -265,14 +265,34 @@ struct FlowLive {
   double max_z_m = 0.0;
   std::size_t vertices = 0;
 };
+double max_z_m(const modeling::TriMesh& m) {
+  double z = 0.0;
+  for (const auto v : m.vertices()) {
+    z = std::max(z, static_cast<double>(m.point(v)[2]));
+  }
+  return z;
+}
 FlowLive read_flow_output(const fs::path& session) {
   FlowLive out;
   const modeling::TriMesh m = modeling::read_mesh(session / "flow_mesh.ply");
   out.vertices = m.n_vertices();
-  for (const auto v : m.vertices()) {
-    out.max_z_m = std::max(out.max_z_m, static_cast<double>(m.point(v)[2]));
-  }
+  out.max_z_m = max_z_m(m);
   return out;
+}
+// A 0.2 s session of tool that recovers session and does nothing.
+LiveResult recover_briefly(const fs::path& session, const char* tool, double autosave_s = 30.0) {
+  render::WindowOptions wo;
+  wo.width = 320;
+  wo.height = 200;
+  render::StereoWindow window(wo);
+  LiveOptions o;
+  o.tool = tool;
+  o.session_dir = session;
+  o.recover = true;
+  o.frame_s = 0.02;
+  o.exit_after_s = 0.2;
+  o.autosave_s = autosave_s;
+  return run_live(window, o);
 }
 FlowLive pull_live_in(const fs::path& session, bool undo, double autosave_s = 30.0,
                       const LiveFrameHook& also = {}) {
@@ -404,30 +424,13 @@ TEST_F(LiveRun, RakeAndFlowSessionsAutosaveAndRecoverGoesOnFromTheirModel) {
       pull_live_in(flow_dir, false, 0.5, [&](render::StereoWindow&, int frame, double) {
         if (frame == 199) {  // 0.76 s after the grab ended, before the save on exit
           const SessionDocument doc = load_session(flow_dir);
-          if (doc.meshes.count(kLiveFlowMesh) != 0) {
-            double z = 0.0;
-            const modeling::TriMesh& m = doc.meshes.at(kLiveFlowMesh);
-            for (const auto v : m.vertices())
-              z = std::max(z, static_cast<double>(m.point(v)[2]));
-            autosaved_pull = z > 0.09;
-          }
+          autosaved_pull =
+              doc.meshes.count(kLiveFlowMesh) != 0 && max_z_m(doc.meshes.at(kLiveFlowMesh)) > 0.09;
         }
       });
   EXPECT_TRUE(autosaved_pull);
   ASSERT_EQ(pulled.result.flow_operations, 1);
-  render::WindowOptions wo;
-  wo.width = 320;
-  wo.height = 200;
-  {
-    render::StereoWindow window(wo);
-    LiveOptions o;
-    o.tool = "flow";
-    o.session_dir = flow_dir;
-    o.recover = true;
-    o.frame_s = 0.02;
-    o.exit_after_s = 0.2;
-    run_live(window, o);
-  }
+  recover_briefly(flow_dir, "flow");
   const FlowLive again = read_flow_output(flow_dir);
   EXPECT_EQ(again.vertices, pulled.vertices);
   EXPECT_EQ(again.max_z_m, pulled.max_z_m);
@@ -443,17 +446,7 @@ TEST_F(LiveRun, RakeAndFlowSessionsAutosaveAndRecoverGoesOnFromTheirModel) {
     return modeling::compute_mesh_info(m).volume.value_or(0.0);
   };
   const double scraped_volume = volume(load_session(rake_dir).meshes.at(kLiveClayMesh));
-  {
-    render::StereoWindow window(wo);
-    LiveOptions o;
-    o.tool = "rake";
-    o.session_dir = rake_dir;
-    o.recover = true;
-    o.frame_s = 0.02;
-    o.exit_after_s = 0.2;
-    const LiveResult r = run_live(window, o);
-    EXPECT_NEAR(r.removed_m3, 0.0, 1e-12);  // nothing scraped in this run
-  }
+  EXPECT_NEAR(recover_briefly(rake_dir, "rake").removed_m3, 0.0, 1e-12);  // none in this run
   EXPECT_NEAR(volume(modeling::read_mesh(rake_dir / "rake_mesh.ply")), scraped_volume, 1e-9);
   EXPECT_NEAR(volume(load_session(rake_dir).meshes.at(kLiveClayMesh)), scraped_volume, 1e-15);
 }
@@ -472,17 +465,7 @@ TEST_F(LiveRun, RecoverKeepsWhatTheSessionHeldBesideTheSketch) {
   doc.history = {"rake: stroke 1", "rake: stroke 2"};
   doc.time_s = 42.0;
   save_session(doc, dir);
-  render::WindowOptions wo;
-  wo.width = 320;
-  wo.height = 200;
-  render::StereoWindow window(wo);
-  LiveOptions o;
-  o.session_dir = dir;
-  o.recover = true;
-  o.frame_s = 0.02;
-  o.exit_after_s = 0.2;
-  o.autosave_s = 0.05;
-  const LiveResult r = run_live(window, o);
+  const LiveResult r = recover_briefly(dir, "sketch", 0.05);
   EXPECT_EQ(r.metaballs, 1U);
   EXPECT_EQ(r.saves, 1);  // unchanged: only the save on exit
   const SessionDocument back = load_session(dir);
