@@ -600,6 +600,8 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   }
   summary["history"] = {{"undo_depth", history.undo_depth()},
                         {"redo_depth", history.redo_depth()},
+                        {"bytes", history.bytes()},
+                        {"dropped", history.dropped()},
                         {"operations", history.labels()},
                         {"undo_redo", history_log}};
   history.clear();  // its operations point at the tools
