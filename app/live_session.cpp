@@ -303,6 +303,13 @@ class LiveSaver {
   int failures_seen_ = 0;
 };
 
+// A tool's mesh into the document, without the deleted elements the editor keeps.
+void put_mesh(SessionDocument& doc, const char* name, const modeling::TriMesh& mesh) {
+  modeling::TriMesh compact = mesh;
+  compact.garbage_collection();
+  doc.meshes[name] = std::move(compact);
+}
+
 // The keys every live tool shares: Z / Y undo and redo (undo_redo(true) undoes), S saves now,
 // Esc quits (quit set). Returns whether key was one of them.
 template <class UndoRedo, class Save>
@@ -436,9 +443,7 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
   History history;
   tool.set_history(&history);
   saver.set_fill([&](SessionDocument& doc) {
-    modeling::TriMesh compact = tool.mesh();
-    compact.garbage_collection();
-    doc.meshes[kLiveClayMesh] = std::move(compact);
+    put_mesh(doc, kLiveClayMesh, tool.mesh());
     doc.tools["rake"] = {{"material", std::string(rs.force.material.name)},
                          {"width_m", rs.rake.width_m()}};
   });
@@ -611,9 +616,7 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
   History history;
   tool.set_history(&history);
   saver.set_fill([&](SessionDocument& doc) {
-    modeling::TriMesh compact = tool.mesh();
-    compact.garbage_collection();
-    doc.meshes[kLiveFlowMesh] = std::move(compact);
+    put_mesh(doc, kLiveFlowMesh, tool.mesh());
     doc.tools["flow"] = {{"hand", haptics::hand_name(tool.hand())}};
   });
   saver.started(history);

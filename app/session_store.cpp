@@ -44,6 +44,11 @@ bool valid_name(const std::string& name) {
                               expected);
 }
 
+// A plain file name: no directories, no way out of the folder.
+bool plain_file_name(const std::string& name) {
+  return !name.empty() && name.find('/') == std::string::npos && name != "." && name != "..";
+}
+
 // A file name inside the session folder: no directories, no way out of it.
 fs::path member(const fs::path& dir, const fs::path& file, const std::string& field,
                 const json& value) {
@@ -51,7 +56,7 @@ fs::path member(const fs::path& dir, const fs::path& file, const std::string& fi
     bad(file, field, json_excerpt(value), "a file name");
   }
   const std::string name = value.get<std::string>();
-  if (name.empty() || name.find('/') != std::string::npos || name == "." || name == "..") {
+  if (!plain_file_name(name)) {
     bad(file, field, json_excerpt(value), "a file name inside the session folder");
   }
   const fs::path p = dir / name;
@@ -85,8 +90,7 @@ SavedState saved_state(const fs::path& dir) {
     const auto add = [&](const json& v) {
       if (v.is_string()) {
         const std::string name = v.get<std::string>();
-        if (!name.empty() && name.find('/') == std::string::npos && name != "." && name != ".." &&
-            name != kSessionFile) {
+        if (plain_file_name(name) && name != kSessionFile) {
           st.files.insert(name);
         }
       }

@@ -219,8 +219,8 @@ Calibration load_calibration(const fs::path& path) {
         // The force that held the arm up against gravity there: upward, and within what any
         // supported device can push (a field of 1000 N downward used to drive both wrists down
         // at the guard's limit, with no warning).
-        if (!(v.y() >= 0.0) || !(v.cwiseAbs().maxCoeff() <= haptics::kHapticMasterRatingN) ||
-            !(v.norm() <= haptics::kHapticMasterRatingN)) {
+        // (A norm that overflows is inf, above the cap too.)
+        if (!(v.y() >= 0.0) || !(v.norm() <= haptics::kHapticMasterRatingN)) {
           r.fail(fi, "found " + Reader::shown(forces[i]) +
                          "; expected the force that holds the arm up there: y >= 0, at most " +
                          std::to_string(static_cast<int>(haptics::kHapticMasterRatingN)) + " N");
