@@ -56,6 +56,9 @@ void ClayStrokes::end_edit(std::size_t moved_vertices) {
   if (moved_vertices > 0) {
     stroke_open_ = true;
     idle_updates_ = 0;
+    // What the update's remeshing split off and collapsed away, once there is enough of it
+    // (the tools hold no handle between updates).
+    editor_->compact_tail(kStrokeCompactElements);
   } else if (stroke_open_) {
     if (++idle_updates_ >= kStrokeEndUpdates) {
       end_stroke();
@@ -67,6 +70,7 @@ void ClayStrokes::end_edit(std::size_t moved_vertices) {
 
 void ClayStrokes::end_stroke() {
   editor_->commit_change();
+  editor_->compact_tail();
   stroke_open_ = false;
   idle_updates_ = 0;
   ++strokes_;

@@ -7,10 +7,12 @@
 // layer: exact undo, manifold kept).
 //
 // Strokes: a tool calls begin_edit() before each geometry update's edit and end_edit(moved)
-// after it. A stroke runs from the first update that moves the surface until kStrokeEndUpdates
-// updates in a row move nothing; it is then one operation in the session's History ("<tool>:
-// stroke N"): undo restores the exact mesh before the stroke, redo brings it back, and either
-// calls the tool's on_change (to republish its snapshot).
+// after it, holding no mesh handle from one update to the next (end_edit may compact the
+// stroke's garbage, which renumbers the elements the stroke made). A stroke runs from the
+// first update that moves the surface until kStrokeEndUpdates updates in a row move nothing;
+// it is then one operation in the session's History ("<tool>: stroke N"): undo restores the
+// exact mesh before the stroke, redo brings it back, and either calls the tool's on_change (to
+// republish its snapshot).
 //
 // Threading: the simulation thread.
 #pragma once
@@ -42,6 +44,10 @@ struct ClaySpec {
 };
 
 inline constexpr int kStrokeEndUpdates = 6;  // 0.1 s at 60 Hz
+// Deleted elements a stroke's remeshing leaves before an update compacts them
+// (MeshEditor::compact_tail), and every one at the stroke's end: a deep stroke's tail is
+// mostly garbage, which would otherwise stay in the mesh for the whole session.
+inline constexpr std::size_t kStrokeCompactElements = 16384;
 
 class ClayStrokes {
  public:

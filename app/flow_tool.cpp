@@ -175,6 +175,7 @@ void FlowTool::release() {
     grab_tracker_.reset();
   }
   tool_->end(*editor_);
+  editor_->compact_tail();  // what the grab's remeshing made and removed again
   ++grabs_;
   ++counts_[kind_index(FlowToolKind::kGrab)];
   const std::string label = "flow: grab " + std::to_string(grabs_);
@@ -306,6 +307,7 @@ void FlowTool::advance_run(bool to_rest) {
   const std::string label =
       std::string("flow: ") + flow_tool_name(r.kind) + " " + std::to_string(counts_[k]);
   run_.reset();
+  editor_->compact_tail();  // the run (its collision tracker) held handles until here
   if (history_ != nullptr) {
     history_->record(editor_operation(label, *editor_));
   }

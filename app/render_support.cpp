@@ -129,15 +129,11 @@ void RenderMeshSync::update(const modeling::TriMesh& mesh, const std::vector<int
   const std::size_t nf_old = data_.indices.size() / 3;
   const std::size_t nv = mesh.n_vertices();
   const std::size_t nf = mesh.n_faces();
-  if (!built_ || nv < nv_old || nf < nf_old) {
+  if (!built_) {
     rebuild(mesh);
     return;
   }
   using VH = modeling::TriMesh::VertexHandle;
-  data_.positions.resize(3 * nv);
-  data_.normals.resize(3 * nv);
-  fill_colors(data_.colors, nv_old, nv, color_);
-  data_.indices.resize(3 * nf);
   if (stamp_.size() < nv) {
     stamp_.resize(nv, 0);
   }
@@ -152,6 +148,17 @@ void RenderMeshSync::update(const modeling::TriMesh& mesh, const std::vector<int
       renormal_.push_back(static_cast<int>(v));
     }
   };
+  // Face slots the mesh dropped (an undo, a compaction): their triangles leave their corners'
+  // normals. Dropped vertex slots go with their data; what moved into a slot below is logged.
+  for (std::size_t f = nf; f < nf_old; ++f) {
+    for (int k = 0; k < 3; ++k) {
+      queue(data_.indices[3 * f + static_cast<std::size_t>(k)]);
+    }
+  }
+  data_.positions.resize(3 * nv);
+  data_.normals.resize(3 * nv);
+  fill_colors(data_.colors, std::min(nv_old, nv), nv, color_);
+  data_.indices.resize(3 * nf);
   // Positions: the logged vertices and the new ones; their one-rings' normals change too.
   const auto take_vertex = [&](std::size_t i) {
     const VH vh(static_cast<int>(i));
@@ -196,7 +203,7 @@ void RenderMeshSync::update(const modeling::TriMesh& mesh, const std::vector<int
   std::vector<int> sorted_faces;
   sorted_faces.reserve(faces.size());
   for (const int f : faces) {
-    if (f >= 0 && static_cast<std::size_t>(f) < nf_old) {
+    if (f >= 0 && static_cast<std::size_t>(f) < std::min(nf_old, nf)) {
       sorted_faces.push_back(f);
     }
   }

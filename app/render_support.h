@@ -54,9 +54,10 @@ class RenderMeshSync {
   // garbage collection, a new mesh; undo, redo and aborts are logged).
   void rebuild(const modeling::TriMesh& mesh);
   // Takes the listed vertices (positions) and faces (indices), the vertices and faces added
-  // since the last call, and the normals of every vertex around them; rebuilds instead when the
-  // mesh has fewer vertices or faces than before or nothing was taken yet. Out-of-range entries
-  // are ignored.
+  // since the last call, and the normals of every vertex around them; drops the slots past the
+  // mesh's sizes when it has fewer (an undo, MeshEditor::compact_tail: what moved into a lower
+  // slot is in the log); rebuilds instead when nothing was taken yet. Out-of-range entries are
+  // ignored.
   void update(const modeling::TriMesh& mesh, const std::vector<int>& vertices,
               const std::vector<int>& faces);
   const render::MeshData& data() const { return data_; }

@@ -78,7 +78,7 @@ if(NOT SCULPTBENCH_TSAN)
     LIBS sb::app
     LABEL session)
   sb_add_test_executable(sb_tests_flow_tool
-    SOURCES app/test_flow_tool.cpp
+    SOURCES app/test_flow_tool.cpp app/test_clay_strokes.cpp
     LIBS sb::app
     LABEL session)
   sb_add_test_executable(sb_tests_run

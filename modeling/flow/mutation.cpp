@@ -506,6 +506,215 @@ void MeshEditor::collect_garbage() {
   rebuild_index();
 }
 
+MeshEditor::Change* MeshEditor::tail_change() const {
+  if (open_) {
+    return open_.get();
+  }
+  return !undo_.empty() && redo_.empty() ? undo_.back().get() : nullptr;
+}
+
+std::size_t MeshEditor::tail_garbage() const {
+  const Change* c = tail_change();
+  if (c == nullptr) {
+    return 0;
+  }
+  std::size_t n = 0;
+  for (std::size_t i = c->nv; i < mesh_.n_vertices(); ++i) {
+    n += mesh_.status(VertexHandle(static_cast<int>(i))).deleted() ? 1 : 0;
+  }
+  for (std::size_t i = c->ne; i < mesh_.n_edges(); ++i) {
+    n += mesh_.status(EdgeHandle(static_cast<int>(i))).deleted() ? 1 : 0;
+  }
+  for (std::size_t i = c->nf; i < mesh_.n_faces(); ++i) {
+    n += mesh_.status(FaceHandle(static_cast<int>(i))).deleted() ? 1 : 0;
+  }
+  return n;
+}
+
+namespace {
+// New indices of a tail [n0, n): consecutive from n0 for the live elements, -1 for the deleted
+// ones. Returns the compacted size.
+template <class Deleted>
+std::size_t tail_map(std::size_t n0, std::size_t n, Deleted deleted, std::vector<int>& map) {
+  map.assign(n - n0, -1);
+  std::size_t next = n0;
+  for (std::size_t i = n0; i < n; ++i) {
+    if (!deleted(static_cast<int>(i))) {
+      map[i - n0] = static_cast<int>(next++);
+    }
+  }
+  return next;
+}
+}  // namespace
+
+std::size_t MeshEditor::compact_tail(std::size_t min_deleted) {
+  Change* c = tail_change();
+  if (c == nullptr) {
+    return 0;
+  }
+  const std::size_t nv0 = c->nv, ne0 = c->ne, nf0 = c->nf;
+  const std::size_t nv = mesh_.n_vertices(), ne = mesh_.n_edges(), nf = mesh_.n_faces();
+  std::vector<int> vmap, emap, fmap;
+  const std::size_t nv1 = tail_map(
+      nv0, nv, [&](int i) { return mesh_.status(VertexHandle(i)).deleted(); }, vmap);
+  const std::size_t ne1 = tail_map(
+      ne0, ne, [&](int i) { return mesh_.status(EdgeHandle(i)).deleted(); }, emap);
+  const std::size_t nf1 = tail_map(
+      nf0, nf, [&](int i) { return mesh_.status(FaceHandle(i)).deleted(); }, fmap);
+  const std::size_t removed = (nv - nv1) + (ne - ne1) + (nf - nf1);
+  if (removed == 0 || removed < min_deleted) {
+    return 0;
+  }
+  // Index maps: older elements keep theirs, as does an invalid handle (-1).
+  const int v0 = static_cast<int>(nv0), h0 = static_cast<int>(2 * ne0), f0 = static_cast<int>(nf0);
+  const auto mv = [&](int i) { return i < v0 ? i : vmap[static_cast<std::size_t>(i - v0)]; };
+  const auto mf = [&](int i) { return i < f0 ? i : fmap[static_cast<std::size_t>(i - f0)]; };
+  const auto mh = [&](int i) {
+    if (i < h0) {
+      return i;
+    }
+    const int e = emap[static_cast<std::size_t>(i / 2) - ne0];
+    return e < 0 ? -1 : 2 * e + (i & 1);
+  };
+
+  // The connectivity the compacted mesh has where it can differ: the tail's live elements and
+  // the older ones the change wrote (the record lists them). Read before anything moves.
+  struct VConn {
+    int idx, heh;
+  };
+  struct HConn {
+    int idx, next, prev, to, face;
+  };
+  std::vector<VConn> vconn;
+  std::vector<HConn> hconn;
+  std::vector<VConn> fconn;  // a face's halfedge
+  vconn.reserve(c->v.size() + (nv1 - nv0));
+  hconn.reserve(c->h.size() + 2 * (ne1 - ne0));
+  fconn.reserve(c->f.size() + (nf1 - nf0));
+  const auto take_h = [&](int from, int to) {
+    const HalfedgeHandle h(from);
+    hconn.push_back({to, mh(mesh_.next_halfedge_handle(h).idx()),
+                     mh(mesh_.prev_halfedge_handle(h).idx()), mv(mesh_.to_vertex_handle(h).idx()),
+                     mf(mesh_.face_handle(h).idx())});
+  };
+  for (const auto& r : c->v) {
+    vconn.push_back({r.idx, mh(mesh_.halfedge_handle(VertexHandle(r.idx)).idx())});
+  }
+  for (const auto& r : c->h) {
+    take_h(r.idx, r.idx);
+  }
+  for (const auto& r : c->f) {
+    fconn.push_back({r.idx, mh(mesh_.halfedge_handle(FaceHandle(r.idx)).idx())});
+  }
+  for (std::size_t i = nv0; i < nv; ++i) {
+    if (const int j = vmap[i - nv0]; j >= 0) {
+      vconn.push_back({j, mh(mesh_.halfedge_handle(VertexHandle(static_cast<int>(i))).idx())});
+    }
+  }
+  for (std::size_t i = ne0; i < ne; ++i) {
+    if (const int j = emap[i - ne0]; j >= 0) {
+      take_h(2 * static_cast<int>(i), 2 * j);
+      take_h(2 * static_cast<int>(i) + 1, 2 * j + 1);
+    }
+  }
+  for (std::size_t i = nf0; i < nf; ++i) {
+    if (const int j = fmap[i - nf0]; j >= 0) {
+      fconn.push_back({j, mh(mesh_.halfedge_handle(FaceHandle(static_cast<int>(i))).idx())});
+    }
+  }
+
+  // Properties (position, normal, colour, status and every added one, the editor's and the
+  // tools' included) move down in order: a slot written is deleted or already moved away.
+  std::vector<int> moved;  // the vertex slots that now hold another vertex
+  for (std::size_t i = nv0; i < nv; ++i) {
+    const int j = vmap[i - nv0];
+    const int old = static_cast<int>(i);
+    if (j < 0) {
+      grid_.remove(old);
+      active_erase(VertexHandle(old));
+      continue;
+    }
+    if (j == old) {
+      continue;
+    }
+    mesh_.copy_all_properties(VertexHandle(old), VertexHandle(j), true);
+    grid_.remove(old);
+    grid_.insert(j, point(VertexHandle(j)));
+    const auto pos = static_cast<std::size_t>(old) < active_pos_.size()
+                         ? active_pos_[static_cast<std::size_t>(old)]
+                         : -1;
+    if (pos >= 0) {
+      active_[static_cast<std::size_t>(pos)] = VertexHandle(j);
+      active_pos_[static_cast<std::size_t>(j)] = pos;
+      active_pos_[static_cast<std::size_t>(old)] = -1;
+    }
+    moved.push_back(j);
+  }
+  for (std::size_t i = ne0; i < ne; ++i) {
+    const int j = emap[i - ne0];
+    const int old = static_cast<int>(i);
+    if (j >= 0 && j != old) {
+      mesh_.copy_all_properties(EdgeHandle(old), EdgeHandle(j), true);
+      mesh_.copy_all_properties(HalfedgeHandle(2 * old), HalfedgeHandle(2 * j), true);
+      mesh_.copy_all_properties(HalfedgeHandle(2 * old + 1), HalfedgeHandle(2 * j + 1), true);
+    }
+  }
+  for (std::size_t i = nf0; i < nf; ++i) {
+    const int j = fmap[i - nf0];
+    const int old = static_cast<int>(i);
+    if (j >= 0 && j != old) {
+      mesh_.copy_all_properties(FaceHandle(old), FaceHandle(j), true);
+      if (touch_log_ != nullptr) {
+        touch_log_->faces.push_back(j);
+      }
+    }
+  }
+  mesh_.resize(nv1, ne1, nf1);
+
+  // The connectivity, rewritten for the live elements. A deleted older element keeps its
+  // stale fields, which nothing reads (undo restores it from the record): writing them would
+  // also be wrong, as setting a halfedge's next sets the next's prev, and a deleted halfedge's
+  // next may be a live one.
+  for (const VConn& r : vconn) {
+    const VertexHandle v(r.idx);
+    if (!mesh_.status(v).deleted()) {
+      mesh_.set_halfedge_handle(v, HalfedgeHandle(r.heh));
+    }
+  }
+  const auto live_h = [&](int h) { return !mesh_.status(EdgeHandle(h / 2)).deleted(); };
+  for (const HConn& r : hconn) {
+    if (live_h(r.idx)) {
+      const HalfedgeHandle h(r.idx);
+      mesh_.set_next_halfedge_handle(h, HalfedgeHandle(r.next));
+      mesh_.set_vertex_handle(h, VertexHandle(r.to));
+      mesh_.set_face_handle(h, FaceHandle(r.face));
+    }
+  }
+  for (const HConn& r : hconn) {  // after every next: setting a next also sets its prev
+    if (live_h(r.idx)) {
+      mesh_.set_prev_halfedge_handle(HalfedgeHandle(r.idx), HalfedgeHandle(r.prev));
+    }
+  }
+  for (const VConn& r : fconn) {
+    const FaceHandle f(r.idx);
+    if (!mesh_.status(f).deleted()) {
+      mesh_.set_halfedge_handle(f, HalfedgeHandle(r.heh));
+    }
+  }
+  // A view of the mesh takes the renumbered vertices and every face whose corners they are (the
+  // faces that moved are logged above).
+  if (touch_log_ != nullptr) {
+    for (const int j : moved) {
+      touch_log_->vertices.push_back(j);
+      for (const auto f : mesh_.vf_range(VertexHandle(j))) {
+        touch_log_->faces.push_back(f.idx());
+      }
+    }
+  }
+  topology_changed();
+  return removed;
+}
+
 // --- mutations -------------------------------------------------------------------------------
 
 void MeshEditor::will_modify(VertexHandle v) {

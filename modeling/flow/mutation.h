@@ -16,7 +16,10 @@
 // redo stack. Cost: proportional to what the change touched, never to the mesh size.
 //
 // Deleted elements stay in the arrays (status deleted) until collect_garbage(), which compacts
-// the mesh, invalidates all handles and clears the history.
+// the mesh, invalidates all handles and clears the history. compact_tail() removes those a
+// change created and deleted again, keeping the history: a long session's remeshing otherwise
+// leaves ever more of them (64 deepening rake strokes: 2.48 million vertex slots for 56 thousand
+// live vertices; 238 thousand with the clay tools compacting, the rest kept for undo).
 //
 // Normals: the mesh's normal attributes are not maintained during editing (tools compute
 // normals from geometry, curvature.h); call mesh.update_normals() before export.
@@ -254,6 +257,23 @@ class MeshEditor {
   // history. Throws std::logic_error inside a change.
   void collect_garbage();
 
+  // Removes the deleted elements of the newest change's tail (what it created, then deleted
+  // again: the vertices, edges and faces remeshing splits off and collapses away while a stroke
+  // goes on) and keeps the history whole. The newest change is the open one, or with none open
+  // the newest committed one while nothing can be redone (a redo record may hold its tail's
+  // indices). The tail's live elements move down in their order, and every reference to them is
+  // rewritten: in the tail itself and in the older elements the change wrote, which its record
+  // lists (nothing else can point into the tail). Undo still returns the exact mesh before the
+  // change, and redo the compacted one. Handles to the tail's elements change (older ones do
+  // not): call it where the tool holds none, as an update ends. It does nothing, and returns 0,
+  // when the tail holds fewer than min_deleted deleted elements (vertices, edges and faces
+  // together; at least one), when there is no such change, or with history off. Returns the
+  // elements removed. Cost: proportional to the tail and the record, never to the mesh.
+  // Deleted elements older than the change stay: undo needs them.
+  std::size_t compact_tail(std::size_t min_deleted = 1);
+  // Deleted elements in the newest change's tail (what compact_tail would remove).
+  std::size_t tail_garbage() const;
+
   // Elements touched by topology changes since construction (splits, collapses, flips): for
   // tests and benchmarks.
   std::size_t splits() const { return splits_; }
@@ -284,6 +304,7 @@ class MeshEditor {
   void touch_face(FaceHandle f);
   void touch_closure(VertexHandle a, VertexHandle b);
   void apply_swap(Change& c);
+  Change* tail_change() const;
   void rebuild_index();
   void reconcile_vertex(int v);
   void active_insert(VertexHandle v);

@@ -330,8 +330,9 @@ void expect_same_view(const render::MeshData& got, const modeling::TriMesh& mesh
 
 TEST(FlowTool, AViewTakesOnlyWhatTheEditsWroteAndStaysTheMesh) {
   // A drill right through (splits, collapses, flips, a merge: vertices and faces added and
-  // deleted), then undo and redo: after every geometry update the view updated from the touch
-  // log equals one converted whole, and an update writes a small part of the mesh.
+  // deleted, the operation's garbage compacted at its end), then undo and redo: after every
+  // geometry update the view updated from the touch log equals one converted whole, and an update
+  // writes a small part of the mesh.
   FlowTool tool(sphere_spec(5));
   History history;
   tool.set_history(&history);
@@ -339,6 +340,7 @@ TEST(FlowTool, AViewTakesOnlyWhatTheEditsWroteAndStaysTheMesh) {
   tool.set_touch_log(&log);
   RenderMeshSync view;
   view.rebuild(tool.mesh());
+  const std::size_t nv0 = tool.mesh().n_vertices();
   tool.set_tool(through_drill(0.012));
   std::int64_t t = 0;
   std::size_t largest_update = 0;
@@ -361,6 +363,12 @@ TEST(FlowTool, AViewTakesOnlyWhatTheEditsWroteAndStaysTheMesh) {
   EXPECT_EQ(info_of(tool).genus.value_or(-1), 1);
   EXPECT_GT(updates, 10);
   EXPECT_LT(largest_update, tool.mesh().n_vertices() / 3);
+  // The operation's garbage was compacted when it ended (MeshEditor::compact_tail), and the
+  // view took that from the log too: what the drill made and removed again is gone.
+  for (std::size_t i = nv0; i < tool.mesh().n_vertices(); ++i) {
+    ASSERT_FALSE(tool.mesh().status(modeling::TriMesh::VertexHandle(static_cast<int>(i))).deleted())
+        << i;
+  }
   ASSERT_TRUE(history.undo());  // logged too; the mesh drops the drill's new elements
   view.update(tool.mesh(), log.vertices, log.faces);
   log.clear();

@@ -1,6 +1,11 @@
 // The mutation layer: exact undo/redo of every kind of change, consistency of the spatial index
 // and the active set, and the collapse/flip guards.
+#include <algorithm>
+#include <cmath>
+#include <limits>
 #include <random>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -16,16 +21,36 @@ namespace {
 using testing::capture;
 using testing::compacted_info;
 using testing::connectivity_consistent;
+using testing::MeshState;
 
-// A random mix of moves, splits, collapses, flips, relaxations and flag changes.
-void random_edits(MeshEditor& ed, std::mt19937& rng, int count) {
+// A random mix of moves, splits, collapses, flips, relaxations and flag changes; with a radius,
+// only of the edges and vertices within it of centre (the rest of the mesh never touched, as in
+// a tool's edit).
+void random_edits(MeshEditor& ed, std::mt19937& rng, int count,
+                  const Eigen::Vector3d& centre = Eigen::Vector3d::Zero(),
+                  double radius = std::numeric_limits<double>::infinity()) {
   TriMesh& m = ed.mesh();
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   for (int i = 0; i < count; ++i) {
     std::uniform_int_distribution<int> pick_e(0, static_cast<int>(m.n_edges()) - 1);
     std::uniform_int_distribution<int> pick_v(0, static_cast<int>(m.n_vertices()) - 1);
-    const EdgeHandle e(pick_e(rng));
-    const VertexHandle v(pick_v(rng));
+    EdgeHandle e(pick_e(rng));
+    VertexHandle v(pick_v(rng));
+    const auto inside = [&](VertexHandle w) { return (ed.point(w) - centre).norm() < radius; };
+    for (int draw = 0; draw < 100000 && std::isfinite(radius); ++draw) {
+      const auto h = m.halfedge_handle(e, 0);
+      if (!m.status(e).deleted() && inside(m.from_vertex_handle(h)) &&
+          inside(m.to_vertex_handle(h))) {
+        break;
+      }
+      e = EdgeHandle(pick_e(rng));
+    }
+    for (int draw = 0; draw < 100000 && std::isfinite(radius); ++draw) {
+      if (!m.status(v).deleted() && inside(v)) {
+        break;
+      }
+      v = VertexHandle(pick_v(rng));
+    }
     switch (i % 6) {
       case 0:
         if (!m.status(v).deleted()) {
@@ -181,6 +206,193 @@ TEST(Mutation, RandomEditsKeepAValidManifoldAndAConsistentIndex) {
   ed.collect_garbage();
   EXPECT_EQ(ed.undo_depth(), 0U);
   EXPECT_EQ(ed.grid().size(), mesh.n_vertices());
+}
+
+// The live surface as a set: each live face's corner positions (rotated to start at the
+// smallest, so the orientation counts) with each corner's tracked values, sorted. Equal for
+// two meshes that differ only in how their elements are numbered.
+std::vector<std::vector<double>> live_surface(const MeshEditor& ed,
+                                              OpenMesh::VPropHandleT<double> wetness) {
+  const TriMesh& m = ed.mesh();
+  std::vector<std::vector<double>> faces;
+  for (auto f : m.faces()) {
+    std::vector<std::vector<double>> corners;
+    for (auto v : m.fv_range(f)) {
+      const auto p = m.point(v);
+      corners.push_back({p[0], p[1], p[2], m.property(wetness, v), ed.is_active(v) ? 1.0 : 0.0,
+                         ed.is_frozen(v) ? 1.0 : 0.0});
+    }
+    std::rotate(corners.begin(), std::min_element(corners.begin(), corners.end()), corners.end());
+    std::vector<double> row;
+    for (const auto& c : corners)
+      row.insert(row.end(), c.begin(), c.end());
+    faces.push_back(std::move(row));
+  }
+  std::sort(faces.begin(), faces.end());
+  return faces;
+}
+
+// What the editor keeps beside the mesh agrees with it: every live vertex is in the index (and
+// nothing else), the active list is exactly the live active vertices, every live vertex's and
+// face's halfedge is live and belongs to it.
+::testing::AssertionResult editor_consistent(const MeshEditor& ed) {
+  const TriMesh& m = ed.mesh();
+  std::size_t live = 0, active = 0;
+  for (auto v : m.vertices()) {
+    ++live;
+    if (!ed.grid().contains(v.idx())) {
+      return ::testing::AssertionFailure() << "vertex " << v.idx() << " not in the index";
+    }
+    active += ed.is_active(v) ? 1 : 0;
+    const auto h = m.halfedge_handle(v);
+    if (h.is_valid() && (m.status(m.edge_handle(h)).deleted() || m.from_vertex_handle(h) != v)) {
+      return ::testing::AssertionFailure() << "vertex " << v.idx() << ": bad halfedge";
+    }
+  }
+  if (ed.grid().size() != live) {
+    return ::testing::AssertionFailure() << "index holds " << ed.grid().size() << " of " << live;
+  }
+  if (ed.active_vertices().size() != active) {
+    return ::testing::AssertionFailure()
+           << "active list " << ed.active_vertices().size() << ", active vertices " << active;
+  }
+  for (const VertexHandle v : ed.active_vertices()) {
+    if (m.status(v).deleted() || !ed.is_active(v)) {
+      return ::testing::AssertionFailure() << "active list holds " << v.idx();
+    }
+  }
+  for (auto f : m.faces()) {
+    const auto h = m.halfedge_handle(f);
+    if (m.status(m.edge_handle(h)).deleted() || m.face_handle(h) != f) {
+      return ::testing::AssertionFailure() << "face " << f.idx() << ": bad halfedge";
+    }
+  }
+  return connectivity_consistent(m);
+}
+
+// compact_tail removes what a change created and deleted again, mid-change or once committed,
+// renumbers only the change's own elements, keeps the surface, the tracked properties, the
+// index and the active set, and keeps undo exact: undo gives the mesh before the change bit for
+// bit, redo the compacted one.
+TEST(Mutation, CompactTailRemovesTheChangesGarbageAndKeepsUndoExact) {
+  TriMesh mesh = make_icosphere(1.0, 3);
+  OpenMesh::VPropHandleT<double> wetness;
+  mesh.add_property(wetness);
+  for (auto v : mesh.vertices())
+    mesh.property(wetness, v) = 0.001 * v.idx();
+  MeshEditor ed(mesh);
+  ed.track_vertex_property(wetness);
+  std::mt19937 rng(5);
+  const auto s0 = capture(mesh);
+  const std::size_t nv0 = mesh.n_vertices(), nf0 = mesh.n_faces();
+  EXPECT_EQ(ed.compact_tail(), 0U);  // no change yet
+
+  ed.begin_change("first");
+  random_edits(ed, rng, 3000);
+  const std::size_t garbage = ed.tail_garbage();
+  ASSERT_GT(garbage, 100U);
+  EXPECT_EQ(ed.compact_tail(garbage + 1), 0U);  // below the caller's minimum: nothing moves
+  const auto surface = live_surface(ed, wetness);
+  const std::size_t nv = mesh.n_vertices();
+  std::vector<double> older;  // the vertices before the change keep their numbers
+  for (std::size_t i = 0; i < nv0; ++i)
+    older.push_back(mesh.point(VertexHandle(int(i)))[0]);
+  EXPECT_EQ(ed.compact_tail(), garbage);
+  EXPECT_EQ(ed.tail_garbage(), 0U);
+  EXPECT_LT(mesh.n_vertices(), nv);
+  for (std::size_t i = nv0; i < mesh.n_vertices(); ++i) {
+    EXPECT_FALSE(mesh.status(VertexHandle(int(i))).deleted());
+  }
+  for (std::size_t i = nf0; i < mesh.n_faces(); ++i) {
+    EXPECT_FALSE(mesh.status(FaceHandle(int(i))).deleted());
+  }
+  for (std::size_t i = 0; i < nv0; ++i) {
+    EXPECT_EQ(mesh.point(VertexHandle(int(i)))[0], older[i]);
+  }
+  EXPECT_EQ(live_surface(ed, wetness), surface);
+  EXPECT_TRUE(editor_consistent(ed));
+  const auto info = compacted_info(mesh);
+  EXPECT_TRUE(info.manifold);
+  EXPECT_TRUE(info.closed);
+
+  // Editing goes on over the compacted tail; the rest is compacted once committed.
+  random_edits(ed, rng, 1000);
+  ed.commit_change();
+  EXPECT_GT(ed.tail_garbage(), 0U);
+  EXPECT_GT(ed.compact_tail(), 0U);
+  EXPECT_TRUE(editor_consistent(ed));
+  const auto s1 = capture(mesh);
+
+  // A second change, compacted mid-change, then aborted: the exact s1.
+  ed.begin_change("aborted");
+  random_edits(ed, rng, 1000);
+  EXPECT_GT(ed.compact_tail(), 0U);
+  ed.abort_change();
+  EXPECT_EQ(capture(mesh), s1);
+
+  ed.begin_change("second");
+  random_edits(ed, rng, 1000);
+  EXPECT_GT(ed.compact_tail(), 0U);
+  random_edits(ed, rng, 500);
+  ed.commit_change();
+  ed.compact_tail();
+  const auto s2 = capture(mesh);
+  EXPECT_TRUE(editor_consistent(ed));
+
+  ASSERT_TRUE(ed.undo());
+  EXPECT_EQ(capture(mesh), s1);
+  EXPECT_EQ(ed.compact_tail(), 0U);  // the redo record may hold the tail's numbers
+  ASSERT_TRUE(ed.undo());
+  EXPECT_EQ(capture(mesh), s0);
+  EXPECT_TRUE(editor_consistent(ed));
+  ASSERT_TRUE(ed.redo());
+  EXPECT_EQ(capture(mesh), s1);
+  ASSERT_TRUE(ed.redo());
+  EXPECT_EQ(capture(mesh), s2);
+  EXPECT_TRUE(editor_consistent(ed));
+  EXPECT_TRUE(compacted_info(mesh).manifold);
+}
+
+// The same where each change edits one region of a larger mesh, as a tool does, compacted
+// after every few hundred edits: most of the mesh is neither in the tail nor in the record.
+// (tests/scraping/test_removal.cpp compacts real rake strokes.)
+TEST(Mutation, CompactTailOfARegionsEditsLeavesTheRestAlone) {
+  TriMesh mesh = make_icosphere(1.0, 4);
+  OpenMesh::VPropHandleT<double> wetness;
+  mesh.add_property(wetness);
+  for (auto v : mesh.vertices())
+    mesh.property(wetness, v) = 0.001 * v.idx();
+  MeshEditor ed(mesh);
+  ed.track_vertex_property(wetness);
+  std::mt19937 rng(9);
+  const auto s0 = capture(mesh);
+  std::vector<MeshState> states{s0};
+  for (int k = 0; k < 6; ++k) {
+    const Eigen::Vector3d centre(std::cos(k), std::sin(k), 0.3 * k - 0.8);
+    ed.begin_change("region " + std::to_string(k));
+    for (int round = 0; round < 4; ++round) {
+      random_edits(ed, rng, 400, centre.normalized(), 0.45);
+      const auto surface = live_surface(ed, wetness);
+      ed.compact_tail();
+      ASSERT_TRUE(editor_consistent(ed)) << "change " << k << " round " << round;
+      ASSERT_EQ(live_surface(ed, wetness), surface);
+    }
+    ed.commit_change();
+    states.push_back(capture(mesh));
+  }
+  const auto info = compacted_info(mesh);
+  EXPECT_TRUE(info.manifold);
+  EXPECT_TRUE(info.closed);
+  for (std::size_t k = states.size() - 1; k > 0; --k) {
+    ASSERT_TRUE(ed.undo());
+    EXPECT_EQ(capture(mesh), states[k - 1]);
+  }
+  EXPECT_TRUE(editor_consistent(ed));
+  for (std::size_t k = 1; k < states.size(); ++k) {
+    ASSERT_TRUE(ed.redo());
+    EXPECT_EQ(capture(mesh), states[k]);
+  }
+  EXPECT_TRUE(editor_consistent(ed));
 }
 
 TEST(Mutation, CollapseGuards) {

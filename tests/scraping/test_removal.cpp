@@ -1,12 +1,13 @@
 // Material removal: a straight pass over a flat slab (volume, flat floor, force afterwards),
 // passes that leave the model or sweep nothing, steep and random passes (the mesh stays a closed
 // 2-manifold), and undo through the mutation layer.
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
 
 #include "modeling/flow/mutation.h"
 #include "modeling/mesh/mesh_info.h"
@@ -405,6 +406,53 @@ TEST(RandomPasses, ClosedManifoldThroughoutAndUndoneExactly) {
     ASSERT_TRUE(editor.undo());
   }
   EXPECT_TRUE(capture(mesh) == initial);
+}
+
+// Strokes made of many small updates, as a rake tool makes them, each update's garbage
+// compacted (MeshEditor::compact_tail) mid-stroke and the rest once the stroke is committed:
+// the mesh stays a closed manifold whose every live halfedge is consistent, the compaction
+// changes no volume, the tails end with no deleted element, and undo and redo stay exact.
+// (Compaction once rewrote the stale next of a halfedge the stroke had deleted, which set a
+// live halfedge's prev to it: the next pass's circulation never ended.)
+TEST(RakeStrokes, CompactedMidStrokeStayClosedAndUndoExactly) {
+  TriMesh mesh = make_box(V3(-0.06, -0.03, -0.06), V3(0.06, 0.0, 0.06), 30);
+  flow::MeshEditor editor(mesh);
+  Rake rake;
+  rake.profile = RakeProfile::straight(0.03);
+  rake.height_m = 0.03;
+  RemovalParams params;
+  params.max_edge_m = 0.004;
+  params.min_edge_m = 0.0015;
+  std::vector<flow::testing::MeshState> states{capture(mesh)};
+  std::size_t compacted = 0;
+  for (int k = 0; k < 6; ++k) {
+    const double depth = 0.002 + 0.003 * k, x = k % 2 == 0 ? -0.02 : 0.02;
+    editor.begin_change("stroke");
+    for (int u = 0; u < 20; ++u) {
+      const double z0 = -0.05 + 0.005 * u;
+      remove_material(editor, rake, blade_at(V3(x, -depth, z0)),
+                      blade_at(V3(x, -depth, z0 + 0.005)), params);
+      const double before = volume(mesh);
+      compacted += editor.compact_tail();
+      ASSERT_TRUE(connectivity_consistent(mesh)) << "stroke " << k << " update " << u;
+      ASSERT_EQ(editor.tail_garbage(), 0U);
+      ASSERT_NEAR(volume(mesh), before, 1e-15) << "stroke " << k << " update " << u;
+    }
+    editor.commit_change();
+    compacted += editor.compact_tail();
+    ASSERT_TRUE(closed_manifold(mesh)) << "stroke " << k;
+    states.push_back(capture(mesh));
+  }
+  EXPECT_GT(compacted, 1000U);  // the strokes really made garbage
+  for (std::size_t k = states.size() - 1; k > 0; --k) {
+    ASSERT_TRUE(editor.undo());
+    EXPECT_TRUE(capture(mesh) == states[k - 1]) << "undo to " << k - 1;
+  }
+  for (std::size_t k = 1; k < states.size(); ++k) {
+    ASSERT_TRUE(editor.redo());
+    EXPECT_TRUE(capture(mesh) == states[k]) << "redo to " << k;
+  }
+  EXPECT_TRUE(closed_manifold(mesh));
 }
 
 }  // namespace
