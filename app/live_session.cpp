@@ -5,32 +5,33 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <iterator>
 #include <limits>
 #include <memory>
 #include <optional>
+#include <string>
 
+#include <glm/gtc/type_ptr.hpp>
 #include <spdlog/spdlog.h>
 
 #include "app/calibration_support.h"
 #include "app/command.h"
 #include "app/device_config.h"
-#include "app/history.h"
 #include "app/flow_tool.h"
+#include "app/history.h"
 #include "app/rake_tool.h"
 #include "app/render_support.h"
-#include "app/sketch_view.h"
 #include "app/script_session.h"
 #include "app/session_haptics.h"
 #include "app/session_store.h"
 #include "app/sketch_session.h"
+#include "app/sketch_view.h"
 #include "calibration/sim_procedures.h"
 #include "haptics/sim/hand_postures.h"
 #include "haptics/sim/sim_workstation.h"
 #include "modeling/metaballs/polygonise.h"
 #include "render/glyphs.h"
-
-#include <glm/gtc/type_ptr.hpp>
 
 namespace sb::app {
 namespace mb = modeling::metaballs;
@@ -203,6 +204,45 @@ class LiveFrames {
   double session_s_ = 0.0;
   int fb_w_ = 1;
   int fb_h_ = 1;
+};
+
+// The tool's output file beside the session (rake_mesh.ply, flow_mesh.ply), written on S and
+// on exit. A failed write (a full disk, a folder in the file's place) is a warning on S: the
+// session goes on, and the session save next to it still runs. On exit the session is saved
+// first and the failure is then the run's (exit code 1, naming the file and the reason), as the
+// model is safe in the session folder.
+class LiveOutputs {
+ public:
+  using Write = std::function<nlohmann::json()>;
+  LiveOutputs(std::filesystem::path dir, Write write)
+      : dir_(std::move(dir)), write_(std::move(write)) {}
+
+  // The tool's report, or nullopt after a warning.
+  std::optional<nlohmann::json> write_now() {
+    try {
+      error_.clear();
+      return write_();
+    } catch (const std::runtime_error& e) {
+      error_ = e.what();
+    } catch (const std::invalid_argument& e) {
+      error_ = e.what();
+    }
+    spdlog::warn("run: writing the tool's output into {} failed ({}); the session goes on",
+                 dir_.string(), error_);
+    return std::nullopt;
+  }
+  // After the save on exit: throws std::runtime_error when the last write failed.
+  void check_exit_write() const {
+    if (!error_.empty()) {
+      throw std::runtime_error("run: writing the tool's output on exit failed (" + error_ +
+                               "); the session in " + dir_.string() + " holds the model");
+    }
+  }
+
+ private:
+  std::filesystem::path dir_;
+  Write write_;
+  std::string error_;
 };
 
 // The session document of a live run and its saving (DESIGN.md, "Sessions and history"). What
@@ -488,9 +528,9 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
   std::uint64_t drawn_revision = ~std::uint64_t{0};
   std::optional<std::pair<double, double>> last_cursor;
   LiveFrames frames(window, options, hook, result);
-  auto write_clay = [&] { return tool.write_outputs(options.session_dir); };
+  LiveOutputs outputs(options.session_dir, [&] { return tool.write_outputs(options.session_dir); });
   auto save_now = [&] {
-    write_clay();
+    outputs.write_now();
     saver.save_now(frames.session_s(), history);
   };
   auto undo_redo = [&](bool undo) {
@@ -566,8 +606,9 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
   }
 
   tool.finish();
-  const nlohmann::json clay_report = write_clay();
+  const nlohmann::json clay_report = outputs.write_now().value_or(nlohmann::json::object());
   saver.finish(frames.session_s(), history);
+  outputs.check_exit_write();
   result.saves = saver.saves();
   result.session_s = frames.session_s();
   result.rake_strokes = static_cast<int>(history.undo_depth() + history.redo_depth());
@@ -688,9 +729,9 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
   bool drawn_once = false;
   std::optional<std::pair<double, double>> last_cursor;
   LiveFrames frames(window, options, hook, result);
-  auto write_surface = [&] { return tool.write_outputs(options.session_dir); };
+  LiveOutputs outputs(options.session_dir, [&] { return tool.write_outputs(options.session_dir); });
   auto save_now = [&] {
-    write_surface();
+    outputs.write_now();
     saver.save_now(frames.session_s(), history);
   };
   auto undo_redo = [&](bool undo) {
@@ -783,8 +824,9 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
 
   tool.set_touch_log(nullptr);
   tool.finish();
-  write_surface();
+  outputs.write_now();
   saver.finish(frames.session_s(), history);
+  outputs.check_exit_write();
   result.saves = saver.saves();
   result.session_s = frames.session_s();
   result.flow_operations = static_cast<int>(history.undo_depth() + history.redo_depth());

@@ -32,7 +32,9 @@
 // session is loaded first and the tool goes on from its part; everything else the document holds
 // (the other tools' models and settings, the calibration, the history's labels, the clock) is
 // written back as it was. The folder is locked while the session runs; an autosave that fails is
-// a warning and is tried again at the next interval.
+// a warning and is tried again at the next interval. The rake's and the flow tool's output file
+// is written on S and on exit: a failed write on S is a warning; on exit the session is saved
+// first and the run then throws std::runtime_error naming the file.
 #pragma once
 
 #include <cstdint>

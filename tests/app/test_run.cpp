@@ -451,6 +451,54 @@ TEST_F(LiveRun, RakeAndFlowSessionsAutosaveAndRecoverGoesOnFromTheirModel) {
   EXPECT_NEAR(volume(load_session(rake_dir).meshes.at(kLiveClayMesh)), scraped_volume, 1e-15);
 }
 
+// The tool's output file cannot be written (a folder stands where rake_mesh.ply goes): S warns
+// and the session goes on, its save beside it still made; on exit the session is saved first,
+// with the stroke, and the run then fails naming the file. (S ended the session with exit code
+// 1, and the exit's failure came before the save, losing what followed the last autosave.)
+TEST_F(LiveRun, AnOutputFileThatCannotBeWrittenWarnsOnSAndFailsOnlyAfterTheSaveOnExit) {
+  const fs::path dir = fresh_dir("run_rake_output") + "/session";
+  fs::create_directories(dir / "rake_mesh.ply" / "in_the_way");
+  render::WindowOptions wo;
+  wo.width = 320;
+  wo.height = 200;
+  render::StereoWindow window(wo);
+  LiveOptions o;
+  o.tool = "rake";
+  o.session_dir = dir;
+  o.frame_s = 0.02;
+  o.exit_after_s = 3.0;
+  bool saved_on_s = false;
+  try {
+    run_live(window, o, [&](render::StereoWindow& w, int frame, double) {
+      const double h = w.framebuffer_height();
+      if (frame == 1)
+        w.inject_cursor(0.5 * w.framebuffer_width(), 0.0);
+      if (frame == 10)
+        w.inject_scroll(-20);
+      if (frame >= 40 && frame <= 100) {
+        w.inject_cursor(0.5 * w.framebuffer_width(), h * (frame - 40) / 60.0);
+      }
+      if (frame == 105)
+        w.inject_scroll(30);
+      if (frame == 120)
+        w.inject_key('S');
+      if (frame == 125) {
+        saved_on_s = fs::exists(dir / "session.json") && !load_session(dir).history.empty();
+      }
+    });
+    ADD_FAILURE() << "the run should fail on exit";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("rake_mesh.ply"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("holds the model"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(saved_on_s);
+  const SessionDocument doc = load_session(dir);
+  EXPECT_NEAR(doc.time_s, 3.0, 1e-9);  // saved on exit: the session ran to its end
+  ASSERT_EQ(doc.meshes.count(kLiveClayMesh), 1U);
+  ASSERT_FALSE(doc.history.empty());
+  EXPECT_EQ(doc.history.front(), "rake: stroke 1");
+}
+
 // --recover keeps the whole document: the sketch writes back its metaballs with everything else
 // the session held (a clay mesh, the calibration, other tools' settings, the history's labels,
 // the clock). It used to keep only the metaballs, and its first save removed the clay's file.
