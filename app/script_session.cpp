@@ -6,6 +6,9 @@
 #include <fstream>
 #include <memory>
 #include <optional>
+#include <string>
+#include <string_view>
+#include <utility>
 
 #include <glm/gtc/type_ptr.hpp>
 
@@ -148,15 +151,61 @@ std::string g17(double v) {
   return buf;
 }
 
-void write_samples(const recording::Recording& rec, const fs::path& dir) {
-  std::string tr = "t_ns,device,sample_t_ns,sequence,valid,x_m,y_m,z_m,qw,qx,qy,qz\n";
-  std::string gl = "t_ns,device,sample_t_ns,sequence,valid";
+// A text output written as it is made, not held whole (a long session's CSVs come to hundreds
+// of megabytes): a temporary file beside the target, renamed into place by commit(); removed
+// when it is not committed. Throws std::runtime_error when the file cannot be written.
+class OutputFile {
+ public:
+  explicit OutputFile(fs::path path)
+      : path_(std::move(path)),
+        tmp_(path_.string() + ".tmp"),
+        f_(tmp_, std::ios::binary | std::ios::trunc) {
+    if (!f_) {
+      throw std::runtime_error(tmp_.string() + ": cannot write");
+    }
+  }
+  OutputFile(const OutputFile&) = delete;
+  OutputFile& operator=(const OutputFile&) = delete;
+  ~OutputFile() {
+    if (!committed_) {
+      f_.close();
+      std::error_code ec;
+      fs::remove(tmp_, ec);
+    }
+  }
+  OutputFile& operator+=(std::string_view text) {
+    f_.write(text.data(), static_cast<std::streamsize>(text.size()));
+    return *this;
+  }
+  void commit() {
+    f_.flush();
+    if (!f_) {
+      throw std::runtime_error(tmp_.string() + ": cannot write");
+    }
+    f_.close();
+    fs::rename(tmp_, path_);
+    committed_ = true;
+  }
+
+ private:
+  fs::path path_, tmp_;
+  std::ofstream f_;
+  bool committed_ = false;
+};
+
+// The recorded samples as CSVs, decoded one record at a time.
+void write_samples(const recording::RecordingSession& rec, const fs::path& dir) {
+  OutputFile tr(dir / "samples_trackers.csv");
+  tr += "t_ns,device,sample_t_ns,sequence,valid,x_m,y_m,z_m,qw,qx,qy,qz\n";
+  OutputFile gl(dir / "samples_gloves.csv");
+  gl += "t_ns,device,sample_t_ns,sequence,valid";
   for (int j = 0; j < kGloveAngles; ++j) {
     gl += std::string(",") + glove_joint_name(j) + "_rad";
   }
   gl += "\n";
-  std::string bt = "t_ns,device,sample_t_ns,sequence,valid,pressed\n";
-  for (const auto& r : rec.records) {
+  OutputFile bt(dir / "samples_buttons.csv");
+  bt += "t_ns,device,sample_t_ns,sequence,valid,pressed\n";
+  rec.for_each([&](const recording::Record& r) {
     const std::string head = std::to_string(r.t_ns) + "," + recording::slot_name(r.slot) + ",";
     if (r.type == recording::RecordType::kTracker) {
       const auto& s = r.tracker;
@@ -176,10 +225,10 @@ void write_samples(const recording::Recording& rec, const fs::path& dir) {
       bt += head + std::to_string(r.buttons.t_ns) + "," + std::to_string(r.buttons.sequence) +
             "," + (r.buttons.valid ? "1" : "0") + "," + std::to_string(r.buttons.pressed) + "\n";
     }
-  }
-  write_file(dir / "samples_trackers.csv", tr);
-  write_file(dir / "samples_gloves.csv", gl);
-  write_file(dir / "samples_buttons.csv", bt);
+  });
+  tr.commit();
+  gl.commit();
+  bt.commit();
 }
 
 Eigen::Isometry3d pose(const Eigen::Vector3d& t, double yaw_rad) {
@@ -509,14 +558,14 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   loop.shutdown();
 
   // Outputs.
-  recording::Recording rec;
   if (recorder) {
-    rec = recorder->recording();
-    recording::save_recording(rec, (dir / "recording.sbrec").string());
-    write_samples(rec, dir);
+    recorder->save((dir / "recording.sbrec").string());
+    write_samples(*recorder, dir);
   }
-  std::string forces = "t_ns,hand,guard,faults,cmd_x_n,cmd_y_n,cmd_z_n,sent_x_n,sent_y_n,sent_z_n,"
-                       "thumb_n,index_n,middle_n,ring_n,little_n\n";
+  OutputFile forces(dir / "forces.csv");
+  forces +=
+      "t_ns,hand,guard,faults,cmd_x_n,cmd_y_n,cmd_z_n,sent_x_n,sent_y_n,sent_z_n,"
+      "thumb_n,index_n,middle_n,ring_n,little_n\n";
   for (const ForceRow& r : observer.rows) {
     forces += std::to_string(r.t_ns) + "," + hand_name(r.hand) + "," + guard_state_name(r.state) +
               "," + std::to_string(r.faults);
@@ -531,10 +580,11 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
     }
     forces += "\n";
   }
-  write_file(dir / "forces.csv", forces);
+  forces.commit();
   // The hands in the world frame with the force each was sent (magnitudes: the vectors, in each
   // actuator's frame, are in forces.csv).
-  std::string hands_csv = "t_ns,hand,tracked,x_m,y_m,z_m,commanded_n,sent_n,fingers_sent_n\n";
+  OutputFile hands_csv(dir / "hands.csv");
+  hands_csv += "t_ns,hand,tracked,x_m,y_m,z_m,commanded_n,sent_n,fingers_sent_n\n";
   for (const ForceRow& r : observer.rows) {
     double fingers = 0.0;
     for (double f : r.fingers_n) {
@@ -546,7 +596,7 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
     }
     hands_csv += "," + g17(r.commanded_n.norm()) + "," + g17(r.sent_n.norm()) + "," + g17(fingers) + "\n";
   }
-  write_file(dir / "hands.csv", hands_csv);
+  hands_csv.commit();
   write_file(dir / "events.csv", events_csv);
   std::string postures = "t_ns,hand,posture,confidence\n";
   nlohmann::json posture_json = nlohmann::json::array();
@@ -608,8 +658,8 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   summary["frames"] = frames_json;
   if (recorder) {
     summary["recording"] = {{"file", "recording.sbrec"},
-                            {"records", rec.records.size()},
-                            {"dropped_records", rec.dropped_records}};
+                            {"records", recorder->records()},
+                            {"dropped_records", recorder->dropped_records()}};
   }
   write_file(dir / "summary.json", summary.dump(2) + "\n");
   return {observer.rows.size() / kHands, summary};

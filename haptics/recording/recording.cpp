@@ -409,7 +409,11 @@ Recording RecordingSession::recording() const {
 // ------------------------------------------------------------------------------------------
 // Files.
 
-void save_recording(const Recording& rec, const std::string& path) {
+namespace {
+// The file's header: magic, version, the slots' capabilities, dropped and record counts.
+std::vector<std::uint8_t> file_header(const std::array<bool, kSlotCount>& present,
+                                      const std::array<DeviceCapabilities, kSlotCount>& caps,
+                                      std::uint64_t dropped, std::uint64_t count) {
   std::vector<std::uint8_t> out;
   auto put = [&out](const void* p, std::size_t n) {
     const auto* b = static_cast<const std::uint8_t*>(p);
@@ -420,11 +424,11 @@ void save_recording(const Recording& rec, const std::string& path) {
   put_v(kRecordingVersion);
   put_v(static_cast<std::uint32_t>(kSlotCount));
   for (int s = 0; s < kSlotCount; ++s) {
-    put_v(static_cast<std::uint8_t>(rec.present[s] ? 1 : 0));
-    if (!rec.present[s]) {
+    put_v(static_cast<std::uint8_t>(present[s] ? 1 : 0));
+    if (!present[s]) {
       continue;
     }
-    const DeviceCapabilities& c = rec.capabilities[s];
+    const DeviceCapabilities& c = caps[s];
     put_v(static_cast<std::uint8_t>(c.kind));
     put_v(static_cast<std::uint16_t>(c.name.size()));
     put(c.name.data(), c.name.size());
@@ -440,8 +444,40 @@ void save_recording(const Recording& rec, const std::string& path) {
       put_v(c.workspace_m.max()[i]);
     }
   }
-  put_v(rec.dropped_records);
-  put_v(static_cast<std::uint64_t>(rec.records.size()));
+  put_v(dropped);
+  put_v(count);
+  return out;
+}
+
+// Writes header and body to path atomically (a temporary file, flushed, renamed).
+void write_recording_file(const std::string& path, const std::vector<std::uint8_t>& header,
+                          const std::uint8_t* body, std::size_t body_bytes) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    f.write(reinterpret_cast<const char*>(header.data()),
+            static_cast<std::streamsize>(header.size()));
+    f.write(reinterpret_cast<const char*>(body), static_cast<std::streamsize>(body_bytes));
+    f.flush();
+    if (!f) {
+      throw std::runtime_error(tmp + ": cannot write the recording");
+    }
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    throw std::runtime_error(path + ": cannot rename the recording into place: " + ec.message());
+  }
+}
+
+}  // namespace
+
+void save_recording(const Recording& rec, const std::string& path) {
+  std::vector<std::uint8_t> out;
+  auto put = [&out](const void* p, std::size_t n) {
+    const auto* b = static_cast<const std::uint8_t*>(p);
+    out.insert(out.end(), b, b + n);
+  };
   std::vector<std::uint8_t> body(kRecordHeaderBytes + 512);
   for (const Record& r : rec.records) {
     Writer w(body.data());
@@ -492,20 +528,28 @@ void save_recording(const Recording& rec, const std::string& path) {
     }
     put(body.data(), kRecordHeaderBytes + payload_bytes(r.type));
   }
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    f.write(reinterpret_cast<const char*>(out.data()), static_cast<std::streamsize>(out.size()));
-    f.flush();
-    if (!f) {
-      throw std::runtime_error(tmp + ": cannot write the recording");
-    }
+  write_recording_file(path,
+                       file_header(rec.present, rec.capabilities, rec.dropped_records,
+                                   static_cast<std::uint64_t>(rec.records.size())),
+                       out.data(), out.size());
+}
+
+void RecordingSession::save(const std::string& path) const {
+  // The buffer holds the records as the file does: written as they are, not decoded.
+  write_recording_file(path,
+                       file_header(impl_->present_, impl_->caps_, impl_->dropped_, impl_->count_),
+                       impl_->buffer_.data(), impl_->used_);
+}
+
+void RecordingSession::for_each(const std::function<void(const Record&)>& fn) const {
+  Reader r(impl_->buffer_.data(), impl_->used_, "recording buffer");
+  while (r.pos() < r.size()) {
+    fn(decode_one(r));
   }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    throw std::runtime_error(path + ": cannot rename the recording into place: " + ec.message());
-  }
+}
+
+std::uint64_t RecordingSession::records() const noexcept {
+  return impl_->count_;
 }
 
 Recording load_recording(const std::string& path) {

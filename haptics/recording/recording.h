@@ -16,6 +16,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -97,6 +98,13 @@ class RecordingSession {
   WorkstationDevices devices() noexcept;
   // Decodes what was recorded so far.
   Recording recording() const;
+  // What recording() would give, without holding it all decoded (a long session's records take
+  // several times the bytes they take encoded): save writes the file save_recording(recording())
+  // writes, byte for byte, from the buffer as it is; for_each decodes one record at a time, in
+  // order. save throws std::runtime_error on I/O failure.
+  void save(const std::string& path) const;
+  void for_each(const std::function<void(const Record&)>& fn) const;
+  std::uint64_t records() const noexcept;
   std::uint64_t dropped_records() const noexcept;
   std::size_t bytes() const noexcept;
 

@@ -89,6 +89,22 @@ TEST(Recording, ReplayGivesIdenticalSamplesAndForcesEvenThroughFaults) {
   recording::save_recording(rec.recording(), path);
   const recording::Recording loaded = recording::load_recording(path);
   ASSERT_EQ(loaded.records.size(), rec.recording().records.size());
+  // The session writes the same file from its buffer, and visits the same records one at a
+  // time (a scripted session's outputs, without holding every record decoded).
+  const auto bytes = [](const std::string& file) {
+    std::ifstream f(file, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+  };
+  rec.save(path + ".direct");
+  EXPECT_EQ(bytes(path + ".direct"), bytes(path));
+  recording::Recording visited = rec.recording();
+  visited.records.clear();
+  rec.for_each([&](const Record& r) { visited.records.push_back(r); });
+  EXPECT_EQ(visited.records.size(), rec.records());
+  recording::save_recording(visited, path + ".visited");
+  EXPECT_EQ(bytes(path + ".visited"), bytes(path));
+  std::filesystem::remove(path + ".direct");
+  std::filesystem::remove(path + ".visited");
 
   VirtualClock replay_clock;
   recording::ReplaySession replay(replay_clock, loaded);
@@ -143,6 +159,14 @@ TEST(Recording, FullBufferDropsAndCountsInsteadOfAllocating) {
   }
   EXPECT_LE(rec.bytes(), 1000U);
   EXPECT_GT(rec.dropped_records(), 30U);
+  // A file written from the full buffer says what was dropped.
+  const auto path = (std::filesystem::temp_directory_path() / "sb_test_full.sbrec").string();
+  rec.save(path);
+  const recording::Recording loaded = recording::load_recording(path);
+  EXPECT_EQ(loaded.dropped_records, rec.dropped_records());
+  EXPECT_EQ(loaded.records.size(), rec.records());
+  EXPECT_GT(loaded.records.size(), 0U);
+  std::filesystem::remove(path);
 }
 
 TEST(Recording, LoadRejectsBadFilesNamingTheField) {
