@@ -188,7 +188,8 @@ TEST_F(LiveRun, InjectedInputSketchesABallAndUndoesIt) {
 
 // --tool rake: the mouse pulls the rake held in both hands through the clay buck; Z undoes the
 // stroke and the clay written on exit is the untouched buck again.
-LiveResult scrape_live_in(const fs::path& session, bool undo, double autosave_s = 30.0) {
+LiveResult scrape_live_in(const fs::path& session, bool undo, double autosave_s = 30.0,
+                          const LiveFrameHook& also = {}) {
   render::WindowOptions wo;
   wo.width = 320;
   wo.height = 200;
@@ -199,16 +200,22 @@ LiveResult scrape_live_in(const fs::path& session, bool undo, double autosave_s 
   o.frame_s = 0.02;
   o.exit_after_s = 3.0;
   o.autosave_s = autosave_s;
-  return run_live(window, o, [&](render::StereoWindow& w, int frame, double) {
+  return run_live(window, o, [&](render::StereoWindow& w, int frame, double session_s) {
     const double h = w.framebuffer_height();
-    if (frame == 1) w.inject_cursor(0.5 * w.framebuffer_width(), 0.0);  // far end, above the clay
-    if (frame == 10) w.inject_scroll(-20);                             // lower the blade 40 mm
+    if (frame == 1)
+      w.inject_cursor(0.5 * w.framebuffer_width(), 0.0);  // far end, above the clay
+    if (frame == 10)
+      w.inject_scroll(-20);  // lower the blade 40 mm
     // Pull toward the user over 1.2 s, through the clay.
     if (frame >= 40 && frame <= 100) {
       w.inject_cursor(0.5 * w.framebuffer_width(), h * (frame - 40) / 60.0);
     }
-    if (frame == 105) w.inject_scroll(30);  // lift it out
-    if (undo && frame == 140) w.inject_key('Z');
+    if (frame == 105)
+      w.inject_scroll(30);  // lift it out
+    if (undo && frame == 140)
+      w.inject_key('Z');
+    if (also)
+      also(w, frame, session_s);
   });
 }
 LiveResult scrape_live(const std::string& dir, bool undo) {
@@ -458,28 +465,10 @@ TEST_F(LiveRun, RakeAndFlowSessionsAutosaveAndRecoverGoesOnFromTheirModel) {
 TEST_F(LiveRun, AnOutputFileThatCannotBeWrittenWarnsOnSAndFailsOnlyAfterTheSaveOnExit) {
   const fs::path dir = fresh_dir("run_rake_output") + "/session";
   fs::create_directories(dir / "rake_mesh.ply" / "in_the_way");
-  render::WindowOptions wo;
-  wo.width = 320;
-  wo.height = 200;
-  render::StereoWindow window(wo);
-  LiveOptions o;
-  o.tool = "rake";
-  o.session_dir = dir;
-  o.frame_s = 0.02;
-  o.exit_after_s = 3.0;
   bool saved_on_s = false;
   try {
-    run_live(window, o, [&](render::StereoWindow& w, int frame, double) {
-      const double h = w.framebuffer_height();
-      if (frame == 1)
-        w.inject_cursor(0.5 * w.framebuffer_width(), 0.0);
-      if (frame == 10)
-        w.inject_scroll(-20);
-      if (frame >= 40 && frame <= 100) {
-        w.inject_cursor(0.5 * w.framebuffer_width(), h * (frame - 40) / 60.0);
-      }
-      if (frame == 105)
-        w.inject_scroll(30);
+    // The stroke of scrape_live_in, then S.
+    scrape_live_in(dir, false, 30.0, [&](render::StereoWindow& w, int frame, double) {
       if (frame == 120)
         w.inject_key('S');
       if (frame == 125) {

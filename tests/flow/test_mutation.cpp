@@ -274,12 +274,18 @@ std::vector<std::vector<double>> live_surface(const MeshEditor& ed,
 // renumbers only the change's own elements, keeps the surface, the tracked properties, the
 // index and the active set, and keeps undo exact: undo gives the mesh before the change bit for
 // bit, redo the compacted one.
-TEST(Mutation, CompactTailRemovesTheChangesGarbageAndKeepsUndoExact) {
-  TriMesh mesh = make_icosphere(1.0, 3);
-  OpenMesh::VPropHandleT<double> wetness;
+// An icosphere with a tool's vertex property (a different value at every vertex).
+TriMesh wet_icosphere(int subdivisions, OpenMesh::VPropHandleT<double>& wetness) {
+  TriMesh mesh = make_icosphere(1.0, subdivisions);
   mesh.add_property(wetness);
   for (auto v : mesh.vertices())
     mesh.property(wetness, v) = 0.001 * v.idx();
+  return mesh;
+}
+
+TEST(Mutation, CompactTailRemovesTheChangesGarbageAndKeepsUndoExact) {
+  OpenMesh::VPropHandleT<double> wetness;
+  TriMesh mesh = wet_icosphere(3, wetness);
   MeshEditor ed(mesh);
   ed.track_vertex_property(wetness);
   std::mt19937 rng(5);
@@ -357,11 +363,8 @@ TEST(Mutation, CompactTailRemovesTheChangesGarbageAndKeepsUndoExact) {
 // after every few hundred edits: most of the mesh is neither in the tail nor in the record.
 // (tests/scraping/test_removal.cpp compacts real rake strokes.)
 TEST(Mutation, CompactTailOfARegionsEditsLeavesTheRestAlone) {
-  TriMesh mesh = make_icosphere(1.0, 4);
   OpenMesh::VPropHandleT<double> wetness;
-  mesh.add_property(wetness);
-  for (auto v : mesh.vertices())
-    mesh.property(wetness, v) = 0.001 * v.idx();
+  TriMesh mesh = wet_icosphere(4, wetness);
   MeshEditor ed(mesh);
   ed.track_vertex_property(wetness);
   std::mt19937 rng(9);
