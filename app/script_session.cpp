@@ -132,19 +132,6 @@ bool apply_event(const ScriptEvent& e, SceneSpec& spec, HapticLoop& loop, const 
   return false;
 }
 
-void write_file(const fs::path& path, const std::string& text) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    f << text;
-    f.flush();
-    if (!f) {
-      throw std::runtime_error(tmp.string() + ": cannot write");
-    }
-  }
-  fs::rename(tmp, path);
-}
-
 std::string g17(double v) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.17g", v);
@@ -192,6 +179,12 @@ class OutputFile {
   std::ofstream f_;
   bool committed_ = false;
 };
+
+void write_file(const fs::path& path, const std::string& text) {
+  OutputFile f(path);
+  f += text;
+  f.commit();
+}
 
 // The recorded samples as CSVs, decoded one record at a time.
 void write_samples(const recording::RecordingSession& rec, const fs::path& dir) {
