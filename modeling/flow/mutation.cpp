@@ -578,7 +578,11 @@ std::size_t MeshEditor::compact_tail(std::size_t min_deleted) {
   };
 
   // The connectivity the compacted mesh has where it can differ: the tail's live elements and
-  // the older ones the change wrote (the record lists them). Read before anything moves.
+  // the live older ones the change wrote (the record lists them). Read before anything moves.
+  // A deleted older element is left alone: its stale fields, which nothing reads (undo restores
+  // it from the record), may point anywhere, past the arrays after an earlier compaction too;
+  // and rewriting them would be wrong, as setting a halfedge's next sets the next's prev, and a
+  // deleted halfedge's next may be a live one.
   struct VConn {
     int idx, heh;
   };
@@ -598,13 +602,19 @@ std::size_t MeshEditor::compact_tail(std::size_t min_deleted) {
                      mf(mesh_.face_handle(h).idx())});
   };
   for (const auto& r : c->v) {
-    vconn.push_back({r.idx, mh(mesh_.halfedge_handle(VertexHandle(r.idx)).idx())});
+    if (const VertexHandle v(r.idx); !mesh_.status(v).deleted()) {
+      vconn.push_back({r.idx, mh(mesh_.halfedge_handle(v).idx())});
+    }
   }
   for (const auto& r : c->h) {
-    take_h(r.idx, r.idx);
+    if (!mesh_.status(EdgeHandle(r.idx / 2)).deleted()) {
+      take_h(r.idx, r.idx);
+    }
   }
   for (const auto& r : c->f) {
-    fconn.push_back({r.idx, mh(mesh_.halfedge_handle(FaceHandle(r.idx)).idx())});
+    if (const FaceHandle f(r.idx); !mesh_.status(f).deleted()) {
+      fconn.push_back({r.idx, mh(mesh_.halfedge_handle(f).idx())});
+    }
   }
   for (std::size_t i = nv0; i < nv; ++i) {
     if (const int j = vmap[i - nv0]; j >= 0) {
@@ -671,35 +681,21 @@ std::size_t MeshEditor::compact_tail(std::size_t min_deleted) {
   }
   mesh_.resize(nv1, ne1, nf1);
 
-  // The connectivity, rewritten for the live elements. A deleted older element keeps its
-  // stale fields, which nothing reads (undo restores it from the record): writing them would
-  // also be wrong, as setting a halfedge's next sets the next's prev, and a deleted halfedge's
-  // next may be a live one.
+  // The connectivity, rewritten (every entry is live).
   for (const VConn& r : vconn) {
-    const VertexHandle v(r.idx);
-    if (!mesh_.status(v).deleted()) {
-      mesh_.set_halfedge_handle(v, HalfedgeHandle(r.heh));
-    }
+    mesh_.set_halfedge_handle(VertexHandle(r.idx), HalfedgeHandle(r.heh));
   }
-  const auto live_h = [&](int h) { return !mesh_.status(EdgeHandle(h / 2)).deleted(); };
   for (const HConn& r : hconn) {
-    if (live_h(r.idx)) {
-      const HalfedgeHandle h(r.idx);
-      mesh_.set_next_halfedge_handle(h, HalfedgeHandle(r.next));
-      mesh_.set_vertex_handle(h, VertexHandle(r.to));
-      mesh_.set_face_handle(h, FaceHandle(r.face));
-    }
+    const HalfedgeHandle h(r.idx);
+    mesh_.set_next_halfedge_handle(h, HalfedgeHandle(r.next));
+    mesh_.set_vertex_handle(h, VertexHandle(r.to));
+    mesh_.set_face_handle(h, FaceHandle(r.face));
   }
   for (const HConn& r : hconn) {  // after every next: setting a next also sets its prev
-    if (live_h(r.idx)) {
-      mesh_.set_prev_halfedge_handle(HalfedgeHandle(r.idx), HalfedgeHandle(r.prev));
-    }
+    mesh_.set_prev_halfedge_handle(HalfedgeHandle(r.idx), HalfedgeHandle(r.prev));
   }
   for (const VConn& r : fconn) {
-    const FaceHandle f(r.idx);
-    if (!mesh_.status(f).deleted()) {
-      mesh_.set_halfedge_handle(f, HalfedgeHandle(r.heh));
-    }
+    mesh_.set_halfedge_handle(FaceHandle(r.idx), HalfedgeHandle(r.heh));
   }
   // A view of the mesh takes the renumbered vertices and every face whose corners they are (the
   // faces that moved are logged above).
