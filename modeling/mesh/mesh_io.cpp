@@ -1,16 +1,19 @@
 #include "modeling/mesh/mesh_io.h"
 
-#include <fcntl.h>
-#include <unistd.h>
-
-#include <OpenMesh/Core/IO/MeshIO.hh>
-#include <OpenMesh/Core/System/omstream.hh>
 #include <algorithm>
+#include <bit>
 #include <cctype>
 #include <cmath>
+#include <cstdint>
 #include <fstream>
 #include <sstream>
 #include <system_error>
+
+#include <OpenMesh/Core/IO/MeshIO.hh>
+#include <OpenMesh/Core/IO/importer/ImporterT.hh>
+#include <OpenMesh/Core/System/omstream.hh>
+#include <fcntl.h>
+#include <unistd.h>
 
 #include "modeling/mesh/mesh_scan.h"
 
@@ -54,6 +57,54 @@ void fsync_path(const fs::path& path, int flags) {
     ::fsync(fd);
     ::close(fd);
   }
+}
+
+// Binary OFF as Geomview defines it (OpenMesh writes a little-endian variant without the faces'
+// colour counts, which Geomview and CGAL misread): "[N]OFF BINARY", then big-endian 32-bit
+// words: the counts, x y z [nx ny nz] per vertex, per face 3, its indices and 0 colours.
+bool write_geomview_off(const TriMesh& mesh, const fs::path& path, bool normals) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  if (!out) {
+    return false;
+  }
+  out << (normals ? "NOFF BINARY\n" : "OFF BINARY\n");
+  auto word = [&out](auto value) {
+    static_assert(sizeof(value) == 4);
+    const auto bits = std::bit_cast<std::uint32_t>(value);
+    const char b[4] = {static_cast<char>(bits >> 24), static_cast<char>(bits >> 16),
+                       static_cast<char>(bits >> 8), static_cast<char>(bits)};
+    out.write(b, 4);
+  };
+  // Live elements only, numbered in order (a mesh may hold deleted ones).
+  std::vector<std::int32_t> id(mesh.n_vertices(), -1);
+  std::int32_t vertices = 0;
+  for (const auto v : mesh.vertices()) {
+    id[static_cast<std::size_t>(v.idx())] = vertices++;
+  }
+  word(vertices);
+  word(static_cast<std::int32_t>(std::distance(mesh.faces().begin(), mesh.faces().end())));
+  word(std::int32_t{0});
+  for (const auto v : mesh.vertices()) {
+    const auto& p = mesh.point(v);
+    for (int k = 0; k < 3; ++k) {
+      word(static_cast<float>(p[k]));
+    }
+    if (normals) {
+      const auto& n = mesh.normal(v);
+      for (int k = 0; k < 3; ++k) {
+        word(static_cast<float>(n[k]));
+      }
+    }
+  }
+  for (const auto f : mesh.faces()) {
+    word(std::int32_t{3});
+    for (const auto v : mesh.fv_range(f)) {
+      word(id[static_cast<std::size_t>(v.idx())]);
+    }
+    word(std::int32_t{0});
+  }
+  out.flush();
+  return static_cast<bool>(out);
 }
 
 // The vertex normals a file gave, made unit length, when every one is finite and not zero; false,
@@ -117,7 +168,42 @@ TriMesh read_mesh(const fs::path& path, MeshLoadReport* report) {
     opt += OpenMesh::IO::Options::Binary;
   }
   opt += OpenMesh::IO::Options::VertexNormal;  // on return: whether the file had them
-  if (!OpenMesh::IO::read_mesh(mesh, file, opt)) {
+  bool read_ok = true;
+  if (scan.binary_off) {
+    // Binary OFF in either dialect: through the importer OpenMesh's readers use, so that faces
+    // are added (or split at non-manifold vertices, or dropped) as for every other format.
+    const detail::BinaryOff& off = *scan.binary_off;
+    const bool normals = off.vertex_floats == 6;
+    OpenMesh::IO::ImporterT<TriMesh> importer(mesh);
+    importer.prepare();
+    const std::size_t nv = off.vertices.size() / static_cast<std::size_t>(off.vertex_floats);
+    importer.reserve(static_cast<unsigned>(nv), static_cast<unsigned>(3 * nv),
+                     static_cast<unsigned>(scan.triangles));
+    for (std::size_t v = 0; v < nv; ++v) {
+      const float* w = &off.vertices[v * static_cast<std::size_t>(off.vertex_floats)];
+      const auto vh = importer.add_vertex(OpenMesh::Vec3f(w[0], w[1], w[2]));
+      if (normals) {
+        importer.set_normal(vh, OpenMesh::Vec3f(w[3], w[4], w[5]));
+      }
+    }
+    OpenMesh::IO::BaseImporter::VHandles face;
+    for (std::size_t k = 0; k < off.faces.size();) {
+      const auto n = static_cast<std::size_t>(off.faces[k++]);
+      face.clear();
+      for (std::size_t q = 0; q < n; ++q) {
+        face.emplace_back(off.faces[k++]);
+      }
+      importer.add_face(face);
+    }
+    importer.finish();
+    opt = OpenMesh::IO::Options();
+    if (normals) {
+      opt += OpenMesh::IO::Options::VertexNormal;
+    }
+  } else {
+    read_ok = OpenMesh::IO::read_mesh(mesh, file, opt);
+  }
+  if (!read_ok) {
     throw MeshFileError(file + ": " + format_name(format) +
                         ": OpenMesh could not read the file although its structure checked out; "
                         "expected a well-formed file");
@@ -181,13 +267,13 @@ void write_mesh(const TriMesh& mesh, const fs::path& path, const MeshWriteOption
   if (options.binary || format == MeshFormat::kOm) {
     opt += OpenMesh::IO::Options::Binary;
   }
-  // Not in binary OFF: its readers (and this one's check) expect coordinates only there.
-  if (options.vertex_normals && format != MeshFormat::kStl &&
-      !(format == MeshFormat::kOff && opt.check(OpenMesh::IO::Options::Binary))) {
+  if (options.vertex_normals && format != MeshFormat::kStl) {
     opt += OpenMesh::IO::Options::VertexNormal;
   }
-  const bool ok = OpenMesh::IO::write_mesh(mesh, tmp.string(), opt,
-                                           static_cast<std::streamsize>(options.precision));
+  const bool ok = format == MeshFormat::kOff && options.binary
+                      ? write_geomview_off(mesh, tmp, options.vertex_normals)
+                      : OpenMesh::IO::write_mesh(mesh, tmp.string(), opt,
+                                                 static_cast<std::streamsize>(options.precision));
   if (!ok) {
     fs::remove(tmp, ec);
     throw std::runtime_error(path.string() + ": writing " + format_name(format) + " failed");

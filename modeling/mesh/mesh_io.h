@@ -1,13 +1,16 @@
 // Reading and writing mesh files through OpenMesh: OBJ, PLY (ASCII and binary), STL (ASCII and
-// binary), OFF (ASCII and binary), OM.
+// binary), OFF (ASCII and binary), OM. Binary OFF is the exception to "through OpenMesh": its
+// reader and writer know only OpenMesh's own little-endian variant, so it is written as Geomview
+// defines it (big-endian, colour counts) and read in either (mesh_scan.cpp, scan_binary_off),
+// through OpenMesh's importer.
 //
 // Reading validates the file before OpenMesh sees it (counts against the file's size, every
 // coordinate and vertex normal finite, every face index and OBJ normal reference in range, an OM
-// file's chunks and half-edge connectivity consistent, nothing truncated), so that a bad file is a clear error and never a crash or a silently wrong
-// mesh. Vertex normals are the file's where it gives every vertex one (OpenMesh leaves the others
-// uninitialised), the faces' area-weighted average otherwise. Writing is atomic: a temporary file in
-// the same folder, flushed to disk, renamed over the target, so a crash never leaves a broken
-// file behind.
+// file's chunks and half-edge connectivity consistent, nothing truncated), so that a bad file is a
+// clear error and never a crash or a silently wrong mesh. Vertex normals are the file's where it
+// gives every vertex one (OpenMesh leaves the others uninitialised), the faces' area-weighted
+// average otherwise. Writing is atomic: a temporary file in the same folder, flushed to disk,
+// renamed over the target, so a crash never leaves a broken file behind.
 //
 // Threading: any thread; OpenMesh's reader registry is process-global, so the app calls these
 // from one thread at a time.

@@ -312,6 +312,154 @@ ScanResult scan_obj(std::string_view data, const std::string& file) {
 
 // ---------------------------------------------------------------- OFF
 
+// Binary OFF comes in two dialects: Geomview's, which defines the format (big-endian 32-bit
+// words; after each face's vertex indices a colour count 0..4 and that many floats; what
+// Geomview and CGAL read and write) and OpenMesh's (little-endian, no colour count). Parses the
+// words after the header line in one byte order, with or without the colour counts; on failure
+// returns the field and what was expected, on success fills r and `out`.
+struct OffError {
+  std::string field;
+  std::string what;
+};
+
+std::optional<OffError> parse_binary_off(std::string_view data, std::size_t start, bool big_endian,
+                                         bool colour_counts, int vertex_floats, bool normals,
+                                         ScanResult& r, BinaryOff& out) {
+  ByteReader in(data, start, big_endian);
+  std::int32_t nv = 0, nf = 0, ne = 0;
+  if (!in.read(nv) || !in.read(nf) || !in.read(ne)) {
+    return OffError{"header", "truncated before the vertex and face counts"};
+  }
+  if (nv <= 0 || nf <= 0) {
+    return OffError{"header", "counts " + std::to_string(nv) + " vertices, " + std::to_string(nf) +
+                                  " faces; expected positive counts"};
+  }
+  const std::size_t face_min = colour_counts ? 20 : 16;
+  const std::size_t need =
+      static_cast<std::size_t>(nv) * 4 * static_cast<std::size_t>(vertex_floats) +
+      static_cast<std::size_t>(nf) * face_min;
+  if (need > in.remaining()) {
+    return OffError{"header", "claims " + std::to_string(nv) + " vertices and " +
+                                  std::to_string(nf) + " faces, which need at least " +
+                                  std::to_string(need) + " bytes; the file holds " +
+                                  std::to_string(in.remaining()) + " after the header"};
+  }
+  const int kept = normals ? 6 : 3;  // x y z [nx ny nz]; colours and texture coordinates dropped
+  out.vertex_floats = kept;
+  out.vertices.clear();
+  out.vertices.reserve(static_cast<std::size_t>(nv) * static_cast<std::size_t>(kept));
+  out.faces.clear();
+  out.faces.reserve(static_cast<std::size_t>(nf) * 4);
+  for (std::int32_t v = 0; v < nv; ++v) {
+    for (int k = 0; k < vertex_floats; ++k) {
+      float c = 0.0F;
+      in.read(c);
+      if (k < kept) {
+        if (!std::isfinite(c)) {
+          return OffError{"vertex " + std::to_string(v),
+                          std::string(k < 3 ? "coordinate" : "normal") + " is not finite"};
+        }
+        out.vertices.push_back(c);
+      }
+    }
+  }
+  r.vertices = static_cast<std::size_t>(nv);
+  std::vector<long long> idx;
+  for (std::int32_t f = 0; f < nf; ++f) {
+    const std::string field = "face " + std::to_string(f);
+    std::int32_t n = 0;
+    if (!in.read(n)) {
+      return OffError{field, "truncated; the file ends inside the face list"};
+    }
+    if (n < 3 || static_cast<std::size_t>(n) * 4 > in.remaining()) {
+      return OffError{field,
+                      std::to_string(n) + " vertices; expected 3 or more that fit in the file"};
+    }
+    out.faces.push_back(n);
+    idx.clear();
+    for (std::int32_t k = 0; k < n; ++k) {
+      std::int32_t i = 0;
+      in.read(i);
+      if (i < 0 || i >= nv) {
+        return OffError{field, "vertex index " + std::to_string(i) + " out of range; expected 0.." +
+                                   std::to_string(nv - 1)};
+      }
+      out.faces.push_back(i);
+      idx.push_back(i);
+    }
+    if (colour_counts) {
+      std::int32_t ncolor = 0;
+      if (!in.read(ncolor) || ncolor < 0 || ncolor > 4 ||
+          static_cast<std::size_t>(ncolor) * 4 > in.remaining()) {
+        return OffError{field, "colour count missing or not 0..4"};
+      }
+      float skip = 0.0F;
+      for (std::int32_t k = 0; k < ncolor; ++k) {
+        in.read(skip);
+      }
+    }
+    add_polygon(r, idx);
+  }
+  const std::string_view rest = data.substr(in.pos());
+  if (std::any_of(rest.begin(), rest.end(), [](char c) { return !is_space(c); })) {
+    return OffError{"file", std::to_string(rest.size()) +
+                                " bytes after the last face; expected the file to end there"};
+  }
+  return std::nullopt;
+}
+
+// Binary OFF (`prefix`: what precedes "OFF" in the magic word) in either dialect, Geomview's
+// first; r.binary_off receives its vertices and faces.
+void scan_binary_off(std::string_view data, std::size_t start, std::string_view prefix,
+                     const std::string& file, ScanResult& r) {
+  r.binary = true;
+  // [ST][C][N]OFF: per vertex x y z [nx ny nz] [r g b a] [s t].
+  std::string_view p = prefix;
+  const bool texture = p.substr(0, 2) == "ST";
+  if (texture) {
+    p.remove_prefix(2);
+  }
+  const bool colour = !p.empty() && p.front() == 'C';
+  if (colour) {
+    p.remove_prefix(1);
+  }
+  const bool normals = !p.empty() && p.front() == 'N';
+  if (normals) {
+    p.remove_prefix(1);
+  }
+  if (!p.empty()) {
+    fail(file, "header",
+         quote(std::string(prefix) + "OFF") +
+             " BINARY; expected [ST][C][N]OFF BINARY (3-D vertices)");
+  }
+  const int floats = 3 + (normals ? 3 : 0) + (colour ? 4 : 0) + (texture ? 2 : 0);
+  // Geomview's and OpenMesh's dialects, then their hybrids (each byte order with and without
+  // the colour counts, as writers of either in the other byte order make them); a file ends
+  // exactly after its last face in at most one of them but by a fluke.
+  constexpr std::array<std::pair<bool, bool>, 4> kDialects{
+      {{true, true}, {false, false}, {false, true}, {true, false}}};  // (big-endian, colours)
+  std::array<std::optional<OffError>, 4> why;
+  for (std::size_t d = 0; d < kDialects.size(); ++d) {
+    ScanResult parsed = r;
+    BinaryOff off;
+    why[d] = parse_binary_off(data, start, kDialects[d].first, kDialects[d].second, floats, normals,
+                              parsed, off);
+    if (!why[d]) {
+      r = std::move(parsed);
+      r.every_vertex_normal = normals;
+      r.binary_off = std::move(off);
+      return;
+    }
+  }
+  const OffError& big = *why[0];
+  const OffError& little = *why[1];
+  fail(file, big.field,
+       big.what +
+           " (read as Geomview's big-endian binary OFF; as OpenMesh's little-endian "
+           "variant, " +
+           little.field + ": " + little.what + ")");
+}
+
 ScanResult scan_off(std::string_view data, const std::string& file) {
   ScanResult r;
   Lines lines(data);
@@ -336,64 +484,7 @@ ScanResult scan_off(std::string_view data, const std::string& file) {
   }
   auto counts_tok = head.next();
   if (counts_tok && *counts_tok == "BINARY") {
-    r.binary = true;
-    // Binary OFF: big-endian int32 counts, then float32 vertices, then faces.
-    const std::size_t start = lines.offset();
-    ByteReader in(data, start, true);
-    std::int32_t nv = 0, nf = 0, ne = 0;
-    if (!in.read(nv) || !in.read(nf) || !in.read(ne)) {
-      fail(file, "header", "truncated before the vertex and face counts");
-    }
-    if (nv <= 0 || nf <= 0) {
-      fail(file, "header", "counts " + std::to_string(nv) + " vertices, " + std::to_string(nf) +
-                               " faces; expected positive counts");
-    }
-    const std::size_t need = static_cast<std::size_t>(nv) * 12 + static_cast<std::size_t>(nf) * 16;
-    if (need > in.remaining()) {
-      fail(file, "header", "claims " + std::to_string(nv) + " vertices and " + std::to_string(nf) +
-                               " faces, which need at least " + std::to_string(need) +
-                               " bytes; the file holds " + std::to_string(in.remaining()) + " after the header");
-    }
-    for (std::int32_t v = 0; v < nv; ++v) {
-      for (int k = 0; k < 3; ++k) {
-        float c = 0.0F;
-        in.read(c);
-        if (!std::isfinite(c)) {
-          fail(file, "vertex " + std::to_string(v), "coordinate is not finite");
-        }
-      }
-    }
-    r.vertices = static_cast<std::size_t>(nv);
-    std::vector<long long> idx;
-    for (std::int32_t f = 0; f < nf; ++f) {
-      std::int32_t n = 0;
-      if (!in.read(n)) {
-        fail(file, "face " + std::to_string(f), "truncated; the file ends inside the face list");
-      }
-      if (n < 3 || static_cast<std::size_t>(n) * 4 > in.remaining()) {
-        fail(file, "face " + std::to_string(f), std::to_string(n) + " vertices; expected 3 or more that fit in the file");
-      }
-      idx.clear();
-      for (std::int32_t k = 0; k < n; ++k) {
-        std::int32_t i = 0;
-        in.read(i);
-        if (i < 0 || i >= nv) {
-          fail(file, "face " + std::to_string(f), "vertex index " + std::to_string(i) +
-                                                      " out of range; expected 0.." + std::to_string(nv - 1));
-        }
-        idx.push_back(i);
-      }
-      std::int32_t ncolor = 0;
-      if (!in.read(ncolor) || ncolor < 0 || ncolor > 4 || static_cast<std::size_t>(ncolor) * 4 > in.remaining()) {
-        fail(file, "face " + std::to_string(f), "colour count missing or not 0..4");
-      }
-      float skip = 0.0F;
-      for (std::int32_t k = 0; k < ncolor; ++k) {
-        in.read(skip);
-      }
-      add_polygon(r, idx);
-    }
-    require_some(r, file);
+    scan_binary_off(data, lines.offset(), magic->substr(0, magic->size() - 3), file, r);
     return r;
   }
   if (!counts_tok) {

@@ -1,8 +1,6 @@
 // Mesh files: round trips through every format, atomic writes, and every kind of bad input
 // rejected with a message that names the file and the problem.
-#include <gtest/gtest.h>
-
-#include <Eigen/Geometry>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -12,6 +10,9 @@
 #include <limits>
 #include <string>
 #include <vector>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
 
 #include "modeling/mesh/mesh_info.h"
 #include "modeling/mesh/mesh_io.h"
@@ -116,7 +117,7 @@ INSTANTIATE_TEST_SUITE_P(AllFormats, MeshRoundTrip,
                          ::testing::Values(Format{".obj", false}, Format{".ply", false},
                                            Format{".ply", true}, Format{".stl", false},
                                            Format{".stl", true}, Format{".off", false},
-                                           Format{".om", true}),
+                                           Format{".off", true}, Format{".om", true}),
                          [](const auto& p) {
                            return std::string(p.param.ext + 1) +
                                   (p.param.binary ? "_binary" : "_ascii");
@@ -134,7 +135,7 @@ TEST_P(MeshRoundTrip, KeepsVertexNormalsWhenAskedAndTheFormatHoldsThem) {
     const Eigen::Vector3d t = turn * Eigen::Vector3d(n[0], n[1], n[2]);
     original.set_normal(v, OpenMesh::Vec3d(t.x(), t.y(), t.z()));
   }
-  const bool holds = std::string(ext) != ".stl" && !(std::string(ext) == ".off" && binary);
+  const bool holds = std::string(ext) != ".stl";
   for (const bool ask : {false, true}) {
     const fs::path p = dir_ / (std::string(ask ? "with" : "without") + ext);
     write_mesh(original, p, {.binary = binary, .vertex_normals = ask});
@@ -433,6 +434,112 @@ TEST_F(MeshIo, PolygonsAreFannedIntoTriangles) {
   EXPECT_EQ(read_mesh(p, &report).n_faces(), 2U);
   EXPECT_EQ(report.expected_faces, 2U);
   EXPECT_EQ(report.faces_dropped, 0U);
+}
+
+// 32-bit words of a binary OFF file, in either byte order.
+class OffWords {
+ public:
+  explicit OffWords(bool big_endian) : big_(big_endian) {}
+  OffWords& i(std::int32_t v) { return put(std::bit_cast<std::uint32_t>(v)); }
+  OffWords& f(float v) { return put(std::bit_cast<std::uint32_t>(v)); }
+  const std::string& bytes() const { return s_; }
+
+ private:
+  OffWords& put(std::uint32_t u) {
+    for (int k = 0; k < 4; ++k) {
+      const int shift = big_ ? 24 - 8 * k : 8 * k;
+      s_.push_back(static_cast<char>((u >> shift) & 0xFFu));
+    }
+    return *this;
+  }
+  bool big_;
+  std::string s_;
+};
+
+// A square pyramid (apex up, base as one quad) in binary OFF: Geomview's dialect (big-endian, a
+// colour count after each face: here 0, 3 and 4 colours), OpenMesh's (little-endian, none) or a
+// hybrid; with unit vertex normals pointing away from (0, 0, 0.25) when `normals`.
+std::string binary_pyramid(bool big_endian, bool colour_counts, bool normals) {
+  const float p[5][3] = {{0, 0, 1}, {-1, -1, 0}, {1, -1, 0}, {1, 1, 0}, {-1, 1, 0}};
+  OffWords w(big_endian);
+  w.i(5).i(5).i(0);
+  for (const auto& v : p) {
+    w.f(v[0]).f(v[1]).f(v[2]);
+    if (normals) {
+      const Eigen::Vector3f n = Eigen::Vector3f(v[0], v[1], v[2] - 0.25F).normalized();
+      w.f(n.x()).f(n.y()).f(n.z());
+    }
+  }
+  const std::vector<std::vector<int>> faces = {
+      {0, 1, 2}, {0, 2, 3}, {0, 3, 4}, {0, 4, 1}, {1, 4, 3, 2}};
+  for (std::size_t k = 0; k < faces.size(); ++k) {
+    w.i(static_cast<std::int32_t>(faces[k].size()));
+    for (const int v : faces[k]) {
+      w.i(v);
+    }
+    if (colour_counts) {
+      const int colours = k == 1 ? 3 : k == 3 ? 4 : 0;
+      w.i(colours);
+      for (int c = 0; c < colours; ++c) {
+        w.f(0.5F);
+      }
+    }
+  }
+  return std::string(normals ? "NOFF" : "OFF") + " BINARY\n" + w.bytes();
+}
+
+TEST_F(MeshIo, BinaryOffIsReadInBothDialectsAndWrittenAsGeomviewDefinesIt) {
+  for (const auto& [big_endian, colour_counts] : {std::pair{true, true}, std::pair{false, false},
+                                                  std::pair{false, true}, std::pair{true, false}}) {
+    for (const bool normals : {false, true}) {
+      const std::string name = std::string(big_endian ? "big" : "little") +
+                               (colour_counts ? "_colours" : "") + (normals ? "_n.off" : ".off");
+      const fs::path p = write_bytes(name, binary_pyramid(big_endian, colour_counts, normals));
+      MeshLoadReport report;
+      const TriMesh m = read_mesh(p, &report);
+      ASSERT_EQ(m.n_vertices(), 5U) << p;
+      ASSERT_EQ(m.n_faces(), 6U) << p;  // the quad fanned
+      EXPECT_TRUE(report.binary);
+      EXPECT_EQ(report.repairs(), 0U);
+      EXPECT_EQ(report.normals_from_file, normals) << p;
+      const auto info = compute_mesh_info(m);
+      EXPECT_EQ(info.boundary_loops, 0U) << p;
+      ASSERT_TRUE(info.volume.has_value());
+      EXPECT_NEAR(*info.volume, 4.0 / 3.0, 1e-12) << p;  // base 4, height 1
+      EXPECT_TRUE(info.outward_oriented) << p;
+      EXPECT_NEAR(m.point(TriMesh::VertexHandle(3))[1], 1.0, 0.0) << p;
+      if (normals) {
+        const auto& n = m.normal(TriMesh::VertexHandle(0));
+        EXPECT_NEAR(n[2], 1.0, 1e-6) << p;
+      }
+    }
+  }
+  // Written in Geomview's dialect: big-endian counts, a colour count per face; read back whole.
+  const TriMesh pyramid = read_mesh(dir_ / "big_colours.off");
+  for (const bool normals : {false, true}) {
+    const fs::path out = dir_ / (normals ? "written_n.off" : "written.off");
+    write_mesh(pyramid, out, {.binary = true, .vertex_normals = normals});
+    std::ifstream in(out, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::string header = normals ? "NOFF BINARY\n" : "OFF BINARY\n";
+    ASSERT_EQ(bytes.substr(0, header.size()), header);
+    EXPECT_EQ(bytes.substr(header.size(), 12), OffWords(true).i(5).i(6).i(0).bytes());
+    const std::size_t per_vertex = normals ? 24 : 12;
+    EXPECT_EQ(bytes.size(), header.size() + 12 + 5 * per_vertex + 6 * 20);
+    MeshLoadReport report;
+    const TriMesh back = read_mesh(out, &report);
+    EXPECT_EQ(back.n_faces(), 6U);
+    EXPECT_EQ(report.normals_from_file, normals);
+    EXPECT_LT(max_vertex_distance(back, pyramid), 1e-7);
+  }
+  // Neither dialect: both readings' reasons; a word after the last face; homogeneous vertices.
+  std::string cut = binary_pyramid(true, true, false);
+  cut.resize(cut.size() - 6);
+  expect_rejected(write_bytes("cut.off", cut), "little-endian variant");
+  expect_rejected(write_bytes("tail.off", binary_pyramid(false, false, false) + "\x01\x02\x03\x04"),
+                  "bytes after the last face");
+  expect_rejected(write_bytes("hom.off", "4OFF BINARY\n" + OffWords(true).i(1).i(1).i(0).bytes()),
+                  "expected [ST][C][N]OFF BINARY");
 }
 
 }  // namespace
