@@ -362,10 +362,16 @@ FittedSurface fit_bspline_surface(const TriMesh& mesh, const SurfaceFitOptions& 
       return best;
     }
     if (n >= o.max_grid) {
-      throw std::runtime_error("surface fit: the best fit is " + std::to_string(best_dev) +
+      // (Each fit approximates its samples to a quarter of the tolerance: on a region with
+      // creases a tighter one can overshoot them more, so a looser tolerance may be met where a
+      // tighter one's closest fit is farther.)
+      throw std::runtime_error("surface fit: the closest of the " + std::to_string(fits) +
+                               " fits tried (grids " + std::to_string(o.initial_grid) + " to " +
+                               std::to_string(n) + ") is " + std::to_string(best_dev) +
                                " m from the mesh, not within the tolerance of " +
-                               std::to_string(o.tolerance_m) + " m (a finer --max-grid, or a "
-                               "smoother or smaller region)");
+                               std::to_string(o.tolerance_m) +
+                               " m (a finer --max-grid, a looser tolerance, or a smoother or "
+                               "smaller region)");
     }
   }
 }
