@@ -259,8 +259,9 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   WorkstationDevices devices;
   const auto ticks = static_cast<std::uint64_t>(std::llround(script.duration_s * script.loop_rate_hz));
   if (options.replay_path.empty()) {
-    sim = std::make_unique<sim::SimWorkstation>(clock, config);
-    sim->set_plan(&plan);
+    // The virtual user starts at the script's first key frames, not at rest elsewhere (the head
+    // would leap there faster than any tracker sample is plausible).
+    sim = std::make_unique<sim::SimWorkstation>(clock, config, &plan);
     // Room for every sample and force of the session (about 300 bytes per millisecond).
     const auto capacity = static_cast<std::size_t>(script.duration_s * 2000.0 * 700.0) + (1 << 20);
     recorder = std::make_unique<recording::RecordingSession>(clock, sim->devices(), capacity);

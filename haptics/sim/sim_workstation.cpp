@@ -585,7 +585,7 @@ void SimWorkstation::Impl::emit(std::int64_t t_ns) noexcept {
 
 // ------------------------------------------------------------------------------------------
 
-SimWorkstation::SimWorkstation(Clock& clock, const SimConfig& config)
+SimWorkstation::SimWorkstation(Clock& clock, const SimConfig& config, const UserPlan* plan)
     : clock_(clock),
       config_(config),
       dynamics_{ArmDynamics(config.arms[0]), ArmDynamics(config.arms[1])} {
@@ -597,6 +597,7 @@ SimWorkstation::SimWorkstation(Clock& clock, const SimConfig& config)
     throw std::invalid_argument(
         "sim workstation: rates and ratings must be positive and physics_step_s in (0, 0.001]");
   }
+  plan_ = plan;  // (before Impl, which starts the user at its first targets)
   impl_ = std::make_unique<Impl>(this);
   for (const auto& f : config_.faults) {
     add_fault(f);

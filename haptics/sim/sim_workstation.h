@@ -186,13 +186,16 @@ struct GroundTruth {
 
 class SimWorkstation {
  public:
-  // Throws std::invalid_argument for non-positive rates or steps, or bad arm parameters.
-  SimWorkstation(Clock& clock, const SimConfig& config);
+  // Throws std::invalid_argument for non-positive rates or steps, or bad arm parameters. With a
+  // plan the user starts at rest at its targets for the clock's time (a script's first key
+  // frames), as set_plan's user would have walked there beforehand; without one at
+  // rest_targets(). Not owned.
+  SimWorkstation(Clock& clock, const SimConfig& config, const UserPlan* plan = nullptr);
   ~SimWorkstation();
   SimWorkstation(const SimWorkstation&) = delete;
   SimWorkstation& operator=(const SimWorkstation&) = delete;
 
-  // The plan the virtual user follows; nullptr: rest_targets(). Not owned.
+  // The plan the virtual user follows from where they are; nullptr: rest_targets(). Not owned.
   void set_plan(const UserPlan* plan) noexcept { plan_ = plan; }
   // Adds a fault (before the loop starts).
   void add_fault(const SimFault& f);

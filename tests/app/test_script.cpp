@@ -1,10 +1,15 @@
 // `sculptbench script`: runs the shipped example scripts, replays a recording bit-exactly, and
 // rejects bad scripts with exit code 2 and a message naming file, field, value and expectation.
+#include <array>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
 #include <set>
 #include <sstream>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -135,6 +140,48 @@ TEST(ScriptCommand, ReplayOfARecordingGivesIdenticalForces) {
     EXPECT_GT(a.size(), 10000U);
     EXPECT_TRUE(a == b) << name << ": replayed forces differ";
     EXPECT_EQ(read_file(fs::path(live) / "postures.csv"), read_file(fs::path(again) / "postures.csv"));
+  }
+}
+
+// The virtual user starts where the script's first key frames put the hands and the head, at
+// rest: the head sat at its rest pose and leapt to a first key frame 0.36 m away at 12 m/s,
+// which the loop counted as faulty tracker samples in scripts that inject no fault.
+TEST(ScriptCommand, TheVirtualUserStartsAtTheScriptsFirstKeyFrames) {
+  const std::string dir = fresh_dir("script_first_keys");
+  const std::string path = dir + "/far.json";
+  std::ofstream(path) << R"({"format": "sculptbench-script", "version": 1, "name": "far", "seed": 3,
+    "duration_s": 0.3, "loop_rate_hz": 1000,
+    "hands": {"right": [{"t_s": 0.0, "position_m": [0.3, 0.15, 0.3], "posture": "relaxed"}],
+              "left": [{"t_s": 0.0, "position_m": [-0.3, -0.1, 0.1], "posture": "open"}]},
+    "head": [{"t_s": 0.0, "position_m": [0.25, 0.2, 0.45]}]})";
+  const std::string out = dir + "/out";
+  const auto r = run_sculptbench({"script", path, "--out", out, "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["faulty_samples"].get<int>(), 0);
+  // Each tracker's samples over the first 0.1 s stay within a few millimetres of its first.
+  std::ifstream csv(out + "/samples_trackers.csv");
+  std::string line;
+  std::getline(csv, line);  // header
+  std::map<std::string, std::array<double, 3>> first;
+  std::map<std::string, double> moved;
+  while (std::getline(csv, line)) {
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    for (std::string cell; std::getline(ss, cell, ',');) {
+      f.push_back(cell);
+    }
+    ASSERT_GE(f.size(), 8U) << line;
+    if (std::stoll(f[0]) > 100000000) {
+      break;
+    }
+    const std::array<double, 3> p{std::stod(f[5]), std::stod(f[6]), std::stod(f[7])};
+    const auto [it, fresh] = first.emplace(f[1], p);
+    const double d = std::hypot(p[0] - it->second[0], p[1] - it->second[1], p[2] - it->second[2]);
+    moved[f[1]] = std::max(moved[f[1]], d);
+  }
+  ASSERT_EQ(moved.size(), 3U);
+  for (const auto& [device, d] : moved) {
+    EXPECT_LT(d, 0.005) << device;
   }
 }
 
