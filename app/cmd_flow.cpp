@@ -6,6 +6,7 @@
 // pastes the open patch --source onto the mesh (cut_paste.h). Bad parameters exit with code 2.
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <iostream>
 #include <limits>
 #include <memory>
@@ -14,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
@@ -242,7 +244,28 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
     sf.speed_m_per_s = speed;
     sf.smoothing_m2_per_s = o->smoothing;
 
-    const auto primitive = [&o]() {
+    // Lengths far beyond the model's own size are typos (a blob or primitive that swallows the
+    // model, and a flow that runs for hours growing it): bad input.
+    Eigen::AlignedBox3d bounds;
+    for (const auto v : mesh.vertices()) {
+      const auto& p = mesh.point(v);
+      bounds.extend(Eigen::Vector3d(p[0], p[1], p[2]));
+    }
+    const double model_size = bounds.diagonal().norm();
+    const auto check_length = [model_size](const std::string& option, double value, double times) {
+      if (value > times * model_size) {
+        char buf[160];
+        std::snprintf(buf, sizeof buf,
+                      "%s %.6g: expected at most %.6g m (%g times the mesh's size)", option.c_str(),
+                      value, times * model_size, times);
+        throw UsageError(std::string("flow ") + buf);
+      }
+    };
+    check_length("--blob-radius", o->blob_radius, 1.0);
+    check_length("--radius", o->radius, 10.0);
+    check_length("--minor-radius", o->minor_radius, 10.0);
+    check_length("--half-length", o->half_length, 10.0);
+    const auto primitive = [&o, &check_length]() {
       const std::string& op = o->op;
       require_set(op, "--primitive", o->primitive);
       require_set(op, "--centre", o->centre);
@@ -255,6 +278,11 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
       prim.half_length_m = o->half_length;
       if (!o->half_extent.empty()) {
         prim.half_extent_m = parse_point("--half-extent", o->half_extent);
+        if (!(prim.half_extent_m.minCoeff() > 0.0)) {
+          throw UsageError("flow --half-extent " + o->half_extent +
+                           ": expected three positive half extents");
+        }
+        check_length("--half-extent", prim.half_extent_m.maxCoeff(), 10.0);
       }
       if (prim.kind == flow::ImplicitPrimitive::Kind::kBox) {
         require_set(op, "--half-extent", o->half_extent);
@@ -337,7 +365,13 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
       const auto points = parse_polyline("--stroke", o->stroke);
       const auto pressure =
           o->pressure.empty() ? std::vector<double>{} : parse_numbers("--pressure", o->pressure);
-      const flow::BlobField field(flow::sample_stroke(points, pressure, sp), sp.iso);
+      std::vector<flow::Blob> blobs;
+      try {
+        blobs = flow::sample_stroke(points, pressure, sp);
+      } catch (const std::invalid_argument& e) {
+        throw UsageError(std::string("flow --stroke/--blob-radius: ") + e.what());
+      }
+      const flow::BlobField field(std::move(blobs), sp.iso);
       editor.begin_change(op);
       run = flow::apply_stroke(editor, field,
                                op == "emboss" ? flow::StrokeMode::kEmboss

@@ -355,9 +355,17 @@ void FlowTool::fill_contact(const V3& p_hand_m, FlowContact& contact) const {
 void FlowTool::add_stroke_point(const V3& p_hand_m) {
   const double spacing = choice_.min_point_spacing_m > 0.0 ? choice_.min_point_spacing_m
                                                            : 0.25 * choice_.stroke.radius_m;
-  if (!stroke_points_.empty() && (stroke_points_.back() - p_hand_m).norm() < spacing) {
+  const double step = stroke_points_.empty() ? 0.0 : (stroke_points_.back() - p_hand_m).norm();
+  if (!stroke_points_.empty() && step < spacing) {
     return;
   }
+  // A stroke holds at most kMaxStrokeBlobs blobs (sample_stroke): past that its last point
+  // stays where it was until the stroke ends.
+  if (!(flow::stroke_blob_count(stroke_length_m_ + step, stroke_points_.size() + 1,
+                                choice_.stroke) <= static_cast<double>(flow::kMaxStrokeBlobs))) {
+    return;
+  }
+  stroke_length_m_ += step;
   // The pressure: the compressive force's magnitude at this point of the current surface.
   double pressure = 0.0;
   const flow::SurfacePoint sp = flow::closest_surface_point(*editor_, p_hand_m);
@@ -399,6 +407,7 @@ void FlowTool::end_stroke() {
                               choice_.stroke.iso);
   stroke_points_.clear();
   stroke_pressure_.clear();
+  stroke_length_m_ = 0.0;
   start_run(std::string("flow: ") + flow_tool_name(choice_.kind), field.shape(),
             choice_.kind == FlowToolKind::kEmboss ? flow::ShapeDirection::kOutward
                                                   : flow::ShapeDirection::kInward);

@@ -223,6 +223,7 @@ class FlowTool {
   bool drawing_ = false;
   std::vector<Eigen::Vector3d> stroke_points_;
   std::vector<double> stroke_pressure_;
+  double stroke_length_m_ = 0.0;  // of stroke_points_' polyline
   int grabs_ = 0;
   int counts_[5] = {0, 0, 0, 0, 0};  // operations recorded per tool kind
   std::size_t merges_ = 0;

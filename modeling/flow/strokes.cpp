@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <memory>
 #include <stdexcept>
@@ -39,11 +40,33 @@ double blob_strength(const StrokeParams& p, double pressure_n) noexcept {
   return p.base_strength * (1.0 + p.pressure_gain_per_n * std::max(0.0, pressure_n));
 }
 
+double stroke_blob_count(double length_m, std::size_t points, const StrokeParams& params) noexcept {
+  const double spacing = params.spacing_fraction * params.radius_m;
+  const double n = 2.0 + length_m / spacing + static_cast<double>(points);
+  return std::isfinite(n) ? n : std::numeric_limits<double>::infinity();
+}
+
 std::vector<Blob> sample_stroke(const std::vector<V3>& points, const std::vector<double>& pressure,
                                 const StrokeParams& params) {
   validate(params);
   if (points.empty()) {
     throw std::invalid_argument("stroke: expected at least one point");
+  }
+  double length = 0.0;
+  for (std::size_t i = 1; i < points.size(); ++i) {
+    length += (points[i] - points[i - 1]).norm();
+  }
+  if (!(stroke_blob_count(length, points.size(), params) <= static_cast<double>(kMaxStrokeBlobs))) {
+    const auto g = [](double v) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%.6g", v);
+      return std::string(buf);
+    };
+    throw std::invalid_argument(
+        "stroke: " + g(length) + " m long with a blob every " +
+        g(params.spacing_fraction * params.radius_m) + " m needs more than " +
+        std::to_string(kMaxStrokeBlobs) +
+        " blobs; expected a shorter stroke (a coordinate off?) or larger blobs");
   }
   if (!pressure.empty() && pressure.size() != points.size()) {
     throw std::invalid_argument("stroke pressure: expected " + std::to_string(points.size()) +

@@ -14,8 +14,10 @@
 // runs on the simulation thread.
 #pragma once
 
-#include <Eigen/Core>
+#include <cstddef>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "modeling/flow/shape_flow.h"
 
@@ -41,8 +43,19 @@ void validate(const StrokeParams& params);
 // Blob strength for a contact force magnitude (the brush rule).
 double blob_strength(const StrokeParams& params, double pressure_n) noexcept;
 
+// The most blobs a stroke may have: every evaluation of its field sums them all, so a stroke
+// far longer than its blobs (a typo in a coordinate, a blob radius in micrometres) would take
+// gigabytes and hours instead of failing.
+inline constexpr std::size_t kMaxStrokeBlobs = 20000;
+
+// How many blobs sample_stroke makes of `length_m` of stroke (its polyline's length) with one
+// more point than segments; +infinity-safe (a non-finite length counts as too many).
+double stroke_blob_count(double length_m, std::size_t points, const StrokeParams& params) noexcept;
+
 // Samples the polyline `points` (one or more points) with blobs every spacing_fraction * radius;
-// pressure_n (empty, or one value per point) is interpolated along the stroke.
+// pressure_n (empty, or one value per point) is interpolated along the stroke. Throws
+// std::invalid_argument when that needs more than kMaxStrokeBlobs blobs (the message gives the
+// stroke's length and the blob spacing).
 std::vector<Blob> sample_stroke(const std::vector<Eigen::Vector3d>& points,
                                 const std::vector<double>& pressure_n,
                                 const StrokeParams& params);

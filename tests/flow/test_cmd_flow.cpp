@@ -152,6 +152,15 @@ TEST(FlowCommand, BadParametersExitWithTwo) {
        "--edge-min", "0.2", "--edge-max", "0.3"},
       {"flow", in, dir + "/out.xyz", "--op", "grab", "--at", "0,1,0", "--to", "0,2,0"},
       {"flow", dir + "/missing.obj", out, "--op", "grab", "--at", "0,1,0", "--to", "0,2,0"},
+      // Strokes needing millions of blobs (a coordinate off, a radius in nanometres) and lengths
+      // far beyond the mesh's size: refused at once, not hours of flow and gigabytes of blobs.
+      {"flow", in, out, "--op", "emboss", "--stroke", "1e6,0,0;0,1,0", "--blob-radius", "0.01"},
+      {"flow", in, out, "--op", "emboss", "--stroke", "0,1,0;0.02,1,0", "--blob-radius", "1e-9"},
+      {"flow", in, out, "--op", "engrave", "--stroke", "0,1,0;0.02,1,0", "--blob-radius", "1e308"},
+      {"flow", in, out, "--op", "blend", "--primitive", "sphere", "--centre", "0,1,0", "--radius",
+       "1e308"},
+      {"flow", in, out, "--op", "blend", "--primitive", "box", "--centre", "0,1,0", "--half-extent",
+       "0,0,0"},
   };
   for (const auto& args : bad) {
     const auto r = run_sculptbench(args);

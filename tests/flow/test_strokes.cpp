@@ -1,8 +1,9 @@
 // Distance-field editing: force laws, stroke sampling, emboss and engrave onto a stroke's shape,
 // pressure widening the stroke, locality.
-#include <gtest/gtest.h>
-
 #include <cmath>
+#include <limits>
+
+#include <gtest/gtest.h>
 
 #include "modeling/flow/strokes.h"
 #include "modeling/mesh/primitives.h"
@@ -121,6 +122,31 @@ StrokeResult stroke_on_grid(StrokeMode mode, double pressure_n, double smoothing
   EXPECT_TRUE(info.manifold);
   EXPECT_EQ(info.boundary_loops, 1U);
   return r;
+}
+
+// A stroke needing more than kMaxStrokeBlobs blobs is refused with its length and spacing, and
+// the count is exact enough that a stroke just within it samples.
+TEST(Strokes, AStrokeOfTooManyBlobsIsRefused) {
+  StrokeParams p;
+  p.radius_m = 0.01;  // a blob every 5 mm
+  const double fits = 0.005 * static_cast<double>(kMaxStrokeBlobs - 10);
+  EXPECT_LE(sample_stroke({Eigen::Vector3d::Zero(), Eigen::Vector3d(fits, 0, 0)}, {}, p).size(),
+            kMaxStrokeBlobs);
+  try {
+    sample_stroke({Eigen::Vector3d::Zero(), Eigen::Vector3d(2.0 * fits, 0, 0),
+                   Eigen::Vector3d(2.0 * fits, 1e6, 0)},
+                  {}, p);
+    ADD_FAILURE() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("1.0002e+06 m long with a blob every 0.005 m"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_THROW(sample_stroke({Eigen::Vector3d::Zero(),
+                              Eigen::Vector3d(std::numeric_limits<double>::max(), 0, 0),
+                              Eigen::Vector3d(-std::numeric_limits<double>::max(), 0, 0)},
+                             {}, p),
+               std::invalid_argument);
 }
 
 TEST(Strokes, EmbossGrowsOutwardOntoTheStrokeShape) {
