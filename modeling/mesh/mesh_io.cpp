@@ -169,21 +169,23 @@ TriMesh read_mesh(const fs::path& path, MeshLoadReport* report) {
   }
   opt += OpenMesh::IO::Options::VertexNormal;  // on return: whether the file had them
   bool read_ok = true;
-  if (scan.binary_off) {
-    // Binary OFF in either dialect: through the importer OpenMesh's readers use, so that faces
-    // are added (or split at non-manifold vertices, or dropped) as for every other format.
-    const detail::BinaryOff& off = *scan.binary_off;
-    const bool normals = off.vertex_floats == 6;
+  if (scan.off) {
+    // OFF, text or binary in either dialect: through the importer OpenMesh's readers use, so
+    // that faces are added (or split at non-manifold vertices, or dropped) as for every other
+    // format (mesh_scan.h, OffContent).
+    const detail::OffContent& off = *scan.off;
+    const auto values = static_cast<std::size_t>(off.vertex_values);
+    const bool normals = values == 6;
     OpenMesh::IO::ImporterT<TriMesh> importer(mesh);
     importer.prepare();
-    const std::size_t nv = off.vertices.size() / static_cast<std::size_t>(off.vertex_floats);
+    const std::size_t nv = off.vertices.size() / values;
     importer.reserve(static_cast<unsigned>(nv), static_cast<unsigned>(3 * nv),
                      static_cast<unsigned>(scan.triangles));
     for (std::size_t v = 0; v < nv; ++v) {
-      const float* w = &off.vertices[v * static_cast<std::size_t>(off.vertex_floats)];
-      const auto vh = importer.add_vertex(OpenMesh::Vec3f(w[0], w[1], w[2]));
+      const double* w = &off.vertices[v * values];
+      const auto vh = importer.add_vertex(OpenMesh::Vec3d(w[0], w[1], w[2]));
       if (normals) {
-        importer.set_normal(vh, OpenMesh::Vec3f(w[3], w[4], w[5]));
+        importer.set_normal(vh, OpenMesh::Vec3d(w[3], w[4], w[5]));
       }
     }
     OpenMesh::IO::BaseImporter::VHandles face;

@@ -1,8 +1,9 @@
 // Reading and writing mesh files through OpenMesh: OBJ, PLY (ASCII and binary), STL (ASCII and
-// binary), OFF (ASCII and binary), OM. Binary OFF is the exception to "through OpenMesh": its
-// reader and writer know only OpenMesh's own little-endian variant, so it is written as Geomview
-// defines it (big-endian, colour counts) and read in either (mesh_scan.cpp, scan_binary_off),
-// through OpenMesh's importer.
+// binary), OFF (ASCII and binary), OM. OFF is the exception to "through OpenMesh": OpenMesh's
+// OFF reader knows only its own little-endian binary variant and reads neither comments nor
+// counts on the "OFF" line, so the scan's own reading of an OFF file (mesh_scan.h, OffContent)
+// goes into the mesh through OpenMesh's importer, and binary OFF is written as Geomview defines
+// it (big-endian, colour counts).
 //
 // Reading validates the file before OpenMesh sees it (counts against the file's size, every
 // coordinate and vertex normal finite, every face index and OBJ normal reference in range, an OM

@@ -1,15 +1,16 @@
 #include "modeling/mesh/mesh_scan.h"
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <optional>
 #include <set>
-#include <array>
 #include <vector>
 
 namespace sb::modeling::detail {
@@ -17,6 +18,22 @@ namespace {
 
 [[noreturn]] void fail(const std::string& file, const std::string& field, const std::string& what) {
   throw MeshFileError(file + ": " + field + ": " + what);
+}
+
+// The largest coordinate magnitude accepted (a million kilometres in metres): beyond it squared
+// distances lose all precision in single precision, and past float's range OpenMesh's readers
+// make the coordinate infinite and silently drop the vertex's faces.
+constexpr double kMaxCoordinate = 1e12;
+
+bool coordinate_in_range(double v) {
+  return std::abs(v) <= kMaxCoordinate;
+}
+
+std::string out_of_range(double v) {
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "%.6g is out of range; expected at most %g in magnitude", v,
+                kMaxCoordinate);
+  return buf;
 }
 
 std::string quote(std::string_view s) {
@@ -120,6 +137,9 @@ double finite_number(std::optional<std::string_view> tok, const std::string& fil
   }
   if (!std::isfinite(*v)) {
     fail(file, field, what + " " + quote(*tok) + " is not finite; expected a finite number");
+  }
+  if (what == "coordinate" && !coordinate_in_range(*v)) {
+    fail(file, field, what + " " + out_of_range(*v));
   }
   return *v;
 }
@@ -324,7 +344,7 @@ struct OffError {
 
 std::optional<OffError> parse_binary_off(std::string_view data, std::size_t start, bool big_endian,
                                          bool colour_counts, int vertex_floats, bool normals,
-                                         ScanResult& r, BinaryOff& out) {
+                                         ScanResult& r, OffContent& out) {
   ByteReader in(data, start, big_endian);
   std::int32_t nv = 0, nf = 0, ne = 0;
   if (!in.read(nv) || !in.read(nf) || !in.read(ne)) {
@@ -345,7 +365,7 @@ std::optional<OffError> parse_binary_off(std::string_view data, std::size_t star
                                   std::to_string(in.remaining()) + " after the header"};
   }
   const int kept = normals ? 6 : 3;  // x y z [nx ny nz]; colours and texture coordinates dropped
-  out.vertex_floats = kept;
+  out.vertex_values = kept;
   out.vertices.clear();
   out.vertices.reserve(static_cast<std::size_t>(nv) * static_cast<std::size_t>(kept));
   out.faces.clear();
@@ -359,7 +379,10 @@ std::optional<OffError> parse_binary_off(std::string_view data, std::size_t star
           return OffError{"vertex " + std::to_string(v),
                           std::string(k < 3 ? "coordinate" : "normal") + " is not finite"};
         }
-        out.vertices.push_back(c);
+        if (k < 3 && !coordinate_in_range(c)) {
+          return OffError{"vertex " + std::to_string(v), "coordinate " + out_of_range(c)};
+        }
+        out.vertices.push_back(static_cast<double>(c));
       }
     }
   }
@@ -409,7 +432,7 @@ std::optional<OffError> parse_binary_off(std::string_view data, std::size_t star
 }
 
 // Binary OFF (`prefix`: what precedes "OFF" in the magic word) in either dialect, Geomview's
-// first; r.binary_off receives its vertices and faces.
+// first; r.off receives its vertices and faces.
 void scan_binary_off(std::string_view data, std::size_t start, std::string_view prefix,
                      const std::string& file, ScanResult& r) {
   r.binary = true;
@@ -441,13 +464,13 @@ void scan_binary_off(std::string_view data, std::size_t start, std::string_view 
   std::array<std::optional<OffError>, 4> why;
   for (std::size_t d = 0; d < kDialects.size(); ++d) {
     ScanResult parsed = r;
-    BinaryOff off;
+    OffContent off;
     why[d] = parse_binary_off(data, start, kDialects[d].first, kDialects[d].second, floats, normals,
                               parsed, off);
     if (!why[d]) {
       r = std::move(parsed);
       r.every_vertex_normal = normals;
-      r.binary_off = std::move(off);
+      r.off = std::move(off);
       return;
     }
   }
@@ -509,6 +532,9 @@ ScanResult scan_off(std::string_view data, const std::string& file) {
     fail(file, "header", "claims " + std::to_string(*nv) + " vertices and " + std::to_string(*nf) +
                              " faces, more than a file of " + std::to_string(size) + " bytes can hold");
   }
+  OffContent off;
+  off.vertex_values = r.every_vertex_normal ? 6 : 3;
+  off.vertices.reserve(static_cast<std::size_t>(*nv) * static_cast<std::size_t>(off.vertex_values));
   for (long long v = 0; v < *nv; ++v) {
     auto line = next_content();
     const std::string field = "vertex " + std::to_string(v) + " (" + where(lines.number()) + ")";
@@ -516,10 +542,17 @@ ScanResult scan_off(std::string_view data, const std::string& file) {
       fail(file, "vertex " + std::to_string(v), "truncated; the header promised " + std::to_string(*nv) + " vertices");
     }
     Tokens tok(*line);
-    finite_coordinate(tok.next(), file, field);
-    finite_coordinate(tok.next(), file, field);
-    finite_coordinate(tok.next(), file, field);
-    // Then the normal, colour and texture coordinates the header's prefix (N, C, ST) announces.
+    for (int k = 0; k < 3; ++k) {
+      off.vertices.push_back(finite_coordinate(tok.next(), file, field));
+    }
+    // Then the normal, colour and texture coordinates the header's prefix (N, C, ST) announces
+    // (in that order: x y z [nx ny nz] [colour] [s t]).
+    if (r.every_vertex_normal) {
+      for (int k = 0; k < 3; ++k) {
+        off.vertices.push_back(finite_number(tok.next(), file, field, "normal",
+                                             "x y z nx ny nz, as the header's N announces"));
+      }
+    }
     while (const auto t = tok.next()) {
       finite_number(t, file, field, "value", "numbers");
     }
@@ -539,6 +572,7 @@ ScanResult scan_off(std::string_view data, const std::string& file) {
       fail(file, field, "vertex count " + quote(n_tok.value_or("")) + "; expected an integer >= 3");
     }
     idx.clear();
+    off.faces.push_back(static_cast<std::int32_t>(n));
     for (long long k = 0; k < n; ++k) {
       const auto t = tok.next();
       const auto i = t ? parse_int(*t) : std::nullopt;
@@ -550,10 +584,12 @@ ScanResult scan_off(std::string_view data, const std::string& file) {
                               std::to_string(*nv - 1));
       }
       idx.push_back(*i);
+      off.faces.push_back(static_cast<std::int32_t>(*i));
     }
     add_polygon(r, idx);
   }
   require_some(r, file);
+  r.off = std::move(off);
   return r;
 }
 
@@ -741,8 +777,14 @@ ScanResult scan_ply(std::string_view data, const std::string& file) {
           if (!read_value(p.type, v)) {
             fail(file, field, "truncated; the file ends inside element '" + e.name + "'");
           }
-          if (is_vertex && (p.name == "x" || p.name == "y" || p.name == "z") && !std::isfinite(v)) {
-            fail(file, field, "coordinate " + p.name + " is not finite; expected a finite number");
+          if (is_vertex && (p.name == "x" || p.name == "y" || p.name == "z")) {
+            if (!std::isfinite(v)) {
+              fail(file, field,
+                   "coordinate " + p.name + " is not finite; expected a finite number");
+            }
+            if (!coordinate_in_range(v)) {
+              fail(file, field, "coordinate " + p.name + " " + out_of_range(v));
+            }
           }
           if (is_vertex && (p.name == "nx" || p.name == "ny" || p.name == "nz") && !std::isfinite(v)) {
             fail(file, field, "normal " + p.name + " is not finite; expected a finite number");
@@ -792,6 +834,9 @@ ScanResult scan_stl(std::string_view data, const std::string& file) {
       for (int k = 3; k < 12; ++k) {
         if (!std::isfinite(v[k])) {
           fail(file, "triangle " + std::to_string(t), "vertex coordinate is not finite");
+        }
+        if (!coordinate_in_range(v[k])) {
+          fail(file, "triangle " + std::to_string(t), "vertex coordinate " + out_of_range(v[k]));
         }
       }
       std::uint16_t attr = 0;
@@ -985,6 +1030,10 @@ ScanResult scan_om(std::string_view data, const std::string& file) {
           const char* what = h.type == kOmPos ? "coordinate" : "normal";
           fail(file, (h.entity == kOmVertex ? "vertex " : "face ") + std::to_string(i / 3),
                std::string(what) + " is not finite; expected a finite number");
+        }
+        if (h.type == kOmPos && !coordinate_in_range(v)) {
+          fail(file, (h.entity == kOmVertex ? "vertex " : "face ") + std::to_string(i / 3),
+               "coordinate " + out_of_range(v));
         }
       }
       if (h.type == kOmPos) {

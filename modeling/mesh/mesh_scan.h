@@ -12,10 +12,12 @@
 
 namespace sb::modeling::detail {
 
-// A binary OFF file's content, whichever dialect it came in.
-struct BinaryOff {
-  int vertex_floats = 3;  // x y z [nx ny nz] per vertex
-  std::vector<float> vertices;
+// An OFF file's content (text or binary, either dialect), which read_mesh adds through OpenMesh's
+// importer itself: OpenMesh's OFF reader takes only its own little-endian binary variant, and
+// its text reader neither skips comments nor finds counts on the "OFF" line.
+struct OffContent {
+  int vertex_values = 3;  // x y z [nx ny nz] per vertex
+  std::vector<double> vertices;
   std::vector<std::int32_t> faces;  // per face its vertex count, then its indices
 };
 
@@ -26,9 +28,8 @@ struct ScanResult {
   std::size_t degenerate_faces = 0;  // a vertex repeated within a face
   // Whether the file gives every vertex a normal (OpenMesh leaves the others' uninitialised).
   bool every_vertex_normal = false;
-  // Binary OFF only, which read_mesh adds through OpenMesh's importer itself (OpenMesh's reader
-  // takes only its own little-endian variant; mesh_scan.cpp, scan_binary_off).
-  std::optional<BinaryOff> binary_off;
+  // OFF only (see OffContent).
+  std::optional<OffContent> off;
 };
 
 // Each throws MeshFileError naming `file`, the field and what was expected.

@@ -72,6 +72,26 @@ std::string binary_ply_triangle(const std::vector<std::string>& properties, cons
   return ply;
 }
 
+// 32-bit words of a binary OFF file, in either byte order.
+class OffWords {
+ public:
+  explicit OffWords(bool big_endian) : big_(big_endian) {}
+  OffWords& i(std::int32_t v) { return put(std::bit_cast<std::uint32_t>(v)); }
+  OffWords& f(float v) { return put(std::bit_cast<std::uint32_t>(v)); }
+  const std::string& bytes() const { return s_; }
+
+ private:
+  OffWords& put(std::uint32_t u) {
+    for (int k = 0; k < 4; ++k) {
+      const int shift = big_ ? 24 - 8 * k : 8 * k;
+      s_.push_back(static_cast<char>((u >> shift) & 0xFFu));
+    }
+    return *this;
+  }
+  bool big_;
+  std::string s_;
+};
+
 // The largest distance from a vertex of a to the nearest vertex of b.
 double max_vertex_distance(const TriMesh& a, const TriMesh& b) {
   double worst = 0.0;
@@ -168,8 +188,9 @@ TEST_F(MeshIo, BadVertexNormalsAreRejectedAndMissingOnesComputed) {
   expect_rejected(write_text("short_vn.obj", tet_v + "vn 0 1\n" + tet_f), "missing normal");
   expect_rejected(write_text("ref_vn.obj", tet_v + "vn 0 0 1\nf 1//2 3//1 2//1\n"),
                   "normal reference in '1//2' is not one of the 1 normals");
-  expect_rejected(write_text("nan_n.off", "NOFF\n3 1 0\n0 0 0 0 0 1\n1 0 0 nan 0 1\n0 1 0 0 0 1\n3 0 1 2\n"),
-                  "vertex 1 (line 4): value 'nan' is not finite");
+  expect_rejected(
+      write_text("nan_n.off", "NOFF\n3 1 0\n0 0 0 0 0 1\n1 0 0 nan 0 1\n0 1 0 0 0 1\n3 0 1 2\n"),
+      "vertex 1 (line 4): normal 'nan' is not finite");
   const std::string ply_head =
       "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
       "property float nx\nproperty float ny\nproperty float nz\nelement face 1\n"
@@ -337,6 +358,51 @@ TEST_F(MeshIo, NonFiniteCoordinatesAreRejected) {
                   "not finite");
 }
 
+// Finite but huge coordinates: past float's range OpenMesh's readers made them infinite and
+// dropped the vertex's faces without a word (a tetrahedron with one at 1e39 read as 1 face).
+TEST_F(MeshIo, CoordinatesBeyondTheirRangeAreRejected) {
+  const std::string tet_f = "f 1 2 3\nf 1 3 4\nf 1 4 2\nf 2 4 3\n";
+  expect_rejected(write_text("big.obj", "v 0 0 0\nv 1e39 0 0\nv 0 1 0\nv 0 0 1\n" + tet_f),
+                  "coordinate 1e+39 is out of range");
+  expect_rejected(write_text("big.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 -2e12 0\n3 0 1 2\n"),
+                  "out of range");
+  expect_rejected(write_text("big.stl",
+                             "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\n"
+                             "vertex 1 0 0\nvertex 0 1e300 0\nendloop\nendfacet\nendsolid x\n"),
+                  "out of range");
+  expect_rejected(
+      write_bytes("big_binary.ply",
+                  binary_ply_triangle({"x", "y", "z"}, {0, 0, 0, 1, 0, 0, 0, 3e38F, 0})),
+      "coordinate y 3e+38 is out of range");
+  OffWords w(true);
+  w.i(3).i(1).i(0).f(0).f(0).f(0).f(1).f(0).f(0).f(0).f(0).f(-1e20F).i(3).i(0).i(1).i(2).i(0);
+  expect_rejected(write_bytes("big_binary.off", "OFF BINARY\n" + w.bytes()), "out of range");
+  // At the limit itself, accepted.
+  EXPECT_EQ(read_mesh(write_text("edge.obj", "v 0 0 0\nv 1e12 0 0\nv 0 1 0\nf 1 2 3\n")).n_faces(),
+            1U);
+}
+
+// Text OFF as files come: comments anywhere, the counts on the "OFF" line, coordinates in
+// double precision. OpenMesh's own reader read the first two as no mesh at all (0 faces, rc 0)
+// and a NOFF file without normals as garbage; the scan's reading is now the mesh's.
+TEST_F(MeshIo, TextOffIsReadAsTheScanReadsIt) {
+  const std::string body = "3 1 0\n# a comment\n0 0 0\n1.000000000001 0 0  # x\n0 1 0\n3 0 1 2\n";
+  for (const std::string& text : {"OFF\n# made by hand\n" + body, "OFF " + body}) {
+    const TriMesh m = read_mesh(write_text("t.off", text));
+    ASSERT_EQ(m.n_vertices(), 3U) << text;
+    ASSERT_EQ(m.n_faces(), 1U) << text;
+    EXPECT_EQ(m.point(TriMesh::VertexHandle(1))[0], 1.000000000001) << text;  // not float's 1
+  }
+  expect_rejected(write_text("noff.off", "NOFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"),
+                  "vertex 0 (line 3): missing normal");
+  MeshLoadReport report;
+  const TriMesh n = read_mesh(
+      write_text("n.off", "NOFF\n3 1 0\n0 0 0 0 0 2\n1 0 0 0 0 1\n0 1 0 0 1 1\n3 0 1 2\n"),
+      &report);
+  EXPECT_TRUE(report.normals_from_file);
+  EXPECT_NEAR(n.normal(TriMesh::VertexHandle(2))[1], std::sqrt(0.5), 1e-12);
+}
+
 TEST_F(MeshIo, FaceIndicesOutOfRangeAreRejected) {
   expect_rejected(write_text("range.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n"), "out of range");
   expect_rejected(write_text("zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n"), "out of range");
@@ -435,26 +501,6 @@ TEST_F(MeshIo, PolygonsAreFannedIntoTriangles) {
   EXPECT_EQ(report.expected_faces, 2U);
   EXPECT_EQ(report.faces_dropped, 0U);
 }
-
-// 32-bit words of a binary OFF file, in either byte order.
-class OffWords {
- public:
-  explicit OffWords(bool big_endian) : big_(big_endian) {}
-  OffWords& i(std::int32_t v) { return put(std::bit_cast<std::uint32_t>(v)); }
-  OffWords& f(float v) { return put(std::bit_cast<std::uint32_t>(v)); }
-  const std::string& bytes() const { return s_; }
-
- private:
-  OffWords& put(std::uint32_t u) {
-    for (int k = 0; k < 4; ++k) {
-      const int shift = big_ ? 24 - 8 * k : 8 * k;
-      s_.push_back(static_cast<char>((u >> shift) & 0xFFu));
-    }
-    return *this;
-  }
-  bool big_;
-  std::string s_;
-};
 
 // A square pyramid (apex up, base as one quad) in binary OFF: Geomview's dialect (big-endian, a
 // colour count after each face: here 0, 3 and 4 colours), OpenMesh's (little-endian, none) or a
