@@ -1,7 +1,9 @@
 #include "calibration/calibration_file.h"
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
+#include <functional>
 #include <sstream>
 
 #include <fcntl.h>
@@ -18,6 +20,10 @@ namespace {
 
 // Deepest nesting of arrays and objects a file may have (these need 4).
 constexpr int kMaxDepth = 64;
+// Bounds of what a workstation's calibration can hold: frames and screen corners within 100 m of
+// the world's origin, a tracker's offset from the point it registers within 2 m.
+constexpr double kMaxWorkspaceM = 100.0;
+constexpr double kMaxTrackerOffsetM = 2.0;
 
 class Reader {
  public:
@@ -56,6 +62,29 @@ class Reader {
     }
     return {number(j[0], field + "[0]"), number(j[1], field + "[1]"), number(j[2], field + "[2]")};
   }
+  // A position or offset in metres, each coordinate within +-limit_m (beyond that it is no
+  // workstation's: a value of 1e308 made every registration and screen that used it NaN).
+  Eigen::Vector3d position(const json& j, const std::string& field, double limit_m) const {
+    const Eigen::Vector3d v = vec3(j, field);
+    if (!(v.cwiseAbs().maxCoeff() <= limit_m)) {
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "; expected coordinates within +-%g m", limit_m);
+      fail(field, "found " + shown(j) + buf);
+    }
+    return v;
+  }
+  // A top-level section, when present: an object (a section of another type was skipped without
+  // a word, and its calibration was silently not applied).
+  const json* section(const json& doc, const std::string& key, bool nullable = false) const {
+    const auto it = doc.find(key);
+    if (it == doc.end() || (nullable && it->is_null())) {
+      return nullptr;
+    }
+    if (!it->is_object()) {
+      fail(key, "found " + shown(*it) + "; expected an object" + (nullable ? " or null" : ""));
+    }
+    return &*it;
+  }
   Eigen::Isometry3d pose(const json& j, const std::string& field) const {
     if (!j.is_array() || j.size() != 4) {
       fail(field, "found " + shown(j) + "; expected a 4x4 matrix as 4 rows");
@@ -74,6 +103,10 @@ class Reader {
     if ((rot.transpose() * rot - Eigen::Matrix3d::Identity()).norm() > 1e-6 || rot.determinant() < 0.0 ||
         (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm() > 1e-9) {
       fail(field, "expected a rigid transform (orthonormal rotation, last row 0 0 0 1)");
+    }
+    if (!(m.topRightCorner<3, 1>().cwiseAbs().maxCoeff() <= kMaxWorkspaceM)) {
+      fail(field, "translation beyond +-" + std::to_string(static_cast<int>(kMaxWorkspaceM)) +
+                      " m; expected a frame of the workstation");
     }
     Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
     t.linear() = rot;
@@ -145,8 +178,8 @@ Calibration load_calibration(const fs::path& path) {
     r.fail("version", "found " + std::to_string(version) + "; expected " + std::to_string(kCalibrationVersion));
   }
   Calibration c;
-  if (doc.contains("devices")) {
-    const json& devices = doc["devices"];
+  if (const json* devices_section = r.section(doc, "devices")) {
+    const json& devices = *devices_section;
     for (const char* key : kTrackerKeys) {
       if (devices.contains(key)) {
         const std::string f = std::string("devices.") + key;
@@ -157,27 +190,32 @@ Calibration load_calibration(const fs::path& path) {
       }
     }
   }
-  if (doc.contains("registration")) {
-    const json& reg = doc["registration"];
+  if (const json* reg_section = r.section(doc, "registration")) {
+    const json& reg = *reg_section;
     for (const char* key : kTrackerKeys) {
       if (reg.contains(key)) {
         const std::string f = std::string("registration.") + key;
         TrackerRegistration t;
         t.T_world_base = r.pose(r.member(reg[key], f, "T_world_base"), f + ".T_world_base");
-        t.p_tracker = r.vec3(r.member(reg[key], f, "p_tracker_m"), f + ".p_tracker_m");
+        t.p_tracker = r.position(r.member(reg[key], f, "p_tracker_m"), f + ".p_tracker_m",
+                                 kMaxTrackerOffsetM);
         c.trackers[key] = t;
       }
     }
     if (reg.contains("rms_m")) c.registration_rms_m = r.number(reg["rms_m"], "registration.rms_m");
     if (reg.contains("max_m")) c.registration_max_m = r.number(reg["max_m"], "registration.max_m");
   }
-  if (doc.contains("screen") && !doc["screen"].is_null()) {
-    const json& s = doc["screen"];
+  if (const json* screen_section = r.section(doc, "screen", /*nullable=*/true)) {
+    const json& s = *screen_section;
     ScreenRectangle rect;
-    rect.lower_left = r.vec3(r.member(s, "screen", "lower_left"), "screen.lower_left");
-    rect.lower_right = r.vec3(r.member(s, "screen", "lower_right"), "screen.lower_right");
-    rect.upper_right = r.vec3(r.member(s, "screen", "upper_right"), "screen.upper_right");
-    rect.upper_left = r.vec3(r.member(s, "screen", "upper_left"), "screen.upper_left");
+    rect.lower_left =
+        r.position(r.member(s, "screen", "lower_left"), "screen.lower_left", kMaxWorkspaceM);
+    rect.lower_right =
+        r.position(r.member(s, "screen", "lower_right"), "screen.lower_right", kMaxWorkspaceM);
+    rect.upper_right =
+        r.position(r.member(s, "screen", "upper_right"), "screen.upper_right", kMaxWorkspaceM);
+    rect.upper_left =
+        r.position(r.member(s, "screen", "upper_left"), "screen.upper_left", kMaxWorkspaceM);
     rect.width_m = (rect.lower_right - rect.lower_left).norm();
     rect.height_m = (rect.upper_left - rect.lower_left).norm();
     if (rect.width_m < 0.01 || rect.height_m < 0.01) {
@@ -185,15 +223,15 @@ Calibration load_calibration(const fs::path& path) {
     }
     c.screen = rect;
   }
-  if (doc.contains("gravity")) {
-    const json& g = doc["gravity"];
+  if (const json* gravity_section = r.section(doc, "gravity")) {
+    const json& g = *gravity_section;
     for (const char* key : kArmKeys) {
       if (!g.contains(key)) continue;
       const std::string f = std::string("gravity.") + key;
       const json& a = g[key];
       GridSpec spec;
-      spec.min_m = r.vec3(r.member(a, f, "min_m"), f + ".min_m");
-      spec.max_m = r.vec3(r.member(a, f, "max_m"), f + ".max_m");
+      spec.min_m = r.position(r.member(a, f, "min_m"), f + ".min_m", kMaxWorkspaceM);
+      spec.max_m = r.position(r.member(a, f, "max_m"), f + ".max_m", kMaxWorkspaceM);
       const json& nodes = r.member(a, f, "nodes");
       const Eigen::Vector3d n = r.vec3(nodes, f + ".nodes");
       for (int k = 0; k < 3; ++k) {
@@ -299,6 +337,28 @@ void save_calibration(const Calibration& c, const fs::path& path) {
   g["user_arm_weight_n"] = c.user_arm_weight_n;
   doc["gravity"] = g;
 
+  // Never a NaN or infinity (JSON has none: they would be written as null, and the file refused
+  // when read): a calibration that holds one is a defect upstream, and the file on disk stays.
+  std::string bad;
+  const std::function<void(const json&, const std::string&)> find_non_finite =
+      [&](const json& j, const std::string& at) {
+        if (!bad.empty())
+          return;
+        if (j.is_number_float() && !std::isfinite(j.get<double>())) {
+          bad = at;
+        } else if (j.is_object()) {
+          for (const auto& [k, v] : j.items())
+            find_non_finite(v, at.empty() ? k : at + "." + k);
+        } else if (j.is_array()) {
+          for (std::size_t i = 0; i < j.size(); ++i)
+            find_non_finite(j[i], at + "[" + std::to_string(i) + "]");
+        }
+      };
+  find_non_finite(doc, "");
+  if (!bad.empty()) {
+    throw std::runtime_error(path.string() + ": not written: " + bad +
+                             " is not a finite number (the calibration computed is invalid)");
+  }
   const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
   if (std::error_code ec; fs::is_directory(path, ec)) {
     throw std::invalid_argument(path.string() +

@@ -1,10 +1,13 @@
 // The calibration file: round trip, and every kind of bad file a clear error, never a crash or a
 // wrong force.
-#include <gtest/gtest.h>
-
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <limits>
 #include <sstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "calibration/calibration_file.h"
 
@@ -128,6 +131,49 @@ TEST_F(CalibrationFile, CorruptTruncatedAndWrongFilesAreClearErrors) {
   const auto end = s.find_first_of(",]", num);
   s.replace(num, end - num, "3.0");
   expect_error(put("scaled.json", s), "rigid transform");
+}
+
+// A section of the wrong type was skipped without a word (registration or gravity silently
+// off); a finite but absurd offset made every screen registered with it NaN, written as nulls
+// over the good file, which was then refused everywhere.
+TEST_F(CalibrationFile, WrongSectionsAndAbsurdValuesAreRefusedAndNaNIsNeverWritten) {
+  save_calibration(sample(), dir_ / "good.json");
+  nlohmann::json good = nlohmann::json::parse(text_of(dir_ / "good.json"));
+  const auto with = [&](const std::string& name, const std::function<void(nlohmann::json&)>& edit) {
+    nlohmann::json j = good;
+    edit(j);
+    return put(name, j.dump());
+  };
+  for (const char* section : {"devices", "registration", "gravity", "screen"}) {
+    expect_error(with(std::string(section) + ".json", [&](auto& j) { j[section] = "str"; }),
+                 std::string(section) + ": found \"str\"; expected an object");
+  }
+  EXPECT_FALSE(load_calibration(with("no_screen.json", [](auto& j) {
+                 j["screen"] = nullptr;
+               })).screen.has_value());
+  expect_error(
+      with("offset.json", [](auto& j) { j["registration"]["right"]["p_tracker_m"][0] = 1e308; }),
+      "registration.right.p_tracker_m");
+  expect_error(with("corner.json", [](auto& j) { j["screen"]["upper_left"][1] = 1e9; }),
+               "screen.upper_left");
+  expect_error(
+      with("frame.json", [](auto& j) { j["registration"]["left"]["T_world_base"][0][3] = 1e6; }),
+      "translation beyond");
+  expect_error(with("grid.json", [](auto& j) { j["gravity"]["left"]["max_m"][2] = 1e200; }),
+               "gravity.left.max_m");
+  // Saving a calibration that holds a NaN fails and leaves the file there as it was.
+  Calibration bad = sample();
+  bad.trackers["left"].p_tracker.x() = std::numeric_limits<double>::quiet_NaN();
+  const std::string before = text_of(dir_ / "good.json");
+  try {
+    save_calibration(bad, dir_ / "good.json");
+    ADD_FAILURE() << "saved a NaN";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("registration.left.p_tracker_m[0] is not a finite number"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(text_of(dir_ / "good.json"), before);
 }
 
 TEST_F(CalibrationFile, MismatchedDevicesAreWarnedAbout) {
