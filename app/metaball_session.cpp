@@ -1,6 +1,9 @@
 #include "app/metaball_session.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <initializer_list>
 #include <numbers>
 #include <stdexcept>
 
@@ -55,6 +58,41 @@ class Reader {
     }
     return out;
   }
+  // A position in model units, within +-kMaxCoordinate (beyond it the grid that follows the
+  // primitives has cells of infinite size, and the whole surface vanished with exit code 0).
+  Eigen::Vector3d position(const json& v, const std::string& field) const {
+    const Eigen::Vector3d p = vec3(v, field);
+    if (!(p.cwiseAbs().maxCoeff() <= kMaxCoordinate)) {
+      fail(field, v, "an array of 3 numbers within +-1e6 model units");
+    }
+    return p;
+  }
+  // A positive number at most `max` (influences, the iso level, the support radius).
+  double positive(const json& v, const std::string& field, double max) const {
+    char expected[64];
+    std::snprintf(expected, sizeof expected, "a number > 0 and at most %g", max);
+    const double x = number(v, field, expected, true);
+    if (!(x <= max)) {
+      fail(field, v, expected);
+    }
+    return x;
+  }
+  // Only the fields the format defines (a typo such as "metaball" was read as no metaballs).
+  void only(const json& obj, const std::string& field,
+            std::initializer_list<const char*> keys) const {
+    for (const auto& [key, value] : obj.items()) {
+      if (std::find_if(keys.begin(), keys.end(), [&](const char* k) { return key == k; }) ==
+          keys.end()) {
+        std::string list;
+        for (const char* k : keys) {
+          list += (list.empty() ? "" : ", ") + std::string(k);
+        }
+        fail(field.empty() ? key : field + "." + key, value, "a known field (" + list + ")");
+      }
+    }
+  }
+  static constexpr double kMaxCoordinate = 1e6;
+  static constexpr double kMaxStrength = 1e9;
 
   const json& array(const json& obj, const std::string& field, const std::string& key) const {
     if (!obj.contains(key)) {
@@ -103,8 +141,11 @@ MetaballSession metaball_session_from_json(const json& j, const std::string& fil
   if (!version.is_number_integer() || version.get<long long>() != kMetaballSessionVersion) {
     r.fail("version", version, "1");
   }
-  s.model.iso_level = r.number(r.member(j, "iso_level", "iso_level", "a number > 0"),
-                               "iso_level", "a number > 0", true);
+  r.only(j, "",
+         {"format", "version", "iso_level", "kernel", "support_radius", "unit_m", "resolution",
+          "metaballs", "metalines", "skeleton", "animation"});
+  s.model.iso_level = r.positive(r.member(j, "iso_level", "iso_level", "a number > 0"), "iso_level",
+                                 Reader::kMaxStrength);
   if (j.contains("kernel")) {
     const json& k = j.at("kernel");
     if (k == "inverse-square") {
@@ -112,8 +153,8 @@ MetaballSession metaball_session_from_json(const json& j, const std::string& fil
     } else if (k == "bounded") {
       s.model.kernel = mb::Kernel::kBounded;
       s.model.support_radius =
-          r.number(r.member(j, "support_radius", "support_radius", "a number > 0"),
-                   "support_radius", "a number > 0", true);
+          r.positive(r.member(j, "support_radius", "support_radius", "a number > 0"),
+                     "support_radius", Reader::kMaxCoordinate);
     } else {
       r.fail("kernel", k, "\"inverse-square\" or \"bounded\"");
     }
@@ -138,11 +179,12 @@ MetaballSession metaball_session_from_json(const json& j, const std::string& fil
     if (!b.is_object()) {
       r.fail(f, b, "an object with centre and influence");
     }
+    r.only(b, f, {"centre", "influence"});
     mb::Metaball m;
-    m.centre = r.vec3(r.member(b, f + ".centre", "centre", "an array of 3 finite numbers"),
-                      f + ".centre");
-    m.influence = r.number(r.member(b, f + ".influence", "influence", "a number > 0"),
-                           f + ".influence", "a number > 0", true);
+    m.centre = r.position(r.member(b, f + ".centre", "centre", "an array of 3 finite numbers"),
+                          f + ".centre");
+    m.influence = r.positive(r.member(b, f + ".influence", "influence", "a number > 0"),
+                             f + ".influence", Reader::kMaxStrength);
     s.model.balls.push_back(m);
   }
   const json& lines = r.array(j, "metalines", "metalines");
@@ -152,11 +194,12 @@ MetaballSession metaball_session_from_json(const json& j, const std::string& fil
     if (!l.is_object()) {
       r.fail(f, l, "an object with a, b and influence");
     }
+    r.only(l, f, {"a", "b", "influence"});
     mb::Metaline m;
-    m.a = r.vec3(r.member(l, f + ".a", "a", "an array of 3 finite numbers"), f + ".a");
-    m.b = r.vec3(r.member(l, f + ".b", "b", "an array of 3 finite numbers"), f + ".b");
-    m.influence = r.number(r.member(l, f + ".influence", "influence", "a number > 0"),
-                           f + ".influence", "a number > 0", true);
+    m.a = r.position(r.member(l, f + ".a", "a", "an array of 3 finite numbers"), f + ".a");
+    m.b = r.position(r.member(l, f + ".b", "b", "an array of 3 finite numbers"), f + ".b");
+    m.influence = r.positive(r.member(l, f + ".influence", "influence", "a number > 0"),
+                             f + ".influence", Reader::kMaxStrength);
     s.model.lines.push_back(m);
   }
   // Skeleton: joints name their parent; the anchor is a metaball centre or a metaline end.
@@ -266,7 +309,7 @@ MetaballSession metaball_session_from_json(const json& j, const std::string& fil
       last = key.time_s;
       key.pose.rotations.assign(s.joints.size(), Eigen::Quaterniond::Identity());
       if (k.contains("root_translation")) {
-        key.pose.root_translation = r.vec3(k.at("root_translation"), f + ".root_translation");
+        key.pose.root_translation = r.position(k.at("root_translation"), f + ".root_translation");
       }
       if (k.contains("rotations")) {
         const json& rot = k.at("rotations");
