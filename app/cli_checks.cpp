@@ -3,7 +3,10 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <string>
+
+#include "app/command.h"
 
 namespace sb::app {
 
@@ -76,6 +79,19 @@ CLI::Validator no_non_finite_numbers() {
         return std::string();
       },
       "");
+}
+
+void require_output_path(const std::string& option, const std::string& path) {
+  namespace fs = std::filesystem;
+  const fs::path p(path);
+  std::error_code ec;
+  if (fs::is_directory(p, ec)) {
+    throw UsageError(option + " " + path + ": is a folder; expected the path of a file to write");
+  }
+  const fs::path parent = p.parent_path();
+  if (!parent.empty() && !fs::is_directory(parent, ec)) {
+    throw UsageError(option + " " + path + ": folder " + parent.string() + " does not exist");
+  }
 }
 
 }  // namespace sb::app

@@ -6,6 +6,8 @@
 // Threading: the main thread (command-line set-up).
 #pragma once
 
+#include <string>
+
 #include <CLI/CLI.hpp>
 
 namespace sb::app {
@@ -21,5 +23,11 @@ CLI::Validator finite_non_negative();
 // main() adds it to every option of every subcommand, so that no option takes NaN for "not
 // given" or carries an infinity into a computation.
 CLI::Validator no_non_finite_numbers();
+
+// An output file's path, checked before any work: its folder must exist and the path must not be
+// a folder. Throws UsageError (exit code 2) naming the option and the path otherwise, so that a
+// command neither computes for minutes to fail at the end nor writes one of its outputs and then
+// fails on the next.
+void require_output_path(const std::string& option, const std::string& path);
 
 }  // namespace sb::app

@@ -40,6 +40,7 @@
 #include "app/demo_stereo.h"
 #include "app/json_input.h"
 #include "app/mesh_report.h"
+#include "calibration/calibration_file.h"
 #include "modeling/mesh/mesh_io.h"
 #include "modeling/mesh/primitives.h"
 
@@ -89,6 +90,11 @@ int run_demo(const DemoOptions& o, const GlobalOptions& global) {
   // Before any step: every step after the first would fail on it.
   if (!o.calibration.empty()) {
     require_input_file(o.calibration, kCalibrationExpected);
+    try {
+      calibration::load_calibration(o.calibration);  // its every field, as the steps will read it
+    } catch (const calibration::CalibrationFileError& e) {
+      throw UsageError(std::string("--calibration: ") + e.what());
+    }
   }
   fs::create_directories(fs::path(o.out) / "reports", ec);
   if (ec) {

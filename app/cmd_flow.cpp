@@ -223,6 +223,7 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
 
   on_chosen(sub, ctx, [ctx, o]() {
     modeling::format_from_path(o->out);  // reject a bad output name before any work
+    require_output_path("OUT", o->out);
     modeling::TriMesh mesh = modeling::read_mesh(o->in);
     const double mean_edge = modeling::mean_edge_length(mesh);
     if (!(mean_edge > 0.0)) {

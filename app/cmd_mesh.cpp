@@ -55,6 +55,7 @@ void add_convert_command(CLI::App& app, CommandContext ctx) {
       ->capture_default_str();
   on_chosen(sub, ctx, [ctx, o]() {
     modeling::format_from_path(o->out);  // reject a bad output name before reading
+    require_output_path("OUT", o->out);
     modeling::MeshLoadReport report;
     const auto mesh = modeling::read_mesh(o->in, &report);
     const auto info = modeling::compute_mesh_info(mesh, report.repairs());

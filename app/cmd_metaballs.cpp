@@ -51,6 +51,10 @@ void add_metaballs_command(CLI::App& app, CommandContext ctx) {
                   "Also write the session back (normalised JSON, atomically)");
   on_chosen(sub, ctx, [ctx, o]() {
     modeling::format_from_path(o->out);  // reject a bad output name before working
+    require_output_path("--out", o->out);
+    if (!o->save_session.empty()) {
+      require_output_path("--save-session", o->save_session);
+    }
     if (!std::isfinite(o->time_s)) {
       throw UsageError("--time: expected a finite number of seconds");
     }

@@ -2,9 +2,11 @@
 // (a scraped or swept patch) within a tolerance and exports it for CAD (modeling/cad/).
 #include <iostream>
 #include <memory>
-#include <nlohmann/json.hpp>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
+#include "app/cli_checks.h"
 #include "app/command.h"
 #include "modeling/cad/surface_fit.h"
 #include "modeling/mesh/mesh_io.h"
@@ -59,6 +61,7 @@ void add_nurbs_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("--max-grid", o->max_grid, "Finest sample grid per side")->capture_default_str();
   on_chosen(sub, ctx, [ctx, o]() {
     modeling::cad::cad_format_for(o->out);  // a bad extension fails before any work
+    require_output_path("--out", o->out);
     modeling::cad::SurfaceFitOptions fit;
     if (!o->at.empty()) {
       fit.centre_m = parse_xyz("--at", o->at);

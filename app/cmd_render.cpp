@@ -1,13 +1,14 @@
 // `sculptbench render MESH --out PATH`: one stereo frame of a mesh file, offscreen (the default,
 // and the only path on a headless machine) or in a window with --window.
-#include <spdlog/spdlog.h>
-
 #include <filesystem>
-#include <glm/gtc/matrix_transform.hpp>
 #include <iostream>
 #include <memory>
-#include <nlohmann/json.hpp>
 
+#include <glm/gtc/matrix_transform.hpp>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "app/cli_checks.h"
 #include "app/command.h"
 #include "app/render_support.h"
 #include "modeling/mesh/mesh_io.h"
@@ -65,10 +66,7 @@ int run_render(const RenderOptions& o, const GlobalOptions& global) {
     throw UsageError("--out: required (the PNG to write), unless --window");
   }
   if (!o.out.empty()) {
-    const fs::path parent = fs::path(o.out).parent_path();
-    if (!parent.empty() && !fs::is_directory(parent)) {
-      throw UsageError("--out " + o.out + ": folder " + parent.string() + " does not exist");
-    }
+    require_output_path("--out", o.out);
   }
   ViewOptions vo;
   vo.setup = o.setup;

@@ -7,6 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "app/cli_checks.h"
 #include "app/command.h"
 #include "app/live_session.h"
 #include "render/image.h"
@@ -86,6 +87,9 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
       throw UsageError(
           "run: no display (DISPLAY is not set); live mode needs a window, use `sculptbench "
           "script FILE --out DIR` for a session without one");
+    }
+    if (!o->screenshot.empty()) {
+      require_output_path("--screenshot", o->screenshot);
     }
     o->live.session_dir = o->session_dir;
     render::WindowOptions wo;

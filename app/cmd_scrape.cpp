@@ -532,6 +532,7 @@ void add_scrape_command(CLI::App& app, CommandContext ctx) {
   sub->add_option("--plane-normal", o->plane_normal, "sweep, along_plane: the plane's normal")
       ->capture_default_str();
   on_chosen(sub, ctx, [ctx, o]() {
+    require_output_path("OUT", o->out);
     if (o->tool == "rake")
       return run_rake(*o, ctx);
     if (o->tool == "sand")

@@ -190,14 +190,40 @@ TEST(Cli, BrokenJsonInputsNonFiniteOptionsAndFolderOutputsAreExitCodeTwo) {
   EXPECT_EQ(demo.exit_code, 2) << demo.err;  // before any step (each would fail on it)
   EXPECT_NE(demo.err.find(missing), std::string::npos) << demo.err;
   EXPECT_FALSE(fs::exists(dir + "/demo/reports/calibrate.json"));
+  // A calibration that is a file but not a calibration: refused before any step too (the demo
+  // used to run its first step on it and fail with exit code 1).
+  const auto demo_bad = run_sculptbench({"demo", "--out", dir + "/demo", "--calibration", mesh});
+  EXPECT_EQ(demo_bad.exit_code, 2) << demo_bad.err;
+  EXPECT_NE(demo_bad.err.find("--calibration: " + mesh), std::string::npos) << demo_bad.err;
+  EXPECT_FALSE(fs::exists(dir + "/demo/reports/script.json"));
+  // Outputs that cannot be written: a folder in the file's place, or a missing folder. Exit
+  // code 2 before any work, the same for every command (some gave 1 after minutes of fitting,
+  // and metaballs wrote its mesh before failing on --save-session's folder).
   fs::create_directories(dir + "/folder.obj");
-  for (const auto& args : std::vector<std::vector<std::string>>{
-           {"convert", mesh, dir + "/folder.obj"},
-           {"calibrate", "--procedure", "registration", "--out", folder}}) {
+  fs::create_directories(dir + "/folder.png");
+  const std::string nowhere = dir + "/no/such/folder";
+  const std::string session =
+      (fs::path(SB_SOURCE_DIR) / "examples" / "metaballs" / "two_balls.json").string();
+  for (const auto& [args, needle] : std::vector<std::pair<std::vector<std::string>, std::string>>{
+           {{"convert", mesh, dir + "/folder.obj"}, "is a folder"},
+           {{"calibrate", "--procedure", "registration", "--out", folder}, "is a folder"},
+           {{"render", mesh, "--size", "32x24", "--out", dir + "/folder.png"}, "is a folder"},
+           {{"convert", mesh, nowhere + "/x.ply"}, "OUT " + nowhere + "/x.ply: folder"},
+           {{"flow", mesh, nowhere + "/x.ply", "--op", "grab", "--at", "0,0.1,0", "--to",
+             "0,0.12,0"},
+            "OUT " + nowhere + "/x.ply: folder"},
+           {{"scrape", mesh, nowhere + "/x.ply", "--pass", "0,0,-0.2;0,0,0.2"}, "does not exist"},
+           {{"nurbs", mesh, "--out", nowhere + "/x.step", "--at", "0,0.1,0", "--radius", "0.05"},
+            "--out " + nowhere + "/x.step: folder"},
+           {{"metaballs", session, "--out", nowhere + "/m.obj"}, "--out " + nowhere},
+           {{"metaballs", session, "--out", dir + "/m.obj", "--save-session", nowhere + "/s.json"},
+            "--save-session " + nowhere + "/s.json: folder"}}) {
     const auto r = run_sculptbench(args);
     EXPECT_EQ(r.exit_code, 2) << args[0] << ": " << r.err;
-    EXPECT_NE(r.err.find("is a folder"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(needle), std::string::npos) << needle << " not in: " << r.err;
+    EXPECT_EQ(line_count(r.err), 1U) << r.err;
   }
+  EXPECT_FALSE(fs::exists(dir + "/m.obj"));  // nothing written when one output cannot be
 }
 
 TEST(Cli, ConvertPicksFormatsByExtension) {

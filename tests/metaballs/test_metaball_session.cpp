@@ -188,16 +188,17 @@ TEST(MetaballCommand, BadSessionFilesExitWithCode2) {
        "unit_m = 1e+300"},
       // Huge but finite values: the grid's cells became infinite and the surface vanished, rc 0.
       {"far_centre",
-       head + R"("metaballs": [{"centre": [1e308, 0, 0], "influence": 2}, {"centre": [0, 0, 0], "influence": 2}]})",
+       head +
+           R"("metaballs": [{"centre": [1e308, 0, 0], "influence": 2}, {"centre": [0, 0, 0], "influence": 2}]})",
        "metaballs[0].centre = [1e+308,0,0], expected an array of 3 numbers within +-1e6"},
       {"strong", head + R"("metaballs": [{"centre": [0, 0, 0], "influence": 1e300}]})",
        "metaballs[0].influence = 1e+300, expected a number > 0 and at most 1e+09"},
       {"far_line", head + R"("metalines": [{"a": [0, 0, 0], "b": [0, -2e6, 0], "influence": 2}]})",
        "metalines[0].b"},
-      {"support", head + R"("kernel": "bounded", "support_radius": 1e308})", "support_radius = 1e+308"},
+      {"support", head + R"("kernel": "bounded", "support_radius": 1e308})",
+       "support_radius = 1e+308"},
       // A typo read as nothing: "metaball" as no metaballs at all, "centr" as a missing centre.
-      {"typo", head + R"("metaball": [{"centre": [0, 0, 0], "influence": 2}]})",
-       "metaball = [{"},
+      {"typo", head + R"("metaball": [{"centre": [0, 0, 0], "influence": 2}]})", "metaball = [{"},
       {"typo_inner", head + R"("metaballs": [{"centre": [0, 0, 0], "influence": 2, "colour": 1}]})",
        "metaballs[0].colour = 1, expected a known field (centre, influence)"},
       // Integers beyond an int used to wrap: version 2^32 + 1 read as 1, resolution 2^32 + 2 as 2.
