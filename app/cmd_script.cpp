@@ -18,7 +18,7 @@ void add_script_command(CLI::App& app, CommandContext ctx) {
     ScriptRunOptions run;
   };
   auto o = std::make_shared<Options>();
-  sub->add_option("FILE", o->file, "Script (format sculptbench-script, version 1)")->required();
+  sub->add_option("FILE", o->file, "Script (format sculptbench-script, version 1 or 2)")->required();
   sub->add_option("--out", o->run.out_dir, "Folder for the recording, CSVs and summary")->required();
   sub->add_option("--replay", o->run.replay_path,
                   "Replay this recording (recording.sbrec) instead of simulating the devices");
