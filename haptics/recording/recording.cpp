@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <stdexcept>
 
 #include "haptics/force_guard.h"
@@ -64,10 +65,12 @@ class Writer {
 
 class Reader {
  public:
-  Reader(const std::uint8_t* data, std::size_t size, std::string file)
-      : data_(data), size_(size), file_(std::move(file)) {}
+  // `base`: the file offset of data[0] (messages give file offsets).
+  Reader(const std::uint8_t* data, std::size_t size, std::string file, std::size_t base = 0)
+      : data_(data), size_(size), file_(std::move(file)), base_(base) {}
   template <class T>
   T get(const char* field) {
+    field_pos_ = pos_;
     if (pos_ + sizeof(T) > size_) {
       fail(field, "end of file", "more bytes");
     }
@@ -75,6 +78,14 @@ class Reader {
     std::memcpy(&v, data_ + pos_, sizeof(T));
     pos_ += sizeof(T);
     return v;
+  }
+  // A flag byte: 0 or 1.
+  bool flag(const char* field) {
+    const auto b = get<std::uint8_t>(field);
+    if (b > 1) {
+      fail(field, std::to_string(b), "0 or 1");
+    }
+    return b == 1;
   }
   Eigen::Isometry3d get_pose() {
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
@@ -88,10 +99,16 @@ class Reader {
     }
     return T;
   }
+  // At the file offset where the last field read begins.
   [[noreturn]] void fail(const std::string& field, const std::string& value,
                          const std::string& expected) const {
-    throw std::invalid_argument(file_ + ": byte " + std::to_string(pos_) + ": " + field + " is " +
-                                value + ", expected " + expected);
+    fail_at(field_pos_, field, value, expected);
+  }
+  // At offset `pos` of the data.
+  [[noreturn]] void fail_at(std::size_t pos, const std::string& field, const std::string& value,
+                            const std::string& expected) const {
+    throw std::invalid_argument(file_ + ": byte " + std::to_string(base_ + pos) + ": " + field +
+                                " is " + value + ", expected " + expected);
   }
   std::size_t pos() const { return pos_; }
   std::size_t size() const { return size_; }
@@ -100,11 +117,90 @@ class Reader {
   const std::uint8_t* data_;
   std::size_t size_;
   std::size_t pos_ = 0;
+  std::size_t field_pos_ = 0;
   std::string file_;
+  std::size_t base_;
 };
+
+// The device kind a slot holds (kSlotNames' order).
+DeviceKind slot_kind(int slot) {
+  switch (slot) {
+    case kSlotLeftWrist:
+    case kSlotRightWrist:
+    case kSlotHead:
+      return DeviceKind::kTracker;
+    case kSlotLeftGlove:
+    case kSlotRightGlove:
+      return DeviceKind::kGlove;
+    case kSlotLeftButtons:
+    case kSlotRightButtons:
+      return DeviceKind::kButtons;
+    case kSlotLeftWristForce:
+    case kSlotRightWristForce:
+      return DeviceKind::kWristForce;
+    default:
+      return DeviceKind::kFingerForce;
+  }
+}
+
+// The device kind whose samples or forces a record type carries; nullopt for connection and
+// stall records, which any slot has.
+std::optional<DeviceKind> record_kind(RecordType t) {
+  switch (t) {
+    case RecordType::kTracker:
+      return DeviceKind::kTracker;
+    case RecordType::kGlove:
+      return DeviceKind::kGlove;
+    case RecordType::kButtons:
+      return DeviceKind::kButtons;
+    case RecordType::kWristForce:
+      return DeviceKind::kWristForce;
+    case RecordType::kFingerForce:
+      return DeviceKind::kFingerForce;
+    default:
+      return std::nullopt;
+  }
+}
+
+const char* kind_name(DeviceKind k) {
+  switch (k) {
+    case DeviceKind::kTracker:
+      return "tracker";
+    case DeviceKind::kGlove:
+      return "glove";
+    case DeviceKind::kButtons:
+      return "buttons";
+    case DeviceKind::kWristForce:
+      return "wrist force";
+    default:
+      return "finger force";
+  }
+}
+
+bool valid_utf8(const std::string& s) {
+  for (std::size_t i = 0; i < s.size();) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    const std::size_t n = c < 0x80             ? 0
+                          : (c & 0xE0) == 0xC0 ? 1
+                          : (c & 0xF0) == 0xE0 ? 2
+                          : (c & 0xF8) == 0xF0 ? 3
+                                               : 4;
+    if (n == 4 || (n > 0 && i + n >= s.size())) {
+      return false;
+    }
+    for (std::size_t k = 1; k <= n; ++k) {
+      if ((static_cast<unsigned char>(s[i + k]) & 0xC0) != 0x80) {
+        return false;
+      }
+    }
+    i += n + 1;
+  }
+  return true;
+}
 
 Record decode_one(Reader& r) {
   Record rec;
+  const std::size_t start = r.pos();
   const auto type = r.get<std::uint8_t>("record type");
   if (type < 1 || type > 7) {
     r.fail("record type", std::to_string(type), "1..7");
@@ -118,18 +214,23 @@ Record decode_one(Reader& r) {
   if (len != payload_bytes(rec.type)) {
     r.fail("payload length", std::to_string(len), std::to_string(payload_bytes(rec.type)));
   }
+  if (const auto kind = record_kind(rec.type); kind && *kind != slot_kind(rec.slot)) {
+    r.fail_at(start, "record type",
+              std::to_string(type) + " (" + kind_name(*kind) + ") in slot " + kSlotNames[rec.slot],
+              std::string("a record of the slot's kind, ") + kind_name(slot_kind(rec.slot)));
+  }
   rec.t_ns = r.get<std::int64_t>("t_ns");
   switch (rec.type) {
     case RecordType::kTracker:
       rec.tracker.t_ns = r.get<std::int64_t>("sample t_ns");
       rec.tracker.sequence = r.get<std::uint64_t>("sequence");
-      rec.tracker.valid = r.get<std::uint8_t>("valid") != 0;
+      rec.tracker.valid = r.flag("valid");
       rec.tracker.T_ref_tracker = r.get_pose();
       break;
     case RecordType::kGlove:
       rec.glove.t_ns = r.get<std::int64_t>("sample t_ns");
       rec.glove.sequence = r.get<std::uint64_t>("sequence");
-      rec.glove.valid = r.get<std::uint8_t>("valid") != 0;
+      rec.glove.valid = r.flag("valid");
       for (double& a : rec.glove.angles_rad) {
         a = r.get<double>("angle");
       }
@@ -140,7 +241,7 @@ Record decode_one(Reader& r) {
     case RecordType::kButtons:
       rec.buttons.t_ns = r.get<std::int64_t>("sample t_ns");
       rec.buttons.sequence = r.get<std::uint64_t>("sequence");
-      rec.buttons.valid = r.get<std::uint8_t>("valid") != 0;
+      rec.buttons.valid = r.flag("valid");
       rec.buttons.pressed = r.get<std::uint32_t>("pressed");
       rec.buttons.axis_x = r.get<double>("axis_x");
       rec.buttons.axis_y = r.get<double>("axis_y");
@@ -149,23 +250,25 @@ Record decode_one(Reader& r) {
       for (int i = 0; i < 3; ++i) {
         rec.force_n[i] = r.get<double>("force_n");
       }
-      rec.accepted = r.get<std::uint8_t>("accepted") != 0;
+      rec.accepted = r.flag("accepted");
       break;
     case RecordType::kFingerForce:
       for (double& f : rec.fingers_n) {
         f = r.get<double>("finger force_n");
       }
-      rec.accepted = r.get<std::uint8_t>("accepted") != 0;
+      rec.accepted = r.flag("accepted");
       break;
-    case RecordType::kConnection: rec.accepted = r.get<std::uint8_t>("connected") != 0; break;
+    case RecordType::kConnection:
+      rec.accepted = r.flag("connected");
+      break;
     case RecordType::kStall: rec.until_ns = r.get<std::int64_t>("until_ns"); break;
   }
   return rec;
 }
 
 std::vector<Record> decode_all(const std::uint8_t* data, std::size_t size, const std::string& file,
-                               std::uint64_t count) {
-  Reader r(data, size, file);
+                               std::uint64_t count, std::size_t base = 0) {
+  Reader r(data, size, file, base);
   std::vector<Record> out;
   // (count is the file's word: no more records than its bytes can hold are reserved.)
   out.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(count, size / kRecordHeaderBytes)));
@@ -598,24 +701,39 @@ Recording load_recording(const std::string& path) {
       r.fail("device kind", std::to_string(kind), "0..4");
     }
     c.kind = static_cast<DeviceKind>(kind);
+    if (c.kind != slot_kind(s)) {
+      r.fail("device kind",
+             std::to_string(kind) + " (" + kind_name(c.kind) + ") in slot " + kSlotNames[s],
+             std::string("the slot's kind, ") + kind_name(slot_kind(s)));
+    }
     const auto len = r.get<std::uint16_t>("name length");
     for (int i = 0; i < len; ++i) {
       c.name.push_back(static_cast<char>(r.get<std::uint8_t>("name")));
     }
-    c.sample_rate_hz = r.get<double>("sample_rate_hz");
-    c.command_rate_hz = r.get<double>("command_rate_hz");
-    c.dof_sensed = r.get<std::int32_t>("dof_sensed");
-    c.dof_actuated = r.get<std::int32_t>("dof_actuated");
+    if (!valid_utf8(c.name)) {
+      r.fail("name", "not UTF-8", "a UTF-8 device name");
+    }
+    const auto rate = [&r](const char* field) {
+      const double v = r.get<double>(field);
+      if (!(v >= 0.0 && v <= 1e6)) {
+        char value[32];
+        std::snprintf(value, sizeof value, "%g", v);
+        r.fail(field, value, "a rate from 0 to 1e6 Hz");
+      }
+      return v;
+    };
+    c.sample_rate_hz = rate("sample_rate_hz");
+    c.command_rate_hz = rate("command_rate_hz");
+    const auto dof = [&r](const char* field) {
+      const auto v = r.get<std::int32_t>(field);
+      if (v < 0 || v > 64) {
+        r.fail(field, std::to_string(v), "0..64");
+      }
+      return v;
+    };
+    c.dof_sensed = dof("dof_sensed");
+    c.dof_actuated = dof("dof_actuated");
     c.max_force_n = r.get<double>("max_force_n");
-    Eigen::Vector3d lo;
-    Eigen::Vector3d hi;
-    for (int i = 0; i < 3; ++i) {
-      lo[i] = r.get<double>("workspace min");
-    }
-    for (int i = 0; i < 3; ++i) {
-      hi[i] = r.get<double>("workspace max");
-    }
-    c.workspace_m = Eigen::AlignedBox3d(lo, hi);
     if (!(c.max_force_n >= 0.0) || !std::isfinite(c.max_force_n)) {
       r.fail("max_force_n", std::to_string(c.max_force_n), "a finite value >= 0");
     }
@@ -629,14 +747,31 @@ Recording load_recording(const std::string& path) {
                     "%s rating above 0, at most %g N (the strongest supported)",
                     finger ? "a finger actuator's" : "a wrist actuator's", cap);
       char value[32];
-      std::snprintf(value, sizeof value, "%g", c.max_force_n);
+      std::snprintf(value, sizeof value, "%.10g", c.max_force_n);
       r.fail("max_force_n", value, expected);
     }
+    Eigen::Vector3d lo;
+    Eigen::Vector3d hi;
+    for (int i = 0; i < 3; ++i) {
+      lo[i] = r.get<double>("workspace min");
+      if (!std::isfinite(lo[i])) {
+        r.fail("workspace min", "not finite", "finite metres");
+      }
+    }
+    for (int i = 0; i < 3; ++i) {
+      hi[i] = r.get<double>("workspace max");
+      if (!(std::isfinite(hi[i]) && hi[i] >= lo[i])) {
+        char value[32];
+        std::snprintf(value, sizeof value, "%g", hi[i]);
+        r.fail("workspace max", value, "finite metres, at least the workspace min");
+      }
+    }
+    c.workspace_m = Eigen::AlignedBox3d(lo, hi);
   }
   rec.dropped_records = r.get<std::uint64_t>("dropped records");
   const auto count = r.get<std::uint64_t>("record count");
   const std::size_t body = r.pos();
-  rec.records = decode_all(data.data() + body, data.size() - body, path, count);
+  rec.records = decode_all(data.data() + body, data.size() - body, path, count, body);
   if (rec.records.size() != count) {
     r.fail("record count", std::to_string(count),
            std::to_string(rec.records.size()) + " (the records in the file)");

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -252,6 +253,111 @@ TEST(Recording, LoadRejectsBadFilesNamingTheField) {
     } catch (const std::invalid_argument& e) {
       EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
     }
+  }
+  std::filesystem::remove(bad);
+}
+
+// Every slot header field and record flag a replay would take on trust: each refused naming it,
+// at the byte where it begins (offsets used to be those after the field, and the records'
+// counted from the first record).
+TEST(Recording, LoadChecksEverySlotHeaderFieldAndRecordFlag) {
+  const auto bad = (std::filesystem::temp_directory_path() / "sb_bad_fields.sbrec").string();
+  VirtualClock clock;
+  sim::SimWorkstation sim(clock, {});
+  recording::RecordingSession rec(clock, sim.devices(), 1 << 16);
+  TrackerSample s;
+  rec.devices().hands[0].wrist->read(s);
+  const recording::Recording good = rec.recording();
+  const auto refused = [&](const recording::Recording& r, const std::string& needle) {
+    recording::save_recording(r, bad);
+    try {
+      recording::load_recording(bad);
+      ADD_FAILURE() << "accepted: " << needle;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  const std::size_t head = 10;  // the head tracker's slot
+  const std::size_t wrist = 7;  // right.wrist_force
+  ASSERT_TRUE(good.present[head] && good.present[wrist]);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  auto r = good;
+  r.capabilities[head].sample_rate_hz = nan;
+  refused(r, "sample_rate_hz is nan, expected a rate from 0 to 1e6 Hz");
+  r = good;
+  r.capabilities[head].command_rate_hz = -4.0;
+  refused(r, "command_rate_hz is -4");
+  r = good;
+  r.capabilities[head].dof_sensed = -5;
+  refused(r, "dof_sensed is -5, expected 0..64");
+  r = good;
+  r.capabilities[head].workspace_m.min().x() = nan;
+  refused(r, "workspace min is not finite");
+  r = good;
+  r.capabilities[head].workspace_m.max().y() = r.capabilities[head].workspace_m.min().y() - 1.0;
+  refused(r, "at least the workspace min");
+  r = good;
+  r.capabilities[head].name = "head\xff";
+  refused(r, "name is not UTF-8");
+  r = good;
+  r.capabilities[wrist].kind = DeviceKind::kTracker;
+  refused(r, "(tracker) in slot right.wrist_force, expected the slot's kind, wrist force");
+  r = good;
+  for (auto& record : r.records) {
+    if (record.type == recording::RecordType::kTracker) {
+      record.slot = static_cast<std::uint8_t>(wrist);
+      break;
+    }
+  }
+  refused(r, "record type is 1 (tracker) in slot right.wrist_force");
+  // The version field begins at byte 8, after the magic.
+  recording::save_recording(good, bad);
+  std::string bytes;
+  {
+    std::ifstream in(bad, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  std::string changed = bytes;
+  changed[8] = '\x09';
+  std::ofstream(bad, std::ios::binary | std::ios::trunc) << changed;
+  try {
+    recording::load_recording(bad);
+    ADD_FAILURE() << "accepted version 9";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("byte 8: version is 9"), std::string::npos) << e.what();
+  }
+  // A flag byte of a record that is neither 0 nor 1: at its own file offset.
+  const std::uint64_t count = good.records.size();
+  std::string field(16, '\0');
+  std::memcpy(field.data() + 8, &count, 8);
+  std::size_t at = bytes.find(field);
+  ASSERT_NE(at, std::string::npos);
+  at += 16;  // the first record
+  std::size_t flag = 0;
+  while (at < bytes.size() && flag == 0) {
+    const int type = static_cast<unsigned char>(bytes[at]);
+    std::uint16_t len = 0;
+    std::memcpy(&len, bytes.data() + at + 2, 2);
+    const std::size_t payload = at + 12;
+    if (type >= 1 && type <= 3)
+      flag = payload + 16;  // valid, after sample t_ns and sequence
+    else if (type == 4 || type == 5)
+      flag = payload + len - 1;  // accepted, last
+    else if (type == 6)
+      flag = payload;  // connected
+    at = payload + len;
+  }
+  ASSERT_NE(flag, 0U);
+  changed = bytes;
+  changed[flag] = '\x05';
+  std::ofstream(bad, std::ios::binary | std::ios::trunc) << changed;
+  try {
+    recording::load_recording(bad);
+    ADD_FAILURE() << "accepted a flag of 5";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("byte " + std::to_string(flag) + ": "), std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find(" is 5, expected 0 or 1"), std::string::npos) << e.what();
   }
   std::filesystem::remove(bad);
 }
