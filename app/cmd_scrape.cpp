@@ -153,6 +153,8 @@ void check_max_edge(const Options& o, double mean_edge) {
   }
 }
 
+constexpr double kMaxPassCoordinateM = 1e6;
+
 std::vector<std::pair<V3, V3>> parse_passes(const Options& o, const V3& up, const char* across) {
   std::vector<std::pair<V3, V3>> passes;
   for (const auto& p : o.passes) {
@@ -162,6 +164,11 @@ std::vector<std::pair<V3, V3>> parse_passes(const Options& o, const V3& up, cons
     }
     const V3 a = parse_point("--pass", p.substr(0, semi));
     const V3 b = parse_point("--pass", p.substr(semi + 1));
+    // (A pass's length must fit the scraper's sub-steps, which its check finds; points so far out
+    // that the length overflows to infinity slipped past that check as a pass of no steps.)
+    if (!(std::max(a.cwiseAbs().maxCoeff(), b.cwiseAbs().maxCoeff()) <= kMaxPassCoordinateM)) {
+      throw UsageError("scrape --pass '" + p + "': expected coordinates within +-1e6 m");
+    }
     const V3 d = b - a;
     if ((d - d.dot(up.normalized()) * up.normalized()).norm() < 1e-9) {
       throw UsageError("scrape --pass '" + p + "': the pass must move across the " + across +
@@ -510,7 +517,8 @@ void add_scrape_command(CLI::App& app, CommandContext ctx) {
       ->capture_default_str();
   sub->add_option("--up", o->up, "Direction the blade plate rises (X,Y,Z)")->capture_default_str();
   sub->add_option("--max-edge", o->max_edge_m,
-                  "Resolution kept near the cut (m; default 0.6 mean edge)");
+                  "Resolution kept near the cut (m; default 0.6 mean edge)")
+      ->check(finite_positive());
   sub->add_option("--clay", o->clay, "Clay preset for the force report")->capture_default_str();
   sub->add_option("--speed", o->speed_m_per_s, "Cutting (sliding) speed for the force report (m/s)")
       ->capture_default_str();

@@ -70,6 +70,10 @@ TEST(ScrapeCommand, BadRequestsExitWithTwo) {
       {"scrape", in, out, "--pass", "0,0,0;0,0,1", "--max-edge", "1e-9"},
       {"scrape", in, out, "--pass", "0,0,0;0,0,1", "--rake", dir},
       {"scrape", in, out, "--pass", "0,0,0;0,0,1", "--rake", dir + "/deep.json"},
+      // A pass whose length overflows to infinity slipped past the sub-step check as a no-op
+      // with exit code 0, and a negative --max-edge was taken as the default.
+      {"scrape", in, out, "--pass", "1e308,0,0;-1e308,0,0"},
+      {"scrape", in, out, "--pass", "0,0,0;0,0,1", "--max-edge", "-1"},
   };
   std::ofstream(dir + "/deep.json") << std::string(100000, '[') << std::string(100000, ']');
   for (const auto& args : bad) {
