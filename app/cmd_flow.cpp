@@ -490,6 +490,15 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
       editor.commit_change();
     }
 
+    // A flow that a step limit stopped is written as it is, but never silently: what a user
+    // expected (the surface at --to, on the stroke, on the primitive) is not there yet.
+    if ((op == "grab" || op == "emboss" || op == "engrave" || op == "drill" || op == "blend") &&
+        !run.at_rest && run.steps >= o->max_steps) {
+      spdlog::warn(
+          "flow --op {}: stopped by --max-steps {} before the surface came to rest; "
+          "the result is partway (raise --max-steps)",
+          op, o->max_steps);
+    }
     editor.collect_garbage();
     mesh.update_normals();
     const auto info = modeling::compute_mesh_info(mesh);

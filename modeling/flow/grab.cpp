@@ -5,6 +5,7 @@
 #include <string>
 
 #include "modeling/flow/curvature.h"
+#include "modeling/flow/strokes.h"
 
 namespace sb::modeling::flow {
 
@@ -99,9 +100,20 @@ FlowStepReport GrabTool::step(MeshEditor& editor, const Eigen::Vector3d& p_curso
   for (const VertexHandle v : support_) {
     editor.set_active(v, true);
   }
+  const Eigen::Vector3d f = force(p_cursor_m);
   const FlowStepReport report =
-      flow_step(editor, grab_velocity(grab_, snapshot_.p_surface_m, force(p_cursor_m)), flow_);
-  update_anchor(editor);
+      flow_step(editor, grab_velocity(grab_, snapshot_.p_surface_m, f), flow_);
+  // The grabbed point is a point of the surface that moves with the flow there (S(0) = 1), not
+  // whichever vertex is nearest: remeshing's tangential relaxation slides vertices along the
+  // surface, and a grab that followed its vertex off the peak kept pulling the peak on past the
+  // cursor (and raised a second bump beside it) while that vertex lagged behind.
+  const Eigen::Vector3d moved =
+      snapshot_.p_surface_m + report.dt_s * grab_.mobility_m_per_s_per_n * f;
+  const SurfacePoint on = closest_surface_point(editor, moved);
+  snapshot_.p_surface_m = on.face.is_valid() ? on.p_m : moved;
+  anchor_ = editor.nearest_vertex(snapshot_.p_surface_m);
+  snapshot_.normal = on.face.is_valid() ? on.normal : vertex_normal(editor.mesh(), anchor_);
+  ++snapshot_.version;
   return report;
 }
 

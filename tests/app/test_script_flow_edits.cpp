@@ -160,7 +160,10 @@ TEST(ScriptFlowGrab, PushingTheFrontThroughTheBackMakesOneHole) {
   EXPECT_EQ(f.at("genus").get<int>(), 1) << f.dump();
   const json& right = r.summary.at("hands").at("right");
   EXPECT_EQ(right.at("trip_faults").get<std::string>(), "none") << right.dump();
-  EXPECT_GT(right.at("max_force_n").get<double>(), 1.0) << right.dump();  // the spring, felt
+  // The spring, felt: k times the grabbed point's lag behind the hand, about 0.5 N at the grab
+  // (the hand 5 mm out, through the guard's ramp-in) and far less while the surface follows
+  // (mobility 0.5 m/s/N). (Over 1 N while the grab followed a vertex that slid off the peak.)
+  EXPECT_GT(right.at("max_force_n").get<double>(), 0.3) << right.dump();
 }
 
 TEST(ScriptFlowEdits, BadEditsExit2NamingTheProblem) {

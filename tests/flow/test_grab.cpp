@@ -1,8 +1,9 @@
 // Force-based editing: Hooke force and its reaction from a snapshot, the finite-support
 // Gaussian, pull (bump), push (dent), drag, local versus global radius, undo.
-#include <gtest/gtest.h>
-
+#include <algorithm>
 #include <cmath>
+
+#include <gtest/gtest.h>
 
 #include "modeling/flow/grab.h"
 #include "modeling/mesh/primitives.h"
@@ -96,6 +97,43 @@ TEST(Grab, SmallRadiusPullRaisesALocalBumpAndUndoRestores) {
   EXPECT_EQ(info.genus.value_or(-1), 0);
   ASSERT_TRUE(ed.undo());
   EXPECT_EQ(capture(mesh), before);
+}
+
+// Pulling off the mesh's axes: the grabbed point settles on the cursor within a few hundred
+// steps and nothing overshoots it. The grab used to follow whichever vertex was nearest, which
+// remeshing slid off the peak: the peak was pulled on past the cursor (to 1.25 - 1.36 for a
+// cursor at 1.2, and a second bump to 1.44 beside it) and 5000 steps never came to rest.
+TEST(Grab, AnOffAxisPullSettlesOnTheCursorWithoutOvershoot) {
+  for (const Eigen::Vector3d& pick :
+       {Eigen::Vector3d(0.8, 0.6, 0.0), Eigen::Vector3d(Eigen::Vector3d(1, 1, 1).normalized())}) {
+    for (const double radius : {0.2, 0.3, 0.4}) {
+      TriMesh mesh = make_icosphere(1.0, 4);
+      MeshEditor ed(mesh);
+      GrabParams g;
+      g.radius_m = radius;
+      GrabTool tool(g, grab_flow());
+      const Eigen::Vector3d dir = pick.normalized();
+      const Eigen::Vector3d cursor = 1.2 * dir;
+      tool.begin(ed, pick);
+      int steps = 0;
+      while (steps < 5000 && (tool.snapshot().p_surface_m - cursor).norm() >= 1e-3) {
+        tool.step(ed, cursor);
+        ++steps;
+      }
+      tool.end(ed);
+      EXPECT_LT(steps, 1000) << pick.transpose() << " r " << radius;
+      double extent = 0.0;
+      double farthest = 0.0;
+      for (const auto v : mesh.vertices()) {
+        extent = std::max(extent, to_eigen(mesh.point(v)).dot(dir));
+        farthest = std::max(farthest, to_eigen(mesh.point(v)).norm());
+      }
+      EXPECT_LT(extent, 1.22) << pick.transpose() << " r " << radius;
+      EXPECT_LT(farthest, 1.22) << pick.transpose() << " r " << radius;
+      const auto info = compacted_info(mesh);
+      EXPECT_TRUE(info.closed && info.manifold);
+    }
+  }
 }
 
 TEST(Grab, PushMakesADentAndDragFollowsTheCursor) {
