@@ -185,6 +185,7 @@ nlohmann::json mesh_summary(const modeling::MeshInfo& info) {
           {"closed", info.closed},
           {"manifold", info.manifold},
           {"boundary_loops", info.boundary_loops},
+          {"degenerate_faces", info.degenerate_faces},
           {"volume_m3", info.volume ? nlohmann::json(*info.volume) : nlohmann::json()}};
 }
 
@@ -285,6 +286,9 @@ int run_rake(const Options& o, CommandContext ctx) {
                                 {"faces", info.faces},
                                 {"closed", info.closed},
                                 {"manifold", info.manifold},
+                                // The result's, as mesh-info counts them (each pass's
+                                // degenerate_faces_left: those it touched and could not repair).
+                                {"degenerate_faces", info.degenerate_faces},
                                 {"volume_m3",
                                  info.volume ? nlohmann::json(*info.volume) : nlohmann::json()}}
                      .dump(2)
