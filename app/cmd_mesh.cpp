@@ -54,8 +54,11 @@ void add_convert_command(CLI::App& app, CommandContext ctx) {
       ->check(finite_range(3, 17))
       ->capture_default_str();
   on_chosen(sub, ctx, [ctx, o]() {
-    modeling::format_from_path(o->out);  // reject a bad output name before reading
+    const modeling::MeshFormat format = modeling::format_from_path(o->out);  // before reading
     require_output_path("OUT", o->out);
+    if (o->binary && format == modeling::MeshFormat::kObj) {
+      spdlog::warn("convert --binary: OBJ has no binary form; {} is written as text", o->out);
+    }
     modeling::MeshLoadReport report;
     const auto mesh = modeling::read_mesh(o->in, &report);
     const auto info = modeling::compute_mesh_info(mesh, report.repairs());
