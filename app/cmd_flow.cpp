@@ -174,7 +174,7 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
       ->check(finite_positive());
   sub->add_option("--mobility", o->mobility, "grab: surface speed per newton (m/s/N)")
       ->capture_default_str()
-      ->check(finite_positive());
+      ->check(finite_range(1e-9, 1e3));
   sub->add_option("--time", o->time,
                   "smooth: mean-curvature flow time (s); stitch/paste: seam smoothing time (s, "
                   "default from the band width)")

@@ -76,7 +76,16 @@ void add_nurbs_command(CLI::App& app, CommandContext ctx) {
     fit.max_grid = o->max_grid;
     fit.initial_grid = std::min(16, std::max(4, o->max_grid));
     const modeling::TriMesh mesh = modeling::read_mesh(o->mesh);
-    const modeling::cad::FittedSurface surface = modeling::cad::fit_bspline_surface(mesh, fit);
+    // (Its errors name the mesh: "surface fit: ..." alone left a script's reader guessing.)
+    const modeling::cad::FittedSurface surface = [&] {
+      try {
+        return modeling::cad::fit_bspline_surface(mesh, fit);
+      } catch (const std::invalid_argument& e) {
+        throw UsageError(o->mesh + ": " + e.what());
+      } catch (const std::runtime_error& e) {
+        throw std::runtime_error(o->mesh + ": " + e.what());
+      }
+    }();
     modeling::cad::export_surface(surface, o->out);
     // Read the file back and measure it again: what a CAD system will see.
     const double back_m = modeling::cad::read_back_max_distance(

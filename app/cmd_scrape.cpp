@@ -34,6 +34,7 @@
 #include "modeling/scraping/removal.h"
 #include "modeling/scraping/sanding.h"
 #include "modeling/scraping/sweep.h"
+#include "modeling/shown.h"
 
 namespace sb::app {
 namespace {
@@ -89,7 +90,7 @@ struct Options {
 
 void require_finite(bool ok, const std::string& option, double value, const std::string& expected) {
   if (!ok) {
-    throw UsageError("scrape " + option + " " + std::to_string(value) + ": expected " + expected);
+    throw UsageError("scrape " + option + " " + modeling::shown(value) + ": expected " + expected);
   }
 }
 
@@ -515,7 +516,9 @@ void add_scrape_command(CLI::App& app, CommandContext ctx) {
                   "(repeatable); sweep: one trajectory \"X,Y,Z;X,Y,Z;...\"")
       ->required();
   sub->add_option("--rake", o->rake_file, "Rake template file (sculptbench.rake JSON)");
-  sub->add_option("--width", o->width_m, "Straight or arc blade width (m)")->capture_default_str();
+  sub->add_option("--width", o->width_m, "Straight or arc blade width (m)")
+      ->check(finite_range(1e-4, 10.0))
+      ->capture_default_str();
   sub->add_option("--sagitta", o->sagitta_m, "Arc blade: depth of the curve (m); 0: straight")
       ->check(finite_non_negative())
       ->capture_default_str();

@@ -1,9 +1,11 @@
 #include "render/stereo_math.h"
 
 #include <cmath>
-#include <glm/gtc/matrix_transform.hpp>
+#include <cstdio>
 #include <limits>
 #include <stdexcept>
+
+#include <glm/gtc/matrix_transform.hpp>
 
 namespace sb::render {
 namespace {
@@ -19,10 +21,15 @@ bool finite(const glm::vec3& v) {
 }
 
 void validate_depth_range(float near_m, float far_m, const char* who) {
+  const auto shown = [](float v) {  // (std::to_string showed 1e-30 as 0.000000)
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.6g", static_cast<double>(v));
+    return std::string(buf);
+  };
   require(std::isfinite(near_m) && near_m > 0.0F,
-          std::string(who) + ": near_m must be > 0 (got " + std::to_string(near_m) + ")");
+          std::string(who) + ": near_m must be > 0 (got " + shown(near_m) + ")");
   require(std::isfinite(far_m) && far_m > near_m,
-          std::string(who) + ": far_m must be > near_m (got " + std::to_string(far_m) + ")");
+          std::string(who) + ": far_m must be > near_m (got " + shown(far_m) + ")");
 }
 
 glm::vec3 eye_axis(const glm::quat& orientation) { return orientation * glm::vec3(1, 0, 0); }

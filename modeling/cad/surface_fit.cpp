@@ -1,7 +1,16 @@
 #include "modeling/cad/surface_fit.h"
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
 #include <BRepBuilderAPI_MakeFace.hxx>
 #include <BRep_Tool.hxx>
+#include <Eigen/Eigenvalues>
 #include <GeomAPI_PointsToBSplineSurface.hxx>
 #include <GeomAPI_ProjectPointOnSurf.hxx>
 #include <Geom_BSplineSurface.hxx>
@@ -24,14 +33,7 @@
 #include <gp_Trsf.hxx>
 #include <unistd.h>
 
-#include <Eigen/Eigenvalues>
-#include <algorithm>
-#include <cmath>
-#include <limits>
-#include <mutex>
-#include <stdexcept>
-#include <string>
-#include <vector>
+#include "modeling/shown.h"
 
 namespace sb::modeling::cad {
 namespace fs = std::filesystem;
@@ -266,12 +268,14 @@ double FittedSurface::distance(const Eigen::Vector3d& p) const {
 }
 
 FittedSurface fit_bspline_surface(const TriMesh& mesh, const SurfaceFitOptions& o) {
-  if (!(o.tolerance_m > 0.0) || !std::isfinite(o.tolerance_m)) {
-    throw std::invalid_argument("surface fit: tolerance = " + std::to_string(o.tolerance_m) +
-                                " m, expected a finite value > 0");
+  // At least 0.1 um: the approximation works to no finer (see below), so a tighter tolerance
+  // could only fail after every fit had been tried.
+  if (!(o.tolerance_m >= 1e-7) || !std::isfinite(o.tolerance_m)) {
+    throw std::invalid_argument("surface fit: tolerance = " + modeling::shown(o.tolerance_m) +
+                                " m, expected a finite value of at least 1e-7 m");
   }
   if (o.centre_m && !(o.radius_m > 0.0)) {
-    throw std::invalid_argument("surface fit: radius = " + std::to_string(o.radius_m) +
+    throw std::invalid_argument("surface fit: radius = " + modeling::shown(o.radius_m) +
                                 " m with a centre, expected > 0");
   }
   if (o.initial_grid < 4 || o.max_grid < o.initial_grid || o.max_grid > 1000) {
@@ -367,9 +371,9 @@ FittedSurface fit_bspline_surface(const TriMesh& mesh, const SurfaceFitOptions& 
       // tighter one's closest fit is farther.)
       throw std::runtime_error("surface fit: the closest of the " + std::to_string(fits) +
                                " fits tried (grids " + std::to_string(o.initial_grid) + " to " +
-                               std::to_string(n) + ") is " + std::to_string(best_dev) +
+                               std::to_string(n) + ") is " + modeling::shown(best_dev) +
                                " m from the mesh, not within the tolerance of " +
-                               std::to_string(o.tolerance_m) +
+                               modeling::shown(o.tolerance_m) +
                                " m (a finer --max-grid, a looser tolerance, or a smoother or "
                                "smaller region)");
     }

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "modeling/flow/curvature.h"
+#include "modeling/shown.h"
 
 namespace sb::modeling::flow {
 
@@ -17,7 +18,7 @@ using V3 = Eigen::Vector3d;
 
 void require(bool ok, const std::string& field, double value, const std::string& expected) {
   if (!ok) {
-    throw std::invalid_argument("flow parameter " + field + " = " + std::to_string(value) +
+    throw std::invalid_argument("flow parameter " + field + " = " + modeling::shown(value) +
                                 ": expected " + expected);
   }
 }

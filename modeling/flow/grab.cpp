@@ -6,6 +6,7 @@
 
 #include "modeling/flow/curvature.h"
 #include "modeling/flow/strokes.h"
+#include "modeling/shown.h"
 
 namespace sb::modeling::flow {
 
@@ -27,7 +28,7 @@ double finite_gaussian(double distance_m, double radius_m) noexcept {
 
 void validate(const GrabParams& p) {
   const auto bad = [](const std::string& field, double v) {
-    throw std::invalid_argument("grab parameter " + field + " = " + std::to_string(v) +
+    throw std::invalid_argument("grab parameter " + field + " = " + modeling::shown(v) +
                                 ": expected a finite value > 0");
   };
   if (!(p.stiffness_n_per_m > 0.0) || !std::isfinite(p.stiffness_n_per_m)) {

@@ -1,9 +1,12 @@
 #include "modeling/flow/implicit.h"
 
-#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+
+#include <Eigen/Geometry>
+
+#include "modeling/shown.h"
 
 namespace sb::modeling::flow {
 
@@ -11,8 +14,8 @@ namespace {
 using V3 = Eigen::Vector3d;
 void require(bool ok, const std::string& field, double v, const std::string& expected) {
   if (!ok) {
-    throw std::invalid_argument("primitive " + field + " = " + std::to_string(v) +
-                                ": expected " + expected);
+    throw std::invalid_argument("primitive " + field + " = " + modeling::shown(v) + ": expected " +
+                                expected);
   }
 }
 }  // namespace

@@ -10,6 +10,7 @@
 
 #include "modeling/flow/curvature.h"
 #include "modeling/mesh/closest_point.h"
+#include "modeling/shown.h"
 
 namespace sb::modeling::flow {
 
@@ -19,7 +20,7 @@ constexpr double kCutoff = 3.0;  // blobs are ignored beyond 3 radii (exp(-9) ~ 
 
 void require(bool ok, const std::string& field, double v, const std::string& expected) {
   if (!ok) {
-    throw std::invalid_argument("stroke parameter " + field + " = " + std::to_string(v) +
+    throw std::invalid_argument("stroke parameter " + field + " = " + modeling::shown(v) +
                                 ": expected " + expected);
   }
 }
@@ -57,14 +58,9 @@ std::vector<Blob> sample_stroke(const std::vector<V3>& points, const std::vector
     length += (points[i] - points[i - 1]).norm();
   }
   if (!(stroke_blob_count(length, points.size(), params) <= static_cast<double>(kMaxStrokeBlobs))) {
-    const auto g = [](double v) {
-      char buf[32];
-      std::snprintf(buf, sizeof buf, "%.6g", v);
-      return std::string(buf);
-    };
     throw std::invalid_argument(
-        "stroke: " + g(length) + " m long with a blob every " +
-        g(params.spacing_fraction * params.radius_m) + " m needs more than " +
+        "stroke: " + modeling::shown(length) + " m long with a blob every " +
+        modeling::shown(params.spacing_fraction * params.radius_m) + " m needs more than " +
         std::to_string(kMaxStrokeBlobs) +
         " blobs; expected a shorter stroke (a coordinate off?) or larger blobs");
   }

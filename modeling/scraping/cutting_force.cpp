@@ -6,6 +6,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "modeling/shown.h"
+
 namespace sb::modeling::scraping {
 
 namespace {
@@ -15,7 +17,7 @@ constexpr double kPi = 3.14159265358979323846;
 
 void require(bool ok, const std::string& field, double value, const std::string& expected) {
   if (!ok) {
-    throw std::invalid_argument("cutting force " + field + " = " + std::to_string(value) +
+    throw std::invalid_argument("cutting force " + field + " = " + modeling::shown(value) +
                                 ": expected " + expected);
   }
 }

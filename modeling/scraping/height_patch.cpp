@@ -5,6 +5,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "modeling/shown.h"
+
 namespace sb::modeling::scraping {
 
 namespace {
@@ -14,7 +16,7 @@ constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
 void require(bool ok, const std::string& field, double value, const std::string& expected) {
   if (!ok) {
-    throw std::invalid_argument("height patch " + field + " = " + std::to_string(value) +
+    throw std::invalid_argument("height patch " + field + " = " + modeling::shown(value) +
                                 ": expected " + expected);
   }
 }

@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "modeling/shown.h"
+
 namespace sb::modeling::scraping {
 
 namespace {
@@ -20,7 +22,7 @@ constexpr double kOnFloorM = 1e-9;
 
 void require(bool ok, const std::string& field, double value, const std::string& expected) {
   if (!ok) {
-    throw std::invalid_argument("removal " + field + " = " + std::to_string(value) +
+    throw std::invalid_argument("removal " + field + " = " + modeling::shown(value) +
                                 ": expected " + expected);
   }
 }

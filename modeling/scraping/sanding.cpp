@@ -10,6 +10,7 @@
 
 #include "modeling/flow/curvature.h"
 #include "modeling/scraping/rake.h"
+#include "modeling/shown.h"
 
 namespace sb::modeling::scraping {
 
@@ -25,8 +26,8 @@ constexpr double kMinRcond = 1e-9;
 
 void require(bool ok, const std::string& field, double value, const std::string& expected) {
   if (!ok) {
-    throw std::invalid_argument("sanding " + field + " = " + std::to_string(value) + ": expected " +
-                                expected);
+    throw std::invalid_argument("sanding " + field + " = " + modeling::shown(value) +
+                                ": expected " + expected);
   }
 }
 

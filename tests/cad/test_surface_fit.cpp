@@ -87,15 +87,29 @@ TEST(SurfaceFit, BadRequestsAreRefusedWithTheReason) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("vertices"), std::string::npos) << e.what();
   }
-  // A tolerance the finest grid cannot reach says how close it got.
+  // Below 0.1 um, finer than the approximation works to: refused before any fit (it used to try
+  // every grid first, and print the tolerance as 0.000000 m).
   o = {};
   o.tolerance_m = 1e-9;
+  try {
+    fit_bspline_surface(body_section(60), o);
+    FAIL() << "expected a tolerance below 1e-7 m to be refused";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find(
+                  "tolerance = 1e-09 m, expected a finite value of at least 1e-7 m"),
+              std::string::npos)
+        << e.what();
+  }
+  // A tolerance the finest grid cannot reach says how close it got.
+  o = {};
+  o.tolerance_m = 1e-7;
   o.max_grid = 20;
   try {
     fit_bspline_surface(body_section(60), o);
     FAIL() << "expected the tolerance to be out of reach";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("not within the tolerance"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("not within the tolerance of 1e-07 m"), std::string::npos)
+        << e.what();
   }
   EXPECT_THROW(cad_format_for("x.dxf"), std::invalid_argument);
 }
