@@ -84,7 +84,8 @@ FrontsCrossed::FrontsCrossed()
     : std::invalid_argument(
           "drill/engrave: the inward flow's fronts crossed each other and turned inside out: "
           "the shape covers the mesh's whole cross-section there, which carving by surface flow "
-          "cannot part (cut the mesh in two instead); nothing was changed") {}
+          "cannot part (a smaller shape: for a stroke smaller blobs or less pressure; or cut the "
+          "mesh in two instead); nothing was changed") {}
 
 FlowRunReport run_shape_flow(MeshEditor& editor, const ShapeField& field,
                              ShapeDirection direction, const ShapeFlowParams& params,
