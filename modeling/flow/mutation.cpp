@@ -845,6 +845,25 @@ MutationCheck MeshEditor::check_collapse(HalfedgeHandle h, const Eigen::Vector3d
     return MutationCheck::kLinkCondition;
   }
   // Geometry: surviving faces keep their orientation; resulting edges stay short enough.
+  // (The area-weighted normal around the edge, for faces that had none of their own: made when
+  // one is met.)
+  bool have_around = false;
+  V3 around = V3::Zero();
+  const auto around_normal = [&]() -> const V3& {
+    if (!have_around) {
+      for (const VertexHandle v : {v0, v1}) {
+        for (auto f : mesh_.vf_range(v)) {
+          auto it = mesh_.cfv_iter(f);
+          const V3 a = point(*it);
+          const V3 b = point(*++it);
+          const V3 c = point(*++it);
+          around += tri_normal_raw(a, b, c);
+        }
+      }
+      have_around = true;
+    }
+    return around;
+  };
   for (const VertexHandle v : {v0, v1}) {
     for (auto f : mesh_.vf_range(v)) {
       std::array<V3, 3> q;
@@ -865,6 +884,22 @@ MutationCheck MeshEditor::check_collapse(HalfedgeHandle h, const Eigen::Vector3d
       const V3 n_new = tri_normal_raw(q_new[0], q_new[1], q_new[2]);
       const double l_old = n_old.norm();
       const double l_new = n_new.norm();
+      // A face that is already degenerate has no direction to keep: it may stay degenerate (the
+      // collapses that remove degenerate faces, two coincident vertices among slivers, were all
+      // refused for it), and where it gains area it must face the way the surface around does.
+      const double longest_old = std::max(
+          {(q[1] - q[0]).squaredNorm(), (q[2] - q[1]).squaredNorm(), (q[0] - q[2]).squaredNorm()});
+      if (l_old <= 1e-10 * longest_old) {
+        const double longest_new =
+            std::max({(q_new[1] - q_new[0]).squaredNorm(), (q_new[2] - q_new[1]).squaredNorm(),
+                      (q_new[0] - q_new[2]).squaredNorm()});
+        if (l_new > 1e-10 * longest_new &&
+            !(n_new.dot(around_normal()) >=
+              limits.min_normal_cos * l_new * around_normal().norm())) {
+          return MutationCheck::kFoldOver;
+        }
+        continue;
+      }
       if (l_new <= 1e-14 * (q_new[1] - q_new[0]).squaredNorm() || l_new == 0.0) {
         return MutationCheck::kFoldOver;
       }

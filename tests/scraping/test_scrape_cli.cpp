@@ -50,6 +50,29 @@ TEST(ScrapeCommand, AStraightPassRemovesItsVolumeAndReportsTheCuttingForce) {
   EXPECT_TRUE(info.closed && info.manifold);
 }
 
+// An arc rake right through the buck, in at one end face and out at the other, as the demo
+// scrapes it: no zero-area face is left. Where the cut met the end faces the remover left pairs
+// of coincident vertices (210 zero-area needles after one pass), whose collapse the mutation
+// layer refused for the degenerate faces around them.
+TEST(ScrapeCommand, APassThroughTheEndFacesLeavesNoDegenerateFace) {
+  const std::string dir = fresh_dir("scrape_cli_ends");
+  const std::string in = dir + "/buck.ply";
+  write_mesh(make_box(Eigen::Vector3d(-0.1, -0.05, -0.1), Eigen::Vector3d(0.1, 0.0, 0.1), 48), in,
+             {.binary = true});
+  const std::string out = dir + "/scraped.om";
+  const auto r = run_sculptbench({"--json", "scrape", in, out, "--width", "0.05", "--sagitta",
+                                  "0.006", "--pass", "0,-0.002,-0.12;0,-0.002,0.12"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["closed"].get<bool>() && j["manifold"].get<bool>());
+  EXPECT_EQ(j["degenerate_faces"].get<int>(), 0);
+  EXPECT_EQ(j["passes"][0]["degenerate_faces_left"].get<int>(), 0);
+  const auto info = compute_mesh_info(read_mesh(out));
+  EXPECT_EQ(info.degenerate_faces, 0U);
+  EXPECT_TRUE(info.closed && info.manifold);
+  EXPECT_EQ(info.genus.value_or(-1), 0);
+}
+
 TEST(ScrapeCommand, BadRequestsExitWithTwo) {
   const std::string dir = fresh_dir("scrape_cli_bad");
   const std::string in = slab_file(dir);
