@@ -78,10 +78,7 @@ int run_calibrate(const CalibrateOptions& o, const GlobalOptions& g) {
   if (o.procedure == "screen" && !c.trackers.count("right")) {
     throw UsageError("--procedure screen: needs a registered right hand; pass --in CALIB from a registration, or use --procedure all");
   }
-  std::filesystem::path out(o.out);
-  if (out.has_parent_path() && !std::filesystem::is_directory(out.parent_path())) {
-    throw UsageError("--out " + o.out + ": folder " + out.parent_path().string() + " does not exist");
-  }
+  require_output_path("--out", o.out);
 
   // Guidance goes to the console: stdout, or stderr when stdout carries JSON.
   FILE* guide_to = g.json ? stderr : stdout;

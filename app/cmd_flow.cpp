@@ -6,7 +6,6 @@
 // pastes the open patch --source onto the mesh (cut_paste.h). Bad parameters exit with code 2.
 #include <chrono>
 #include <cmath>
-#include <cstdio>
 #include <iostream>
 #include <limits>
 #include <memory>
@@ -30,6 +29,7 @@
 #include "modeling/flow/strokes.h"
 #include "modeling/mesh/mesh_info.h"
 #include "modeling/mesh/mesh_io.h"
+#include "modeling/shown.h"
 
 namespace sb::app {
 namespace {
@@ -255,11 +255,9 @@ void add_flow_command(CLI::App& app, CommandContext ctx) {
     const double model_size = bounds.diagonal().norm();
     const auto check_length = [model_size](const std::string& option, double value, double times) {
       if (value > times * model_size) {
-        char buf[160];
-        std::snprintf(buf, sizeof buf,
-                      "%s %.6g: expected at most %.6g m (%g times the mesh's size)", option.c_str(),
-                      value, times * model_size, times);
-        throw UsageError(std::string("flow ") + buf);
+        throw UsageError("flow " + option + " " + modeling::shown(value) + ": expected at most " +
+                         modeling::shown(times * model_size) + " m (" + modeling::shown(times) +
+                         " times the mesh's size)");
       }
     };
     check_length("--blob-radius", o->blob_radius, 1.0);

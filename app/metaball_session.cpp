@@ -2,13 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <initializer_list>
 #include <numbers>
 #include <stdexcept>
 
 #include "app/atomic_file.h"
 #include "app/json_input.h"
+#include "modeling/shown.h"
 
 namespace sb::app {
 
@@ -69,8 +69,7 @@ class Reader {
   }
   // A positive number at most `max` (influences, the iso level, the support radius).
   double positive(const json& v, const std::string& field, double max) const {
-    char expected[64];
-    std::snprintf(expected, sizeof expected, "a number > 0 and at most %g", max);
+    const std::string expected = "a number > 0 and at most " + modeling::shown(max);
     const double x = number(v, field, expected, true);
     if (!(x <= max)) {
       fail(field, v, expected);

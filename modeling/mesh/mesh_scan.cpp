@@ -6,12 +6,13 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
-#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <optional>
 #include <set>
 #include <vector>
+
+#include "modeling/shown.h"
 
 namespace sb::modeling::detail {
 namespace {
@@ -30,10 +31,7 @@ bool coordinate_in_range(double v) {
 }
 
 std::string out_of_range(double v) {
-  char buf[96];
-  std::snprintf(buf, sizeof buf, "%.6g is out of range; expected at most %g in magnitude", v,
-                kMaxCoordinate);
-  return buf;
+  return shown(v) + " is out of range; expected at most " + shown(kMaxCoordinate) + " in magnitude";
 }
 
 std::string quote(std::string_view s) {
