@@ -1,5 +1,6 @@
 #include "app/json_input.h"
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -8,6 +9,57 @@
 #include "app/command.h"
 
 namespace sb::app {
+
+namespace {
+
+// "LINE:COLUMN" (both from 1, the column in bytes) of byte `offset` of text.
+std::string where(const std::string& text, std::size_t offset) {
+  offset = std::min(offset, text.size());
+  std::size_t line = 1;
+  std::size_t line_start = 0;
+  for (std::size_t i = 0; i < offset; ++i) {
+    if (text[i] == '\n') {
+      ++line;
+      line_start = i + 1;
+    }
+  }
+  return std::to_string(line) + ":" + std::to_string(offset - line_start + 1);
+}
+
+// nlohmann's message without its "[json.exception.name.id] " tag and "parse error at line L,
+// column C: " (the position is given apart).
+std::string after_prefix(const std::string& message) {
+  std::string s = message;
+  if (!s.empty() && s.front() == '[') {
+    const auto close = s.find("] ");
+    if (close != std::string::npos) {
+      s = s.substr(close + 2);
+    }
+  }
+  if (s.rfind("parse error", 0) == 0) {
+    const auto colon = s.find(": ");
+    if (colon != std::string::npos) {
+      s = s.substr(colon + 2);
+    }
+  }
+  // The bytes it quotes from the file ("last read: ...") as \xNN where they are not printable
+  // ASCII, so that a damaged file does not garble the terminal.
+  std::string out;
+  for (const char c : s) {
+    const auto u = static_cast<unsigned char>(c);
+    if (u >= 0x20 && u < 0x7f) {
+      out += c;
+    } else {
+      static constexpr char kHex[] = "0123456789abcdef";
+      out += "\\x";
+      out += kHex[u >> 4];
+      out += kHex[u & 15u];
+    }
+  }
+  return out;
+}
+
+}  // namespace
 
 void require_input_file(const std::string& file, const std::string& what) {
   std::error_code ec;
@@ -40,12 +92,31 @@ nlohmann::json read_json_file(const std::string& file, const std::string& what) 
     }
     return true;
   };
+  if (text.find_first_not_of(" \t\r\n") == std::string::npos) {
+    throw UsageError(file + ": " + (text.empty() ? "empty" : "only white space") + "; expected " +
+                     what + ", a JSON document");
+  }
   try {
     return nlohmann::json::parse(text, depth_limit);
+  } catch (const nlohmann::json::parse_error& e) {
+    // nlohmann's text is "[json.exception.parse_error.101] parse error at line L, column C:
+    // <reason>"; the position goes where a compiler puts it, the reason stays.
+    throw UsageError(file + ":" + where(text, e.byte > 0 ? e.byte - 1 : 0) +
+                     ": not valid JSON: " + after_prefix(e.what()));
   } catch (const nlohmann::json::out_of_range& e) {
-    throw UsageError(file + ": a number out of range (" + e.what() + ")");
+    // "number overflow parsing '1e999'": find the number for its position.
+    const std::string message = e.what();
+    const auto q0 = message.find('\'');
+    const auto q1 = q0 == std::string::npos ? q0 : message.find('\'', q0 + 1);
+    if (q1 == std::string::npos) {
+      throw UsageError(file + ": " + after_prefix(message));
+    }
+    const std::string number = message.substr(q0 + 1, q1 - q0 - 1);
+    const auto pos = text.find(number);
+    throw UsageError(file + (pos == std::string::npos ? "" : ":" + where(text, pos)) +
+                     ": the number " + number + " is beyond a double's range (about 1.8e308)");
   } catch (const nlohmann::json::exception& e) {
-    throw UsageError(file + ": not valid JSON: " + e.what());
+    throw UsageError(file + ": not valid JSON: " + after_prefix(e.what()));
   }
 }
 
@@ -54,7 +125,21 @@ std::string json_excerpt(const nlohmann::json& value, std::size_t max_chars) {
   if (s.size() > max_chars) {
     s = s.substr(0, max_chars > 3 ? max_chars - 3 : 0) + "...";
   }
-  return s;
+  // The bytes it quotes from the file ("last read: ...") as \xNN where they are not printable
+  // ASCII, so that a damaged file does not garble the terminal.
+  std::string out;
+  for (const char c : s) {
+    const auto u = static_cast<unsigned char>(c);
+    if (u >= 0x20 && u < 0x7f) {
+      out += c;
+    } else {
+      static constexpr char kHex[] = "0123456789abcdef";
+      out += "\\x";
+      out += kHex[u >> 4];
+      out += kHex[u & 15u];
+    }
+  }
+  return out;
 }
 
 }  // namespace sb::app

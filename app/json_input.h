@@ -18,7 +18,7 @@ namespace sb::app {
 inline constexpr int kMaxJsonDepth = 64;
 
 // The document in `file`. Throws UsageError "<file>: ..." when it is missing, not a regular file,
-// unreadable, not valid JSON (nlohmann's message with the byte where it failed), holds a number
+// unreadable, not valid JSON ("<file>:<line>:<column>: not valid JSON: <why>"), holds a number
 // out of a double's range, or nests deeper than kMaxJsonDepth. `what` names the document in the
 // message when it cannot be opened ("the script", "the device map").
 nlohmann::json read_json_file(const std::string& file, const std::string& what);

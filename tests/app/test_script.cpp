@@ -234,6 +234,16 @@ TEST(ScriptCommand, BadScriptsExitTwoNamingFileFieldValueAndExpectation) {
       {R"({"format":"sculptbench-script","version":1,"duration_s":1,"events":[{"t_s":0,"name":"haptics.clear","params":{"all":true}}]})",
        ".events[0].params"},
       {R"({not json)", "not valid JSON"},
+      // Syntax errors say where, as a compiler does (line:column), without nlohmann's tags;
+      // a number past a double's range is found in the text; an empty file says so; bytes
+      // quoted from the file are shown as \xNN where they are not printable.
+      {"{\"format\": \"sculptbench-script\",\n  \"version\": }",
+       ".json:2:14: not valid JSON: syntax error"},
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1e999})",
+       ".json:1:57: the number 1e999 is beyond a double's range"},
+      {"", ".json: empty; expected a script"},
+      {" \n\t", ".json: only white space; expected a script"},
+      {"{\"format\": \"\xff\"}", "last read: '\"\\xff'"},
   };
   int i = 0;
   for (const auto& c : cases) {
