@@ -60,6 +60,7 @@
 namespace sb::app {
 
 enum class FlowToolKind { kGrab, kEmboss, kEngrave, kBlend, kDrill };
+inline constexpr std::size_t kFlowToolKinds = 5;
 const char* flow_tool_name(FlowToolKind kind);
 
 // The tool a `flow.tool` event selects and its parameters (the fields of other tools are

@@ -20,6 +20,7 @@
 #include "app/device_config.h"
 #include "app/flow_tool.h"
 #include "app/history.h"
+#include "app/json_input.h"
 #include "app/rake_tool.h"
 #include "app/render_support.h"
 #include "app/script_session.h"
@@ -31,6 +32,7 @@
 #include "haptics/sim/hand_postures.h"
 #include "haptics/sim/sim_workstation.h"
 #include "modeling/metaballs/polygonise.h"
+#include "modeling/shown.h"
 #include "render/glyphs.h"
 
 namespace sb::app {
@@ -427,6 +429,69 @@ void move_in_view_plane(const render::WindowInput& in, int fb_w, int fb_h,
   p.z() = std::clamp(p.z() + in.scroll * kLiveDepthStepM, -0.2, 0.5);
 }
 
+// --tool flow: the tool and the sizes a recovered session saved under tools.flow (absent in
+// sessions of other tools and of earlier versions: the defaults stay). A value that is there must
+// be right: a UsageError names the file and the field.
+void restore_flow_choice(const SessionDocument& doc, const std::filesystem::path& dir,
+                         FlowToolKind& kind, std::array<double, kFlowToolKinds>& size_m) {
+  const auto it = doc.tools.find("flow");
+  if (it == doc.tools.end()) {
+    return;
+  }
+  const std::string file = (dir / kSessionFile).string();
+  const auto bad = [&](const std::string& field, const nlohmann::json& value,
+                       const std::string& expected) {
+    throw UsageError("--recover: " + file + ": tools.flow." + field + ": " +
+                     json_excerpt(value, 40) + ": expected " + expected);
+  };
+  if (!it->is_object()) {
+    throw UsageError("--recover: " + file + ": tools.flow: " + json_excerpt(*it, 40) +
+                     ": expected an object");
+  }
+  std::string names;
+  for (std::size_t k = 0; k < kFlowToolKinds; ++k) {
+    names += std::string(k == 0                    ? ""
+                         : k + 1 == kFlowToolKinds ? " or "
+                                                   : ", ") +
+             "\"" + flow_tool_name(static_cast<FlowToolKind>(k)) + "\"";
+  }
+  const auto kind_of = [&](const std::string& name) -> std::optional<FlowToolKind> {
+    for (std::size_t k = 0; k < kFlowToolKinds; ++k) {
+      if (name == flow_tool_name(static_cast<FlowToolKind>(k))) {
+        return static_cast<FlowToolKind>(k);
+      }
+    }
+    return std::nullopt;
+  };
+  if (it->contains("tool")) {
+    const nlohmann::json& t = (*it)["tool"];
+    const auto k = t.is_string() ? kind_of(t.get<std::string>()) : std::nullopt;
+    if (!k) {
+      bad("tool", t, names);
+    }
+    kind = *k;
+  }
+  if (it->contains("sizes_m")) {
+    const nlohmann::json& sizes = (*it)["sizes_m"];
+    if (!sizes.is_object()) {
+      bad("sizes_m", sizes, "an object of sizes by tool");
+    }
+    for (const auto& [name, value] : sizes.items()) {
+      const auto k = kind_of(name);
+      if (!k) {
+        bad("sizes_m." + name, value, "sizes for " + names);
+      }
+      const double v = value.is_number() ? value.get<double>() : -1.0;
+      if (!(v >= kLiveFlowMinSizeM && v <= kLiveFlowMaxSizeM)) {
+        bad("sizes_m." + name, value,
+            "a size in metres from " + modeling::shown(kLiveFlowMinSizeM) + " to " +
+                modeling::shown(kLiveFlowMaxSizeM));
+      }
+      size_m[static_cast<std::size_t>(*k)] = v;
+    }
+  }
+}
+
 // --tool flow: the tool a key chooses.
 std::optional<FlowToolKind> flow_tool_for_key(int key) {
   switch (key) {
@@ -656,9 +721,22 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
   FlowTool& tool = *made;
   History history;
   tool.set_history(&history);
+  // The tool and each tool's size (header): the grab's spread, the strokes' blob radius, the
+  // blended sphere's and the drilled cylinder's radius; a recovered session's, as it saved them.
+  FlowToolKind kind = FlowToolKind::kGrab;
+  std::array<double, kFlowToolKinds> size_m{0.05, 0.008, 0.008, 0.02, 0.01};
+  if (saver.recovered()) {
+    restore_flow_choice(saver.loaded(), options.session_dir, kind, size_m);
+  }
   saver.set_fill([&](SessionDocument& doc) {
     put_mesh(doc, kLiveFlowMesh, tool.mesh());
-    doc.tools["flow"] = {{"hand", haptics::hand_name(tool.hand())}};
+    nlohmann::json sizes = nlohmann::json::object();
+    for (std::size_t k = 0; k < kFlowToolKinds; ++k) {
+      sizes[flow_tool_name(static_cast<FlowToolKind>(k))] = size_m[k];
+    }
+    doc.tools["flow"] = {{"hand", haptics::hand_name(tool.hand())},
+                         {"tool", flow_tool_name(kind)},
+                         {"sizes_m", sizes}};
   });
   saver.started(history);
 
@@ -689,10 +767,6 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
   target.translation() = Eigen::Vector3d(0.0, 0.05, 0.15);
   bool button_fist = false;
 
-  // The tool and each tool's size (header): the grab's spread, the strokes' blob radius, the
-  // blended sphere's and the drilled cylinder's radius.
-  FlowToolKind kind = FlowToolKind::kGrab;
-  std::array<double, 5> size_m{0.05, 0.008, 0.008, 0.02, 0.01};
   auto choose = [&](FlowToolKind k) {
     FlowToolChoice c;
     c.kind = k;
@@ -719,6 +793,7 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
     spec.flow = tool.snapshot();
     publisher.request();
   };
+  choose(kind);  // the grab with its default spread, or what the recovered session chose
 
   LiveResult result;
   SketchView view;  // the hands and the overlay; the surface is added below

@@ -28,7 +28,8 @@
 // Sessions (every tool): every autosave_s seconds of session time, when the history changed, on
 // S and on exit the session document is saved atomically into session_dir (app/session_store.h):
 // the sketch's metaball session, the rake's clay (mesh kLiveClayMesh), the flow tool's surface
-// (mesh kLiveFlowMesh), each with its settings under "tools". With recover, that folder's
+// (mesh kLiveFlowMesh), each with its settings under "tools" (the flow tool's: which tool and
+// each tool's size, which --recover restores). With recover, that folder's
 // session is loaded first and the tool goes on from its part; everything else the document holds
 // (the other tools' models and settings, the calibration, the history's labels, the clock) is
 // written back as it was. The folder is locked while the session runs; an autosave that fails is

@@ -22,8 +22,6 @@ using nlohmann::json;
 
 namespace {
 
-constexpr const char* kSessionFile = "session.json";
-
 bool valid_name(const std::string& name) {
   if (name.empty() || name.size() > 64) {
     return false;

@@ -39,6 +39,9 @@
 
 namespace sb::app {
 
+// The session document's name in a session folder.
+inline constexpr const char* kSessionFile = "session.json";
+
 inline constexpr const char* kSessionFormat = "sculptbench-session";
 inline constexpr int kSessionVersion = 1;
 

@@ -2,23 +2,24 @@
 // and autosaves its session, --recover loads a session, no display exits 2; and the live loop,
 // run in-process with injected keys and cursor moves, sketches a metaball and undoes it.
 // Skipped only when Xvfb is not installed.
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <tuple>
 
+#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "../xvfb_server.h"
+#include "app/command.h"
 #include "app/live_session.h"
 #include "app/session_store.h"
+#include "cli_runner.h"
 #include "modeling/mesh/mesh_info.h"
 #include "modeling/mesh/mesh_io.h"
 #include "modeling/mesh/primitives.h"
-#include "cli_runner.h"
 #include "render/image.h"
 #include "render/window.h"
 
@@ -388,6 +389,54 @@ TEST_F(LiveRun, TheDrillMakesAHoleThroughTheSphere) {
   EXPECT_TRUE(info.manifold);
   ASSERT_TRUE(info.genus.has_value());
   EXPECT_EQ(*info.genus, 1);
+}
+
+// --recover goes on with the flow tool and the sizes the session saved (it used to start again
+// with the grab at its default spread); a damaged choice is bad input naming file and field.
+TEST_F(LiveRun, ARecoveredFlowSessionGoesOnWithItsToolAndSizes) {
+  const fs::path dir = fresh_dir("run_flow_choice") + "/session";
+  {
+    render::WindowOptions wo;
+    wo.width = 320;
+    wo.height = 200;
+    render::StereoWindow window(wo);
+    LiveOptions o;
+    o.tool = "flow";
+    o.session_dir = dir;
+    o.frame_s = 0.02;
+    o.exit_after_s = 0.2;
+    const LiveResult r = run_live(window, o, [&](render::StereoWindow& w, int frame, double) {
+      if (frame == 2)
+        w.inject_key('D');
+      if (frame == 3)
+        w.inject_key(']');  // 10 mm -> 12.5 mm
+    });
+    ASSERT_NE(r.overlay.find("flow drill 12 mm"), std::string::npos) << r.overlay;
+  }
+  const SessionDocument saved = load_session(dir);
+  ASSERT_TRUE(saved.tools.contains("flow"));
+  EXPECT_EQ(saved.tools["flow"]["tool"], "drill");
+  EXPECT_DOUBLE_EQ(saved.tools["flow"]["sizes_m"]["drill"].get<double>(), 0.0125);
+  const LiveResult again = recover_briefly(dir, "flow");
+  EXPECT_NE(again.overlay.find("flow drill 12 mm"), std::string::npos) << again.overlay;
+
+  for (const auto& [field, value, needle] :
+       {std::tuple<const char*, nlohmann::json, const char*>{"tool", "dril",
+                                                             "tools.flow.tool: \"dril\""},
+        {"sizes_m", {{"drill", 5.0}}, "tools.flow.sizes_m.drill: 5.0: expected a size in metres"},
+        {"sizes_m", {{"blob", 0.01}}, "tools.flow.sizes_m.blob"}}) {
+    SessionDocument doc = saved;
+    doc.tools["flow"][field] = value;
+    save_session(doc, dir);
+    try {
+      recover_briefly(dir, "flow");
+      ADD_FAILURE() << "recovered with tools.flow." << field << " = " << value.dump();
+    } catch (const UsageError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find((dir / "session.json").string()), std::string::npos) << what;
+      EXPECT_NE(what.find(needle), std::string::npos) << "wanted " << needle << " in " << what;
+    }
+  }
 }
 
 // Every tool shares S (save now: the session folder holds the tool's file before the session
