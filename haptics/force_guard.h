@@ -4,8 +4,10 @@
 //
 //   disarmed --request_arm()--> waiting for a small command --|cmd| <= engage threshold-->
 //   ramping in (gain 0 -> 1 over ramp_in_s) --> active
-//   any armed state --fault--> fault ramp-down (to zero within fault_ramp_periods ticks)
-//   --> tripped (zero until request_arm(), which starts over at "waiting")
+//   ramping in or active --fault--> fault ramp-down (to zero within fault_ramp_periods ticks)
+//   --> tripped (zero until request_arm(), which starts over at "waiting");
+//   waiting --fault--> tripped at once (it sends nothing yet), once a tick without faults has
+//   been seen since the arming (faults before that, devices still starting, keep it waiting)
 //
 // On top of the state machine every output is clamped to min(device rating, configured limit),
 // the rating itself at most kMaxForceRatingN (kMaxFingerRatingN for fingers),
@@ -116,6 +118,7 @@ class ForceGuard {
   void request_arm() noexcept {
     if (state_ == GuardState::kDisarmed || state_ == GuardState::kTripped) {
       state_ = GuardState::kWaitingForSmallForce;
+      seen_fault_free_ = false;
     }
   }
 
@@ -146,8 +149,21 @@ class ForceGuard {
         return output_;
       case GuardState::kWaitingForSmallForce:
         output_.setZero();
-        if (faults == kFaultNone && braced_for.allFinite() &&
-            (cmd - braced_for).norm() <= limits_.engage_threshold_n) {
+        if (faults != kFaultNone) {
+          // A fault after a fault-free tick since the arming trips the guard as it would an
+          // engaged one: it stays off until the next request_arm(). (It used to go on waiting,
+          // and engaged on its own once the device was back, the command being zero for the
+          // tick it returned.) Faults that were there when it was armed (devices still
+          // starting, no sample yet) only delay the engagement.
+          if (seen_fault_free_) {
+            trip_faults_ |= faults;
+            state_ = GuardState::kTripped;
+            gain_ = 0.0;
+          }
+          return output_;
+        }
+        seen_fault_free_ = true;
+        if (braced_for.allFinite() && (cmd - braced_for).norm() <= limits_.engage_threshold_n) {
           state_ = GuardState::kRampingIn;
           gain_ = 0.0;
         }
@@ -229,6 +245,7 @@ class ForceGuard {
   Vec fault_start_ = Vec::Zero();
   double gain_ = 0.0;
   int fault_ticks_left_ = 0;
+  bool seen_fault_free_ = false;  // a tick without faults since request_arm()
   std::uint32_t trip_faults_ = 0;
   std::uint32_t last_faults_ = 0;
 };

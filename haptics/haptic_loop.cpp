@@ -141,13 +141,27 @@ std::uint32_t HapticLoop::read_tracker(Tracker* t, TrackerCheck& chk, std::int64
       ok = box.contains(s.T_ref_tracker.translation());
     }
     if (ok && chk.have_good) {
-      const double dt = static_cast<double>(s.t_ns - chk.last_good.t_ns) * 1e-9;
-      const Eigen::Vector3d dp =
-          s.T_ref_tracker.translation() - chk.last_good.T_ref_tracker.translation();
-      if (dt > 0.0 && dp.norm() / dt > kMaxPlausibleSpeedMPerS) {
+      const auto plausible = [&s](const TrackerSample& from) {
+        const double dt = static_cast<double>(s.t_ns - from.t_ns) * 1e-9;
+        const double d = (s.T_ref_tracker.translation() - from.T_ref_tracker.translation()).norm();
+        return !(dt > 0.0) || d <= kMaxPlausibleSpeedMPerS * dt;
+      };
+      if (chk.jumped && plausible(chk.track)) {
+        // Still on the track that began with the jump: the hand only once it has held.
+        chk.track = s;
+        ok = s.t_ns - chk.track_since_ns >= seconds_to_ns(kReacquireS);
+      } else if (!plausible(chk.last_good)) {
+        chk.jumped = true;  // a jump (or, after one, a jump again): a new track begins
+        chk.track = s;
+        chk.track_since_ns = s.t_ns;
         ok = false;
-      } else if (dt > 0.0) {
-        velocity = dp / dt;
+      }
+      if (ok) {
+        const double dt = static_cast<double>(s.t_ns - chk.last_good.t_ns) * 1e-9;
+        if (dt > 0.0) {
+          velocity =
+              (s.T_ref_tracker.translation() - chk.last_good.T_ref_tracker.translation()) / dt;
+        }
       }
     }
     if (!ok) {
@@ -156,6 +170,7 @@ std::uint32_t HapticLoop::read_tracker(Tracker* t, TrackerCheck& chk, std::int64
     }
     chk.last_good = s;
     chk.have_good = true;
+    chk.jumped = false;
   } else if (!chk.have_good) {
     return kFaultMissingSample;
   }

@@ -36,6 +36,12 @@ inline constexpr double kDefaultMaxGloveSampleAgeS = 0.050;
 inline constexpr double kDefaultMaxSnapshotAgeS = 0.100;
 // Faster apparent motion between two samples is a tracking glitch, not a hand.
 inline constexpr double kMaxPlausibleSpeedMPerS = 10.0;
+// After such a jump the samples that follow it (a track of their own: each within the plausible
+// speed of the one before) are accepted only once that track has held for this long; a sample
+// back within the plausible speed of the last good one is accepted at once. (Measured from the
+// last good sample alone, an offset that persists looked plausible once enough time had passed:
+// a 0.3 m glitch was taken for the hand after 30 ms.)
+inline constexpr double kReacquireS = 0.25;
 // Samples further than this outside the declared workspace are out of range.
 inline constexpr double kWorkspaceMarginM = 0.05;
 // Glove angles beyond +-this are out of range.
@@ -147,6 +153,11 @@ class HapticLoop {
   struct TrackerCheck {
     TrackerSample last_good{};
     bool have_good = false;
+    // A jump was rejected since last_good: the newest sample of the track that began with it,
+    // and when that track began (kReacquireS).
+    bool jumped = false;
+    TrackerSample track{};
+    std::int64_t track_since_ns = 0;
     std::uint64_t last_sequence = 0;
     bool have_any = false;
     std::int64_t last_t_ns = 0;

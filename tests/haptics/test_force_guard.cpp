@@ -222,11 +222,26 @@ TEST(ForceGuard, NonFiniteCommandIsNeverSentAndTrips) {
   EXPECT_NE(g.trip_faults() & kFaultNonFiniteCommand, 0U);
 }
 
-TEST(ForceGuard, FaultWhileWaitingKeepsItWaiting) {
+// Faults that are there when the guard is armed (no sample yet) only delay its engagement; a
+// fault after a fault-free tick trips it as it would an engaged guard, and it stays off until
+// armed again, however small the command is once the device is back. (It went on waiting and
+// engaged by itself after a disconnect, on the one zero command of the reconnecting tick.)
+TEST(ForceGuard, AFaultWhileWaitingTripsItOnceTheDevicesWereUp) {
   WristForceGuard g(ForceGuardLimits{.rating_n = 80.0});
   g.request_arm();
-  g.update(V::Zero(), kFaultDisconnected, kDt);
+  g.update(V::Zero(), kFaultMissingSample, kDt);  // starting: no sample yet
   EXPECT_EQ(g.state(), GuardState::kWaitingForSmallForce);
+  EXPECT_EQ(g.trip_faults(), 0U);
+  g.update(V(20.0, 0, 0), kFaultNone, kDt);  // up, in contact: waits for a small command
+  ASSERT_EQ(g.state(), GuardState::kWaitingForSmallForce);
+  g.update(V(20.0, 0, 0), kFaultDisconnected, kDt);
+  EXPECT_EQ(g.state(), GuardState::kTripped);
+  EXPECT_EQ(g.trip_faults(), static_cast<std::uint32_t>(kFaultDisconnected));
+  for (int i = 0; i < 100; ++i) {  // back, and the command small: still off
+    EXPECT_EQ(g.update(V::Zero(), kFaultNone, kDt).norm(), 0.0);
+  }
+  EXPECT_EQ(g.state(), GuardState::kTripped);
+  g.request_arm();
   g.update(V::Zero(), kFaultNone, kDt);
   EXPECT_EQ(g.state(), GuardState::kRampingIn);
 }

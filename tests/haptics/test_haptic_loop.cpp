@@ -321,6 +321,39 @@ TEST(HapticLoop, ImplausibleJumpAndWorkspaceMarginAreInvalid) {
   EXPECT_EQ(f.last().hands[kRightHand].faults, 0U);
 }
 
+// A jump that persists is not taken for the hand because enough time has passed to make it
+// look plausible from the last good sample (a 0.3 m glitch passed after 30 ms): its track is
+// accepted only once it has held for kReacquireS, and the true pose coming back is accepted at
+// once.
+TEST(HapticLoop, APersistingJumpIsAcceptedOnlyAfterItHasHeld) {
+  EXPECT_DOUBLE_EQ(kReacquireS, 0.25);
+  const auto invalid_ticks = [](const LoopFixture& f, std::int64_t a, std::int64_t b) {
+    int n = 0;
+    for (const auto& r : f.log.reports) {
+      n += r.t_ns >= a && r.t_ns < b && (r.hands[kRightHand].faults & kFaultInvalidSample) ? 1 : 0;
+    }
+    return n;
+  };
+  {
+    sim::SimConfig c;  // 0.3 m for 100 ms, then back
+    c.faults.push_back(
+        {sim::SimDevice::kRightWrist, sim::FaultKind::kOutOfRange, 300 * kMs, 100 * kMs, 0.3});
+    LoopFixture f(c, {});
+    f.run_seconds(0.6);
+    EXPECT_EQ(invalid_ticks(f, 300 * kMs, 400 * kMs), 100);  // every one of them
+    EXPECT_EQ(invalid_ticks(f, 402 * kMs, 600 * kMs), 0);
+  }
+  {
+    sim::SimConfig c;  // 0.3 m for 1 s: the tracker's new frame, taken after kReacquireS
+    c.faults.push_back(
+        {sim::SimDevice::kRightWrist, sim::FaultKind::kOutOfRange, 300 * kMs, 1000 * kMs, 0.3});
+    LoopFixture f(c, {});
+    f.run_seconds(1.0);
+    EXPECT_EQ(invalid_ticks(f, 300 * kMs, 549 * kMs), 249);
+    EXPECT_EQ(invalid_ticks(f, 552 * kMs, 1000 * kMs), 0);
+  }
+}
+
 TEST(HapticLoop, StaleSnapshotTripsTheGuards) {
   EXPECT_DOUBLE_EQ(kDefaultMaxSnapshotAgeS, 0.100);
   LoopFixture f({}, armed());
