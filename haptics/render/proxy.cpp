@@ -103,23 +103,29 @@ const Eigen::Vector3d& MeshProxy::update(ProxyState& s, const Eigen::Vector3d& d
 
 bool ImplicitProxy::first_crossing(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
                                    double& t_out) const noexcept {
+  return crossing_below(a, b, 0.0, t_out);
+}
+
+bool ImplicitProxy::crossing_below(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                   double depth_m, double& t_out) const noexcept {
   const double len = (b - a).norm();
+  const double below = surface_.lipschitz * depth_m;  // f < -below: deeper than depth_m
   if (!(len > 0.0)) {
-    return f(b) < 0.0;
+    return f(b) < -below;
   }
   double t = 0.0;
   double fa = f(a);
   for (int i = 0; i < 100000 && t < 1.0; ++i) {
-    const double step_m = std::max(std::abs(fa) / surface_.lipschitz, min_step_m_);
+    const double step_m = std::max((std::abs(fa) + below) / surface_.lipschitz, min_step_m_);
     const double t_next = std::min(1.0, t + step_m / len);
     const double fn = f(a + (b - a) * t_next);
-    if (fn < 0.0) {
+    if (fn < -below) {
       // Bisect [t, t_next] to the surface.
       double lo = t;
       double hi = t_next;
       for (int k = 0; k < 50; ++k) {
         const double mid = 0.5 * (lo + hi);
-        (f(a + (b - a) * mid) < 0.0 ? hi : lo) = mid;
+        (f(a + (b - a) * mid) < -below ? hi : lo) = mid;
       }
       t_out = lo;
       return true;
@@ -151,6 +157,42 @@ Eigen::Vector3d ImplicitProxy::project(Eigen::Vector3d p) const noexcept {
   return p;
 }
 
+// The point of the device's tangent plane at x nearest the device, and the depth of the device
+// below that plane.
+void ImplicitProxy::tangent_goal(const Eigen::Vector3d& x, const Eigen::Vector3d& device,
+                                 Eigen::Vector3d& goal, double& depth) const noexcept {
+  const Eigen::Vector3d n = surface_.gradient(surface_.context, x).normalized();
+  depth = n.dot(x - device);
+  goal = device + n * depth;
+}
+
+Eigen::Vector3d ImplicitProxy::slide(Eigen::Vector3d x, const Eigen::Vector3d& device,
+                                     double keep_m) const noexcept {
+  for (int i = 0; i < kMaxSlideSteps; ++i) {
+    Eigen::Vector3d goal;
+    double depth = 0.0;
+    tangent_goal(x, device, goal, depth);
+    const Eigen::Vector3d d = goal - x;
+    const double len = d.norm();
+    if (!(len > keep_m + 1e-9)) {
+      break;
+    }
+    const double step = std::min(kSlideStepM, len - keep_m);
+    Eigen::Vector3d next = project(x + d * (step / len));
+    double tc = 0.0;
+    if (crossing_below(x, next, kSlideDepthM, tc)) {
+      // Something else is in the way (a thin or concave feature): stop where it begins.
+      x = project(x + (next - x) * tc);
+      break;
+    }
+    if ((next - x).norm() < 1e-12) {
+      break;
+    }
+    x = next;
+  }
+  return x;
+}
+
 const Eigen::Vector3d& ImplicitProxy::update(ProxyState& s, const Eigen::Vector3d& device) const noexcept {
   if (!device.allFinite()) {
     return s.position_m;
@@ -176,39 +218,22 @@ const Eigen::Vector3d& ImplicitProxy::update(ProxyState& s, const Eigen::Vector3
     s.in_contact = false;
     return s.position_m;
   }
-  // Contact: slide on the tangent plane toward the device, projected back onto the surface,
-  // a few times; each slide is checked so it does not tunnel.
+  // Contact where the motion met the surface; then along the surface toward the device's
+  // nearest tangent point, in steps of at most kSlideStepM each projected back onto the surface
+  // (a straight chord between two points of a convex surface passes inside it), as far as the
+  // friction cone allows: a proxy held within mu_s of the depth stays; one that slides stops
+  // where the tangential pull is mu_d times the depth, so the force stays in the cone.
   Eigen::Vector3d x = project(prev + (device - prev) * t);
-  for (int iter = 0; iter < 3; ++iter) {
-    const Eigen::Vector3d n = surface_.gradient(surface_.context, x).normalized();
-    const Eigen::Vector3d goal = device - n * n.dot(device - x);
-    Eigen::Vector3d candidate = project(goal);
-    double tc = 0.0;
-    if (first_crossing(x, candidate, tc)) {
-      candidate = project(x + (candidate - x) * tc);
-    }
-    if ((candidate - x).norm() < 1e-9) {
-      x = candidate;
-      break;
-    }
-    x = candidate;
+  Eigen::Vector3d goal;
+  double depth = 0.0;
+  tangent_goal(x, device, goal, depth);
+  depth = std::max(0.0, depth);
+  const double pull = (goal - x).norm();
+  if (!(pull <= params_.static_friction * depth)) {
+    x = slide(x, device, params_.dynamic_friction * depth);
   }
-  const Eigen::Vector3d n = surface_.gradient(surface_.context, x).normalized();
-  s.normal = n;
+  s.normal = surface_.gradient(surface_.context, x).normalized();
   s.in_contact = true;
-  const double depth = std::max(0.0, n.dot(x - device));
-  const Eigen::Vector3d slide = x - prev;
-  const double tangential = slide.norm();
-  if (f(prev) >= 0.0 && tangential <= params_.static_friction * depth) {
-    x = prev;
-  } else if (params_.dynamic_friction > 0.0 && tangential > 0.0) {
-    const double lag = std::min(tangential, params_.dynamic_friction * depth);
-    const Eigen::Vector3d held = project(x - slide * (lag / tangential));
-    double tc = 0.0;
-    if (!first_crossing(prev, held, tc)) {
-      x = held;
-    }
-  }
   s.position_m = x;
   return s.position_m;
 }

@@ -7,7 +7,9 @@
 //   friction cone (the proxy sticks while the tangential pull is within mu_s of the depth).
 // - ImplicitProxy: the same against an implicit surface given by a field (negative inside) and
 //   its gradient, as plain callbacks; segments are sphere-traced with the field's Lipschitz
-//   bound.
+//   bound. In contact the proxy slides along the surface (projected steps, not chords, which
+//   cut inside a curved surface) and stops on the friction cone: the tangential pull is at most
+//   mu_s times the depth while it sticks and mu_d times the depth while it slides.
 // - VirtualCoupling: spring-damper between device and proxy, F = k (x_p - x_d) + b (v_p - v_d),
 //   clamped.
 // - attractor_force: a spring toward a point inside a capture radius, fading to zero at twice
@@ -75,9 +77,25 @@ class ImplicitProxy {
   // First point on a -> b where the field becomes negative (t in [0, 1]); false when none.
   bool first_crossing(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double& t) const noexcept;
 
+  // Sliding in contact moves the proxy along the surface in steps of at most this, each
+  // projected back onto it, and at most this many a tick (0.1 m: beyond any hand's motion).
+  static constexpr double kSlideStepM = 1e-3;
+  static constexpr int kMaxSlideSteps = 100;
+  // A step is stopped by the surface only where its chord goes deeper than this (the chord of a
+  // step dips below a surface curved at radius R by step^2 / 8R: 0.1 mm down to R = 1.25 mm).
+  static constexpr double kSlideDepthM = 1e-4;
+
  private:
   double f(const Eigen::Vector3d& p) const noexcept { return surface_.field(surface_.context, p); }
   Eigen::Vector3d project(Eigen::Vector3d p) const noexcept;
+  // first_crossing of the field below -lipschitz * depth_m (a point deeper than depth_m).
+  bool crossing_below(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double depth_m,
+                      double& t) const noexcept;
+  void tangent_goal(const Eigen::Vector3d& x, const Eigen::Vector3d& device, Eigen::Vector3d& goal,
+                    double& depth) const noexcept;
+  // x moved along the surface toward the device's tangent point until it is keep_m from it.
+  Eigen::Vector3d slide(Eigen::Vector3d x, const Eigen::Vector3d& device,
+                        double keep_m) const noexcept;
   ImplicitSurface surface_;
   ProxyParameters params_;
   double min_step_m_;

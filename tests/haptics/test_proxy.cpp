@@ -198,6 +198,53 @@ TEST(ImplicitProxy, RestsOnTheSurfaceAboveAPressingHand) {
   EXPECT_NEAR(s.position_m.x(), 0.0, 1e-6);
 }
 
+// A hand pressed into a sphere that slides across it while it rises out: the force stays in the
+// friction cone (tangential at most mu_s times normal) and fades out with the depth, with no
+// step at the release. (Each slide was checked as a chord, and a chord between two points of a
+// convex surface cuts inside it: the proxy barely slid, the tangential pull grew to 13 times the
+// normal one, and the force fell by 14 N in one tick when the hand left the surface.)
+TEST(ImplicitProxy, ASlidingHandFeelsForceInsideTheFrictionConeAndNoStepAtRelease) {
+  const Sphere sphere{{0.0, 0.0, 0.0}, 0.1};
+  const double mu_s = 0.3;
+  const ImplicitProxy proxy({&Sphere::field, &Sphere::gradient, &sphere, 1.0},
+                            {.static_friction = mu_s, .dynamic_friction = 0.7 * mu_s});
+  const double k = 800.0;
+  ProxyState s;
+  proxy.update(s, {0.0, 0.2, 0.0});
+  Eigen::Vector3d prev_force = Eigen::Vector3d::Zero();
+  double max_step = 0.0;
+  double max_ratio = 0.0;
+  int contacts = 0;
+  const double dt = 1e-3;
+  for (int i = 0; i <= 1500; ++i) {
+    const double t = i * dt;
+    // Down to 2.5 cm deep in 0.3 s, then 1 m/s across while rising 2 cm/s... out at about 1.4 s.
+    const double depth = t < 0.3 ? 0.025 * t / 0.3 : 0.025 - 0.025 * (t - 0.3) / 1.0;
+    const double angle = t < 0.3 ? 0.0 : 0.6 * (t - 0.3) / 1.2;
+    const double r = 0.1 - depth;
+    const Eigen::Vector3d device(r * std::sin(angle), r * std::cos(angle), 0.0);
+    proxy.update(s, device);
+    ASSERT_GE(Sphere::field(&sphere, s.position_m), -1e-9) << "t " << t;
+    const Eigen::Vector3d force =
+        s.in_contact ? Eigen::Vector3d(k * (s.position_m - device)) : Eigen::Vector3d::Zero();
+    if (s.in_contact) {
+      ++contacts;
+      const Eigen::Vector3d n = s.position_m.normalized();
+      const double fn = force.dot(n);
+      const double ft = (force - fn * n).norm();
+      if (fn > 0.5) {
+        max_ratio = std::max(max_ratio, ft / fn);
+      }
+    }
+    max_step = std::max(max_step, (force - prev_force).norm());
+    prev_force = force;
+  }
+  EXPECT_GT(contacts, 1000);
+  EXPECT_LE(max_ratio, 1.05 * mu_s);
+  EXPECT_LT(max_step, 2.0);  // N per tick: the stick-slip of mu_s - mu_d at 20 N, no more
+  EXPECT_FALSE(s.in_contact);
+}
+
 TEST(Coupling, ClampsAndRejectsNonFinite) {
   const VirtualCoupling c{.stiffness_n_per_m = 1000.0, .damping_n_s_per_m = 1.0, .max_force_n = 10.0};
   EXPECT_NEAR(c.force_n({0, 1, 0}, {0, 0, 0}, {}, {}).norm(), 10.0, 1e-12);
