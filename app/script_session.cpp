@@ -1,7 +1,9 @@
 #include "app/script_session.h"
 
+#include <cerrno>
 #include <cinttypes>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -165,11 +167,10 @@ class OutputFile {
     return *this;
   }
   void commit() {
-    f_.flush();
-    if (!f_) {
-      throw std::runtime_error(tmp_.string() + ": cannot write");
-    }
     f_.close();
+    if (f_.fail()) {  // removed by the destructor
+      throw std::runtime_error(tmp_.string() + ": cannot write (" + std::strerror(errno) + ")");
+    }
     fs::rename(tmp_, path_);
     committed_ = true;
   }

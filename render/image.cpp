@@ -1,7 +1,14 @@
 #include "render/image.h"
 
+#include <cerrno>
 #include <cstring>
+#include <fstream>
 #include <stdexcept>
+#include <string>
+#include <system_error>
+#include <vector>
+
+#include <unistd.h>
 
 #define STB_IMAGE_WRITE_IMPLEMENTATION
 #define STB_IMAGE_WRITE_STATIC
@@ -107,9 +114,37 @@ void write_png(const Image& image, const std::filesystem::path& path) {
       image.rgba.size() != static_cast<std::size_t>(image.width) * image.height * 4) {
     throw std::invalid_argument(path.string() + ": image has no pixels or a wrong buffer size");
   }
-  if (stbi_write_png(path.c_str(), image.width, image.height, 4, image.rgba.data(),
-                     image.width * 4) == 0) {
-    throw std::runtime_error(path.string() + ": cannot write the PNG file");
+  // Encoded in memory, then written to a temporary file beside it whose writes and close are
+  // checked, and renamed into place: stb's own file writer checks none (on a full disk it wrote
+  // an empty file and said it was written).
+  std::vector<unsigned char> png;
+  const auto append = [](void* context, void* data, int size) {
+    auto* out = static_cast<std::vector<unsigned char>*>(context);
+    const auto* bytes = static_cast<const unsigned char*>(data);
+    out->insert(out->end(), bytes, bytes + size);
+  };
+  if (stbi_write_png_to_func(append, &png, image.width, image.height, 4, image.rgba.data(),
+                             image.width * 4) == 0) {
+    throw std::runtime_error(path.string() + ": cannot encode the PNG file");
+  }
+  const std::filesystem::path tmp =
+      path.parent_path() / ("." + path.filename().string() + ".tmp-" + std::to_string(::getpid()));
+  errno = 0;
+  std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+  out.write(reinterpret_cast<const char*>(png.data()), static_cast<std::streamsize>(png.size()));
+  out.close();
+  std::error_code ec;
+  if (out.fail()) {
+    const int error = errno;
+    std::filesystem::remove(tmp, ec);
+    throw std::runtime_error(path.string() + ": cannot write the PNG file" +
+                             (error != 0 ? std::string(" (") + std::strerror(error) + ")" : ""));
+  }
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    const std::string why = ec.message();
+    std::filesystem::remove(tmp, ec);
+    throw std::runtime_error(path.string() + ": cannot write the PNG file (" + why + ")");
   }
 }
 

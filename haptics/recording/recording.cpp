@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <bit>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -557,13 +558,18 @@ void write_recording_file(const std::string& path, const std::vector<std::uint8_
                           const std::uint8_t* body, std::size_t body_bytes) {
   const std::string tmp = path + ".tmp";
   {
+    errno = 0;
     std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
     f.write(reinterpret_cast<const char*>(header.data()),
             static_cast<std::streamsize>(header.size()));
     f.write(reinterpret_cast<const char*>(body), static_cast<std::streamsize>(body_bytes));
-    f.flush();
-    if (!f) {
-      throw std::runtime_error(tmp + ": cannot write the recording");
+    f.close();
+    if (f.fail()) {
+      const int error = errno;
+      std::error_code ec;
+      std::filesystem::remove(tmp, ec);  // a partial file (a full disk) is not left behind
+      throw std::runtime_error(tmp + ": cannot write the recording" +
+                               (error != 0 ? std::string(" (") + std::strerror(error) + ")" : ""));
     }
   }
   std::error_code ec;

@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <bit>
 #include <cctype>
+#include <cerrno>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <system_error>
@@ -51,12 +53,18 @@ void quiet_openmesh() {
   omout().disable();
 }
 
-void fsync_path(const fs::path& path, int flags) {
+// fsync of a file or folder; false (errno set) when it cannot be opened or the data did not
+// reach the disk (a full disk may first say so here).
+bool fsync_path(const fs::path& path, int flags) {
   const int fd = ::open(path.c_str(), flags);
-  if (fd >= 0) {
-    ::fsync(fd);
-    ::close(fd);
+  if (fd < 0) {
+    return false;
   }
+  const bool ok = ::fsync(fd) == 0;
+  const int saved = errno;
+  ::close(fd);
+  errno = saved;
+  return ok;
 }
 
 // Binary OFF as Geomview defines it (OpenMesh writes a little-endian variant without the faces'
@@ -272,15 +280,34 @@ void write_mesh(const TriMesh& mesh, const fs::path& path, const MeshWriteOption
   if (options.vertex_normals && format != MeshFormat::kStl) {
     opt += OpenMesh::IO::Options::VertexNormal;
   }
-  const bool ok = format == MeshFormat::kOff && options.binary
-                      ? write_geomview_off(mesh, tmp, options.vertex_normals)
-                      : OpenMesh::IO::write_mesh(mesh, tmp.string(), opt,
-                                                 static_cast<std::streamsize>(options.precision));
+  // Written through a stream of our own, whose every write and the close are checked: OpenMesh's
+  // writers do not check theirs, and on a full disk wrote a truncated file and said it was
+  // written (a session then named a truncated mesh and removed the good one).
+  bool ok = false;
+  int error = 0;
+  errno = 0;
+  if (format == MeshFormat::kOff && options.binary) {
+    ok = write_geomview_off(mesh, tmp, options.vertex_normals);
+    error = errno;
+  } else {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (out) {
+      ok = OpenMesh::IO::write_mesh(mesh, out, path.extension().string(), opt,
+                                    static_cast<std::streamsize>(options.precision));
+      out.close();
+      ok = ok && !out.fail();
+    }
+    error = errno;
+  }
+  if (ok && !fsync_path(tmp, O_RDWR)) {
+    ok = false;
+    error = errno;
+  }
   if (!ok) {
     fs::remove(tmp, ec);
-    throw std::runtime_error(path.string() + ": writing " + format_name(format) + " failed");
+    throw std::runtime_error(path.string() + ": writing " + format_name(format) + " failed" +
+                             (error != 0 ? std::string(" (") + std::strerror(error) + ")" : ""));
   }
-  fsync_path(tmp, O_RDONLY);
   fs::rename(tmp, path, ec);
   if (ec) {
     const std::string why = ec.message();  // (before remove() sets ec again)

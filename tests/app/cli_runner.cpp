@@ -50,7 +50,9 @@ std::string demo_calibration() {
   return made.path;
 }
 
-CliResult run_sculptbench(const std::vector<std::string>& args) {
+namespace {
+
+CliResult spawn_capturing(std::vector<std::string> argv_s) {
   const std::string tmp = fresh_dir("capture_" + std::to_string(::getpid()));
   const std::string out_path = tmp + "/out.txt";
   const std::string err_path = tmp + "/err.txt";
@@ -59,8 +61,6 @@ CliResult run_sculptbench(const std::vector<std::string>& args) {
   posix_spawn_file_actions_addopen(&actions, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   posix_spawn_file_actions_addopen(&actions, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
-  std::vector<std::string> argv_s = {SB_SCULPTBENCH_EXE};
-  argv_s.insert(argv_s.end(), args.begin(), args.end());
   std::vector<char*> argv;
   for (auto& a : argv_s) {
     argv.push_back(a.data());
@@ -80,6 +80,24 @@ CliResult run_sculptbench(const std::vector<std::string>& args) {
   r.err = read_file(err_path);
   std::filesystem::remove_all(tmp);
   return r;
+}
+
+}  // namespace
+
+CliResult run_sculptbench(const std::vector<std::string>& args) {
+  std::vector<std::string> argv = {SB_SCULPTBENCH_EXE};
+  argv.insert(argv.end(), args.begin(), args.end());
+  return spawn_capturing(std::move(argv));
+}
+
+CliResult run_sculptbench_with_file_limit(const std::vector<std::string>& args,
+                                          std::size_t max_file_bytes) {
+  std::vector<std::string> argv = {
+      "/bin/sh", "-c",
+      "trap '' XFSZ; ulimit -f " + std::to_string(max_file_bytes / 512) + " && exec \"$0\" \"$@\"",
+      SB_SCULPTBENCH_EXE};
+  argv.insert(argv.end(), args.begin(), args.end());
+  return spawn_capturing(std::move(argv));
 }
 
 }  // namespace sb::testing

@@ -1,6 +1,7 @@
 // Runs the real `sculptbench` executable for integration tests and captures what it printed.
 #pragma once
 
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,11 @@ struct CliResult {
 
 // Runs sculptbench with args (no shell involved), returns its exit code, stdout and stderr.
 CliResult run_sculptbench(const std::vector<std::string>& args);
+
+// The same with every file it writes limited to max_file_bytes (rounded down to 512-byte blocks):
+// a write past it fails as on a full disk (EFBIG; SIGXFSZ ignored), through /bin/sh's ulimit.
+CliResult run_sculptbench_with_file_limit(const std::vector<std::string>& args,
+                                          std::size_t max_file_bytes);
 
 // The whole file as bytes ("" when it cannot be read).
 std::string read_file(const std::string& path);

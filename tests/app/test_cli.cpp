@@ -246,6 +246,51 @@ TEST(Cli, ConvertPicksFormatsByExtension) {
   EXPECT_EQ(r.exit_code, 2);
 }
 
+// A write that cannot finish (a full disk; here a file size limit, which fails the same way)
+// is exit code 1 naming the file and the reason, leaves no partial or temporary file, and
+// keeps the file that was there. (OpenMesh's writers and stb's PNG writer checked no write:
+// on a full disk they left truncated meshes and empty images and reported them written, and a
+// live session then named a truncated mesh and removed its last good save.)
+TEST(Cli, AWriteThatCannotFinishFailsAndLeavesTheOldFile) {
+  const std::string dir = fresh_dir("full_disk");
+  write_mesh(make_icosphere(0.5, 5), dir + "/a.ply");  // 10242 vertices: over 300 KB in any format
+  const std::size_t limit = 64 * 1024;
+  for (const auto& [out, binary] : std::vector<std::pair<std::string, bool>>{{"b.om", false},
+                                                                             {"b.ply", true},
+                                                                             {"b.ply", false},
+                                                                             {"b.obj", false},
+                                                                             {"b.stl", true},
+                                                                             {"b.off", false},
+                                                                             {"b.off", true}}) {
+    SCOPED_TRACE(out + (binary ? " binary" : ""));
+    const std::string path = dir + "/" + out;
+    std::ofstream(path) << "the old file";
+    std::vector<std::string> args = {"convert", dir + "/a.ply", path};
+    if (binary) {
+      args.push_back("--binary");
+    }
+    const auto r = run_sculptbench_with_file_limit(args, limit);
+    EXPECT_EQ(r.exit_code, 1) << r.err;
+    EXPECT_NE(r.err.find(path + ": writing"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("File too large"), std::string::npos) << r.err;
+    EXPECT_EQ(read_file(path), "the old file");
+  }
+  const std::string png = dir + "/r.png";
+  const auto r = run_sculptbench_with_file_limit(
+      {"render", dir + "/a.ply", "--fit", "--size", "1200x900", "--out", png}, limit);
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_NE(r.err.find(png + ": cannot write the PNG file (File too large)"), std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(png));
+  // Nothing but what was there: no temporary file left behind.
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    names.push_back(e.path().filename().string());
+  }
+  std::sort(names.begin(), names.end());
+  EXPECT_EQ(names, (std::vector<std::string>{"a.ply", "b.obj", "b.off", "b.om", "b.ply", "b.stl"}));
+}
+
 // Vertex normals a file has (here, not the faces' average) survive a conversion to a format that
 // holds them; a file without them converts to one without them.
 TEST(Cli, ConvertKeepsTheVertexNormalsTheInputHas) {
