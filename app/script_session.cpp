@@ -381,6 +381,7 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
       frame_view.set_surface({}, 1.0);
     }
     frame_view.show_tool_state = !f.timeline_s;
+    frame_view.timeline_s = f.timeline_s;
     frame_view.show_hands = !rake_tool;
     sb::render::Scene s = frame_view.scene(sketch_tool ? &*sketch_tool : nullptr, hands, overlay);
     sb::render::MeshData clay;

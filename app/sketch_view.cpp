@@ -107,9 +107,11 @@ const render::Scene& SketchView::scene(const SketchTool* tool, const SketchViewH
     const SketchToolSpec& spec = tool->spec();
     if (spec.timeline.present) {
       add_segment(lines, spec.timeline.start_m, spec.timeline.end_m, kWidget);
-      const double f = spec.timeline.duration_s > 0.0
-                           ? std::clamp(tool->timeline_time_s() / spec.timeline.duration_s, 0.0, 1.0)
-                           : 0.0;
+      const double f =
+          spec.timeline.duration_s > 0.0
+              ? std::clamp(timeline_s.value_or(tool->timeline_time_s()) / spec.timeline.duration_s,
+                           0.0, 1.0)
+              : 0.0;
       add_point(spec.timeline.start_m + f * (spec.timeline.end_m - spec.timeline.start_m), kWidget);
     }
     if (spec.workspace.present) {

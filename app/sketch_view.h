@@ -15,6 +15,7 @@
 #pragma once
 
 #include <array>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -51,6 +52,9 @@ class SketchView {
   bool show_tool_state = true;
   // Draw the hands' glyphs (off where a held tool stands for them, as the rake does).
   bool show_hands = true;
+  // The time the timeline widget's marker shows: a frame of the animation at another time than
+  // the tool's own sets it (unset: the tool's timeline time).
+  std::optional<double> timeline_s;
 
  private:
   render::MeshData surface_;

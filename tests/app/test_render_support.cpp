@@ -1,13 +1,15 @@
 // app/render_support.h make_views: the workbench's default screen takes the image's aspect (a
 // circle on the screen is a circle in the image at any image size); a screen from a view file is
 // the physical one and is kept.
-#include <gtest/gtest.h>
-
 #include <filesystem>
 #include <fstream>
+#include <optional>
+
+#include <gtest/gtest.h>
 
 #include "app/live_session.h"
 #include "app/render_support.h"
+#include "app/sketch_session.h"
 #include "app/sketch_view.h"
 #include "cli_runner.h"
 #include "haptics/sim/hand_postures.h"
@@ -85,6 +87,31 @@ TEST(LiveStart, BothHandsAreInsideTheView) {
   };
   EXPECT_EQ(outside(kLiveStartXM, kLiveStartYM, kLiveStartZM), 0U);
   EXPECT_GT(outside(0.2, 0.0, 0.2), 0U);  // the workstation's rest pose
+}
+
+// A frame of the animation at another time shows the timeline's marker at that time, not at the
+// tool's own (the marker of every frame of the teddy's wave sat at its end, 1.8 s).
+TEST(SketchViewTimeline, TheMarkerShowsTheFramesTime) {
+  SketchToolSpec spec;
+  spec.timeline.present = true;
+  spec.timeline.start_m = {0.0, 0.0, 0.0};
+  spec.timeline.end_m = {0.2, 0.0, 0.0};
+  spec.timeline.duration_s = 2.0;
+  const SketchTool tool(spec);
+  const auto marker_x = [&](std::optional<double> t) {
+    SketchView view;
+    view.timeline_s = t;
+    const render::Scene& scene = view.scene(&tool, SketchViewHands{}, {});
+    EXPECT_EQ(scene.points.size(), 1U);
+    EXPECT_EQ(scene.points.empty() ? 0U : scene.points[0].positions.size(), 3U);  // the marker
+    return scene.points.empty() || scene.points[0].positions.empty() ? -1.0F
+                                                                     : scene.points[0].positions[0];
+  };
+  EXPECT_NEAR(marker_x(std::nullopt), 0.2F * static_cast<float>(tool.timeline_time_s() / 2.0),
+              1e-6F);
+  EXPECT_NEAR(marker_x(0.5), 0.05F, 1e-6F);
+  EXPECT_NEAR(marker_x(1.5), 0.15F, 1e-6F);
+  EXPECT_NEAR(marker_x(9.0), 0.2F, 1e-6F);  // clamped to the bar's end
 }
 
 // The mesh's own normals when asked (a field's gradient, a file's), else the faces' average.
