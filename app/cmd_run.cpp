@@ -1,6 +1,7 @@
 // `sculptbench run [--tool sketch|rake|flow] [--mesh FILE] [--session DIR] [--autosave-s S] [--recover]
 // [--exit-after S]`: live mode, the simulated workstation driven by mouse and keyboard in a
 // stereo window (app/live_session.h has the keys and the threading). Without a display it exits 2 and points at `sculptbench script`.
+#include <csignal>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -15,6 +16,38 @@
 #include "render/window.h"
 
 namespace sb::app {
+
+namespace {
+
+// SIGINT and SIGTERM handlers for the time a live session runs: the first asks it to stop
+// (request_live_stop, async-signal-safe), a second one takes the default action. The handlers
+// before are restored when it ends.
+class StopSignals {
+ public:
+  StopSignals() {
+    clear_live_stop();
+    struct sigaction sa {};
+    sa.sa_handler = &StopSignals::handle;
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = SA_RESETHAND;  // the next one of the same signal: the default action
+    ::sigaction(SIGINT, &sa, &old_int_);
+    ::sigaction(SIGTERM, &sa, &old_term_);
+  }
+  ~StopSignals() {
+    ::sigaction(SIGINT, &old_int_, nullptr);
+    ::sigaction(SIGTERM, &old_term_, nullptr);
+    clear_live_stop();
+  }
+  StopSignals(const StopSignals&) = delete;
+  StopSignals& operator=(const StopSignals&) = delete;
+
+ private:
+  static void handle(int /*signal*/) { request_live_stop(); }
+  struct sigaction old_int_ {};
+  struct sigaction old_term_ {};
+};
+
+}  // namespace
 
 void add_run_command(CLI::App& app, CommandContext ctx) {
   auto* sub = app.add_subcommand(
@@ -107,6 +140,9 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
     if (!o->screenshot.empty()) {
       hook = [](render::StereoWindow& w, int, double) { w.request_capture(); };
     }
+    // Ctrl-C and SIGTERM end the session as Esc does, with its save on exit (they killed the
+    // process, losing everything since the last autosave); a second one kills it at once.
+    const StopSignals stop_signals;
     const LiveResult r = run_live(window, o->live, hook);
     if (!o->screenshot.empty()) {
       if (window.captured().width == 0) {

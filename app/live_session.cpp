@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -134,8 +135,12 @@ class FrameClock {
   std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
 };
 
+// request_live_stop's flag (lock-free, so a signal handler may set it).
+std::atomic<bool> g_live_stop{false};
+static_assert(std::atomic<bool>::is_always_lock_free);
+
 // The start of every frame: the hook, the window's events and input; nullopt (with the exit
-// reason set) when the window was closed.
+// reason set) when the window was closed or a stop was requested.
 std::optional<render::WindowInput> next_input(render::StereoWindow& window, const LiveFrameHook& hook,
                                               double session_s, LiveResult& result) {
   if (hook) {
@@ -145,6 +150,10 @@ std::optional<render::WindowInput> next_input(render::StereoWindow& window, cons
   render::WindowInput in = window.take_input();
   if (window.should_close()) {
     result.exit_reason = "closed";
+    return std::nullopt;
+  }
+  if (g_live_stop.load()) {
+    result.exit_reason = "signal";
     return std::nullopt;
   }
   return in;
@@ -908,6 +917,13 @@ LiveResult run_live_flow(render::StereoWindow& window, const LiveOptions& option
   result.state = "flow";
   close_history(tool, history, result);
   return result;
+}
+
+void request_live_stop() noexcept {
+  g_live_stop.store(true);
+}
+void clear_live_stop() noexcept {
+  g_live_stop.store(false);
 }
 
 LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,

@@ -10,7 +10,8 @@
 //   1 2 3 4 5       postures open, point, two, fist, relaxed
 //   Tab             switches the active hand
 //   Z / Y           undo / redo through the session's one History
-//   S               saves the session now;  Esc (or closing the window) quits
+//   S               saves the session now;  Esc (or closing the window, or SIGINT / SIGTERM:
+//                   request_live_stop) quits, saving
 // The virtual user follows these targets as it follows a script (haptics/sim/sim_workstation.h);
 // the haptic loop, its force guards, posture recognition, the sketch state machine and tool are
 // the same code as in a scripted run (app/session_haptics.h, app/sketch_session.h).
@@ -114,12 +115,18 @@ struct LiveResult {
   std::size_t undo_depth = 0;
   std::size_t redo_depth = 0;
   std::string state;        // the sketch state at exit
-  std::string exit_reason;  // "escape", "closed", "exit-after"
+  std::string exit_reason;  // "escape", "closed", "exit-after", "signal"
   std::string overlay;      // the overlay's text at the last frame
   int rake_strokes = 0;     // --tool rake: strokes made (as the history holds them at exit)
   double removed_m3 = 0.0;  // --tool rake: clay removed
   int flow_operations = 0;  // --tool flow: grabs, strokes, primitives (the history at exit)
 };
+
+// Asks the running live session to end as Esc does, the save on exit included (exit reason
+// "signal"): async-signal-safe, for the SIGINT and SIGTERM handlers of `sculptbench run`. A
+// request made before run_live starts ends it at its first frame; clear_live_stop() forgets it.
+void request_live_stop() noexcept;
+void clear_live_stop() noexcept;
 
 // Called at the start of every frame, before the window's input is taken: a test or demo injects
 // keys, cursor moves and wheel steps here (render::StereoWindow::inject_*).

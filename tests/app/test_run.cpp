@@ -439,6 +439,34 @@ TEST_F(LiveRun, ARecoveredFlowSessionGoesOnWithItsToolAndSizes) {
   }
 }
 
+// A stop request (what Ctrl-C and SIGTERM make in `sculptbench run`) ends every tool's session
+// as Esc does, with the save on exit (the signals killed the process: everything since the last
+// autosave, or the whole session, was lost).
+TEST_F(LiveRun, AStopRequestEndsTheSessionWithItsSave) {
+  for (const char* tool : {"sketch", "rake", "flow"}) {
+    SCOPED_TRACE(tool);
+    render::WindowOptions wo;
+    wo.width = 320;
+    wo.height = 200;
+    render::StereoWindow window(wo);
+    LiveOptions o;
+    o.tool = tool;
+    o.session_dir = fresh_dir(std::string("run_stop_") + tool) + "/session";
+    o.frame_s = 0.02;
+    o.exit_after_s = 30.0;
+    const LiveResult r = run_live(window, o, [&](render::StereoWindow&, int frame, double) {
+      if (frame == 4)
+        request_live_stop();
+    });
+    clear_live_stop();
+    EXPECT_EQ(r.exit_reason, "signal");
+    EXPECT_EQ(r.frames, 4);
+    EXPECT_EQ(r.saves, 1);  // the save on exit
+    EXPECT_TRUE(fs::exists(o.session_dir / "session.json"));
+    EXPECT_NEAR(load_session(o.session_dir).time_s, 0.08, 1e-9);
+  }
+}
+
 // Every tool shares S (save now: the session folder holds the tool's file before the session
 // ends) and Esc (quit at once, long before exit_after_s).
 TEST_F(LiveRun, EveryToolSavesOnSAndQuitsOnEscape) {
