@@ -269,7 +269,7 @@ class LiveSaver {
   using Fill = std::function<void(SessionDocument& doc)>;
 
   explicit LiveSaver(const LiveOptions& options)
-      : dir_(options.session_dir),
+      : dir_(recoverable(options)),
         lock_(lock(options.session_dir)),
         autosaver_(options.session_dir, options.autosave_s) {
     if (options.recover) {
@@ -314,6 +314,16 @@ class LiveSaver {
   int saves() const { return saves_ + autosaver_.saves(); }
 
  private:
+  // The folder, refused before the lock would create it when --recover names none.
+  static std::filesystem::path recoverable(const LiveOptions& options) {
+    std::error_code ec;
+    if (options.recover && !std::filesystem::is_directory(options.session_dir, ec)) {
+      throw UsageError("--recover: " + options.session_dir.string() +
+                       ": no such folder, so no session.json to recover; expected the folder of a "
+                       "saved session");
+    }
+    return options.session_dir;
+  }
   static SessionLock lock(const std::filesystem::path& dir) {
     try {
       return SessionLock(dir);

@@ -314,7 +314,17 @@ SessionLock::SessionLock(const fs::path& dir) {
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec || !fs::is_directory(dir)) {
-    throw std::runtime_error(dir.string() + ": cannot create the session folder");
+    throw std::invalid_argument(
+        dir.string() + ": cannot create the session folder" +
+        (ec ? " (" + ec.message() + ")" : std::string(" (a file stands in its place)")) +
+        "; expected a folder the session can save into");
+  }
+  // A folder the session cannot write is refused before any work (it ran to its end, every save
+  // failing, and exited with code 1).
+  if (::access(dir.c_str(), W_OK | X_OK) != 0) {
+    throw std::invalid_argument(dir.string() + ": the session folder is not writable (" +
+                                std::strerror(errno) +
+                                "); expected a folder the session can save into");
   }
   const fs::path file = dir / kLockFile;
   fd_ = ::open(file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);

@@ -69,8 +69,8 @@ SessionDocument load_session(const std::filesystem::path& dir);
 class SessionLock {
  public:
   // Creates dir if missing. Throws std::invalid_argument "<dir>: in use by another sculptbench
-  // session (process N)..." when another process holds it, std::runtime_error when the lock file
-  // cannot be made.
+  // session (process N)..." when another process holds it, and when dir cannot be made (with
+  // the reason) or is not writable; std::runtime_error when the lock file cannot be made.
   explicit SessionLock(const std::filesystem::path& dir);
   ~SessionLock();
   SessionLock(const SessionLock&) = delete;

@@ -439,6 +439,40 @@ TEST_F(LiveRun, ARecoveredFlowSessionGoesOnWithItsToolAndSizes) {
   }
 }
 
+// A session folder that cannot be made is bad input with the reason, and --recover of a folder
+// that does not exist leaves nothing behind (it was exit code 1 "cannot create the session
+// folder", and the lock made the missing folder). (A folder that is not writable is refused the
+// same way; as root, which these tests may run as, every folder is writable.)
+TEST_F(LiveRun, ASessionFolderThatCannotBeMadeOrRecoveredIsBadInput) {
+  const fs::path dir = fresh_dir("run_bad_folder");
+  std::ofstream(dir / "a_file") << "not a folder";
+  render::WindowOptions wo;
+  wo.width = 320;
+  wo.height = 200;
+  render::StereoWindow window(wo);
+  LiveOptions o;
+  o.frame_s = 0.02;
+  o.exit_after_s = 0.1;
+  o.session_dir = dir / "a_file" / "session";
+  try {
+    run_live(window, o);
+    ADD_FAILURE() << "ran in " << o.session_dir;
+  } catch (const UsageError& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot create the session folder (Not a directory)"),
+              std::string::npos)
+        << e.what();
+  }
+  o.session_dir = dir / "missing";
+  o.recover = true;
+  try {
+    run_live(window, o);
+    ADD_FAILURE() << "recovered " << o.session_dir;
+  } catch (const UsageError& e) {
+    EXPECT_NE(std::string(e.what()).find("missing: no such folder"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(o.session_dir));
+}
+
 // A stop request (what Ctrl-C and SIGTERM make in `sculptbench run`) ends every tool's session
 // as Esc does, with the save on exit (the signals killed the process: everything since the last
 // autosave, or the whole session, was lost).
