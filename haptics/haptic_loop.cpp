@@ -147,27 +147,25 @@ std::uint32_t HapticLoop::read_tracker(Tracker* t, TrackerCheck& chk, std::int64
         return !(dt > 0.0) || d <= kMaxPlausibleSpeedMPerS * dt;
       };
       if (chk.jumped && plausible(chk.track)) {
-        // Still on the track that began with the jump: the hand only once it has held.
+        // Still on the track that began with the jump: the hand only once it has held, and then
+        // in a frame of its own (the samples before are no history of it).
         chk.track = s;
         ok = s.t_ns - chk.track_since_ns >= seconds_to_ns(kReacquireS);
+        if (ok) {
+          chk.history_count = 0;
+        }
       } else if (!plausible(chk.last_good)) {
         chk.jumped = true;  // a jump (or, after one, a jump again): a new track begins
         chk.track = s;
         chk.track_since_ns = s.t_ns;
         ok = false;
       }
-      if (ok) {
-        const double dt = static_cast<double>(s.t_ns - chk.last_good.t_ns) * 1e-9;
-        if (dt > 0.0) {
-          velocity =
-              (s.T_ref_tracker.translation() - chk.last_good.T_ref_tracker.translation()) / dt;
-        }
-      }
     }
     if (!ok) {
       ++faulty_samples_;
       return kFaultInvalidSample;
     }
+    velocity = add_and_estimate_velocity(chk, s);
     chk.last_good = s;
     chk.have_good = true;
     chk.jumped = false;
@@ -180,6 +178,45 @@ std::uint32_t HapticLoop::read_tracker(Tracker* t, TrackerCheck& chk, std::int64
     accepted = true;
   }
   return faults;
+}
+
+Eigen::Vector3d HapticLoop::add_and_estimate_velocity(TrackerCheck& chk,
+                                                      const TrackerSample& s) noexcept {
+  chk.history_m[static_cast<std::size_t>(chk.history_next)] = s.T_ref_tracker.translation();
+  chk.history_ns[static_cast<std::size_t>(chk.history_next)] = s.t_ns;
+  chk.history_next = (chk.history_next + 1) % kVelocitySamples;
+  chk.history_count = std::min(chk.history_count + 1, kVelocitySamples);
+  // The samples within the window, times relative to the newest (in seconds, so that the sums
+  // stay small), and their least-squares slope.
+  const std::int64_t oldest_ns = s.t_ns - seconds_to_ns(kVelocityWindowS);
+  int n = 0;
+  double st = 0.0;
+  Eigen::Vector3d sp = Eigen::Vector3d::Zero();
+  for (int i = 0; i < chk.history_count; ++i) {
+    const auto k =
+        static_cast<std::size_t>((chk.history_next - 1 - i + kVelocitySamples) % kVelocitySamples);
+    if (chk.history_ns[k] < oldest_ns) {
+      break;
+    }
+    ++n;
+    st += static_cast<double>(chk.history_ns[k] - s.t_ns) * 1e-9;
+    sp += chk.history_m[k] - s.T_ref_tracker.translation();
+  }
+  if (n < 2) {
+    return Eigen::Vector3d::Zero();
+  }
+  const double t_mean = st / n;
+  const Eigen::Vector3d p_mean = sp / n;
+  double stt = 0.0;
+  Eigen::Vector3d stp = Eigen::Vector3d::Zero();
+  for (int i = 0; i < n; ++i) {
+    const auto k =
+        static_cast<std::size_t>((chk.history_next - 1 - i + kVelocitySamples) % kVelocitySamples);
+    const double dt = static_cast<double>(chk.history_ns[k] - s.t_ns) * 1e-9 - t_mean;
+    stt += dt * dt;
+    stp += dt * (chk.history_m[k] - s.T_ref_tracker.translation() - p_mean);
+  }
+  return stt > 0.0 ? Eigen::Vector3d(stp / stt) : Eigen::Vector3d::Zero();
 }
 
 std::uint32_t HapticLoop::read_glove(int hand, std::int64_t now_ns, bool& fresh) noexcept {

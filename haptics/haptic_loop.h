@@ -42,6 +42,13 @@ inline constexpr double kMaxPlausibleSpeedMPerS = 10.0;
 // last good sample alone, an offset that persists looked plausible once enough time had passed:
 // a 0.3 m glitch was taken for the hand after 30 ms.)
 inline constexpr double kReacquireS = 0.25;
+// A hand's velocity is the least-squares slope of its good samples over this much time (at most
+// kVelocitySamples of them): the difference of two samples 1 ms apart turns 0.05 mm of tracker
+// noise into 0.07 m/s, which reversed the rake's cutting direction and the sander's friction
+// from tick to tick (forces chattering at the slew limit); over 20 ms it is about 0.002 m/s,
+// 10 ms behind the newest sample.
+inline constexpr double kVelocityWindowS = 0.020;
+inline constexpr int kVelocitySamples = 64;
 // Samples further than this outside the declared workspace are out of range.
 inline constexpr double kWorkspaceMarginM = 0.05;
 // Glove angles beyond +-this are out of range.
@@ -158,6 +165,11 @@ class HapticLoop {
     bool jumped = false;
     TrackerSample track{};
     std::int64_t track_since_ns = 0;
+    // The newest good samples' positions and times (a ring), for the velocity.
+    std::array<Eigen::Vector3d, kVelocitySamples> history_m{};
+    std::array<std::int64_t, kVelocitySamples> history_ns{};
+    int history_next = 0;
+    int history_count = 0;
     std::uint64_t last_sequence = 0;
     bool have_any = false;
     std::int64_t last_t_ns = 0;
@@ -165,6 +177,10 @@ class HapticLoop {
   std::uint32_t read_tracker(Tracker* t, TrackerCheck& chk, std::int64_t now_ns, bool& fresh,
                              bool& accepted, Eigen::Vector3d& velocity) noexcept;
   std::uint32_t read_glove(int hand, std::int64_t now_ns, bool& fresh) noexcept;
+  // Adds a good sample to chk's history and returns the velocity over kVelocityWindowS (zero
+  // with a single sample there).
+  static Eigen::Vector3d add_and_estimate_velocity(TrackerCheck& chk,
+                                                   const TrackerSample& s) noexcept;
   static PoseWords to_words(const Eigen::Isometry3d& T) noexcept;
   static Eigen::Isometry3d from_words(const PoseWords& w) noexcept;
 

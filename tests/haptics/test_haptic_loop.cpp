@@ -1,11 +1,12 @@
 // The haptic loop on the virtual clock with the simulated workstation: the fault-injection
 // cases of issue 4, sample checks (each named constant), interpolation across snapshots and
 // compensation.
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <vector>
+
+#include <gtest/gtest.h>
 
 #include "loop_fixture.h"
 
@@ -352,6 +353,28 @@ TEST(HapticLoop, APersistingJumpIsAcceptedOnlyAfterItHasHeld) {
     EXPECT_EQ(invalid_ticks(f, 300 * kMs, 549 * kMs), 249);
     EXPECT_EQ(invalid_ticks(f, 552 * kMs, 1000 * kMs), 0);
   }
+}
+
+// The hand's velocity is a least-squares slope over kVelocityWindowS, not the difference of two
+// samples: a hand at rest with the simulated trackers' 0.05 mm of noise reads well under a
+// centimetre per second (two samples 1 ms apart made 0.07 m/s of noise per axis, which turned
+// the rake's cutting direction and the sander's friction from tick to tick).
+TEST(HapticLoop, AHandAtRestReadsNearlyNoVelocityThroughTrackerNoise) {
+  EXPECT_DOUBLE_EQ(kVelocityWindowS, 0.020);
+  LoopFixture f({}, {});
+  std::vector<double> speeds;
+  speeds.reserve(2000);
+  f.publish([&speeds](const ForceQuery& q, ContactState&, ForceOutput&) {
+    if (q.hands[kRightHand].tracked) {
+      speeds.push_back(q.hands[kRightHand].velocity_world_m_per_s.norm());
+    }
+  });
+  f.run_seconds(1.5);
+  ASSERT_GT(speeds.size(), 1400U);
+  // After the rest pose has settled (the arm starts at it), every tick.
+  const double largest = *std::max_element(speeds.begin() + 500, speeds.end());
+  EXPECT_LT(largest, 0.01);
+  EXPECT_GT(f.sim.config().tracker_noise_m, 0.0);
 }
 
 TEST(HapticLoop, StaleSnapshotTripsTheGuards) {
