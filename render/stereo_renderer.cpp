@@ -685,7 +685,8 @@ struct StereoRenderer::Impl {
     }
     std::vector<TextQuads> texts;
     for (const auto& t : scene.texts) {
-      texts.push_back(text_quads(t));
+      texts.push_back(clip_to_image(text_quads(t), std::abs(t.disparity_px) * 0.5F,
+                                    static_cast<float>(width), static_cast<float>(height)));
       nv += texts.back().positions.size() / 2;
       ni += texts.back().positions.size() / 8 * 6;
     }

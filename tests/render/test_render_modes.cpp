@@ -2,10 +2,12 @@
 // reference built in code (a CPU ray-cast of the same sphere with the same shading formulas, or
 // the exact property a packing must have), with explicit tolerances.
 #include <cstring>
+
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "render/scene.h"
 #include "render/stereo_math.h"
+#include "render/text_overlay.h"
 #include "tests/render/render_fixture.h"
 
 namespace sb::render::testing {
@@ -149,6 +151,52 @@ TEST_F(RenderTest, MultiviewAndTwoPassGiveTheSameImages) {
   }
   // The eyes themselves differ (the scene is not at zero parallax everywhere).
   EXPECT_GT(difference(a.left, a.right, 10).fraction_differing, 0.01);
+}
+
+// An overlay line longer than the image is cut on the CPU: in the multiview pass its first glyph
+// had vanished from the second eye whenever the GPU had to clip it (lavapipe), 44 pixels of a
+// "p" in a 480 pixel wide image. Both eyes show the same text, on both paths.
+TEST_F(RenderTest, AnOverlayLineRunningPastTheEdgeIsTheSameInBothEyes) {
+  const MeshData sphere = make_sphere(kRadius, kCentre, {0.3F, 0.8F, 0.4F}, 32, 16);
+  Scene scene = sphere_scene(sphere, Shading::kPhong);
+  scene.meshes.clear();  // the text alone: the eyes' images must be equal
+  scene.texts.push_back(
+      {"pull a nose, push eye sockets and drill the eyes; and some more words past the edge",
+       {8, 8},
+       1.5F,
+       {1, 0.9F, 0.3F},
+       0.0F});
+  const StereoViews views = workbench_views(centred_head());
+  for (const StereoPath path : {StereoPath::kMultiview, StereoPath::kTwoPass}) {
+    const StereoImages img = renderer(path).render(scene, views);
+    EXPECT_EQ(difference(img.left, img.right, 0).fraction_differing, 0.0)
+        << (path == StereoPath::kMultiview ? "multiview" : "two passes");
+    EXPECT_GT(difference(img.left, Image(img.left.width, img.left.height), 10).fraction_differing,
+              0.01);  // the text is drawn
+  }
+}
+
+// Text the font cannot draw: a tab is spaces, a letter beyond ASCII a question mark (they drew
+// fragments of other glyphs, or nothing at all); quads are cut to the image.
+TEST(TextQuads, TabsAndLettersBeyondAsciiAndClipping) {
+  const auto quads = [](const char* s) { return text_quads({s, {0, 0}, 1.0F, {1, 1, 1}, 0.0F}); };
+  EXPECT_EQ(quads("a\tb").positions, quads("a   b").positions);
+  EXPECT_EQ(quads("Gr\xc3\xb6\xc3\x9f"
+                  "e")
+                .positions,
+            quads("Gr??e").positions);
+  EXPECT_EQ(quads("a\x01"
+                  "b")
+                .positions,
+            quads("ab").positions);
+  const TextQuads long_line = quads("mmmmmmmmmmmmmmmmmmmm");
+  const TextQuads cut = clip_to_image(long_line, 2.0F, 40.0F, 100.0F);
+  ASSERT_FALSE(cut.positions.empty());
+  EXPECT_LT(cut.positions.size(), long_line.positions.size());
+  for (std::size_t i = 0; i < cut.positions.size(); i += 2) {
+    EXPECT_GE(cut.positions[i], 2.0F);
+    EXPECT_LE(cut.positions[i], 38.0F);
+  }
 }
 
 TEST_F(RenderTest, OutputPackingsKeepEachEyeWhereItBelongs) {
