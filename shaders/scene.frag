@@ -43,8 +43,16 @@ void main() {
   }
   vec3 n = normalize(v_normal);
   vec3 v = normalize(v_eye - v_world);
-  if (dot(n, v) < 0.0) {
-    n = -n;  // two-sided: the back of an open surface is lit like its front
+  // Two-sided: the back of an open surface is lit like its front. The side is the facet's (its
+  // geometric normal turned toward the eye), not the interpolated normal's: near a silhouette a
+  // smooth normal leans away from the eye on a facet that faces it, and flipping it there left
+  // dark pinholes along every outline.
+  vec3 facet = cross(dFdx(v_world), dFdy(v_world));
+  if (dot(facet, v) < 0.0) {
+    facet = -facet;
+  }
+  if (dot(facet, facet) > 0.0 ? dot(n, facet) < 0.0 : dot(n, v) < 0.0) {
+    n = -n;
   }
   if (mode == 2) {
     out_color = vec4(n * 0.5 + 0.5, 1.0);
