@@ -1,9 +1,14 @@
 // `sculptbench render MESH --out PATH`: one stereo frame of a mesh file, offscreen (the default,
 // and the only path on a headless machine) or in a window with --window.
+#include <algorithm>
+#include <array>
+#include <cmath>
 #include <filesystem>
 #include <iostream>
+#include <limits>
 #include <memory>
 
+#include <Eigen/Geometry>
 #include <glm/gtc/matrix_transform.hpp>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -78,30 +83,48 @@ int run_render(const RenderOptions& o, const GlobalOptions& global) {
     vo.ipd_m = o.ipd;
   }
   vo.view_file = o.view;
-  const render::StereoViews views =
-      make_views(vo, static_cast<float>(width) / static_cast<float>(height));
 
   modeling::MeshLoadReport load;
-  const modeling::TriMesh tri = modeling::read_mesh(o.mesh, &load);
-  // A file's own normals (a polygonised field's gradient, say) are drawn as they are.
-  render::MeshData mesh = to_render_mesh(
-      tri, kClayColor, load.normals_from_file ? RenderNormals::kMesh : RenderNormals::kFromFaces);
+  modeling::TriMesh tri = modeling::read_mesh(o.mesh, &load);
   glm::mat4 model = glm::translate(glm::mat4(1.0F), offset);
-  if (o.fit && mesh.vertex_count() > 0) {
+  if (o.fit && tri.n_vertices() > 0) {
     // Centre the bounding box on the offset and scale its largest side to 0.4 m x model-scale.
-    glm::vec3 lo(mesh.positions[0], mesh.positions[1], mesh.positions[2]);
-    glm::vec3 hi = lo;
-    for (std::size_t i = 0; i < mesh.vertex_count(); ++i) {
-      const glm::vec3 p(mesh.positions[3 * i], mesh.positions[3 * i + 1], mesh.positions[3 * i + 2]);
-      lo = glm::min(lo, p);
-      hi = glm::max(hi, p);
+    // The centre is taken off in double precision before the positions become floats (a mesh
+    // a kilometre or more from its origin lost its shape in float first).
+    Eigen::AlignedBox3d box;
+    for (const auto v : tri.vertices()) {
+      const auto& p = tri.point(v);
+      box.extend(Eigen::Vector3d(p[0], p[1], p[2]));
     }
-    const float extent = std::max({hi.x - lo.x, hi.y - lo.y, hi.z - lo.z, 1e-9F});
-    model = glm::scale(model, glm::vec3(0.4F / extent * o.model_scale));
-    model = glm::translate(model, -0.5F * (lo + hi));
+    const Eigen::Vector3d c = box.center();
+    for (const auto v : tri.vertices()) {
+      tri.point(v) -= modeling::TriMesh::Point(c.x(), c.y(), c.z());
+    }
+    const double extent = std::max(box.sizes().maxCoeff(), 1e-9);
+    model = glm::scale(model, glm::vec3(static_cast<float>(0.4 / extent) * o.model_scale));
   } else {
     model = glm::scale(model, glm::vec3(o.model_scale));
   }
+  // A file's own normals (a polygonised field's gradient, say) are drawn as they are.
+  render::MeshData mesh = to_render_mesh(
+      tri, kClayColor, load.normals_from_file ? RenderNormals::kMesh : RenderNormals::kFromFaces);
+  if (mesh.vertex_count() > 0) {
+    std::array<glm::vec3, 2> world{glm::vec3(std::numeric_limits<float>::max()),
+                                   glm::vec3(std::numeric_limits<float>::lowest())};
+    for (std::size_t i = 0; i < mesh.vertex_count(); ++i) {
+      const glm::vec3 p(model * glm::vec4(mesh.positions[3 * i], mesh.positions[3 * i + 1],
+                                          mesh.positions[3 * i + 2], 1.0F));
+      world[0] = glm::min(world[0], p);
+      world[1] = glm::max(world[1], p);
+    }
+    if (glm::all(glm::lessThanEqual(world[0], world[1])) &&
+        std::isfinite(world[0].x + world[0].y + world[0].z + world[1].x + world[1].y +
+                      world[1].z)) {
+      vo.depth_of = world;
+    }
+  }
+  const render::StereoViews views =
+      make_views(vo, static_cast<float>(width) / static_cast<float>(height));
   if (shading == render::Shading::kScalar) {
     // Height in the world frame through the pseudo-colour scale.
     for (std::size_t i = 0; i < mesh.vertex_count(); ++i) {

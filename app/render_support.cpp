@@ -412,6 +412,36 @@ render::StereoViews make_views(const ViewOptions& o, float aspect) {
   }
   if (o.head) head = *o.head;
   if (o.ipd_m) ipd = *o.ipd_m;
+  if (o.depth_of) {
+    const glm::vec3 lo = (*o.depth_of)[0];
+    const glm::vec3 hi = (*o.depth_of)[1];
+    const float nearest = glm::length(glm::max(glm::max(lo - head, head - hi), glm::vec3(0.0F)));
+    float farthest = 0.0F;
+    for (int c = 0; c < 8; ++c) {
+      const glm::vec3 corner((c & 1) != 0 ? hi.x : lo.x, (c & 2) != 0 ? hi.y : lo.y,
+                             (c & 4) != 0 ? hi.z : lo.z);
+      farthest = std::max(farthest, glm::length(corner - head));
+    }
+    const bool file_near = file && file->j.contains("near_m");
+    const bool file_far = file && file->j.contains("far_m");
+    if (!file_far) {
+      far_m = std::max(far_m, 1.25F * farthest + 0.1F);
+    }
+    if (!file_near) {
+      near_m = std::max(near_m, std::min(0.5F * nearest, far_m * 1e-3F));
+    }
+    if (farthest < near_m || nearest > far_m) {
+      spdlog::warn(
+          "{}: the model lies {:.3g} to {:.3g} m from the head, outside the view's "
+          "near and far planes ({:.3g} and {:.3g} m): nothing of it is drawn",
+          o.view_file.empty() ? "render" : o.view_file, nearest, farthest, near_m, far_m);
+    } else if (farthest > far_m || nearest < near_m) {
+      spdlog::warn(
+          "{}: the model lies {:.3g} to {:.3g} m from the head; the view's near and far "
+          "planes ({:.3g} and {:.3g} m) cut it",
+          o.view_file.empty() ? "render" : o.view_file, nearest, farthest, near_m, far_m);
+    }
+  }
   try {
     if (setup == "workbench") {
       render::WorkbenchSetup s;

@@ -16,6 +16,7 @@
 // Threading: main thread.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -86,6 +87,11 @@ struct ViewOptions {
   std::optional<glm::vec3> head;     // --head
   std::optional<float> ipd_m;        // --ipd
   std::string view_file;             // --view
+  // The world box of what is drawn: the near and far planes a view file does not set are
+  // fitted to it (far at least 10 m, past its farthest corner; near at least 0.01 m, up to half
+  // its distance), so that a model far from the head is drawn, not cut by a 10 m far plane. A
+  // view file's own planes are kept, with a warning when the box lies outside them.
+  std::optional<std::array<glm::vec3, 2>> depth_of;
 };
 
 // The rake glyph (render/glyphs.h) where a blade frame (modeling/scraping/rake.h: edge along x,

@@ -225,6 +225,14 @@ TriMesh read_mesh(const fs::path& path, MeshLoadReport* report) {
                         std::to_string(scan.vertices) + " and " + std::to_string(scan.triangles) +
                         "; the file is truncated or corrupt");
   }
+  if (format == MeshFormat::kObj && scan.obj_points.size() == 3 * mesh.n_vertices()) {
+    // The coordinates as the scan read them, in double (OpenMesh adds OBJ vertices in order).
+    for (const auto v : mesh.vertices()) {
+      const auto i = static_cast<std::size_t>(v.idx());
+      mesh.set_point(v, TriMesh::Point(scan.obj_points[3 * i], scan.obj_points[3 * i + 1],
+                                       scan.obj_points[3 * i + 2]));
+    }
+  }
   for (const auto v : mesh.vertices()) {
     const auto& p = mesh.point(v);
     if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2])) {

@@ -278,9 +278,9 @@ ScanResult scan_obj(std::string_view data, const std::string& file) {
       ++normals;
     } else if (*key == "v") {
       const std::string field = where(lines.number()) + " (vertex " + std::to_string(r.vertices + 1) + ")";
-      finite_coordinate(tok.next(), file, field);
-      finite_coordinate(tok.next(), file, field);
-      finite_coordinate(tok.next(), file, field);
+      for (int k = 0; k < 3; ++k) {
+        r.obj_points.push_back(finite_coordinate(tok.next(), file, field));
+      }
       ++r.vertices;
       has_normal.push_back(false);
     } else if (*key == "f") {

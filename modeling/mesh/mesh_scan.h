@@ -30,6 +30,9 @@ struct ScanResult {
   bool every_vertex_normal = false;
   // OFF only (see OffContent).
   std::optional<OffContent> off;
+  // OBJ only: x y z of every vertex in file order, in double precision (OpenMesh's OBJ reader
+  // parses floats: a mesh a kilometre from its origin lost millimetres, and its shape).
+  std::vector<double> obj_points;
 };
 
 // Each throws MeshFileError naming `file`, the field and what was expected.

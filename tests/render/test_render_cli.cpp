@@ -1,9 +1,13 @@
 // `sculptbench render` and the demo's stereo frame, through the real executable.
-#include <gtest/gtest.h>
-
-
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
 
 #include "render/image.h"
 #include "tests/app/cli_runner.h"
@@ -91,6 +95,80 @@ TEST(RenderCli, ModelOffsetMovesTheModelAcrossTheImage) {
   const Png png = load(out);
   EXPECT_GT(png.lit(0, 64), 50);
   EXPECT_EQ(png.lit(64, 128), 0);
+}
+
+// A model far from the head is drawn: the near and far planes a view file does not set follow
+// the model (a 10 m far plane left the teddy's frame empty with exit code 0 from 20 m away); a
+// view file's own far plane is kept and a warning says the model lies beyond it.
+TEST(RenderCli, AModelFarFromTheHeadIsDrawn) {
+  const std::string dir = fresh_dir("render_cli_far");
+  const fs::path mesh = demo_torus(dir);
+  for (const char* head : {"0,0,20", "0,0,100"}) {
+    const fs::path out = fs::path(dir) / "far.png";
+    const auto r = run_sculptbench({"render", mesh.string(), "--fit", "--head", head, "--size",
+                                    "128x80", "--output", "mono", "--out", out.string()});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_GT(load(out).lit(0, 128), 200) << head;
+  }
+  const fs::path view = fs::path(dir) / "view.json";
+  std::ofstream(view) << R"({"format": "sculptbench-view", "version": 1, "far_m": 10})";
+  const fs::path out = fs::path(dir) / "cut.png";
+  const auto r = run_sculptbench({"render", mesh.string(), "--fit", "--head", "0,0,20", "--view",
+                                  view.string(), "--size", "128x80", "--output", "mono", "--out",
+                                  out.string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("outside the view's near and far planes"), std::string::npos) << r.err;
+  EXPECT_EQ(load(out).lit(0, 128), 0);
+}
+
+// --fit centres the model in double precision before its positions become floats, and OBJ
+// coordinates are read in double: the torus a million metres from its origin renders as the one
+// at the origin (it came out as a stepped cylinder).
+TEST(RenderCli, FitDrawsAModelFarFromItsOriginAsAtTheOrigin) {
+  const std::string dir = fresh_dir("render_cli_far_origin");
+  const fs::path mesh = demo_torus(dir);
+  std::ifstream in(mesh);
+  std::ofstream shifted(fs::path(dir) / "shifted.obj");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("v ", 0) == 0) {
+      std::istringstream v(line.substr(2));
+      double x = 0.0;
+      double y = 0.0;
+      double z = 0.0;
+      v >> x >> y >> z;
+      char text[128];
+      std::snprintf(text, sizeof text, "v %.10f %.10f %.10f", x + 1e6, y - 2e6, z + 5e5);
+      shifted << text << "\n";
+    } else if (line.rfind("vn ", 0) != 0) {
+      shifted << line << "\n";
+    }
+  }
+  shifted.close();
+  std::ofstream plain(fs::path(dir) / "plain.obj");
+  std::ifstream again(mesh);
+  while (std::getline(again, line)) {
+    if (line.rfind("vn ", 0) != 0) {
+      plain << line << "\n";
+    }
+  }
+  plain.close();
+  std::vector<Png> images;
+  for (const char* name : {"plain", "shifted"}) {
+    const fs::path out = fs::path(dir) / (std::string(name) + ".png");
+    const auto r =
+        run_sculptbench({"render", (fs::path(dir) / (std::string(name) + ".obj")).string(), "--fit",
+                         "--size", "160x120", "--output", "mono", "--out", out.string()});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    images.push_back(load(out));
+  }
+  ASSERT_EQ(images[0].rgba.size(), images[1].rgba.size());
+  std::size_t differing = 0;
+  for (std::size_t i = 0; i < images[0].rgba.size(); i += 4) {
+    differing += std::abs(images[0].rgba[i] - images[1].rgba[i]) > 8 ? 1 : 0;
+  }
+  EXPECT_LT(differing, images[0].rgba.size() / 4 / 200);  // under 0.5% of the pixels
+  EXPECT_GT(images[1].lit(0, 160), 500);
 }
 
 TEST(RenderCli, ViewFileDescribesAHorizontalTable) {
