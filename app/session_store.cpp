@@ -147,9 +147,27 @@ std::uint64_t save_session(const SessionDocument& doc, const fs::path& dir) {
     throw std::runtime_error(dir.string() + ": cannot create the session folder");
   }
   const SavedState before = saved_state(dir);
-  const std::uint64_t gen = before.generation + 1;
+  // The next generation whose files collide with none the current session.json names: one
+  // edited by hand (a generation behind its files, or at the counter's end) would otherwise have
+  // the new save replace the very files it still names before it is replaced itself.
+  std::uint64_t gen = before.generation + 1;
+  const auto taken = [&](std::uint64_t k) {
+    if (k == 0) {
+      return true;
+    }
+    const std::string n = "." + std::to_string(k) + ".";
+    for (const std::string& f : before.files) {
+      if (f.find(n) != std::string::npos) {
+        return true;
+      }
+    }
+    return false;
+  };
+  while (taken(gen)) {
+    ++gen;
+  }
   const std::string g = std::to_string(gen);
-  json j;
+  json j = doc.extra;  // what the document holds that this version does not know, as it was
   j["format"] = kSessionFormat;
   j["version"] = kSessionVersion;
   j["generation"] = gen;
@@ -204,9 +222,25 @@ SessionDocument load_session(const fs::path& dir) {
     bad(file, "version", json_excerpt(j.value("version", json())), std::to_string(kSessionVersion));
   }
   SessionDocument doc;
+  if (j.contains("generation") &&
+      (!j["generation"].is_number_unsigned() || j["generation"].get<std::uint64_t>() == 0)) {
+    bad(file, "generation", json_excerpt(j.value("generation", json())),
+        "the count of saves, a whole number from 1");
+  }
   if (!j.contains("time_s") || !j["time_s"].is_number() ||
-      !std::isfinite(j["time_s"].get<double>())) {
-    bad(file, "time_s", json_excerpt(j.value("time_s", json())), "a finite number of seconds");
+      !std::isfinite(j["time_s"].get<double>()) || j["time_s"].get<double>() < 0.0) {
+    bad(file, "time_s", json_excerpt(j.value("time_s", json())),
+        "a finite number of seconds, at least 0");
+  }
+  // Fields this version does not know are kept and written back by the next save (a later
+  // version's, or the user's own).
+  static const std::set<std::string> kKnown = {"format",  "version",     "generation",
+                                               "time_s",  "calibration", "tools",
+                                               "history", "meshes",      "metaballs"};
+  for (const auto& [key, value] : j.items()) {
+    if (kKnown.count(key) == 0) {
+      doc.extra[key] = value;
+    }
   }
   doc.time_s = j["time_s"].get<double>();
   if (j.contains("calibration") && !j["calibration"].is_null()) {

@@ -52,6 +52,9 @@ struct SessionDocument {
   std::string calibration_file;                     // the calibration in use; empty for none
   double time_s = 0.0;                              // session clock when saved
   std::vector<std::string> history;                 // labels of the undo stack, for the record
+  // Top-level fields of a loaded session.json this version does not know, written back as
+  // they were.
+  nlohmann::json extra = nlohmann::json::object();
 };
 
 // Writes the session into dir (created if missing) as described above; returns the generation

@@ -1,13 +1,16 @@
 // Saving, loading, autosave and recovery of the session document: exact round trip, a crash in
 // the middle of a save leaves the previous session loadable, bad files are named.
-#include "app/session_store.h"
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <sstream>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <unistd.h>
 
-#include <fstream>
-
 #include "app/history.h"
+#include "app/session_store.h"
 #include "modeling/mesh/primitives.h"
 
 namespace sb::app {
@@ -128,9 +131,53 @@ TEST(SessionStore, BadSessionsAreRefusedNamingFileFieldAndValue) {
   expect_error(R"({"format": "sculptbench-session", "version": 1, "time_s": "soon",
                    "meshes": []})",
                "time_s");
+  expect_error(R"({"format": "sculptbench-session", "version": 1, "time_s": -25,
+                   "meshes": []})",
+               "time_s = -25");
+  expect_error(R"({"format": "sculptbench-session", "version": 1, "generation": "banana",
+                   "time_s": 0, "meshes": []})",
+               "generation = \"banana\"");
   SessionDocument d;
   d.meshes.emplace("../x", modeling::make_icosphere(1.0, 0));
   EXPECT_THROW(save_session(d, dir), std::invalid_argument);
+  fs::remove_all(dir);
+}
+
+// A session.json edited by hand: a generation behind the files it names does not have the next
+// save replace those files before session.json itself (it wrote surface.4.om over the one named),
+// one at the counter's end does not wrap to generation 0, and fields this version does not know
+// are written back as they were (they were dropped).
+TEST(SessionStore, AHandEditedGenerationNeverOverwritesTheFilesNamedAndUnknownFieldsStay) {
+  const fs::path dir = fresh_dir("generation");
+  SessionDocument d = sample();
+  save_session(d, dir);
+  save_session(d, dir);
+  save_session(d, dir);  // generation 3: clay.3.om, ...
+  const auto read_json = [&] {
+    std::ifstream in(dir / "session.json");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return nlohmann::json::parse(ss.str());
+  };
+  const auto edit = [&](const std::function<void(nlohmann::json&)>& change) {
+    nlohmann::json j = read_json();
+    change(j);
+    std::ofstream(dir / "session.json") << j.dump(2);
+  };
+  edit([](nlohmann::json& j) {
+    j["generation"] = 2;  // behind its files: the next would be 3, the files it names
+    j["notes"] = {{"by", "hand"}};
+  });
+  const SessionDocument loaded = load_session(dir);
+  const std::uint64_t g = save_session(loaded, dir);
+  EXPECT_EQ(g, 4U);
+  const nlohmann::json after = read_json();
+  EXPECT_EQ(after["notes"]["by"], "hand");
+  EXPECT_FALSE(fs::exists(dir / "clay.3.om"));  // the previous generation's, removed after
+  expect_same_mesh(load_session(dir).meshes.at("clay"), d.meshes.at("clay"));
+  edit([](nlohmann::json& j) { j["generation"] = std::numeric_limits<std::uint64_t>::max(); });
+  EXPECT_EQ(save_session(load_session(dir), dir), 1U);  // wraps past 0, to a name not in use
+  expect_same_mesh(load_session(dir).meshes.at("clay"), d.meshes.at("clay"));
   fs::remove_all(dir);
 }
 
