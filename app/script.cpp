@@ -1025,6 +1025,18 @@ Script parse_script(const json& j, const std::string& file) {
         c.fail(p + ".kind", kind,
                "one of dropout, nan, frozen, timestamp_jump, stall, out_of_range, disconnect");
       }
+      {
+        using haptics::sim::SimDevice;
+        const bool actuator =
+            f.device == SimDevice::kLeftWristForce || f.device == SimDevice::kRightWristForce ||
+            f.device == SimDevice::kLeftFingerForce || f.device == SimDevice::kRightFingerForce;
+        if (actuator && f.kind != haptics::sim::FaultKind::kDisconnect) {
+          // An actuator only takes forces: it has no samples to drop, freeze or corrupt (such a
+          // fault was accepted and did nothing).
+          c.fail(p + ".kind", kind,
+                 "disconnect, the one fault of an actuator (" + dev.get<std::string>() + ")");
+        }
+      }
       const double d = c.number(c.need(arr[i], p, "duration_s"), p + ".duration_s", 0.0, 600.0,
                                 "a duration in seconds within [0, 600]");
       f.duration_ns = static_cast<std::int64_t>(std::llround(d * 1e9));

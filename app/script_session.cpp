@@ -561,7 +561,7 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   OutputFile forces(dir / "forces.csv");
   forces +=
       "t_ns,hand,guard,faults,cmd_x_n,cmd_y_n,cmd_z_n,sent_x_n,sent_y_n,sent_z_n,"
-      "thumb_n,index_n,middle_n,ring_n,little_n\n";
+      "thumb_n,index_n,middle_n,ring_n,little_n,finger_faults\n";
   for (const ForceRow& r : observer.rows) {
     forces += std::to_string(r.t_ns) + "," + hand_name(r.hand) + "," + guard_state_name(r.state) +
               "," + std::to_string(r.faults);
@@ -574,7 +574,7 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
     for (double f : r.fingers_n) {
       forces += "," + g17(f);
     }
-    forces += "\n";
+    forces += "," + std::to_string(r.finger_faults) + "\n";
   }
   forces.commit();
   // The hands in the world frame with the force each was sent (magnitudes: the vectors, in each
@@ -623,6 +623,13 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
     hj["max_force_n"] = observer.max_force_n[h];
     hj["guard"] = guard_state_name(guard_at_end[h]);
     hj["trip_faults"] = guard_faults_text(loop.wrist_guard(h).trip_faults());
+    // The fingers' guards trip apart from the wrist's (a glove's fault stops the finger pulls
+    // only): what tripped any of them.
+    std::uint32_t finger_trips = 0;
+    for (int f = 0; f < kFingers; ++f) {
+      finger_trips |= loop.finger_guard(h, f).trip_faults();
+    }
+    hj["finger_trip_faults"] = guard_faults_text(finger_trips);
     summary["hands"][hand_name(h)] = hj;
   }
   summary["postures"] = posture_json;

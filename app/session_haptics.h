@@ -160,6 +160,7 @@ struct ForceRow {
   FingerForces fingers_n;
   bool tracked;                // the wrist sample the loop used this tick was valid
   Eigen::Vector3d position_m;  // the wrist in the world frame, as the loop saw it
+  std::uint32_t finger_faults;  // the finger path's fault bits (glove, finger actuators)
 };
 
 struct PostureRow {
@@ -191,7 +192,7 @@ class SessionObserver final : public TickObserver {
         const bool tracked = r.query != nullptr && r.query->hands[h].tracked;
         rows.push_back({r.t_ns, static_cast<std::uint8_t>(h), hr.wrist_state, hr.faults,
                         hr.commanded_ref_n, hr.sent_ref_n, hr.fingers_sent_n, tracked,
-                        tracked ? hand_position_m[h] : Eigen::Vector3d::Zero()});
+                        tracked ? hand_position_m[h] : Eigen::Vector3d::Zero(), hr.glove_faults});
       }
       max_force_n[h] = std::max(max_force_n[h], hr.sent_ref_n.norm());
       if (hr.new_glove_sample && r.query != nullptr && r.query->hands[h].glove_valid) {

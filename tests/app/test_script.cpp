@@ -107,12 +107,21 @@ TEST(ScriptCommand, FaultsScriptTripsAndReArms) {
   EXPECT_GT(s["faulty_samples"].get<int>(), 0);
   const std::string trips = s["hands"]["right"]["trip_faults"].get<std::string>();
   EXPECT_NE(trips.find("loop_overrun"), std::string::npos) << trips;
+  // The finger guards trip apart from the wrist's; the summary says what tripped them and
+  // forces.csv has the finger path's fault bits (the glove's NaN): neither said anything.
+  EXPECT_NE(s["hands"]["right"]["finger_trip_faults"].get<std::string>().find("loop_overrun"),
+            std::string::npos)
+      << s["hands"]["right"].dump();
   // The disconnect at 2.0 s shows in the per-tick fault bits (16 = disconnected) of the right
   // hand, and the loop kept running through it.
   std::ifstream forces(fs::path(out) / "forces.csv");
   std::string line;
   int disconnected_ticks = 0;
+  int finger_fault_ticks = 0;
   while (std::getline(forces, line)) {
+    if (!line.empty() && line.back() != 's' && line.substr(line.rfind(',') + 1) != "0") {
+      ++finger_fault_ticks;  // the last column, finger_faults
+    }
     std::stringstream row(line);
     std::string t, hand, guard, faults;
     std::getline(row, t, ',');
@@ -124,6 +133,7 @@ TEST(ScriptCommand, FaultsScriptTripsAndReArms) {
     }
   }
   EXPECT_GE(disconnected_ticks, 190);
+  EXPECT_GT(finger_fault_ticks, 0);
   EXPECT_EQ(s["ticks"].get<int>(), 3000);  // every tick ran; the stall only delayed them
 }
 
@@ -233,6 +243,8 @@ TEST(ScriptCommand, BadScriptsExitTwoNamingFileFieldValueAndExpectation) {
        ".events[0].name: \"haptics.spere\": expected one of haptics.sphere"},
       {R"({"format":"sculptbench-script","version":1,"duration_s":1,"events":[{"t_s":0,"name":"haptics.clear","params":{"all":true}}]})",
        ".events[0].params"},
+      {R"({"format":"sculptbench-script","version":1,"duration_s":1,"faults":[{"t_s":0.1,"device":"right.finger_force","kind":"dropout","duration_s":0.1}]})",
+       ".faults[0].kind: \"dropout\": expected disconnect, the one fault of an actuator"},
       {R"({not json)", "not valid JSON"},
       // Syntax errors say where, as a compiler does (line:column), without nlohmann's tags;
       // a number past a double's range is found in the text; an empty file says so; bytes
