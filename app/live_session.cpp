@@ -939,11 +939,11 @@ void clear_live_stop() noexcept {
 LiveResult run_live(render::StereoWindow& window, const LiveOptions& options,
                     const LiveFrameHook& hook) {
   if (!(options.autosave_s > 0.0) || !std::isfinite(options.autosave_s)) {
-    throw UsageError("--autosave-s " + std::to_string(options.autosave_s) +
+    throw UsageError("--autosave-s " + modeling::shown(options.autosave_s) +
                      ": expected a number of seconds > 0");
   }
   if (!(options.exit_after_s >= 0.0) || !std::isfinite(options.exit_after_s)) {
-    throw UsageError("--exit-after " + std::to_string(options.exit_after_s) +
+    throw UsageError("--exit-after " + modeling::shown(options.exit_after_s) +
                      ": expected a number of seconds >= 0 (0: until Esc)");
   }
   if (!(options.loop_rate_hz > 0.0) || options.frame_s < 0.0 || !(options.max_frame_s > 0.0)) {

@@ -918,6 +918,7 @@ Script parse_script(const json& j, const std::string& file) {
         c.fail(p + ".name", name, "a dotted event name such as \"haptics.sphere\"");
       }
       e.name = name.get<std::string>();
+      e.index = i;
       e.params = arr[i].value("params", json::object());
       if (!e.params.is_object()) {
         c.fail(p + ".params", e.params, "an object");

@@ -53,6 +53,7 @@ struct ScriptEvent {
   double t_s = 0.0;
   std::string name;       // "haptics.sphere", "metaballs.add", ...
   nlohmann::json params;  // interpreted by the capability that owns the name
+  std::size_t index = 0;  // in the script's events array (messages name .events[index])
   std::optional<FlowToolChoice> flow_tool;  // a `flow.tool` event's validated choice
   std::optional<FlowEdit> flow_edit;  // a `flow.cut` / `.stitch` / `.paste` event's edit
 };

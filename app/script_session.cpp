@@ -27,6 +27,7 @@
 #include "haptics/recording/recording.h"
 #include "haptics/render/proxy.h"
 #include "modeling/metaballs/polygonise.h"
+#include "modeling/shown.h"
 #include "render/glyphs.h"
 
 namespace sb::app {
@@ -52,6 +53,11 @@ std::string csv_field(const std::string& text) {
   return out + "\"";
 }
 
+// "<file>: .events[i].params.<key>", as the script's other fields are named in messages.
+std::string param_path(const ScriptEvent& e, const char* key, const std::string& file) {
+  return file + ": .events[" + std::to_string(e.index) + "].params." + key;
+}
+
 Eigen::Vector3d vec3_param(const ScriptEvent& e, const char* key, const Eigen::Vector3d& dflt,
                            const std::string& file) {
   if (!e.params.contains(key)) {
@@ -59,7 +65,7 @@ Eigen::Vector3d vec3_param(const ScriptEvent& e, const char* key, const Eigen::V
   }
   const auto& v = e.params[key];
   if (!v.is_array() || v.size() != 3 || !v[0].is_number() || !v[1].is_number() || !v[2].is_number()) {
-    throw ScriptError(file + ": event " + e.name + " params." + key + ": " + json_excerpt(v) +
+    throw ScriptError(param_path(e, key, file) + ": " + json_excerpt(v) +
                       ": expected an array of 3 numbers (metres)");
   }
   return {v[0].get<double>(), v[1].get<double>(), v[2].get<double>()};
@@ -72,9 +78,9 @@ double num_param(const ScriptEvent& e, const char* key, double dflt, double lo, 
   }
   const auto& v = e.params[key];
   if (!v.is_number() || v.get<double>() < lo || v.get<double>() > hi) {
-    throw ScriptError(file + ": event " + e.name + " params." + key + ": " + json_excerpt(v) +
-                      ": expected a number within [" + std::to_string(lo) + ", " +
-                      std::to_string(hi) + "]");
+    throw ScriptError(param_path(e, key, file) + ": " + json_excerpt(v) +
+                      ": expected a number within [" + modeling::shown(lo) + ", " +
+                      modeling::shown(hi) + "] (" + e.name + ")");
   }
   return v.get<double>();
 }
@@ -90,7 +96,7 @@ int hand_param(const ScriptEvent& e, const std::string& file) {
   if (h == "both") {
     return -1;
   }
-  throw ScriptError(file + ": event " + e.name + " params.hand: " + json_excerpt(h) +
+  throw ScriptError(param_path(e, "hand", file) + ": " + json_excerpt(h) +
                     ": expected \"left\", \"right\" or \"both\"");
 }
 
@@ -468,8 +474,9 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
             try {
               flow_tool->set_tool(*e.flow_tool);  // what the previous tool did is recorded first
             } catch (const std::invalid_argument& err) {
-              throw ScriptError(script.file + ": event flow.tool at " + std::to_string(e.t_s) +
-                                " s: params: " + err.what());
+              throw ScriptError(script.file + ": .events[" + std::to_string(e.index) +
+                                "].params (flow.tool at " + modeling::shown(e.t_s) +
+                                " s): " + err.what());
             }
             spec.flow = flow_tool->snapshot();
             mine = true;
@@ -480,8 +487,8 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
               r["t_s"] = e.t_s;
               flow_edits.push_back(std::move(r));
             } catch (const std::invalid_argument& err) {
-              throw ScriptError(script.file + ": event " + e.name + " at " + std::to_string(e.t_s) +
-                                " s: " + err.what());
+              throw ScriptError(script.file + ": .events[" + std::to_string(e.index) + "] (" +
+                                e.name + " at " + modeling::shown(e.t_s) + " s): " + err.what());
             }
             spec.flow = flow_tool->snapshot();
             mine = true;

@@ -15,6 +15,7 @@
 #include "app/atomic_file.h"
 #include "app/json_input.h"
 #include "modeling/mesh/mesh_io.h"
+#include "modeling/shown.h"
 
 namespace sb::app {
 namespace fs = std::filesystem;
@@ -298,7 +299,7 @@ SessionDocument load_session(const fs::path& dir) {
 
 Autosaver::Autosaver(fs::path dir, double interval_s) : dir_(std::move(dir)), interval_s_(interval_s) {
   if (!(interval_s > 0.0) || !std::isfinite(interval_s)) {
-    throw std::invalid_argument("autosave interval = " + std::to_string(interval_s) +
+    throw std::invalid_argument("autosave interval = " + modeling::shown(interval_s) +
                                 " s, expected a finite number > 0");
   }
 }

@@ -230,9 +230,9 @@ TEST(ScriptCommand, BadScriptsExitTwoNamingFileFieldValueAndExpectation) {
       {R"({"format":"sculptbench-script","version":1,"duration_s":1,"extra":1})",
        ".extra: 1: expected one of the known fields"},
       {R"({"format":"sculptbench-script","version":1,"duration_s":1,"events":[{"t_s":0,"name":"haptics.sphere","params":{"radius_m":-1}}]})",
-       "params.radius_m: -1"},
+       ".events[0].params.radius_m: -1: expected a number within [0.005, 1] (haptics.sphere)"},
       {R"({"format":"sculptbench-script","version":1,"duration_s":1,"events":[{"t_s":0,"name":"haptics.arm","params":{"hand":3}}]})",
-       "params.hand: 3: expected \"left\", \"right\" or \"both\""},
+       ".events[0].params.hand: 3: expected \"left\", \"right\" or \"both\""},
       {R"({"format":"sculptbench-script","version":1,"duration_s":1,"events":[{"t_s":0,"name":"haptics.attractor","params":{"hand":null}}]})",
        "params.hand: null"},
       // A misspelt parameter (it was the default, silently) and a misspelt event (it passed as
