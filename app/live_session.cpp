@@ -667,11 +667,14 @@ LiveResult run_live_rake(render::StereoWindow& window, const LiveOptions& option
     std::snprintf(line, sizeof line, "rake: height %.0f mm  tilt %.0f mm  strokes %zu  undo %zu  redo %zu",
                   height_y * 1e3, tilt * 1e3, history.undo_depth() + history.redo_depth(),
                   history.undo_depth(), history.redo_depth());
-    char forces[96];
-    std::snprintf(forces, sizeof forces, "hands feel  left %.1f N  right %.1f N",
+    char forces[128];
+    std::snprintf(forces, sizeof forces,
+                  "hands feel  left %.1f N  right %.1f N  (at most %.1f, %.1f)",
+                  observer.last_force_n[kLeftHand], observer.last_force_n[kRightHand],
                   observer.max_force_n[kLeftHand], observer.max_force_n[kRightHand]);
     const std::vector<std::string> lines = {
-        line, forces, "mouse: move and pull (down = toward you)  wheel: height  Q/E: tilt  Z/Y: undo/redo"};
+        line, forces, "mouse: move and pull (down = toward you)  wheel: height",
+        "Q/E: tilt  Z/Y: undo/redo  S: write the clay  Esc: quit"};
     render::Scene scene = view.scene(nullptr, hands, lines);
     scene.meshes.push_back({&clay, glm::mat4(1.0F), {}});
     Eigen::Isometry3d T_blade = Eigen::Isometry3d::Identity();

@@ -194,7 +194,8 @@ class SessionObserver final : public TickObserver {
                         hr.commanded_ref_n, hr.sent_ref_n, hr.fingers_sent_n, tracked,
                         tracked ? hand_position_m[h] : Eigen::Vector3d::Zero(), hr.glove_faults});
       }
-      max_force_n[h] = std::max(max_force_n[h], hr.sent_ref_n.norm());
+      last_force_n[h] = hr.sent_ref_n.norm();
+      max_force_n[h] = std::max(max_force_n[h], last_force_n[h]);
       if (hr.new_glove_sample && r.query != nullptr && r.query->hands[h].glove_valid) {
         const Posture before = recognizers[h].current().posture;
         const PostureResult p = recognizers[h].update(r.query->hands[h].angles_rad);
@@ -210,6 +211,7 @@ class SessionObserver final : public TickObserver {
   std::vector<PostureRow> postures;
   std::array<PostureRecognizer, kHands> recognizers{PostureRecognizer(), PostureRecognizer()};
   std::array<double, kHands> max_force_n{};
+  std::array<double, kHands> last_force_n{};  // sent at the last tick
   // What the loop saw of each hand this tick (for the sketching tool).
   std::array<bool, kHands> hand_tracked{};
   std::array<Eigen::Vector3d, kHands> hand_position_m{Eigen::Vector3d::Zero(),
