@@ -1,5 +1,6 @@
 #include "app/cli_checks.h"
 
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -91,6 +92,18 @@ void require_output_path(const std::string& option, const std::string& path) {
   const fs::path parent = p.parent_path();
   if (!parent.empty() && !fs::is_directory(parent, ec)) {
     throw UsageError(option + " " + path + ": folder " + parent.string() + " does not exist");
+  }
+}
+
+void require_png_name(const std::string& option, const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) {
+    c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  }
+  if (ext != ".png") {
+    throw UsageError(option + " " + path +
+                     ": the image is written as PNG; expected a name ending "
+                     "in .png");
   }
 }
 

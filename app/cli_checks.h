@@ -30,4 +30,8 @@ CLI::Validator no_non_finite_numbers();
 // fails on the next.
 void require_output_path(const std::string& option, const std::string& path);
 
+// Throws UsageError unless path ends in ".png" (any case): an image named .jpg or .bmp would
+// still be a PNG, under a name that says otherwise.
+void require_png_name(const std::string& option, const std::string& path);
+
 }  // namespace sb::app

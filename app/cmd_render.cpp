@@ -72,6 +72,9 @@ int run_render(const RenderOptions& o, const GlobalOptions& global) {
   }
   if (!o.out.empty()) {
     require_output_path("--out", o.out);
+    if (*mode != render::OutputMode::kSeparate || fs::path(o.out).has_extension()) {
+      require_png_name("--out", o.out);  // (separate adds _left.png, _right.png to a bare name)
+    }
   }
   ViewOptions vo;
   vo.setup = o.setup;

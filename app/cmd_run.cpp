@@ -123,6 +123,7 @@ void add_run_command(CLI::App& app, CommandContext ctx) {
     }
     if (!o->screenshot.empty()) {
       require_output_path("--screenshot", o->screenshot);
+      require_png_name("--screenshot", o->screenshot);
     }
     o->live.session_dir = o->session_dir;
     render::WindowOptions wo;

@@ -228,6 +228,9 @@ TEST(RenderCli, BadArgumentsExitWithCodeTwoAndOneLineReason) {
   };
   const std::vector<Case> cases = {
       {{"render", mesh.string(), "--out", out.string(), "--head", "1,2"}, "--head"},
+      // A PNG under another format's name.
+      {{"render", mesh.string(), "--out", (fs::path(dir) / "x.jpg").string()},
+       "x.jpg: the image is written as PNG; expected a name ending in .png"},
       {{"render", mesh.string(), "--out", out.string(), "--size", "64by64"}, "--size"},
       {{"render", mesh.string(), "--out", out.string(), "--output", "interlaced"}, "--output"},
       {{"render", mesh.string(), "--out", out.string(), "--shading", "toon"}, "--shading"},
