@@ -209,7 +209,8 @@ int run_demo(const DemoOptions& o, const GlobalOptions& global) {
                       "--pass", "0.045,-0.002,-0.12;0.045,-0.002,0.12"},
            reports / "scrape.json");
   run_step("render scraped", {"render", (out / "clay_scraped.ply").string(), "--fit", "--output",
-                              "sbs", "--size", "640x400", "--head", "0,0.45,0.45", "--out",
+                              "sbs", "--size", "640x400", "--head", "0,0.45,0.55",
+                              "--model-scale", "0.85", "--out",  // the whole buck in view
                               (out / "scraped_sbs.png").string()},
            reports / "render_scraped.json");
   run_step("nurbs scraped", {"nurbs", (out / "clay_scraped.ply").string(), "--out",
