@@ -125,21 +125,7 @@ std::string json_excerpt(const nlohmann::json& value, std::size_t max_chars) {
   if (s.size() > max_chars) {
     s = s.substr(0, max_chars > 3 ? max_chars - 3 : 0) + "...";
   }
-  // The bytes it quotes from the file ("last read: ...") as \xNN where they are not printable
-  // ASCII, so that a damaged file does not garble the terminal.
-  std::string out;
-  for (const char c : s) {
-    const auto u = static_cast<unsigned char>(c);
-    if (u >= 0x20 && u < 0x7f) {
-      out += c;
-    } else {
-      static constexpr char kHex[] = "0123456789abcdef";
-      out += "\\x";
-      out += kHex[u >> 4];
-      out += kHex[u & 15u];
-    }
-  }
-  return out;
+  return s;
 }
 
 }  // namespace sb::app
