@@ -148,6 +148,21 @@ int run_render(const RenderOptions& o, const GlobalOptions& global) {
   }
   scene.meshes.push_back(inst);
   scene.clear_color = {0.07F, 0.08F, 0.10F, 1.0F};
+  if (vo.depth_of) {
+    // The light stays in the world, but on the viewer's side of the model: from behind it (a
+    // monitor camera anywhere around it) the model was an unlit silhouette. Mirrored across the
+    // plane the line of sight is normal to, it lights what the eye sees as it lights the front.
+    const glm::vec3 centre = 0.5F * ((*vo.depth_of)[0] + (*vo.depth_of)[1]);
+    const glm::vec3 sight = views.mono.position - centre;
+    const float length = glm::length(sight);
+    if (length > 0.0F) {
+      const glm::vec3 a = sight / length;
+      const float along = glm::dot(scene.light_direction, a);
+      if (along < 0.0F) {
+        scene.light_direction -= 2.0F * along * a;
+      }
+    }
+  }
   if (!o.overlay.empty()) {
     scene.texts.push_back({o.overlay, {12.0F, 12.0F}, 2.0F, {1.0F, 0.9F, 0.3F}, 0.0F});
   }

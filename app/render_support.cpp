@@ -451,7 +451,9 @@ render::StereoViews make_views(const ViewOptions& o, float aspect) {
         file->maybe(*sc, "lower_right", "screen.lower_right", s.screen.lower_right);
         file->maybe(*sc, "upper_left", "screen.upper_left", s.screen.upper_left);
         const float screen_aspect = s.screen.width_m() / s.screen.height_m();
-        if (aspect > 0.0F && std::abs(screen_aspect / aspect - 1.0F) > 0.02F) {
+        // (A degenerate screen is refused below, without a warning about its aspect first.)
+        if (aspect > 0.0F && s.screen.width_m() > 0.0F && s.screen.height_m() > 0.0F &&
+            std::isfinite(screen_aspect) && std::abs(screen_aspect / aspect - 1.0F) > 0.02F) {
           spdlog::warn("{}: the screen's aspect is {:.3f} but the image's is {:.3f}: the picture is "
                        "stretched as that screen shows it (size the image like the screen)",
                        o.view_file, screen_aspect, aspect);

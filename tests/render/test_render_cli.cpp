@@ -121,6 +121,24 @@ TEST(RenderCli, AModelFarFromTheHeadIsDrawn) {
   EXPECT_EQ(load(out).lit(0, 128), 0);
 }
 
+// A camera behind the model sees it lit: the light is mirrored to the viewer's side (a monitor
+// camera behind the torus saw an unlit silhouette); from the front nothing changes.
+TEST(RenderCli, AModelSeenFromBehindIsLit) {
+  const std::string dir = fresh_dir("render_cli_behind");
+  const fs::path mesh = demo_torus(dir);
+  std::vector<int> lit;
+  for (const char* head : {"0,0.3,0.6", "0,-0.3,-0.6"}) {
+    const fs::path out = fs::path(dir) / "view.png";
+    const auto r =
+        run_sculptbench({"render", mesh.string(), "--fit", "--setup", "monitor", "--head", head,
+                         "--size", "128x80", "--output", "mono", "--out", out.string()});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    lit.push_back(load(out).lit(0, 128));
+  }
+  EXPECT_GT(lit[0], 300);
+  EXPECT_GT(lit[1], lit[0] / 2) << "from behind";
+}
+
 // --fit centres the model in double precision before its positions become floats, and OBJ
 // coordinates are read in double: the torus a million metres from its origin renders as the one
 // at the origin (it came out as a stepped cylinder).
