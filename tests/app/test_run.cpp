@@ -287,20 +287,29 @@ FlowLive read_flow_output(const fs::path& session) {
   out.max_z_m = max_z_m(m);
   return out;
 }
-// A 0.2 s session of tool that recovers session and does nothing.
-LiveResult recover_briefly(const fs::path& session, const char* tool, double autosave_s = 30.0) {
+// A session of tool in session, 20 ms frames, ending after exit_after_s.
+LiveOptions brief_options(const char* tool, const fs::path& session, double exit_after_s) {
+  LiveOptions o;
+  o.tool = tool;
+  o.session_dir = session;
+  o.frame_s = 0.02;
+  o.exit_after_s = exit_after_s;
+  return o;
+}
+// run_live in a small window of its own.
+LiveResult run_in_small_window(const LiveOptions& o, const LiveFrameHook& hook = {}) {
   render::WindowOptions wo;
   wo.width = 320;
   wo.height = 200;
   render::StereoWindow window(wo);
-  LiveOptions o;
-  o.tool = tool;
-  o.session_dir = session;
+  return run_live(window, o, hook);
+}
+// A 0.2 s session of tool that recovers session and does nothing.
+LiveResult recover_briefly(const fs::path& session, const char* tool, double autosave_s = 30.0) {
+  LiveOptions o = brief_options(tool, session, 0.2);
   o.recover = true;
-  o.frame_s = 0.02;
-  o.exit_after_s = 0.2;
   o.autosave_s = autosave_s;
-  return run_live(window, o);
+  return run_in_small_window(o);
 }
 FlowLive pull_live_in(const fs::path& session, bool undo, double autosave_s = 30.0,
                       const LiveFrameHook& also = {}) {
@@ -396,21 +405,13 @@ TEST_F(LiveRun, TheDrillMakesAHoleThroughTheSphere) {
 TEST_F(LiveRun, ARecoveredFlowSessionGoesOnWithItsToolAndSizes) {
   const fs::path dir = fresh_dir("run_flow_choice") + "/session";
   {
-    render::WindowOptions wo;
-    wo.width = 320;
-    wo.height = 200;
-    render::StereoWindow window(wo);
-    LiveOptions o;
-    o.tool = "flow";
-    o.session_dir = dir;
-    o.frame_s = 0.02;
-    o.exit_after_s = 0.2;
-    const LiveResult r = run_live(window, o, [&](render::StereoWindow& w, int frame, double) {
-      if (frame == 2)
-        w.inject_key('D');
-      if (frame == 3)
-        w.inject_key(']');  // 10 mm -> 12.5 mm
-    });
+    const LiveResult r = run_in_small_window(brief_options("flow", dir, 0.2),
+                                             [&](render::StereoWindow& w, int frame, double) {
+                                               if (frame == 2)
+                                                 w.inject_key('D');
+                                               if (frame == 3)
+                                                 w.inject_key(']');  // 10 mm -> 12.5 mm
+                                             });
     ASSERT_NE(r.overlay.find("flow drill 12 mm"), std::string::npos) << r.overlay;
   }
   const SessionDocument saved = load_session(dir);
@@ -446,16 +447,9 @@ TEST_F(LiveRun, ARecoveredFlowSessionGoesOnWithItsToolAndSizes) {
 TEST_F(LiveRun, ASessionFolderThatCannotBeMadeOrRecoveredIsBadInput) {
   const fs::path dir = fresh_dir("run_bad_folder");
   std::ofstream(dir / "a_file") << "not a folder";
-  render::WindowOptions wo;
-  wo.width = 320;
-  wo.height = 200;
-  render::StereoWindow window(wo);
-  LiveOptions o;
-  o.frame_s = 0.02;
-  o.exit_after_s = 0.1;
-  o.session_dir = dir / "a_file" / "session";
+  LiveOptions o = brief_options("sketch", dir / "a_file" / "session", 0.1);
   try {
-    run_live(window, o);
+    run_in_small_window(o);
     ADD_FAILURE() << "ran in " << o.session_dir;
   } catch (const UsageError& e) {
     EXPECT_NE(std::string(e.what()).find("cannot create the session folder (Not a directory)"),
@@ -465,7 +459,7 @@ TEST_F(LiveRun, ASessionFolderThatCannotBeMadeOrRecoveredIsBadInput) {
   o.session_dir = dir / "missing";
   o.recover = true;
   try {
-    run_live(window, o);
+    run_in_small_window(o);
     ADD_FAILURE() << "recovered " << o.session_dir;
   } catch (const UsageError& e) {
     EXPECT_NE(std::string(e.what()).find("missing: no such folder"), std::string::npos) << e.what();
@@ -479,16 +473,9 @@ TEST_F(LiveRun, ASessionFolderThatCannotBeMadeOrRecoveredIsBadInput) {
 TEST_F(LiveRun, AStopRequestEndsTheSessionWithItsSave) {
   for (const char* tool : {"sketch", "rake", "flow"}) {
     SCOPED_TRACE(tool);
-    render::WindowOptions wo;
-    wo.width = 320;
-    wo.height = 200;
-    render::StereoWindow window(wo);
-    LiveOptions o;
-    o.tool = tool;
-    o.session_dir = fresh_dir(std::string("run_stop_") + tool) + "/session";
-    o.frame_s = 0.02;
-    o.exit_after_s = 30.0;
-    const LiveResult r = run_live(window, o, [&](render::StereoWindow&, int frame, double) {
+    const LiveOptions o =
+        brief_options(tool, fresh_dir(std::string("run_stop_") + tool) + "/session", 30.0);
+    const LiveResult r = run_in_small_window(o, [&](render::StereoWindow&, int frame, double) {
       if (frame == 4)
         request_live_stop();
     });
