@@ -208,6 +208,12 @@ int run_render(const RenderOptions& o, const GlobalOptions& global) {
   ro.width = width;
   ro.height = height;
   ro.path = path;
+  if (path == render::StereoPath::kMultiview && ctx->features().multiview_drops_clipped_draws) {
+    spdlog::warn(
+        "--stereo-path multiview: {}'s multiview pass loses primitives in the right eye "
+        "where the model runs past the image's edge; auto draws two passes here",
+        ctx->device_name());
+  }
   render::StereoRenderer renderer(ctx, ro);
   std::vector<fs::path> written;
   if (*mode == render::OutputMode::kMono) {

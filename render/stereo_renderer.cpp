@@ -132,7 +132,9 @@ struct StereoRenderer::Impl {
     if (o.path == StereoPath::kMultiview && !ctx->features().multiview) {
       throw VulkanError(ctx->device_name() + " does not support VK_KHR_multiview");
     }
-    multiview = o.path != StereoPath::kTwoPass && ctx->features().multiview;
+    const DeviceFeatures& f = ctx->features();
+    multiview = o.path == StereoPath::kMultiview ||
+                (o.path == StereoPath::kAuto && f.multiview && !f.multiview_drops_clipped_draws);
     choose_depth_format();
     create_render_pass();
     create_layouts();
@@ -353,10 +355,16 @@ struct StereoRenderer::Impl {
       rs.frontFace = VK_FRONT_FACE_COUNTER_CLOCKWISE;
       rs.lineWidth = 1.0F;
       if (p == kFill) {
-        // Push filled surfaces back a little so that the wireframe and lines on them win.
+        // Push filled surfaces back by a constant only, so that lines on them win. A bias that
+        // grows with the depth slope would push each of the two facets that meet along an outline
+        // back by its own slope, and there the back facet often won: dark pixels along outlines.
         rs.depthBiasEnable = VK_TRUE;
         rs.depthBiasConstantFactor = 1.0F;
-        rs.depthBiasSlopeFactor = 1.0F;
+      } else if (p == kWire) {
+        // The wireframe's edges are the facets' own: pull them forward by the slope instead, so
+        // that an edge on a steep facet is not lost in the facet's rounding.
+        rs.depthBiasEnable = VK_TRUE;
+        rs.depthBiasSlopeFactor = -1.0F;
       }
       VkPipelineDepthStencilStateCreateInfo ds{};
       ds.sType = VK_STRUCTURE_TYPE_PIPELINE_DEPTH_STENCIL_STATE_CREATE_INFO;

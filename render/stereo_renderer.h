@@ -23,7 +23,8 @@
 namespace sb::render {
 
 enum class StereoPath {
-  kAuto,       // multiview where the device has it, otherwise two passes
+  kAuto,       // multiview where the device has it and draws it right
+               // (DeviceFeatures::multiview_drops_clipped_draws), otherwise two passes
   kMultiview,  // throws VulkanError where the device lacks multiview
   kTwoPass,
 };

@@ -286,9 +286,15 @@ VulkanContext::VulkanContext(const ContextOptions& options) {
     f2.sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2;
     f2.pNext = &f11;
     vkGetPhysicalDeviceFeatures2(physical_, &f2);
-    VkPhysicalDeviceProperties props{};
-    vkGetPhysicalDeviceProperties(physical_, &props);
+    VkPhysicalDeviceDriverProperties driver{};
+    driver.sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_DRIVER_PROPERTIES;
+    VkPhysicalDeviceProperties2 props2{};
+    props2.sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2;
+    props2.pNext = &driver;
+    vkGetPhysicalDeviceProperties2(physical_, &props2);
+    const VkPhysicalDeviceProperties& props = props2.properties;
     features_.multiview = f11.multiview == VK_TRUE;
+    features_.multiview_drops_clipped_draws = driver.driverID == VK_DRIVER_ID_MESA_LLVMPIPE;
     features_.fill_mode_non_solid = f2.features.fillModeNonSolid == VK_TRUE;
     features_.large_points = f2.features.largePoints == VK_TRUE;
     features_.max_point_size = features_.large_points ? props.limits.pointSizeRange[1] : 1.0F;

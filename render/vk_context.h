@@ -92,6 +92,11 @@ struct ContextOptions {
 
 struct DeviceFeatures {
   bool multiview = false;
+  // Mesa's lavapipe (llvmpipe driver; seen with Mesa 22.3.6): in a multiview pass, a draw that
+  // has to clip a primitive against the view loses its first primitives in the second view (the
+  // second eye showed the back of a sphere through its missing top, and the first glyph of a text
+  // line). StereoPath::kAuto draws two passes there; on that driver they cost the same.
+  bool multiview_drops_clipped_draws = false;
   bool fill_mode_non_solid = false;
   bool large_points = false;
   float max_point_size = 1.0F;

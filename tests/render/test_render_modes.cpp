@@ -2,6 +2,7 @@
 // reference built in code (a CPU ray-cast of the same sphere with the same shading formulas, or
 // the exact property a packing must have), with explicit tolerances.
 #include <cstring>
+#include <limits>
 
 #include <glm/gtc/matrix_transform.hpp>
 
@@ -151,6 +152,46 @@ TEST_F(RenderTest, MultiviewAndTwoPassGiveTheSameImages) {
   }
   // The eyes themselves differ (the scene is not at zero parallax everywhere).
   EXPECT_GT(difference(a.left, a.right, 10).fraction_differing, 0.01);
+}
+
+// Seen from above and close, the sphere runs past the bottom of the image, so its draw clips.
+// lavapipe's multiview pass then loses the draw's first triangles (the top cap) in the second
+// eye, which showed the inside of the sphere there (1208 pixels differed from two passes, and 617
+// in the first eye). The automatic path takes two passes on that driver and draws what the
+// two-pass path draws.
+TEST_F(RenderTest, TheAutomaticPathDrawsAClippedModelAsTwoPassesDo) {
+  StereoRenderer& automatic = renderer(StereoPath::kAuto);
+  StereoRenderer& tp = renderer(StereoPath::kTwoPass);
+  if (context_->features().multiview_drops_clipped_draws) {
+    EXPECT_FALSE(automatic.multiview());
+  }
+  MeshData sphere = make_sphere(kRadius, kCentre, {0.3F, 0.8F, 0.4F}, 12, 6);
+  // Without the cap's zero-area triangles the first triangle drawn is a visible one.
+  const auto position = [&](std::uint32_t i) {
+    return glm::vec3(sphere.positions[3 * i], sphere.positions[3 * i + 1],
+                     sphere.positions[3 * i + 2]);
+  };
+  std::vector<std::uint32_t> kept;
+  for (std::size_t t = 0; t < sphere.triangle_count(); ++t) {
+    const std::uint32_t* q = &sphere.indices[3 * t];
+    const glm::vec3 p0 = position(q[0]);
+    if (glm::length(glm::cross(position(q[1]) - p0, position(q[2]) - p0)) > 1e-9F) {
+      kept.insert(kept.end(), q, q + 3);
+    }
+  }
+  ASSERT_EQ(kept.size(), 3U * 120U);
+  sphere.indices = kept;
+  const Scene scene = sphere_scene(sphere, Shading::kNormals);
+  WorkbenchSetup setup;
+  setup.head_position = {0.0F, 0.45F, 0.4F};
+  const StereoViews views = workbench_views(setup);
+  const StereoImages a = automatic.render(scene, views);
+  const StereoImages b = tp.render(scene, views);
+  keep(side_by_side(a.right, b.right), "clipped_draw_right_eye");
+  for (int e = 0; e < 2; ++e) {
+    const Difference d = difference(e == 0 ? a.left : a.right, e == 0 ? b.left : b.right, 2);
+    EXPECT_EQ(d.fraction_differing, 0.0) << "eye " << e;
+  }
 }
 
 // An overlay line longer than the image is cut on the CPU: in the multiview pass its first glyph
@@ -320,6 +361,84 @@ TEST_F(RenderTest, LinesAndPointsLandOnTheirProjections) {
     EXPECT_NEAR(left_point.cy, (0.3 + 0.15) / 0.6 * kH, 1.0);
     EXPECT_NEAR(left_point.count, 25.0, 6.0);  // 5 x 5 px
   }
+}
+
+// The interpolated normal where a ray first meets a mesh (Moller-Trumbore over every triangle);
+// false where it misses.
+bool first_hit_normal(const MeshData& mesh, const glm::vec3& o, const glm::vec3& d, glm::vec3& n) {
+  float best = std::numeric_limits<float>::max();
+  auto vertex = [&](const std::vector<float>& a, std::uint32_t i) {
+    return glm::vec3(a[3 * i], a[3 * i + 1], a[3 * i + 2]);
+  };
+  for (std::size_t t = 0; t < mesh.triangle_count(); ++t) {
+    const std::uint32_t i0 = mesh.indices[3 * t];
+    const std::uint32_t i1 = mesh.indices[3 * t + 1];
+    const std::uint32_t i2 = mesh.indices[3 * t + 2];
+    const glm::vec3 p0 = vertex(mesh.positions, i0);
+    const glm::vec3 e1 = vertex(mesh.positions, i1) - p0;
+    const glm::vec3 e2 = vertex(mesh.positions, i2) - p0;
+    const glm::vec3 q = glm::cross(d, e2);
+    const float det = glm::dot(e1, q);
+    if (std::abs(det) < 1e-12F)
+      continue;
+    const glm::vec3 s = o - p0;
+    const float u = glm::dot(s, q) / det;
+    const glm::vec3 r = glm::cross(s, e1);
+    const float v = glm::dot(d, r) / det;
+    const float dist = glm::dot(e2, r) / det;
+    if (u < 0.0F || v < 0.0F || u + v > 1.0F || dist <= 0.0F || dist >= best)
+      continue;
+    best = dist;
+    n = glm::normalize((1.0F - u - v) * vertex(mesh.normals, i0) + u * vertex(mesh.normals, i1) +
+                       v * vertex(mesh.normals, i2));
+  }
+  return best < std::numeric_limits<float>::max();
+}
+
+// Along the outline of a closed mesh a front facet and a back one meet at nearly the same depth;
+// the front one must win every pixel. A depth bias that grew with each facet's slope let the back
+// facet win single pixels there: its normal, turned toward the eye, points into the model, and
+// those pixels drew as dark dots along the outline.
+TEST_F(RenderTest, TheOutlineOfAClosedMeshShowsOnlyItsFrontFacets) {
+  StereoRenderer& r = renderer();
+  const MeshData sphere = make_sphere(kRadius, kCentre, {1, 1, 1}, 12, 6);
+  const Scene scene = sphere_scene(sphere, Shading::kNormals);
+  int compared = 0;
+  int from_behind = 0;
+  for (const glm::vec3 head : {glm::vec3(0.03F, 0.04F, 0.7F), glm::vec3(0.3F, 0.2F, 0.5F),
+                               glm::vec3(-0.4F, -0.1F, 0.45F), glm::vec3(0.0F, 0.45F, 0.4F)}) {
+    WorkbenchSetup setup;
+    setup.head_position = head;
+    const StereoViews views = workbench_views(setup);
+    const StereoImages img = r.render(scene, views);
+    for (int e = 0; e < 2; ++e) {
+      const Image& got = e == 0 ? img.left : img.right;
+      const glm::mat4 inv = glm::inverse(views.eye[e].view_proj());
+      for (int y = 0; y < kH; ++y) {
+        for (int x = 0; x < kW; ++x) {
+          const std::uint8_t* px = got.pixel(x, y);
+          if (px[0] == px[1] && px[1] == px[2] && px[0] < 40)
+            continue;  // the clear colour
+          const float nx = 2.0F * (x + 0.5F) / kW - 1.0F;
+          const float ny = 2.0F * (y + 0.5F) / kH - 1.0F;
+          const glm::vec4 a = inv * glm::vec4(nx, ny, 0.0F, 1.0F);
+          const glm::vec4 b = inv * glm::vec4(nx, ny, 1.0F, 1.0F);
+          const glm::vec3 o = glm::vec3(a) / a.w;
+          glm::vec3 front;
+          if (!first_hit_normal(sphere, o, glm::normalize(glm::vec3(b) / b.w - o), front)) {
+            continue;  // the ray just misses at the edge: rasterisation and this cast round apart
+          }
+          ++compared;
+          // The normals mode shows the normal as colour, 1/255 steps: a pixel of the first facet
+          // the ray meets agrees closely; one of the facet behind it points nearly the other way.
+          const glm::vec3 n = glm::vec3(px[0], px[1], px[2]) / 127.5F - 1.0F;
+          from_behind += glm::dot(n, front) < 0.5F ? 1 : 0;
+        }
+      }
+    }
+  }
+  EXPECT_GT(compared, 8 * 4000);
+  EXPECT_EQ(from_behind, 0);
 }
 
 TEST_F(RenderTest, WireframeOverlayDrawsEdgesOverTheSurface) {
