@@ -427,9 +427,16 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   const std::int64_t geometry_period_ns = 10'000'000;  // the "simulation" publishes at 100 Hz
   std::int64_t last_publish_ns = -geometry_period_ns;
 
+  // The session ends at the script's duration on the clock: a stall makes the runner drop the
+  // slots it missed, and running a fixed number of ticks instead went on past the end (faults.json
+  // ran to 3.019 s of its 3).
+  const std::int64_t end_ns = std::llround(script.duration_s * 1e9);
   LoopRunner runner(clock, LoopConfig{.rate_hz = script.loop_rate_hz});
   runner.run(
       [&](const TickInfo& info) {
+        if (info.scheduled_ns > end_ns) {
+          return false;
+        }
         // The simulation's share of the tick (single-threaded in virtual time): events, then a
         // fresh snapshot at the geometry rate.
         bool changed = sketch_fired;  // a new sketch state's forces go out at once
@@ -619,6 +626,7 @@ ScriptRunResult run_script(const Script& script, const ScriptRunOptions& options
   summary["name"] = script.name;
   summary["mode"] = options.replay_path.empty() ? "simulated" : "replay";
   summary["ticks"] = observer.rows.size() / kHands;
+  summary["skipped_ticks"] = runner.summary().skipped_ticks;
   summary["loop_rate_hz"] = script.loop_rate_hz;
   summary["overruns"] = observer.overruns;
   summary["stale_snapshots"] = observer.stale;

@@ -134,7 +134,13 @@ TEST(ScriptCommand, FaultsScriptTripsAndReArms) {
   }
   EXPECT_GE(disconnected_ticks, 190);
   EXPECT_GT(finger_fault_ticks, 0);
-  EXPECT_EQ(s["ticks"].get<int>(), 3000);  // every tick ran; the stall only delayed them
+  // The 20 ms stall at 0.8 s made the loop drop the 19 slots it missed, and the session still
+  // ended at the script's 3 s (it ran 19 ticks past them when it counted ticks instead).
+  EXPECT_EQ(s["skipped_ticks"].get<int>(), 19);
+  EXPECT_EQ(s["ticks"].get<int>() + s["skipped_ticks"].get<int>(), 3000);
+  const std::string all = read_file(fs::path(out) / "forces.csv");
+  const std::string last_row = all.substr(all.rfind('\n', all.size() - 2) + 1);
+  EXPECT_EQ(last_row.substr(0, last_row.find(',')), "3000000000") << last_row;
 }
 
 TEST(ScriptCommand, ReplayOfARecordingGivesIdenticalForces) {
