@@ -19,6 +19,14 @@ using flow::VertexHandle;
 
 // A vertex closer than this above the floor counts as on it (already cut).
 constexpr double kOnFloorM = 1e-9;
+// A face lower than this (over its longest edge) is flat: float coordinates of a model 0.1 m
+// across are 7.5e-9 m apart.
+constexpr double kFlatM = 2e-8;
+// No ridge points on a surface whose normal is this close to perpendicular to the blade's up
+// axis (cosine): a wall the projection flattens.
+constexpr double kWallNormalCos = 0.3;
+constexpr int kRidgeBisections = 28;
+constexpr double kOnPlateM = 1e-6;
 
 void require(bool ok, const std::string& field, double value, const std::string& expected) {
   if (!ok) {
@@ -148,7 +156,9 @@ std::size_t repair_degenerate(flow::MeshEditor& editor, const std::vector<Vertex
     const V3 b = editor.point(mesh.to_vertex_handle(h[0]));
     const V3 c = editor.point(mesh.to_vertex_handle(h[1]));
     const double longest2 = *std::max_element(len2.begin(), len2.end());
-    if ((b - a).cross(c - a).squaredNorm() > 1e-20 * longest2 * longest2) {
+    // Flat when its height over the longest edge is below what a mesh file in single precision
+    // keeps (kFlatM): two vertices a few nanometres apart are one point there.
+    if ((b - a).cross(c - a).squaredNorm() > kFlatM * kFlatM * longest2) {
       continue;
     }
     const auto i_min = static_cast<std::size_t>(std::min_element(len2.begin(), len2.end()) -
@@ -156,7 +166,7 @@ std::size_t repair_degenerate(flow::MeshEditor& editor, const std::vector<Vertex
     const auto i_max = static_cast<std::size_t>(std::max_element(len2.begin(), len2.end()) -
                                                 len2.begin());
     bool fixed = false;
-    if (len2[i_min] <= 1e-12 * longest2) {
+    if (len2[i_min] <= kFlatM * kFlatM) {
       const auto hh = h[i_min];
       const auto oo = mesh.opposite_halfedge_handle(hh);
       fixed = editor.collapse_edge(hh, editor.point(mesh.to_vertex_handle(hh))) ==
@@ -180,6 +190,124 @@ std::size_t repair_degenerate(flow::MeshEditor& editor, const std::vector<Vertex
     }
   }
   return left;
+}
+// The first sub-step whose swept volume holds p, or null.
+template <class Steps>
+const Substep* inside_any(const Rake& rake, const Steps& steps, const V3& p) {
+  V3 floor;
+  for (const Substep* st : steps) {
+    if ((p - st->centre_m).squaredNorm() <= st->radius_m * st->radius_m &&
+        project(rake, *st, p, floor)) {
+      return st;
+    }
+  }
+  return nullptr;
+}
+
+// The ridge where the new floor meets the surface the pass cut into. An edge from a vertex the
+// pass moved onto the floor to one it left is a chord under that ridge, and the chords' ends lie
+// wherever the vertices happened to be: the ridge drew as a saw-tooth of triangle size. Along
+// the segment from the moved vertex's original position to the vertex left, the point where it
+// leaves the swept volume lies on the old surface and on the volume's boundary, on the ridge
+// itself: the edge is split there, or its nearer end moved there where a split would leave an
+// edge shorter than min_edge_m. Returns the ridge's vertices.
+template <class MovedInPass, class HasOriginal>
+std::vector<VertexHandle> split_creases(flow::MeshEditor& editor, const Rake& rake,
+                                        const std::vector<Substep>& steps,
+                                        const std::vector<VertexHandle>& ever_moved,
+                                        const MovedInPass& moved_in_pass,
+                                        const HasOriginal& has_original,
+                                        const std::vector<V3>& original, double min_edge_m) {
+  TriMesh& mesh = editor.mesh();
+  std::vector<std::pair<VertexHandle, VertexHandle>> chords;
+  for (const VertexHandle m : ever_moved) {
+    if (mesh.status(m).deleted() || !has_original(m)) {
+      continue;
+    }
+    for (auto n : mesh.vv_range(m)) {
+      if (!moved_in_pass(n)) {
+        chords.emplace_back(m, n);
+      }
+    }
+  }
+  std::sort(chords.begin(), chords.end());
+  chords.erase(std::unique(chords.begin(), chords.end()), chords.end());
+  std::vector<VertexHandle> placed;
+  std::vector<const Substep*> near;  // the sub-steps whose ball reaches the chord
+  for (const auto& [m, n] : chords) {
+    if (mesh.status(m).deleted() || mesh.status(n).deleted()) {
+      continue;
+    }
+    const flow::HalfedgeHandle h = mesh.find_halfedge(m, n);
+    if (!h.is_valid()) {
+      continue;
+    }
+    V3 in = original[static_cast<std::size_t>(m.idx())];
+    V3 out = editor.point(n);
+    near.clear();
+    const V3 along = out - in;
+    for (const Substep& st : steps) {
+      const double t = std::clamp((st.centre_m - in).dot(along) / along.squaredNorm(), 0.0, 1.0);
+      if ((in + t * along - st.centre_m).norm() <= st.radius_m) {
+        near.push_back(&st);
+      }
+    }
+    const Substep* holds = inside_any(rake, near, in);
+    if (holds == nullptr || inside_any(rake, near, out) != nullptr) {
+      continue;
+    }
+    // Where the surface left is a wall along the blade's up axis, the projection flattens the
+    // wall onto the floor's edge line (removal.h, "Known limit"): a ridge point there would only
+    // coincide with the wall's vertices. The surface's normal at n: its faces the pass left.
+    V3 normal = V3::Zero();
+    for (auto f : mesh.vf_range(n)) {
+      std::array<V3, 3> p;
+      int k = 0;
+      bool left = true;
+      for (auto w : mesh.fv_range(f)) {
+        left = left && !moved_in_pass(w);
+        p[static_cast<std::size_t>(std::min(k++, 2))] = editor.point(w);
+      }
+      if (left) {
+        normal += (p[1] - p[0]).cross(p[2] - p[0]);
+      }
+    }
+    const V3 up = steps[steps.size() / 2].mid.linear().col(1);
+    if (!(normal.norm() > 0.0) || std::abs(normal.normalized().dot(up)) < kWallNormalCos) {
+      continue;
+    }
+    for (int i = 0; i < kRidgeBisections; ++i) {  // to 2^-28 of the chord
+      const V3 mid = 0.5 * (in + out);
+      if (const Substep* st = inside_any(rake, near, mid)) {
+        in = mid;
+        holds = st;
+      } else {
+        out = mid;
+      }
+    }
+    const V3 ridge = out;  // the outside end: not cut again by the final projection
+    // Only where the chord leaves through the floor: through the blade's plate at the pass's
+    // start or end there is no ridge, only the material the next pass of a stroke goes on to
+    // cut, and through the side of the sweep (a straight blade's wall) the wall is as sharp as
+    // the resolution (see the header).
+    if (std::abs((steps.front().a.inverse() * ridge).z()) < kOnPlateM ||
+        std::abs((steps.back().b.inverse() * ridge).z()) < kOnPlateM ||
+        std::abs((holds->mid_inv * ridge).x()) > 0.5 * rake.width_m() - kOnPlateM) {
+      continue;
+    }
+    if ((ridge - editor.point(n)).norm() < min_edge_m) {
+      editor.move_vertex(n, ridge);
+      placed.push_back(n);
+    } else if ((ridge - editor.point(m)).norm() < min_edge_m) {
+      editor.move_vertex(m, ridge);
+      placed.push_back(m);
+    } else {
+      placed.push_back(editor.split_edge(mesh.edge_handle(h), ridge));
+    }
+  }
+  std::sort(placed.begin(), placed.end());
+  placed.erase(std::unique(placed.begin(), placed.end()), placed.end());
+  return placed;
 }
 }  // namespace
 
@@ -225,6 +353,26 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
   // Marks of the vertices moved in the current round (epoch-stamped, never cleared).
   thread_local std::vector<std::uint32_t> mark;
   thread_local std::uint32_t epoch = 0;
+  // The vertices this pass moved (stamped with the pass), and where those of the surface as it
+  // was (the first round's) had been.
+  thread_local std::vector<std::uint32_t> pass_mark;
+  thread_local std::vector<std::uint32_t> original_mark;
+  thread_local std::vector<V3> original;
+  thread_local std::uint32_t pass_stamp = 0;
+  if (++pass_stamp == 0) {
+    std::fill(pass_mark.begin(), pass_mark.end(), 0);
+    std::fill(original_mark.begin(), original_mark.end(), 0);
+    pass_stamp = 1;
+  }
+  const auto moved_in_pass = [&](VertexHandle v) {
+    const auto i = static_cast<std::size_t>(v.idx());
+    return i < pass_mark.size() && pass_mark[i] == pass_stamp;
+  };
+  const auto has_original = [&](VertexHandle v) {
+    const auto i = static_cast<std::size_t>(v.idx());
+    return i < original_mark.size() && original_mark[i] == pass_stamp;
+  };
+  bool first_round = true;
 
   const auto round = [&]() {
     moved.clear();
@@ -251,10 +399,23 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
       for (const VertexHandle v : params.whole_mesh ? all : near) {
         ++report.candidates;
         if (project(rake, st, editor.point(v), floor)) {
+          const auto i = static_cast<std::size_t>(v.idx());
+          if (pass_mark.size() <= i) {
+            const std::size_t n = mesh.n_vertices() + mesh.n_vertices() / 4 + 16;
+            pass_mark.resize(n, 0);
+            original_mark.resize(n, 0);
+            original.resize(n);
+          }
+          if (pass_mark[i] != pass_stamp) {
+            pass_mark[i] = pass_stamp;
+            if (first_round) {
+              original_mark[i] = pass_stamp;
+              original[i] = editor.point(v);
+            }
+          }
           editor.move_vertex(v, floor);
           ++report.moved;
           report.swept = true;
-          const auto i = static_cast<std::size_t>(v.idx());
           if (mark.size() <= i) {
             mark.resize(mesh.n_vertices() + mesh.n_vertices() / 4 + 16, 0);
           }
@@ -266,6 +427,7 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
         }
       }
     }
+    first_round = false;
   };
   const auto was_moved = [&](VertexHandle v) {
     const auto i = static_cast<std::size_t>(v.idx());
@@ -277,10 +439,21 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
   remesh.min_edge_m = params.min_edge_m;
   remesh.relax_weight = params.relax_weight;
 
+  // The ridge's points, kept where they are (frozen) while the local remeshing runs.
+  std::vector<VertexHandle> ridge;
   for (int it = 0; it < params.refine_iterations; ++it) {
     round();
     if (moved.empty() || !params.remesh) {
       break;
+    }
+    if (it == 0) {
+      ridge = split_creases(editor, rake, steps, ever_moved, moved_in_pass, has_original, original,
+                            params.min_edge_m);
+      report.creases = ridge.size();
+      std::erase_if(ridge, [&](VertexHandle v) { return editor.is_frozen(v); });
+      for (const VertexHandle v : ridge) {
+        editor.set_frozen(v, true);
+      }
     }
     // Relax only the floor's inside (every neighbour on the floor too): its normals are the
     // floor's, so tangential relaxation keeps a flat floor flat; the walls stay where cut.
@@ -312,15 +485,22 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
     editor.clear_active();
   }
   round();  // the split pass's new wall vertices, and anything relaxation lifted
+  for (const VertexHandle v : ridge) {
+    if (!mesh.status(v).deleted()) {
+      editor.set_frozen(v, false);
+    }
+  }
   if (params.remesh && !ever_moved.empty()) {
     // Each repair can make a neighbour repairable (a collapse that was refused next to another
     // flat face); a few rounds settle it.
     std::size_t left = 0;
     for (int attempt = 0; attempt < 4; ++attempt) {
       std::vector<VertexHandle> live;
-      for (const VertexHandle v : ever_moved) {
-        if (!mesh.status(v).deleted()) {
-          live.push_back(v);
+      for (const auto* list : {&ever_moved, &ridge}) {
+        for (const VertexHandle v : *list) {
+          if (!mesh.status(v).deleted()) {
+            live.push_back(v);
+          }
         }
       }
       const std::size_t now = repair_degenerate(editor, live);

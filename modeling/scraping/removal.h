@@ -25,6 +25,19 @@
 // so zero-area faces stay there (counted in RemovalReport::degenerate_left where the repair was
 // tried). The mesh stays a closed 2-manifold; only those faces are flat.
 //
+// Ridges. Where the new floor meets the surface the pass cut into (the crest between two
+// overlapping grooves, the rim of a groove in a sloping surface), the edges from vertices moved
+// onto the floor to vertices left are chords under the ridge, and the ridge drew as a saw-tooth
+// of triangle size, up to 0.5 mm under its crest. After the first projection, each such edge is
+// split where the segment from the moved vertex's original position to the vertex left leaves the
+// swept volume (by bisection; that point is on the old surface and on the floor), or its nearer
+// end moved there when the split would leave an edge shorter than min_edge_m; those ridge points
+// are frozen while the pass remeshes. Only where the segment leaves through the floor: not on
+// walls along the blade's up axis (see the known limit), not through the sides of the sweep (a
+// straight blade's walls stay as sharp as the resolution, below) and not through the blade's
+// plate at the pass's start or end (the next pass of a stroke cuts on from there).
+// RemovalReport::creases counts them.
+//
 // What is approximate: the walls of the groove are as sharp as the local resolution
 // (max_edge_m): the removed volume differs from the swept one by at most about
 // (groove perimeter) x depth x max_edge_m / 2; rotation within a sub-step is linearised.
@@ -67,6 +80,7 @@ struct RemovalReport {
   std::size_t moved = 0;       // projections onto the floor (a vertex may count more than once)
   flow::RemeshReport remesh;
   bool swept = false;          // some sub-step swept a volume
+  std::size_t creases = 0;     // points placed on the ridge where the floor meets the old surface
   // Faces the projections flattened to zero area that neither a collapse nor a flip could
   // remove (the layer refused both); see "Known limit" above.
   std::size_t degenerate_left = 0;

@@ -2,6 +2,7 @@
 // passes that leave the model or sweep nothing, steep and random passes (the mesh stays a closed
 // 2-manifold), and undo through the mutation layer.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <random>
@@ -303,6 +304,54 @@ TEST_F(Slab, CurvedBladeLeavesItsArcAsTheFloor) {
     EXPECT_NEAR(p.y(), -depth - rake_.profile.reach_m(p.x()), 5e-5) << p.transpose();
   }
   EXPECT_GT(checked, 200u);
+}
+
+// Two overlapping grooves leave a ridge where their floors meet. Its crest was a chord between
+// whatever vertices each pass had left on either side, 0.1 to 0.3 mm under the true crest and
+// saw-toothed at triangle size; the second pass now places points on the crest itself.
+TEST_F(Slab, TheRidgeBetweenTwoGroovesKeepsItsCrest) {
+  rake_.profile = RakeProfile::arc(0.04, 0.005);
+  const double depth = 0.002;
+  const double half_gap = 0.018;  // the grooves' middles at x = -+18 mm, the crest at x = 0
+  pass(blade_at(V3(-half_gap, -depth, -0.05)), blade_at(V3(-half_gap, -depth, 0.05)));
+  const RemovalReport second =
+      pass(blade_at(V3(half_gap, -depth, -0.05)), blade_at(V3(half_gap, -depth, 0.05)));
+  ASSERT_TRUE(closed_manifold(mesh_));
+  EXPECT_GT(second.creases, 30u);
+  EXPECT_EQ(compacted_info(mesh_).degenerate_faces, 0u);
+  const double crest_y = -depth - rake_.profile.reach_m(half_gap);
+  ASSERT_LT(crest_y, -0.0025);  // below the slab's top: a ridge between the floors
+  // The highest point of each cross-section z = const near the crest, against the crest.
+  int slices = 0;
+  int on_crest = 0;
+  double worst = 0.0;
+  for (double z = -0.0297; z <= 0.03; z += 0.0015) {  // between the grid's rows
+    double top = -1.0;
+    for (auto f : mesh_.faces()) {
+      std::array<V3, 3> p;
+      int k = 0;
+      for (auto v : mesh_.fv_range(f)) {
+        p[static_cast<std::size_t>(k++)] = to_eigen(mesh_.point(v));
+      }
+      for (int i = 0; i < 3; ++i) {
+        const V3& a = p[static_cast<std::size_t>(i)];
+        const V3& b = p[static_cast<std::size_t>((i + 1) % 3)];
+        if ((a.z() - z) * (b.z() - z) < 0.0) {
+          const V3 x = a + (z - a.z()) / (b.z() - a.z()) * (b - a);
+          if (std::abs(x.x()) < 0.003) {
+            top = std::max(top, x.y());
+          }
+        }
+      }
+    }
+    ++slices;
+    const double below = crest_y - top;
+    EXPECT_GT(below, -1e-5) << "z " << z;  // nothing stands above the crest
+    on_crest += below < 2e-5 ? 1 : 0;
+    worst = std::max(worst, below);
+  }
+  EXPECT_GE(on_crest, slices * 9 / 10) << "worst " << worst;
+  EXPECT_LT(worst, 2e-4);
 }
 
 TEST(WholeMeshBaseline, SameMeshAsTheSpatialIndex) {
