@@ -191,6 +191,7 @@ std::size_t repair_degenerate(flow::MeshEditor& editor, const std::vector<Vertex
   }
   return left;
 }
+
 // The first sub-step whose swept volume holds p, or null.
 template <class Steps>
 const Substep* inside_any(const Rake& rake, const Steps& steps, const V3& p) {
@@ -234,6 +235,9 @@ std::vector<VertexHandle> split_creases(flow::MeshEditor& editor, const Rake& ra
   chords.erase(std::unique(chords.begin(), chords.end()), chords.end());
   std::vector<VertexHandle> placed;
   std::vector<const Substep*> near;  // the sub-steps whose ball reaches the chord
+  const Eigen::Isometry3d start_inv = steps.front().a.inverse();
+  const Eigen::Isometry3d end_inv = steps.back().b.inverse();
+  const V3 up = steps[steps.size() / 2].mid.linear().col(1);
   for (const auto& [m, n] : chords) {
     if (mesh.status(m).deleted() || mesh.status(n).deleted()) {
       continue;
@@ -272,7 +276,6 @@ std::vector<VertexHandle> split_creases(flow::MeshEditor& editor, const Rake& ra
         normal += (p[1] - p[0]).cross(p[2] - p[0]);
       }
     }
-    const V3 up = steps[steps.size() / 2].mid.linear().col(1);
     if (!(normal.norm() > 0.0) || std::abs(normal.normalized().dot(up)) < kWallNormalCos) {
       continue;
     }
@@ -290,8 +293,8 @@ std::vector<VertexHandle> split_creases(flow::MeshEditor& editor, const Rake& ra
     // start or end there is no ridge, only the material the next pass of a stroke goes on to
     // cut, and through the side of the sweep (a straight blade's wall) the wall is as sharp as
     // the resolution (see the header).
-    if (std::abs((steps.front().a.inverse() * ridge).z()) < kOnPlateM ||
-        std::abs((steps.back().b.inverse() * ridge).z()) < kOnPlateM ||
+    if (std::abs((start_inv * ridge).z()) < kOnPlateM ||
+        std::abs((end_inv * ridge).z()) < kOnPlateM ||
         std::abs((holds->mid_inv * ridge).x()) > 0.5 * rake.width_m() - kOnPlateM) {
       continue;
     }
