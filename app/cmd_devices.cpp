@@ -2,6 +2,7 @@
 // devices (hidapi), serial ports (libserialport), the simulated workstation (always there, the
 // default without hardware) with every device's capabilities, and HID device maps given with
 // --map (docs/hid-device-map.md), validated, with whether their device is attached.
+#include <algorithm>
 #include <iostream>
 #include <memory>
 
@@ -144,6 +145,29 @@ hid::HidDeviceMap load_map(const std::string& file) {
                            : 0;
   m.inputs = fields(file, j, "inputs");
   m.outputs = fields(file, j, "outputs");
+  if (j.contains("tracker_workspace_m")) {
+    const json& w = j["tracker_workspace_m"];
+    Eigen::Vector3d corner[2];
+    const char* keys[2] = {"min", "max"};
+    for (int k = 0; k < 2; ++k) {
+      const std::string at = std::string(".tracker_workspace_m.") + keys[k];
+      if (!w.is_object() || !w.contains(keys[k])) {
+        bad(file, at, w.is_object() ? json(nullptr) : w, "an array of 3 numbers (metres)");
+      }
+      const json& c = w[keys[k]];
+      if (!c.is_array() || c.size() != 3) {
+        bad(file, at, c, "an array of 3 numbers (metres)");
+      }
+      for (int i = 0; i < 3; ++i) {
+        if (!c[static_cast<std::size_t>(i)].is_number()) {
+          bad(file, at + "[" + std::to_string(i) + "]", c[static_cast<std::size_t>(i)], "a number");
+        }
+        corner[k][i] = c[static_cast<std::size_t>(i)].get<double>();
+      }
+    }
+    m.has_tracker_workspace = true;
+    m.tracker_workspace_m = Eigen::AlignedBox3d(corner[0], corner[1]);
+  }
   try {
     hid::validate_hid_map(m);
   } catch (const std::invalid_argument& e) {
@@ -196,9 +220,22 @@ void add_devices_command(CLI::App& app, CommandContext ctx) {
       for (const auto& d : hids) {
         attached = attached || (d.vendor_id == m.vendor_id && d.product_id == m.product_id);
       }
-      out["configured"].push_back({{"name", m.name}, {"kind", "hid device map"}, {"file", file},
-                                   {"inputs", m.inputs.size()}, {"outputs", m.outputs.size()},
-                                   {"attached", attached}});
+      json entry{{"name", m.name},
+                 {"kind", "hid device map"},
+                 {"file", file},
+                 {"inputs", m.inputs.size()},
+                 {"outputs", m.outputs.size()},
+                 {"attached", attached}};
+      const bool tracks = std::any_of(m.inputs.begin(), m.inputs.end(), [](const hid::HidField& f) {
+        return f.meaning == hid::Meaning::kPosition;
+      });
+      if (m.has_tracker_workspace || tracks) {
+        const Eigen::AlignedBox3d w = hid::tracker_workspace(m);
+        entry["tracker_workspace_m"] = {{"min", {w.min().x(), w.min().y(), w.min().z()}},
+                                        {"max", {w.max().x(), w.max().y(), w.max().z()}},
+                                        {"declared", m.has_tracker_workspace}};
+      }
+      out["configured"].push_back(entry);
     }
     out["hardware_attached"] = !hids.empty() || !ports.empty();
     if (ctx.global->json) {

@@ -63,7 +63,10 @@ class HidMappedDevice::Impl {
       : owner_(owner), clock_(clock), map_(std::move(map)), source_(std::move(src)) {
     const std::string n = map_.name;
     glove_caps_ = {.name = n + ".glove", .kind = DeviceKind::kGlove, .dof_sensed = kGloveAngles};
-    tracker_caps_ = {.name = n + ".tracker", .kind = DeviceKind::kTracker, .dof_sensed = 6};
+    tracker_caps_ = {.name = n + ".tracker",
+                     .kind = DeviceKind::kTracker,
+                     .dof_sensed = 6,
+                     .workspace_m = tracker_workspace(map_)};
     buttons_caps_ = {.name = n + ".buttons", .kind = DeviceKind::kButtons, .dof_sensed = kMaxButtons};
     // The rating as far as the map says: the largest force every field of the kind can carry
     // (both ways for the wrist's components), so that nothing the guard lets through is refused

@@ -177,6 +177,35 @@ void validate_hid_map(const HidDeviceMap& m) {
   };
   check(m.inputs, "inputs", m.input_report_bytes, false);
   check(m.outputs, "outputs", m.output_report_bytes, true);
+  if (m.has_tracker_workspace) {
+    for (int i = 0; i < 3; ++i) {
+      const double lo = m.tracker_workspace_m.min()[i];
+      const double hi = m.tracker_workspace_m.max()[i];
+      const std::string at = "tracker_workspace_m.min[" + std::to_string(i) + "]";
+      if (!(std::abs(lo) <= kMaxWorkspaceM) || !(std::abs(hi) <= kMaxWorkspaceM) || !(lo <= hi)) {
+        char value[64];
+        std::snprintf(value, sizeof value, "%g (max %g)", lo, hi);
+        fail(at, value, "finite, at most the max, within +-1000 m");
+      }
+    }
+  }
+}
+
+Eigen::AlignedBox3d tracker_workspace(const HidDeviceMap& m) {
+  if (m.has_tracker_workspace) {
+    return m.tracker_workspace_m;
+  }
+  Eigen::AlignedBox3d box(Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero());
+  for (const HidField& f : m.inputs) {
+    if (f.meaning == Meaning::kPosition && f.index >= 0 && f.index < 3) {
+      double lo = 0.0;
+      double hi = 0.0;
+      output_force_range(f, lo, hi);  // the same range: offset + scale * the raw range
+      box.min()[f.index] = std::min(box.min()[f.index], std::max(lo, -1e9));
+      box.max()[f.index] = std::max(box.max()[f.index], std::min(hi, 1e9));
+    }
+  }
+  return box;
 }
 
 ReportStatus parse_input_report(const HidDeviceMap& m, std::span<const std::uint8_t> r,

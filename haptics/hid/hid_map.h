@@ -61,13 +61,25 @@ struct HidDeviceMap {
   std::uint8_t output_report_id = 0;
   std::vector<HidField> inputs;
   std::vector<HidField> outputs;
+  // Where the tracker's samples are plausible, in its own frame (metres): the haptic loop takes
+  // a sample outside it (plus its margin) as faulty. Absent: the box the position fields can
+  // decode (tracker_workspace()).
+  bool has_tracker_workspace = false;
+  Eigen::AlignedBox3d tracker_workspace_m;
 };
+
+// Bounds of declared workspaces, metres from the device's origin.
+inline constexpr double kMaxWorkspaceM = 1000.0;
+// The workspace the tracker's capabilities declare: the map's, else per axis the values its
+// position fields can decode (0 on an axis without one), within +-1e9 m.
+Eigen::AlignedBox3d tracker_workspace(const HidDeviceMap& map);
 
 // Throws std::invalid_argument naming the field (inputs[3].byte_offset, ...), its value and what
 // was expected, for fields outside the report, bad indices, zero scales of outputs, output
 // fields that cannot carry zero force (a wrist force field must carry forces both ways: a signed
 // type, or an offset inside the raw range; a finger pull field zero and up), or a map with
-// neither inputs nor outputs.
+// neither inputs nor outputs, and a declared tracker workspace that is not finite, min <= max and
+// within kMaxWorkspaceM.
 void validate_hid_map(const HidDeviceMap& map);
 
 // The forces an output field can carry, lo <= hi (offset + scale * the type's raw range).

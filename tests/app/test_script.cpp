@@ -302,6 +302,9 @@ TEST(DevicesCommand, ListsAttachedAndConfiguredDevicesWithCapabilities) {
   }
   EXPECT_TRUE(wrist_force);
   EXPECT_EQ(j["configured"][1]["name"], "diy-glove-hid");
+  // The example declares where its tracker's samples are plausible.
+  EXPECT_EQ(j["configured"][1]["tracker_workspace_m"]["max"][0].get<double>(), 0.6);
+  EXPECT_TRUE(j["configured"][1]["tracker_workspace_m"]["declared"].get<bool>());
   const auto text = run_sculptbench({"devices"});
   EXPECT_EQ(text.exit_code, 0);
   if (j["hid"].empty() && j["serial_ports"].empty()) {
@@ -326,10 +329,23 @@ TEST(DevicesCommand, BadMapExitsTwoNamingTheField) {
   const std::pair<const char*, const char*> wrong_types[] = {
       {R"({"format":true,"version":1})", ".format: true"},
       {R"({"format":"sculptbench-hid-map","version":"1"})", ".version: \"1\""},
-      {R"({"format":"sculptbench-hid-map","version":1,"name":[],"vendor_id":1,"product_id":2})", ".name: []"},
+      {R"({"format":"sculptbench-hid-map","version":1,"name":[],"vendor_id":1,"product_id":2})",
+       ".name: []"},
       {R"({"format":"sculptbench-hid-map","version":1,"vendor_id":1,"product_id":2,"input_report_bytes":4,
           "inputs":[{"report_id":1,"byte_offset":1,"type":"u8","meaning":"button","index":0,"scale":"x"}]})",
        ".inputs[0].scale: \"x\": expected a number"},
+      {R"({"format":"sculptbench-hid-map","version":1,"vendor_id":1,"product_id":2,"input_report_bytes":4,
+          "inputs":[{"report_id":1,"byte_offset":1,"type":"u8","meaning":"position","index":0}],
+          "tracker_workspace_m":{"min":[0,0,0]}})",
+       ".tracker_workspace_m.max: null: expected an array of 3 numbers (metres)"},
+      {R"({"format":"sculptbench-hid-map","version":1,"vendor_id":1,"product_id":2,"input_report_bytes":4,
+          "inputs":[{"report_id":1,"byte_offset":1,"type":"u8","meaning":"position","index":0}],
+          "tracker_workspace_m":{"min":[0,"a",0],"max":[1,1,1]}})",
+       ".tracker_workspace_m.min[1]: \"a\": expected a number"},
+      {R"({"format":"sculptbench-hid-map","version":1,"vendor_id":1,"product_id":2,"input_report_bytes":4,
+          "inputs":[{"report_id":1,"byte_offset":1,"type":"u8","meaning":"position","index":0}],
+          "tracker_workspace_m":{"min":[0,0,0],"max":[1,-1,1]}})",
+       "tracker_workspace_m.min[1]: 0 (max -1): expected finite, at most the max"},
   };
   for (const auto& [body, needle] : wrong_types) {
     std::ofstream(file) << body;

@@ -1,8 +1,9 @@
 // The declarative HID device map: input reports into glove angles, poses and buttons, forces
 // into output reports; valid and malformed reports.
-#include <gtest/gtest.h>
-
+#include <cmath>
 #include <cstring>
+
+#include <gtest/gtest.h>
 
 #include "haptics/hid/hid_map.h"
 
@@ -85,6 +86,40 @@ TEST(HidMap, BuildsOutputReportsAndRefusesValuesThatDoNotFit) {
   EXPECT_FALSE(build_output_report(m, pull, Eigen::Vector3d::Zero(), out));
   pull[1] = NAN;
   EXPECT_FALSE(build_output_report(m, pull, Eigen::Vector3d::Zero(), out));
+}
+
+// The tracker's plausible box: declared by the map, else what its position fields can decode (an
+// i16 of millimetres on x, a float on y: unbounded there, held to 1e9 m). It was +-1e9 m on every
+// axis whatever the map said, so the loop's out-of-workspace check never caught a HID tracker.
+TEST(HidMap, TheTrackerWorkspaceIsTheMapsOrWhatItsPositionFieldsCanDecode) {
+  HidDeviceMap m = glove_map();
+  Eigen::AlignedBox3d w = tracker_workspace(m);
+  EXPECT_DOUBLE_EQ(w.min().x(), -32.768);
+  EXPECT_DOUBLE_EQ(w.max().x(), 32.767);
+  EXPECT_DOUBLE_EQ(w.min().y(), -1e9);
+  EXPECT_DOUBLE_EQ(w.max().y(), 1e9);
+  EXPECT_EQ(w.min().z(), 0.0);  // no field: always 0
+  EXPECT_EQ(w.max().z(), 0.0);
+  m.has_tracker_workspace = true;
+  m.tracker_workspace_m =
+      Eigen::AlignedBox3d(Eigen::Vector3d(-0.5, -0.2, 0.0), Eigen::Vector3d(0.5, 0.8, 0.0));
+  EXPECT_NO_THROW(validate_hid_map(m));
+  w = tracker_workspace(m);
+  EXPECT_EQ(w.min(), Eigen::Vector3d(-0.5, -0.2, 0.0));
+  EXPECT_EQ(w.max(), Eigen::Vector3d(0.5, 0.8, 0.0));
+  m.tracker_workspace_m.max().y() = -0.3;  // below its min
+  try {
+    validate_hid_map(m);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("tracker_workspace_m.min[1]: -0.2 (max -0.3)"),
+              std::string::npos)
+        << e.what();
+  }
+  m.tracker_workspace_m.max().y() = std::nan("");
+  EXPECT_THROW(validate_hid_map(m), std::invalid_argument);
+  m.tracker_workspace_m.max().y() = 2000.0;
+  EXPECT_THROW(validate_hid_map(m), std::invalid_argument);
 }
 
 TEST(HidMap, ValidationNamesTheField) {
@@ -206,6 +241,7 @@ TEST(HidMappedDevice, TurnsReportsIntoSamplesAndForcesIntoReports) {
   EXPECT_NEAR(g.angles_rad[kIndexPip], 1.0, 1e-12);
   TrackerSample t;
   ASSERT_TRUE(dev.tracker().read(t));
+  EXPECT_DOUBLE_EQ(dev.tracker().capabilities().workspace_m.max().x(), 32.767);
   ButtonSample b;
   ASSERT_TRUE(dev.buttons().read(b));
   EXPECT_EQ(b.pressed, 1U << 3);
