@@ -78,7 +78,7 @@ class HidMappedDevice::Impl {
     for (const HidField& f : map_.outputs) {
       double lo = 0.0;
       double hi = 0.0;
-      output_force_range(f, lo, hi);
+      field_value_range(f, lo, hi);
       if (f.meaning == Meaning::kFingerPull) {
         fingers = true;
         finger_max = std::min(finger_max, hi);

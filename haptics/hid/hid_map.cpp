@@ -162,7 +162,7 @@ void validate_hid_map(const HidDeviceMap& m) {
         // force both ways: otherwise a command the field cannot hold leaves the last force on.
         double lo = 0.0;
         double hi = 0.0;
-        output_force_range(f, lo, hi);
+        field_value_range(f, lo, hi);
         const bool wrist = f.meaning == Meaning::kWristForce;
         if (wrist ? !(lo < 0.0 && hi > 0.0) : !(lo <= 0.0 && hi > 0.0)) {
           char range[64];
@@ -181,11 +181,19 @@ void validate_hid_map(const HidDeviceMap& m) {
     for (int i = 0; i < 3; ++i) {
       const double lo = m.tracker_workspace_m.min()[i];
       const double hi = m.tracker_workspace_m.max()[i];
-      const std::string at = "tracker_workspace_m.min[" + std::to_string(i) + "]";
+      // Named by the corner that is wrong: the max where it alone is out of bounds, else the min.
+      const bool max_alone = std::abs(lo) <= kMaxWorkspaceM && !(std::abs(hi) <= kMaxWorkspaceM);
+      const std::string at = std::string("tracker_workspace_m.") + (max_alone ? "max[" : "min[") +
+                             std::to_string(i) + "]";
       if (!(std::abs(lo) <= kMaxWorkspaceM) || !(std::abs(hi) <= kMaxWorkspaceM) || !(lo <= hi)) {
         char value[64];
-        std::snprintf(value, sizeof value, "%g (max %g)", lo, hi);
-        fail(at, value, "finite, at most the max, within +-1000 m");
+        if (max_alone) {
+          std::snprintf(value, sizeof value, "%g", hi);
+        } else {
+          std::snprintf(value, sizeof value, "%g (max %g)", lo, hi);
+        }
+        fail(at, value,
+             max_alone ? "finite, within +-1000 m" : "finite, at most the max, within +-1000 m");
       }
     }
   }
@@ -200,7 +208,7 @@ Eigen::AlignedBox3d tracker_workspace(const HidDeviceMap& m) {
     if (f.meaning == Meaning::kPosition && f.index >= 0 && f.index < 3) {
       double lo = 0.0;
       double hi = 0.0;
-      output_force_range(f, lo, hi);  // the same range: offset + scale * the raw range
+      field_value_range(f, lo, hi);
       box.min()[f.index] = std::min(box.min()[f.index], std::max(lo, -1e9));
       box.max()[f.index] = std::max(box.max()[f.index], std::min(hi, 1e9));
     }
@@ -258,7 +266,7 @@ ReportStatus parse_input_report(const HidDeviceMap& m, std::span<const std::uint
   return ReportStatus::kOk;
 }
 
-void output_force_range(const HidField& f, double& lo, double& hi) noexcept {
+void field_value_range(const HidField& f, double& lo, double& hi) noexcept {
   const RawRange& range = kRawRange[static_cast<int>(f.type)];
   const double a = f.offset + f.scale * range.lo;
   const double b = f.offset + f.scale * range.hi;

@@ -82,8 +82,9 @@ Eigen::AlignedBox3d tracker_workspace(const HidDeviceMap& map);
 // within kMaxWorkspaceM.
 void validate_hid_map(const HidDeviceMap& map);
 
-// The forces an output field can carry, lo <= hi (offset + scale * the type's raw range).
-void output_force_range(const HidField& field, double& lo, double& hi) noexcept;
+// The values a field can carry, lo <= hi (offset + scale * the type's raw range): the forces of
+// an output field, the positions of a tracker's.
+void field_value_range(const HidField& field, double& lo, double& hi) noexcept;
 
 struct HidInput {
   bool has_glove = false;
