@@ -1,11 +1,13 @@
 #include "app/session_store.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <limits>
 #include <set>
 #include <stdexcept>
+#include <string_view>
 
 #include <fcntl.h>
 #include <signal.h>
@@ -110,8 +112,35 @@ SavedState saved_state(const fs::path& dir) {
   return st;
 }
 
-// A temporary file that an atomic write of this process, or of one that has ended, left in the
-// folder (".NAME.tmp-PID" or ".STEM.tmp-PID.EXT"): another live process's is left alone.
+// "G" of a generation: a whole number from 1 without leading zeros, as save_session writes it.
+bool generation_text(std::string_view text) {
+  return !text.empty() && text.size() <= 20 && text[0] != '0' &&
+         std::all_of(text.begin(), text.end(), [](char c) { return c >= '0' && c <= '9'; });
+}
+
+// A name a save writes: session.json, NAME.G.om or metaballs.G.json.
+bool saved_file_name(std::string_view name) {
+  if (name == kSessionFile) {
+    return true;
+  }
+  const auto generation_file = [&](std::string_view stem, std::string_view ext) {
+    if (!name.ends_with(ext) || name.size() <= ext.size()) {
+      return false;
+    }
+    const std::string_view rest = name.substr(0, name.size() - ext.size());
+    const std::size_t dot = rest.rfind('.');
+    return dot != std::string_view::npos && generation_text(rest.substr(dot + 1)) &&
+           (stem.empty() ? valid_name(std::string(rest.substr(0, dot)))
+                         : rest.substr(0, dot) == stem);
+  };
+  return generation_file("metaballs", ".json") || generation_file("", ".om");
+}
+
+// A temporary file that an atomic write of a save by this process, or by one that has ended,
+// left in the folder: ".NAME.tmp-PID" (write_file_atomically) or ".STEM.tmp-PID.EXT"
+// (write_mesh), where NAME or STEM.EXT is a name a save writes. Another live process's is left
+// alone, and so is any other file: a user's own ".notes.txt.tmp-123" or ".scan.tmp-123.om" is
+// not a save's.
 bool stale_temporary(const std::string& name) {
   const std::size_t at = name.find(".tmp-");
   if (!name.starts_with(".") || at == std::string::npos) {
@@ -124,6 +153,11 @@ bool stale_temporary(const std::string& name) {
     ++end;
   }
   if (end == at + 5 || (end < name.size() && name[end] != '.')) {
+    return false;
+  }
+  // The name the temporary stood in for: what precedes ".tmp-PID", and the extension after it.
+  const std::string target = name.substr(1, at - 1) + name.substr(end);
+  if (!saved_file_name(target)) {
     return false;
   }
   if (pid == ::getpid()) {

@@ -209,7 +209,9 @@ TEST(Autosaver, SavesOnChangeAtTheIntervalAndOnFlushAndRecovers) {
 
 // A save removes only the files the previous session.json named and temporary files of saves
 // that died: a user's own files in the folder stay (they used to be removed if they ended in
-// .json or .om), and so does the temporary file of another process that is saving now.
+// .json or .om), and so does the temporary file of another process that is saving now, and a
+// temporary of a process that has ended but was not a save's (it used to be removed for its
+// ".tmp-PID" alone).
 TEST(SessionStore, ASaveRemovesOnlyWhatThePreviousSessionNamed) {
   const fs::path dir = fresh_dir("others");
   fs::create_directories(dir);
@@ -218,14 +220,22 @@ TEST(SessionStore, ASaveRemovesOnlyWhatThePreviousSessionNamed) {
   std::ofstream(dir / "notes.txt") << "mine";
   // A save by a process that has ended (no such pid), and one of a live process (pid 1).
   std::ofstream(dir / ".metaballs.2.json.tmp-999999999") << "{";
-  std::ofstream(dir / ".clay.tmp-1.om") << "half";
+  std::ofstream(dir / ".clay.2.tmp-999999999.om") << "half";
+  std::ofstream(dir / ".clay.3.tmp-1.om") << "half";
+  std::ofstream(dir / ".notes.txt.tmp-999999999") << "mine";
+  std::ofstream(dir / ".scan.tmp-999999999.om") << "mine";
+  std::ofstream(dir / ".metaballs.json.tmp-999999999") << "mine";
+  std::ofstream(dir / ".session.json.old.tmp-999999999") << "mine";
   SessionDocument d = sample();
   save_session(d, dir);
   save_session(d, dir);
-  for (const char* mine : {"my_teddy.json", "scan.om", "notes.txt", ".clay.tmp-1.om"}) {
+  for (const char* mine : {"my_teddy.json", "scan.om", "notes.txt", ".clay.3.tmp-1.om",
+                           ".notes.txt.tmp-999999999", ".scan.tmp-999999999.om",
+                           ".metaballs.json.tmp-999999999", ".session.json.old.tmp-999999999"}) {
     EXPECT_TRUE(fs::exists(dir / mine)) << mine;
   }
   EXPECT_FALSE(fs::exists(dir / ".metaballs.2.json.tmp-999999999"));
+  EXPECT_FALSE(fs::exists(dir / ".clay.2.tmp-999999999.om"));
   EXPECT_FALSE(fs::exists(dir / "clay.1.om"));  // the first generation's, named by it
   EXPECT_TRUE(fs::exists(dir / "clay.2.om"));
   fs::remove_all(dir);
