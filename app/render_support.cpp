@@ -81,6 +81,7 @@ render::MeshData to_render_mesh(const modeling::TriMesh& mesh, const glm::vec3& 
     }
   } else {
     render::compute_vertex_normals(out);
+    render::compute_creases(out);
   }
   return out;
 }
@@ -118,6 +119,7 @@ void RenderMeshSync::rebuild(const modeling::TriMesh& mesh) {
   }
   fill_colors(data_.colors, 0, data_.vertex_count(), color_);
   render::compute_vertex_normals(data_);
+  render::compute_creases(data_);
   render::mark_changed(data_);
   built_ = true;
   vertices_written_ = mesh.n_vertices();
@@ -157,6 +159,7 @@ void RenderMeshSync::update(const modeling::TriMesh& mesh, const std::vector<int
   }
   data_.positions.resize(3 * nv);
   data_.normals.resize(3 * nv);
+  data_.creases.resize(nv, 0.0F);
   fill_colors(data_.colors, std::min(nv_old, nv), nv, color_);
   data_.indices.resize(3 * nf);
   // Positions: the logged vertices and the new ones; their one-rings' normals change too.
@@ -227,10 +230,33 @@ void RenderMeshSync::update(const modeling::TriMesh& mesh, const std::vector<int
   };
   std::sort(renormal_.begin(), renormal_.end());
   std::vector<render::ElementRange> vertex_runs;
+  const float crease_cos = std::cos(render::kCreaseAngleRad);
   for (const int i : renormal_) {
     const VH vh(i);
     glm::vec3 acc(0.0F);
+    // A queued vertex's faces are what changed around it, so whether an edge of it is a crease
+    // may have changed too (as render::compute_creases decides, from the copied triangles).
+    bool crease = false;
     if (!mesh.status(vh).deleted()) {
+      // Each face around the vertex once (a fan of a few): the normal of face(h) for each
+      // outgoing halfedge h, the face across h found among them.
+      fan_.clear();
+      for (const auto h : mesh.voh_range(vh)) {
+        const auto f = mesh.face_handle(h);
+        fan_.push_back(
+            {f.idx(), f.is_valid() ? render::facet_normal(data_, static_cast<std::size_t>(f.idx()))
+                                   : glm::vec3(0.0F)});
+      }
+      std::size_t at = 0;
+      for (const auto h : mesh.voh_range(vh)) {
+        const int across = mesh.opposite_face_handle(h).idx();
+        for (std::size_t j = 0; !crease && across >= 0 && fan_[at].face >= 0 && j < fan_.size();
+             ++j) {
+          crease = fan_[j].face == across &&
+                   render::is_crease(fan_[at].normal, fan_[j].normal, crease_cos);
+        }
+        ++at;
+      }
       for (const auto f : mesh.vf_range(vh)) {
         std::array<int, 3> c{};
         int k = 0;
@@ -248,6 +274,7 @@ void RenderMeshSync::update(const modeling::TriMesh& mesh, const std::vector<int
     data_.normals[3 * u] = nn.x;
     data_.normals[3 * u + 1] = nn.y;
     data_.normals[3 * u + 2] = nn.z;
+    data_.creases[u] = crease ? 1.0F : 0.0F;
     const auto ui = static_cast<std::uint32_t>(i);
     // Runs a few vertices apart are joined (the ones between are current too): fewer, longer
     // copies for the renderer.

@@ -36,8 +36,9 @@ inline constexpr glm::vec3 kClayColor{0.80F, 0.62F, 0.48F};
 enum class RenderNormals { kFromFaces, kMesh };
 
 // Positions, normals and a clay colour per vertex; one triangle per face. The normals are
-// area-weighted from the faces, or the mesh's own vertex normals (kMesh: a polygonised field's
-// gradient, or those a file came with).
+// area-weighted from the faces, with the vertices of sharp edges marked as creases
+// (render::compute_creases), or the mesh's own vertex normals (kMesh: a polygonised field's
+// gradient, or those a file came with; no creases).
 render::MeshData to_render_mesh(const modeling::TriMesh& mesh,
                                 const glm::vec3& color = kClayColor,
                                 RenderNormals normals = RenderNormals::kFromFaces);
@@ -45,9 +46,10 @@ render::MeshData to_render_mesh(const modeling::TriMesh& mesh,
 // A render copy of a mesh that an editor changes in place (modeling/flow/mutation.h): vertex slot
 // i is the mesh's vertex i and triangle slot j its face j (a deleted face is a degenerate
 // triangle), so that an edit is taken by rewriting only the vertices and faces the editor's touch
-// log lists and what was added, with the normals around them, and the renderer is told those
-// runs (render::mark_changed) instead of copying the whole mesh. Normals are area-weighted as in
-// render::compute_vertex_normals. Threading: the mesh's owner.
+// log lists and what was added, with the normals and creases around them, and the renderer is
+// told those runs (render::mark_changed) instead of copying the whole mesh. Normals are
+// area-weighted as in render::compute_vertex_normals, creases as render::compute_creases marks
+// them. Threading: the mesh's owner.
 class RenderMeshSync {
  public:
   explicit RenderMeshSync(const glm::vec3& color = {0.80F, 0.62F, 0.48F}) : color_(color) {}
@@ -55,10 +57,10 @@ class RenderMeshSync {
   // garbage collection, a new mesh; undo, redo and aborts are logged).
   void rebuild(const modeling::TriMesh& mesh);
   // Takes the listed vertices (positions) and faces (indices), the vertices and faces added
-  // since the last call, and the normals of every vertex around them; drops the slots past the
-  // mesh's sizes when it has fewer (an undo, MeshEditor::compact_tail: what moved into a lower
-  // slot is in the log); rebuilds instead when nothing was taken yet. Out-of-range entries are
-  // ignored.
+  // since the last call, and the normals and creases of every vertex around them; drops the slots
+  // past the mesh's sizes when it has fewer (an undo, MeshEditor::compact_tail: what moved into a
+  // lower slot is in the log); rebuilds instead when nothing was taken yet. Out-of-range entries
+  // are ignored.
   void update(const modeling::TriMesh& mesh, const std::vector<int>& vertices,
               const std::vector<int>& faces);
   const render::MeshData& data() const { return data_; }
@@ -73,6 +75,11 @@ class RenderMeshSync {
   std::vector<std::uint32_t> stamp_;  // per vertex: the call that last queued its normal
   std::uint32_t epoch_ = 0;
   std::vector<int> renormal_;
+  struct FanFace {
+    int face;
+    glm::vec3 normal;
+  };
+  std::vector<FanFace> fan_;  // scratch: the faces around one vertex
   std::size_t vertices_written_ = 0;
 };
 

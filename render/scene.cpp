@@ -28,6 +28,10 @@ void validate_part(const MeshData& m, std::size_t first_vertex, std::size_t vert
     throw std::invalid_argument("mesh: scalars: expected " + std::to_string(n) +
                                 " floats, got " + std::to_string(m.scalars.size()));
   }
+  if (!m.creases.empty() && m.creases.size() != n) {
+    throw std::invalid_argument("mesh: creases: expected " + std::to_string(n) + " floats, got " +
+                                std::to_string(m.creases.size()));
+  }
   if (m.indices.size() % 3 != 0) {
     throw std::invalid_argument("mesh: indices: size " + std::to_string(m.indices.size()) +
                                 " is not a multiple of 3");
@@ -122,6 +126,75 @@ void compute_vertex_normals(MeshData& m) {
     m.normals[3 * i] = nn.x;
     m.normals[3 * i + 1] = nn.y;
     m.normals[3 * i + 2] = nn.z;
+  }
+}
+
+glm::vec3 facet_normal(const MeshData& m, std::size_t t) {
+  const auto p = [&](std::uint32_t i) {
+    return glm::vec3(m.positions[3 * i], m.positions[3 * i + 1], m.positions[3 * i + 2]);
+  };
+  const std::uint32_t a = m.indices[3 * t];
+  const std::uint32_t b = m.indices[3 * t + 1];
+  const std::uint32_t c = m.indices[3 * t + 2];
+  const glm::vec3 ab = p(b) - p(a);
+  const glm::vec3 bc = p(c) - p(b);
+  const glm::vec3 ca = p(a) - p(c);
+  const glm::vec3 n = glm::cross(ab, -ca);
+  const float len = glm::length(n);  // twice the area
+  const float longest = std::max({glm::dot(ab, ab), glm::dot(bc, bc), glm::dot(ca, ca)});
+  // A needle or a cap whose height is under 1/1000 of its longest side (the fans at a
+  // latitude-longitude sphere's poles, a sliver a remesher left): its normal is rounding noise.
+  const bool sliver = !(len > 1e-3F * longest);
+  return sliver || !std::isfinite(len) ? glm::vec3(0.0F) : n / len;
+}
+
+void compute_creases(MeshData& m, float angle_rad) {
+  const std::size_t nv = m.vertex_count();
+  const std::size_t nt = m.triangle_count();
+  // The triangles around each vertex (compressed rows): an edge's other triangles are among
+  // those around either end.
+  std::vector<std::uint32_t> first(nv + 1, 0);
+  for (const std::uint32_t i : m.indices) {
+    ++first[i + 1];
+  }
+  for (std::size_t i = 0; i < nv; ++i) {
+    first[i + 1] += first[i];
+  }
+  std::vector<std::uint32_t> around(m.indices.size());
+  {
+    std::vector<std::uint32_t> fill(first.begin(), first.end() - 1);
+    for (std::size_t k = 0; k < m.indices.size(); ++k) {
+      around[fill[m.indices[k]]++] = static_cast<std::uint32_t>(k / 3);
+    }
+  }
+  std::vector<glm::vec3> normals(nt);
+  for (std::size_t t = 0; t < nt; ++t) {
+    normals[t] = facet_normal(m, t);
+  }
+  const float cos_angle = std::cos(angle_rad);
+  m.creases.assign(nv, 0.0F);
+  for (std::size_t t = 0; t < nt; ++t) {
+    const std::uint32_t* c = &m.indices[3 * t];
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t a = c[k];
+      const std::uint32_t b = c[(k + 1) % 3];
+      if (a == b || (m.creases[a] > 0.0F && m.creases[b] > 0.0F)) {
+        continue;
+      }
+      // Each pair of triangles on edge ab once: from the lower-numbered one.
+      for (std::uint32_t r = first[a]; r < first[a + 1]; ++r) {
+        const std::uint32_t u = around[r];
+        if (u <= t) {
+          continue;
+        }
+        const std::uint32_t* d = &m.indices[3 * static_cast<std::size_t>(u)];
+        if ((d[0] == b || d[1] == b || d[2] == b) && is_crease(normals[t], normals[u], cos_angle)) {
+          m.creases[a] = 1.0F;
+          m.creases[b] = 1.0F;
+          break;
+        }
+      }
+    }
   }
 }
 

@@ -14,7 +14,15 @@ namespace sb::render {
 // A triangle mesh in object coordinates (metres). positions: xyz per vertex; normals: xyz per
 // vertex (unit length) or empty (then compute_vertex_normals fills them); colors: rgb in [0, 1]
 // per vertex or empty (light grey); scalars: one per vertex or empty (the scalar shading then
-// sees 0); indices: three per triangle.
+// sees 0); creases: one per vertex in [0, 1] or empty (none); indices: three per triangle.
+//
+// Creases. A vertex has one normal, so a sharp edge (a box's, a scraped groove's rim) whose
+// vertices average the faces of both sides was drawn as a soft, bright band one triangle wide.
+// Where creases[i] is 1 the shading near vertex i follows each facet's own normal instead of the
+// interpolated one, blending back to the interpolated normal toward the triangle's other
+// corners (the weight is interpolated like any attribute); compute_creases marks the vertices of
+// edges whose two faces meet at more than kCreaseAngleRad. A vertex off every crease has all its
+// faces on one side, so its normal is already that side's.
 //
 // Change tracking. The renderer copies a mesh into its ring buffers only when it changed, and
 // only the part that changed, if the owner says what changed:
@@ -45,6 +53,7 @@ struct MeshData {
   std::vector<float> normals;
   std::vector<float> colors;
   std::vector<float> scalars;
+  std::vector<float> creases;
   std::vector<std::uint32_t> indices;
   std::uint64_t revision = 0;
   std::vector<MeshChange> changes;  // oldest first, at most kMaxMeshChanges
@@ -79,6 +88,26 @@ void validate_indices(const MeshData& mesh, std::size_t first, std::size_t count
 
 // Area-weighted vertex normals from the triangles (replaces mesh.normals).
 void compute_vertex_normals(MeshData& mesh);
+
+// The angle between two faces' normals above which their shared edge is drawn as a crease (the
+// usual "auto smooth" angle of modelling tools): a box's edges, the 48-degree crest between two
+// scraped grooves, a groove's rim; not the faces of a sphere of 16 segments (22.5 degrees).
+inline constexpr float kCreaseAngleRad = 0.5235988F;  // 30 degrees
+// Triangle t's unit normal from the positions (zero for a degenerate one, and for a sliver
+// whose height is under 1/1000 of its longest side: its normal is noise): the one computation
+// compute_creases and any incremental update of the creases share, so that both mark the same
+// vertices to the bit.
+glm::vec3 facet_normal(const MeshData& mesh, std::size_t triangle);
+// Whether two faces with these unit normals (zero: degenerate, never a crease) meet at a crease:
+// cos_angle is the cosine of the crease angle.
+inline bool is_crease(const glm::vec3& n0, const glm::vec3& n1, float cos_angle) {
+  const bool degenerate = glm::dot(n0, n0) == 0.0F || glm::dot(n1, n1) == 0.0F;
+  return !degenerate && glm::dot(n0, n1) < cos_angle;
+}
+// creases[i] = 1 for each vertex of an edge that two triangles share and is_crease says of their
+// normals (an edge of more than two triangles: of any two of them), else 0 (replaces
+// mesh.creases). Boundary edges are not creases.
+void compute_creases(MeshData& mesh, float angle_rad = kCreaseAngleRad);
 
 // A latitude-longitude sphere with exact normals and one colour: test targets, cursor glyphs.
 MeshData make_sphere(float radius_m, const glm::vec3& centre, const glm::vec3& color,

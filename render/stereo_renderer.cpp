@@ -23,8 +23,9 @@ struct GpuVertex {
   float normal[3];
   float color[3];
   float scalar;
+  float crease;  // MeshData::creases: how far the shading follows the facet's own normal
 };
-static_assert(sizeof(GpuVertex) == 40);
+static_assert(sizeof(GpuVertex) == 44);
 
 struct PushConstants {
   glm::mat4 model{1.0F};
@@ -306,11 +307,12 @@ struct StereoRenderer::Impl {
     stages[1].module = frag;
 
     VkVertexInputBindingDescription binding{0, sizeof(GpuVertex), VK_VERTEX_INPUT_RATE_VERTEX};
-    const std::array<VkVertexInputAttributeDescription, 4> attrs = {{
+    const std::array<VkVertexInputAttributeDescription, 5> attrs = {{
         {0, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(GpuVertex, position)},
         {1, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(GpuVertex, normal)},
         {2, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(GpuVertex, color)},
         {3, 0, VK_FORMAT_R32_SFLOAT, offsetof(GpuVertex, scalar)},
+        {4, 0, VK_FORMAT_R32_SFLOAT, offsetof(GpuVertex, crease)},
     }};
     VkPipelineVertexInputStateCreateInfo vi{};
     vi.sType = VK_STRUCTURE_TYPE_PIPELINE_VERTEX_INPUT_STATE_CREATE_INFO;
@@ -727,6 +729,7 @@ struct StereoRenderer::Impl {
           g.color[0] = g.color[1] = g.color[2] = 1.0F;
         }
         g.scalar = 0.0F;
+        g.crease = 0.0F;
       }
     };
 
@@ -740,6 +743,7 @@ struct StereoRenderer::Impl {
       const bool has_n = !d.normals.empty();
       const bool has_c = !d.colors.empty();
       const bool has_s = !d.scalars.empty();
+      const bool has_k = !d.creases.empty();
       const CopyPlan& plan = plans[k];
       const auto copy_vertices = [&](std::size_t first, std::size_t end) {
         copied_vertices += end > first ? end - first : 0;
@@ -758,6 +762,7 @@ struct StereoRenderer::Impl {
             g.color[0] = g.color[1] = g.color[2] = 0.8F;
           }
           g.scalar = has_s ? d.scalars[i] : 0.0F;
+          g.crease = has_k ? d.creases[i] : 0.0F;
         }
       };
       const auto copy_indices = [&](std::size_t first, std::size_t end) {
@@ -846,6 +851,7 @@ struct StereoRenderer::Impl {
         g.color[1] = c.g;
         g.color[2] = c.b;
         g.scalar = 0.0F;
+        g.crease = 0.0F;
       }
       const std::size_t quads = n / 4;
       for (std::size_t k = 0; k < quads; ++k) {

@@ -8,6 +8,7 @@ layout(location = 1) in vec3 v_normal;
 layout(location = 2) in vec3 v_color;
 layout(location = 3) in float v_scalar;
 layout(location = 4) flat in vec3 v_eye;
+layout(location = 5) in float v_crease;  // render/scene.h MeshData::creases
 
 layout(set = 0, binding = 0) uniform Frame {
   mat4 view_proj[2];
@@ -41,7 +42,10 @@ void main() {
     out_color = vec4(pc.color.rgb, 1.0);
     return;
   }
-  vec3 n = normalize(v_normal);
+  // v_normal is the interpolation of the vertices' unit normals where a vertex on a crease
+  // (render/scene.h MeshData::creases) gave its share, v_crease, to this facet's own normal
+  // instead: that vertex's normal averages the faces of both sides.
+  vec3 n = v_normal;
   vec3 v = normalize(v_eye - v_world);
   // Two-sided: the back of an open surface is lit like its front. The side is the facet's (its
   // geometric normal turned toward the eye), not the interpolated normal's: near a silhouette a
@@ -51,9 +55,14 @@ void main() {
   if (dot(facet, v) < 0.0) {
     facet = -facet;
   }
-  if (dot(facet, facet) > 0.0 ? dot(n, facet) < 0.0 : dot(n, v) < 0.0) {
+  bool has_facet = dot(facet, facet) > 0.0;
+  if (has_facet ? dot(n, facet) < 0.0 : dot(n, v) < 0.0) {
     n = -n;
   }
+  if (v_crease > 0.0 && has_facet) {
+    n += clamp(v_crease, 0.0, 1.0) * normalize(facet);
+  }
+  n = dot(n, n) > 0.0 ? normalize(n) : (has_facet ? normalize(facet) : v);
   if (mode == 2) {
     out_color = vec4(n * 0.5 + 0.5, 1.0);
     return;

@@ -10,6 +10,7 @@ layout(location = 0) in vec3 in_position;
 layout(location = 1) in vec3 in_normal;
 layout(location = 2) in vec3 in_color;
 layout(location = 3) in float in_scalar;
+layout(location = 4) in float in_crease;
 
 layout(set = 0, binding = 0) uniform Frame {
   mat4 view_proj[2];  // per eye, world -> Vulkan clip space
@@ -29,6 +30,7 @@ layout(location = 1) out vec3 v_normal;
 layout(location = 2) out vec3 v_color;
 layout(location = 3) out float v_scalar;
 layout(location = 4) flat out vec3 v_eye;
+layout(location = 5) out float v_crease;
 
 void main() {
 #ifdef SB_MULTIVIEW
@@ -38,6 +40,7 @@ void main() {
 #endif
   v_color = in_color;
   v_scalar = in_scalar;
+  v_crease = in_crease;
   v_eye = frame.eye_position[eye].xyz;
   gl_PointSize = pc.params.w;
   if (pc.mode.z != 0) {
@@ -51,6 +54,10 @@ void main() {
   }
   vec4 world = pc.model * vec4(in_position, 1.0);
   v_world = world.xyz;
-  v_normal = mat3(transpose(inverse(pc.model))) * in_normal;
+  // Unit length, so that the fragment's sum with the facet normal weighs each vertex by its
+  // barycentric share; a crease vertex's share goes to the facet's normal (scene.frag).
+  vec3 n = mat3(transpose(inverse(pc.model))) * in_normal;
+  float len = length(n);
+  v_normal = (len > 0.0 ? n / len : n) * (1.0 - clamp(in_crease, 0.0, 1.0));
   gl_Position = frame.view_proj[eye] * world;
 }

@@ -322,6 +322,7 @@ void expect_same_view(const render::MeshData& got, const modeling::TriMesh& mesh
   ASSERT_EQ(got.positions, want.positions) << "step " << step;
   ASSERT_EQ(got.indices, want.indices) << "step " << step;
   ASSERT_EQ(got.colors, want.colors) << "step " << step;
+  ASSERT_EQ(got.creases, want.creases) << "step " << step;
   ASSERT_EQ(got.normals.size(), want.normals.size()) << "step " << step;
   for (std::size_t i = 0; i < got.normals.size(); ++i) {
     ASSERT_NEAR(got.normals[i], want.normals[i], 1e-5F) << "step " << step << " float " << i;

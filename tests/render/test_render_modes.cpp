@@ -1,8 +1,11 @@
 // Stereo paths, shading modes, output packings, overlays, lines and points, each against a
 // reference built in code (a CPU ray-cast of the same sphere with the same shading formulas, or
 // the exact property a packing must have), with explicit tolerances.
+#include <algorithm>
+#include <array>
 #include <cstring>
 #include <limits>
+#include <map>
 
 #include <glm/gtc/matrix_transform.hpp>
 
@@ -363,9 +366,10 @@ TEST_F(RenderTest, LinesAndPointsLandOnTheirProjections) {
   }
 }
 
-// The interpolated normal where a ray first meets a mesh (Moller-Trumbore over every triangle);
-// false where it misses.
-bool first_hit_normal(const MeshData& mesh, const glm::vec3& o, const glm::vec3& d, glm::vec3& n) {
+// The interpolated normal where a ray first meets a mesh (Moller-Trumbore over every triangle),
+// and that triangle's own unit normal in *facet; false where it misses.
+bool first_hit_normal(const MeshData& mesh, const glm::vec3& o, const glm::vec3& d, glm::vec3& n,
+                      glm::vec3* facet = nullptr) {
   float best = std::numeric_limits<float>::max();
   auto vertex = [&](const std::vector<float>& a, std::uint32_t i) {
     return glm::vec3(a[3 * i], a[3 * i + 1], a[3 * i + 2]);
@@ -391,6 +395,9 @@ bool first_hit_normal(const MeshData& mesh, const glm::vec3& o, const glm::vec3&
     best = dist;
     n = glm::normalize((1.0F - u - v) * vertex(mesh.normals, i0) + u * vertex(mesh.normals, i1) +
                        v * vertex(mesh.normals, i2));
+    if (facet != nullptr) {
+      *facet = glm::normalize(glm::cross(e1, e2));
+    }
   }
   return best < std::numeric_limits<float>::max();
 }
@@ -439,6 +446,153 @@ TEST_F(RenderTest, TheOutlineOfAClosedMeshShowsOnlyItsFrontFacets) {
   }
   EXPECT_GT(compared, 8 * 4000);
   EXPECT_EQ(from_behind, 0);
+}
+
+// A cube of side 0.3 m, each face a grid of k x k quads, its vertices shared between faces (as
+// a modelled mesh has them): the vertices of its edges average the normals of two faces.
+MeshData shared_vertex_cube(int k) {
+  MeshData m;
+  std::map<std::array<int, 3>, std::uint32_t> ids;
+  const auto vertex = [&](std::array<int, 3> g) {
+    const auto [it, fresh] = ids.emplace(g, static_cast<std::uint32_t>(ids.size()));
+    if (fresh) {
+      for (const int c : g) {
+        m.positions.push_back(0.3F * (static_cast<float>(c) / static_cast<float>(k) - 0.5F));
+      }
+    }
+    return it->second;
+  };
+  for (int axis = 0; axis < 3; ++axis) {
+    for (const int side : {0, k}) {
+      const int u = (axis + 1) % 3;
+      const int w = (axis + 2) % 3;
+      for (int i = 0; i < k; ++i) {
+        for (int j = 0; j < k; ++j) {
+          std::array<std::uint32_t, 4> q{};
+          const std::array<std::array<int, 2>, 4> corners = {
+              {{i, j}, {i + 1, j}, {i + 1, j + 1}, {i, j + 1}}};
+          for (std::size_t c = 0; c < 4; ++c) {
+            std::array<int, 3> g{};
+            g[static_cast<std::size_t>(axis)] = side;
+            g[static_cast<std::size_t>(u)] = corners[c][0];
+            g[static_cast<std::size_t>(w)] = corners[c][1];
+            q[c] = vertex(g);
+          }
+          if (side == k) {  // outward: u x w is +axis
+            m.indices.insert(m.indices.end(), {q[0], q[1], q[2], q[0], q[2], q[3]});
+          } else {
+            m.indices.insert(m.indices.end(), {q[0], q[2], q[1], q[0], q[3], q[2]});
+          }
+        }
+      }
+    }
+  }
+  m.colors.assign(m.positions.size(), 1.0F);
+  compute_vertex_normals(m);
+  return m;
+}
+
+TEST(Creases, AreTheVerticesOfSharpEdgesOnly) {
+  MeshData cube = shared_vertex_cube(6);
+  compute_creases(cube);
+  ASSERT_EQ(cube.creases.size(), cube.vertex_count());
+  int marked = 0;
+  for (std::size_t i = 0; i < cube.vertex_count(); ++i) {
+    // On an edge of the cube: at least two coordinates at +-0.15.
+    int at_side = 0;
+    for (int c = 0; c < 3; ++c) {
+      at_side +=
+          std::abs(std::abs(cube.positions[3 * i + static_cast<std::size_t>(c)]) - 0.15F) < 1e-6F
+              ? 1
+              : 0;
+    }
+    EXPECT_EQ(cube.creases[i], at_side >= 2 ? 1.0F : 0.0F) << i;
+    marked += cube.creases[i] > 0.0F ? 1 : 0;
+  }
+  EXPECT_EQ(marked, 12 * 5 + 8);  // 5 inner vertices on each of 12 edges, and the 8 corners
+  // A finely tessellated sphere has none (its poles' fans of slivers included); a 16-segment one
+  // (22.5 degrees between faces) neither.
+  for (const int segments : {128, 16}) {
+    MeshData sphere = make_sphere(0.2F, {0, 0, 0}, {1, 1, 1}, segments, segments / 2);
+    compute_creases(sphere);
+    EXPECT_EQ(std::count(sphere.creases.begin(), sphere.creases.end(), 1.0F), 0) << segments;
+  }
+  // An open surface's boundary, a degenerate triangle and a fold: only the fold is a crease.
+  MeshData strip;
+  strip.positions = {0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0, 2, 1, 1, 2, 0, 1};
+  strip.indices = {0, 1, 2, 1, 3, 2, 1, 5, 3, 5, 4, 3, 0, 0, 1};
+  compute_creases(strip);
+  EXPECT_EQ(strip.creases, (std::vector<float>{0, 1, 0, 1, 0, 0}));
+  // Wrong sizes are refused, naming the array.
+  strip.creases.pop_back();
+  try {
+    validate(strip);
+    FAIL() << "a short creases array was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("creases"), std::string::npos) << e.what();
+  }
+}
+
+// Each pixel of a cube whose edges' vertices are shared shows the normal of the face it belongs
+// to: without creases every edge drew as a rounded band one quad wide on each side, its normals
+// blended between the two faces (52% of the cube's pixels more than 5 degrees off; none with).
+TEST_F(RenderTest, ACreaseIsDrawnSharpWhereItsVerticesAreShared) {
+  StereoRenderer& r = renderer();
+  MeshData cube = shared_vertex_cube(6);
+  compute_creases(cube);
+  MeshData soft = cube;
+  soft.creases.clear();
+  const auto off_by_more_than_5_degrees = [&](const MeshData& mesh, const std::string& name) {
+    Scene scene;
+    MeshInstance inst;
+    inst.mesh = &mesh;
+    inst.style.shading = Shading::kNormals;
+    inst.model = glm::rotate(glm::rotate(glm::mat4(1.0F), 0.6F, glm::vec3(1, 0, 0)), 0.7F,
+                             glm::vec3(0, 1, 0));
+    scene.meshes.push_back(inst);
+    scene.clear_color = {0.0F, 0.0F, 0.0F, 1.0F};
+    WorkbenchSetup setup;
+    setup.head_position = {0.03F, 0.04F, 0.7F};
+    const StereoViews views = workbench_views(setup);
+    const StereoImages img = r.render(scene, views);
+    keep(img.left, "crease_" + name);
+    const glm::mat4 to_object = glm::inverse(inst.model);
+    int compared = 0;
+    int off = 0;
+    for (int e = 0; e < 2; ++e) {
+      const Image& got = e == 0 ? img.left : img.right;
+      const glm::mat4 inv = glm::inverse(views.eye[e].view_proj());
+      for (int y = 0; y < kH; ++y) {
+        for (int x = 0; x < kW; ++x) {
+          const std::uint8_t* px = got.pixel(x, y);
+          if (px[0] == 0 && px[1] == 0 && px[2] == 0)
+            continue;
+          const float nx = 2.0F * (x + 0.5F) / kW - 1.0F;
+          const float ny = 2.0F * (y + 0.5F) / kH - 1.0F;
+          const glm::vec4 a = to_object * inv * glm::vec4(nx, ny, 0.0F, 1.0F);
+          const glm::vec4 b = to_object * inv * glm::vec4(nx, ny, 1.0F, 1.0F);
+          const glm::vec3 o = glm::vec3(a) / a.w;
+          glm::vec3 smooth;
+          glm::vec3 facet;
+          if (!first_hit_normal(mesh, o, glm::normalize(glm::vec3(b) / b.w - o), smooth, &facet)) {
+            continue;
+          }
+          ++compared;
+          const glm::vec3 dir = glm::vec3(b) / b.w - o;
+          const glm::vec3 toward_eye = glm::dot(facet, dir) > 0.0F ? -facet : facet;
+          const glm::vec3 world_facet = glm::normalize(glm::mat3(inst.model) * toward_eye);
+          const glm::vec3 n = glm::normalize(glm::vec3(px[0], px[1], px[2]) / 127.5F - 1.0F);
+          off += glm::dot(n, world_facet) < std::cos(glm::radians(5.0F)) ? 1 : 0;
+        }
+      }
+    }
+    EXPECT_GT(compared, 2 * 5000) << name;
+    return static_cast<double>(off) / std::max(compared, 1);
+  };
+  const double sharp = off_by_more_than_5_degrees(cube, "sharp");
+  const double blended = off_by_more_than_5_degrees(soft, "soft");
+  EXPECT_LT(sharp, 0.002) << blended;  // a pixel here and there where two faces meet
+  EXPECT_GT(blended, 0.3) << sharp;
 }
 
 TEST_F(RenderTest, WireframeOverlayDrawsEdgesOverTheSurface) {
