@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <stdexcept>
 #include <string>
@@ -27,6 +28,8 @@ constexpr double kFlatM = 2e-8;
 constexpr double kWallNormalCos = 0.3;
 constexpr int kRidgeBisections = 28;
 constexpr double kOnPlateM = 1e-6;
+// A vertex this close to a side of the sweep, or to the floor, lies on it.
+constexpr double kOnSideM = 1e-7;
 
 void require(bool ok, const std::string& field, double value, const std::string& expected) {
   if (!ok) {
@@ -85,8 +88,15 @@ std::vector<Substep> make_substeps(const Rake& rake, const Eigen::Isometry3d& A,
   return steps;
 }
 
-// The floor point under p when p lies in the sub-step's swept volume (see the header).
-bool project(const Rake& rake, const Substep& st, const V3& p, V3& floor_world) {
+// A point in a sub-step's blade coordinates (see the header): q in the middle pose's frame, the
+// edge parameter u (|u| <= width/2 inside) and sweep parameter s (|s| <= 1/2 inside), the floor's
+// height under it and at the nearer side (a curved edge's ends are higher than its middle).
+struct SweepPoint {
+  V3 q;
+  double u = 0.0, s = 0.0, to_side = 0.0, floor_y = 0.0, floor_at_side = 0.0;
+};
+
+bool sweep_point(const Rake& rake, const Substep& st, const V3& p, SweepPoint& out) {
   const V3 q = st.mid_inv * p;
   const double half = 0.5 * rake.width_m();
   double u = q.x();
@@ -105,18 +115,134 @@ bool project(const Rake& rake, const Substep& st, const V3& p, V3& floor_world) 
     s = (q.z() - base.z()) / d.z();
     u = uc + (q.x() - (base.x() + s * d.x()));
   }
-  if (std::abs(s) > 0.5 || std::abs(u) > half) {
-    return false;
-  }
-  const double floor_y = base.y() + s * d.y();
-  const double t = q.y() - floor_y;
-  if (!(t > kOnFloorM) || t > rake.height_m) {
-    return false;
-  }
-  floor_world = st.mid * V3(q.x(), floor_y, q.z());
+  out.q = q;
+  out.u = u;
+  out.s = s;
+  out.to_side = half - std::abs(u);
+  out.floor_y = base.y() + s * d.y();
+  out.floor_at_side = out.floor_y + rake.edge_point_blade(std::copysign(half, u)).y() -
+                      rake.edge_point_blade(uc).y();
   return true;
 }
 
+// Where a point inside a sub-step's swept volume goes (see the header): onto the floor under
+// it, or onto the side of the sweep (the wall a blade's end cuts) where that is nearer.
+enum class Landing { kOutside, kFloor, kSide };
+
+Landing project(const Rake& rake, const Substep& st, const V3& p, V3& target_world) {
+  SweepPoint w;
+  if (!sweep_point(rake, st, p, w) || std::abs(w.s) > 0.5 || !(w.to_side > kOnFloorM)) {
+    return Landing::kOutside;
+  }
+  const double t = w.q.y() - w.floor_y;
+  if (!(t > kOnFloorM) || t > rake.height_m) {
+    return Landing::kOutside;
+  }
+  if (w.to_side < t) {
+    // Nearer the side than the floor: onto the side, as far down as it is in (along the
+    // bisector of the corner the side makes with the floor, so that a row of points at one
+    // height spreads over the wall instead of all landing on its top line), and not under the
+    // floor where it meets the side.
+    target_world = st.mid * V3(w.q.x() + std::copysign(w.to_side, w.u),
+                               std::max(w.q.y() - w.to_side, w.floor_at_side), w.q.z());
+    return Landing::kSide;
+  }
+  target_world = st.mid * V3(w.q.x(), w.floor_y, w.q.z());
+  return Landing::kFloor;
+}
+
+// The foot of a side wall, where the side of the sweep meets the floor. The remeshing joins the
+// wall's lowest vertices to the floor's outermost ones across that corner: a zig-zag of chamfer
+// facets as wide as an edge, each drawn with its own normal. Each edge from a vertex on the side
+// (above the floor) to one on the floor (in from the side) is split where it passes the corner
+// nearest, that point moved onto the corner line, or the nearer end moved there where a split
+// would leave an edge shorter than min_edge_m: the wall and the floor then meet along a line of
+// vertices. Returns the vertices placed on the corner.
+std::vector<VertexHandle> split_feet(flow::MeshEditor& editor, const Rake& rake,
+                                     const std::vector<Substep>& steps, double min_edge_m) {
+  TriMesh& mesh = editor.mesh();
+  enum Kind : std::uint8_t { kNone, kWall, kFloor };
+  struct Seen {
+    VertexHandle v;
+    Kind kind;
+    const Substep* step;
+  };
+  std::vector<Seen> seen;
+  SweepPoint w;
+  for (const Substep& st : steps) {
+    for (const VertexHandle v : editor.vertices_in_ball(st.centre_m, st.radius_m)) {
+      if (!sweep_point(rake, st, editor.point(v), w) || std::abs(w.s) > 0.5) {
+        continue;
+      }
+      const double height = w.q.y() - w.floor_at_side;
+      if (std::abs(w.to_side) < kOnSideM && height > kOnSideM && height < rake.height_m) {
+        seen.push_back({v, kWall, &st});
+      } else if (std::abs(w.q.y() - w.floor_y) < kOnSideM && w.to_side > kOnSideM) {
+        seen.push_back({v, kFloor, &st});
+      }
+    }
+  }
+  std::sort(seen.begin(), seen.end(),
+            [](const Seen& x, const Seen& y) { return x.v < y.v; });  // stable: first sub-step
+  seen.erase(std::unique(seen.begin(), seen.end(),
+                         [](const Seen& x, const Seen& y) { return x.v == y.v; }),
+             seen.end());
+  const auto kind_of = [&](VertexHandle v) {
+    const auto it = std::lower_bound(seen.begin(), seen.end(), v,
+                                     [](const Seen& x, VertexHandle y) { return x.v < y; });
+    return it != seen.end() && it->v == v ? it->kind : kNone;
+  };
+  std::vector<std::pair<VertexHandle, VertexHandle>> straddling;  // (on the wall, on the floor)
+  for (const Seen& x : seen) {
+    if (x.kind == kWall) {
+      for (auto n : mesh.vv_range(x.v)) {
+        if (kind_of(n) == kFloor) {
+          straddling.emplace_back(x.v, n);
+        }
+      }
+    }
+  }
+  std::vector<VertexHandle> placed;
+  for (const auto& [a, b] : straddling) {
+    const flow::HalfedgeHandle h = mesh.find_halfedge(a, b);
+    if (!h.is_valid() || mesh.status(a).deleted() || mesh.status(b).deleted()) {
+      continue;
+    }
+    const Substep& st =
+        *std::lower_bound(seen.begin(), seen.end(), a, [](const Seen& x, VertexHandle y) {
+           return x.v < y;
+         })->step;
+    SweepPoint wa, wb;
+    if (!sweep_point(rake, st, editor.point(a), wa) ||
+        !sweep_point(rake, st, editor.point(b), wb)) {
+      continue;
+    }
+    // Along the edge the distance to the side grows from 0 and the height over the floor falls
+    // to 0: they are equal, the edge nearest the corner, at t.
+    const double up = wa.q.y() - wa.floor_at_side;
+    const double in = std::abs(wb.to_side);
+    const double t = up / (up + in);
+    const V3 p = editor.point(a) + t * (editor.point(b) - editor.point(a));
+    SweepPoint wp;
+    if (!(t > 0.0 && t < 1.0) || !sweep_point(rake, st, p, wp)) {
+      continue;
+    }
+    const V3 corner =
+        st.mid * V3(wp.q.x() + std::copysign(wp.to_side, wp.u), wp.floor_at_side, wp.q.z());
+    if ((corner - editor.point(a)).norm() < min_edge_m && !editor.is_frozen(a)) {
+      editor.move_vertex(a, corner);
+      placed.push_back(a);
+    } else if ((corner - editor.point(b)).norm() < min_edge_m && !editor.is_frozen(b)) {
+      editor.move_vertex(b, corner);
+      placed.push_back(b);
+    } else {
+      placed.push_back(editor.split_edge(mesh.edge_handle(h), corner));
+    }
+  }
+  std::sort(placed.begin(), placed.end());
+  placed.erase(std::unique(placed.begin(), placed.end()), placed.end());
+  return placed;
+}
 
 // Collapsed to zero area by the last projection (two vertices projected onto one floor point, or
 // one onto the line through two others): collapse the shortest edge where it is (nearly) zero,
@@ -198,14 +324,15 @@ const Substep* inside_any(const Rake& rake, const Steps& steps, const V3& p) {
   V3 floor;
   for (const Substep* st : steps) {
     if ((p - st->centre_m).squaredNorm() <= st->radius_m * st->radius_m &&
-        project(rake, *st, p, floor)) {
+        project(rake, *st, p, floor) != Landing::kOutside) {
       return st;
     }
   }
   return nullptr;
 }
 
-// The ridge where the new floor meets the surface the pass cut into. An edge from a vertex the
+// The ridge where the new floor meets the surface the pass cut into, and the rim where a side
+// of the sweep does. An edge from a vertex the
 // pass moved onto the floor to one it left is a chord under that ridge, and the chords' ends lie
 // wherever the vertices happened to be: the ridge drew as a saw-tooth of triangle size. Along
 // the segment from the moved vertex's original position to the vertex left, the point where it
@@ -289,13 +416,11 @@ std::vector<VertexHandle> split_creases(flow::MeshEditor& editor, const Rake& ra
       }
     }
     const V3 ridge = out;  // the outside end: not cut again by the final projection
-    // Only where the chord leaves through the floor: through the blade's plate at the pass's
-    // start or end there is no ridge, only the material the next pass of a stroke goes on to
-    // cut, and through the side of the sweep (a straight blade's wall) the wall is as sharp as
-    // the resolution (see the header).
+    // Through the floor (a ridge) or the side of the sweep (the rim of a wall the blade's end
+    // cut), not through the blade's plate at the pass's start or end: there is no ridge there,
+    // only the material the next pass of a stroke goes on to cut.
     if (std::abs((start_inv * ridge).z()) < kOnPlateM ||
-        std::abs((end_inv * ridge).z()) < kOnPlateM ||
-        std::abs((holds->mid_inv * ridge).x()) > 0.5 * rake.width_m() - kOnPlateM) {
+        std::abs((end_inv * ridge).z()) < kOnPlateM) {
       continue;
     }
     if ((ridge - editor.point(n)).norm() < min_edge_m) {
@@ -333,7 +458,8 @@ bool in_swept_volume(const Rake& rake, const Eigen::Isometry3d& a, const Eigen::
   validate(params);
   V3 floor;
   for (const Substep& st : make_substeps(rake, a, b, params)) {
-    if ((p - st.centre_m).norm() <= st.radius_m && project(rake, st, p, floor)) {
+    if ((p - st.centre_m).norm() <= st.radius_m &&
+        project(rake, st, p, floor) != Landing::kOutside) {
       return true;
     }
   }
@@ -355,6 +481,8 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
   std::vector<VertexHandle> ever_moved;  // over all rounds (may repeat)
   // Marks of the vertices moved in the current round (epoch-stamped, never cleared).
   thread_local std::vector<std::uint32_t> mark;
+  // Of those, the ones the round's last projection put on the side of the sweep.
+  thread_local std::vector<std::uint32_t> side_mark;
   thread_local std::uint32_t epoch = 0;
   // The vertices this pass moved (stamped with the pass), and where those of the surface as it
   // was (the first round's) had been.
@@ -381,6 +509,7 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
     moved.clear();
     if (++epoch == 0) {
       std::fill(mark.begin(), mark.end(), 0);
+      std::fill(side_mark.begin(), side_mark.end(), 0);
       epoch = 1;
     }
     V3 floor;
@@ -401,7 +530,8 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
       }
       for (const VertexHandle v : params.whole_mesh ? all : near) {
         ++report.candidates;
-        if (project(rake, st, editor.point(v), floor)) {
+        const Landing landing = project(rake, st, editor.point(v), floor);
+        if (landing != Landing::kOutside) {
           const auto i = static_cast<std::size_t>(v.idx());
           if (pass_mark.size() <= i) {
             const std::size_t n = mesh.n_vertices() + mesh.n_vertices() / 4 + 16;
@@ -427,6 +557,10 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
             moved.push_back(v);
             ever_moved.push_back(v);
           }
+          if (side_mark.size() <= i) {
+            side_mark.resize(mark.size(), 0);
+          }
+          side_mark[i] = landing == Landing::kSide ? epoch : 0;
         }
       }
     }
@@ -435,6 +569,10 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
   const auto was_moved = [&](VertexHandle v) {
     const auto i = static_cast<std::size_t>(v.idx());
     return i < mark.size() && mark[i] == epoch;
+  };
+  const auto on_floor = [&](VertexHandle v) {
+    const auto i = static_cast<std::size_t>(v.idx());
+    return was_moved(v) && !(i < side_mark.size() && side_mark[i] == epoch);
   };
 
   flow::RemeshParams remesh;
@@ -462,9 +600,9 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
     // floor's, so tangential relaxation keeps a flat floor flat; the walls stay where cut.
     std::vector<VertexHandle> relax;
     for (const VertexHandle v : moved) {
-      bool inner = true;
+      bool inner = on_floor(v);
       for (auto w : mesh.vv_range(v)) {
-        if (!was_moved(w)) {
+        if (!on_floor(w)) {
           inner = false;
           break;
         }
@@ -488,6 +626,11 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
     editor.clear_active();
   }
   round();  // the split pass's new wall vertices, and anything relaxation lifted
+  std::vector<VertexHandle> feet;
+  if (params.remesh) {
+    feet = split_feet(editor, rake, steps, params.min_edge_m);
+    report.feet = feet.size();
+  }
   for (const VertexHandle v : ridge) {
     if (!mesh.status(v).deleted()) {
       editor.set_frozen(v, false);
@@ -499,7 +642,7 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
     std::size_t left = 0;
     for (int attempt = 0; attempt < 4; ++attempt) {
       std::vector<VertexHandle> live;
-      for (const auto* list : {&ever_moved, &ridge}) {
+      for (const auto* list : {&ever_moved, &ridge, &feet}) {
         for (const VertexHandle v : *list) {
           if (!mesh.status(v).deleted()) {
             live.push_back(v);

@@ -11,8 +11,12 @@
 // more than max_substep_m. In a sub-step, seen from the blade's middle pose, the edge point at u
 // moves by d(u) (from the two end poses); a point q is in the swept volume when
 //   q = edge(u) + s d(u) + t y,   s in [-1/2, 1/2], |u| <= width/2, t in (0, height],
-// and it is moved to edge(u) + s d(u) (t = 0), along the blade's y axis. A sub-step whose motion
-// lies in the blade plane (no component along the blade normal) sweeps no volume. The pass
+// and it is moved to edge(u) + s d(u) (t = 0), along the blade's y axis, onto the floor; or,
+// where it is nearer the side of the sweep (|u| = width/2, the wall a blade's end cuts where it
+// runs below the surface) than the floor, onto that side, as far down as it was in from it (along
+// the bisector of the corner the side makes with the floor: points of one height spread over the
+// wall instead of meeting on its top line) and no lower than the floor there. A sub-step whose
+// motion lies in the blade plane (no component along the blade normal) sweeps no volume. The pass
 // alternates "project, remesh" (refine_iterations times) so that the split pass's new vertices
 // on the walls of the groove are projected too, and ends with a projection: after a pass no
 // vertex lies inside the swept volume, and a straight pass over a flat surface leaves every
@@ -32,15 +36,24 @@
 // split where the segment from the moved vertex's original position to the vertex left leaves the
 // swept volume (by bisection; that point is on the old surface and on the floor), or its nearer
 // end moved there when the split would leave an edge shorter than min_edge_m; those ridge points
-// are frozen while the pass remeshes. Only where the segment leaves through the floor: not on
-// walls along the blade's up axis (see the known limit), not through the sides of the sweep (a
-// straight blade's walls stay as sharp as the resolution, below) and not through the blade's
-// plate at the pass's start or end (the next pass of a stroke cuts on from there).
+// are frozen while the pass remeshes. Where the segment leaves through the side of the sweep,
+// the point is on the groove's rim. Not
+// on walls along the blade's up axis (see the known limit) and not through the blade's plate at
+// the pass's start or end (the next pass of a stroke cuts on from there).
 // RemovalReport::creases counts them.
 //
-// What is approximate: the walls of the groove are as sharp as the local resolution
-// (max_edge_m): the removed volume differs from the swept one by at most about
-// (groove perimeter) x depth x max_edge_m / 2; rotation within a sub-step is linearised.
+// Feet. The remeshing joins a side wall's lowest vertices to the floor's outermost ones across
+// the corner where the side meets the floor, a zig-zag of chamfer facets as wide as an edge.
+// After the last projection each edge from a vertex on the side to one on the floor is split
+// where it passes nearest that corner, the point moved onto it (or the nearer end moved there
+// where a split would leave an edge shorter than min_edge_m). With the points landed on the side
+// and the rim's points, a straight blade's groove is an exact L in cross-section: wall in its
+// plane from the rim to the foot, floor from the foot in. RemovalReport::feet counts them.
+//
+// What is approximate: the groove's end walls (where the plate stood at the pass's start and
+// end) are as sharp as the local resolution (max_edge_m): the removed volume differs from the swept
+// one by at most about (groove perimeter) x depth x max_edge_m / 2; rotation within a sub-step is
+// linearised.
 //
 // Threading: simulation thread (the editor's owner).
 #pragma once
@@ -77,10 +90,12 @@ inline constexpr int kMaxRemovalSubsteps = 20000;
 struct RemovalReport {
   int substeps = 0;
   std::size_t candidates = 0;  // vertices examined
-  std::size_t moved = 0;       // projections onto the floor (a vertex may count more than once)
+  std::size_t moved =
+      0;  // projections onto the floor or a side (a vertex may count more than once)
   flow::RemeshReport remesh;
   bool swept = false;          // some sub-step swept a volume
-  std::size_t creases = 0;     // points placed on the ridge where the floor meets the old surface
+  std::size_t creases = 0;  // points placed on the ridge or rim where the cut meets the old surface
+  std::size_t feet = 0;     // points placed where a side of the sweep meets the floor
   // Faces the projections flattened to zero area that neither a collapse nor a flip could
   // remove (the layer refused both); see "Known limit" above.
   std::size_t degenerate_left = 0;

@@ -150,6 +150,62 @@ TEST_F(Slab, StraightPassRemovesWidthTimesDepthTimesTravelAndLeavesAFlatFloor) {
   ASSERT_TRUE(closed_manifold(mesh_));
 }
 
+// Where the cross-section z = const of the mesh crosses its edges.
+std::vector<V3> cross_section(const TriMesh& mesh, double z) {
+  std::vector<V3> out;
+  for (auto e : mesh.edges()) {
+    if (mesh.status(e).deleted()) {
+      continue;
+    }
+    const auto h = mesh.halfedge_handle(e, 0);
+    const V3 a = to_eigen(mesh.point(mesh.from_vertex_handle(h)));
+    const V3 b = to_eigen(mesh.point(mesh.to_vertex_handle(h)));
+    if ((a.z() - z) * (b.z() - z) < 0.0) {
+      out.push_back(a + (z - a.z()) / (b.z() - a.z()) * (b - a));
+    }
+  }
+  return out;
+}
+
+// A straight blade's ends cut the groove's side walls. A point inside the swept volume went
+// straight down onto the floor, so each wall was a slanted strip from the floor's last vertices
+// to the top's first ones outside, the rim wherever those happened to be (on the demo's buck 0.5
+// to 0.8 mm off the wall's plane, saw-toothed). Points nearer a side than the floor now land on
+// the side, the rim is split where the old surface leaves the sweep, and the edges across the
+// foot where the side meets the floor: the cross-section is an exact L.
+TEST_F(Slab, AStraightBladesGrooveHasVerticalWallsAndASharpRim) {
+  const double h = 0.004, L = 0.04, x0 = 0.003, z0 = -0.05, z1 = 0.05;
+  const RemovalReport r = pass(blade_at(V3(x0, -h, z0)), blade_at(V3(x0, -h, z1)));
+  ASSERT_TRUE(closed_manifold(mesh_));
+  EXPECT_EQ(compacted_info(mesh_).degenerate_faces, 0u);
+  EXPECT_GT(r.creases, 40u);  // rim points along both walls
+  EXPECT_GT(r.feet, 40u);     // and foot points
+  int walls = 0;
+  double off_plane = 0.0;  // from the side's plane, above the foot
+  double foot = 0.0;       // within min_edge_m of the floor: from the wall's plane or the floor
+  for (double z = z0 + 0.0051; z < z1 - 0.005; z += 0.0023) {
+    for (const double side : {x0 - 0.5 * L, x0 + 0.5 * L}) {
+      int on_wall = 0;
+      for (const V3& p : cross_section(mesh_, z)) {
+        if (std::abs(p.x() - side) > 0.003 || !(p.y() < -1e-9) || !(p.y() > -h + 1e-9)) {
+          continue;  // the top, the floor, the slab's sides
+        }
+        ++on_wall;
+        const double off = std::abs(p.x() - side);
+        if (p.y() > -h + params_.min_edge_m) {
+          off_plane = std::max(off_plane, off);
+        } else {  // off the corner: the nearer of the wall's plane and the floor's
+          foot = std::max(foot, std::min(off, p.y() + h));
+        }
+      }
+      walls += on_wall > 0 ? 1 : 0;
+    }
+  }
+  EXPECT_GE(walls, 70);
+  EXPECT_LT(off_plane, 1e-8);  // 1e-9 here; 1e-3 before
+  EXPECT_LT(foot, 1e-8);       // 1e-10 here; 0.7 mm with the walls in their planes alone
+}
+
 TEST_F(Slab, ForceBlendsBetweenGeometryUpdatesWithoutAStep) {
   // The haptic loop holds the patch from before a geometry update and the one after; the blade
   // has moved into material the update has just removed.
