@@ -129,7 +129,8 @@ bool sweep_point(const Rake& rake, const Substep& st, const V3& p, SweepPoint& o
 // it, or onto the side of the sweep (the wall a blade's end cuts) where that is nearer.
 enum class Landing { kOutside, kFloor, kSide };
 
-Landing project(const Rake& rake, const Substep& st, const V3& p, V3& target_world) {
+Landing project(const Rake& rake, const Substep& st, const V3& p, V3& target_world,
+                V3* floor_world = nullptr) {
   SweepPoint w;
   if (!sweep_point(rake, st, p, w) || std::abs(w.s) > 0.5 || !(w.to_side > kOnFloorM)) {
     return Landing::kOutside;
@@ -137,6 +138,9 @@ Landing project(const Rake& rake, const Substep& st, const V3& p, V3& target_wor
   const double t = w.q.y() - w.floor_y;
   if (!(t > kOnFloorM) || t > rake.height_m) {
     return Landing::kOutside;
+  }
+  if (floor_world != nullptr) {
+    *floor_world = st.mid * V3(w.q.x(), w.floor_y, w.q.z());
   }
   if (w.to_side < t) {
     // Nearer the side than the floor: onto the side, as far down as it is in (along the
@@ -504,6 +508,25 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
     return i < original_mark.size() && original_mark[i] == pass_stamp;
   };
   bool first_round = true;
+  // Whether the side of the sweep holds clay where v would land on it: some vertex of the surface
+  // near that point on the side's plane or beyond it. Where the pass runs past the model's own
+  // side, the side of the sweep stands in the air, and landing there would pull the model out to
+  // it.
+  const auto side_in_clay = [&](VertexHandle v, const V3& landing, const Substep& st) {
+    SweepPoint at;
+    if (!sweep_point(rake, st, editor.point(v), at)) {
+      return false;
+    }
+    const double reach = (landing - editor.point(v)).norm() + params.max_edge_m;
+    for (const VertexHandle n : editor.vertices_in_ball(landing, reach)) {
+      SweepPoint nb;
+      if (n != v && sweep_point(rake, st, editor.point(n), nb) && nb.to_side <= kOnSideM &&
+          (nb.u > 0.0) == (at.u > 0.0)) {
+        return true;
+      }
+    }
+    return false;
+  };
 
   const auto round = [&]() {
     moved.clear();
@@ -530,7 +553,14 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
       }
       for (const VertexHandle v : params.whole_mesh ? all : near) {
         ++report.candidates;
-        const Landing landing = project(rake, st, editor.point(v), floor);
+        V3 under;
+        Landing landing = project(rake, st, editor.point(v), floor, &under);
+        if (landing == Landing::kSide && !side_in_clay(v, floor, st)) {
+          // The side of the sweep stands in the air there (the pass runs past the model's own
+          // side): what is left of the surface goes down to the floor, as it always did.
+          floor = under;
+          landing = Landing::kFloor;
+        }
         if (landing != Landing::kOutside) {
           const auto i = static_cast<std::size_t>(v.idx());
           if (pass_mark.size() <= i) {

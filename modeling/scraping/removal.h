@@ -15,11 +15,13 @@
 // where it is nearer the side of the sweep (|u| = width/2, the wall a blade's end cuts where it
 // runs below the surface) than the floor, onto that side, as far down as it was in from it (along
 // the bisector of the corner the side makes with the floor: points of one height spread over the
-// wall instead of meeting on its top line) and no lower than the floor there. A sub-step whose
-// motion lies in the blade plane (no component along the blade normal) sweeps no volume. The pass
-// alternates "project, remesh" (refine_iterations times) so that the split pass's new vertices
-// on the walls of the groove are projected too, and ends with a projection: after a pass no
-// vertex lies inside the swept volume, and a straight pass over a flat surface leaves every
+// wall instead of meeting on its top line) and no lower than the floor there; only where that
+// side holds clay (a vertex of the surface near the landing point on its plane or beyond it):
+// where the blade's end runs past the model's own side, the side of the sweep stands in the air. A
+// sub-step whose motion lies in the blade plane (no component along the blade normal) sweeps no
+// volume. The pass alternates "project, remesh" (refine_iterations times) so that the split pass's
+// new vertices on the walls of the groove are projected too, and ends with a projection: after a
+// pass no vertex lies inside the swept volume, and a straight pass over a flat surface leaves every
 // vertex of the groove's floor exactly at the edge's height. Faces the last projection flattens
 // to zero area (two vertices projected onto one point) are then collapsed or flipped away.
 //

@@ -206,6 +206,33 @@ TEST_F(Slab, AStraightBladesGrooveHasVerticalWallsAndASharpRim) {
   EXPECT_LT(foot, 1e-8);       // 1e-10 here; 0.7 mm with the walls in their planes alone
 }
 
+// Where the blade's end runs past the model's own side, the side of the sweep stands in the air:
+// the model's side and the top's last vertices there, nearer that side of the sweep than the
+// floor, landed on it and pulled the model out to it (2 mm past the slab here); they go down to
+// the floor, as the vertices of a side do that the sweep passes.
+TEST_F(Slab, APassRunningPastTheModelsSideDoesNotPullItOut) {
+  const double h = 0.004, L = 0.04, x0 = 0.082;  // the sweep's side at x = 0.102, the slab's 0.1
+  const RemovalReport r = pass(blade_at(V3(x0, -h, -0.05)), blade_at(V3(x0, -h, 0.05)));
+  EXPECT_TRUE(r.swept);
+  ASSERT_TRUE(closed_manifold(mesh_));
+  EXPECT_EQ(compacted_info(mesh_).degenerate_faces, 0u);
+  double max_x = -1.0;
+  for (auto v : mesh_.vertices()) {
+    max_x = std::max(max_x, to_eigen(mesh_.point(v)).x());
+  }
+  EXPECT_LE(max_x, 0.1 + 1e-12);
+  // The groove's inner wall is still in its plane (the side of the sweep in the clay).
+  double off_plane = 0.0;
+  for (double z = -0.0449; z < 0.045; z += 0.0023) {
+    for (const V3& p : cross_section(mesh_, z)) {
+      if (std::abs(p.x() - (x0 - 0.5 * L)) < 0.003 && p.y() < -1e-9 && p.y() > -h + 0.001) {
+        off_plane = std::max(off_plane, std::abs(p.x() - (x0 - 0.5 * L)));
+      }
+    }
+  }
+  EXPECT_LT(off_plane, 1e-8);
+}
+
 TEST_F(Slab, ForceBlendsBetweenGeometryUpdatesWithoutAStep) {
   // The haptic loop holds the patch from before a geometry update and the one after; the blade
   // has moved into material the update has just removed.
