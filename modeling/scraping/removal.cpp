@@ -94,6 +94,10 @@ std::vector<Substep> make_substeps(const Rake& rake, const Eigen::Isometry3d& A,
 struct SweepPoint {
   V3 q;
   double u = 0.0, s = 0.0, to_side = 0.0, floor_y = 0.0, floor_at_side = 0.0;
+  double past_plate_m = 0.0;  // how far past the sub-step's start or end plate (<= 0: between)
+  // Between the plates, or on one: a point on the plate two sub-steps (or two passes of a
+  // stroke) share is in both, not (by rounding) in neither.
+  bool between_plates() const { return past_plate_m <= kOnFloorM; }
 };
 
 bool sweep_point(const Rake& rake, const Substep& st, const V3& p, SweepPoint& out) {
@@ -118,6 +122,7 @@ bool sweep_point(const Rake& rake, const Substep& st, const V3& p, SweepPoint& o
   out.q = q;
   out.u = u;
   out.s = s;
+  out.past_plate_m = (std::abs(s) - 0.5) * std::abs(d.z());
   out.to_side = half - std::abs(u);
   out.floor_y = base.y() + s * d.y();
   out.floor_at_side = out.floor_y + rake.edge_point_blade(std::copysign(half, u)).y() -
@@ -132,7 +137,7 @@ enum class Landing { kOutside, kFloor, kSide };
 Landing project(const Rake& rake, const Substep& st, const V3& p, V3& target_world,
                 V3* floor_world = nullptr) {
   SweepPoint w;
-  if (!sweep_point(rake, st, p, w) || std::abs(w.s) > 0.5 || !(w.to_side > kOnFloorM)) {
+  if (!sweep_point(rake, st, p, w) || !w.between_plates() || !(w.to_side > kOnFloorM)) {
     return Landing::kOutside;
   }
   const double t = w.q.y() - w.floor_y;
@@ -175,7 +180,7 @@ std::vector<VertexHandle> split_feet(flow::MeshEditor& editor, const Rake& rake,
   SweepPoint w;
   for (const Substep& st : steps) {
     for (const VertexHandle v : editor.vertices_in_ball(st.centre_m, st.radius_m)) {
-      if (!sweep_point(rake, st, editor.point(v), w) || std::abs(w.s) > 0.5) {
+      if (!sweep_point(rake, st, editor.point(v), w) || !w.between_plates()) {
         continue;
       }
       const double height = w.q.y() - w.floor_at_side;

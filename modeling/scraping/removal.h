@@ -11,6 +11,8 @@
 // more than max_substep_m. In a sub-step, seen from the blade's middle pose, the edge point at u
 // moves by d(u) (from the two end poses); a point q is in the swept volume when
 //   q = edge(u) + s d(u) + t y,   s in [-1/2, 1/2], |u| <= width/2, t in (0, height],
+// (a point on a plate, s = +-1/2, to 1e-9 m: the plate two sub-steps, or two passes of a stroke,
+// share is in both, never by rounding in neither, which left a fin of uncut clay there)
 // and it is moved to edge(u) + s d(u) (t = 0), along the blade's y axis, onto the floor; or,
 // where it is nearer the side of the sweep (|u| = width/2, the wall a blade's end cuts where it
 // runs below the surface) than the floor, onto that side, as far down as it was in from it (along

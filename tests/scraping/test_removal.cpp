@@ -233,6 +233,41 @@ TEST_F(Slab, APassRunningPastTheModelsSideDoesNotPullItOut) {
   EXPECT_LT(off_plane, 1e-8);
 }
 
+// A stroke is cut in passes, one per geometry update, each starting where the last ended. The
+// slab's vertices on a plate two passes share (here rows of the grid, every 6 mm) could be in
+// neither by rounding: a fin of uncut clay then stood across the groove at that row, from the
+// floor up to the old top.
+TEST_F(Slab, PassesSharingPlatesLeaveNoFinBetweenThem) {
+  const double h = 0.004, L = 0.04, x0 = 0.003;
+  // The plates on rows of the grid exactly: the z of a vertex of each row, as the mesh has it.
+  std::vector<double> plates;
+  for (int k = 0; k <= 16; ++k) {
+    const double want = -0.05 + 0.006 * k;
+    double best = 1.0;
+    for (auto v : mesh_.vertices()) {
+      const double z = mesh_.point(v)[2];
+      best = std::abs(z - want) < std::abs(best - want) ? z : best;
+    }
+    plates.push_back(best);
+  }
+  for (std::size_t k = 0; k + 1 < plates.size(); ++k) {
+    pass(blade_at(V3(x0, -h, plates[k])), blade_at(V3(x0, -h, plates[k + 1])));
+  }
+  ASSERT_TRUE(closed_manifold(mesh_));
+  std::size_t inside = 0;
+  std::size_t left_high = 0;
+  for (auto v : mesh_.vertices()) {
+    const V3 p = to_eigen(mesh_.point(v));
+    if (std::abs(p.x() - x0) < 0.5 * L - params_.max_edge_m && p.z() > -0.045 && p.z() < 0.04 &&
+        p.y() > -0.02) {
+      ++inside;
+      left_high += std::abs(p.y() + h) > 1e-9 ? 1 : 0;
+    }
+  }
+  EXPECT_GT(inside, 300u);
+  EXPECT_EQ(left_high, 0u);
+}
+
 TEST_F(Slab, ForceBlendsBetweenGeometryUpdatesWithoutAStep) {
   // The haptic loop holds the patch from before a geometry update and the one after; the blade
   // has moved into material the update has just removed.
