@@ -327,6 +327,65 @@ std::size_t repair_degenerate(flow::MeshEditor& editor, const std::vector<Vertex
   return left;
 }
 
+// Faces of the cut turned over: a face around the pass's vertices whose normal points down the
+// blade's up axis (a plate's wall that the next pass of a stroke flattens, or a flip among
+// vertices projected onto one plane, can leave a triangle folded back over its neighbours on the
+// floor, a spike when drawn). Each is removed by collapsing its shortest edge, or else flipping
+// its longest; all through the layer. Returns how many are left.
+std::size_t repair_inverted(flow::MeshEditor& editor, const std::vector<VertexHandle>& moved,
+                            const V3& up) {
+  TriMesh& mesh = editor.mesh();
+  std::vector<TriMesh::FaceHandle> faces;
+  for (const VertexHandle v : moved) {
+    if (!mesh.status(v).deleted()) {
+      for (auto f : mesh.vf_range(v)) {
+        faces.push_back(f);
+      }
+    }
+  }
+  std::sort(faces.begin(), faces.end());
+  faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
+  std::size_t left = 0;
+  for (const auto f : faces) {
+    if (mesh.status(f).deleted()) {
+      continue;
+    }
+    std::array<flow::HalfedgeHandle, 3> h;
+    std::array<double, 3> len2{};
+    std::array<V3, 3> p;
+    int k = 0;
+    for (auto he : mesh.fh_range(f)) {
+      if (k < 3) {
+        const auto i = static_cast<std::size_t>(k);
+        h[i] = he;
+        len2[i] = mesh.calc_edge_sqr_length(he);
+        p[i] = editor.point(mesh.from_vertex_handle(he));
+      }
+      ++k;
+    }
+    if (k != 3) {
+      continue;
+    }
+    const V3 n = (p[1] - p[0]).cross(p[2] - p[0]);
+    if (!(n.dot(up) < -0.5 * n.norm())) {
+      continue;
+    }
+    const auto i_min =
+        static_cast<std::size_t>(std::min_element(len2.begin(), len2.end()) - len2.begin());
+    const auto i_max =
+        static_cast<std::size_t>(std::max_element(len2.begin(), len2.end()) - len2.begin());
+    const auto hh = h[i_min];
+    const auto oo = mesh.opposite_halfedge_handle(hh);
+    const bool fixed = editor.collapse_edge(hh, editor.point(mesh.to_vertex_handle(hh))) ==
+                           flow::MutationCheck::kOk ||
+                       editor.collapse_edge(oo, editor.point(mesh.to_vertex_handle(oo))) ==
+                           flow::MutationCheck::kOk ||
+                       editor.flip_edge(mesh.edge_handle(h[i_max])) == flow::MutationCheck::kOk;
+    left += fixed ? 0 : 1;
+  }
+  return left;
+}
+
 // The first sub-step whose swept volume holds p, or null.
 template <class Steps>
 const Substep* inside_any(const Rake& rake, const Steps& steps, const V3& p) {
@@ -671,6 +730,7 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
       editor.set_frozen(v, false);
     }
   }
+  const V3 up_axis = steps[steps.size() / 2].mid.linear().col(1);
   if (params.remesh && !ever_moved.empty()) {
     // Each repair can make a neighbour repairable (a collapse that was refused next to another
     // flat face); a few rounds settle it.
@@ -684,7 +744,8 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
           }
         }
       }
-      const std::size_t now = repair_degenerate(editor, live);
+      const std::size_t now =
+          repair_degenerate(editor, live) + repair_inverted(editor, live, up_axis);
       if (now == 0 || (attempt > 0 && now >= left)) {
         left = now;
         break;

@@ -27,6 +27,10 @@
 // vertex of the groove's floor exactly at the edge's height. Faces the last projection flattens
 // to zero area (two vertices projected onto one point) are then collapsed or flipped away.
 //
+// After the pass, faces its projections flattened to zero area are collapsed or flipped away,
+// and so are faces around the cut turned over (facing down the blade's up axis: a plate's wall
+// that the next pass of a stroke flattens could leave triangles folded back on the floor).
+//
 // Known limit: where a pass enters or leaves the model through a wall parallel to the blade's up
 // axis (the side of a slab), the wall's strip above the floor is flattened onto the floor's edge
 // line; its vertices coincide and the layer refuses to collapse faces among coincident vertices,

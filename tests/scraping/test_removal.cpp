@@ -268,6 +268,30 @@ TEST_F(Slab, PassesSharingPlatesLeaveNoFinBetweenThem) {
   EXPECT_EQ(left_high, 0u);
 }
 
+// A stroke cut in many short passes (one per geometry update, as the rake tool cuts it): each
+// pass's end plate leaves a wall the next one flattens, and triangles of it could end up turned
+// over on the floor, drawn as spikes. None is left facing down.
+TEST_F(Slab, AStrokeCutInManyPassesLeavesNoFaceTurnedOver) {
+  const double h = 0.004, x0 = 0.003, step = 0.0015;
+  for (int k = 0; k < 60; ++k) {
+    const double z = -0.05 + step * k;
+    pass(blade_at(V3(x0, -h, z)), blade_at(V3(x0, -h, z + step)));
+  }
+  ASSERT_TRUE(closed_manifold(mesh_));
+  int turned = 0;
+  for (auto f : mesh_.faces()) {
+    std::array<V3, 3> p;
+    int k = 0;
+    for (auto v : mesh_.fv_range(f)) {
+      p[static_cast<std::size_t>(k++)] = to_eigen(mesh_.point(v));
+    }
+    const V3 n = (p[1] - p[0]).cross(p[2] - p[0]);
+    const double y = (p[0].y() + p[1].y() + p[2].y()) / 3.0;
+    turned += y > -0.02 && n.y() < -0.5 * n.norm() ? 1 : 0;  // not the slab's bottom
+  }
+  EXPECT_EQ(turned, 0);
+}
+
 TEST_F(Slab, ForceBlendsBetweenGeometryUpdatesWithoutAStep) {
   // The haptic loop holds the patch from before a geometry update and the one after; the blade
   // has moved into material the update has just removed.
