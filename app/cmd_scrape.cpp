@@ -187,6 +187,7 @@ nlohmann::json mesh_summary(const modeling::MeshInfo& info) {
           {"manifold", info.manifold},
           {"boundary_loops", info.boundary_loops},
           {"degenerate_faces", info.degenerate_faces},
+          {"folded_edges", info.folded_edges},
           {"volume_m3", info.volume ? nlohmann::json(*info.volume) : nlohmann::json()}};
 }
 
@@ -290,6 +291,7 @@ int run_rake(const Options& o, CommandContext ctx) {
                                 // The result's, as mesh-info counts them (each pass's
                                 // degenerate_faces_left: those it touched and could not repair).
                                 {"degenerate_faces", info.degenerate_faces},
+                                {"folded_edges", info.folded_edges},
                                 {"volume_m3",
                                  info.volume ? nlohmann::json(*info.volume) : nlohmann::json()}}
                      .dump(2)

@@ -30,27 +30,29 @@ nlohmann::json mesh_info_json(const modeling::MeshInfo& info) {
   j["isolated_vertices"] = info.isolated_vertices;
   j["degenerate_faces"] = info.degenerate_faces;
   j["nonmanifold_vertices"] = info.nonmanifold_vertices;
+  j["folded_edges"] = info.folded_edges;
   j["outward_oriented"] = info.outward_oriented;
   return j;
 }
 
 std::string mesh_info_text(const std::string& name, const modeling::MeshInfo& i) {
   char buf[1024];
-  std::snprintf(
-      buf, sizeof(buf),
-      "%s\n"
-      "  vertices %zu, faces %zu, edges %zu\n"
-      "  components %zu, boundary loops %zu, closed %s, manifold %s\n"
-      "  euler characteristic %ld, genus %s\n"
-      "  area %.6g, volume %s\n"
-      "  bbox [%.6g %.6g %.6g] .. [%.6g %.6g %.6g]\n"
-      "  edge length min %.6g, mean %.6g, max %.6g\n",
-      name.c_str(), i.vertices, i.faces, i.edges, i.components, i.boundary_loops,
-      i.closed ? "yes" : "no", i.manifold ? "yes" : "no", i.euler_characteristic,
-      i.genus ? std::to_string(*i.genus).c_str() : "n/a (not closed and manifold)", i.area,
-      i.volume ? std::to_string(*i.volume).c_str() : "n/a (not closed)", i.bbox_min.x(),
-      i.bbox_min.y(), i.bbox_min.z(), i.bbox_max.x(), i.bbox_max.y(), i.bbox_max.z(),
-      i.edge_length_min, i.edge_length_mean, i.edge_length_max);
+  std::snprintf(buf, sizeof(buf),
+                "%s\n"
+                "  vertices %zu, faces %zu, edges %zu\n"
+                "  components %zu, boundary loops %zu, closed %s, manifold %s\n"
+                "  euler characteristic %ld, genus %s\n"
+                "  area %.6g, volume %s\n"
+                "  bbox [%.6g %.6g %.6g] .. [%.6g %.6g %.6g]\n"
+                "  edge length min %.6g, mean %.6g, max %.6g\n"
+                "  folded edges %zu (faces turned back more than 120 degrees)\n",
+                name.c_str(), i.vertices, i.faces, i.edges, i.components, i.boundary_loops,
+                i.closed ? "yes" : "no", i.manifold ? "yes" : "no", i.euler_characteristic,
+                i.genus ? std::to_string(*i.genus).c_str() : "n/a (not closed and manifold)",
+                i.area, i.volume ? std::to_string(*i.volume).c_str() : "n/a (not closed)",
+                i.bbox_min.x(), i.bbox_min.y(), i.bbox_min.z(), i.bbox_max.x(), i.bbox_max.y(),
+                i.bbox_max.z(), i.edge_length_min, i.edge_length_mean, i.edge_length_max,
+                i.folded_edges);
   return buf;
 }
 

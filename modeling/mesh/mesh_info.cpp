@@ -77,6 +77,31 @@ MeshInfo compute_mesh_info(const TriMesh& mesh, std::size_t load_repairs) {
     signed_volume += a.dot(b.cross(c)) / 6.0;
   }
 
+  // Folded edges: the unit normals of the two faces more than 120 degrees apart.
+  std::vector<Eigen::Vector3d> unit_normal(mesh.n_faces(), Eigen::Vector3d::Zero());
+  for (const auto f : mesh.faces()) {
+    auto it = mesh.cfv_iter(f);
+    const Eigen::Vector3d a = to_eigen(mesh.point(*it));
+    const Eigen::Vector3d b = to_eigen(mesh.point(*++it));
+    const Eigen::Vector3d c = to_eigen(mesh.point(*++it));
+    const Eigen::Vector3d n = (b - a).cross(c - a);
+    if (0.5 * n.norm() > degenerate_area) {
+      unit_normal[static_cast<std::size_t>(f.idx())] = n.normalized();
+    }
+  }
+  for (const auto e : mesh.edges()) {
+    if (mesh.is_boundary(e)) {
+      continue;
+    }
+    const auto f0 = mesh.face_handle(mesh.halfedge_handle(e, 0));
+    const auto f1 = mesh.face_handle(mesh.halfedge_handle(e, 1));
+    const Eigen::Vector3d& n0 = unit_normal[static_cast<std::size_t>(f0.idx())];
+    const Eigen::Vector3d& n1 = unit_normal[static_cast<std::size_t>(f1.idx())];
+    if (!n0.isZero() && !n1.isZero() && n0.dot(n1) < -0.5) {
+      ++info.folded_edges;
+    }
+  }
+
   // Boundary loops: walk each unvisited boundary halfedge around its hole.
   std::vector<char> visited(mesh.n_halfedges(), 0);
   std::size_t boundary_halfedges = 0;

@@ -21,6 +21,9 @@ struct MeshInfo {
   std::size_t isolated_vertices = 0;
   std::size_t degenerate_faces = 0;  // zero area, within a relative tolerance
   std::size_t nonmanifold_vertices = 0;
+  // Edges whose two faces turn back on each other (their normals more than 120 degrees apart):
+  // a triangle folded over its neighbour, drawn as a spike or a notch. Degenerate faces skipped.
+  std::size_t folded_edges = 0;
   bool closed = false;    // no boundary edges (and at least one face)
   bool manifold = false;  // every vertex a single fan; no faces were dropped on load
   long euler_characteristic = 0;  // V - E + F

@@ -110,5 +110,24 @@ TEST(MeshInfo, FlatGridIsOpenWithOneLoop) {
   EXPECT_EQ(info.euler_characteristic, 1);
 }
 
+// A triangle folded back over its neighbour (a spike a scraping pass could leave): the box's
+// 90-degree edges and a flat grid's are not folds; one vertex of a grid pushed through the
+// plane past its neighbours turns some of its faces over.
+TEST(MeshInfo, FoldedEdgesAreFacesTurnedBackOnEachOther) {
+  EXPECT_EQ(compute_mesh_info(make_box({0, 0, 0}, {1, 1, 1}, 3)).folded_edges, 0U);
+  TriMesh grid = make_grid(0, 4, 0, 4, 4, 4);
+  EXPECT_EQ(compute_mesh_info(grid).folded_edges, 0U);
+  // The interior vertex at x = z = 1 moved past its neighbour at x = 2: faces between them flip.
+  for (const auto v : grid.vertices()) {
+    const auto p = grid.point(v);
+    if (p[0] == 1.0 && p[2] == 1.0) {
+      grid.set_point(v, TriMesh::Point(2.6, p[1], 1.0));
+    }
+  }
+  const MeshInfo folded = compute_mesh_info(grid);
+  EXPECT_GT(folded.folded_edges, 0U);
+  EXPECT_LT(folded.folded_edges, 8U);
+}
+
 }  // namespace
 }  // namespace sb::modeling
