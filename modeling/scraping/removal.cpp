@@ -253,15 +253,11 @@ std::vector<VertexHandle> split_feet(flow::MeshEditor& editor, const Rake& rake,
   return placed;
 }
 
-// Collapsed to zero area by the last projection (two vertices projected onto one floor point, or
-// one onto the line through two others): collapse the shortest edge where it is (nearly) zero,
-// else flip the longest edge or merge the middle vertex into an end of it; all through the
-// layer, which refuses what would break the mesh.
-std::size_t repair_degenerate(flow::MeshEditor& editor, const std::vector<VertexHandle>& moved) {
-  TriMesh& mesh = editor.mesh();
-  std::size_t left = 0;
+// The faces around these vertices, each once, in handle order.
+std::vector<TriMesh::FaceHandle> faces_around(const TriMesh& mesh,
+                                              const std::vector<VertexHandle>& vertices) {
   std::vector<TriMesh::FaceHandle> faces;
-  for (const VertexHandle v : moved) {
+  for (const VertexHandle v : vertices) {
     if (!mesh.status(v).deleted()) {
       for (auto f : mesh.vf_range(v)) {
         faces.push_back(f);
@@ -270,6 +266,17 @@ std::size_t repair_degenerate(flow::MeshEditor& editor, const std::vector<Vertex
   }
   std::sort(faces.begin(), faces.end());
   faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
+  return faces;
+}
+
+// Collapsed to zero area by the last projection (two vertices projected onto one floor point, or
+// one onto the line through two others): collapse the shortest edge where it is (nearly) zero,
+// else flip the longest edge or merge the middle vertex into an end of it; all through the
+// layer, which refuses what would break the mesh.
+std::size_t repair_degenerate(flow::MeshEditor& editor, const std::vector<VertexHandle>& moved) {
+  TriMesh& mesh = editor.mesh();
+  std::size_t left = 0;
+  const std::vector<TriMesh::FaceHandle> faces = faces_around(mesh, moved);
   for (const auto f : faces) {
     if (mesh.status(f).deleted()) {
       continue;
@@ -335,16 +342,7 @@ std::size_t repair_degenerate(flow::MeshEditor& editor, const std::vector<Vertex
 std::size_t repair_inverted(flow::MeshEditor& editor, const std::vector<VertexHandle>& moved,
                             const V3& up) {
   TriMesh& mesh = editor.mesh();
-  std::vector<TriMesh::FaceHandle> faces;
-  for (const VertexHandle v : moved) {
-    if (!mesh.status(v).deleted()) {
-      for (auto f : mesh.vf_range(v)) {
-        faces.push_back(f);
-      }
-    }
-  }
-  std::sort(faces.begin(), faces.end());
-  faces.erase(std::unique(faces.begin(), faces.end()), faces.end());
+  const std::vector<TriMesh::FaceHandle> faces = faces_around(mesh, moved);
   std::size_t left = 0;
   for (const auto f : faces) {
     if (mesh.status(f).deleted()) {

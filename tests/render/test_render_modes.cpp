@@ -366,6 +366,17 @@ TEST_F(RenderTest, LinesAndPointsLandOnTheirProjections) {
   }
 }
 
+// The ray through pixel (x, y)'s centre, from the near plane to the far one, in the frame that
+// `unproject` (an inverse view-projection, perhaps followed by a world-to-object map) leads to.
+void pixel_ray(const glm::mat4& unproject, int x, int y, glm::vec3& origin, glm::vec3& dir) {
+  const float nx = 2.0F * (static_cast<float>(x) + 0.5F) / kW - 1.0F;
+  const float ny = 2.0F * (static_cast<float>(y) + 0.5F) / kH - 1.0F;
+  const glm::vec4 a = unproject * glm::vec4(nx, ny, 0.0F, 1.0F);
+  const glm::vec4 b = unproject * glm::vec4(nx, ny, 1.0F, 1.0F);
+  origin = glm::vec3(a) / a.w;
+  dir = glm::normalize(glm::vec3(b) / b.w - origin);
+}
+
 // The interpolated normal where a ray first meets a mesh (Moller-Trumbore over every triangle),
 // and that triangle's own unit normal in *facet; false where it misses.
 bool first_hit_normal(const MeshData& mesh, const glm::vec3& o, const glm::vec3& d, glm::vec3& n,
@@ -426,13 +437,11 @@ TEST_F(RenderTest, TheOutlineOfAClosedMeshShowsOnlyItsFrontFacets) {
           const std::uint8_t* px = got.pixel(x, y);
           if (px[0] == px[1] && px[1] == px[2] && px[0] < 40)
             continue;  // the clear colour
-          const float nx = 2.0F * (x + 0.5F) / kW - 1.0F;
-          const float ny = 2.0F * (y + 0.5F) / kH - 1.0F;
-          const glm::vec4 a = inv * glm::vec4(nx, ny, 0.0F, 1.0F);
-          const glm::vec4 b = inv * glm::vec4(nx, ny, 1.0F, 1.0F);
-          const glm::vec3 o = glm::vec3(a) / a.w;
+          glm::vec3 o;
+          glm::vec3 d;
+          pixel_ray(inv, x, y, o, d);
           glm::vec3 front;
-          if (!first_hit_normal(sphere, o, glm::normalize(glm::vec3(b) / b.w - o), front)) {
+          if (!first_hit_normal(sphere, o, d, front)) {
             continue;  // the ray just misses at the edge: rasterisation and this cast round apart
           }
           ++compared;
@@ -567,19 +576,16 @@ TEST_F(RenderTest, ACreaseIsDrawnSharpWhereItsVerticesAreShared) {
           const std::uint8_t* px = got.pixel(x, y);
           if (px[0] == 0 && px[1] == 0 && px[2] == 0)
             continue;
-          const float nx = 2.0F * (x + 0.5F) / kW - 1.0F;
-          const float ny = 2.0F * (y + 0.5F) / kH - 1.0F;
-          const glm::vec4 a = to_object * inv * glm::vec4(nx, ny, 0.0F, 1.0F);
-          const glm::vec4 b = to_object * inv * glm::vec4(nx, ny, 1.0F, 1.0F);
-          const glm::vec3 o = glm::vec3(a) / a.w;
+          glm::vec3 o;
+          glm::vec3 d;
+          pixel_ray(to_object * inv, x, y, o, d);
           glm::vec3 smooth;
           glm::vec3 facet;
-          if (!first_hit_normal(mesh, o, glm::normalize(glm::vec3(b) / b.w - o), smooth, &facet)) {
+          if (!first_hit_normal(mesh, o, d, smooth, &facet)) {
             continue;
           }
           ++compared;
-          const glm::vec3 dir = glm::vec3(b) / b.w - o;
-          const glm::vec3 toward_eye = glm::dot(facet, dir) > 0.0F ? -facet : facet;
+          const glm::vec3 toward_eye = glm::dot(facet, d) > 0.0F ? -facet : facet;
           const glm::vec3 world_facet = glm::normalize(glm::mat3(inst.model) * toward_eye);
           const glm::vec3 n = glm::normalize(glm::vec3(px[0], px[1], px[2]) / 127.5F - 1.0F);
           off += glm::dot(n, world_facet) < std::cos(glm::radians(5.0F)) ? 1 : 0;
