@@ -191,8 +191,9 @@ std::vector<VertexHandle> split_feet(flow::MeshEditor& editor, const Rake& rake,
       }
     }
   }
-  std::sort(seen.begin(), seen.end(),
-            [](const Seen& x, const Seen& y) { return x.v < y.v; });  // stable: first sub-step
+  std::stable_sort(seen.begin(), seen.end(), [](const Seen& x, const Seen& y) {
+    return x.v < y.v;
+  });  // each vertex's first sub-step first
   seen.erase(std::unique(seen.begin(), seen.end(),
                          [](const Seen& x, const Seen& y) { return x.v == y.v; }),
              seen.end());
