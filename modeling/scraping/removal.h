@@ -31,6 +31,14 @@
 // and so are faces around the cut turned over (facing down the blade's up axis: a plate's wall
 // that the next pass of a stroke flattens could leave triangles folded back on the floor).
 //
+// Known limit (the clay can grow): a vertex goes down the blade's up axis, and the hands hold the
+// blade at its rake angle, its plate leaning back from the edge: a point lands ahead of where it
+// was by its depth x tan(lean). Where a pass leaves the model through its end face, the points
+// cut there land beyond the face (1.7 mm for an 8 mm cut at 12 degrees); where a rolled blade's
+// end runs past the model's side, points near the model's corner land on the side of the sweep
+// in the air (side_in_clay sees clay on that side's plane below them). The clay then stands
+// beyond the surface it was cut from. See docs/scraping.md for the figures and what was tried.
+//
 // Known limit: where a pass enters or leaves the model through a wall parallel to the blade's up
 // axis (the side of a slab), the wall's strip above the floor is flattened onto the floor's edge
 // line; its vertices coincide and the layer refuses to collapse faces among coincident vertices,
