@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -30,6 +31,12 @@ constexpr int kRidgeBisections = 28;
 constexpr double kOnPlateM = 1e-6;
 // A vertex this close to a side of the sweep, or to the floor, lies on it.
 constexpr double kOnSideM = 1e-7;
+// Where a landing ahead of the point would leave the clay, it comes back to the clay's end less a
+// soft margin (see the header, "Landings in the clay"): a scale of this many times the point's
+// height over the landing's foot, the correction fading out where the landing is this many
+// scales inside.
+constexpr double kLandingSoftness = 0.1;
+constexpr double kLandingWindow = 4.0;
 
 void require(bool ok, const std::string& field, double value, const std::string& expected) {
   if (!ok) {
@@ -95,6 +102,7 @@ struct SweepPoint {
   V3 q;
   double u = 0.0, s = 0.0, to_side = 0.0, floor_y = 0.0, floor_at_side = 0.0;
   double past_plate_m = 0.0;  // how far past the sub-step's start or end plate (<= 0: between)
+  V3 d = V3::Zero();          // the edge point's motion over the sub-step, in the same frame
   // Between the plates, or on one: a point on the plate two sub-steps (or two passes of a
   // stroke) share is in both, not (by rounding) in neither.
   bool between_plates() const { return past_plate_m <= kOnFloorM; }
@@ -122,6 +130,7 @@ bool sweep_point(const Rake& rake, const Substep& st, const V3& p, SweepPoint& o
   out.q = q;
   out.u = u;
   out.s = s;
+  out.d = d;
   out.past_plate_m = (std::abs(s) - 0.5) * std::abs(d.z());
   out.to_side = half - std::abs(u);
   out.floor_y = base.y() + s * d.y();
@@ -134,8 +143,32 @@ bool sweep_point(const Rake& rake, const Substep& st, const V3& p, SweepPoint& o
 // it, or onto the side of the sweep (the wall a blade's end cuts) where that is nearer.
 enum class Landing { kOutside, kFloor, kSide };
 
+// The unit normal of the surface a landing is on, in the middle pose's frame: the floor's
+// (across the edge's tangent and the edge point's motion, on the blade's up side), or the side's
+// (across the blade's up axis and that motion).
+V3 floor_normal(const Rake& rake, const SweepPoint& w) {
+  const double half = 0.5 * rake.width_m();
+  const double uc = std::clamp(w.u, -half, half);
+  const double h = 1e-6 * rake.width_m();
+  const V3 n = (rake.edge_point_blade(std::min(uc + h, half)) -
+                rake.edge_point_blade(std::max(uc - h, -half)))
+                   .cross(w.d);
+  const double length = n.norm();
+  if (!(length > 0.0)) {
+    return V3::UnitY();
+  }
+  return (n.y() < 0.0 ? -n : n) / length;
+}
+
+V3 side_normal(const SweepPoint& w) {
+  const V3 n = V3::UnitY().cross(w.d);
+  const double length = n.norm();
+  return length > 0.0 ? V3(n / length) : V3::UnitX();
+}
+
 Landing project(const Rake& rake, const Substep& st, const V3& p, V3& target_world,
-                V3* floor_world = nullptr) {
+                V3* floor_world = nullptr, V3* across_world = nullptr,
+                V3* floor_across_world = nullptr, V3* motion_world = nullptr) {
   SweepPoint w;
   if (!sweep_point(rake, st, p, w) || !w.between_plates() || !(w.to_side > kOnFloorM)) {
     return Landing::kOutside;
@@ -147,7 +180,16 @@ Landing project(const Rake& rake, const Substep& st, const V3& p, V3& target_wor
   if (floor_world != nullptr) {
     *floor_world = st.mid * V3(w.q.x(), w.floor_y, w.q.z());
   }
+  if (floor_across_world != nullptr) {
+    *floor_across_world = st.mid.linear() * floor_normal(rake, w);
+  }
+  if (motion_world != nullptr) {
+    *motion_world = st.mid.linear() * w.d.normalized();
+  }
   if (w.to_side < t) {
+    if (across_world != nullptr) {
+      *across_world = st.mid.linear() * side_normal(w);
+    }
     // Nearer the side than the floor: onto the side, as far down as it is in (along the
     // bisector of the corner the side makes with the floor, so that a row of points at one
     // height spreads over the wall instead of all landing on its top line), and not under the
@@ -157,7 +199,71 @@ Landing project(const Rake& rake, const Substep& st, const V3& p, V3& target_wor
     return Landing::kSide;
   }
   target_world = st.mid * V3(w.q.x(), w.floor_y, w.q.z());
+  if (across_world != nullptr) {
+    *across_world = st.mid.linear() * floor_normal(rake, w);
+  }
   return Landing::kFloor;
+}
+
+// How far from `from` along the unit direction `dir`, within `length`, the line leaves the
+// surface: the nearest face it meets there, if that face faces along dir (from is inside the
+// clay, and that is where its material ends); +inf where it meets none, or first meets a face
+// that faces back (from is outside). Faces are found through vertices within `radius` of the
+// line; a hit on a face's edge or corner counts, and one just behind from (a point on the face)
+// counts as at 0.
+double exit_distance(const flow::MeshEditor& editor, const V3& from, const V3& dir, double length,
+                     double radius) {
+  constexpr double kBary = 1e-9;
+  const TriMesh& mesh = editor.mesh();
+  thread_local std::vector<std::uint32_t> seen;
+  thread_local std::uint32_t stamp = 0;
+  if (++stamp == 0) {
+    std::fill(seen.begin(), seen.end(), 0);
+    stamp = 1;
+  }
+  if (seen.size() < mesh.n_faces()) {
+    seen.resize(mesh.n_faces() + mesh.n_faces() / 4 + 16, 0);
+  }
+  double nearest = std::numeric_limits<double>::infinity();
+  bool leaves = false;
+  const int balls = 1 + static_cast<int>(std::ceil(length / radius));
+  for (int k = 0; k <= balls; ++k) {
+    const V3 centre = from + (length * k / balls) * dir;
+    for (const VertexHandle v : editor.vertices_in_ball(centre, radius)) {
+      for (const auto f : mesh.vf_range(v)) {
+        auto& mark = seen[static_cast<std::size_t>(f.idx())];
+        if (mark == stamp) {
+          continue;
+        }
+        mark = stamp;
+        auto fv = mesh.cfv_iter(f);
+        const V3 a = editor.point(*fv), b = editor.point(*++fv), c = editor.point(*++fv);
+        // Moeller and Trumbore's ray-triangle test.
+        const V3 e1 = b - a, e2 = c - a;
+        const V3 n = e1.cross(e2);
+        const V3 pv = dir.cross(e2);
+        const double det = e1.dot(pv);
+        if (!(std::abs(det) > 1e-14 * n.norm())) {
+          continue;  // flat, or along the line
+        }
+        const V3 tv = from - a;
+        const double bu = tv.dot(pv) / det;
+        const V3 qv = tv.cross(e1);
+        const double bv = dir.dot(qv) / det;
+        const double at = e2.dot(qv) / det;
+        if (bu < -kBary || bv < -kBary || bu + bv > 1.0 + kBary || at < -kOnSideM || at > length) {
+          continue;
+        }
+        const double d = std::max(at, 0.0);
+        const bool out = n.dot(dir) > 0.0;
+        if (d < nearest || (d == nearest && out)) {
+          nearest = d;
+          leaves = out;
+        }
+      }
+    }
+  }
+  return leaves ? nearest : std::numeric_limits<double>::infinity();
 }
 
 // The foot of a side wall, where the side of the sweep meets the floor. The remeshing joins the
@@ -237,8 +343,16 @@ std::vector<VertexHandle> split_feet(flow::MeshEditor& editor, const Rake& rake,
     if (!(t > 0.0 && t < 1.0) || !sweep_point(rake, st, p, wp)) {
       continue;
     }
-    const V3 corner =
-        st.mid * V3(wp.q.x() + std::copysign(wp.to_side, wp.u), wp.floor_at_side, wp.q.z());
+    // Onto the corner line (the side's foot, swept along the motion) where it passes nearest
+    // p: straight down the blade's up axis would move it ahead by its height times the tangent
+    // of the blade's lean, beyond the wall where the pass leaves the model.
+    V3 on_line(wp.q.x() + std::copysign(wp.to_side, wp.u), wp.floor_at_side, wp.q.z());
+    const double motion = wp.d.norm();
+    if (motion > 0.0) {
+      const V3 along = wp.d / motion;
+      on_line -= (on_line - wp.q).dot(along) * along;
+    }
+    const V3 corner = st.mid * on_line;
     if ((corner - editor.point(a)).norm() < min_edge_m && !editor.is_frozen(a)) {
       editor.move_vertex(a, corner);
       placed.push_back(a);
@@ -550,6 +664,8 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
   thread_local std::vector<std::uint32_t> mark;
   // Of those, the ones the round's last projection put on the side of the sweep.
   thread_local std::vector<std::uint32_t> side_mark;
+  // The vertices a round has found a landing for.
+  thread_local std::vector<std::uint32_t> claimed;
   thread_local std::uint32_t epoch = 0;
   // The vertices this pass moved (stamped with the pass), and where those of the surface as it
   // was (the first round's) had been.
@@ -591,11 +707,64 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
     return false;
   };
 
+  // Where v at p lands in sub-step st (project), the side of the sweep only where it holds clay,
+  // with the unit normal of the surface it lands on and the motion there.
+  const auto land = [&](VertexHandle v, const Substep& st, const V3& p, V3& target,
+                        V3* across = nullptr, V3* motion = nullptr) {
+    V3 under, floor_across;
+    Landing landing = project(rake, st, p, target, &under, across, &floor_across, motion);
+    if (landing == Landing::kSide && !side_in_clay(v, target, st)) {
+      // The side of the sweep stands in the air there (the pass runs past the model's own side):
+      // what is left of the surface goes down to the floor, as it always did.
+      target = under;
+      landing = Landing::kFloor;
+      if (across != nullptr) {
+        *across = floor_across;
+      }
+    }
+    return landing;
+  };
+  // In the clay (see the header, "Landings in the clay"): a landing down the blade's up axis
+  // goes ahead of the vertex along the motion by its height times the tangent of the blade's
+  // lean. From its foot (the landing less that move), a little past the surface it lands on,
+  // along the motion toward the landing: where the clay ends before the landing, or a little
+  // past it, the landing comes back, to a soft margin inside that shrinks the farther out it
+  // was (landings keep their order and stay apart).
+  const auto into_clay = [&](VertexHandle v, const Substep& st, Landing landing, const V3& across,
+                             const V3& motion, V3& target) {
+    const V3 from = editor.point(v);
+    const V3 foot = target - (target - from).dot(motion) * motion;
+    const V3 ahead = target - foot;
+    const double gone = ahead.norm();
+    const double soft = kLandingSoftness * (foot - from).norm();
+    if (!(gone > kOnSideM && soft > 0.0)) {
+      return;
+    }
+    const V3 dir = ahead / gone;
+    const double reach = gone + kLandingWindow * soft;
+    // Past the surface, not on it: there its own faces, and a wall it meets at the wall's top
+    // edge, would meet the line only at grazing angles.
+    const V3 deeper = foot + std::copysign(0.5 * soft, (foot - from).dot(across)) * across;
+    const double end = exit_distance(editor, deeper, dir, reach, 2.0 * params.max_edge_m);
+    if (!(end < reach)) {
+      return;
+    }
+    const double x = end - gone;  // how far inside the clay the landing is
+    const double back = x > 30.0 * soft ? x : soft * std::log1p(std::exp(x / soft));
+    const V3 in = foot + (end - back) * dir;
+    SweepPoint w;
+    if (landing == Landing::kSide) {
+      target = in;
+    } else if (sweep_point(rake, st, in, w)) {
+      target = st.mid * V3(w.q.x(), w.floor_y, w.q.z());
+    }
+  };
   const auto round = [&]() {
     moved.clear();
     if (++epoch == 0) {
       std::fill(mark.begin(), mark.end(), 0);
       std::fill(side_mark.begin(), side_mark.end(), 0);
+      std::fill(claimed.begin(), claimed.end(), 0);
       epoch = 1;
     }
     V3 floor;
@@ -606,6 +775,18 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
         all.push_back(v);
       }
     }
+    // All of a round's landings are found on the surface as the round found it, then made: the
+    // test for where the clay ends ahead of a landing must not see a wall half moved.
+    struct Pending {
+      VertexHandle v;
+      V3 target;
+      V3 across;  // the unit normal of the surface it lands on
+      V3 motion;  // the edge point's motion there (unit)
+      Landing landing;
+      const Substep* step;
+    };
+    thread_local std::vector<Pending> pending;
+    pending.clear();
     std::vector<VertexHandle> near;
     for (const Substep& st : steps) {
       if (!params.whole_mesh) {
@@ -615,47 +796,74 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
         std::sort(near.begin(), near.end());
       }
       for (const VertexHandle v : params.whole_mesh ? all : near) {
-        ++report.candidates;
-        V3 under;
-        Landing landing = project(rake, st, editor.point(v), floor, &under);
-        if (landing == Landing::kSide && !side_in_clay(v, floor, st)) {
-          // The side of the sweep stands in the air there (the pass runs past the model's own
-          // side): what is left of the surface goes down to the floor, as it always did.
-          floor = under;
-          landing = Landing::kFloor;
+        const auto i = static_cast<std::size_t>(v.idx());
+        if (i < claimed.size() && claimed[i] == epoch) {
+          continue;  // landed by an earlier sub-step of this round
         }
-        if (landing != Landing::kOutside) {
-          const auto i = static_cast<std::size_t>(v.idx());
-          if (pass_mark.size() <= i) {
-            const std::size_t n = mesh.n_vertices() + mesh.n_vertices() / 4 + 16;
-            pass_mark.resize(n, 0);
-            original_mark.resize(n, 0);
-            original.resize(n);
-          }
-          if (pass_mark[i] != pass_stamp) {
-            pass_mark[i] = pass_stamp;
-            if (first_round) {
-              original_mark[i] = pass_stamp;
-              original[i] = editor.point(v);
-            }
-          }
-          editor.move_vertex(v, floor);
-          ++report.moved;
-          report.swept = true;
-          if (mark.size() <= i) {
-            mark.resize(mesh.n_vertices() + mesh.n_vertices() / 4 + 16, 0);
-          }
-          if (mark[i] != epoch) {
-            mark[i] = epoch;
-            moved.push_back(v);
-            ever_moved.push_back(v);
-          }
-          if (side_mark.size() <= i) {
-            side_mark.resize(mark.size(), 0);
-          }
-          side_mark[i] = landing == Landing::kSide ? epoch : 0;
+        ++report.candidates;
+        V3 across, motion;
+        const Landing landing = land(v, st, editor.point(v), floor, &across, &motion);
+        if (landing == Landing::kOutside) {
+          continue;
+        }
+        if (claimed.size() <= i) {
+          claimed.resize(mesh.n_vertices() + mesh.n_vertices() / 4 + 16, 0);
+        }
+        claimed[i] = epoch;
+        pending.push_back({v, floor, across, motion, landing, &st});
+      }
+    }
+    for (Pending& landed : pending) {
+      into_clay(landed.v, *landed.step, landed.landing, landed.across, landed.motion,
+                landed.target);
+    }
+    for (const Pending& landed : pending) {
+      const VertexHandle v = landed.v;
+      const auto i = static_cast<std::size_t>(v.idx());
+      if (pass_mark.size() <= i) {
+        const std::size_t n = mesh.n_vertices() + mesh.n_vertices() / 4 + 16;
+        pass_mark.resize(n, 0);
+        original_mark.resize(n, 0);
+        original.resize(n);
+      }
+      if (pass_mark[i] != pass_stamp) {
+        pass_mark[i] = pass_stamp;
+        if (first_round) {
+          original_mark[i] = pass_stamp;
+          original[i] = editor.point(v);
         }
       }
+      editor.move_vertex(v, landed.target);
+      ++report.moved;
+      report.swept = true;
+      if (mark.size() <= i) {
+        mark.resize(mesh.n_vertices() + mesh.n_vertices() / 4 + 16, 0);
+      }
+      if (mark[i] != epoch) {
+        mark[i] = epoch;
+        moved.push_back(v);
+        ever_moved.push_back(v);
+      }
+      if (side_mark.size() <= i) {
+        side_mark.resize(mark.size(), 0);
+      }
+      Landing landing = landed.landing;
+      // Where it landed may be inside a later sub-step's volume (a rotating blade's floors are
+      // not one plane): on from there, as the sub-steps go.
+      for (const Substep* st = landed.step + 1; st != steps.data() + steps.size(); ++st) {
+        const V3 at = editor.point(v);
+        if ((at - st->centre_m).squaredNorm() > st->radius_m * st->radius_m) {
+          continue;
+        }
+        V3 again;
+        const Landing next = land(v, *st, at, again);
+        if (next != Landing::kOutside) {
+          editor.move_vertex(v, again);
+          ++report.moved;
+          landing = next;
+        }
+      }
+      side_mark[i] = landing == Landing::kSide ? epoch : 0;
     }
     first_round = false;
   };

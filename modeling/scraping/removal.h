@@ -31,13 +31,20 @@
 // and so are faces around the cut turned over (facing down the blade's up axis: a plate's wall
 // that the next pass of a stroke flattens could leave triangles folded back on the floor).
 //
-// Known limit (the clay can grow): a vertex goes down the blade's up axis, and the hands hold the
-// blade at its rake angle, its plate leaning back from the edge: a point lands ahead of where it
-// was by its depth x tan(lean). Where a pass leaves the model through its end face, the points
-// cut there land beyond the face (1.7 mm for an 8 mm cut at 12 degrees); where a rolled blade's
-// end runs past the model's side, points near the model's corner land on the side of the sweep
-// in the air (side_in_clay sees clay on that side's plane below them). The clay then stands
-// beyond the surface it was cut from. See docs/scraping.md for the figures and what was tried.
+// Landings in the clay: a vertex goes down the blade's up axis, and the hands hold the blade at
+// its rake angle, its plate leaning back from the edge: a point lands ahead of where it was by
+// its depth x tan(lean) (behind, leaning forward). Where the pass leaves the model through its
+// end face (or enters it, leaning forward), that landing would stand beyond the face. So each
+// landing is tested first: from its foot (the landing less that move along the motion), just
+// past the surface it lands on, along the motion toward the landing, where the line meets a face
+// that faces along the motion (the clay ends there) before the landing or within a few soft
+// margins past it, the landing comes back to that face less a soft margin that shrinks the
+// farther out it was and grows with its height (landings keep their order and stay apart). The
+// round finds all its landings on the surface as the round found it, then makes them.
+//
+// Known limit (the clay can grow): where a rolled blade's end runs past the model's side, points
+// near the model's corner land on the side of the sweep in the air (side_in_clay sees the
+// model's wall below that side's plane). See docs/scraping.md for the figures and what was tried.
 //
 // Known limit: where a pass enters or leaves the model through a wall parallel to the blade's up
 // axis (the side of a slab), the wall's strip above the floor is flattened onto the floor's edge

@@ -233,6 +233,43 @@ TEST_F(Slab, APassRunningPastTheModelsSideDoesNotPullItOut) {
   EXPECT_LT(off_plane, 1e-8);
 }
 
+// The hands hold the blade at its rake angle, the plate leaning back from the edge: down the
+// blade's up axis a point lands ahead of itself by its depth x tan(lean). Where a stroke leaves
+// the slab through its end face, the points cut there landed beyond the face, a lip the blade
+// never touched (1.7 mm at 8 mm and 12 degrees); leaning forward, the same at the face it enters
+// by. Every landing now stays in the clay.
+TEST_F(Slab, ALeaningBladeLeavesNoLipWhereItEntersOrLeaves) {
+  const double depth = 0.008;
+  for (const double lean_deg : {12.0, -12.0}) {
+    for (const int passes : {1, 60}) {
+      SCOPED_TRACE(::testing::Message() << "lean " << lean_deg << " deg, " << passes << " passes");
+      TriMesh mesh = make_box(V3(-0.1, -0.03, -0.1), V3(0.1, 0.0, 0.1), 100);
+      flow::MeshEditor editor(mesh);
+      const Eigen::Matrix3d R = Eigen::AngleAxisd(-lean_deg * kDeg, V3::UnitX()).toRotationMatrix();
+      RemovalReport r;
+      for (int i = 0; i < passes; ++i) {
+        const double z0 = -0.12 + 0.24 * i / passes, z1 = -0.12 + 0.24 * (i + 1) / passes;
+        editor.begin_change("scrape");
+        r = remove_material(editor, rake_, blade_at(V3(0.0, -depth, z0), R),
+                            blade_at(V3(0.0, -depth, z1), R), params_);
+        editor.commit_change();
+      }
+      ASSERT_TRUE(closed_manifold(mesh));
+      double beyond = 0.0, floor_off = 0.0;
+      for (auto v : mesh.vertices()) {
+        const V3 p = to_eigen(mesh.point(v));
+        beyond = std::max(beyond, std::abs(p.z()) - 0.1);
+        if (std::abs(p.x()) < 0.015 && std::abs(p.z()) < 0.09 && p.y() > -depth - 0.001) {
+          floor_off = std::max(floor_off, std::abs(p.y() + depth));
+        }
+      }
+      EXPECT_LT(beyond, 2e-4);
+      // And the groove was cut: its floor stands at the edge's depth all along.
+      EXPECT_LT(floor_off, 1e-6);
+    }
+  }
+}
+
 // A stroke is cut in passes, one per geometry update, each starting where the last ended. The
 // slab's vertices on a plate two passes share (here rows of the grid, every 6 mm) could be in
 // neither by rounding: a fin of uncut clay then stood across the groove at that row, from the
