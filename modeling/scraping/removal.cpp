@@ -143,9 +143,8 @@ bool sweep_point(const Rake& rake, const Substep& st, const V3& p, SweepPoint& o
 // it, or onto the side of the sweep (the wall a blade's end cuts) where that is nearer.
 enum class Landing { kOutside, kFloor, kSide };
 
-// The unit normal of the surface a landing is on, in the middle pose's frame: the floor's
-// (across the edge's tangent and the edge point's motion, on the blade's up side), or the side's
-// (across the blade's up axis and that motion).
+// The floor's unit normal at a sweep point, in the middle pose's frame: across the edge's
+// tangent and the edge point's motion, on the blade's up side.
 V3 floor_normal(const Rake& rake, const SweepPoint& w) {
   const double half = 0.5 * rake.width_m();
   const double uc = std::clamp(w.u, -half, half);
@@ -160,15 +159,23 @@ V3 floor_normal(const Rake& rake, const SweepPoint& w) {
   return (n.y() < 0.0 ? -n : n) / length;
 }
 
+// The side's unit normal at a sweep point, same frame: across the blade's up axis and the motion.
 V3 side_normal(const SweepPoint& w) {
   const V3 n = V3::UnitY().cross(w.d);
   const double length = n.norm();
   return length > 0.0 ? V3(n / length) : V3::UnitX();
 }
 
+// Where a landing is, in the world: the unit normal of the surface it is on (the floor or the
+// side), the floor's there, and the edge point's motion (unit).
+struct LandingFrame {
+  V3 across = V3::UnitY();
+  V3 floor_across = V3::UnitY();
+  V3 motion = V3::UnitZ();
+};
+
 Landing project(const Rake& rake, const Substep& st, const V3& p, V3& target_world,
-                V3* floor_world = nullptr, V3* across_world = nullptr,
-                V3* floor_across_world = nullptr, V3* motion_world = nullptr) {
+                V3* floor_world = nullptr, LandingFrame* frame = nullptr) {
   SweepPoint w;
   if (!sweep_point(rake, st, p, w) || !w.between_plates() || !(w.to_side > kOnFloorM)) {
     return Landing::kOutside;
@@ -180,16 +187,13 @@ Landing project(const Rake& rake, const Substep& st, const V3& p, V3& target_wor
   if (floor_world != nullptr) {
     *floor_world = st.mid * V3(w.q.x(), w.floor_y, w.q.z());
   }
-  if (floor_across_world != nullptr) {
-    *floor_across_world = st.mid.linear() * floor_normal(rake, w);
+  const bool side = w.to_side < t;
+  if (frame != nullptr) {
+    frame->floor_across = st.mid.linear() * floor_normal(rake, w);
+    frame->across = side ? V3(st.mid.linear() * side_normal(w)) : frame->floor_across;
+    frame->motion = st.mid.linear() * w.d.normalized();
   }
-  if (motion_world != nullptr) {
-    *motion_world = st.mid.linear() * w.d.normalized();
-  }
-  if (w.to_side < t) {
-    if (across_world != nullptr) {
-      *across_world = st.mid.linear() * side_normal(w);
-    }
+  if (side) {
     // Nearer the side than the floor: onto the side, as far down as it is in (along the
     // bisector of the corner the side makes with the floor, so that a row of points at one
     // height spreads over the wall instead of all landing on its top line), and not under the
@@ -199,9 +203,6 @@ Landing project(const Rake& rake, const Substep& st, const V3& p, V3& target_wor
     return Landing::kSide;
   }
   target_world = st.mid * V3(w.q.x(), w.floor_y, w.q.z());
-  if (across_world != nullptr) {
-    *across_world = st.mid.linear() * floor_normal(rake, w);
-  }
   return Landing::kFloor;
 }
 
@@ -710,16 +711,16 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
   // Where v at p lands in sub-step st (project), the side of the sweep only where it holds clay,
   // with the unit normal of the surface it lands on and the motion there.
   const auto land = [&](VertexHandle v, const Substep& st, const V3& p, V3& target,
-                        V3* across = nullptr, V3* motion = nullptr) {
-    V3 under, floor_across;
-    Landing landing = project(rake, st, p, target, &under, across, &floor_across, motion);
+                        LandingFrame* frame = nullptr) {
+    V3 under;
+    Landing landing = project(rake, st, p, target, &under, frame);
     if (landing == Landing::kSide && !side_in_clay(v, target, st)) {
       // The side of the sweep stands in the air there (the pass runs past the model's own side):
       // what is left of the surface goes down to the floor, as it always did.
       target = under;
       landing = Landing::kFloor;
-      if (across != nullptr) {
-        *across = floor_across;
+      if (frame != nullptr) {
+        frame->across = frame->floor_across;
       }
     }
     return landing;
@@ -730,8 +731,10 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
   // along the motion toward the landing: where the clay ends before the landing, or a little
   // past it, the landing comes back, to a soft margin inside that shrinks the farther out it
   // was (landings keep their order and stay apart).
-  const auto into_clay = [&](VertexHandle v, const Substep& st, Landing landing, const V3& across,
-                             const V3& motion, V3& target) {
+  const auto into_clay = [&](VertexHandle v, const Substep& st, Landing landing,
+                             const LandingFrame& frame, V3& target) {
+    const V3& across = frame.across;
+    const V3& motion = frame.motion;
     const V3 from = editor.point(v);
     const V3 foot = target - (target - from).dot(motion) * motion;
     const V3 ahead = target - foot;
@@ -780,8 +783,7 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
     struct Pending {
       VertexHandle v;
       V3 target;
-      V3 across;  // the unit normal of the surface it lands on
-      V3 motion;  // the edge point's motion there (unit)
+      LandingFrame frame;
       Landing landing;
       const Substep* step;
     };
@@ -801,8 +803,8 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
           continue;  // landed by an earlier sub-step of this round
         }
         ++report.candidates;
-        V3 across, motion;
-        const Landing landing = land(v, st, editor.point(v), floor, &across, &motion);
+        LandingFrame frame;
+        const Landing landing = land(v, st, editor.point(v), floor, &frame);
         if (landing == Landing::kOutside) {
           continue;
         }
@@ -810,12 +812,11 @@ RemovalReport remove_material(flow::MeshEditor& editor, const Rake& rake,
           claimed.resize(mesh.n_vertices() + mesh.n_vertices() / 4 + 16, 0);
         }
         claimed[i] = epoch;
-        pending.push_back({v, floor, across, motion, landing, &st});
+        pending.push_back({v, floor, frame, landing, &st});
       }
     }
     for (Pending& landed : pending) {
-      into_clay(landed.v, *landed.step, landed.landing, landed.across, landed.motion,
-                landed.target);
+      into_clay(landed.v, *landed.step, landed.landing, landed.frame, landed.target);
     }
     for (const Pending& landed : pending) {
       const VertexHandle v = landed.v;
